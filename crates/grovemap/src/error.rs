@@ -1,0 +1,86 @@
+//! The error type of the core library.
+
+/// Everything that can go wrong in the core library.
+///
+/// Each variant says what was wrong and with which value, so that a caller can print it once
+/// and a user can fix the input.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A coordinate, time stamp or query value was NaN or infinite.
+    #[error("{what} is {value}, expected a finite number")]
+    NonFinite {
+        /// Which quantity (for example `"observation x"`).
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+    },
+    /// A value was finite but outside the range the library can represent faithfully.
+    #[error("{what} is {value}, outside the supported range [-{limit}, {limit}]")]
+    OutOfRange {
+        /// Which quantity.
+        what: &'static str,
+        /// The offending value.
+        value: f64,
+        /// The largest supported magnitude.
+        limit: f64,
+    },
+    /// A construction parameter was invalid.
+    #[error("parameter `{name}` is {value}, expected {expected}")]
+    InvalidParameter {
+        /// The parameter's name, as in the builder method.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What a valid value looks like.
+        expected: &'static str,
+    },
+    /// An operation needs more stored observations than there are.
+    #[error("{what} needs at least {needed} stored observations, the store has {got}")]
+    TooFewObservations {
+        /// The operation.
+        what: &'static str,
+        /// How many it needs.
+        needed: usize,
+        /// How many there are.
+        got: usize,
+    },
+    /// The stored observations have zero spread along an axis, so no bandwidth can be derived
+    /// from them.
+    #[error("the stored observations have zero spread along {axis}; give a bandwidth explicitly")]
+    ZeroSpread {
+        /// `"x"` or `"y"`.
+        axis: &'static str,
+    },
+    /// Two stores cannot be merged.
+    #[error("cannot merge these stores: {reason}")]
+    IncompatibleStores {
+        /// Why not.
+        reason: &'static str,
+    },
+}
+
+/// Shorthand for results of the core library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Returns `Ok(v)` if `v` is finite, else [`Error::NonFinite`] naming `what`.
+pub(crate) fn finite(what: &'static str, v: f64) -> Result<f64> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::NonFinite { what, value: v })
+    }
+}
+
+/// Returns `Ok(v)` if `v` is a positive finite number, else [`Error::InvalidParameter`].
+pub(crate) fn positive(name: &'static str, v: f64) -> Result<f64> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value: v,
+            expected: "a positive finite number",
+        })
+    }
+}

@@ -1,0 +1,249 @@
+//! A uniform hash grid of buckets that both stores and indexes the observations.
+
+use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+use rand::{Rng, RngExt as _};
+
+use super::fenwick::Fenwick;
+
+/// One stored observation, in the store's local frame: 16 bytes.
+///
+/// `x`, `y` are metres from the store's origin and `t` seconds from its time origin, in `f32`:
+/// within 4 km of the origin a coordinate keeps a precision of 0.5 mm or better.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Record {
+    pub(crate) x: f32,
+    pub(crate) y: f32,
+    pub(crate) t: f32,
+    pub(crate) tag: u16,
+}
+
+/// Integer cell coordinates `(floor(x / cell), floor(y / cell))`.
+pub(crate) type CellKey = (i32, i32);
+
+/// FxHash-style multiplicative hasher for cell keys: deterministic, a few cycles per key.
+/// Hash-map order never reaches an output (iteration goes over the bucket vector).
+#[derive(Default, Clone, Copy)]
+pub(crate) struct CellHasher(u64);
+
+const FX_K: u64 = 0x517c_c1b7_2722_0a95;
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0 ^ (self.0 >> 29)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.write_u64(u64::from(b));
+        }
+    }
+    fn write_i32(&mut self, v: i32) {
+        self.write_u64(u64::from(v as u32));
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(FX_K);
+    }
+}
+
+#[derive(Debug, Clone)]
+struct Bucket {
+    key: CellKey,
+    recs: Vec<Record>,
+}
+
+/// The grid: a bucket of records per non-empty square cell, found through a hash map.
+///
+/// - Insert and remove are `O(log B)` (the Fenwick tree over bucket sizes; `B` live buckets).
+/// - A uniformly random record is found in `O(log B)` ([`CellGrid::remove_random`]).
+/// - Memory is proportional to the records: empty buckets are released and their ids reused,
+///   so no map extent is preset and nothing is copied when the mapped area grows.
+#[derive(Debug, Clone)]
+pub(crate) struct CellGrid {
+    cell_m: f64,
+    inv_cell: f64,
+    map: HashMap<CellKey, u32, BuildHasherDefault<CellHasher>>,
+    buckets: Vec<Bucket>,
+    free: Vec<u32>,
+    sizes: Fenwick,
+    len: usize,
+}
+
+impl CellGrid {
+    /// An empty grid with square cells of side `cell_m` (> 0, checked by the caller).
+    pub(crate) fn new(cell_m: f64) -> Self {
+        Self {
+            cell_m,
+            inv_cell: 1.0 / cell_m,
+            map: HashMap::default(),
+            buckets: Vec::new(),
+            free: Vec::new(),
+            sizes: Fenwick::default(),
+            len: 0,
+        }
+    }
+
+    /// Cell side, metres.
+    pub(crate) fn cell_m(&self) -> f64 {
+        self.cell_m
+    }
+
+    /// Number of records.
+    pub(crate) fn len(&self) -> usize {
+        self.len
+    }
+
+    /// The cell index of a local coordinate.
+    #[inline]
+    pub(crate) fn cell_index(&self, v: f64) -> i32 {
+        // The caller bounds coordinates (1e5 m) and cells (>= 1e-3 m), so this fits an i32.
+        (v * self.inv_cell).floor() as i32
+    }
+
+    /// The records in cell `(i, j)`, if it holds any.
+    #[inline]
+    pub(crate) fn cell(&self, key: CellKey) -> Option<&[Record]> {
+        self.map.get(&key).map(|&b| self.buckets[b as usize].recs.as_slice())
+    }
+
+    /// Number of live (non-empty) cells.
+    pub(crate) fn live_cells(&self) -> usize {
+        self.map.len()
+    }
+
+    /// Calls `f` with the records of every live cell, in bucket-id order (deterministic).
+    pub(crate) fn for_each_cell(&self, mut f: impl FnMut(CellKey, &[Record])) {
+        for b in &self.buckets {
+            if !b.recs.is_empty() {
+                f(b.key, &b.recs);
+            }
+        }
+    }
+
+    /// Every record, in bucket-id order (deterministic for a given history).
+    pub(crate) fn iter(&self) -> impl Iterator<Item = &Record> + '_ {
+        self.buckets.iter().flat_map(|b| b.recs.iter())
+    }
+
+    /// The record of global rank `rank < len` (bucket-id order). `O(log B)`.
+    pub(crate) fn get(&self, rank: usize) -> Record {
+        let (b, off) = self.sizes.find(rank as u32);
+        self.buckets[b].recs[off as usize]
+    }
+
+    /// Inserts a record.
+    pub(crate) fn insert(&mut self, rec: Record) {
+        let key = (
+            self.cell_index(f64::from(rec.x)),
+            self.cell_index(f64::from(rec.y)),
+        );
+        let b = match self.map.get(&key) {
+            Some(&b) => b as usize,
+            None => {
+                let b = match self.free.pop() {
+                    Some(b) => {
+                        self.buckets[b as usize].key = key;
+                        b as usize
+                    }
+                    None => {
+                        self.buckets.push(Bucket {
+                            key,
+                            recs: Vec::new(),
+                        });
+                        self.sizes.push(0);
+                        self.buckets.len() - 1
+                    }
+                };
+                self.map.insert(key, b as u32);
+                b
+            }
+        };
+        let recs = &mut self.buckets[b].recs;
+        if recs.len() == recs.capacity() {
+            // Grow by a quarter rather than doubling: less slack per record (bounded memory
+            // is the point), still amortised O(1).
+            recs.reserve_exact((recs.len() / 4).max(4));
+        }
+        recs.push(rec);
+        self.sizes.add(b, 1);
+        self.len += 1;
+    }
+
+    /// Removes and returns a record drawn uniformly among all records. `O(log B)`.
+    ///
+    /// The caller guarantees the grid is not empty.
+    pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Record {
+        let rank = rng.random_range(0..self.len as u32);
+        let (b, off) = self.sizes.find(rank);
+        let recs = &mut self.buckets[b].recs;
+        let rec = recs.swap_remove(off as usize);
+        let now_empty = recs.is_empty();
+        if now_empty {
+            *recs = Vec::new();
+        } else if recs.capacity() > 16 && recs.len() < recs.capacity() / 4 {
+            recs.shrink_to(recs.len() * 2);
+        }
+        self.sizes.add(b, -1);
+        self.len -= 1;
+        if now_empty {
+            let key = self.buckets[b].key;
+            self.map.remove(&key);
+            self.free.push(b as u32);
+        }
+        rec
+    }
+
+    /// Heap bytes held by the grid (records with their slack, buckets, hash map, Fenwick tree).
+    pub(crate) fn memory_bytes(&self) -> usize {
+        use std::mem::size_of;
+        let recs: usize = self
+            .buckets
+            .iter()
+            .map(|b| b.recs.capacity() * size_of::<Record>())
+            .sum();
+        let buckets = self.buckets.capacity() * size_of::<Bucket>();
+        // hashbrown: one (key, value) slot plus one control byte per bucket of capacity.
+        let map = self.map.capacity() * (size_of::<(CellKey, u32)>() + 1);
+        let fenwick = self.sizes.len() * size_of::<u32>();
+        let free = self.free.capacity() * size_of::<u32>();
+        recs + buckets + map + fenwick + free
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng as _;
+
+    fn rec(x: f32, y: f32) -> Record {
+        Record {
+            x,
+            y,
+            t: 0.0,
+            tag: 0,
+        }
+    }
+
+    #[test]
+    fn record_is_sixteen_bytes() {
+        assert_eq!(std::mem::size_of::<Record>(), 16);
+    }
+
+    #[test]
+    fn churn_keeps_counts_and_releases_empty_cells() {
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(3);
+        let mut g = CellGrid::new(1.0);
+        for i in 0..1000 {
+            g.insert(rec((i % 37) as f32 * 0.7 - 10.0, (i % 11) as f32 * 1.3));
+        }
+        assert_eq!(g.len(), 1000);
+        for _ in 0..1000 {
+            g.remove_random(&mut rng);
+        }
+        assert_eq!(g.len(), 0);
+        assert_eq!(g.live_cells(), 0);
+        g.insert(rec(5.0, 5.0));
+        assert_eq!(g.cell((5, 5)).map(<[Record]>::len), Some(1));
+        assert_eq!(g.get(0), rec(5.0, 5.0));
+    }
+}

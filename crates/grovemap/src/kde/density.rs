@@ -1,0 +1,236 @@
+//! Point queries of the bivariate Gaussian KDE (paper, Section 2, eq. 2) and area
+//! probabilities, evaluated over the index window that matters.
+
+use std::f64::consts::TAU;
+
+use super::kernel::{Accuracy, Bandwidth, exp_neg, normal_interval};
+use crate::error::{Result, finite};
+use crate::index::Record;
+use crate::math::{Point2, Rect};
+use crate::store::ObservationStore;
+
+/// Batches at least this long are split over threads (with the `parallel` feature).
+#[cfg(feature = "parallel")]
+const PARALLEL_MIN: usize = 4096;
+
+/// A Gaussian KDE over a store's observations with a fixed bandwidth: the paper's eq. (2),
+///
+/// ```text
+/// f(x) = 1 / (N |H|) sum_i K(H^-1 (x - X_i)),  K(u) = exp(-u'u / 2) / (2 pi),  H = diag(hx, hy)
+/// ```
+///
+/// in 1/m^2, evaluated only over the observations in the index cells that meet the window
+/// ellipse of Mahalanobis radius [`Accuracy::radius`] around the query, so the truncation
+/// error is at most `eps * phi_H(0)` (see [`Accuracy`]). An empty store has density 0.
+///
+/// ```
+/// use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2};
+/// let mut store = ObservationStore::builder().build()?;
+/// store.insert(Observation::new(10.0, 5.0, 0.0))?;
+/// let kde = Kde::new(&store, Bandwidth::isotropic(0.5)?);
+/// let peak = kde.density(Point2::new(10.0, 5.0))?;
+/// assert!((peak - 1.0 / (std::f64::consts::TAU * 0.25)).abs() < 1e-6);
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy)]
+pub struct Kde<'a> {
+    store: &'a ObservationStore,
+    bw: Bandwidth,
+    accuracy: Accuracy,
+    r: f64,
+}
+
+impl<'a> Kde<'a> {
+    /// The KDE of `store` with bandwidth `bw` at the default accuracy (`1e-9` of the peak).
+    pub fn new(store: &'a ObservationStore, bw: Bandwidth) -> Self {
+        Self::with_accuracy(store, bw, Accuracy::default())
+    }
+
+    /// The KDE of `store` with bandwidth `bw` and truncation accuracy `accuracy`.
+    pub fn with_accuracy(store: &'a ObservationStore, bw: Bandwidth, accuracy: Accuracy) -> Self {
+        Self {
+            store,
+            bw,
+            accuracy,
+            r: accuracy.radius(),
+        }
+    }
+
+    /// The bandwidth.
+    pub fn bandwidth(&self) -> Bandwidth {
+        self.bw
+    }
+
+    /// The truncation accuracy.
+    pub fn accuracy(&self) -> Accuracy {
+        self.accuracy
+    }
+
+    /// Half-widths `(r hx, r hy)` of the window around a query, metres: the natural cell size
+    /// of the store's index for this KDE.
+    pub fn window_half_widths(&self) -> (f64, f64) {
+        (self.r * self.bw.hx(), self.r * self.bw.hy())
+    }
+
+    /// The density at `p`, 1/m^2 (eq. 2, windowed). `O(k)` for the `k` observations in the
+    /// window's cells.
+    ///
+    /// Errors: a coordinate of `p` is NaN or infinite.
+    pub fn density(&self, p: Point2) -> Result<f64> {
+        finite("query x", p.x)?;
+        finite("query y", p.y)?;
+        Ok(self.density_unchecked(p))
+    }
+
+    /// The density at each point of `points`, in order; split over threads for long batches
+    /// when the `parallel` feature is on (the default).
+    ///
+    /// Errors: a coordinate is NaN or infinite (nothing is computed then).
+    pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {
+        for p in points {
+            finite("query x", p.x)?;
+            finite("query y", p.y)?;
+        }
+        #[cfg(feature = "parallel")]
+        if points.len() >= PARALLEL_MIN {
+            use rayon::prelude::*;
+            return Ok(points
+                .par_iter()
+                .with_min_len(256)
+                .map(|&p| self.density_unchecked(p))
+                .collect());
+        }
+        Ok(points.iter().map(|&p| self.density_unchecked(p)).collect())
+    }
+
+    fn density_unchecked(&self, p: Point2) -> f64 {
+        let n = self.store.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let (qx, qy) = self.store.local(p);
+        let (ihx, ihy) = (1.0 / self.bw.hx(), 1.0 / self.bw.hy());
+        let (rx, ry) = self.window_half_widths();
+        let r2 = self.r * self.r;
+        let grid = self.store.grid();
+        let cell = grid.cell_m();
+        let mut sum = 0.0;
+        let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
+        let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
+        let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
+        if cells > grid.live_cells() as i64 {
+            grid.for_each_cell(|_, recs| sum += kernel_sum(recs, qx, qy, ihx, ihy));
+        } else {
+            for i in i0..=i1 {
+                // Mahalanobis distance along x from the query to the cell column.
+                let lo = f64::from(i) * cell;
+                let gx = ((lo - qx).max(qx - lo - cell)).max(0.0) * ihx;
+                for j in j0..=j1 {
+                    let lo = f64::from(j) * cell;
+                    let gy = ((lo - qy).max(qy - lo - cell)).max(0.0) * ihy;
+                    if gx * gx + gy * gy > r2 {
+                        continue; // the cell lies outside the window ellipse
+                    }
+                    if let Some(recs) = grid.cell((i, j)) {
+                        sum += kernel_sum(recs, qx, qy, ihx, ihy);
+                    }
+                }
+            }
+        }
+        sum * self.bw.peak_density() / n as f64
+    }
+
+    /// The density at `p` summed over every stored observation, with `f64::exp`: the
+    /// brute-force oracle for [`Kde::density`]. `O(N)`.
+    pub fn density_exact(&self, p: Point2) -> f64 {
+        let n = self.store.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let (ihx, ihy) = (1.0 / self.bw.hx(), 1.0 / self.bw.hy());
+        let sum: f64 = self
+            .store
+            .iter()
+            .map(|o| {
+                let dx = (o.position.x - p.x) * ihx;
+                let dy = (o.position.y - p.y) * ihy;
+                (-0.5 * (dx * dx + dy * dy)).exp()
+            })
+            .sum();
+        sum / (n as f64 * TAU * self.bw.hx() * self.bw.hy())
+    }
+
+    /// The probability that an object is inside `rect`: the exact integral of the KDE over it,
+    ///
+    /// ```text
+    /// P(rect) = 1/N sum_i [Phi((x1 - X_i)/hx) - Phi((x0 - X_i)/hx)] [Phi((y1 - Y_i)/hy) - Phi((y0 - Y_i)/hy)]
+    /// ```
+    ///
+    /// in [0, 1], summed over the observations in the cells that meet `rect` grown by
+    /// `(r hx, r hy)`. Each observation left out contributes at most `Phi(-r) <= eps / 2`, so
+    /// the truncation error is at most `eps / 2`. An empty store gives 0.
+    pub fn probability_in(&self, rect: &Rect) -> f64 {
+        let n = self.store.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let (hx, hy) = (self.bw.hx(), self.bw.hy());
+        let (x0, y0) = self.store.local(rect.min());
+        let (x1, y1) = self.store.local(rect.max());
+        let (rx, ry) = self.window_half_widths();
+        let mut sum = 0.0;
+        self.store
+            .for_each_cell_overlapping(x0 - rx, x1 + rx, y0 - ry, y1 + ry, |recs| {
+                for rec in recs {
+                    let (x, y) = (f64::from(rec.x), f64::from(rec.y));
+                    let px = normal_interval((x0 - x) / hx, (x1 - x) / hx);
+                    if px > 0.0 {
+                        sum += px * normal_interval((y0 - y) / hy, (y1 - y) / hy);
+                    }
+                }
+            });
+        (sum / n as f64).clamp(0.0, 1.0)
+    }
+
+    /// [`Kde::probability_in`] summed over every stored observation: its oracle. `O(N)`.
+    pub fn probability_exact(&self, rect: &Rect) -> f64 {
+        let n = self.store.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let (hx, hy) = (self.bw.hx(), self.bw.hy());
+        let (a, b) = (rect.min(), rect.max());
+        let sum: f64 = self
+            .store
+            .iter()
+            .map(|o| {
+                let (x, y) = (o.position.x, o.position.y);
+                normal_interval((a.x - x) / hx, (b.x - x) / hx)
+                    * normal_interval((a.y - y) / hy, (b.y - y) / hy)
+            })
+            .sum();
+        sum / n as f64
+    }
+}
+
+/// `sum_i exp(-((x_i - qx)^2 / hx^2 + (y_i - qy)^2 / hy^2) / 2)` over one cell's records, with
+/// four independent accumulators so the loop vectorises.
+#[inline]
+fn kernel_sum(recs: &[Record], qx: f64, qy: f64, ihx: f64, ihy: f64) -> f64 {
+    let mut acc = [0.0f64; 4];
+    let mut chunks = recs.chunks_exact(4);
+    for ch in &mut chunks {
+        for l in 0..4 {
+            let dx = (f64::from(ch[l].x) - qx) * ihx;
+            let dy = (f64::from(ch[l].y) - qy) * ihy;
+            acc[l] += exp_neg(0.5 * (dx * dx + dy * dy));
+        }
+    }
+    let mut tail = 0.0;
+    for rec in chunks.remainder() {
+        let dx = (f64::from(rec.x) - qx) * ihx;
+        let dy = (f64::from(rec.y) - qy) * ihy;
+        tail += exp_neg(0.5 * (dx * dx + dy * dy));
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+}

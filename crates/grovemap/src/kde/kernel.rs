@@ -1,0 +1,187 @@
+//! The Gaussian kernel: bandwidths, the truncation window and a fast `exp(-z)`.
+
+use crate::error::{Error, Result, positive};
+
+/// The diagonal bandwidth `H = diag(hx, hy)` of the paper's eq. (2), metres.
+///
+/// Both values are positive and finite by construction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Bandwidth {
+    hx: f64,
+    hy: f64,
+}
+
+impl Bandwidth {
+    /// A bandwidth of `hx` metres along x and `hy` along y.
+    ///
+    /// Errors: a value that is not a positive finite number.
+    ///
+    /// ```
+    /// use grovemap::Bandwidth;
+    /// assert!(Bandwidth::new(0.3, 0.2).is_ok());
+    /// assert!(Bandwidth::new(0.0, 0.2).is_err());
+    /// assert!(Bandwidth::new(f64::NAN, 0.2).is_err());
+    /// ```
+    pub fn new(hx: f64, hy: f64) -> Result<Self> {
+        Ok(Self {
+            hx: positive("bandwidth hx", hx)?,
+            hy: positive("bandwidth hy", hy)?,
+        })
+    }
+
+    /// The same bandwidth `h` on both axes.
+    pub fn isotropic(h: f64) -> Result<Self> {
+        Self::new(h, h)
+    }
+
+    /// Bandwidth along x, metres.
+    pub fn hx(&self) -> f64 {
+        self.hx
+    }
+
+    /// Bandwidth along y, metres.
+    pub fn hy(&self) -> f64 {
+        self.hy
+    }
+
+    /// The kernel's peak value `phi_H(0) = 1 / (2 pi hx hy)`, 1/m^2: the largest density any
+    /// KDE with this bandwidth can take.
+    pub fn peak_density(&self) -> f64 {
+        1.0 / (std::f64::consts::TAU * self.hx * self.hy)
+    }
+}
+
+/// The requested truncation accuracy of a windowed KDE, relative to the kernel's peak value.
+///
+/// A window of Mahalanobis radius `r` (in bandwidths) leaves out only observations whose
+/// kernel value is at most `exp(-r^2/2) phi_H(0)`, so the windowed density `f_r` obeys
+///
+/// ```text
+/// |f_r(x) - f(x)| <= (N_out / N) exp(-r^2 / 2) phi_H(0) <= eps phi_H(0),
+/// r = sqrt(2 ln(1 / eps))
+/// ```
+///
+/// (the contract of the improved fast Gauss transform; `../shared/notes/kde2d-reference.md`,
+/// section 2). The default `eps = 1e-9` gives `r = 6.4379`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Accuracy {
+    eps: f64,
+}
+
+impl Default for Accuracy {
+    fn default() -> Self {
+        Self { eps: 1e-9 }
+    }
+}
+
+impl Accuracy {
+    /// Truncation error at most `eps` times the kernel's peak value, `0 < eps < 1`.
+    pub fn relative_to_peak(eps: f64) -> Result<Self> {
+        if eps.is_finite() && eps > 0.0 && eps < 1.0 {
+            Ok(Self { eps })
+        } else {
+            Err(Error::InvalidParameter {
+                name: "accuracy",
+                value: eps,
+                expected: "a number in (0, 1)",
+            })
+        }
+    }
+
+    /// The bound `eps`.
+    pub fn eps(&self) -> f64 {
+        self.eps
+    }
+
+    /// The window's Mahalanobis radius `r = sqrt(2 ln(1/eps))`, in bandwidths.
+    pub fn radius(&self) -> f64 {
+        (2.0 * (1.0 / self.eps).ln()).sqrt()
+    }
+}
+
+const LOG2E: f64 = std::f64::consts::LOG2_E;
+const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
+const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+/// 1.5 * 2^52: adding it rounds a double of magnitude < 2^51 to an integer in the low bits.
+const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+
+/// `exp(-z)` for `z >= 0`, to a relative error below `2e-16` (`z` is clamped to 708, where the
+/// value is `3e-308`).
+///
+/// Cody-Waite reduction `-z = k ln 2 + r`, `|r| <= ln(2)/2`, a degree-12 Taylor polynomial for
+/// `e^r` (remainder `r^13/13! < 2e-16`), and `2^k` assembled from its bits. Branch-free and
+/// written so the compiler vectorises it in the kernel loops (no `mul_add`, which is a
+/// library call on targets without FMA); it replaces `f64::exp` in the hot
+/// path because the `query` bench measures it faster there.
+#[inline(always)]
+pub(crate) fn exp_neg(z: f64) -> f64 {
+    let x = -z.min(708.0);
+    let t = x * LOG2E + ROUND_MAGIC;
+    let k = t - ROUND_MAGIC;
+    let r = (x - k * LN2_HI) - k * LN2_LO;
+    // Horner with coefficients 1/12!, ..., 1/1!, 1.
+    let mut p = 1.0 / 479_001_600.0;
+    p = p * r + 1.0 / 39_916_800.0;
+    p = p * r + 1.0 / 3_628_800.0;
+    p = p * r + 1.0 / 362_880.0;
+    p = p * r + 1.0 / 40_320.0;
+    p = p * r + 1.0 / 5_040.0;
+    p = p * r + 1.0 / 720.0;
+    p = p * r + 1.0 / 120.0;
+    p = p * r + 1.0 / 24.0;
+    p = p * r + 1.0 / 6.0;
+    p = p * r + 0.5;
+    p = p * r + 1.0;
+    p = p * r + 1.0;
+    let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+    let scale = f64::from_bits(((ki + 1023) as u64) << 52);
+    p * scale
+}
+
+/// `Phi(b) - Phi(a)` for the standard normal distribution function, accurate in both tails.
+pub(crate) fn normal_interval(a: f64, b: f64) -> f64 {
+    const INV_SQRT2: f64 = std::f64::consts::FRAC_1_SQRT_2;
+    if a >= 0.0 {
+        0.5 * (libm::erfc(a * INV_SQRT2) - libm::erfc(b * INV_SQRT2))
+    } else if b <= 0.0 {
+        0.5 * (libm::erfc(-b * INV_SQRT2) - libm::erfc(-a * INV_SQRT2))
+    } else {
+        0.5 * (libm::erf(b * INV_SQRT2) - libm::erf(a * INV_SQRT2))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn exp_neg_matches_std_to_a_few_ulps() {
+        let mut worst = 0.0f64;
+        let mut z = 0.0;
+        while z < 708.0 {
+            let rel = (exp_neg(z) - (-z).exp()).abs() / (-z).exp();
+            worst = worst.max(rel);
+            z += 0.001_37;
+        }
+        assert!(worst < 4e-16, "worst relative error {worst:e}");
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert!(exp_neg(1e6) > 0.0 && exp_neg(1e6) < 1e-300);
+    }
+
+    #[test]
+    fn normal_interval_is_accurate_in_the_tails() {
+        // Phi(-8) - Phi(-9) = 6.22096057427178e-16 - 1.12858840595384e-19
+        let v = normal_interval(-9.0, -8.0);
+        assert!((v - (6.220_960_574_271_78e-16 - 1.128_588_405_953_84e-19)).abs() < 1e-28);
+        assert!((normal_interval(-1.0, 1.0) - 0.682_689_492_137_086).abs() < 1e-15);
+        assert!((normal_interval(8.0, 9.0) - v).abs() < 1e-28);
+    }
+
+    #[test]
+    fn accuracy_radius() {
+        let r = Accuracy::default().radius();
+        assert!((r - 6.437_898_078_868_042).abs() < 1e-12);
+        assert!(Accuracy::relative_to_peak(0.0).is_err());
+        assert!(Accuracy::relative_to_peak(1.0).is_err());
+    }
+}

@@ -1,0 +1,46 @@
+//! # grovemap
+//!
+//! Bounded-memory probabilistic maps of out-of-structure objects (weeds, workers, machines,
+//! fallen branches) in orchards and groves, after *Bounded memory probabilistic mapping of
+//! out-of-structure objects in fruit crops environments* (Computers and Electronics in
+//! Agriculture, 2018).
+//!
+//! The core library is pure: no files, clocks or terminals, and every random choice comes from
+//! a seeded, portable generator (Xoshiro256++).
+//!
+//! - [`ObservationStore`]: the bounded point store kept by the paper's recursive
+//!   acceptance-rejection subsampling (Section 3, Algorithm 1), with a forgetting factor,
+//!   an unbounded mode and merging; it is also the spatial index (a uniform hash grid).
+//! - [`Kde`]: the Gaussian kernel density estimate of eq. (2) at any point, and the
+//!   probability of an object inside a rectangle, over the index window that matters.
+//! - [`ObjectMap`]: the two together, the façade most callers use.
+//!
+//! ```
+//! use grovemap::{Bandwidth, BandwidthChoice, ObjectMap, Observation, ObservationStore, Point2};
+//! let store = ObservationStore::builder().quota(10_000).seed(42).build()?;
+//! let mut map = ObjectMap::new(store, BandwidthChoice::Fixed(Bandwidth::isotropic(0.3)?));
+//! // One laser scan's out-of-structure hits at t = 0.1 s: a worker near (12, 3).
+//! let hits: Vec<_> = (0..40)
+//!     .map(|i| Observation::new(12.0 + 0.01 * i as f64, 3.0, 0.1))
+//!     .collect();
+//! let report = map.insert_batch(&hits);
+//! assert_eq!(report.stored, 40);
+//! println!("density at the worker: {:.2} per m^2", map.density_at(Point2::new(12.2, 3.0))?);
+//! # Ok::<(), grovemap::Error>(())
+//! ```
+
+mod error;
+mod index;
+pub mod kde;
+mod map;
+mod math;
+pub mod store;
+
+pub use error::{Error, Result};
+pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
+pub use map::{BandwidthChoice, ObjectMap};
+pub use math::{Point2, Real, Rect, Vector2, wrap_angle};
+pub use store::{
+    BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,
+    StoreBuilder, Tag,
+};

@@ -1,0 +1,99 @@
+//! The façade most callers use: a bounded store with the KDE that reads it.
+
+use crate::error::Result;
+use crate::kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
+use crate::math::{Point2, Rect};
+use crate::store::{BatchReport, Observation, ObservationStore};
+
+/// Where an [`ObjectMap`] takes its bandwidth from.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BandwidthChoice {
+    /// A fixed bandwidth (the paper's "precalculated optimal values").
+    Fixed(Bandwidth),
+    /// A rule of thumb applied to the observations stored at query time.
+    Rule(BandwidthRule),
+}
+
+/// A probabilistic map of out-of-structure objects: the bounded store of Section 3 read by the
+/// KDE of Section 2.
+///
+/// ```
+/// use grovemap::{Bandwidth, BandwidthChoice, ObjectMap, Observation, ObservationStore, Point2, Rect};
+/// let store = ObservationStore::builder().quota(1000).seed(7).build()?;
+/// let mut map = ObjectMap::new(store, BandwidthChoice::Fixed(Bandwidth::isotropic(0.3)?));
+/// let batch: Vec<_> = (0..200).map(|i| Observation::new(5.0 + 0.01 * i as f64, 2.0, 0.0)).collect();
+/// map.insert_batch(&batch);
+/// let near = map.density_at(Point2::new(6.0, 2.0))?;
+/// let far = map.density_at(Point2::new(30.0, 20.0))?;
+/// assert!(near > 0.1 && far < 1e-12);
+/// let area = Rect::new(Point2::new(4.0, 0.0), Point2::new(8.0, 4.0)).unwrap();
+/// assert!(map.probability_in(&area)? > 0.99);
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct ObjectMap {
+    store: ObservationStore,
+    bandwidth: BandwidthChoice,
+    accuracy: Accuracy,
+}
+
+impl ObjectMap {
+    /// A map over `store` with the given bandwidth choice and the default accuracy.
+    pub fn new(store: ObservationStore, bandwidth: BandwidthChoice) -> Self {
+        Self {
+            store,
+            bandwidth,
+            accuracy: Accuracy::default(),
+        }
+    }
+
+    /// The same map with another truncation accuracy.
+    pub fn with_accuracy(mut self, accuracy: Accuracy) -> Self {
+        self.accuracy = accuracy;
+        self
+    }
+
+    /// The store.
+    pub fn store(&self) -> &ObservationStore {
+        &self.store
+    }
+
+    /// The store, mutably (to merge another store into it, say).
+    pub fn store_mut(&mut self) -> &mut ObservationStore {
+        &mut self.store
+    }
+
+    /// Offers one sampling period's observations to the store (Algorithm 1).
+    pub fn insert_batch(&mut self, batch: &[Observation]) -> BatchReport {
+        self.store.insert_batch(batch)
+    }
+
+    /// The bandwidth queries use now.
+    ///
+    /// Errors: a rule cannot be applied to the stored observations (too few, zero spread).
+    pub fn bandwidth(&self) -> Result<Bandwidth> {
+        match self.bandwidth {
+            BandwidthChoice::Fixed(b) => Ok(b),
+            BandwidthChoice::Rule(rule) => rule.select(&self.store),
+        }
+    }
+
+    /// The KDE over the current observations.
+    pub fn kde(&self) -> Result<Kde<'_>> {
+        Ok(Kde::with_accuracy(
+            &self.store,
+            self.bandwidth()?,
+            self.accuracy,
+        ))
+    }
+
+    /// The density of out-of-structure objects at `p`, 1/m^2 ([`Kde::density`]).
+    pub fn density_at(&self, p: Point2) -> Result<f64> {
+        self.kde()?.density(p)
+    }
+
+    /// The probability that an object is inside `rect` ([`Kde::probability_in`]).
+    pub fn probability_in(&self, rect: &Rect) -> Result<f64> {
+        Ok(self.kde()?.probability_in(rect))
+    }
+}

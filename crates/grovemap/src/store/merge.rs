@@ -1,0 +1,128 @@
+//! Merging two stores (two robots, or two days) into one that keeps equal probability.
+
+use super::{ObservationStore, Policy, Quota, binomial};
+use crate::error::{Error, Result};
+use crate::math::Point2;
+
+/// What [`ObservationStore::merge_from`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MergeReport {
+    /// Observations of `self` removed by thinning to the common `p`.
+    pub thinned_self: usize,
+    /// Observations of the other store taken after its thinning.
+    pub taken_other: usize,
+    /// Observations removed afterwards to fit the quota.
+    pub evicted: usize,
+    /// The merged store's `p`.
+    pub p: f64,
+}
+
+impl ObservationStore {
+    /// Merges `other` into `self` so that every observation offered to either store has the
+    /// same probability of being in the result.
+    ///
+    /// The rule: each store holds each of its offered observations with probability `p_a` and
+    /// `p_b`. With `p = min(p_a, p_b)`, the store with the larger `p` is thinned first, keeping
+    /// each of its observations with probability `p / p_max` (a `Binomial` count, then a
+    /// uniformly random subset), so every observation of both is present with probability `p`.
+    /// The union is then subsampled to `self`'s quota `C` like an overflowing period:
+    /// `p <- p (C / N)^alpha` with `self`'s `alpha`. Offered and rejected counts add up.
+    /// `other`'s observations are re-expressed in `self`'s local frame.
+    ///
+    /// Cost: `O((removed + taken) log B)`.
+    ///
+    /// Errors, with `self` unchanged: either store uses [`Policy::NaiveRecursive`] (its
+    /// observations have no common inclusion probability), or an observation of `other` lies
+    /// farther than [`super::MAX_OFFSET_M`] from `self`'s origin.
+    ///
+    /// ```
+    /// use grovemap::{Observation, ObservationStore};
+    /// let mut day1 = ObservationStore::builder().quota(50).seed(1).build()?;
+    /// let mut day2 = ObservationStore::builder().quota(50).seed(2).build()?;
+    /// for t in 0..100 {
+    ///     day1.insert(Observation::new(t as f64 * 0.1, 0.0, t as f64))?;
+    ///     day2.insert(Observation::new(0.0, t as f64 * 0.1, t as f64))?;
+    /// }
+    /// day1.merge_from(&day2)?;
+    /// assert_eq!(day1.len(), 50);
+    /// assert_eq!(day1.offered(), 200);
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    pub fn merge_from(&mut self, other: &ObservationStore) -> Result<MergeReport> {
+        let alpha = match (self.policy, other.policy) {
+            (Policy::EqualProbability { alpha }, Policy::EqualProbability { .. }) => alpha,
+            _ => {
+                return Err(Error::IncompatibleStores {
+                    reason: "the naive recursive policy has no common inclusion probability",
+                });
+            }
+        };
+        let p = self.p.min(other.p);
+        // Choose what to take from `other` and check it fits our frame before touching `self`.
+        let keep_other = if other.p > p {
+            binomial(&mut self.rng, other.len(), p / other.p)
+        } else {
+            other.len()
+        };
+        if self.origin.is_none() {
+            self.origin = other.origin;
+            self.time_origin_s = other.time_origin_s;
+        }
+        let ranks = rand::seq::index::sample(&mut self.rng, other.len(), keep_other);
+        let mut taken = Vec::with_capacity(keep_other);
+        for rank in ranks {
+            let o = other.to_world(&other.grid.get(rank));
+            let (x, y) = self.local(o.position);
+            for (what, v) in [("merged observation x", x), ("merged observation y", y)] {
+                if v.abs() > super::MAX_OFFSET_M {
+                    return Err(Error::OutOfRange {
+                        what,
+                        value: v,
+                        limit: super::MAX_OFFSET_M,
+                    });
+                }
+            }
+            taken.push(o);
+        }
+        // Thin self to the common p.
+        let mut thinned_self = 0;
+        if self.p > p {
+            let n_self = self.len();
+            let keep = binomial(&mut self.rng, n_self, p / self.p);
+            thinned_self = self.len() - keep;
+            for _ in 0..thinned_self {
+                let r = self.grid.remove_random(&mut self.rng);
+                self.moments.add(&r, -1.0);
+            }
+        }
+        self.insert_all(&taken);
+        self.p = p;
+        self.offered += other.offered;
+        self.invalid += other.invalid;
+        self.periods += other.periods;
+        let mut evicted = 0;
+        if let Quota::Bounded(c) = self.quota {
+            let total = self.len();
+            if total > c {
+                evicted = total - c;
+                for _ in 0..evicted {
+                    let r = self.grid.remove_random(&mut self.rng);
+                    self.moments.add(&r, -1.0);
+                }
+                self.p *= (c as f64 / total as f64).powf(alpha);
+            }
+        }
+        Ok(MergeReport {
+            thinned_self,
+            taken_other: taken.len(),
+            evicted,
+            p: self.p,
+        })
+    }
+
+    /// Whether a world point would be accepted in this store's frame.
+    pub fn fits_frame(&self, p: Point2) -> bool {
+        let (x, y) = self.local(p);
+        x.abs() <= super::MAX_OFFSET_M && y.abs() <= super::MAX_OFFSET_M
+    }
+}

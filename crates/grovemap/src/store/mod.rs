@@ -1,0 +1,535 @@
+//! The bounded observation store: the paper's recursive subsampling (Section 3, Algorithm 1),
+//! its forgetting factor, an unbounded mode, and merging of stores.
+//!
+//! # Algorithm 1, in batch form
+//!
+//! The store keeps `N` observations and an acceptance probability `p` (1 at first). For each
+//! sampling period with `n_t` new valid observations:
+//!
+//! 1. until the quota `C` is first exceeded, every observation is accepted;
+//! 2. otherwise the acceptance-rejection test keeps each new observation with probability `p`:
+//!    the store draws the number accepted, `A ~ Binomial(n_t, p)`, instead of one uniform
+//!    number per observation (the paper's "matrix form");
+//! 3. if `N + A > C`, a subsample without replacement of size `C` is kept: the `k = N + A - C`
+//!    removed observations are a uniformly random `k`-subset of the `N + A`. The store draws
+//!    how many of them are new, `k_new ~ Hypergeometric(N + A, A, k)`, evicts `k - k_new`
+//!    uniformly random stored observations (each `O(log B)` through the index) and inserts only
+//!    `A - k_new` uniformly chosen new ones, so a period costs `O(n_t)` for validation plus
+//!    `O((A + k) log B)`: proportional to what changes, never to `C`;
+//! 4. then `p <- p * (C / (N + A))^alpha` and `N = C`.
+//!
+//! The survival probability of an observation as a function of its arrival is given at
+//! [`Policy::EqualProbability`]. Only when `p < 1` is the test applied to a period that does
+//! not overflow: in the paper's flow that never happens (after the first overflow `N = C`),
+//! but after [`ObservationStore::merge_from`] it keeps the equal-probability property.
+//!
+//! # Precision and memory
+//!
+//! Positions are stored as `f32` metres from the store's origin (0.5 mm or better within 4 km
+//! of it; positions more than [`MAX_OFFSET_M`] away are rejected) and time stamps as `f32`
+//! seconds from its time origin (1 ms or better for 4.6 hours, 0.06 s over 11 days). A stored
+//! observation takes 16 bytes plus its share of the index (see
+//! [`ObservationStore::memory_bytes`]).
+
+mod config;
+mod merge;
+
+pub use config::{DEFAULT_CELL_M, Policy, Quota, StoreBuilder};
+pub use merge::MergeReport;
+
+use rand::SeedableRng as _;
+use rand::rngs::Xoshiro256PlusPlus;
+use rand_distr::{Binomial, Distribution as _, Hypergeometric};
+
+use crate::error::{Error, Result};
+use crate::index::{CellGrid, Record};
+use crate::math::{Point2, Rect};
+
+/// Positions farther than this from the store's origin, metres, are rejected: beyond it `f32`
+/// local coordinates would lose their sub-centimetre precision.
+pub const MAX_OFFSET_M: f64 = 1.0e5;
+
+/// How many invalid observations of one batch are reported individually.
+pub const MAX_REPORTED_ERRORS: usize = 16;
+
+/// A small label carried by each observation: an object class or a source id.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default)]
+pub struct Tag(pub u16);
+
+/// One out-of-structure observation: where (world frame, metres), when (seconds) and a tag.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Observation {
+    /// Position in the world frame, metres.
+    pub position: Point2,
+    /// Time stamp, seconds (any epoch, the same for all observations of a store).
+    pub time_s: f64,
+    /// Object class or source id.
+    pub tag: Tag,
+}
+
+impl Observation {
+    /// An observation at `(x_m, y_m)` at time `time_s` with tag 0.
+    pub fn new(x_m: f64, y_m: f64, time_s: f64) -> Self {
+        Self {
+            position: Point2::new(x_m, y_m),
+            time_s,
+            tag: Tag(0),
+        }
+    }
+
+    /// The same observation with another tag.
+    pub fn with_tag(mut self, tag: Tag) -> Self {
+        self.tag = tag;
+        self
+    }
+}
+
+/// One rejected observation of a batch: its index in the batch and what was wrong.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InvalidObservation {
+    /// Index in the batch passed to [`ObservationStore::insert_batch`].
+    pub index: usize,
+    /// What was wrong with it.
+    pub error: Error,
+}
+
+/// What one call of [`ObservationStore::insert_batch`] did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct BatchReport {
+    /// Observations in the batch.
+    pub offered: usize,
+    /// Of those, rejected as invalid (never stored).
+    pub invalid: usize,
+    /// Of the valid ones, now in the store.
+    pub stored: usize,
+    /// Observations stored before this batch and evicted by its subsampling.
+    pub evicted: usize,
+    /// The first [`MAX_REPORTED_ERRORS`] invalid observations.
+    pub errors: Vec<InvalidObservation>,
+}
+
+/// The bounded store of out-of-structure observations (paper, Section 3).
+///
+/// ```
+/// use grovemap::{Observation, ObservationStore};
+/// let mut store = ObservationStore::builder().quota(100).seed(1).build()?;
+/// for period in 0..50 {
+///     let batch: Vec<_> = (0..10)
+///         .map(|i| Observation::new(i as f64, period as f64 * 0.1, period as f64))
+///         .collect();
+///     store.insert_batch(&batch);
+/// }
+/// assert_eq!(store.len(), 100);
+/// assert_eq!(store.offered(), 500);
+/// assert!((store.p() - 0.2).abs() < 0.1); // about C / offered
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct ObservationStore {
+    quota: Quota,
+    policy: Policy,
+    origin: Option<Point2>,
+    time_origin_s: Option<f64>,
+    grid: CellGrid,
+    p: f64,
+    offered: u64,
+    invalid: u64,
+    periods: u64,
+    seed: u64,
+    rng: Xoshiro256PlusPlus,
+    moments: Moments,
+    scratch: Vec<Observation>,
+}
+
+/// Running sums of the local coordinates, for `O(1)` spread (Scott's rule).
+#[derive(Debug, Clone, Copy, Default)]
+struct Moments {
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+}
+
+impl Moments {
+    fn add(&mut self, r: &Record, sign: f64) {
+        let (x, y) = (f64::from(r.x), f64::from(r.y));
+        self.sx += sign * x;
+        self.sy += sign * y;
+        self.sxx += sign * x * x;
+        self.syy += sign * y * y;
+    }
+}
+
+impl ObservationStore {
+    /// A builder with the defaults: unbounded, equal probability with `alpha = 1`, seed 0.
+    pub fn builder() -> StoreBuilder {
+        StoreBuilder::default()
+    }
+
+    fn from_builder(b: StoreBuilder) -> Self {
+        Self {
+            quota: b.quota,
+            policy: b.policy,
+            origin: b.origin,
+            time_origin_s: b.time_origin_s,
+            grid: CellGrid::new(b.cell_m),
+            p: 1.0,
+            offered: 0,
+            invalid: 0,
+            periods: 0,
+            seed: b.seed,
+            rng: Xoshiro256PlusPlus::seed_from_u64(b.seed),
+            moments: Moments::default(),
+            scratch: Vec::new(),
+        }
+    }
+
+    /// Probability that an offered observation is in the store (paper's `p`; 1 until the
+    /// quota is first exceeded; always 1 for [`Policy::NaiveRecursive`] and unbounded stores).
+    pub fn p(&self) -> f64 {
+        self.p
+    }
+
+    /// Number of stored observations (the paper's `N`).
+    pub fn len(&self) -> usize {
+        self.grid.len()
+    }
+
+    /// Whether no observation is stored.
+    pub fn is_empty(&self) -> bool {
+        self.grid.len() == 0
+    }
+
+    /// The quota `C`, or `None` when unbounded.
+    pub fn quota(&self) -> Option<usize> {
+        self.quota.limit()
+    }
+
+    /// The subsampling policy.
+    pub fn policy(&self) -> Policy {
+        self.policy
+    }
+
+    /// The seed the store was built with.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// Valid observations ever offered (including those of merged stores).
+    pub fn offered(&self) -> u64 {
+        self.offered
+    }
+
+    /// Observations ever rejected as invalid.
+    pub fn rejected_invalid(&self) -> u64 {
+        self.invalid
+    }
+
+    /// Sampling periods (non-empty batches) processed.
+    pub fn periods(&self) -> u64 {
+        self.periods
+    }
+
+    /// Cell side of the spatial index, metres.
+    pub fn cell_size(&self) -> f64 {
+        self.grid.cell_m()
+    }
+
+    /// The origin of the local frame, once known (set by the builder or the first observation).
+    pub fn origin(&self) -> Option<Point2> {
+        self.origin
+    }
+
+    /// Heap bytes held by the stored observations and their index: the records (16 bytes each)
+    /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree.
+    /// `O(B)` for `B` live cells.
+    pub fn memory_bytes(&self) -> usize {
+        self.grid.memory_bytes() + self.scratch.capacity() * std::mem::size_of::<Observation>()
+    }
+
+    /// Every stored observation, in a deterministic order (world frame).
+    pub fn iter(&self) -> impl Iterator<Item = Observation> + '_ {
+        self.grid.iter().map(|r| self.to_world(r))
+    }
+
+    /// Calls `f` for each stored observation inside `rect` (closed). Visits only the index
+    /// cells that overlap `rect`.
+    pub fn for_each_in_rect(&self, rect: &Rect, mut f: impl FnMut(Observation)) {
+        let Some(o) = self.origin else { return };
+        let (x0, y0) = (rect.min().x - o.x, rect.min().y - o.y);
+        let (x1, y1) = (rect.max().x - o.x, rect.max().y - o.y);
+        self.for_each_cell_overlapping(x0, x1, y0, y1, |recs| {
+            for r in recs {
+                let (x, y) = (f64::from(r.x), f64::from(r.y));
+                if x >= x0 && x <= x1 && y >= y0 && y <= y1 {
+                    f(self.to_world(r));
+                }
+            }
+        });
+    }
+
+    /// The stored observations within `radius_m` of `center` (closed disc), in a deterministic
+    /// order.
+    pub fn within_radius(&self, center: Point2, radius_m: f64) -> Vec<Observation> {
+        let mut out = Vec::new();
+        let Some(rect) = Rect::around(center, radius_m, radius_m) else {
+            return out;
+        };
+        let r2 = radius_m * radius_m;
+        self.for_each_in_rect(&rect, |o| {
+            if (o.position - center).norm_squared() <= r2 {
+                out.push(o);
+            }
+        });
+        out
+    }
+
+    /// Mean and standard deviation of the stored positions per axis,
+    /// `((mean_x, mean_y), (sd_x, sd_y))` in the world frame. `O(1)` from running sums.
+    /// `None` when fewer than two observations are stored.
+    pub fn spread(&self) -> Option<(Point2, (f64, f64))> {
+        let n = self.len();
+        let o = self.origin?;
+        if n < 2 {
+            return None;
+        }
+        let nf = n as f64;
+        let m = &self.moments;
+        let (mx, my) = (m.sx / nf, m.sy / nf);
+        let vx = ((m.sxx - nf * mx * mx) / (nf - 1.0)).max(0.0);
+        let vy = ((m.syy - nf * my * my) / (nf - 1.0)).max(0.0);
+        Some((Point2::new(mx + o.x, my + o.y), (vx.sqrt(), vy.sqrt())))
+    }
+
+    /// Offers one sampling period's observations (Algorithm 1, steps 4-19, in batch form).
+    ///
+    /// Invalid observations (NaN or infinite values, positions farther than [`MAX_OFFSET_M`]
+    /// from the origin) are rejected, counted and reported; the rest are processed. Nothing
+    /// already stored is lost because of an invalid observation.
+    pub fn insert_batch(&mut self, batch: &[Observation]) -> BatchReport {
+        let mut report = BatchReport {
+            offered: batch.len(),
+            ..BatchReport::default()
+        };
+        let first_bad = batch.iter().position(|o| self.check(o).is_err());
+        match first_bad {
+            None => self.admit(batch, &mut report),
+            Some(first) => {
+                let mut valid = std::mem::take(&mut self.scratch);
+                valid.clear();
+                valid.extend_from_slice(&batch[..first]);
+                for (i, o) in batch.iter().enumerate().skip(first) {
+                    match self.check(o) {
+                        Ok(()) => valid.push(*o),
+                        Err(error) => {
+                            report.invalid += 1;
+                            if report.errors.len() < MAX_REPORTED_ERRORS {
+                                report.errors.push(InvalidObservation { index: i, error });
+                            }
+                        }
+                    }
+                }
+                self.invalid += report.invalid as u64;
+                self.admit(&valid, &mut report);
+                self.scratch = valid;
+            }
+        }
+        report
+    }
+
+    /// Offers a single observation as its own sampling period.
+    ///
+    /// Errors: the observation is invalid (see [`ObservationStore::insert_batch`]); the store is
+    /// then unchanged but for its count of rejected observations.
+    pub fn insert(&mut self, obs: Observation) -> Result<BatchReport> {
+        let mut r = self.insert_batch(std::slice::from_ref(&obs));
+        match r.errors.pop() {
+            Some(e) => Err(e.error),
+            None => Ok(r),
+        }
+    }
+
+    /// Checks one observation, fixing the frame origins on the first valid one.
+    fn check(&mut self, o: &Observation) -> Result<()> {
+        let (x, y, t) = (o.position.x, o.position.y, o.time_s);
+        crate::error::finite("observation x", x)?;
+        crate::error::finite("observation y", y)?;
+        crate::error::finite("observation time", t)?;
+        let origin = *self
+            .origin
+            .get_or_insert_with(|| Point2::new(x.round(), y.round()));
+        self.time_origin_s.get_or_insert(t.floor());
+        for (what, v) in [("observation x", x - origin.x), ("observation y", y - origin.y)] {
+            if v.abs() > MAX_OFFSET_M {
+                return Err(Error::OutOfRange {
+                    what,
+                    value: v,
+                    limit: MAX_OFFSET_M,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn admit(&mut self, valid: &[Observation], report: &mut BatchReport) {
+        let n = valid.len();
+        if n == 0 {
+            return;
+        }
+        self.offered += n as u64;
+        self.periods += 1;
+        let Quota::Bounded(c) = self.quota else {
+            self.insert_all(valid);
+            report.stored = n;
+            return;
+        };
+        let p_test = match self.policy {
+            Policy::EqualProbability { .. } => self.p,
+            Policy::NaiveRecursive => 1.0,
+        };
+        // Step 7-13: acceptance-rejection, as a count.
+        let accepted = if p_test >= 1.0 {
+            n
+        } else {
+            binomial(&mut self.rng, n, p_test)
+        };
+        let total = self.grid.len() + accepted;
+        if total <= c {
+            self.insert_some(valid, accepted);
+            report.stored = accepted;
+            return;
+        }
+        // Step 15: keep a uniformly random C-subset of the N + A; draw how many removed are new.
+        let removed = total - c;
+        let removed_new = hypergeometric(&mut self.rng, total, accepted, removed);
+        let removed_old = removed - removed_new;
+        for _ in 0..removed_old {
+            let r = self.grid.remove_random(&mut self.rng);
+            self.moments.add(&r, -1.0);
+        }
+        self.insert_some(valid, accepted - removed_new);
+        report.stored = accepted - removed_new;
+        report.evicted = removed_old;
+        // Step 16: p <- p (C/N)^alpha.
+        if let Policy::EqualProbability { alpha } = self.policy {
+            self.p *= (c as f64 / total as f64).powf(alpha);
+        }
+    }
+
+    fn insert_all(&mut self, obs: &[Observation]) {
+        for o in obs {
+            let r = self.to_record(o);
+            self.moments.add(&r, 1.0);
+            self.grid.insert(r);
+        }
+    }
+
+    /// Inserts a uniformly random `m`-subset of `obs`.
+    fn insert_some(&mut self, obs: &[Observation], m: usize) {
+        if m == obs.len() {
+            self.insert_all(obs);
+            return;
+        }
+        for i in rand::seq::index::sample(&mut self.rng, obs.len(), m) {
+            let r = self.to_record(&obs[i]);
+            self.moments.add(&r, 1.0);
+            self.grid.insert(r);
+        }
+    }
+
+    /// The local record of a checked observation.
+    fn to_record(&self, o: &Observation) -> Record {
+        let origin = self.origin.unwrap_or(Point2::origin());
+        let t0 = self.time_origin_s.unwrap_or(0.0);
+        Record {
+            x: (o.position.x - origin.x) as f32,
+            y: (o.position.y - origin.y) as f32,
+            t: (o.time_s - t0) as f32,
+            tag: o.tag.0,
+        }
+    }
+
+    fn to_world(&self, r: &Record) -> Observation {
+        let origin = self.origin.unwrap_or(Point2::origin());
+        let t0 = self.time_origin_s.unwrap_or(0.0);
+        Observation {
+            position: Point2::new(f64::from(r.x) + origin.x, f64::from(r.y) + origin.y),
+            time_s: f64::from(r.t) + t0,
+            tag: Tag(r.tag),
+        }
+    }
+
+    /// The index, for the estimators in [`crate::kde`].
+    pub(crate) fn grid(&self) -> &CellGrid {
+        &self.grid
+    }
+
+    /// Calls `f` with the records of every index cell that overlaps the local-frame box
+    /// `[x0, x1] x [y0, y1]`; visits all live cells instead when that is fewer.
+    pub(crate) fn for_each_cell_overlapping(
+        &self,
+        x0: f64,
+        x1: f64,
+        y0: f64,
+        y1: f64,
+        mut f: impl FnMut(&[Record]),
+    ) {
+        let g = &self.grid;
+        let lim = MAX_OFFSET_M * 2.0;
+        let (i0, i1) = (g.cell_index(x0.max(-lim)), g.cell_index(x1.min(lim)));
+        let (j0, j1) = (g.cell_index(y0.max(-lim)), g.cell_index(y1.min(lim)));
+        if i1 < i0 || j1 < j0 {
+            return;
+        }
+        let cells = (i64::from(i1 - i0) + 1) * (i64::from(j1 - j0) + 1);
+        if cells > g.live_cells() as i64 {
+            g.for_each_cell(|(i, j), recs| {
+                if (i0..=i1).contains(&i) && (j0..=j1).contains(&j) {
+                    f(recs);
+                }
+            });
+            return;
+        }
+        for i in i0..=i1 {
+            for j in j0..=j1 {
+                if let Some(recs) = g.cell((i, j)) {
+                    f(recs);
+                }
+            }
+        }
+    }
+
+    /// Local coordinates of a world point (the origin is the world origin until one is set).
+    pub(crate) fn local(&self, p: Point2) -> (f64, f64) {
+        let o = self.origin.unwrap_or(Point2::origin());
+        (p.x - o.x, p.y - o.y)
+    }
+}
+
+/// `Binomial(n, p)` as a count; `p` in `[0, 1]`.
+fn binomial(rng: &mut Xoshiro256PlusPlus, n: usize, p: f64) -> usize {
+    match Binomial::new(n as u64, p.clamp(0.0, 1.0)) {
+        Ok(d) => d.sample(rng) as usize,
+        // Unreachable for p in [0, 1]; fall back to the expectation rather than panic.
+        Err(_) => (n as f64 * p).round() as usize,
+    }
+}
+
+/// Successes among `draws` drawn without replacement from `population` holding `successes`.
+fn hypergeometric(
+    rng: &mut Xoshiro256PlusPlus,
+    population: usize,
+    successes: usize,
+    draws: usize,
+) -> usize {
+    if successes == 0 || draws == 0 {
+        return 0;
+    }
+    if draws == population {
+        return successes;
+    }
+    match Hypergeometric::new(population as u64, successes as u64, draws as u64) {
+        Ok(d) => d.sample(rng) as usize,
+        Err(_) => ((draws * successes) as f64 / population as f64).round() as usize,
+    }
+}
