@@ -115,24 +115,26 @@ impl<'a> Kde<'a> {
         let grid = self.store.grid();
         let cell = grid.cell_m();
         let mut sum = 0.0;
+        // Skips a cell when its Mahalanobis distance from the query exceeds the window radius.
+        let mut visit = |(i, j): (i32, i32), recs: &[Record]| {
+            let lo_x = f64::from(i) * cell;
+            let gx = ((lo_x - qx).max(qx - lo_x - cell)).max(0.0) * ihx;
+            let lo_y = f64::from(j) * cell;
+            let gy = ((lo_y - qy).max(qy - lo_y - cell)).max(0.0) * ihy;
+            if gx * gx + gy * gy <= r2 {
+                sum += kernel_sum(recs, qx, qy, ihx, ihy);
+            }
+        };
         let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
         let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
         let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
         if cells > grid.live_cells() as i64 {
-            grid.for_each_cell(|_, recs| sum += kernel_sum(recs, qx, qy, ihx, ihy));
+            grid.for_each_cell(visit);
         } else {
             for i in i0..=i1 {
-                // Mahalanobis distance along x from the query to the cell column.
-                let lo = f64::from(i) * cell;
-                let gx = ((lo - qx).max(qx - lo - cell)).max(0.0) * ihx;
                 for j in j0..=j1 {
-                    let lo = f64::from(j) * cell;
-                    let gy = ((lo - qy).max(qy - lo - cell)).max(0.0) * ihy;
-                    if gx * gx + gy * gy > r2 {
-                        continue; // the cell lies outside the window ellipse
-                    }
                     if let Some(recs) = grid.cell((i, j)) {
-                        sum += kernel_sum(recs, qx, qy, ihx, ihy);
+                        visit((i, j), recs);
                     }
                 }
             }

@@ -29,7 +29,7 @@ impl ObservationStore {
     /// `p <- p (C / N)^alpha` with `self`'s `alpha`. Offered and rejected counts add up.
     /// `other`'s observations are re-expressed in `self`'s local frame.
     ///
-    /// Cost: `O((removed + taken) log B)`.
+    /// Cost: `O(N_other + (removed + taken) log B)`.
     ///
     /// Errors, with `self` unchanged: either store uses [`Policy::NaiveRecursive`] (its
     /// observations have no common inclusion probability), or an observation of `other` lies
@@ -57,21 +57,12 @@ impl ObservationStore {
                 });
             }
         };
-        let p = self.p.min(other.p);
-        // Choose what to take from `other` and check it fits our frame before touching `self`.
-        let keep_other = if other.p > p {
-            binomial(&mut self.rng, other.len(), p / other.p)
-        } else {
-            other.len()
-        };
         if self.origin.is_none() {
             self.origin = other.origin;
             self.time_origin_s = other.time_origin_s;
         }
-        let ranks = rand::seq::index::sample(&mut self.rng, other.len(), keep_other);
-        let mut taken = Vec::with_capacity(keep_other);
-        for rank in ranks {
-            let o = other.to_world(&other.grid.get(rank));
+        // Check that all of `other` fits our frame before touching anything (the RNG included).
+        for o in other.iter() {
             let (x, y) = self.local(o.position);
             for (what, v) in [("merged observation x", x), ("merged observation y", y)] {
                 if v.abs() > super::MAX_OFFSET_M {
@@ -82,8 +73,18 @@ impl ObservationStore {
                     });
                 }
             }
-            taken.push(o);
         }
+        let p = self.p.min(other.p);
+        let keep_other = if other.p > p {
+            binomial(&mut self.rng, other.len(), p / other.p)
+        } else {
+            other.len()
+        };
+        let ranks = rand::seq::index::sample(&mut self.rng, other.len(), keep_other);
+        let taken: Vec<_> = ranks
+            .into_iter()
+            .map(|rank| other.to_world(&other.grid.get(rank)))
+            .collect();
         // Thin self to the common p.
         let mut thinned_self = 0;
         if self.p > p {

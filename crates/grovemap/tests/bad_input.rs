@@ -1,0 +1,155 @@
+//! Bad input gets a typed error naming the value, and never loses what is already stored.
+
+use grovemap::{
+    Accuracy, Bandwidth, Error, Kde, Observation, ObservationStore, Point2, Policy, store,
+};
+
+#[test]
+fn invalid_observations_are_reported_and_the_rest_stored() {
+    let mut s = ObservationStore::builder()
+        .quota(10)
+        .seed(1)
+        .build()
+        .unwrap();
+    s.insert(Observation::new(1.0, 1.0, 0.0)).unwrap();
+    let batch = [
+        Observation::new(2.0, 2.0, 1.0),
+        Observation::new(f64::NAN, 2.0, 1.0),
+        Observation::new(3.0, f64::INFINITY, 1.0),
+        Observation::new(3.0, 3.0, f64::NEG_INFINITY),
+        Observation::new(2.0e6, 3.0, 1.0),
+        Observation::new(4.0, 4.0, 1.0),
+    ];
+    let r = s.insert_batch(&batch);
+    assert_eq!((r.offered, r.invalid, r.stored), (6, 4, 2));
+    assert_eq!(s.len(), 3);
+    assert_eq!(s.rejected_invalid(), 4);
+    assert_eq!(s.offered(), 3);
+    let idx: Vec<usize> = r.errors.iter().map(|e| e.index).collect();
+    assert_eq!(idx, vec![1, 2, 3, 4]);
+    assert!(matches!(
+        r.errors[0].error,
+        Error::NonFinite { what: "observation x", value } if value.is_nan()
+    ));
+    assert!(matches!(
+        r.errors[3].error,
+        Error::OutOfRange {
+            what: "observation x",
+            ..
+        }
+    ));
+    let msg = r.errors[1].error.to_string();
+    assert!(
+        msg.contains("observation y") && msg.contains("inf"),
+        "{msg}"
+    );
+    // A single bad insert is an error and changes nothing stored.
+    let before: Vec<_> = s.iter().collect();
+    assert!(s.insert(Observation::new(f64::NAN, 0.0, 0.0)).is_err());
+    assert_eq!(s.iter().collect::<Vec<_>>(), before);
+}
+
+#[test]
+fn the_first_invalid_observation_does_not_fix_the_frame() {
+    let mut s = ObservationStore::builder().build().unwrap();
+    let r = s.insert_batch(&[
+        Observation::new(f64::NAN, 0.0, 0.0),
+        Observation::new(500.3, -20.7, 10.5),
+    ]);
+    assert_eq!(r.invalid, 1);
+    assert_eq!(s.origin(), Some(Point2::new(500.0, -21.0)));
+}
+
+#[test]
+fn construction_rejects_invalid_parameters() {
+    let b = ObservationStore::builder;
+    assert!(matches!(
+        b().quota(0).build(),
+        Err(Error::InvalidParameter { name: "quota", .. })
+    ));
+    for alpha in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(
+            matches!(
+                b().alpha(alpha).build(),
+                Err(Error::InvalidParameter { name: "alpha", .. })
+            ),
+            "alpha {alpha}"
+        );
+    }
+    assert!(b().alpha(2.5).build().is_ok(), "alpha > 1 is allowed");
+    for cell in [0.0, -2.0, f64::NAN, 1e-4] {
+        assert!(b().cell_size(cell).build().is_err(), "cell {cell}");
+    }
+    assert!(b().origin(Point2::new(f64::NAN, 0.0)).build().is_err());
+    for h in [0.0, -0.1, f64::NAN, f64::INFINITY] {
+        assert!(Bandwidth::new(h, 0.3).is_err());
+        assert!(Bandwidth::new(0.3, h).is_err());
+    }
+    assert!(Accuracy::relative_to_peak(f64::NAN).is_err());
+}
+
+#[test]
+fn queries_reject_non_finite_points() {
+    let mut s = ObservationStore::builder().build().unwrap();
+    s.insert(Observation::new(0.0, 0.0, 0.0)).unwrap();
+    let kde = Kde::new(&s, Bandwidth::isotropic(0.3).unwrap());
+    assert!(matches!(
+        kde.density(Point2::new(f64::NAN, 0.0)),
+        Err(Error::NonFinite {
+            what: "query x",
+            ..
+        })
+    ));
+    assert!(
+        kde.density_many(&[Point2::new(0.0, 0.0), Point2::new(0.0, f64::INFINITY)])
+            .is_err()
+    );
+}
+
+#[test]
+fn merging_a_naive_store_is_refused_and_changes_nothing() {
+    let mut a = ObservationStore::builder().quota(5).build().unwrap();
+    let mut b = ObservationStore::builder()
+        .quota(5)
+        .policy(Policy::NaiveRecursive)
+        .build()
+        .unwrap();
+    for i in 0..10 {
+        a.insert(Observation::new(i as f64, 0.0, 0.0)).unwrap();
+        b.insert(Observation::new(0.0, i as f64, 0.0)).unwrap();
+    }
+    let before: Vec<_> = a.iter().collect();
+    assert!(matches!(
+        a.merge_from(&b),
+        Err(Error::IncompatibleStores { .. })
+    ));
+    assert_eq!(a.iter().collect::<Vec<_>>(), before);
+    // And a store far outside this one's frame is refused before anything changes.
+    let mut far = ObservationStore::builder().build().unwrap();
+    far.insert(Observation::new(store::MAX_OFFSET_M * 3.0, 0.0, 0.0))
+        .unwrap();
+    let p = a.p();
+    assert!(matches!(a.merge_from(&far), Err(Error::OutOfRange { .. })));
+    assert_eq!(a.iter().collect::<Vec<_>>(), before);
+    assert_eq!(a.p(), p);
+}
+
+#[test]
+fn same_seed_same_store() {
+    let run = |seed| {
+        let mut s = ObservationStore::builder()
+            .quota(50)
+            .seed(seed)
+            .build()
+            .unwrap();
+        for k in 0..100 {
+            let batch: Vec<_> = (0..13)
+                .map(|i| Observation::new(i as f64 * 0.3, k as f64 * 0.2, k as f64))
+                .collect();
+            s.insert_batch(&batch);
+        }
+        (s.iter().collect::<Vec<_>>(), s.p())
+    };
+    assert_eq!(run(7), run(7));
+    assert_ne!(run(7), run(8));
+}

@@ -1,0 +1,231 @@
+//! Statistical tests of Algorithm 1 (paper, Section 3): equal inclusion probability for
+//! `alpha = 1`, the failure of naive recursive subsampling, forgetting for `alpha < 1`, and
+//! merging.
+//!
+//! Every test uses fixed seeds, so it passes or fails deterministically. The significance
+//! level `LEVEL` is the probability that a test of a correct implementation would fail for a
+//! seed drawn at random.
+//!
+//! Set-up: `RUNS` independent stores, each offered `PERIODS` periods of `N_T` observations;
+//! the observations of period `a` are tagged with their arrival bin `a * BINS / PERIODS`.
+//! Under the null hypothesis "inclusion does not depend on arrival", the stored observations
+//! of all runs fall into the `BINS` equal-sized bins with equal probability. The Pearson
+//! statistic is compared with the chi-square quantile with `BINS - 1` degrees of freedom.
+//! Within one run the stored set is a sample without replacement (fixed total `C`), whose bin
+//! counts vary less than multinomial ones, so the multinomial chi-square is conservative
+//! (it can only under-reject) — which is why test (b) shows that the same test does reject
+//! the biased scheme.
+
+use grovemap::{Observation, ObservationStore, Policy, Tag};
+use statrs::distribution::{ChiSquared, ContinuousCDF};
+
+const RUNS: u64 = 400;
+const PERIODS: usize = 200;
+const N_T: usize = 20;
+const C: usize = 200;
+const BINS: usize = 10;
+const LEVEL: f64 = 1e-3;
+
+/// Streams `PERIODS` tagged periods into `store`; returns `p` after each period.
+fn stream(store: &mut ObservationStore, run: u64) -> Vec<f64> {
+    let mut ps = Vec::with_capacity(PERIODS);
+    for a in 0..PERIODS {
+        let tag = Tag((a * BINS / PERIODS) as u16);
+        let batch: Vec<Observation> = (0..N_T)
+            .map(|i| {
+                // Positions are irrelevant to the subsampler; spread them to exercise the index.
+                let k = (run as usize * 7919 + a * N_T + i) as f64;
+                Observation::new(
+                    (k * 0.618).fract() * 60.0,
+                    (k * 0.414).fract() * 50.0,
+                    a as f64,
+                )
+                .with_tag(tag)
+            })
+            .collect();
+        let report = store.insert_batch(&batch);
+        assert_eq!(report.invalid, 0);
+        ps.push(store.p());
+    }
+    ps
+}
+
+fn bin_counts(store: &ObservationStore, counts: &mut [f64]) {
+    for o in store.iter() {
+        counts[usize::from(o.tag.0)] += 1.0;
+    }
+}
+
+fn chi_square(observed: &[f64], expected: &[f64]) -> f64 {
+    observed
+        .iter()
+        .zip(expected)
+        .map(|(o, e)| (o - e) * (o - e) / e)
+        .sum()
+}
+
+fn critical(dof: usize) -> f64 {
+    ChiSquared::new(dof as f64)
+        .map(|d| d.inverse_cdf(1.0 - LEVEL))
+        .unwrap_or(f64::NAN)
+}
+
+fn store(policy: Policy, seed: u64) -> ObservationStore {
+    ObservationStore::builder()
+        .quota(C)
+        .policy(policy)
+        .seed(seed)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn a_equal_probability_is_independent_of_arrival_and_matches_p() {
+    let mut counts = vec![0.0; BINS];
+    let mut inv_p = Vec::new();
+    for run in 0..RUNS {
+        let mut s = store(Policy::EqualProbability { alpha: 1.0 }, run);
+        stream(&mut s, run);
+        assert_eq!(s.len(), C);
+        bin_counts(&s, &mut counts);
+        inv_p.push(1.0 / s.p());
+    }
+    let total: f64 = counts.iter().sum();
+    let expected = vec![total / BINS as f64; BINS];
+    let stat = chi_square(&counts, &expected);
+    eprintln!(
+        "(a) chi-square {stat:.2}, critical {:.2}, counts {counts:?}",
+        critical(BINS - 1)
+    );
+    assert!(
+        stat < critical(BINS - 1),
+        "chi-square {stat:.2} >= {:.2}; counts {counts:?}",
+        critical(BINS - 1)
+    );
+    // The mean inclusion frequency is C / offered; 1/p is a martingale,
+    // E[1/p_{s+1} | p_s] = E[(C + A_s) / (C p_s)] = 1/p_s + n_t / C, so E[1/p_T] = offered / C
+    // exactly. Check the sample mean of 1/p within 4 standard errors (two-sided 6e-5).
+    let offered = (PERIODS * N_T) as f64;
+    let mean_inclusion = total / (RUNS as f64 * offered);
+    assert!((mean_inclusion - C as f64 / offered).abs() < 1e-12);
+    let m = inv_p.iter().sum::<f64>() / inv_p.len() as f64;
+    let var = inv_p.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (inv_p.len() - 1) as f64;
+    let se = (var / inv_p.len() as f64).sqrt();
+    let target = offered / C as f64;
+    eprintln!("(a) mean 1/p {m:.4} (se {se:.4}), offered/C {target}");
+    assert!(
+        (m - target).abs() < 4.0 * se.max(1e-12),
+        "mean 1/p {m} vs offered/C {target} (se {se})"
+    );
+}
+
+#[test]
+fn b_naive_recursive_subsampling_fails_the_same_test() {
+    let mut counts = vec![0.0; BINS];
+    for run in 0..RUNS {
+        let mut s = store(Policy::NaiveRecursive, run);
+        stream(&mut s, run);
+        bin_counts(&s, &mut counts);
+    }
+    let total: f64 = counts.iter().sum();
+    let expected = vec![total / BINS as f64; BINS];
+    let stat = chi_square(&counts, &expected);
+    eprintln!("(b) chi-square {stat:.2}, counts {counts:?}");
+    assert!(
+        stat > critical(BINS - 1),
+        "naive scheme passed: chi-square {stat:.2}; counts {counts:?}"
+    );
+    // And the bias is the one the paper describes: recent observations dominate.
+    assert!(counts[BINS - 1] > 10.0 * counts[0], "counts {counts:?}");
+}
+
+#[test]
+fn c_forgetting_factor_favours_recent_observations_as_documented() {
+    let alpha = 0.5;
+    let mut counts = vec![0.0; BINS];
+    let mut predicted = vec![0.0; BINS];
+    for run in 0..RUNS {
+        let mut s = store(Policy::EqualProbability { alpha }, run);
+        let ps = stream(&mut s, run);
+        bin_counts(&s, &mut counts);
+        // rho_s from p_{s+1} = p_s rho_s^alpha; P(stored | a) = prod_{s<a} rho^alpha prod_{s>=a} rho.
+        let mut prev = 1.0;
+        let rho: Vec<f64> = ps
+            .iter()
+            .map(|&p| {
+                let r = (p / prev).powf(1.0 / alpha);
+                prev = p;
+                r
+            })
+            .collect();
+        let mut suffix = vec![1.0; PERIODS + 1];
+        for s in (0..PERIODS).rev() {
+            suffix[s] = suffix[s + 1] * rho[s];
+        }
+        let mut p_arrival = 1.0;
+        for a in 0..PERIODS {
+            predicted[a * BINS / PERIODS] += N_T as f64 * p_arrival * suffix[a];
+            p_arrival *= rho[a].powf(alpha);
+        }
+    }
+    // Monotone rise with arrival time.
+    for b in 1..BINS {
+        assert!(
+            counts[b] > counts[b - 1],
+            "not increasing at bin {b}: {counts:?}"
+        );
+    }
+    // The documented survival formula predicts the counts (scaled to the same total).
+    let total: f64 = counts.iter().sum();
+    let scale = total / predicted.iter().sum::<f64>();
+    let expected: Vec<f64> = predicted.iter().map(|e| e * scale).collect();
+    let stat = chi_square(&counts, &expected);
+    eprintln!("(c) chi-square {stat:.2}, scale {scale:.4}, counts {counts:?}");
+    assert!(
+        stat < critical(BINS - 1),
+        "chi-square {stat:.2}; counts {counts:?}; expected {expected:?}"
+    );
+    // The formula's total is itself right to within a few percent (it ignores O(1/C) terms).
+    assert!((scale - 1.0).abs() < 0.02, "scale {scale}");
+}
+
+#[test]
+fn d_merging_keeps_equal_probability() {
+    // Store A is offered the full stream (bins 0..10), store B a half-length stream whose
+    // observations are tagged 10..15: both streams have 400 observations per bin.
+    let mut counts = vec![0.0; BINS + BINS / 2];
+    for run in 0..RUNS {
+        let mut a = store(Policy::EqualProbability { alpha: 1.0 }, 2 * run);
+        stream(&mut a, run);
+        let mut b = store(Policy::EqualProbability { alpha: 1.0 }, 2 * run + 1);
+        for period in 0..PERIODS / 2 {
+            let tag = Tag((BINS + period * BINS / PERIODS) as u16);
+            let batch: Vec<Observation> = (0..N_T)
+                .map(|i| Observation::new(i as f64, period as f64 * 0.1, 1e3).with_tag(tag))
+                .collect();
+            b.insert_batch(&batch);
+        }
+        // Merge in both directions on alternate runs: the rule must not care which is `self`.
+        let merged = if run % 2 == 0 {
+            a.merge_from(&b).unwrap();
+            a
+        } else {
+            b.merge_from(&a).unwrap();
+            b
+        };
+        assert_eq!(merged.len(), C);
+        assert_eq!(merged.offered(), (PERIODS * N_T + PERIODS / 2 * N_T) as u64);
+        for o in merged.iter() {
+            counts[usize::from(o.tag.0)] += 1.0;
+        }
+    }
+    let total: f64 = counts.iter().sum();
+    let expected = vec![total / counts.len() as f64; counts.len()];
+    let stat = chi_square(&counts, &expected);
+    eprintln!("(d) chi-square {stat:.2}, counts {counts:?}");
+    assert!(
+        stat < critical(counts.len() - 1),
+        "chi-square {stat:.2} >= {:.2}; counts {counts:?}",
+        critical(counts.len() - 1)
+    );
+}
