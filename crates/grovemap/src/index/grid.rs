@@ -22,34 +22,44 @@ pub(crate) struct Record {
 /// Integer cell coordinates `(floor(x / cell), floor(y / cell))`.
 pub(crate) type CellKey = (i32, i32);
 
-/// FxHash-style multiplicative hasher for cell keys: deterministic, a few cycles per key.
-/// Hash-map order never reaches an output (iteration goes over the bucket vector).
+/// Hasher for cell keys: the two `i32` are packed into one `u64` and finished with
+/// MurmurHash3's 64-bit finaliser, so neighbouring cells spread over the whole table (hashbrown
+/// takes bucket bits from the low end and tag bits from the top). Deterministic; hash-map order
+/// never reaches an output (iteration goes over the bucket vector).
 #[derive(Default, Clone, Copy)]
 pub(crate) struct CellHasher(u64);
 
-const FX_K: u64 = 0x517c_c1b7_2722_0a95;
-
 impl Hasher for CellHasher {
     fn finish(&self) -> u64 {
-        self.0 ^ (self.0 >> 29)
+        let mut h = self.0;
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+        h ^= h >> 33;
+        h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+        h ^ (h >> 33)
     }
     fn write(&mut self, bytes: &[u8]) {
         for &b in bytes {
-            self.write_u64(u64::from(b));
+            self.0 = (self.0 << 8) ^ u64::from(b);
         }
     }
     fn write_i32(&mut self, v: i32) {
-        self.write_u64(u64::from(v as u32));
-    }
-    fn write_u64(&mut self, v: u64) {
-        self.0 = (self.0.rotate_left(5) ^ v).wrapping_mul(FX_K);
+        self.0 = (self.0 << 32) ^ u64::from(v as u32);
     }
 }
 
+/// One cell's observations.
 #[derive(Debug, Clone)]
 struct Bucket {
     key: CellKey,
     recs: Vec<Record>,
+}
+
+/// A read-only view of one cell's observations.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CellView<'a> {
+    /// The records, in no particular order.
+    pub(crate) recs: &'a [Record],
 }
 
 /// The grid: a bucket of records per non-empty square cell, found through a hash map.
@@ -102,10 +112,11 @@ impl CellGrid {
 
     /// The records in cell `(i, j)`, if it holds any.
     #[inline]
-    pub(crate) fn cell(&self, key: CellKey) -> Option<&[Record]> {
-        self.map
-            .get(&key)
-            .map(|&b| self.buckets[b as usize].recs.as_slice())
+    pub(crate) fn cell(&self, key: CellKey) -> Option<CellView<'_>> {
+        self.map.get(&key).map(|&b| {
+            let b = &self.buckets[b as usize];
+            CellView { recs: &b.recs }
+        })
     }
 
     /// Number of live (non-empty) cells.
@@ -114,17 +125,17 @@ impl CellGrid {
     }
 
     /// Calls `f` with the records of every live cell, in bucket-id order (deterministic).
-    pub(crate) fn for_each_cell(&self, mut f: impl FnMut(CellKey, &[Record])) {
+    pub(crate) fn for_each_cell(&self, mut f: impl FnMut(CellKey, CellView<'_>)) {
         for b in &self.buckets {
             if !b.recs.is_empty() {
-                f(b.key, &b.recs);
+                f(b.key, CellView { recs: &b.recs });
             }
         }
     }
 
     /// Every record, in bucket-id order (deterministic for a given history).
-    pub(crate) fn iter(&self) -> impl Iterator<Item = &Record> + '_ {
-        self.buckets.iter().flat_map(|b| b.recs.iter())
+    pub(crate) fn iter(&self) -> impl Iterator<Item = Record> + '_ {
+        self.buckets.iter().flat_map(|b| b.recs.iter().copied())
     }
 
     /// The record of global rank `rank < len` (bucket-id order). `O(log B)`.
@@ -162,9 +173,9 @@ impl CellGrid {
         };
         let recs = &mut self.buckets[b].recs;
         if recs.len() == recs.capacity() {
-            // Grow by a quarter rather than doubling: less slack per record (bounded memory
-            // is the point), still amortised O(1).
-            recs.reserve_exact((recs.len() / 4).max(4));
+            // Grow by an eighth rather than doubling: little slack per record (bounded memory
+            // is the point); each element is copied O(8) times, still amortised O(1).
+            recs.reserve_exact((recs.len() / 8).max(2));
         }
         recs.push(rec);
         self.sizes.add(b, 1);
@@ -182,8 +193,10 @@ impl CellGrid {
         let now_empty = recs.is_empty();
         if now_empty {
             *recs = Vec::new();
-        } else if recs.capacity() > 16 && recs.len() < recs.capacity() / 4 {
-            recs.shrink_to(recs.len() * 2);
+        } else if recs.len() < recs.capacity() * 3 / 4 {
+            // Keep the spare capacity within a third of the length: a bucket that has shrunk
+            // does not hold on to the memory of its busiest moment.
+            recs.shrink_to(recs.len() + recs.len() / 8 + 1);
         }
         self.sizes.add(b, -1);
         self.len -= 1;
@@ -227,7 +240,7 @@ mod tests {
     }
 
     #[test]
-    fn record_is_sixteen_bytes() {
+    fn a_stored_observation_is_sixteen_bytes() {
         assert_eq!(std::mem::size_of::<Record>(), 16);
     }
 
@@ -245,7 +258,7 @@ mod tests {
         assert_eq!(g.len(), 0);
         assert_eq!(g.live_cells(), 0);
         g.insert(rec(5.0, 5.0));
-        assert_eq!(g.cell((5, 5)).map(<[Record]>::len), Some(1));
+        assert_eq!(g.cell((5, 5)).map(|c| c.recs.len()), Some(1));
         assert_eq!(g.get(0), rec(5.0, 5.0));
     }
 }

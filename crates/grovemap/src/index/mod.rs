@@ -23,4 +23,4 @@
 mod fenwick;
 mod grid;
 
-pub(crate) use grid::{CellGrid, Record};
+pub(crate) use grid::{CellGrid, CellView, Record};

@@ -122,19 +122,19 @@ impl<'a> Kde<'a> {
             let lo_y = f64::from(j) * cell;
             let gy = ((lo_y - qy).max(qy - lo_y - cell)).max(0.0) * ihy;
             if gx * gx + gy * gy <= r2 {
-                sum += kernel_sum(recs, qx, qy, ihx, ihy);
+                sum += kernel_sum(recs, qx, qy, ihx, ihy, r2);
             }
         };
         let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
         let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
         let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
         if cells > grid.live_cells() as i64 {
-            grid.for_each_cell(visit);
+            grid.for_each_cell(|key, cell| visit(key, cell.recs));
         } else {
             for i in i0..=i1 {
                 for j in j0..=j1 {
-                    if let Some(recs) = grid.cell((i, j)) {
-                        visit((i, j), recs);
+                    if let Some(cell) = grid.cell((i, j)) {
+                        visit((i, j), cell.recs);
                     }
                 }
             }
@@ -182,8 +182,8 @@ impl<'a> Kde<'a> {
         let (rx, ry) = self.window_half_widths();
         let mut sum = 0.0;
         self.store
-            .for_each_cell_overlapping(x0 - rx, x1 + rx, y0 - ry, y1 + ry, |recs| {
-                for rec in recs {
+            .for_each_cell_overlapping(x0 - rx, x1 + rx, y0 - ry, y1 + ry, |cell| {
+                for rec in cell.recs {
                     let (x, y) = (f64::from(rec.x), f64::from(rec.y));
                     let px = normal_interval((x0 - x) / hx, (x1 - x) / hx);
                     if px > 0.0 {
@@ -215,24 +215,39 @@ impl<'a> Kde<'a> {
     }
 }
 
-/// `sum_i exp(-((x_i - qx)^2 / hx^2 + (y_i - qy)^2 / hy^2) / 2)` over one cell's records, with
-/// four independent accumulators so the loop vectorises.
+/// `sum_i exp(-((x_i - qx)^2 / hx^2 + (y_i - qy)^2 / hy^2) / 2)` over the records of one cell
+/// that lie inside the window ellipse (`d^2 <= r2`; the others contribute at most
+/// `exp(-r2/2)` each, which the accuracy bound already allows for).
+///
+/// Two passes per block of records: a branch-free pass computes every `z = d^2 / 2` and
+/// compacts those inside the window into a small buffer, then a straight loop over the buffer
+/// evaluates `exp(-z)` with four accumulators, which vectorises. About half of a cell's records
+/// fall outside the ellipse, so this halves the exponentials.
 #[inline]
-fn kernel_sum(recs: &[Record], qx: f64, qy: f64, ihx: f64, ihy: f64) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let mut chunks = recs.chunks_exact(4);
-    for ch in &mut chunks {
-        for l in 0..4 {
-            let dx = (f64::from(ch[l].x) - qx) * ihx;
-            let dy = (f64::from(ch[l].y) - qy) * ihy;
-            acc[l] += exp_neg(0.5 * (dx * dx + dy * dy));
+fn kernel_sum(recs: &[Record], qx: f64, qy: f64, ihx: f64, ihy: f64, r2: f64) -> f64 {
+    const BLOCK: usize = 64;
+    let zmax = 0.5 * r2;
+    let mut buf = [0.0f64; BLOCK];
+    let mut total = 0.0;
+    for block in recs.chunks(BLOCK) {
+        let mut k = 0;
+        for rec in block {
+            let dx = (f64::from(rec.x) - qx) * ihx;
+            let dy = (f64::from(rec.y) - qy) * ihy;
+            let z = 0.5 * (dx * dx + dy * dy);
+            buf[k] = z;
+            k += usize::from(z <= zmax);
         }
+        let zs = &buf[..k];
+        let mut acc = [0.0f64; 4];
+        let mut chunks = zs.chunks_exact(4);
+        for ch in &mut chunks {
+            for l in 0..4 {
+                acc[l] += exp_neg(ch[l]);
+            }
+        }
+        let tail: f64 = chunks.remainder().iter().map(|&z| exp_neg(z)).sum();
+        total += (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
     }
-    let mut tail = 0.0;
-    for rec in chunks.remainder() {
-        let dx = (f64::from(rec.x) - qx) * ihx;
-        let dy = (f64::from(rec.y) - qy) * ihy;
-        tail += exp_neg(0.5 * (dx * dx + dy * dy));
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    total
 }

@@ -114,7 +114,7 @@ const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 /// library call on targets without FMA); it replaces `f64::exp` in the hot
 /// path because the `query` bench measures it faster there.
 #[inline(always)]
-pub(crate) fn exp_neg(z: f64) -> f64 {
+pub fn exp_neg(z: f64) -> f64 {
     let x = -z.min(708.0);
     let t = x * LOG2E + ROUND_MAGIC;
     let k = t - ROUND_MAGIC;

@@ -7,4 +7,4 @@ mod kernel;
 
 pub use bandwidth::BandwidthRule;
 pub use density::Kde;
-pub use kernel::{Accuracy, Bandwidth};
+pub use kernel::{Accuracy, Bandwidth, exp_neg};

@@ -42,7 +42,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Binomial, Distribution as _, Hypergeometric};
 
 use crate::error::{Error, Result};
-use crate::index::{CellGrid, Record};
+use crate::index::{CellGrid, CellView, Record};
 use crate::math::{Point2, Rect};
 
 /// Positions farther than this from the store's origin, metres, are rejected: beyond it `f32`
@@ -249,7 +249,7 @@ impl ObservationStore {
 
     /// Every stored observation, in a deterministic order (world frame).
     pub fn iter(&self) -> impl Iterator<Item = Observation> + '_ {
-        self.grid.iter().map(|r| self.to_world(r))
+        self.grid.iter().map(|r| self.to_world(&r))
     }
 
     /// Calls `f` for each stored observation inside `rect` (closed). Visits only the index
@@ -258,8 +258,8 @@ impl ObservationStore {
         let Some(o) = self.origin else { return };
         let (x0, y0) = (rect.min().x - o.x, rect.min().y - o.y);
         let (x1, y1) = (rect.max().x - o.x, rect.max().y - o.y);
-        self.for_each_cell_overlapping(x0, x1, y0, y1, |recs| {
-            for r in recs {
+        self.for_each_cell_overlapping(x0, x1, y0, y1, |cell| {
+            for r in cell.recs {
                 let (x, y) = (f64::from(r.x), f64::from(r.y));
                 if x >= x0 && x <= x1 && y >= y0 && y <= y1 {
                     f(self.to_world(r));
@@ -475,7 +475,7 @@ impl ObservationStore {
         x1: f64,
         y0: f64,
         y1: f64,
-        mut f: impl FnMut(&[Record]),
+        mut f: impl FnMut(CellView<'_>),
     ) {
         let g = &self.grid;
         let lim = MAX_OFFSET_M * 2.0;
@@ -486,17 +486,17 @@ impl ObservationStore {
         }
         let cells = (i64::from(i1 - i0) + 1) * (i64::from(j1 - j0) + 1);
         if cells > g.live_cells() as i64 {
-            g.for_each_cell(|(i, j), recs| {
+            g.for_each_cell(|(i, j), cell| {
                 if (i0..=i1).contains(&i) && (j0..=j1).contains(&j) {
-                    f(recs);
+                    f(cell);
                 }
             });
             return;
         }
         for i in i0..=i1 {
             for j in j0..=j1 {
-                if let Some(recs) = g.cell((i, j)) {
-                    f(recs);
+                if let Some(cell) = g.cell((i, j)) {
+                    f(cell);
                 }
             }
         }
