@@ -1,0 +1,122 @@
+//! Command-line arguments.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Bounded-memory probabilistic maps of out-of-structure objects (weeds, workers, machines) in
+/// orchards: a kernel density estimate over a recursively subsampled point store.
+#[derive(Debug, Parser)]
+#[command(name = "grovemap", version, about, long_about = None)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Stream a synthetic orchard's out-of-structure hits (weed patches and a worker's path)
+    /// through a bounded store; write the stored points (CSV) and a density heat map (PNG).
+    ///
+    /// Example: grovemap demo --out out/demo
+    Demo(DemoArgs),
+    /// Build a map from a CSV of points (x,y[,t[,tag]]) and print densities at query points
+    /// and object probabilities in rectangles.
+    ///
+    /// Example: grovemap query --points hits.csv --at 12,3 --rect 10,2,14,4
+    Query(QueryArgs),
+    /// Stream many observations through a bounded store and sample resident memory, to show it
+    /// stays flat once the quota is reached.
+    ///
+    /// Example: grovemap soak --observations 100000000 --quota 100000
+    Soak(SoakArgs),
+}
+
+/// Settings of the bounded store shared by the subcommands.
+#[derive(Debug, Args, Clone)]
+pub struct StoreArgs {
+    /// Storage quota C (observations kept); "inf" keeps everything.
+    #[arg(long, default_value = "10000")]
+    pub quota: String,
+    /// Forgetting exponent alpha > 0 of the update p <- p (C/N)^alpha (1 = every observation
+    /// equally likely to be kept; < 1 favours recent observations).
+    #[arg(long, default_value_t = 1.0)]
+    pub alpha: f64,
+    /// Seed of the store's random generator.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}
+
+/// `grovemap demo`.
+#[derive(Debug, Args)]
+pub struct DemoArgs {
+    /// Observations offered in all.
+    #[arg(long, default_value_t = 3_000_000)]
+    pub observations: u64,
+    /// Out-of-structure hits per sampling period (one laser scan's worth).
+    #[arg(long, default_value_t = 100)]
+    pub per_period: usize,
+    /// Store settings.
+    #[command(flatten)]
+    pub store: StoreArgs,
+    /// Kernel bandwidth: "scott", "silverman" or "HX,HY" in metres.
+    #[arg(long, default_value = "0.3,0.3")]
+    pub bandwidth: String,
+    /// Heat map resolution, metres per pixel.
+    #[arg(long, default_value_t = 0.1)]
+    pub resolution: f64,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out/demo")]
+    pub out: PathBuf,
+}
+
+/// `grovemap query`.
+#[derive(Debug, Args)]
+pub struct QueryArgs {
+    /// CSV of observations: x,y[,t[,tag]] per line (metres, seconds); a header line is allowed.
+    #[arg(long)]
+    pub points: PathBuf,
+    /// Store settings (the points are offered one line per period unless --period is set).
+    #[command(flatten)]
+    pub store: StoreArgs,
+    /// Observations per sampling period when feeding the store.
+    #[arg(long, default_value_t = 1)]
+    pub period: usize,
+    /// Kernel bandwidth: "scott", "silverman" or "HX,HY" in metres.
+    #[arg(long, default_value = "scott")]
+    pub bandwidth: String,
+    /// Truncation accuracy relative to the kernel's peak value.
+    #[arg(long, default_value_t = 1e-9)]
+    pub accuracy: f64,
+    /// A query point "X,Y" (repeatable).
+    #[arg(long = "at", value_name = "X,Y")]
+    pub at: Vec<String>,
+    /// A CSV of query points (x,y per line).
+    #[arg(long)]
+    pub queries: Option<PathBuf>,
+    /// A rectangle "X0,Y0,X1,Y1" whose object probability to print (repeatable).
+    #[arg(long = "rect", value_name = "X0,Y0,X1,Y1")]
+    pub rect: Vec<String>,
+}
+
+/// `grovemap soak`.
+#[derive(Debug, Args)]
+pub struct SoakArgs {
+    /// Observations to stream.
+    #[arg(long, default_value_t = 100_000_000)]
+    pub observations: u64,
+    /// Storage quota C.
+    #[arg(long, default_value_t = 100_000)]
+    pub quota: usize,
+    /// One density query per this many observations.
+    #[arg(long, default_value_t = 1000)]
+    pub query_every: u64,
+    /// Observations per period.
+    #[arg(long, default_value_t = 1000)]
+    pub per_period: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+}

@@ -1,0 +1,33 @@
+//! One module per subcommand; each turns its arguments into library calls and files.
+
+mod demo;
+mod query;
+mod soak;
+
+use std::process::ExitCode;
+
+use crate::cli::{Cli, Command};
+
+/// Runs the parsed command line.
+pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    match cli.command {
+        Command::Demo(a) => demo::run(&a),
+        Command::Query(a) => query::run(&a),
+        Command::Soak(a) => soak::run(&a),
+    }?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Formats a byte count for people.
+pub fn human_bytes(b: usize) -> String {
+    let b = b as f64;
+    if b >= 1024.0 * 1024.0 * 1024.0 {
+        format!("{:.2} GiB", b / (1024.0 * 1024.0 * 1024.0))
+    } else if b >= 1024.0 * 1024.0 {
+        format!("{:.2} MiB", b / (1024.0 * 1024.0))
+    } else if b >= 1024.0 {
+        format!("{:.1} KiB", b / 1024.0)
+    } else {
+        format!("{b} B")
+    }
+}

@@ -1,0 +1,95 @@
+//! Parsing of argument values into validated library types.
+
+use anyhow::{Context as _, Result, bail};
+use grovemap::{Bandwidth, BandwidthChoice, BandwidthRule, ObservationStore, Point2, Quota, Rect};
+
+use crate::cli::StoreArgs;
+
+/// `"inf"` or a positive integer.
+pub fn quota(s: &str) -> Result<Quota> {
+    if s.eq_ignore_ascii_case("inf") || s.eq_ignore_ascii_case("unbounded") {
+        return Ok(Quota::Unbounded);
+    }
+    let c: usize = s
+        .trim()
+        .parse()
+        .with_context(|| format!("--quota {s:?}: expected a positive integer or \"inf\""))?;
+    Ok(Quota::Bounded(c))
+}
+
+/// A store from the shared store arguments.
+pub fn store(args: &StoreArgs, cell_m: f64) -> Result<ObservationStore> {
+    ObservationStore::builder()
+        .with_quota(quota(&args.quota)?)
+        .alpha(args.alpha)
+        .seed(args.seed)
+        .cell_size(cell_m)
+        .build()
+        .context("invalid store settings")
+}
+
+/// Comma-separated finite numbers, exactly `n` of them.
+pub fn numbers(s: &str, n: usize, what: &str) -> Result<Vec<f64>> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|f| f.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .with_context(|| format!("{what} {s:?}: expected {n} comma-separated numbers"))?;
+    if v.len() != n {
+        bail!(
+            "{what} {s:?}: expected {n} comma-separated numbers, found {}",
+            v.len()
+        );
+    }
+    if let Some(bad) = v.iter().find(|x| !x.is_finite()) {
+        bail!("{what} {s:?}: {bad} is not a finite number");
+    }
+    Ok(v)
+}
+
+/// `"scott"`, `"silverman"` or `"HX,HY"`.
+pub fn bandwidth(s: &str) -> Result<BandwidthChoice> {
+    match s.to_ascii_lowercase().as_str() {
+        "scott" => Ok(BandwidthChoice::Rule(BandwidthRule::Scott)),
+        "silverman" => Ok(BandwidthChoice::Rule(BandwidthRule::Silverman)),
+        _ => {
+            let v = numbers(s, 2, "--bandwidth")
+                .context("expected \"scott\", \"silverman\" or \"HX,HY\"")?;
+            Ok(BandwidthChoice::Fixed(
+                Bandwidth::new(v[0], v[1]).with_context(|| format!("--bandwidth {s:?}"))?,
+            ))
+        }
+    }
+}
+
+/// `"X,Y"`.
+pub fn point(s: &str) -> Result<Point2> {
+    let v = numbers(s, 2, "--at")?;
+    Ok(Point2::new(v[0], v[1]))
+}
+
+/// `"X0,Y0,X1,Y1"`.
+pub fn rect(s: &str) -> Result<Rect> {
+    let v = numbers(s, 4, "--rect")?;
+    Rect::new(Point2::new(v[0], v[1]), Point2::new(v[2], v[3]))
+        .with_context(|| format!("--rect {s:?}"))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn values_are_validated() {
+        assert!(quota("0").is_ok()); // rejected when the store is built
+        assert_eq!(quota("inf").ok(), Some(Quota::Unbounded));
+        assert!(quota("-3").is_err());
+        assert!(bandwidth("0.3,0.2").is_ok());
+        assert!(bandwidth("0.3").is_err());
+        assert!(bandwidth("0,0.2").is_err());
+        assert!(point("1,nan").is_err());
+        assert!(rect("0,0,1").is_err());
+        let msg = format!("{:#}", point("1,x").unwrap_err());
+        assert!(msg.contains("--at"), "{msg}");
+    }
+}

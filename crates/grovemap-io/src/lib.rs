@@ -1,0 +1,16 @@
+//! # grovemap-io
+//!
+//! Bytes in and out for [`grovemap`]: point CSV files, PNG heat maps, and the atomic file
+//! writes every output goes through (a crash mid-write leaves the previous file intact).
+
+mod atomic;
+mod colormap;
+mod csv;
+mod error;
+mod heatmap;
+
+pub use atomic::write_atomic;
+pub use colormap::viridis;
+pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
+pub use error::{Error, Result};
+pub use heatmap::{DensityGrid, write_heatmap_png};
