@@ -58,6 +58,32 @@ pub enum Error {
         /// Why not.
         reason: &'static str,
     },
+    /// Two inputs that must have the same length do not.
+    #[error("{what} has {got} entries, expected {expected}")]
+    LengthMismatch {
+        /// Which input (for example `"scan ranges"`).
+        what: &'static str,
+        /// The length it must have.
+        expected: usize,
+        /// The length it has.
+        got: usize,
+    },
+    /// An input that must not be empty is.
+    #[error("{what} is empty")]
+    Empty {
+        /// Which input (for example `"scan ranges"`).
+        what: &'static str,
+    },
+    /// An index does not name an element of a collection.
+    #[error("{what} {index} is out of range, there are {len}")]
+    IndexOutOfRange {
+        /// Which kind of index (for example `"grove row"`).
+        what: &'static str,
+        /// The offending index.
+        index: usize,
+        /// How many elements there are.
+        len: usize,
+    },
 }
 
 /// Shorthand for results of the core library.

@@ -30,6 +30,7 @@
 //! ```
 
 mod error;
+pub mod grove;
 mod index;
 pub mod kde;
 mod map;
@@ -37,8 +38,10 @@ mod math;
 pub mod store;
 
 pub use error::{Error, Result};
+pub use grove::{GroveLayout, NearestTree, RegularGrove, TreeDistance, TreeId, TreeList};
 pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
+pub use math::Pose2;
 pub use math::{Point2, Real, Rect, Vector2, wrap_angle};
 pub use store::{
     BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,

@@ -106,3 +106,90 @@ pub fn wrap_angle(a_rad: Real) -> Real {
     let r = (a_rad + PI).rem_euclid(TAU) - PI;
     if r == -PI { PI } else { r }
 }
+
+/// A rigid pose in the plane: a position, metres, and a heading, radians counter-clockwise
+/// from +x.
+///
+/// The paper's vehicle state `x_t = [x_{t,x}, x_{t,y}, x_{t,theta}]^T` (Section 4); also the
+/// mounting of a sensor in the robot frame (`x` forward, `y` to the left). The heading is kept
+/// as given (not wrapped); [`Pose2::wrapped`] wraps it to `(-pi, pi]`.
+///
+/// ```
+/// use grovemap::{Point2, Pose2};
+/// let robot = Pose2::new(10.0, 2.0, std::f64::consts::FRAC_PI_2); // facing +y
+/// // A point 1 m ahead of the robot, in the world frame:
+/// let p = robot.transform_point(Point2::new(1.0, 0.0));
+/// assert!((p - Point2::new(10.0, 3.0)).norm() < 1e-12);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Pose2 {
+    /// Position along x, metres.
+    pub x_m: Real,
+    /// Position along y, metres.
+    pub y_m: Real,
+    /// Heading, radians counter-clockwise from +x.
+    pub theta_rad: Real,
+}
+
+impl Pose2 {
+    /// The pose at `(x_m, y_m)` with heading `theta_rad`.
+    pub const fn new(x_m: Real, y_m: Real, theta_rad: Real) -> Self {
+        Self {
+            x_m,
+            y_m,
+            theta_rad,
+        }
+    }
+
+    /// The identity pose: at the origin, facing +x.
+    pub const fn identity() -> Self {
+        Self::new(0.0, 0.0, 0.0)
+    }
+
+    /// The position as a point.
+    pub fn position(&self) -> Point2 {
+        Point2::new(self.x_m, self.y_m)
+    }
+
+    /// Whether all three components are finite.
+    pub fn is_finite(&self) -> bool {
+        self.x_m.is_finite() && self.y_m.is_finite() && self.theta_rad.is_finite()
+    }
+
+    /// The same pose with its heading wrapped to `(-pi, pi]` by [`wrap_angle`].
+    pub fn wrapped(&self) -> Self {
+        Self::new(self.x_m, self.y_m, wrap_angle(self.theta_rad))
+    }
+
+    /// Maps a point from this pose's frame to the parent frame: `t + R(theta) p_local`.
+    pub fn transform_point(&self, p_local: Point2) -> Point2 {
+        let (s, c) = self.theta_rad.sin_cos();
+        Point2::new(
+            self.x_m + c * p_local.x - s * p_local.y,
+            self.y_m + s * p_local.x + c * p_local.y,
+        )
+    }
+
+    /// Maps a point from the parent frame into this pose's frame: `R(theta)^T (p - t)`.
+    pub fn inverse_transform_point(&self, p: Point2) -> Point2 {
+        let (s, c) = self.theta_rad.sin_cos();
+        let (dx, dy) = (p.x - self.x_m, p.y - self.y_m);
+        Point2::new(c * dx + s * dy, -s * dx + c * dy)
+    }
+
+    /// The composition `self * local`: the pose, in the parent frame, of a frame given as
+    /// `local` in this pose's frame (for example the sensor's world pose from the robot's world
+    /// pose and the sensor mounting). Headings add without wrapping.
+    ///
+    /// ```
+    /// use grovemap::Pose2;
+    /// let robot = Pose2::new(1.0, 0.0, std::f64::consts::PI);
+    /// let mount = Pose2::new(0.5, 0.0, 0.0); // 0.5 m ahead of the robot's centre
+    /// let sensor = robot.compose(&mount);
+    /// assert!((sensor.x_m - 0.5).abs() < 1e-12 && sensor.y_m.abs() < 1e-12);
+    /// ```
+    pub fn compose(&self, local: &Pose2) -> Pose2 {
+        let p = self.transform_point(local.position());
+        Pose2::new(p.x, p.y, self.theta_rad + local.theta_rad)
+    }
+}

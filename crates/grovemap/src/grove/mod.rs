@@ -1,0 +1,75 @@
+//! The grove: where the trees are, and the distance from any point to the nearest one
+//! (paper, Section 4: "each point is considered a tree observation if its distance to the
+//! regular grid is less than `delta`").
+//!
+//! Two implementations of [`NearestTree`]:
+//!
+//! - [`RegularGrove`]: the paper's regular plantation (Fig. 2: rows 6 m apart, trees 4 m apart
+//!   along a row), with a heading, missing trees and bounded per-tree position corrections
+//!   (the "regular geometry plus a Gaussian noise" of Section 6). A query transforms the point
+//!   into the grid frame and examines only the lattice neighbourhood that can hold the nearest
+//!   tree: `O(1)` when few trees are missing.
+//! - [`TreeList`]: any list of tree positions, indexed by a uniform grid of cells, queried by
+//!   expanding rings of cells: expected `O(1)` for trees spread like an orchard.
+//!
+//! Distances are to trunk **centres**. Every tree of a grove has the same trunk radius, so the
+//! nearest centre is also the nearest trunk surface; [`NearestTree::trunk_radius_m`] lets a
+//! caller turn one into the other.
+
+mod list;
+mod regular;
+
+pub use list::TreeList;
+pub use regular::{GroveLayout, PAPER_ROW_SPACING_M, PAPER_TREE_SPACING_M, RegularGrove};
+
+use crate::math::{Point2, Real};
+
+/// The identity of a tree in a grove.
+///
+/// In a [`RegularGrove`] it is `row * trees_per_row + tree` (row-major, see
+/// [`RegularGrove::id`]); in a [`TreeList`] it is the tree's index in the list it was built
+/// from. Ids are stable: missing trees keep theirs unused.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TreeId(pub u32);
+
+/// The answer of a nearest-tree query: which tree, and how far its trunk centre is.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TreeDistance {
+    /// The nearest tree.
+    pub id: TreeId,
+    /// Euclidean distance from the query point to the tree's trunk centre, metres.
+    pub distance_m: Real,
+}
+
+/// Nearest-tree queries over a grove: the capability the paper's object classification needs.
+///
+/// # Contract
+///
+/// - [`NearestTree::nearest_tree`] returns a tree whose centre is at the smallest Euclidean
+///   distance from `p` among the grove's present trees (if several are equally near, one of
+///   them, always the same one for the same grove and point), or `None` if the grove has no
+///   tree or `p` is not finite.
+/// - [`NearestTree::nearest_tree_within`] returns what `nearest_tree` returns if that distance
+///   is strictly below `max_distance_m`, else `None`; it may be much faster, because it looks
+///   only inside the radius.
+pub trait NearestTree {
+    /// The present tree nearest to `p`, with the distance to its trunk centre.
+    fn nearest_tree(&self, p: Point2) -> Option<TreeDistance>;
+
+    /// The present tree nearest to `p` if its centre is closer than `max_distance_m`.
+    fn nearest_tree_within(&self, p: Point2, max_distance_m: Real) -> Option<TreeDistance>;
+
+    /// The trunk radius of every tree, metres (0 for point trees).
+    fn trunk_radius_m(&self) -> Real;
+
+    /// The number of present trees.
+    fn tree_count(&self) -> usize;
+
+    /// The world position of a present tree's trunk centre, or `None` if `id` names no present
+    /// tree.
+    fn tree_position(&self, id: TreeId) -> Option<Point2>;
+}
+
+/// The largest coordinate magnitude accepted for grove positions, metres (more than any
+/// projected coordinate system needs; keeps cell arithmetic exact).
+pub const MAX_COORDINATE_M: Real = 1.0e8;
