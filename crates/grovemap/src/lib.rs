@@ -35,6 +35,7 @@ mod index;
 pub mod kde;
 mod map;
 mod math;
+pub mod scan;
 pub mod store;
 
 pub use error::{Error, Result};
@@ -43,6 +44,10 @@ pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
 pub use math::Pose2;
 pub use math::{Point2, Real, Rect, Vector2, wrap_angle};
+pub use scan::{
+    BeamPoint, BearingConvention, ClassifiedScan, DropCounts, DropReason, ObjectClassifier,
+    ScanGeometry, ScanPoints, TreeObservation,
+};
 pub use store::{
     BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,
     StoreBuilder, Tag,
