@@ -492,7 +492,7 @@ impl NearestTree for RegularGrove {
     }
 
     fn nearest_tree_within(&self, p: Point2, max_distance_m: Real) -> Option<TreeDistance> {
-        if !(max_distance_m > 0.0) {
+        if max_distance_m.is_nan() || max_distance_m <= 0.0 {
             return None;
         }
         self.search(p, max_distance_m * max_distance_m)
