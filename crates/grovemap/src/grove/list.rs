@@ -164,8 +164,9 @@ impl TreeList {
 
     /// The `(x, y)` cell indices of a point inside (or on) the bounding box.
     fn cell_xy(&self, p: Point2) -> (usize, usize) {
-        let cx = ((p.x - self.x0) * self.inv_cell).floor().max(0.0) as usize;
-        let cy = ((p.y - self.y0) * self.inv_cell).floor().max(0.0) as usize;
+        // Truncation of a non-negative value is its floor (and needs no libm call).
+        let cx = ((p.x - self.x0) * self.inv_cell).max(0.0) as usize;
+        let cy = ((p.y - self.y0) * self.inv_cell).max(0.0) as usize;
         (cx.min(self.width - 1), cy.min(self.height - 1))
     }
 

@@ -46,12 +46,13 @@ pub struct TreeDistance {
 /// # Contract
 ///
 /// - [`NearestTree::nearest_tree`] returns a tree whose centre is at the smallest Euclidean
-///   distance from `p` among the grove's present trees (if several are equally near, one of
-///   them, always the same one for the same grove and point), or `None` if the grove has no
-///   tree or `p` is not finite.
-/// - [`NearestTree::nearest_tree_within`] returns what `nearest_tree` returns if that distance
-///   is strictly below `max_distance_m`, else `None`; it may be much faster, because it looks
-///   only inside the radius.
+///   distance from `p` among the grove's present trees, or `None` if the grove has no tree or
+///   `p` is not finite.
+/// - [`NearestTree::nearest_tree_within`] returns such a nearest tree if its distance is
+///   strictly below `max_distance_m`, else `None` (also for a radius that is not positive); it
+///   may be much faster, because it looks only inside the radius.
+/// - If several trees are equally near, either may be returned (the two methods may choose
+///   differently), but the same call on the same grove always gives the same answer.
 pub trait NearestTree {
     /// The present tree nearest to `p`, with the distance to its trunk centre.
     fn nearest_tree(&self, p: Point2) -> Option<TreeDistance>;

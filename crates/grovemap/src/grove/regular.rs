@@ -83,6 +83,12 @@ enum RowTrees {
 /// within a row (each row keeps its present trees sorted and is entered by binary search); only
 /// long runs of entirely empty rows are walked one by one.
 ///
+/// [`NearestTree::nearest_tree_within`] with a radius small against the spacings (the
+/// classification threshold `r + delta`) takes a faster path: it computes the window of
+/// lattice places whose nominal position is within `radius + e` on both grid axes (usually 0 to
+/// 2 places) and checks each against a bitmap of missing trees; it falls back to the walk when
+/// that window would hold more than 24 places.
+///
 /// ```
 /// use grovemap::{GroveLayout, NearestTree, Point2, RegularGrove, Vector2};
 /// let grove = RegularGrove::new(GroveLayout { trunk_radius_m: 0.2, ..GroveLayout::paper(3, 5) })?
@@ -111,6 +117,11 @@ pub struct RegularGrove {
     /// An upper bound of every correction's length, metres.
     correction_bound_m: Real,
     present: usize,
+    /// One bit per place, set when the tree is missing; empty when none is.
+    missing_bits: Vec<u64>,
+    /// `1 / row_spacing_m` and `1 / tree_spacing_m`.
+    inv_row_spacing: Real,
+    inv_tree_spacing: Real,
 }
 
 impl RegularGrove {
@@ -161,6 +172,9 @@ impl RegularGrove {
             corrections_g: Vec::new(),
             correction_bound_m: 0.0,
             present: places as usize,
+            missing_bits: Vec::new(),
+            inv_row_spacing: 1.0 / layout.row_spacing_m,
+            inv_tree_spacing: 1.0 / layout.tree_spacing_m,
         })
     }
 
@@ -194,6 +208,11 @@ impl RegularGrove {
             {
                 ks.remove(i);
                 self.present -= 1;
+                if self.missing_bits.is_empty() {
+                    self.missing_bits = vec![0; self.place_count().div_ceil(64)];
+                }
+                let id = (r * k_max + k) as usize;
+                self.missing_bits[id / 64] |= 1 << (id % 64);
             }
         }
         Ok(self)
@@ -313,13 +332,15 @@ impl RegularGrove {
 
     /// Whether a tree stands at this place (`false` for ids outside the grove).
     pub fn is_present(&self, id: TreeId) -> bool {
-        match self.row_tree(id) {
-            None => false,
-            Some((r, k)) => match &self.rows[r as usize] {
-                RowTrees::Full => true,
-                RowTrees::Partial(ks) => ks.binary_search(&k).is_ok(),
-            },
-        }
+        let i = id.0 as usize;
+        i < self.place_count() && !self.is_missing_place(i)
+    }
+
+    #[inline]
+    fn is_missing_place(&self, i: usize) -> bool {
+        self.missing_bits
+            .get(i / 64)
+            .is_some_and(|w| w & (1 << (i % 64)) != 0)
     }
 
     /// The nominal (uncorrected) world position of a tree place, present or not, or `None` if
@@ -351,6 +372,56 @@ impl RegularGrove {
             self.layout.origin.x + self.cos_h * gx - self.sin_h * gy,
             self.layout.origin.y + self.sin_h * gx + self.cos_h * gy,
         )
+    }
+
+    /// A bounded query by exhaustive look at the lattice window that can hold a tree closer
+    /// than `max_m`: trees outside it are nominally farther than `max_m + e` along an axis.
+    /// `None` inside means "no tree"; the outer `None` means the window is too large to be the
+    /// fast path.
+    #[inline]
+    fn search_window(&self, g: Point2, max_m: Real) -> Option<Option<TreeDistance>> {
+        const MAX_WINDOW_PLACES: u64 = 24;
+        let reach = (max_m + self.correction_bound_m) * (1.0 + 1e-12) + 1e-12;
+        let last_row = f64::from(self.layout.rows - 1);
+        let last_tree = f64::from(self.layout.trees_per_row - 1);
+        let Some((r_lo, r_hi)) =
+            index_window(g.y - reach, g.y + reach, self.inv_row_spacing, last_row)
+        else {
+            return Some(None);
+        };
+        let Some((k_lo, k_hi)) =
+            index_window(g.x - reach, g.x + reach, self.inv_tree_spacing, last_tree)
+        else {
+            return Some(None);
+        };
+        if u64::from(r_hi - r_lo + 1) * u64::from(k_hi - k_lo + 1) > MAX_WINDOW_PLACES {
+            return None;
+        }
+        let k_n = self.layout.trees_per_row;
+        let mut best2 = max_m * max_m;
+        let mut best = None;
+        for r in r_lo..=r_hi {
+            let dy = g.y - f64::from(r) * self.layout.row_spacing_m;
+            for k in k_lo..=k_hi {
+                let id = r * k_n + k;
+                let dx = g.x - f64::from(k) * self.layout.tree_spacing_m;
+                let d2 = match self.corrections_g.get(id as usize) {
+                    None => dx * dx + dy * dy,
+                    Some([cx, cy]) => {
+                        let (ax, ay) = (dx - cx, dy - cy);
+                        ax * ax + ay * ay
+                    }
+                };
+                if d2 < best2 && !self.is_missing_place(id as usize) {
+                    best2 = d2;
+                    best = Some(TreeId(id));
+                }
+            }
+        }
+        Some(best.map(|id| TreeDistance {
+            id,
+            distance_m: best2.sqrt(),
+        }))
     }
 
     /// The search behind both queries: the best tree with squared grid-frame distance below
@@ -474,6 +545,23 @@ struct Search {
     best: Option<TreeId>,
 }
 
+/// The lattice indices `i` in `0..=last` with `lo <= i * spacing <= hi`, given `1 / spacing`:
+/// `ceil(lo / spacing)..=floor(hi / spacing)` clamped, or `None` if there are none. Computed by
+/// truncating clamped non-negative values, which avoids `floor`/`ceil` calls on targets
+/// without a rounding instruction.
+#[inline]
+fn index_window(lo: Real, hi: Real, inv_spacing: Real, last: Real) -> Option<(u32, u32)> {
+    let b = hi * inv_spacing;
+    if !(b >= 0.0) {
+        return None;
+    }
+    let i_hi = b.min(last) as u32;
+    let a = (lo * inv_spacing).clamp(0.0, last);
+    let t = a as u32;
+    let i_lo = if f64::from(t) < a { t + 1 } else { t };
+    (i_lo <= i_hi).then_some((i_lo, i_hi))
+}
+
 /// `(sqrt(best2) + e)^2`: trees whose nominal distance is at least `sqrt(best2) + e` are at
 /// least `sqrt(best2)` away after a correction of length at most `e`.
 #[inline]
@@ -491,9 +579,19 @@ impl NearestTree for RegularGrove {
         self.search(p, Real::INFINITY)
     }
 
+    #[inline]
     fn nearest_tree_within(&self, p: Point2, max_distance_m: Real) -> Option<TreeDistance> {
         if max_distance_m.is_nan() || max_distance_m <= 0.0 {
             return None;
+        }
+        if !(p.x.is_finite() && p.y.is_finite()) || self.present == 0 {
+            return None;
+        }
+        // Small radii (the classification threshold): look at the few lattice places in reach.
+        if max_distance_m.is_finite()
+            && let Some(hit) = self.search_window(self.to_grid_frame(p), max_distance_m)
+        {
+            return hit;
         }
         self.search(p, max_distance_m * max_distance_m)
     }

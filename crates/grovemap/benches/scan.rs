@@ -1,0 +1,186 @@
+//! One 1081-beam scan converted to world points and classified against the paper's
+//! 6 m x 4 m grove (Section 4, Fig. 2): the per-scan cost of the "object classification"
+//! block of Fig. 4.
+
+use std::f64::consts::PI;
+
+use grovemap::{
+    ClassifiedScan, GroveLayout, NearestTree, ObjectClassifier, Point2, Pose2, RegularGrove,
+    ScanGeometry, ScanPoints, TreeList,
+};
+
+fn main() {
+    divan::main();
+}
+
+const BEAMS: usize = 1081;
+const RANGE_MAX_M: f64 = 30.0;
+const TRUNK_RADIUS_M: f64 = 0.15;
+
+/// A 20 x 50 paper grove, a Hokuyo-like scanner (270 degrees, 0.25 degree steps, 30 m) in the
+/// alley between rows 4 and 5, and the scan it sees: trunks, two workers, max-range returns
+/// (353 trunk returns, 29 worker returns, 699 beams with nothing within 30 m).
+struct Fixture {
+    grove: RegularGrove,
+    list: TreeList,
+    geometry: ScanGeometry,
+    classifier: ObjectClassifier,
+    pose: Pose2,
+    ranges_m: Vec<f32>,
+}
+
+fn fixture() -> grovemap::Result<Fixture> {
+    let grove = RegularGrove::new(GroveLayout {
+        trunk_radius_m: TRUNK_RADIUS_M,
+        heading_rad: 0.2,
+        origin: Point2::new(100.0, -40.0),
+        ..GroveLayout::paper(20, 50)
+    })?;
+    let trees: Vec<Point2> = (0..grove.place_count() as u32)
+        .filter_map(|i| grove.tree_position(grovemap::TreeId(i)))
+        .collect();
+    let list = TreeList::new(trees.clone(), TRUNK_RADIUS_M)?;
+    let mount = Pose2::new(0.3, 0.0, 0.0);
+    let geometry = ScanGeometry::ros_uniform(
+        -0.75 * PI,
+        1.5 * PI / (BEAMS - 1) as f64,
+        BEAMS,
+        0.05,
+        RANGE_MAX_M,
+        mount,
+    )?;
+    // In the alley between rows 4 and 5 (27 m across), 90 m along the rows, slightly turned.
+    let along = Point2::new(90.0, 27.0);
+    let pose_world = grove.layout().origin
+        + grovemap::Vector2::new(
+            0.2f64.cos() * along.x - 0.2f64.sin() * along.y,
+            0.2f64.sin() * along.x + 0.2f64.cos() * along.y,
+        );
+    let pose = Pose2::new(pose_world.x, pose_world.y, 0.2 + 0.05);
+    let sensor = pose.compose(&mount);
+    // Two workers (0.25 m radius) in the alley ahead.
+    let mut circles: Vec<(Point2, f64)> = trees.iter().map(|&t| (t, TRUNK_RADIUS_M)).collect();
+    circles.push((sensor.transform_point(Point2::new(6.0, 0.8)), 0.25));
+    circles.push((sensor.transform_point(Point2::new(12.0, -1.5)), 0.25));
+    let ranges_m = (0..BEAMS)
+        .map(|i| {
+            let a = sensor.theta_rad - 0.75 * PI + i as f64 * 1.5 * PI / (BEAMS - 1) as f64;
+            let r = ray_cast(sensor.position(), a, &circles);
+            if r < RANGE_MAX_M {
+                r as f32
+            } else {
+                f32::INFINITY
+            }
+        })
+        .collect();
+    Ok(Fixture {
+        grove,
+        list,
+        geometry,
+        classifier: ObjectClassifier::new(0.3)?,
+        pose,
+        ranges_m,
+    })
+}
+
+/// The first hit of a ray with a set of circles (brute force: setup only).
+fn ray_cast(o: Point2, a: f64, circles: &[(Point2, f64)]) -> f64 {
+    let d = grovemap::Vector2::new(a.cos(), a.sin());
+    let mut best = f64::INFINITY;
+    for &(c, r) in circles {
+        let oc = o - c;
+        let b = oc.dot(&d);
+        let disc = b * b - (oc.norm_squared() - r * r);
+        if disc >= 0.0 {
+            let t = -b - disc.sqrt();
+            if t > 0.0 && t < best {
+                best = t;
+            }
+        }
+    }
+    best
+}
+
+fn ready() -> Fixture {
+    match fixture() {
+        Ok(f) => f,
+        Err(e) => panic!("bench fixture: {e}"),
+    }
+}
+
+fn classify_with<G: NearestTree>(bencher: divan::Bencher<'_, '_>, f: &Fixture, grove: &G) {
+    let mut out = ClassifiedScan::with_capacity(BEAMS);
+    bencher
+        .counter(divan::counter::ItemsCount::new(BEAMS))
+        .bench_local(|| {
+            let r = f.classifier.classify_into(
+                &f.geometry,
+                divan::black_box(&f.ranges_m),
+                1.0,
+                divan::black_box(f.pose),
+                grove,
+                &mut out,
+            );
+            divan::black_box((r, out.trees().len(), out.objects().len()))
+        });
+}
+
+/// Convert and classify one scan against the regular grove (the hot path).
+#[divan::bench]
+fn classify_regular_grove(bencher: divan::Bencher<'_, '_>) {
+    let f = ready();
+    classify_with(bencher, &f, &f.grove);
+}
+
+/// Worst case: every beam valid (the beams that saw nothing within 30 m return 29.9 m, points
+/// among the far trees), so every beam needs a nearest-tree query.
+#[divan::bench]
+fn classify_regular_grove_all_valid(bencher: divan::Bencher<'_, '_>) {
+    let mut f = ready();
+    for r in &mut f.ranges_m {
+        if !r.is_finite() {
+            *r = 29.9;
+        }
+    }
+    classify_with(bencher, &f, &f.grove);
+}
+
+/// The same against the same trees given as a list (hash-grid index).
+#[divan::bench]
+fn classify_tree_list(bencher: divan::Bencher<'_, '_>) {
+    let f = ready();
+    classify_with(bencher, &f, &f.list);
+}
+
+/// Conversion to world points only.
+#[divan::bench]
+fn project_only(bencher: divan::Bencher<'_, '_>) {
+    let f = ready();
+    let mut out = ScanPoints::with_capacity(BEAMS);
+    bencher
+        .counter(divan::counter::ItemsCount::new(BEAMS))
+        .bench_local(|| {
+            let r = f.geometry.project_into(
+                divan::black_box(&f.ranges_m),
+                divan::black_box(f.pose),
+                &mut out,
+            );
+            divan::black_box((r, out.points().len()))
+        });
+}
+
+/// Sanity numbers of the fixture, so the bench measures a realistic mix.
+#[divan::bench]
+fn fixture_mix() -> (usize, usize, usize) {
+    let f = ready();
+    let mut out = ClassifiedScan::default();
+    let r = f
+        .classifier
+        .classify_into(&f.geometry, &f.ranges_m, 1.0, f.pose, &f.grove, &mut out);
+    assert!(r.is_ok());
+    (
+        out.trees().len(),
+        out.objects().len(),
+        out.dropped().total(),
+    )
+}
