@@ -552,7 +552,7 @@ struct Search {
 #[inline]
 fn index_window(lo: Real, hi: Real, inv_spacing: Real, last: Real) -> Option<(u32, u32)> {
     let b = hi * inv_spacing;
-    if !(b >= 0.0) {
+    if b.is_nan() || b < 0.0 {
         return None;
     }
     let i_hi = b.min(last) as u32;
