@@ -1,6 +1,9 @@
 //! A synthetic scan of a small grove goes through the whole pipeline: world points, tree versus
 //! out-of-structure classification (paper, Section 4), drop counting, and the store.
 
+// The scene helpers are test code too: a panic there is the failure report.
+#![allow(clippy::unwrap_used)]
+
 use std::f64::consts::FRAC_PI_2;
 
 use grovemap::{

@@ -19,7 +19,7 @@
 mod list;
 mod regular;
 
-pub use list::TreeList;
+pub use list::{MAX_LIST_TREES, TreeList};
 pub use regular::{GroveLayout, PAPER_ROW_SPACING_M, PAPER_TREE_SPACING_M, RegularGrove};
 
 use crate::math::{Point2, Real};

@@ -179,7 +179,7 @@ impl RegularGrove {
     }
 
     /// The same grove with the trees at these `(row, tree)` places removed (repeats are
-    /// harmless). `O(rows * trees_per_row)` at worst.
+    /// harmless). `O(m * trees_per_row)` for `m` places.
     ///
     /// Errors: [`Error::IndexOutOfRange`] for a row or tree index outside the grove.
     pub fn with_missing(mut self, places: &[(u32, u32)]) -> Result<Self> {
