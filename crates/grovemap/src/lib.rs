@@ -30,16 +30,24 @@
 //! ```
 
 mod error;
+pub mod grove;
 mod index;
 pub mod kde;
 mod map;
 mod math;
+pub mod scan;
 pub mod store;
 
 pub use error::{Error, Result};
+pub use grove::{GroveLayout, NearestTree, RegularGrove, TreeDistance, TreeId, TreeList};
 pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
+pub use math::Pose2;
 pub use math::{Point2, Real, Rect, Vector2, wrap_angle};
+pub use scan::{
+    BeamPoint, BearingConvention, ClassifiedScan, DropCounts, DropReason, ObjectClassifier,
+    ScanGeometry, ScanPoints, TreeObservation,
+};
 pub use store::{
     BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,
     StoreBuilder, Tag,
