@@ -42,7 +42,7 @@ pub struct StoreArgs {
     pub quota: String,
     /// Forgetting exponent alpha > 0 of the update p <- p (C/N)^alpha (1 = every observation
     /// equally likely to be kept; < 1 favours recent observations).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub alpha: f64,
     /// Seed of the store's random generator.
     #[arg(long, default_value_t = 0)]
@@ -91,13 +91,13 @@ pub struct QueryArgs {
     #[arg(long, default_value_t = 1e-9)]
     pub accuracy: f64,
     /// A query point "X,Y" (repeatable).
-    #[arg(long = "at", value_name = "X,Y")]
+    #[arg(long = "at", value_name = "X,Y", allow_hyphen_values = true)]
     pub at: Vec<String>,
     /// A CSV of query points (x,y per line).
     #[arg(long)]
     pub queries: Option<PathBuf>,
     /// A rectangle "X0,Y0,X1,Y1" whose object probability to print (repeatable).
-    #[arg(long = "rect", value_name = "X0,Y0,X1,Y1")]
+    #[arg(long = "rect", value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
     pub rect: Vec<String>,
 }
 

@@ -11,6 +11,7 @@ use crate::error::{Error, Result};
 /// the old file or the new one, never a mix; on error the temporary file is removed.
 ///
 /// ```
+/// use std::io::Write as _;
 /// let dir = std::env::temp_dir().join(format!("grovemap-doc-{}", std::process::id()));
 /// std::fs::create_dir_all(&dir).unwrap();
 /// let path = dir.join("hello.txt");

@@ -75,7 +75,7 @@ fn rstar_tree(bencher: Bencher<'_, '_>, c: usize) {
                     [q[0] - HALF_WINDOW_M, q[1] - HALF_WINDOW_M],
                     [q[0] + HALF_WINDOW_M, q[1] + HALF_WINDOW_M],
                 );
-                hits += tree.locate_in_envelope(&env).count();
+                hits += tree.locate_in_envelope(env).count();
             }
             (tree, hits)
         });

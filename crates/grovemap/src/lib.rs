@@ -52,3 +52,8 @@ pub use store::{
     BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,
     StoreBuilder, Tag,
 };
+
+/// The README's examples, compiled and run as doc tests.
+#[doc = include_str!("../../../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

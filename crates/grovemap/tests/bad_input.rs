@@ -1,5 +1,7 @@
 //! Bad input gets a typed error naming the value, and never loses what is already stored.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
 use grovemap::{
     Accuracy, Bandwidth, Error, Kde, Observation, ObservationStore, Point2, Policy, store,
 };

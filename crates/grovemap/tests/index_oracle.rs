@@ -1,5 +1,7 @@
 //! The spatial index against a brute-force oracle, while the subsampler churns the store.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
 use grovemap::{Observation, ObservationStore, Point2, Rect};
 use proptest::prelude::*;
 

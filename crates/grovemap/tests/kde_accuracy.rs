@@ -1,6 +1,8 @@
 //! KDE point densities and area probabilities against brute-force evaluation over all stored
 //! observations: the truncation bound `|f_r - f| <= eps phi_H(0)` and `|P_r - P| <= eps / 2`.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
 use grovemap::{
     Accuracy, Bandwidth, BandwidthRule, Kde, Observation, ObservationStore, Point2, Rect,
 };

@@ -16,6 +16,8 @@
 //! (it can only under-reject) — which is why test (b) shows that the same test does reject
 //! the biased scheme.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
 use grovemap::{Observation, ObservationStore, Policy, Tag};
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
@@ -143,7 +145,7 @@ fn b_naive_recursive_subsampling_fails_the_same_test() {
 fn c_forgetting_factor_favours_recent_observations_as_documented() {
     let alpha = 0.5;
     let mut counts = vec![0.0; BINS];
-    let mut predicted = vec![0.0; BINS];
+    let mut predicted = [0.0; BINS];
     for run in 0..RUNS {
         let mut s = store(Policy::EqualProbability { alpha }, run);
         let ps = stream(&mut s, run);

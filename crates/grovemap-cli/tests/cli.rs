@@ -1,0 +1,120 @@
+//! End-to-end runs of the `grovemap` binary: outputs written, errors reported clearly.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn grovemap(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_grovemap"))
+        .args(args)
+        .output()
+        .expect("run grovemap")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("grovemap-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn demo_writes_a_map_and_a_picture() {
+    let out = scratch("demo");
+    let o = grovemap(&[
+        "demo",
+        "--observations",
+        "200000",
+        "--quota",
+        "2000",
+        "--resolution",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("stored 2000 (quota 2000)"), "{stdout}");
+    let csv = std::fs::read_to_string(out.join("stored.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2001); // header + C rows
+    let png = std::fs::read(out.join("density.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}
+
+#[test]
+fn query_prints_densities_and_probabilities() {
+    let dir = scratch("query");
+    let pts = dir.join("pts.csv");
+    let mut text = String::from("x,y,t\n");
+    for i in 0..200 {
+        text.push_str(&format!(
+            "{},{},{}\n",
+            10.0 + (i % 20) as f64 * 0.05,
+            5.0 + (i / 20) as f64 * 0.05,
+            i
+        ));
+    }
+    std::fs::write(&pts, text).unwrap();
+    let o = grovemap(&[
+        "query",
+        "--points",
+        pts.to_str().unwrap(),
+        "--bandwidth",
+        "0.3,0.3",
+        "--at",
+        "10.5,5.2",
+        "--at",
+        "-40,40",
+        "--rect",
+        "0,0,20,20",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = s.lines().collect();
+    assert_eq!(lines[0], "x,y,density_per_m2");
+    let near: f64 = lines[1].rsplit(',').next().unwrap().parse().unwrap();
+    let far: f64 = lines[2].rsplit(',').next().unwrap().parse().unwrap();
+    assert!(near > 0.5 && far == 0.0, "{s}");
+    let prob: f64 = lines[4].rsplit(',').next().unwrap().parse().unwrap();
+    assert!((prob - 1.0).abs() < 1e-9, "{s}");
+}
+
+#[test]
+fn bad_input_is_reported_with_file_and_line() {
+    let dir = scratch("bad");
+    let pts = dir.join("bad.csv");
+    std::fs::write(&pts, "x,y\n1,2\n3,nan\n").unwrap();
+    let o = grovemap(&["query", "--points", pts.to_str().unwrap(), "--at", "1,2"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.csv:3") && err.contains("finite"), "{err}");
+
+    let o = grovemap(&["demo", "--quota", "0", "--out", dir.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("quota"), "{err}");
+
+    let o = grovemap(&["demo", "--alpha", "-1", "--out", dir.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("alpha"));
+
+    let missing = dir.join("missing.csv");
+    let o = grovemap(&[
+        "query",
+        "--points",
+        missing.to_str().unwrap(),
+        "--at",
+        "1,2",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
+}
+
+#[test]
+fn soak_reports_flat_memory() {
+    let o = grovemap(&["soak", "--observations", "3000000", "--quota", "10000"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.contains("resident memory after the quota"), "{s}");
+}
