@@ -12,10 +12,20 @@
 //! Why not a tree: the access pattern is a bounded set under constant churn (every accepted
 //! observation evicts one) and windows of one fixed radius. A grid answers such a window with
 //! at most 3 x 3 cell look-ups and contiguous scans, needs no rebalancing, and has no extent
-//! to preset. Measured for this workload (remove + insert + window count, 10^4 to 2 x 10^5
-//! points, recorded in `../shared/notes/crates.md`, section 3): the grid took 85-263 ns per
-//! operation against 350-1062 ns for `kiddo` 6.3 and 1054-3614 ns for `rstar` 0.14. The
-//! `query` and `ingest` benches of this crate measure the grid as used here.
+//! to preset. The `index` bench measures the operation "evict a uniformly random stored
+//! observation, insert a new one, visit every observation in a 3.86 m square window" on the
+//! same mixture stream for this store and for `rstar` 0.14's R*-tree (insert, `remove`,
+//! `locate_in_envelope`), in one run (2026-12-13, this project's 2-core machine, noisy):
+//!
+//! | stored | grid store | rstar | ratio |
+//! | ---: | ---: | ---: | ---: |
+//! | 10^4 | 1.24 M op/s | 0.41 M op/s | 3.0x |
+//! | 10^5 | 0.20 M op/s | 0.074 M op/s | 2.7x |
+//!
+//! (The grid's side also converts every visited observation to world coordinates; most of the
+//! time at 10^5 is spent visiting the ~400 observations in each window.) The notes in
+//! `../shared/notes/crates.md`, section 3, found the same order for a bare count (grid 85-263 ns
+//! per operation, `kiddo` 6.3 350-1062 ns, `rstar` 1054-3614 ns).
 //!
 //! What it is not for: windows much smaller than a cell (they scan whole cells) or far larger
 //! (they visit many cells); rebuild the store with another cell size for those.
