@@ -115,6 +115,7 @@ impl<'a> Kde<'a> {
         let grid = self.store.grid();
         let cell = grid.cell_m();
         let mut sum = 0.0;
+        let mut buf = [0.0f64; KERNEL_BLOCK + 3];
         // Skips a cell when its Mahalanobis distance from the query exceeds the window radius.
         let mut visit = |(i, j): (i32, i32), recs: &[Record]| {
             let lo_x = f64::from(i) * cell;
@@ -122,7 +123,7 @@ impl<'a> Kde<'a> {
             let lo_y = f64::from(j) * cell;
             let gy = ((lo_y - qy).max(qy - lo_y - cell)).max(0.0) * ihy;
             if gx * gx + gy * gy <= r2 {
-                sum += kernel_sum(recs, qx, qy, ihx, ihy, r2);
+                sum += kernel_sum(recs, qx, qy, ihx, ihy, r2, &mut buf);
             }
         };
         let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
@@ -215,6 +216,9 @@ impl<'a> Kde<'a> {
     }
 }
 
+/// Records per compaction block of [`kernel_sum`] (the caller's scratch buffer length).
+const KERNEL_BLOCK: usize = 64;
+
 /// `sum_i exp(-((x_i - qx)^2 / hx^2 + (y_i - qy)^2 / hy^2) / 2)` over the records of one cell
 /// that lie inside the window ellipse (`d^2 <= r2`; the others contribute at most
 /// `exp(-r2/2)` each, which the accuracy bound already allows for).
@@ -224,10 +228,17 @@ impl<'a> Kde<'a> {
 /// evaluates `exp(-z)` with four accumulators, which vectorises. About half of a cell's records
 /// fall outside the ellipse, so this halves the exponentials.
 #[inline]
-fn kernel_sum(recs: &[Record], qx: f64, qy: f64, ihx: f64, ihy: f64, r2: f64) -> f64 {
-    const BLOCK: usize = 64;
+fn kernel_sum(
+    recs: &[Record],
+    qx: f64,
+    qy: f64,
+    ihx: f64,
+    ihy: f64,
+    r2: f64,
+    buf: &mut [f64; KERNEL_BLOCK + 3],
+) -> f64 {
+    const BLOCK: usize = KERNEL_BLOCK;
     let zmax = 0.5 * r2;
-    let mut buf = [0.0f64; BLOCK];
     let mut total = 0.0;
     for block in recs.chunks(BLOCK) {
         let mut k = 0;
@@ -238,16 +249,17 @@ fn kernel_sum(recs: &[Record], qx: f64, qy: f64, ihx: f64, ihy: f64, r2: f64) ->
             buf[k] = z;
             k += usize::from(z <= zmax);
         }
-        let zs = &buf[..k];
+        // Pad to a multiple of 4 with z = 745 (exp(-z) clamps to exp(-708) = 3e-308: nothing)
+        // so the vector loop needs no scalar tail.
+        buf[k..k + 3].fill(745.0);
+        let zs = &buf[..k.next_multiple_of(4)];
         let mut acc = [0.0f64; 4];
-        let mut chunks = zs.chunks_exact(4);
-        for ch in &mut chunks {
+        for ch in zs.chunks_exact(4) {
             for l in 0..4 {
                 acc[l] += exp_neg(ch[l]);
             }
         }
-        let tail: f64 = chunks.remainder().iter().map(|&z| exp_neg(z)).sum();
-        total += (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail;
+        total += (acc[0] + acc[1]) + (acc[2] + acc[3]);
     }
     total
 }
