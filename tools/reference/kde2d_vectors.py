@@ -36,6 +36,11 @@ OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else (
     Path(__file__).resolve().parents[2] / "crates" / "grovemap" / "tests" / "data" / "kde2d")
 
 
+def r(v):
+    """Shortest round-trip decimal of a float (numpy 2 scalars repr as np.float64(...))."""
+    return repr(float(v))
+
+
 def rounded(xy):
     """Round to 1e-4 m, return (strings, parsed floats)."""
     strs = [(f"{x:.4f}", f"{y:.4f}") for x, y in xy]
@@ -87,10 +92,10 @@ def write_case(name, pts, n, limits, stride):
     imax = np.unravel_index(np.argmax(density), density.shape)
     lines = [f"# kde_diffusion {kde_diffusion.__version__}, numpy {np.__version__}",
              f"name {name}", f"n {n}",
-             f"limits {xmin!r} {xmax!r} {ymin!r} {ymax!r}",
-             f"bandwidth {bw[0]!r} {bw[1]!r}",
-             f"density_max {density.max()!r} {imax[0]} {imax[1]}",
-             f"density_min {density.min()!r}",
+             f"limits {r(xmin)} {r(xmax)} {r(ymin)} {r(ymax)}",
+             f"bandwidth {r(bw[0])} {r(bw[1])}",
+             f"density_max {r(density.max())} {imax[0]} {imax[1]}",
+             f"density_min {r(density.min())}",
              f"points {len(strs)}"]
     lines += [f"{a} {b}" for a, b in strs]
     cells = [(i, j) for i in range(0, n, stride) for j in range(0, n, stride)]
@@ -102,7 +107,7 @@ def write_case(name, pts, n, limits, stride):
                   for j in range(max(cj - 3, 0), min(cj + 4, n))]
     cells = sorted(set(cells))
     lines.append(f"cells {len(cells)}")
-    lines += [f"{i} {j} {density[i, j]!r}" for i, j in cells]
+    lines += [f"{i} {j} {r(density[i, j])}" for i, j in cells]
     path = OUT / f"{name}.txt"
     path.write_text("\n".join(lines) + "\n")
     print(f"{name:24s} N={len(vals):5d} n={n:4d} h=({bw[0]:.6g}, {bw[1]:.6g}) "

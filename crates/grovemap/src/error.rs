@@ -52,6 +52,15 @@ pub enum Error {
         /// `"x"` or `"y"`.
         axis: &'static str,
     },
+    /// Botev's diffusion bandwidth selector (`kde2d`) found no root of its fixed-point
+    /// equation, or met a non-finite value on the way.
+    #[error("kde2d bandwidth selection failed: {reason} (at t = {t})")]
+    BandwidthNotFound {
+        /// What went wrong.
+        reason: &'static str,
+        /// The diffusion time (unit-square time) where it went wrong.
+        t: f64,
+    },
     /// Two stores cannot be merged.
     #[error("cannot merge these stores: {reason}")]
     IncompatibleStores {

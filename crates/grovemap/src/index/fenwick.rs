@@ -50,7 +50,11 @@ impl Fenwick {
     pub(crate) fn find(&self, mut rank: u32) -> (usize, u32) {
         let n = self.tree.len();
         let mut pos = 0usize;
-        let mut step = if n == 0 { 0 } else { 1usize << (usize::BITS - 1 - n.leading_zeros()) };
+        let mut step = if n == 0 {
+            0
+        } else {
+            1usize << (usize::BITS - 1 - n.leading_zeros())
+        };
         while step > 0 {
             let next = pos + step;
             if next <= n && self.tree[next - 1] <= rank {

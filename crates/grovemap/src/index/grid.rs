@@ -103,7 +103,9 @@ impl CellGrid {
     /// The records in cell `(i, j)`, if it holds any.
     #[inline]
     pub(crate) fn cell(&self, key: CellKey) -> Option<&[Record]> {
-        self.map.get(&key).map(|&b| self.buckets[b as usize].recs.as_slice())
+        self.map
+            .get(&key)
+            .map(|&b| self.buckets[b as usize].recs.as_slice())
     }
 
     /// Number of live (non-empty) cells.

@@ -1,10 +1,17 @@
-//! Kernel density estimation: the Gaussian kernel, point densities, area probabilities and
-//! bandwidth rules (paper, Section 2).
+//! Kernel density estimation: the Gaussian kernel, point densities, area probabilities,
+//! bandwidth rules (paper, Section 2), fixed-bandwidth grid estimates and Botev's diffusion
+//! KDE (`kde2d`) for whole-map reconstruction.
 
 mod bandwidth;
 mod density;
+mod grid;
+mod kde2d;
 mod kernel;
 
 pub use bandwidth::BandwidthRule;
 pub use density::Kde;
+pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS};
+pub use kde2d::{
+    KDE2D_MAX_N, KDE2D_MIN_N, KDE2D_MIN_POINTS, Kde2dResult, botev_limits, kde2d, kde2d_store,
+};
 pub use kernel::{Accuracy, Bandwidth};

@@ -173,7 +173,11 @@ impl StoreBuilder {
                 expected: "at least 1 observation",
             });
         }
-        if self.quota.limit().is_some_and(|c| c > u32::MAX as usize / 2) {
+        if self
+            .quota
+            .limit()
+            .is_some_and(|c| c > u32::MAX as usize / 2)
+        {
             return Err(Error::InvalidParameter {
                 name: "quota",
                 value: self.quota.limit().unwrap_or(0) as f64,

@@ -359,7 +359,10 @@ impl ObservationStore {
             .origin
             .get_or_insert_with(|| Point2::new(x.round(), y.round()));
         self.time_origin_s.get_or_insert(t.floor());
-        for (what, v) in [("observation x", x - origin.x), ("observation y", y - origin.y)] {
+        for (what, v) in [
+            ("observation x", x - origin.x),
+            ("observation y", y - origin.y),
+        ] {
             if v.abs() > MAX_OFFSET_M {
                 return Err(Error::OutOfRange {
                     what,

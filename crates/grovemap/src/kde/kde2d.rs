@@ -1,0 +1,725 @@
+//! Botev's diffusion KDE in 2-D (`kde2d`): bandwidth selection by the improved Sheather-Jones
+//! plug-in chain of Botev, Grotowski and Kroese (*Kernel density estimation via diffusion*,
+//! Annals of Statistics 38(5), 2010) and the density on a `n x n` grid, as the reference
+//! implementation `kde-diffusion` 1.0.5 (a port of Botev's Matlab `kde2d.m`) computes them.
+//!
+//! The steps, with the facts of the reference (`shared/notes/kde2d-reference.md`, section 1):
+//!
+//! 1. **Binning** exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`: edges
+//!    `e_k = min + k (max - min) / n` (the last edge is `max` itself), half-open bins except
+//!    the last one, which is closed; points outside the limits are dropped but still count in
+//!    `N`. `p = H / N`.
+//! 2. **DCT**: `a = dctn(p)` (SciPy, type II, `norm=None`, so 4 times the unnormalised
+//!    transform of [`grovemap_dct::dct2_2d`]), then row 0 and column 0 halved.
+//! 3. **psi**: `psi_ij(t) = (-1)^(i+j) pi^(2(i+j)) sum_k sum_l w_k k^(2j) a_kl^2 w_l l^(2i)`,
+//!    `w_k = c_k exp(-pi^2 k^2 t)`, `c_0 = 1`, `c_k = 1/2`; `k` is the x frequency.
+//! 4. **Plug-in chain**: for `i + j <= 4`, `psi_ij` is taken at its own time
+//!    `t_ij = [C Pi_i Pi_j / (pi N |psi_(i+1)j(t) + psi_i(j+1)(t)|)]^(1/(2+i+j))`,
+//!    `C = (1 + 2^-(i+j+1)) / 3`, `Pi_i = 1 3 ... (2i - 1)`; order 5 is taken at `t`.
+//! 5. `xi(t) = (2 pi N (psi_02 + psi_20 + 2 psi_11))^(-1/3)`, and the root of
+//!    **`F(t) = t - (t - xi(t)) / xi(t)`** (the equation the reference actually solves, not
+//!    the paper's `t - xi(t)`) by Brent's method on `[0, 0.1]`, `xtol = 2e-12`,
+//!    `rtol = 4 eps` (SciPy's `brentq`, ported step by step).
+//! 6. **Bandwidths**: with `D = 4 pi N (psi_11 + sqrt(psi_02 psi_20))` at `t*`,
+//!    `t_x = (psi_20^(3/4) / (psi_02^(3/4) D))^(1/3)`, `t_y = (psi_02^(3/4) / (psi_20^(3/4) D))^(1/3)`,
+//!    `h_x = sqrt(t_x) (x_max - x_min)`, `h_y = sqrt(t_y) (y_max - y_min)`.
+//! 7. **Density**: `a_kl exp(-pi^2 (k^2 t_x + l^2 t_y) / 2)`, row and column 0 doubled back, the
+//!    inverse DCT, times `n^2 / (dx dy)`: diffusion with reflecting walls at the limits,
+//!    at the cell centres. Negative values (ringing) are kept, as in the reference.
+//!
+//! The chain evaluates each of its 18 distinct `psi` once per `t` (the reference evaluates 45),
+//! and each sum runs only over the frequencies whose weight `w_k k^(2j)` is above `1e-24` of
+//! the largest one (every term is non-negative, so the dropped tail is below `1e-24 n` of the
+//! sum's largest term).
+
+use std::f64::consts::PI;
+
+use super::grid::positions;
+use super::kernel::Bandwidth;
+use crate::error::{Error, Result, finite};
+use crate::math::{Point2, Rect};
+use crate::store::ObservationStore;
+
+/// The fewest points [`kde2d`] accepts. The reference's root bracket fails for most sets of
+/// 12 or fewer points and holds for all tested sets of 20 (notes, edge-case table).
+pub const KDE2D_MIN_POINTS: usize = 20;
+
+/// The smallest grid side [`kde2d`] accepts.
+pub const KDE2D_MIN_N: usize = 8;
+
+/// The largest grid side [`kde2d`] accepts (`n^2 = 2^26` values, 512 MiB of `f64`).
+pub const KDE2D_MAX_N: usize = 8192;
+
+/// Brent's method: absolute tolerance (SciPy's default `xtol`).
+const XTOL: f64 = 2e-12;
+/// Brent's method: relative tolerance (SciPy's default `rtol = 4 eps`).
+const RTOL: f64 = 4.0 * f64::EPSILON;
+/// Brent's method: iteration cap (SciPy's default `maxiter`).
+const MAX_ITER: usize = 100;
+/// The root bracket `[0, T_MAX]` of the reference.
+const T_MAX: f64 = 0.1;
+/// Frequencies whose weight is below this fraction of the largest weight are skipped.
+const WEIGHT_CUTOFF: f64 = 1e-24;
+
+/// Botev's default limits `[min - R/4, max + R/4]` per axis, `R = max - min` the data range
+/// (the `kde-diffusion` default; some copies of the Matlab use `R/2`).
+///
+/// Errors: no points, a non-finite coordinate, or zero range along an axis
+/// ([`Error::ZeroSpread`]).
+///
+/// ```
+/// use grovemap::kde::botev_limits;
+/// use grovemap::Point2;
+/// let r = botev_limits(&[Point2::new(0.0, 1.0), Point2::new(4.0, 3.0)])?;
+/// assert_eq!((r.min().x, r.max().x, r.min().y, r.max().y), (-1.0, 5.0, 0.5, 3.5));
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+pub fn botev_limits(points: &[Point2]) -> Result<Rect> {
+    let b = super::grid::bounding_box(points)?;
+    if !(b.width() > 0.0) {
+        return Err(Error::ZeroSpread { axis: "x" });
+    }
+    if !(b.height() > 0.0) {
+        return Err(Error::ZeroSpread { axis: "y" });
+    }
+    Ok(b.expanded(b.width() / 4.0, b.height() / 4.0))
+}
+
+/// The result of [`kde2d`]: the selected bandwidth and the density on the `n x n` grid over
+/// the limits.
+///
+/// Cell `(ix, iy)` covers `[x_min + ix dx, x_min + (ix + 1) dx) x [y_min + iy dy, ...)` with
+/// `dx = (x_max - x_min) / n`, `dy = (y_max - y_min) / n` (not square in general), and its
+/// value is the density at the cell centre, 1/m^2. Values are stored row-major from the
+/// origin, index `iy * n + ix` (the transpose of the reference's `density[ix, iy]` layout).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Kde2dResult {
+    n: usize,
+    limits: Rect,
+    bandwidth: Bandwidth,
+    t_star: f64,
+    t_x: f64,
+    t_y: f64,
+    binned: usize,
+    total: usize,
+    density: Vec<f64>,
+}
+
+impl Kde2dResult {
+    /// Cells per axis.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// The limits the points were binned in.
+    pub fn limits(&self) -> Rect {
+        self.limits
+    }
+
+    /// The selected bandwidth `(h_x, h_y) = (sqrt(t_x) dx, sqrt(t_y) dy)`, metres, where `dx`,
+    /// `dy` are the spans of the limits.
+    pub fn bandwidth(&self) -> Bandwidth {
+        self.bandwidth
+    }
+
+    /// The root `t*` of `F(t) = t - (t - xi(t)) / xi(t)` (unit-square time).
+    pub fn t_star(&self) -> f64 {
+        self.t_star
+    }
+
+    /// The diffusion times `(t_x, t_y)` of the density (unit-square time).
+    pub fn diffusion_times(&self) -> (f64, f64) {
+        (self.t_x, self.t_y)
+    }
+
+    /// How many points fell inside the limits and were binned.
+    pub fn points_binned(&self) -> usize {
+        self.binned
+    }
+
+    /// How many points were given (the `N` of every formula).
+    pub fn points_total(&self) -> usize {
+        self.total
+    }
+
+    /// The cell size `(dx, dy)`, metres.
+    pub fn cell_size(&self) -> (f64, f64) {
+        (
+            self.limits.width() / self.n as f64,
+            self.limits.height() / self.n as f64,
+        )
+    }
+
+    /// The centre of cell `(ix, iy)`: `(x_min + (ix + 1/2) dx, y_min + (iy + 1/2) dy)`.
+    pub fn cell_center(&self, ix: usize, iy: usize) -> Point2 {
+        let (dx, dy) = self.cell_size();
+        let o = self.limits.min();
+        Point2::new(o.x + (ix as f64 + 0.5) * dx, o.y + (iy as f64 + 0.5) * dy)
+    }
+
+    /// All densities, 1/m^2, row-major from the origin (`iy * n + ix`). They may be slightly
+    /// negative where the cosine series rings; they are not clipped.
+    pub fn density(&self) -> &[f64] {
+        &self.density
+    }
+
+    /// The density of cell `(ix, iy)`, or `None` outside the grid.
+    pub fn get(&self, ix: usize, iy: usize) -> Option<f64> {
+        (ix < self.n && iy < self.n).then(|| self.density[iy * self.n + ix])
+    }
+
+    /// The largest density.
+    pub fn max_density(&self) -> f64 {
+        self.density
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// The densities, consuming the result.
+    pub fn into_density(self) -> Vec<f64> {
+        self.density
+    }
+}
+
+/// Botev's diffusion KDE of `points` on an `n x n` grid over `limits` (the module docs list
+/// every formula): selects the bandwidth and returns the density at the cell centres.
+///
+/// `O(N + n^2 log n + I n^2)` for `I` root iterations (typically 10-15), with a smaller
+/// constant on the last term when `t*` is large, thanks to the frequency cut-off.
+///
+/// Errors, never NaN: `n` not a power of two in `[8, 8192]`; a non-finite coordinate;
+/// fewer than [`KDE2D_MIN_POINTS`] points in total or inside the limits
+/// ([`Error::TooFewObservations`]); limits of zero width or height; zero spread of the binned
+/// points along an axis ([`Error::ZeroSpread`]); `F` without a sign change on `[0, 0.1]` or
+/// a non-finite value on the way ([`Error::BandwidthNotFound`]).
+///
+/// ```
+/// use grovemap::kde::{botev_limits, kde2d};
+/// use grovemap::Point2;
+/// // 400 points on a slightly irregular lattice.
+/// let pts: Vec<Point2> = (0..400)
+///     .map(|i| Point2::new((i % 20) as f64 + 0.3 * ((i * 7) % 5) as f64, (i / 20) as f64))
+///     .collect();
+/// let r = kde2d(&pts, 64, botev_limits(&pts)?)?;
+/// assert!(r.bandwidth().hx() > 0.0 && r.max_density() > 0.0);
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
+    if !(n.is_power_of_two() && (KDE2D_MIN_N..=KDE2D_MAX_N).contains(&n)) {
+        return Err(Error::InvalidParameter {
+            name: "n",
+            value: n as f64,
+            expected: "a power of two in [8, 8192]",
+        });
+    }
+    for p in points {
+        finite("point x", p.x)?;
+        finite("point y", p.y)?;
+    }
+    let total = points.len();
+    if total < KDE2D_MIN_POINTS {
+        return Err(Error::TooFewObservations {
+            what: "kde2d",
+            needed: KDE2D_MIN_POINTS,
+            got: total,
+        });
+    }
+    let (span_x, span_y) = (limits.width(), limits.height());
+    for (name, span) in [("limits width", span_x), ("limits height", span_y)] {
+        if !(span > 0.0 && span.is_finite()) {
+            return Err(Error::InvalidParameter {
+                name,
+                value: span,
+                expected: "a positive finite span",
+            });
+        }
+    }
+
+    // 1. Histogram, layout [ix * n + iy] like the reference's H[ix, iy].
+    let (counts, binned) = histogram2d(points, n, &limits);
+    if binned < KDE2D_MIN_POINTS {
+        return Err(Error::TooFewObservations {
+            what: "kde2d (points inside the limits)",
+            needed: KDE2D_MIN_POINTS,
+            got: binned,
+        });
+    }
+    let (ox, oy) = occupied_spread(&counts, n);
+    if !ox {
+        return Err(Error::ZeroSpread { axis: "x" });
+    }
+    if !oy {
+        return Err(Error::ZeroSpread { axis: "y" });
+    }
+
+    // 2. DCT: A = unnormalised DCT-II of p; SciPy's a = 4 A with row and column 0 halved.
+    let nf = total as f64;
+    let mut a: Vec<f64> = counts.iter().map(|&c| c / nf).collect();
+    grovemap_dct::dct2_2d(&mut a, n, n);
+    let raw_dct = a.clone();
+    for k in 0..n {
+        for l in 0..n {
+            let c = if k == 0 { 2.0 } else { 4.0 } * if l == 0 { 0.5 } else { 1.0 };
+            a[k * n + l] *= c;
+        }
+    }
+    let a2: Vec<f64> = a.iter().map(|v| v * v).collect();
+    drop(a);
+
+    // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t).
+    let chain = Chain::new(&a2, n, nf);
+    let f = |t: f64| {
+        let xi = chain.xi(t);
+        t - (t - xi) / xi
+    };
+    let t_star = brentq(f, 0.0, T_MAX)?;
+
+    // 6. Bandwidths from psi_02, psi_20, psi_11 at their own times.
+    let psi = chain.full(t_star);
+    let (p02, p20, p11) = (psi[0][2], psi[2][0], psi[1][1]);
+    let d = 4.0 * PI * nf * (p11 + (p02 * p20).sqrt());
+    let t_y = (p02.powf(0.75) / (d * p20.powf(0.75))).powf(1.0 / 3.0);
+    let t_x = (p20.powf(0.75) / (d * p02.powf(0.75))).powf(1.0 / 3.0);
+    if !(t_x > 0.0 && t_x.is_finite() && t_y > 0.0 && t_y.is_finite()) {
+        return Err(Error::BandwidthNotFound {
+            reason: "the diffusion times at the root are not positive and finite",
+            t: if t_x.is_finite() { t_y } else { t_x },
+        });
+    }
+    let bandwidth = Bandwidth::new(t_x.sqrt() * span_x, t_y.sqrt() * span_y)?;
+
+    // 7. Density: 4 A_kl exp(-pi^2 (k^2 t_x + l^2 t_y) / 2), inverse DCT (SciPy's idctn is
+    // dct3_2d / n^2), times n^2 / (dx dy).
+    let ex: Vec<f64> = (0..n)
+        .map(|k| (-PI * PI * (k * k) as f64 * t_x / 2.0).exp())
+        .collect();
+    let ey: Vec<f64> = (0..n)
+        .map(|l| (-PI * PI * (l * l) as f64 * t_y / 2.0).exp())
+        .collect();
+    let mut s = raw_dct;
+    for k in 0..n {
+        for l in 0..n {
+            s[k * n + l] *= 4.0 * ex[k] * ey[l];
+        }
+    }
+    grovemap_dct::dct3_2d(&mut s, n, n);
+    let scale = 1.0 / (span_x * span_y);
+    let mut density = vec![0.0; n * n];
+    for ix in 0..n {
+        for iy in 0..n {
+            density[iy * n + ix] = s[ix * n + iy] * scale;
+        }
+    }
+    if let Some(&bad) = density.iter().find(|v| !v.is_finite()) {
+        return Err(Error::NonFinite {
+            what: "kde2d density",
+            value: bad,
+        });
+    }
+    Ok(Kde2dResult {
+        n,
+        limits,
+        bandwidth,
+        t_star,
+        t_x,
+        t_y,
+        binned,
+        total,
+        density,
+    })
+}
+
+/// [`kde2d`] over the positions in `store`, with `limits` or, if `None`, Botev's default
+/// limits ([`botev_limits`]).
+pub fn kde2d_store(
+    store: &ObservationStore,
+    n: usize,
+    limits: Option<Rect>,
+) -> Result<Kde2dResult> {
+    let pts = positions(store);
+    let limits = match limits {
+        Some(l) => l,
+        None => botev_limits(&pts)?,
+    };
+    kde2d(&pts, n, limits)
+}
+
+/// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`, layout
+/// `[ix * n + iy]`, and the number of points counted.
+fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> (Vec<f64>, usize) {
+    let ex = linspace(limits.min().x, limits.max().x, n);
+    let ey = linspace(limits.min().y, limits.max().y, n);
+    let mut counts = vec![0.0; n * n];
+    let mut binned = 0;
+    for p in points {
+        if let (Some(ix), Some(iy)) = (bin_of(&ex, p.x), bin_of(&ey, p.y)) {
+            counts[ix * n + iy] += 1.0;
+            binned += 1;
+        }
+    }
+    (counts, binned)
+}
+
+/// `numpy.linspace(lo, hi, n + 1)`: `lo + k step` with `step = (hi - lo) / n`, last edge `hi`.
+fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
+    let step = (hi - lo) / n as f64;
+    let mut e: Vec<f64> = (0..=n).map(|k| k as f64 * step + lo).collect();
+    e[n] = hi;
+    e
+}
+
+/// The bin of `x` given the `n + 1` edges: `searchsorted(edges, x, 'right') - 1`, with `x`
+/// equal to the last edge moved into the last bin and anything outside dropped (numpy's
+/// `histogramdd`).
+fn bin_of(edges: &[f64], x: f64) -> Option<usize> {
+    let n = edges.len() - 1;
+    let (lo, hi) = (edges[0], edges[n]);
+    if !(x >= lo && x <= hi) {
+        return None;
+    }
+    if x == hi {
+        return Some(n - 1);
+    }
+    // Guess from the uniform spacing, then move to the exact edge comparison.
+    let mut k = (((x - lo) / (hi - lo)) * n as f64) as usize;
+    k = k.min(n - 1);
+    while k > 0 && edges[k] > x {
+        k -= 1;
+    }
+    while k + 1 < n && edges[k + 1] <= x {
+        k += 1;
+    }
+    Some(k)
+}
+
+/// Whether the occupied bins span more than one column (x) and more than one row (y).
+fn occupied_spread(counts: &[f64], n: usize) -> (bool, bool) {
+    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (n, 0, n, 0);
+    for ix in 0..n {
+        for iy in 0..n {
+            if counts[ix * n + iy] > 0.0 {
+                x_lo = x_lo.min(ix);
+                x_hi = x_hi.max(ix);
+                y_lo = y_lo.min(iy);
+                y_hi = y_hi.max(iy);
+            }
+        }
+    }
+    (x_hi > x_lo, y_hi > y_lo)
+}
+
+/// The plug-in chain of step 4 over the squared DCT coefficients.
+struct Chain<'a> {
+    a2: &'a [f64],
+    n: usize,
+    nf: f64,
+}
+
+impl<'a> Chain<'a> {
+    fn new(a2: &'a [f64], n: usize, nf: f64) -> Self {
+        Self { a2, n, nf }
+    }
+
+    /// `psi_ij(s)` by the double sum of step 3 (no chain), over the frequencies whose
+    /// weights are above the cut-off.
+    fn raw(&self, i: u32, j: u32, s: f64) -> f64 {
+        let n = self.n;
+        let weights = |p: u32| -> (Vec<f64>, usize) {
+            let w: Vec<f64> = (0..n)
+                .map(|k| {
+                    let k2 = (k * k) as f64;
+                    let c = if k == 0 { 1.0 } else { 0.5 };
+                    c * (-PI * PI * k2 * s).exp() * k2.powi(p as i32)
+                })
+                .collect();
+            let max = w.iter().copied().fold(0.0, f64::max);
+            let len = w
+                .iter()
+                .rposition(|&v| v > WEIGHT_CUTOFF * max)
+                .map_or(0, |p| p + 1);
+            (w, len)
+        };
+        let (wy, kx) = weights(j); // x frequency k carries k^(2j)
+        let (wx, ly) = weights(i); // y frequency l carries l^(2i)
+        let mut sum = 0.0;
+        for (k, &wk) in wy[..kx].iter().enumerate() {
+            if wk == 0.0 {
+                continue;
+            }
+            let row = &self.a2[k * n..k * n + ly];
+            sum += wk * super::grid::dot(row, &wx[..ly]);
+        }
+        let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+        sign * PI.powi(2 * (i + j) as i32) * sum
+    }
+
+    /// The chain values `psi_ij` at outer time `t` for every `2 <= i + j <= 5` (index
+    /// `[i][j]`): order 5 at `t`, lower orders at their own times `t_ij`.
+    fn full(&self, t: f64) -> [[f64; 6]; 6] {
+        let mut psi = [[0.0; 6]; 6];
+        for i in 0..=5u32 {
+            psi[i as usize][(5 - i) as usize] = self.raw(i, 5 - i, t);
+        }
+        for order in (2..=4u32).rev() {
+            for i in 0..=order {
+                let j = order - i;
+                let (iu, ju) = (i as usize, j as usize);
+                let sigma = (psi[iu + 1][ju] + psi[iu][ju + 1]).abs();
+                let c = (1.0 + 0.5f64.powi((order + 1) as i32)) / 3.0;
+                let t_ij = (c * double_factorial(i) * double_factorial(j) / (PI * self.nf * sigma))
+                    .powf(1.0 / (2 + order) as f64);
+                psi[iu][ju] = self.raw(i, j, t_ij);
+            }
+        }
+        psi
+    }
+
+    /// `xi(t) = (2 pi N (psi_02 + psi_20 + 2 psi_11))^(-1/3)`.
+    fn xi(&self, t: f64) -> f64 {
+        let psi = self.full(t);
+        let sum = psi[0][2] + psi[2][0] + 2.0 * psi[1][1];
+        (2.0 * PI * self.nf * sum).powf(-1.0 / 3.0)
+    }
+}
+
+/// `Pi_i = 1 3 5 ... (2i - 1)`, `Pi_0 = 1`.
+fn double_factorial(i: u32) -> f64 {
+    (1..=i).map(|m| (2 * m - 1) as f64).product()
+}
+
+/// SciPy's `brentq` (`scipy/optimize/Zeros/brentq.c`) on `[xa, xb]` with `xtol = 2e-12`,
+/// `rtol = 4 eps`, at most 100 iterations, step for step, so that it stops at the same
+/// iterate as the reference.
+fn brentq(f: impl Fn(f64) -> f64, xa: f64, xb: f64) -> Result<f64> {
+    let checked = |t: f64| -> Result<f64> {
+        let v = f(t);
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(Error::BandwidthNotFound {
+                reason: "F(t) is not finite",
+                t,
+            })
+        }
+    };
+    let (mut xpre, mut xcur) = (xa, xb);
+    let (mut xblk, mut fblk, mut spre, mut scur) = (0.0, 0.0, 0.0, 0.0);
+    let mut fpre = checked(xpre)?;
+    let mut fcur = checked(xcur)?;
+    if fpre == 0.0 {
+        return Ok(xpre);
+    }
+    if fcur == 0.0 {
+        return Ok(xcur);
+    }
+    if fpre.is_sign_negative() == fcur.is_sign_negative() {
+        return Err(Error::BandwidthNotFound {
+            reason: "F(t) = t - (t - xi(t)) / xi(t) has no sign change on [0, 0.1]",
+            t: xb,
+        });
+    }
+    for _ in 0..MAX_ITER {
+        if fpre != 0.0 && fcur != 0.0 && fpre.is_sign_negative() != fcur.is_sign_negative() {
+            xblk = xpre;
+            fblk = fpre;
+            spre = xcur - xpre;
+            scur = spre;
+        }
+        if fblk.abs() < fcur.abs() {
+            xpre = xcur;
+            xcur = xblk;
+            xblk = xpre;
+            fpre = fcur;
+            fcur = fblk;
+            fblk = fpre;
+        }
+        let delta = (XTOL + RTOL * xcur.abs()) / 2.0;
+        let sbis = (xblk - xcur) / 2.0;
+        if fcur == 0.0 || sbis.abs() < delta {
+            return Ok(xcur);
+        }
+        if spre.abs() > delta && fcur.abs() < fpre.abs() {
+            let stry = if xpre == xblk {
+                // interpolate
+                -fcur * (xcur - xpre) / (fcur - fpre)
+            } else {
+                // extrapolate
+                let dpre = (fpre - fcur) / (xpre - xcur);
+                let dblk = (fblk - fcur) / (xblk - xcur);
+                -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
+            };
+            if 2.0 * stry.abs() < spre.abs().min(3.0 * sbis.abs() - delta) {
+                spre = scur;
+                scur = stry;
+            } else {
+                spre = sbis;
+                scur = sbis;
+            }
+        } else {
+            spre = sbis;
+            scur = sbis;
+        }
+        xpre = xcur;
+        fpre = fcur;
+        if scur.abs() > delta {
+            xcur += scur;
+        } else {
+            xcur += if sbis > 0.0 { delta } else { -delta };
+        }
+        fcur = checked(xcur)?;
+    }
+    Err(Error::BandwidthNotFound {
+        reason: "Brent's method did not converge in 100 iterations",
+        t: xcur,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bins_follow_numpy_half_open_with_closed_last_bin() {
+        let e = linspace(0.0, 4.0, 4);
+        assert_eq!(e, vec![0.0, 1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(bin_of(&e, 0.0), Some(0));
+        assert_eq!(bin_of(&e, 0.999), Some(0));
+        assert_eq!(bin_of(&e, 1.0), Some(1));
+        assert_eq!(bin_of(&e, 3.0), Some(3));
+        assert_eq!(bin_of(&e, 4.0), Some(3));
+        assert_eq!(bin_of(&e, 4.000_001), None);
+        assert_eq!(bin_of(&e, -1e-300), None);
+        // Edges that are not exactly representable: the comparison is against the edges.
+        let e = linspace(-0.3, 0.7, 10);
+        for k in 0..10 {
+            assert_eq!(bin_of(&e, e[k]), Some(k));
+        }
+    }
+
+    #[test]
+    fn brentq_finds_roots_to_tolerance() {
+        let r = brentq(|t| t * t - 2e-3, 0.0, 0.1).unwrap();
+        assert!((r - 2e-3f64.sqrt()).abs() < 4e-12);
+        assert!(brentq(|t| t + 1.0, 0.0, 0.1).is_err());
+        assert!(brentq(|_| f64::NAN, 0.0, 0.1).is_err());
+    }
+
+    #[test]
+    fn truncated_psi_matches_the_full_double_sum() {
+        let n = 32;
+        let a2: Vec<f64> = (0..n * n)
+            .map(|i| (((i as f64) * 0.754_877_666).fract() + 0.01) / (1 + i / n + i % n) as f64)
+            .collect();
+        let chain = Chain::new(&a2, n, 500.0);
+        for &(i, j) in &[(0u32, 2u32), (1, 1), (2, 0), (3, 2), (0, 5)] {
+            for &s in &[0.0, 1e-4, 1e-3, 0.05] {
+                let mut full = 0.0;
+                for k in 0..n {
+                    for l in 0..n {
+                        let (kf, lf) = ((k * k) as f64, (l * l) as f64);
+                        let ck = if k == 0 { 1.0 } else { 0.5 };
+                        let cl = if l == 0 { 1.0 } else { 0.5 };
+                        full += ck
+                            * (-PI * PI * kf * s).exp()
+                            * kf.powi(j as i32)
+                            * a2[k * n + l]
+                            * cl
+                            * (-PI * PI * lf * s).exp()
+                            * lf.powi(i as i32);
+                    }
+                }
+                let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                full *= sign * PI.powi(2 * (i + j) as i32);
+                let got = chain.raw(i, j, s);
+                assert!(
+                    (got - full).abs() <= 1e-13 * full.abs(),
+                    "{i}{j} {s}: {got} {full}"
+                );
+            }
+        }
+    }
+
+    fn lattice(m: usize) -> Vec<Point2> {
+        (0..m * m)
+            .map(|i| {
+                let jitter = ((i as f64) * 0.618_033_988_75).fract();
+                Point2::new((i % m) as f64 + jitter, (i / m) as f64 + 0.5 * jitter)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn degenerate_inputs_are_typed_errors() {
+        let lim = Rect::new(Point2::new(-1.0, -1.0), Point2::new(11.0, 11.0)).unwrap();
+        let pts = lattice(10);
+        assert!(matches!(
+            kde2d(&pts, 100, lim),
+            Err(Error::InvalidParameter { name: "n", .. })
+        ));
+        assert!(matches!(
+            kde2d(&pts[..5], 64, lim),
+            Err(Error::TooFewObservations { got: 5, .. })
+        ));
+        let same = vec![Point2::new(3.0, 4.0); 100];
+        assert!(matches!(
+            botev_limits(&same),
+            Err(Error::ZeroSpread { axis: "x" })
+        ));
+        assert!(matches!(
+            kde2d(&same, 64, lim),
+            Err(Error::ZeroSpread { axis: "x" })
+        ));
+        let line: Vec<Point2> = (0..100).map(|i| Point2::new(i as f64 * 0.1, 2.0)).collect();
+        assert!(matches!(
+            kde2d(&line, 64, lim),
+            Err(Error::ZeroSpread { axis: "y" })
+        ));
+        let far = Rect::new(Point2::new(100.0, 100.0), Point2::new(101.0, 101.0)).unwrap();
+        assert!(matches!(
+            kde2d(&pts, 64, far),
+            Err(Error::TooFewObservations { got: 0, .. })
+        ));
+        let flat = Rect::new(Point2::new(0.0, 0.0), Point2::new(0.0, 1.0)).unwrap();
+        assert!(matches!(
+            kde2d(&pts, 64, flat),
+            Err(Error::InvalidParameter { .. })
+        ));
+        let mut nan = pts.clone();
+        nan[3].x = f64::NAN;
+        assert!(matches!(kde2d(&nan, 64, lim), Err(Error::NonFinite { .. })));
+    }
+
+    #[test]
+    fn small_sets_either_succeed_without_nan_or_fail_typed() {
+        // 20 to 40 points from a deterministic scatter: never NaN, never a panic.
+        for m in 20..40 {
+            let pts: Vec<Point2> = (0..m)
+                .map(|i| {
+                    let u = ((i as f64) * 0.618_033_988_75).fract();
+                    let v = ((i as f64) * 0.754_877_666_25).fract();
+                    Point2::new(u * 3.0, v * 2.0)
+                })
+                .collect();
+            match kde2d(&pts, 64, botev_limits(&pts).unwrap()) {
+                Ok(r) => {
+                    assert!(r.density().iter().all(|v| v.is_finite()));
+                    assert!(r.bandwidth().hx() > 0.0);
+                }
+                Err(e) => assert!(matches!(e, Error::BandwidthNotFound { .. }), "{e}"),
+            }
+        }
+    }
+
+    #[test]
+    fn density_integrates_to_the_binned_fraction() {
+        let pts = lattice(30);
+        let lim = Rect::new(Point2::new(-2.0, -2.0), Point2::new(25.0, 20.0)).unwrap();
+        let r = kde2d(&pts, 128, lim).unwrap();
+        let (dx, dy) = r.cell_size();
+        let mass: f64 = r.density().iter().sum::<f64>() * dx * dy;
+        let expect = r.points_binned() as f64 / r.points_total() as f64;
+        assert!((mass - expect).abs() < 1e-10, "{mass} vs {expect}");
+        assert_eq!(r.points_total(), 900);
+    }
+}
