@@ -2,6 +2,9 @@
 //! (`tools/reference/kde2d_vectors.py`): bandwidths within 1e-6 relative, densities within
 //! 1e-6 of the reference's maximum.
 
+// Helpers of a test binary: a panic is a test failure with its message.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
 use std::path::{Path, PathBuf};
 
 use grovemap::kde::kde2d;

@@ -51,10 +51,10 @@ impl BandwidthRule {
                 (robust(sx, &mut xs), robust(sy, &mut ys))
             }
         };
-        if !(sx > 0.0) {
+        if sx.is_nan() || sx <= 0.0 {
             return Err(Error::ZeroSpread { axis: "x" });
         }
-        if !(sy > 0.0) {
+        if sy.is_nan() || sy <= 0.0 {
             return Err(Error::ZeroSpread { axis: "y" });
         }
         Bandwidth::new(sx * factor, sy * factor)

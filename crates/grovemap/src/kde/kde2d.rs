@@ -76,10 +76,10 @@ const WEIGHT_CUTOFF: f64 = 1e-24;
 /// ```
 pub fn botev_limits(points: &[Point2]) -> Result<Rect> {
     let b = super::grid::bounding_box(points)?;
-    if !(b.width() > 0.0) {
+    if b.width() <= 0.0 {
         return Err(Error::ZeroSpread { axis: "x" });
     }
-    if !(b.height() > 0.0) {
+    if b.height() <= 0.0 {
         return Err(Error::ZeroSpread { axis: "y" });
     }
     Ok(b.expanded(b.width() / 4.0, b.height() / 4.0))
@@ -450,7 +450,7 @@ impl<'a> Chain<'a> {
             let row = &self.a2[k * n..k * n + ly];
             sum += wk * super::grid::dot(row, &wx[..ly]);
         }
-        let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+        let sign = if (i + j).is_multiple_of(2) { 1.0 } else { -1.0 };
         sign * PI.powi(2 * (i + j) as i32) * sum
     }
 
@@ -629,7 +629,7 @@ mod tests {
                             * lf.powi(i as i32);
                     }
                 }
-                let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                let sign = if (i + j).is_multiple_of(2) { 1.0 } else { -1.0 };
                 full *= sign * PI.powi(2 * (i + j) as i32);
                 let got = chain.raw(i, j, s);
                 assert!(
