@@ -49,6 +49,38 @@ pub fn dct2_2d(data: &mut [f64], rows: usize, cols: usize) {
     transform_2d(data, rows, cols, Kind::Dct2);
 }
 
+/// [`dct2_2d`] with the result left transposed: on return `data[l * rows + k]` holds `X[k, l]`
+/// (a `cols x rows` array). Saves one transpose when the caller can use that layout.
+///
+/// # Panics
+///
+/// If `data.len() != rows * cols`.
+pub fn dct2_2d_transposed(data: &mut [f64], rows: usize, cols: usize) {
+    transform_2d_t(data, rows, cols, Kind::Dct2);
+}
+
+/// [`dct2_2d_transposed`] with a caller-provided work buffer of `rows * cols` values (its
+/// contents are overwritten), so repeated large transforms do not allocate.
+///
+/// # Panics
+///
+/// If `data.len()` or `work.len()` is not `rows * cols`.
+pub fn dct2_2d_transposed_with(data: &mut [f64], rows: usize, cols: usize, work: &mut [f64]) {
+    passes(data, rows, cols, Kind::Dct2, work);
+    data.copy_from_slice(work);
+}
+
+/// [`dct3_2d`] with a caller-provided work buffer of `rows * cols` values (its contents are
+/// overwritten), so repeated large transforms do not allocate.
+///
+/// # Panics
+///
+/// If `data.len()` or `work.len()` is not `rows * cols`.
+pub fn dct3_2d_with(data: &mut [f64], rows: usize, cols: usize, work: &mut [f64]) {
+    passes(data, rows, cols, Kind::Dct3, work);
+    transpose(work, data, cols, rows);
+}
+
 /// The unnormalised 2-D DCT-III of the row-major `rows x cols` array `data`, in place: the
 /// inverse of [`dct2_2d`] up to the factor `(rows / 2) (cols / 2)` (formula in the crate docs).
 /// `O(rows cols log(rows cols))`.
@@ -80,53 +112,95 @@ pub fn dct3(data: &mut [f64]) {
 }
 
 fn transform_2d(data: &mut [f64], rows: usize, cols: usize, kind: Kind) {
+    let mut work = vec![0.0; data.len()];
+    passes(data, rows, cols, kind, &mut work);
+    transpose(&work, data, cols, rows);
+}
+
+fn transform_2d_t(data: &mut [f64], rows: usize, cols: usize, kind: Kind) {
+    let mut work = vec![0.0; data.len()];
+    passes(data, rows, cols, kind, &mut work);
+    data.copy_from_slice(&work);
+}
+
+/// Both 1-D passes: along each row of `data` (in place), then along each column by
+/// transposing into `work` and transforming its rows. The result is left transposed in
+/// `work`; `data` holds the intermediate.
+fn passes(data: &mut [f64], rows: usize, cols: usize, kind: Kind, work: &mut [f64]) {
     assert_eq!(
         data.len(),
         rows * cols,
         "grovemap_dct: data has {} values, expected rows * cols = {rows} * {cols}",
         data.len()
     );
+    assert_eq!(
+        work.len(),
+        data.len(),
+        "grovemap_dct: work buffer of the wrong length"
+    );
     if rows == 0 || cols == 0 {
         return;
     }
     let mut planner = DctPlanner::<f64>::new();
-    // Along each row (the second index), then along each column via a transpose.
     let plan_cols = planner.plan_dct2(cols);
     let plan_rows = planner.plan_dct2(rows);
     rows_in_place(data, cols, &plan_cols, kind);
-    let mut t = vec![0.0; data.len()];
-    transpose(data, &mut t, rows, cols);
-    rows_in_place(&mut t, rows, &plan_rows, kind);
-    transpose(&t, data, cols, rows);
+    transpose(data, work, rows, cols);
+    rows_in_place(work, rows, &plan_rows, kind);
 }
 
-/// Applies the 1-D transform to each contiguous row of length `len`.
+/// Applies the 1-D transform to each contiguous row of length `len` (on all cores with the
+/// `parallel` feature, for arrays of at least 2^16 values).
 fn rows_in_place(
     data: &mut [f64],
     len: usize,
     plan: &Arc<dyn TransformType2And3<f64>>,
     kind: Kind,
 ) {
-    let mut scratch = vec![0.0; plan.get_scratch_len()];
+    let run = |scratch: &mut Vec<f64>, row: &mut [f64]| match kind {
+        Kind::Dct2 => plan.process_dct2_with_scratch(row, scratch),
+        Kind::Dct3 => plan.process_dct3_with_scratch(row, scratch),
+    };
+    let scratch_len = plan.get_scratch_len();
+    #[cfg(feature = "parallel")]
+    if data.len() >= 1 << 16 {
+        use rayon::prelude::*;
+        data.par_chunks_exact_mut(len)
+            .with_min_len(16)
+            .for_each_init(|| vec![0.0; scratch_len], run);
+        return;
+    }
+    let mut scratch = vec![0.0; scratch_len];
     for row in data.chunks_exact_mut(len) {
-        match kind {
-            Kind::Dct2 => plan.process_dct2_with_scratch(row, &mut scratch),
-            Kind::Dct3 => plan.process_dct3_with_scratch(row, &mut scratch),
-        }
+        run(&mut scratch, row);
     }
 }
 
-/// `dst[c * rows + r] = src[r * cols + c]`, in cache-friendly tiles.
+/// `dst[c * rows + r] = src[r * cols + c]`, in cache-friendly tiles (bands of `dst` rows on
+/// all cores with the `parallel` feature).
 fn transpose(src: &[f64], dst: &mut [f64], rows: usize, cols: usize) {
     const TILE: usize = 32;
-    for r0 in (0..rows).step_by(TILE) {
-        for c0 in (0..cols).step_by(TILE) {
+    let band = |c0: usize, out: &mut [f64]| {
+        // `out` holds dst rows c0 .. c0 + TILE (or fewer at the end).
+        let c1 = (c0 + TILE).min(cols);
+        for r0 in (0..rows).step_by(TILE) {
             for r in r0..(r0 + TILE).min(rows) {
-                for c in c0..(c0 + TILE).min(cols) {
-                    dst[c * rows + r] = src[r * cols + c];
+                for c in c0..c1 {
+                    out[(c - c0) * rows + r] = src[r * cols + c];
                 }
             }
         }
+    };
+    #[cfg(feature = "parallel")]
+    if src.len() >= 1 << 16 {
+        use rayon::prelude::*;
+        dst.par_chunks_mut(TILE * rows)
+            .enumerate()
+            .for_each(|(b, out)| band(b * TILE, out));
+        return;
+    }
+    for (b, out) in dst.chunks_mut(TILE * rows).enumerate() {
+        band(b * TILE, out);
     }
 }
 
@@ -214,6 +288,41 @@ mod tests {
             z.iter_mut().for_each(|v| *v /= s);
             assert!(max_diff(&z, &x) < 1e-12);
         }
+    }
+
+    #[test]
+    fn transposed_forward_is_the_transpose() {
+        let (rows, cols) = (8, 16);
+        let x = data(rows, cols);
+        let mut a = x.clone();
+        dct2_2d(&mut a, rows, cols);
+        let mut b = x.clone();
+        dct2_2d_transposed(&mut b, rows, cols);
+        let mut c = x.clone();
+        dct2_2d_transposed_with(&mut c, rows, cols, &mut vec![7.0; rows * cols]);
+        assert_eq!(b, c);
+        let mut d = b.clone();
+        dct3_2d_with(&mut d, cols, rows, &mut vec![7.0; rows * cols]);
+        let mut e = b.clone();
+        dct3_2d(&mut e, cols, rows);
+        assert_eq!(d, e);
+        for k in 0..rows {
+            for l in 0..cols {
+                assert_eq!(a[k * cols + l], b[l * rows + k]);
+            }
+        }
+    }
+
+    #[test]
+    fn large_arrays_take_the_parallel_path_and_still_invert() {
+        let (rows, cols) = (256, 512);
+        let x = data(rows, cols);
+        let mut z = x.clone();
+        dct2_2d(&mut z, rows, cols);
+        dct3_2d(&mut z, rows, cols);
+        let s = (rows as f64 / 2.0) * (cols as f64 / 2.0);
+        z.iter_mut().for_each(|v| *v /= s);
+        assert!(max_diff(&z, &x) < 1e-12);
     }
 
     #[test]

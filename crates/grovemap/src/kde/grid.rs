@@ -439,19 +439,23 @@ fn kernel(h: f64, d: f64, half: usize) -> Vec<f64> {
         .collect()
 }
 
-/// `sum a_i b_i` with four accumulators, so the loop vectorises.
+/// `sum a_i b_i` with eight accumulators, so the loop vectorises.
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
-    let mut acc = [0.0f64; 4];
-    let (ca, cb) = (a.chunks_exact(4), b.chunks_exact(4));
+    let len = a.len().min(b.len());
+    let (a, b) = (&a[..len], &b[..len]);
+    let mut acc = [0.0f64; 8];
+    let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        for l in 0..4 {
+        let x: &[f64; 8] = x.try_into().unwrap_or(&[0.0; 8]);
+        let y: &[f64; 8] = y.try_into().unwrap_or(&[0.0; 8]);
+        for l in 0..8 {
             acc[l] += x[l] * y[l];
         }
     }
     let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) + tail
+    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
 }
 
 #[cfg(test)]

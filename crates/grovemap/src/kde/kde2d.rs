@@ -28,14 +28,19 @@
 //!    at the cell centres. Negative values (ringing) are kept, as in the reference.
 //!
 //! The chain evaluates each of its 18 distinct `psi` once per `t` (the reference evaluates 45),
-//! and each sum runs only over the frequencies whose weight `w_k k^(2j)` is above `1e-24` of
-//! the largest one (every term is non-negative, so the dropped tail is below `1e-24 n` of the
-//! sum's largest term).
+//! in four sweeps over the `n x n` coefficients (one per order, every row read once for all
+//! the `psi` of that order, rows split over threads with the `parallel` feature but summed in
+//! a fixed order, so results do not depend on the thread count), and each sum runs only over
+//! the frequencies whose weight `w_k k^(2j)` is above `1e-24` of the largest one (every term
+//! is non-negative, so the dropped tail is below `1e-24 n` of the sum's largest term). On the
+//! committed `kde-diffusion` vectors bandwidths and densities agree to a few ulps.
+//!
+//! Cost: `O(N + n^2 log n + I n^2)` for `I` root iterations (9 on 10^5 points).
 
 use std::f64::consts::PI;
 
 use super::grid::positions;
-use super::kernel::Bandwidth;
+use super::kernel::{Bandwidth, exp_neg};
 use crate::error::{Error, Result, finite};
 use crate::math::{Point2, Rect};
 use crate::store::ObservationStore;
@@ -188,7 +193,6 @@ impl Kde2dResult {
 /// `O(N + n^2 log n + I n^2)` for `I` root iterations (typically 10-15), with a smaller
 /// constant on the last term when `t*` is large, thanks to the frequency cut-off.
 ///
-/// Errors, never NaN: `n` not a power of two in `[8, 8192]`; a non-finite coordinate;
 /// fewer than [`KDE2D_MIN_POINTS`] points in total or inside the limits
 /// ([`Error::TooFewObservations`]); limits of zero width or height; zero spread of the binned
 /// points along an axis ([`Error::ZeroSpread`]); `F` without a sign change on `[0, 0.1]` or
@@ -237,7 +241,8 @@ pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
     }
 
     // 1. Histogram, layout [ix * n + iy] like the reference's H[ix, iy].
-    let (counts, binned) = histogram2d(points, n, &limits);
+    let hist = histogram2d(points, n, &limits);
+    let binned = hist.binned;
     if binned < KDE2D_MIN_POINTS {
         return Err(Error::TooFewObservations {
             what: "kde2d (points inside the limits)",
@@ -245,27 +250,31 @@ pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
             got: binned,
         });
     }
-    let (ox, oy) = occupied_spread(&counts, n);
-    if !ox {
+    if hist.x_range.0 == hist.x_range.1 {
         return Err(Error::ZeroSpread { axis: "x" });
     }
-    if !oy {
+    if hist.y_range.0 == hist.y_range.1 {
         return Err(Error::ZeroSpread { axis: "y" });
     }
 
-    // 2. DCT: A = unnormalised DCT-II of p; SciPy's a = 4 A with row and column 0 halved.
+    // 2. DCT: A = unnormalised DCT-II of p, kept transposed (`a[l * n + k]` is the x
+    // frequency k, y frequency l); SciPy's a = 4 A with row and column 0 halved.
     let nf = total as f64;
-    let mut a: Vec<f64> = counts.iter().map(|&c| c / nf).collect();
-    grovemap_dct::dct2_2d(&mut a, n, n);
-    let raw_dct = a.clone();
-    for k in 0..n {
-        for l in 0..n {
-            let c = if k == 0 { 2.0 } else { 4.0 } * if l == 0 { 0.5 } else { 1.0 };
-            a[k * n + l] *= c;
-        }
+    let mut a = hist.counts;
+    let inv_n = 1.0 / nf;
+    a.iter_mut().for_each(|c| *c *= inv_n);
+    // One work buffer serves the forward transform, then holds a^2, then serves the inverse.
+    let mut work = vec![0.0; n * n];
+    grovemap_dct::dct2_2d_transposed_with(&mut a, n, n, &mut work);
+    for (l, row) in a.chunks_exact_mut(n).enumerate() {
+        let cl = if l == 0 { 2.0 } else { 4.0 };
+        row.iter_mut().for_each(|v| *v *= cl);
+        row[0] *= 0.5;
     }
-    let a2: Vec<f64> = a.iter().map(|v| v * v).collect();
-    drop(a);
+    let mut a2 = work;
+    for (sq, v) in a2.iter_mut().zip(&a) {
+        *sq = v * v;
+    }
 
     // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t).
     let chain = Chain::new(&a2, n, nf);
@@ -277,6 +286,7 @@ pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
 
     // 6. Bandwidths from psi_02, psi_20, psi_11 at their own times.
     let psi = chain.full(t_star);
+    let mut work = a2;
     let (p02, p20, p11) = (psi[0][2], psi[2][0], psi[1][1]);
     let d = 4.0 * PI * nf * (p11 + (p02 * p20).sqrt());
     let t_y = (p02.powf(0.75) / (d * p20.powf(0.75))).powf(1.0 / 3.0);
@@ -289,28 +299,25 @@ pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
     }
     let bandwidth = Bandwidth::new(t_x.sqrt() * span_x, t_y.sqrt() * span_y)?;
 
-    // 7. Density: 4 A_kl exp(-pi^2 (k^2 t_x + l^2 t_y) / 2), inverse DCT (SciPy's idctn is
-    // dct3_2d / n^2), times n^2 / (dx dy).
+    // 7. Density: 4 A_kl exp(-pi^2 (k^2 t_x + l^2 t_y) / 2), that is a_kl times the same with
+    // row and column 0 doubled back, then the inverse DCT (SciPy's idctn is dct3_2d / n^2),
+    // times n^2 / (dx dy). The transform of the transposed spectrum is the density laid out
+    // `[iy * n + ix]`.
     let ex: Vec<f64> = (0..n)
-        .map(|k| (-PI * PI * (k * k) as f64 * t_x / 2.0).exp())
+        .map(|k| (-PI * PI * (k * k) as f64 * t_x / 2.0).exp() * if k == 0 { 2.0 } else { 1.0 })
         .collect();
-    let ey: Vec<f64> = (0..n)
-        .map(|l| (-PI * PI * (l * l) as f64 * t_y / 2.0).exp())
-        .collect();
-    let mut s = raw_dct;
-    for k in 0..n {
-        for l in 0..n {
-            s[k * n + l] *= 4.0 * ex[k] * ey[l];
+    let mut s = a;
+    for (l, row) in s.chunks_exact_mut(n).enumerate() {
+        let ey = (-PI * PI * (l * l) as f64 * t_y / 2.0).exp() * if l == 0 { 2.0 } else { 1.0 };
+        for (v, &e) in row.iter_mut().zip(&ex) {
+            *v *= e * ey;
         }
     }
-    grovemap_dct::dct3_2d(&mut s, n, n);
+    grovemap_dct::dct3_2d_with(&mut s, n, n, &mut work);
+    drop(work);
     let scale = 1.0 / (span_x * span_y);
-    let mut density = vec![0.0; n * n];
-    for ix in 0..n {
-        for iy in 0..n {
-            density[iy * n + ix] = s[ix * n + iy] * scale;
-        }
-    }
+    let mut density = s;
+    density.iter_mut().for_each(|v| *v *= scale);
     if let Some(&bad) = density.iter().find(|v| !v.is_finite()) {
         return Err(Error::NonFinite {
             what: "kde2d density",
@@ -345,20 +352,37 @@ pub fn kde2d_store(
     kde2d(&pts, n, limits)
 }
 
-/// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`, layout
-/// `[ix * n + iy]`, and the number of points counted.
-fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> (Vec<f64>, usize) {
+/// The histogram of step 1.
+struct Histogram {
+    /// Counts, layout `[ix * n + iy]` like the reference's `H[ix, iy]`.
+    counts: Vec<f64>,
+    /// Points counted.
+    binned: usize,
+    /// Smallest and largest occupied `ix`.
+    x_range: (usize, usize),
+    /// Smallest and largest occupied `iy`.
+    y_range: (usize, usize),
+}
+
+/// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`.
+fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
     let ex = linspace(limits.min().x, limits.max().x, n);
     let ey = linspace(limits.min().y, limits.max().y, n);
-    let mut counts = vec![0.0; n * n];
-    let mut binned = 0;
+    let mut h = Histogram {
+        counts: vec![0.0; n * n],
+        binned: 0,
+        x_range: (n, 0),
+        y_range: (n, 0),
+    };
     for p in points {
         if let (Some(ix), Some(iy)) = (bin_of(&ex, p.x), bin_of(&ey, p.y)) {
-            counts[ix * n + iy] += 1.0;
-            binned += 1;
+            h.counts[ix * n + iy] += 1.0;
+            h.binned += 1;
+            h.x_range = (h.x_range.0.min(ix), h.x_range.1.max(ix));
+            h.y_range = (h.y_range.0.min(iy), h.y_range.1.max(iy));
         }
     }
-    (counts, binned)
+    h
 }
 
 /// `numpy.linspace(lo, hi, n + 1)`: `lo + k step` with `step = (hi - lo) / n`, last edge `hi`.
@@ -393,27 +417,34 @@ fn bin_of(edges: &[f64], x: f64) -> Option<usize> {
     Some(k)
 }
 
-/// Whether the occupied bins span more than one column (x) and more than one row (y).
-fn occupied_spread(counts: &[f64], n: usize) -> (bool, bool) {
-    let (mut x_lo, mut x_hi, mut y_lo, mut y_hi) = (n, 0, n, 0);
-    for ix in 0..n {
-        for iy in 0..n {
-            if counts[ix * n + iy] > 0.0 {
-                x_lo = x_lo.min(ix);
-                x_hi = x_hi.max(ix);
-                y_lo = y_lo.min(iy);
-                y_hi = y_hi.max(iy);
-            }
-        }
-    }
-    (x_hi > x_lo, y_hi > y_lo)
-}
+/// Rows at least this long are summed on all cores (with the `parallel` feature).
+#[cfg(feature = "parallel")]
+const PARALLEL_MIN_N: usize = 256;
 
-/// The plug-in chain of step 4 over the squared DCT coefficients.
+/// The plug-in chain of step 4 over the squared DCT coefficients, stored transposed:
+/// `a2[l * n + k]` for x frequency `k` and y frequency `l`.
 struct Chain<'a> {
     a2: &'a [f64],
     n: usize,
     nf: f64,
+}
+
+/// `w_m m^(2p)` for `w_m = c_m exp(-pi^2 m^2 s)`, and how many leading entries are above the
+/// cut-off (the rest are skipped).
+fn weights(n: usize, s: f64, p: u32) -> (Vec<f64>, usize) {
+    let w: Vec<f64> = (0..n)
+        .map(|m| {
+            let m2 = (m * m) as f64;
+            let c = if m == 0 { 1.0 } else { 0.5 };
+            c * exp_neg(PI * PI * m2 * s) * m2.powi(p as i32)
+        })
+        .collect();
+    let max = w.iter().copied().fold(0.0, f64::max);
+    let len = w
+        .iter()
+        .rposition(|&v| v > WEIGHT_CUTOFF * max)
+        .map_or(0, |p| p + 1);
+    (w, len)
 }
 
 impl<'a> Chain<'a> {
@@ -421,55 +452,97 @@ impl<'a> Chain<'a> {
         Self { a2, n, nf }
     }
 
+    /// `f(l, row)` for the first `rows` rows of `a2`, each truncated to `cols`, collected in
+    /// row order (on all cores for large grids; the values do not depend on the split).
+    fn per_row<T: Send>(
+        &self,
+        rows: usize,
+        cols: usize,
+        f: impl Fn(usize, &[f64]) -> T + Sync,
+    ) -> Vec<T> {
+        let n = self.n;
+        let row = |l: usize| f(l, &self.a2[l * n..l * n + cols]);
+        #[cfg(feature = "parallel")]
+        if n >= PARALLEL_MIN_N {
+            use rayon::prelude::*;
+            return (0..rows)
+                .into_par_iter()
+                .with_min_len(32)
+                .map(row)
+                .collect();
+        }
+        (0..rows).map(row).collect()
+    }
+
     /// `psi_ij(s)` by the double sum of step 3 (no chain), over the frequencies whose
     /// weights are above the cut-off.
+    #[cfg(test)]
     fn raw(&self, i: u32, j: u32, s: f64) -> f64 {
-        let n = self.n;
-        let weights = |p: u32| -> (Vec<f64>, usize) {
-            let w: Vec<f64> = (0..n)
-                .map(|k| {
-                    let k2 = (k * k) as f64;
-                    let c = if k == 0 { 1.0 } else { 0.5 };
-                    c * (-PI * PI * k2 * s).exp() * k2.powi(p as i32)
-                })
-                .collect();
-            let max = w.iter().copied().fold(0.0, f64::max);
-            let len = w
-                .iter()
-                .rposition(|&v| v > WEIGHT_CUTOFF * max)
-                .map_or(0, |p| p + 1);
-            (w, len)
-        };
-        let (wy, kx) = weights(j); // x frequency k carries k^(2j)
-        let (wx, ly) = weights(i); // y frequency l carries l^(2i)
-        let mut sum = 0.0;
-        for (k, &wk) in wy[..kx].iter().enumerate() {
-            if wk == 0.0 {
-                continue;
-            }
-            let row = &self.a2[k * n..k * n + ly];
-            sum += wk * super::grid::dot(row, &wx[..ly]);
+        self.raw_many(&[(i, j, s)])[0]
+    }
+
+    /// `psi_ij(s)` for each `(i, j, s)` of `nodes` in one sweep over `a2`: each row is read
+    /// once for all of them (the sweep is bound by the arithmetic, not by memory). Every
+    /// node sums its rows in row order, so the result does not depend on `nodes` or threads.
+    fn raw_many(&self, nodes: &[(u32, u32, f64)]) -> Vec<f64> {
+        struct Node {
+            wy: Vec<f64>, // x frequency k carries k^(2j)
+            kx: usize,
+            wx: Vec<f64>, // y frequency l carries l^(2i)
+            ly: usize,
         }
-        let sign = if (i + j).is_multiple_of(2) { 1.0 } else { -1.0 };
-        sign * PI.powi(2 * (i + j) as i32) * sum
+        let ws: Vec<Node> = nodes
+            .iter()
+            .map(|&(i, j, s)| {
+                let (wy, kx) = weights(self.n, s, j);
+                let (wx, ly) = weights(self.n, s, i);
+                Node { wy, kx, wx, ly }
+            })
+            .collect();
+        let rows = ws.iter().map(|w| w.ly).max().unwrap_or(0);
+        let cols = ws.iter().map(|w| w.kx).max().unwrap_or(0);
+        let per = self.per_row(rows, cols, |l, row| {
+            ws.iter()
+                .map(|w| {
+                    if l < w.ly && w.wx[l] != 0.0 {
+                        w.wx[l] * super::grid::dot(&row[..w.kx], &w.wy[..w.kx])
+                    } else {
+                        0.0
+                    }
+                })
+                .collect::<Vec<f64>>()
+        });
+        nodes
+            .iter()
+            .enumerate()
+            .map(|(m, &(i, j, _))| sign_pi(i + j) * per.iter().map(|r| r[m]).sum::<f64>())
+            .collect()
     }
 
     /// The chain values `psi_ij` at outer time `t` for every `2 <= i + j <= 5` (index
-    /// `[i][j]`): order 5 at `t`, lower orders at their own times `t_ij`.
+    /// `[i][j]`): order 5 at `t`, lower orders at their own times `t_ij`. One sweep over
+    /// `a2` per order.
     fn full(&self, t: f64) -> [[f64; 6]; 6] {
         let mut psi = [[0.0; 6]; 6];
-        for i in 0..=5u32 {
-            psi[i as usize][(5 - i) as usize] = self.raw(i, 5 - i, t);
+        let top: Vec<(u32, u32, f64)> = (0..=5).map(|i| (i, 5 - i, t)).collect();
+        for (&(i, j, _), v) in top.iter().zip(self.raw_many(&top)) {
+            psi[i as usize][j as usize] = v;
         }
         for order in (2..=4u32).rev() {
-            for i in 0..=order {
-                let j = order - i;
-                let (iu, ju) = (i as usize, j as usize);
-                let sigma = (psi[iu + 1][ju] + psi[iu][ju + 1]).abs();
-                let c = (1.0 + 0.5f64.powi((order + 1) as i32)) / 3.0;
-                let t_ij = (c * double_factorial(i) * double_factorial(j) / (PI * self.nf * sigma))
-                    .powf(1.0 / (2 + order) as f64);
-                psi[iu][ju] = self.raw(i, j, t_ij);
+            let nodes: Vec<(u32, u32, f64)> = (0..=order)
+                .map(|i| {
+                    let j = order - i;
+                    let (iu, ju) = (i as usize, j as usize);
+                    let sigma = (psi[iu + 1][ju] + psi[iu][ju + 1]).abs();
+                    let c = (1.0 + 0.5f64.powi((order + 1) as i32)) / 3.0;
+                    let t_ij = (c * double_factorial(i) * double_factorial(j)
+                        / (PI * self.nf * sigma))
+                        .powf(1.0 / (2 + order) as f64);
+                    (i, j, t_ij)
+                })
+                .collect();
+            for (&(i, j, _), v) in nodes.iter().zip(self.raw_many(&nodes)) {
+                psi[i as usize][j as usize] = v;
             }
         }
         psi
@@ -481,6 +554,12 @@ impl<'a> Chain<'a> {
         let sum = psi[0][2] + psi[2][0] + 2.0 * psi[1][1];
         (2.0 * PI * self.nf * sum).powf(-1.0 / 3.0)
     }
+}
+
+/// `(-1)^m pi^(2m)`.
+fn sign_pi(m: u32) -> f64 {
+    let sign = if m.is_multiple_of(2) { 1.0 } else { -1.0 };
+    sign * PI.powi(2 * m as i32)
 }
 
 /// `Pi_i = 1 3 5 ... (2i - 1)`, `Pi_0 = 1`.
@@ -612,7 +691,7 @@ mod tests {
             .map(|i| (((i as f64) * 0.754_877_666).fract() + 0.01) / (1 + i / n + i % n) as f64)
             .collect();
         let chain = Chain::new(&a2, n, 500.0);
-        for &(i, j) in &[(0u32, 2u32), (1, 1), (2, 0), (3, 2), (0, 5)] {
+        for &(i, j) in &[(0u32, 2u32), (1, 1), (2, 0), (3, 2), (0, 5), (4, 1), (5, 0)] {
             for &s in &[0.0, 1e-4, 1e-3, 0.05] {
                 let mut full = 0.0;
                 for k in 0..n {
@@ -623,7 +702,7 @@ mod tests {
                         full += ck
                             * (-PI * PI * kf * s).exp()
                             * kf.powi(j as i32)
-                            * a2[k * n + l]
+                            * a2[l * n + k]
                             * cl
                             * (-PI * PI * lf * s).exp()
                             * lf.powi(i as i32);
@@ -692,7 +771,6 @@ mod tests {
 
     #[test]
     fn small_sets_either_succeed_without_nan_or_fail_typed() {
-        // 20 to 40 points from a deterministic scatter: never NaN, never a panic.
         for m in 20..40 {
             let pts: Vec<Point2> = (0..m)
                 .map(|i| {
