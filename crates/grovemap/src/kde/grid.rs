@@ -439,23 +439,28 @@ fn kernel(h: f64, d: f64, half: usize) -> Vec<f64> {
         .collect()
 }
 
-/// `sum a_i b_i` with eight accumulators, so the loop vectorises.
+/// `sum a_i b_i` with eight accumulators in four lane pairs, written so the compiler keeps
+/// each pair in one SIMD register (contiguous loads, no shuffles).
 #[inline]
 pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
     let len = a.len().min(b.len());
     let (a, b) = (&a[..len], &b[..len]);
-    let mut acc = [0.0f64; 8];
+    let mut acc = [[0.0f64; 2]; 4];
     let (ca, cb) = (a.chunks_exact(8), b.chunks_exact(8));
     let (ra, rb) = (ca.remainder(), cb.remainder());
     for (x, y) in ca.zip(cb) {
-        let x: &[f64; 8] = x.try_into().unwrap_or(&[0.0; 8]);
-        let y: &[f64; 8] = y.try_into().unwrap_or(&[0.0; 8]);
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
+        for (q, pair) in acc.iter_mut().enumerate() {
+            pair[0] += x[2 * q] * y[2 * q];
+            pair[1] += x[2 * q + 1] * y[2 * q + 1];
         }
     }
+    let mut lanes = [0.0f64; 2];
+    for pair in &acc {
+        lanes[0] += pair[0];
+        lanes[1] += pair[1];
+    }
     let tail: f64 = ra.iter().zip(rb).map(|(x, y)| x * y).sum();
-    ((acc[0] + acc[1]) + (acc[2] + acc[3])) + ((acc[4] + acc[5]) + (acc[6] + acc[7])) + tail
+    (lanes[0] + lanes[1]) + tail
 }
 
 #[cfg(test)]

@@ -210,6 +210,33 @@ impl Kde2dResult {
 /// # Ok::<(), grovemap::Error>(())
 /// ```
 pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
+    kde2d_with(points, n, limits, Binning::Histogram)
+}
+
+/// How [`kde2d_with`] assigns points to the `n x n` cells before the transform.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Binning {
+    /// Plain counts, exactly as `numpy.histogram2d` (the reference's choice; see the module
+    /// docs). The default.
+    #[default]
+    Histogram,
+    /// Linear (bilinear) binning: each point's unit mass is split over the four nearest cell
+    /// centres in proportion to `(1 - u)(1 - v)`, `u (1 - v)`, ... (Wand & Jones 1995,
+    /// section D.2). Mass that would fall on a centre beyond the outer half-cells is kept in
+    /// the edge cell (the reflecting wall of the diffusion), so the binned mass equals the
+    /// number of points inside the limits. Its binning error is `O(delta^2)` rather than
+    /// `O(delta)`, which matters when a cell is not much smaller than the bandwidth. Not in
+    /// the reference: results differ from `kde-diffusion`.
+    Linear,
+}
+
+/// [`kde2d`] with a choice of [`Binning`]; `Binning::Histogram` is exactly [`kde2d`].
+pub fn kde2d_with(
+    points: &[Point2],
+    n: usize,
+    limits: Rect,
+    binning: Binning,
+) -> Result<Kde2dResult> {
     if !(n.is_power_of_two() && (KDE2D_MIN_N..=KDE2D_MAX_N).contains(&n)) {
         return Err(Error::InvalidParameter {
             name: "n",
@@ -241,7 +268,10 @@ pub fn kde2d(points: &[Point2], n: usize, limits: Rect) -> Result<Kde2dResult> {
     }
 
     // 1. Histogram, layout [ix * n + iy] like the reference's H[ix, iy].
-    let hist = histogram2d(points, n, &limits);
+    let mut hist = histogram2d(points, n, &limits);
+    if binning == Binning::Linear {
+        hist.counts = linear_bins(points, n, &limits);
+    }
     let binned = hist.binned;
     if binned < KDE2D_MIN_POINTS {
         return Err(Error::TooFewObservations {
@@ -383,6 +413,37 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
         }
     }
     h
+}
+
+/// Linear binning of the points inside `limits` onto the cell centres, layout
+/// `[ix * n + iy]` (see [`Binning::Linear`]).
+fn linear_bins(points: &[Point2], n: usize, limits: &Rect) -> Vec<f64> {
+    let (lo, dx, dy) = (
+        limits.min(),
+        limits.width() / n as f64,
+        limits.height() / n as f64,
+    );
+    let mut bins = vec![0.0; n * n];
+    let last = (n - 1) as f64;
+    // Continuous index relative to the centres, clamped to [0, n - 1]: a clamped point puts
+    // all of its mass along that axis on the edge centre.
+    let split = |t: f64| -> (usize, usize, f64) {
+        let t = t.clamp(0.0, last);
+        let i0 = (t.floor() as usize).min(n - 2);
+        (i0, i0 + 1, t - i0 as f64)
+    };
+    for p in points {
+        if !limits.contains(*p) {
+            continue;
+        }
+        let (i0, i1, fu) = split((p.x - lo.x) / dx - 0.5);
+        let (j0, j1, fv) = split((p.y - lo.y) / dy - 0.5);
+        bins[i0 * n + j0] += (1.0 - fu) * (1.0 - fv);
+        bins[i1 * n + j0] += fu * (1.0 - fv);
+        bins[i0 * n + j1] += (1.0 - fu) * fv;
+        bins[i1 * n + j1] += fu * fv;
+    }
+    bins
 }
 
 /// `numpy.linspace(lo, hi, n + 1)`: `lo + k step` with `step = (hi - lo) / n`, last edge `hi`.
@@ -787,6 +848,48 @@ mod tests {
                 Err(e) => assert!(matches!(e, Error::BandwidthNotFound { .. }), "{e}"),
             }
         }
+    }
+
+    #[test]
+    fn linear_binning_keeps_the_mass_and_stays_close_to_the_histogram() {
+        let pts = lattice(40);
+        let lim = Rect::new(Point2::new(-2.0, -2.0), Point2::new(45.0, 25.0)).unwrap();
+        let h = kde2d(&pts, 256, lim).unwrap();
+        let l = kde2d_with(&pts, 256, lim, Binning::Linear).unwrap();
+        let (dx, dy) = l.cell_size();
+        let mass: f64 = l.density().iter().sum::<f64>() * dx * dy;
+        let expect = l.points_binned() as f64 / l.points_total() as f64;
+        assert!(
+            expect < 1.0 && (mass - expect).abs() < 1e-10,
+            "{mass} vs {expect}"
+        );
+        let rel = (l.bandwidth().hx() - h.bandwidth().hx()).abs() / h.bandwidth().hx();
+        assert!(
+            rel < 0.2,
+            "linear {:?} vs histogram {:?}",
+            l.bandwidth(),
+            h.bandwidth()
+        );
+        assert_eq!(kde2d_with(&pts, 256, lim, Binning::Histogram).unwrap(), h);
+    }
+
+    #[test]
+    fn store_conveniences_match_the_point_versions() {
+        use crate::kde::{GridKde, GridSpec};
+        use crate::store::Observation;
+        let mut store = ObservationStore::builder().build().unwrap();
+        for p in lattice(25) {
+            store.insert(Observation::new(p.x, p.y, 0.0)).unwrap();
+        }
+        let pts = positions(&store);
+        let r = kde2d_store(&store, 64, None).unwrap();
+        assert_eq!(r, kde2d(&pts, 64, botev_limits(&pts).unwrap()).unwrap());
+        let spec = GridSpec::fit_store(&store, 0.5, 1.0).unwrap();
+        let est = GridKde::new(r.bandwidth());
+        assert_eq!(
+            est.evaluate_store(&store, &spec).unwrap(),
+            est.evaluate(&pts, &spec).unwrap()
+        );
     }
 
     #[test]

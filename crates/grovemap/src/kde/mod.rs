@@ -12,6 +12,7 @@ pub use bandwidth::BandwidthRule;
 pub use density::Kde;
 pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS};
 pub use kde2d::{
-    KDE2D_MAX_N, KDE2D_MIN_N, KDE2D_MIN_POINTS, Kde2dResult, botev_limits, kde2d, kde2d_store,
+    Binning, KDE2D_MAX_N, KDE2D_MIN_N, KDE2D_MIN_POINTS, Kde2dResult, botev_limits, kde2d,
+    kde2d_store, kde2d_with,
 };
 pub use kernel::{Accuracy, Bandwidth};
