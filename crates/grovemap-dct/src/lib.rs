@@ -111,6 +111,13 @@ pub fn dct3(data: &mut [f64]) {
     plan.process_dct3(data);
 }
 
+/// The 1-D DCT-II/III plan for `len`: rustdct's default (split radix for powers of two).
+/// Its FFT-based `Type2And3ConvertToFft` over rustfft was tried for `len >= 64` and measured
+/// no faster on the kde2d bench.
+fn plan(len: usize) -> Arc<dyn TransformType2And3<f64>> {
+    DctPlanner::<f64>::new().plan_dct2(len)
+}
+
 fn transform_2d(data: &mut [f64], rows: usize, cols: usize, kind: Kind) {
     let mut work = vec![0.0; data.len()];
     passes(data, rows, cols, kind, &mut work);
@@ -141,9 +148,12 @@ fn passes(data: &mut [f64], rows: usize, cols: usize, kind: Kind, work: &mut [f6
     if rows == 0 || cols == 0 {
         return;
     }
-    let mut planner = DctPlanner::<f64>::new();
-    let plan_cols = planner.plan_dct2(cols);
-    let plan_rows = planner.plan_dct2(rows);
+    let plan_cols = plan(cols);
+    let plan_rows = if rows == cols {
+        Arc::clone(&plan_cols)
+    } else {
+        plan(rows)
+    };
     rows_in_place(data, cols, &plan_cols, kind);
     transpose(data, work, rows, cols);
     rows_in_place(work, rows, &plan_rows, kind);
@@ -216,6 +226,11 @@ mod tests {
             .collect()
     }
 
+    /// `cos(pi j / 2n)` with `j` reduced exactly modulo the period `4n` first.
+    fn cosr(j: usize, n: usize) -> f64 {
+        (PI * (j % (4 * n)) as f64 / (2 * n) as f64).cos()
+    }
+
     fn direct_dct2(x: &[f64], rows: usize, cols: usize) -> Vec<f64> {
         let mut out = vec![0.0; rows * cols];
         for k in 0..rows {
@@ -224,8 +239,8 @@ mod tests {
                 for m in 0..rows {
                     for q in 0..cols {
                         s += x[m * cols + q]
-                            * (PI * k as f64 * (2 * m + 1) as f64 / (2 * rows) as f64).cos()
-                            * (PI * l as f64 * (2 * q + 1) as f64 / (2 * cols) as f64).cos();
+                            * cosr(k * (2 * m + 1), rows)
+                            * cosr(l * (2 * q + 1), cols);
                     }
                 }
                 out[k * cols + l] = s;
@@ -245,8 +260,8 @@ mod tests {
                         s += c(k)
                             * c(l)
                             * x[k * cols + l]
-                            * (PI * k as f64 * (2 * m + 1) as f64 / (2 * rows) as f64).cos()
-                            * (PI * l as f64 * (2 * q + 1) as f64 / (2 * cols) as f64).cos();
+                            * cosr(k * (2 * m + 1), rows)
+                            * cosr(l * (2 * q + 1), cols);
                     }
                 }
                 out[m * cols + q] = s;
@@ -264,23 +279,36 @@ mod tests {
 
     #[test]
     fn dct2_2d_matches_the_direct_sum() {
-        for &(rows, cols) in &[(1, 1), (4, 4), (8, 16), (16, 8), (5, 3), (32, 32)] {
+        for &(rows, cols) in &[
+            (1, 1),
+            (4, 4),
+            (8, 16),
+            (16, 8),
+            (5, 3),
+            (32, 32),
+            (64, 128),
+            (96, 64),
+        ] {
             let x = data(rows, cols);
             let mut y = x.clone();
             dct2_2d(&mut y, rows, cols);
             let d = max_diff(&y, &direct_dct2(&x, rows, cols));
-            assert!(d < 1e-11, "{rows}x{cols}: {d:e}");
+            let scale: f64 = x.iter().map(|v| v.abs()).sum();
+            // A naive sum of rows * cols terms errs by up to ~rows cols eps sum|x|.
+            assert!(d < 1e-12 * scale, "{rows}x{cols}: {d:e} of {scale:e}");
         }
     }
 
     #[test]
     fn dct3_2d_matches_the_direct_sum_and_inverts() {
-        for &(rows, cols) in &[(4, 4), (8, 16), (16, 8), (6, 10), (32, 32)] {
+        for &(rows, cols) in &[(4, 4), (8, 16), (16, 8), (6, 10), (32, 32), (128, 64)] {
             let x = data(rows, cols);
             let mut y = x.clone();
             dct3_2d(&mut y, rows, cols);
             let d = max_diff(&y, &direct_dct3(&x, rows, cols));
-            assert!(d < 1e-11, "{rows}x{cols}: {d:e}");
+            let scale: f64 = x.iter().map(|v| v.abs()).sum();
+            // A naive sum of rows * cols terms errs by up to ~rows cols eps sum|x|.
+            assert!(d < 1e-12 * scale, "{rows}x{cols}: {d:e} of {scale:e}");
             let mut z = x.clone();
             dct2_2d(&mut z, rows, cols);
             dct3_2d(&mut z, rows, cols);
