@@ -189,14 +189,17 @@ fn rows_in_place(
 /// `dst[c * rows + r] = src[r * cols + c]`, in cache-friendly tiles (bands of `dst` rows on
 /// all cores with the `parallel` feature).
 fn transpose(src: &[f64], dst: &mut [f64], rows: usize, cols: usize) {
-    const TILE: usize = 32;
+    const TILE: usize = 16;
     let band = |c0: usize, out: &mut [f64]| {
-        // `out` holds dst rows c0 .. c0 + TILE (or fewer at the end).
+        // `out` holds dst rows c0 .. c0 + TILE (or fewer at the end). Within a tile, the
+        // writes run along a dst row (contiguous) and the reads down a src column.
         let c1 = (c0 + TILE).min(cols);
         for r0 in (0..rows).step_by(TILE) {
-            for r in r0..(r0 + TILE).min(rows) {
-                for c in c0..c1 {
-                    out[(c - c0) * rows + r] = src[r * cols + c];
+            let r1 = (r0 + TILE).min(rows);
+            for c in c0..c1 {
+                let o = &mut out[(c - c0) * rows + r0..(c - c0) * rows + r1];
+                for (v, r) in o.iter_mut().zip(r0..r1) {
+                    *v = src[r * cols + c];
                 }
             }
         }
