@@ -546,6 +546,7 @@ impl<'a> Chain<'a> {
     /// once for all of them (the sweep is bound by the arithmetic, not by memory). Every
     /// node sums its rows in row order, so the result does not depend on `nodes` or threads.
     fn raw_many(&self, nodes: &[(u32, u32, f64)]) -> Vec<f64> {
+        assert!(nodes.len() <= MAX_BATCH, "at most six psi per sweep");
         struct Node {
             wy: Vec<f64>, // x frequency k carries k^(2j)
             kx: usize,
@@ -560,18 +561,18 @@ impl<'a> Chain<'a> {
                 Node { wy, kx, wx, ly }
             })
             .collect();
+        // Every node sums over the batch's largest cut-off block: the extra terms are below
+        // the cut-off, and one shared length lets one load of `a2` serve every node.
         let rows = ws.iter().map(|w| w.ly).max().unwrap_or(0);
         let cols = ws.iter().map(|w| w.kx).max().unwrap_or(0);
+        let wys: Vec<&[f64]> = ws.iter().map(|w| &w.wy[..cols]).collect();
         let per = self.per_row(rows, cols, |l, row| {
-            ws.iter()
-                .map(|w| {
-                    if l < w.ly && w.wx[l] != 0.0 {
-                        w.wx[l] * super::grid::dot(&row[..w.kx], &w.wy[..w.kx])
-                    } else {
-                        0.0
-                    }
-                })
-                .collect::<Vec<f64>>()
+            let inner = dots(row, &wys);
+            let mut out = [0.0f64; MAX_BATCH];
+            for ((o, w), v) in out.iter_mut().zip(&ws).zip(inner) {
+                *o = w.wx[l] * v;
+            }
+            out
         });
         nodes
             .iter()
@@ -614,6 +615,47 @@ impl<'a> Chain<'a> {
         let psi = self.full(t);
         let sum = psi[0][2] + psi[2][0] + 2.0 * psi[1][1];
         (2.0 * PI * self.nf * sum).powf(-1.0 / 3.0)
+    }
+}
+
+/// The most `psi` one sweep evaluates (the six of order 5).
+const MAX_BATCH: usize = 6;
+
+/// `sum_k row_k w_k` for each `w` of `ws` (each as long as `row`), loading `row` once for all.
+fn dots(row: &[f64], ws: &[&[f64]]) -> [f64; MAX_BATCH] {
+    fn fixed<const M: usize>(row: &[f64], ws: &[&[f64]]) -> [f64; MAX_BATCH] {
+        let len = row.len();
+        let w: [&[f64]; M] = std::array::from_fn(|m| &ws[m][..len]);
+        // Two lanes per node, so each node's pair lives in one SIMD register.
+        let mut acc = [[0.0f64; 2]; M];
+        let pairs = len / 2;
+        for p in 0..pairs {
+            let i = 2 * p;
+            let (x0, x1) = (row[i], row[i + 1]);
+            for m in 0..M {
+                acc[m][0] += x0 * w[m][i];
+                acc[m][1] += x1 * w[m][i + 1];
+            }
+        }
+        let mut out = [0.0f64; MAX_BATCH];
+        for m in 0..M {
+            let tail = if len % 2 == 1 {
+                row[len - 1] * w[m][len - 1]
+            } else {
+                0.0
+            };
+            out[m] = (acc[m][0] + acc[m][1]) + tail;
+        }
+        out
+    }
+    match ws.len() {
+        0 => [0.0; MAX_BATCH],
+        1 => fixed::<1>(row, ws),
+        2 => fixed::<2>(row, ws),
+        3 => fixed::<3>(row, ws),
+        4 => fixed::<4>(row, ws),
+        5 => fixed::<5>(row, ws),
+        _ => fixed::<6>(row, ws),
     }
 }
 
