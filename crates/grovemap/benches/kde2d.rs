@@ -4,6 +4,12 @@
 //! Run with `cargo bench -p grovemap --bench kde2d`. The points match
 //! `tools/reference/bench_kde2d.py` in distribution (not bit for bit): a mixture of 60 blobs
 //! over 60 m x 50 m.
+//!
+//! Measured once on the 2-core development VM (December 2026, x86-64 baseline SSE2 build),
+//! median of 10: 256^2 8 ms, 512^2 18-26 ms, 1024^2 60-63 ms; `kde-diffusion` 1.0.5 on the
+//! same machine: 21, 51-58 and 180-186 ms (216 ms with `OPENBLAS_NUM_THREADS=1`), so about
+//! 3x at 1024^2, not the 10x once hoped for: the reference is already two DCTs and BLAS
+//! matrix-vector products, and the flop count of the exact plug-in chain is the same here.
 
 use std::sync::LazyLock;
 
