@@ -1,90 +1,23 @@
-//! A density grid and its PNG heat map.
+//! A bare PNG heat map of a density grid.
 
 use std::path::Path;
 
-use grovemap::{Kde, Point2};
+use grovemap::kde::DensityGrid;
 
 use crate::colormap::viridis;
 use crate::error::{Error, Result};
 
-/// Density values on a regular grid of cell centres: cell `(i, j)` is centred at
-/// `origin + ((i + 0.5) res, (j + 0.5) res)`; `values[j * width + i]`, row 0 at the bottom.
-#[derive(Debug, Clone, PartialEq)]
-pub struct DensityGrid {
-    /// The grid's lower-left corner, world frame, metres.
-    pub origin: Point2,
-    /// Cell side, metres.
-    pub resolution_m: f64,
-    /// Cells along x.
-    pub width: usize,
-    /// Cells along y.
-    pub height: usize,
-    /// Densities, 1/m^2, row-major from the bottom row.
-    pub values: Vec<f64>,
-}
-
-impl DensityGrid {
-    /// Evaluates `kde` at every cell centre of the grid (in parallel for large grids).
-    ///
-    /// Errors: a zero-sized grid, or a resolution that is not a positive finite number.
-    pub fn evaluate(
-        kde: &Kde<'_>,
-        origin: Point2,
-        resolution_m: f64,
-        width: usize,
-        height: usize,
-    ) -> Result<Self> {
-        if width == 0 || height == 0 || !(resolution_m.is_finite() && resolution_m > 0.0) {
-            return Err(Error::Invalid {
-                what: "density grid",
-                message: format!("{width} x {height} cells of {resolution_m} m"),
-            });
-        }
-        let centres: Vec<Point2> = (0..height)
-            .flat_map(|j| {
-                (0..width).map(move |i| {
-                    Point2::new(
-                        origin.x + (i as f64 + 0.5) * resolution_m,
-                        origin.y + (j as f64 + 0.5) * resolution_m,
-                    )
-                })
-            })
-            .collect();
-        let values = kde.density_many(&centres).map_err(|e| Error::Invalid {
-            what: "density grid",
-            message: e.to_string(),
-        })?;
-        Ok(Self {
-            origin,
-            resolution_m,
-            width,
-            height,
-            values,
-        })
-    }
-
-    /// The largest value.
-    pub fn max(&self) -> f64 {
-        self.values.iter().copied().fold(0.0, f64::max)
-    }
-}
-
 /// Writes the grid as an RGB PNG heat map (viridis, linear from 0 to the grid's maximum, north
 /// up), atomically.
 pub fn write_heatmap_png(path: &Path, grid: &DensityGrid) -> Result<()> {
-    let (w, h) = (grid.width, grid.height);
-    if grid.values.len() != w * h {
-        return Err(Error::Invalid {
-            what: "heat map",
-            message: format!("{} values for {w} x {h} cells", grid.values.len()),
-        });
-    }
+    let (w, h) = (grid.spec().width(), grid.spec().height());
+    let values = grid.values();
     let max = grid.max();
     let scale = if max > 0.0 { 1.0 / max } else { 0.0 };
     let mut pixels = Vec::with_capacity(w * h * 3);
     for j in (0..h).rev() {
         for i in 0..w {
-            pixels.extend_from_slice(&viridis(grid.values[j * w + i] * scale));
+            pixels.extend_from_slice(&viridis(values[j * w + i] * scale));
         }
     }
     let png_err = |e: png::EncodingError| std::io::Error::other(e.to_string());

@@ -13,4 +13,4 @@ pub use atomic::write_atomic;
 pub use colormap::viridis;
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
-pub use heatmap::{DensityGrid, write_heatmap_png};
+pub use heatmap::write_heatmap_png;

@@ -8,8 +8,9 @@
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
+use grovemap::kde::GridSpec;
 use grovemap::{ObjectMap, Observation, Point2, Rect, Tag};
-use grovemap_io::{DensityGrid, write_heatmap_png, write_observations_csv};
+use grovemap_io::{write_heatmap_png, write_observations_csv};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt as _, SeedableRng as _};
 use rand_distr::{Distribution as _, Normal};
@@ -170,7 +171,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     let width = (((ROWS - 1) as f64 * ROW_SPACING_M + 2.0 * margin) / a.resolution).ceil() as usize;
     let height =
         (((TREES - 1) as f64 * TREE_SPACING_M + 2.0 * margin) / a.resolution).ceil() as usize;
-    let grid = DensityGrid::evaluate(&kde, origin, a.resolution, width, height)?;
+    let spec = GridSpec::new(origin, a.resolution, width, height)?;
+    let grid = kde.density_grid(&spec)?;
     let png = a.out.join("density.png");
     write_heatmap_png(&png, &grid)?;
     println!(

@@ -3,6 +3,7 @@
 
 use std::f64::consts::TAU;
 
+use super::grid::{DensityGrid, GridSpec};
 use super::kernel::{Accuracy, Bandwidth, exp_neg, normal_interval};
 use crate::error::{Result, finite};
 use crate::index::Record;
@@ -101,6 +102,16 @@ impl<'a> Kde<'a> {
                 .collect());
         }
         Ok(points.iter().map(|&p| self.density_unchecked(p)).collect())
+    }
+
+    /// The density at every cell centre of `spec` ([`Kde::density`] at each, in parallel with
+    /// the `parallel` feature): exact up to the truncation bound, unlike the faster binned
+    /// [`super::GridKde`]. `O(W H k)`.
+    pub fn density_grid(&self, spec: &GridSpec) -> Result<DensityGrid> {
+        let centres: Vec<Point2> = (0..spec.height())
+            .flat_map(|j| (0..spec.width()).map(move |i| spec.cell_center(i, j)))
+            .collect();
+        DensityGrid::from_values(*spec, self.density_many(&centres)?)
     }
 
     fn density_unchecked(&self, p: Point2) -> f64 {

@@ -216,6 +216,20 @@ pub struct DensityGrid {
 }
 
 impl DensityGrid {
+    /// Values computed elsewhere on `spec`, row-major from the origin (`j * width + i`).
+    ///
+    /// Errors: `values.len()` is not `spec.len()`.
+    pub fn from_values(spec: GridSpec, values: Vec<f64>) -> Result<Self> {
+        if values.len() != spec.len() {
+            return Err(Error::InvalidParameter {
+                name: "grid values",
+                value: values.len() as f64,
+                expected: "one value per grid cell",
+            });
+        }
+        Ok(Self { spec, values })
+    }
+
     /// The grid the values belong to.
     pub fn spec(&self) -> &GridSpec {
         &self.spec
