@@ -106,8 +106,11 @@ impl CellGrid {
     /// The cell index of a local coordinate.
     #[inline]
     pub(crate) fn cell_index(&self, v: f64) -> i32 {
-        // The caller bounds coordinates (1e5 m) and cells (>= 1e-3 m), so this fits an i32.
-        (v * self.inv_cell).floor() as i32
+        // floor() is a library call on baseline x86-64 (no SSE4.1): truncate, then step down
+        // for negative non-integers. `as` saturates, so far-away queries stay well defined.
+        let x = v * self.inv_cell;
+        let t = x as i32;
+        t - i32::from(f64::from(t) > x)
     }
 
     /// The records in cell `(i, j)`, if it holds any.

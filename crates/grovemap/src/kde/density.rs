@@ -121,37 +121,39 @@ impl<'a> Kde<'a> {
         }
         let (qx, qy) = self.store.local(p);
         let (ihx, ihy) = (1.0 / self.bw.hx(), 1.0 / self.bw.hy());
+        let (kx, ky) = (0.5 * ihx * ihx, 0.5 * ihy * ihy);
         let (rx, ry) = self.window_half_widths();
         let r2 = self.r * self.r;
         let grid = self.store.grid();
         let cell = grid.cell_m();
-        let mut sum = 0.0;
-        let mut buf = [0.0f64; KERNEL_BLOCK + 3];
-        // Skips a cell when its Mahalanobis distance from the query exceeds the window radius.
-        let mut visit = |(i, j): (i32, i32), recs: &[Record]| {
-            let lo_x = f64::from(i) * cell;
-            let gx = ((lo_x - qx).max(qx - lo_x - cell)).max(0.0) * ihx;
-            let lo_y = f64::from(j) * cell;
-            let gy = ((lo_y - qy).max(qy - lo_y - cell)).max(0.0) * ihy;
-            if gx * gx + gy * gy <= r2 {
-                sum += kernel_sum(recs, qx, qy, ihx, ihy, r2, &mut buf);
-            }
-        };
-        let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
-        let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
-        let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
-        if cells > grid.live_cells() as i64 {
-            grid.for_each_cell(|key, cell| visit(key, cell.recs));
-        } else {
-            for i in i0..=i1 {
-                for j in j0..=j1 {
-                    if let Some(cell) = grid.cell((i, j)) {
-                        visit((i, j), cell.recs);
+        ZBUF.with_borrow_mut(|buf| {
+            let mut zs = ZBuffer::new(0.5 * r2, buf);
+            // Skips a cell when its Mahalanobis distance from the query exceeds the window radius.
+            let mut visit = |(i, j): (i32, i32), recs: &[Record]| {
+                let lo_x = f64::from(i) * cell;
+                let gx = ((lo_x - qx).max(qx - lo_x - cell)).max(0.0) * ihx;
+                let lo_y = f64::from(j) * cell;
+                let gy = ((lo_y - qy).max(qy - lo_y - cell)).max(0.0) * ihy;
+                if gx * gx + gy * gy <= r2 {
+                    zs.add_cell(recs, qx, qy, (kx, ky));
+                }
+            };
+            let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
+            let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
+            let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
+            if cells > grid.live_cells() as i64 {
+                grid.for_each_cell(|key, cell| visit(key, cell.recs));
+            } else {
+                for i in i0..=i1 {
+                    for j in j0..=j1 {
+                        if let Some(cell) = grid.cell((i, j)) {
+                            visit((i, j), cell.recs);
+                        }
                     }
                 }
             }
-        }
-        sum * self.bw.peak_density() / n as f64
+            zs.finish() * self.bw.peak_density() / n as f64
+        })
     }
 
     /// The density at `p` summed over every stored observation, with `f64::exp`: the
@@ -227,50 +229,85 @@ impl<'a> Kde<'a> {
     }
 }
 
-/// Records per compaction block of [`kernel_sum`] (the caller's scratch buffer length).
-const KERNEL_BLOCK: usize = 64;
-
-/// `sum_i exp(-((x_i - qx)^2 / hx^2 + (y_i - qy)^2 / hy^2) / 2)` over the records of one cell
-/// that lie inside the window ellipse (`d^2 <= r2`; the others contribute at most
-/// `exp(-r2/2)` each, which the accuracy bound already allows for).
+/// Accumulates `sum_i exp(-z_i)`, `z_i = kx (x_i - qx)^2 + ky (y_i - qy)^2`,
+/// `kx = 1 / (2 hx^2)`, `ky = 1 / (2 hy^2)`, over the records inside the window ellipse
+/// (`z <= zmax`; each record outside contributes at most `exp(-zmax)`, which the accuracy bound
+/// already allows for).
 ///
-/// Two passes per block of records: a branch-free pass computes every `z = d^2 / 2` and
-/// compacts those inside the window into a small buffer, then a straight loop over the buffer
-/// evaluates `exp(-z)` with four accumulators, which vectorises. About half of a cell's records
-/// fall outside the ellipse, so this halves the exponentials.
-#[inline]
-fn kernel_sum(
-    recs: &[Record],
-    qx: f64,
-    qy: f64,
-    ihx: f64,
-    ihy: f64,
-    r2: f64,
-    buf: &mut [f64; KERNEL_BLOCK + 3],
-) -> f64 {
-    const BLOCK: usize = KERNEL_BLOCK;
-    let zmax = 0.5 * r2;
-    let mut total = 0.0;
-    for block in recs.chunks(BLOCK) {
-        let mut k = 0;
-        for rec in block {
-            let dx = (f64::from(rec.x) - qx) * ihx;
-            let dy = (f64::from(rec.y) - qy) * ihy;
-            let z = 0.5 * (dx * dx + dy * dy);
-            buf[k] = z;
-            k += usize::from(z <= zmax);
+/// Two passes: a branch-free pass over each cell computes every `z` and compacts those inside
+/// the window into one buffer shared by all the cells of a query; when the buffer is nearly
+/// full, and at the end, a straight loop evaluates `exp(-z)` with four accumulators, which
+/// vectorises. About half of the visited records fall outside the ellipse, so this halves the
+/// exponentials; sharing the buffer keeps the vector loop long and its tail short.
+struct ZBuffer<'b> {
+    zmax: f64,
+    len: usize,
+    acc: [f64; 4],
+    buf: &'b mut [f64; ZBUF_LEN],
+}
+
+/// Compacted `z` values of one query; a per-thread buffer, so no query pays for zeroing it.
+/// A power of two, so that a masked index needs no bounds check.
+const ZBUF_LEN: usize = 512;
+
+thread_local! {
+    static ZBUF: std::cell::RefCell<[f64; ZBUF_LEN]> = const { std::cell::RefCell::new([0.0; ZBUF_LEN]) };
+}
+
+impl<'b> ZBuffer<'b> {
+    /// Records compacted per pass.
+    const BLOCK: usize = 64;
+    /// Buffer capacity (leaves room for the 3 padding values).
+    const CAP: usize = ZBUF_LEN - Self::BLOCK;
+
+    fn new(zmax: f64, buf: &'b mut [f64; ZBUF_LEN]) -> Self {
+        Self {
+            zmax,
+            len: 0,
+            acc: [0.0; 4],
+            buf,
         }
+    }
+
+    #[inline]
+    fn add_cell(&mut self, recs: &[Record], qx: f64, qy: f64, (kx, ky): (f64, f64)) {
+        for block in recs.chunks(Self::BLOCK) {
+            if self.len > Self::CAP - Self::BLOCK {
+                self.flush();
+            }
+            let zmax = self.zmax;
+            let buf = &mut *self.buf;
+            let mut k = self.len;
+            for rec in block {
+                let dx = f64::from(rec.x) - qx;
+                let dy = f64::from(rec.y) - qy;
+                let z = kx * dx * dx + ky * dy * dy;
+                // k <= CAP < ZBUF_LEN here, so the mask changes nothing but the bounds check.
+                buf[k & (ZBUF_LEN - 1)] = z;
+                k += usize::from(z <= zmax);
+            }
+            self.len = k;
+        }
+    }
+
+    #[inline(never)]
+    fn flush(&mut self) {
+        let k = self.len;
         // Pad to a multiple of 4 with z = 745 (exp(-z) clamps to exp(-708) = 3e-308: nothing)
         // so the vector loop needs no scalar tail.
-        buf[k..k + 3].fill(745.0);
-        let zs = &buf[..k.next_multiple_of(4)];
-        let mut acc = [0.0f64; 4];
-        for ch in zs.chunks_exact(4) {
+        self.buf[k..k + 3].fill(745.0);
+        let mut acc = self.acc;
+        for ch in self.buf[..k.next_multiple_of(4)].chunks_exact(4) {
             for l in 0..4 {
                 acc[l] += exp_neg(ch[l]);
             }
         }
-        total += (acc[0] + acc[1]) + (acc[2] + acc[3]);
+        self.acc = acc;
+        self.len = 0;
     }
-    total
+
+    fn finish(mut self) -> f64 {
+        self.flush();
+        (self.acc[0] + self.acc[1]) + (self.acc[2] + self.acc[3])
+    }
 }

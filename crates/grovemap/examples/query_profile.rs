@@ -1,0 +1,38 @@
+//! Profiling driver for point queries (run under valgrind): C = 10^4, h = 0.3 m.
+#![allow(clippy::unwrap_used)]
+#[path = "../benches/common.rs"]
+mod common;
+use grovemap::{Bandwidth, Kde, ObservationStore, Point2};
+use rand::{RngExt as _, SeedableRng as _};
+fn main() {
+    let obs = common::mixture_stream(200_000, 1);
+    let cell: f64 = std::env::var("CELL")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(2.0);
+    let mut s = ObservationStore::builder()
+        .quota(10_000)
+        .cell_size(cell)
+        .seed(3)
+        .build()
+        .unwrap();
+    for b in obs.chunks(1000) {
+        s.insert_batch(b);
+    }
+    let kde = Kde::new(&s, Bandwidth::isotropic(0.3).unwrap());
+    let mut rng = common::Rng::seed_from_u64(11);
+    let q: Vec<Point2> = (0..20_000)
+        .map(|_| Point2::new(rng.random_range(0.0..60.0), rng.random_range(0.0..50.0)))
+        .collect();
+    let n: usize = std::env::args()
+        .nth(1)
+        .and_then(|a| a.parse().ok())
+        .unwrap_or(20_000);
+    let mut acc = 0.0;
+    for _ in 0..(n / q.len()) {
+        for &p in &q {
+            acc += kde.density(p).unwrap();
+        }
+    }
+    println!("{acc}");
+}
