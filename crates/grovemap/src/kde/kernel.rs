@@ -108,37 +108,71 @@ const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
 /// 1.5 * 2^52: adding it rounds a double of magnitude < 2^51 to an integer in the low bits.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
-/// `exp(-z)` for `z >= 0`, to a relative error below `2e-16` (`z` is clamped to 708, where the
+/// `2^(j/32)`, `j = 0..32`, correctly rounded.
+const EXP2_32: [f64; 32] = [
+    1.0,
+    1.0218971486541166,
+    1.0442737824274138,
+    1.0671404006768237,
+    1.0905077326652577,
+    1.1143867425958924,
+    1.1387886347566916,
+    1.1637248587775775,
+    1.189207115002721,
+    1.215247359980469,
+    1.241857812073484,
+    1.2690509571917332,
+    1.2968395546510096,
+    1.3252366431597413,
+    1.3542555469368927,
+    1.383909881963832,
+    1.4142135623730951,
+    1.4451808069770467,
+    1.4768261459394993,
+    1.5091644275934228,
+    1.5422108254079407,
+    1.5759808451078865,
+    1.6104903319492543,
+    1.645755478153965,
+    1.681792830507429,
+    1.718619298122478,
+    1.7562521603732995,
+    1.7947090750031072,
+    1.8340080864093424,
+    1.8741676341103,
+    1.9152065613971474,
+    1.9571441241754002,
+];
+
+/// `exp(-z)` for `z >= 0`, to a relative error below `4e-15` (`z` is clamped to 708, where the
 /// value is `3e-308`).
 ///
-/// Cody-Waite reduction `-z = k ln 2 + r`, `|r| <= ln(2)/2`, a degree-12 Taylor polynomial for
-/// `e^r` (remainder `r^13/13! < 2e-16`), and `2^k` assembled from its bits. Branch-free and
-/// written so the compiler vectorises it in the kernel loops (no `mul_add`, which is a
-/// library call on targets without FMA); it replaces `f64::exp` in the hot
-/// path because the `query` bench measures it faster there.
+/// Table-driven, as in the usual libm designs: `-z = (32 m + j) ln(2)/32 + r` with
+/// `|r| <= ln(2)/64`, so `e^-z = 2^m 2^(j/32) e^r`, with `2^(j/32)` from a 32-entry table and
+/// `e^r` from a degree-5 Taylor polynomial (remainder `r^6/6! < 2.3e-15`); `2^m` is assembled
+/// from its bits. Branch-free and written so the compiler vectorises it in the kernel loops (no
+/// `mul_add`, which is a library call on targets without FMA). It replaces `f64::exp` in the
+/// hot path because the `query` bench measures it faster there (`exp_neg_fast` against
+/// `exp_neg_std`); each kernel term then carries at most `4e-15` of its value, far below the
+/// default truncation bound of `1e-9` of the kernel peak.
 #[inline(always)]
 pub fn exp_neg(z: f64) -> f64 {
     let x = -z.min(708.0);
-    let t = x * LOG2E + ROUND_MAGIC;
+    let t = x * (32.0 * LOG2E) + ROUND_MAGIC;
     let k = t - ROUND_MAGIC;
-    let r = (x - k * LN2_HI) - k * LN2_LO;
-    // Horner with coefficients 1/12!, ..., 1/1!, 1.
-    let mut p = 1.0 / 479_001_600.0;
-    p = p * r + 1.0 / 39_916_800.0;
-    p = p * r + 1.0 / 3_628_800.0;
-    p = p * r + 1.0 / 362_880.0;
-    p = p * r + 1.0 / 40_320.0;
-    p = p * r + 1.0 / 5_040.0;
-    p = p * r + 1.0 / 720.0;
-    p = p * r + 1.0 / 120.0;
+    let r = (x - k * (LN2_HI / 32.0)) - k * (LN2_LO / 32.0);
+    let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+    let j = (ki & 31) as usize;
+    let m = ki >> 5; // floor(k / 32): arithmetic shift
+    // Horner with coefficients 1/5!, ..., 1/1!, 1.
+    let mut p = 1.0 / 120.0;
     p = p * r + 1.0 / 24.0;
     p = p * r + 1.0 / 6.0;
     p = p * r + 0.5;
     p = p * r + 1.0;
     p = p * r + 1.0;
-    let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
-    let scale = f64::from_bits(((ki + 1023) as u64) << 52);
-    p * scale
+    let scale = f64::from_bits(((m + 1023) as u64) << 52);
+    EXP2_32[j] * p * scale
 }
 
 /// `Phi(b) - Phi(a)` for the standard normal distribution function, accurate in both tails.
@@ -166,7 +200,7 @@ mod tests {
             worst = worst.max(rel);
             z += 0.001_37;
         }
-        assert!(worst < 4e-16, "worst relative error {worst:e}");
+        assert!(worst < 4e-15, "worst relative error {worst:e}");
         assert_eq!(exp_neg(0.0), 1.0);
         assert!(exp_neg(1e6) > 0.0 && exp_neg(1e6) < 1e-300);
     }
