@@ -6,7 +6,7 @@
 //! Agriculture, 2018).
 //!
 //! The core library is pure: no files, clocks or terminals, and every random choice comes from
-//! a seeded, portable generator (Xoshiro256++).
+//! a seeded, portable generator ([`Xoshiro256PlusPlus`], whose state can be saved).
 //!
 //! - [`ObservationStore`]: the bounded point store kept by the paper's recursive
 //!   acceptance-rejection subsampling (Section 3, Algorithm 1), with a forgetting factor,
@@ -35,6 +35,7 @@ mod index;
 pub mod kde;
 mod map;
 mod math;
+mod rng;
 pub mod scan;
 pub mod store;
 
@@ -44,6 +45,7 @@ pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
 pub use math::Pose2;
 pub use math::{Point2, Real, Rect, Vector2, wrap_angle};
+pub use rng::Xoshiro256PlusPlus;
 pub use scan::{
     BeamPoint, BearingConvention, ClassifiedScan, DropCounts, DropReason, ObjectClassifier,
     ScanGeometry, ScanPoints, TreeObservation,

@@ -38,12 +38,12 @@ pub use config::{DEFAULT_CELL_M, Policy, Quota, StoreBuilder};
 pub use merge::MergeReport;
 
 use rand::SeedableRng as _;
-use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Binomial, Distribution as _, Hypergeometric};
 
 use crate::error::{Error, Result};
 use crate::index::{CellGrid, CellView, Record};
 use crate::math::{Point2, Rect};
+use crate::rng::Xoshiro256PlusPlus;
 
 /// Positions farther than this from the store's origin, metres, are rejected: beyond it `f32`
 /// local coordinates would lose their sub-centimetre precision.
