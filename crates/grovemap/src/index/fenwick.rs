@@ -24,6 +24,17 @@ impl Fenwick {
         self.tree.push(value + s);
     }
 
+    /// Drops the last counter. `O(1)`: no other entry covers it.
+    pub(crate) fn pop(&mut self) {
+        self.tree.pop();
+    }
+
+    /// The tree's array (for comparing layouts in tests).
+    #[cfg(test)]
+    pub(crate) fn raw(&self) -> &[u32] {
+        &self.tree
+    }
+
     /// Sum of the first `n` counters. `O(log n)`.
     pub(crate) fn prefix(&self, mut n: usize) -> u32 {
         let mut s = 0u32;
@@ -95,6 +106,23 @@ mod tests {
         }
         for r in 0..total {
             assert_eq!(f.find(r), expected[r as usize]);
+        }
+    }
+
+    #[test]
+    fn pop_leaves_the_tree_of_the_shorter_array() {
+        let counts: Vec<u32> = (0..29).map(|i| (i * 5 % 7) as u32).collect();
+        let mut f = Fenwick::default();
+        for &c in &counts {
+            f.push(c);
+        }
+        for n in (0..counts.len()).rev() {
+            f.pop();
+            let mut fresh = Fenwick::default();
+            for &c in &counts[..n] {
+                fresh.push(c);
+            }
+            assert_eq!(f.raw(), fresh.raw());
         }
     }
 }

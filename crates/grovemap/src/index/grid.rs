@@ -66,15 +66,22 @@ pub(crate) struct CellView<'a> {
 ///
 /// - Insert and remove are `O(log B)` (the Fenwick tree over bucket sizes; `B` live buckets).
 /// - A uniformly random record is found in `O(log B)` ([`CellGrid::remove_random`]).
-/// - Memory is proportional to the records: empty buckets are released and their ids reused,
-///   so no map extent is preset and nothing is copied when the mapped area grows.
+/// - Memory is proportional to the records: an emptied bucket is released and the last bucket
+///   takes its id, so no map extent is preset and nothing is copied when the mapped area grows.
+///
+/// Invariant (the *canonical layout*): bucket ids are exactly `0..B`, every bucket is non-empty,
+/// and [`CellGrid::iter`] lists the buckets in id order. So the whole layout (bucket order,
+/// record order within a bucket, the Fenwick tree) is a function of the record order alone:
+/// inserting the records of [`CellGrid::iter`] one by one into an empty grid with the same
+/// cell size rebuilds the same layout, and every later operation behaves the same on both.
+/// This is what lets a saved store continue exactly (see [`crate::store::StoreSnapshot`]).
+/// Only the spare capacity of the vectors (hence [`CellGrid::memory_bytes`]) may differ.
 #[derive(Debug, Clone)]
 pub(crate) struct CellGrid {
     cell_m: f64,
     inv_cell: f64,
     map: HashMap<CellKey, u32, BuildHasherDefault<CellHasher>>,
     buckets: Vec<Bucket>,
-    free: Vec<u32>,
     sizes: Fenwick,
     len: usize,
 }
@@ -87,7 +94,6 @@ impl CellGrid {
             inv_cell: 1.0 / cell_m,
             map: HashMap::default(),
             buckets: Vec::new(),
-            free: Vec::new(),
             sizes: Fenwick::default(),
             len: 0,
         }
@@ -133,7 +139,8 @@ impl CellGrid {
         }
     }
 
-    /// Every record, in bucket-id order (deterministic for a given history).
+    /// Every record, in bucket-id order (deterministic for a given history; see the canonical
+    /// layout invariant of [`CellGrid`]).
     pub(crate) fn iter(&self) -> impl Iterator<Item = Record> + '_ {
         self.buckets.iter().flat_map(|b| b.recs.iter().copied())
     }
@@ -153,20 +160,12 @@ impl CellGrid {
         let b = match self.map.get(&key) {
             Some(&b) => b as usize,
             None => {
-                let b = match self.free.pop() {
-                    Some(b) => {
-                        self.buckets[b as usize].key = key;
-                        b as usize
-                    }
-                    None => {
-                        self.buckets.push(Bucket {
-                            key,
-                            recs: Vec::new(),
-                        });
-                        self.sizes.push(0);
-                        self.buckets.len() - 1
-                    }
-                };
+                self.buckets.push(Bucket {
+                    key,
+                    recs: Vec::new(),
+                });
+                self.sizes.push(0);
+                let b = self.buckets.len() - 1;
                 self.map.insert(key, b as u32);
                 b
             }
@@ -201,9 +200,17 @@ impl CellGrid {
         self.sizes.add(b, -1);
         self.len -= 1;
         if now_empty {
+            // Keep the layout canonical: the last bucket takes the emptied bucket's id.
             let key = self.buckets[b].key;
             self.map.remove(&key);
-            self.free.push(b as u32);
+            self.buckets.swap_remove(b);
+            if let Some(moved) = self.buckets.get(b) {
+                self.sizes.add(b, moved.recs.len() as i32);
+                if let Some(id) = self.map.get_mut(&moved.key) {
+                    *id = b as u32;
+                }
+            }
+            self.sizes.pop();
         }
         rec
     }
@@ -220,8 +227,21 @@ impl CellGrid {
         // hashbrown: one (key, value) slot plus one control byte per bucket of capacity.
         let map = self.map.capacity() * (size_of::<(CellKey, u32)>() + 1);
         let fenwick = self.sizes.len() * size_of::<u32>();
-        let free = self.free.capacity() * size_of::<u32>();
-        recs + buckets + map + fenwick + free
+        recs + buckets + map + fenwick
+    }
+}
+
+#[cfg(test)]
+impl CellGrid {
+    /// The whole layout, for comparing two grids in tests: bucket keys and records in id
+    /// order, and the Fenwick tree's array.
+    pub(crate) fn layout(&self) -> (Vec<(CellKey, Vec<Record>)>, Vec<u32>) {
+        let buckets = self
+            .buckets
+            .iter()
+            .map(|b| (b.key, b.recs.clone()))
+            .collect();
+        (buckets, self.sizes.raw().to_vec())
     }
 }
 
@@ -260,5 +280,36 @@ mod tests {
         g.insert(rec(5.0, 5.0));
         assert_eq!(g.cell((5, 5)).map(|c| c.recs.len()), Some(1));
         assert_eq!(g.get(0), rec(5.0, 5.0));
+    }
+
+    #[test]
+    fn the_layout_is_rebuilt_from_the_record_order_after_churn() {
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(11);
+        let mut g = CellGrid::new(1.0);
+        for round in 0..40 {
+            for i in 0..200 {
+                let k = (round * 200 + i) as f32;
+                g.insert(rec((k * 0.37) % 23.0 - 11.0, (k * 0.61) % 17.0 - 8.0));
+            }
+            for _ in 0..180 {
+                g.remove_random(&mut rng);
+            }
+        }
+        assert!(g.live_cells() > 50);
+        let mut h = CellGrid::new(1.0);
+        for r in g.iter() {
+            h.insert(r);
+        }
+        assert_eq!(g.layout(), h.layout());
+        assert_eq!(g.live_cells(), h.live_cells());
+        // And they keep behaving the same.
+        let mut rng2 = rng.clone();
+        for i in 0..500 {
+            let r = rec((i as f32 * 0.13) % 30.0 - 15.0, 2.0);
+            g.insert(r);
+            h.insert(r);
+            assert_eq!(g.remove_random(&mut rng), h.remove_random(&mut rng2));
+        }
+        assert_eq!(g.layout(), h.layout());
     }
 }
