@@ -84,6 +84,21 @@ pub enum Error {
         /// How many elements there are.
         len: usize,
     },
+    /// A [`crate::store::StoreSnapshot`] cannot be restored: a value is out of range or two
+    /// values contradict each other.
+    #[error("invalid store snapshot: {what}{}: {problem}", at_index(*.index))]
+    InvalidSnapshot {
+        /// Which field (for example `"record x"` or `"p"`).
+        what: &'static str,
+        /// For a per-record field, the record's position in the snapshot.
+        index: Option<usize>,
+        /// What is wrong with it.
+        problem: String,
+    },
+}
+
+fn at_index(index: Option<usize>) -> String {
+    index.map_or_else(String::new, |i| format!(" of record {i}"))
 }
 
 /// Shorthand for results of the core library.

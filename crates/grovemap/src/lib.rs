@@ -52,7 +52,7 @@ pub use scan::{
 };
 pub use store::{
     BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,
-    StoreBuilder, Tag,
+    StoreBuilder, StoreSnapshot, Tag,
 };
 
 /// The README's examples, compiled and run as doc tests.

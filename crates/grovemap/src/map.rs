@@ -53,6 +53,16 @@ impl ObjectMap {
         self
     }
 
+    /// Where the bandwidth comes from (as given to [`ObjectMap::new`]).
+    pub fn bandwidth_choice(&self) -> BandwidthChoice {
+        self.bandwidth
+    }
+
+    /// The truncation accuracy of the map's queries.
+    pub fn accuracy(&self) -> Accuracy {
+        self.accuracy
+    }
+
     /// The store.
     pub fn store(&self) -> &ObservationStore {
         &self.store

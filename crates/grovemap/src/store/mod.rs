@@ -30,12 +30,20 @@
 //! seconds from its time origin (1 ms or better for 4.6 hours, 0.06 s over 11 days). A stored
 //! observation takes 16 bytes plus its share of the index (see
 //! [`ObservationStore::memory_bytes`]).
+//!
+//! # Saving and restoring
+//!
+//! [`ObservationStore::snapshot`] copies the whole state into a plain-data [`StoreSnapshot`]
+//! (the content of a map file) and [`ObservationStore::from_snapshot`] rebuilds the store from
+//! it, so that a run saved, restored and continued is bit-identical to an uninterrupted one.
 
 mod config;
 mod merge;
+mod snapshot;
 
 pub use config::{DEFAULT_CELL_M, Policy, Quota, StoreBuilder};
 pub use merge::MergeReport;
+pub use snapshot::StoreSnapshot;
 
 use rand::SeedableRng as _;
 use rand_distr::{Binomial, Distribution as _, Hypergeometric};

@@ -1,0 +1,270 @@
+//! A plain-data copy of a store's whole state, and the store rebuilt from it.
+
+use super::{MAX_OFFSET_M, Moments, ObservationStore, Policy, Quota, StoreBuilder};
+use crate::error::{Error, Result};
+use crate::index::Record;
+use crate::math::Point2;
+use crate::rng::Xoshiro256PlusPlus;
+
+/// Everything an [`ObservationStore`] is, as plain numbers and columns: what a map file holds.
+///
+/// [`ObservationStore::from_snapshot`] of [`ObservationStore::snapshot`] gives a store that is
+/// indistinguishable from the original: the same stored observations in the same order, the
+/// same `p`, counters and random generator state, and the same index layout (it is a function
+/// of the record order; see the index's canonical layout), so inserting the same batches into
+/// both gives bit-identical stores. Only [`ObservationStore::memory_bytes`] may differ a little
+/// (spare vector capacity depends on the history).
+///
+/// The records are columns in the store's deterministic order ([`ObservationStore::iter`]),
+/// in the store's local frame: `x_m[i]`, `y_m[i]` metres from [`StoreSnapshot::origin`],
+/// `t_s[i]` seconds from [`StoreSnapshot::time_origin_s`].
+///
+/// ```
+/// use grovemap::{Observation, ObservationStore};
+/// let mut a = ObservationStore::builder().quota(20).seed(3).build()?;
+/// for i in 0..100 {
+///     a.insert(Observation::new(i as f64 * 0.1, 1.0, i as f64))?;
+/// }
+/// let mut b = ObservationStore::from_snapshot(&a.snapshot())?;
+/// for i in 100..200 {
+///     a.insert(Observation::new(i as f64 * 0.1, 1.0, i as f64))?;
+///     b.insert(Observation::new(i as f64 * 0.1, 1.0, i as f64))?;
+/// }
+/// assert_eq!(a.snapshot(), b.snapshot());
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct StoreSnapshot {
+    /// The quota `C`.
+    pub quota: Quota,
+    /// The subsampling policy (with `alpha`).
+    pub policy: Policy,
+    /// Cell side of the spatial index, metres.
+    pub cell_m: f64,
+    /// Origin of the local frame (world frame, metres), once known.
+    pub origin: Option<Point2>,
+    /// Time origin, seconds, once known.
+    pub time_origin_s: Option<f64>,
+    /// The acceptance probability `p`.
+    pub p: f64,
+    /// Valid observations ever offered ([`ObservationStore::offered`]).
+    pub offered: u64,
+    /// Observations ever rejected as invalid ([`ObservationStore::rejected_invalid`]).
+    pub rejected_invalid: u64,
+    /// Sampling periods processed ([`ObservationStore::periods`]).
+    pub periods: u64,
+    /// The seed the store was built with.
+    pub seed: u64,
+    /// The random generator's state ([`Xoshiro256PlusPlus::state`]).
+    pub rng_state: [u64; 4],
+    /// The running sums `[sum x, sum y, sum x^2, sum y^2]` of the local coordinates behind
+    /// [`ObservationStore::spread`]. Saved rather than recomputed because a recomputed sum
+    /// differs from the running one in its last bits, which would change a Scott bandwidth.
+    /// Taken as given on restore (only checked to be finite).
+    pub moment_sums: [f64; 4],
+    /// Local x of each record, metres from the origin.
+    pub x_m: Vec<f32>,
+    /// Local y of each record, metres from the origin.
+    pub y_m: Vec<f32>,
+    /// Time of each record, seconds from the time origin.
+    pub t_s: Vec<f32>,
+    /// Tag of each record.
+    pub tag: Vec<u16>,
+}
+
+impl StoreSnapshot {
+    /// Number of records.
+    pub fn len(&self) -> usize {
+        self.x_m.len()
+    }
+
+    /// Whether there are no records.
+    pub fn is_empty(&self) -> bool {
+        self.x_m.is_empty()
+    }
+}
+
+fn invalid(what: &'static str, index: Option<usize>, problem: String) -> Error {
+    Error::InvalidSnapshot {
+        what,
+        index,
+        problem,
+    }
+}
+
+impl ObservationStore {
+    /// A plain-data copy of the store's whole state. `O(N)`.
+    pub fn snapshot(&self) -> StoreSnapshot {
+        let n = self.len();
+        let (mut x_m, mut y_m) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut t_s, mut tag) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        for r in self.grid.iter() {
+            x_m.push(r.x);
+            y_m.push(r.y);
+            t_s.push(r.t);
+            tag.push(r.tag);
+        }
+        let m = &self.moments;
+        StoreSnapshot {
+            quota: self.quota,
+            policy: self.policy,
+            cell_m: self.grid.cell_m(),
+            origin: self.origin,
+            time_origin_s: self.time_origin_s,
+            p: self.p,
+            offered: self.offered,
+            rejected_invalid: self.invalid,
+            periods: self.periods,
+            seed: self.seed,
+            rng_state: self.rng.state(),
+            moment_sums: [m.sx, m.sy, m.sxx, m.syy],
+            x_m,
+            y_m,
+            t_s,
+            tag,
+        }
+    }
+
+    /// The store a [`StoreSnapshot`] describes, after checking it. `O(N log B)`.
+    ///
+    /// Errors ([`Error::InvalidSnapshot`] or [`Error::LengthMismatch`]): columns of different
+    /// lengths; settings a [`StoreBuilder`] would refuse (quota 0, a bad `alpha` or cell size,
+    /// a non-finite origin); `p` outside `[0, 1]` (or not 1 under the naive policy); more
+    /// records than the quota, than were offered, or than the index can count; more periods
+    /// than offered observations; records without an origin; a record coordinate that is not
+    /// finite or lies farther than [`MAX_OFFSET_M`] from the origin; a NaN time (an infinite
+    /// one is allowed: a time stamp far from the time origin overflows `f32` when stored);
+    /// the all-zero generator state; a non-finite moment sum.
+    pub fn from_snapshot(s: &StoreSnapshot) -> Result<Self> {
+        let n = s.x_m.len();
+        for (what, got) in [
+            ("snapshot column y", s.y_m.len()),
+            ("snapshot column t", s.t_s.len()),
+            ("snapshot column tag", s.tag.len()),
+        ] {
+            if got != n {
+                return Err(Error::LengthMismatch {
+                    what,
+                    expected: n,
+                    got,
+                });
+            }
+        }
+        let builder = StoreBuilder {
+            quota: s.quota,
+            policy: s.policy,
+            seed: s.seed,
+            cell_m: s.cell_m,
+            origin: s.origin,
+            time_origin_s: s.time_origin_s,
+        };
+        let mut store = builder
+            .build()
+            .map_err(|e| invalid("settings", None, e.to_string()))?;
+        if !(s.p.is_finite() && (0.0..=1.0).contains(&s.p)) {
+            return Err(invalid("p", None, format!("{} is not in [0, 1]", s.p)));
+        }
+        if s.policy == Policy::NaiveRecursive && s.p != 1.0 {
+            return Err(invalid(
+                "p",
+                None,
+                format!("{} under the naive policy, which keeps p = 1", s.p),
+            ));
+        }
+        let limit = s.quota.limit().unwrap_or(u32::MAX as usize / 2);
+        if n > limit {
+            return Err(invalid(
+                "records",
+                None,
+                format!("{n} records exceed the limit of {limit}"),
+            ));
+        }
+        if n as u64 > s.offered {
+            return Err(invalid(
+                "records",
+                None,
+                format!("{n} records but only {} offered", s.offered),
+            ));
+        }
+        if s.periods > s.offered {
+            return Err(invalid(
+                "periods",
+                None,
+                format!("{} periods but only {} offered", s.periods, s.offered),
+            ));
+        }
+        if n > 0 && (s.origin.is_none() || s.time_origin_s.is_none()) {
+            return Err(invalid(
+                "origin",
+                None,
+                format!("{n} records but no origin (space and time) of their frame"),
+            ));
+        }
+        if let Some(k) = s.moment_sums.iter().position(|v| !v.is_finite()) {
+            return Err(invalid(
+                "moment sums",
+                None,
+                format!("entry {k} is {}", s.moment_sums[k]),
+            ));
+        }
+        for i in 0..n {
+            for (what, v) in [("record x", s.x_m[i]), ("record y", s.y_m[i])] {
+                if !(v.is_finite() && f64::from(v).abs() <= MAX_OFFSET_M) {
+                    return Err(invalid(
+                        what,
+                        Some(i),
+                        format!("{v} m is not a finite offset within {MAX_OFFSET_M} m"),
+                    ));
+                }
+            }
+            if s.t_s[i].is_nan() {
+                return Err(invalid("record t", Some(i), "NaN".to_owned()));
+            }
+        }
+        store.rng = Xoshiro256PlusPlus::from_state(s.rng_state)
+            .map_err(|e| invalid("random generator state", None, e.to_string()))?;
+        store.p = s.p;
+        store.offered = s.offered;
+        store.invalid = s.rejected_invalid;
+        store.periods = s.periods;
+        for i in 0..n {
+            store.grid.insert(Record {
+                x: s.x_m[i],
+                y: s.y_m[i],
+                t: s.t_s[i],
+                tag: s.tag[i],
+            });
+        }
+        let [sx, sy, sxx, syy] = s.moment_sums;
+        store.moments = Moments { sx, sy, sxx, syy };
+        Ok(store)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::store::Observation;
+
+    #[test]
+    fn the_restored_index_has_the_same_layout_after_churn() {
+        let mut s = ObservationStore::builder()
+            .quota(300)
+            .cell_size(0.25)
+            .seed(5)
+            .build()
+            .unwrap();
+        for k in 0..200 {
+            let batch: Vec<_> = (0..40)
+                .map(|i| {
+                    let u = (k * 40 + i) as f64;
+                    Observation::new((u * 0.731) % 20.0, (u * 0.377) % 9.0, u)
+                })
+                .collect();
+            s.insert_batch(&batch);
+        }
+        let r = ObservationStore::from_snapshot(&s.snapshot()).unwrap();
+        assert_eq!(s.grid.layout(), r.grid.layout());
+        assert_eq!(s.grid.live_cells(), r.grid.live_cells());
+    }
+}

@@ -1,0 +1,197 @@
+//! Save, restore, continue: bit-identical to an uninterrupted run, for every policy.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+use grovemap::{
+    Error, Observation, ObservationStore, Policy, Quota, StoreBuilder, StoreSnapshot, Tag,
+};
+use rand::{RngExt as _, SeedableRng as _};
+
+/// Batch `k` of a seeded stream: clustered hits that move across a 60 m field over time (so
+/// index cells empty and new ones appear), a few invalid observations, varying sizes.
+fn batch(k: usize) -> Vec<Observation> {
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(1000 + k as u64);
+    let n = rng.random_range(1..80);
+    let cx = (k as f64 * 0.2) % 60.0;
+    (0..n)
+        .map(|i| {
+            if i == 7 && k % 5 == 0 {
+                return Observation::new(f64::NAN, 0.0, 0.0);
+            }
+            let o = Observation::new(
+                cx + rng.random_range(-3.0..3.0),
+                rng.random_range(-10.0..10.0),
+                k as f64 * 0.1,
+            );
+            o.with_tag(Tag(rng.random_range(0..4)))
+        })
+        .collect()
+}
+
+fn build(b: StoreBuilder) -> ObservationStore {
+    b.cell_size(0.7).seed(99).build().unwrap()
+}
+
+fn check(b: StoreBuilder) {
+    let mut a = build(b.clone());
+    for k in 0..300 {
+        a.insert_batch(&batch(k));
+    }
+    let mut half = build(b);
+    for k in 0..150 {
+        half.insert_batch(&batch(k));
+    }
+    let snap = half.snapshot();
+    let mut r = ObservationStore::from_snapshot(&snap).unwrap();
+    assert_eq!(r.snapshot(), snap);
+    for k in 150..300 {
+        r.insert_batch(&batch(k));
+    }
+    let (oa, or): (Vec<_>, Vec<_>) = (a.iter().collect(), r.iter().collect());
+    assert_eq!(oa, or);
+    assert_eq!(a.p().to_bits(), r.p().to_bits());
+    assert_eq!(
+        (a.offered(), a.rejected_invalid(), a.periods(), a.len()),
+        (r.offered(), r.rejected_invalid(), r.periods(), r.len())
+    );
+    let bits = |s: &ObservationStore| {
+        s.spread()
+            .map(|(m, (sx, sy))| [m.x, m.y, sx, sy].map(f64::to_bits))
+    };
+    assert_eq!(bits(&a), bits(&r));
+    assert_eq!(a.snapshot(), r.snapshot());
+}
+
+#[test]
+fn bounded_alpha_1_continues_exactly() {
+    check(ObservationStore::builder().quota(500));
+}
+
+#[test]
+fn bounded_alpha_0_7_continues_exactly() {
+    check(ObservationStore::builder().quota(500).alpha(0.7));
+}
+
+#[test]
+fn naive_continues_exactly() {
+    check(
+        ObservationStore::builder()
+            .quota(500)
+            .policy(Policy::NaiveRecursive),
+    );
+}
+
+#[test]
+fn unbounded_continues_exactly() {
+    check(ObservationStore::builder().unbounded());
+}
+
+#[test]
+fn the_stream_does_churn_the_index() {
+    // The continuation tests are only meaningful if the store overflowed and cells emptied.
+    let mut s = build(ObservationStore::builder().quota(500));
+    for k in 0..150 {
+        s.insert_batch(&batch(k));
+    }
+    assert_eq!(s.len(), 500);
+    assert!(s.p() < 0.2, "p = {}", s.p());
+    assert!(s.rejected_invalid() > 0);
+    assert!(s.iter().any(|o| o.position.x > 20.0) && s.iter().any(|o| o.position.x < 10.0));
+}
+
+#[test]
+fn a_merged_store_continues_exactly() {
+    let mut a = build(ObservationStore::builder().quota(400));
+    let mut other = ObservationStore::builder()
+        .quota(300)
+        .seed(5)
+        .build()
+        .unwrap();
+    for k in 0..60 {
+        other.insert_batch(&batch(k + 500));
+    }
+    for k in 0..100 {
+        a.insert_batch(&batch(k));
+    }
+    a.merge_from(&other).unwrap();
+    let mut r = ObservationStore::from_snapshot(&a.snapshot()).unwrap();
+    for k in 100..200 {
+        a.insert_batch(&batch(k));
+        r.insert_batch(&batch(k));
+    }
+    assert_eq!(a.snapshot(), r.snapshot());
+}
+
+fn good() -> StoreSnapshot {
+    let mut s = build(ObservationStore::builder().quota(50));
+    for k in 0..20 {
+        s.insert_batch(&batch(k));
+    }
+    s.snapshot()
+}
+
+fn refused(s: &StoreSnapshot, what: &str) {
+    match ObservationStore::from_snapshot(s) {
+        Err(Error::InvalidSnapshot { what: w, .. }) => assert_eq!(w, what),
+        other => panic!("expected an invalid snapshot ({what}), got {other:?}"),
+    }
+}
+
+#[test]
+fn inconsistent_snapshots_are_refused_with_the_field_named() {
+    let s = good();
+    assert!(ObservationStore::from_snapshot(&s).is_ok());
+    let mut b = s.clone();
+    b.t_s.pop();
+    assert!(matches!(
+        ObservationStore::from_snapshot(&b),
+        Err(Error::LengthMismatch {
+            what: "snapshot column t",
+            ..
+        })
+    ));
+    let mut b = s.clone();
+    b.p = 1.5;
+    refused(&b, "p");
+    b.p = f64::NAN;
+    refused(&b, "p");
+    let mut b = s.clone();
+    b.quota = Quota::Bounded(10);
+    refused(&b, "records");
+    b.quota = Quota::Bounded(0);
+    refused(&b, "settings");
+    let mut b = s.clone();
+    b.policy = Policy::EqualProbability { alpha: -1.0 };
+    refused(&b, "settings");
+    let mut b = s.clone();
+    b.policy = Policy::NaiveRecursive;
+    refused(&b, "p");
+    let mut b = s.clone();
+    b.offered = 10;
+    refused(&b, "records");
+    let mut b = s.clone();
+    b.periods = b.offered + 1;
+    refused(&b, "periods");
+    let mut b = s.clone();
+    b.origin = None;
+    refused(&b, "origin");
+    let mut b = s.clone();
+    b.x_m[3] = f32::INFINITY;
+    let e = ObservationStore::from_snapshot(&b).unwrap_err();
+    assert!(e.to_string().contains("record x of record 3"), "{e}");
+    let mut b = s.clone();
+    b.y_m[4] = 2.0e5;
+    refused(&b, "record y");
+    let mut b = s.clone();
+    b.t_s[0] = f32::NAN;
+    refused(&b, "record t");
+    let mut b = s.clone();
+    b.rng_state = [0; 4];
+    refused(&b, "random generator state");
+    let mut b = s.clone();
+    b.moment_sums[2] = f64::INFINITY;
+    refused(&b, "moment sums");
+    let mut b = s;
+    b.cell_m = 0.0;
+    refused(&b, "settings");
+}
