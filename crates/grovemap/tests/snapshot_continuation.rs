@@ -15,7 +15,7 @@ fn batch(k: usize) -> Vec<Observation> {
     let cx = (k as f64 * 0.2) % 60.0;
     (0..n)
         .map(|i| {
-            if i == 7 && k % 5 == 0 {
+            if i == 7 && k.is_multiple_of(5) {
                 return Observation::new(f64::NAN, 0.0, 0.0);
             }
             let o = Observation::new(
