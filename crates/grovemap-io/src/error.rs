@@ -42,6 +42,63 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// A file given as a map file is not one: it does not start with [`crate::MAP_MAGIC`].
+    #[error("{path}: not a grovemap map file (it does not start with \"GROVEMAP\")")]
+    NotAMapFile {
+        /// The file.
+        path: PathBuf,
+    },
+    /// A map file was written in a newer format than this build reads.
+    #[error(
+        "{path}: written by a newer grovemap: version {version}, this build reads up to {supported}"
+    )]
+    NewerMapFormat {
+        /// The file's format version.
+        version: u32,
+        /// The newest version this build reads ([`crate::MAP_FORMAT_VERSION`]).
+        supported: u32,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A map file is shorter than its header says (an interrupted copy, a full disk).
+    #[error("{path}: truncated map file: expected at least {expected} bytes, found {found}")]
+    TruncatedMap {
+        /// Bytes the file needs.
+        expected: u64,
+        /// Bytes it has.
+        found: u64,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A map file's checksum does not match its contents: it was damaged after it was written.
+    #[error(
+        "{path}: corrupted map file: its CRC-32 is {computed:#010x} but the file records {stored:#010x}"
+    )]
+    MapChecksum {
+        /// The checksum recorded in the file.
+        stored: u32,
+        /// The checksum of the file's contents.
+        computed: u32,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A map file's checksum matches but its contents are inconsistent (a value out of range,
+    /// counts that contradict each other).
+    #[error("{path}: invalid map file: {message}")]
+    InvalidMap {
+        /// What is wrong, naming the field.
+        message: String,
+        /// The file.
+        path: PathBuf,
+    },
+    /// A map file holds a required section this build does not know.
+    #[error("{path}: the map file has a section {tag:?} that needs a newer grovemap")]
+    UnknownMapSection {
+        /// The section's 4-byte tag.
+        tag: String,
+        /// The file.
+        path: PathBuf,
+    },
 }
 
 /// Shorthand for results of this crate.

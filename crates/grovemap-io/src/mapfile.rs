@@ -1,0 +1,427 @@
+//! The map file: an [`ObjectMap`] (its whole store, bandwidth choice and accuracy) in a
+//! versioned, checksummed little-endian binary file that survives crashes.
+//!
+//! # Layout, version 1
+//!
+//! Every number is little-endian; offsets are bytes from the start of the file; `n` is the
+//! number of stored observations.
+//!
+//! | offset | size | type | field |
+//! | ---: | ---: | --- | --- |
+//! | 0 | 8 | `u8[8]` | magic `b"GROVEMAP"` |
+//! | 8 | 4 | `u32` | format version, 1 |
+//! | 12 | 4 | `u32` | flags: bit 0 the quota is bounded, bit 1 the origin is known, bit 2 the time origin is known; other bits 0 |
+//! | 16 | 8 | `u64` | quota `C` (0 when unbounded) |
+//! | 24 | 1 | `u8` | policy: 0 equal probability, 1 naive recursive |
+//! | 25 | 1 | `u8` | bandwidth: 0 fixed (`hx`, `hy` below), 1 Scott's rule, 2 Silverman's rule |
+//! | 26 | 6 | | zero |
+//! | 32 | 8 | `f64` | `alpha` (0 under the naive policy) |
+//! | 40 | 8 | `f64` | cell size of the spatial index, m |
+//! | 48 | 16 | `f64[2]` | origin `x, y` of the local frame, world frame, m (0 when unknown) |
+//! | 64 | 8 | `f64` | time origin, s (0 when unknown) |
+//! | 72 | 8 | `f64` | acceptance probability `p` |
+//! | 80 | 8 | `u64` | valid observations offered |
+//! | 88 | 8 | `u64` | observations rejected as invalid |
+//! | 96 | 8 | `u64` | sampling periods |
+//! | 104 | 8 | `u64` | seed |
+//! | 112 | 32 | `u64[4]` | random generator state (xoshiro256++) |
+//! | 144 | 32 | `f64[4]` | running sums `x, y, x^2, y^2` of the local coordinates |
+//! | 176 | 16 | `f64[2]` | fixed bandwidth `hx, hy`, m (0 for a rule) |
+//! | 192 | 8 | `f64` | truncation accuracy `eps` |
+//! | 200 | 8 | `u64` | `n` |
+//! | 208 | `4n` | `f32[n]` | `x`, m from the origin |
+//! | `208 + 4n` | `4n` | `f32[n]` | `y`, m from the origin |
+//! | `208 + 8n` | `4n` | `f32[n]` | `t`, s from the time origin |
+//! | `208 + 12n` | `2n` | `u16[n]` | tag |
+//! | `208 + 14n` | | | sections, until the checksum (none in version 1) |
+//! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
+//!
+//! The observations are in the store's deterministic order; world coordinates are
+//! `origin + (x, y)` (computed in `f64`). A section is a 4-byte ASCII tag, a `u64` length `L`
+//! and `L` bytes; a tag whose first byte is a lowercase letter is optional (a reader that does
+//! not know it skips it), any other tag is required (a reader that does not know it refuses
+//! the file). A later format adds data (a grove model, say) as new sections; a change to the
+//! fixed part takes a new version number. Every version ends with the CRC-32 of what precedes
+//! it.
+//!
+//! Reading the columns with numpy, without grovemap:
+//!
+//! ```text
+//! import numpy as np, zlib
+//! b = open("map.grovemap", "rb").read()
+//! assert b[:8] == b"GROVEMAP" and zlib.crc32(b[:-4]) == int.from_bytes(b[-4:], "little")
+//! n = int.from_bytes(b[200:208], "little")
+//! x, y, t = (np.frombuffer(b, "<f4", n, 208 + 4 * n * k) for k in range(3))
+//! tag = np.frombuffer(b, "<u2", n, 208 + 12 * n)
+//! ox, oy = np.frombuffer(b, "<f8", 2, 48)
+//! world_x, world_y = x + ox, y + oy
+//! ```
+
+use std::io::Write as _;
+use std::path::Path;
+
+use grovemap::{
+    Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, ObjectMap, ObservationStore, Point2,
+    Policy, Quota, StoreSnapshot,
+};
+
+use crate::error::{Error, Result};
+
+/// The first eight bytes of every map file.
+pub const MAP_MAGIC: [u8; 8] = *b"GROVEMAP";
+
+/// The newest map format version this build writes and reads.
+pub const MAP_FORMAT_VERSION: u32 = 1;
+
+/// Bytes before the columns in version 1.
+const HEADER_LEN: usize = 208;
+/// Bytes of one observation over the four columns.
+const RECORD_LEN: usize = 14;
+/// The smallest version-1 file: the header and the checksum.
+const MIN_LEN: usize = HEADER_LEN + 4;
+
+const FLAG_BOUNDED: u32 = 1;
+const FLAG_ORIGIN: u32 = 2;
+const FLAG_TIME_ORIGIN: u32 = 4;
+
+/// Writes `map` to `path` atomically (see [`crate::write_atomic`]): a crash mid-save leaves
+/// the previous file intact. The layout is described in the module documentation.
+///
+/// ```
+/// use grovemap::{BandwidthChoice, BandwidthRule, ObjectMap, Observation, ObservationStore};
+/// let dir = std::env::temp_dir().join(format!("grovemap-doc-map-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let path = dir.join("map.grovemap");
+/// let mut map = ObjectMap::new(
+///     ObservationStore::builder().quota(100).seed(1).build()?,
+///     BandwidthChoice::Rule(BandwidthRule::Scott),
+/// );
+/// map.insert_batch(&[Observation::new(1.0, 2.0, 0.0), Observation::new(3.0, 1.0, 0.5)]);
+/// grovemap_io::save_map(&path, &map).unwrap();
+/// let back = grovemap_io::load_map(&path).unwrap();
+/// assert_eq!(back.store().snapshot(), map.store().snapshot());
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+pub fn save_map(path: &Path, map: &ObjectMap) -> Result<()> {
+    let bytes = encode_map(map);
+    crate::write_atomic(path, |w| w.write_all(&bytes))
+}
+
+/// Reads a map file written by [`save_map`].
+///
+/// Errors, never a wrong map: the file cannot be read; it is not a map file (wrong magic);
+/// it was written by a newer format version; it is truncated (the error says how many bytes
+/// were expected and found); its checksum does not match; its contents are inconsistent
+/// (a value out of range, an unknown required section).
+pub fn load_map(path: &Path) -> Result<ObjectMap> {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
+        action: "reading",
+        source,
+        path: path.to_path_buf(),
+    })?;
+    decode_map(&bytes, path)
+}
+
+/// The bytes of the map file of `map` (what [`save_map`] writes).
+pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
+    let s = map.store().snapshot();
+    let n = s.len();
+    let mut b = Vec::with_capacity(MIN_LEN + RECORD_LEN * n);
+    b.extend_from_slice(&MAP_MAGIC);
+    b.extend_from_slice(&MAP_FORMAT_VERSION.to_le_bytes());
+    let mut flags = 0;
+    if s.quota != Quota::Unbounded {
+        flags |= FLAG_BOUNDED;
+    }
+    if s.origin.is_some() {
+        flags |= FLAG_ORIGIN;
+    }
+    if s.time_origin_s.is_some() {
+        flags |= FLAG_TIME_ORIGIN;
+    }
+    b.extend_from_slice(&flags.to_le_bytes());
+    b.extend_from_slice(&(s.quota.limit().unwrap_or(0) as u64).to_le_bytes());
+    let (policy, alpha) = match s.policy {
+        Policy::EqualProbability { alpha } => (0u8, alpha),
+        Policy::NaiveRecursive => (1u8, 0.0),
+    };
+    let (kind, hx, hy) = match map.bandwidth_choice() {
+        BandwidthChoice::Fixed(h) => (0u8, h.hx(), h.hy()),
+        BandwidthChoice::Rule(BandwidthRule::Scott) => (1u8, 0.0, 0.0),
+        BandwidthChoice::Rule(BandwidthRule::Silverman) => (2u8, 0.0, 0.0),
+    };
+    b.push(policy);
+    b.push(kind);
+    b.extend_from_slice(&[0u8; 6]);
+    let origin = s.origin.unwrap_or(Point2::origin());
+    for v in [
+        alpha,
+        s.cell_m,
+        origin.x,
+        origin.y,
+        s.time_origin_s.unwrap_or(0.0),
+        s.p,
+    ] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [s.offered, s.rejected_invalid, s.periods, s.seed] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in s.rng_state {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in s.moment_sums {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [hx, hy, map.accuracy().eps()] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    b.extend_from_slice(&(n as u64).to_le_bytes());
+    debug_assert_eq!(b.len(), HEADER_LEN);
+    for col in [&s.x_m, &s.y_m, &s.t_s] {
+        for v in col {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    for v in &s.tag {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    let crc = crc32fast::hash(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// Little-endian reads at fixed offsets of a buffer whose length the caller has checked.
+struct Le<'a>(&'a [u8]);
+
+impl Le<'_> {
+    fn bytes<const N: usize>(&self, at: usize) -> [u8; N] {
+        let mut a = [0u8; N];
+        a.copy_from_slice(&self.0[at..at + N]);
+        a
+    }
+    fn u32(&self, at: usize) -> u32 {
+        u32::from_le_bytes(self.bytes(at))
+    }
+    fn u64(&self, at: usize) -> u64 {
+        u64::from_le_bytes(self.bytes(at))
+    }
+    fn f64(&self, at: usize) -> f64 {
+        f64::from_le_bytes(self.bytes(at))
+    }
+}
+
+/// Decodes the bytes of a map file (see [`load_map`] for the errors); `path` only names the
+/// source in errors.
+pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
+    let found = bytes.len() as u64;
+    let truncated = |expected: u64| Error::TruncatedMap {
+        expected,
+        found,
+        path: path.to_path_buf(),
+    };
+    let invalid = |message: String| Error::InvalidMap {
+        message,
+        path: path.to_path_buf(),
+    };
+    if bytes.len() < MAP_MAGIC.len() {
+        return Err(if MAP_MAGIC.starts_with(bytes) {
+            truncated(MIN_LEN as u64)
+        } else {
+            Error::NotAMapFile {
+                path: path.to_path_buf(),
+            }
+        });
+    }
+    if bytes[..MAP_MAGIC.len()] != MAP_MAGIC {
+        return Err(Error::NotAMapFile {
+            path: path.to_path_buf(),
+        });
+    }
+    if bytes.len() < 16 {
+        return Err(truncated(MIN_LEN as u64));
+    }
+    let le = Le(bytes);
+    let version = le.u32(8);
+    let body = &bytes[..bytes.len() - 4];
+    let stored = le.u32(bytes.len() - 4);
+    let computed = crc32fast::hash(body);
+    let checksum = || Error::MapChecksum {
+        stored,
+        computed,
+        path: path.to_path_buf(),
+    };
+    if version != MAP_FORMAT_VERSION {
+        // Every version ends with the CRC, so a damaged version field is told apart from a
+        // genuinely newer file.
+        if stored != computed {
+            return Err(checksum());
+        }
+        if version > MAP_FORMAT_VERSION {
+            return Err(Error::NewerMapFormat {
+                version,
+                supported: MAP_FORMAT_VERSION,
+                path: path.to_path_buf(),
+            });
+        }
+        return Err(invalid(format!("format version {version} does not exist")));
+    }
+    if bytes.len() < MIN_LEN {
+        return Err(truncated(MIN_LEN as u64));
+    }
+    let n64 = le.u64(200);
+    let expected = n64
+        .checked_mul(RECORD_LEN as u64)
+        .and_then(|c| c.checked_add(MIN_LEN as u64))
+        .unwrap_or(u64::MAX);
+    if stored != computed {
+        return Err(if expected > found {
+            truncated(expected)
+        } else {
+            checksum()
+        });
+    }
+    if expected > found {
+        return Err(invalid(format!(
+            "{n64} observations need {expected} bytes, the file has {found}"
+        )));
+    }
+    let n = n64 as usize; // fits: 14 n <= the file's length
+    let snapshot = header_and_columns(&le, n).map_err(invalid)?;
+    sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
+        SectionError::Unknown(tag) => Error::UnknownMapSection {
+            tag,
+            path: path.to_path_buf(),
+        },
+        SectionError::Malformed(m) => invalid(m),
+    })?;
+    let kind = bytes[25];
+    let (hx, hy) = (le.f64(176), le.f64(184));
+    let bandwidth = match kind {
+        0 => BandwidthChoice::Fixed(
+            Bandwidth::new(hx, hy).map_err(|e| invalid(format!("fixed bandwidth: {e}")))?,
+        ),
+        1 | 2 if hx == 0.0 && hy == 0.0 => BandwidthChoice::Rule(if kind == 1 {
+            BandwidthRule::Scott
+        } else {
+            BandwidthRule::Silverman
+        }),
+        1 | 2 => {
+            return Err(invalid(format!(
+                "bandwidth rule {kind} with hx = {hx}, hy = {hy} (expected 0)"
+            )));
+        }
+        k => {
+            return Err(invalid(format!(
+                "bandwidth kind at offset 25 is {k}, expected 0, 1 or 2"
+            )));
+        }
+    };
+    let accuracy = Accuracy::relative_to_peak(le.f64(192))
+        .map_err(|e| invalid(format!("accuracy at offset 192: {e}")))?;
+    let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| invalid(e.to_string()))?;
+    Ok(ObjectMap::new(store, bandwidth).with_accuracy(accuracy))
+}
+
+/// The store snapshot of a version-1 file whose length covers `n` records (checked).
+fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapshot, String> {
+    let flags = le.u32(12);
+    if flags & !(FLAG_BOUNDED | FLAG_ORIGIN | FLAG_TIME_ORIGIN) != 0 {
+        return Err(format!("unknown flags {flags:#x} at offset 12"));
+    }
+    if le.0[26..32].iter().any(|&b| b != 0) {
+        return Err("reserved bytes 26..32 are not zero".to_owned());
+    }
+    let quota_raw = le.u64(16);
+    let quota = if flags & FLAG_BOUNDED != 0 {
+        Quota::Bounded(
+            usize::try_from(quota_raw).map_err(|_| format!("quota {quota_raw} is too large"))?,
+        )
+    } else if quota_raw == 0 {
+        Quota::Unbounded
+    } else {
+        return Err(format!("unbounded store with quota {quota_raw}"));
+    };
+    let alpha = le.f64(32);
+    let policy = match le.0[24] {
+        0 => Policy::EqualProbability { alpha },
+        1 if alpha == 0.0 => Policy::NaiveRecursive,
+        1 => return Err(format!("naive policy with alpha = {alpha} (expected 0)")),
+        k => return Err(format!("policy at offset 24 is {k}, expected 0 or 1")),
+    };
+    let known = |flag: u32, what: &str, v: &[f64]| {
+        if flags & flag != 0 {
+            Ok(true)
+        } else if v.iter().all(|&x| x == 0.0) {
+            Ok(false)
+        } else {
+            Err(format!("{what} is not marked known but is not zero"))
+        }
+    };
+    let (ox, oy, t0) = (le.f64(48), le.f64(56), le.f64(64));
+    let origin = known(FLAG_ORIGIN, "origin", &[ox, oy])?.then(|| Point2::new(ox, oy));
+    let time_origin_s = known(FLAG_TIME_ORIGIN, "time origin", &[t0])?.then_some(t0);
+    let f32s = |at: usize| -> Vec<f32> {
+        le.0[at..at + 4 * n]
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect()
+    };
+    let col = HEADER_LEN;
+    Ok(StoreSnapshot {
+        quota,
+        policy,
+        cell_m: le.f64(40),
+        origin,
+        time_origin_s,
+        p: le.f64(72),
+        offered: le.u64(80),
+        rejected_invalid: le.u64(88),
+        periods: le.u64(96),
+        seed: le.u64(104),
+        rng_state: [le.u64(112), le.u64(120), le.u64(128), le.u64(136)],
+        moment_sums: [le.f64(144), le.f64(152), le.f64(160), le.f64(168)],
+        x_m: f32s(col),
+        y_m: f32s(col + 4 * n),
+        t_s: f32s(col + 8 * n),
+        tag: le.0[col + 12 * n..col + 14 * n]
+            .chunks_exact(2)
+            .map(|c| u16::from_le_bytes([c[0], c[1]]))
+            .collect(),
+    })
+}
+
+enum SectionError {
+    Unknown(String),
+    Malformed(String),
+}
+
+/// Walks the sections after the columns: version 1 knows none, so it skips optional ones and
+/// refuses required ones.
+fn sections(mut rest: &[u8]) -> std::result::Result<(), SectionError> {
+    while !rest.is_empty() {
+        if rest.len() < 12 {
+            return Err(SectionError::Malformed(format!(
+                "{} stray bytes after the columns (a section header needs 12)",
+                rest.len()
+            )));
+        }
+        let tag = &rest[..4];
+        let mut len = [0u8; 8];
+        len.copy_from_slice(&rest[4..12]);
+        let len = u64::from_le_bytes(len);
+        let name = String::from_utf8_lossy(tag).into_owned();
+        if len > (rest.len() - 12) as u64 {
+            return Err(SectionError::Malformed(format!(
+                "section {name:?} claims {len} bytes, {} remain",
+                rest.len() - 12
+            )));
+        }
+        if !tag[0].is_ascii_lowercase() {
+            return Err(SectionError::Unknown(name));
+        }
+        rest = &rest[12 + len as usize..];
+    }
+    Ok(())
+}

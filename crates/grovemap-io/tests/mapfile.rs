@@ -1,0 +1,362 @@
+//! The map file: round trips, every corruption and truncation detected, newer versions refused,
+//! and a crash mid-save leaves a whole file.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+use std::io::BufRead as _;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use grovemap::{
+    Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, ObjectMap, Observation, ObservationStore,
+    Policy, StoreSnapshot, Tag,
+};
+use grovemap_io::{Error, MAP_FORMAT_VERSION, decode_map, encode_map, load_map, save_map};
+use rand::{RngExt as _, SeedableRng as _};
+
+fn scratch(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("grovemap-io-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A map whose store has seen `periods` batches of `per_period` observations.
+fn map_with(
+    store: ObservationStore,
+    bw: BandwidthChoice,
+    periods: usize,
+    per_period: usize,
+) -> ObjectMap {
+    let mut map = ObjectMap::new(store, bw);
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(periods as u64);
+    for k in 0..periods {
+        let batch: Vec<_> = (0..per_period)
+            .map(|_| {
+                Observation::new(
+                    100.0 + rng.random_range(0.0..50.0),
+                    -20.0 + rng.random_range(0.0..30.0),
+                    1000.5 + k as f64 * 0.1,
+                )
+                .with_tag(Tag(rng.random_range(0..3)))
+            })
+            .collect();
+        map.insert_batch(&batch);
+    }
+    map
+}
+
+type Key = (StoreSnapshot, BandwidthChoice, Accuracy);
+
+fn key(m: &ObjectMap) -> Key {
+    (m.store().snapshot(), m.bandwidth_choice(), m.accuracy())
+}
+
+fn small() -> ObjectMap {
+    let store = ObservationStore::builder()
+        .quota(5)
+        .alpha(0.8)
+        .seed(3)
+        .build()
+        .unwrap();
+    map_with(store, BandwidthChoice::Rule(BandwidthRule::Scott), 4, 3)
+}
+
+#[test]
+fn maps_round_trip_exactly() {
+    let dir = scratch("roundtrip");
+    let maps = [
+        small(),
+        map_with(
+            ObservationStore::builder()
+                .quota(300)
+                .seed(9)
+                .build()
+                .unwrap(),
+            BandwidthChoice::Fixed(Bandwidth::new(0.3, 0.2).unwrap()),
+            100,
+            20,
+        )
+        .with_accuracy(Accuracy::relative_to_peak(1e-6).unwrap()),
+        map_with(
+            ObservationStore::builder()
+                .quota(100)
+                .policy(Policy::NaiveRecursive)
+                .build()
+                .unwrap(),
+            BandwidthChoice::Rule(BandwidthRule::Silverman),
+            30,
+            10,
+        ),
+        map_with(
+            ObservationStore::builder().unbounded().build().unwrap(),
+            BandwidthChoice::Rule(BandwidthRule::Scott),
+            0,
+            0,
+        ),
+        map_with(
+            ObservationStore::builder().unbounded().build().unwrap(),
+            BandwidthChoice::Rule(BandwidthRule::Scott),
+            20,
+            50,
+        ),
+    ];
+    for (i, m) in maps.iter().enumerate() {
+        let path = dir.join(format!("m{i}.grovemap"));
+        save_map(&path, m).unwrap();
+        let back = load_map(&path).unwrap();
+        assert_eq!(key(&back), key(m), "map {i}");
+        assert_eq!(encode_map(&back), std::fs::read(&path).unwrap());
+    }
+    // A loaded map continues exactly as the original would.
+    let (mut a, mut b) = (maps[1].clone(), load_map(&dir.join("m1.grovemap")).unwrap());
+    let extra: Vec<_> = (0..500)
+        .map(|i| Observation::new(110.0 + i as f64 * 0.01, 0.0, 2000.0))
+        .collect();
+    a.insert_batch(&extra);
+    b.insert_batch(&extra);
+    assert_eq!(key(&a), key(&b));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn the_layout_is_as_documented() {
+    let m = small();
+    let b = encode_map(&m);
+    let s = m.store().snapshot();
+    let n = s.len();
+    assert_eq!(n, 5);
+    assert_eq!(b.len(), 208 + 14 * n + 4);
+    assert_eq!(&b[..8], b"GROVEMAP");
+    assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 1);
+    assert_eq!(u64::from_le_bytes(b[16..24].try_into().unwrap()), 5);
+    assert_eq!(f64::from_le_bytes(b[32..40].try_into().unwrap()), 0.8);
+    let origin = s.origin.unwrap();
+    assert_eq!(f64::from_le_bytes(b[48..56].try_into().unwrap()), origin.x);
+    assert_eq!(f64::from_le_bytes(b[72..80].try_into().unwrap()), s.p);
+    assert_eq!(
+        u64::from_le_bytes(b[200..208].try_into().unwrap()),
+        n as u64
+    );
+    let y2 = f32::from_le_bytes(b[208 + 4 * n + 8..208 + 4 * n + 12].try_into().unwrap());
+    assert_eq!(y2, s.y_m[2]);
+    let tag4 = u16::from_le_bytes(b[208 + 12 * n + 8..208 + 12 * n + 10].try_into().unwrap());
+    assert_eq!(tag4, s.tag[4]);
+    let crc = u32::from_le_bytes(b[b.len() - 4..].try_into().unwrap());
+    assert_eq!(crc, crc32fast::hash(&b[..b.len() - 4]));
+}
+
+#[test]
+fn every_single_bit_flip_is_detected() {
+    let good = encode_map(&small());
+    let p = Path::new("flip.grovemap");
+    for pos in 0..good.len() {
+        for bit in 0..8 {
+            let mut b = good.clone();
+            b[pos] ^= 1 << bit;
+            match decode_map(&b, p) {
+                Err(Error::NotAMapFile { .. }) => assert!(pos < 8),
+                Err(Error::MapChecksum { .. } | Error::TruncatedMap { .. }) => {}
+                other => panic!("flip at byte {pos} bit {bit}: {:?}", other.map(|m| key(&m))),
+            }
+        }
+    }
+}
+
+#[test]
+fn every_truncation_is_detected() {
+    let good = encode_map(&small());
+    let p = Path::new("cut.grovemap");
+    for len in 0..good.len() {
+        match decode_map(&good[..len], p) {
+            Err(Error::TruncatedMap {
+                expected, found, ..
+            }) => {
+                assert_eq!(found, len as u64);
+                assert!(expected > found);
+                if len >= 212 {
+                    assert_eq!(expected, good.len() as u64);
+                }
+            }
+            other => panic!("cut at {len}: {:?}", other.map(|m| key(&m))),
+        }
+    }
+    let e = decode_map(&good[..300.min(good.len() - 1)], p).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains(&format!("expected at least {} bytes", good.len())),
+        "{e}"
+    );
+}
+
+/// `bytes` with its checksum recomputed after an edit.
+fn reseal(mut bytes: Vec<u8>) -> Vec<u8> {
+    let n = bytes.len() - 4;
+    let crc = crc32fast::hash(&bytes[..n]);
+    bytes[n..].copy_from_slice(&crc.to_le_bytes());
+    bytes
+}
+
+#[test]
+fn a_newer_version_is_refused_and_wrong_files_are_named() {
+    let mut b = encode_map(&small());
+    b[8..12].copy_from_slice(&(MAP_FORMAT_VERSION + 1).to_le_bytes());
+    let e = decode_map(&reseal(b), Path::new("new.grovemap")).unwrap_err();
+    assert!(matches!(e, Error::NewerMapFormat { version: 2, .. }));
+    assert_eq!(
+        e.to_string(),
+        "new.grovemap: written by a newer grovemap: version 2, this build reads up to 1"
+    );
+    let e = decode_map(b"\x89PNG\r\n\x1a\n and the rest", Path::new("x.png")).unwrap_err();
+    assert!(
+        e.to_string().contains("x.png: not a grovemap map file"),
+        "{e}"
+    );
+    let e = decode_map(b"x,y\n1,2\n", Path::new("p.csv")).unwrap_err();
+    assert!(matches!(e, Error::NotAMapFile { .. }));
+    let e = load_map(Path::new("/nonexistent/dir/m.grovemap")).unwrap_err();
+    assert!(matches!(e, Error::Io { .. }), "{e}");
+}
+
+#[test]
+fn sealed_but_inconsistent_contents_are_refused() {
+    let good = encode_map(&small());
+    let p = Path::new("bad.grovemap");
+    let edit = |at: usize, bytes: &[u8]| {
+        let mut b = good.clone();
+        b[at..at + bytes.len()].copy_from_slice(bytes);
+        decode_map(&reseal(b), p).unwrap_err().to_string()
+    };
+    assert!(edit(72, &2.0f64.to_le_bytes()).contains("p: 2 is not in [0, 1]"));
+    assert!(edit(24, &[7]).contains("policy at offset 24 is 7"));
+    assert!(edit(25, &[9]).contains("bandwidth kind"));
+    assert!(edit(16, &2u64.to_le_bytes()).contains("exceed the limit of 2"));
+    assert!(edit(12, &[0xff]).contains("unknown flags"));
+    assert!(edit(192, &0.0f64.to_le_bytes()).contains("accuracy"));
+    assert!(edit(208, &f32::NAN.to_le_bytes()).contains("record x of record 0"));
+    assert!(edit(200, &6u64.to_le_bytes()).contains("6 observations need"));
+    assert!(edit(112, &[0u8; 32]).contains("random generator state"));
+}
+
+#[test]
+fn optional_sections_are_skipped_and_unknown_required_ones_refused() {
+    let good = encode_map(&small());
+    let with = |tag: &[u8; 4], payload: &[u8]| {
+        let mut b = good[..good.len() - 4].to_vec();
+        b.extend_from_slice(tag);
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(payload);
+        b.extend_from_slice(&[0; 4]);
+        decode_map(&reseal(b), Path::new("s.grovemap"))
+    };
+    let m = with(b"note", b"hello").unwrap();
+    assert_eq!(key(&m), key(&small()));
+    let e = with(b"GROV", b"trees").unwrap_err();
+    assert!(matches!(e, Error::UnknownMapSection { ref tag, .. } if tag == "GROV"));
+    let mut b = good[..good.len() - 4].to_vec();
+    b.extend_from_slice(b"note");
+    b.extend_from_slice(&100u64.to_le_bytes());
+    b.extend_from_slice(&[0; 4]);
+    let e = decode_map(&reseal(b), Path::new("s.grovemap")).unwrap_err();
+    assert!(e.to_string().contains("claims 100 bytes"), "{e}");
+}
+
+/// Set in the child process of the crash test: the map file it saves over and over.
+const CHILD_ENV: &str = "GROVEMAP_IO_CRASH_CHILD_FILE";
+
+/// The two large maps the crash test alternates between (about 4 MB each).
+fn crash_maps() -> [ObjectMap; 2] {
+    let bw = BandwidthChoice::Rule(BandwidthRule::Scott);
+    [
+        map_with(
+            ObservationStore::builder().unbounded().build().unwrap(),
+            bw,
+            300,
+            1000,
+        ),
+        map_with(
+            ObservationStore::builder().unbounded().build().unwrap(),
+            bw,
+            301,
+            1000,
+        ),
+    ]
+}
+
+#[test]
+fn a_crash_mid_save_leaves_the_old_or_the_new_file() {
+    if let Some(path) = std::env::var_os(CHILD_ENV) {
+        // Child: save the two maps in turn until killed (or, if orphaned, for 60 s).
+        let path = PathBuf::from(path);
+        let maps = crash_maps();
+        println!("ready");
+        let t0 = Instant::now();
+        for i in 0.. {
+            save_map(&path, &maps[(i + 1) % 2]).unwrap();
+            if t0.elapsed() > Duration::from_secs(60) {
+                break;
+            }
+        }
+        return;
+    }
+    let dir = scratch("crash");
+    let path = dir.join("map.grovemap");
+    let maps = crash_maps();
+    let keys = [key(&maps[0]), key(&maps[1])];
+    let started = Instant::now();
+    save_map(&path, &maps[0]).unwrap();
+    let save_time = started.elapsed();
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(17);
+    let (mut mid_write, mut seen) = (0, [0usize; 2]);
+    let runs = 25;
+    for _ in 0..runs {
+        let mut child = Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "a_crash_mid_save_leaves_the_old_or_the_new_file",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env(CHILD_ENV, &path)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut out = std::io::BufReader::new(child.stdout.take().unwrap());
+        let mut line = String::new();
+        while !line.contains("ready") {
+            line.clear();
+            assert!(out.read_line(&mut line).unwrap() > 0, "child exited early");
+        }
+        // Kill at a random moment within a few saves.
+        let wait = save_time.mul_f64(rng.random_range(0.0..4.0));
+        std::thread::sleep(wait);
+        child.kill().unwrap();
+        child.wait().unwrap();
+        let loaded = load_map(&path).unwrap();
+        let k = key(&loaded);
+        let which = keys.iter().position(|x| *x == k);
+        assert!(
+            which.is_some(),
+            "the file is neither the old nor the new map"
+        );
+        seen[which.unwrap_or(0)] += 1;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p != path {
+                mid_write += 1; // a temporary file left by a save the kill interrupted
+                std::fs::remove_file(p).unwrap();
+            }
+        }
+    }
+    eprintln!(
+        "{runs} kills (save takes {save_time:?}): {mid_write} interrupted a save; the file held the first map {} times, the second {} times",
+        seen[0], seen[1]
+    );
+    assert!(
+        mid_write > 0,
+        "no kill landed mid-save; the test proved nothing"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
