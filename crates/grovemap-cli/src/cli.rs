@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{Args, Parser, Subcommand};
+use clap::{ArgGroup, Args, Parser, Subcommand};
 
 /// Bounded-memory probabilistic maps of out-of-structure objects (weeds, workers, machines) in
 /// orchards: a kernel density estimate over a recursively subsampled point store.
@@ -18,14 +18,19 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Stream a synthetic orchard's out-of-structure hits (weed patches and a worker's path)
-    /// through a bounded store; write the stored points (CSV) and a density heat map (PNG).
+    /// through a bounded store; write the map (map.grovemap), the stored points (CSV) and a
+    /// density heat map (PNG).
     ///
     /// Example: grovemap demo --out out/demo
     Demo(DemoArgs),
-    /// Build a map from a CSV of points (x,y[,t[,tag]]) and print densities at query points
-    /// and object probabilities in rectangles.
+    /// Print what a map file holds: counts, p, quota, alpha, extent, memory, bandwidth.
     ///
-    /// Example: grovemap query --points hits.csv --at 12,3 --rect 10,2,14,4
+    /// Example: grovemap info out/demo/map.grovemap
+    Info(InfoArgs),
+    /// Print densities at query points and object probabilities in rectangles, from a map file
+    /// or from a map built from a CSV of points (x,y[,t[,tag]]).
+    ///
+    /// Example: grovemap query --map out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
     Query(QueryArgs),
     /// Stream many observations through a bounded store and sample resident memory, to show it
     /// stays flat once the quota is reached.
@@ -72,24 +77,39 @@ pub struct DemoArgs {
     pub out: PathBuf,
 }
 
+/// `grovemap info`.
+#[derive(Debug, Args)]
+pub struct InfoArgs {
+    /// The map file (written by `grovemap demo`, say).
+    #[arg(value_name = "MAP")]
+    pub map: PathBuf,
+}
+
 /// `grovemap query`.
 #[derive(Debug, Args)]
+#[command(group(ArgGroup::new("input").required(true).args(["points", "map"])))]
 pub struct QueryArgs {
     /// CSV of observations: x,y[,t[,tag]] per line (metres, seconds); a header line is allowed.
     #[arg(long)]
-    pub points: PathBuf,
+    pub points: Option<PathBuf>,
+    /// A map file to query instead of building a map from --points (the store settings and
+    /// --period then do not apply).
+    #[arg(long, value_name = "MAP", conflicts_with_all = ["quota", "alpha", "seed", "period"])]
+    pub map: Option<PathBuf>,
     /// Store settings (the points are offered one line per period unless --period is set).
     #[command(flatten)]
     pub store: StoreArgs,
     /// Observations per sampling period when feeding the store.
     #[arg(long, default_value_t = 1)]
     pub period: usize,
-    /// Kernel bandwidth: "scott", "silverman" or "HX,HY" in metres.
-    #[arg(long, default_value = "scott")]
-    pub bandwidth: String,
-    /// Truncation accuracy relative to the kernel's peak value.
-    #[arg(long, default_value_t = 1e-9)]
-    pub accuracy: f64,
+    /// Kernel bandwidth: "scott", "silverman" or "HX,HY" in metres [default: scott with
+    /// --points, the map's own with --map].
+    #[arg(long)]
+    pub bandwidth: Option<String>,
+    /// Truncation accuracy relative to the kernel's peak value [default: 1e-9 with --points,
+    /// the map's own with --map].
+    #[arg(long)]
+    pub accuracy: Option<f64>,
     /// A query point "X,Y" (repeatable).
     #[arg(long = "at", value_name = "X,Y", allow_hyphen_values = true)]
     pub at: Vec<String>,

@@ -40,6 +40,124 @@ fn demo_writes_a_map_and_a_picture() {
     assert_eq!(csv.lines().count(), 2001); // header + C rows
     let png = std::fs::read(out.join("density.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    let map = std::fs::read(out.join("map.grovemap")).unwrap();
+    assert_eq!(&map[..8], b"GROVEMAP");
+    assert_eq!(map.len(), 208 + 14 * 2000 + 4);
+}
+
+/// Runs a small demo into a fresh directory and returns the path of its map file.
+fn demo_map(name: &str) -> PathBuf {
+    let out = scratch(name);
+    let o = grovemap(&[
+        "demo",
+        "--observations",
+        "100000",
+        "--quota",
+        "1500",
+        "--alpha",
+        "0.9",
+        "--resolution",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out.join("map.grovemap")
+}
+
+#[test]
+fn info_describes_the_demos_map() {
+    let map = demo_map("info");
+    let o = grovemap(&["info", map.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "stored: 1500 observations (quota 1500)",
+        "policy: equal probability, alpha = 0.9",
+        "offered: 100000 valid observations in 1000 periods; rejected as invalid: 0",
+        "extent: x ",
+        "memory: ",
+        "bandwidth: fixed, hx = 0.3000 m, hy = 0.3000 m",
+        "p: ",
+    ] {
+        assert!(s.contains(want), "missing {want:?} in\n{s}");
+    }
+}
+
+#[test]
+fn query_reads_a_map_file() {
+    let map = demo_map("query-map");
+    let m = map.to_str().unwrap();
+    let o = grovemap(&[
+        "query",
+        "--map",
+        m,
+        "--at",
+        "21,26",
+        "--rect",
+        "-10,-10,70,70",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = s.lines().collect();
+    assert_eq!(lines[0], "x,y,density_per_m2");
+    let corridor: f64 = lines[1].rsplit(',').next().unwrap().parse().unwrap();
+    assert!(corridor > 0.0, "{s}");
+    let everything: f64 = lines[3].rsplit(',').next().unwrap().parse().unwrap();
+    assert!((everything - 1.0).abs() < 1e-6, "{s}");
+    // The map's bandwidth can be overridden; the store settings cannot be given with --map.
+    let o = grovemap(&["query", "--map", m, "--bandwidth", "scott", "--at", "21,26"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = grovemap(&["query", "--map", m, "--quota", "10", "--at", "1,1"]);
+    assert!(!o.status.success());
+    // Exactly one of --map and --points.
+    let o = grovemap(&["query", "--map", m, "--points", m, "--at", "1,1"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be used with"));
+    let o = grovemap(&["query", "--at", "1,1"]);
+    assert!(!o.status.success());
+}
+
+#[test]
+fn a_damaged_map_file_is_a_clear_error() {
+    let map = demo_map("damaged");
+    let good = std::fs::read(&map).unwrap();
+    let dir = map.parent().unwrap();
+    let cases: [(&str, Vec<u8>, &str); 3] = [
+        (
+            "flipped.grovemap",
+            {
+                let mut b = good.clone();
+                b[good.len() / 2] ^= 0x10;
+                b
+            },
+            "corrupted map file",
+        ),
+        (
+            "cut.grovemap",
+            good[..good.len() - 100].to_vec(),
+            "truncated map file: expected at least",
+        ),
+        (
+            "png.grovemap",
+            std::fs::read(dir.join("density.png")).unwrap(),
+            "not a grovemap map file",
+        ),
+    ];
+    for (name, bytes, want) in cases {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        for args in [
+            vec!["info", path.to_str().unwrap()],
+            vec!["query", "--map", path.to_str().unwrap(), "--at", "1,1"],
+        ] {
+            let o = grovemap(&args);
+            assert_eq!(o.status.code(), Some(1), "{args:?}");
+            let err = String::from_utf8_lossy(&o.stderr);
+            assert!(err.contains(want) && err.contains(name), "{args:?}: {err}");
+            assert!(o.stdout.is_empty(), "{args:?}");
+        }
+    }
 }
 
 #[test]

@@ -47,6 +47,12 @@ impl ObjectMap {
         }
     }
 
+    /// The same map with another bandwidth choice.
+    pub fn with_bandwidth(mut self, bandwidth: BandwidthChoice) -> Self {
+        self.bandwidth = bandwidth;
+        self
+    }
+
     /// The same map with another truncation accuracy.
     pub fn with_accuracy(mut self, accuracy: Accuracy) -> Self {
         self.accuracy = accuracy;

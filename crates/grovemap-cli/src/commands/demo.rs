@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use grovemap::{ObjectMap, Observation, Point2, Rect, Tag};
-use grovemap_io::{DensityGrid, write_heatmap_png, write_observations_csv};
+use grovemap_io::{DensityGrid, save_map, write_heatmap_png, write_observations_csv};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt as _, SeedableRng as _};
 use rand_distr::{Distribution as _, Normal};
@@ -163,6 +163,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         kde.probability_in(&ahead)
     );
 
+    let map_path = a.out.join("map.grovemap");
+    save_map(&map_path, &map)?;
     let csv = a.out.join("stored.csv");
     write_observations_csv(&csv, store.iter())?;
     let margin = 3.0;
@@ -174,7 +176,8 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     let png = a.out.join("density.png");
     write_heatmap_png(&png, &grid)?;
     println!(
-        "wrote {} (the stored points) and {} ({width} x {height} px, peak {:.3} per m^2)",
+        "wrote {} (the map), {} (the stored points) and {} ({width} x {height} px, peak {:.3} per m^2)",
+        map_path.display(),
         csv.display(),
         png.display(),
         grid.max()

@@ -1,6 +1,7 @@
 //! One module per subcommand; each turns its arguments into library calls and files.
 
 mod demo;
+mod info;
 mod query;
 mod soak;
 
@@ -12,6 +13,7 @@ use crate::cli::{Cli, Command};
 pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Demo(a) => demo::run(&a),
+        Command::Info(a) => info::run(&a),
         Command::Query(a) => query::run(&a),
         Command::Soak(a) => soak::run(&a),
     }?;

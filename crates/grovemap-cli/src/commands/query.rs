@@ -1,18 +1,66 @@
-//! `grovemap query`: densities and area probabilities over a CSV of points.
+//! `grovemap query`: densities and area probabilities over a map file or a CSV of points.
 
 use anyhow::{Context as _, Result};
-use grovemap::{Accuracy, ObjectMap};
-use grovemap_io::read_points_csv;
+use grovemap::{Accuracy, BandwidthChoice, BandwidthRule, ObjectMap};
+use grovemap_io::{load_map, read_points_csv};
 
 use crate::cli::QueryArgs;
 use crate::parse;
 
-pub fn run(a: &QueryArgs) -> Result<()> {
+/// The map to query: loaded from `--map`, or built from `--points` with the store settings.
+fn map(a: &QueryArgs) -> Result<ObjectMap> {
+    let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
+    let accuracy = a
+        .accuracy
+        .map(Accuracy::relative_to_peak)
+        .transpose()
+        .context("--accuracy")?;
+    if let Some(path) = &a.map {
+        let mut map = load_map(path)?;
+        if let Some(b) = bandwidth {
+            map = map.with_bandwidth(b);
+        }
+        if let Some(acc) = accuracy {
+            map = map.with_accuracy(acc);
+        }
+        let s = map.store();
+        eprintln!(
+            "{}: {} stored of {} offered (p = {:.4e})",
+            path.display(),
+            s.len(),
+            s.offered(),
+            s.p()
+        );
+        return Ok(map);
+    }
+    // Clap requires exactly one of --points and --map.
+    let points = a.points.as_ref().context("--points or --map is required")?;
     anyhow::ensure!(a.period > 0, "--period must be at least 1");
-    let obs = read_points_csv(&a.points)?;
-    anyhow::ensure!(!obs.is_empty(), "{}: no points", a.points.display());
-    let accuracy = Accuracy::relative_to_peak(a.accuracy).context("--accuracy")?;
-    let bandwidth = parse::bandwidth(&a.bandwidth)?;
+    let obs = read_points_csv(points)?;
+    anyhow::ensure!(!obs.is_empty(), "{}: no points", points.display());
+    let bandwidth = bandwidth.unwrap_or(BandwidthChoice::Rule(BandwidthRule::Scott));
+    let accuracy = accuracy.unwrap_or_default();
+    // Cell size from the bandwidth when fixed; the default otherwise.
+    let cell_m = match bandwidth {
+        BandwidthChoice::Fixed(b) => (accuracy.radius() * b.hx().max(b.hy())).max(1e-3),
+        BandwidthChoice::Rule(_) => grovemap::store::DEFAULT_CELL_M,
+    };
+    let mut map =
+        ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth).with_accuracy(accuracy);
+    for chunk in obs.chunks(a.period) {
+        map.insert_batch(chunk);
+    }
+    let s = map.store();
+    eprintln!(
+        "{} points read, {} stored (p = {:.4e})",
+        obs.len(),
+        s.len(),
+        s.p()
+    );
+    Ok(map)
+}
+
+pub fn run(a: &QueryArgs) -> Result<()> {
     let mut queries =
         a.at.iter()
             .map(|s| parse::point(s))
@@ -25,24 +73,10 @@ pub fn run(a: &QueryArgs) -> Result<()> {
         .iter()
         .map(|s| parse::rect(s))
         .collect::<Result<Vec<_>>>()?;
-
-    // Cell size from the bandwidth when fixed; the default otherwise.
-    let cell_m = match bandwidth {
-        grovemap::BandwidthChoice::Fixed(b) => (accuracy.radius() * b.hx().max(b.hy())).max(1e-3),
-        grovemap::BandwidthChoice::Rule(_) => grovemap::store::DEFAULT_CELL_M,
-    };
-    let mut map =
-        ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth).with_accuracy(accuracy);
-    for chunk in obs.chunks(a.period) {
-        map.insert_batch(chunk);
-    }
+    let map = map(a)?;
     let kde = map.kde().context("choosing the bandwidth")?;
-    let s = map.store();
     eprintln!(
-        "{} points read, {} stored (p = {:.4e}); bandwidth hx = {:.4} m, hy = {:.4} m",
-        obs.len(),
-        s.len(),
-        s.p(),
+        "bandwidth hx = {:.4} m, hy = {:.4} m",
         kde.bandwidth().hx(),
         kde.bandwidth().hy()
     );

@@ -1,0 +1,93 @@
+//! `grovemap info`: what a map file holds.
+
+use std::collections::BTreeMap;
+
+use anyhow::{Context as _, Result};
+use grovemap::{BandwidthChoice, Policy};
+use grovemap_io::{MAP_FORMAT_VERSION, load_map};
+
+use super::human_bytes;
+use crate::cli::InfoArgs;
+
+pub fn run(a: &InfoArgs) -> Result<()> {
+    let map = load_map(&a.map)?;
+    let bytes = std::fs::metadata(&a.map)
+        .with_context(|| format!("reading {}", a.map.display()))?
+        .len();
+    let s = map.store();
+    println!(
+        "map file: {} ({} bytes, format version {MAP_FORMAT_VERSION})",
+        a.map.display(),
+        bytes
+    );
+    match s.quota() {
+        Some(c) => println!("stored: {} observations (quota {c})", s.len()),
+        None => println!("stored: {} observations (no quota)", s.len()),
+    }
+    match s.policy() {
+        Policy::EqualProbability { alpha } => {
+            println!("policy: equal probability, alpha = {alpha}")
+        }
+        Policy::NaiveRecursive => println!("policy: naive recursive (for comparison only)"),
+    }
+    println!("p: {:.6e}", s.p());
+    println!(
+        "offered: {} valid observations in {} periods; rejected as invalid: {}",
+        s.offered(),
+        s.periods(),
+        s.rejected_invalid()
+    );
+    let mut extent: Option<[f64; 6]> = None;
+    let mut tags: BTreeMap<u16, u64> = BTreeMap::new();
+    for o in s.iter() {
+        let (x, y, t) = (o.position.x, o.position.y, o.time_s);
+        let e = extent.get_or_insert([x, x, y, y, t, t]);
+        *e = [
+            e[0].min(x),
+            e[1].max(x),
+            e[2].min(y),
+            e[3].max(y),
+            e[4].min(t),
+            e[5].max(t),
+        ];
+        *tags.entry(o.tag.0).or_default() += 1;
+    }
+    match extent {
+        Some([x0, x1, y0, y1, t0, t1]) => {
+            println!("extent: x {x0:.3} .. {x1:.3} m, y {y0:.3} .. {y1:.3} m (world frame)");
+            println!("time: {t0:.3} .. {t1:.3} s");
+            let list: Vec<String> = tags.iter().map(|(t, n)| format!("{t}: {n}")).collect();
+            println!("tags: {}", list.join(", "));
+        }
+        None => println!("extent: no stored observations"),
+    }
+    if let Some(o) = s.origin() {
+        println!(
+            "local frame: origin ({}, {}) m; index cells {} m; seed {}",
+            o.x,
+            o.y,
+            s.cell_size(),
+            s.seed()
+        );
+    }
+    println!(
+        "memory: {} once loaded ({:.1} bytes per stored observation, index included)",
+        human_bytes(s.memory_bytes()),
+        s.memory_bytes() as f64 / s.len().max(1) as f64
+    );
+    let now = match map.bandwidth() {
+        Ok(b) => format!("hx = {:.4} m, hy = {:.4} m", b.hx(), b.hy()),
+        Err(e) => format!("not available ({e})"),
+    };
+    match map.bandwidth_choice() {
+        BandwidthChoice::Fixed(_) => println!("bandwidth: fixed, {now}"),
+        BandwidthChoice::Rule(r) => println!("bandwidth: {r:?} rule, now {now}"),
+    }
+    let acc = map.accuracy();
+    println!(
+        "accuracy: eps = {:e} of the kernel peak (window radius {:.3} bandwidths)",
+        acc.eps(),
+        acc.radius()
+    );
+    Ok(())
+}
