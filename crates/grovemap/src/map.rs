@@ -47,10 +47,26 @@ impl ObjectMap {
         }
     }
 
+    /// The same map with another bandwidth choice.
+    pub fn with_bandwidth(mut self, bandwidth: BandwidthChoice) -> Self {
+        self.bandwidth = bandwidth;
+        self
+    }
+
     /// The same map with another truncation accuracy.
     pub fn with_accuracy(mut self, accuracy: Accuracy) -> Self {
         self.accuracy = accuracy;
         self
+    }
+
+    /// Where the bandwidth comes from (as given to [`ObjectMap::new`]).
+    pub fn bandwidth_choice(&self) -> BandwidthChoice {
+        self.bandwidth
+    }
+
+    /// The truncation accuracy of the map's queries.
+    pub fn accuracy(&self) -> Accuracy {
+        self.accuracy
     }
 
     /// The store.
