@@ -2,7 +2,7 @@
 
 use std::path::Path;
 
-use grovemap::{Kde, Point2};
+use grovemap::{Kde, Point2, Rect};
 
 use crate::colormap::viridis;
 use crate::error::{Error, Result};
@@ -63,9 +63,55 @@ impl DensityGrid {
         })
     }
 
-    /// The largest value.
+    /// The largest value (0 for an empty grid or one without positive values; NaN is skipped).
     pub fn max(&self) -> f64 {
         self.values.iter().copied().fold(0.0, f64::max)
+    }
+
+    /// The world position of the centre of cell `(i, j)`:
+    /// `origin + ((i + 0.5) res, (j + 0.5) res)`, metres.
+    pub fn cell_centre(&self, i: usize, j: usize) -> Point2 {
+        Point2::new(
+            self.origin.x + (i as f64 + 0.5) * self.resolution_m,
+            self.origin.y + (j as f64 + 0.5) * self.resolution_m,
+        )
+    }
+
+    /// The rectangle the grid covers, `origin` to `origin + (width, height) res`, metres
+    /// (`None` if a corner is not finite).
+    pub fn extent(&self) -> Option<Rect> {
+        Rect::new(
+            self.origin,
+            Point2::new(
+                self.origin.x + self.width as f64 * self.resolution_m,
+                self.origin.y + self.height as f64 * self.resolution_m,
+            ),
+        )
+    }
+
+    /// Checks the invariants writers rely on: at least one cell, `values.len() == width *
+    /// height`, a positive finite resolution and a finite origin. `what` names the output in
+    /// the error.
+    pub(crate) fn check(&self, what: &'static str) -> Result<()> {
+        let (w, h) = (self.width, self.height);
+        let message = if w == 0 || h == 0 {
+            format!("the grid has {w} x {h} cells")
+        } else if w.checked_mul(h) != Some(self.values.len()) {
+            format!("{} values for {w} x {h} cells", self.values.len())
+        } else if !(self.resolution_m.is_finite() && self.resolution_m > 0.0) {
+            format!(
+                "resolution {} m is not a positive number",
+                self.resolution_m
+            )
+        } else if !(self.origin.x.is_finite() && self.origin.y.is_finite()) {
+            format!(
+                "origin ({}, {}) is not finite",
+                self.origin.x, self.origin.y
+            )
+        } else {
+            return Ok(());
+        };
+        Err(Error::Invalid { what, message })
     }
 }
 

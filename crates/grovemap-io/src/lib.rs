@@ -1,16 +1,24 @@
 //! # grovemap-io
 //!
-//! Bytes in and out for [`grovemap`]: point CSV files, PNG heat maps, and the atomic file
-//! writes every output goes through (a crash mid-write leaves the previous file intact).
+//! Bytes in and out for [`grovemap`]: point CSV files, density grids as PNG heat maps,
+//! publication plots, CSV and NumPy `.npy`, Nav2 speed masks, and the atomic file writes every
+//! output goes through (a crash mid-write leaves the previous file intact).
 
 mod atomic;
 mod colormap;
 mod csv;
 mod error;
+mod grid;
 mod heatmap;
+mod nav2;
 
 pub use atomic::write_atomic;
-pub use colormap::viridis;
+pub use colormap::{Colormap, viridis};
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
+pub use grid::{write_grid_csv, write_grid_npy};
 pub use heatmap::{DensityGrid, write_heatmap_png};
+pub use nav2::{
+    SpeedMaskFiles, SpeedMaskParams, collision_probability_grid, speed_limit_percent,
+    write_nav2_speed_mask,
+};

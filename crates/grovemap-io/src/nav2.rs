@@ -1,0 +1,269 @@
+//! Nav2 costmap-filter speed masks (PGM + map_server YAML) from collision probabilities.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::heatmap::DensityGrid;
+
+/// The Speed Filter's value for a cell with collision probability `p`: the paper's reduction
+/// factor `1 / (1 + k sqrt(p))` (Section 5, Algorithm 2 step 7) as a percentage of the maximum
+/// speed, `clamp(round(100 / (1 + k sqrt(p))), 1, 100)`, or `0` ("no limit" for Nav2) when
+/// `p < p_min`. A NaN `p` gives `0`; `p` above 1 is treated as 1.
+///
+/// ```
+/// use grovemap_io::speed_limit_percent;
+/// assert_eq!(speed_limit_percent(0.25, 2.0, 1e-3), 50); // 100 / (1 + 2 * 0.5)
+/// assert_eq!(speed_limit_percent(1e-4, 2.0, 1e-3), 0); // below the threshold: no limit
+/// assert_eq!(speed_limit_percent(1.0, 1e6, 0.0), 1); // never 0 where a limit applies
+/// ```
+pub fn speed_limit_percent(p: f64, k: f64, p_min: f64) -> u8 {
+    if p.is_nan() || p < p_min {
+        return 0;
+    }
+    let p = p.clamp(0.0, 1.0);
+    let v = (100.0 / (1.0 + k * p.sqrt())).round();
+    // Clamped to 1..=100 first, so the cast is exact.
+    v.clamp(1.0, 100.0) as u8
+}
+
+/// Collision probabilities from a density grid: for each cell, the probability mass of the
+/// density inside a robot-sized square centred on the cell centre, `p = clamp(sum density *
+/// res^2, 0, 1)` over the `(2r + 1) x (2r + 1)` cells around it, where
+/// `r = round((robot_side_m / res - 1) / 2)` (at least 0), so the square's side is the odd
+/// number of cells closest to `robot_side_m`. Cells outside the grid count as zero density.
+///
+/// This is the rectangle probability of Algorithm 2 (steps 2 to 4) made orientation-free: the
+/// robot integrates the density over the area ahead of it, a static mask can only use a square
+/// around each cell. With `robot_side_m <= res` it reduces to `p = density * res^2`.
+/// The result has the input's geometry; its values are probabilities in `[0, 1]` (NaN
+/// densities count as 0). Cost: O(width * height) with a summed-area table.
+///
+/// Errors: an inconsistent grid; `robot_side_m` negative or not finite.
+pub fn collision_probability_grid(density: &DensityGrid, robot_side_m: f64) -> Result<DensityGrid> {
+    density.check("collision probability grid")?;
+    if !(robot_side_m.is_finite() && robot_side_m >= 0.0) {
+        return Err(Error::Invalid {
+            what: "collision probability grid",
+            message: format!("robot side {robot_side_m} m is not a non-negative number"),
+        });
+    }
+    let (w, h) = (density.width, density.height);
+    let res = density.resolution_m;
+    let cell_area = res * res;
+    let r = ((robot_side_m / res - 1.0) / 2.0).round().max(0.0);
+    // Any window wider than the grid covers all of it.
+    let r = if r > (w.max(h) as f64) {
+        w.max(h)
+    } else {
+        r as usize
+    };
+    // sat[(j) * (w + 1) + i] = sum of mass over cells [0, i) x [0, j).
+    let mut sat = vec![0.0f64; (w + 1) * (h + 1)];
+    for j in 0..h {
+        let mut row = 0.0;
+        for i in 0..w {
+            let v = density.values[j * w + i];
+            row += if v.is_nan() { 0.0 } else { v * cell_area };
+            sat[(j + 1) * (w + 1) + i + 1] = sat[j * (w + 1) + i + 1] + row;
+        }
+    }
+    let mut values = Vec::with_capacity(w * h);
+    for j in 0..h {
+        let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(h));
+        for i in 0..w {
+            let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(w));
+            let s = sat[j1 * (w + 1) + i1] - sat[j0 * (w + 1) + i1] - sat[j1 * (w + 1) + i0]
+                + sat[j0 * (w + 1) + i0];
+            values.push(s.clamp(0.0, 1.0));
+        }
+    }
+    Ok(DensityGrid {
+        values,
+        ..density.clone()
+    })
+}
+
+/// The reduction parameters of a speed mask: `value = clamp(round(100 / (1 + k sqrt(p))), 1,
+/// 100)` where `p >= p_min`, else 0 (see [`speed_limit_percent`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SpeedMaskParams {
+    /// The paper's design constant `k_c > 0` (dimensionless): larger means slower.
+    pub k: f64,
+    /// Probabilities below this get no limit (value 0), in `[0, 1]`.
+    pub p_min: f64,
+}
+
+/// The two files [`write_nav2_speed_mask`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SpeedMaskFiles {
+    /// `dir/name.pgm`.
+    pub pgm: PathBuf,
+    /// `dir/name.yaml`.
+    pub yaml: PathBuf,
+}
+
+/// Writes a Nav2 Speed Filter mask, atomically: `dir/name.pgm` and `dir/name.yaml`.
+///
+/// `probability` holds per-cell collision probabilities in `[0, 1]` (for example from
+/// [`collision_probability_grid`]); each pixel is [`speed_limit_percent`]`(p, k, p_min)`, a
+/// percentage of the robot's maximum speed in `1..=100`, or 0 for no limit.
+///
+/// - `name.pgm`: binary PGM (`P5`, maxval 255), one byte per cell, rows **top to bottom**, so
+///   image row 0 is the grid's top row `height - 1` (the y-flip map_server undoes).
+/// - `name.yaml`: the map_server keys `image` (the PGM's file name, relative to the YAML),
+///   `mode: raw`, `resolution` (m per cell), `origin: [x, y, 0.0]` (the grid's lower-left
+///   corner, metres, yaw 0), `negate: 0`, `occupied_thresh: 0.65`, `free_thresh: 0.25`
+///   (required by the loader, unused in raw mode).
+///
+/// How Nav2 reads it: map_server in `raw` mode copies each pixel value unchanged into the
+/// `nav_msgs/OccupancyGrid` mask (values above 100 would become unknown; none are written).
+/// Publish the mask with a Costmap Filter Info Server with `type: 1` (speed limit in percent
+/// of the maximum speed), `base: 0.0` and `multiplier: 1.0`; the Speed Filter then sets
+/// `speed_limit = base + multiplier * value`, i.e. exactly the cell value in percent, and
+/// treats 0 as "no speed limit".
+///
+/// Errors: an inconsistent grid, `name` empty or containing a path separator, `k` not a
+/// non-negative finite number, `p_min` outside `[0, 1]`, a failed write.
+pub fn write_nav2_speed_mask(
+    dir: &Path,
+    name: &str,
+    probability: &DensityGrid,
+    params: SpeedMaskParams,
+) -> Result<SpeedMaskFiles> {
+    const WHAT: &str = "Nav2 speed mask";
+    probability.check(WHAT)?;
+    let invalid = |message: String| Error::Invalid {
+        what: WHAT,
+        message,
+    };
+    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+        return Err(invalid(format!("{name:?} is not a plain file name")));
+    }
+    if !(params.k.is_finite() && params.k >= 0.0) {
+        return Err(invalid(format!(
+            "k = {} is not a non-negative number",
+            params.k
+        )));
+    }
+    if !(0.0..=1.0).contains(&params.p_min) {
+        return Err(invalid(format!(
+            "p_min = {} is outside [0, 1]",
+            params.p_min
+        )));
+    }
+    let (w, h) = (probability.width, probability.height);
+    let mut pixels = Vec::with_capacity(w * h);
+    for j in (0..h).rev() {
+        for &p in &probability.values[j * w..(j + 1) * w] {
+            pixels.push(speed_limit_percent(p, params.k, params.p_min));
+        }
+    }
+    let files = SpeedMaskFiles {
+        pgm: dir.join(format!("{name}.pgm")),
+        yaml: dir.join(format!("{name}.yaml")),
+    };
+    crate::write_atomic(&files.pgm, |out| {
+        write!(out, "P5\n{w} {h}\n255\n")?;
+        out.write_all(&pixels)
+    })?;
+    let o = probability.origin;
+    crate::write_atomic(&files.yaml, |out| {
+        writeln!(out, "image: {name}.pgm")?;
+        writeln!(out, "mode: raw")?;
+        writeln!(out, "resolution: {}", yaml_float(probability.resolution_m))?;
+        writeln!(
+            out,
+            "origin: [{}, {}, 0.0]",
+            yaml_float(o.x),
+            yaml_float(o.y)
+        )?;
+        writeln!(out, "negate: 0")?;
+        writeln!(out, "occupied_thresh: 0.65")?;
+        writeln!(out, "free_thresh: 0.25")
+    })?;
+    Ok(files)
+}
+
+/// A finite `f64` as a YAML float that round-trips (always with a `.` or an exponent, so YAML
+/// parsers do not read it as an integer).
+fn yaml_float(x: f64) -> String {
+    let s = format!("{x:?}");
+    if s.contains(['.', 'e', 'E']) {
+        s
+    } else {
+        format!("{s}.0")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grovemap::Point2;
+
+    fn grid(w: usize, h: usize, values: Vec<f64>) -> DensityGrid {
+        DensityGrid {
+            origin: Point2::new(-1.5, 2.0),
+            resolution_m: 0.5,
+            width: w,
+            height: h,
+            values,
+        }
+    }
+
+    #[test]
+    fn speed_values_follow_the_formula() {
+        for k in [0.5, 1.0, 3.0, 10.0] {
+            for p in [1e-3, 0.01, 0.1, 0.5, 1.0] {
+                let want = (100.0 / (1.0 + k * f64::sqrt(p))).round().clamp(1.0, 100.0);
+                assert_eq!(f64::from(speed_limit_percent(p, k, 1e-4)), want);
+            }
+        }
+        assert_eq!(speed_limit_percent(0.0, 5.0, 0.0), 100);
+        assert_eq!(speed_limit_percent(f64::NAN, 5.0, 0.0), 0);
+        assert_eq!(speed_limit_percent(4.0, 1.0, 0.0), 50);
+    }
+
+    #[test]
+    fn box_sum_is_the_mass_in_the_robot_square() {
+        // Uniform density 0.2/m^2 on 0.5 m cells: a 1.5 m robot covers 3 x 3 cells.
+        let g = grid(5, 4, vec![0.2; 20]);
+        let p = collision_probability_grid(&g, 1.5).unwrap();
+        let mass = 0.2 * 0.25;
+        assert!((p.values[5 + 1] - 9.0 * mass).abs() < 1e-12); // interior
+        assert!((p.values[0] - 4.0 * mass).abs() < 1e-12); // corner: 2 x 2 inside
+        assert!((p.values[2] - 6.0 * mass).abs() < 1e-12); // bottom edge: 3 x 2
+        // A robot smaller than a cell: p = density * cell area.
+        let p = collision_probability_grid(&g, 0.1).unwrap();
+        assert!(p.values.iter().all(|&v| (v - mass).abs() < 1e-15));
+        // Clamped to 1.
+        let p = collision_probability_grid(&grid(2, 2, vec![100.0; 4]), 10.0).unwrap();
+        assert!(p.values.iter().all(|&v| v == 1.0));
+        assert!(collision_probability_grid(&g, -1.0).is_err());
+    }
+
+    #[test]
+    fn bad_arguments_are_rejected() {
+        let g = grid(2, 2, vec![0.0; 4]);
+        let dir = std::env::temp_dir();
+        let ok = SpeedMaskParams { k: 1.0, p_min: 0.0 };
+        for name in ["", "a/b", ".."] {
+            assert!(write_nav2_speed_mask(&dir, name, &g, ok).is_err());
+        }
+        let bad_k = SpeedMaskParams {
+            k: -1.0,
+            p_min: 0.0,
+        };
+        assert!(write_nav2_speed_mask(&dir, "m", &g, bad_k).is_err());
+        let bad_p = SpeedMaskParams { k: 1.0, p_min: 2.0 };
+        assert!(write_nav2_speed_mask(&dir, "m", &g, bad_p).is_err());
+        assert!(write_nav2_speed_mask(&dir, "m", &grid(2, 2, vec![0.0; 3]), ok).is_err());
+    }
+
+    #[test]
+    fn yaml_floats_keep_a_point() {
+        assert_eq!(yaml_float(1.0), "1.0");
+        assert_eq!(yaml_float(-1.5), "-1.5");
+        assert_eq!(yaml_float(0.1), "0.1");
+    }
+}
