@@ -116,15 +116,11 @@ impl DensityGrid {
 }
 
 /// Writes the grid as an RGB PNG heat map (viridis, linear from 0 to the grid's maximum, north
-/// up), atomically.
+/// up), atomically: one pixel per cell, nothing else. For a figure with axes see
+/// [`render_heatmap`](crate::render_heatmap).
 pub fn write_heatmap_png(path: &Path, grid: &DensityGrid) -> Result<()> {
+    grid.check("heat map")?;
     let (w, h) = (grid.width, grid.height);
-    if grid.values.len() != w * h {
-        return Err(Error::Invalid {
-            what: "heat map",
-            message: format!("{} values for {w} x {h} cells", grid.values.len()),
-        });
-    }
     let max = grid.max();
     let scale = if max > 0.0 { 1.0 / max } else { 0.0 };
     let mut pixels = Vec::with_capacity(w * h * 3);
@@ -133,17 +129,22 @@ pub fn write_heatmap_png(path: &Path, grid: &DensityGrid) -> Result<()> {
             pixels.extend_from_slice(&viridis(grid.values[j * w + i] * scale));
         }
     }
-    let png_err = |e: png::EncodingError| std::io::Error::other(e.to_string());
     let (wu, hu) = (
         u32::try_from(w).map_err(|_| too_big(w))?,
         u32::try_from(h).map_err(|_| too_big(h))?,
     );
+    write_png_rgb(path, wu, hu, &pixels)
+}
+
+/// Writes `3 * width * height` bytes of 8-bit RGB (rows top to bottom) as a PNG, atomically.
+pub(crate) fn write_png_rgb(path: &Path, width: u32, height: u32, pixels: &[u8]) -> Result<()> {
+    let png_err = |e: png::EncodingError| std::io::Error::other(e.to_string());
     crate::write_atomic(path, |out| {
-        let mut enc = png::Encoder::new(out, wu, hu);
+        let mut enc = png::Encoder::new(out, width, height);
         enc.set_color(png::ColorType::Rgb);
         enc.set_depth(png::BitDepth::Eight);
         let mut writer = enc.write_header().map_err(png_err)?;
-        writer.write_image_data(&pixels).map_err(png_err)?;
+        writer.write_image_data(pixels).map_err(png_err)?;
         writer.finish().map_err(png_err)
     })
 }

@@ -6,14 +6,17 @@
 
 mod atomic;
 mod colormap;
+mod contour;
 mod csv;
 mod error;
 mod grid;
 mod heatmap;
 mod nav2;
+mod plot;
 
 pub use atomic::write_atomic;
 pub use colormap::{Colormap, viridis};
+pub use contour::contour_segments;
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
 pub use grid::{write_grid_csv, write_grid_npy};
@@ -22,3 +25,4 @@ pub use nav2::{
     SpeedMaskFiles, SpeedMaskParams, collision_probability_grid, speed_limit_percent,
     write_nav2_speed_mask,
 };
+pub use plot::{ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb};
