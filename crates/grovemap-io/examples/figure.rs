@@ -96,6 +96,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     options.colormap = Colormap::Viridis;
     options.title = "Worker presence density (viridis)".to_owned();
     render_heatmap(&out.join("map-viridis.png"), &grid, &options)?;
+    // A narrow, tall window at a small size: the text scales with the width.
+    options.title = "One alley, 600 px".to_owned();
+    options.zoom = Rect::new(Point2::new(10.0, -1.0), Point2::new(14.0, 13.0));
+    options.width_px = 600;
+    render_heatmap(&out.join("alley-small.png"), &grid, &options)?;
 
     write_grid_csv(&out.join("density.csv"), &grid)?;
     write_grid_npy(&out.join("density.npy"), &grid)?;

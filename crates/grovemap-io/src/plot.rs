@@ -23,6 +23,11 @@ static FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 /// The most tick labels on an axis.
 const MAX_TICKS: usize = 12;
 
+/// Legend geometry at scale 1: sample length, space between entries, font size.
+const LEGEND_SAMPLE: f64 = 26.0;
+const LEGEND_GAP: f64 = 28.0;
+const LEGEND_FONT: f64 = 18.0;
+
 /// The font family every text in a plot uses.
 const FAMILY: &str = "sans-serif";
 
@@ -77,7 +82,8 @@ pub struct PlotOptions {
     /// value of the cell it falls in: smoother zooms, at the cost of hiding the grid's cells.
     pub smooth: bool,
     /// Image width in pixels (at least 400). The height follows from the window's aspect
-    /// ratio, so that a metre has the same length along both axes; text scales with the width.
+    /// ratio, so that a metre has the same length along both axes; text and lines scale with the
+    /// width (but not below their size at 800 px).
     pub width_px: u32,
 }
 
@@ -114,7 +120,7 @@ pub struct RgbImage {
 /// The figure has the title on top; the map north up (world +y up, the grid's row 0 at the
 /// bottom) with x and y axes in metres and tick labels; a colour bar on the right labelled
 /// [`PlotOptions::value_label`]; a scale bar in metres in the lower-left corner; optional
-/// contour lines, trees and a trajectory with a legend. Each map pixel shows the cell it falls
+/// contour lines, trees and a trajectory, with a legend below the map. Each map pixel shows the cell it falls
 /// in (no interpolation). See [`render_heatmap_rgb`] for the errors.
 pub fn render_heatmap(path: &Path, grid: &DensityGrid, options: &PlotOptions) -> Result<()> {
     let image = render_heatmap_rgb(grid, options)?;
@@ -162,7 +168,14 @@ pub fn render_heatmap_rgb(grid: &DensityGrid, options: &PlotOptions) -> Result<R
         }
     };
 
-    let layout = Layout::new(options.width_px, &view, !options.title.is_empty(), vmax)?;
+    let legend = legend_entries(options);
+    let layout = Layout::new(
+        options.width_px,
+        &view,
+        !options.title.is_empty(),
+        vmax,
+        &legend,
+    )?;
     let (w, h) = (layout.width, layout.height);
     let mut pixels = vec![255u8; 3 * w as usize * h as usize];
     {
@@ -183,7 +196,7 @@ pub fn render_heatmap_rgb(grid: &DensityGrid, options: &PlotOptions) -> Result<R
     })
 }
 
-/// Pixel geometry of a figure: all sizes scale with `s = width / 1000`.
+/// Pixel geometry of a figure: all sizes scale with `s = max(width / 1000, 0.8)`.
 #[derive(Debug, Clone, Copy)]
 struct Layout {
     width: u32,
@@ -199,13 +212,22 @@ struct Layout {
     bar: (u32, u32),
     /// Space right of the bar for its tick labels and label.
     bar_label_px: u32,
+    /// The height of one legend row below the map.
+    legend_row_px: u32,
 }
 
 impl Layout {
     /// Sizes the figure for `width` pixels: the label areas fit the widest tick label at the
     /// ends of each axis (formatted as they will be drawn) plus the axis title.
-    fn new(width: u32, view: &Rect, titled: bool, vmax: f64) -> Result<Self> {
-        let s = f64::from(width) / 1000.0;
+    fn new(
+        width: u32,
+        view: &Rect,
+        titled: bool,
+        vmax: f64,
+        legend: &[(Sample, String)],
+    ) -> Result<Self> {
+        // Below 800 px, text and lines keep the size they have at 800 px, so they stay legible.
+        let s = (f64::from(width) / 1000.0).max(0.8);
         let px = |v: f64| (v * s).round() as u32;
         let text_w = |size: f64, text: &str| -> u32 {
             (FAMILY, size * s)
@@ -244,7 +266,22 @@ impl Layout {
                 max_plot_h as u32,
             )
         };
-        let height = top + plot_h + x_label_px + px(10.0);
+        let mut layout = Self {
+            width,
+            height: 0,
+            s,
+            plot: (0, top, plot_w, plot_h),
+            y_label_px,
+            x_label_px,
+            bar: (0, bar_w),
+            bar_label_px,
+            legend_row_px: px(30.0),
+        };
+        let legend_px = match layout.legend_rows(legend).len() {
+            0 => 0,
+            n => n as u32 * layout.legend_row_px + px(4.0),
+        };
+        let height = top + plot_h + x_label_px + legend_px + px(10.0);
         if height > 20_000 {
             return Err(Error::Invalid {
                 what: "plot",
@@ -253,16 +290,38 @@ impl Layout {
         }
         // Centre the composition if the map had to be narrower than the space for it.
         let left = left + (max_plot_w - plot_w) / 2;
-        Ok(Self {
-            width,
-            height,
-            s,
-            plot: (left, top, plot_w, plot_h),
-            y_label_px,
-            x_label_px,
-            bar: (left + plot_w + gap, bar_w),
-            bar_label_px,
-        })
+        layout.height = height;
+        layout.plot.0 = left;
+        layout.bar.0 = left + plot_w + gap;
+        Ok(layout)
+    }
+
+    /// The width of a legend entry: sample, gap, text.
+    fn legend_entry_px(&self, label: &str) -> u32 {
+        let text = (FAMILY, LEGEND_FONT * self.s)
+            .into_font()
+            .box_size(label)
+            .map_or(self.px(10.0 * label.len() as f64), |(w, _)| w);
+        self.px(LEGEND_SAMPLE + 8.0) + text
+    }
+
+    /// The legend's rows: the entries' indices and the row's width, filled greedily up to the
+    /// figure's width less margins.
+    fn legend_rows(&self, entries: &[(Sample, String)]) -> Vec<(Vec<usize>, u32)> {
+        let room = self.width.saturating_sub(self.px(40.0));
+        let gap = self.px(LEGEND_GAP);
+        let mut rows: Vec<(Vec<usize>, u32)> = Vec::new();
+        for (k, (_, label)) in entries.iter().enumerate() {
+            let w = self.legend_entry_px(label);
+            match rows.last_mut() {
+                Some((items, used)) if *used + gap + w <= room => {
+                    items.push(k);
+                    *used += gap + w;
+                }
+                _ => rows.push((vec![k], w)),
+            }
+        }
+        rows
     }
 
     /// A length in pixels scaled with the figure.
@@ -352,97 +411,39 @@ fn draw_figure(
         .draw()?;
 
     // Overlays, clipped to the window.
-    // Overlay colours that stand out on each colour map: the paper's dark lines and blue
-    // path on white-to-red; white lines and an orange-red path on viridis (which has no red).
-    let (contour_colour, path_colour) = match options.colormap {
-        Colormap::WhiteRed => (RGBColor(40, 40, 40), RGBColor(31, 90, 200)),
-        _ => (RGBColor(255, 255, 255), RGBColor(240, 80, 50)),
-    };
-    let mut legend = false;
+    let colours = OverlayColours::for_map(options.colormap);
     if let Some(levels) = &options.contours {
-        let (levels, label) = match levels {
-            ContourLevels::Absolute(v) => (v.clone(), format!("contours at {}", format_levels(v))),
-            ContourLevels::FractionsOfMax(f) => {
-                let percent: Vec<String> = f.iter().map(|f| format_number(100.0 * f)).collect();
-                (
-                    f.iter().map(|f| f * vmax).collect(),
-                    format!("contours at {} % of max", percent.join(", ")),
-                )
-            }
-        };
-        let style = contour_colour.stroke_width(l.px(1.6));
-        let mut first = true;
-        for level in levels.iter().filter(|v| v.is_finite()) {
-            let segs: Vec<(Point2, Point2)> = contour_segments(grid, *level)
+        let style = colours.contour.stroke_width(l.px(1.6));
+        for level in contour_values(levels, vmax) {
+            let segs: Vec<(Point2, Point2)> = contour_segments(grid, level)
                 .into_iter()
                 .filter_map(|[a, b]| clip_segment(a, b, view))
                 .collect();
-            let series = chart.draw_series(
+            chart.draw_series(
                 segs.iter()
                     .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
             )?;
-            if first && !segs.is_empty() {
-                // The sample gets a grey outline so that white lines show on the white legend.
-                let (outline, inner) = (RGBColor(110, 110, 110).stroke_width(l.px(3.6)), style);
-                series.label(label.clone()).legend(move |(x, y)| {
-                    EmptyElement::at((x, y))
-                        + PathElement::new(vec![(0, 0), (24, 0)], outline)
-                        + PathElement::new(vec![(0, 0), (24, 0)], inner)
-                });
-                first = false;
-                legend = true;
-            }
         }
     }
     if options.trajectory.len() >= 2 {
-        let style = path_colour.stroke_width(l.px(2.2));
+        let style = colours.path.stroke_width(l.px(2.2));
         let segs: Vec<(Point2, Point2)> = options
             .trajectory
             .windows(2)
             .filter_map(|w| clip_segment(w[0], w[1], view))
             .collect();
-        if !segs.is_empty() {
-            chart
-                .draw_series(
-                    segs.iter()
-                        .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
-                )?
-                .label("robot trajectory")
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
-            legend = true;
-        }
-    }
-    let trees: Vec<Point2> = options
-        .trees
-        .iter()
-        .copied()
-        .filter(|p| view.contains(*p))
-        .collect();
-    if !trees.is_empty() {
-        let green = RGBColor(30, 150, 50);
-        let r = l.px(5.5) as i32;
-        let outline = RGBColor(10, 60, 20).stroke_width(l.px(1.2));
         chart.draw_series(
-            trees
-                .iter()
-                .map(|p| Circle::new((p.x, p.y), r, green.filled())),
+            segs.iter()
+                .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
         )?;
-        chart
-            .draw_series(trees.iter().map(|p| Circle::new((p.x, p.y), r, outline)))?
-            .label("trees")
-            .legend(move |(x, y)| Circle::new((x + 12, y), r, green.filled()));
-        legend = true;
     }
-    if legend {
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::UpperRight)
-            .margin(l.px(10.0))
-            .legend_area_size(l.px(34.0))
-            .label_font(l.font(17.0))
-            .background_style(WHITE.filled())
-            .border_style(BLACK.stroke_width(1))
-            .draw()?;
+    let r = l.px(5.5) as i32;
+    let tree_outline = colours.tree_outline.stroke_width(l.px(1.2));
+    for p in options.trees.iter().filter(|p| view.contains(**p)) {
+        chart.draw_series([
+            Circle::new((p.x, p.y), r, colours.tree.filled()),
+            Circle::new((p.x, p.y), r, tree_outline),
+        ])?;
     }
 
     draw_scale_bar(root, l, view)?;
@@ -459,6 +460,124 @@ fn draw_figure(
         BLACK.stroke_width(l.px(1.5)),
     ))?;
     draw_colour_bar(root, l, options, vmax)?;
+    draw_legend(root, l, &legend_entries(options), &colours)?;
+    Ok(())
+}
+
+/// Overlay colours that stand out on each colour map: the paper's dark contour lines, blue
+/// path and green trees on white-to-red; white lines and an orange-red path on viridis
+/// (which has no red).
+#[derive(Debug, Clone, Copy)]
+struct OverlayColours {
+    contour: RGBColor,
+    path: RGBColor,
+    tree: RGBColor,
+    tree_outline: RGBColor,
+}
+
+impl OverlayColours {
+    fn for_map(map: Colormap) -> Self {
+        let (contour, path) = match map {
+            Colormap::WhiteRed => (RGBColor(40, 40, 40), RGBColor(31, 90, 200)),
+            _ => (RGBColor(255, 255, 255), RGBColor(240, 80, 50)),
+        };
+        Self {
+            contour,
+            path,
+            tree: RGBColor(30, 150, 50),
+            tree_outline: RGBColor(10, 60, 20),
+        }
+    }
+}
+
+/// The finite contour levels in value units.
+fn contour_values(levels: &ContourLevels, vmax: f64) -> Vec<f64> {
+    let v: Vec<f64> = match levels {
+        ContourLevels::Absolute(v) => v.clone(),
+        ContourLevels::FractionsOfMax(f) => f.iter().map(|f| f * vmax).collect(),
+    };
+    v.into_iter().filter(|v| v.is_finite()).collect()
+}
+
+/// What a legend entry's sample looks like.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Sample {
+    Contour,
+    Path,
+    Tree,
+}
+
+/// The legend's entries, in drawing order: one per overlay that is switched on.
+fn legend_entries(options: &PlotOptions) -> Vec<(Sample, String)> {
+    let mut out = Vec::new();
+    match &options.contours {
+        Some(ContourLevels::Absolute(v)) if !v.is_empty() => {
+            out.push((Sample::Contour, format!("contours at {}", format_levels(v))));
+        }
+        Some(ContourLevels::FractionsOfMax(f)) if !f.is_empty() => {
+            let percent: Vec<String> = f.iter().map(|f| format_number(100.0 * f)).collect();
+            out.push((
+                Sample::Contour,
+                format!("contours at {} % of max", percent.join(", ")),
+            ));
+        }
+        _ => {}
+    }
+    if options.trajectory.len() >= 2 {
+        out.push((Sample::Path, "robot trajectory".to_owned()));
+    }
+    if !options.trees.is_empty() {
+        out.push((Sample::Tree, "trees".to_owned()));
+    }
+    out
+}
+
+/// The legend below the map: entries flowed into centred rows that fit the figure's width.
+fn draw_legend(
+    root: &DrawingArea<BitMapBackend<'_>, Shift>,
+    l: &Layout,
+    entries: &[(Sample, String)],
+    colours: &OverlayColours,
+) -> DrawResult<()> {
+    let (_, top, _, ph) = l.plot;
+    let y0 = (top + ph + l.x_label_px) as i32;
+    let row_h = l.legend_row_px as i32;
+    let sample_w = l.px(LEGEND_SAMPLE) as i32;
+    let gap = l.px(LEGEND_GAP) as i32;
+    let style = l.font(LEGEND_FONT).pos(Pos::new(HPos::Left, VPos::Center));
+    for (row, items) in l.legend_rows(entries).iter().enumerate() {
+        let yc = y0 + row as i32 * row_h + row_h / 2;
+        let mut x = (l.width as i32 - items.1 as i32) / 2;
+        for &k in &items.0 {
+            let (sample, label) = &entries[k];
+            match sample {
+                Sample::Contour => {
+                    // A grey outline so that white contour lines show on the white page.
+                    let outline = RGBColor(110, 110, 110).stroke_width(l.px(3.6));
+                    root.draw(&PathElement::new(
+                        vec![(x, yc), (x + sample_w, yc)],
+                        outline,
+                    ))?;
+                    let inner = colours.contour.stroke_width(l.px(1.6));
+                    root.draw(&PathElement::new(vec![(x, yc), (x + sample_w, yc)], inner))?;
+                }
+                Sample::Path => {
+                    let st = colours.path.stroke_width(l.px(2.2));
+                    root.draw(&PathElement::new(vec![(x, yc), (x + sample_w, yc)], st))?;
+                }
+                Sample::Tree => {
+                    let c = (x + sample_w / 2, yc);
+                    let r = l.px(5.5) as i32;
+                    root.draw(&Circle::new(c, r, colours.tree.filled()))?;
+                    let st = colours.tree_outline.stroke_width(l.px(1.2));
+                    root.draw(&Circle::new(c, r, st))?;
+                }
+            }
+            let text_x = x + sample_w + l.px(8.0) as i32;
+            root.draw(&Text::new(label.clone(), (text_x, yc), style.clone()))?;
+            x += l.legend_entry_px(label) as i32 + gap;
+        }
+    }
     Ok(())
 }
 
@@ -537,7 +656,7 @@ fn draw_colour_bar(
             RGBColor(r, g, b),
         ))?;
     }
-    let n = ((f64::from(ph) / (70.0 * l.s)).round() as usize).clamp(3, MAX_TICKS);
+    let n = ((f64::from(ph) / (60.0 * l.s)).round() as usize).clamp(4, 8);
     let fmt = tick_formatter(0.0, vmax, n);
     bar.configure_mesh()
         .disable_mesh()
