@@ -34,6 +34,12 @@ pub enum Error {
         /// What is wrong.
         message: String,
     },
+    /// Drawing a figure failed (plotters reported an error, e.g. a font without a glyph).
+    #[error("drawing the figure: {message}")]
+    Draw {
+        /// The drawing library's message.
+        message: String,
+    },
     /// The PNG encoder failed.
     #[error("encoding PNG {path}: {message}")]
     Png {

@@ -120,8 +120,30 @@ pub struct RgbImage {
 /// The figure has the title on top; the map north up (world +y up, the grid's row 0 at the
 /// bottom) with x and y axes in metres and tick labels; a colour bar on the right labelled
 /// [`PlotOptions::value_label`]; a scale bar in metres in the lower-left corner; optional
-/// contour lines, trees and a trajectory, with a legend below the map. Each map pixel shows the cell it falls
-/// in (no interpolation). See [`render_heatmap_rgb`] for the errors.
+/// contour lines, trees and a trajectory, with a legend below the map. Each map pixel shows
+/// the cell it falls in, or with [`PlotOptions::smooth`] the bilinear blend of the nearest
+/// cell centres. See [`render_heatmap_rgb`] for the errors.
+///
+/// ```no_run
+/// use grovemap::Point2;
+/// use grovemap_io::{Colormap, ContourLevels, DensityGrid, PlotOptions, render_heatmap};
+/// let grid = DensityGrid {
+///     origin: Point2::new(0.0, 0.0),
+///     resolution_m: 0.5,
+///     width: 4,
+///     height: 2,
+///     values: vec![0.0, 0.1, 0.2, 0.1, 0.1, 0.3, 0.4, 0.2],
+/// };
+/// let options = PlotOptions {
+///     title: "Weed density".to_owned(),
+///     colormap: Colormap::WhiteRed,
+///     trees: vec![Point2::new(1.0, 0.5)],
+///     contours: Some(ContourLevels::FractionsOfMax(vec![0.5])),
+///     ..PlotOptions::default()
+/// };
+/// render_heatmap("weeds.png".as_ref(), &grid, &options)?;
+/// # Ok::<(), grovemap_io::Error>(())
+/// ```
 pub fn render_heatmap(path: &Path, grid: &DensityGrid, options: &PlotOptions) -> Result<()> {
     let image = render_heatmap_rgb(grid, options)?;
     crate::heatmap::write_png_rgb(path, image.width, image.height, &image.pixels)
@@ -180,13 +202,11 @@ pub fn render_heatmap_rgb(grid: &DensityGrid, options: &PlotOptions) -> Result<R
     let mut pixels = vec![255u8; 3 * w as usize * h as usize];
     {
         let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
-        draw_figure(&root, grid, options, &view, vmax, &layout).map_err(|e| Error::Invalid {
-            what: WHAT,
-            message: format!("drawing failed: {e}"),
+        draw_figure(&root, grid, options, &view, vmax, &layout).map_err(|e| Error::Draw {
+            message: e.to_string(),
         })?;
-        root.present().map_err(|e| Error::Invalid {
-            what: WHAT,
-            message: format!("drawing failed: {e}"),
+        root.present().map_err(|e| Error::Draw {
+            message: e.to_string(),
         })?;
     }
     Ok(RgbImage {
