@@ -1,19 +1,31 @@
 //! # grovemap-io
 //!
 //! Bytes in and out for [`grovemap`]: the map file (a whole [`grovemap::ObjectMap`], versioned
-//! and checksummed; see [`save_map`]), point CSV files, PNG heat maps, and the atomic file
-//! writes every output goes through (a crash mid-write leaves the previous file intact).
+//! and checksummed; see [`save_map`]), point CSV files, density grids as PNG heat maps,
+//! publication plots, CSV and NumPy `.npy`, Nav2 speed masks, and the atomic file writes every
+//! output goes through (a crash mid-write leaves the previous file intact).
 
 mod atomic;
 mod colormap;
+mod contour;
 mod csv;
 mod error;
+mod grid;
 mod heatmap;
 mod mapfile;
+mod nav2;
+mod plot;
 
 pub use atomic::write_atomic;
-pub use colormap::viridis;
+pub use colormap::{Colormap, viridis};
+pub use contour::contour_segments;
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
+pub use grid::{write_grid_csv, write_grid_npy};
 pub use heatmap::write_heatmap_png;
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
+pub use nav2::{
+    SpeedMaskFiles, SpeedMaskParams, collision_probability_grid, speed_limit_percent,
+    write_nav2_speed_mask,
+};
+pub use plot::{ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb};
