@@ -27,6 +27,15 @@ pub enum Command {
     ///
     /// Example: grovemap info out/demo/map.grovemap
     Info(InfoArgs),
+    /// Draw a map file as a heat-map figure (PNG): axes in metres, colour bar, scale bar,
+    /// optional contours, tree positions and a trajectory.
+    ///
+    /// Example: grovemap render out/demo/map.grovemap --out heat.png --overlay contours
+    Render(RenderArgs),
+    /// Export a map file's density grid: a Nav2 speed-filter mask (PGM + YAML), CSV, NumPy .npy.
+    ///
+    /// Example: grovemap export out/demo/map.grovemap --nav2-mask out/mask --npy grid.npy
+    Export(ExportArgs),
     /// Print densities at query points and object probabilities in rectangles, from a map file
     /// or from a map built from a CSV of points (x,y[,t[,tag]]).
     ///
@@ -139,4 +148,88 @@ pub struct SoakArgs {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+}
+
+/// How to lay out and fill the density grid of `render` and `export`.
+#[derive(Debug, Args, Clone)]
+pub struct GridArgs {
+    /// Cell size of the grid, metres.
+    #[arg(long, default_value_t = 0.1)]
+    pub resolution: f64,
+    /// The area to cover "X0,Y0,X1,Y1" in metres (default: the stored points plus a margin of
+    /// five bandwidths).
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    pub extent: Option<String>,
+    /// Kernel bandwidth: "map" (the map file's own), "botev" (Botev's diffusion selector,
+    /// kde2d), "scott", "silverman" or "HX,HY" in metres.
+    #[arg(long, default_value = "map")]
+    pub bandwidth: String,
+}
+
+/// `grovemap render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// The map file.
+    #[arg(value_name = "MAP")]
+    pub map: PathBuf,
+    /// The PNG to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// The grid.
+    #[command(flatten)]
+    pub grid: GridArgs,
+    /// Overlays, comma-separated: "contours" (at 25, 50, 75 % of the maximum). Trees and a
+    /// trajectory come from --trees and --trajectory.
+    #[arg(long, value_delimiter = ',')]
+    pub overlay: Vec<String>,
+    /// A CSV of tree positions (x,y per line) to draw.
+    #[arg(long)]
+    pub trees: Option<PathBuf>,
+    /// A CSV of a trajectory (x,y per line, in order) to draw.
+    #[arg(long)]
+    pub trajectory: Option<PathBuf>,
+    /// Colour map: "viridis" or "white-red" (like the paper's figures).
+    #[arg(long, default_value = "white-red")]
+    pub colormap: String,
+    /// Title above the map.
+    #[arg(long, default_value = "")]
+    pub title: String,
+    /// Zoom window "X0,Y0,X1,Y1" in metres.
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    pub zoom: Option<String>,
+    /// Image width in pixels.
+    #[arg(long, default_value_t = 1200)]
+    pub width: u32,
+}
+
+/// `grovemap export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// The map file.
+    #[arg(value_name = "MAP")]
+    pub map: PathBuf,
+    /// The grid.
+    #[command(flatten)]
+    pub grid: GridArgs,
+    /// Write a Nav2 speed mask (NAME.pgm + NAME.yaml) into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub nav2_mask: Option<PathBuf>,
+    /// Base name of the mask files.
+    #[arg(long, default_value = "speed_mask")]
+    pub mask_name: String,
+    /// Speed reduction gain k of 100 / (1 + k sqrt(p)).
+    #[arg(long, default_value_t = 2.0)]
+    pub k: f64,
+    /// Below this collision probability a cell has no speed limit (mask value 0).
+    #[arg(long, default_value_t = 0.01)]
+    pub p_min: f64,
+    /// Side of the robot-sized square whose object probability sets each cell's limit, metres.
+    #[arg(long, default_value_t = 0.6)]
+    pub robot_side: f64,
+    /// Write the density grid as CSV (x_m,y_m,density per cell centre).
+    #[arg(long)]
+    pub csv: Option<PathBuf>,
+    /// Write the density grid as a NumPy .npy file (shape (height, width), row 0 at the bottom).
+    #[arg(long)]
+    pub npy: Option<PathBuf>,
 }

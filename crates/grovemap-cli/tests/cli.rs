@@ -236,3 +236,72 @@ fn soak_reports_flat_memory() {
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("resident memory after the quota"), "{s}");
 }
+
+#[test]
+fn render_and_export_a_demo_map() {
+    let out = scratch("render");
+    let o = grovemap(&[
+        "demo",
+        "--observations",
+        "100000",
+        "--quota",
+        "1000",
+        "--resolution",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let map = out.join("map.grovemap");
+    let png = out.join("fig.png");
+    let o = grovemap(&[
+        "render",
+        map.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+        "--resolution",
+        "0.25",
+        "--overlay",
+        "contours",
+        "--bandwidth",
+        "botev",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("Botev"));
+    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+
+    let mask = out.join("mask");
+    let npy = out.join("grid.npy");
+    let o = grovemap(&[
+        "export",
+        map.to_str().unwrap(),
+        "--resolution",
+        "0.5",
+        "--nav2-mask",
+        mask.to_str().unwrap(),
+        "--npy",
+        npy.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let yaml = std::fs::read_to_string(mask.join("speed_mask.yaml")).unwrap();
+    assert!(
+        yaml.contains("mode: raw") && yaml.contains("resolution: 0.5"),
+        "{yaml}"
+    );
+    let pgm = std::fs::read(mask.join("speed_mask.pgm")).unwrap();
+    assert_eq!(&pgm[..3], b"P5\n");
+    assert_eq!(&std::fs::read(&npy).unwrap()[..6], b"\x93NUMPY");
+
+    // Nothing asked for is an error, and so is a bad bandwidth.
+    let o = grovemap(&["export", map.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let o = grovemap(&[
+        "render",
+        map.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+        "--bandwidth",
+        "0,1",
+    ]);
+    assert!(!o.status.success());
+}

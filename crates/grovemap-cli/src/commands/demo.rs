@@ -10,7 +10,9 @@ use std::time::Instant;
 use anyhow::{Context as _, Result};
 use grovemap::kde::GridSpec;
 use grovemap::{ObjectMap, Observation, Point2, Rect, Tag};
-use grovemap_io::{save_map, write_heatmap_png, write_observations_csv};
+use grovemap_io::{
+    Colormap, ContourLevels, PlotOptions, render_heatmap, save_map, write_observations_csv,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt as _, SeedableRng as _};
 use rand_distr::{Distribution as _, Normal};
@@ -176,12 +178,30 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     let spec = GridSpec::new(origin, a.resolution, width, height)?;
     let grid = kde.density_grid(&spec)?;
     let png = a.out.join("density.png");
-    write_heatmap_png(&png, &grid)?;
+    let trees = (0..ROWS)
+        .flat_map(|r| {
+            (0..TREES)
+                .map(move |t| Point2::new(r as f64 * ROW_SPACING_M, t as f64 * TREE_SPACING_M))
+        })
+        .collect();
+    let options = PlotOptions {
+        title: format!(
+            "Object density, {} of {} hits kept",
+            store.len(),
+            store.offered()
+        ),
+        colormap: Colormap::WhiteRed,
+        trees,
+        contours: Some(ContourLevels::FractionsOfMax(vec![0.25, 0.5, 0.75])),
+        ..PlotOptions::default()
+    };
+    render_heatmap(&png, &grid, &options)?;
     println!(
-        "wrote {} (the map), {} (the stored points) and {} ({width} x {height} px, peak {:.3} per m^2)",
+        "wrote {} (the map), {} (the stored points) and {} (density on {width} x {height} cells of {} m, peak {:.3} per m^2)",
         map_path.display(),
         csv.display(),
         png.display(),
+        a.resolution,
         grid.max()
     );
     Ok(())

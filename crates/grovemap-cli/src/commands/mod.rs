@@ -1,8 +1,11 @@
 //! One module per subcommand; each turns its arguments into library calls and files.
 
 mod demo;
+mod export;
+mod grid;
 mod info;
 mod query;
+mod render;
 mod soak;
 
 use std::process::ExitCode;
@@ -14,6 +17,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     match cli.command {
         Command::Demo(a) => demo::run(&a),
         Command::Info(a) => info::run(&a),
+        Command::Render(a) => render::run(&a),
+        Command::Export(a) => export::run(&a),
         Command::Query(a) => query::run(&a),
         Command::Soak(a) => soak::run(&a),
     }?;

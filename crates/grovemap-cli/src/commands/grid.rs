@@ -1,0 +1,50 @@
+//! The density grid shared by `render` and `export`: bandwidth choice, extent, evaluation.
+
+use anyhow::{Context as _, Result, bail};
+use grovemap::kde::{DensityGrid, GridSpec, kde2d_store};
+use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap};
+
+use crate::cli::GridArgs;
+use crate::parse;
+
+/// The bandwidth `--bandwidth` asks for, and a line saying where it came from.
+pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
+    match choice.to_ascii_lowercase().as_str() {
+        "map" => {
+            let b = map.bandwidth().context("the map's bandwidth")?;
+            Ok((b, "the map file's".to_owned()))
+        }
+        "botev" => {
+            let r = kde2d_store(map.store(), 256, None)
+                .context("Botev's diffusion bandwidth selector (kde2d)")?;
+            Ok((
+                r.bandwidth(),
+                "Botev's diffusion selector (kde2d, 256^2)".to_owned(),
+            ))
+        }
+        other => match parse::bandwidth(other)? {
+            BandwidthChoice::Fixed(b) => Ok((b, "given".to_owned())),
+            BandwidthChoice::Rule(rule) => Ok((
+                rule.select(map.store())
+                    .with_context(|| format!("the {rule:?} rule"))?,
+                format!("{rule:?}'s rule"),
+            )),
+        },
+    }
+}
+
+/// The grid `args` describe over `map`, filled with the exact windowed KDE.
+pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwidth, String)> {
+    if map.store().is_empty() {
+        bail!("the map holds no observations: nothing to draw");
+    }
+    let (bw, source) = bandwidth(map, &args.bandwidth)?;
+    let spec = match &args.extent {
+        Some(e) => GridSpec::covering(&parse::rect(e)?, args.resolution, 0.0),
+        None => GridSpec::fit_store(map.store(), args.resolution, 5.0 * bw.hx().max(bw.hy())),
+    }
+    .with_context(|| format!("a grid of {} m cells", args.resolution))?;
+    let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
+    let grid = kde.density_grid(&spec)?;
+    Ok((grid, bw, source))
+}
