@@ -151,9 +151,10 @@ pub(crate) fn advance(p: Pose2, ds: Real, dth: Real) -> Pose2 {
 /// (the arguments of `N` are variances):
 /// the noise grows with the increments, and because the variances are proportional to them the
 /// accumulated drift does not depend on the integration step. The biases are the systematic
-/// part (wheel radius and track errors of a skid-steer base). Defaults: 1 cm and 0.01 rad^(1/2)
-/// of standard deviation per metre and per radian, 1% scale and 2% rotation-scale bias,
-/// 0.002 rad/m heading drift.
+/// part (wheel radius and track errors of a skid-steer base). Defaults: distance variance
+/// 1e-4 m^2/m (1 cm sd after 1 m), heading variance 1e-4 rad^2/rad and 2e-6 rad^2/m, 1% scale
+/// and 2% rotation-scale bias, 0.0002 rad/m heading drift: about 1.5 m of position error after
+/// 100 m straight, the order of a P3-AT on grass.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OdometryConfig {
@@ -176,10 +177,10 @@ impl Default for OdometryConfig {
         Self {
             alpha_trans_m: 1e-4,
             alpha_rot: 1e-4,
-            alpha_rot_per_m: 2e-5,
+            alpha_rot_per_m: 2e-6,
             scale_bias: 0.01,
             rot_scale_bias: 0.02,
-            heading_bias_rad_per_m: 0.002,
+            heading_bias_rad_per_m: 0.0002,
         }
     }
 }

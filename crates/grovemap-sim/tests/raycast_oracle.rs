@@ -1,0 +1,83 @@
+//! The grid ray caster against the brute-force oracle, on random circles and rays.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use grovemap::{Point2, Vector2};
+use grovemap_sim::{Circle, CircleGrid, Scenario, World, cast_brute_force};
+use proptest::prelude::*;
+
+fn circles() -> impl Strategy<Value = Vec<Circle>> {
+    prop::collection::vec(
+        (-20.0..40.0f64, -20.0..40.0f64, 0.01..2.5f64)
+            .prop_map(|(x, y, r)| Circle::new(Point2::new(x, y), r)),
+        0..120,
+    )
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(300))]
+
+    #[test]
+    fn grid_matches_brute_force(
+        cs in circles(),
+        cell in 0.2..5.0f64,
+        ox in -40.0..60.0f64,
+        oy in -40.0..60.0f64,
+        angles in prop::collection::vec(0.0..std::f64::consts::TAU, 1..40),
+        max in 0.5..60.0f64,
+    ) {
+        let grid = CircleGrid::new(cs.clone(), cell).unwrap();
+        let o = Point2::new(ox, oy);
+        for a in angles {
+            let d = Vector2::new(a.cos(), a.sin());
+            let got = grid.cast(o, d, max);
+            let want = cast_brute_force(&cs, o, d, max);
+            match (got, want) {
+                (Some(g), Some(w)) => prop_assert!((g - w).abs() < 1e-9, "{g} vs {w}"),
+                (None, None) => {}
+                // A tie at exactly the maximum range may fall either way.
+                (g, w) => prop_assert!(
+                    g.or(w).is_some_and(|t| (t - max).abs() < 1e-9),
+                    "{g:?} vs {w:?}"
+                ),
+            }
+        }
+    }
+
+    #[test]
+    fn axis_aligned_rays_match(cs in circles(), cell in 0.2..5.0f64, ox in -30.0..50.0f64, oy in -30.0..50.0f64) {
+        let grid = CircleGrid::new(cs.clone(), cell).unwrap();
+        let o = Point2::new(ox, oy);
+        for d in [Vector2::x(), -Vector2::x(), Vector2::y(), -Vector2::y()] {
+            let got = grid.cast(o, d, 100.0);
+            let want = cast_brute_force(&cs, o, d, 100.0);
+            prop_assert_eq!(got.is_some(), want.is_some());
+            if let (Some(g), Some(w)) = (got, want) {
+                prop_assert!((g - w).abs() < 1e-9);
+            }
+        }
+    }
+}
+
+#[test]
+fn default_world_scans_match_brute_force() {
+    let world = World::new(&Scenario::paper_weeds()).unwrap();
+    let grid = world.static_grid();
+    let cs = grid.circles();
+    let mut checked = 0;
+    for k in 0..50 {
+        let o = Point2::new(-4.0 + 1.3 * f64::from(k), 3.0 + 6.0 * f64::from(k % 8));
+        for i in 0..361 {
+            let a = f64::from(i).to_radians();
+            let d = Vector2::new(a.cos(), a.sin());
+            let got = grid.cast(o, d, 30.0);
+            let want = cast_brute_force(cs, o, d, 30.0);
+            assert_eq!(got.is_some(), want.is_some(), "origin {o:?} angle {a}");
+            if let (Some(g), Some(w)) = (got, want) {
+                assert!((g - w).abs() < 1e-9);
+            }
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 50 * 361);
+}
