@@ -36,6 +36,7 @@ pub mod kde;
 mod map;
 mod math;
 pub mod scan;
+pub mod slam;
 pub mod store;
 
 pub use error::{Error, Result};

@@ -1,0 +1,378 @@
+//! Tree detection: from a classified scan's tree hits to trunk-centre measurements.
+
+use nalgebra::{Matrix2, Vector2 as NVector2};
+
+use super::measure::RangeBearing;
+use crate::error::{Result, positive};
+use crate::grove::TreeId;
+use crate::math::{Point2, Real, Vector2};
+use crate::scan::{ScanGeometry, TreeObservation};
+
+/// One trunk found in a scan: the measurement of its centre, with covariance, for the SLAM
+/// update.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TreeDetection {
+    /// Range and bearing of the trunk centre from the sensor (see [`RangeBearing`]).
+    pub z: RangeBearing,
+    /// Covariance of `(range_m, bearing_rad)`, m^2, m rad, rad^2.
+    pub cov: Matrix2<Real>,
+    /// The trunk diameter, metres (the detector's fixed radius doubled, or what a dataset
+    /// reports).
+    pub diameter_m: Real,
+    /// How many beams hit the trunk (0 when the detection did not come from beams).
+    pub beams: u32,
+    /// The tree the classifier attributed the hits to, if they came from a classified scan.
+    /// A hint only: the SLAM filter makes its own data association.
+    pub tree_hint: Option<TreeId>,
+}
+
+impl TreeDetection {
+    /// A detection from a measurement and independent range and bearing standard deviations
+    /// (`cov = diag(range_sd^2, bearing_sd^2)`), as a dataset that ships detections gives them.
+    pub fn new(z: RangeBearing, range_sd_m: Real, bearing_sd_rad: Real, diameter_m: Real) -> Self {
+        Self {
+            z,
+            cov: Matrix2::new(
+                range_sd_m * range_sd_m,
+                0.0,
+                0.0,
+                bearing_sd_rad * bearing_sd_rad,
+            ),
+            diameter_m,
+            beams: 0,
+            tree_hint: None,
+        }
+    }
+}
+
+/// Groups a classified scan's tree hits into trunks and measures each trunk's centre
+/// (the front end of the SLAM block of the paper's Fig. 4, fed by `z_t^a` of Section 4).
+///
+/// **Grouping.** The hits are taken in beam order; a hit joins the current group when its beam
+/// index is at most `max_beam_gap` after the previous hit's, its range differs from the
+/// previous hit's by at most `max_range_jump_m`, and the classifier attributed it to the same
+/// tree. Groups with fewer than `min_beams` hits are dropped.
+///
+/// **Centre.** The returns of a trunk of radius `R` lie on the visible arc of a circle. The
+/// centre `c` minimises `sum_i (|p_i - c| - R)^2` over the hit points `p_i` (sensor-centred,
+/// robot axes): Gauss-Newton from the cluster centroid pushed back by `R` along its beam, at
+/// most 10 iterations of a 2 x 2 solve, `O(beams)` each. If the fit fails (singular, moves
+/// more than `2R` from the start, or puts the centre in front of the nearest hit) the start
+/// itself is used: for one or two beams it is the estimate.
+///
+/// **Covariance.** `diag(range_sd^2, bearing_sd^2)`, the per-detection standard deviations
+/// given at construction (a fixed-radius fit has a range error near the range noise and a
+/// bearing error near a fraction of the beam spacing; the defaults leave room for bark that is
+/// not a circle).
+///
+/// ```
+/// use grovemap::{Point2, Pose2, ScanGeometry, TreeId, TreeObservation};
+/// use grovemap::slam::TreeDetector;
+/// // Three beams at 89.5, 90 and 90.5 degrees (paper convention) hitting a trunk 10 m ahead.
+/// let geometry = ScanGeometry::paper_uniform(0.0, 0.5f64.to_radians(), 361, 0.1, 80.0, Pose2::identity())?;
+/// let hit = |beam: u32, range_m: f64| TreeObservation {
+///     tree: TreeId(0), beam, range_m, p_world: Point2::origin(), distance_m: 0.0,
+/// };
+/// let hits = [hit(179, 9.85), hit(180, 9.8), hit(181, 9.85)];
+/// let detector = TreeDetector::new(0.2, 0.1, 0.01)?;
+/// let mut found = Vec::new();
+/// detector.detect_into(&geometry, &hits, &mut found);
+/// assert_eq!(found.len(), 1);
+/// assert!((found[0].z.range_m - 10.0).abs() < 0.05 && found[0].z.bearing_rad.abs() < 1e-9);
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TreeDetector {
+    trunk_radius_m: Real,
+    range_sd_m: Real,
+    bearing_sd_rad: Real,
+    max_beam_gap: u32,
+    max_range_jump_m: Real,
+    min_beams: u32,
+}
+
+impl TreeDetector {
+    /// A detector for trunks of radius `trunk_radius_m` with measurement standard deviations
+    /// `range_sd_m` and `bearing_sd_rad`; groups allow a gap of 1 missing beam, a range jump
+    /// of `max(0.5, 2 R)` m and need 1 beam (change with the `with_` methods).
+    ///
+    /// Errors: [`crate::Error::InvalidParameter`] unless all three are positive and finite.
+    pub fn new(trunk_radius_m: Real, range_sd_m: Real, bearing_sd_rad: Real) -> Result<Self> {
+        let r = positive("trunk_radius_m", trunk_radius_m)?;
+        Ok(Self {
+            trunk_radius_m: r,
+            range_sd_m: positive("range_sd_m", range_sd_m)?,
+            bearing_sd_rad: positive("bearing_sd_rad", bearing_sd_rad)?,
+            max_beam_gap: 2,
+            max_range_jump_m: (2.0 * r).max(0.5),
+            min_beams: 1,
+        })
+    }
+
+    /// The same detector joining hits whose beam indices differ by at most `gap` (1 = only
+    /// adjacent beams).
+    pub fn with_max_beam_gap(mut self, gap: u32) -> Self {
+        self.max_beam_gap = gap.max(1);
+        self
+    }
+
+    /// The same detector splitting groups where consecutive ranges jump by more than
+    /// `jump_m`.
+    ///
+    /// Errors: [`crate::Error::InvalidParameter`] unless `jump_m` is positive and finite.
+    pub fn with_max_range_jump(mut self, jump_m: Real) -> Result<Self> {
+        self.max_range_jump_m = positive("max_range_jump_m", jump_m)?;
+        Ok(self)
+    }
+
+    /// The same detector dropping groups of fewer than `n` hits.
+    pub fn with_min_beams(mut self, n: u32) -> Self {
+        self.min_beams = n.max(1);
+        self
+    }
+
+    /// The trunk radius the centre fit assumes, metres.
+    pub fn trunk_radius_m(&self) -> Real {
+        self.trunk_radius_m
+    }
+
+    /// Groups `hits` (in beam order, as [`crate::ClassifiedScan::trees`] gives them, from a
+    /// scan taken with `geometry`) into trunks and appends one [`TreeDetection`] per trunk to
+    /// `out`. `O(hits)`; allocates only if `out` grows.
+    pub fn detect_into(
+        &self,
+        geometry: &ScanGeometry,
+        hits: &[TreeObservation],
+        out: &mut Vec<TreeDetection>,
+    ) {
+        let mut start = 0;
+        while start < hits.len() {
+            let mut end = start + 1;
+            while end < hits.len() {
+                let (a, b) = (&hits[end - 1], &hits[end]);
+                let joined = b.beam > a.beam
+                    && b.beam - a.beam <= self.max_beam_gap
+                    && (b.range_m - a.range_m).abs() <= self.max_range_jump_m
+                    && b.tree == a.tree;
+                if !joined {
+                    break;
+                }
+                end += 1;
+            }
+            let group = &hits[start..end];
+            if group.len() >= self.min_beams as usize {
+                if let Some(d) = self.measure(geometry, group) {
+                    out.push(d);
+                }
+            }
+            start = end;
+        }
+    }
+
+    /// The centre of one group of hits, as a detection.
+    fn measure(&self, geometry: &ScanGeometry, group: &[TreeObservation]) -> Option<TreeDetection> {
+        let mount = geometry.mount().position();
+        let mut pts: [Point2; 64] = [Point2::origin(); 64];
+        let n = group.len().min(pts.len());
+        // Keep the middle of very wide groups (a trunk never spans 64 beams in practice).
+        let skip = (group.len() - n) / 2;
+        for (slot, h) in pts.iter_mut().zip(&group[skip..skip + n]) {
+            let p = geometry.beam_point_robot(h.beam as usize, h.range_m)?;
+            *slot = Point2::new(p.x - mount.x, p.y - mount.y);
+        }
+        let pts = &pts[..n];
+        let centre = fit_circle_fixed_radius(pts, self.trunk_radius_m)?;
+        Some(TreeDetection {
+            z: RangeBearing::from_point(centre),
+            cov: Matrix2::new(
+                self.range_sd_m * self.range_sd_m,
+                0.0,
+                0.0,
+                self.bearing_sd_rad * self.bearing_sd_rad,
+            ),
+            diameter_m: 2.0 * self.trunk_radius_m,
+            beams: group.len() as u32,
+            tree_hint: group.first().map(|h| h.tree),
+        })
+    }
+}
+
+/// The centre of a circle of known radius `r` through points seen from the origin (see
+/// [`TreeDetector`]), or `None` for no points or a degenerate start.
+pub(crate) fn fit_circle_fixed_radius(pts: &[Point2], r: Real) -> Option<Point2> {
+    if pts.is_empty() {
+        return None;
+    }
+    let n = pts.len() as Real;
+    let mean = pts.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / n;
+    let dist = mean.norm();
+    if !(dist > 1e-9) {
+        return None;
+    }
+    let start = Point2::from(mean + mean * (r / dist));
+    if pts.len() < 3 {
+        return Some(start);
+    }
+    let nearest = pts
+        .iter()
+        .map(|p| p.coords.norm())
+        .fold(Real::INFINITY, Real::min);
+    let mut c = start;
+    for _ in 0..10 {
+        let mut jtj = Matrix2::zeros();
+        let mut jte = NVector2::zeros();
+        for p in pts {
+            let d = p - c;
+            let len = d.norm();
+            if !(len > 1e-12) {
+                continue;
+            }
+            let e = len - r;
+            let j = NVector2::new(-d.x / len, -d.y / len);
+            jtj += j * j.transpose();
+            jte += j * e;
+        }
+        let step = jtj.try_inverse()? * jte;
+        c -= Vector2::new(step.x, step.y);
+        if !(c.x.is_finite() && c.y.is_finite()) {
+            return Some(start);
+        }
+        if step.norm() < 1e-9 {
+            break;
+        }
+    }
+    if (c - start).norm() > 2.0 * r || c.coords.norm() < nearest {
+        Some(start)
+    } else {
+        Some(c)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::Pose2;
+    use rand::{RngExt as _, SeedableRng as _};
+
+    /// Ray-casts circular trunks with a paper-convention scanner at the origin; returns the
+    /// hits as classified tree observations.
+    fn scan_circles(
+        geometry: &ScanGeometry,
+        trunks: &[(Point2, Real)],
+        noise_sd_m: Real,
+        rng: &mut rand::rngs::Xoshiro256PlusPlus,
+    ) -> Vec<TreeObservation> {
+        let mount = geometry.mount().position();
+        let mut hits = Vec::new();
+        for beam in 0..geometry.beam_count() {
+            let a = geometry.beam_angle_robot_rad(beam).unwrap();
+            let u = Vector2::new(a.cos(), a.sin());
+            let mut best: Option<(Real, usize)> = None;
+            for (k, (c, r)) in trunks.iter().enumerate() {
+                let oc = c - mount;
+                let b = oc.dot(&u);
+                let disc = b * b - (oc.norm_squared() - r * r);
+                if disc >= 0.0 {
+                    let t = b - disc.sqrt();
+                    if t > 0.0 && best.is_none_or(|(bt, _)| t < bt) {
+                        best = Some((t, k));
+                    }
+                }
+            }
+            if let Some((t, k)) = best {
+                // Uniform noise with the given standard deviation.
+                let e = noise_sd_m * 3f64.sqrt() * rng.random_range(-1.0..1.0);
+                hits.push(TreeObservation {
+                    tree: TreeId(k as u32),
+                    beam: beam as u32,
+                    range_m: t + e,
+                    p_world: Point2::origin(),
+                    distance_m: 0.0,
+                });
+            }
+        }
+        hits
+    }
+
+    #[test]
+    fn synthetic_trunks_are_found_with_small_centre_error() {
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(7);
+        let mount = Pose2::new(0.5, 0.2, 0.0);
+        let geometry =
+            ScanGeometry::paper_uniform(0.0, 0.5f64.to_radians(), 361, 0.1, 80.0, mount).unwrap();
+        let radius = 0.2;
+        let detector = TreeDetector::new(radius, 0.05, 0.005)
+            .unwrap()
+            .with_min_beams(2);
+        let mut worst: Real = 0.0;
+        let mut found_total = 0;
+        for _ in 0..50 {
+            // Four trunks at 3 to 12 m, spread in bearing so none hides another.
+            let trunks: Vec<(Point2, Real)> = (0..4)
+                .map(|k| {
+                    let range = rng.random_range(3.0..12.0);
+                    let a = -1.2 + 0.8 * k as Real + rng.random_range(-0.2..0.2);
+                    (
+                        Point2::new(mount.x_m + range * a.cos(), mount.y_m + range * a.sin()),
+                        radius,
+                    )
+                })
+                .collect();
+            let hits = scan_circles(&geometry, &trunks, 0.01, &mut rng);
+            let mut found = Vec::new();
+            detector.detect_into(&geometry, &hits, &mut found);
+            assert_eq!(found.len(), 4);
+            found_total += found.len();
+            for d in &found {
+                let k = d.tree_hint.unwrap().0 as usize;
+                let centre_robot = d.z.to_point() + mount.position().coords;
+                worst = worst.max((centre_robot - trunks[k].0).norm());
+            }
+        }
+        assert_eq!(found_total, 200);
+        // 1 cm range noise on a 20 cm trunk: the fixed-radius fit is within a few centimetres.
+        assert!(worst < 0.06, "worst centre error {worst} m");
+    }
+
+    #[test]
+    fn range_jumps_and_gaps_split_groups() {
+        let geometry = ScanGeometry::paper_uniform(
+            0.0,
+            0.5f64.to_radians(),
+            361,
+            0.1,
+            80.0,
+            Pose2::identity(),
+        )
+        .unwrap();
+        let hit = |beam: u32, range_m: Real| TreeObservation {
+            tree: TreeId(0),
+            beam,
+            range_m,
+            p_world: Point2::origin(),
+            distance_m: 0.0,
+        };
+        let detector = TreeDetector::new(0.2, 0.1, 0.01)
+            .unwrap()
+            .with_max_beam_gap(1);
+        let mut out = Vec::new();
+        // 10..12 one trunk; 13 jumps 3 m back; 20 after a gap.
+        detector.detect_into(
+            &geometry,
+            &[
+                hit(10, 5.0),
+                hit(11, 5.0),
+                hit(12, 5.1),
+                hit(13, 8.1),
+                hit(20, 5.0),
+            ],
+            &mut out,
+        );
+        assert_eq!(out.len(), 3);
+        assert_eq!(
+            out.iter().map(|d| d.beams).collect::<Vec<_>>(),
+            vec![3, 1, 1]
+        );
+        assert!(TreeDetector::new(0.0, 0.1, 0.1).is_err());
+    }
+}
