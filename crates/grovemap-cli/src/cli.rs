@@ -32,6 +32,11 @@ pub enum Command {
     ///
     /// Example: grovemap soak --observations 100000000 --quota 100000
     Soak(SoakArgs),
+    /// Run landmark EKF-SLAM on a recorded dataset against dead reckoning alone; report RMS
+    /// position errors against GPS; write trajectories, landmarks, report.json and a picture.
+    ///
+    /// Example: grovemap slam --dataset victoria-park --data data/victoria-park --out out/slam
+    Slam(SlamArgs),
 }
 
 /// Settings of the bounded store shared by the subcommands.
@@ -119,4 +124,61 @@ pub struct SoakArgs {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+}
+
+/// Datasets `grovemap slam` can read.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Dataset {
+    /// ACFR's Victoria Park (Sydney): dead reckoning, GPS and per-scan tree detections.
+    VictoriaPark,
+}
+
+/// `grovemap slam`.
+#[derive(Debug, Args)]
+pub struct SlamArgs {
+    /// Which dataset layout --data holds.
+    #[arg(long, value_enum, default_value = "victoria-park")]
+    pub dataset: Dataset,
+    /// The dataset directory.
+    #[arg(long)]
+    pub data: PathBuf,
+    /// Output directory (created if missing).
+    #[arg(long, default_value = "out/slam")]
+    pub out: PathBuf,
+    /// Stop after this many seconds of the log (default: all of it).
+    #[arg(long)]
+    pub duration_s: Option<f64>,
+    /// Range standard deviation of a detection, metres.
+    #[arg(long, default_value_t = 0.5)]
+    pub range_sd: f64,
+    /// Bearing standard deviation of a detection, degrees.
+    #[arg(long, default_value_t = 1.5)]
+    pub bearing_sd_deg: f64,
+    /// Encoder speed error, relative.
+    #[arg(long, default_value_t = 0.05)]
+    pub speed_sd_rel: f64,
+    /// Encoder speed error, absolute, m/s per 25 ms sample.
+    #[arg(long, default_value_t = 0.3)]
+    pub speed_sd: f64,
+    /// Steering angle error, degrees per 25 ms sample.
+    #[arg(long, default_value_t = 3.0)]
+    pub steering_sd_deg: f64,
+    /// Detections farther than this are not used, metres.
+    #[arg(long, default_value_t = 40.0)]
+    pub max_range: f64,
+    /// Association gate: chi-square quantile probability (2 degrees of freedom).
+    #[arg(long, default_value_t = 0.99)]
+    pub gate: f64,
+    /// Squared Mahalanobis distance beyond which an unmatched detection may start a landmark.
+    #[arg(long, default_value_t = 25.0)]
+    pub new_landmark_chi2: f64,
+    /// Sightings before a tentative landmark enters the state.
+    #[arg(long, default_value_t = 3)]
+    pub confirm_hits: u32,
+    /// Largest GPS speed between consecutive fixes accepted as valid, m/s.
+    #[arg(long, default_value_t = 8.0)]
+    pub gps_max_speed: f64,
+    /// Picture scale, pixels per metre (0 = no picture).
+    #[arg(long, default_value_t = 3.0)]
+    pub px_per_m: f64,
 }

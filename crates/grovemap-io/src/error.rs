@@ -26,6 +26,17 @@ pub enum Error {
         /// The file (`-` for text not read from a file).
         path: PathBuf,
     },
+    /// A record (line) of a dataset file could not be understood, or breaks an ordering the
+    /// format promises (for example time stamps that go backwards).
+    #[error("{path}:{line}: {message}")]
+    Record {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong with it.
+        message: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// A value cannot be drawn or written (for example an empty grid).
     #[error("{what}: {message}")]
     Invalid {

@@ -2,6 +2,7 @@
 
 mod demo;
 mod query;
+mod slam;
 mod soak;
 
 use std::process::ExitCode;
@@ -14,6 +15,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Demo(a) => demo::run(&a),
         Command::Query(a) => query::run(&a),
         Command::Soak(a) => soak::run(&a),
+        Command::Slam(a) => slam::run(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

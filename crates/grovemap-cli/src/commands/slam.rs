@@ -1,0 +1,266 @@
+//! `grovemap slam`: landmark EKF-SLAM on a recorded dataset, against dead reckoning alone,
+//! scored against GPS.
+//!
+//! Victoria Park: the Ackermann model of the dataset README (encoder speed and steering;
+//! `L = 2.83`, `H = 0.76`, laser at `(L + a, b) = (3.78, 0.50)` m), the tree detections of every
+//! scan (bearing `- pi/2` into the vehicle frame), the README's start pose aligned with the
+//! first GPS fix (`(-67.6493, -41.7142)` m, 35.5 degrees), no prior map (landmarks are mapped
+//! as they are confirmed). Both trajectories are compared at the valid GPS fixes
+//! ([`grovemap_io::victoria::valid_gps_fixes`]) in the GPS frame as started, and again after
+//! the best rigid alignment (which forgives the start heading and the unknown antenna offset).
+//!
+//! Published results to compare with: Guivant and Nebot (IEEE T-RA 17(3), 2001) run their
+//! compressed EKF over the whole run with this detector and show the SLAM track within a few
+//! metres of the (intermittent) GPS, while dead reckoning drifts by tens of metres; they give
+//! plots, not one RMS figure. Later public EKF implementations on this dataset usually report
+//! errors of a few metres against GPS; the GPS itself jumps by several metres (ACFR: "it is
+//! possible to see jumps"), so an RMS of 2 to 5 m is about the floor this comparison can show.
+
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use grovemap::slam::{
+    AckermannGeometry, AckermannModel, EkfSlam, SlamConfig, Trajectory, TrajectoryPoint, fit_rigid,
+    replay, rms_distance,
+};
+use grovemap::Point2;
+use grovemap_io::victoria::{START_POSE, read_victoria_park, valid_gps_fixes};
+use grovemap_io::{TrackLayer, write_atomic, write_tracks_png};
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::Matrix3;
+
+use crate::cli::{Dataset, SlamArgs};
+
+/// The scores of one trajectory against GPS.
+struct Score {
+    rms_m: f64,
+    rms_aligned_m: f64,
+    max_m: f64,
+    fixes: usize,
+}
+
+fn score(traj: &Trajectory, gps: &[(f64, Point2)]) -> Result<Score> {
+    let pairs = traj.pair_with(gps);
+    let rms_m = rms_distance(&pairs).context("no GPS fix inside the trajectory's time span")?;
+    let max_m = pairs
+        .iter()
+        .map(|(_, a, b)| (a - b).norm())
+        .fold(0.0, f64::max);
+    let fit = fit_rigid(&pairs).context("rigid alignment")?;
+    let aligned: Vec<_> = pairs
+        .iter()
+        .map(|&(t, a, b)| (t, fit.transform_point(a), b))
+        .collect();
+    Ok(Score {
+        rms_m,
+        rms_aligned_m: rms_distance(&aligned).unwrap_or(f64::NAN),
+        max_m,
+        fixes: pairs.len(),
+    })
+}
+
+pub fn run(a: &SlamArgs) -> Result<()> {
+    match a.dataset {
+        Dataset::VictoriaPark => victoria_park(a),
+    }
+}
+
+fn victoria_park(a: &SlamArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.gate > 0.0 && a.gate < 1.0,
+        "--gate {} must be a probability in (0, 1)",
+        a.gate
+    );
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let data = read_victoria_park(&a.data)?;
+    let mut controls = data.controls();
+    let mut scans = data.detections(a.range_sd, a.bearing_sd_deg.to_radians());
+    if let Some(d) = a.duration_s {
+        let t0 = controls.first().map_or(0.0, |c| c.0);
+        controls.retain(|c| c.0 <= t0 + d);
+        scans.retain(|s| s.0 <= t0 + d);
+    }
+    if controls.len() < 2 {
+        bail!("{}: fewer than 2 dead-reckoning records", data.dead_reckoning_file.display());
+    }
+    let geometry = AckermannGeometry::VICTORIA_PARK;
+    let model = AckermannModel::new(
+        geometry,
+        a.speed_sd_rel,
+        a.speed_sd,
+        a.steering_sd_deg.to_radians(),
+        0.025,
+    )?;
+    let config = SlamConfig {
+        sensor_m: geometry.laser_mount().position().coords,
+        gate_chi2: -2.0 * (1.0 - a.gate).ln(),
+        new_landmark_chi2: a.new_landmark_chi2,
+        confirm_hits: a.confirm_hits,
+        max_range_m: a.max_range,
+        ..SlamConfig::default()
+    };
+    let span_s = controls.last().map_or(0.0, |c| c.0) - controls[0].0;
+
+    // Dead reckoning alone: the same filter with no scans.
+    let started = Instant::now();
+    let mut dr = EkfSlam::new(model, config, START_POSE, Matrix3::zeros())?;
+    let dr_traj = replay(&mut dr, &controls, &[], |_, _| {})?;
+    let dr_s = started.elapsed().as_secs_f64();
+
+    // SLAM.
+    let bar = ProgressBar::new(scans.len() as u64).with_style(
+        ProgressStyle::with_template("{spinner} SLAM [{bar:30}] {pos}/{len} scans ({eta})")
+            .context("progress template")?
+            .progress_chars("=> "),
+    );
+    let mut slam = EkfSlam::new(model, config, START_POSE, Matrix3::zeros())?;
+    let (mut matched, mut detections, mut ambiguous) = (0usize, 0usize, 0usize);
+    let started = Instant::now();
+    let slam_traj = replay(&mut slam, &controls, &scans, |_, r| {
+        matched += r.matched;
+        ambiguous += r.ambiguous;
+        detections += r.matched + r.ambiguous + r.unmatched + r.tentative + r.ignored;
+        bar.inc(1);
+    })?;
+    let slam_s = started.elapsed().as_secs_f64();
+    bar.finish_and_clear();
+
+    let t_end = controls.last().map_or(0.0, |c| c.0);
+    let gps: Vec<(f64, Point2)> = valid_gps_fixes(&data.gps, a.gps_max_speed)
+        .iter()
+        .filter(|f| f.t_s <= t_end)
+        .map(|f| (f.t_s, Point2::new(f.east_m, f.north_m)))
+        .collect();
+    let all_fixes = data.gps.iter().filter(|f| f.t_s <= t_end).count();
+    let dr_score = score(&dr_traj, &gps)?;
+    let slam_score = score(&slam_traj, &gps)?;
+    let landmarks: Vec<_> = slam.landmarks().collect();
+
+    println!(
+        "Victoria Park: {:.1} s of log, {} dead-reckoning records, {} scans, {} detections",
+        span_s,
+        controls.len(),
+        scans.len(),
+        detections
+    );
+    println!(
+        "GPS: {} valid fixes of {} in the span (jumps over {} m/s dropped)",
+        gps.len(),
+        all_fixes,
+        a.gps_max_speed
+    );
+    for (name, s) in [("dead reckoning", &dr_score), ("SLAM", &slam_score)] {
+        println!(
+            "{name:>14}: RMS {:.2} m (max {:.2} m) at {} fixes; after rigid alignment RMS {:.2} m",
+            s.rms_m, s.max_m, s.fixes, s.rms_aligned_m
+        );
+    }
+    println!(
+        "SLAM: {} landmarks, {} tentative; {} of {} detections matched, {} ambiguous",
+        landmarks.len(),
+        slam.tentative_count(),
+        matched,
+        detections,
+        ambiguous
+    );
+    println!(
+        "runtime: SLAM {:.2} s ({:.0}x real time), dead reckoning {:.3} s",
+        slam_s,
+        span_s / slam_s.max(1e-9),
+        dr_s
+    );
+
+    let write_traj = |name: &str, t: &Trajectory| -> Result<()> {
+        use std::io::Write as _;
+        let path = a.out.join(name);
+        write_atomic(&path, |w| {
+            writeln!(w, "t,x,y,theta")?;
+            for TrajectoryPoint { t_s, pose } in t.points() {
+                writeln!(w, "{t_s},{},{},{}", pose.x_m, pose.y_m, pose.theta_rad)?;
+            }
+            Ok(())
+        })?;
+        Ok(())
+    };
+    write_traj("dr_trajectory.csv", &dr_traj)?;
+    write_traj("slam_trajectory.csv", &slam_traj)?;
+    {
+        use std::io::Write as _;
+        write_atomic(&a.out.join("landmarks.csv"), |w| {
+            writeln!(w, "id,x,y,sd_x,sd_y,hits")?;
+            for l in &landmarks {
+                writeln!(
+                    w,
+                    "{},{},{},{},{},{}",
+                    l.id.0,
+                    l.position.x,
+                    l.position.y,
+                    l.cov[(0, 0)].max(0.0).sqrt(),
+                    l.cov[(1, 1)].max(0.0).sqrt(),
+                    l.hits
+                )?;
+            }
+            Ok(())
+        })?;
+        let json = format!(
+            concat!(
+                "{{\n  \"dataset\": \"victoria-park\",\n  \"log_s\": {},\n  \"scans\": {},\n",
+                "  \"detections\": {},\n  \"matched\": {},\n  \"gps_fixes_valid\": {},\n",
+                "  \"gps_fixes_total\": {},\n",
+                "  \"dead_reckoning\": {{ \"rms_m\": {}, \"max_m\": {}, \"rms_aligned_m\": {} }},\n",
+                "  \"slam\": {{ \"rms_m\": {}, \"max_m\": {}, \"rms_aligned_m\": {}, \"landmarks\": {}, \"runtime_s\": {}, \"real_time_factor\": {} }},\n",
+                "  \"settings\": {{ \"range_sd_m\": {}, \"bearing_sd_deg\": {}, \"speed_sd_rel\": {}, \"speed_sd_mps\": {}, \"steering_sd_deg\": {}, \"max_range_m\": {}, \"gate\": {}, \"new_landmark_chi2\": {}, \"confirm_hits\": {} }}\n}}\n"
+            ),
+            span_s,
+            scans.len(),
+            detections,
+            matched,
+            gps.len(),
+            all_fixes,
+            dr_score.rms_m,
+            dr_score.max_m,
+            dr_score.rms_aligned_m,
+            slam_score.rms_m,
+            slam_score.max_m,
+            slam_score.rms_aligned_m,
+            landmarks.len(),
+            slam_s,
+            span_s / slam_s.max(1e-9),
+            a.range_sd,
+            a.bearing_sd_deg,
+            a.speed_sd_rel,
+            a.speed_sd,
+            a.steering_sd_deg,
+            a.max_range,
+            a.gate,
+            a.new_landmark_chi2,
+            a.confirm_hits
+        );
+        write_atomic(&a.out.join("report.json"), |w| w.write_all(json.as_bytes()))?;
+    }
+    if a.px_per_m > 0.0 {
+        let pos = |t: &Trajectory| -> Vec<Point2> {
+            t.points().iter().map(|p| p.pose.position()).collect()
+        };
+        let (dr_pts, slam_pts) = (pos(&dr_traj), pos(&slam_traj));
+        let gps_pts: Vec<Point2> = gps.iter().map(|g| g.1).collect();
+        let trees: Vec<Point2> = landmarks.iter().map(|l| l.position).collect();
+        let png = a.out.join("tracks.png");
+        write_tracks_png(
+            &png,
+            &[
+                TrackLayer::Dots(&gps_pts, [150, 150, 150]),
+                TrackLayer::Line(&dr_pts, [220, 40, 40]),
+                TrackLayer::Line(&slam_pts, [30, 90, 220]),
+                TrackLayer::Dots(&trees, [20, 140, 40]),
+            ],
+            a.px_per_m,
+        )?;
+        println!(
+            "wrote {} (grey GPS, red dead reckoning, blue SLAM, green trees)",
+            png.display()
+        );
+    }
+    println!("wrote trajectories, landmarks.csv and report.json to {}", a.out.display());
+    Ok(())
+}
