@@ -312,32 +312,30 @@ pub fn parse_tree_detections(text: &str, path: &Path) -> Result<Vec<DetectionSca
 }
 
 /// The GPS fixes fit to compare against: the receiver "was failing, it is possible to see
-/// jumps" (ACFR). A fix is kept when it lies within `max_speed_mps * dt + 1 m` of the
-/// previous kept fix (`dt` the time between them); after a gap of more than 2 s any fix is
-/// kept (the car may have moved anywhere). The first fix is kept.
+/// jumps" (ACFR). Two fixes are *consistent* when they are at most 2 s apart and within
+/// `max_speed_mps * dt + 1 m` of each other. A fix is kept when it is consistent with the fix
+/// before it or the one after it (in file order): a jump away and back drops the one fix that
+/// jumped, and an isolated fix between gaps is dropped. `O(n)`.
 ///
 /// ```
 /// use grovemap_io::victoria::{GpsFix, valid_gps_fixes};
 /// let f = |t_s, east_m| GpsFix { t_s, east_m, north_m: 0.0 };
-/// let kept = valid_gps_fixes(&[f(0.0, 0.0), f(0.2, 0.5), f(0.4, 9.0), f(0.6, 1.5)], 8.0);
-/// assert_eq!(kept.len(), 3); // the 9 m jump is dropped
+/// let kept = valid_gps_fixes(&[f(0.0, 0.0), f(0.2, 0.5), f(0.4, 9.0), f(0.6, 1.5), f(9.0, 50.0)], 8.0);
+/// assert_eq!(kept.len(), 3); // the 9 m jump and the isolated last fix are dropped
 /// ```
 pub fn valid_gps_fixes(fixes: &[GpsFix], max_speed_mps: f64) -> Vec<GpsFix> {
-    let mut out: Vec<GpsFix> = Vec::with_capacity(fixes.len());
-    for f in fixes {
-        let keep = match out.last() {
-            None => true,
-            Some(p) => {
-                let dt = f.t_s - p.t_s;
-                let d = (f.east_m - p.east_m).hypot(f.north_m - p.north_m);
-                dt > 2.0 || d <= max_speed_mps * dt + 1.0
-            }
-        };
-        if keep {
-            out.push(*f);
-        }
-    }
-    out
+    let consistent = |a: &GpsFix, b: &GpsFix| {
+        let dt = (b.t_s - a.t_s).abs();
+        let d = (b.east_m - a.east_m).hypot(b.north_m - a.north_m);
+        dt <= 2.0 && d <= max_speed_mps * dt + 1.0
+    };
+    (0..fixes.len())
+        .filter(|&i| {
+            (i > 0 && consistent(&fixes[i - 1], &fixes[i]))
+                || fixes.get(i + 1).is_some_and(|n| consistent(&fixes[i], n))
+        })
+        .map(|i| fixes[i])
+        .collect()
 }
 
 #[cfg(test)]
