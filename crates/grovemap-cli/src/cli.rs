@@ -175,6 +175,12 @@ pub struct SlamArgs {
     /// Sightings before a tentative landmark enters the state.
     #[arg(long, default_value_t = 3)]
     pub confirm_hits: u32,
+    /// The laser's position ahead of the rear-axle centre, metres (default L + a = 3.78).
+    #[arg(long, allow_negative_numbers = true)]
+    pub laser_x: Option<f64>,
+    /// The laser's position left of the centre line, metres (default b = 0.50).
+    #[arg(long, allow_negative_numbers = true)]
+    pub laser_y: Option<f64>,
     /// Largest GPS speed between consecutive fixes accepted as valid, m/s.
     #[arg(long, default_value_t = 8.0)]
     pub gps_max_speed: f64,

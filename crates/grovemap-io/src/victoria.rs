@@ -156,7 +156,11 @@ fn records<'a>(
             return Some(Err(record(
                 path,
                 line,
-                format!("expected {n} fields ({}), found {}", names.join(", "), fields.len()),
+                format!(
+                    "expected {n} fields ({}), found {}",
+                    names.join(", "),
+                    fields.len()
+                ),
             )));
         }
         let mut v = [0.0; 4];
@@ -167,7 +171,11 @@ fn records<'a>(
                     return Some(Err(record(
                         path,
                         line,
-                        format!("field {} ({}) is {x}, expected a finite number", i + 1, names[i]),
+                        format!(
+                            "field {} ({}) is {x}, expected a finite number",
+                            i + 1,
+                            names[i]
+                        ),
                     )));
                 }
                 Err(_) => {
@@ -216,7 +224,14 @@ pub fn parse_dr_csv(text: &str, path: &Path) -> Result<Vec<DeadReckoning>> {
     let names = ["time_ms", "speed_mps", "steering_rad"];
     let mut out = Vec::new();
     let mut prev = None;
-    for r in records(text, path, 3, Some(','), Some("time_ms,speed_mps,steering_rad"), &names) {
+    for r in records(
+        text,
+        path,
+        3,
+        Some(','),
+        Some("time_ms,speed_mps,steering_rad"),
+        &names,
+    ) {
         let (line, v) = r?;
         let t_s = logger_ms_to_s(v[0]);
         ordered(path, line, prev, t_s)?;
@@ -286,7 +301,11 @@ pub fn parse_tree_detections(text: &str, path: &Path) -> Result<Vec<DetectionSca
         let (line, v) = r?;
         ordered(path, line, out.last().map(|s| s.t_s), v[0])?;
         if v[1] <= 0.0 {
-            return Err(record(path, line, format!("range {} m is not positive", v[1])));
+            return Err(record(
+                path,
+                line,
+                format!("range {} m is not positive", v[1]),
+            ));
         }
         if !(0.0..=std::f64::consts::PI + 1e-9).contains(&v[2]) {
             return Err(record(

@@ -4,10 +4,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
 use grovemap::slam::{
-    EkfSlam, LandmarkId, LandmarkOrigin, MotionModel as _, RangeBearing, SlamConfig,
-    TreeDetection, UnicycleControl, UnicycleModel,
+    EkfSlam, LandmarkId, LandmarkOrigin, MotionModel as _, RangeBearing, SlamConfig, TreeDetection,
+    UnicycleControl, UnicycleModel,
 };
-use grovemap::{GroveLayout, NearestTree as _, Point2, Pose2, RegularGrove, TreeId, Vector2, wrap_angle};
+use grovemap::{
+    GroveLayout, NearestTree as _, Point2, Pose2, RegularGrove, TreeId, Vector2, wrap_angle,
+};
 use nalgebra::{Matrix2, Matrix3, Vector3};
 use rand::SeedableRng as _;
 use rand_distr::{Distribution as _, Normal};
@@ -46,7 +48,9 @@ fn static_robot_shrinks_the_landmark_covariance_as_the_information_form_says() {
     let r_inv = Matrix2::new(1.0 / (sd_r * sd_r), 0.0, 0.0, 1.0 / (sd_b * sd_b));
     let mut prev_trace = f64::INFINITY;
     for k in 1..=25 {
-        let report = slam.update(&[TreeDetection::new(z, sd_r, sd_b, 0.3)]).unwrap();
+        let report = slam
+            .update(&[TreeDetection::new(z, sd_r, sd_b, 0.3)])
+            .unwrap();
         assert_eq!(report.matched, 1);
         let expected = (Matrix2::identity() + (k as f64) * h.transpose() * r_inv * h)
             .try_inverse()
@@ -97,7 +101,10 @@ fn the_gate_rejects_outliers_and_does_not_force_them_onto_a_tree() {
     let (_, d2) = slam.nearest_landmark(&d(outlier)).unwrap();
     assert!((d2 - 36.0).abs() < 1e-6, "{d2}");
     let report = slam.update(&[d(outlier)]).unwrap();
-    assert_eq!((report.matched, report.tentative, report.new_landmarks), (0, 1, 0));
+    assert_eq!(
+        (report.matched, report.tentative, report.new_landmarks),
+        (0, 1, 0)
+    );
     assert_eq!(slam.landmark(LandmarkId(0)).unwrap().position, tree); // untouched
     let report = slam.update(&[d(ambiguous)]).unwrap();
     assert_eq!((report.matched, report.ambiguous), (0, 1));
@@ -134,13 +141,15 @@ fn a_tentative_landmark_not_seen_again_is_forgotten() {
         range_m: 5.0,
         bearing_rad: 0.3,
     };
-    slam.update(&[TreeDetection::new(z, 0.1, 0.01, 0.3)]).unwrap();
+    slam.update(&[TreeDetection::new(z, 0.1, 0.01, 0.3)])
+        .unwrap();
     assert_eq!(slam.tentative_count(), 1);
     for _ in 0..4 {
         slam.update(&[]).unwrap();
     }
     assert_eq!(slam.tentative_count(), 0);
-    slam.update(&[TreeDetection::new(z, 0.1, 0.01, 0.3)]).unwrap();
+    slam.update(&[TreeDetection::new(z, 0.1, 0.01, 0.3)])
+        .unwrap();
     assert_eq!(slam.landmark_count(), 0); // a fresh candidate, not a confirmation
 }
 

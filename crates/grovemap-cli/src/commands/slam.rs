@@ -19,11 +19,11 @@
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
+use grovemap::Point2;
 use grovemap::slam::{
     AckermannGeometry, AckermannModel, EkfSlam, SlamConfig, Trajectory, TrajectoryPoint, fit_rigid,
     replay, rms_distance,
 };
-use grovemap::Point2;
 use grovemap_io::victoria::{START_POSE, read_victoria_park, valid_gps_fixes};
 use grovemap_io::{TrackLayer, write_atomic, write_tracks_png};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -81,7 +81,10 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         scans.retain(|s| s.0 <= t0 + d);
     }
     if controls.len() < 2 {
-        bail!("{}: fewer than 2 dead-reckoning records", data.dead_reckoning_file.display());
+        bail!(
+            "{}: fewer than 2 dead-reckoning records",
+            data.dead_reckoning_file.display()
+        );
     }
     let geometry = AckermannGeometry::VICTORIA_PARK;
     let model = AckermannModel::new(
@@ -92,7 +95,10 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         0.025,
     )?;
     let config = SlamConfig {
-        sensor_m: geometry.laser_mount().position().coords,
+        sensor_m: grovemap::Vector2::new(
+            a.laser_x.unwrap_or(geometry.laser_mount().x_m),
+            a.laser_y.unwrap_or(geometry.laser_mount().y_m),
+        ),
         gate_chi2: -2.0 * (1.0 - a.gate).ln(),
         new_landmark_chi2: a.new_landmark_chi2,
         confirm_hits: a.confirm_hits,
@@ -261,6 +267,9 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
             png.display()
         );
     }
-    println!("wrote trajectories, landmarks.csv and report.json to {}", a.out.display());
+    println!(
+        "wrote trajectories, landmarks.csv and report.json to {}",
+        a.out.display()
+    );
     Ok(())
 }
