@@ -136,17 +136,17 @@ fn records<'a>(
         if s.is_empty() || s.starts_with('#') {
             return None;
         }
-        if std::mem::take(&mut first) {
-            if let Some(h) = header {
-                if s.replace(' ', "") == h {
-                    return None;
-                }
-                return Some(Err(record(
-                    path,
-                    line,
-                    format!("expected the header {h:?}, found {s:?}"),
-                )));
+        if std::mem::take(&mut first)
+            && let Some(h) = header
+        {
+            if s.replace(' ', "") == h {
+                return None;
             }
+            return Some(Err(record(
+                path,
+                line,
+                format!("expected the header {h:?}, found {s:?}"),
+            )));
         }
         let fields: Vec<&str> = match sep {
             Some(c) => s.split(c).map(str::trim).collect(),
@@ -357,38 +357,6 @@ pub fn valid_gps_fixes(fixes: &[GpsFix], max_speed_mps: f64) -> Vec<GpsFix> {
         .collect()
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn errors_name_file_and_line() {
-        let p = Path::new("aa3_dr.csv");
-        let e = parse_dr_csv("time_ms,speed_mps,steering_rad\n21940,0,0\n21965,x,0\n", p)
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("aa3_dr.csv:3: field 2 (speed_mps)"), "{e}");
-        let e = parse_dr_csv("t,v,s\n", p).unwrap_err().to_string();
-        assert!(e.contains("aa3_dr.csv:1: expected the header"), "{e}");
-        let e = parse_tree_detections("1.0 2.0 0.5 0.3\n0.5 2.0 0.5 0.3\n", Path::new("d.dat"))
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("d.dat:2: time 0.5 s is before"), "{e}");
-        let e = parse_tree_detections("1.0 2.0 4.5 0.3\n", Path::new("d.dat"))
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("outside [0, pi]"), "{e}");
-        let e = parse_gps_csv("time_ms,Lo_m,La_m\n20967,1,2,3\n", Path::new("g.csv"))
-            .unwrap_err()
-            .to_string();
-        assert!(e.starts_with("g.csv:2: expected 3 fields"), "{e}");
-        let drs = parse_drs_txt("0.973\t 0.000\t-0.0011\n", Path::new("DRS.txt")).unwrap();
-        assert_eq!(drs[0].t_s, 0.973);
-        let gps = parse_gps_csv("time_ms,Lo_m,La_m\n20967,-67.6,-41.7\n", Path::new("g")).unwrap();
-        assert_eq!(gps[0].t_s, 0.0);
-    }
-}
-
 /// The start pose some public implementations use, aligned with the first GPS fix (dataset
 /// README): `(-67.6493, -41.7142)` m, heading 35.5 degrees, in the GPS frame.
 pub const START_POSE: grovemap::Pose2 =
@@ -441,5 +409,37 @@ impl VictoriaPark {
                 (s.t_s, dets)
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn errors_name_file_and_line() {
+        let p = Path::new("aa3_dr.csv");
+        let e = parse_dr_csv("time_ms,speed_mps,steering_rad\n21940,0,0\n21965,x,0\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("aa3_dr.csv:3: field 2 (speed_mps)"), "{e}");
+        let e = parse_dr_csv("t,v,s\n", p).unwrap_err().to_string();
+        assert!(e.contains("aa3_dr.csv:1: expected the header"), "{e}");
+        let e = parse_tree_detections("1.0 2.0 0.5 0.3\n0.5 2.0 0.5 0.3\n", Path::new("d.dat"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("d.dat:2: time 0.5 s is before"), "{e}");
+        let e = parse_tree_detections("1.0 2.0 4.5 0.3\n", Path::new("d.dat"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("outside [0, pi]"), "{e}");
+        let e = parse_gps_csv("time_ms,Lo_m,La_m\n20967,1,2,3\n", Path::new("g.csv"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("g.csv:2: expected 3 fields"), "{e}");
+        let drs = parse_drs_txt("0.973\t 0.000\t-0.0011\n", Path::new("DRS.txt")).unwrap();
+        assert_eq!(drs[0].t_s, 0.973);
+        let gps = parse_gps_csv("time_ms,Lo_m,La_m\n20967,-67.6,-41.7\n", Path::new("g")).unwrap();
+        assert_eq!(gps[0].t_s, 0.0);
     }
 }

@@ -160,10 +160,10 @@ impl TreeDetector {
                 end += 1;
             }
             let group = &hits[start..end];
-            if group.len() >= self.min_beams as usize {
-                if let Some(d) = self.measure(geometry, group) {
-                    out.push(d);
-                }
+            if group.len() >= self.min_beams as usize
+                && let Some(d) = self.measure(geometry, group)
+            {
+                out.push(d);
             }
             start = end;
         }
@@ -206,7 +206,7 @@ pub(crate) fn fit_circle_fixed_radius(pts: &[Point2], r: Real) -> Option<Point2>
     let n = pts.len() as Real;
     let mean = pts.iter().fold(Vector2::zeros(), |a, p| a + p.coords) / n;
     let dist = mean.norm();
-    if !(dist > 1e-9) {
+    if dist.is_nan() || dist <= 1e-9 {
         return None;
     }
     let start = Point2::from(mean + mean * (r / dist));
@@ -224,7 +224,7 @@ pub(crate) fn fit_circle_fixed_radius(pts: &[Point2], r: Real) -> Option<Point2>
         for p in pts {
             let d = p - c;
             let len = d.norm();
-            if !(len > 1e-12) {
+            if len.is_nan() || len <= 1e-12 {
                 continue;
             }
             let e = len - r;

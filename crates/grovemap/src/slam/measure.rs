@@ -66,7 +66,7 @@ pub(crate) fn predict(pose: Pose2, sensor_m: Vector2, landmark: Point2) -> Optio
     let (s, ds_dtheta) = sensor_world(pose, sensor_m);
     let d = landmark - s;
     let q = d.norm_squared();
-    if !(q > 1e-12) {
+    if q.is_nan() || q <= 1e-12 {
         return None;
     }
     let r = q.sqrt();
