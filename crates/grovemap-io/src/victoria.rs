@@ -339,8 +339,9 @@ pub fn parse_tree_detections(text: &str, path: &Path) -> Result<Vec<DetectionSca
 /// ```
 /// use grovemap_io::victoria::{GpsFix, valid_gps_fixes};
 /// let f = |t_s, east_m| GpsFix { t_s, east_m, north_m: 0.0 };
-/// let kept = valid_gps_fixes(&[f(0.0, 0.0), f(0.2, 0.5), f(0.4, 9.0), f(0.6, 1.5), f(9.0, 50.0)], 8.0);
-/// assert_eq!(kept.len(), 3); // the 9 m jump and the isolated last fix are dropped
+/// let fixes = [f(0.0, 0.0), f(0.2, 0.5), f(0.4, 9.0), f(0.6, 1.5), f(0.8, 2.0), f(9.0, 50.0)];
+/// let kept = valid_gps_fixes(&fixes, 8.0);
+/// assert_eq!(kept.len(), 4); // the 9 m jump and the isolated last fix are dropped
 /// ```
 pub fn valid_gps_fixes(fixes: &[GpsFix], max_speed_mps: f64) -> Vec<GpsFix> {
     let consistent = |a: &GpsFix, b: &GpsFix| {
