@@ -118,3 +118,50 @@ fn soak_reports_flat_memory() {
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("resident memory after the quota"), "{s}");
 }
+
+#[test]
+fn slam_names_the_missing_file() {
+    let dir = scratch("slam-missing");
+    let o = grovemap(&[
+        "slam",
+        "--data",
+        dir.to_str().unwrap(),
+        "--out",
+        dir.join("out").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("DRS.txt"), "{err}");
+}
+
+#[test]
+fn slam_on_victoria_park_writes_its_outputs() {
+    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/victoria-park");
+    if !data.join("tree_detections.dat").exists() {
+        eprintln!("SKIPPED: no Victoria Park dataset at {}", data.display());
+        return;
+    }
+    let out = scratch("slam");
+    let o = grovemap(&[
+        "slam",
+        "--dataset",
+        "victoria-park",
+        "--data",
+        data.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--duration-s",
+        "40",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("SLAM: RMS"), "{stdout}");
+    for f in ["dr_trajectory.csv", "slam_trajectory.csv", "landmarks.csv"] {
+        let text = std::fs::read_to_string(out.join(f)).unwrap();
+        assert!(text.lines().count() > 2, "{f}");
+    }
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    assert!(report.contains("\"rms_m\""), "{report}");
+    let png = std::fs::read(out.join("tracks.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+}

@@ -9,12 +9,21 @@
 //! ([`grovemap_io::victoria::valid_gps_fixes`]) in the GPS frame as started, and again after
 //! the best rigid alignment (which forgives the start heading and the unknown antenna offset).
 //!
-//! Published results to compare with: Guivant and Nebot (IEEE T-RA 17(3), 2001) run their
-//! compressed EKF over the whole run with this detector and show the SLAM track within a few
-//! metres of the (intermittent) GPS, while dead reckoning drifts by tens of metres; they give
-//! plots, not one RMS figure. Later public EKF implementations on this dataset usually report
-//! errors of a few metres against GPS; the GPS itself jumps by several metres (ACFR: "it is
-//! possible to see jumps"), so an RMS of 2 to 5 m is about the floor this comparison can show.
+//! Measured with the defaults (release build, one core, December 2026): over the whole
+//! 1548.6 s log and 4448 valid GPS fixes, dead reckoning has an RMS error of 146.4 m (92.7 m
+//! after the best rigid alignment) and SLAM 6.1 m (4.7 m aligned), with 386 landmarks, in
+//! about 5 to 7 s (200 to 300 times faster than real time).
+//!
+//! Published results to compare with, honestly: Guivant and Nebot (IEEE T-RA 17(3), 2001) ran
+//! their compressed EKF over this run with the same detector and showed the estimated track
+//! against the (intermittent) GPS in figures, with dead reckoning drifting by tens to hundreds
+//! of metres; as far as we know they give plots and covariance bounds, not one RMS figure, and
+//! we found no RMS against GPS in the public material we could search, so we cannot put a
+//! published number next to ours. What can be said: the GPS itself jumps by several metres
+//! (ACFR: "it is possible to see jumps"), its antenna's place on the car is not documented
+//! (we compare it with the rear-axle centre) and the start heading of 35.5 degrees comes
+//! from public implementations, so an RMS of a few metres is about the floor this comparison
+//! can show, and the aligned figure is the fairer one for the map's shape.
 
 use std::time::Instant;
 
