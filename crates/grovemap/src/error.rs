@@ -93,6 +93,15 @@ pub enum Error {
         /// How many elements there are.
         len: usize,
     },
+    /// The SLAM filter's state became non-finite or a variance negative: the filter has
+    /// diverged and should be restarted.
+    #[error("the SLAM filter diverged at scan {scan}: {what}")]
+    FilterDiverged {
+        /// What was found (for example `"non-finite state mean"`).
+        what: &'static str,
+        /// The 0-based count of updates when it was found.
+        scan: u64,
+    },
 }
 
 /// Shorthand for results of the core library.

@@ -461,8 +461,12 @@ impl<M: MotionModel> EkfSlam<M> {
     /// manage tentative landmarks. Returns what was done and the corrected pose.
     /// `O(min(m, max_updates_per_scan) N^2 + m n)` for `m` detections.
     ///
-    /// Errors: none for bad detections (they are counted as ignored); the `Result` is for
-    /// future numerical failure reporting and is always `Ok` today.
+    /// Detections with a non-finite or non-positive range, a non-finite bearing or a covariance
+    /// that is not positive on its diagonal are not errors: they are counted in
+    /// [`UpdateReport::ignored`].
+    ///
+    /// Errors: [`Error::FilterDiverged`] if after the update the mean is not finite or a
+    /// variance of the pose is negative (`O(N)` check); the filter should then be restarted.
     pub fn update(&mut self, detections: &[TreeDetection]) -> Result<UpdateReport> {
         let scan = self.scans;
         self.scans += 1;
@@ -550,6 +554,22 @@ impl<M: MotionModel> EkfSlam<M> {
         // Each downdate is symmetric up to rounding; re-symmetrise now and then (O(N^2)).
         if scan % 32 == 31 {
             self.symmetrize();
+        }
+        if !self.mean.iter().all(|v| v.is_finite()) {
+            return Err(Error::FilterDiverged {
+                what: "non-finite state mean",
+                scan,
+            });
+        }
+        // Rounding may leave an exactly known pose a hair below zero.
+        if (0..3).any(|i| {
+            let v = self.at(i, i);
+            v.is_nan() || v < -1e-9
+        }) {
+            return Err(Error::FilterDiverged {
+                what: "negative or NaN pose variance",
+                scan,
+            });
         }
         report.pose = self.pose();
         Ok(report)
