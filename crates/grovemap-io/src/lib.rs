@@ -2,8 +2,9 @@
 //!
 //! Bytes in and out for [`grovemap`]: the map file (a whole [`grovemap::ObjectMap`], versioned
 //! and checksummed; see [`save_map`]), point CSV files, density grids as PNG heat maps,
-//! publication plots, CSV and NumPy `.npy`, Nav2 speed masks, and the atomic file writes every
-//! output goes through (a crash mid-write leaves the previous file intact).
+//! publication plots and track pictures, CSV and NumPy `.npy`, Nav2 speed masks, the Victoria
+//! Park dataset reader ([`victoria`]), and the atomic file writes every output goes through (a
+//! crash mid-write leaves the previous file intact).
 
 mod atomic;
 mod colormap;
@@ -15,6 +16,8 @@ mod heatmap;
 mod mapfile;
 mod nav2;
 mod plot;
+mod tracks;
+pub mod victoria;
 
 pub use atomic::write_atomic;
 pub use colormap::{Colormap, viridis};
@@ -29,3 +32,4 @@ pub use nav2::{
     write_nav2_speed_mask,
 };
 pub use plot::{ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb};
+pub use tracks::{TrackLayer, write_tracks_png};

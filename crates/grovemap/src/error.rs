@@ -104,6 +104,15 @@ pub enum Error {
         /// What is wrong with it.
         problem: String,
     },
+    /// The SLAM filter's state became non-finite or a variance negative: the filter has
+    /// diverged and should be restarted.
+    #[error("the SLAM filter diverged at scan {scan}: {what}")]
+    FilterDiverged {
+        /// What was found (for example `"non-finite state mean"`).
+        what: &'static str,
+        /// The 0-based count of updates when it was found.
+        scan: u64,
+    },
 }
 
 fn at_index(index: Option<usize>) -> String {

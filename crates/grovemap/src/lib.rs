@@ -37,6 +37,7 @@ mod map;
 mod math;
 mod rng;
 pub mod scan;
+pub mod slam;
 pub mod store;
 
 pub use error::{Error, Result};

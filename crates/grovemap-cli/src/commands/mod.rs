@@ -6,6 +6,7 @@ mod grid;
 mod info;
 mod query;
 mod render;
+mod slam;
 mod soak;
 
 use std::process::ExitCode;
@@ -21,6 +22,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Export(a) => export::run(&a),
         Command::Query(a) => query::run(&a),
         Command::Soak(a) => soak::run(&a),
+        Command::Slam(a) => slam::run(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }
