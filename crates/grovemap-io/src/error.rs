@@ -26,6 +26,26 @@ pub enum Error {
         /// The file (`-` for text not read from a file).
         path: PathBuf,
     },
+    /// A line of a robot log (CARMEN, scans CSV, pedestrian trajectories) could not be
+    /// understood, in strict mode (otherwise such lines are counted and skipped, see
+    /// [`crate::LogReport`]).
+    #[error("{path}:{line}: {message}")]
+    Log {
+        /// 1-based line number.
+        line: u64,
+        /// What is wrong with it.
+        message: String,
+        /// The file (`-` for text not read from a file).
+        path: PathBuf,
+    },
+    /// The format of a log file could not be recognised from its name or its first lines.
+    #[error("{path}: {message}")]
+    UnknownLogFormat {
+        /// What was seen.
+        message: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// A value cannot be drawn or written (for example an empty grid).
     #[error("{what}: {message}")]
     Invalid {

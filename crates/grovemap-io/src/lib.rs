@@ -2,7 +2,8 @@
 //!
 //! Bytes in and out for [`grovemap`]: the map file (a whole [`grovemap::ObjectMap`], versioned
 //! and checksummed; see [`save_map`]), point CSV files, density grids as PNG heat maps,
-//! publication plots, CSV and NumPy `.npy`, Nav2 speed masks, and the atomic file writes every
+//! publication plots, robot logs in (CARMEN, a scans CSV, pedestrian trajectories; see
+//! [`LogReader`]), CSV and NumPy `.npy`, Nav2 speed masks, and the atomic file writes every
 //! output goes through (a crash mid-write leaves the previous file intact).
 
 mod atomic;
@@ -12,6 +13,7 @@ mod csv;
 mod error;
 mod grid;
 mod heatmap;
+mod log;
 mod mapfile;
 mod nav2;
 mod plot;
@@ -23,6 +25,11 @@ pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
 pub use grid::{write_grid_csv, write_grid_npy};
 pub use heatmap::write_heatmap_png;
+pub use log::{
+    BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LogFormat, LogOptions, LogProblem, LogReader,
+    LogRecord, LogReport, MAX_REPORTED_PROBLEMS, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
+    sniff_format,
+};
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
 pub use nav2::{
     SpeedMaskFiles, SpeedMaskParams, collision_probability_grid, speed_limit_percent,

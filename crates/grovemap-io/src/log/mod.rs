@@ -1,0 +1,704 @@
+//! Robot logs in: CARMEN text logs, a simple scans-and-poses CSV, and pedestrian trajectory
+//! files, all read line by line into one record type, [`LogRecord`].
+//!
+//! A [`LogReader`] is an iterator of `Result<LogRecord>` over any [`BufRead`]: it holds one
+//! line at a time, so a 10 MB log costs a few kilobytes of memory. Each record carries the
+//! 1-based number of the line it came from.
+//!
+//! # Recoverable and unrecoverable problems
+//!
+//! A log from a real robot has bad lines: a truncated last line (the logger was killed), a
+//! field that is not a number, a scan whose range count does not match its header, a pose
+//! with NaN, time stamps that go backwards. These are *recoverable*: the line is skipped and
+//! counted per [`ProblemKind`] in the reader's [`LogReport`], which also keeps the first
+//! [`MAX_REPORTED_PROBLEMS`] as [`LogProblem`]s naming the file, the line and the problem.
+//! With [`LogOptions::strict`] the first such problem is an [`Error::Log`] instead. A file that
+//! cannot be read is always an error ([`Error::Io`]); after an error the iterator ends.
+//!
+//! Non-finite ranges (`nan`, `inf`) are *not* skipped scans: they are counted in
+//! [`LogReport::non_finite_ranges`] and passed on, so that the scan's other beams are used;
+//! [`grovemap::ScanGeometry`] drops them per beam ([`grovemap::DropReason`]), and the store
+//! never sees them.
+//!
+//! # CARMEN (`.log`, `.clf`)
+//!
+//! One message per line, whitespace separated; `#` starts a comment. Read:
+//!
+//! - `FLASER n r_1 .. r_n x y theta odom_x odom_y odom_theta ipc_timestamp host logger_timestamp`:
+//!   a front laser scan; `x y theta` is the pose of the **laser** in the world (mount =
+//!   identity). Beams at `-pi/2 + i * inc` (ROS convention: 0 ahead, counter-clockwise), with
+//!   `inc = pi/n` for even `n` (180 beams: 1 deg, 360: 0.5 deg) and `pi/(n-1)` for odd `n`
+//!   (181, 361). `RLASER` (rear laser) is read the same way.
+//! - `ROBOTLASER1 type start_angle fov resolution max_range accuracy remission_mode n r_1..r_n
+//!   m rem_1..rem_m laser_x laser_y laser_theta robot_x robot_y robot_theta tv rv fwd_safety
+//!   side_safety turn_axis ipc_timestamp host logger_timestamp`: the scan carries its geometry.
+//! - `ODOM x y theta tv rv accel ipc_timestamp host logger_timestamp`: an [`OdomRecord`].
+//! - `PARAM name value ...`: counted; `robot_front_laser_max` sets the maximum range of
+//!   `FLASER` scans (see [`LogOptions::range_max_m`]).
+//!
+//! Any other message (`NEFF`, `SYNC`, `TRUEPOS`, `RAWLASER1`, ...) is skipped and counted by
+//! name in [`LogReport::other`]. The time stamp is the `ipc_timestamp`. Two quirks of real
+//! logs are handled and reported:
+//!
+//! - **All-zero time stamps** (the Freiburg campus log): a record whose `ipc_timestamp` and
+//!   `logger_timestamp` are both exactly 0 gets a substitute: the log's own order with a
+//!   nominal period, `t = t_prev + `[`LogOptions::nominal_period_s`] for a scan (the first such
+//!   scan gets 0) and the last scan's stamp for an odometry record; counted in
+//!   [`LogReport::substituted_stamps`].
+//! - **Backward time stamps** (a few in the Intel log): a scan stamped earlier than the
+//!   previous scan is skipped ([`ProblemKind::TimeBackwards`]); the store's sampling periods
+//!   stay in order.
+//!
+//! `FLASER` carries no maximum range; readings at or above it are "no return". The default is
+//! the `robot_front_laser_max` parameter when the log has one (80.99 m in the Freiburg logs,
+//! whose no-return code is 81.83 to 81.91 m), otherwise [`DEFAULT_CARMEN_RANGE_MAX_M`]
+//! (49.9 m: the ACES log's no-return code is 50.0 m, Intel's 81.83 m).
+//!
+//! # Scans CSV (`.csv`)
+//!
+//! For data recorded elsewhere: one scan per line, comma separated,
+//!
+//! ```text
+//! t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,...,r{n-1}
+//! ```
+//!
+//! `t` in seconds; `x,y,theta` the sensor's world pose (metres, radians; all three may be left
+//! empty for a scan without a pose, which then takes the latest pose known to the caller);
+//! `angle_min` and `angle_increment` in radians in the ROS convention (0 ahead,
+//! counter-clockwise); `range_max` in metres (ranges at or above it are no return); then the
+//! ranges in metres (`nan`, `inf` or `0` for no return). Blank lines and lines starting with
+//! `#` are skipped; a first line that does not start with a number is a header, and when it
+//! names the range columns (`r0,...`) every row must have that many ranges.
+//!
+//! # Pedestrian trajectories
+//!
+//! Each row becomes a [`PersonRecord`]: an [`grovemap::Observation`] at the person's ground
+//! position, at the row's time, tagged with the person id modulo 65536.
+//!
+//! - ETH/UCY `obsmat.txt`: 8 whitespace-separated numbers
+//!   `frame id pos_x pos_z pos_y v_x v_z v_y`; position `(pos_x, pos_y)` metres; time
+//!   `frame / frame_rate`, where the frame rate is [`LogOptions::frame_rate_hz`] or, by
+//!   default, 15 Hz for a file in a folder named `eth_univ` or `seq_eth` and 25 Hz otherwise
+//!   (the datasets' README).
+//! - Edinburgh Informatics Forum CSV (header `track_id,frame,x_px,y_px,x_m,y_m`): position
+//!   `(x_m, -y_m)` (the image's y axis points down; we flip it so that the frame is
+//!   counter-clockwise like every other), time `frame / 9` s (the capture runs at about 9
+//!   frames per second and varies) unless [`LogOptions::frame_rate_hz`] is set. The file is
+//!   sorted by track, so its time goes back at each new track: for pedestrian files this is
+//!   counted ([`LogReport::people_time_backwards`]) but the rows are kept.
+
+mod carmen;
+mod pedestrians;
+mod scan_csv;
+
+use std::collections::BTreeMap;
+use std::fs::File;
+use std::io::{BufRead, BufReader, Read as _};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use grovemap::{BearingConvention, Observation, Pose2, ScanGeometry};
+
+use crate::error::{Error, Result};
+
+/// The maximum range of CARMEN `FLASER` scans when the log has no `robot_front_laser_max`
+/// parameter and [`LogOptions::range_max_m`] is not set, metres.
+pub const DEFAULT_CARMEN_RANGE_MAX_M: f64 = 49.9;
+
+/// How many problems a [`LogReport`] keeps in full (all are counted).
+pub const MAX_REPORTED_PROBLEMS: usize = 16;
+
+/// The file formats a [`LogReader`] reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum LogFormat {
+    /// CARMEN text logs (`FLASER`, `ROBOTLASER1`, `ODOM`, `PARAM`).
+    Carmen,
+    /// The scans-and-poses CSV (`t,x,y,theta,angle_min,angle_increment,range_max,r0,...`).
+    ScanCsv,
+    /// Pedestrian trajectories (ETH/UCY `obsmat.txt`, Edinburgh Forum CSV).
+    Pedestrians,
+}
+
+impl LogFormat {
+    /// The format's name on the command line: `carmen`, `csv`, `pedestrians`.
+    pub fn name(self) -> &'static str {
+        match self {
+            LogFormat::Carmen => "carmen",
+            LogFormat::ScanCsv => "csv",
+            LogFormat::Pedestrians => "pedestrians",
+        }
+    }
+}
+
+/// The beam directions of a scan, in the ROS convention (0 ahead, counter-clockwise).
+#[derive(Debug, Clone, PartialEq)]
+pub enum BeamLayout {
+    /// Beam `i` at `angle_min_rad + i * angle_increment_rad`.
+    Uniform {
+        /// Direction of the first beam, radians.
+        angle_min_rad: f64,
+        /// Step between beams, radians (negative for clockwise scanners).
+        angle_increment_rad: f64,
+    },
+    /// One direction per beam, radians (shared between the scans of one sensor).
+    Bearings(Arc<[f64]>),
+}
+
+/// One laser scan of a log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ScanRecord {
+    /// 1-based line number in the log.
+    pub line: u64,
+    /// Time stamp, seconds (substituted for all-zero stamps, see the module docs).
+    pub stamp_s: f64,
+    /// One range per beam, metres; may hold NaN, infinite, zero or max-range readings.
+    pub ranges_m: Vec<f32>,
+    /// The beam directions.
+    pub layout: BeamLayout,
+    /// Ranges below this are invalid, metres.
+    pub range_min_m: f64,
+    /// Ranges at or above this are "no return", metres.
+    pub range_max_m: f64,
+    /// The world pose of the **sensor** when the log carries one (CARMEN's laser pose).
+    pub pose: Option<Pose2>,
+}
+
+impl ScanRecord {
+    /// The scanner geometry of this scan, with the sensor as the robot frame (identity mount):
+    /// project the ranges from [`ScanRecord::pose`].
+    ///
+    /// Errors: the layout or range limits are invalid (see [`ScanGeometry::ros_uniform`]).
+    pub fn geometry(&self) -> grovemap::Result<ScanGeometry> {
+        match &self.layout {
+            BeamLayout::Uniform {
+                angle_min_rad,
+                angle_increment_rad,
+            } => ScanGeometry::ros_uniform(
+                *angle_min_rad,
+                *angle_increment_rad,
+                self.ranges_m.len(),
+                self.range_min_m,
+                self.range_max_m,
+                Pose2::identity(),
+            ),
+            BeamLayout::Bearings(b) => ScanGeometry::from_bearings(
+                BearingConvention::Ros,
+                b,
+                self.range_min_m,
+                self.range_max_m,
+                Pose2::identity(),
+            ),
+        }
+    }
+
+    /// Whether `geometry` (from [`ScanRecord::geometry`] of an earlier scan) fits this scan
+    /// too: same beam count, layout and range limits. Lets a caller build the geometry once
+    /// per sensor.
+    pub fn same_geometry(&self, other: &ScanRecord) -> bool {
+        self.ranges_m.len() == other.ranges_m.len()
+            && self.layout == other.layout
+            && self.range_min_m == other.range_min_m
+            && self.range_max_m == other.range_max_m
+    }
+}
+
+/// One odometry message of a log: the robot's pose at a time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OdomRecord {
+    /// 1-based line number in the log.
+    pub line: u64,
+    /// Time stamp, seconds.
+    pub stamp_s: f64,
+    /// The robot's world pose.
+    pub pose: Pose2,
+}
+
+/// One observed person of a pedestrian trajectory file.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PersonRecord {
+    /// 1-based line number in the file.
+    pub line: u64,
+    /// The person (track) id of the file.
+    pub person_id: u64,
+    /// Where and when, tagged with `person_id mod 65536`.
+    pub observation: Observation,
+}
+
+/// One record of a log.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LogRecord {
+    /// A laser scan.
+    Scan(ScanRecord),
+    /// An odometry pose.
+    Odometry(OdomRecord),
+    /// An observed person (pedestrian files).
+    Person(PersonRecord),
+}
+
+impl LogRecord {
+    /// The 1-based line number the record came from.
+    pub fn line(&self) -> u64 {
+        match self {
+            LogRecord::Scan(s) => s.line,
+            LogRecord::Odometry(o) => o.line,
+            LogRecord::Person(p) => p.line,
+        }
+    }
+}
+
+/// How to read a log.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogOptions {
+    /// Make every recoverable problem an error (default: count and skip).
+    pub strict: bool,
+    /// Maximum range for scans whose log does not give one (CARMEN `FLASER`); overrides the
+    /// log's `robot_front_laser_max`. Default: see [`DEFAULT_CARMEN_RANGE_MAX_M`].
+    pub range_max_m: Option<f64>,
+    /// The period assumed between scans whose time stamps are all zero, seconds (default 1).
+    pub nominal_period_s: f64,
+    /// Frame rate of pedestrian files, Hz (default: by file, see the module docs).
+    pub frame_rate_hz: Option<f64>,
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        Self {
+            strict: false,
+            range_max_m: None,
+            nominal_period_s: 1.0,
+            frame_rate_hz: None,
+        }
+    }
+}
+
+/// The kinds of recoverable problem a reader counts and skips.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub enum ProblemKind {
+    /// A line that cannot be parsed: too few fields (truncated), a field that is not a number,
+    /// an impossible value, text that is not UTF-8.
+    Malformed,
+    /// A scan whose number of ranges does not match its header.
+    WrongRangeCount,
+    /// A pose, position or time stamp that is NaN or infinite.
+    NonFinite,
+    /// A scan stamped earlier than the previous scan.
+    TimeBackwards,
+}
+
+/// One recoverable problem: where and what.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogProblem {
+    /// What kind of problem.
+    pub kind: ProblemKind,
+    /// 1-based line number.
+    pub line: u64,
+    /// What is wrong.
+    pub message: String,
+    /// The file.
+    pub path: PathBuf,
+}
+
+impl std::fmt::Display for LogProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}:{}: {}", self.path.display(), self.line, self.message)
+    }
+}
+
+/// What a [`LogReader`] has read so far: records per type, lines skipped and why, quirks.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct LogReport {
+    /// Lines read (comments and blank lines included).
+    pub lines: u64,
+    /// Scan records returned.
+    pub scans: u64,
+    /// Odometry records returned.
+    pub odometry: u64,
+    /// Person records returned.
+    pub people: u64,
+    /// CARMEN `PARAM` lines.
+    pub params: u64,
+    /// Other messages, skipped, by their first word (CARMEN `NEFF`, `SYNC`, ...).
+    pub other: BTreeMap<String, u64>,
+    /// Lines skipped as malformed.
+    pub malformed: u64,
+    /// Scans skipped for a wrong number of ranges.
+    pub wrong_range_count: u64,
+    /// Records skipped for a non-finite pose, position or time.
+    pub non_finite: u64,
+    /// Scans skipped because they are stamped earlier than the previous scan.
+    pub time_backwards: u64,
+    /// Pedestrian rows earlier than the previous row (kept: files sorted by track).
+    pub people_time_backwards: u64,
+    /// Records whose all-zero time stamp was replaced (see the module docs).
+    pub substituted_stamps: u64,
+    /// NaN or infinite ranges in the returned scans (dropped later, per beam).
+    pub non_finite_ranges: u64,
+    /// The first [`MAX_REPORTED_PROBLEMS`] problems.
+    pub problems: Vec<LogProblem>,
+}
+
+impl LogReport {
+    /// Lines skipped because of a problem (all kinds).
+    pub fn skipped(&self) -> u64 {
+        self.malformed + self.wrong_range_count + self.non_finite + self.time_backwards
+    }
+}
+
+/// A problem found while parsing one line: what kind and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub(crate) struct Problem {
+    kind: ProblemKind,
+    message: String,
+}
+
+impl Problem {
+    pub(crate) fn malformed(message: impl Into<String>) -> Self {
+        Self {
+            kind: ProblemKind::Malformed,
+            message: message.into(),
+        }
+    }
+
+    pub(crate) fn new(kind: ProblemKind, message: impl Into<String>) -> Self {
+        Self {
+            kind,
+            message: message.into(),
+        }
+    }
+}
+
+/// The outcome of one line: a record, nothing (comment, skipped message), or a problem.
+pub(crate) type LineResult = std::result::Result<Option<LogRecord>, Problem>;
+
+/// The per-format parsers.
+#[derive(Debug)]
+enum Parser {
+    Carmen(carmen::CarmenParser),
+    ScanCsv(scan_csv::ScanCsvParser),
+    Pedestrians(pedestrians::PedestrianParser),
+}
+
+/// A streaming reader of one log: an iterator of `Result<LogRecord>`, one line at a time.
+///
+/// ```
+/// use grovemap_io::{LogFormat, LogOptions, LogReader, LogRecord};
+/// let text = "# a CARMEN log\nODOM 1 2 0.5 0 0 0 10.0 host 10.0\nFLASER 2 1.0 2.0 1 2 0.5 1 2 0.5 10.1 host 10.1\nNEFF 3\nFLASER 2 1.0\n";
+/// let mut log = LogReader::new(text.as_bytes(), "demo.log".as_ref(), LogFormat::Carmen, LogOptions::default())?;
+/// let records: Vec<LogRecord> = log.by_ref().collect::<Result<_, _>>()?;
+/// assert_eq!(records.len(), 2);
+/// let LogRecord::Scan(scan) = &records[1] else { panic!() };
+/// assert_eq!((scan.line, scan.ranges_m.len()), (3, 2));
+/// let report = log.report();
+/// assert_eq!((report.other["NEFF"], report.malformed), (1, 1));
+/// assert!(report.problems[0].to_string().starts_with("demo.log:5: "));
+/// # Ok::<(), grovemap_io::Error>(())
+/// ```
+#[derive(Debug)]
+pub struct LogReader<R> {
+    reader: R,
+    path: PathBuf,
+    format: LogFormat,
+    strict: bool,
+    parser: Parser,
+    buf: Vec<u8>,
+    bytes_read: u64,
+    line: u64,
+    done: bool,
+    report: LogReport,
+}
+
+impl LogReader<BufReader<File>> {
+    /// Opens a log file; `format: None` recognises it with [`sniff_format`].
+    ///
+    /// Errors: the file cannot be opened or read; its format is not recognised.
+    pub fn open(path: &Path, format: Option<LogFormat>, options: LogOptions) -> Result<Self> {
+        let format = match format {
+            Some(f) => f,
+            None => sniff_format(path)?,
+        };
+        let file = File::open(path).map_err(|source| Error::Io {
+            action: "opening",
+            source,
+            path: path.to_path_buf(),
+        })?;
+        Self::new(
+            BufReader::with_capacity(64 * 1024, file),
+            path,
+            format,
+            options,
+        )
+    }
+}
+
+impl<R: BufRead> LogReader<R> {
+    /// A reader of `format` over `reader`; `path` names the source in messages and decides
+    /// the default frame rate of pedestrian files.
+    ///
+    /// Errors: an option is out of range (a non-positive period, frame rate or range).
+    pub fn new(reader: R, path: &Path, format: LogFormat, options: LogOptions) -> Result<Self> {
+        let invalid = |message: String| Error::Invalid {
+            what: "log options",
+            message,
+        };
+        if !(options.nominal_period_s.is_finite() && options.nominal_period_s > 0.0) {
+            return Err(invalid(format!(
+                "the nominal period must be positive, got {}",
+                options.nominal_period_s
+            )));
+        }
+        if let Some(r) = options.range_max_m
+            && !(r.is_finite() && r > 0.0)
+        {
+            return Err(invalid(format!(
+                "the maximum range must be positive, got {r}"
+            )));
+        }
+        if let Some(f) = options.frame_rate_hz
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(invalid(format!("the frame rate must be positive, got {f}")));
+        }
+        let parser = match format {
+            LogFormat::Carmen => Parser::Carmen(carmen::CarmenParser::new(&options)),
+            LogFormat::ScanCsv => Parser::ScanCsv(scan_csv::ScanCsvParser::default()),
+            LogFormat::Pedestrians => {
+                Parser::Pedestrians(pedestrians::PedestrianParser::new(&options, path))
+            }
+        };
+        Ok(Self {
+            reader,
+            path: path.to_path_buf(),
+            format,
+            strict: options.strict,
+            parser,
+            buf: Vec::with_capacity(4096),
+            bytes_read: 0,
+            line: 0,
+            done: false,
+            report: LogReport::default(),
+        })
+    }
+
+    /// The format being read.
+    pub fn format(&self) -> LogFormat {
+        self.format
+    }
+
+    /// The file being read (as given).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Bytes consumed so far (for progress bars).
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    /// What has been read so far; complete once the iterator has ended.
+    pub fn report(&self) -> &LogReport {
+        &self.report
+    }
+
+    /// Reads the next line into `buf`; `Ok(false)` at the end of the input.
+    fn read_line(&mut self) -> Result<bool> {
+        self.buf.clear();
+        let n = self
+            .reader
+            .read_until(b'\n', &mut self.buf)
+            .map_err(|source| Error::Io {
+                action: "reading",
+                source,
+                path: self.path.clone(),
+            })?;
+        self.bytes_read += n as u64;
+        if n == 0 {
+            return Ok(false);
+        }
+        self.line += 1;
+        self.report.lines += 1;
+        while matches!(self.buf.last(), Some(b'\n' | b'\r')) {
+            self.buf.pop();
+        }
+        Ok(true)
+    }
+
+    /// Counts a problem; in strict mode turns it into an error.
+    fn problem(&mut self, p: Problem) -> Result<()> {
+        let r = &mut self.report;
+        match p.kind {
+            ProblemKind::Malformed => r.malformed += 1,
+            ProblemKind::WrongRangeCount => r.wrong_range_count += 1,
+            ProblemKind::NonFinite => r.non_finite += 1,
+            ProblemKind::TimeBackwards => r.time_backwards += 1,
+        }
+        if self.strict {
+            return Err(Error::Log {
+                line: self.line,
+                message: p.message,
+                path: self.path.clone(),
+            });
+        }
+        if r.problems.len() < MAX_REPORTED_PROBLEMS {
+            r.problems.push(LogProblem {
+                kind: p.kind,
+                line: self.line,
+                message: p.message,
+                path: self.path.clone(),
+            });
+        }
+        Ok(())
+    }
+
+    fn next_record(&mut self) -> Result<Option<LogRecord>> {
+        loop {
+            if !self.read_line()? {
+                return Ok(None);
+            }
+            let result = match std::str::from_utf8(&self.buf) {
+                Err(e) => Err(Problem::malformed(format!(
+                    "not UTF-8 text (invalid byte at column {})",
+                    e.valid_up_to() + 1
+                ))),
+                Ok(text) => {
+                    let (line, report) = (self.line, &mut self.report);
+                    match &mut self.parser {
+                        Parser::Carmen(p) => p.parse_line(line, text, report),
+                        Parser::ScanCsv(p) => p.parse_line(line, text, report),
+                        Parser::Pedestrians(p) => p.parse_line(line, text, report),
+                    }
+                }
+            };
+            match result {
+                Ok(Some(record)) => {
+                    let r = &mut self.report;
+                    match &record {
+                        LogRecord::Scan(s) => {
+                            r.scans += 1;
+                            r.non_finite_ranges +=
+                                s.ranges_m.iter().filter(|x| !x.is_finite()).count() as u64;
+                        }
+                        LogRecord::Odometry(_) => r.odometry += 1,
+                        LogRecord::Person(_) => r.people += 1,
+                    }
+                    return Ok(Some(record));
+                }
+                Ok(None) => {}
+                Err(p) => self.problem(p)?,
+            }
+        }
+    }
+}
+
+impl<R: BufRead> Iterator for LogReader<R> {
+    type Item = Result<LogRecord>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        match self.next_record() {
+            Ok(Some(r)) => Some(Ok(r)),
+            Ok(None) => {
+                self.done = true;
+                None
+            }
+            Err(e) => {
+                self.done = true;
+                Some(Err(e))
+            }
+        }
+    }
+}
+
+impl<R: BufRead> std::iter::FusedIterator for LogReader<R> {}
+
+/// The CARMEN message names that identify a CARMEN log.
+const CARMEN_WORDS: [&str; 10] = [
+    "FLASER",
+    "RLASER",
+    "ROBOTLASER1",
+    "ROBOTLASER2",
+    "RAWLASER1",
+    "ODOM",
+    "PARAM",
+    "SYNC",
+    "TRUEPOS",
+    "NEFF",
+];
+
+/// Recognises a log's format from its first lines (and its name when they do not decide).
+///
+/// CARMEN: the first message word is a CARMEN message (`FLASER`, `ODOM`, `PARAM`, ...).
+/// Pedestrians: a header starting `track_id,` (Edinburgh) or rows of 8 whitespace-separated
+/// numbers (`obsmat.txt`). Scans CSV: comma-separated rows (or a header starting `t,`).
+/// Otherwise `.log`/`.clf` means CARMEN.
+///
+/// Errors: the file cannot be read; nothing matches ([`Error::UnknownLogFormat`]).
+pub fn sniff_format(path: &Path) -> Result<LogFormat> {
+    let mut head = Vec::new();
+    File::open(path)
+        .and_then(|f| f.take(64 * 1024).read_to_end(&mut head))
+        .map_err(|source| Error::Io {
+            action: "reading",
+            source,
+            path: path.to_path_buf(),
+        })?;
+    let text = String::from_utf8_lossy(&head);
+    let first = text
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#') && !l.starts_with('%'));
+    if let Some(line) = first {
+        let word = line.split_whitespace().next().unwrap_or_default();
+        if CARMEN_WORDS.contains(&word) {
+            return Ok(LogFormat::Carmen);
+        }
+        let lower = line.to_ascii_lowercase();
+        if lower.starts_with("track_id,") {
+            return Ok(LogFormat::Pedestrians);
+        }
+        if line.contains(',') {
+            return Ok(LogFormat::ScanCsv);
+        }
+        let fields: Vec<&str> = line.split_whitespace().collect();
+        if fields.len() == 8 && fields.iter().all(|f| f.parse::<f64>().is_ok()) {
+            return Ok(LogFormat::Pedestrians);
+        }
+    }
+    match path.extension().and_then(|e| e.to_str()) {
+        Some("log" | "clf") => Ok(LogFormat::Carmen),
+        _ => Err(Error::UnknownLogFormat {
+            message: format!(
+                "cannot tell the log format from its first line {:?}: expected CARMEN messages, \
+                 a scans CSV or pedestrian rows (give the format explicitly)",
+                first
+                    .unwrap_or_default()
+                    .chars()
+                    .take(60)
+                    .collect::<String>()
+            ),
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
+/// Parses a field as a finite `f64`, naming it in the problem.
+pub(crate) fn number(field: &str, what: &str) -> std::result::Result<f64, Problem> {
+    match field.parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        Ok(v) => Err(Problem::new(
+            ProblemKind::NonFinite,
+            format!("{what} is {v}, expected a finite number"),
+        )),
+        Err(_) => Err(Problem::malformed(format!(
+            "{what} is not a number: {field:?}"
+        ))),
+    }
+}
+
+/// Parses a range reading (`nan` and `inf` allowed: they are dropped per beam later).
+pub(crate) fn range(field: &str, i: usize) -> std::result::Result<f32, Problem> {
+    field
+        .parse::<f32>()
+        .map_err(|_| Problem::malformed(format!("range {i} is not a number: {field:?}")))
+}

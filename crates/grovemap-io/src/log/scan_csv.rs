@@ -1,0 +1,185 @@
+//! The scans-and-poses CSV: `t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,...`.
+
+use grovemap::Pose2;
+
+use super::{
+    BeamLayout, LineResult, LogRecord, LogReport, Problem, ProblemKind, ScanRecord, number, range,
+};
+
+/// Fields before the ranges.
+const FIXED: usize = 7;
+const NAMES: [&str; FIXED] = [
+    "t",
+    "x",
+    "y",
+    "theta",
+    "angle_min",
+    "angle_increment",
+    "range_max",
+];
+
+/// Parser state: whether data has started, and the range count a header fixes.
+#[derive(Debug, Default)]
+pub(crate) struct ScanCsvParser {
+    seen_data: bool,
+    header_ranges: Option<usize>,
+    last_stamp_s: Option<f64>,
+}
+
+impl ScanCsvParser {
+    pub(crate) fn parse_line(
+        &mut self,
+        line: u64,
+        text: &str,
+        _report: &mut LogReport,
+    ) -> LineResult {
+        let s = text.trim();
+        if s.is_empty() || s.starts_with('#') {
+            return Ok(None);
+        }
+        let fields: Vec<&str> = s.split(',').map(str::trim).collect();
+        if !self.seen_data && fields[0].parse::<f64>().is_err() {
+            self.seen_data = true;
+            let r_columns = fields
+                .iter()
+                .skip(FIXED)
+                .filter(|f| f.starts_with('r'))
+                .count();
+            if r_columns > 0 {
+                self.header_ranges = Some(fields.len() - FIXED);
+            }
+            return Ok(None);
+        }
+        self.seen_data = true;
+        if fields.len() < FIXED + 1 {
+            return Err(Problem::malformed(format!(
+                "expected at least {} fields (t,x,y,theta,angle_min,angle_increment,range_max,r0,...), found {}",
+                FIXED + 1,
+                fields.len()
+            )));
+        }
+        let n = fields.len() - FIXED;
+        if let Some(h) = self.header_ranges
+            && h != n
+        {
+            return Err(Problem::new(
+                ProblemKind::WrongRangeCount,
+                format!("the header names {h} ranges but this scan has {n}; scan skipped"),
+            ));
+        }
+        let t = number(fields[0], NAMES[0])?;
+        let pose = match (fields[1], fields[2], fields[3]) {
+            ("", "", "") => None,
+            (x, y, th) => Some(Pose2::new(
+                number(x, NAMES[1])?,
+                number(y, NAMES[2])?,
+                number(th, NAMES[3])?,
+            )),
+        };
+        let angle_min = number(fields[4], NAMES[4])?;
+        let inc = number(fields[5], NAMES[5])?;
+        let range_max = number(fields[6], NAMES[6])?;
+        if inc == 0.0 || !(range_max > 0.0) {
+            return Err(Problem::malformed(format!(
+                "angle_increment {inc} must be non-zero and range_max {range_max} positive"
+            )));
+        }
+        let ranges_m = fields[FIXED..]
+            .iter()
+            .enumerate()
+            .map(|(i, f)| {
+                if f.is_empty() {
+                    Ok(f32::NAN)
+                } else {
+                    range(f, i)
+                }
+            })
+            .collect::<Result<Vec<f32>, _>>()?;
+        if let Some(last) = self.last_stamp_s
+            && t < last
+        {
+            return Err(Problem::new(
+                ProblemKind::TimeBackwards,
+                format!(
+                    "time goes backwards: the scan is stamped {t} s, before the previous scan ({last} s); scan skipped"
+                ),
+            ));
+        }
+        self.last_stamp_s = Some(t);
+        Ok(Some(LogRecord::Scan(ScanRecord {
+            line,
+            stamp_s: t,
+            ranges_m,
+            layout: BeamLayout::Uniform {
+                angle_min_rad: angle_min,
+                angle_increment_rad: inc,
+            },
+            range_min_m: 0.0,
+            range_max_m: range_max,
+            pose,
+        })))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::super::{LogFormat, LogOptions, LogReader, LogRecord, LogReport};
+
+    fn read(text: &str) -> (Vec<LogRecord>, LogReport) {
+        let mut r = LogReader::new(
+            text.as_bytes(),
+            "scans.csv".as_ref(),
+            LogFormat::ScanCsv,
+            LogOptions::default(),
+        )
+        .unwrap();
+        let recs = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        (recs, r.report().clone())
+    }
+
+    #[test]
+    fn rows_header_and_missing_pose() {
+        let (recs, rep) = read(
+            "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n\
+             0.1,1,2,0.5,-1.57,1.57,30,1.0,nan,\n\
+             0.2,,,,-1.57,1.57,30,1,2,3\n",
+        );
+        assert_eq!(recs.len(), 2);
+        let LogRecord::Scan(a) = &recs[0] else {
+            panic!()
+        };
+        assert_eq!((a.line, a.ranges_m.len(), a.range_max_m), (2, 3, 30.0));
+        assert!(a.ranges_m[1].is_nan() && a.ranges_m[2].is_nan());
+        assert_eq!(a.pose.unwrap().theta_rad, 0.5);
+        let LogRecord::Scan(b) = &recs[1] else {
+            panic!()
+        };
+        assert!(b.pose.is_none());
+        assert_eq!(rep.non_finite_ranges, 2);
+        assert!(recs[0] != recs[1]);
+    }
+
+    #[test]
+    fn malformed_rows_name_file_and_line() {
+        let (recs, rep) = read(
+            "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1\n\
+             0.1,1,2,0.5,-1.57,1.57,30,1.0,2\n\
+             0.2,1,2,0.5,-1.57,1.57,30,1.0\n\
+             0.3,1,oops,0.5,-1.57,1.57,30,1.0,2\n\
+             0.4,1,2\n\
+             0.05,1,2,0.5,-1.57,1.57,30,1.0,2\n",
+        );
+        assert_eq!(recs.len(), 1);
+        assert_eq!(
+            (rep.wrong_range_count, rep.malformed, rep.time_backwards),
+            (1, 2, 1)
+        );
+        let msgs: Vec<String> = rep.problems.iter().map(ToString::to_string).collect();
+        assert!(msgs[0].starts_with("scans.csv:3: the header names 2 ranges but this scan has 1"));
+        assert!(msgs[1].starts_with("scans.csv:4: y is not a number: \"oops\""));
+        assert!(msgs[2].starts_with("scans.csv:5: expected at least 8 fields"));
+        assert!(msgs[3].starts_with("scans.csv:6: time goes backwards"));
+    }
+}
