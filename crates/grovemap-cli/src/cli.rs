@@ -41,6 +41,13 @@ pub enum Command {
     ///
     /// Example: grovemap query --map out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
     Query(QueryArgs),
+    /// Build a map from a real robot log: CARMEN (.log), a scans CSV, or pedestrian
+    /// trajectories (ETH/UCY obsmat.txt, Edinburgh CSV). Each scan is projected from its pose,
+    /// optionally classified against a grove, and its out-of-structure hits are offered to the
+    /// bounded store as one sampling period; the map file is written atomically at the end.
+    ///
+    /// Example: grovemap map --input intel-corrected.log --out intel.grovemap
+    Map(MapArgs),
     /// Stream many observations through a bounded store and sample resident memory, to show it
     /// stays flat once the quota is reached.
     ///
@@ -84,6 +91,56 @@ pub struct DemoArgs {
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/demo")]
     pub out: PathBuf,
+}
+
+/// `grovemap map`.
+#[derive(Debug, Args)]
+pub struct MapArgs {
+    /// The log to read.
+    #[arg(long, value_name = "LOG")]
+    pub input: PathBuf,
+    /// Its format: "carmen", "csv" (scans and poses) or "pedestrians" [default: recognised
+    /// from the first lines and the file name].
+    #[arg(long)]
+    pub format: Option<String>,
+    /// A CSV of tree positions (x,y per line, world frame): laser hits within trunk radius +
+    /// delta of a tree are structure and not stored. Without it every valid hit is
+    /// out-of-structure (right for a log without trees, such as an office).
+    #[arg(long, value_name = "TREES.CSV")]
+    pub grove: Option<PathBuf>,
+    /// Trunk radius of the trees of --grove, metres.
+    #[arg(long, default_value_t = 0.15)]
+    pub trunk_radius: f64,
+    /// Classification threshold delta beyond the bark, metres (paper, Section 4).
+    #[arg(long, default_value_t = 0.3)]
+    pub delta: f64,
+    /// Store settings (not with --append: the map's own carry on).
+    #[command(flatten)]
+    pub store: StoreArgs,
+    /// Kernel bandwidth stored with the map: "scott", "silverman" or "HX,HY" in metres
+    /// [default: 0.2,0.2; with --append the map's own].
+    #[arg(long)]
+    pub bandwidth: Option<String>,
+    /// Maximum range of scans whose log gives none (CARMEN FLASER), metres: readings at or
+    /// above it are no return [default: the log's robot_front_laser_max, else 49.9].
+    #[arg(long)]
+    pub range_max: Option<f64>,
+    /// Time between scans assumed when a log's time stamps are all zero, seconds.
+    #[arg(long, default_value_t = 1.0)]
+    pub nominal_period: f64,
+    /// Frame rate of a pedestrian file, Hz [default: 15 for eth_univ, 25 for other ETH/UCY
+    /// folders, 9 for the Edinburgh Forum].
+    #[arg(long)]
+    pub frame_rate: Option<f64>,
+    /// Stop at the first malformed line instead of counting and skipping it.
+    #[arg(long)]
+    pub strict: bool,
+    /// The map file to write.
+    #[arg(long, value_name = "MAP")]
+    pub out: PathBuf,
+    /// Continue the map already in --out: its store (p, quota, alpha, generator) carries on.
+    #[arg(long, conflicts_with_all = ["quota", "alpha", "seed"])]
+    pub append: bool,
 }
 
 /// `grovemap info`.

@@ -4,6 +4,7 @@ mod demo;
 mod export;
 mod grid;
 mod info;
+mod map;
 mod query;
 mod render;
 mod soak;
@@ -20,6 +21,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Render(a) => render::run(&a),
         Command::Export(a) => export::run(&a),
         Command::Query(a) => query::run(&a),
+        Command::Map(a) => map::run(&a),
         Command::Soak(a) => soak::run(&a),
     }?;
     Ok(ExitCode::SUCCESS)

@@ -277,7 +277,7 @@ impl CarmenParser {
         let ipc = number(tok[7], "ipc timestamp")?;
         let logger = number(tok[9], "logger timestamp")?;
         let stamp_s = if ipc == 0.0 && logger == 0.0 {
-            report.substituted_stamps += 1;
+            report.substituted_odometry_stamps += 1;
             self.last_scan_stamp_s.unwrap_or(0.0)
         } else {
             ipc
@@ -420,7 +420,8 @@ mod tests {
             })
             .collect();
         assert_eq!(stamps, vec![0.0, 0.0, 1.0, 2.0]);
-        assert_eq!((rep.substituted_stamps, rep.time_backwards), (4, 0));
+        assert_eq!((rep.substituted_stamps, rep.time_backwards), (3, 0));
+        assert_eq!(rep.substituted_odometry_stamps, 1);
     }
 
     #[test]

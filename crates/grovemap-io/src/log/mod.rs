@@ -44,7 +44,8 @@
 //!   `logger_timestamp` are both exactly 0 gets a substitute: the log's own order with a
 //!   nominal period, `t = t_prev + `[`LogOptions::nominal_period_s`] for a scan (the first such
 //!   scan gets 0) and the last scan's stamp for an odometry record; counted in
-//!   [`LogReport::substituted_stamps`].
+//!   [`LogReport::substituted_stamps`] and [`LogReport::substituted_odometry_stamps`] (the
+//!   Intel log has 841 such `ODOM` lines among stamped ones).
 //! - **Backward time stamps** (a few in the Intel log): a scan stamped earlier than the
 //!   previous scan is skipped ([`ProblemKind::TimeBackwards`]); the store's sampling periods
 //!   stay in order.
@@ -329,8 +330,10 @@ pub struct LogReport {
     pub time_backwards: u64,
     /// Pedestrian rows earlier than the previous row (kept: files sorted by track).
     pub people_time_backwards: u64,
-    /// Records whose all-zero time stamp was replaced (see the module docs).
+    /// Scans whose all-zero time stamp was replaced (see the module docs).
     pub substituted_stamps: u64,
+    /// Odometry records whose all-zero time stamp was replaced by the last scan's.
+    pub substituted_odometry_stamps: u64,
     /// NaN or infinite ranges in the returned scans (dropped later, per beam).
     pub non_finite_ranges: u64,
     /// The first [`MAX_REPORTED_PROBLEMS`] problems.
@@ -430,6 +433,28 @@ impl LogReader<BufReader<File>> {
     }
 }
 
+impl<R> LogReader<R> {
+    /// The format being read.
+    pub fn format(&self) -> LogFormat {
+        self.format
+    }
+
+    /// The file being read (as given).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Bytes consumed so far (for progress bars).
+    pub fn bytes_read(&self) -> u64 {
+        self.bytes_read
+    }
+
+    /// What has been read so far; complete once the iterator has ended.
+    pub fn report(&self) -> &LogReport {
+        &self.report
+    }
+}
+
 impl<R: BufRead> LogReader<R> {
     /// A reader of `format` over `reader`; `path` names the source in messages and decides
     /// the default frame rate of pedestrian files.
@@ -477,26 +502,6 @@ impl<R: BufRead> LogReader<R> {
             done: false,
             report: LogReport::default(),
         })
-    }
-
-    /// The format being read.
-    pub fn format(&self) -> LogFormat {
-        self.format
-    }
-
-    /// The file being read (as given).
-    pub fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// Bytes consumed so far (for progress bars).
-    pub fn bytes_read(&self) -> u64 {
-        self.bytes_read
-    }
-
-    /// What has been read so far; complete once the iterator has ended.
-    pub fn report(&self) -> &LogReport {
-        &self.report
     }
 
     /// Reads the next line into `buf`; `Ok(false)` at the end of the input.
@@ -652,6 +657,14 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
         let word = line.split_whitespace().next().unwrap_or_default();
         if CARMEN_WORDS.contains(&word) {
             return Ok(LogFormat::Carmen);
+        }
+        if line.starts_with("Properties.") || line.starts_with("TRACK.") {
+            return Err(Error::UnknownLogFormat {
+                message: "the MATLAB-syntax Edinburgh Forum tracks are not read: use the CSV \
+                          conversion (track_id,frame,x_px,y_px,x_m,y_m), tracks.01Aug.csv"
+                    .to_owned(),
+                path: path.to_path_buf(),
+            });
         }
         let lower = line.to_ascii_lowercase();
         if lower.starts_with("track_id,") {

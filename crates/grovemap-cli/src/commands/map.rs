@@ -1,0 +1,378 @@
+//! `grovemap map`: a real robot log in, a map file out.
+//!
+//! Each scan is projected from its pose with a [`ScanGeometry`] (built once per sensor; the
+//! invalid returns are dropped and counted per reason, never stored), classified against the
+//! grove when one is given (hits on trees are structure), and its out-of-structure hits go to
+//! the bounded store as one sampling period (Algorithm 1). Pedestrian files carry no laser:
+//! the people seen at one time form a period. The map file is written atomically at the end,
+//! so an error on the way leaves any previous file untouched.
+//!
+//! `--append` loads the map in `--out` and continues its store: the acceptance probability
+//! `p`, the stored count, the periods and the generator state carry on. With `alpha = 1` the
+//! store keeps, after any number of runs, every observation ever offered with the same
+//! probability `C / N_total`: the test a new period faces is the `p` the earlier runs left,
+//! exactly as if the logs had been one long log (a saved and restored store continues bit for
+//! bit). Starting a fresh store each day instead would make a day's few observations as
+//! heavy as the whole past.
+
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use grovemap::{
+    Accuracy, BandwidthChoice, ClassifiedScan, DropCounts, ObjectClassifier, ObjectMap,
+    Observation, Point2, Pose2, ScanGeometry, ScanPoints, TreeList,
+};
+use grovemap_io::{
+    LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, load_map, read_points_csv,
+    save_map,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::human_bytes;
+use crate::cli::MapArgs;
+use crate::parse;
+
+/// The default kernel bandwidth of a map built from a log, metres.
+const DEFAULT_BANDWIDTH: &str = "0.2,0.2";
+
+fn format(s: &str) -> Result<LogFormat> {
+    Ok(match s.to_ascii_lowercase().as_str() {
+        "carmen" => LogFormat::Carmen,
+        "csv" => LogFormat::ScanCsv,
+        "pedestrians" | "people" => LogFormat::Pedestrians,
+        _ => bail!("--format {s:?}: expected \"carmen\", \"csv\" or \"pedestrians\""),
+    })
+}
+
+/// The trees of `--grove` as a nearest-tree index.
+fn grove(a: &MapArgs) -> Result<Option<(TreeList, ObjectClassifier)>> {
+    let Some(path) = &a.grove else {
+        return Ok(None);
+    };
+    let trees: Vec<Point2> = read_points_csv(path)?
+        .into_iter()
+        .map(|o| o.position)
+        .collect();
+    anyhow::ensure!(!trees.is_empty(), "{}: no trees", path.display());
+    let list = TreeList::new(trees, a.trunk_radius)
+        .with_context(|| format!("--grove {}", path.display()))?;
+    let classifier = ObjectClassifier::new(a.delta).context("--delta")?;
+    Ok(Some((list, classifier)))
+}
+
+/// The map to fill: a new one from the store settings, or the one in `--out` with --append.
+fn start_map(a: &MapArgs) -> Result<ObjectMap> {
+    let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
+    if a.append {
+        let map = load_map(&a.out).context("--append needs an existing map in --out")?;
+        return Ok(match bandwidth {
+            Some(b) => map.with_bandwidth(b),
+            None => map,
+        });
+    }
+    let bandwidth = match bandwidth {
+        Some(b) => b,
+        None => parse::bandwidth(DEFAULT_BANDWIDTH)?,
+    };
+    let cell_m = match bandwidth {
+        BandwidthChoice::Fixed(b) => (Accuracy::default().radius() * b.hx().max(b.hy())).max(1e-3),
+        BandwidthChoice::Rule(_) => grovemap::store::DEFAULT_CELL_M,
+    };
+    Ok(ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth))
+}
+
+/// What the run did beyond the reader's report.
+#[derive(Debug, Default)]
+struct Tally {
+    scans_used: u64,
+    scans_without_pose: u64,
+    scans_bad_geometry: u64,
+    valid_returns: u64,
+    tree_hits: u64,
+    dropped: DropCounts,
+    offered: u64,
+    rejected_by_store: u64,
+    periods: u64,
+}
+
+/// Per-run state: the scanner geometry (rebuilt only when a scan's metadata changes), the
+/// latest odometry pose, reusable buffers.
+struct Ingest<'a> {
+    map: &'a mut ObjectMap,
+    grove: Option<(TreeList, ObjectClassifier)>,
+    geometry: Option<(ScanRecord, ScanGeometry)>,
+    last_pose: Option<Pose2>,
+    points: ScanPoints,
+    classified: ClassifiedScan,
+    batch: Vec<Observation>,
+    people_time_s: Option<f64>,
+    tally: Tally,
+}
+
+impl Ingest<'_> {
+    fn offer(&mut self, batch_is_people: bool) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let r = self.map.insert_batch(&self.batch);
+        self.tally.offered += r.offered as u64;
+        self.tally.rejected_by_store += r.invalid as u64;
+        self.tally.periods += 1;
+        self.batch.clear();
+        if batch_is_people {
+            self.people_time_s = None;
+        }
+    }
+
+    fn scan(&mut self, scan: ScanRecord) -> Result<()> {
+        let Some(pose) = scan.pose.or(self.last_pose) else {
+            self.tally.scans_without_pose += 1;
+            return Ok(());
+        };
+        let reuse = self
+            .geometry
+            .as_ref()
+            .is_some_and(|(key, _)| key.same_geometry(&scan));
+        if !reuse {
+            match scan.geometry() {
+                Ok(g) => {
+                    let key = ScanRecord {
+                        ranges_m: vec![0.0; scan.ranges_m.len()],
+                        ..scan.clone()
+                    };
+                    self.geometry = Some((key, g));
+                }
+                Err(e) => {
+                    eprintln!("warning: line {}: scan skipped: {e}", scan.line);
+                    self.tally.scans_bad_geometry += 1;
+                    return Ok(());
+                }
+            }
+        }
+        let Some((_, geometry)) = &self.geometry else {
+            return Ok(());
+        };
+        let dropped = match &self.grove {
+            Some((trees, classifier)) => {
+                classifier.classify_into(
+                    geometry,
+                    &scan.ranges_m,
+                    scan.stamp_s,
+                    pose,
+                    trees,
+                    &mut self.classified,
+                )?;
+                self.tally.tree_hits += self.classified.trees().len() as u64;
+                self.batch.extend_from_slice(self.classified.objects());
+                *self.classified.dropped()
+            }
+            None => {
+                geometry.project_into(&scan.ranges_m, pose, &mut self.points)?;
+                self.batch.extend(
+                    self.points
+                        .points()
+                        .iter()
+                        .map(|b| Observation::new(b.p_world.x, b.p_world.y, scan.stamp_s)),
+                );
+                *self.points.dropped()
+            }
+        };
+        let d = &mut self.tally.dropped;
+        d.nan += dropped.nan;
+        d.infinite += dropped.infinite;
+        d.zero += dropped.zero;
+        d.below_min += dropped.below_min;
+        d.at_or_above_max += dropped.at_or_above_max;
+        self.tally.valid_returns += (scan.ranges_m.len() - dropped.total()) as u64;
+        self.tally.scans_used += 1;
+        self.offer(false);
+        Ok(())
+    }
+}
+
+pub fn run(a: &MapArgs) -> Result<()> {
+    let format = a.format.as_deref().map(format).transpose()?;
+    let options = LogOptions {
+        strict: a.strict,
+        range_max_m: a.range_max,
+        nominal_period_s: a.nominal_period,
+        frame_rate_hz: a.frame_rate,
+    };
+    let grove = grove(a)?;
+    let with_grove = grove.is_some();
+    let mut map = start_map(a)?;
+    let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
+    let mut log = LogReader::open(&a.input, format, options)?;
+    let total_bytes = std::fs::metadata(&a.input)
+        .with_context(|| format!("reading {}", a.input.display()))?
+        .len();
+    let bar = ProgressBar::new(total_bytes).with_style(
+        ProgressStyle::with_template(
+            "{spinner} reading [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",
+        )
+        .context("progress template")?
+        .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let mut ingest = Ingest {
+        map: &mut map,
+        grove,
+        geometry: None,
+        last_pose: None,
+        points: ScanPoints::default(),
+        classified: ClassifiedScan::default(),
+        batch: Vec::new(),
+        people_time_s: None,
+        tally: Tally::default(),
+    };
+    let mut records = 0u64;
+    while let Some(record) = log.next() {
+        match record? {
+            LogRecord::Scan(s) => ingest.scan(s)?,
+            LogRecord::Odometry(o) => ingest.last_pose = Some(o.pose),
+            LogRecord::Person(p) => {
+                let t = p.observation.time_s;
+                if ingest.people_time_s.is_some_and(|last| last != t) {
+                    ingest.offer(true);
+                }
+                ingest.people_time_s = Some(t);
+                ingest.batch.push(p.observation);
+            }
+        }
+        records += 1;
+        if records % 256 == 0 {
+            let secs = started.elapsed().as_secs_f64().max(1e-9);
+            let scans = ingest.tally.scans_used;
+            bar.set_message(format!("{scans} scans, {:.0} scans/s", scans as f64 / secs));
+        }
+        if records % 64 == 0 {
+            bar.set_position(log.bytes_read());
+        }
+    }
+    ingest.offer(true);
+    bar.finish_and_clear();
+    let elapsed = started.elapsed().as_secs_f64();
+    let tally = std::mem::take(&mut ingest.tally);
+    drop(ingest);
+    save_map(&a.out, &map)?;
+    summary(a, &log, &tally, &map, elapsed, with_grove);
+    let s = map.store();
+    if a.append {
+        println!(
+            "appended: offered {} -> {}, periods {} -> {}",
+            offered_before,
+            s.offered(),
+            periods_before,
+            s.periods()
+        );
+    }
+    println!("wrote {}", a.out.display());
+    Ok(())
+}
+
+fn summary<R>(
+    a: &MapArgs,
+    log: &LogReader<R>,
+    t: &Tally,
+    map: &ObjectMap,
+    elapsed_s: f64,
+    with_grove: bool,
+) {
+    let r: &LogReport = log.report();
+    for p in &r.problems {
+        eprintln!("warning: {p}");
+    }
+    let shown = r.problems.len() as u64;
+    let counted = r.skipped();
+    if counted > shown {
+        eprintln!("warning: ... and {} more problems", counted - shown);
+    }
+    let secs = elapsed_s.max(1e-9);
+    let rate = if r.scans > 0 {
+        format!("{:.0} scans/s", r.scans as f64 / secs)
+    } else {
+        format!("{:.0} rows/s", r.people as f64 / secs)
+    };
+    println!(
+        "read {} ({}): {} lines, {} in {:.2} s ({rate})",
+        a.input.display(),
+        log.format().name(),
+        r.lines,
+        human_bytes(log.bytes_read() as usize),
+        elapsed_s,
+    );
+    let other: Vec<String> = r.other.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    println!(
+        "records: {} scans, {} odometry, {} people, {} PARAM; other messages skipped: {}",
+        r.scans,
+        r.odometry,
+        r.people,
+        r.params,
+        if other.is_empty() {
+            "none".to_owned()
+        } else {
+            other.join(", ")
+        }
+    );
+    println!(
+        "lines skipped: {} malformed, {} wrong range count, {} non-finite, {} scans with time going backwards",
+        r.malformed, r.wrong_range_count, r.non_finite, r.time_backwards
+    );
+    if r.substituted_stamps > 0 {
+        println!(
+            "time stamps: {} scans stamped 0 were given the log order with a nominal period of {} s",
+            r.substituted_stamps, a.nominal_period
+        );
+    }
+    if r.substituted_odometry_stamps > 0 {
+        println!(
+            "time stamps: {} odometry records stamped 0 were given the last scan's stamp",
+            r.substituted_odometry_stamps
+        );
+    }
+    if r.people_time_backwards > 0 {
+        println!(
+            "time: went back {} times between pedestrian rows (a file sorted by track; rows kept)",
+            r.people_time_backwards
+        );
+    }
+    if r.scans > 0 {
+        println!(
+            "scans used: {} (without a pose: {}, invalid geometry: {})",
+            t.scans_used, t.scans_without_pose, t.scans_bad_geometry
+        );
+        let d = &t.dropped;
+        println!(
+            "returns: {} valid; rejected as invalid {} (NaN {}, infinite {}, zero {}, below min {}, at or above max range {})",
+            t.valid_returns,
+            d.total(),
+            d.nan,
+            d.infinite,
+            d.zero,
+            d.below_min,
+            d.at_or_above_max
+        );
+        if with_grove {
+            println!(
+                "classified: {} hits on trees (structure), {} out of structure",
+                t.tree_hits,
+                t.valid_returns - t.tree_hits
+            );
+        } else {
+            println!("no grove given: every valid return is out of structure");
+        }
+    }
+    let s = map.store();
+    println!(
+        "offered: {} points in {} periods ({} rejected by the store as invalid)",
+        t.offered, t.periods, t.rejected_by_store
+    );
+    println!(
+        "kept: {} (quota {}), p = {:.4e}; memory {} ({:.1} bytes per stored point)",
+        s.len(),
+        s.quota().map_or("none".to_owned(), |c| c.to_string()),
+        s.p(),
+        human_bytes(s.memory_bytes()),
+        s.memory_bytes() as f64 / s.len().max(1) as f64
+    );
+}
