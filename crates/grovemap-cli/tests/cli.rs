@@ -305,3 +305,252 @@ fn render_and_export_a_demo_map() {
     ]);
     assert!(!o.status.success());
 }
+
+/// A file of the shared data sets, or `None` (with a note) when they are not on this machine.
+fn shared_data(rel: &str) -> Option<PathBuf> {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/data")
+        .join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!(
+            "skipped: {} is absent (the shared data sets are not here)",
+            p.display()
+        );
+        None
+    }
+}
+
+/// The first `n` lines of a file, written to `dir/name`.
+fn head_lines(src: &std::path::Path, n: usize, dir: &std::path::Path, name: &str) -> PathBuf {
+    let text = std::fs::read_to_string(src).unwrap();
+    let head: String = text.lines().take(n).flat_map(|l| [l, "\n"]).collect();
+    let p = dir.join(name);
+    std::fs::write(&p, head).unwrap();
+    p
+}
+
+/// The number after `key` in the output (e.g. "offered: " -> 12345).
+fn number_after(text: &str, key: &str) -> u64 {
+    let start = text
+        .find(key)
+        .unwrap_or_else(|| panic!("{key:?} in {text}"))
+        + key.len();
+    text[start..]
+        .chars()
+        .take_while(char::is_ascii_digit)
+        .collect::<String>()
+        .parse()
+        .unwrap()
+}
+
+#[test]
+fn map_from_the_intel_log_then_info_then_append() {
+    let Some(intel) = shared_data("carmen-radish-corrected/intel-corrected.log") else {
+        return;
+    };
+    let dir = scratch("map-intel");
+    let log = head_lines(&intel, 3000, &dir, "intel-head.log");
+    let out = dir.join("intel.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--quota",
+        "2000",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("(carmen)"), "{stdout}");
+    assert!(stdout.contains("no grove given"), "{stdout}");
+    let scans = number_after(&stdout, "records: ");
+    assert!(scans > 100, "{stdout}");
+    let offered = number_after(&stdout, "offered: ");
+    assert!(offered > 100 * 150, "{stdout}");
+    assert!(stdout.contains("kept: 2000 (quota 2000)"), "{stdout}");
+
+    let o = grovemap(&["info", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(info.contains("stored: 2000 observations"), "{info}");
+    assert_eq!(number_after(&info, "offered: "), offered, "{info}");
+
+    // The same log again, appended: the store carries on and has seen everything twice.
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--append",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = grovemap(&["info", out.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(number_after(&info, "offered: "), 2 * offered, "{info}");
+    assert!(info.contains("stored: 2000 observations"), "{info}");
+
+    // --append cannot change the store's settings.
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--append",
+        "--quota",
+        "10",
+    ]);
+    assert!(!o.status.success());
+}
+
+#[test]
+fn a_truncated_log_still_maps_its_good_part() {
+    let Some(intel) = shared_data("carmen-radish-corrected/intel-corrected.log") else {
+        return;
+    };
+    let dir = scratch("map-truncated");
+    let bytes = std::fs::read(&intel).unwrap();
+    // Cut in the middle of the 20th FLASER line.
+    let text = String::from_utf8_lossy(&bytes);
+    let flaser = text.match_indices("\nFLASER").nth(19).unwrap().0;
+    let log = dir.join("cut.log");
+    std::fs::write(&log, &bytes[..flaser + 300]).unwrap();
+    let out = dir.join("cut.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(number_after(&stdout, "records: "), 19, "{stdout}");
+    assert!(stdout.contains("lines skipped: 1 malformed"), "{stdout}");
+    assert!(stderr.contains("cut.log:"), "{stderr}");
+    assert!(stderr.contains("truncated FLASER line"), "{stderr}");
+    assert!(out.exists());
+
+    // In strict mode the same problem is an error, and the output is not touched.
+    let strict_out = dir.join("strict.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--out",
+        strict_out.to_str().unwrap(),
+        "--strict",
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("cut.log:") && stderr.contains("truncated FLASER"),
+        "{stderr}"
+    );
+    assert!(!strict_out.exists());
+}
+
+#[test]
+fn map_from_a_pedestrian_file() {
+    let Some(obsmat) = shared_data("pedestrian-trajectories/eth_hotel/obsmat.txt") else {
+        return;
+    };
+    let dir = scratch("map-people");
+    let out = dir.join("people.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        obsmat.to_str().unwrap(),
+        "--quota",
+        "500",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("(pedestrians)"), "{stdout}");
+    assert!(stdout.contains("6544 people"), "{stdout}");
+    assert_eq!(number_after(&stdout, "offered: "), 6544, "{stdout}");
+    let o = grovemap(&["info", out.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(info.contains("stored: 500 observations"), "{info}");
+}
+
+#[test]
+fn map_from_a_scans_csv_with_a_grove() {
+    let dir = scratch("map-csv");
+    // Two scans of three beams (right, ahead, left) from (0,0) facing +x: a tree 2 m ahead,
+    // something 1 m to the left, a max-range reading to the right.
+    let log = dir.join("scans.csv");
+    std::fs::write(
+        &log,
+        "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n\
+         0.0,0,0,0,-1.5707963,1.5707963,30,30,1.85,1.0\n\
+         0.5,0,0,0,-1.5707963,1.5707963,30,nan,1.85,1.0\n\
+         0.7,0,0,0,-1.5707963,1.5707963,30,1.0\n",
+    )
+    .unwrap();
+    let trees = dir.join("trees.csv");
+    std::fs::write(&trees, "x,y\n2,0\n").unwrap();
+    let out = dir.join("csv.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--grove",
+        trees.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("(csv)"), "{stdout}");
+    assert!(
+        stdout.contains("rejected as invalid 2 (NaN 1, infinite 0, zero 0, below min 0, at or above max range 1)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("2 hits on trees (structure), 2 out of structure"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("1 wrong range count"), "{stdout}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("scans.csv:4: the header names 3 ranges"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn map_errors_leave_the_output_alone() {
+    let dir = scratch("map-errors");
+    let out = dir.join("keep.grovemap");
+    std::fs::write(&out, b"previous contents").unwrap();
+    let o = grovemap(&[
+        "map",
+        "--input",
+        dir.join("missing.log").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("missing.log"), "{stderr}");
+    assert_eq!(std::fs::read(&out).unwrap(), b"previous contents");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        out.to_str().unwrap(),
+        "--format",
+        "bag",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--format"));
+}

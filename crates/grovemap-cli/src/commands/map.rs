@@ -240,12 +240,12 @@ pub fn run(a: &MapArgs) -> Result<()> {
             }
         }
         records += 1;
-        if records % 256 == 0 {
+        if records.is_multiple_of(256) {
             let secs = started.elapsed().as_secs_f64().max(1e-9);
             let scans = ingest.tally.scans_used;
             bar.set_message(format!("{scans} scans, {:.0} scans/s", scans as f64 / secs));
         }
-        if records % 64 == 0 {
+        if records.is_multiple_of(64) {
             bar.set_position(log.bytes_read());
         }
     }

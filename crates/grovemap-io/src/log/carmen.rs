@@ -166,7 +166,7 @@ impl CarmenParser {
         let stamp_s = self.scan_stamp(ipc, logger, report)?;
         // 180 beams over 180 deg would overlap at the ends: CARMEN uses pi/n for even counts
         // (179 deg of view for 180 beams) and pi/(n-1) for odd counts (181 beams, 180 deg).
-        let inc = if n % 2 == 0 {
+        let inc = if n.is_multiple_of(2) {
             PI / n as f64
         } else {
             PI / (n - 1) as f64
@@ -229,7 +229,7 @@ impl CarmenParser {
         if n == 0 {
             return Err(Problem::malformed("ROBOTLASER1 with no ranges"));
         }
-        if !(range_max > 0.0) || resolution == 0.0 {
+        if range_max <= 0.0 || resolution == 0.0 {
             return Err(Problem::malformed(format!(
                 "ROBOTLASER1 with maximum range {range_max} and resolution {resolution}: expected both non-zero and the range positive"
             )));

@@ -79,7 +79,7 @@ impl ScanCsvParser {
         let angle_min = number(fields[4], NAMES[4])?;
         let inc = number(fields[5], NAMES[5])?;
         let range_max = number(fields[6], NAMES[6])?;
-        if inc == 0.0 || !(range_max > 0.0) {
+        if inc == 0.0 || range_max <= 0.0 {
             return Err(Problem::malformed(format!(
                 "angle_increment {inc} must be non-zero and range_max {range_max} positive"
             )));
