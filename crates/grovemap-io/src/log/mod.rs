@@ -715,3 +715,82 @@ pub(crate) fn range(field: &str, i: usize) -> std::result::Result<f32, Problem> 
         .parse::<f32>()
         .map_err(|_| Problem::malformed(format!("range {i} is not a number: {field:?}")))
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+
+    use super::*;
+
+    #[test]
+    fn formats_are_recognised_from_content_then_name() {
+        let dir = std::env::temp_dir().join(format!("grovemap-sniff-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let cases = [
+            ("a.txt", "# c\nPARAM x 1\n", Some(LogFormat::Carmen)),
+            ("b.dat", "t,x,y,theta\n0,1,2,3\n", Some(LogFormat::ScanCsv)),
+            ("c.txt", "1 2 3 4 5 6 7 8\n", Some(LogFormat::Pedestrians)),
+            (
+                "d.csv",
+                "track_id,frame,x_px,y_px,x_m,y_m\n",
+                Some(LogFormat::Pedestrians),
+            ),
+            ("e.log", "", Some(LogFormat::Carmen)),
+            ("f.bin", "hello world\n", None),
+        ];
+        for (name, text, want) in cases {
+            let p = dir.join(name);
+            std::fs::write(&p, text).unwrap();
+            match want {
+                Some(f) => assert_eq!(sniff_format(&p).unwrap(), f, "{name}"),
+                None => {
+                    let msg = sniff_format(&p).unwrap_err().to_string();
+                    assert!(
+                        msg.contains("f.bin") && msg.contains("hello world"),
+                        "{msg}"
+                    );
+                }
+            }
+        }
+        let missing = sniff_format(&dir.join("missing.log")).unwrap_err();
+        assert!(matches!(missing, Error::Io { .. }));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn bad_options_are_errors() {
+        let bad = [
+            LogOptions {
+                nominal_period_s: 0.0,
+                ..LogOptions::default()
+            },
+            LogOptions {
+                range_max_m: Some(f64::NAN),
+                ..LogOptions::default()
+            },
+            LogOptions {
+                frame_rate_hz: Some(-1.0),
+                ..LogOptions::default()
+            },
+        ];
+        for o in bad {
+            assert!(LogReader::new(&b""[..], "-".as_ref(), LogFormat::Carmen, o).is_err());
+        }
+    }
+
+    #[test]
+    fn problems_beyond_the_cap_are_counted() {
+        let text = "FLASER 3\n".repeat(MAX_REPORTED_PROBLEMS + 5);
+        let mut r = LogReader::new(
+            text.as_bytes(),
+            "-".as_ref(),
+            LogFormat::Carmen,
+            LogOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(r.by_ref().count(), 0);
+        assert_eq!(r.report().malformed as usize, MAX_REPORTED_PROBLEMS + 5);
+        assert_eq!(r.report().problems.len(), MAX_REPORTED_PROBLEMS);
+        assert_eq!(r.bytes_read(), text.len() as u64);
+    }
+}
