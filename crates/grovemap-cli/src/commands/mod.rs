@@ -4,6 +4,7 @@ mod demo;
 mod export;
 mod grid;
 mod info;
+mod map;
 mod query;
 mod render;
 mod slam;
@@ -21,6 +22,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Render(a) => render::run(&a),
         Command::Export(a) => export::run(&a),
         Command::Query(a) => query::run(&a),
+        Command::Map(a) => map::run(&a),
         Command::Soak(a) => soak::run(&a),
         Command::Slam(a) => slam::run(&a),
     }?;
