@@ -108,12 +108,14 @@ pub struct MapArgs {
     /// from the first lines and the file name].
     #[arg(long)]
     pub format: Option<String>,
-    /// A CSV of tree positions (x,y per line, world frame): laser hits within trunk radius +
-    /// delta of a tree are structure and not stored. Without it every valid hit is
-    /// out-of-structure (right for a log without trees, such as an office).
-    #[arg(long, value_name = "TREES.CSV")]
+    /// The grove: a TOML file (a regular plantation: rows, spacing, heading, missing trees,
+    /// corrections; or a list of trees) or a CSV of tree positions (x,y per line, world frame).
+    /// Laser hits within trunk radius + delta of a tree are structure and not stored; the map
+    /// keeps the grove. Without it every valid hit is out-of-structure (right for a log without
+    /// trees, such as an office).
+    #[arg(long, value_name = "GROVE.TOML|TREES.CSV")]
     pub grove: Option<PathBuf>,
-    /// Trunk radius of the trees of --grove, metres.
+    /// Trunk radius of the trees of a --grove CSV, metres (a TOML grove gives its own).
     #[arg(long, default_value_t = 0.15)]
     pub trunk_radius: f64,
     /// Classification threshold delta beyond the bark, metres (paper, Section 4).
@@ -244,7 +246,7 @@ pub struct RenderArgs {
     /// trajectory come from --trees and --trajectory.
     #[arg(long, value_delimiter = ',')]
     pub overlay: Vec<String>,
-    /// A CSV of tree positions (x,y per line) to draw.
+    /// A CSV of tree positions (x,y per line) to draw [default: the map's grove, if any].
     #[arg(long)]
     pub trees: Option<PathBuf>,
     /// A CSV of a trajectory (x,y per line, in order) to draw.

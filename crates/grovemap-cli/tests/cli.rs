@@ -42,7 +42,9 @@ fn demo_writes_a_map_and_a_picture() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let map = std::fs::read(out.join("map.grovemap")).unwrap();
     assert_eq!(&map[..8], b"GROVEMAP");
-    assert_eq!(map.len(), 208 + 14 * 2000 + 4);
+    // Header, 14-byte records, the grove section (12-byte section header + 65 bytes of a
+    // regular grove without missing trees or corrections), CRC.
+    assert_eq!(map.len(), 208 + 14 * 2000 + 12 + 65 + 4);
 }
 
 /// Runs a small demo into a fresh directory and returns the path of its map file.
@@ -571,6 +573,47 @@ fn map_from_a_scans_csv_with_a_grove() {
         stderr.contains("scans.csv:4: the header names 3 ranges"),
         "{stderr}"
     );
+
+    // The same with a regular grove in TOML: one row of trees along +x, 2 m apart, starting at
+    // (2, 0); the map keeps the grove, and info says so.
+    let toml = dir.join("grove.toml");
+    std::fs::write(
+        &toml,
+        "rows = 1\ntrees_per_row = 3\nrow_spacing_m = 6.0\ntree_spacing_m = 2.0\norigin_m = [2.0, 0.0]\ntrunk_radius_m = 0.15\n",
+    )
+    .unwrap();
+    let out2 = dir.join("toml.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--grove",
+        toml.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("2 hits on trees (structure), 2 out of structure"),
+        "{stdout}"
+    );
+    let o = grovemap(&["info", out2.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(info.contains("grove: regular, 1 rows x 3 places"), "{info}");
+    // A grove file with a mistake is named in the error.
+    std::fs::write(&toml, "rows = 1\n").unwrap();
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--grove",
+        toml.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("grove.toml"));
 }
 
 #[test]

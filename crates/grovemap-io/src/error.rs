@@ -57,6 +57,14 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// A grove file could not be understood.
+    #[error("{path}: {message}")]
+    Grove {
+        /// What is wrong.
+        message: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// A value cannot be drawn or written (for example an empty grid).
     #[error("{what}: {message}")]
     Invalid {

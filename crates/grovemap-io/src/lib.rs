@@ -13,6 +13,7 @@ mod contour;
 mod csv;
 mod error;
 mod grid;
+mod grove;
 mod heatmap;
 mod log;
 mod mapfile;
@@ -27,6 +28,7 @@ pub use contour::contour_segments;
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
 pub use grid::{write_grid_csv, write_grid_npy};
+pub use grove::{parse_grove_toml, read_grove};
 pub use heatmap::write_heatmap_png;
 pub use log::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LogFormat, LogOptions, LogProblem, LogReader,

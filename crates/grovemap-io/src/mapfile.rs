@@ -33,7 +33,7 @@
 //! | `208 + 4n` | `4n` | `f32[n]` | `y`, m from the origin |
 //! | `208 + 8n` | `4n` | `f32[n]` | `t`, s from the time origin |
 //! | `208 + 12n` | `2n` | `u16[n]` | tag |
-//! | `208 + 14n` | | | sections, until the checksum (none in version 1) |
+//! | `208 + 14n` | | | sections, until the checksum (version 1 knows one: `grov`, the grove, optional) |
 //! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
 //!
 //! The observations are in the store's deterministic order; world coordinates are
@@ -61,8 +61,9 @@ use std::io::Write as _;
 use std::path::Path;
 
 use grovemap::{
-    Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, ObjectMap, ObservationStore, Point2,
-    Policy, Quota, StoreSnapshot,
+    Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, Grove, GroveLayout, NearestTree as _,
+    ObjectMap, ObservationStore, Point2, Policy, Quota, RegularGrove, StoreSnapshot, TreeId,
+    TreeList, Vector2,
 };
 
 use crate::error::{Error, Result};
@@ -187,6 +188,12 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     for v in &s.tag {
         b.extend_from_slice(&v.to_le_bytes());
     }
+    if let Some(grove) = map.grove() {
+        let payload = encode_grove(grove);
+        b.extend_from_slice(GROVE_TAG);
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(&payload);
+    }
     let crc = crc32fast::hash(&b);
     b.extend_from_slice(&crc.to_le_bytes());
     b
@@ -289,7 +296,7 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     }
     let n = n64 as usize; // fits: 14 n <= the file's length
     let snapshot = header_and_columns(&le, n).map_err(invalid)?;
-    sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
+    let grove = sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
         SectionError::Unknown(tag) => Error::UnknownMapSection {
             tag,
             path: path.to_path_buf(),
@@ -321,7 +328,11 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     let accuracy = Accuracy::relative_to_peak(le.f64(192))
         .map_err(|e| invalid(format!("accuracy at offset 192: {e}")))?;
     let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| invalid(e.to_string()))?;
-    Ok(ObjectMap::new(store, bandwidth).with_accuracy(accuracy))
+    let map = ObjectMap::new(store, bandwidth).with_accuracy(accuracy);
+    Ok(match grove {
+        Some(g) => map.with_grove(g),
+        None => map,
+    })
 }
 
 /// The store snapshot of a version-1 file whose length covers `n` records (checked).
@@ -397,9 +408,10 @@ enum SectionError {
     Malformed(String),
 }
 
-/// Walks the sections after the columns: version 1 knows none, so it skips optional ones and
-/// refuses required ones.
-fn sections(mut rest: &[u8]) -> std::result::Result<(), SectionError> {
+/// Walks the sections after the columns: reads the grove section, skips other optional ones
+/// and refuses unknown required ones.
+fn sections(mut rest: &[u8]) -> std::result::Result<Option<Grove>, SectionError> {
+    let mut grove = None;
     while !rest.is_empty() {
         if rest.len() < 12 {
             return Err(SectionError::Malformed(format!(
@@ -418,10 +430,151 @@ fn sections(mut rest: &[u8]) -> std::result::Result<(), SectionError> {
                 rest.len() - 12
             )));
         }
-        if !tag[0].is_ascii_lowercase() {
+        let payload = &rest[12..12 + len as usize];
+        if tag == GROVE_TAG {
+            grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
+        } else if !tag[0].is_ascii_lowercase() {
             return Err(SectionError::Unknown(name));
         }
         rest = &rest[12 + len as usize..];
     }
-    Ok(())
+    Ok(grove)
+}
+
+/// Tag of the optional grove section.
+const GROVE_TAG: &[u8; 4] = b"grov";
+
+/// The grove section's payload, little-endian:
+///
+/// - `u8` kind: 0 regular, 1 list;
+/// - regular: `u32` rows, `u32` trees per row, `f64` row spacing, tree spacing, origin x,
+///   origin y, heading (rad), trunk radius; `u32` count then `(u32 row, u32 tree)` of each
+///   missing tree; `u32` count then `(u32 id, f64 dx, f64 dy)` of each non-zero correction
+///   (world frame, metres);
+/// - list: `f64` trunk radius, `u32` count, then `(f64 x, f64 y)` per tree.
+fn encode_grove(grove: &Grove) -> Vec<u8> {
+    let mut b = Vec::new();
+    match grove {
+        Grove::Regular(g) => {
+            b.push(0u8);
+            let l = g.layout();
+            b.extend_from_slice(&l.rows.to_le_bytes());
+            b.extend_from_slice(&l.trees_per_row.to_le_bytes());
+            for v in [
+                l.row_spacing_m,
+                l.tree_spacing_m,
+                l.origin.x,
+                l.origin.y,
+                l.heading_rad,
+                l.trunk_radius_m,
+            ] {
+                b.extend_from_slice(&v.to_le_bytes());
+            }
+            let ids = 0..g.place_count() as u32;
+            let missing: Vec<(u32, u32)> = ids
+                .clone()
+                .filter(|&i| !g.is_present(TreeId(i)))
+                .filter_map(|i| g.row_tree(TreeId(i)))
+                .collect();
+            b.extend_from_slice(&(missing.len() as u32).to_le_bytes());
+            for (r, t) in missing {
+                b.extend_from_slice(&r.to_le_bytes());
+                b.extend_from_slice(&t.to_le_bytes());
+            }
+            let corrections: Vec<(u32, f64, f64)> = ids
+                .filter_map(|i| {
+                    let id = TreeId(i);
+                    let (p, n) = (g.tree_position(id)?, g.nominal_position(id)?);
+                    let d = p - n;
+                    (d.x != 0.0 || d.y != 0.0).then_some((i, d.x, d.y))
+                })
+                .collect();
+            b.extend_from_slice(&(corrections.len() as u32).to_le_bytes());
+            for (i, dx, dy) in corrections {
+                b.extend_from_slice(&i.to_le_bytes());
+                b.extend_from_slice(&dx.to_le_bytes());
+                b.extend_from_slice(&dy.to_le_bytes());
+            }
+        }
+        Grove::List(l) => {
+            b.push(1u8);
+            b.extend_from_slice(&l.trunk_radius_m().to_le_bytes());
+            b.extend_from_slice(&(l.positions().len() as u32).to_le_bytes());
+            for p in l.positions() {
+                b.extend_from_slice(&p.x.to_le_bytes());
+                b.extend_from_slice(&p.y.to_le_bytes());
+            }
+        }
+    }
+    b
+}
+
+/// Reads the grove section (see [`encode_grove`]); every count is checked against the payload.
+fn decode_grove(p: &[u8]) -> std::result::Result<Grove, String> {
+    let mut at = 0usize;
+    let mut take = |n: usize| -> std::result::Result<&[u8], String> {
+        let s = p
+            .get(at..at + n)
+            .ok_or_else(|| format!("grove section ends at byte {} of {}", p.len(), at + n))?;
+        at += n;
+        Ok(s)
+    };
+    let u32_ = |s: &[u8]| u32::from_le_bytes([s[0], s[1], s[2], s[3]]);
+    let f64_ = |s: &[u8]| {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(s);
+        f64::from_le_bytes(a)
+    };
+    let bad = |e: grovemap::Error| format!("grove section: {e}");
+    let grove = match take(1)?[0] {
+        0 => {
+            let rows = u32_(take(4)?);
+            let trees_per_row = u32_(take(4)?);
+            let mut v = [0.0; 6];
+            for x in &mut v {
+                *x = f64_(take(8)?);
+            }
+            let layout = GroveLayout {
+                rows,
+                trees_per_row,
+                row_spacing_m: v[0],
+                tree_spacing_m: v[1],
+                origin: Point2::new(v[2], v[3]),
+                heading_rad: v[4],
+                trunk_radius_m: v[5],
+            };
+            let n_missing = u32_(take(4)?) as usize;
+            let mut missing = Vec::with_capacity(n_missing.min(p.len() / 8));
+            for _ in 0..n_missing {
+                missing.push((u32_(take(4)?), u32_(take(4)?)));
+            }
+            let mut grove = RegularGrove::new(layout)
+                .and_then(|g| g.with_missing(&missing))
+                .map_err(bad)?;
+            let n_corr = u32_(take(4)?) as usize;
+            for _ in 0..n_corr {
+                let id = TreeId(u32_(take(4)?));
+                let d = Vector2::new(f64_(take(8)?), f64_(take(8)?));
+                grove.set_correction(id, d).map_err(bad)?;
+            }
+            Grove::Regular(grove)
+        }
+        1 => {
+            let radius = f64_(take(8)?);
+            let n = u32_(take(4)?) as usize;
+            let mut pts = Vec::with_capacity(n.min(p.len() / 16));
+            for _ in 0..n {
+                pts.push(Point2::new(f64_(take(8)?), f64_(take(8)?)));
+            }
+            Grove::List(TreeList::new(pts, radius).map_err(bad)?)
+        }
+        k => return Err(format!("grove section: unknown kind {k}")),
+    };
+    if at != p.len() {
+        return Err(format!(
+            "grove section: {} bytes left over after the grove",
+            p.len() - at
+        ));
+    }
+    Ok(grove)
 }

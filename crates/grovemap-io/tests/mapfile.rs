@@ -360,3 +360,46 @@ fn a_crash_mid_save_leaves_the_old_or_the_new_file() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_grove_travels_with_the_map() {
+    use grovemap::{
+        Grove, GroveLayout, NearestTree as _, Point2, RegularGrove, TreeId, TreeList, Vector2,
+    };
+    let layout = GroveLayout {
+        trunk_radius_m: 0.15,
+        heading_rad: 0.3,
+        origin: Point2::new(5.0, -2.0),
+        ..GroveLayout::paper(4, 6)
+    };
+    let mut regular = RegularGrove::new(layout)
+        .unwrap()
+        .with_missing(&[(1, 2), (3, 5)])
+        .unwrap();
+    regular
+        .set_correction(TreeId(7), Vector2::new(0.12, -0.05))
+        .unwrap();
+    let list = TreeList::new(vec![Point2::new(1.0, 2.0), Point2::new(-3.5, 7.25)], 0.2).unwrap();
+    for grove in [Grove::Regular(regular), Grove::List(list)] {
+        let map = small().with_grove(grove.clone());
+        let back = decode_map(&encode_map(&map), Path::new("g.grovemap")).unwrap();
+        assert_eq!(key(&back), key(&map));
+        let g = back.grove().expect("the grove is kept");
+        assert_eq!(g.positions(), grove.positions());
+        assert_eq!(g.trunk_radius_m(), grove.trunk_radius_m());
+        assert_eq!(g.tree_count(), grove.tree_count());
+        // A damaged grove section is refused, not half-read.
+        let mut bytes = encode_map(&map);
+        let n = bytes.len();
+        bytes.truncate(n - 4 - 3);
+        bytes.extend_from_slice(&[0; 4]);
+        assert!(decode_map(&reseal(bytes), Path::new("g.grovemap")).is_err());
+    }
+    // A map without a grove has none after loading.
+    assert!(
+        decode_map(&encode_map(&small()), Path::new("s"))
+            .unwrap()
+            .grove()
+            .is_none()
+    );
+}

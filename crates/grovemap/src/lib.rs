@@ -41,7 +41,7 @@ pub mod slam;
 pub mod store;
 
 pub use error::{Error, Result};
-pub use grove::{GroveLayout, NearestTree, RegularGrove, TreeDistance, TreeId, TreeList};
+pub use grove::{Grove, GroveLayout, NearestTree, RegularGrove, TreeDistance, TreeId, TreeList};
 pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
 pub use math::Pose2;

@@ -1,6 +1,7 @@
 //! The façade most callers use: a bounded store with the KDE that reads it.
 
 use crate::error::Result;
+use crate::grove::Grove;
 use crate::kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 use crate::math::{Point2, Rect};
 use crate::store::{BatchReport, Observation, ObservationStore};
@@ -35,6 +36,7 @@ pub struct ObjectMap {
     store: ObservationStore,
     bandwidth: BandwidthChoice,
     accuracy: Accuracy,
+    grove: Option<Grove>,
 }
 
 impl ObjectMap {
@@ -44,6 +46,7 @@ impl ObjectMap {
             store,
             bandwidth,
             accuracy: Accuracy::default(),
+            grove: None,
         }
     }
 
@@ -51,6 +54,23 @@ impl ObjectMap {
     pub fn with_bandwidth(mut self, bandwidth: BandwidthChoice) -> Self {
         self.bandwidth = bandwidth;
         self
+    }
+
+    /// The same map with the grove its observations were classified against (kept with the
+    /// map, for pictures and for classifying later logs).
+    pub fn with_grove(mut self, grove: Grove) -> Self {
+        self.grove = Some(grove);
+        self
+    }
+
+    /// Sets or clears the grove.
+    pub fn set_grove(&mut self, grove: Option<Grove>) {
+        self.grove = grove;
+    }
+
+    /// The grove, when the map has one.
+    pub fn grove(&self) -> Option<&Grove> {
+        self.grove.as_ref()
     }
 
     /// The same map with another truncation accuracy.

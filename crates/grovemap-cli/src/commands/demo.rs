@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use grovemap::kde::GridSpec;
-use grovemap::{ObjectMap, Observation, Point2, Rect, Tag};
+use grovemap::{Grove, GroveLayout, ObjectMap, Observation, Point2, Rect, RegularGrove, Tag};
 use grovemap_io::{
     Colormap, ContourLevels, PlotOptions, render_heatmap, save_map, write_observations_csv,
 };
@@ -91,7 +91,13 @@ impl Orchard {
 pub fn run(a: &DemoArgs) -> Result<()> {
     let bandwidth = parse::bandwidth(&a.bandwidth)?;
     let store = parse::store(&a.store, 2.0)?;
-    let mut map = ObjectMap::new(store, bandwidth);
+    let grove = RegularGrove::new(GroveLayout {
+        row_spacing_m: ROW_SPACING_M,
+        tree_spacing_m: TREE_SPACING_M,
+        trunk_radius_m: 0.15,
+        ..GroveLayout::paper(ROWS as u32, TREES as u32)
+    })?;
+    let mut map = ObjectMap::new(store, bandwidth).with_grove(Grove::Regular(grove));
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     anyhow::ensure!(a.per_period > 0, "--per-period must be at least 1");
 

@@ -3,7 +3,7 @@
 use std::collections::BTreeMap;
 
 use anyhow::{Context as _, Result};
-use grovemap::{BandwidthChoice, Policy};
+use grovemap::{BandwidthChoice, Grove, NearestTree as _, Policy};
 use grovemap_io::{MAP_FORMAT_VERSION, load_map};
 
 use super::human_bytes;
@@ -31,6 +31,27 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         Policy::NaiveRecursive => println!("policy: naive recursive (for comparison only)"),
     }
     println!("p: {:.6e}", s.p());
+    match map.grove() {
+        Some(Grove::Regular(g)) => {
+            let l = g.layout();
+            println!(
+                "grove: regular, {} rows x {} places, {} m x {} m, heading {:.2} deg, {} trees present, trunk radius {} m",
+                l.rows,
+                l.trees_per_row,
+                l.row_spacing_m,
+                l.tree_spacing_m,
+                l.heading_rad.to_degrees(),
+                g.tree_count(),
+                l.trunk_radius_m
+            );
+        }
+        Some(Grove::List(t)) => println!(
+            "grove: {} trees, trunk radius {} m",
+            t.tree_count(),
+            t.trunk_radius_m()
+        ),
+        None => println!("grove: none"),
+    }
     println!(
         "offered: {} valid observations in {} periods; rejected as invalid: {}",
         s.offered(),

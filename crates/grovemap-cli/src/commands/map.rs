@@ -19,11 +19,11 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use grovemap::{
-    Accuracy, BandwidthChoice, ClassifiedScan, DropCounts, ObjectClassifier, ObjectMap,
-    Observation, Point2, Pose2, ScanGeometry, ScanPoints, TreeList,
+    Accuracy, BandwidthChoice, ClassifiedScan, DropCounts, Grove, ObjectClassifier, ObjectMap,
+    Observation, Pose2, ScanGeometry, ScanPoints,
 };
 use grovemap_io::{
-    LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, load_map, read_points_csv,
+    LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, load_map, read_grove,
     save_map,
 };
 use indicatif::{ProgressBar, ProgressStyle};
@@ -44,20 +44,14 @@ fn format(s: &str) -> Result<LogFormat> {
     })
 }
 
-/// The trees of `--grove` as a nearest-tree index.
-fn grove(a: &MapArgs) -> Result<Option<(TreeList, ObjectClassifier)>> {
+/// The grove of `--grove` (TOML or a CSV of trees) with its classifier.
+fn grove(a: &MapArgs) -> Result<Option<(Grove, ObjectClassifier)>> {
     let Some(path) = &a.grove else {
         return Ok(None);
     };
-    let trees: Vec<Point2> = read_points_csv(path)?
-        .into_iter()
-        .map(|o| o.position)
-        .collect();
-    anyhow::ensure!(!trees.is_empty(), "{}: no trees", path.display());
-    let list = TreeList::new(trees, a.trunk_radius)
-        .with_context(|| format!("--grove {}", path.display()))?;
+    let grove = read_grove(path, a.trunk_radius)?;
     let classifier = ObjectClassifier::new(a.delta).context("--delta")?;
-    Ok(Some((list, classifier)))
+    Ok(Some((grove, classifier)))
 }
 
 /// The map to fill: a new one from the store settings, or the one in `--out` with --append.
@@ -99,7 +93,7 @@ struct Tally {
 /// latest odometry pose, reusable buffers.
 struct Ingest<'a> {
     map: &'a mut ObjectMap,
-    grove: Option<(TreeList, ObjectClassifier)>,
+    grove: Option<(Grove, ObjectClassifier)>,
     geometry: Option<(ScanRecord, ScanGeometry)>,
     last_pose: Option<Pose2>,
     points: ScanPoints,
@@ -253,7 +247,12 @@ pub fn run(a: &MapArgs) -> Result<()> {
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     let tally = std::mem::take(&mut ingest.tally);
+    let grove = ingest.grove.take().map(|(g, _)| g);
     drop(ingest);
+    // The map keeps the grove its hits were classified against (or the one it had).
+    if grove.is_some() {
+        map.set_grove(grove);
+    }
     save_map(&a.out, &map)?;
     summary(a, &log, &tally, &map, elapsed, with_grove);
     let s = map.store();

@@ -74,3 +74,70 @@ pub trait NearestTree {
 /// The largest coordinate magnitude accepted for grove positions, metres (more than any
 /// projected coordinate system needs; keeps cell arithmetic exact).
 pub const MAX_COORDINATE_M: Real = 1.0e8;
+
+/// A grove of either kind: the regular plantation of the paper, or a free list of trees (a
+/// park, an orchard surveyed tree by tree). What a map file stores and a log is classified
+/// against.
+#[derive(Debug, Clone)]
+pub enum Grove {
+    /// A regular grid of tree places (with missing trees and per-tree corrections).
+    Regular(RegularGrove),
+    /// An arbitrary list of tree positions.
+    List(TreeList),
+}
+
+impl Grove {
+    /// The positions of every present tree, in id order (world frame, metres).
+    ///
+    /// ```
+    /// use grovemap::{Grove, GroveLayout, RegularGrove};
+    /// let g = Grove::Regular(RegularGrove::new(GroveLayout::paper(2, 3))?);
+    /// assert_eq!(g.positions().len(), 6);
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    pub fn positions(&self) -> Vec<Point2> {
+        match self {
+            Grove::Regular(g) => (0..g.place_count() as u32)
+                .filter_map(|i| g.tree_position(TreeId(i)))
+                .collect(),
+            Grove::List(l) => l.positions().to_vec(),
+        }
+    }
+}
+
+impl NearestTree for Grove {
+    fn nearest_tree(&self, p: Point2) -> Option<TreeDistance> {
+        match self {
+            Grove::Regular(g) => g.nearest_tree(p),
+            Grove::List(l) => l.nearest_tree(p),
+        }
+    }
+
+    fn nearest_tree_within(&self, p: Point2, max_distance_m: Real) -> Option<TreeDistance> {
+        match self {
+            Grove::Regular(g) => g.nearest_tree_within(p, max_distance_m),
+            Grove::List(l) => l.nearest_tree_within(p, max_distance_m),
+        }
+    }
+
+    fn trunk_radius_m(&self) -> Real {
+        match self {
+            Grove::Regular(g) => g.trunk_radius_m(),
+            Grove::List(l) => l.trunk_radius_m(),
+        }
+    }
+
+    fn tree_count(&self) -> usize {
+        match self {
+            Grove::Regular(g) => g.tree_count(),
+            Grove::List(l) => l.tree_count(),
+        }
+    }
+
+    fn tree_position(&self, id: TreeId) -> Option<Point2> {
+        match self {
+            Grove::Regular(g) => g.tree_position(id),
+            Grove::List(l) => l.tree_position(id),
+        }
+    }
+}

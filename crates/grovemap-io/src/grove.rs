@@ -1,0 +1,202 @@
+//! Grove files: a regular plantation in TOML, or a CSV of tree positions.
+//!
+//! A regular grove (the paper's Fig. 2 geometry shown; every key but `rows` and
+//! `trees_per_row` has this default):
+//!
+//! ```toml
+//! rows = 9
+//! trees_per_row = 14
+//! row_spacing_m = 6.0
+//! tree_spacing_m = 4.0
+//! origin_m = [0.0, 0.0]        # tree 0 of row 0, world frame
+//! heading_deg = 0.0            # direction of the rows, counter-clockwise from +x
+//! trunk_radius_m = 0.15
+//! missing = [[1, 2], [3, 5]]   # optional: [row, tree] places without a tree
+//!
+//! [[correction]]               # optional, repeatable: a tree's offset from its place
+//! row = 2
+//! tree = 4
+//! offset_m = [0.10, -0.05]     # world frame, metres
+//! ```
+//!
+//! A grove given tree by tree: `trees = [[x, y], ...]` with `trunk_radius_m`, in TOML, or a
+//! CSV of `x,y` lines (the points CSV format) with the trunk radius given separately.
+
+use std::path::Path;
+
+use grovemap::{Grove, GroveLayout, Point2, RegularGrove, TreeList, Vector2};
+use serde::Deserialize;
+
+use crate::error::{Error, Result};
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct GroveToml {
+    rows: Option<u32>,
+    trees_per_row: Option<u32>,
+    #[serde(default = "row_spacing")]
+    row_spacing_m: f64,
+    #[serde(default = "tree_spacing")]
+    tree_spacing_m: f64,
+    #[serde(default)]
+    origin_m: [f64; 2],
+    #[serde(default)]
+    heading_deg: f64,
+    #[serde(default = "trunk_radius")]
+    trunk_radius_m: f64,
+    #[serde(default)]
+    missing: Vec<[u32; 2]>,
+    #[serde(default)]
+    correction: Vec<CorrectionToml>,
+    trees: Option<Vec<[f64; 2]>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CorrectionToml {
+    row: u32,
+    tree: u32,
+    offset_m: [f64; 2],
+}
+
+fn row_spacing() -> f64 {
+    grovemap::grove::PAPER_ROW_SPACING_M
+}
+fn tree_spacing() -> f64 {
+    grovemap::grove::PAPER_TREE_SPACING_M
+}
+fn trunk_radius() -> f64 {
+    0.15
+}
+
+/// Parses a grove TOML text (see the module docs); `path` only names the source in errors.
+///
+/// ```
+/// use grovemap::NearestTree as _;
+/// let g = grovemap_io::parse_grove_toml("rows = 2\ntrees_per_row = 3\nmissing = [[0, 1]]\n", "g.toml".as_ref())?;
+/// assert_eq!(g.tree_count(), 5);
+/// # Ok::<(), grovemap_io::Error>(())
+/// ```
+pub fn parse_grove_toml(text: &str, path: &Path) -> Result<Grove> {
+    let invalid = |message: String| Error::Grove {
+        message,
+        path: path.to_path_buf(),
+    };
+    let g: GroveToml = toml::from_str(text).map_err(|e| invalid(e.to_string()))?;
+    let core = |e: grovemap::Error| invalid(e.to_string());
+    match (g.trees, g.rows, g.trees_per_row) {
+        (Some(trees), None, None) => {
+            if !g.missing.is_empty() || !g.correction.is_empty() {
+                return Err(invalid(
+                    "`missing` and `correction` belong to a regular grove, not a tree list".into(),
+                ));
+            }
+            let pts = trees.iter().map(|&[x, y]| Point2::new(x, y)).collect();
+            Ok(Grove::List(
+                TreeList::new(pts, g.trunk_radius_m).map_err(core)?,
+            ))
+        }
+        (None, Some(rows), Some(trees_per_row)) => {
+            let layout = GroveLayout {
+                rows,
+                trees_per_row,
+                row_spacing_m: g.row_spacing_m,
+                tree_spacing_m: g.tree_spacing_m,
+                origin: Point2::new(g.origin_m[0], g.origin_m[1]),
+                heading_rad: g.heading_deg.to_radians(),
+                trunk_radius_m: g.trunk_radius_m,
+            };
+            let missing: Vec<(u32, u32)> = g.missing.iter().map(|&[r, t]| (r, t)).collect();
+            let mut grove = RegularGrove::new(layout)
+                .and_then(|gr| gr.with_missing(&missing))
+                .map_err(core)?;
+            for c in &g.correction {
+                let id = grove.id(c.row, c.tree).map_err(core)?;
+                grove
+                    .set_correction(id, Vector2::new(c.offset_m[0], c.offset_m[1]))
+                    .map_err(core)?;
+            }
+            Ok(Grove::Regular(grove))
+        }
+        _ => Err(invalid(
+            "expected either `rows` and `trees_per_row` (a regular grove) or `trees` (a list)"
+                .into(),
+        )),
+    }
+}
+
+/// Reads a grove file: TOML (`.toml`, see the module docs) or a CSV of `x,y` tree positions
+/// with trunks of `csv_trunk_radius_m`.
+pub fn read_grove(path: &Path, csv_trunk_radius_m: f64) -> Result<Grove> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        action: "reading",
+        source,
+        path: path.to_path_buf(),
+    })?;
+    let is_toml = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
+    if is_toml {
+        return parse_grove_toml(&text, path);
+    }
+    let trees: Vec<Point2> = crate::parse_points_csv(&text, path)?
+        .into_iter()
+        .map(|o| o.position)
+        .collect();
+    if trees.is_empty() {
+        return Err(Error::Grove {
+            message: "no trees".into(),
+            path: path.to_path_buf(),
+        });
+    }
+    TreeList::new(trees, csv_trunk_radius_m)
+        .map(Grove::List)
+        .map_err(|e| Error::Grove {
+            message: e.to_string(),
+            path: path.to_path_buf(),
+        })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use grovemap::NearestTree as _;
+
+    #[test]
+    fn regular_and_list_groves_parse() {
+        let g = parse_grove_toml(
+            "rows = 3\ntrees_per_row = 4\nheading_deg = 90\nmissing = [[2, 3]]\n\n[[correction]]\nrow = 0\ntree = 1\noffset_m = [0.5, 0.0]\n",
+            Path::new("g.toml"),
+        )
+        .unwrap();
+        assert_eq!(g.tree_count(), 11);
+        // Rows along +y (heading 90 deg): tree 1 of row 0 sits 4 m up, moved 0.5 m along x.
+        let p = g.positions()[1];
+        assert!((p.x - 0.5).abs() < 1e-9 && (p.y - 4.0).abs() < 1e-9, "{p}");
+        let l = parse_grove_toml(
+            "trees = [[1, 2], [3, 4]]\ntrunk_radius_m = 0.2\n",
+            Path::new("l.toml"),
+        )
+        .unwrap();
+        assert_eq!(l.tree_count(), 2);
+        assert_eq!(l.trunk_radius_m(), 0.2);
+    }
+
+    #[test]
+    fn mistakes_are_named() {
+        for (text, needle) in [
+            ("rows = 3\n", "either"),
+            ("rows = 3\ntrees_per_row = 2\nspacing = 1\n", "spacing"),
+            ("trees = [[1, 2]]\nmissing = [[0, 0]]\n", "regular grove"),
+            ("rows = 0\ntrees_per_row = 2\n", "rows"),
+            ("rows = 2\ntrees_per_row = 2\nmissing = [[5, 0]]\n", "5"),
+        ] {
+            let e = parse_grove_toml(text, Path::new("bad.toml")).unwrap_err();
+            let m = e.to_string();
+            assert!(
+                m.starts_with("bad.toml") && m.contains(needle),
+                "{text:?}: {m}"
+            );
+        }
+    }
+}
