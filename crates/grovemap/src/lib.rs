@@ -14,6 +14,8 @@
 //! - [`Kde`]: the Gaussian kernel density estimate of eq. (2) at any point, and the
 //!   probability of an object inside a rectangle, over the index window that matters.
 //! - [`ObjectMap`]: the two together, the façade most callers use.
+//! - [`nav`]: the controllers of Fig. 4 (path following, impedance obstacle avoidance,
+//!   Algorithm 2's collision probability, the fusion of eq. 3) in [`nav::CautiousController`].
 //!
 //! ```
 //! use grovemap::{Bandwidth, BandwidthChoice, ObjectMap, Observation, ObservationStore, Point2};
@@ -35,6 +37,7 @@ mod index;
 pub mod kde;
 mod map;
 mod math;
+pub mod nav;
 mod rng;
 pub mod scan;
 pub mod slam;

@@ -208,6 +208,88 @@ impl<'a> Kde<'a> {
         (sum / n as f64).clamp(0.0, 1.0)
     }
 
+    /// The probability that an object is inside a *rotated* rectangle, the exact integral of
+    /// the KDE over it when the bandwidth is isotropic (`hx == hy`):
+    ///
+    /// ```text
+    /// a_i = u . (X_i - c),  b_i = v . (X_i - c),  u = (cos theta, sin theta),  v = (-sin theta, cos theta)
+    /// P = 1/N sum_i [Phi((l - a_i)/h) - Phi((-l - a_i)/h)] [Phi((w - b_i)/h) - Phi((-w - b_i)/h)]
+    /// ```
+    ///
+    /// for the rectangle centred at `center` with half-length `half_length_m` along `u` and
+    /// half-width `half_width_m` along `v`. An isotropic Gaussian kernel is invariant under
+    /// rotation, so it factorises along the rectangle's own axes. Summed over the cells that
+    /// meet the rectangle's bounding box grown by `(r hx, r hy)`: truncation error at most
+    /// `eps / 2`, as [`Kde::probability_in`].
+    ///
+    /// Returns `None` when the bandwidth is anisotropic (the kernel does not factorise along
+    /// rotated axes; integrate numerically instead, e.g. with a lattice) or an input is not
+    /// finite or a half-extent is negative. An empty store gives `Some(0.0)`.
+    ///
+    /// ```
+    /// use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2};
+    /// let mut store = ObservationStore::builder().build()?;
+    /// store.insert(Observation::new(3.0, 3.0, 0.0))?;
+    /// let kde = Kde::new(&store, Bandwidth::isotropic(0.2)?);
+    /// // A 4 m x 2 m box at 45 degrees over the observation holds nearly all its mass.
+    /// let p = kde.probability_in_rotated(Point2::new(3.0, 3.0), 2.0, 1.0, 0.785).unwrap();
+    /// assert!(p > 0.99 && p <= 1.0);
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    pub fn probability_in_rotated(
+        &self,
+        center: Point2,
+        half_length_m: f64,
+        half_width_m: f64,
+        theta_rad: f64,
+    ) -> Option<f64> {
+        let h = self.bw.hx();
+        if self.bw.hy() != h {
+            return None;
+        }
+        if !(center.x.is_finite()
+            && center.y.is_finite()
+            && theta_rad.is_finite()
+            && half_length_m.is_finite()
+            && half_width_m.is_finite()
+            && half_length_m >= 0.0
+            && half_width_m >= 0.0)
+        {
+            return None;
+        }
+        let n = self.store.len();
+        if n == 0 {
+            return Some(0.0);
+        }
+        let (s, c) = theta_rad.sin_cos();
+        let (cx, cy) = self.store.local(center);
+        // Half-extents of the bounding box of the rotated rectangle.
+        let bx = c.abs() * half_length_m + s.abs() * half_width_m;
+        let by = s.abs() * half_length_m + c.abs() * half_width_m;
+        let (rx, ry) = self.window_half_widths();
+        let ih = 1.0 / h;
+        let (l, w) = (half_length_m * ih, half_width_m * ih);
+        let mut sum = 0.0;
+        self.store.for_each_cell_overlapping(
+            cx - bx - rx,
+            cx + bx + rx,
+            cy - by - ry,
+            cy + by + ry,
+            |cell| {
+                for rec in cell.recs {
+                    let (dx, dy) = (f64::from(rec.x) - cx, f64::from(rec.y) - cy);
+                    let a = (c * dx + s * dy) * ih;
+                    let b = (-s * dx + c * dy) * ih;
+                    let pa = normal_interval(-l - a, l - a);
+                    if pa > 0.0 {
+                        sum += pa * normal_interval(-w - b, w - b);
+                    }
+                }
+            },
+        );
+        Some((sum / n as f64).clamp(0.0, 1.0))
+    }
+
     /// [`Kde::probability_in`] summed over every stored observation: its oracle. `O(N)`.
     pub fn probability_exact(&self, rect: &Rect) -> f64 {
         let n = self.store.len();

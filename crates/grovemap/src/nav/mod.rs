@@ -1,0 +1,179 @@
+//! The controllers of the paper's Fig. 4 (Section 5): path following, obstacle detection,
+//! the cautious behaviour of Algorithm 2 and the fusion of eq. (3).
+//!
+//! - [`PathFollower`] (`path_following.rs`): a kinematic unicycle controller after Andaluz et
+//!   al. (2011) on a polyline [`Path`], with a monotone progress index (Algorithm 2 step 5).
+//! - [`Repulsion`] (`obstacle.rs`): impedance-based repulsion from laser hits after Secchi and
+//!   Mut (2003), split into lateral and longitudinal components by the robot-obstacle angle
+//!   (Fig. 5; step 6).
+//! - [`collision_probability`] (`collision.rs`): the probability mass of objects in a rectangle
+//!   ahead of the robot (steps 2 to 4), random, lattice or exact.
+//! - [`FusionConfig::fuse`] (`fusion.rs`): eq. (3) (step 7 and the impedance corrections).
+//! - [`CautiousController`] (here): all of it, one call per control period.
+//!
+//! ```
+//! use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2, Pose2};
+//! use grovemap::nav::{CautiousController, LaserHits, NavConfig, Path};
+//! use rand::SeedableRng as _;
+//! let mut store = ObservationStore::builder().quota(1000).seed(1).build()?;
+//! for i in 0..100 {
+//!     store.insert(Observation::new(5.0 + 0.01 * i as f64, 0.0, 0.0))?; // a busy spot on the path
+//! }
+//! let kde = Kde::new(&store, Bandwidth::isotropic(0.3)?);
+//! let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(20.0, 0.0)])?;
+//! let mut ctl = CautiousController::new(NavConfig::default())?;
+//! let mut rng = grovemap::Xoshiro256PlusPlus::seed_from_u64(3);
+//! let far = ctl.step(&Pose2::new(0.0, 0.0, 0.0), &path, LaserHits::None, &kde, &mut rng)?;
+//! let near = ctl.step(&Pose2::new(3.5, 0.0, 0.0), &path, LaserHits::None, &kde, &mut rng)?;
+//! assert!(near.p > far.p && near.v_mps < far.v_mps); // slower where objects are likely
+//! # Ok::<(), grovemap::Error>(())
+//! ```
+
+mod collision;
+mod fusion;
+mod obstacle;
+mod path_following;
+
+pub use collision::{CollisionArea, CollisionEstimator, collision_probability};
+pub use fusion::FusionConfig;
+pub use obstacle::{ForceAggregation, ImpedanceConfig, Repulsion};
+pub use path_following::{Path, PathCommand, PathFollower, PathFollowingConfig, PathProgress};
+
+use rand::Rng;
+
+use crate::error::Result;
+use crate::kde::Kde;
+use crate::math::{Point2, Pose2};
+
+/// Every gain and distance of the navigation stack, with documented defaults (a P3-AT-sized
+/// robot at 0.7 m/s, the paper's h = 0.3 m maps).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NavConfig {
+    /// The path follower (Andaluz et al. 2011).
+    pub path: PathFollowingConfig,
+    /// The impedance obstacle avoidance (Fig. 5).
+    pub impedance: ImpedanceConfig,
+    /// The rectangle of Algorithm 2 step 2.
+    pub area: CollisionArea,
+    /// How `p` is estimated (default: a 5 x 5 lattice).
+    pub estimator: CollisionEstimator,
+    /// The gains of eq. (3).
+    pub fusion: FusionConfig,
+}
+
+impl NavConfig {
+    /// Checks every part.
+    ///
+    /// Errors: [`crate::Error::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        self.path.validate()?;
+        self.impedance.validate()?;
+        self.area.validate()?;
+        self.estimator.validate()?;
+        self.fusion.validate()
+    }
+}
+
+/// One scan's obstacle hits for [`CautiousController::step`].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum LaserHits<'a> {
+    /// No hits this period.
+    #[default]
+    None,
+    /// Hits in the world frame, metres.
+    World(&'a [Point2]),
+    /// Hits in the robot frame (`x` forward, `y` left), metres.
+    Robot(&'a [Point2]),
+}
+
+/// The command of one control period, `u_c = [v_c, w_c]` of eq. (3), and what produced it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Command {
+    /// Commanded linear speed `v_c`, m/s (>= 0).
+    pub v_mps: f64,
+    /// Commanded angular speed `w_c`, rad/s, counter-clockwise positive.
+    pub w_radps: f64,
+    /// The collision probability `p` in `[0, 1]`.
+    pub p: f64,
+    /// Lateral repulsion `F_lat`, positive to the left.
+    pub f_lateral: f64,
+    /// Longitudinal repulsion `F_long`, positive ahead.
+    pub f_longitudinal: f64,
+    /// Whether a hit inside the safety distance forced `v_c = 0`.
+    pub stopped: bool,
+    /// The path follower's own output before fusion.
+    pub path: PathCommand,
+}
+
+/// The cautious behaviour of Algorithm 2 with the controllers of Fig. 4: path following,
+/// obstacle repulsion, collision probability and eq. (3), one [`CautiousController::step`] per
+/// control period. Keeps only the path progress between steps.
+#[derive(Debug, Clone)]
+pub struct CautiousController {
+    config: NavConfig,
+    follower: PathFollower,
+}
+
+impl CautiousController {
+    /// A controller with `config`.
+    ///
+    /// Errors: an invalid configuration ([`NavConfig::validate`]).
+    pub fn new(config: NavConfig) -> Result<Self> {
+        config.validate()?;
+        Ok(Self {
+            config,
+            follower: PathFollower::new(config.path)?,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &NavConfig {
+        &self.config
+    }
+
+    /// The path follower (its progress along the path).
+    pub fn follower(&self) -> &PathFollower {
+        &self.follower
+    }
+
+    /// Forgets the path progress (for a new path).
+    pub fn reset(&mut self) {
+        self.follower.reset();
+    }
+
+    /// One pass of Algorithm 2's loop: `p` over the rectangle ahead of `pose` (steps 2 to 4;
+    /// for an [`crate::ObjectMap`] pass `map.kde()?`), `u` from the path follower (step 5), the
+    /// repulsion from `hits` (step 6) and eq. (3) (step 7). `rng` is used only by
+    /// [`CollisionEstimator::Random`].
+    ///
+    /// Cost: the estimator's density queries plus `O(hits + segments searched)`.
+    ///
+    /// Errors: a non-finite pose or a density query at a non-finite point.
+    pub fn step(
+        &mut self,
+        pose: &Pose2,
+        path: &Path,
+        hits: LaserHits<'_>,
+        kde: &Kde<'_>,
+        rng: &mut impl Rng,
+    ) -> Result<Command> {
+        let cfg = &self.config;
+        let p = collision_probability(kde, pose, &cfg.area, cfg.estimator, rng)?;
+        let u = self.follower.step(pose, path)?;
+        let f = match hits {
+            LaserHits::None => Repulsion::none(),
+            LaserHits::World(pts) => Repulsion::from_world_points(pose, pts, &cfg.impedance),
+            LaserHits::Robot(pts) => Repulsion::from_robot_points(pts, &cfg.impedance),
+        };
+        let (v, w) = cfg.fusion.fuse(u.v_mps, u.w_radps, p, &f);
+        Ok(Command {
+            v_mps: v,
+            w_radps: w,
+            p,
+            f_lateral: f.f_lateral,
+            f_longitudinal: f.f_longitudinal,
+            stopped: f.stop,
+            path: u,
+        })
+    }
+}

@@ -1,0 +1,187 @@
+//! The obstacle detection block of the paper's Fig. 4: impedance-based repulsion from laser hits
+//! (Fig. 5, after Secchi and Mut 2003), Algorithm 2 step 6.
+//!
+//! Each hit at distance `d` from the robot and bearing `beta` from its heading (robot frame,
+//! `beta = atan2(y, x)`, counter-clockwise positive, so `beta > 0` is on the left) inside the
+//! front field of view `|beta| <= fov_half` and with `d < d_max` pushes with magnitude
+//!
+//! ```text
+//! |F| = k_f min(1, (d_max - d) / (d_max - d_min))
+//! ```
+//!
+//! (zero at `d_max`, growing linearly as the hit approaches, saturated at `k_f` from `d_min`
+//! inwards) along the direction from the hit to the robot, `-(cos beta, sin beta)`. Its two
+//! components in the robot frame are the longitudinal `F_long = -|F| cos beta` (along the
+//! heading; negative brakes) and the lateral `F_lat = -|F| sin beta` (to the left positive; an
+//! obstacle on the left gives `F_lat < 0`, a push to the right).
+//!
+//! The hits combine by [`ForceAggregation`]: the most critical hit (the default: independent
+//! of the laser's angular resolution, a wall counts once) or the vector sum.
+//! A hit inside the field of view closer than `safety_m` sets [`Repulsion::stop`].
+
+use crate::error::{Error, Result, positive};
+use crate::math::{Point2, Pose2};
+
+/// How the repulsions of several hits combine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ForceAggregation {
+    /// The force of the hit with the largest magnitude (ties: the first in the input).
+    #[default]
+    MostCritical,
+    /// The vector sum over all hits (grows with the beam density).
+    Sum,
+}
+
+/// The distances and gain of the impedance law (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ImpedanceConfig {
+    /// Distance below which the repulsion is saturated, metres (> 0). Default 0.5.
+    pub d_min_m: f64,
+    /// Distance from which hits repel, metres (> `d_min_m`). Default 2.0.
+    pub d_max_m: f64,
+    /// Largest repulsion magnitude `k_f` (dimensionless force units). Default 1.0.
+    pub k_force: f64,
+    /// Safety distance: a hit closer than this stops the robot, metres (>= 0). Default 0.4.
+    pub safety_m: f64,
+    /// Half-angle of the field of view considered, radians in `(0, pi]`. Default pi/2 (the
+    /// front half-plane: obstacles behind neither brake nor steer).
+    pub fov_half_rad: f64,
+    /// How hits combine. Default [`ForceAggregation::MostCritical`].
+    pub aggregation: ForceAggregation,
+}
+
+impl Default for ImpedanceConfig {
+    fn default() -> Self {
+        Self {
+            d_min_m: 0.5,
+            d_max_m: 2.0,
+            k_force: 1.0,
+            safety_m: 0.4,
+            fov_half_rad: std::f64::consts::FRAC_PI_2,
+            aggregation: ForceAggregation::MostCritical,
+        }
+    }
+}
+
+impl ImpedanceConfig {
+    /// Checks every field's range (see the field docs).
+    ///
+    /// Errors: [`Error::InvalidParameter`] naming the first bad field.
+    pub fn validate(&self) -> Result<()> {
+        positive("d_min_m", self.d_min_m)?;
+        positive("d_max_m", self.d_max_m)?;
+        if self.d_max_m <= self.d_min_m {
+            return Err(Error::InvalidParameter {
+                name: "d_max_m",
+                value: self.d_max_m,
+                expected: "greater than d_min_m",
+            });
+        }
+        positive("k_force", self.k_force)?;
+        super::path_following::non_negative("safety_m", self.safety_m)?;
+        if !(self.fov_half_rad > 0.0 && self.fov_half_rad <= std::f64::consts::PI) {
+            return Err(Error::InvalidParameter {
+                name: "fov_half_rad",
+                value: self.fov_half_rad,
+                expected: "an angle in (0, pi]",
+            });
+        }
+        Ok(())
+    }
+
+    /// The repulsion magnitude `k_f min(1, (d_max - d) / (d_max - d_min))` of a hit at `d_m`,
+    /// zero from `d_max` outwards.
+    pub fn magnitude(&self, d_m: f64) -> f64 {
+        if d_m >= self.d_max_m {
+            return 0.0;
+        }
+        self.k_force * ((self.d_max_m - d_m) / (self.d_max_m - self.d_min_m)).min(1.0)
+    }
+}
+
+/// The repulsion from one scan's hits, robot frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Repulsion {
+    /// Lateral component `F_lat` (paper's `F_l`), positive to the robot's left.
+    pub f_lateral: f64,
+    /// Longitudinal component `F_long` (paper's `F_t`), positive ahead; braking is negative.
+    pub f_longitudinal: f64,
+    /// Distance to the closest hit in the field of view, metres (infinite if none).
+    pub closest_m: f64,
+    /// Bearing of that hit, radians (0 if none).
+    pub closest_bearing_rad: f64,
+    /// Whether a hit in the field of view is inside the safety distance.
+    pub stop: bool,
+}
+
+impl Repulsion {
+    /// No obstacle.
+    pub fn none() -> Self {
+        Self {
+            closest_m: f64::INFINITY,
+            ..Self::default()
+        }
+    }
+
+    /// The repulsion from hits given in the robot frame (`x` forward, `y` left), metres.
+    /// Non-finite hits are skipped. `O(hits)`.
+    ///
+    /// ```
+    /// use grovemap::Point2;
+    /// use grovemap::nav::{ImpedanceConfig, Repulsion};
+    /// let cfg = ImpedanceConfig::default();
+    /// // An obstacle 1 m ahead and 1 m to the left pushes back and to the right.
+    /// let f = Repulsion::from_robot_points(&[Point2::new(1.0, 1.0)], &cfg);
+    /// assert!(f.f_longitudinal < 0.0 && f.f_lateral < 0.0 && !f.stop);
+    /// ```
+    pub fn from_robot_points(hits_robot: &[Point2], cfg: &ImpedanceConfig) -> Self {
+        Self::accumulate(hits_robot.iter().copied(), cfg)
+    }
+
+    /// The repulsion from hits given in the world frame, seen from `pose`. `O(hits)`.
+    pub fn from_world_points(pose: &Pose2, hits_world: &[Point2], cfg: &ImpedanceConfig) -> Self {
+        Self::accumulate(
+            hits_world.iter().map(|&p| pose.inverse_transform_point(p)),
+            cfg,
+        )
+    }
+
+    fn accumulate(hits: impl Iterator<Item = Point2>, cfg: &ImpedanceConfig) -> Self {
+        let mut out = Self::none();
+        let mut best = 0.0;
+        for p in hits {
+            if !(p.x.is_finite() && p.y.is_finite()) {
+                continue;
+            }
+            let d = p.x.hypot(p.y);
+            let beta = p.y.atan2(p.x);
+            if beta.abs() > cfg.fov_half_rad {
+                continue;
+            }
+            if d < out.closest_m {
+                out.closest_m = d;
+                out.closest_bearing_rad = beta;
+            }
+            out.stop |= d < cfg.safety_m;
+            let m = cfg.magnitude(d);
+            if m <= 0.0 {
+                continue;
+            }
+            let (s, c) = beta.sin_cos();
+            match cfg.aggregation {
+                ForceAggregation::MostCritical => {
+                    if m > best {
+                        best = m;
+                        out.f_longitudinal = -m * c;
+                        out.f_lateral = -m * s;
+                    }
+                }
+                ForceAggregation::Sum => {
+                    out.f_longitudinal -= m * c;
+                    out.f_lateral -= m * s;
+                }
+            }
+        }
+        out
+    }
+}
