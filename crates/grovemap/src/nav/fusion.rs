@@ -32,7 +32,10 @@ pub struct FusionConfig {
     pub k_p: f64,
     /// Linear impedance constant `k_iv`, m/s per unit force (>= 0). Default 0.5.
     pub k_iv_mps: f64,
-    /// Angular impedance constant `k_iw`, rad/s per unit force (>= 0). Default 1.0.
+    /// Angular impedance constant `k_iw`, rad/s per unit force (>= 0). Default 2.0: strong
+    /// enough to pull the point of interest off the path against the follower's feedback
+    /// (`l / a = 2.5` rad/s at saturation) for an obstacle beside it; with 1.0 the two balance
+    /// and the braking term stalls the robot before it (see `tests/nav_controllers.rs`).
     pub k_iw_radps: f64,
     /// Largest angular speed after the correction, rad/s (> 0). Default 1.5.
     pub w_max_radps: f64,
@@ -43,7 +46,7 @@ impl Default for FusionConfig {
         Self {
             k_p: 2.0,
             k_iv_mps: 0.5,
-            k_iw_radps: 1.0,
+            k_iw_radps: 2.0,
             w_max_radps: 1.5,
         }
     }

@@ -17,7 +17,9 @@
 //!
 //! The hits combine by [`ForceAggregation`]: the most critical hit (the default: independent
 //! of the laser's angular resolution, a wall counts once) or the vector sum.
-//! A hit inside the field of view closer than `safety_m` sets [`Repulsion::stop`].
+//! A hit in the corridor ahead (`|y| <= stop_half_width`) less than `safety_m` ahead
+//! (`0 < x < safety_m`) sets [`Repulsion::stop`]: an imminent collision, the linear speed is
+//! zero (Section 7). A hit beside the robot, which it is passing, does not stop it.
 
 use crate::error::{Error, Result, positive};
 use crate::math::{Point2, Pose2};
@@ -41,8 +43,12 @@ pub struct ImpedanceConfig {
     pub d_max_m: f64,
     /// Largest repulsion magnitude `k_f` (dimensionless force units). Default 1.0.
     pub k_force: f64,
-    /// Safety distance: a hit closer than this stops the robot, metres (>= 0). Default 0.4.
+    /// Safety distance: a hit less than this far ahead of the robot (`0 < x < safety_m`) inside
+    /// its corridor (`|y| <= stop_half_width_m`) stops it, metres (>= 0). Default 0.4.
     pub safety_m: f64,
+    /// Half-width of the corridor ahead checked against the safety distance, metres (>= 0).
+    /// Default 0.35 (a P3-AT's half-width, 0.25 m, plus a margin).
+    pub stop_half_width_m: f64,
     /// Half-angle of the field of view considered, radians in `(0, pi]`. Default pi/2 (the
     /// front half-plane: obstacles behind neither brake nor steer).
     pub fov_half_rad: f64,
@@ -57,6 +63,7 @@ impl Default for ImpedanceConfig {
             d_max_m: 2.0,
             k_force: 1.0,
             safety_m: 0.4,
+            stop_half_width_m: 0.35,
             fov_half_rad: std::f64::consts::FRAC_PI_2,
             aggregation: ForceAggregation::MostCritical,
         }
@@ -79,6 +86,7 @@ impl ImpedanceConfig {
         }
         positive("k_force", self.k_force)?;
         super::path_following::non_negative("safety_m", self.safety_m)?;
+        super::path_following::non_negative("stop_half_width_m", self.stop_half_width_m)?;
         if !(self.fov_half_rad > 0.0 && self.fov_half_rad <= std::f64::consts::PI) {
             return Err(Error::InvalidParameter {
                 name: "fov_half_rad",
@@ -110,7 +118,7 @@ pub struct Repulsion {
     pub closest_m: f64,
     /// Bearing of that hit, radians (0 if none).
     pub closest_bearing_rad: f64,
-    /// Whether a hit in the field of view is inside the safety distance.
+    /// Whether a hit is inside the safety distance, in the corridor ahead.
     pub stop: bool,
 }
 
@@ -162,7 +170,7 @@ impl Repulsion {
                 out.closest_m = d;
                 out.closest_bearing_rad = beta;
             }
-            out.stop |= d < cfg.safety_m;
+            out.stop |= p.x > 0.0 && p.x < cfg.safety_m && p.y.abs() <= cfg.stop_half_width_m;
             let m = cfg.magnitude(d);
             if m <= 0.0 {
                 continue;

@@ -1,0 +1,329 @@
+//! The navigation controllers of Fig. 4 in closed loop with a simulated unicycle (Euler steps):
+//! the path follower converges to a line, a circle and through an eight's crossing; the
+//! impedance law turns away from obstacles and stops inside the safety distance; eq. (3)'s
+//! speed reduction saturates at `v / (1 + k_p)`.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+use grovemap::nav::{
+    CautiousController, FusionConfig, ImpedanceConfig, LaserHits, NavConfig, Path, PathFollower,
+    PathFollowingConfig, Repulsion,
+};
+use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2, Pose2};
+use rand::SeedableRng as _;
+
+const DT_S: f64 = 0.02;
+
+/// One Euler step of the unicycle `x' = v cos theta, y' = v sin theta, theta' = w`.
+fn euler(pose: &Pose2, v_mps: f64, w_radps: f64) -> Pose2 {
+    let (s, c) = pose.theta_rad.sin_cos();
+    Pose2::new(
+        pose.x_m + v_mps * c * DT_S,
+        pose.y_m + v_mps * s * DT_S,
+        pose.theta_rad + w_radps * DT_S,
+    )
+}
+
+fn rng() -> grovemap::Xoshiro256PlusPlus {
+    grovemap::Xoshiro256PlusPlus::seed_from_u64(5)
+}
+
+/// Runs the follower alone for `t_s` seconds and returns the poses and the point-of-interest
+/// errors.
+fn follow(path: &Path, start: Pose2, t_s: f64) -> (Vec<Pose2>, Vec<f64>, PathFollower) {
+    let mut f = PathFollower::new(PathFollowingConfig::default()).unwrap();
+    let mut pose = start;
+    let (mut poses, mut errs) = (vec![], vec![]);
+    for _ in 0..(t_s / DT_S) as usize {
+        let u = f.step(&pose, path).unwrap();
+        errs.push(u.error_m);
+        pose = euler(&pose, u.v_mps, u.w_radps);
+        poses.push(pose);
+    }
+    (poses, errs, f)
+}
+
+#[test]
+fn follower_converges_to_a_straight_line_from_an_offset_start() {
+    let line = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(500.0, 0.0)]).unwrap();
+    // 2 m to the left of the line, heading 0.6 rad away from it.
+    let (poses, errs, _) = follow(&line, Pose2::new(0.0, 2.0, 0.6), 40.0);
+    assert!(errs[0] > 2.0);
+    let tail = &errs[errs.len() - 250..]; // the last 5 s
+    assert!(tail.iter().all(|&e| e < 1e-3), "error {:?}", tail.last());
+    let last = poses.last().unwrap();
+    assert!(
+        last.y_m.abs() < 1e-2 && last.theta_rad.abs() < 1e-2,
+        "{last:?}"
+    );
+    // It made progress at nearly the path speed.
+    assert!(last.x_m > 20.0, "{last:?}");
+}
+
+#[test]
+fn follower_converges_to_a_circle_from_an_offset_start() {
+    let r_m = 5.0;
+    let circle = Path::closed(
+        (0..360)
+            .map(|i| {
+                let a = f64::from(i).to_radians();
+                Point2::new(r_m * a.cos(), r_m * a.sin())
+            })
+            .collect(),
+    )
+    .unwrap();
+    let a_m = PathFollowingConfig::default().a_m;
+    // 2 m outside the circle, facing inwards-ish.
+    let (poses, errs, f) = follow(&circle, Pose2::new(7.0, 0.0, 2.0), 120.0);
+    assert!(errs[0] > 1.5);
+    // The point of interest stays within the chord error (r (1 - cos 0.5 deg) = 2e-4 m) plus
+    // the tracking lag over the last 20 s.
+    for (pose, e) in poses.iter().zip(&errs).rev().take(1000) {
+        let h = pose.transform_point(Point2::new(a_m, 0.0));
+        assert!((h.coords.norm() - r_m).abs() < 5e-3, "{e} at {pose:?}");
+    }
+    // Two laps at 0.7 m/s on a 31.4 m circle in 120 s.
+    assert!(f.progress().unwrap().laps >= 2, "{:?}", f.progress());
+}
+
+/// The eight of the paper's simulations: a lemniscate whose two lobes cross at the origin.
+fn eight(scale_m: f64) -> Path {
+    Path::closed(
+        (0..400)
+            .map(|i| {
+                let t = std::f64::consts::TAU * f64::from(i) / 400.0;
+                Point2::new(scale_m * t.sin(), scale_m * t.sin() * t.cos())
+            })
+            .collect(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn follower_goes_straight_through_the_crossing_of_an_eight() {
+    let path = eight(10.0);
+    let mut f = PathFollower::new(PathFollowingConfig::default()).unwrap();
+    // Start on the path near the crossing, heading along it (tangent at t = 0 is (1, 1)/sqrt 2).
+    let mut pose = Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_4);
+    let n = path.segments();
+    let mut last = 0usize;
+    let mut max_err: f64 = 0.0;
+    for k in 0..(150.0 / DT_S) as usize {
+        let u = f.step(&pose, &path).unwrap();
+        let prog = f.progress().unwrap();
+        let idx = prog.laps as usize * n + prog.segment;
+        // Monotone, and never a jump to the other branch (the branches meet at the crossing
+        // 100 segments apart).
+        assert!(idx >= last && idx - last <= 3, "step {k}: {last} -> {idx}");
+        last = idx;
+        if k > 500 {
+            max_err = max_err.max(u.error_m);
+        }
+        pose = euler(&pose, u.v_mps, u.w_radps);
+    }
+    assert!(f.progress().unwrap().laps >= 1, "{:?}", f.progress());
+    assert!(max_err < 0.05, "{max_err}");
+}
+
+#[test]
+fn follower_stops_at_the_end_of_an_open_path() {
+    let line = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(5.0, 0.0)]).unwrap();
+    let (poses, _, f) = follow(&line, Pose2::new(0.0, 0.5, 0.0), 30.0);
+    let last = poses.last().unwrap();
+    let h = f.point_of_interest(last);
+    assert!((h - Point2::new(5.0, 0.0)).norm() < 0.01, "{h:?}");
+}
+
+#[test]
+fn an_obstacle_on_the_left_turns_the_robot_right_and_one_on_the_right_left() {
+    let cfg = ImpedanceConfig::default();
+    let fusion = FusionConfig::default();
+    let left = Repulsion::from_robot_points(&[Point2::new(1.0, 0.5)], &cfg);
+    let (v, w) = fusion.fuse(0.7, 0.0, 0.0, &left);
+    assert!(left.f_lateral < 0.0 && w < 0.0 && v < 0.7, "{left:?} {w}");
+    let right = Repulsion::from_robot_points(&[Point2::new(1.0, -0.5)], &cfg);
+    let (_, w) = fusion.fuse(0.7, 0.0, 0.0, &right);
+    assert!(right.f_lateral > 0.0 && w > 0.0);
+    // The same in the world frame, with the robot facing north: an obstacle to the west is on
+    // its left.
+    let pose = Pose2::new(10.0, 10.0, std::f64::consts::FRAC_PI_2);
+    let world = Repulsion::from_world_points(&pose, &[Point2::new(9.5, 11.0)], &cfg);
+    assert!((world.f_lateral - left.f_lateral).abs() < 1e-12);
+    // Out of range or behind: no force.
+    let none = Repulsion::from_robot_points(&[Point2::new(3.0, 0.0), Point2::new(-0.5, 0.0)], &cfg);
+    assert_eq!(
+        (none.f_lateral, none.f_longitudinal, none.stop),
+        (0.0, 0.0, false)
+    );
+}
+
+#[test]
+fn the_repulsion_grows_as_the_obstacle_approaches_and_saturates_at_d_min() {
+    let cfg = ImpedanceConfig::default();
+    let mut prev = 0.0;
+    for i in 0..=40 {
+        let d = cfg.d_max_m - 0.05 * f64::from(i);
+        let m = cfg.magnitude(d);
+        assert!(m >= prev);
+        if d <= cfg.d_min_m {
+            assert_eq!(m, cfg.k_force);
+        }
+        prev = m;
+    }
+    assert_eq!(cfg.magnitude(cfg.d_max_m), 0.0);
+}
+
+#[test]
+fn the_robot_stops_inside_the_safety_distance() {
+    let cfg = ImpedanceConfig::default();
+    let near = Repulsion::from_robot_points(&[Point2::new(0.9 * cfg.safety_m, 0.05)], &cfg);
+    assert!(near.stop);
+    let (v, _) = FusionConfig::default().fuse(0.7, 0.1, 0.0, &near);
+    assert_eq!(v, 0.0);
+    let outside = Repulsion::from_robot_points(&[Point2::new(1.1 * cfg.safety_m, 0.0)], &cfg);
+    assert!(!outside.stop);
+}
+
+fn empty_kde_store() -> ObservationStore {
+    ObservationStore::builder()
+        .quota(100)
+        .seed(1)
+        .build()
+        .unwrap()
+}
+
+#[test]
+fn closed_loop_the_robot_passes_an_obstacle_beside_the_path_on_the_far_side() {
+    // A stool of radius 0.2 m centred 0.35 m left of a straight path, 8 m ahead.
+    let centre = Point2::new(8.0, 0.35);
+    let rim: Vec<Point2> = (0..36)
+        .map(|i| {
+            let a = f64::from(i * 10).to_radians();
+            centre + 0.2 * nalgebra::Vector2::new(a.cos(), a.sin())
+        })
+        .collect();
+    let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap();
+    let store = empty_kde_store();
+    let kde = Kde::new(&store, Bandwidth::isotropic(0.3).unwrap());
+    let mut ctl = CautiousController::new(NavConfig::default()).unwrap();
+    let mut rng = rng();
+    let mut pose = Pose2::identity();
+    let mut min_clearance = f64::INFINITY;
+    let mut y_at_obstacle = f64::NAN;
+    let mut turned_right = false;
+    for _ in 0..(40.0 / DT_S) as usize {
+        // The laser sees the rim points within 4 m (no occlusion: the law uses the closest).
+        let hits: Vec<Point2> = rim
+            .iter()
+            .copied()
+            .filter(|p| (p - pose.position()).norm() < 4.0)
+            .collect();
+        let cmd = ctl
+            .step(&pose, &path, LaserHits::World(&hits), &kde, &mut rng)
+            .unwrap();
+        turned_right |= cmd.w_radps < -0.05 && cmd.f_lateral < 0.0;
+        pose = euler(&pose, cmd.v_mps, cmd.w_radps);
+        min_clearance = min_clearance.min((pose.position() - centre).norm() - 0.2);
+        if (pose.x_m - centre.x).abs() < 0.05 {
+            y_at_obstacle = pose.y_m;
+        }
+    }
+    assert!(turned_right);
+    assert!(y_at_obstacle < 0.0, "passed at y = {y_at_obstacle}");
+    assert!(min_clearance > 0.15, "clearance {min_clearance}");
+    assert!(pose.x_m > 20.0, "got stuck at {pose:?}");
+}
+
+#[test]
+fn closed_loop_the_robot_stops_before_an_obstacle_on_the_path() {
+    // A wall across the path 5 m ahead: the robot must stop short of the safety distance.
+    let wall: Vec<Point2> = (-20..=20)
+        .map(|i| Point2::new(5.0, 0.05 * f64::from(i)))
+        .collect();
+    let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap();
+    let store = empty_kde_store();
+    let kde = Kde::new(&store, Bandwidth::isotropic(0.3).unwrap());
+    let cfg = NavConfig::default();
+    let mut ctl = CautiousController::new(cfg).unwrap();
+    let mut rng = rng();
+    let mut pose = Pose2::identity();
+    let mut closest = f64::INFINITY;
+    for _ in 0..(30.0 / DT_S) as usize {
+        let cmd = ctl
+            .step(&pose, &path, LaserHits::World(&wall), &kde, &mut rng)
+            .unwrap();
+        if cmd.stopped {
+            assert_eq!(cmd.v_mps, 0.0);
+        }
+        pose = euler(&pose, cmd.v_mps, cmd.w_radps);
+        let d = wall
+            .iter()
+            .map(|p| (p - pose.position()).norm())
+            .fold(f64::INFINITY, f64::min);
+        closest = closest.min(d);
+    }
+    // One Euler step at most beyond the safety distance.
+    assert!(
+        closest > cfg.impedance.safety_m - 0.7 * DT_S,
+        "closest {closest}"
+    );
+}
+
+#[test]
+fn the_speed_reduction_saturates_as_p_grows() {
+    let cfg = FusionConfig::default();
+    let v = 0.7;
+    let none = Repulsion::none();
+    let mut prev = f64::INFINITY;
+    for i in 0..=100 {
+        let p = f64::from(i) / 100.0;
+        let (vc, _) = cfg.fuse(v, 0.0, p, &none);
+        assert!(vc <= prev && vc >= v / (1.0 + cfg.k_p) - 1e-15);
+        prev = vc;
+    }
+    let (at_one, _) = cfg.fuse(v, 0.0, 1.0, &none);
+    assert!((at_one - v / (1.0 + cfg.k_p)).abs() < 1e-15);
+    // Beyond 1 (it cannot happen for a probability) nothing changes.
+    assert_eq!(cfg.fuse(v, 0.0, 7.0, &none).0, at_one);
+    // The marginal reduction vanishes: the step from p = 0.9 to 1 costs far less speed than
+    // the step from 0 to 0.1.
+    let dv = |a: f64, b: f64| cfg.fuse(v, 0.0, a, &none).0 - cfg.fuse(v, 0.0, b, &none).0;
+    assert!(dv(0.0, 0.1) > 5.0 * dv(0.9, 1.0));
+}
+
+#[test]
+fn a_static_obstacle_in_the_map_slows_the_robot_but_does_not_stop_it() {
+    // A static obstacle: every observation at one spot on the path 1.3 m ahead, so p -> 1.
+    let mut store = ObservationStore::builder()
+        .quota(2000)
+        .seed(2)
+        .build()
+        .unwrap();
+    let obs: Vec<Observation> = (0..2000).map(|_| Observation::new(1.3, 0.0, 0.0)).collect();
+    store.insert_batch(&obs);
+    let kde = Kde::new(&store, Bandwidth::isotropic(0.1).unwrap());
+    let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap();
+    let cfg = NavConfig::default();
+    let mut ctl = CautiousController::new(cfg).unwrap();
+    let cmd = ctl
+        .step(&Pose2::identity(), &path, LaserHits::None, &kde, &mut rng())
+        .unwrap();
+    assert!(cmd.p > 0.95, "{cmd:?}");
+    let floor = cmd.path.v_mps / (1.0 + cfg.fusion.k_p);
+    assert!(
+        cmd.v_mps > 0.0 && (cmd.v_mps - floor) / floor < 0.03,
+        "{cmd:?}"
+    );
+}
+
+#[test]
+fn invalid_configurations_are_rejected() {
+    let mut cfg = NavConfig::default();
+    cfg.impedance.d_max_m = cfg.impedance.d_min_m;
+    assert!(CautiousController::new(cfg).is_err());
+    let mut cfg = NavConfig::default();
+    cfg.path.a_m = 0.0;
+    assert!(CautiousController::new(cfg).is_err());
+    assert!(Path::open(vec![Point2::new(1.0, 1.0), Point2::new(1.0, 1.0)]).is_err());
+    assert!(Path::open(vec![Point2::new(f64::NAN, 1.0), Point2::new(1.0, 1.0)]).is_err());
+}
