@@ -11,6 +11,12 @@
 //! - [`FusionConfig::fuse`] (`fusion.rs`): eq. (3) (step 7 and the impedance corrections).
 //! - [`CautiousController`] (here): all of it, one call per control period.
 //!
+//! Limitations, as in any potential-field scheme: an obstacle exactly ahead on the path pushes
+//! with no lateral component (`sin beta = 0`), so the robot brakes and stops at the safety
+//! distance rather than going round it (a planner must replan); and eq. (3)'s braking term
+//! can stall the robot before an obstacle whose repulsion balances the follower's pull
+//! (`k_iw` large enough against `l / a` avoids it beside the path; see [`FusionConfig`]).
+//!
 //! ```
 //! use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2, Pose2};
 //! use grovemap::nav::{CautiousController, LaserHits, NavConfig, Path};

@@ -24,7 +24,8 @@
 //! The path is a polyline ([`Path`]); the closest point is searched only forward from the last
 //! one, over a bounded arc length ([`PathFollowingConfig::search_ahead_m`]), so the progress
 //! index is monotone and a self-crossing path (the paper's eight) does not jump to the other
-//! branch at the crossing.
+//! branch at the crossing. The window also bounds how far the projection can advance in one
+//! step, so a robot pushed far off the path (by an obstacle) does not skip a stretch of it.
 
 use crate::error::{Error, Result, finite, positive};
 use crate::math::{Point2, Pose2, Vector2};
