@@ -9,7 +9,9 @@ use grovemap::nav::{
     CautiousController, FusionConfig, ImpedanceConfig, LaserHits, NavConfig, Path, PathFollower,
     PathFollowingConfig, Repulsion,
 };
-use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2, Pose2};
+use grovemap::{
+    Bandwidth, BandwidthChoice, Kde, ObjectMap, Observation, ObservationStore, Point2, Pose2,
+};
 use rand::SeedableRng as _;
 
 const DT_S: f64 = 0.02;
@@ -314,6 +316,16 @@ fn a_static_obstacle_in_the_map_slows_the_robot_but_does_not_stop_it() {
         cmd.v_mps > 0.0 && (cmd.v_mps - floor) / floor < 0.03,
         "{cmd:?}"
     );
+    // The same through the map façade.
+    let map = ObjectMap::new(
+        store.clone(),
+        BandwidthChoice::Fixed(Bandwidth::isotropic(0.1).unwrap()),
+    );
+    ctl.reset();
+    let via_map = ctl
+        .step_map(&Pose2::identity(), &path, LaserHits::None, &map, &mut rng())
+        .unwrap();
+    assert_eq!(via_map, cmd);
 }
 
 #[test]

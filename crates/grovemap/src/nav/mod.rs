@@ -49,6 +49,7 @@ use rand::Rng;
 
 use crate::error::Result;
 use crate::kde::Kde;
+use crate::map::ObjectMap;
 use crate::math::{Point2, Pose2};
 
 /// Every gain and distance of the navigation stack, with documented defaults (a P3-AT-sized
@@ -147,8 +148,24 @@ impl CautiousController {
         self.follower.reset();
     }
 
+    /// [`CautiousController::step`] on an [`ObjectMap`]'s current KDE (its bandwidth choice and
+    /// accuracy).
+    ///
+    /// Errors: as [`CautiousController::step`], and a bandwidth rule that cannot be applied to
+    /// the stored observations ([`ObjectMap::kde`]).
+    pub fn step_map(
+        &mut self,
+        pose: &Pose2,
+        path: &Path,
+        hits: LaserHits<'_>,
+        map: &ObjectMap,
+        rng: &mut impl Rng,
+    ) -> Result<Command> {
+        self.step(pose, path, hits, &map.kde()?, rng)
+    }
+
     /// One pass of Algorithm 2's loop: `p` over the rectangle ahead of `pose` (steps 2 to 4;
-    /// for an [`crate::ObjectMap`] pass `map.kde()?`), `u` from the path follower (step 5), the
+    /// for an [`ObjectMap`] see [`CautiousController::step_map`]), `u` from the path follower (step 5), the
     /// repulsion from `hits` (step 6) and eq. (3) (step 7). `rng` is used only by
     /// [`CollisionEstimator::Random`].
     ///
