@@ -29,6 +29,7 @@
 
 mod agents;
 mod error;
+pub mod experiment;
 mod grove;
 mod laser;
 mod path;

@@ -165,6 +165,12 @@ impl Simulation {
         self.robot.state().pose
     }
 
+    /// How far along its reference path the robot has progressed, metres (the path
+    /// follower's arc length; divide by the length of one lap to count laps).
+    pub fn path_progress_m(&self) -> Real {
+        self.follower.progress_s()
+    }
+
     /// The integrated odometry pose.
     pub fn odom_pose(&self) -> Pose2 {
         self.odom.pose()
