@@ -58,6 +58,62 @@ pub enum Command {
     ///
     /// Example: grovemap slam --dataset victoria-park --data data/victoria-park --out out/slam
     Slam(SlamArgs),
+    /// Reproduce the paper's simulations (Section 6): run a simulated grove through
+    /// classification, EKF-SLAM and the bounded store; write report.json, the map files,
+    /// Fig. 6 / Fig. 8-style figures and the per-stage run times (Fig. 12).
+    ///
+    /// Example: grovemap simulate weeds --out out/weeds
+    Simulate(SimulateArgs),
+}
+
+/// `grovemap simulate`.
+#[derive(Debug, Args)]
+pub struct SimulateArgs {
+    /// Which simulation.
+    #[command(subcommand)]
+    pub which: SimulateWhich,
+}
+
+/// The simulations of the paper's Section 6.
+#[derive(Debug, Subcommand)]
+pub enum SimulateWhich {
+    /// Section 6.1: weeds around the trees, delta = 0.5 m, an unbounded store and one bounded
+    /// at C = 1000 fed by the same run; compared with each other, with the true weed density
+    /// and with a 1000-cell histogram.
+    ///
+    /// Example: grovemap simulate weeds --out out/weeds
+    Weeds(SimulateRunArgs),
+    /// Section 6.2: eight pruning workers and a casual one, delta = 0.3 m, C = 10,000; maps
+    /// after the first and the last lap, the casual path's density against the regular paths'.
+    ///
+    /// Example: grovemap simulate workers --out out/workers --laps 10
+    Workers(SimulateRunArgs),
+}
+
+/// Settings shared by the simulations.
+#[derive(Debug, Args, Clone)]
+pub struct SimulateRunArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Master seed of the simulated world (grove noise, weeds, workers, odometry, laser).
+    #[arg(long, default_value_t = 2018)]
+    pub seed: u64,
+    /// Laps of the eight-shaped path [default: 1 for weeds, 10 for workers].
+    #[arg(long)]
+    pub laps: Option<u32>,
+    /// Storage quota C [default: 1000 for weeds, 10000 for workers].
+    #[arg(long)]
+    pub quota: Option<usize>,
+    /// Rows of the grove (the paper's 9 by default; fewer for a quick run).
+    #[arg(long, default_value_t = 9)]
+    pub rows: u32,
+    /// Trees per row (the paper's 14 by default).
+    #[arg(long, default_value_t = 14)]
+    pub trees_per_row: u32,
+    /// Cells per side of the common map grid (a power of two, 16..=4096).
+    #[arg(long, default_value_t = 256)]
+    pub grid: usize,
 }
 
 /// Settings of the bounded store shared by the subcommands.

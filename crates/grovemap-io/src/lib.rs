@@ -8,6 +8,7 @@
 //! crash mid-write leaves the previous file intact).
 
 mod atomic;
+mod chart;
 mod colormap;
 mod contour;
 mod csv;
@@ -22,6 +23,7 @@ mod tracks;
 pub mod victoria;
 
 pub use atomic::write_atomic;
+pub use chart::{LineChart, Series, render_line_chart};
 pub use colormap::{Colormap, viridis};
 pub use contour::contour_segments;
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};

@@ -34,7 +34,7 @@ const LEGEND_FONT: f64 = 18.0;
 const FAMILY: &str = "sans-serif";
 
 /// Registers [`FONT`] with plotters once per process.
-fn ensure_font() -> Result<()> {
+pub(crate) fn ensure_font() -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     if *REGISTERED.get_or_init(|| register_font(FAMILY, FontStyle::Normal, FONT).is_ok()) {
         Ok(())
@@ -78,6 +78,15 @@ pub struct PlotOptions {
     pub trees: Vec<Point2>,
     /// A robot trajectory, metres, drawn as a blue polyline.
     pub trajectory: Vec<Point2>,
+    /// A second set of tree positions (the true trees next to SLAM's estimates in
+    /// [`PlotOptions::trees`]), drawn as black rings.
+    pub true_trees: Vec<Point2>,
+    /// A second trajectory (odometry next to SLAM's in [`PlotOptions::trajectory`]), drawn as
+    /// a thinner grey polyline under the first.
+    pub odometry: Vec<Point2>,
+    /// Legend labels of `trees`, `trajectory`, `true_trees` and `odometry`; empty strings
+    /// take the defaults ("trees", "robot trajectory", "true trees", "odometry").
+    pub labels: [String; 4],
     /// Contour lines of the grid (marching squares, [`contour_segments`]).
     pub contours: Option<ContourLevels>,
     /// Shade each pixel by bilinear interpolation between cell centres instead of with the
@@ -99,6 +108,9 @@ impl Default for PlotOptions {
             zoom: None,
             trees: Vec::new(),
             trajectory: Vec::new(),
+            true_trees: Vec::new(),
+            odometry: Vec::new(),
+            labels: Default::default(),
             contours: None,
             smooth: false,
             width_px: 1200,
@@ -443,6 +455,18 @@ fn draw_figure(
             )?;
         }
     }
+    if options.odometry.len() >= 2 {
+        let style = colours.odometry.stroke_width(l.px(1.6));
+        let segs: Vec<(Point2, Point2)> = options
+            .odometry
+            .windows(2)
+            .filter_map(|w| clip_segment(w[0], w[1], view))
+            .collect();
+        chart.draw_series(
+            segs.iter()
+                .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
+        )?;
+    }
     if options.trajectory.len() >= 2 {
         let style = colours.path.stroke_width(l.px(2.2));
         let segs: Vec<(Point2, Point2)> = options
@@ -462,6 +486,10 @@ fn draw_figure(
             Circle::new((p.x, p.y), r, colours.tree.filled()),
             Circle::new((p.x, p.y), r, tree_outline),
         ])?;
+    }
+    let ring = BLACK.stroke_width(l.px(1.4));
+    for p in options.true_trees.iter().filter(|p| view.contains(**p)) {
+        chart.draw_series([Circle::new((p.x, p.y), r + 2, ring)])?;
     }
 
     draw_scale_bar(root, l, view)?;
@@ -491,6 +519,7 @@ struct OverlayColours {
     path: RGBColor,
     tree: RGBColor,
     tree_outline: RGBColor,
+    odometry: RGBColor,
 }
 
 impl OverlayColours {
@@ -504,6 +533,7 @@ impl OverlayColours {
             path,
             tree: RGBColor(30, 150, 50),
             tree_outline: RGBColor(10, 60, 20),
+            odometry: RGBColor(120, 120, 120),
         }
     }
 }
@@ -523,6 +553,8 @@ enum Sample {
     Contour,
     Path,
     Tree,
+    TrueTree,
+    Odometry,
 }
 
 /// The legend's entries, in drawing order: one per overlay that is switched on.
@@ -541,11 +573,24 @@ fn legend_entries(options: &PlotOptions) -> Vec<(Sample, String)> {
         }
         _ => {}
     }
+    let label = |k: usize, default: &str| {
+        if options.labels[k].is_empty() {
+            default.to_owned()
+        } else {
+            options.labels[k].clone()
+        }
+    };
     if options.trajectory.len() >= 2 {
-        out.push((Sample::Path, "robot trajectory".to_owned()));
+        out.push((Sample::Path, label(1, "robot trajectory")));
+    }
+    if options.odometry.len() >= 2 {
+        out.push((Sample::Odometry, label(3, "odometry")));
     }
     if !options.trees.is_empty() {
-        out.push((Sample::Tree, "trees".to_owned()));
+        out.push((Sample::Tree, label(0, "trees")));
+    }
+    if !options.true_trees.is_empty() {
+        out.push((Sample::TrueTree, label(2, "true trees")));
     }
     out
 }
@@ -582,6 +627,15 @@ fn draw_legend(
                 Sample::Path => {
                     let st = colours.path.stroke_width(l.px(2.2));
                     root.draw(&PathElement::new(vec![(x, yc), (x + sample_w, yc)], st))?;
+                }
+                Sample::Odometry => {
+                    let st = colours.odometry.stroke_width(l.px(1.6));
+                    root.draw(&PathElement::new(vec![(x, yc), (x + sample_w, yc)], st))?;
+                }
+                Sample::TrueTree => {
+                    let c = (x + sample_w / 2, yc);
+                    let r = l.px(5.5) as i32 + 2;
+                    root.draw(&Circle::new(c, r, BLACK.stroke_width(l.px(1.4))))?;
                 }
                 Sample::Tree => {
                     let c = (x + sample_w / 2, yc);

@@ -7,6 +7,7 @@ mod info;
 mod map;
 mod query;
 mod render;
+mod simulate;
 mod slam;
 mod soak;
 
@@ -25,6 +26,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Map(a) => map::run(&a),
         Command::Soak(a) => soak::run(&a),
         Command::Slam(a) => slam::run(&a),
+        Command::Simulate(a) => simulate::run(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,154 @@
+//! Line charts of time series (per-stage run times, Fig. 12 of the paper).
+
+use std::path::Path;
+
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+
+/// One named series of `(x, y)` points of a [`LineChart`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Series {
+    /// The legend label.
+    pub label: String,
+    /// The points, in x order.
+    pub points: Vec<(f64, f64)>,
+}
+
+/// What [`render_line_chart`] draws: series on common axes with a legend.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineChart {
+    /// The title above the chart.
+    pub title: String,
+    /// The x axis label, with units.
+    pub x_label: String,
+    /// The y axis label, with units.
+    pub y_label: String,
+    /// The series, drawn in order with a fixed palette.
+    pub series: Vec<Series>,
+    /// Draw the y axis on a log scale (non-positive values are clamped to the smallest
+    /// positive one).
+    pub log_y: bool,
+    /// Image size in pixels.
+    pub size_px: (u32, u32),
+}
+
+const PALETTE: [RGBColor; 6] = [
+    RGBColor(31, 90, 200),
+    RGBColor(220, 50, 40),
+    RGBColor(30, 150, 50),
+    RGBColor(240, 150, 20),
+    RGBColor(120, 60, 170),
+    RGBColor(90, 90, 90),
+];
+
+/// Renders `chart` as a PNG file, atomically.
+///
+/// Errors: [`Error::Invalid`] for no finite point, a size outside 200..=8000 pixels or a
+/// drawing failure; I/O and PNG errors from writing.
+pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
+    crate::plot::ensure_font()?;
+    let invalid = |message: String| Error::Invalid {
+        what: "line chart",
+        message,
+    };
+    let (w, h) = chart.size_px;
+    if !((200..=8000).contains(&w) && (200..=8000).contains(&h)) {
+        return Err(invalid(format!("{w} x {h} pixels is outside 200..=8000")));
+    }
+    let pts = || {
+        chart
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+    };
+    let (mut x0, mut x1) = (f64::MAX, f64::MIN);
+    let (mut y0, mut y1) = (f64::MAX, f64::MIN);
+    let mut ypos = f64::MAX;
+    for &(x, y) in pts() {
+        x0 = x0.min(x);
+        x1 = x1.max(x);
+        y0 = y0.min(y);
+        y1 = y1.max(y);
+        if y > 0.0 {
+            ypos = ypos.min(y);
+        }
+    }
+    if x0 > x1 {
+        return Err(invalid("no finite point to draw".to_owned()));
+    }
+    if x1 <= x0 {
+        x1 = x0 + 1.0;
+    }
+    let mut pixels = vec![255u8; 3 * w as usize * h as usize];
+    let drawn: std::result::Result<(), String> = (|| {
+        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let mut builder = ChartBuilder::on(&root);
+        builder
+            .caption(&chart.title, ("sans-serif", 22))
+            .margin(14)
+            .x_label_area_size(44)
+            .y_label_area_size(70);
+        let line_style = |k: usize| PALETTE[k % PALETTE.len()].stroke_width(2);
+        if chart.log_y {
+            let lo = if ypos < f64::MAX { ypos } else { 1e-6 };
+            let hi = (y1.max(lo * 10.0)) * 1.5;
+            let mut c = builder
+                .build_cartesian_2d(x0..x1, (lo / 1.5..hi).log_scale())
+                .map_err(|e| e.to_string())?;
+            c.configure_mesh()
+                .x_desc(chart.x_label.as_str())
+                .y_desc(chart.y_label.as_str())
+                .label_style(("sans-serif", 15))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (k, s) in chart.series.iter().enumerate() {
+                let p: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, y.max(lo))).collect();
+                c.draw_series(LineSeries::new(p, line_style(k)))
+                    .map_err(|e| e.to_string())?
+                    .label(s.label.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], line_style(k))
+                    });
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 15))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        } else {
+            let lo = y0.min(0.0);
+            let hi = if y1 > lo { y1 * 1.1 } else { lo + 1.0 };
+            let mut c = builder
+                .build_cartesian_2d(x0..x1, lo..hi)
+                .map_err(|e| e.to_string())?;
+            c.configure_mesh()
+                .x_desc(chart.x_label.as_str())
+                .y_desc(chart.y_label.as_str())
+                .label_style(("sans-serif", 15))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (k, s) in chart.series.iter().enumerate() {
+                c.draw_series(LineSeries::new(s.points.clone(), line_style(k)))
+                    .map_err(|e| e.to_string())?
+                    .label(s.label.as_str())
+                    .legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 24, y)], line_style(k))
+                    });
+            }
+            c.configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 15))
+                .draw()
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
+        Ok(())
+    })();
+    drawn.map_err(invalid)?;
+    crate::heatmap::write_png_rgb(path, w, h, &pixels)
+}
