@@ -601,3 +601,71 @@ fn map_errors_leave_the_output_alone() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--format"));
 }
+
+#[test]
+fn simulate_weeds_writes_the_report_maps_and_figures() {
+    let out = scratch("simulate-weeds");
+    let o = grovemap(&[
+        "simulate",
+        "weeds",
+        "--rows",
+        "3",
+        "--trees-per-row",
+        "4",
+        "--grid",
+        "64",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("1000 kept"), "{stdout}");
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for key in [
+        "\"offered\"",
+        "\"kept_percent\"",
+        "\"bounded_vs_unbounded\"",
+        "\"histogram\"",
+        "\"seed\": 2018",
+        "\"probability_ms\"",
+    ] {
+        assert!(report.contains(key), "{key} missing from {report}");
+    }
+    for f in [
+        "weeds_unbounded.grovemap",
+        "weeds_bounded.grovemap",
+        "fig6a_unbounded.png",
+        "fig6d_bounded_zoom.png",
+        "fig12_timing.png",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+}
+
+#[test]
+fn simulate_workers_reports_the_casual_path_after_each_snapshot() {
+    let out = scratch("simulate-workers");
+    let o = grovemap(&[
+        "simulate",
+        "workers",
+        "--rows",
+        "3",
+        "--trees-per-row",
+        "4",
+        "--laps",
+        "2",
+        "--quota",
+        "2000",
+        "--grid",
+        "64",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("casual path relative density"), "{stdout}");
+    assert!(out.join("fig8_lap1.png").is_file());
+    assert!(out.join("fig8_lap2.png").is_file());
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    assert_eq!(report.matches("\"ratio\"").count(), 2, "{report}");
+}
