@@ -40,6 +40,13 @@ fn bounded_weed_map_is_close_to_the_unbounded_one() {
     let a = spec.resolution_m().powi(2);
     let c = compare_grids(fu.values(), fb.values(), a).unwrap();
     eprintln!("{c:?}");
+    // The bounded store is a uniform 1000-point subsample of the unbounded one, so the
+    // bounded map is the unbounded one plus sampling noise. Binned on the 128^2 grid (0.44 m
+    // cells, about the bandwidth), the hits fall in roughly 300 occupied cells: ~3 points per
+    // cell, a relative noise of ~1/sqrt(3) on each occupied cell, against a signal whose
+    // cell-to-cell spread (empty ground vs patches) is several times its mean. That bounds the
+    // correlation to about 1 / sqrt(1 + 1/3 / CV^2) > 0.85 for CV >= 1.5; this seed gives 0.93
+    // and the full-size default run 0.82 on a finer grid, so 0.8 leaves room for other seeds.
     assert!(c.correlation > 0.8, "{c:?}");
 }
 
