@@ -268,6 +268,7 @@ fn fig(
 ) -> Result<()> {
     let options = PlotOptions {
         title,
+        vmax: display_top(grid),
         colormap: Colormap::WhiteRed,
         trees: trees.to_vec(),
         true_trees: true_trees.to_vec(),
@@ -286,6 +287,18 @@ fn fig(
     };
     render_heatmap(path, grid, &options)?;
     Ok(())
+}
+
+/// The top of the colour scale: the 99.5th percentile of the positive cells, so that a few
+/// spikes (a worker standing still in view for 50 s) do not wash out the rest of the map.
+fn display_top(grid: &DensityGrid) -> Option<f64> {
+    let mut v: Vec<f64> = grid.values().iter().copied().filter(|&x| x > 0.0).collect();
+    if v.len() < 10 {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let top = v[((v.len() - 1) as f64 * 0.995) as usize];
+    (top > 0.0 && top.is_finite()).then_some(top)
 }
 
 /// A zoom window of `w x h` metres around the grid's densest cell, kept inside the grid.
