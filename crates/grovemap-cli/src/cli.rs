@@ -104,10 +104,13 @@ pub struct MapArgs {
     /// The log to read.
     #[arg(long, value_name = "LOG")]
     pub input: PathBuf,
-    /// Its format: "carmen", "csv" (scans and poses) or "pedestrians" [default: recognised
-    /// from the first lines and the file name].
+    /// Its format: "carmen", "csv" (scans and poses), "pedestrians" or "mcap" (a ROS 2 bag)
+    /// [default: recognised from the first bytes and the file name].
     #[arg(long)]
     pub format: Option<String>,
+    /// The scan topic of a ROS 2 bag [default: the first sensor_msgs/msg/LaserScan topic].
+    #[arg(long)]
+    pub topic: Option<String>,
     /// A CSV of tree positions (x,y per line, world frame): laser hits within trunk radius +
     /// delta of a tree are structure and not stored. Without it every valid hit is
     /// out-of-structure (right for a log without trees, such as an office).

@@ -49,6 +49,17 @@ pub enum Error {
         /// The file (`-` for text not read from a file).
         path: PathBuf,
     },
+    /// A ROS 2 bag cannot be read as asked: the chosen topic is not a CDR
+    /// `sensor_msgs/msg/LaserScan` channel, is not in the bag, or the bag has no scans.
+    #[error("{path}: topic {topic}: {message}")]
+    Bag {
+        /// The topic (empty when no topic was chosen).
+        topic: String,
+        /// What is wrong.
+        message: String,
+        /// The bag file.
+        path: PathBuf,
+    },
     /// The format of a log file could not be recognised from its name or its first lines.
     #[error("{path}: {message}")]
     UnknownLogFormat {

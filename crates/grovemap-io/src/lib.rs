@@ -3,7 +3,7 @@
 //! Bytes in and out for [`grovemap`]: the map file (a whole [`grovemap::ObjectMap`], versioned
 //! and checksummed; see [`save_map`]), point CSV files, density grids as PNG heat maps,
 //! publication plots and track pictures, robot logs in (CARMEN, a scans CSV, pedestrian
-//! trajectories; see [`LogReader`]), the Victoria Park dataset reader ([`victoria`]), CSV and
+//! trajectories, ROS 2 MCAP bags; see [`LogReader`]), the Victoria Park dataset reader ([`victoria`]), CSV and
 //! NumPy `.npy`, Nav2 speed masks, and the atomic file writes every output goes through (a
 //! crash mid-write leaves the previous file intact).
 
@@ -28,6 +28,7 @@ pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
 pub use grid::{write_grid_csv, write_grid_npy};
 pub use heatmap::write_heatmap_png;
+pub use log::rosbag;
 pub use log::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LogFormat, LogOptions, LogProblem, LogReader,
     LogRecord, LogReport, MAX_REPORTED_PROBLEMS, OdomRecord, PersonRecord, ProblemKind, ScanRecord,

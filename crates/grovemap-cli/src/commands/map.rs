@@ -40,7 +40,8 @@ fn format(s: &str) -> Result<LogFormat> {
         "carmen" => LogFormat::Carmen,
         "csv" => LogFormat::ScanCsv,
         "pedestrians" | "people" => LogFormat::Pedestrians,
-        _ => bail!("--format {s:?}: expected \"carmen\", \"csv\" or \"pedestrians\""),
+        "mcap" | "bag" => LogFormat::Mcap,
+        _ => bail!("--format {s:?}: expected \"carmen\", \"csv\", \"pedestrians\" or \"mcap\""),
     })
 }
 
@@ -197,6 +198,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
         range_max_m: a.range_max,
         nominal_period_s: a.nominal_period,
         frame_rate_hz: a.frame_rate,
+        topic: a.topic.clone(),
     };
     let grove = grove(a)?;
     let with_grove = grove.is_some();

@@ -90,6 +90,7 @@
 
 mod carmen;
 mod pedestrians;
+pub mod rosbag;
 mod scan_csv;
 
 use std::collections::BTreeMap;
@@ -118,6 +119,9 @@ pub enum LogFormat {
     ScanCsv,
     /// Pedestrian trajectories (ETH/UCY `obsmat.txt`, Edinburgh Forum CSV).
     Pedestrians,
+    /// ROS 2 bags in MCAP (`.mcap`): CDR `sensor_msgs/msg/LaserScan`, posed from odometry or
+    /// TF (see [`rosbag`]).
+    Mcap,
 }
 
 impl LogFormat {
@@ -127,6 +131,7 @@ impl LogFormat {
             LogFormat::Carmen => "carmen",
             LogFormat::ScanCsv => "csv",
             LogFormat::Pedestrians => "pedestrians",
+            LogFormat::Mcap => "mcap",
         }
     }
 }
@@ -259,6 +264,8 @@ pub struct LogOptions {
     pub nominal_period_s: f64,
     /// Frame rate of pedestrian files, Hz (default: by file, see the module docs).
     pub frame_rate_hz: Option<f64>,
+    /// The scan topic of a ROS 2 bag (default: the first `sensor_msgs/msg/LaserScan` topic).
+    pub topic: Option<String>,
 }
 
 impl Default for LogOptions {
@@ -268,6 +275,7 @@ impl Default for LogOptions {
             range_max_m: None,
             nominal_period_s: 1.0,
             frame_rate_hz: None,
+            topic: None,
         }
     }
 }
@@ -373,6 +381,13 @@ impl Problem {
 /// The outcome of one line: a record, nothing (comment, skipped message), or a problem.
 pub(crate) type LineResult = std::result::Result<Option<LogRecord>, Problem>;
 
+/// Where records come from: lines and their parser, or a bag.
+#[derive(Debug)]
+enum Input<R> {
+    Lines { reader: R, parser: Parser },
+    Bag(Box<rosbag::BagStream<R>>),
+}
+
 /// The per-format parsers.
 #[derive(Debug)]
 enum Parser {
@@ -398,11 +413,10 @@ enum Parser {
 /// ```
 #[derive(Debug)]
 pub struct LogReader<R> {
-    reader: R,
+    input: Input<R>,
     path: PathBuf,
     format: LogFormat,
     strict: bool,
-    parser: Parser,
     buf: Vec<u8>,
     bytes_read: u64,
     line: u64,
@@ -446,7 +460,10 @@ impl<R> LogReader<R> {
 
     /// Bytes consumed so far (for progress bars).
     pub fn bytes_read(&self) -> u64 {
-        self.bytes_read
+        match &self.input {
+            Input::Lines { .. } => self.bytes_read,
+            Input::Bag(b) => b.bytes_read(),
+        }
     }
 
     /// What has been read so far; complete once the iterator has ended.
@@ -489,26 +506,44 @@ impl<R: BufRead> LogReader<R> {
             LogFormat::Pedestrians => {
                 Parser::Pedestrians(pedestrians::PedestrianParser::new(&options, path))
             }
+            LogFormat::Mcap => {
+                return Ok(Self::with_input(
+                    Input::Bag(Box::new(rosbag::BagStream::new(reader, path, &options))),
+                    path,
+                    format,
+                    options.strict,
+                ));
+            }
         };
-        Ok(Self {
-            reader,
+        Ok(Self::with_input(
+            Input::Lines { reader, parser },
+            path,
+            format,
+            options.strict,
+        ))
+    }
+
+    fn with_input(input: Input<R>, path: &Path, format: LogFormat, strict: bool) -> Self {
+        Self {
+            input,
             path: path.to_path_buf(),
             format,
-            strict: options.strict,
-            parser,
+            strict,
             buf: Vec::with_capacity(4096),
             bytes_read: 0,
             line: 0,
             done: false,
             report: LogReport::default(),
-        })
+        }
     }
 
     /// Reads the next line into `buf`; `Ok(false)` at the end of the input.
     fn read_line(&mut self) -> Result<bool> {
         self.buf.clear();
-        let n = self
-            .reader
+        let Input::Lines { reader, .. } = &mut self.input else {
+            return Ok(false);
+        };
+        let n = reader
             .read_until(b'\n', &mut self.buf)
             .map_err(|source| Error::Io {
                 action: "reading",
@@ -525,6 +560,19 @@ impl<R: BufRead> LogReader<R> {
             self.buf.pop();
         }
         Ok(true)
+    }
+
+    /// Counts a returned record in the report.
+    fn tally(&mut self, record: &LogRecord) {
+        let r = &mut self.report;
+        match record {
+            LogRecord::Scan(s) => {
+                r.scans += 1;
+                r.non_finite_ranges += s.ranges_m.iter().filter(|x| !x.is_finite()).count() as u64;
+            }
+            LogRecord::Odometry(_) => r.odometry += 1,
+            LogRecord::Person(_) => r.people += 1,
+        }
     }
 
     /// Counts a problem; in strict mode turns it into an error.
@@ -556,6 +604,23 @@ impl<R: BufRead> LogReader<R> {
 
     fn next_record(&mut self) -> Result<Option<LogRecord>> {
         loop {
+            if let Input::Bag(bag) = &mut self.input {
+                let step = bag.step(&mut self.report)?;
+                self.report.lines = bag.messages_read();
+                match step {
+                    rosbag::Step::End => return Ok(None),
+                    rosbag::Step::Record(record) => {
+                        self.line = record.line();
+                        self.tally(&record);
+                        return Ok(Some(record));
+                    }
+                    rosbag::Step::Problem(index, p) => {
+                        self.line = index;
+                        self.problem(p)?;
+                        continue;
+                    }
+                }
+            }
             if !self.read_line()? {
                 return Ok(None);
             }
@@ -566,25 +631,19 @@ impl<R: BufRead> LogReader<R> {
                 ))),
                 Ok(text) => {
                     let (line, report) = (self.line, &mut self.report);
-                    match &mut self.parser {
-                        Parser::Carmen(p) => p.parse_line(line, text, report),
-                        Parser::ScanCsv(p) => p.parse_line(line, text, report),
-                        Parser::Pedestrians(p) => p.parse_line(line, text, report),
+                    match &mut self.input {
+                        Input::Lines { parser, .. } => match parser {
+                            Parser::Carmen(p) => p.parse_line(line, text, report),
+                            Parser::ScanCsv(p) => p.parse_line(line, text, report),
+                            Parser::Pedestrians(p) => p.parse_line(line, text, report),
+                        },
+                        Input::Bag(_) => Ok(None),
                     }
                 }
             };
             match result {
                 Ok(Some(record)) => {
-                    let r = &mut self.report;
-                    match &record {
-                        LogRecord::Scan(s) => {
-                            r.scans += 1;
-                            r.non_finite_ranges +=
-                                s.ranges_m.iter().filter(|x| !x.is_finite()).count() as u64;
-                        }
-                        LogRecord::Odometry(_) => r.odometry += 1,
-                        LogRecord::Person(_) => r.people += 1,
-                    }
+                    self.tally(&record);
                     return Ok(Some(record));
                 }
                 Ok(None) => {}
@@ -648,6 +707,21 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
             source,
             path: path.to_path_buf(),
         })?;
+    if head.starts_with(rosbag::MCAP_MAGIC) {
+        return Ok(LogFormat::Mcap);
+    }
+    let ext = path.extension().and_then(|e| e.to_str());
+    if ext == Some("db3") || path.file_name().is_some_and(|n| n == "metadata.yaml") {
+        return Err(Error::UnknownLogFormat {
+            message: "ROS 2 bags in the sqlite3 storage (.db3) are not read: convert the bag to \
+                      MCAP (ros2 bag convert, or rosbags-convert) and give the .mcap file"
+                .to_owned(),
+            path: path.to_path_buf(),
+        });
+    }
+    if ext == Some("mcap") {
+        return Ok(LogFormat::Mcap);
+    }
     let text = String::from_utf8_lossy(&head);
     let first = text
         .lines()

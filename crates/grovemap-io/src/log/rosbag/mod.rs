@@ -1,0 +1,474 @@
+//! ROS 2 bags in MCAP (`.mcap`): `sensor_msgs/msg/LaserScan` messages become
+//! [`LogRecord::Scan`]s, posed from `nav_msgs/msg/Odometry` or `tf2_msgs/msg/TFMessage`.
+//!
+//! The bag is streamed with `mcap::io::MessageReader` (memory scales with the largest chunk,
+//! not the file). Messages are decoded by the hand-written, bounds-checked CDR decoders of
+//! [`decode_laser_scan`], [`decode_odometry`] and [`decode_tf_message`].
+//!
+//! # Topics
+//!
+//! - **Scans**: the topic named by [`LogOptions::topic`], which must be a CDR
+//!   `sensor_msgs/msg/LaserScan` channel (otherwise an [`Error::Bag`] naming the topic and its
+//!   type); without it, the first such channel in the file. Messages on other topics are
+//!   counted by `topic (type)` in [`LogReport::other`].
+//! - **Robot poses** (`odom -> base_link`): the first of these two sources to appear, then only
+//!   that one: a `nav_msgs/msg/Odometry` topic (its `header.frame_id -> child_frame_id`), or
+//!   transforms `odom -> base_link` on a `tf2_msgs/msg/TFMessage` topic (`/tf`). Each pose is
+//!   also returned as a [`LogRecord::Odometry`].
+//! - **Sensor mount**: transforms `base_link -> F` on any TF topic (`/tf_static`) give the
+//!   mount of a scan whose `header.frame_id` is `F`; a scan in the base frame, or in a frame
+//!   without a known mount, gets the identity mount.
+//!
+//! A scan's [`ScanRecord::pose`] is the robot pose **interpolated to the scan's stamp**
+//! (linear in position, shortest-arc in heading) composed with the mount. A scan waits (at
+//! most [`MAX_PENDING_SCANS`] of them) until a pose stamped at or after it has been read; a
+//! scan that cannot be bracketed (before the first pose, after the last at the end of the
+//! bag) takes the nearest pose within [`MAX_POSE_EXTRAPOLATION_S`], or none.
+//!
+//! # Problems
+//!
+//! [`ScanRecord::line`] and [`LogProblem::line`](crate::LogProblem) are the 1-based index of
+//! the message in the bag. A message that does not decode (truncated, a representation id
+//! that is not CDR, bytes of another type) is a [`ProblemKind::Malformed`] problem whose text
+//! names the topic and the 1-based index of the message on that topic; a scan stamped before
+//! the previous one is [`ProblemKind::TimeBackwards`]. A bag that ends early (a truncated
+//! file) is one malformed problem after the last message that could be read.
+//!
+//! Not read: the older sqlite3 storage (`.db3` with `metadata.yaml`): convert it with
+//! `ros2 bag convert` or `rosbags-convert`.
+
+mod cdr;
+
+use std::collections::{BTreeMap, VecDeque};
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use grovemap::{Pose2, wrap_angle};
+
+pub use cdr::{
+    CdrError, CdrReader, LaserScanMsg, StampedPose, decode_laser_scan, decode_odometry,
+    decode_tf_message, yaw_of_quaternion,
+};
+
+use super::{
+    BeamLayout, LogOptions, LogRecord, LogReport, OdomRecord, Problem, ProblemKind, ScanRecord,
+};
+use crate::error::{Error, Result};
+
+/// The first bytes of an MCAP file.
+pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// The schema name of the scans read.
+pub const LASER_SCAN_TYPE: &str = "sensor_msgs/msg/LaserScan";
+/// The schema name of odometry messages.
+pub const ODOMETRY_TYPE: &str = "nav_msgs/msg/Odometry";
+/// The schema name of TF messages.
+pub const TF_TYPE: &str = "tf2_msgs/msg/TFMessage";
+/// The frame robot poses are given in when they come from TF.
+pub const ODOM_FRAME: &str = "odom";
+/// The robot's body frame: TF poses are `odom -> base_link`, mounts `base_link -> sensor`.
+pub const BASE_FRAME: &str = "base_link";
+
+/// How many scans may wait for a later pose before the oldest is released without one.
+pub const MAX_PENDING_SCANS: usize = 256;
+/// How far (seconds) from the nearest pose a scan that cannot be bracketed may be.
+pub const MAX_POSE_EXTRAPOLATION_S: f64 = 0.5;
+
+/// Counts the bytes read through it (for progress bars).
+struct Counting<R> {
+    inner: R,
+    count: Arc<AtomicU64>,
+}
+
+impl<R: Read> Read for Counting<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        self.count.fetch_add(n as u64, Ordering::Relaxed);
+        Ok(n)
+    }
+}
+
+/// Where robot poses come from: the first source seen.
+#[derive(Debug, Clone, PartialEq)]
+enum PoseSource {
+    Undecided,
+    Odometry(String),
+    Tf,
+}
+
+/// What one step of a [`BagStream`] produced.
+#[derive(Debug)]
+pub(crate) enum Step {
+    /// A record, from the message with this 1-based index.
+    Record(LogRecord),
+    /// A recoverable problem at the message with this 1-based index.
+    Problem(u64, Problem),
+    /// The end of the bag.
+    End,
+}
+
+/// A scan waiting for its pose.
+#[derive(Debug)]
+struct Pending {
+    scan: ScanRecord,
+    frame_id: String,
+}
+
+/// The MCAP side of a [`crate::LogReader`].
+pub(crate) struct BagStream<R> {
+    messages: mcap::io::MessageReader<Counting<R>>,
+    bytes: Arc<AtomicU64>,
+    path: PathBuf,
+    wanted_topic: Option<String>,
+    scan_topic: Option<String>,
+    topics: BTreeMap<String, (String, u64)>,
+    source: PoseSource,
+    poses: VecDeque<(f64, Pose2)>,
+    mounts: BTreeMap<String, Pose2>,
+    pending: VecDeque<Pending>,
+    ready: VecDeque<Step>,
+    index: u64,
+    last_scan_stamp_s: Option<f64>,
+    ended: bool,
+}
+
+impl<R> std::fmt::Debug for BagStream<R> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("BagStream")
+            .field("path", &self.path)
+            .field("scan_topic", &self.scan_topic)
+            .field("index", &self.index)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<R> BagStream<R> {
+    /// Bytes read from the file so far.
+    pub(crate) fn bytes_read(&self) -> u64 {
+        self.bytes.load(Ordering::Relaxed)
+    }
+
+    /// Messages read so far.
+    pub(crate) fn messages_read(&self) -> u64 {
+        self.index
+    }
+}
+
+impl<R: Read> BagStream<R> {
+    /// A stream over the MCAP bytes of `reader`.
+    pub(crate) fn new(reader: R, path: &Path, options: &LogOptions) -> Self {
+        let bytes = Arc::new(AtomicU64::new(0));
+        Self {
+            messages: mcap::io::MessageReader::new(Counting {
+                inner: reader,
+                count: Arc::clone(&bytes),
+            }),
+            bytes,
+            path: path.to_path_buf(),
+            wanted_topic: options.topic.clone(),
+            scan_topic: None,
+            topics: BTreeMap::new(),
+            source: PoseSource::Undecided,
+            poses: VecDeque::new(),
+            mounts: BTreeMap::new(),
+            pending: VecDeque::new(),
+            ready: VecDeque::new(),
+            index: 0,
+            last_scan_stamp_s: None,
+            ended: false,
+        }
+    }
+
+    /// The next record, problem or the end.
+    ///
+    /// Errors: the chosen topic is not a CDR LaserScan channel or is not in the bag; the bag
+    /// has no LaserScan channel.
+    pub(crate) fn step(&mut self, report: &mut LogReport) -> Result<Step> {
+        loop {
+            if let Some(s) = self.ready.pop_front() {
+                return Ok(s);
+            }
+            if self.ended {
+                if self.pending.is_empty() {
+                    return Ok(Step::End);
+                }
+                self.release(true);
+                continue;
+            }
+            match self.messages.next() {
+                None => {
+                    self.ended = true;
+                    self.check_topic_found()?;
+                }
+                Some(Err(e)) => {
+                    self.ended = true;
+                    let problem = Problem::malformed(format!(
+                        "the bag ends early or is damaged after message {}: {e}",
+                        self.index
+                    ));
+                    self.ready.push_back(Step::Problem(self.index, problem));
+                }
+                Some(Ok(m)) => {
+                    self.index += 1;
+                    self.message(&m, report)?;
+                    self.release(self.pending.len() > MAX_PENDING_SCANS);
+                }
+            }
+        }
+    }
+
+    fn check_topic_found(&self) -> Result<()> {
+        if self.scan_topic.is_some() {
+            return Ok(());
+        }
+        let seen: Vec<String> = self
+            .topics
+            .iter()
+            .map(|(t, (ty, _))| format!("{t} ({ty})"))
+            .collect();
+        let seen = if seen.is_empty() {
+            "none".to_owned()
+        } else {
+            seen.join(", ")
+        };
+        let message = match &self.wanted_topic {
+            Some(t) => format!("no messages on topic {t}; topics in the bag: {seen}"),
+            None => {
+                format!("no {LASER_SCAN_TYPE} topic with CDR encoding; topics in the bag: {seen}")
+            }
+        };
+        Err(Error::Bag {
+            topic: self.wanted_topic.clone().unwrap_or_default(),
+            message,
+            path: self.path.clone(),
+        })
+    }
+
+    /// Handles one message.
+    fn message(&mut self, m: &mcap::Message<'_>, report: &mut LogReport) -> Result<()> {
+        let topic = m.channel.topic.as_str();
+        let type_name = m
+            .channel
+            .schema
+            .as_ref()
+            .map_or("(no schema)", |s| s.name.as_str());
+        let is_cdr = m.channel.message_encoding == "cdr";
+        let on_topic = match self.topics.get_mut(topic) {
+            Some((_, n)) => {
+                *n += 1;
+                *n
+            }
+            None => {
+                self.topics
+                    .insert(topic.to_owned(), (type_name.to_owned(), 1));
+                1
+            }
+        };
+        let index = self.index;
+        let bad = |e: CdrError| {
+            Step::Problem(
+                index,
+                Problem::malformed(format!("topic {topic}, message {on_topic}: {e}")),
+            )
+        };
+        if self.scan_topic.is_none() {
+            let chosen = match &self.wanted_topic {
+                Some(t) if t == topic => {
+                    if type_name != LASER_SCAN_TYPE || !is_cdr {
+                        return Err(Error::Bag {
+                            topic: topic.to_owned(),
+                            message: format!(
+                                "the topic is {type_name} in {:?} encoding, expected {LASER_SCAN_TYPE} in CDR",
+                                m.channel.message_encoding
+                            ),
+                            path: self.path.clone(),
+                        });
+                    }
+                    true
+                }
+                Some(_) => false,
+                None => type_name == LASER_SCAN_TYPE && is_cdr,
+            };
+            if chosen {
+                self.scan_topic = Some(topic.to_owned());
+            }
+        }
+        if self.scan_topic.as_deref() == Some(topic) {
+            match decode_laser_scan(&m.data) {
+                Ok(s) => self.scan(s, m.log_time),
+                Err(e) => self.ready.push_back(bad(e)),
+            }
+            return Ok(());
+        }
+        if is_cdr && type_name == ODOMETRY_TYPE {
+            if self.source == PoseSource::Undecided {
+                self.source = PoseSource::Odometry(topic.to_owned());
+            }
+            if self.source == PoseSource::Odometry(topic.to_owned()) {
+                match decode_odometry(&m.data) {
+                    Ok(p) => self.pose(p.stamp_s, Pose2::new(p.x_m, p.y_m, p.yaw_rad)),
+                    Err(e) => self.ready.push_back(bad(e)),
+                }
+                return Ok(());
+            }
+        }
+        if is_cdr && type_name == TF_TYPE {
+            match decode_tf_message(&m.data) {
+                Ok(transforms) => {
+                    for t in transforms {
+                        let pose = Pose2::new(t.x_m, t.y_m, t.yaw_rad);
+                        if t.parent == BASE_FRAME {
+                            self.mounts.insert(t.child, pose);
+                        } else if t.parent == ODOM_FRAME && t.child == BASE_FRAME {
+                            if self.source == PoseSource::Undecided {
+                                self.source = PoseSource::Tf;
+                            }
+                            if self.source == PoseSource::Tf {
+                                self.pose(t.stamp_s, pose);
+                            }
+                        }
+                    }
+                }
+                Err(e) => self.ready.push_back(bad(e)),
+            }
+            return Ok(());
+        }
+        *report
+            .other
+            .entry(format!("{topic} ({type_name})"))
+            .or_default() += 1;
+        Ok(())
+    }
+
+    /// Queues a decoded scan until its pose is known.
+    fn scan(&mut self, s: LaserScanMsg, log_time_ns: u64) {
+        // A driver that leaves the stamp at 0 gets the time the message was logged.
+        let stamp_s = if s.stamp_s == 0.0 {
+            log_time_ns as f64 * 1e-9
+        } else {
+            s.stamp_s
+        };
+        self.pending.push_back(Pending {
+            scan: ScanRecord {
+                line: self.index,
+                stamp_s,
+                ranges_m: s.ranges_m,
+                layout: BeamLayout::Uniform {
+                    angle_min_rad: f64::from(s.angle_min_rad),
+                    angle_increment_rad: f64::from(s.angle_increment_rad),
+                },
+                range_min_m: f64::from(s.range_min_m),
+                range_max_m: f64::from(s.range_max_m),
+                pose: None,
+            },
+            frame_id: s.frame_id,
+        });
+    }
+
+    /// Records a robot pose and returns it as an odometry record.
+    fn pose(&mut self, stamp_s: f64, pose: Pose2) {
+        let line = self.index;
+        if !pose.is_finite() {
+            let p = Problem::new(
+                ProblemKind::NonFinite,
+                format!("the robot pose at {stamp_s} s is not finite: {pose:?}"),
+            );
+            self.ready.push_back(Step::Problem(line, p));
+            return;
+        }
+        if self.poses.back().is_some_and(|&(t, _)| stamp_s < t) {
+            let p = Problem::new(
+                ProblemKind::TimeBackwards,
+                format!("the robot pose at {stamp_s} s is earlier than the previous one"),
+            );
+            self.ready.push_back(Step::Problem(line, p));
+            return;
+        }
+        self.poses.push_back((stamp_s, pose));
+        self.ready
+            .push_back(Step::Record(LogRecord::Odometry(OdomRecord {
+                line,
+                stamp_s,
+                pose,
+            })));
+    }
+
+    /// Releases the scans whose pose is known (or every waiting one with `force`, one at a
+    /// time when only over the cap).
+    fn release(&mut self, force: bool) {
+        let mut forced = force;
+        while let Some(front) = self.pending.front() {
+            let t = front.scan.stamp_s;
+            let bracketed = self.poses.back().is_some_and(|&(last, _)| last >= t);
+            if !bracketed && !forced {
+                break;
+            }
+            let Some(Pending { mut scan, frame_id }) = self.pending.pop_front() else {
+                break;
+            };
+            if !self.ended {
+                forced = false;
+            }
+            scan.pose = self.robot_pose_at(t).map(|robot| {
+                let mount = if frame_id == BASE_FRAME {
+                    Pose2::identity()
+                } else {
+                    self.mounts
+                        .get(&frame_id)
+                        .copied()
+                        .unwrap_or(Pose2::identity())
+                };
+                robot.compose(&mount).wrapped()
+            });
+            if self.last_scan_stamp_s.is_some_and(|last| t < last) {
+                let p = Problem::new(
+                    ProblemKind::TimeBackwards,
+                    format!("the scan at {t} s is earlier than the previous scan"),
+                );
+                self.ready.push_back(Step::Problem(scan.line, p));
+                continue;
+            }
+            self.last_scan_stamp_s = Some(t);
+            self.ready.push_back(Step::Record(LogRecord::Scan(scan)));
+            // Poses older than the one before the next waiting scan are no longer needed.
+            let keep_from = self.pending.front().map_or(t, |p| p.scan.stamp_s);
+            while self.poses.len() >= 2 && self.poses[1].0 <= keep_from {
+                self.poses.pop_front();
+            }
+        }
+    }
+
+    /// The robot pose at `t_s`: interpolated between the poses around it, or the nearest
+    /// within [`MAX_POSE_EXTRAPOLATION_S`].
+    fn robot_pose_at(&self, t_s: f64) -> Option<Pose2> {
+        let after = self.poses.iter().position(|&(t, _)| t >= t_s);
+        let near =
+            |(t, p): (f64, Pose2)| ((t - t_s).abs() <= MAX_POSE_EXTRAPOLATION_S).then_some(p);
+        match after {
+            Some(0) => self.poses.front().copied().and_then(near),
+            Some(i) => {
+                let (t0, a) = self.poses[i - 1];
+                let (t1, b) = self.poses[i];
+                Some(interpolate(a, b, (t_s - t0) / (t1 - t0)))
+            }
+            None => self.poses.back().copied().and_then(near),
+        }
+    }
+}
+
+/// The pose a fraction `f` of the way from `a` to `b`: linear in position, along the shorter
+/// arc in heading.
+pub fn interpolate(a: Pose2, b: Pose2, f: f64) -> Pose2 {
+    let f = if f.is_finite() {
+        f.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    Pose2::new(
+        a.x_m + f * (b.x_m - a.x_m),
+        a.y_m + f * (b.y_m - a.y_m),
+        wrap_angle(a.theta_rad + f * wrap_angle(b.theta_rad - a.theta_rad)),
+    )
+}
