@@ -71,6 +71,11 @@ pub const ODOM_FRAME: &str = "odom";
 /// The robot's body frame: TF poses are `odom -> base_link`, mounts `base_link -> sensor`.
 pub const BASE_FRAME: &str = "base_link";
 
+/// The largest MCAP record (a chunk, a message) read, bytes: a corrupt length field cannot
+/// make the reader allocate more (found by the fuzz smoke test: a flipped chunk length asked
+/// for exabytes).
+pub const MAX_BAG_RECORD_BYTES: usize = 256 << 20;
+
 /// How many scans may wait for a later pose before the oldest is released without one.
 pub const MAX_PENDING_SCANS: usize = 256;
 /// How far (seconds) from the nearest pose a scan that cannot be bracketed may be.
@@ -161,10 +166,15 @@ impl<R: Read> BagStream<R> {
     pub(crate) fn new(reader: R, path: &Path, options: &LogOptions) -> Self {
         let bytes = Arc::new(AtomicU64::new(0));
         Self {
-            messages: mcap::io::MessageReader::new(Counting {
-                inner: reader,
-                count: Arc::clone(&bytes),
-            }),
+            messages: mcap::io::MessageReader::new_with_options(
+                Counting {
+                    inner: reader,
+                    count: Arc::clone(&bytes),
+                },
+                mcap::sans_io::LinearReaderOptions::default()
+                    .with_record_length_limit(MAX_BAG_RECORD_BYTES)
+                    .with_prevalidate_chunk_crcs(true),
+            ),
             bytes,
             path: path.to_path_buf(),
             wanted_topic: options.topic.clone(),
@@ -197,7 +207,17 @@ impl<R: Read> BagStream<R> {
                 self.release(true);
                 continue;
             }
-            match self.messages.next() {
+            // mcap 0.26.0 panics (`attempt to subtract with overflow`, linear_reader.rs:745)
+            // on an uncompressed chunk whose inner record is longer than the chunk, found by
+            // the fuzz smoke test. Damaged input must not abort a map run: a panic of the
+            // reader is the end of the readable bag, like any other damage.
+            let messages = &mut self.messages;
+            let next =
+                match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| messages.next())) {
+                    Ok(next) => next.map(|r| r.map_err(|e| e.to_string())),
+                    Err(_) => Some(Err("a chunk is damaged (the MCAP reader failed)".to_owned())),
+                };
+            match next {
                 None => {
                     self.ended = true;
                     self.check_topic_found()?;
