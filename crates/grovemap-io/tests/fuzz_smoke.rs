@@ -128,8 +128,13 @@ fn cdr_decoders_never_panic() {
 #[test]
 fn the_bag_reader_never_panics() {
     run("mcap_bag", &bag_seeds(), |data| {
-        let r = LogReader::new(data, "fuzz.mcap".as_ref(), LogFormat::Mcap, LogOptions::default())
-            .unwrap();
+        let r = LogReader::new(
+            data,
+            "fuzz.mcap".as_ref(),
+            LogFormat::Mcap,
+            LogOptions::default(),
+        )
+        .unwrap();
         for record in r.take(10_000) {
             if record.is_err() {
                 break;
@@ -148,8 +153,13 @@ fn the_carmen_parser_never_panics() {
     ]
     .map(|s| s.as_bytes().to_vec());
     run("carmen", &seeds, |data| {
-        let r = LogReader::new(data, "fuzz.log".as_ref(), LogFormat::Carmen, LogOptions::default())
-            .unwrap();
+        let r = LogReader::new(
+            data,
+            "fuzz.log".as_ref(),
+            LogFormat::Carmen,
+            LogOptions::default(),
+        )
+        .unwrap();
         for record in r {
             if record.is_err() {
                 break;
