@@ -201,6 +201,14 @@ pub struct MapArgs {
     /// Stop at the first malformed line instead of counting and skipping it.
     #[arg(long)]
     pub strict: bool,
+    /// The map's default reconstruction grid, "X0,Y0,X1,Y1" in metres (world frame), kept in
+    /// the map file so `render` and `export` cover these cells [default: none, or with
+    /// --append the map's own].
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    pub grid: Option<String>,
+    /// Cell size of --grid, metres.
+    #[arg(long, default_value_t = 0.1, requires = "grid")]
+    pub grid_resolution: f64,
     /// The map file to write.
     #[arg(long, value_name = "MAP")]
     pub out: PathBuf,
@@ -276,11 +284,12 @@ pub struct SoakArgs {
 /// How to lay out and fill the density grid of `render` and `export`.
 #[derive(Debug, Args, Clone)]
 pub struct GridArgs {
-    /// Cell size of the grid, metres.
-    #[arg(long, default_value_t = 0.1)]
-    pub resolution: f64,
-    /// The area to cover "X0,Y0,X1,Y1" in metres (default: the stored points plus a margin of
-    /// five bandwidths).
+    /// Cell size of the grid, metres [default: the map's own grid when it has one and no
+    /// --extent is given, else 0.1].
+    #[arg(long)]
+    pub resolution: Option<f64>,
+    /// The area to cover "X0,Y0,X1,Y1" in metres (default: the map's own grid when it has one,
+    /// else the stored points plus a margin of five bandwidths).
     #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
     pub extent: Option<String>,
     /// Kernel bandwidth: "map" (the map file's own), "botev" (Botev's diffusion selector,

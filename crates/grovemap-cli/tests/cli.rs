@@ -81,6 +81,8 @@ fn info_describes_the_demos_map() {
         "memory: ",
         "bandwidth: fixed, hx = 0.3000 m, hy = 0.3000 m",
         "p: ",
+        "grid: ",
+        " cells of 1 m, x -3.000 .. ",
     ] {
         assert!(s.contains(want), "missing {want:?} in\n{s}");
     }
@@ -277,8 +279,7 @@ fn render_and_export_a_demo_map() {
     let o = grovemap(&[
         "export",
         map.to_str().unwrap(),
-        "--resolution",
-        "0.5",
+        // No --resolution: the map's own grid (the demo's, 0.5 m cells).
         "--nav2-mask",
         mask.to_str().unwrap(),
         "--npy",

@@ -1,5 +1,5 @@
-//! The map file: an [`ObjectMap`] (its whole store, bandwidth choice and accuracy) in a
-//! versioned, checksummed little-endian binary file that survives crashes.
+//! The map file: an [`ObjectMap`] (its whole store, bandwidth choice, accuracy, grove and
+//! default grid) in a versioned, checksummed little-endian binary file that survives crashes.
 //!
 //! # Layout, version 1
 //!
@@ -33,7 +33,7 @@
 //! | `208 + 4n` | `4n` | `f32[n]` | `y`, m from the origin |
 //! | `208 + 8n` | `4n` | `f32[n]` | `t`, s from the time origin |
 //! | `208 + 12n` | `2n` | `u16[n]` | tag |
-//! | `208 + 14n` | | | sections, until the checksum (version 1 knows one: `grov`, the grove, optional) |
+//! | `208 + 14n` | | | sections, until the checksum (version 1 knows two, both optional: `grov`, the grove; `grid`, the default reconstruction grid) |
 //! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
 //!
 //! The observations are in the store's deterministic order; world coordinates are
@@ -60,6 +60,7 @@
 use std::io::Write as _;
 use std::path::Path;
 
+use grovemap::kde::GridSpec;
 use grovemap::{
     Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, Grove, GroveLayout, NearestTree as _,
     ObjectMap, ObservationStore, Point2, Policy, Quota, RegularGrove, StoreSnapshot, TreeId,
@@ -194,6 +195,12 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
         b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         b.extend_from_slice(&payload);
     }
+    if let Some(grid) = map.grid() {
+        let payload = encode_grid(grid);
+        b.extend_from_slice(GRID_TAG);
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(&payload);
+    }
     let crc = crc32fast::hash(&b);
     b.extend_from_slice(&crc.to_le_bytes());
     b
@@ -296,13 +303,14 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     }
     let n = n64 as usize; // fits: 14 n <= the file's length
     let snapshot = header_and_columns(&le, n).map_err(invalid)?;
-    let grove = sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
-        SectionError::Unknown(tag) => Error::UnknownMapSection {
-            tag,
-            path: path.to_path_buf(),
-        },
-        SectionError::Malformed(m) => invalid(m),
-    })?;
+    let found_sections =
+        sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
+            SectionError::Unknown(tag) => Error::UnknownMapSection {
+                tag,
+                path: path.to_path_buf(),
+            },
+            SectionError::Malformed(m) => invalid(m),
+        })?;
     let kind = bytes[25];
     let (hx, hy) = (le.f64(176), le.f64(184));
     let bandwidth = match kind {
@@ -328,11 +336,10 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     let accuracy = Accuracy::relative_to_peak(le.f64(192))
         .map_err(|e| invalid(format!("accuracy at offset 192: {e}")))?;
     let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| invalid(e.to_string()))?;
-    let map = ObjectMap::new(store, bandwidth).with_accuracy(accuracy);
-    Ok(match grove {
-        Some(g) => map.with_grove(g),
-        None => map,
-    })
+    let mut map = ObjectMap::new(store, bandwidth).with_accuracy(accuracy);
+    map.set_grove(found_sections.grove);
+    map.set_grid(found_sections.grid);
+    Ok(map)
 }
 
 /// The store snapshot of a version-1 file whose length covers `n` records (checked).
@@ -408,10 +415,17 @@ enum SectionError {
     Malformed(String),
 }
 
-/// Walks the sections after the columns: reads the grove section, skips other optional ones
-/// and refuses unknown required ones.
-fn sections(mut rest: &[u8]) -> std::result::Result<Option<Grove>, SectionError> {
-    let mut grove = None;
+/// The optional sections a file holds.
+#[derive(Default)]
+struct Sections {
+    grove: Option<Grove>,
+    grid: Option<GridSpec>,
+}
+
+/// Walks the sections after the columns: reads the grove and grid sections, skips other
+/// optional ones and refuses unknown required ones.
+fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
+    let mut found = Sections::default();
     while !rest.is_empty() {
         if rest.len() < 12 {
             return Err(SectionError::Malformed(format!(
@@ -432,13 +446,44 @@ fn sections(mut rest: &[u8]) -> std::result::Result<Option<Grove>, SectionError>
         }
         let payload = &rest[12..12 + len as usize];
         if tag == GROVE_TAG {
-            grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
+            found.grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
+        } else if tag == GRID_TAG {
+            found.grid = Some(decode_grid(payload).map_err(SectionError::Malformed)?);
         } else if !tag[0].is_ascii_lowercase() {
             return Err(SectionError::Unknown(name));
         }
         rest = &rest[12 + len as usize..];
     }
-    Ok(grove)
+    Ok(found)
+}
+
+/// Tag of the optional grid section: the map's default reconstruction grid.
+const GRID_TAG: &[u8; 4] = b"grid";
+
+/// The grid section's payload, little-endian, 32 bytes: `f64` origin x, origin y (world
+/// frame, m), `f64` resolution (m per cell), `u32` width, `u32` height (cells).
+fn encode_grid(grid: &GridSpec) -> Vec<u8> {
+    let mut b = Vec::with_capacity(32);
+    let o = grid.origin();
+    for v in [o.x, o.y, grid.resolution_m()] {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    for v in [grid.width(), grid.height()] {
+        // GridSpec caps each side far below u32::MAX (MAX_GRID_CELLS).
+        b.extend_from_slice(&u32::try_from(v).unwrap_or(u32::MAX).to_le_bytes());
+    }
+    b
+}
+
+/// Reads the grid section (see [`encode_grid`]), validated as any [`GridSpec`].
+fn decode_grid(p: &[u8]) -> std::result::Result<GridSpec, String> {
+    if p.len() != 32 {
+        return Err(format!("grid section has {} bytes, expected 32", p.len()));
+    }
+    let le = Le(p);
+    let (x, y, res) = (le.f64(0), le.f64(8), le.f64(16));
+    let (w, h) = (le.u32(24) as usize, le.u32(28) as usize);
+    GridSpec::new(Point2::new(x, y), res, w, h).map_err(|e| format!("grid section: {e}"))
 }
 
 /// Tag of the optional grove section.

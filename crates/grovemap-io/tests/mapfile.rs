@@ -403,3 +403,33 @@ fn the_grove_travels_with_the_map() {
             .is_none()
     );
 }
+
+#[test]
+fn the_default_grid_travels_with_the_map() {
+    use grovemap::Point2;
+    use grovemap::kde::GridSpec;
+    let spec = GridSpec::new(Point2::new(-3.25, 1.5), 0.05, 640, 480).unwrap();
+    let map = small().with_grid(spec);
+    let bytes = encode_map(&map);
+    let back = decode_map(&bytes, Path::new("g.grovemap")).unwrap();
+    assert_eq!(key(&back), key(&map));
+    assert_eq!(back.grid(), Some(&spec));
+    // Without one, none after loading; the grid section costs 12 + 32 bytes.
+    let plain = encode_map(&small());
+    assert_eq!(bytes.len() - plain.len(), 44);
+    assert!(decode_map(&plain, Path::new("s")).unwrap().grid().is_none());
+    // A grid section that does not describe a grid (zero width) is refused, naming it.
+    let mut bad = bytes.clone();
+    let w = bad.len() - 4 - 8;
+    bad[w..w + 4].copy_from_slice(&0u32.to_le_bytes());
+    let err = decode_map(&reseal(bad), Path::new("g.grovemap")).unwrap_err();
+    assert!(err.to_string().contains("grid section"), "{err}");
+    // A truncated payload too.
+    let mut short = bytes[..bytes.len() - 4].to_vec();
+    let n = short.len();
+    short.truncate(n - 1);
+    let len_at = n - 32 - 8;
+    short[len_at..len_at + 8].copy_from_slice(&31u64.to_le_bytes());
+    short.extend_from_slice(&[0; 4]);
+    assert!(decode_map(&reseal(short), Path::new("g.grovemap")).is_err());
+}

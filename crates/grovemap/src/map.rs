@@ -2,7 +2,7 @@
 
 use crate::error::Result;
 use crate::grove::Grove;
-use crate::kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
+use crate::kde::{Accuracy, Bandwidth, BandwidthRule, GridSpec, Kde};
 use crate::math::{Point2, Rect};
 use crate::store::{BatchReport, Observation, ObservationStore};
 
@@ -37,6 +37,7 @@ pub struct ObjectMap {
     bandwidth: BandwidthChoice,
     accuracy: Accuracy,
     grove: Option<Grove>,
+    grid: Option<GridSpec>,
 }
 
 impl ObjectMap {
@@ -47,7 +48,26 @@ impl ObjectMap {
             bandwidth,
             accuracy: Accuracy::default(),
             grove: None,
+            grid: None,
         }
+    }
+
+    /// The same map with a default grid for whole-map reconstructions (pictures, exports):
+    /// the area and cell size its user chose, kept with the map so that every later picture
+    /// of it covers the same cells.
+    pub fn with_grid(mut self, grid: GridSpec) -> Self {
+        self.grid = Some(grid);
+        self
+    }
+
+    /// Sets or clears the default grid (see [`ObjectMap::with_grid`]).
+    pub fn set_grid(&mut self, grid: Option<GridSpec>) {
+        self.grid = grid;
+    }
+
+    /// The default grid for whole-map reconstructions, if one was chosen.
+    pub fn grid(&self) -> Option<&GridSpec> {
+        self.grid.as_ref()
     }
 
     /// The same map with another bandwidth choice.

@@ -172,16 +172,16 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         kde.probability_in(&ahead)
     );
 
-    let map_path = a.out.join("map.grovemap");
-    save_map(&map_path, &map)?;
-    let csv = a.out.join("stored.csv");
-    write_observations_csv(&csv, store.iter())?;
     let margin = 3.0;
     let origin = Point2::new(-margin, -margin);
     let width = (((ROWS - 1) as f64 * ROW_SPACING_M + 2.0 * margin) / a.resolution).ceil() as usize;
     let height =
         (((TREES - 1) as f64 * TREE_SPACING_M + 2.0 * margin) / a.resolution).ceil() as usize;
     let spec = GridSpec::new(origin, a.resolution, width, height)?;
+    let map_path = a.out.join("map.grovemap");
+    save_map(&map_path, &map.clone().with_grid(spec))?;
+    let csv = a.out.join("stored.csv");
+    write_observations_csv(&csv, store.iter())?;
     let grid = kde.density_grid(&spec)?;
     let png = a.out.join("density.png");
     let trees = (0..ROWS)

@@ -33,17 +33,24 @@ pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
     }
 }
 
-/// The grid `args` describe over `map`, filled with the exact windowed KDE.
+/// Cell size when neither the arguments nor the map give one, metres.
+pub const DEFAULT_RESOLUTION_M: f64 = 0.1;
+
+/// The grid `args` describe over `map` (an explicit `--extent` first, then the map's own grid,
+/// then the stored points with a margin), filled with the exact windowed KDE.
 pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwidth, String)> {
     if map.store().is_empty() {
         bail!("the map holds no observations: nothing to draw");
     }
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
-    let spec = match &args.extent {
-        Some(e) => GridSpec::covering(&parse::rect(e)?, args.resolution, 0.0),
-        None => GridSpec::fit_store(map.store(), args.resolution, 5.0 * bw.hx().max(bw.hy())),
+    let resolution = args.resolution.unwrap_or(DEFAULT_RESOLUTION_M);
+    let spec = match (&args.extent, map.grid(), args.resolution) {
+        (Some(e), _, _) => GridSpec::covering(&parse::rect(e)?, resolution, 0.0),
+        (None, Some(own), None) => Ok(*own),
+        (None, Some(own), Some(_)) => GridSpec::covering(&own.extent(), resolution, 0.0),
+        (None, None, _) => GridSpec::fit_store(map.store(), resolution, 5.0 * bw.hx().max(bw.hy())),
     }
-    .with_context(|| format!("a grid of {} m cells", args.resolution))?;
+    .with_context(|| format!("a grid of {resolution} m cells"))?;
     let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
     let grid = kde.density_grid(&spec)?;
     Ok((grid, bw, source))

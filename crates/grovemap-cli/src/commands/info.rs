@@ -52,6 +52,22 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         ),
         None => println!("grove: none"),
     }
+    match map.grid() {
+        Some(g) => {
+            let e = g.extent();
+            println!(
+                "grid: {} x {} cells of {} m, x {:.3} .. {:.3} m, y {:.3} .. {:.3} m",
+                g.width(),
+                g.height(),
+                g.resolution_m(),
+                e.min().x,
+                e.max().x,
+                e.min().y,
+                e.max().y
+            );
+        }
+        None => println!("grid: none (pictures fit the stored points)"),
+    }
     println!(
         "offered: {} valid observations in {} periods; rejected as invalid: {}",
         s.offered(),

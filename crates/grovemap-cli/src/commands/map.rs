@@ -18,6 +18,7 @@
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
+use grovemap::kde::GridSpec;
 use grovemap::{
     Accuracy, BandwidthChoice, ClassifiedScan, DropCounts, Grove, ObjectClassifier, ObjectMap,
     Observation, Pose2, ScanGeometry, ScanPoints,
@@ -254,6 +255,11 @@ pub fn run(a: &MapArgs) -> Result<()> {
     // The map keeps the grove its hits were classified against (or the one it had).
     if grove.is_some() {
         map.set_grove(grove);
+    }
+    if let Some(g) = &a.grid {
+        let spec = GridSpec::covering(&parse::rect(g)?, a.grid_resolution, 0.0)
+            .with_context(|| format!("--grid {g} with {} m cells", a.grid_resolution))?;
+        map.set_grid(Some(spec));
     }
     save_map(&a.out, &map)?;
     summary(a, &log, &tally, &map, elapsed, with_grove);

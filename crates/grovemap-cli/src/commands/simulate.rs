@@ -248,11 +248,13 @@ fn stage_line(run: &MappingRun, wall_s: f64) -> String {
     )
 }
 
-fn save(path: &Path, store: &ObservationStore, bw: (f64, f64)) -> Result<()> {
+/// Saves `store` as a map file with the bandwidth and the grid of the run's figures, so that
+/// `grovemap render` redraws the same cells.
+fn save(path: &Path, store: &ObservationStore, bw: (f64, f64), grid: &GridSpec) -> Result<()> {
     let bandwidth = Bandwidth::new(bw.0, bw.1)?;
     save_map(
         path,
-        &ObjectMap::new(store.clone(), BandwidthChoice::Fixed(bandwidth)),
+        &ObjectMap::new(store.clone(), BandwidthChoice::Fixed(bandwidth)).with_grid(*grid),
     )?;
     Ok(())
 }
@@ -403,8 +405,13 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     println!("{}", stage_line(&run, wall_s));
 
     let out = &a.out;
-    save(&out.join("weeds_unbounded.grovemap"), unbounded, bw_u)?;
-    save(&out.join("weeds_bounded.grovemap"), bounded, bw_b)?;
+    save(
+        &out.join("weeds_unbounded.grovemap"),
+        unbounded,
+        bw_u,
+        &spec,
+    )?;
+    save(&out.join("weeds_bounded.grovemap"), bounded, bw_b, &spec)?;
     let trees = run.slam_trees();
     let true_trees = sim.world().grove().trunk_positions().to_vec();
     let paths = (run.slam_path(), run.odom_path());
@@ -554,7 +561,12 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         );
         ratios.push((s.laps, contrast.ratio));
         let tag = format!("lap{}", s.laps);
-        save(&a.out.join(format!("workers_{tag}.grovemap")), &s.store, bw)?;
+        save(
+            &a.out.join(format!("workers_{tag}.grovemap")),
+            &s.store,
+            bw,
+            &spec,
+        )?;
         fig(
             &a.out.join(format!("fig8_{tag}.png")),
             &g,
