@@ -37,7 +37,7 @@ pub enum Command {
     /// Example: grovemap export out/demo/map.grovemap --nav2-mask out/mask --npy grid.npy
     Export(ExportArgs),
     /// Print densities at query points and object probabilities in rectangles, from a map file
-    /// or from a map built from a CSV of points (x,y[,t[,tag]]).
+    /// or from a map built from a CSV of points (x,y, then optionally t and tag).
     ///
     /// Example: grovemap query --map out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
     Query(QueryArgs),
@@ -229,7 +229,7 @@ pub struct InfoArgs {
 #[derive(Debug, Args)]
 #[command(group(ArgGroup::new("input").required(true).args(["points", "map"])))]
 pub struct QueryArgs {
-    /// CSV of observations: x,y[,t[,tag]] per line (metres, seconds); a header line is allowed.
+    /// CSV of observations: x,y and optionally t and tag per line (metres, seconds); a header line is allowed.
     #[arg(long)]
     pub points: Option<PathBuf>,
     /// A map file to query instead of building a map from --points (the store settings and

@@ -87,7 +87,7 @@ pub struct PlotOptions {
     /// Legend labels of `trees`, `trajectory`, `true_trees` and `odometry`; empty strings
     /// take the defaults ("trees", "robot trajectory", "true trees", "odometry").
     pub labels: [String; 4],
-    /// Contour lines of the grid (marching squares, [`contour_segments`]).
+    /// Contour lines of the grid (marching squares, [`contour_segments`](crate::contour_segments)).
     pub contours: Option<ContourLevels>,
     /// Shade each pixel by bilinear interpolation between cell centres instead of with the
     /// value of the cell it falls in: smoother zooms, at the cost of hiding the grid's cells.
