@@ -290,10 +290,9 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
         .and_then(|c| c.checked_add(MIN_LEN as u64))
         .unwrap_or(u64::MAX);
     if stored != computed {
-        return Err(if expected > found {
-            truncated(expected)
-        } else {
-            checksum()
+        return Err(match claimed_len(bytes, expected) {
+            Some(claimed) if claimed > found => truncated(claimed),
+            _ => checksum(),
         });
     }
     if expected > found {
@@ -340,6 +339,33 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     map.set_grove(found_sections.grove);
     map.set_grid(found_sections.grid);
     Ok(map)
+}
+
+/// The length a file whose columns end at `columns_end - 4` claims, walking its section
+/// headers (untrusted: only used to tell a cut file from a damaged one once the checksum has
+/// failed). `None` when a section header is implausible (it is then a damaged file).
+fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<u64> {
+    let found = bytes.len() as u64;
+    // Where the next section starts; a file ends with the 4 bytes of its CRC.
+    let mut at = columns_end.checked_sub(4)?;
+    loop {
+        let end = at.checked_add(4)?;
+        if end >= found {
+            // Walked exactly to the CRC (a damaged file), or something claims bytes beyond
+            // the end (a cut one).
+            return Some(end);
+        }
+        if found - end < 12 {
+            return Some(end + 12); // cut inside a section header
+        }
+        let i = at as usize; // < found
+        if !bytes[i..i + 4].iter().all(u8::is_ascii_alphanumeric) {
+            return None;
+        }
+        let mut len = [0u8; 8];
+        len.copy_from_slice(&bytes[i + 4..i + 12]);
+        at = at.checked_add(12)?.checked_add(u64::from_le_bytes(len))?;
+    }
 }
 
 /// The store snapshot of a version-1 file whose length covers `n` records (checked).

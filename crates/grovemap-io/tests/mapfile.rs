@@ -424,6 +424,14 @@ fn the_default_grid_travels_with_the_map() {
     bad[w..w + 4].copy_from_slice(&0u32.to_le_bytes());
     let err = decode_map(&reseal(bad), Path::new("g.grovemap")).unwrap_err();
     assert!(err.to_string().contains("grid section"), "{err}");
+    // A file cut inside its sections is reported as cut, not as damaged.
+    for cut in [3, 20, 40] {
+        let err = decode_map(&bytes[..bytes.len() - cut], Path::new("g.grovemap")).unwrap_err();
+        assert!(
+            matches!(err, Error::TruncatedMap { .. }),
+            "cut {cut}: {err}"
+        );
+    }
     // A truncated payload too.
     let mut short = bytes[..bytes.len() - 4].to_vec();
     let n = short.len();

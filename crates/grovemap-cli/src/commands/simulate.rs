@@ -282,7 +282,9 @@ fn fig(
             "trees (true)".to_owned(),
             "odometry".to_owned(),
         ],
-        contours: Some(ContourLevels::FractionsOfMax(vec![0.2, 0.4, 0.6, 0.8])),
+        // Contours only on zooms: at the whole grove's scale the lines of small blobs cover
+        // their colours.
+        contours: zoom.map(|_| ContourLevels::FractionsOfMax(vec![0.2, 0.4, 0.6, 0.8])),
         zoom,
         smooth: zoom.is_some(),
         ..PlotOptions::default()
