@@ -23,14 +23,15 @@ use grovemap::slam::{
     EkfSlam, SlamConfig, TreeDetection, TreeDetector, UnicycleControl, UnicycleModel,
 };
 use grovemap::{
-    Bandwidth, ClassifiedScan, Kde, ObjectClassifier, ObservationStore, Point2, Real, Rect,
+    Bandwidth, ClassifiedScan, Kde, ObjectClassifier, Observation, ObservationStore, Point2, Pose2,
+    Real, Rect,
 };
 use nalgebra::Matrix3;
 
 use crate::agents::AgentKind;
 use crate::error::{Result, positive};
 use crate::scenario::{PathConfig, Scenario};
-use crate::sim::Simulation;
+use crate::sim::{SimFrame, Simulation};
 
 /// The stages of Fig. 12 whose run time is measured.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -274,6 +275,15 @@ impl MappingRun {
             return Ok(false);
         }
         let frame = self.sim.next_frame();
+        self.process_frame(&frame, true)?;
+        Ok(true)
+    }
+
+    /// The Fig. 4 mapping loop on one scan: SLAM prediction from the odometry increment, the
+    /// classification, trunk detection and update, the re-classification with the corrected
+    /// pose and the store update; with `query`, the per-scan probability query. Returns the
+    /// SLAM pose. The scan's out-of-structure hits stay in [`MappingRun::objects`].
+    pub(crate) fn process_frame(&mut self, frame: &SimFrame, query: bool) -> Result<Pose2> {
         let geometry = self.sim.laser().geometry();
         let nominal = self.sim.world().grove().nominal();
         let dt = self.sim.laser().period_s();
@@ -329,7 +339,7 @@ impl MappingRun {
         let pose = report.pose;
         let half = 0.5 * self.config.query_square_m;
         let ahead = pose.transform_point(Point2::new(half + 0.5, 0.0));
-        if let Some(rect) = Rect::around(ahead, half, half) {
+        if query && let Some(rect) = Rect::around(ahead, half, half) {
             self.probability_sum += Kde::new(&self.bounded, self.query_bw).probability_in(&rect);
         }
         let t6 = (self.clock)();
@@ -364,7 +374,17 @@ impl MappingRun {
         {
             self.snapshot();
         }
-        Ok(true)
+        Ok(pose)
+    }
+
+    /// The simulation, to drive it from outside (the closed-loop trial).
+    pub(crate) fn simulation_mut(&mut self) -> &mut Simulation {
+        &mut self.sim
+    }
+
+    /// The out-of-structure hits of the last scan processed, placed with the SLAM pose.
+    pub fn objects(&self) -> &[Observation] {
+        self.scan.objects()
     }
 
     fn close_bin(&mut self) {

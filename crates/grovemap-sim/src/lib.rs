@@ -38,6 +38,7 @@ mod robot;
 mod scenario;
 mod seed;
 mod sim;
+pub mod trial;
 mod weeds;
 mod world;
 

@@ -61,6 +61,7 @@ pub struct Simulation {
     duration_s: Option<Real>,
     last_odom: Pose2,
     dynamic: Vec<Circle>,
+    external: Vec<Circle>,
     true_ranges: Vec<Real>,
 }
 
@@ -137,6 +138,7 @@ impl Simulation {
             duration_s: scenario.duration_s,
             last_odom: start,
             dynamic: Vec::new(),
+            external: Vec::new(),
         })
     }
 
@@ -217,8 +219,35 @@ impl Simulation {
         }
     }
 
+    /// Circles the laser sees besides the world's (cleared and replaced by `circles`): agents
+    /// driven from outside the world, such as the closed-loop trial's pedestrian who waits for
+    /// the robot ([`crate::trial`]). They stay until replaced.
+    pub fn set_external_circles(&mut self, circles: &[Circle]) {
+        self.external.clear();
+        self.external.extend_from_slice(circles);
+    }
+
+    /// The physics step, seconds.
+    pub fn physics_dt_s(&self) -> Real {
+        self.dt_s
+    }
+
+    /// Advances one physics step with the robot driven by the commanded `(v_mps, w_rad_s)`
+    /// instead of the built-in pure-pursuit follower (closed-loop control from outside, Fig. 4),
+    /// and returns the scan if one was taken at the new time. The robot's limits and dynamics
+    /// still apply ([`Unicycle::step`]). The follower's progress is not updated.
+    pub fn tick_commanded(&mut self, v_mps: Real, w_rad_s: Real) -> Option<SimFrame> {
+        let f = self.tick_with(v_mps, w_rad_s);
+        self.target_s = self.time_s();
+        f
+    }
+
     fn tick_once(&mut self) -> Option<SimFrame> {
         let (v, w) = self.follower.command(&self.path, self.robot.state().pose);
+        self.tick_with(v, w)
+    }
+
+    fn tick_with(&mut self, v: Real, w: Real) -> Option<SimFrame> {
         let (ds, dth) = self.robot.step(v, w, self.dt_s);
         self.odom.integrate(ds, dth);
         self.tick += 1;
@@ -230,6 +259,7 @@ impl Simulation {
     fn scan(&mut self) -> SimFrame {
         let t = self.time_s();
         self.world.agent_circles_into(t, &mut self.dynamic);
+        self.dynamic.extend_from_slice(&self.external);
         let pose = self.robot.state().pose;
         self.laser.cast_true_into(
             pose,
