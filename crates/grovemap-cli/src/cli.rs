@@ -58,9 +58,9 @@ pub enum Command {
     ///
     /// Example: grovemap slam --dataset victoria-park --data data/victoria-park --out out/slam
     Slam(SlamArgs),
-    /// Reproduce the paper's simulations (Section 6): run a simulated grove through
-    /// classification, EKF-SLAM and the bounded store; write report.json, the map files,
-    /// Fig. 6 / Fig. 8-style figures and the per-stage run times (Fig. 12).
+    /// Reproduce the paper's simulations (Section 6) and its trial (Section 7): run a simulated
+    /// grove through classification, EKF-SLAM and the bounded store (and, for the trial, the
+    /// cautious controller in closed loop); write report.json, the map files, the figures.
     ///
     /// Example: grovemap simulate weeds --out out/weeds
     Simulate(SimulateArgs),
@@ -88,6 +88,37 @@ pub enum SimulateWhich {
     ///
     /// Example: grovemap simulate workers --out out/workers --laps 10
     Workers(SimulateRunArgs),
+    /// Section 7: the closed-loop cautious-navigation trial. A scaled grove of cones, a stool
+    /// in the first corridor, a person crossing the second; every scan runs classification,
+    /// SLAM, the store update, the collision probability and the controller, whose commands
+    /// drive the simulated robot. Reports collisions, clearances, speeds in the high-traffic
+    /// zones against elsewhere; writes report.json, series.csv, the speeds and p over time
+    /// (Fig. 11) and the map with the trajectory (Fig. 10).
+    ///
+    /// Example: grovemap simulate trial --out out/trial
+    Trial(SimulateTrialArgs),
+}
+
+/// Settings of `grovemap simulate trial`.
+#[derive(Debug, Args, Clone)]
+pub struct SimulateTrialArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Master seed of the simulated world (cone noise, odometry, laser).
+    #[arg(long, default_value_t = 2018)]
+    pub seed: u64,
+    /// Simulated seconds (the paper's trial ran 500 s).
+    #[arg(long, default_value_t = 500.0)]
+    pub duration_s: f64,
+    /// Replace the scripted walker by a recorded pedestrian (ETH/UCY obsmat.txt or the
+    /// Edinburgh CSV): the person who walks farthest in the file, moved and scaled onto the
+    /// crossing (time scaled alike, so the walking speed stays real), forward and back.
+    #[arg(long)]
+    pub pedestrians: Option<PathBuf>,
+    /// Frame rate of the pedestrian file's frame numbers, Hz [default: by dataset].
+    #[arg(long)]
+    pub frame_rate: Option<f64>,
 }
 
 /// Settings shared by the simulations.

@@ -713,3 +713,83 @@ fn simulate_workers_reports_the_casual_path_after_each_snapshot() {
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     assert_eq!(report.matches("\"ratio\"").count(), 2, "{report}");
 }
+
+#[test]
+fn simulate_trial_writes_the_report_series_and_figures() {
+    let out = scratch("simulate-trial");
+    let o = grovemap(&[
+        "simulate",
+        "trial",
+        "--duration-s",
+        "15",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("collisions: "), "{stdout}");
+    for f in [
+        "report.json",
+        "series.csv",
+        "fig11_speed.png",
+        "fig10_map.png",
+        "trial.grovemap",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["parameters"]["seed"], 2018);
+    assert_eq!(report["parameters"]["person"]["kind"], "scripted");
+    assert_eq!(report["results"]["control_periods"], 150);
+    assert!(report["results"]["collisions"].is_u64());
+    assert!(report["results"]["zones_whole_run"]["stool"]["mean_speed_mps"].is_f64());
+    let csv = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 151); // header + one row per 0.1 s control period
+}
+
+#[test]
+fn simulate_trial_takes_a_recorded_pedestrian() {
+    let out = scratch("simulate-trial-people");
+    // An ETH/UCY obsmat file: person 3 walks 6 m, person 5 stands still.
+    let mut obsmat = String::new();
+    for k in 0..20 {
+        let frame = 10 * k;
+        obsmat.push_str(&format!(
+            "{frame} 3 {:.2} 0 1.0 0 0 0\n",
+            0.3 * f64::from(k)
+        ));
+        obsmat.push_str(&format!("{frame} 5 2.0 0 2.0 0 0 0\n"));
+    }
+    let file = out.join("obsmat.txt");
+    std::fs::write(&file, obsmat).unwrap();
+    let o = grovemap(&[
+        "simulate",
+        "trial",
+        "--duration-s",
+        "5",
+        "--pedestrians",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    assert_eq!(report["parameters"]["person"]["kind"], "recorded");
+    assert_eq!(report["parameters"]["person"]["person_id"], 3);
+    // A file with nobody who moves is an error that names it.
+    std::fs::write(&file, "0 5 2.0 0 2.0 0 0 0\n10 5 2.0 0 2.0 0 0 0\n").unwrap();
+    let o = grovemap(&[
+        "simulate",
+        "trial",
+        "--duration-s",
+        "5",
+        "--pedestrians",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("obsmat.txt"));
+}

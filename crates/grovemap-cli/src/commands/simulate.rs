@@ -1,6 +1,6 @@
-//! `grovemap simulate weeds|workers`: the paper's Section 6 simulations, run by
-//! `grovemap_sim::experiment`; this module only drives the run, shows progress and writes the
-//! report, the maps and the figures.
+//! `grovemap simulate weeds|workers|trial`: the paper's Section 6 simulations, run by
+//! `grovemap_sim::experiment`, and its Section 7 trial, run by `grovemap_sim::trial`; this
+//! module only drives the runs, shows progress and writes the reports, maps and figures.
 
 use std::io::Write as _;
 use std::path::Path;
@@ -10,17 +10,20 @@ use anyhow::{Context as _, Result};
 use grovemap::kde::{DensityGrid, GridSpec};
 use grovemap::{Bandwidth, BandwidthChoice, ObjectMap, ObservationStore, Point2, Rect};
 use grovemap_io::{
-    Colormap, ContourLevels, LineChart, PlotOptions, Series, render_heatmap, render_line_chart,
-    save_map, write_atomic,
+    Colormap, ContourLevels, LineChart, LogFormat, LogOptions, LogReader, LogRecord, PlotOptions,
+    Series, render_heatmap, render_line_chart, save_map, write_atomic,
 };
 use grovemap_sim::experiment::{
     GridComparison, MappingConfig, MappingRun, Stage, casual_contrast, compare_grids,
     histogram_map, kde_map, map_grid, presence_truth, weed_truth,
 };
+use grovemap_sim::trial::{
+    ContactStats, RecordedTrack, TrialConfig, TrialRun, TrialSummary, Zone, ZoneStats,
+};
 use grovemap_sim::{PathConfig, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateWhich};
+use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateTrialArgs, SimulateWhich};
 
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
@@ -29,6 +32,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     match &a.which {
         SimulateWhich::Weeds(r) => weeds(r),
         SimulateWhich::Workers(r) => workers(r),
+        SimulateWhich::Trial(t) => trial(t),
     }
 }
 
@@ -636,6 +640,410 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
     println!(
         "wrote report.json, workers_lap*.grovemap, fig8_lap*.png, truth_lap*.png and fig12_timing.png to {}",
         a.out.display()
+    );
+    Ok(())
+}
+
+/// The person who walks farthest in a pedestrian file, for the trial's crossing.
+fn read_track(path: &Path, frame_rate_hz: Option<f64>) -> Result<RecordedTrack> {
+    let options = LogOptions {
+        frame_rate_hz,
+        ..LogOptions::default()
+    };
+    let log = LogReader::open(path, Some(LogFormat::Pedestrians), options)?;
+    let mut rows = Vec::new();
+    for record in log {
+        if let LogRecord::Person(p) = record? {
+            rows.push((p.person_id, p.observation.time_s, p.observation.position));
+        }
+    }
+    let n = rows.len();
+    RecordedTrack::farthest_walker(rows, 10).with_context(|| {
+        format!(
+            "{}: no person with at least 10 positions who moves (of {n} rows)",
+            path.display()
+        )
+    })
+}
+
+fn contact_json(c: &ContactStats) -> J {
+    J::O(vec![
+        ("collisions", J::I(c.collisions)),
+        ("overlap_s", J::N(c.overlap_s)),
+        ("min_clearance_m", J::N(c.min_clearance_m)),
+    ])
+}
+
+fn zones_json(z: &[ZoneStats; 3]) -> J {
+    J::O(
+        Zone::ALL
+            .iter()
+            .zip(z)
+            .map(|(zone, s)| {
+                (
+                    zone.name(),
+                    J::O(vec![
+                        ("samples", J::I(s.samples)),
+                        ("mean_speed_mps", J::N(s.mean_speed_mps)),
+                        ("min_speed_mps", J::N(s.min_speed_mps)),
+                        ("mean_p", J::N(s.mean_p)),
+                        ("stopped_fraction", J::N(s.stopped_fraction)),
+                        ("safety_stop_fraction", J::N(s.safety_stop_fraction)),
+                    ]),
+                )
+            })
+            .collect(),
+    )
+}
+
+fn zone_line(z: &[ZoneStats; 3]) -> String {
+    Zone::ALL
+        .iter()
+        .zip(z)
+        .map(|(zone, s)| {
+            format!(
+                "{} {:.3} m/s (p {:.3}, {} periods)",
+                zone.name(),
+                s.mean_speed_mps,
+                s.mean_p,
+                s.samples
+            )
+        })
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn trial_params_json(c: &TrialConfig, person: J) -> J {
+    let g = &c.scenario.grove;
+    let n = &c.nav;
+    let stool = &c.scenario.obstacles[0];
+    J::O(vec![
+        ("scenario", J::S("trial".to_owned())),
+        ("seed", J::I(c.scenario.seed)),
+        ("duration_s", J::N(c.duration_s)),
+        ("rows", J::I(u64::from(g.rows))),
+        ("trees_per_row", J::I(u64::from(g.trees_per_row))),
+        ("row_spacing_m", J::N(g.row_spacing_m)),
+        ("tree_spacing_m", J::N(g.tree_spacing_m)),
+        ("cone_radius_m", J::N(g.trunk_radius_m)),
+        (
+            "stool",
+            J::A(vec![J::N(stool.x_m), J::N(stool.y_m), J::N(stool.radius_m)]),
+        ),
+        (
+            "crossing",
+            J::A(vec![
+                J::N(c.crossing.from.x),
+                J::N(c.crossing.from.y),
+                J::N(c.crossing.to.x),
+                J::N(c.crossing.to.y),
+            ]),
+        ),
+        ("person", person),
+        ("person_radius_m", J::N(c.crossing.radius_m)),
+        ("person_yield_m", J::N(c.crossing.yield_m)),
+        ("path_speed_mps", J::N(n.path.speed_mps)),
+        ("k_p", J::N(n.fusion.k_p)),
+        ("k_iv_mps", J::N(n.fusion.k_iv_mps)),
+        ("k_iw_radps", J::N(n.fusion.k_iw_radps)),
+        ("d_min_m", J::N(n.impedance.d_min_m)),
+        ("d_max_m", J::N(n.impedance.d_max_m)),
+        ("safety_m", J::N(n.impedance.safety_m)),
+        (
+            "collision_area_m",
+            J::A(vec![
+                J::N(n.area.length_m),
+                J::N(n.area.width_m),
+                J::N(n.area.offset_m),
+            ]),
+        ),
+        ("estimator", J::S(format!("{:?}", n.estimator))),
+        ("delta_m", J::N(c.mapping.delta_m)),
+        ("quota", J::I(c.mapping.quota as u64)),
+        ("bandwidth_m", J::N(c.bandwidth_m)),
+        (
+            "body_m",
+            J::A(vec![J::N(c.body.length_m), J::N(c.body.width_m)]),
+        ),
+        ("zone_radius_m", J::N(c.zone_radius_m)),
+        ("stop_speed_mps", J::N(c.stop_speed_mps)),
+    ])
+}
+
+fn trial_series_csv(path: &Path, run: &TrialRun) -> Result<()> {
+    let mut s = String::from(
+        "t_s,v_ref_mps,v_cmd_mps,v_true_mps,w_cmd_radps,p,safety_stop,x_true_m,y_true_m,theta_true_rad,x_slam_m,y_slam_m,person_x_m,person_y_m,lap,zone\n",
+    );
+    for (k, x) in run.samples().iter().enumerate() {
+        let person = run
+            .person_path()
+            .get(k)
+            .copied()
+            .unwrap_or(Point2::new(f64::NAN, f64::NAN));
+        s.push_str(&format!(
+            "{:.1},{:.4},{:.4},{:.4},{:.4},{:.6},{},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{:.4},{},{}\n",
+            x.t_s,
+            x.v_ref_mps,
+            x.v_cmd_mps,
+            x.v_true_mps,
+            x.w_cmd_radps,
+            x.p,
+            u8::from(x.safety_stop),
+            x.true_pose.x_m,
+            x.true_pose.y_m,
+            x.true_pose.theta_rad,
+            x.slam_pose.x_m,
+            x.slam_pose.y_m,
+            person.x,
+            person.y,
+            x.lap,
+            x.zone.name()
+        ));
+    }
+    write_atomic(path, |w| w.write_all(s.as_bytes()))?;
+    Ok(())
+}
+
+fn trial_fig11(path: &Path, run: &TrialRun) -> Result<()> {
+    let pick = |f: fn(&grovemap_sim::trial::TrialSample) -> f64| {
+        run.samples().iter().map(|x| (x.t_s, f(x))).collect()
+    };
+    render_line_chart(
+        path,
+        &LineChart {
+            title: "Linear speed and collision probability (Fig. 11)".to_owned(),
+            x_label: "time (s)".to_owned(),
+            y_label: "speed (m/s) and probability p".to_owned(),
+            series: vec![
+                Series {
+                    label: "reference speed v (m/s)".to_owned(),
+                    points: pick(|x| x.v_ref_mps),
+                },
+                Series {
+                    label: "commanded speed v_c (m/s)".to_owned(),
+                    points: pick(|x| x.v_cmd_mps),
+                },
+                Series {
+                    label: "actual speed (m/s)".to_owned(),
+                    points: pick(|x| x.v_true_mps),
+                },
+                Series {
+                    label: "collision probability p".to_owned(),
+                    points: pick(|x| x.p),
+                },
+            ],
+            log_y: false,
+            size_px: (1400, 600),
+        },
+    )?;
+    Ok(())
+}
+
+fn trial_fig10(path: &Path, run: &TrialRun) -> Result<()> {
+    let mapping = run.mapping();
+    let world = mapping.simulation().world();
+    let spec = GridSpec::covering(&world.grove().area(), 0.05, 2.5)?;
+    let kde = grovemap::Kde::new(mapping.bounded(), run.bandwidth());
+    let grid = kde.density_grid(&spec)?;
+    fig(
+        path,
+        &grid,
+        format!(
+            "Trial map after {:.0} s (C = {}, h = {} m)",
+            run.time_s(),
+            run.config().mapping.quota,
+            run.config().bandwidth_m
+        ),
+        &mapping.slam_trees(),
+        world.grove().trunk_positions(),
+        (mapping.slam_path(), mapping.odom_path()),
+        None,
+    )
+}
+
+fn trial(a: &SimulateTrialArgs) -> Result<()> {
+    anyhow::ensure!(
+        a.duration_s.is_finite() && a.duration_s > 0.0,
+        "--duration-s must be a positive number of seconds, not {}",
+        a.duration_s
+    );
+    let mut config = TrialConfig::paper();
+    config.scenario.seed = a.seed;
+    config.duration_s = a.duration_s;
+    let recorded = a
+        .pedestrians
+        .as_deref()
+        .map(|p| read_track(p, a.frame_rate))
+        .transpose()?;
+    let person = match (&recorded, &a.pedestrians) {
+        (Some(t), Some(file)) => {
+            println!(
+                "person: id {} of {} ({} positions, {:.1} s, {:.1} m start to end, {:.2} m/s), fitted onto the crossing",
+                t.person_id(),
+                file.display(),
+                t.len(),
+                t.duration_s(),
+                t.displacement_m(),
+                t.mean_speed_mps()
+            );
+            J::O(vec![
+                ("kind", J::S("recorded".to_owned())),
+                ("file", J::S(file.display().to_string())),
+                ("person_id", J::I(t.person_id())),
+                ("positions", J::I(t.len() as u64)),
+                ("duration_s", J::N(t.duration_s())),
+                ("displacement_m", J::N(t.displacement_m())),
+                ("mean_speed_mps", J::N(t.mean_speed_mps())),
+            ])
+        }
+        _ => J::O(vec![
+            ("kind", J::S("scripted".to_owned())),
+            ("speed_mps", J::N(config.crossing.speed_mps)),
+            ("pause_s", J::N(config.crossing.pause_s)),
+        ]),
+    };
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let mut run = TrialRun::new(&config, recorded)?;
+    let bar = ProgressBar::new(a.duration_s.ceil() as u64).with_style(
+        ProgressStyle::with_template(
+            "{spinner} trial [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
+        )
+        .context("progress template")?
+        .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let mut k = 0u64;
+    while run.step()? {
+        k += 1;
+        if k.is_multiple_of(50) {
+            bar.set_position((run.time_s() as u64).min(bar.length().unwrap_or(u64::MAX)));
+            if let Some(x) = run.samples().last() {
+                bar.set_message(format!(
+                    "lap {}, v {:.2} m/s, p {:.2}",
+                    x.lap + 1,
+                    x.v_true_mps,
+                    x.p
+                ));
+            }
+        }
+    }
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let s: TrialSummary = run.summary();
+
+    println!(
+        "trial: {:.0} s simulated in {wall_s:.1} s wall; {} laps, {:.1} m driven",
+        s.duration_s, s.laps, s.distance_m
+    );
+    println!(
+        "collisions: {} (cones {}, stool {}, person {}); min clearance {:.3} m (cones {:.3}, stool {:.3}, person {:.3})",
+        s.collisions,
+        s.cones.collisions,
+        s.stool.collisions,
+        s.person.collisions,
+        s.min_clearance_m,
+        s.cones.min_clearance_m,
+        s.stool.min_clearance_m,
+        s.person.min_clearance_m
+    );
+    println!("mean speed, whole run: {}", zone_line(&s.zones_all));
+    println!("mean speed, lap 2 on:  {}", zone_line(&s.zones_later));
+    let by_lap: Vec<String> = s
+        .stool_min_speed_by_lap
+        .iter()
+        .map(|(lap, v)| format!("lap {}: {v:.3}", lap + 1))
+        .collect();
+    let stool_later = s.zones_later[0];
+    println!(
+        "at the stool from lap 2 on: min speed per lap (m/s) {}; stopped {:.1} % of the time there",
+        if by_lap.is_empty() {
+            "none (no later lap reached it)".to_owned()
+        } else {
+            by_lap.join(", ")
+        },
+        100.0 * stool_later.stopped_fraction
+    );
+    println!(
+        "stopped (true speed < {} m/s): {:.2} % of the run; safety stop on {:.2} %; the person waited {:.1} s for the robot",
+        config.stop_speed_mps,
+        100.0 * s.stopped_fraction,
+        100.0 * s.safety_stop_fraction,
+        s.person_waited_s
+    );
+    println!(
+        "store: {} observations offered, {} kept",
+        s.offered, s.stored
+    );
+
+    let out = &a.out;
+    trial_series_csv(&out.join("series.csv"), &run)?;
+    trial_fig11(&out.join("fig11_speed.png"), &run)?;
+    trial_fig10(&out.join("fig10_map.png"), &run)?;
+    let bw = config.bandwidth_m;
+    save(
+        &out.join("trial.grovemap"),
+        run.mapping().bounded(),
+        (bw, bw),
+    )?;
+    let report = J::O(vec![
+        ("parameters", trial_params_json(&config, person)),
+        (
+            "results",
+            J::O(vec![
+                ("simulated_s", J::N(s.duration_s)),
+                ("wall_s", J::N(wall_s)),
+                ("control_periods", J::I(run.samples().len() as u64)),
+                ("laps", J::I(s.laps)),
+                ("distance_m", J::N(s.distance_m)),
+                ("collisions", J::I(s.collisions)),
+                ("min_clearance_m", J::N(s.min_clearance_m)),
+                (
+                    "contacts",
+                    J::O(vec![
+                        ("cones", contact_json(&s.cones)),
+                        ("stool", contact_json(&s.stool)),
+                        ("person", contact_json(&s.person)),
+                    ]),
+                ),
+                ("zones_whole_run", zones_json(&s.zones_all)),
+                ("zones_from_lap_2", zones_json(&s.zones_later)),
+                (
+                    "stool_min_speed_by_lap",
+                    J::A(
+                        s.stool_min_speed_by_lap
+                            .iter()
+                            .map(|&(lap, v)| {
+                                J::O(vec![("lap", J::I(lap + 1)), ("min_speed_mps", J::N(v))])
+                            })
+                            .collect(),
+                    ),
+                ),
+                ("stopped_fraction", J::N(s.stopped_fraction)),
+                ("safety_stop_fraction", J::N(s.safety_stop_fraction)),
+                ("person_waited_s", J::N(s.person_waited_s)),
+                ("offered", J::I(s.offered)),
+                ("stored", J::I(s.stored as u64)),
+            ]),
+        ),
+        (
+            "files",
+            J::A(
+                [
+                    "series.csv",
+                    "fig11_speed.png",
+                    "fig10_map.png",
+                    "trial.grovemap",
+                ]
+                .iter()
+                .map(|f| J::S((*f).to_owned()))
+                .collect(),
+            ),
+        ),
+    ]);
+    write_json(&out.join("report.json"), &report)?;
+    println!(
+        "wrote report.json, series.csv, fig11_speed.png, fig10_map.png and trial.grovemap to {}",
+        out.display()
     );
     Ok(())
 }
