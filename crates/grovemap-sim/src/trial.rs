@@ -27,10 +27,13 @@
 //!   structure the reference path runs between (1.25 m from the corridors' centre lines);
 //!   counting them would make the most critical force flip between the cones on either side.
 //!   Cone contacts still count as collisions.
-//! - **The person yields**: they never take a step that brings them closer than `yield_m` to
-//!   the robot's body; they wait instead (as a worker does; a scripted walker that ignores the
-//!   robot would walk into it, and no controller of the robot could prevent that). So every
-//!   contact counted is the robot's doing. The waiting time is reported.
+//! - **The person yields**: while the robot moves they take no step that brings them closer
+//!   than `yield_m` to its body, and never one closer than `min_gap_m`; they wait instead (as a
+//!   worker does; a scripted walker that ignores the robot would walk into it, and no
+//!   controller of the robot could prevent that). So every contact counted is the robot's
+//!   doing. Blocked for `turn_back_s` in front of a robot that has stopped for them, they turn
+//!   back (a recorded track can head into the robot, and both would otherwise wait for ever).
+//!   The waiting time is reported.
 //! - The person can be a recorded pedestrian ([`RecordedTrack`], real people from the ETH/UCY
 //!   or Edinburgh data) mapped onto the crossing by a similarity transform, time scaled by the
 //!   same factor so walking speeds stay real, played forward and backward.
@@ -109,8 +112,13 @@ pub struct CrossingConfig {
     pub pause_s: Real,
     /// Body radius the laser sees and collisions use, metres.
     pub radius_m: Real,
-    /// The person never steps closer than this to the robot's body, metres (they wait).
+    /// While the robot moves, the person does not step closer than this to its body, metres
+    /// (they wait for it to pass).
     pub yield_m: Real,
+    /// The person never steps closer than this to the robot's body, moving or not, metres.
+    pub min_gap_m: Real,
+    /// After this long blocked in front of a stopped robot, the person turns back, seconds.
+    pub turn_back_s: Real,
 }
 
 /// Everything a trial needs.
@@ -166,6 +174,8 @@ impl TrialConfig {
                 pause_s: 2.0,
                 radius_m: 0.25,
                 yield_m: 0.3,
+                min_gap_m: 0.05,
+                turn_back_s: 3.0,
             },
             nav: {
                 let mut nav = NavConfig::default();
@@ -198,6 +208,8 @@ impl TrialConfig {
         non_negative("crossing.pause_s", self.crossing.pause_s)?;
         positive("crossing.radius_m", self.crossing.radius_m)?;
         non_negative("crossing.yield_m", self.crossing.yield_m)?;
+        non_negative("crossing.min_gap_m", self.crossing.min_gap_m)?;
+        positive("crossing.turn_back_s", self.crossing.turn_back_s)?;
         if self.scenario.obstacles.is_empty() {
             return Err(SimError::InvalidParameter {
                 name: "obstacles",
@@ -370,13 +382,19 @@ enum Motion {
     },
 }
 
-/// The person: a motion on a private clock that stops while they yield to the robot.
+/// The person: a motion on a private clock that stops while they yield to the robot, and runs
+/// backwards after they turn back.
 #[derive(Debug, Clone)]
 struct Pedestrian {
     motion: Motion,
     clock_s: Real,
+    /// +1 forward along the motion, -1 after turning back.
+    direction: Real,
     radius_m: Real,
     yield_m: Real,
+    min_gap_m: Real,
+    turn_back_s: Real,
+    blocked_s: Real,
     waited_s: Real,
 }
 
@@ -413,18 +431,30 @@ impl Pedestrian {
         Circle::new(self.position(), self.radius_m)
     }
 
-    /// Advances the clock by `dt_s` unless the step would bring the person closer than
-    /// `yield_m` to the robot's body (and closer than they are): then they wait.
-    fn advance(&mut self, dt_s: Real, body: &RobotBody, robot: &Pose2) {
+    /// Advances the clock by `dt_s` unless the step is blocked: it would bring the person
+    /// closer than `min_gap_m` to the robot's body, or, while the robot moves, closer than
+    /// `yield_m` (and closer than they are). Then they wait; blocked for `turn_back_s` in front
+    /// of a stopped robot, they turn back (the clock runs the other way), so the two never
+    /// wait for each other for ever.
+    fn advance(&mut self, dt_s: Real, body: &RobotBody, robot: &Pose2, robot_moving: bool) {
         let now = body.clearance_m(robot, &self.circle());
+        let step = self.clock_s + self.direction * dt_s;
         let next = body.clearance_m(
             robot,
-            &Circle::new(self.position_at_clock(self.clock_s + dt_s), self.radius_m),
+            &Circle::new(self.position_at_clock(step), self.radius_m),
         );
-        if next < self.yield_m && next < now - 1e-12 {
+        let closer = next < now - 1e-12;
+        let blocked = closer && (next < self.min_gap_m || (robot_moving && next < self.yield_m));
+        if blocked {
             self.waited_s += dt_s;
+            self.blocked_s += dt_s;
+            if !robot_moving && self.blocked_s >= self.turn_back_s {
+                self.direction = -self.direction;
+                self.blocked_s = 0.0;
+            }
         } else {
-            self.clock_s += dt_s;
+            self.clock_s = step;
+            self.blocked_s = 0.0;
         }
     }
 }
@@ -667,8 +697,12 @@ impl TrialRun {
         let person = Pedestrian {
             motion,
             clock_s: 0.0,
+            direction: 1.0,
             radius_m: c.radius_m,
             yield_m: c.yield_m,
+            min_gap_m: c.min_gap_m,
+            turn_back_s: c.turn_back_s,
+            blocked_s: 0.0,
             waited_s: 0.0,
         };
         let last_pose = sim.true_pose();
@@ -709,8 +743,10 @@ impl TrialRun {
         }
         let frame = loop {
             let dt = self.mapping.simulation().physics_dt_s();
-            let robot = self.mapping.simulation().true_pose();
-            self.person.advance(dt, &self.config.body, &robot);
+            let state = self.mapping.simulation().robot_state();
+            let moving = state.v_mps.abs() >= self.config.stop_speed_mps;
+            self.person
+                .advance(dt, &self.config.body, &state.pose, moving);
             let circle = self.person.circle();
             let sim = self.mapping.simulation_mut();
             sim.set_external_circles(&[circle]);
