@@ -839,12 +839,18 @@ fn trial_fig11(path: &Path, run: &TrialRun) -> Result<()> {
     Ok(())
 }
 
-fn trial_fig10(path: &Path, run: &TrialRun) -> Result<()> {
+/// The grid of the trial's map figure (and the map file's default grid): the grove's area
+/// and 2.5 m around it in 5 cm cells.
+fn trial_grid(run: &TrialRun) -> Result<GridSpec> {
+    let area = run.mapping().simulation().world().grove().area();
+    Ok(GridSpec::covering(&area, 0.05, 2.5)?)
+}
+
+fn trial_fig10(path: &Path, run: &TrialRun, spec: &GridSpec) -> Result<()> {
     let mapping = run.mapping();
     let world = mapping.simulation().world();
-    let spec = GridSpec::covering(&world.grove().area(), 0.05, 2.5)?;
     let kde = grovemap::Kde::new(mapping.bounded(), run.bandwidth());
-    let grid = kde.density_grid(&spec)?;
+    let grid = kde.density_grid(spec)?;
     fig(
         path,
         &grid,
@@ -978,12 +984,14 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     let out = &a.out;
     trial_series_csv(&out.join("series.csv"), &run)?;
     trial_fig11(&out.join("fig11_speed.png"), &run)?;
-    trial_fig10(&out.join("fig10_map.png"), &run)?;
+    let spec = trial_grid(&run)?;
+    trial_fig10(&out.join("fig10_map.png"), &run, &spec)?;
     let bw = config.bandwidth_m;
     save(
         &out.join("trial.grovemap"),
         run.mapping().bounded(),
         (bw, bw),
+        &spec,
     )?;
     let report = J::O(vec![
         ("parameters", trial_params_json(&config, person)),
