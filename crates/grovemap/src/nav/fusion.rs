@@ -30,7 +30,9 @@ pub struct FusionConfig {
     /// the reduction off).
     /// Default 2.0: the speed falls to a third at `p = 1`.
     pub k_p: f64,
-    /// Linear impedance constant `k_iv`, m/s per unit force (>= 0). Default 0.5.
+    /// Linear impedance constant `k_iv`, m/s per unit force (>= 0). Default 0.15: below `v_path / (1 + k_p)` (0.233 m/s at the default 0.7 m/s and
+    /// `k_p` = 2), so the braking term cannot cancel the speed floor once `p` saturates at a
+    /// static obstacle (the trial, `grovemap_sim::trial`).
     pub k_iv_mps: f64,
     /// Angular impedance constant `k_iw`, rad/s per unit force (>= 0). Default 2.0: strong
     /// enough to pull the point of interest off the path against the follower's feedback
@@ -45,7 +47,7 @@ impl Default for FusionConfig {
     fn default() -> Self {
         Self {
             k_p: 2.0,
-            k_iv_mps: 0.5,
+            k_iv_mps: 0.15,
             k_iw_radps: 2.0,
             w_max_radps: 1.5,
         }
