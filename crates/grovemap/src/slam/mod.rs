@@ -15,6 +15,10 @@
 //! - [`EkfSlam`] (`ekf.rs`): the filter (prior map, chi-square gated nearest-neighbour
 //!   association, sequential updates, tentative new landmarks); [`EkfSlam::pose`] and
 //!   [`UpdateReport::pose`] give the corrected pose.
+//! - [`OdometryModel`] (`odometry.rs`): a log's odometry poses as body-frame increments
+//!   (sideways motion kept, for frames off the centre of rotation).
+//! - [`GroveSlam`] (`pipeline.rs`): the loop below for a stream of scans with odometry poses
+//!   (robot logs, the simulator), started from a [`crate::Grove`], with running totals.
 //! - [`replay`] and [`Trajectory`] (`replay.rs`): a log of controls and scans through the
 //!   filter, and trajectory errors against a reference ([`rms_distance`], [`fit_rigid`]).
 //!
@@ -34,6 +38,8 @@ mod detect;
 mod ekf;
 mod measure;
 mod motion;
+mod odometry;
+mod pipeline;
 mod replay;
 mod unicycle;
 
@@ -44,5 +50,7 @@ pub use ekf::{
 };
 pub use measure::RangeBearing;
 pub use motion::{MotionModel, MotionPrediction};
+pub use odometry::{OdometryModel, OdometryTwist};
+pub use pipeline::{GroveSlam, GroveSlamConfig, ScanOutcome, SlamTotals};
 pub use replay::{Trajectory, TrajectoryPoint, fit_rigid, replay, rms_distance};
 pub use unicycle::{UnicycleControl, UnicycleModel};
