@@ -30,6 +30,7 @@
 mod agents;
 mod error;
 pub mod experiment;
+pub mod slam_eval;
 mod grove;
 mod laser;
 mod path;
