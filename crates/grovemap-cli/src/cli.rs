@@ -55,8 +55,12 @@ pub enum Command {
     Soak(SoakArgs),
     /// Run landmark EKF-SLAM on a recorded dataset against dead reckoning alone; report RMS
     /// position errors against GPS; write trajectories, landmarks, report.json and a picture.
+    /// Or, with --input and --grove, on any robot log the map command reads: the corrected
+    /// trajectory, the estimated trees, a picture and a summary.
     ///
     /// Example: grovemap slam --dataset victoria-park --data data/victoria-park --out out/slam
+    ///
+    /// Example: grovemap slam --input run.csv --grove trees.csv --out out/run
     Slam(SlamArgs),
     /// Reproduce the paper's simulations (Section 6): run a simulated grove through
     /// classification, EKF-SLAM and the bounded store; write report.json, the map files,
@@ -88,6 +92,37 @@ pub enum SimulateWhich {
     ///
     /// Example: grovemap simulate workers --out out/workers --laps 10
     Workers(SimulateRunArgs),
+    /// SLAM against ground truth (Section 4's SLAM block on the simulated grove, weeds as
+    /// out-of-structure objects): the absolute trajectory error of dead reckoning and of SLAM,
+    /// the tree position error of the nominal map and of SLAM, and the share of hits
+    /// classified as the wrong kind with and without SLAM; report.json, trajectories and
+    /// trees as CSV, figures.
+    ///
+    /// Example: grovemap simulate slam --out out/sim-slam
+    Slam(SimulateSlamArgs),
+}
+
+/// `grovemap simulate slam`.
+#[derive(Debug, Args, Clone)]
+pub struct SimulateSlamArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Master seed of the simulated world (grove noise, weeds, odometry, laser).
+    #[arg(long, default_value_t = 2018)]
+    pub seed: u64,
+    /// Laps of the eight-shaped path.
+    #[arg(long, default_value_t = 1)]
+    pub laps: u32,
+    /// Rows of the grove.
+    #[arg(long, default_value_t = 9)]
+    pub rows: u32,
+    /// Trees per row.
+    #[arg(long, default_value_t = 14)]
+    pub trees_per_row: u32,
+    /// Classification threshold delta beyond the bark, metres (Section 6.1's 0.5).
+    #[arg(long, default_value_t = 0.5)]
+    pub delta: f64,
 }
 
 /// Settings shared by the simulations.
@@ -201,6 +236,11 @@ pub struct MapArgs {
     /// Stop at the first malformed line instead of counting and skipping it.
     #[arg(long)]
     pub strict: bool,
+    /// Run landmark EKF-SLAM from the grove and place the out-of-structure hits with the
+    /// corrected pose (and the corrected trees). On by default when --grove is given;
+    /// `--slam false` classifies with the log's own poses. Without --grove it does nothing.
+    #[arg(long, value_name = "BOOL", num_args = 0..=1, default_value_t = true, default_missing_value = "true", action = clap::ArgAction::Set)]
+    pub slam: bool,
     /// The map file to write.
     #[arg(long, value_name = "MAP")]
     pub out: PathBuf,
@@ -366,13 +406,53 @@ pub enum Dataset {
 
 /// `grovemap slam`.
 #[derive(Debug, Args)]
+#[command(group(ArgGroup::new("source").required(true).args(["data", "input"])))]
 pub struct SlamArgs {
     /// Which dataset layout --data holds.
     #[arg(long, value_enum, default_value = "victoria-park")]
     pub dataset: Dataset,
     /// The dataset directory.
     #[arg(long)]
-    pub data: PathBuf,
+    pub data: Option<PathBuf>,
+    /// A robot log instead of a dataset: CARMEN, scans CSV or ROS 2 MCAP bag (as for
+    /// `grovemap map`); needs --grove.
+    #[arg(long, value_name = "LOG", requires = "grove")]
+    pub input: Option<PathBuf>,
+    /// The prior map of --input: a grove TOML file or a CSV of tree positions (x,y), in the
+    /// frame the log's odometry starts in (the filter starts at the first pose, exactly known).
+    #[arg(long, value_name = "GROVE.TOML|TREES.CSV")]
+    pub grove: Option<PathBuf>,
+    /// The format of --input [default: recognised from its first bytes and name].
+    #[arg(long)]
+    pub format: Option<String>,
+    /// The scan topic of a ROS 2 bag [default: the first LaserScan topic].
+    #[arg(long)]
+    pub topic: Option<String>,
+    /// Trunk radius of the trees of a --grove CSV, metres (a TOML grove gives its own).
+    #[arg(long, default_value_t = 0.15)]
+    pub trunk_radius: f64,
+    /// Classification threshold delta beyond the bark, metres (hits within it are tree hits,
+    /// the detector's input).
+    #[arg(long, default_value_t = 0.3)]
+    pub delta: f64,
+    /// Standard deviation of each prior tree's position per axis, metres (--input).
+    #[arg(long, default_value_t = 0.15)]
+    pub prior_sd: f64,
+    /// Range standard deviation of a trunk detected in a scan, metres (--input).
+    #[arg(long, default_value_t = 0.03)]
+    pub detector_range_sd: f64,
+    /// Bearing standard deviation of a trunk detected in a scan, degrees (--input).
+    #[arg(long, default_value_t = 1.0)]
+    pub detector_bearing_sd_deg: f64,
+    /// Odometry error per metre travelled, metres, and per radian turned, radians (--input).
+    #[arg(long, default_value_t = 0.05)]
+    pub odometry_sd_rel: f64,
+    /// Do not map detections that match no prior tree as new landmarks (--input).
+    #[arg(long)]
+    pub no_new_landmarks: bool,
+    /// Maximum range of scans whose log gives none (CARMEN FLASER), metres (--input).
+    #[arg(long)]
+    pub range_max: Option<f64>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/slam")]
     pub out: PathBuf,
@@ -394,9 +474,10 @@ pub struct SlamArgs {
     /// Steering angle error, degrees per 25 ms sample.
     #[arg(long, default_value_t = 3.0)]
     pub steering_sd_deg: f64,
-    /// Detections farther than this are not used, metres.
-    #[arg(long, default_value_t = 40.0)]
-    pub max_range: f64,
+    /// Detections farther than this are not used, metres [default: 40 for Victoria Park, 20
+    /// for --input].
+    #[arg(long)]
+    pub max_range: Option<f64>,
     /// Association gate: chi-square quantile probability (2 degrees of freedom).
     #[arg(long, default_value_t = 0.99)]
     pub gate: f64,

@@ -712,3 +712,174 @@ fn simulate_workers_reports_the_casual_path_after_each_snapshot() {
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     assert_eq!(report.matches("\"ratio\"").count(), 2, "{report}");
 }
+
+/// A scans CSV of a robot driving down the corridor between two rows of trees (y = 0 and
+/// y = 6, every 4 m), the ranges ray-cast from the true pose, the pose field from odometry
+/// that reads 3 % long and turns 0.002 rad left per scan; and the trees as a CSV, each off by
+/// up to 0.1 m. Returns (log, trees, the true final position, the odometry's final position).
+fn corridor_log(dir: &std::path::Path) -> (PathBuf, PathBuf, (f64, f64), (f64, f64)) {
+    use std::fmt::Write as _;
+    let trees: Vec<(f64, f64)> = (0..=10)
+        .flat_map(|k| [(4.0 * k as f64, 0.0), (4.0 * k as f64, 6.0)])
+        .collect();
+    let (n_beams, inc) = (181, std::f64::consts::PI / 180.0);
+    let mut log = String::from("t,x,y,theta,angle_min,angle_increment,range_max\n");
+    let (mut ox, mut oy, mut oth) = (2.0f64, 3.0f64, 0.0f64);
+    let mut truth = (2.0, 3.0);
+    for k in 0..72 {
+        let (tx, ty) = (2.0 + 0.5 * k as f64, 3.0);
+        truth = (tx, ty);
+        if k > 0 {
+            ox += 0.515 * oth.cos();
+            oy += 0.515 * oth.sin();
+            oth += 0.002;
+        }
+        write!(
+            log,
+            "{},{ox},{oy},{oth},{},{inc},20",
+            0.1 * k as f64,
+            -std::f64::consts::FRAC_PI_2
+        )
+        .unwrap();
+        for b in 0..n_beams {
+            let a = -std::f64::consts::FRAC_PI_2 + b as f64 * inc;
+            let (ux, uy) = (a.cos(), a.sin());
+            let mut best = f64::INFINITY;
+            for &(cx, cy) in &trees {
+                let (px, py) = (cx - tx, cy - ty);
+                let along = px * ux + py * uy;
+                let disc = along * along - (px * px + py * py - 0.15 * 0.15);
+                if disc >= 0.0 && along - disc.sqrt() > 0.0 {
+                    best = best.min(along - disc.sqrt());
+                }
+            }
+            if best < 20.0 {
+                write!(log, ",{best:.4}").unwrap();
+            } else {
+                log.push_str(",inf");
+            }
+        }
+        log.push('\n');
+    }
+    let log_path = dir.join("corridor.csv");
+    std::fs::write(&log_path, log).unwrap();
+    let mut csv = String::from("x,y\n");
+    for (i, &(x, y)) in trees.iter().enumerate() {
+        let e = 0.1 * ((i as f64) * 1.7).sin();
+        writeln!(csv, "{},{}", x + e, y - 0.5 * e).unwrap();
+    }
+    let trees_path = dir.join("trees.csv");
+    std::fs::write(&trees_path, csv).unwrap();
+    (log_path, trees_path, truth, (ox, oy))
+}
+
+#[test]
+fn slam_on_a_scans_csv_writes_trajectory_trees_figure_and_summary() {
+    let dir = scratch("slam-input");
+    let (log, trees, truth, odom) = corridor_log(&dir);
+    let out = dir.join("out");
+    let o = grovemap(&[
+        "slam",
+        "--input",
+        log.to_str().unwrap(),
+        "--grove",
+        trees.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("72 scans used"), "{stdout}");
+    assert!(stdout.contains("trunk detections"), "{stdout}");
+
+    let traj = std::fs::read_to_string(out.join("trajectory.csv")).unwrap();
+    let rows: Vec<Vec<f64>> = traj
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(|v| v.parse().unwrap()).collect())
+        .collect();
+    assert_eq!(rows.len(), 72);
+    assert!(rows.iter().all(|r| r.len() == 7));
+    let last = rows.last().unwrap();
+    // The last odometry column is the log's own pose.
+    assert!((last[4] - odom.0).abs() < 1e-6 && (last[5] - odom.1).abs() < 1e-6);
+    let err = |x: f64, y: f64| (x - truth.0).hypot(y - truth.1);
+    let (slam_err, odom_err) = (err(last[1], last[2]), err(last[4], last[5]));
+    // Odometry is off by about 1 m in x (3 % of 35.5 m) and 2.5 m in y (the heading drift);
+    // the trees are known to 0.1 m and seen every scan.
+    assert!(odom_err > 2.0, "{odom_err}");
+    assert!(slam_err < 0.3, "SLAM {slam_err} m, odometry {odom_err} m");
+
+    let trees_csv = std::fs::read_to_string(out.join("trees.csv")).unwrap();
+    let lines: Vec<&str> = trees_csv.lines().collect();
+    assert_eq!(lines[0], "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y");
+    assert!(lines.len() >= 23, "{trees_csv}"); // 22 prior trees, perhaps a mapped one
+    for l in &lines[1..] {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(f.len(), 9, "{l}");
+        for v in [f[2], f[3], f[4], f[5]] {
+            v.parse::<f64>().unwrap();
+        }
+    }
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    let field = |k: &str| -> f64 {
+        let at = summary.find(&format!("\"{k}\": ")).unwrap() + k.len() + 4;
+        let rest = &summary[at..];
+        rest[..rest.find([',', '\n']).unwrap()]
+            .trim()
+            .parse()
+            .unwrap()
+    };
+    assert_eq!(field("scans_used"), 72.0);
+    assert!(field("associations") > 72.0, "{summary}");
+    assert!(field("detections") >= field("associations"));
+    assert_eq!(field("prior_trees"), 22.0);
+    let png = std::fs::read(out.join("slam.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+
+    // --input without --grove is refused by name.
+    let o = grovemap(&[
+        "slam",
+        "--input",
+        log.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--grove"));
+}
+
+#[test]
+fn map_runs_slam_with_a_grove_unless_told_not_to() {
+    let dir = scratch("map-slam");
+    let (log, trees, _, _) = corridor_log(&dir);
+    let run = |extra: &[&str], name: &str| {
+        let out = dir.join(name);
+        let mut args = vec![
+            "map",
+            "--input",
+            log.to_str().unwrap(),
+            "--grove",
+            trees.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        let o = grovemap(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).into_owned()
+    };
+    // Every return hits a tree. With SLAM the drifting odometry is corrected and almost all
+    // stay on their trees; with the log's poses the drift (up to 2.5 m) puts many of them
+    // between the trees, as out-of-structure points.
+    let with = run(&[], "with.grovemap");
+    let without = run(&["--slam", "false"], "without.grovemap");
+    assert!(with.contains("SLAM from the grove"), "{with}");
+    assert!(without.contains("SLAM off"), "{without}");
+    let out_of_structure = |s: &str| -> u64 {
+        let at = s.find("hits on trees (structure), ").unwrap() + 27;
+        s[at..].split(' ').next().unwrap().parse().unwrap()
+    };
+    let (w, wo) = (out_of_structure(&with), out_of_structure(&without));
+    assert!(w * 10 < wo, "with SLAM {w}, without {wo}");
+}

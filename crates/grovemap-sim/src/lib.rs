@@ -30,7 +30,6 @@
 mod agents;
 mod error;
 pub mod experiment;
-pub mod slam_eval;
 mod grove;
 mod laser;
 mod path;
@@ -39,6 +38,7 @@ mod robot;
 mod scenario;
 mod seed;
 mod sim;
+pub mod slam_eval;
 mod weeds;
 mod world;
 

@@ -7,6 +7,11 @@
 //! the people seen at one time form a period. The map file is written atomically at the end,
 //! so an error on the way leaves any previous file untouched.
 //!
+//! With a grove, SLAM runs by default (`--slam`, [`GroveSlam`]): the EKF starts from the
+//! grove at the log's first pose, and each scan's out-of-structure hits are placed with the
+//! corrected pose and classified against the corrected trees (issue 7 section 2: "runs SLAM
+//! where the grove or trees allow"). `--slam false` uses the log's poses as they are.
+//!
 //! `--append` loads the map in `--out` and continues its store: the acceptance probability
 //! `p`, the stored count, the periods and the generator state carry on. With `alpha = 1` the
 //! store keeps, after any number of runs, every observation ever offered with the same
@@ -18,9 +23,10 @@
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
+use grovemap::slam::{GroveSlam, GroveSlamConfig};
 use grovemap::{
-    Accuracy, BandwidthChoice, ClassifiedScan, DropCounts, Grove, ObjectClassifier, ObjectMap,
-    Observation, Pose2, ScanGeometry, ScanPoints,
+    Accuracy, BandwidthChoice, ClassifiedScan, DropCounts, Grove, NearestTree as _,
+    ObjectClassifier, ObjectMap, Observation, Pose2, ScanGeometry, ScanPoints,
 };
 use grovemap_io::{
     LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, load_map, read_grove,
@@ -35,7 +41,7 @@ use crate::parse;
 /// The default kernel bandwidth of a map built from a log, metres.
 const DEFAULT_BANDWIDTH: &str = "0.2,0.2";
 
-fn format(s: &str) -> Result<LogFormat> {
+pub(super) fn format(s: &str) -> Result<LogFormat> {
     Ok(match s.to_ascii_lowercase().as_str() {
         "carmen" => LogFormat::Carmen,
         "csv" => LogFormat::ScanCsv,
@@ -95,6 +101,8 @@ struct Tally {
 struct Ingest<'a> {
     map: &'a mut ObjectMap,
     grove: Option<(Grove, ObjectClassifier)>,
+    /// SLAM from the grove (`--slam`, on by default with a grove).
+    slam: Option<GroveSlam>,
     geometry: Option<(ScanRecord, ScanGeometry)>,
     last_pose: Option<Pose2>,
     points: ScanPoints,
@@ -147,8 +155,16 @@ impl Ingest<'_> {
         let Some((_, geometry)) = &self.geometry else {
             return Ok(());
         };
-        let dropped = match &self.grove {
-            Some((trees, classifier)) => {
+        let dropped = match (&self.grove, &mut self.slam) {
+            (Some(_), Some(slam)) => {
+                slam.process(geometry, &scan.ranges_m, scan.stamp_s, pose)
+                    .with_context(|| format!("line {}: SLAM", scan.line))?;
+                let corrected = slam.corrected_scan();
+                self.tally.tree_hits += corrected.trees().len() as u64;
+                self.batch.extend_from_slice(corrected.objects());
+                *corrected.dropped()
+            }
+            (Some((trees, classifier)), None) => {
                 classifier.classify_into(
                     geometry,
                     &scan.ranges_m,
@@ -161,7 +177,7 @@ impl Ingest<'_> {
                 self.batch.extend_from_slice(self.classified.objects());
                 *self.classified.dropped()
             }
-            None => {
+            (None, _) => {
                 geometry.project_into(&scan.ranges_m, pose, &mut self.points)?;
                 self.batch.extend(
                     self.points
@@ -196,6 +212,16 @@ pub fn run(a: &MapArgs) -> Result<()> {
     };
     let grove = grove(a)?;
     let with_grove = grove.is_some();
+    let slam = match &grove {
+        Some((g, _)) if a.slam => {
+            let mut config = GroveSlamConfig::ground_robot(g.trunk_radius_m()).context(
+                "SLAM needs trees with a positive trunk radius (--trunk-radius, or --slam false)",
+            )?;
+            config.delta_m = a.delta;
+            Some(GroveSlam::new(g.clone(), config)?)
+        }
+        _ => None,
+    };
     let mut map = start_map(a)?;
     let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
     let mut log = LogReader::open(&a.input, format, options)?;
@@ -213,6 +239,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
     let mut ingest = Ingest {
         map: &mut map,
         grove,
+        slam,
         geometry: None,
         last_pose: None,
         points: ScanPoints::default(),
@@ -249,6 +276,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     let tally = std::mem::take(&mut ingest.tally);
+    let slam = ingest.slam.take();
     let grove = ingest.grove.take().map(|(g, _)| g);
     drop(ingest);
     // The map keeps the grove its hits were classified against (or the one it had).
@@ -257,6 +285,20 @@ pub fn run(a: &MapArgs) -> Result<()> {
     }
     save_map(&a.out, &map)?;
     summary(a, &log, &tally, &map, elapsed, with_grove);
+    match &slam {
+        Some(s) => {
+            let landmarks = s.landmarks();
+            let seen = landmarks.iter().filter(|l| l.hits > 0).count();
+            let prior = landmarks
+                .iter()
+                .filter(|l| matches!(l.origin, grovemap::slam::LandmarkOrigin::Prior(_)))
+                .count();
+            println!("SLAM from the grove: out-of-structure hits placed with the corrected pose");
+            super::slam::print_totals(s.totals(), landmarks.len(), prior, seen);
+        }
+        None if with_grove => println!("SLAM off (--slam false): hits placed with the log's poses"),
+        None => {}
+    }
     let s = map.store();
     if a.append {
         println!(

@@ -22,6 +22,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateWhich};
 
+mod slam;
+
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
 
@@ -29,6 +31,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     match &a.which {
         SimulateWhich::Weeds(r) => weeds(r),
         SimulateWhich::Workers(r) => workers(r),
+        SimulateWhich::Slam(r) => slam::run(r),
     }
 }
 

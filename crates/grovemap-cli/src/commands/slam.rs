@@ -40,6 +40,10 @@ use nalgebra::Matrix3;
 
 use crate::cli::{Dataset, SlamArgs};
 
+mod log;
+
+pub(crate) use log::{Figure, figure, print_totals};
+
 /// The scores of one trajectory against GPS.
 struct Score {
     rms_m: f64,
@@ -69,6 +73,9 @@ fn score(traj: &Trajectory, gps: &[(f64, Point2)]) -> Result<Score> {
 }
 
 pub fn run(a: &SlamArgs) -> Result<()> {
+    if a.input.is_some() {
+        return log::run(a);
+    }
     match a.dataset {
         Dataset::VictoriaPark => victoria_park(a),
     }
@@ -80,8 +87,12 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         "--gate {} must be a probability in (0, 1)",
         a.gate
     );
+    let Some(dir) = &a.data else {
+        bail!("--data DIR (the dataset) or --input LOG is needed");
+    };
+    let max_range = a.max_range.unwrap_or(40.0);
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    let data = read_victoria_park(&a.data)?;
+    let data = read_victoria_park(dir)?;
     let mut controls = data.controls();
     let mut scans = data.detections(a.range_sd, a.bearing_sd_deg.to_radians());
     if let Some(d) = a.duration_s {
@@ -111,7 +122,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         gate_chi2: -2.0 * (1.0 - a.gate).ln(),
         new_landmark_chi2: a.new_landmark_chi2,
         confirm_hits: a.confirm_hits,
-        max_range_m: a.max_range,
+        max_range_m: max_range,
         ..SlamConfig::default()
     };
     let span_s = controls.last().map_or(0.0, |c| c.0) - controls[0].0;
@@ -246,7 +257,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
             a.speed_sd_rel,
             a.speed_sd,
             a.steering_sd_deg,
-            a.max_range,
+            max_range,
             a.gate,
             a.new_landmark_chi2,
             a.confirm_hits

@@ -1,0 +1,422 @@
+//! `grovemap slam --input LOG --grove GROVE`: landmark EKF-SLAM from the grove on any robot
+//! log `grovemap map` reads ([`grovemap::slam::GroveSlam`]: odometry increments between
+//! scans, trunks detected among the hits near the trees, gated association); writes the
+//! corrected trajectory next to the log's own (dead reckoning), the estimated trees, a figure
+//! and a summary.
+
+use std::io::Write as _;
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context as _, Result, bail};
+use grovemap::kde::{DensityGrid, GridSpec};
+use grovemap::slam::{
+    GroveSlam, GroveSlamConfig, LandmarkOrigin, OdometryModel, SlamTotals, TreeDetector,
+};
+use grovemap::{Bandwidth, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry};
+use grovemap_io::{
+    Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, read_grove,
+    render_heatmap, write_atomic,
+};
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::cli::SlamArgs;
+
+/// The out-of-structure points kept for the figure's density (a bounded store, Algorithm 1).
+const FIGURE_QUOTA: usize = 20_000;
+
+/// The filter settings the arguments ask for, for trees of `trunk_radius_m`.
+fn config(a: &SlamArgs, trunk_radius_m: f64) -> Result<GroveSlamConfig> {
+    anyhow::ensure!(
+        a.gate > 0.0 && a.gate < 1.0,
+        "--gate {} must be a probability in (0, 1)",
+        a.gate
+    );
+    anyhow::ensure!(
+        trunk_radius_m > 0.0,
+        "the grove's trunk radius is {trunk_radius_m} m: the trunk detector needs a positive one (--trunk-radius for a CSV)"
+    );
+    let mut c = GroveSlamConfig::ground_robot(trunk_radius_m)?;
+    let k = a.odometry_sd_rel;
+    c.model = OdometryModel::new(k, 0.002, k, 0.01, 0.002).context("--odometry-sd-rel")?;
+    c.slam.gate_chi2 = -2.0 * (1.0 - a.gate).ln();
+    c.slam.new_landmark_chi2 = a.new_landmark_chi2;
+    c.slam.confirm_hits = a.confirm_hits;
+    c.slam.max_range_m = a.max_range.unwrap_or(20.0);
+    c.slam.map_new_landmarks = !a.no_new_landmarks;
+    c.prior_sd_m = a.prior_sd;
+    c.delta_m = a.delta;
+    c.detector = TreeDetector::new(
+        trunk_radius_m,
+        a.detector_range_sd,
+        a.detector_bearing_sd_deg.to_radians(),
+    )
+    .context("--detector-range-sd / --detector-bearing-sd-deg")?;
+    Ok(c)
+}
+
+/// One row of the trajectory: time, corrected pose, odometry pose.
+struct Row {
+    t_s: f64,
+    slam: Pose2,
+    odom: Pose2,
+}
+
+pub fn run(a: &SlamArgs) -> Result<()> {
+    let (Some(input), Some(grove_path)) = (&a.input, &a.grove) else {
+        bail!("--input LOG needs --grove GROVE.TOML|TREES.CSV (the prior map)");
+    };
+    let format = a
+        .format
+        .as_deref()
+        .map(super::super::map::format)
+        .transpose()?;
+    let grove = read_grove(grove_path, a.trunk_radius)?;
+    let prior_trees = grove.positions();
+    anyhow::ensure!(
+        !prior_trees.is_empty(),
+        "{}: the grove has no trees",
+        grove_path.display()
+    );
+    let mut slam = GroveSlam::new(grove.clone(), config(a, grove.trunk_radius_m())?)?;
+    let options = LogOptions {
+        range_max_m: a.range_max,
+        topic: a.topic.clone(),
+        ..LogOptions::default()
+    };
+    let mut log = LogReader::open(input, format, options)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let total_bytes = std::fs::metadata(input)
+        .with_context(|| format!("reading {}", input.display()))?
+        .len();
+    let bar = ProgressBar::new(total_bytes).with_style(
+        ProgressStyle::with_template(
+            "{spinner} SLAM [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",
+        )
+        .context("progress template")?
+        .progress_chars("=> "),
+    );
+    let mut store = ObservationStore::builder()
+        .quota(FIGURE_QUOTA)
+        .seed(0)
+        .build()?;
+    let mut rows: Vec<Row> = Vec::new();
+    let mut geometry: Option<(ScanRecord, ScanGeometry)> = None;
+    let mut last_odom: Option<Pose2> = None;
+    let (mut without_pose, mut bad_geometry, mut objects) = (0u64, 0u64, 0u64);
+    let started = Instant::now();
+    let mut records = 0u64;
+    while let Some(record) = log.next() {
+        records += 1;
+        if records.is_multiple_of(64) {
+            bar.set_position(log.bytes_read());
+            bar.set_message(format!("{} scans", rows.len()));
+        }
+        let scan = match record? {
+            LogRecord::Scan(s) => s,
+            LogRecord::Odometry(o) => {
+                last_odom = Some(o.pose);
+                continue;
+            }
+            LogRecord::Person(_) => continue,
+        };
+        let Some(pose) = scan.pose.or(last_odom) else {
+            without_pose += 1;
+            continue;
+        };
+        if !geometry
+            .as_ref()
+            .is_some_and(|(k, _)| k.same_geometry(&scan))
+        {
+            match scan.geometry() {
+                Ok(g) => {
+                    let key = ScanRecord {
+                        ranges_m: vec![0.0; scan.ranges_m.len()],
+                        ..scan.clone()
+                    };
+                    geometry = Some((key, g));
+                }
+                Err(e) => {
+                    eprintln!(
+                        "warning: {}:{}: scan skipped: {e}",
+                        input.display(),
+                        scan.line
+                    );
+                    bad_geometry += 1;
+                    continue;
+                }
+            }
+        }
+        let Some((_, g)) = &geometry else { continue };
+        let out = slam
+            .process(g, &scan.ranges_m, scan.stamp_s, pose)
+            .with_context(|| format!("{}:{}: SLAM", input.display(), scan.line))?;
+        objects += slam.objects().len() as u64;
+        store.insert_batch(slam.objects());
+        rows.push(Row {
+            t_s: scan.stamp_s,
+            slam: out.pose,
+            odom: out.odometry_pose,
+        });
+    }
+    bar.finish_and_clear();
+    let elapsed_s = started.elapsed().as_secs_f64();
+    for p in &log.report().problems {
+        eprintln!("warning: {p}");
+    }
+    if rows.is_empty() {
+        bail!(
+            "{}: no scan with a pose ({} scans read, {} without a pose)",
+            input.display(),
+            log.report().scans,
+            without_pose
+        );
+    }
+
+    let t = *slam.totals();
+    let landmarks = slam.landmarks();
+    let span_s = rows.last().map_or(0.0, |r| r.t_s) - rows[0].t_s;
+    let corrections: Vec<f64> = rows
+        .iter()
+        .map(|r| (r.slam.position() - r.odom.position()).norm())
+        .collect();
+    let max_correction = corrections.iter().copied().fold(0.0, f64::max);
+    let final_correction = corrections.last().copied().unwrap_or(0.0);
+    let seen = landmarks
+        .iter()
+        .filter(|l| matches!(l.origin, LandmarkOrigin::Prior(_)) && l.hits > 0)
+        .count();
+    let moved: Vec<f64> = landmarks
+        .iter()
+        .filter_map(|l| match l.origin {
+            LandmarkOrigin::Prior(id) if l.hits > 0 => prior_trees
+                .get(id.0 as usize)
+                .map(|p| (l.position - p).norm()),
+            _ => None,
+        })
+        .collect();
+    let moved_rms = if moved.is_empty() {
+        0.0
+    } else {
+        (moved.iter().map(|d| d * d).sum::<f64>() / moved.len() as f64).sqrt()
+    };
+
+    println!(
+        "read {} ({}): {} scans, {} odometry records; {} scans used ({} without a pose, {} with a bad geometry)",
+        input.display(),
+        log.format().name(),
+        log.report().scans,
+        log.report().odometry,
+        rows.len(),
+        without_pose,
+        bad_geometry
+    );
+    print_totals(&t, landmarks.len(), prior_trees.len(), seen);
+    println!(
+        "trees: {seen} of {} prior trees seen, moved by {:.3} m RMS from the prior map",
+        prior_trees.len(),
+        moved_rms
+    );
+    println!(
+        "trajectory: SLAM differs from the log's odometry by {final_correction:.3} m at the end (max {max_correction:.3} m)"
+    );
+    println!(
+        "out-of-structure points placed with the corrected pose: {objects} ({} kept for the figure)",
+        store.len()
+    );
+    println!(
+        "runtime: {:.2} s for {:.1} s of log ({:.0}x real time)",
+        elapsed_s,
+        span_s,
+        span_s / elapsed_s.max(1e-9)
+    );
+
+    write_atomic(&a.out.join("trajectory.csv"), |w| {
+        writeln!(w, "t,x,y,theta,odom_x,odom_y,odom_theta")?;
+        for r in &rows {
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{}",
+                r.t_s,
+                r.slam.x_m,
+                r.slam.y_m,
+                r.slam.theta_rad,
+                r.odom.x_m,
+                r.odom.y_m,
+                r.odom.theta_rad
+            )?;
+        }
+        Ok(())
+    })?;
+    write_atomic(&a.out.join("trees.csv"), |w| {
+        writeln!(w, "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y")?;
+        for l in &landmarks {
+            let (origin, prior) = match l.origin {
+                LandmarkOrigin::Prior(id) => ("prior", prior_trees.get(id.0 as usize)),
+                LandmarkOrigin::Mapped { .. } => ("mapped", None),
+            };
+            let prior = prior.map_or(",".to_owned(), |p| format!("{},{}", p.x, p.y));
+            writeln!(
+                w,
+                "{},{origin},{},{},{},{},{},{prior}",
+                l.id.0,
+                l.position.x,
+                l.position.y,
+                l.cov[(0, 0)].max(0.0).sqrt(),
+                l.cov[(1, 1)].max(0.0).sqrt(),
+                l.hits
+            )?;
+        }
+        Ok(())
+    })?;
+    let summary = format!(
+        concat!(
+            "{{\n  \"input\": \"{}\",\n  \"format\": \"{}\",\n  \"scans_read\": {},\n  \"scans_used\": {},\n",
+            "  \"scans_without_pose\": {},\n  \"detections\": {},\n  \"associations\": {},\n",
+            "  \"new_landmarks\": {},\n  \"rejected_by_gate\": {},\n  \"ambiguous\": {},\n",
+            "  \"unmatched\": {},\n  \"tentative\": {},\n  \"ignored\": {},\n  \"landmarks\": {},\n",
+            "  \"prior_trees\": {},\n  \"prior_trees_seen\": {},\n  \"prior_trees_moved_rms_m\": {},\n",
+            "  \"final_correction_m\": {},\n  \"max_correction_m\": {},\n  \"out_of_structure_points\": {},\n",
+            "  \"log_s\": {},\n  \"runtime_s\": {}\n}}\n"
+        ),
+        json_escape(&input.display().to_string()),
+        log.format().name(),
+        log.report().scans,
+        rows.len(),
+        without_pose,
+        t.detections,
+        t.matched,
+        t.new_landmarks,
+        t.rejected_by_gate(),
+        t.ambiguous,
+        t.unmatched,
+        t.tentative,
+        t.ignored,
+        landmarks.len(),
+        prior_trees.len(),
+        seen,
+        moved_rms,
+        final_correction,
+        max_correction,
+        objects,
+        span_s,
+        elapsed_s
+    );
+    write_atomic(&a.out.join("summary.json"), |w| {
+        w.write_all(summary.as_bytes())
+    })?;
+    let slam_path: Vec<Point2> = rows.iter().map(|r| r.slam.position()).collect();
+    let odom_path: Vec<Point2> = rows.iter().map(|r| r.odom.position()).collect();
+    let est: Vec<Point2> = landmarks.iter().map(|l| l.position).collect();
+    let png = a.out.join("slam.png");
+    figure(
+        &png,
+        &Figure {
+            objects: &store,
+            trees: &est,
+            prior_trees: &prior_trees,
+            slam: &slam_path,
+            odometry: &odom_path,
+            title: format!("SLAM on {}", file_name(input)),
+            labels: [
+                "trees (SLAM)",
+                "trajectory (SLAM)",
+                "trees (prior map)",
+                "odometry (log)",
+            ],
+        },
+    )?;
+    println!(
+        "wrote trajectory.csv, trees.csv, summary.json and slam.png to {}",
+        a.out.display()
+    );
+    Ok(())
+}
+
+fn file_name(p: &Path) -> String {
+    p.file_name().map_or_else(
+        || p.display().to_string(),
+        |n| n.to_string_lossy().into_owned(),
+    )
+}
+
+fn json_escape(s: &str) -> String {
+    s.replace('\\', "\\\\").replace('"', "\\\"")
+}
+
+/// Prints the filter's totals.
+pub(crate) fn print_totals(t: &SlamTotals, landmarks: usize, prior: usize, seen: usize) {
+    println!(
+        "SLAM: {} scans, {} trunk detections, {} associated, {} rejected by the gate ({} ambiguous, {} unmatched, {} tentative), {} ignored (range or per-scan limit)",
+        t.scans,
+        t.detections,
+        t.matched,
+        t.rejected_by_gate(),
+        t.ambiguous,
+        t.unmatched,
+        t.tentative,
+        t.ignored
+    );
+    println!(
+        "landmarks: {landmarks} ({prior} prior trees, {seen} of them seen; {} new from detections)",
+        t.new_landmarks
+    );
+}
+
+/// What a SLAM figure shows.
+pub(crate) struct Figure<'a> {
+    /// Out-of-structure points (drawn as a density).
+    pub objects: &'a ObservationStore,
+    /// SLAM's tree estimates (green discs).
+    pub trees: &'a [Point2],
+    /// The reference trees (black rings).
+    pub prior_trees: &'a [Point2],
+    /// SLAM's trajectory (blue).
+    pub slam: &'a [Point2],
+    /// The comparison trajectory (grey).
+    pub odometry: &'a [Point2],
+    /// The title.
+    pub title: String,
+    /// Legend labels of trees, trajectory, reference trees, odometry.
+    pub labels: [&'a str; 4],
+}
+
+/// A heat map of the out-of-structure points (Gaussian KDE, 0.2 m or two cells) under both
+/// trajectories and both sets of trees, about 800 cells across.
+pub(crate) fn figure(path: &Path, f: &Figure<'_>) -> Result<()> {
+    let mut all: Vec<Point2> = Vec::new();
+    all.extend_from_slice(f.slam);
+    all.extend_from_slice(f.odometry);
+    all.extend_from_slice(f.trees);
+    all.extend_from_slice(f.prior_trees);
+    let (mut w, mut h) = (0.0f64, 0.0f64);
+    if let (Some(x0), Some(x1), Some(y0), Some(y1)) = (
+        all.iter().map(|p| p.x).reduce(f64::min),
+        all.iter().map(|p| p.x).reduce(f64::max),
+        all.iter().map(|p| p.y).reduce(f64::min),
+        all.iter().map(|p| p.y).reduce(f64::max),
+    ) {
+        (w, h) = (x1 - x0, y1 - y0);
+    }
+    let res = (w.max(h) / 800.0).max(0.05);
+    let spec = GridSpec::fit(&all, res, 3.0).context("the figure's grid")?;
+    let grid = if f.objects.is_empty() {
+        DensityGrid::from_values(spec, vec![0.0; spec.len()])?
+    } else {
+        let bw = Bandwidth::isotropic((2.0 * res).max(0.2))?;
+        Kde::new(f.objects, bw).density_grid(&spec)?
+    };
+    let options = PlotOptions {
+        title: f.title.clone(),
+        colormap: Colormap::WhiteRed,
+        value_label: "out-of-structure density (1/m²)".to_owned(),
+        trees: f.trees.to_vec(),
+        true_trees: f.prior_trees.to_vec(),
+        trajectory: f.slam.to_vec(),
+        odometry: f.odometry.to_vec(),
+        labels: f.labels.map(str::to_owned),
+        ..PlotOptions::default()
+    };
+    render_heatmap(path, &grid, &options)?;
+    Ok(())
+}
