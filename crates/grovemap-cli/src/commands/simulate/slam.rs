@@ -234,7 +234,13 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     let nominal = eval.nominal_trees();
     write_atomic(&a.out.join("trees.csv"), |w| {
         writeln!(w, "id,true_x,true_y,nominal_x,nominal_y,slam_x,slam_y,hits")?;
-        for (l, (t, n)) in landmarks.iter().zip(truth.iter().zip(&nominal)) {
+        for l in &landmarks {
+            let grovemap::slam::LandmarkOrigin::Prior(id) = l.origin else {
+                continue;
+            };
+            let (Some(t), Some(n)) = (truth.get(id.0 as usize), nominal.get(id.0 as usize)) else {
+                continue;
+            };
             writeln!(
                 w,
                 "{},{},{},{},{},{},{},{}",
