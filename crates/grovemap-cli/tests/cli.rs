@@ -883,3 +883,43 @@ fn map_runs_slam_with_a_grove_unless_told_not_to() {
     let (w, wo) = (out_of_structure(&with), out_of_structure(&without));
     assert!(w * 10 < wo, "with SLAM {w}, without {wo}");
 }
+
+#[test]
+fn simulate_slam_reports_trajectory_tree_and_classification_errors() {
+    let out = scratch("simulate-slam");
+    let o = grovemap(&[
+        "simulate",
+        "slam",
+        "--rows",
+        "3",
+        "--trees-per-row",
+        "4",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("ATE dead reckoning: RMS"), "{stdout}");
+    assert!(stdout.contains("misclassified (slam)"), "{stdout}");
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for key in [
+        "\"ate\"",
+        "\"dead_reckoning\"",
+        "\"tree_error\"",
+        "\"nominal_rms_m\"",
+        "\"misclassification\"",
+        "\"objects_as_trees_share\"",
+        "\"trees_as_objects_share\"",
+        "\"seed\": 2018",
+    ] {
+        assert!(report.contains(key), "{key} missing from {report}");
+    }
+    let traj = std::fs::read_to_string(out.join("trajectories.csv")).unwrap();
+    assert!(traj.lines().count() > 100);
+    let trees = std::fs::read_to_string(out.join("trees.csv")).unwrap();
+    assert_eq!(trees.lines().count(), 1 + 12);
+    for f in ["slam.png", "tracks.png"] {
+        let png = std::fs::read(out.join(f)).unwrap();
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{f}");
+    }
+}
