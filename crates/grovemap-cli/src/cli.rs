@@ -37,7 +37,7 @@ pub enum Command {
     /// Example: grovemap export out/demo/map.grovemap --nav2-mask out/mask --npy grid.npy
     Export(ExportArgs),
     /// Print densities at query points and object probabilities in rectangles, from a map file
-    /// or from a map built from a CSV of points (x,y[,t[,tag]]).
+    /// or from a map built from a CSV of points (x,y, then optionally t and tag).
     ///
     /// Example: grovemap query --map out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
     Query(QueryArgs),
@@ -241,6 +241,14 @@ pub struct MapArgs {
     /// `--slam false` classifies with the log's own poses. Without --grove it does nothing.
     #[arg(long, value_name = "BOOL", num_args = 0..=1, default_value_t = true, default_missing_value = "true", action = clap::ArgAction::Set)]
     pub slam: bool,
+    /// The map's default reconstruction grid, "X0,Y0,X1,Y1" in metres (world frame), kept in
+    /// the map file so `render` and `export` cover these cells [default: none, or with
+    /// --append the map's own].
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    pub grid: Option<String>,
+    /// Cell size of --grid, metres.
+    #[arg(long, default_value_t = 0.1, requires = "grid")]
+    pub grid_resolution: f64,
     /// The map file to write.
     #[arg(long, value_name = "MAP")]
     pub out: PathBuf,
@@ -261,7 +269,7 @@ pub struct InfoArgs {
 #[derive(Debug, Args)]
 #[command(group(ArgGroup::new("input").required(true).args(["points", "map"])))]
 pub struct QueryArgs {
-    /// CSV of observations: x,y[,t[,tag]] per line (metres, seconds); a header line is allowed.
+    /// CSV of observations: x,y and optionally t and tag per line (metres, seconds); a header line is allowed.
     #[arg(long)]
     pub points: Option<PathBuf>,
     /// A map file to query instead of building a map from --points (the store settings and
@@ -316,11 +324,12 @@ pub struct SoakArgs {
 /// How to lay out and fill the density grid of `render` and `export`.
 #[derive(Debug, Args, Clone)]
 pub struct GridArgs {
-    /// Cell size of the grid, metres.
-    #[arg(long, default_value_t = 0.1)]
-    pub resolution: f64,
-    /// The area to cover "X0,Y0,X1,Y1" in metres (default: the stored points plus a margin of
-    /// five bandwidths).
+    /// Cell size of the grid, metres [default: the map's own grid when it has one and no
+    /// --extent is given, else 0.1].
+    #[arg(long)]
+    pub resolution: Option<f64>,
+    /// The area to cover "X0,Y0,X1,Y1" in metres (default: the map's own grid when it has one,
+    /// else the stored points plus a margin of five bandwidths).
     #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
     pub extent: Option<String>,
     /// Kernel bandwidth: "map" (the map file's own), "botev" (Botev's diffusion selector,

@@ -43,8 +43,8 @@ fn demo_writes_a_map_and_a_picture() {
     let map = std::fs::read(out.join("map.grovemap")).unwrap();
     assert_eq!(&map[..8], b"GROVEMAP");
     // Header, 14-byte records, the grove section (12-byte section header + 65 bytes of a
-    // regular grove without missing trees or corrections), CRC.
-    assert_eq!(map.len(), 208 + 14 * 2000 + 12 + 65 + 4);
+    // regular grove without missing trees or corrections), the grid section (12 + 32), CRC.
+    assert_eq!(map.len(), 208 + 14 * 2000 + 12 + 65 + 12 + 32 + 4);
 }
 
 /// Runs a small demo into a fresh directory and returns the path of its map file.
@@ -81,6 +81,8 @@ fn info_describes_the_demos_map() {
         "memory: ",
         "bandwidth: fixed, hx = 0.3000 m, hy = 0.3000 m",
         "p: ",
+        "grid: ",
+        " cells of 1 m, x -3.000 .. ",
     ] {
         assert!(s.contains(want), "missing {want:?} in\n{s}");
     }
@@ -277,8 +279,7 @@ fn render_and_export_a_demo_map() {
     let o = grovemap(&[
         "export",
         map.to_str().unwrap(),
-        "--resolution",
-        "0.5",
+        // No --resolution: the map's own grid (the demo's, 0.5 m cells).
         "--nav2-mask",
         mask.to_str().unwrap(),
         "--npy",
@@ -637,7 +638,7 @@ fn map_errors_leave_the_output_alone() {
         "--input",
         out.to_str().unwrap(),
         "--format",
-        "bag",
+        "tape",
         "--out",
         out.to_str().unwrap(),
     ]);
