@@ -25,6 +25,8 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateTrialArgs, SimulateWhich};
 
+mod slam;
+
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
 
@@ -33,6 +35,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
         SimulateWhich::Weeds(r) => weeds(r),
         SimulateWhich::Workers(r) => workers(r),
         SimulateWhich::Trial(t) => trial(t),
+        SimulateWhich::Slam(r) => slam::run(r),
     }
 }
 
