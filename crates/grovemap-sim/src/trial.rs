@@ -17,7 +17,7 @@
 //!   repulsion is too weak against the path follower's pull and the robot comes to rest at the
 //!   safety distance in front of it (the potential-field limitation documented in
 //!   `grovemap::nav`: a local minimum, for a planner to resolve).
-//! - **`k_iv = 0.15` instead of [`NavConfig::default`]'s 0.5.** Where the map has learned the
+//! - **`k_iv = 0.15`** ([`NavConfig::default`]'s since this trial; it was 0.5). Where the map has learned the
 //!   stool, `p` saturates and eq. (3) gives `v_c >= v / (1 + k_p) - k_iv |F_long|`; the paper
 //!   asks that the robot then slow down but not stop. With `|F_long| <= k_f = 1` that needs
 //!   `k_iv < v_path / (1 + k_p) = 0.7 / 3 = 0.233` m/s; with 0.5 the braking cancels the
@@ -151,7 +151,7 @@ impl TrialConfig {
     /// cones, 2.5 m x 2 m) and loop through the two corridors, the stool at the first
     /// corridor's middle 0.35 m off its centre line, a person crossing the second corridor
     /// between the 4th and 5th cones (from row 1 to 1 m beyond row 2, 1 m/s, 2 s pauses),
-    /// 500 s; [`NavConfig::default`] except `k_iv = 0.15` (see the module docs), delta =
+    /// 500 s; [`NavConfig::default`] (with `k_iv = 0.15`, see the module docs), delta =
     /// 0.3 m, C = 10,000, h = 0.3 m, zones of 2 m (about the reach of the 2.3 m collision
     /// rectangle).
     pub fn paper() -> Self {
@@ -177,11 +177,7 @@ impl TrialConfig {
                 min_gap_m: 0.05,
                 turn_back_s: 3.0,
             },
-            nav: {
-                let mut nav = NavConfig::default();
-                nav.fusion.k_iv_mps = 0.15;
-                nav
-            },
+            nav: NavConfig::default(),
             mapping: MappingConfig {
                 delta_m: 0.3,
                 quota: 10_000,
