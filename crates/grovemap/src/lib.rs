@@ -14,6 +14,9 @@
 //! - [`Kde`]: the Gaussian kernel density estimate of eq. (2) at any point, and the
 //!   probability of an object inside a rectangle, over the index window that matters.
 //! - [`ObjectMap`]: the two together, the façade most callers use.
+//! - [`effort`]: beyond the paper, a second bounded store of "looks" (the free part of every
+//!   beam) and the [`effort::PresenceMap`] that reads both: effort density, presence
+//!   probability and confidence, with unknown places told apart from free ones.
 //! - [`nav`]: the controllers of Fig. 4 (path following, impedance obstacle avoidance,
 //!   Algorithm 2's collision probability, the fusion of eq. 3) in [`nav::CautiousController`].
 //!
@@ -31,6 +34,7 @@
 //! # Ok::<(), grovemap::Error>(())
 //! ```
 
+pub mod effort;
 mod error;
 pub mod grove;
 mod index;

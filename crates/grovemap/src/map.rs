@@ -1,6 +1,7 @@
 //! The façade most callers use: a bounded store with the KDE that reads it.
 
-use crate::error::Result;
+use crate::effort::{Looks, PresenceMap, PresenceParams};
+use crate::error::{Error, Result};
 use crate::grove::Grove;
 use crate::kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 use crate::math::{Point2, Rect};
@@ -37,6 +38,7 @@ pub struct ObjectMap {
     bandwidth: BandwidthChoice,
     accuracy: Accuracy,
     grove: Option<Grove>,
+    looks: Option<Looks>,
 }
 
 impl ObjectMap {
@@ -47,6 +49,7 @@ impl ObjectMap {
             bandwidth,
             accuracy: Accuracy::default(),
             grove: None,
+            looks: None,
         }
     }
 
@@ -71,6 +74,43 @@ impl ObjectMap {
     /// The grove, when the map has one.
     pub fn grove(&self) -> Option<&Grove> {
         self.grove.as_ref()
+    }
+
+    /// The same map with a store of observation effort ([`crate::effort`]): the looks along
+    /// the free part of the beams, kept beside the hits.
+    pub fn with_looks(mut self, looks: Looks) -> Self {
+        self.looks = Some(looks);
+        self
+    }
+
+    /// Sets or clears the store of looks.
+    pub fn set_looks(&mut self, looks: Option<Looks>) {
+        self.looks = looks;
+    }
+
+    /// The store of looks, when the map records effort.
+    pub fn looks(&self) -> Option<&Looks> {
+        self.looks.as_ref()
+    }
+
+    /// The store of looks, mutably (to record a scan's looks).
+    pub fn looks_mut(&mut self) -> Option<&mut Looks> {
+        self.looks.as_mut()
+    }
+
+    /// The hits and the looks read together with the map's bandwidth and accuracy: effort,
+    /// presence probability and confidence ([`PresenceMap`]).
+    ///
+    /// Errors: [`Error::NoLooks`] when the map records no effort; as [`ObjectMap::bandwidth`].
+    pub fn presence(&self, params: PresenceParams) -> Result<PresenceMap<'_>> {
+        let looks = self.looks.as_ref().ok_or(Error::NoLooks)?;
+        Ok(PresenceMap::new(
+            &self.store,
+            looks,
+            self.bandwidth()?,
+            self.accuracy,
+            params,
+        ))
     }
 
     /// The same map with another truncation accuracy.

@@ -1,6 +1,6 @@
 //! Beam directions, range limits and mounting of a laser scanner: ranges to world points.
 
-use super::gate::{DropCounts, gate};
+use super::gate::{DropCounts, DropReason, gate};
 use super::{BeamPoint, ScanPoints};
 use crate::error::{Error, Result, finite};
 use crate::math::{Point2, Pose2, Real};
@@ -308,6 +308,37 @@ impl ScanGeometry {
                     );
                 }
                 Err(reason) => dropped.add(reason),
+            }
+        }
+    }
+}
+
+impl ScanGeometry {
+    /// Calls `f(sensor, (ux, uy), start_m, end_m)` for the free part of every beam: from the
+    /// minimum range to the hit for a valid return, to the maximum range for a no-return beam
+    /// (at or above the maximum range, `+inf`, and NaN when `nan_is_no_return`); beams that are
+    /// zero, below the minimum range or `-inf` have no free part. `(ux, uy)` is the beam's
+    /// unit vector in the world frame (see [`crate::effort`]).
+    pub(crate) fn for_each_free_part<R: Copy + Into<Real>>(
+        &self,
+        ranges_m: &[R],
+        frame: &WorldFrame,
+        nan_is_no_return: bool,
+        mut f: impl FnMut(Point2, (Real, Real), Real, Real),
+    ) {
+        let (lo, hi) = (self.range_min_m, self.range_max_m);
+        let WorldFrame { cos, sin, sensor } = *frame;
+        for (&r, &[ux, uy]) in ranges_m.iter().zip(&self.dirs_robot) {
+            let r: Real = r.into();
+            let end = match gate(r, lo, hi) {
+                Ok(d) => d,
+                Err(DropReason::AtOrAboveMax) => hi,
+                Err(DropReason::Infinite) if r > 0.0 => hi,
+                Err(DropReason::NaN) if nan_is_no_return => hi,
+                Err(_) => continue,
+            };
+            if end > lo {
+                f(sensor, (cos * ux - sin * uy, sin * ux + cos * uy), lo, end);
             }
         }
     }

@@ -1,0 +1,155 @@
+//! Presence probability from hits and looks (issue 9): unbiased on a synthetic field with a
+//! known hazard, unknown where nothing looked, and the layers on a grid.
+#![allow(clippy::unwrap_used, clippy::expect_used)]
+
+use grovemap::effort::{Layer, LookConfig, LookSampler, Looks, PresenceMap, PresenceParams};
+use grovemap::kde::GridSpec;
+use grovemap::{Accuracy, Bandwidth, Observation, ObservationStore, Point2};
+use rand::{RngExt as _, SeedableRng as _};
+
+/// Hazard of the synthetic field: a beam ends on an object with probability `LAMBDA` per metre.
+const LAMBDA: f64 = 0.2;
+/// Beams start at x = 0 with y uniform in [0, WIDTH_M), heading +x; maximum range 60 m.
+const WIDTH_M: f64 = 20.0;
+const RANGE_M: f64 = 60.0;
+/// The look length and the bandwidth of the estimate.
+const ELL_M: f64 = 1.0;
+const H_M: f64 = 1.0;
+
+/// One replicate: `beams` beams in periods of 100, hits and looks through bounded stores.
+/// Returns the estimate at (10, 10) and the map's stores.
+fn replicate(seed: u64, beams: usize) -> (ObservationStore, Looks) {
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut hits = ObservationStore::builder()
+        .quota(beams / 4)
+        .seed(seed ^ 1)
+        .build()
+        .unwrap();
+    let looks_store = ObservationStore::builder()
+        .quota(beams * 5 / 2)
+        .seed(seed ^ 2)
+        .build()
+        .unwrap();
+    let config = LookConfig::new(2.0, 0.1).unwrap();
+    let mut looks = Looks::new(looks_store, LookSampler::new(config, seed ^ 3));
+    let mut sampler = LookSampler::new(config, seed ^ 4);
+    let (mut hit_batch, mut look_batch) = (Vec::new(), Vec::new());
+    for period in 0..beams / 100 {
+        let t = period as f64 * 0.1;
+        hit_batch.clear();
+        look_batch.clear();
+        for _ in 0..100 {
+            let y = rng.random_range(0.0..WIDTH_M);
+            // Free path ~ Exp(LAMBDA): a homogeneous field of objects.
+            let u: f64 = rng.random();
+            let d = -(1.0 - u).ln() / LAMBDA;
+            let end = d.min(RANGE_M);
+            if d < RANGE_M {
+                hit_batch.push(Observation::new(d, y, t));
+            }
+            sampler.sample_segment_into(Point2::new(0.0, y), (1.0, 0.0), 0.0, end, t, &mut look_batch);
+        }
+        hits.insert_batch(&hit_batch);
+        looks.insert_batch(&look_batch);
+    }
+    (hits, looks)
+}
+
+/// Hits density and beam density both fall as `exp(-lambda x)`, so their kernel-smoothed
+/// ratio is exactly `lambda` and the presence is `lambda l / (1 + lambda l)` = 1/6 anywhere
+/// inside the field. Over R replicates the mean estimate must be within 3.5 standard errors
+/// of the mean (from the replicates' own spread) of 1/6; and the reported delta-method
+/// standard error must be the right size (the chi-square test of the replicates' variance
+/// against its mean, 0.1 % two-sided).
+#[test]
+fn presence_is_unbiased_for_a_known_hazard() {
+    let truth = LAMBDA * ELL_M / (1.0 + LAMBDA * ELL_M);
+    let reps = 30;
+    let mut est = Vec::new();
+    let mut se = Vec::new();
+    for r in 0..reps {
+        let (hits, looks) = replicate(1000 + r, 40_000);
+        // Both stores really subsampled: p well below 1.
+        assert!(hits.p() < 0.5 && looks.store().p() < 0.5, "{} {}", hits.p(), looks.store().p());
+        let map = PresenceMap::new(
+            &hits,
+            &looks,
+            Bandwidth::isotropic(H_M).unwrap(),
+            Accuracy::default(),
+            PresenceParams::new(ELL_M, 5.0).unwrap(),
+        );
+        let e = map.at(Point2::new(10.0, 10.0)).unwrap();
+        assert!(e.known && e.n_eff > 20.0, "{e:?}");
+        est.push(e.presence().unwrap());
+        se.push(e.presence_se);
+    }
+    let n = reps as f64;
+    let mean = est.iter().sum::<f64>() / n;
+    let var = est.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let sem = (var / n).sqrt();
+    let sigma2 = se.iter().map(|s| s * s).sum::<f64>() / n;
+    let stat = (n - 1.0) * var / sigma2;
+    eprintln!(
+        "presence: truth {truth:.5}, mean of {reps} {mean:.5}, sem {sem:.5}, sd {:.5}, mean se {:.5}, chi2_29 {stat:.1}",
+        var.sqrt(),
+        sigma2.sqrt()
+    );
+    assert!(
+        (mean - truth).abs() < 3.5 * sem,
+        "mean {mean:.5} vs truth {truth:.5}, sem {sem:.5}"
+    );
+    // The reported standard error against the replicates' spread: s^2 / sigma^2 is
+    // chi-square with R - 1 = 29 degrees of freedom; its 0.05 % and 99.95 % quantiles.
+    assert!((11.1..62.0).contains(&stat), "chi2 {stat:.1}, sd {:.5}, se {:.5}", var.sqrt(), sigma2.sqrt());
+}
+
+/// Nothing looked at y = 50: the presence there is unknown, not 0; the paper's hits layer
+/// says 0 (it cannot tell), the confidence is 0. On a grid, the unknown cells are exactly
+/// those whose confidence is below the threshold.
+#[test]
+fn unlooked_places_are_unknown() {
+    let (hits, looks) = replicate(7, 20_000);
+    let params = PresenceParams::new(ELL_M, 5.0).unwrap();
+    let map = PresenceMap::new(&hits, &looks, Bandwidth::isotropic(H_M).unwrap(), Accuracy::default(), params);
+    let far = map.at(Point2::new(10.0, 50.0)).unwrap();
+    assert_eq!(far.presence(), None);
+    assert_eq!(far.layer(Layer::Presence), None);
+    assert_eq!(far.layer(Layer::Hits), Some(0.0));
+    assert!(far.confidence < 1e-6);
+    let inside = map.at(Point2::new(10.0, 10.0)).unwrap();
+    assert!(inside.presence().is_some());
+
+    let spec = GridSpec::new(Point2::new(0.0, -10.0), 1.0, 30, 40).unwrap();
+    let presence = map.grid(Layer::Presence, &spec).unwrap();
+    let confidence = map.grid(Layer::Confidence, &spec).unwrap();
+    let hits_layer = map.grid(Layer::Hits, &spec).unwrap();
+    assert_eq!(hits_layer.unknown_cells(), 0);
+    assert_eq!(confidence.unknown_cells(), 0);
+    let mut unknown = 0;
+    for (k, (&known, &c)) in presence.known.iter().zip(confidence.values.values()).enumerate() {
+        assert_eq!(known, c >= 5.0, "cell {k}: confidence {c}");
+        if !known {
+            unknown += 1;
+            assert_eq!(presence.values.values()[k], 0.0);
+        }
+    }
+    // Rows well outside the field (y < -3 or y > 23) are unknown; the middle rows known.
+    assert!(unknown >= 30 * 12, "{unknown}");
+    assert!(presence.known[(10 + 10) * 30 + 10]);
+}
+
+/// A map without looks has only the hits layer.
+#[test]
+fn a_map_without_looks_refuses_the_other_layers() {
+    let store = ObservationStore::builder().quota(10).build().unwrap();
+    let map = grovemap::ObjectMap::new(
+        store,
+        grovemap::BandwidthChoice::Fixed(Bandwidth::isotropic(0.3).unwrap()),
+    );
+    assert_eq!(
+        map.presence(PresenceParams::default()).unwrap_err(),
+        grovemap::Error::NoLooks
+    );
+    assert_eq!("Presence".parse::<Layer>().unwrap(), Layer::Presence);
+    assert!("free".parse::<Layer>().is_err());
+}
