@@ -88,6 +88,47 @@ pub enum SimulateWhich {
     ///
     /// Example: grovemap simulate workers --out out/workers --laps 10
     Workers(SimulateRunArgs),
+    /// Beyond the paper (issue 9): uneven coverage. One corridor driven ten times as often as
+    /// another, the same true worker presence in both; the paper's hit density against the
+    /// effort-normalised presence probability, per corridor, with both maps side by side.
+    ///
+    /// Example: grovemap simulate coverage --out out/coverage
+    Coverage(CoverageArgs),
+}
+
+/// Settings of `grovemap simulate coverage` (the rest as `grovemap_sim::coverage`'s defaults).
+#[derive(Debug, Args, Clone)]
+pub struct CoverageArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Master seed (worker phases, laser noise, stores, look sampler).
+    #[arg(long, default_value_t = 2018)]
+    pub seed: u64,
+    /// Passes along the busy corridor.
+    #[arg(long, default_value_t = 10)]
+    pub passes_busy: u32,
+    /// Passes along the quiet corridor.
+    #[arg(long, default_value_t = 1)]
+    pub passes_quiet: u32,
+    /// Length of each corridor, metres.
+    #[arg(long, default_value_t = 24.0)]
+    pub corridor_length: f64,
+    /// True presence of a worker at each place (fraction of the time).
+    #[arg(long, default_value_t = 0.3)]
+    pub presence: f64,
+    /// Quota of the hits store.
+    #[arg(long, default_value_t = 10_000)]
+    pub quota: usize,
+    /// Quota of the store of looks.
+    #[arg(long, default_value_t = 200_000)]
+    pub looks_quota: usize,
+    /// Expected looks per metre of free beam.
+    #[arg(long, default_value_t = 1.0)]
+    pub looks_per_m: f64,
+    /// Cell size of the figures' grids, metres.
+    #[arg(long, default_value_t = 0.1)]
+    pub resolution: f64,
 }
 
 /// Settings shared by the simulations.
@@ -205,8 +246,15 @@ pub struct MapArgs {
     #[arg(long, value_name = "MAP")]
     pub out: PathBuf,
     /// Continue the map already in --out: its store (p, quota, alpha, generator) carries on.
-    #[arg(long, conflicts_with_all = ["quota", "alpha", "seed"])]
+    #[arg(long, conflicts_with_all = ["quota", "alpha", "seed", "looks_quota", "looks_per_m"])]
     pub append: bool,
+    /// Observation effort (not with --append: the map's own looks, if any, carry on).
+    #[command(flatten)]
+    pub looks: LooksArgs,
+    /// Seconds each scan stands for in the effort layer (its unit only: the presence does not
+    /// depend on it).
+    #[arg(long, default_value_t = 0.1)]
+    pub scan_period: f64,
 }
 
 /// `grovemap info`.
@@ -248,9 +296,13 @@ pub struct QueryArgs {
     /// A CSV of query points (x,y per line).
     #[arg(long)]
     pub queries: Option<PathBuf>,
-    /// A rectangle "X0,Y0,X1,Y1" whose object probability to print (repeatable).
+    /// A rectangle "X0,Y0,X1,Y1" whose object probability to print (repeatable; always from
+    /// the hits layer).
     #[arg(long = "rect", value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
     pub rect: Vec<String>,
+    /// Which layer the point queries print.
+    #[command(flatten)]
+    pub layer: LayerArgs,
 }
 
 /// `grovemap soak`.
@@ -287,6 +339,41 @@ pub struct GridArgs {
     /// kde2d), "scott", "silverman" or "HX,HY" in metres.
     #[arg(long, default_value = "map")]
     pub bandwidth: String,
+    /// Which layer.
+    #[command(flatten)]
+    pub layer: LayerArgs,
+}
+
+/// Which map layer to use, and the parameters of the presence estimate.
+#[derive(Debug, Args, Clone)]
+pub struct LayerArgs {
+    /// The layer: "hits" (the paper's density of hits, 1/m^2), "effort" (metre-seconds of free
+    /// beam per m^2), "presence" (the chance that a look at a place finds an object, unknown
+    /// where too few looks) or "confidence" (kernel-weighted count of stored hits and looks).
+    /// All but "hits" need a map recorded with looks.
+    #[arg(long, default_value = "hits")]
+    pub layer: String,
+    /// The beam stretch a look at a place covers, metres (the depth of the objects along a
+    /// beam; a person about 0.3): the presence is h l / (h l + b).
+    #[arg(long, default_value_t = 0.3)]
+    pub look_length: f64,
+    /// Places whose confidence is below this are unknown (not free) in the presence layer.
+    #[arg(long, default_value_t = 5.0)]
+    pub min_looks: f64,
+}
+
+/// Recording observation effort ("looks") along the free part of each beam.
+#[derive(Debug, Args, Clone)]
+pub struct LooksArgs {
+    /// Do not record looks (the map then has only the paper's hits layer).
+    #[arg(long)]
+    pub no_looks: bool,
+    /// Quota of the store of looks: looks kept ("inf" keeps everything).
+    #[arg(long, default_value = "100000")]
+    pub looks_quota: String,
+    /// Expected looks drawn per metre of free beam.
+    #[arg(long, default_value_t = 1.0)]
+    pub looks_per_m: f64,
 }
 
 /// `grovemap render`.

@@ -3,7 +3,9 @@
 use anyhow::{Context as _, Result, bail};
 use grovemap::{Bandwidth, BandwidthChoice, BandwidthRule, ObservationStore, Point2, Quota, Rect};
 
-use crate::cli::StoreArgs;
+use grovemap::effort::{Layer, LookConfig, LookSampler, Looks, PresenceParams};
+
+use crate::cli::{LayerArgs, LooksArgs, StoreArgs};
 
 /// `"inf"` or a positive integer.
 pub fn quota(s: &str) -> Result<Quota> {
@@ -26,6 +28,46 @@ pub fn store(args: &StoreArgs, cell_m: f64) -> Result<ObservationStore> {
         .cell_size(cell_m)
         .build()
         .context("invalid store settings")
+}
+
+/// The store of looks `--no-looks` / `--looks-quota` / `--looks-per-m` ask for (`None` with
+/// `--no-looks`), its store and sampler seeded from the hits store's seed (`seed + 1`,
+/// `seed + 2`), with the hits store's alpha and cell size.
+pub fn looks(
+    args: &LooksArgs,
+    store: &StoreArgs,
+    cell_m: f64,
+    scan_period_s: f64,
+) -> Result<Option<Looks>> {
+    if args.no_looks {
+        return Ok(None);
+    }
+    let config = LookConfig::new(args.looks_per_m, scan_period_s)
+        .context("--looks-per-m / --scan-period")?;
+    let s = ObservationStore::builder()
+        .with_quota(quota(&args.looks_quota).context("--looks-quota")?)
+        .alpha(store.alpha)
+        .seed(store.seed.wrapping_add(1))
+        .cell_size(cell_m)
+        .build()
+        .context("invalid settings of the store of looks")?;
+    Ok(Some(Looks::new(
+        s,
+        LookSampler::new(config, store.seed.wrapping_add(2)),
+    )))
+}
+
+/// The layer and presence parameters of `--layer`, `--look-length`, `--min-looks`.
+pub fn layer(args: &LayerArgs) -> Result<(Layer, PresenceParams)> {
+    let layer: Layer = args.layer.parse().with_context(|| {
+        format!(
+            "--layer {:?}: expected hits, effort, presence or confidence",
+            args.layer
+        )
+    })?;
+    let params =
+        PresenceParams::new(args.look_length, args.min_looks).context("--look-length / --min-looks")?;
+    Ok((layer, params))
 }
 
 /// Comma-separated finite numbers, exactly `n` of them.

@@ -33,7 +33,7 @@
 //! | `208 + 4n` | `4n` | `f32[n]` | `y`, m from the origin |
 //! | `208 + 8n` | `4n` | `f32[n]` | `t`, s from the time origin |
 //! | `208 + 12n` | `2n` | `u16[n]` | tag |
-//! | `208 + 14n` | | | sections, until the checksum (version 1 knows one: `grov`, the grove, optional) |
+//! | `208 + 14n` | | | sections, until the checksum (version 1 knows `grov`, the grove, and `look`, the store of looks of observation effort; both optional) |
 //! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
 //!
 //! The observations are in the store's deterministic order; world coordinates are
@@ -60,6 +60,7 @@
 use std::io::Write as _;
 use std::path::Path;
 
+use grovemap::effort::{LookConfig, LookSampler, Looks};
 use grovemap::{
     Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, Grove, GroveLayout, NearestTree as _,
     ObjectMap, ObservationStore, Point2, Policy, Quota, RegularGrove, StoreSnapshot, TreeId,
@@ -127,8 +128,35 @@ pub fn load_map(path: &Path) -> Result<ObjectMap> {
 /// The bytes of the map file of `map` (what [`save_map`] writes).
 pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     let s = map.store().snapshot();
+    let mut b = Vec::with_capacity(MIN_LEN + RECORD_LEN * s.len());
+    let (kind, hx, hy) = match map.bandwidth_choice() {
+        BandwidthChoice::Fixed(h) => (0u8, h.hx(), h.hy()),
+        BandwidthChoice::Rule(BandwidthRule::Scott) => (1u8, 0.0, 0.0),
+        BandwidthChoice::Rule(BandwidthRule::Silverman) => (2u8, 0.0, 0.0),
+    };
+    encode_store_into(&mut b, &s, (kind, hx, hy, map.accuracy().eps()));
+    if let Some(grove) = map.grove() {
+        let payload = encode_grove(grove);
+        b.extend_from_slice(GROVE_TAG);
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(&payload);
+    }
+    if let Some(looks) = map.looks() {
+        let payload = encode_looks(looks);
+        b.extend_from_slice(LOOKS_TAG);
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(&payload);
+    }
+    let crc = crc32fast::hash(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    b
+}
+
+/// Writes a store's header and columns, bytes `0 .. 208 + 14 n` of a map file, with the
+/// bandwidth kind, `hx`, `hy` and accuracy `eps` given.
+fn encode_store_into(b: &mut Vec<u8>, s: &StoreSnapshot, (kind, hx, hy, eps): (u8, f64, f64, f64)) {
     let n = s.len();
-    let mut b = Vec::with_capacity(MIN_LEN + RECORD_LEN * n);
+    let start = b.len();
     b.extend_from_slice(&MAP_MAGIC);
     b.extend_from_slice(&MAP_FORMAT_VERSION.to_le_bytes());
     let mut flags = 0;
@@ -146,11 +174,6 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     let (policy, alpha) = match s.policy {
         Policy::EqualProbability { alpha } => (0u8, alpha),
         Policy::NaiveRecursive => (1u8, 0.0),
-    };
-    let (kind, hx, hy) = match map.bandwidth_choice() {
-        BandwidthChoice::Fixed(h) => (0u8, h.hx(), h.hy()),
-        BandwidthChoice::Rule(BandwidthRule::Scott) => (1u8, 0.0, 0.0),
-        BandwidthChoice::Rule(BandwidthRule::Silverman) => (2u8, 0.0, 0.0),
     };
     b.push(policy);
     b.push(kind);
@@ -175,11 +198,11 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     for v in s.moment_sums {
         b.extend_from_slice(&v.to_le_bytes());
     }
-    for v in [hx, hy, map.accuracy().eps()] {
+    for v in [hx, hy, eps] {
         b.extend_from_slice(&v.to_le_bytes());
     }
     b.extend_from_slice(&(n as u64).to_le_bytes());
-    debug_assert_eq!(b.len(), HEADER_LEN);
+    debug_assert_eq!(b.len() - start, HEADER_LEN);
     for col in [&s.x_m, &s.y_m, &s.t_s] {
         for v in col {
             b.extend_from_slice(&v.to_le_bytes());
@@ -188,15 +211,6 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     for v in &s.tag {
         b.extend_from_slice(&v.to_le_bytes());
     }
-    if let Some(grove) = map.grove() {
-        let payload = encode_grove(grove);
-        b.extend_from_slice(GROVE_TAG);
-        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
-        b.extend_from_slice(&payload);
-    }
-    let crc = crc32fast::hash(&b);
-    b.extend_from_slice(&crc.to_le_bytes());
-    b
 }
 
 /// Little-endian reads at fixed offsets of a buffer whose length the caller has checked.
@@ -296,7 +310,8 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     }
     let n = n64 as usize; // fits: 14 n <= the file's length
     let snapshot = header_and_columns(&le, n).map_err(invalid)?;
-    let grove = sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
+    let Sections { grove, looks } = sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()])
+        .map_err(|e| match e {
         SectionError::Unknown(tag) => Error::UnknownMapSection {
             tag,
             path: path.to_path_buf(),
@@ -328,11 +343,10 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     let accuracy = Accuracy::relative_to_peak(le.f64(192))
         .map_err(|e| invalid(format!("accuracy at offset 192: {e}")))?;
     let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| invalid(e.to_string()))?;
-    let map = ObjectMap::new(store, bandwidth).with_accuracy(accuracy);
-    Ok(match grove {
-        Some(g) => map.with_grove(g),
-        None => map,
-    })
+    let mut map = ObjectMap::new(store, bandwidth).with_accuracy(accuracy);
+    map.set_grove(grove);
+    map.set_looks(looks);
+    Ok(map)
 }
 
 /// The store snapshot of a version-1 file whose length covers `n` records (checked).
@@ -408,10 +422,17 @@ enum SectionError {
     Malformed(String),
 }
 
-/// Walks the sections after the columns: reads the grove section, skips other optional ones
-/// and refuses unknown required ones.
-fn sections(mut rest: &[u8]) -> std::result::Result<Option<Grove>, SectionError> {
-    let mut grove = None;
+/// What the sections of a file held.
+#[derive(Default)]
+struct Sections {
+    grove: Option<Grove>,
+    looks: Option<Looks>,
+}
+
+/// Walks the sections after the columns: reads the grove and looks sections, skips other
+/// optional ones and refuses unknown required ones.
+fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
+    let mut out = Sections::default();
     while !rest.is_empty() {
         if rest.len() < 12 {
             return Err(SectionError::Malformed(format!(
@@ -432,13 +453,88 @@ fn sections(mut rest: &[u8]) -> std::result::Result<Option<Grove>, SectionError>
         }
         let payload = &rest[12..12 + len as usize];
         if tag == GROVE_TAG {
-            grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
+            out.grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
+        } else if tag == LOOKS_TAG {
+            out.looks = Some(decode_looks(payload).map_err(SectionError::Malformed)?);
         } else if !tag[0].is_ascii_lowercase() {
             return Err(SectionError::Unknown(name));
         }
         rest = &rest[12 + len as usize..];
     }
-    Ok(grove)
+    Ok(out)
+}
+
+/// Tag of the optional section of observation effort (the store of looks).
+const LOOKS_TAG: &[u8; 4] = b"look";
+/// Bytes of the looks section before its store.
+const LOOKS_HEAD: usize = 56;
+
+/// The looks section's payload (see [`grovemap::effort`]), little-endian:
+///
+/// | offset | size | type | field |
+/// | ---: | ---: | --- | --- |
+/// | 0 | 8 | `f64` | looks per metre of free beam |
+/// | 8 | 8 | `f64` | seconds one scan stands for |
+/// | 16 | 1 | `u8` | flags: bit 0 NaN ranges are no return (free to the maximum range) |
+/// | 17 | 7 | | zero |
+/// | 24 | 32 | `u64[4]` | the look sampler's generator state (xoshiro256++) |
+/// | 56 | `208 + 14 n` | | the store of looks, laid out as bytes `0 .. 208 + 14 n` of a map file (magic, version, header, columns; bandwidth kind, `hx`, `hy` and `eps` zero, unused) |
+fn encode_looks(looks: &Looks) -> Vec<u8> {
+    let c = looks.config();
+    let s = looks.store().snapshot();
+    let mut b = Vec::with_capacity(LOOKS_HEAD + HEADER_LEN + RECORD_LEN * s.len());
+    b.extend_from_slice(&c.looks_per_m().to_le_bytes());
+    b.extend_from_slice(&c.scan_period_s().to_le_bytes());
+    b.push(u8::from(c.nan_is_no_return()));
+    b.extend_from_slice(&[0u8; 7]);
+    for v in looks.sampler().rng_state() {
+        b.extend_from_slice(&v.to_le_bytes());
+    }
+    encode_store_into(&mut b, &s, (0, 0.0, 0.0, 0.0));
+    b
+}
+
+/// Reads the looks section (see [`encode_looks`]); lengths are checked before anything is read.
+fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
+    let head = LOOKS_HEAD + HEADER_LEN;
+    if p.len() < head {
+        return Err(format!(
+            "looks section has {} bytes, its header needs {head}",
+            p.len()
+        ));
+    }
+    let le = Le(p);
+    let (per_m, period) = (le.f64(0), le.f64(8));
+    let flags = p[16];
+    if flags > 1 || p[17..24].iter().any(|&b| b != 0) {
+        return Err(format!(
+            "looks section: unknown flags {flags:#x} or non-zero reserved bytes 17..24"
+        ));
+    }
+    let config = LookConfig::new(per_m, period)
+        .map_err(|e| format!("looks section: {e}"))?
+        .with_nan_as_no_return(flags & 1 != 0);
+    let state = [le.u64(24), le.u64(32), le.u64(40), le.u64(48)];
+    let sampler =
+        LookSampler::from_state(config, state).map_err(|e| format!("looks section: {e}"))?;
+    let st = Le(&p[LOOKS_HEAD..]);
+    if st.bytes::<8>(0) != MAP_MAGIC || st.u32(8) != MAP_FORMAT_VERSION {
+        return Err("looks section: its store does not start with the magic and version 1".into());
+    }
+    let n64 = st.u64(200);
+    let expected = n64
+        .checked_mul(RECORD_LEN as u64)
+        .and_then(|c| c.checked_add(head as u64));
+    if expected != Some(p.len() as u64) {
+        return Err(format!(
+            "looks section: {n64} looks need {} bytes, the section has {}",
+            expected.map_or_else(|| "too many".to_owned(), |e| e.to_string()),
+            p.len()
+        ));
+    }
+    let snapshot = header_and_columns(&st, n64 as usize).map_err(|e| format!("looks section: {e}"))?;
+    let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| format!("looks section: {e}"))?;
+    Ok(Looks::new(store, sampler))
 }
 
 /// Tag of the optional grove section.

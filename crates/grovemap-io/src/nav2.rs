@@ -88,6 +88,10 @@ pub fn collision_probability_grid(density: &DensityGrid, robot_side_m: f64) -> R
     })
 }
 
+/// The PGM value of an unknown cell: 255, which map_server's raw mode turns into -1
+/// ("no information") in the mask.
+pub const UNKNOWN_MASK_VALUE: u8 = 255;
+
 /// The reduction parameters of a speed mask: `value = clamp(round(100 / (1 + k sqrt(p))), 1,
 /// 100)` where `p >= p_min`, else 0 (see [`speed_limit_percent`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -120,8 +124,13 @@ pub struct SpeedMaskFiles {
 ///   corner, metres, yaw 0), `negate: 0`, `occupied_thresh: 0.65`, `free_thresh: 0.25`
 ///   (required by the loader, unused in raw mode).
 ///
+/// A NaN probability (a place with too few looks: unknown, not free, see
+/// `grovemap::effort`) is written [`UNKNOWN_MASK_VALUE`].
+///
 /// How Nav2 reads it: map_server in `raw` mode copies each pixel value unchanged into the
-/// `nav_msgs/OccupancyGrid` mask (values above 100 would become unknown; none are written).
+/// `nav_msgs/OccupancyGrid` mask, where values above 100 (our 255 for unknown cells) become
+/// -1, unknown (the Speed Filter applies no limit there: a planner that must avoid unknown
+/// areas needs them from another layer).
 /// Publish the mask with a Costmap Filter Info Server with `type: 1` (speed limit in percent
 /// of the maximum speed), `base: 0.0` and `multiplier: 1.0`; the Speed Filter then sets
 /// `speed_limit = base + multiplier * value`, i.e. exactly the cell value in percent, and
@@ -161,7 +170,11 @@ pub fn write_nav2_speed_mask(
     let mut pixels = Vec::with_capacity(w * h);
     for j in (0..h).rev() {
         for &p in &probability.values[j * w..(j + 1) * w] {
-            pixels.push(speed_limit_percent(p, params.k, params.p_min));
+            pixels.push(if p.is_nan() {
+                UNKNOWN_MASK_VALUE
+            } else {
+                speed_limit_percent(p, params.k, params.p_min)
+            });
         }
     }
     let files = SpeedMaskFiles {

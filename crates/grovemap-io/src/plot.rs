@@ -92,6 +92,9 @@ pub struct PlotOptions {
     /// Shade each pixel by bilinear interpolation between cell centres instead of with the
     /// value of the cell it falls in: smoother zooms, at the cost of hiding the grid's cells.
     pub smooth: bool,
+    /// The colour of cells inside the grid whose value is NaN: unknown places (the presence
+    /// layer of `grovemap::effort`), distinct from the lighter grey outside the grid.
+    pub unknown_rgb: [u8; 3],
     /// Image width in pixels (at least 400). The height follows from the window's aspect
     /// ratio, so that a metre has the same length along both axes; text and lines scale with the
     /// width (but not below their size at 800 px).
@@ -113,6 +116,7 @@ impl Default for PlotOptions {
             labels: Default::default(),
             contours: None,
             smooth: false,
+            unknown_rgb: [150, 150, 150],
             width_px: 1200,
         }
     }
@@ -127,6 +131,37 @@ pub struct RgbImage {
     pub height: u32,
     /// `3 * width * height` bytes, R, G, B per pixel, row-major from the top row.
     pub pixels: Vec<u8>,
+}
+
+/// Renders several heat maps ([`render_heatmap_rgb`], each with its own options) next to each
+/// other, left to right, top-aligned on a white background, and writes them as one PNG file,
+/// atomically: maps of different layers side by side.
+///
+/// Errors: no panels; as [`render_heatmap_rgb`] for each; a failed write.
+pub fn render_side_by_side(path: &Path, panels: &[(&DensityGrid, &PlotOptions)]) -> Result<()> {
+    if panels.is_empty() {
+        return Err(Error::Invalid {
+            what: "side-by-side figure",
+            message: "no panels".to_owned(),
+        });
+    }
+    let images = panels
+        .iter()
+        .map(|(g, o)| render_heatmap_rgb(g, o))
+        .collect::<Result<Vec<_>>>()?;
+    let width: u32 = images.iter().map(|i| i.width).sum();
+    let height = images.iter().map(|i| i.height).max().unwrap_or(0);
+    let mut pixels = vec![255u8; 3 * width as usize * height as usize];
+    let mut x0 = 0usize;
+    for im in &images {
+        for row in 0..im.height as usize {
+            let src = &im.pixels[3 * row * im.width as usize..3 * (row + 1) * im.width as usize];
+            let at = 3 * (row * width as usize + x0);
+            pixels[at..at + src.len()].copy_from_slice(src);
+        }
+        x0 += im.width as usize;
+    }
+    crate::heatmap::write_png_rgb(path, width, height, &pixels)
 }
 
 /// Renders a heat map of `grid` as a figure and writes it as a PNG file, atomically.
@@ -415,7 +450,11 @@ fn draw_figure(
                     let [r, g, b] = options.colormap.rgb(v / vmax);
                     RGBColor(r, g, b)
                 }
-                _ => outside,
+                Some(_) => {
+                    let [r, g, b] = options.unknown_rgb;
+                    RGBColor(r, g, b)
+                }
+                None => outside,
             };
             root.draw_pixel((px, py), &colour)?;
         }

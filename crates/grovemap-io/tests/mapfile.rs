@@ -403,3 +403,87 @@ fn the_grove_travels_with_the_map() {
             .is_none()
     );
 }
+
+/// A map with a store of looks fed by a few scans of a 5-beam scanner.
+fn map_with_looks() -> ObjectMap {
+    use grovemap::effort::{LookConfig, LookSampler, Looks};
+    use grovemap::{Pose2, ScanGeometry};
+    let geometry = ScanGeometry::ros_uniform(-1.0, 0.5, 5, 0.1, 12.0, Pose2::identity()).unwrap();
+    let config = LookConfig::new(3.0, 0.1).unwrap().with_nan_as_no_return(true);
+    let store = ObservationStore::builder()
+        .quota(200)
+        .seed(9)
+        .build()
+        .unwrap();
+    let mut looks = Looks::new(store, LookSampler::new(config, 4));
+    for k in 0..40 {
+        let pose = Pose2::new(100.0 + 0.1 * k as f64, -5.0, 0.02 * k as f64);
+        let ranges = [3.0, f32::NAN, 12.0, 7.5, f32::INFINITY];
+        looks
+            .record_scan(&geometry, &ranges, pose, 1000.0 + 0.1 * k as f64)
+            .unwrap();
+    }
+    assert!(looks.store().p() < 1.0);
+    small().with_looks(looks)
+}
+
+#[test]
+fn the_looks_section_round_trips_and_continues_exactly() {
+    use grovemap::{Pose2, ScanGeometry};
+    let map = map_with_looks();
+    let bytes = encode_map(&map);
+    let back = decode_map(&bytes, Path::new("l.grovemap")).unwrap();
+    assert_eq!(key(&back), key(&map));
+    let (a, b) = (map.looks().unwrap(), back.looks().expect("the looks are kept"));
+    assert_eq!(a.store().snapshot(), b.store().snapshot());
+    assert_eq!(a.config(), b.config());
+    assert_eq!(a.sampler().rng_state(), b.sampler().rng_state());
+    assert_eq!(encode_map(&back), bytes);
+    // Saved, restored and continued = uninterrupted.
+    let geometry = ScanGeometry::ros_uniform(-1.0, 0.5, 5, 0.1, 12.0, Pose2::identity()).unwrap();
+    let (mut a, mut b) = (map.clone(), back);
+    for m in [&mut a, &mut b] {
+        m.looks_mut()
+            .unwrap()
+            .record_scan(&geometry, &[1.0f32, 2.0, 3.0, 4.0, 5.0], Pose2::new(101.0, -4.0, 0.3), 1010.0)
+            .unwrap();
+    }
+    assert_eq!(
+        a.looks().unwrap().store().snapshot(),
+        b.looks().unwrap().store().snapshot()
+    );
+    // A damaged looks section is refused, not half-read: cut its store's last byte.
+    let mut cut = bytes.clone();
+    cut.truncate(cut.len() - 4);
+    let mut without = map.clone();
+    without.set_looks(None);
+    let look_at = encode_map(&without).len() - 4;
+    assert_eq!(&cut[look_at..look_at + 4], b"look");
+    let len = u64::from_le_bytes(cut[look_at + 4..look_at + 12].try_into().unwrap());
+    cut[look_at + 4..look_at + 12].copy_from_slice(&(len - 1).to_le_bytes());
+    cut.pop();
+    cut.extend_from_slice(&[0u8; 4]);
+    let e = decode_map(&reseal(cut), Path::new("l.grovemap")).unwrap_err();
+    assert!(e.to_string().contains("looks section"), "{e}");
+}
+
+/// A file written before the looks section existed: the same bytes as a map without looks
+/// (the writer of such a file is the current one without the section; the layout test above
+/// pins it to the documented version-1 layout). It loads, with no looks.
+#[test]
+fn an_old_file_without_looks_still_loads() {
+    let with = map_with_looks();
+    let bytes = encode_map(&with);
+    // Strip the looks section (it is the last one) and reseal: what an older writer wrote.
+    let mut without = with.clone();
+    without.set_looks(None);
+    let look_at = encode_map(&without).len() - 4;
+    assert_eq!(&bytes[look_at..look_at + 4], b"look");
+    let mut body = bytes[..look_at].to_vec();
+    body.extend_from_slice(&[0u8; 4]);
+    let old = reseal(body);
+    assert_eq!(old, encode_map(&without));
+    let back = decode_map(&old, Path::new("old.grovemap")).unwrap();
+    assert!(back.looks().is_none());
+    assert_eq!(key(&back), key(&with));
+}

@@ -28,6 +28,7 @@
 //! ```
 
 mod agents;
+pub mod coverage;
 mod error;
 pub mod experiment;
 mod grove;

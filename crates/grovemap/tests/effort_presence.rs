@@ -6,6 +6,7 @@ use grovemap::effort::{Layer, LookConfig, LookSampler, Looks, PresenceMap, Prese
 use grovemap::kde::GridSpec;
 use grovemap::{Accuracy, Bandwidth, Observation, ObservationStore, Point2};
 use rand::{RngExt as _, SeedableRng as _};
+use statrs::distribution::{ChiSquared, ContinuousCDF as _};
 
 /// Hazard of the synthetic field: a beam ends on an object with probability `LAMBDA` per metre.
 const LAMBDA: f64 = 0.2;
@@ -100,7 +101,9 @@ fn presence_is_unbiased_for_a_known_hazard() {
     );
     // The reported standard error against the replicates' spread: s^2 / sigma^2 is
     // chi-square with R - 1 = 29 degrees of freedom; its 0.05 % and 99.95 % quantiles.
-    assert!((11.1..62.0).contains(&stat), "chi2 {stat:.1}, sd {:.5}, se {:.5}", var.sqrt(), sigma2.sqrt());
+    let chi = ChiSquared::new(n - 1.0).unwrap();
+    let (lo, hi) = (chi.inverse_cdf(0.0005), chi.inverse_cdf(0.9995));
+    assert!((lo..hi).contains(&stat), "chi2 {stat:.1}, sd {:.5}, se {:.5}", var.sqrt(), sigma2.sqrt());
 }
 
 /// Nothing looked at y = 50: the presence there is unknown, not 0; the paper's hits layer

@@ -6,6 +6,8 @@ use grovemap_io::{
     write_nav2_speed_mask,
 };
 
+use grovemap::effort::Layer;
+
 use super::grid;
 use crate::cli::ExportArgs;
 
@@ -14,10 +16,11 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         bail!("nothing to export: give --nav2-mask DIR, --csv FILE and/or --npy FILE");
     }
     let map = load_map(&a.map)?;
-    let (density, bw, source) = grid::density(&map, &a.grid)?;
+    let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
     let spec = density.spec();
     println!(
-        "grid: {} x {} cells of {} m from ({:.3}, {:.3}); bandwidth hx = {:.3} m, hy = {:.3} m ({source})",
+        "grid ({} layer, {unknown} cells unknown): {} x {} cells of {} m from ({:.3}, {:.3}); bandwidth hx = {:.3} m, hy = {:.3} m ({source})",
+        layer.name(),
         spec.width(),
         spec.height(),
         spec.resolution_m(),
@@ -37,7 +40,17 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     if let Some(dir) = &a.nav2_mask {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
-        let p = collision_probability_grid(&density, a.robot_side)?;
+        // The hits layer is a density: its collision probability is the mass in a robot-sized
+        // square. The presence layer is already the probability that a look finds an object;
+        // its unknown cells (NaN) are written as unknown (255, -1 in the OccupancyGrid).
+        let p = match layer {
+            Layer::Hits => collision_probability_grid(&density, a.robot_side)?,
+            Layer::Presence => density.clone(),
+            other => bail!(
+                "--nav2-mask takes --layer hits or presence, not {} (export it with --csv or --npy)",
+                other.name()
+            ),
+        };
         let files = write_nav2_speed_mask(
             dir,
             &a.mask_name,

@@ -1,7 +1,9 @@
-//! The density grid shared by `render` and `export`: bandwidth choice, extent, evaluation.
+//! The density grid shared by `render` and `export`: bandwidth choice, extent, evaluation,
+//! and the other layers of a map with looks (`--layer`).
 
 use anyhow::{Context as _, Result, bail};
 use grovemap::kde::{DensityGrid, GridSpec, kde2d_store};
+use grovemap::effort::{Layer, PresenceMap};
 use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap};
 
 use crate::cli::GridArgs;
@@ -47,4 +49,44 @@ pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwid
     let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
     let grid = kde.density_grid(&spec)?;
     Ok((grid, bw, source))
+}
+
+/// The grid `args` describe over `map`, filled with the layer of `args.layer`: the paper's
+/// density for `hits` (as [`density`]), else the presence map's layer with NaN where it is
+/// unknown. Also returns how many cells are unknown and the layer.
+pub fn layer(
+    map: &ObjectMap,
+    args: &GridArgs,
+) -> Result<(DensityGrid, Bandwidth, String, usize, Layer)> {
+    let (layer, params) = parse::layer(&args.layer)?;
+    if layer == Layer::Hits {
+        let (g, bw, source) = density(map, args)?;
+        return Ok((g, bw, source, 0, layer));
+    }
+    let looks = map.looks().with_context(|| {
+        format!(
+            "--layer {}: the map records no looks (made with --no-looks, or before looks existed); only --layer hits is available",
+            layer.name()
+        )
+    })?;
+    if looks.store().is_empty() {
+        bail!("the map's store of looks is empty: nothing to draw");
+    }
+    let (bw, source) = bandwidth(map, &args.bandwidth)?;
+    let spec = match &args.extent {
+        Some(e) => GridSpec::covering(&parse::rect(e)?, args.resolution, 0.0),
+        None => GridSpec::fit_store(looks.store(), args.resolution, 5.0 * bw.hx().max(bw.hy())),
+    }
+    .with_context(|| format!("a grid of {} m cells", args.resolution))?;
+    let pm = PresenceMap::new(map.store(), looks, bw, map.accuracy(), params);
+    let g = pm.grid(layer, &spec)?;
+    let unknown = g.unknown_cells();
+    let values = g
+        .values
+        .values()
+        .iter()
+        .zip(&g.known)
+        .map(|(&v, &k)| if k { v } else { f64::NAN })
+        .collect();
+    Ok((DensityGrid::from_values(spec, values)?, bw, source, unknown, layer))
 }

@@ -59,7 +59,16 @@ fn grove(a: &MapArgs) -> Result<Option<(Grove, ObjectClassifier)>> {
 fn start_map(a: &MapArgs) -> Result<ObjectMap> {
     let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
     if a.append {
-        let map = load_map(&a.out).context("--append needs an existing map in --out")?;
+        let mut map = load_map(&a.out).context("--append needs an existing map in --out")?;
+        if a.looks.no_looks {
+            map.set_looks(None);
+        } else if map.looks().is_none() {
+            eprintln!(
+                "note: {} records no looks; none are added (effort from this log alone would \
+                 not match the hits of the earlier ones)",
+                a.out.display()
+            );
+        }
         return Ok(match bandwidth {
             Some(b) => map.with_bandwidth(b),
             None => map,
@@ -73,7 +82,11 @@ fn start_map(a: &MapArgs) -> Result<ObjectMap> {
         BandwidthChoice::Fixed(b) => (Accuracy::default().radius() * b.hx().max(b.hy())).max(1e-3),
         BandwidthChoice::Rule(_) => grovemap::store::DEFAULT_CELL_M,
     };
-    Ok(ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth))
+    let map = ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth);
+    Ok(match parse::looks(&a.looks, &a.store, cell_m, a.scan_period)? {
+        Some(looks) => map.with_looks(looks),
+        None => map,
+    })
 }
 
 /// What the run did beyond the reader's report.
@@ -88,6 +101,7 @@ struct Tally {
     offered: u64,
     rejected_by_store: u64,
     periods: u64,
+    looks_offered: u64,
 }
 
 /// Per-run state: the scanner geometry (rebuilt only when a scan's metadata changes), the
@@ -147,6 +161,10 @@ impl Ingest<'_> {
         let Some((_, geometry)) = &self.geometry else {
             return Ok(());
         };
+        if let Some(looks) = self.map.looks_mut() {
+            let r = looks.record_scan(geometry, &scan.ranges_m, pose, scan.stamp_s)?;
+            self.tally.looks_offered += r.offered as u64;
+        }
         let dropped = match &self.grove {
             Some((trees, classifier)) => {
                 classifier.classify_into(
@@ -376,4 +394,19 @@ fn summary<R>(
         human_bytes(s.memory_bytes()),
         s.memory_bytes() as f64 / s.len().max(1) as f64
     );
+    match map.looks() {
+        Some(l) => {
+            let ls = l.store();
+            println!(
+                "looks (observation effort): {} offered this run ({} per m of free beam), kept {} (quota {}), p = {:.4e}; memory {}",
+                t.looks_offered,
+                l.config().looks_per_m(),
+                ls.len(),
+                ls.quota().map_or("none".to_owned(), |c| c.to_string()),
+                ls.p(),
+                human_bytes(l.memory_bytes())
+            );
+        }
+        None => println!("looks: not recorded (only the hits layer)"),
+    }
 }

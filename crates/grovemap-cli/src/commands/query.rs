@@ -1,6 +1,7 @@
 //! `grovemap query`: densities and area probabilities over a map file or a CSV of points.
 
 use anyhow::{Context as _, Result};
+use grovemap::effort::Layer;
 use grovemap::{Accuracy, BandwidthChoice, BandwidthRule, ObjectMap};
 use grovemap_io::{load_map, read_points_csv};
 
@@ -73,6 +74,7 @@ pub fn run(a: &QueryArgs) -> Result<()> {
         .iter()
         .map(|s| parse::rect(s))
         .collect::<Result<Vec<_>>>()?;
+    let (layer, params) = parse::layer(&a.layer)?;
     let map = map(a)?;
     let kde = map.kde().context("choosing the bandwidth")?;
     eprintln!(
@@ -82,7 +84,22 @@ pub fn run(a: &QueryArgs) -> Result<()> {
     );
     use std::io::Write as _;
     let mut out = std::io::stdout().lock();
-    if !queries.is_empty() {
+    if !queries.is_empty() && layer != Layer::Hits {
+        let pm = map.presence(params).with_context(|| format!("--layer {}", layer.name()))?;
+        writeln!(
+            out,
+            "x,y,{} ({}; 'unknown' where fewer than {} looks),confidence",
+            layer.name(),
+            layer.unit(),
+            params.min_looks()
+        )?;
+        for (q, e) in queries.iter().zip(pm.at_many(&queries)?) {
+            match e.layer(layer) {
+                Some(v) => writeln!(out, "{},{},{:.9e},{:.3}", q.x, q.y, v, e.confidence)?,
+                None => writeln!(out, "{},{},unknown,{:.3}", q.x, q.y, e.confidence)?,
+            }
+        }
+    } else if !queries.is_empty() {
         writeln!(out, "x,y,density_per_m2")?;
         for (q, f) in queries.iter().zip(kde.density_many(&queries)?) {
             writeln!(out, "{},{},{:.9e}", q.x, q.y, f)?;

@@ -5,13 +5,15 @@ use grovemap_io::{
     Colormap, ContourLevels, PlotOptions, load_map, read_points_csv, render_heatmap,
 };
 
+use grovemap::effort::Layer;
+
 use super::grid;
 use crate::cli::RenderArgs;
 use crate::parse;
 
 pub fn run(a: &RenderArgs) -> Result<()> {
     let map = load_map(&a.map)?;
-    let (density, bw, source) = grid::density(&map, &a.grid)?;
+    let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
     let colormap = match a.colormap.to_ascii_lowercase().as_str() {
         "viridis" => Colormap::Viridis,
         "white-red" | "whitered" => Colormap::WhiteRed,
@@ -21,6 +23,13 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         title: a.title.clone(),
         colormap,
         width_px: a.width,
+        value_label: match layer {
+            Layer::Hits => "density (1/m²)".to_owned(),
+            Layer::Effort => "effort (m s/m²)".to_owned(),
+            Layer::Presence => "presence probability (grey: unknown)".to_owned(),
+            Layer::Confidence => "confidence (stored samples)".to_owned(),
+        },
+        vmax: (layer == Layer::Presence).then_some(1.0),
         ..PlotOptions::default()
     };
     for o in &a.overlay {
@@ -50,14 +59,16 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     render_heatmap(&a.out, &density, &options)?;
     let spec = density.spec();
     println!(
-        "wrote {} ({} x {} cells of {} m; bandwidth hx = {:.3} m, hy = {:.3} m, {source}; peak {:.4} per m^2)",
+        "wrote {} ({} layer, {} x {} cells of {} m, {unknown} unknown; bandwidth hx = {:.3} m, hy = {:.3} m, {source}; peak {:.4} {})",
         a.out.display(),
+        layer.name(),
         spec.width(),
         spec.height(),
         spec.resolution_m(),
         bw.hx(),
         bw.hy(),
-        density.max()
+        density.values().iter().copied().filter(|v| v.is_finite()).fold(0.0, f64::max),
+        layer.unit()
     );
     Ok(())
 }

@@ -20,7 +20,7 @@ use grovemap_sim::experiment::{
 use grovemap_sim::{PathConfig, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateWhich};
+use crate::cli::{CoverageArgs, SimulateArgs, SimulateRunArgs, SimulateWhich};
 
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
@@ -29,6 +29,7 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     match &a.which {
         SimulateWhich::Weeds(r) => weeds(r),
         SimulateWhich::Workers(r) => workers(r),
+        SimulateWhich::Coverage(c) => coverage(c),
     }
 }
 
@@ -622,6 +623,185 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
     println!(
         "wrote report.json, workers_lap*.grovemap, fig8_lap*.png, truth_lap*.png and fig12_timing.png to {}",
         a.out.display()
+    );
+    Ok(())
+}
+
+/// `grovemap simulate coverage`: the uneven-coverage scenario of issue 9.
+fn coverage(a: &CoverageArgs) -> Result<()> {
+    use grovemap::effort::Layer;
+    use grovemap_sim::coverage::{CoverageConfig, CorridorEstimate, best_fit_scale, run_coverage};
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let config = CoverageConfig {
+        seed: a.seed,
+        passes_busy: a.passes_busy,
+        passes_quiet: a.passes_quiet,
+        corridor_length_m: a.corridor_length,
+        presence: a.presence,
+        hits_quota: a.quota,
+        looks_quota: a.looks_quota,
+        looks_per_m: a.looks_per_m,
+        ..CoverageConfig::default()
+    };
+    let bar = ProgressBar::new(1000).with_style(
+        ProgressStyle::with_template("{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)")
+            .context("progress template")?
+            .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let run = run_coverage(&config, |f| bar.set_position((f * 1000.0) as u64))?;
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let truth = config.presence;
+    let [busy, quiet] = &run.corridors;
+    // One least-squares scale per map over both corridors (it cannot favour either).
+    let s_hits = best_fit_scale(&[(busy.hit_density, truth), (quiet.hit_density, truth)]);
+    let s_pres = best_fit_scale(&[(busy.presence, truth), (quiet.presence, truth)]);
+    let (hit_ratio, presence_ratio) = run.ratios();
+    let corridor_json = |e: &CorridorEstimate| {
+        J::O(vec![
+            ("corridor", J::S(e.name.to_owned())),
+            ("passes", J::I(u64::from(e.passes))),
+            ("true_presence", J::N(e.truth)),
+            ("worker_hits_offered", J::I(e.hits_offered)),
+            ("effort_m_s_per_m2", J::N(e.effort_m_s_per_m2)),
+            ("confidence", J::N(e.confidence)),
+            ("hit_density_per_m2", J::N(e.hit_density)),
+            ("hit_density_scaled", J::N(s_hits * e.hit_density)),
+            ("hit_density_scaled_relative_error", J::N((s_hits * e.hit_density - truth) / truth)),
+            ("presence", J::N(e.presence)),
+            ("presence_se", J::N(e.presence_se)),
+            ("presence_relative_error", J::N((e.presence - truth) / truth)),
+            ("presence_scaled", J::N(s_pres * e.presence)),
+            ("presence_scaled_relative_error", J::N((s_pres * e.presence - truth) / truth)),
+        ])
+    };
+    let bw = grovemap::Bandwidth::isotropic(config.bandwidth_m)?;
+    let mut map = ObjectMap::new(run.hits.clone(), BandwidthChoice::Fixed(bw)).with_looks(run.looks.clone());
+    map.set_grove(None);
+    save_map(&a.out.join("coverage.grovemap"), &map)?;
+
+    // Both maps side by side over both corridors.
+    let pm = run.presence_map()?;
+    let area = Rect::new(
+        Point2::new(-config.laser.range_max_m - 1.0, -config.laser.range_max_m - 3.0),
+        Point2::new(
+            config.corridor_gap_m + config.laser.range_max_m + 1.0,
+            config.corridor_length_m + config.laser.range_max_m + 3.0,
+        ),
+    )
+    .context("figure extent")?;
+    let spec = GridSpec::covering(&area, a.resolution, 0.0)?;
+    let hits = pm.grid(Layer::Hits, &spec)?;
+    let pres = pm.grid(Layer::Presence, &spec)?;
+    let pres_values: Vec<f64> = pres
+        .values
+        .values()
+        .iter()
+        .zip(&pres.known)
+        .map(|(&v, &k)| if k { v } else { f64::NAN })
+        .collect();
+    let pres_grid = DensityGrid::from_values(spec, pres_values)?;
+    let spots: Vec<Point2> = run.spots.iter().map(|&(_, p)| p).collect();
+    let base = PlotOptions {
+        colormap: Colormap::WhiteRed,
+        true_trees: run.trees.clone(),
+        trees: spots,
+        labels: [
+            "worker places (true presence equal)".to_owned(),
+            String::new(),
+            "trees".to_owned(),
+            String::new(),
+        ],
+        width_px: 900,
+        ..PlotOptions::default()
+    };
+    let hits_opts = PlotOptions {
+        title: format!(
+            "hit density (the paper's): busy / quiet = {hit_ratio:.2}"
+        ),
+        vmax: display_top(&hits.values),
+        ..base.clone()
+    };
+    let pres_opts = PlotOptions {
+        title: format!("presence probability: busy / quiet = {presence_ratio:.2}"),
+        value_label: "presence probability (grey: unknown)".to_owned(),
+        vmax: display_top(&pres_grid),
+        ..base
+    };
+    grovemap_io::render_side_by_side(
+        &a.out.join("coverage.png"),
+        &[(&hits.values, &hits_opts), (&pres_grid, &pres_opts)],
+    )?;
+
+    let report = J::O(vec![
+        ("scenario", J::S("uneven coverage (issue 9): busy corridor (left) driven passes_busy times, quiet (right) passes_quiet times, same true presence".to_owned())),
+        ("seed", J::I(a.seed)),
+        ("parameters", J::O(vec![
+            ("corridor_length_m", J::N(config.corridor_length_m)),
+            ("corridor_gap_m", J::N(config.corridor_gap_m)),
+            ("spots_per_corridor", J::I(u64::from(config.spots_per_corridor))),
+            ("worker_radius_m", J::N(config.worker_radius_m)),
+            ("cycle_s", J::N(config.cycle_s)),
+            ("speed_mps", J::N(config.speed_mps)),
+            ("laser_range_max_m", J::N(config.laser.range_max_m)),
+            ("bandwidth_m", J::N(config.bandwidth_m)),
+            ("look_length_m", J::N(run.look_length_m)),
+            ("looks_per_m", J::N(config.looks_per_m)),
+            ("hits_quota", J::I(config.hits_quota as u64)),
+            ("looks_quota", J::I(config.looks_quota as u64)),
+            ("min_looks", J::N(config.min_looks)),
+        ])),
+        ("scans", J::I(run.scans)),
+        ("simulated_s", J::N(run.duration_s)),
+        ("wall_s", J::N(wall_s)),
+        ("hits", J::O(vec![
+            ("offered", J::I(run.hits.offered())),
+            ("kept", J::I(run.hits.len() as u64)),
+            ("p", J::N(run.hits.p())),
+        ])),
+        ("looks", J::O(vec![
+            ("offered", J::I(run.looks.store().offered())),
+            ("kept", J::I(run.looks.store().len() as u64)),
+            ("p", J::N(run.looks.store().p())),
+            ("memory_bytes", J::I(run.looks.memory_bytes() as u64)),
+        ])),
+        ("scaling", J::S("hit density and presence are each scaled by the one least-squares factor s = sum(x * truth) / sum(x^2) over both corridors; presence is also reported raw (it is a probability, diluted by the free ground around a worker inside the kernel window)".to_owned())),
+        ("hit_density_scale", J::N(s_hits)),
+        ("presence_scale", J::N(s_pres)),
+        ("corridors", J::A(vec![corridor_json(busy), corridor_json(quiet)])),
+        ("ratio_busy_over_quiet", J::O(vec![
+            ("truth", J::N(1.0)),
+            ("hit_density", J::N(hit_ratio)),
+            ("presence", J::N(presence_ratio)),
+            ("effort", J::N(busy.effort_m_s_per_m2 / quiet.effort_m_s_per_m2)),
+        ])),
+    ]);
+    write_json(&a.out.join("report.json"), &report)?;
+    println!(
+        "busy / quiet (truth 1.0): hit density {hit_ratio:.3}, presence {presence_ratio:.3}; effort {:.2}",
+        busy.effort_m_s_per_m2 / quiet.effort_m_s_per_m2
+    );
+    for e in [busy, quiet] {
+        println!(
+            "  {:5} ({} passes): hit density {:.4}/m^2 (scaled {:.3}, error {:+.1} %), presence {:.4} +- {:.4} (raw error {:+.1} %, scaled {:.3}, error {:+.1} %), confidence {:.0}",
+            e.name,
+            e.passes,
+            e.hit_density,
+            s_hits * e.hit_density,
+            100.0 * (s_hits * e.hit_density - truth) / truth,
+            e.presence,
+            e.presence_se,
+            100.0 * (e.presence - truth) / truth,
+            s_pres * e.presence,
+            100.0 * (s_pres * e.presence - truth) / truth,
+            e.confidence
+        );
+    }
+    println!(
+        "wrote report.json, coverage.png and coverage.grovemap to {} ({} scans, {wall_s:.1} s)",
+        a.out.display(),
+        run.scans
     );
     Ok(())
 }
