@@ -155,6 +155,9 @@ pub struct SimulateRunArgs {
     /// Cells per side of the common map grid (a power of two, 16..=4096).
     #[arg(long, default_value_t = 256)]
     pub grid: usize,
+    /// Observation effort recorded beside the bounded store and saved in its map files.
+    #[command(flatten)]
+    pub looks: LooksArgs,
 }
 
 /// Settings of the bounded store shared by the subcommands.

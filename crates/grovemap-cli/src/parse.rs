@@ -65,8 +65,8 @@ pub fn layer(args: &LayerArgs) -> Result<(Layer, PresenceParams)> {
             args.layer
         )
     })?;
-    let params =
-        PresenceParams::new(args.look_length, args.min_looks).context("--look-length / --min-looks")?;
+    let params = PresenceParams::new(args.look_length, args.min_looks)
+        .context("--look-length / --min-looks")?;
     Ok((layer, params))
 }
 

@@ -712,3 +712,141 @@ fn simulate_workers_reports_the_casual_path_after_each_snapshot() {
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     assert_eq!(report.matches("\"ratio\"").count(), 2, "{report}");
 }
+
+#[test]
+fn a_map_with_looks_has_presence_and_unknown_layers() {
+    let dir = scratch("looks");
+    // 40 scans of 5 beams from (0,0) facing +x: something 3 m ahead in every other scan,
+    // nothing within the 10 m range otherwise.
+    let mut csv = String::from("t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2,r3,r4\n");
+    for k in 0..40 {
+        let r = if k % 2 == 0 { "3" } else { "10" };
+        csv.push_str(&format!(
+            "{},0,0,0,-0.2,0.1,10,{r},{r},{r},{r},{r}\n",
+            0.1 * f64::from(k)
+        ));
+    }
+    let log = dir.join("scans.csv");
+    std::fs::write(&log, csv).unwrap();
+    let out = dir.join("looks.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--looks-quota",
+        "5000",
+        "--looks-per-m",
+        "5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.contains("looks (observation effort)"), "{stdout}");
+    let m = out.to_str().unwrap();
+    let o = grovemap(&[
+        "query", "--map", m, "--layer", "presence", "--at", "3,0", "--at", "50,50",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let q = String::from_utf8_lossy(&o.stdout);
+    let lines: Vec<&str> = q.lines().collect();
+    assert!(lines[0].starts_with("x,y,presence"), "{q}");
+    let v: f64 = lines[1].split(',').nth(2).unwrap().parse().unwrap();
+    assert!(v > 0.0 && v < 1.0, "{q}");
+    assert!(lines[2].starts_with("50,50,unknown"), "{q}");
+
+    let png = dir.join("presence.png");
+    let o = grovemap(&[
+        "render",
+        m,
+        "--layer",
+        "presence",
+        "--resolution",
+        "0.5",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("presence layer"));
+    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+
+    // The Nav2 mask marks unknown cells unknown (255), not free (0).
+    let mask = dir.join("mask");
+    let o = grovemap(&[
+        "export",
+        m,
+        "--layer",
+        "presence",
+        "--resolution",
+        "0.5",
+        "--extent",
+        "-5,-15,25,15",
+        "--nav2-mask",
+        mask.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let pgm = std::fs::read(mask.join("speed_mask.pgm")).unwrap();
+    assert!(pgm.ends_with(&[255]), "the corner (25, -15) is unknown");
+    assert!(
+        pgm.iter().skip(15).any(|&b| b > 0 && b <= 100),
+        "a speed limit near the object"
+    );
+    let o = grovemap(&[
+        "export",
+        m,
+        "--layer",
+        "effort",
+        "--nav2-mask",
+        mask.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+
+    // A map without looks has only the hits layer, and says so.
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--no-looks",
+        "--out",
+        dir.join("plain.grovemap").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = grovemap(&[
+        "query",
+        "--map",
+        dir.join("plain.grovemap").to_str().unwrap(),
+        "--layer",
+        "presence",
+        "--at",
+        "3,0",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no observation effort"));
+}
+
+#[test]
+fn simulate_coverage_writes_its_report_and_figure() {
+    let dir = scratch("coverage");
+    let o = grovemap(&[
+        "simulate",
+        "coverage",
+        "--corridor-length",
+        "8",
+        "--resolution",
+        "0.25",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(dir.join("report.json")).unwrap();
+    for key in [
+        "\"ratio_busy_over_quiet\"",
+        "\"presence_scaled_relative_error\"",
+        "\"hit_density_scale\"",
+    ] {
+        assert!(report.contains(key), "{key} missing: {report}");
+    }
+    assert!(std::fs::metadata(dir.join("coverage.png")).unwrap().len() > 1000);
+    let map = grovemap_io::load_map(&dir.join("coverage.grovemap")).unwrap();
+    assert!(map.looks().is_some());
+}

@@ -40,8 +40,8 @@ pub use log::{
 };
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
 pub use nav2::{
-    SpeedMaskFiles, SpeedMaskParams, UNKNOWN_MASK_VALUE, collision_probability_grid, speed_limit_percent,
-    write_nav2_speed_mask,
+    SpeedMaskFiles, SpeedMaskParams, UNKNOWN_MASK_VALUE, collision_probability_grid,
+    speed_limit_percent, write_nav2_speed_mask,
 };
 pub use plot::{
     ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb, render_side_by_side,

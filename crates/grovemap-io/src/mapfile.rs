@@ -312,12 +312,12 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     let snapshot = header_and_columns(&le, n).map_err(invalid)?;
     let Sections { grove, looks } = sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()])
         .map_err(|e| match e {
-        SectionError::Unknown(tag) => Error::UnknownMapSection {
-            tag,
-            path: path.to_path_buf(),
-        },
-        SectionError::Malformed(m) => invalid(m),
-    })?;
+            SectionError::Unknown(tag) => Error::UnknownMapSection {
+                tag,
+                path: path.to_path_buf(),
+            },
+            SectionError::Malformed(m) => invalid(m),
+        })?;
     let kind = bytes[25];
     let (hx, hy) = (le.f64(176), le.f64(184));
     let bandwidth = match kind {
@@ -532,8 +532,10 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
             p.len()
         ));
     }
-    let snapshot = header_and_columns(&st, n64 as usize).map_err(|e| format!("looks section: {e}"))?;
-    let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| format!("looks section: {e}"))?;
+    let snapshot =
+        header_and_columns(&st, n64 as usize).map_err(|e| format!("looks section: {e}"))?;
+    let store =
+        ObservationStore::from_snapshot(&snapshot).map_err(|e| format!("looks section: {e}"))?;
     Ok(Looks::new(store, sampler))
 }
 

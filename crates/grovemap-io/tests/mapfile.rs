@@ -409,7 +409,9 @@ fn map_with_looks() -> ObjectMap {
     use grovemap::effort::{LookConfig, LookSampler, Looks};
     use grovemap::{Pose2, ScanGeometry};
     let geometry = ScanGeometry::ros_uniform(-1.0, 0.5, 5, 0.1, 12.0, Pose2::identity()).unwrap();
-    let config = LookConfig::new(3.0, 0.1).unwrap().with_nan_as_no_return(true);
+    let config = LookConfig::new(3.0, 0.1)
+        .unwrap()
+        .with_nan_as_no_return(true);
     let store = ObservationStore::builder()
         .quota(200)
         .seed(9)
@@ -434,7 +436,10 @@ fn the_looks_section_round_trips_and_continues_exactly() {
     let bytes = encode_map(&map);
     let back = decode_map(&bytes, Path::new("l.grovemap")).unwrap();
     assert_eq!(key(&back), key(&map));
-    let (a, b) = (map.looks().unwrap(), back.looks().expect("the looks are kept"));
+    let (a, b) = (
+        map.looks().unwrap(),
+        back.looks().expect("the looks are kept"),
+    );
     assert_eq!(a.store().snapshot(), b.store().snapshot());
     assert_eq!(a.config(), b.config());
     assert_eq!(a.sampler().rng_state(), b.sampler().rng_state());
@@ -445,7 +450,12 @@ fn the_looks_section_round_trips_and_continues_exactly() {
     for m in [&mut a, &mut b] {
         m.looks_mut()
             .unwrap()
-            .record_scan(&geometry, &[1.0f32, 2.0, 3.0, 4.0, 5.0], Pose2::new(101.0, -4.0, 0.3), 1010.0)
+            .record_scan(
+                &geometry,
+                &[1.0f32, 2.0, 3.0, 4.0, 5.0],
+                Pose2::new(101.0, -4.0, 0.3),
+                1010.0,
+            )
             .unwrap();
     }
     assert_eq!(

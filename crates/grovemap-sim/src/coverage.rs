@@ -186,7 +186,10 @@ fn corridor_x(config: &CoverageConfig, c: usize) -> Real {
 ///
 /// Errors: [`SimError::InvalidParameter`] naming a bad field; the core's errors for bad store
 /// or look settings.
-pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> Result<CoverageRun> {
+pub fn run_coverage(
+    config: &CoverageConfig,
+    mut progress: impl FnMut(Real),
+) -> Result<CoverageRun> {
     let c = config;
     for (name, v) in [
         ("corridor_length_m", c.corridor_length_m),
@@ -209,7 +212,9 @@ pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> 
             expected: "a fraction in (0, 1)",
         });
     }
-    if c.corridor_gap_m <= c.laser.range_max_m + c.row_offset_m.max(c.spot_offset_m + c.worker_radius_m) {
+    if c.corridor_gap_m
+        <= c.laser.range_max_m + c.row_offset_m.max(c.spot_offset_m + c.worker_radius_m)
+    {
         return Err(SimError::InvalidParameter {
             name: "corridor_gap_m",
             value: c.corridor_gap_m,
@@ -235,12 +240,18 @@ pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> 
         let n = (c.corridor_length_m / c.tree_spacing_m).floor() as i64;
         for side in [-1.0, 1.0] {
             for i in -2..=n + 2 {
-                trees.push(Point2::new(x0 + side * c.row_offset_m, i as Real * c.tree_spacing_m));
+                trees.push(Point2::new(
+                    x0 + side * c.row_offset_m,
+                    i as Real * c.tree_spacing_m,
+                ));
             }
         }
     }
     let grid = CircleGrid::new(
-        trees.iter().map(|&p| Circle::new(p, c.trunk_radius_m)).collect(),
+        trees
+            .iter()
+            .map(|&p| Circle::new(p, c.trunk_radius_m))
+            .collect(),
         2.0,
     )?;
     // Worker places, evenly along each corridor, alternately right and left; seeded phases.
@@ -285,7 +296,8 @@ pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> 
     let mut t = 0.0;
     let mut scans = 0u64;
     let mut hits_offered = [0u64; 2];
-    let (mut true_r, mut noisy, mut batch, mut workers) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let (mut true_r, mut noisy, mut batch, mut workers) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let start_y = -2.0;
     let end_y = c.corridor_length_m + 2.0;
     for (pass, &k) in order.iter().enumerate() {
@@ -312,7 +324,9 @@ pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> 
                     continue;
                 };
                 let d = Vector2::new(p1.x - o.x, p1.y - o.y);
-                let tree = grid.cast(o, d, c.laser.range_max_m).unwrap_or(Real::INFINITY);
+                let tree = grid
+                    .cast(o, d, c.laser.range_max_m)
+                    .unwrap_or(Real::INFINITY);
                 let person = workers
                     .iter()
                     .filter_map(|w| ray_circle(o, d, w))
@@ -345,7 +359,10 @@ pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> 
         config: c.clone(),
         hits,
         looks,
-        corridors: [empty("busy", c.passes_busy, c.presence), empty("quiet", c.passes_quiet, c.presence)],
+        corridors: [
+            empty("busy", c.passes_busy, c.presence),
+            empty("quiet", c.passes_quiet, c.presence),
+        ],
         spots,
         trees,
         scans,
@@ -358,7 +375,12 @@ pub fn run_coverage(config: &CoverageConfig, mut progress: impl FnMut(Real)) -> 
         empty("quiet", c.passes_quiet, c.presence),
     ];
     for (k, e) in out.iter_mut().enumerate() {
-        let places: Vec<Point2> = run.spots.iter().filter(|(kk, _)| *kk == k).map(|&(_, p)| p).collect();
+        let places: Vec<Point2> = run
+            .spots
+            .iter()
+            .filter(|(kk, _)| *kk == k)
+            .map(|&(_, p)| p)
+            .collect();
         let est = map.at_many(&places)?;
         let n = est.len() as Real;
         e.hit_density = est.iter().map(|x| x.hit_density_per_m2).sum::<Real>() / n;

@@ -18,12 +18,13 @@
 //! # Ok::<(), grovemap_sim::SimError>(())
 //! ```
 
+use grovemap::effort::{LookConfig, LookSampler, Looks};
 use grovemap::kde::{DensityGrid, GridKde, GridSpec, kde2d_store};
 use grovemap::slam::{
     EkfSlam, SlamConfig, TreeDetection, TreeDetector, UnicycleControl, UnicycleModel,
 };
 use grovemap::{
-    Bandwidth, ClassifiedScan, Kde, ObjectClassifier, ObservationStore, Point2, Real, Rect,
+    Bandwidth, ClassifiedScan, Kde, ObjectClassifier, ObservationStore, Point2, Quota, Real, Rect,
 };
 use nalgebra::Matrix3;
 
@@ -106,6 +107,11 @@ pub struct MappingConfig {
     pub timing_bin_s: Real,
     /// Interval between samples of the agents' true positions, seconds.
     pub presence_interval_s: Real,
+    /// Quota of a store of looks (observation effort along the free part of every beam,
+    /// `grovemap::effort`) fed beside the bounded store; `None` records no looks.
+    pub looks_quota: Option<Quota>,
+    /// Expected looks per metre of free beam.
+    pub looks_per_m: Real,
 }
 
 impl MappingConfig {
@@ -121,6 +127,8 @@ impl MappingConfig {
             snapshot_laps: Vec::new(),
             timing_bin_s: 10.0,
             presence_interval_s: 0.5,
+            looks_quota: Some(Quota::Bounded(100_000)),
+            looks_per_m: 1.0,
         }
     }
 
@@ -154,6 +162,8 @@ pub struct Snapshot {
     pub odom_path: Vec<Point2>,
     /// Samples of the agents' true positions so far.
     pub presence: Vec<(AgentKind, Point2)>,
+    /// The store of looks, when the run records them.
+    pub looks: Option<Looks>,
 }
 
 /// A scenario run through the Fig. 4 loop into one or two stores.
@@ -168,6 +178,7 @@ pub struct MappingRun {
     detections: Vec<TreeDetection>,
     bounded: ObservationStore,
     unbounded: Option<ObservationStore>,
+    looks: Option<Looks>,
     query_bw: Bandwidth,
     slam_path: Vec<Point2>,
     odom_path: Vec<Point2>,
@@ -228,8 +239,22 @@ impl MappingRun {
         } else {
             None
         };
+        let looks = match config.looks_quota {
+            Some(q) => Some(Looks::new(
+                ObservationStore::builder()
+                    .with_quota(q)
+                    .seed(config.store_seed.wrapping_add(1))
+                    .build()?,
+                LookSampler::new(
+                    LookConfig::new(config.looks_per_m, sim.laser().period_s())?,
+                    config.store_seed.wrapping_add(2),
+                ),
+            )),
+            None => None,
+        };
         let start = sim.true_pose().position();
         Ok(Self {
+            looks,
             config: config.clone(),
             lap_length_m,
             slam,
@@ -323,6 +348,7 @@ impl MappingRun {
         if let Some(u) = &mut self.unbounded {
             u.insert_batch(self.scan.objects());
         }
+
         let t5 = (self.clock)();
         lap[Stage::Subsampling.index()] += t5 - t4;
         // The probability of an object in the square ahead (Section 5's cautious behaviour).
@@ -334,6 +360,10 @@ impl MappingRun {
         }
         let t6 = (self.clock)();
         lap[Stage::Probability.index()] += t6 - t5;
+        // Observation effort (beyond the paper; outside the Fig. 12 stages).
+        if let Some(l) = &mut self.looks {
+            l.record_scan(geometry, &frame.ranges_m, pose, frame.t_s)?;
+        }
 
         for (k, v) in lap.iter().enumerate() {
             self.totals_s[k] += v;
@@ -395,6 +425,7 @@ impl MappingRun {
             slam_path: self.slam_path.clone(),
             odom_path: self.odom_path.clone(),
             presence: self.presence.clone(),
+            looks: self.looks.clone(),
         });
     }
 
@@ -416,6 +447,11 @@ impl MappingRun {
     /// Scans processed.
     pub fn frames(&self) -> u64 {
         self.frames
+    }
+
+    /// The store of looks, when the run records them.
+    pub fn looks(&self) -> Option<&Looks> {
+        self.looks.as_ref()
     }
 
     /// The bounded store.

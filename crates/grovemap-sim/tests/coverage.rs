@@ -47,7 +47,10 @@ fn presence_recovers_equal_presence_where_hits_do_not() {
     );
     // The busy corridor really was seen more: ten times the effort at its places.
     let effort_ratio = busy.effort_m_s_per_m2 / quiet.effort_m_s_per_m2;
-    assert!((effort_ratio / coverage_ratio - 1.0).abs() < 0.2, "effort ratio {effort_ratio}");
+    assert!(
+        (effort_ratio / coverage_ratio - 1.0).abs() < 0.2,
+        "effort ratio {effort_ratio}"
+    );
     // Both stores were bounded and subsampled.
     assert!(run.hits.p() < 1.0 && run.looks.store().p() < 1.0);
 }

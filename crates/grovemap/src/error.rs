@@ -16,7 +16,9 @@ pub enum Error {
         value: f64,
     },
     /// A layer of effort, presence or confidence was asked of a map that records no looks.
-    #[error("the map records no observation effort (no store of looks): only the hits layer is available")]
+    #[error(
+        "the map records no observation effort (no store of looks): only the hits layer is available"
+    )]
     NoLooks,
     /// A value was finite but outside the range the library can represent faithfully.
     #[error("{what} is {value}, outside the supported range [-{limit}, {limit}]")]

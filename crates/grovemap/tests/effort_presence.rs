@@ -48,7 +48,14 @@ fn replicate(seed: u64, beams: usize) -> (ObservationStore, Looks) {
             if d < RANGE_M {
                 hit_batch.push(Observation::new(d, y, t));
             }
-            sampler.sample_segment_into(Point2::new(0.0, y), (1.0, 0.0), 0.0, end, t, &mut look_batch);
+            sampler.sample_segment_into(
+                Point2::new(0.0, y),
+                (1.0, 0.0),
+                0.0,
+                end,
+                t,
+                &mut look_batch,
+            );
         }
         hits.insert_batch(&hit_batch);
         looks.insert_batch(&look_batch);
@@ -71,7 +78,12 @@ fn presence_is_unbiased_for_a_known_hazard() {
     for r in 0..reps {
         let (hits, looks) = replicate(1000 + r, 40_000);
         // Both stores really subsampled: p well below 1.
-        assert!(hits.p() < 0.5 && looks.store().p() < 0.5, "{} {}", hits.p(), looks.store().p());
+        assert!(
+            hits.p() < 0.5 && looks.store().p() < 0.5,
+            "{} {}",
+            hits.p(),
+            looks.store().p()
+        );
         let map = PresenceMap::new(
             &hits,
             &looks,
@@ -103,7 +115,12 @@ fn presence_is_unbiased_for_a_known_hazard() {
     // chi-square with R - 1 = 29 degrees of freedom; its 0.05 % and 99.95 % quantiles.
     let chi = ChiSquared::new(n - 1.0).unwrap();
     let (lo, hi) = (chi.inverse_cdf(0.0005), chi.inverse_cdf(0.9995));
-    assert!((lo..hi).contains(&stat), "chi2 {stat:.1}, sd {:.5}, se {:.5}", var.sqrt(), sigma2.sqrt());
+    assert!(
+        (lo..hi).contains(&stat),
+        "chi2 {stat:.1}, sd {:.5}, se {:.5}",
+        var.sqrt(),
+        sigma2.sqrt()
+    );
 }
 
 /// Nothing looked at y = 50: the presence there is unknown, not 0; the paper's hits layer
@@ -113,7 +130,13 @@ fn presence_is_unbiased_for_a_known_hazard() {
 fn unlooked_places_are_unknown() {
     let (hits, looks) = replicate(7, 20_000);
     let params = PresenceParams::new(ELL_M, 5.0).unwrap();
-    let map = PresenceMap::new(&hits, &looks, Bandwidth::isotropic(H_M).unwrap(), Accuracy::default(), params);
+    let map = PresenceMap::new(
+        &hits,
+        &looks,
+        Bandwidth::isotropic(H_M).unwrap(),
+        Accuracy::default(),
+        params,
+    );
     let far = map.at(Point2::new(10.0, 50.0)).unwrap();
     assert_eq!(far.presence(), None);
     assert_eq!(far.layer(Layer::Presence), None);
@@ -129,7 +152,12 @@ fn unlooked_places_are_unknown() {
     assert_eq!(hits_layer.unknown_cells(), 0);
     assert_eq!(confidence.unknown_cells(), 0);
     let mut unknown = 0;
-    for (k, (&known, &c)) in presence.known.iter().zip(confidence.values.values()).enumerate() {
+    for (k, (&known, &c)) in presence
+        .known
+        .iter()
+        .zip(confidence.values.values())
+        .enumerate()
+    {
         assert_eq!(known, c >= 5.0, "cell {k}: confidence {c}");
         if !known {
             unknown += 1;

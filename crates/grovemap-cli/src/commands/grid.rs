@@ -2,8 +2,8 @@
 //! and the other layers of a map with looks (`--layer`).
 
 use anyhow::{Context as _, Result, bail};
-use grovemap::kde::{DensityGrid, GridSpec, kde2d_store};
 use grovemap::effort::{Layer, PresenceMap};
+use grovemap::kde::{DensityGrid, GridSpec, kde2d_store};
 use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap};
 
 use crate::cli::GridArgs;
@@ -88,5 +88,11 @@ pub fn layer(
         .zip(&g.known)
         .map(|(&v, &k)| if k { v } else { f64::NAN })
         .collect();
-    Ok((DensityGrid::from_values(spec, values)?, bw, source, unknown, layer))
+    Ok((
+        DensityGrid::from_values(spec, values)?,
+        bw,
+        source,
+        unknown,
+        layer,
+    ))
 }

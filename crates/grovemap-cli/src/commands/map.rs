@@ -83,10 +83,12 @@ fn start_map(a: &MapArgs) -> Result<ObjectMap> {
         BandwidthChoice::Rule(_) => grovemap::store::DEFAULT_CELL_M,
     };
     let map = ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth);
-    Ok(match parse::looks(&a.looks, &a.store, cell_m, a.scan_period)? {
-        Some(looks) => map.with_looks(looks),
-        None => map,
-    })
+    Ok(
+        match parse::looks(&a.looks, &a.store, cell_m, a.scan_period)? {
+            Some(looks) => map.with_looks(looks),
+            None => map,
+        },
+    )
 }
 
 /// What the run did beyond the reader's report.

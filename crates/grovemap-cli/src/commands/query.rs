@@ -85,7 +85,9 @@ pub fn run(a: &QueryArgs) -> Result<()> {
     use std::io::Write as _;
     let mut out = std::io::stdout().lock();
     if !queries.is_empty() && layer != Layer::Hits {
-        let pm = map.presence(params).with_context(|| format!("--layer {}", layer.name()))?;
+        let pm = map
+            .presence(params)
+            .with_context(|| format!("--layer {}", layer.name()))?;
         writeln!(
             out,
             "x,y,{} ({}; 'unknown' where fewer than {} looks),confidence",

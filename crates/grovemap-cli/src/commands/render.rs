@@ -67,7 +67,12 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         spec.resolution_m(),
         bw.hx(),
         bw.hy(),
-        density.values().iter().copied().filter(|v| v.is_finite()).fold(0.0, f64::max),
+        density
+            .values()
+            .iter()
+            .copied()
+            .filter(|v| v.is_finite())
+            .fold(0.0, f64::max),
         layer.unit()
     );
     Ok(())

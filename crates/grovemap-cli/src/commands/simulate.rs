@@ -249,12 +249,29 @@ fn stage_line(run: &MappingRun, wall_s: f64) -> String {
     )
 }
 
-fn save(path: &Path, store: &ObservationStore, bw: (f64, f64)) -> Result<()> {
+/// The looks settings of `--no-looks`, `--looks-quota`, `--looks-per-m` into a mapping config.
+fn with_looks(mut config: MappingConfig, a: &SimulateRunArgs) -> Result<MappingConfig> {
+    config.looks_quota = if a.looks.no_looks {
+        None
+    } else {
+        Some(crate::parse::quota(&a.looks.looks_quota).context("--looks-quota")?)
+    };
+    config.looks_per_m = a.looks.looks_per_m;
+    Ok(config)
+}
+
+fn save(
+    path: &Path,
+    store: &ObservationStore,
+    bw: (f64, f64),
+    looks: Option<&grovemap::effort::Looks>,
+) -> Result<()> {
     let bandwidth = Bandwidth::new(bw.0, bw.1)?;
-    save_map(
-        path,
-        &ObjectMap::new(store.clone(), BandwidthChoice::Fixed(bandwidth)),
-    )?;
+    save_map(path, &{
+        let mut m = ObjectMap::new(store.clone(), BandwidthChoice::Fixed(bandwidth));
+        m.set_looks(looks.cloned());
+        m
+    })?;
     Ok(())
 }
 
@@ -347,10 +364,13 @@ fn params_json(scenario: &Scenario, config: &MappingConfig, laps: u32, spec: &Gr
 
 fn weeds(a: &SimulateRunArgs) -> Result<()> {
     let (scenario, laps) = scenario(Scenario::paper_weeds(), a, 1)?;
-    let config = MappingConfig {
-        quota: a.quota.unwrap_or(1000),
-        ..MappingConfig::weeds()
-    };
+    let config = with_looks(
+        MappingConfig {
+            quota: a.quota.unwrap_or(1000),
+            ..MappingConfig::weeds()
+        },
+        a,
+    )?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = new_run(&scenario, &config)?;
     let wall_s = drive(&mut run, &scenario)?;
@@ -404,8 +424,18 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     println!("{}", stage_line(&run, wall_s));
 
     let out = &a.out;
-    save(&out.join("weeds_unbounded.grovemap"), unbounded, bw_u)?;
-    save(&out.join("weeds_bounded.grovemap"), bounded, bw_b)?;
+    save(
+        &out.join("weeds_unbounded.grovemap"),
+        unbounded,
+        bw_u,
+        run.looks(),
+    )?;
+    save(
+        &out.join("weeds_bounded.grovemap"),
+        bounded,
+        bw_b,
+        run.looks(),
+    )?;
     let trees = run.slam_trees();
     let true_trees = sim.world().grove().trunk_positions().to_vec();
     let paths = (run.slam_path(), run.odom_path());
@@ -523,11 +553,14 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
 
 fn workers(a: &SimulateRunArgs) -> Result<()> {
     let (scenario, laps) = scenario(Scenario::paper_workers(), a, 10)?;
-    let config = MappingConfig {
-        quota: a.quota.unwrap_or(10_000),
-        snapshot_laps: if laps > 1 { vec![1] } else { Vec::new() },
-        ..MappingConfig::workers()
-    };
+    let config = with_looks(
+        MappingConfig {
+            quota: a.quota.unwrap_or(10_000),
+            snapshot_laps: if laps > 1 { vec![1] } else { Vec::new() },
+            ..MappingConfig::workers()
+        },
+        a,
+    )?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = new_run(&scenario, &config)?;
     let wall_s = drive(&mut run, &scenario)?;
@@ -555,7 +588,12 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         );
         ratios.push((s.laps, contrast.ratio));
         let tag = format!("lap{}", s.laps);
-        save(&a.out.join(format!("workers_{tag}.grovemap")), &s.store, bw)?;
+        save(
+            &a.out.join(format!("workers_{tag}.grovemap")),
+            &s.store,
+            bw,
+            s.looks.as_ref(),
+        )?;
         fig(
             &a.out.join(format!("fig8_{tag}.png")),
             &g,
@@ -630,7 +668,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
 /// `grovemap simulate coverage`: the uneven-coverage scenario of issue 9.
 fn coverage(a: &CoverageArgs) -> Result<()> {
     use grovemap::effort::Layer;
-    use grovemap_sim::coverage::{CoverageConfig, CorridorEstimate, best_fit_scale, run_coverage};
+    use grovemap_sim::coverage::{CorridorEstimate, CoverageConfig, best_fit_scale, run_coverage};
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let config = CoverageConfig {
         seed: a.seed,
@@ -644,9 +682,11 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         ..CoverageConfig::default()
     };
     let bar = ProgressBar::new(1000).with_style(
-        ProgressStyle::with_template("{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)")
-            .context("progress template")?
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",
+        )
+        .context("progress template")?
+        .progress_chars("=> "),
     );
     let started = Instant::now();
     let run = run_coverage(&config, |f| bar.set_position((f * 1000.0) as u64))?;
@@ -668,23 +708,36 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
             ("confidence", J::N(e.confidence)),
             ("hit_density_per_m2", J::N(e.hit_density)),
             ("hit_density_scaled", J::N(s_hits * e.hit_density)),
-            ("hit_density_scaled_relative_error", J::N((s_hits * e.hit_density - truth) / truth)),
+            (
+                "hit_density_scaled_relative_error",
+                J::N((s_hits * e.hit_density - truth) / truth),
+            ),
             ("presence", J::N(e.presence)),
             ("presence_se", J::N(e.presence_se)),
-            ("presence_relative_error", J::N((e.presence - truth) / truth)),
+            (
+                "presence_relative_error",
+                J::N((e.presence - truth) / truth),
+            ),
             ("presence_scaled", J::N(s_pres * e.presence)),
-            ("presence_scaled_relative_error", J::N((s_pres * e.presence - truth) / truth)),
+            (
+                "presence_scaled_relative_error",
+                J::N((s_pres * e.presence - truth) / truth),
+            ),
         ])
     };
     let bw = grovemap::Bandwidth::isotropic(config.bandwidth_m)?;
-    let mut map = ObjectMap::new(run.hits.clone(), BandwidthChoice::Fixed(bw)).with_looks(run.looks.clone());
+    let mut map =
+        ObjectMap::new(run.hits.clone(), BandwidthChoice::Fixed(bw)).with_looks(run.looks.clone());
     map.set_grove(None);
     save_map(&a.out.join("coverage.grovemap"), &map)?;
 
     // Both maps side by side over both corridors.
     let pm = run.presence_map()?;
     let area = Rect::new(
-        Point2::new(-config.laser.range_max_m - 1.0, -config.laser.range_max_m - 3.0),
+        Point2::new(
+            -config.laser.range_max_m - 1.0,
+            -config.laser.range_max_m - 3.0,
+        ),
         Point2::new(
             config.corridor_gap_m + config.laser.range_max_m + 1.0,
             config.corridor_length_m + config.laser.range_max_m + 3.0,
@@ -717,9 +770,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         ..PlotOptions::default()
     };
     let hits_opts = PlotOptions {
-        title: format!(
-            "hit density (the paper's): busy / quiet = {hit_ratio:.2}"
-        ),
+        title: format!("hit density (the paper's): busy / quiet = {hit_ratio:.2}"),
         vmax: display_top(&hits.values),
         ..base.clone()
     };

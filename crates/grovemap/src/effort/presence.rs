@@ -26,7 +26,12 @@ pub enum Layer {
 
 impl Layer {
     /// Every layer, in declaration order.
-    pub const ALL: [Layer; 4] = [Layer::Hits, Layer::Effort, Layer::Presence, Layer::Confidence];
+    pub const ALL: [Layer; 4] = [
+        Layer::Hits,
+        Layer::Effort,
+        Layer::Presence,
+        Layer::Confidence,
+    ];
 
     /// The layer's name as the command line spells it: `hits`, `effort`, `presence`,
     /// `confidence`.
@@ -310,8 +315,16 @@ impl<'a> PresenceMap<'a> {
         let q_l = fls * self.n_l / phi0_sq;
         let spacing = self.config.spacing_m();
         let ell = self.params.look_length_m;
-        let hits_per_m2 = if self.p_h > 0.0 { phi0 * s_h / self.p_h } else { 0.0 };
-        let looks_per_m2 = if self.p_l > 0.0 { phi0 * s_l / self.p_l } else { 0.0 };
+        let hits_per_m2 = if self.p_h > 0.0 {
+            phi0 * s_h / self.p_h
+        } else {
+            0.0
+        };
+        let looks_per_m2 = if self.p_l > 0.0 {
+            phi0 * s_l / self.p_l
+        } else {
+            0.0
+        };
         let beam = spacing * looks_per_m2;
         // Per stored item: a = l / p_h for a hit, c = s / p_l for a look.
         let a = ell / self.p_h;
@@ -321,7 +334,11 @@ impl<'a> PresenceMap<'a> {
         let (presence_raw, presence_se, n_eff) = if total > 0.0 && total.is_finite() {
             let var = (big_b * big_b * a * a * q_h + big_a * big_a * c * c * q_l) / total.powi(4);
             let denom = a * a * q_h + c * c * q_l;
-            let n_eff = if denom > 0.0 { total * total / denom } else { 0.0 };
+            let n_eff = if denom > 0.0 {
+                total * total / denom
+            } else {
+                0.0
+            };
             (big_a / total, var.sqrt(), n_eff)
         } else {
             (f64::NAN, f64::NAN, 0.0)

@@ -210,7 +210,10 @@ mod tests {
         }
         // k = 4 + Bernoulli(0.95): sd of the total sqrt(10^4 * 0.95 * 0.05) = 21.8; 4 sd.
         assert!((total as f64 - 49_500.0).abs() < 4.0 * 21.8, "{total}");
-        assert!(out.iter().all(|o| o.position.y >= 1.0 && o.position.y < 4.3));
+        assert!(
+            out.iter()
+                .all(|o| o.position.y >= 1.0 && o.position.y < 4.3)
+        );
     }
 
     #[test]
@@ -224,7 +227,12 @@ mod tests {
             .sample_scan_into(&g, &ranges, Pose2::identity(), 0.0, &mut out)
             .unwrap();
         assert_eq!(n, 20 + 95 + 95);
-        let mut s = LookSampler::new(LookConfig::new(10.0, 0.1).unwrap().with_nan_as_no_return(true), 1);
+        let mut s = LookSampler::new(
+            LookConfig::new(10.0, 0.1)
+                .unwrap()
+                .with_nan_as_no_return(true),
+            1,
+        );
         out.clear();
         let n = s
             .sample_scan_into(&g, &ranges, Pose2::identity(), 0.0, &mut out)
