@@ -744,6 +744,8 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("looks (observation effort)"), "{stdout}");
     let m = out.to_str().unwrap();
+    let o = grovemap(&["info", m]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("looks (observation effort): "));
     let o = grovemap(&[
         "query", "--map", m, "--layer", "presence", "--at", "3,0", "--at", "50,50",
     ]);

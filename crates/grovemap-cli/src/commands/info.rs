@@ -52,6 +52,21 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         ),
         None => println!("grove: none"),
     }
+    match map.looks() {
+        Some(l) => {
+            let ls = l.store();
+            println!(
+                "looks (observation effort): {} stored of {} offered (quota {}), p = {:.6e}; {} per m of free beam, {} s per scan",
+                ls.len(),
+                ls.offered(),
+                ls.quota().map_or("none".to_owned(), |c| c.to_string()),
+                ls.p(),
+                l.config().looks_per_m(),
+                l.config().scan_period_s()
+            );
+        }
+        None => println!("looks: none (only the hits layer)"),
+    }
     println!(
         "offered: {} valid observations in {} periods; rejected as invalid: {}",
         s.offered(),
