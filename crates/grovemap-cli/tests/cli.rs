@@ -637,7 +637,7 @@ fn map_errors_leave_the_output_alone() {
         "--input",
         out.to_str().unwrap(),
         "--format",
-        "bag",
+        "tape",
         "--out",
         out.to_str().unwrap(),
     ]);
