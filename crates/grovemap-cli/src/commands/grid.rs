@@ -1,6 +1,8 @@
-//! The density grid shared by `render` and `export`: bandwidth choice, extent, evaluation.
+//! The density grid shared by `render` and `export`: bandwidth choice, extent, evaluation,
+//! and the other layers of a map with looks (`--layer`).
 
 use anyhow::{Context as _, Result, bail};
+use grovemap::effort::{Layer, PresenceMap};
 use grovemap::kde::{DensityGrid, GridSpec, kde2d_store};
 use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap};
 
@@ -36,6 +38,24 @@ pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
 /// Cell size when neither the arguments nor the map give one, metres.
 pub const DEFAULT_RESOLUTION_M: f64 = 0.1;
 
+/// The cells `args` ask for over `map`: an explicit `--extent` first, then the map's own grid
+/// (at `--resolution` if given), then the points of `fit` with a margin of five bandwidths.
+fn grid_spec(
+    map: &ObjectMap,
+    fit: &grovemap::ObservationStore,
+    args: &GridArgs,
+    bw: Bandwidth,
+) -> Result<GridSpec> {
+    let resolution = args.resolution.unwrap_or(DEFAULT_RESOLUTION_M);
+    match (&args.extent, map.grid(), args.resolution) {
+        (Some(e), _, _) => GridSpec::covering(&parse::rect(e)?, resolution, 0.0),
+        (None, Some(own), None) => Ok(*own),
+        (None, Some(own), Some(_)) => GridSpec::covering(&own.extent(), resolution, 0.0),
+        (None, None, _) => GridSpec::fit_store(fit, resolution, 5.0 * bw.hx().max(bw.hy())),
+    }
+    .with_context(|| format!("a grid of {resolution} m cells"))
+}
+
 /// The grid `args` describe over `map` (an explicit `--extent` first, then the map's own grid,
 /// then the stored points with a margin), filled with the exact windowed KDE.
 pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwidth, String)> {
@@ -43,15 +63,50 @@ pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwid
         bail!("the map holds no observations: nothing to draw");
     }
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
-    let resolution = args.resolution.unwrap_or(DEFAULT_RESOLUTION_M);
-    let spec = match (&args.extent, map.grid(), args.resolution) {
-        (Some(e), _, _) => GridSpec::covering(&parse::rect(e)?, resolution, 0.0),
-        (None, Some(own), None) => Ok(*own),
-        (None, Some(own), Some(_)) => GridSpec::covering(&own.extent(), resolution, 0.0),
-        (None, None, _) => GridSpec::fit_store(map.store(), resolution, 5.0 * bw.hx().max(bw.hy())),
-    }
-    .with_context(|| format!("a grid of {resolution} m cells"))?;
+    let spec = grid_spec(map, map.store(), args, bw)?;
     let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
     let grid = kde.density_grid(&spec)?;
     Ok((grid, bw, source))
+}
+
+/// The grid `args` describe over `map`, filled with the layer of `args.layer`: the paper's
+/// density for `hits` (as [`density`]), else the presence map's layer with NaN where it is
+/// unknown. Also returns how many cells are unknown and the layer.
+pub fn layer(
+    map: &ObjectMap,
+    args: &GridArgs,
+) -> Result<(DensityGrid, Bandwidth, String, usize, Layer)> {
+    let (layer, params) = parse::layer(&args.layer)?;
+    if layer == Layer::Hits {
+        let (g, bw, source) = density(map, args)?;
+        return Ok((g, bw, source, 0, layer));
+    }
+    let looks = map.looks().with_context(|| {
+        format!(
+            "--layer {}: the map records no looks (made with --no-looks, or before looks existed); only --layer hits is available",
+            layer.name()
+        )
+    })?;
+    if looks.store().is_empty() {
+        bail!("the map's store of looks is empty: nothing to draw");
+    }
+    let (bw, source) = bandwidth(map, &args.bandwidth)?;
+    let spec = grid_spec(map, looks.store(), args, bw)?;
+    let pm = PresenceMap::new(map.store(), looks, bw, map.accuracy(), params);
+    let g = pm.grid(layer, &spec)?;
+    let unknown = g.unknown_cells();
+    let values = g
+        .values
+        .values()
+        .iter()
+        .zip(&g.known)
+        .map(|(&v, &k)| if k { v } else { f64::NAN })
+        .collect();
+    Ok((
+        DensityGrid::from_values(spec, values)?,
+        bw,
+        source,
+        unknown,
+        layer,
+    ))
 }
