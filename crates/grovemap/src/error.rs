@@ -67,6 +67,14 @@ pub enum Error {
         /// Why not.
         reason: &'static str,
     },
+    /// Two stores with different forgetting policies cannot be merged exactly.
+    #[error("cannot merge a store under {other} into one under {this}: the policies must be the same (a half-life store merges only with one of the same half-life)")]
+    PolicyMismatch {
+        /// The policy of the store merged into.
+        this: crate::Policy,
+        /// The policy of the store merged from.
+        other: crate::Policy,
+    },
     /// Two inputs that must have the same length do not.
     #[error("{what} has {got} entries, expected {expected}")]
     LengthMismatch {

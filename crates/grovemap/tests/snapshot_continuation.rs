@@ -82,6 +82,75 @@ fn naive_continues_exactly() {
 }
 
 #[test]
+fn half_life_continues_exactly() {
+    // A half-life of 2 s over a 30 s stream: the store churns (keys are evicted throughout).
+    check(ObservationStore::builder().quota(500).half_life(2.0));
+    check(ObservationStore::builder().unbounded().half_life(60.0));
+}
+
+#[test]
+fn a_merged_half_life_store_continues_exactly() {
+    let mut a = build(ObservationStore::builder().quota(400).half_life(5.0));
+    let mut other = ObservationStore::builder()
+        .quota(300)
+        .half_life(5.0)
+        .seed(5)
+        .build()
+        .unwrap();
+    for k in 0..60 {
+        other.insert_batch(&batch(k + 500));
+    }
+    for k in 0..100 {
+        a.insert_batch(&batch(k));
+    }
+    a.merge_from(&other).unwrap();
+    let mut r = ObservationStore::from_snapshot(&a.snapshot()).unwrap();
+    for k in 100..200 {
+        a.insert_batch(&batch(k));
+        r.insert_batch(&batch(k));
+    }
+    assert_eq!(a.snapshot(), r.snapshot());
+}
+
+#[test]
+fn half_life_snapshots_are_checked() {
+    let mut s = build(ObservationStore::builder().quota(50).half_life(1.0));
+    for k in 0..20 {
+        s.insert_batch(&batch(k));
+    }
+    let good = s.snapshot();
+    assert_eq!(good.key.len(), good.len());
+    let mut b = good.clone();
+    b.key.pop();
+    assert!(matches!(
+        ObservationStore::from_snapshot(&b),
+        Err(Error::LengthMismatch {
+            what: "snapshot column key",
+            ..
+        })
+    ));
+    let mut b = good.clone();
+    b.key[2] = f64::NAN;
+    refused(&b, "record key");
+    let mut b = good.clone();
+    b.p = 0.5;
+    refused(&b, "p");
+    let mut b = good.clone();
+    b.policy = Policy::HalfLife { half_life_s: 0.0 };
+    refused(&b, "settings");
+    // Keys under a policy without keys.
+    let mut b = good;
+    b.policy = Policy::EqualProbability { alpha: 1.0 };
+    assert!(matches!(
+        ObservationStore::from_snapshot(&b),
+        Err(Error::LengthMismatch {
+            what: "snapshot column key",
+            ..
+        })
+    ));
+}
+
+#[test]
 fn unbounded_continues_exactly() {
     check(ObservationStore::builder().unbounded());
 }

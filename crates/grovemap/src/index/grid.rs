@@ -6,6 +6,7 @@ use std::hash::{BuildHasherDefault, Hasher};
 use rand::{Rng, RngExt as _};
 
 use super::fenwick::Fenwick;
+use super::mintree::MinTree;
 
 /// One stored observation, in the store's local frame: 16 bytes.
 ///
@@ -53,6 +54,10 @@ impl Hasher for CellHasher {
 struct Bucket {
     key: CellKey,
     recs: Vec<Record>,
+    /// The records' forgetting keys, parallel to `recs` (keyed grids only; empty otherwise).
+    keys: Vec<f64>,
+    /// Index in `keys` of the bucket's smallest key, the first on ties (keyed grids only).
+    min_at: u32,
 }
 
 /// A read-only view of one cell's observations.
@@ -76,6 +81,13 @@ pub(crate) struct CellView<'a> {
 /// cell size rebuilds the same layout, and every later operation behaves the same on both.
 /// This is what lets a saved store continue exactly (see [`crate::store::StoreSnapshot`]).
 /// Only the spare capacity of the vectors (hence [`CellGrid::memory_bytes`]) may differ.
+///
+/// A *keyed* grid ([`CellGrid::new_keyed`], for [`crate::Policy::HalfLife`]) also holds one
+/// `f64` key per record, beside the record in its bucket, each bucket's smallest key, and a
+/// [`MinTree`] over the buckets' smallest keys: the record with the smallest key is found in
+/// `O(log B)` and removed in `O(s + log B)` (`s` records in its bucket, rescanned for the
+/// bucket's new minimum). The canonical layout holds for keyed grids too (records inserted
+/// with their keys in [`CellGrid::iter`] order rebuild the same layout).
 #[derive(Debug, Clone)]
 pub(crate) struct CellGrid {
     cell_m: f64,
@@ -84,6 +96,8 @@ pub(crate) struct CellGrid {
     buckets: Vec<Bucket>,
     sizes: Fenwick,
     len: usize,
+    keyed: bool,
+    mins: MinTree,
 }
 
 impl CellGrid {
@@ -96,7 +110,22 @@ impl CellGrid {
             buckets: Vec::new(),
             sizes: Fenwick::default(),
             len: 0,
+            keyed: false,
+            mins: MinTree::default(),
         }
+    }
+
+    /// An empty keyed grid: every record carries a forgetting key (see [`CellGrid`]).
+    pub(crate) fn new_keyed(cell_m: f64) -> Self {
+        Self {
+            keyed: true,
+            ..Self::new(cell_m)
+        }
+    }
+
+    /// Whether records carry keys.
+    pub(crate) fn is_keyed(&self) -> bool {
+        self.keyed
     }
 
     /// Cell side, metres.
@@ -154,44 +183,99 @@ impl CellGrid {
         self.buckets[b].recs[off as usize]
     }
 
-    /// Inserts a record.
+    /// Inserts a record (unkeyed grids).
     pub(crate) fn insert(&mut self, rec: Record) {
-        let key = (
+        debug_assert!(!self.keyed, "a keyed grid needs a key per record");
+        self.insert_with(rec, 0.0);
+    }
+
+    /// Inserts a record with its forgetting key (keyed grids). `O(log B)`.
+    pub(crate) fn insert_keyed(&mut self, rec: Record, key: f64) {
+        debug_assert!(self.keyed);
+        self.insert_with(rec, key);
+    }
+
+    fn insert_with(&mut self, rec: Record, key: f64) {
+        let cell = (
             self.cell_index(f64::from(rec.x)),
             self.cell_index(f64::from(rec.y)),
         );
-        let b = match self.map.get(&key) {
+        let b = match self.map.get(&cell) {
             Some(&b) => b as usize,
             None => {
                 self.buckets.push(Bucket {
-                    key,
+                    key: cell,
                     recs: Vec::new(),
+                    keys: Vec::new(),
+                    min_at: 0,
                 });
                 self.sizes.push(0);
+                if self.keyed {
+                    self.mins.push(f64::INFINITY);
+                }
                 let b = self.buckets.len() - 1;
-                self.map.insert(key, b as u32);
+                self.map.insert(cell, b as u32);
                 b
             }
         };
-        let recs = &mut self.buckets[b].recs;
+        let bucket = &mut self.buckets[b];
+        let recs = &mut bucket.recs;
         if recs.len() == recs.capacity() {
             // Grow by an eighth rather than doubling: little slack per record (bounded memory
             // is the point); each element is copied O(8) times, still amortised O(1).
-            recs.reserve_exact((recs.len() / 8).max(2));
+            let extra = (recs.len() / 8).max(2);
+            recs.reserve_exact(extra);
+            if self.keyed {
+                bucket.keys.reserve_exact(extra);
+            }
         }
-        recs.push(rec);
+        bucket.recs.push(rec);
+        if self.keyed {
+            bucket.keys.push(key);
+            let i = bucket.keys.len() - 1;
+            if i == 0 || key < bucket.keys[bucket.min_at as usize] {
+                bucket.min_at = i as u32;
+                self.mins.set(b, key);
+            }
+        }
         self.sizes.add(b, 1);
         self.len += 1;
     }
 
-    /// Removes and returns a record drawn uniformly among all records. `O(log B)`.
+    /// The smallest key of a keyed grid, or `None` when empty (or unkeyed). `O(1)`.
+    pub(crate) fn min_key(&self) -> Option<f64> {
+        self.mins.argmin().map(|(_, k)| k)
+    }
+
+    /// Removes and returns the record with the smallest key, with its key (keyed grids; the
+    /// first in bucket order on ties). `O(s + log B)`. The caller guarantees the grid is
+    /// keyed and not empty.
+    pub(crate) fn remove_min(&mut self) -> (Record, f64) {
+        let (b, key) = self.mins.argmin().unwrap_or((0, f64::NAN));
+        let off = self.buckets[b].min_at as usize;
+        (self.remove_at(b, off), key)
+    }
+
+    /// The keys of a keyed grid, in [`CellGrid::iter`] order (nothing for an unkeyed grid).
+    pub(crate) fn keys(&self) -> impl Iterator<Item = f64> + '_ {
+        self.buckets.iter().flat_map(|b| b.keys.iter().copied())
+    }
+
+    /// Removes and returns a record drawn uniformly among all records. `O(log B)` (plus the
+    /// bucket rescan of [`CellGrid::remove_min`] on a keyed grid).
     ///
     /// The caller guarantees the grid is not empty.
     pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Record {
         let rank = rng.random_range(0..self.len as u32);
         let (b, off) = self.sizes.find(rank);
-        let recs = &mut self.buckets[b].recs;
-        let rec = recs.swap_remove(off as usize);
+        self.remove_at(b, off as usize)
+    }
+
+    /// Removes record `off` of bucket `b`, keeping the layout canonical.
+    fn remove_at(&mut self, b: usize, off: usize) -> Record {
+        let bucket = &mut self.buckets[b];
+        let rec = bucket.recs.swap_remove(off);
+        let recs = &mut bucket.recs;
         let now_empty = recs.is_empty();
         if now_empty {
             *recs = Vec::new();
@@ -200,8 +284,30 @@ impl CellGrid {
             // does not hold on to the memory of its busiest moment.
             recs.shrink_to(recs.len() + recs.len() / 8 + 1);
         }
+        if self.keyed {
+            let keys = &mut bucket.keys;
+            keys.swap_remove(off);
+            if now_empty {
+                *keys = Vec::new();
+            } else {
+                if keys.len() < keys.capacity() * 3 / 4 {
+                    keys.shrink_to(keys.len() + keys.len() / 8 + 1);
+                }
+                // The first smallest key (the layout stays a function of the record order).
+                let mut at = 0;
+                for (i, &k) in keys.iter().enumerate() {
+                    if k < keys[at] {
+                        at = i;
+                    }
+                }
+                bucket.min_at = at as u32;
+                let m = keys[at];
+                self.mins.set(b, m);
+            }
+        }
         self.sizes.add(b, -1);
         self.len -= 1;
+        debug_assert!(!self.keyed || self.mins.len() == self.buckets.len());
         if now_empty {
             // Keep the layout canonical: the last bucket takes the emptied bucket's id.
             let key = self.buckets[b].key;
@@ -209,28 +315,36 @@ impl CellGrid {
             self.buckets.swap_remove(b);
             if let Some(moved) = self.buckets.get(b) {
                 self.sizes.add(b, moved.recs.len() as i32);
+                if self.keyed {
+                    let m = moved.keys[moved.min_at as usize];
+                    self.mins.set(b, m);
+                }
                 if let Some(id) = self.map.get_mut(&moved.key) {
                     *id = b as u32;
                 }
             }
             self.sizes.pop();
+            if self.keyed {
+                self.mins.pop();
+            }
         }
         rec
     }
 
-    /// Heap bytes held by the grid (records with their slack, buckets, hash map, Fenwick tree).
+    /// Heap bytes held by the grid (records and keys with their slack, buckets, hash map,
+    /// Fenwick tree, and the min tree of a keyed grid).
     pub(crate) fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
         let recs: usize = self
             .buckets
             .iter()
-            .map(|b| b.recs.capacity() * size_of::<Record>())
+            .map(|b| b.recs.capacity() * size_of::<Record>() + b.keys.capacity() * size_of::<f64>())
             .sum();
         let buckets = self.buckets.capacity() * size_of::<Bucket>();
         // hashbrown: one (key, value) slot plus one control byte per bucket of capacity.
         let map = self.map.capacity() * (size_of::<(CellKey, u32)>() + 1);
         let fenwick = self.sizes.len() * size_of::<u32>();
-        recs + buckets + map + fenwick
+        recs + buckets + map + fenwick + self.mins.memory_bytes()
     }
 }
 
@@ -283,6 +397,48 @@ mod tests {
         g.insert(rec(5.0, 5.0));
         assert_eq!(g.cell((5, 5)).map(|c| c.recs.len()), Some(1));
         assert_eq!(g.get(0), rec(5.0, 5.0));
+    }
+
+    #[test]
+    fn keyed_grid_removes_the_smallest_key_and_rebuilds_its_layout() {
+        use rand::RngExt as _;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(17);
+        let mut g = CellGrid::new_keyed(1.0);
+        let mut oracle: Vec<(f64, (u32, u32))> = Vec::new();
+        for round in 0..60 {
+            for i in 0..50 {
+                let k = (round * 50 + i) as f32;
+                let r = rec((k * 0.37) % 23.0 - 11.0, (k * 0.61) % 17.0 - 8.0);
+                // Coarse keys make ties common: the first-minimum rule must hold up.
+                let key = f64::from(rng.random_range(0..400u32)) + f64::from(round);
+                g.insert_keyed(r, key);
+                oracle.push((key, (r.x.to_bits(), r.y.to_bits())));
+            }
+            for _ in 0..45 {
+                let (r, key) = g.remove_min();
+                let min = oracle.iter().map(|e| e.0).fold(f64::INFINITY, f64::min);
+                assert_eq!(key, min);
+                let at = oracle
+                    .iter()
+                    .position(|e| *e == (key, (r.x.to_bits(), r.y.to_bits())))
+                    .unwrap();
+                oracle.swap_remove(at);
+            }
+            assert_eq!(g.len(), oracle.len());
+            assert_eq!(g.keys().count(), g.len());
+        }
+        assert!(g.live_cells() > 50);
+        let mut h = CellGrid::new_keyed(1.0);
+        for (r, k) in g.iter().zip(g.keys()) {
+            h.insert_keyed(r, k);
+        }
+        assert_eq!(g.layout(), h.layout());
+        assert_eq!(g.keys().collect::<Vec<_>>(), h.keys().collect::<Vec<_>>());
+        for _ in 0..200 {
+            assert_eq!(g.remove_min(), h.remove_min());
+        }
+        // Keys cost 8 bytes per record on top of the 16.
+        assert!(g.memory_bytes() >= 24 * g.len());
     }
 
     #[test]

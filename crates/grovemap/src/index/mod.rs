@@ -32,5 +32,6 @@
 
 mod fenwick;
 mod grid;
+mod mintree;
 
 pub(crate) use grid::{CellGrid, CellView, Record};

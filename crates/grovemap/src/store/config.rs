@@ -56,6 +56,101 @@ pub enum Policy {
     /// once per overflow, so the store quickly forgets them. Kept for comparison only;
     /// [`ObservationStore::p`] stays 1 under it.
     NaiveRecursive,
+    /// Time-based forgetting with a half-life: each observation gets a random key
+    /// `k = lambda t - ln(-ln u)`, `lambda = ln 2 / half_life_s`, `t` its time stamp and `u`
+    /// uniform on `(0, 1)` from the store's generator, and the store keeps the `C` largest keys
+    /// of everything offered (Gumbel-top-k; Efraimidis and Spirakis 2006 in log form). The keys
+    /// never overflow (`exp(lambda t)` is never formed: after a year at a one-minute half-life
+    /// `lambda t` is about 5 x 10^5).
+    ///
+    /// # Survival probability
+    ///
+    /// `-ln(-ln u)` is a standard Gumbel variable, so `k_i = ln w_i + G_i` with weights
+    /// `w_i = exp(lambda t_i) = 2^(t_i / half_life_s)`: the store is a weighted sample
+    /// without replacement (successive sampling) of size `C` from the `N` offered, weights
+    /// `w_i`. Exactly (for `N > C`):
+    ///
+    /// - The most recent observation is not always kept, and the sampling is not Poisson:
+    ///   with `tau_i` the `C`-th largest key among the *other* observations (independent of
+    ///   `k_i`), observation `i` is stored iff `k_i > tau_i`, so
+    ///
+    ///   ```text
+    ///   P(stored | t_i) = E[ 1 - exp(-exp(lambda t_i - tau_i)) ]
+    ///   ```
+    ///
+    ///   (a Gumbel tail evaluated at the random threshold; computable exactly for small `N`,
+    ///   see `tests/halflife_statistics.rs`). The inclusion probability is *not* proportional
+    ///   to `w_i`.
+    /// - Order and ratio: `P(stored)` increases strictly with `t_i`; the first draw is exact
+    ///   proportional sampling, `P(k_i is the largest) = w_i / sum_j w_j`, and given the
+    ///   common threshold the cumulative hazards are in the weights' ratio:
+    ///   `-ln(1 - P(stored | tau)) = exp(lambda t_i - tau)`, so two observations `d` seconds
+    ///   apart differ by the factor `2^(d / half_life_s)` in that hazard.
+    /// - The top `C` of any union of sets is the top `C` of the union of their top `C`s, so
+    ///   merging is exact ([`ObservationStore::merge_from`]), and the order of arrival and the
+    ///   batch sizes do not matter: the stored set is a function of the offered observations
+    ///   and their keys alone.
+    ///
+    /// Threshold (Poisson) approximation: when `C` is much smaller than the offered count
+    /// `N`, `tau_i` concentrates near the `tau` solving `sum_j (1 - exp(-exp(lambda t_j - tau)))
+    /// = C` (its spread is of order `1 / sqrt(C)`), so
+    /// `P(stored | t) ~ 1 - exp(-exp(lambda t - tau))`: the Gumbel CDF in the observation's age.
+    /// Observations far older than the threshold age (`t << tau / lambda`) survive with
+    /// probability `~ exp(lambda t - tau)`, which halves with every half-life of age. At a
+    /// steady offered rate `r` (per second) the threshold sits where `Ein(z) = lambda C / r`,
+    /// `z = exp(lambda T - tau)` at time `T`, `Ein(z) = int_0^z (1 - e^-y) / y dy`; when
+    /// `lambda C / r` is small (the store holds much less than a half-life's offer) the stored
+    /// mass from before a change at time `T0` is `exp(-lambda (T - T0))`: half of it is
+    /// replaced after one half-life, up to a relative `z / (8 ln 2)`.
+    ///
+    /// # Compared with Aggarwal's biased reservoir
+    ///
+    /// Aggarwal's biased reservoir sampling (VLDB 2006, exponential bias) decays per
+    /// *arrival*: with bias rate `lambda_a` per point and a full reservoir of `n <= 1 / lambda_a`
+    /// points, each arrival is inserted with probability `p_in = n lambda_a` and then replaces
+    /// a uniformly random resident, so the `r`-th point is present after the `t`-th arrival
+    /// with probability exactly `p_in (1 - lambda_a)^(t - r)`: exponential at every age (the
+    /// newest point is kept only with `p_in`), no key per point, but a decay counted in points,
+    /// not seconds (a time half-life needs a steady rate), a capacity bounded by the bias
+    /// rate, and no exact merge of two reservoirs. The key form here is exponential in *time*,
+    /// chooses `C` and the half-life independently, is exactly mergeable and independent of
+    /// batching, costs one `f64` key per stored observation (8 bytes; see
+    /// [`ObservationStore::memory_bytes`]), and its inclusion probability is exponential in
+    /// age only in the tail (the most recent observations saturate at 1).
+    ///
+    /// # Cost
+    ///
+    /// A period draws one key per valid observation (`O(n_t)`), keeps those above the current
+    /// threshold (the smallest stored key), sorts them, and evicts the smallest stored keys
+    /// through the index's min tree: `O(n_t + m log m + k (s + log B))` for `m` candidates and
+    /// `k` evictions (`s` observations per index cell). [`ObservationStore::p`] stays 1; the
+    /// analogue is [`ObservationStore::key_threshold`].
+    HalfLife {
+        /// The half-life, seconds (> 0, finite): the age at which an old observation's weight
+        /// has halved.
+        half_life_s: f64,
+    },
+}
+
+impl Policy {
+    /// The decay rate `lambda = ln 2 / half_life_s` of [`Policy::HalfLife`], 1/s; `None` for
+    /// the other policies.
+    pub fn decay_rate(self) -> Option<f64> {
+        match self {
+            Policy::HalfLife { half_life_s } => Some(std::f64::consts::LN_2 / half_life_s),
+            _ => None,
+        }
+    }
+}
+
+impl std::fmt::Display for Policy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Policy::EqualProbability { alpha } => write!(f, "equal probability, alpha = {alpha}"),
+            Policy::NaiveRecursive => write!(f, "naive recursive (for comparison only)"),
+            Policy::HalfLife { half_life_s } => write!(f, "half-life {half_life_s} s"),
+        }
+    }
 }
 
 impl Default for Policy {
@@ -134,6 +229,11 @@ impl StoreBuilder {
         self.policy(Policy::EqualProbability { alpha })
     }
 
+    /// Shorthand for `policy(Policy::HalfLife { half_life_s })`.
+    pub fn half_life(self, half_life_s: f64) -> Self {
+        self.policy(Policy::HalfLife { half_life_s })
+    }
+
     /// Seed of the store's random generator (Xoshiro256++). Same seed and inputs, same store.
     pub fn seed(mut self, seed: u64) -> Self {
         self.seed = seed;
@@ -163,7 +263,8 @@ impl StoreBuilder {
 
     /// Validates the settings and builds the store.
     ///
-    /// Errors: a quota of 0, an `alpha` that is not a positive finite number, a cell size that
+    /// Errors: a quota of 0, an `alpha` that is not a positive finite number, a half-life that
+    /// is not a finite number of at least 1 microsecond, a cell size that
     /// is not a positive finite number of at least 1 mm, a non-finite origin.
     pub fn build(self) -> Result<ObservationStore> {
         if self.quota == Quota::Bounded(0) {
@@ -184,8 +285,21 @@ impl StoreBuilder {
                 expected: "at most 2^31 - 1 observations",
             });
         }
-        if let Policy::EqualProbability { alpha } = self.policy {
-            positive("alpha", alpha)?;
+        match self.policy {
+            Policy::EqualProbability { alpha } => {
+                positive("alpha", alpha)?;
+            }
+            Policy::HalfLife { half_life_s } => {
+                positive("half_life_s", half_life_s)?;
+                if half_life_s < 1e-6 {
+                    return Err(Error::InvalidParameter {
+                        name: "half_life_s",
+                        value: half_life_s,
+                        expected: "at least 1e-6 s",
+                    });
+                }
+            }
+            Policy::NaiveRecursive => {}
         }
         positive("cell_size", self.cell_m)?;
         if self.cell_m < 1e-3 {

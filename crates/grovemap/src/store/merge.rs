@@ -31,9 +31,22 @@ impl ObservationStore {
     ///
     /// Cost: `O(N_other + (removed + taken) log B)`.
     ///
+    /// # Under [`Policy::HalfLife`]
+    ///
+    /// Both stores must have the same half-life. Every stored observation keeps its key
+    /// (re-expressed in `self`'s time frame: `k + lambda (t0_other - t0_self)`), and `self`
+    /// keeps the `C` largest keys of the union. Because the top `C` of a union is the top `C`
+    /// of the union of the parts' top `C`s, the result is exactly the store that one store
+    /// would hold had it been offered both streams with the same keys, as long as `other`'s
+    /// quota is at least `self`'s (or unbounded); with a smaller quota on `other` it is the
+    /// top `C` of what `other` kept. No random numbers are drawn. Cost
+    /// `O(N_other log N_other + k (s + log B))`.
+    ///
     /// Errors, with `self` unchanged: either store uses [`Policy::NaiveRecursive`] (its
-    /// observations have no common inclusion probability), or an observation of `other` lies
-    /// farther than [`super::MAX_OFFSET_M`] from `self`'s origin.
+    /// observations have no common inclusion probability); one store uses
+    /// [`Policy::HalfLife`] and the other does not, or their half-lives differ
+    /// ([`Error::PolicyMismatch`]); an observation of `other` lies farther than
+    /// [`super::MAX_OFFSET_M`] from `self`'s origin.
     ///
     /// ```
     /// use grovemap::{Observation, ObservationStore};
@@ -50,15 +63,24 @@ impl ObservationStore {
     /// ```
     pub fn merge_from(&mut self, other: &ObservationStore) -> Result<MergeReport> {
         let alpha = match (self.policy, other.policy) {
-            (Policy::EqualProbability { alpha }, Policy::EqualProbability { .. }) => alpha,
-            _ => {
+            (Policy::EqualProbability { alpha }, Policy::EqualProbability { .. }) => Some(alpha),
+            (Policy::HalfLife { half_life_s: a }, Policy::HalfLife { half_life_s: b })
+                if a == b =>
+            {
+                None
+            }
+            (Policy::NaiveRecursive, _) | (_, Policy::NaiveRecursive) => {
                 return Err(Error::IncompatibleStores {
                     reason: "the naive recursive policy has no common inclusion probability",
                 });
             }
+            (this, other) => return Err(Error::PolicyMismatch { this, other }),
         };
         if self.origin.is_none() {
             self.origin = other.origin;
+            self.time_origin_s = other.time_origin_s;
+        }
+        if self.time_origin_s.is_none() {
             self.time_origin_s = other.time_origin_s;
         }
         // Check that all of `other` fits our frame before touching anything (the RNG included).
@@ -74,6 +96,9 @@ impl ObservationStore {
                 }
             }
         }
+        let Some(alpha) = alpha else {
+            return Ok(self.merge_keyed(other));
+        };
         let p = self.p.min(other.p);
         let keep_other = if other.p > p {
             binomial(&mut self.rng, other.len(), p / other.p)
@@ -119,6 +144,44 @@ impl ObservationStore {
             evicted,
             p: self.p,
         })
+    }
+
+    /// The half-life merge (policies and frame already checked).
+    fn merge_keyed(&mut self, other: &ObservationStore) -> MergeReport {
+        let lambda = self.policy.decay_rate().unwrap_or(0.0);
+        let shift = lambda
+            * (other.time_origin_s.unwrap_or(0.0) - self.time_origin_s.unwrap_or(0.0));
+        let mut theirs: Vec<(f64, usize)> = other
+            .grid
+            .keys()
+            .enumerate()
+            .map(|(i, k)| (k + shift, i))
+            .collect();
+        let c = self.quota.limit().unwrap_or(usize::MAX);
+        // Only the top C of `other` can enter; offer them largest first.
+        if theirs.len() > c {
+            theirs.select_nth_unstable_by(c - 1, |a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            theirs.truncate(c);
+        }
+        theirs.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let (mut taken, mut evicted) = (0, 0);
+        for &(k, i) in &theirs {
+            let o = other.to_world(&other.grid.get(i));
+            let r = self.to_record(&o);
+            if !self.offer_keyed(r, k, c, &mut evicted) {
+                break;
+            }
+            taken += 1;
+        }
+        self.offered += other.offered;
+        self.invalid += other.invalid;
+        self.periods += other.periods;
+        MergeReport {
+            thinned_self: 0,
+            taken_other: taken,
+            evicted,
+            p: self.p,
+        }
     }
 
     /// Whether a world point would be accepted in this store's frame.

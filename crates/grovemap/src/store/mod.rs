@@ -147,6 +147,8 @@ pub struct ObservationStore {
     rng: Xoshiro256PlusPlus,
     moments: Moments,
     scratch: Vec<Observation>,
+    /// Candidates `(key, index in the batch)` of a half-life period.
+    candidates: Vec<(f64, u32)>,
 }
 
 /// Running sums of the local coordinates, for `O(1)` spread (Scott's rule).
@@ -180,7 +182,10 @@ impl ObservationStore {
             policy: b.policy,
             origin: b.origin,
             time_origin_s: b.time_origin_s,
-            grid: CellGrid::new(b.cell_m),
+            grid: match b.policy {
+                Policy::HalfLife { .. } => CellGrid::new_keyed(b.cell_m),
+                _ => CellGrid::new(b.cell_m),
+            },
             p: 1.0,
             offered: 0,
             invalid: 0,
@@ -189,6 +194,7 @@ impl ObservationStore {
             rng: Xoshiro256PlusPlus::seed_from_u64(b.seed),
             moments: Moments::default(),
             scratch: Vec::new(),
+            candidates: Vec::new(),
         }
     }
 
@@ -249,10 +255,40 @@ impl ObservationStore {
     }
 
     /// Heap bytes held by the stored observations and their index: the records (16 bytes each)
-    /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree.
+    /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree;
+    /// under [`Policy::HalfLife`] also the keys (8 bytes per observation) and the index's min
+    /// tree over cells (16 bytes or less per live cell); and the batch scratch buffers.
     /// `O(B)` for `B` live cells.
     pub fn memory_bytes(&self) -> usize {
-        self.grid.memory_bytes() + self.scratch.capacity() * std::mem::size_of::<Observation>()
+        self.grid.memory_bytes()
+            + self.scratch.capacity() * std::mem::size_of::<Observation>()
+            + self.candidates.capacity() * std::mem::size_of::<(f64, u32)>()
+    }
+
+    /// Under [`Policy::HalfLife`] with a full store, the smallest stored key: a new observation
+    /// at time `t` is stored iff its key `lambda (t - t0) + G` exceeds it, which happens with
+    /// probability `1 - exp(-exp(lambda (t - t0) - threshold))` (`t0` the time origin, `G`
+    /// standard Gumbel). `None` for other policies or a store below its quota.
+    pub fn key_threshold(&self) -> Option<f64> {
+        match (self.policy, self.quota) {
+            (Policy::HalfLife { .. }, Quota::Bounded(c)) if self.len() >= c => self.grid.min_key(),
+            _ => None,
+        }
+    }
+
+    /// The stored observations with their forgetting keys (local time frame: `key = lambda
+    /// (t - t0) + G`), in [`ObservationStore::iter`] order; empty unless the policy is
+    /// [`Policy::HalfLife`].
+    pub fn iter_keyed(&self) -> impl Iterator<Item = (Observation, f64)> + '_ {
+        self.grid
+            .iter()
+            .zip(self.grid.keys())
+            .map(|(r, k)| (self.to_world(&r), k))
+    }
+
+    /// The time origin of the local frame, once known, seconds.
+    pub fn time_origin(&self) -> Option<f64> {
+        self.time_origin_s
     }
 
     /// Every stored observation, in a deterministic order (world frame).
@@ -397,6 +433,10 @@ impl ObservationStore {
         let p_test = match self.policy {
             Policy::EqualProbability { .. } => self.p,
             Policy::NaiveRecursive => 1.0,
+            Policy::HalfLife { .. } => {
+                self.admit_keyed(valid, c, report);
+                return;
+            }
         };
         // Step 7-13: acceptance-rejection, as a count.
         let accepted = if p_test >= 1.0 {
@@ -427,11 +467,81 @@ impl ObservationStore {
         }
     }
 
+    /// [`Policy::HalfLife`]'s period: a key per observation; those above the current
+    /// threshold compete, largest first, with the smallest stored keys.
+    fn admit_keyed(&mut self, valid: &[Observation], c: usize, report: &mut BatchReport) {
+        let mut cand = std::mem::take(&mut self.candidates);
+        cand.clear();
+        let threshold = if self.grid.len() >= c {
+            self.grid.min_key()
+        } else {
+            None
+        };
+        for (i, o) in valid.iter().enumerate() {
+            let k = self.draw_key(o.time_s);
+            if threshold.is_none_or(|m| k > m) {
+                cand.push((k, i as u32));
+            }
+        }
+        if cand.len() > c {
+            cand.select_nth_unstable_by(c - 1, |a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+            cand.truncate(c);
+        }
+        cand.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)));
+        let (mut stored, mut evicted) = (0, 0);
+        for &(k, i) in &cand {
+            let r = self.to_record(&valid[i as usize]);
+            if !self.offer_keyed(r, k, c, &mut evicted) {
+                break;
+            }
+            stored += 1;
+        }
+        report.stored = stored;
+        report.evicted = evicted;
+        self.candidates = cand;
+    }
+
+    /// Offers one record with key `k` to a keyed store of quota `c`: it enters while the store
+    /// has room, or replaces the smallest stored key if `k` is larger (counted in `evicted`).
+    /// Returns whether it entered; offered in decreasing key order, the first refusal means
+    /// every later one would be refused too.
+    fn offer_keyed(&mut self, r: Record, k: f64, c: usize, evicted: &mut usize) -> bool {
+        if self.grid.len() >= c {
+            match self.grid.min_key() {
+                Some(m) if k > m => {
+                    let (old, _) = self.grid.remove_min();
+                    self.moments.add(&old, -1.0);
+                    *evicted += 1;
+                }
+                _ => return false,
+            }
+        }
+        self.moments.add(&r, 1.0);
+        self.grid.insert_keyed(r, k);
+        true
+    }
+
+    /// A fresh key `lambda (t - t0) - ln(-ln u)` for an observation at `time_s`,
+    /// `u = (m + 1/2) 2^-53` from the top 53 bits `m` of one generator output (in `(0, 1)`).
+    fn draw_key(&mut self, time_s: f64) -> f64 {
+        use rand::Rng as _;
+        let lambda = self.policy.decay_rate().unwrap_or(0.0);
+        let t0 = self.time_origin_s.unwrap_or(0.0);
+        let u = ((self.rng.next_u64() >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64);
+        lambda * (time_s - t0) - (-u.ln()).ln()
+    }
+
     fn insert_all(&mut self, obs: &[Observation]) {
+        let keyed = self.grid.is_keyed();
         for o in obs {
             let r = self.to_record(o);
             self.moments.add(&r, 1.0);
-            self.grid.insert(r);
+            if keyed {
+                let k = self.draw_key(o.time_s);
+                self.grid.insert_keyed(r, k);
+            } else {
+                self.grid.insert(r);
+            }
         }
     }
 

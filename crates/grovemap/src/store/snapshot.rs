@@ -70,6 +70,9 @@ pub struct StoreSnapshot {
     pub t_s: Vec<f32>,
     /// Tag of each record.
     pub tag: Vec<u16>,
+    /// Forgetting key of each record under [`Policy::HalfLife`] (`lambda t + G` in the local
+    /// time frame; see [`ObservationStore::iter_keyed`]); empty under the other policies.
+    pub key: Vec<f64>,
 }
 
 impl StoreSnapshot {
@@ -105,6 +108,7 @@ impl ObservationStore {
             tag.push(r.tag);
         }
         let m = &self.moments;
+        let key = self.grid.keys().collect();
         StoreSnapshot {
             quota: self.quota,
             policy: self.policy,
@@ -122,6 +126,7 @@ impl ObservationStore {
             y_m,
             t_s,
             tag,
+            key,
         }
     }
 
@@ -134,7 +139,9 @@ impl ObservationStore {
     /// than offered observations; records without an origin; a record coordinate that is not
     /// finite or lies farther than [`MAX_OFFSET_M`] from the origin; a NaN time (an infinite
     /// one is allowed: a time stamp far from the time origin overflows `f32` when stored);
-    /// the all-zero generator state; a non-finite moment sum.
+    /// the all-zero generator state; a non-finite moment sum; under [`Policy::HalfLife`], a
+    /// key column of another length than the records or a non-finite key (and `p != 1`); under
+    /// the other policies, a non-empty key column.
     pub fn from_snapshot(s: &StoreSnapshot) -> Result<Self> {
         let n = s.x_m.len();
         for (what, got) in [
@@ -150,6 +157,15 @@ impl ObservationStore {
                 });
             }
         }
+        let keyed = matches!(s.policy, Policy::HalfLife { .. });
+        let expected_keys = if keyed { n } else { 0 };
+        if s.key.len() != expected_keys {
+            return Err(Error::LengthMismatch {
+                what: "snapshot column key",
+                expected: expected_keys,
+                got: s.key.len(),
+            });
+        }
         let builder = StoreBuilder {
             quota: s.quota,
             policy: s.policy,
@@ -164,11 +180,11 @@ impl ObservationStore {
         if !(s.p.is_finite() && (0.0..=1.0).contains(&s.p)) {
             return Err(invalid("p", None, format!("{} is not in [0, 1]", s.p)));
         }
-        if s.policy == Policy::NaiveRecursive && s.p != 1.0 {
+        if matches!(s.policy, Policy::NaiveRecursive | Policy::HalfLife { .. }) && s.p != 1.0 {
             return Err(invalid(
                 "p",
                 None,
-                format!("{} under the naive policy, which keeps p = 1", s.p),
+                format!("{} under the {} policy, which keeps p = 1", s.p, s.policy),
             ));
         }
         let limit = s.quota.limit().unwrap_or(u32::MAX as usize / 2);
@@ -220,6 +236,9 @@ impl ObservationStore {
             if s.t_s[i].is_nan() {
                 return Err(invalid("record t", Some(i), "NaN".to_owned()));
             }
+            if keyed && !s.key[i].is_finite() {
+                return Err(invalid("record key", Some(i), format!("{} is not finite", s.key[i])));
+            }
         }
         store.rng = Xoshiro256PlusPlus::from_state(s.rng_state)
             .map_err(|e| invalid("random generator state", None, e.to_string()))?;
@@ -228,12 +247,17 @@ impl ObservationStore {
         store.invalid = s.rejected_invalid;
         store.periods = s.periods;
         for i in 0..n {
-            store.grid.insert(Record {
+            let r = Record {
                 x: s.x_m[i],
                 y: s.y_m[i],
                 t: s.t_s[i],
                 tag: s.tag[i],
-            });
+            };
+            if keyed {
+                store.grid.insert_keyed(r, s.key[i]);
+            } else {
+                store.grid.insert(r);
+            }
         }
         let [sx, sy, sxx, syy] = s.moment_sums;
         store.moments = Moments { sx, sy, sxx, syy };
