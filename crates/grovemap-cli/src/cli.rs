@@ -23,7 +23,8 @@ pub enum Command {
     ///
     /// Example: grovemap demo --out out/demo
     Demo(DemoArgs),
-    /// Print what a map file holds: counts, p, quota, alpha, extent, memory, bandwidth.
+    /// Print what a map file holds: counts, p, quota, policy (alpha or half-life), extent,
+    /// memory, bandwidth.
     ///
     /// Example: grovemap info out/demo/map.grovemap
     Info(InfoArgs),
@@ -126,6 +127,16 @@ pub struct StoreArgs {
     /// equally likely to be kept; < 1 favours recent observations).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub alpha: f64,
+    /// Forget on a time scale instead: keep the C observations with the largest keys
+    /// lambda t - ln(-ln u), lambda = ln 2 / SECONDS (an old observation's weight halves every
+    /// SECONDS of age). Not with --alpha.
+    #[arg(
+        long = "half-life-s",
+        value_name = "SECONDS",
+        conflicts_with = "alpha",
+        allow_negative_numbers = true
+    )]
+    pub half_life_s: Option<f64>,
     /// Seed of the store's random generator.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -213,7 +224,7 @@ pub struct MapArgs {
     #[arg(long, value_name = "MAP")]
     pub out: PathBuf,
     /// Continue the map already in --out: its store (p, quota, alpha, generator) carries on.
-    #[arg(long, conflicts_with_all = ["quota", "alpha", "seed"])]
+    #[arg(long, conflicts_with_all = ["quota", "alpha", "half_life_s", "seed"])]
     pub append: bool,
 }
 
@@ -234,7 +245,7 @@ pub struct QueryArgs {
     pub points: Option<PathBuf>,
     /// A map file to query instead of building a map from --points (the store settings and
     /// --period then do not apply).
-    #[arg(long, value_name = "MAP", conflicts_with_all = ["quota", "alpha", "seed", "period"])]
+    #[arg(long, value_name = "MAP", conflicts_with_all = ["quota", "alpha", "half_life_s", "seed", "period"])]
     pub map: Option<PathBuf>,
     /// Store settings (the points are offered one line per period unless --period is set).
     #[command(flatten)]

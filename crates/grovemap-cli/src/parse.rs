@@ -19,10 +19,12 @@ pub fn quota(s: &str) -> Result<Quota> {
 
 /// A store from the shared store arguments.
 pub fn store(args: &StoreArgs, cell_m: f64) -> Result<ObservationStore> {
-    ObservationStore::builder()
-        .with_quota(quota(&args.quota)?)
-        .alpha(args.alpha)
-        .seed(args.seed)
+    let b = ObservationStore::builder().with_quota(quota(&args.quota)?);
+    let b = match args.half_life_s {
+        Some(h) => b.half_life(h),
+        None => b.alpha(args.alpha),
+    };
+    b.seed(args.seed)
         .cell_size(cell_m)
         .build()
         .context("invalid store settings")

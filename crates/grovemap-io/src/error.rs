@@ -147,6 +147,17 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// A map file names a forgetting policy this build does not know (written by a newer
+    /// grovemap).
+    #[error(
+        "{path}: policy at offset 24 is {id}, which this build does not know (0 equal probability, 1 naive recursive, 2 half-life): the file needs a newer grovemap"
+    )]
+    UnknownMapPolicy {
+        /// The policy id found.
+        id: u8,
+        /// The file.
+        path: PathBuf,
+    },
     /// A map file holds a required section this build does not know.
     #[error("{path}: the map file has a section {tag:?} that needs a newer grovemap")]
     UnknownMapSection {

@@ -12,10 +12,10 @@
 //! | 8 | 4 | `u32` | format version, 1 |
 //! | 12 | 4 | `u32` | flags: bit 0 the quota is bounded, bit 1 the origin is known, bit 2 the time origin is known; other bits 0 |
 //! | 16 | 8 | `u64` | quota `C` (0 when unbounded) |
-//! | 24 | 1 | `u8` | policy: 0 equal probability, 1 naive recursive |
+//! | 24 | 1 | `u8` | policy: 0 equal probability, 1 naive recursive, 2 half-life |
 //! | 25 | 1 | `u8` | bandwidth: 0 fixed (`hx`, `hy` below), 1 Scott's rule, 2 Silverman's rule |
 //! | 26 | 6 | | zero |
-//! | 32 | 8 | `f64` | `alpha` (0 under the naive policy) |
+//! | 32 | 8 | `f64` | `alpha` (0 under the naive policy; the half-life in seconds under policy 2) |
 //! | 40 | 8 | `f64` | cell size of the spatial index, m |
 //! | 48 | 16 | `f64[2]` | origin `x, y` of the local frame, world frame, m (0 when unknown) |
 //! | 64 | 8 | `f64` | time origin, s (0 when unknown) |
@@ -33,7 +33,7 @@
 //! | `208 + 4n` | `4n` | `f32[n]` | `y`, m from the origin |
 //! | `208 + 8n` | `4n` | `f32[n]` | `t`, s from the time origin |
 //! | `208 + 12n` | `2n` | `u16[n]` | tag |
-//! | `208 + 14n` | | | sections, until the checksum (version 1 knows two, both optional: `grov`, the grove; `grid`, the default reconstruction grid) |
+//! | `208 + 14n` | | | sections, until the checksum (version 1 knows three: `grov`, the grove, and `grid`, the default reconstruction grid, both optional; `KEYS`, required under policy 2) |
 //! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
 //!
 //! The observations are in the store's deterministic order; world coordinates are
@@ -43,6 +43,14 @@
 //! the file). A later format adds data (a grove model, say) as new sections; a change to the
 //! fixed part takes a new version number. Every version ends with the CRC-32 of what precedes
 //! it.
+//!
+//! The half-life policy (id 2) keeps one `f64` forgetting key per observation (see
+//! `grovemap::Policy::HalfLife`): they are the required section `KEYS`, `8n` bytes, `f64[n]`
+//! in the columns' order, present exactly when the policy is 2. The format version stays 1:
+//! files of policies 0 and 1 are unchanged, and a reader that predates the half-life policy
+//! refuses a policy-2 file at the policy byte (and would refuse the unknown required
+//! section). A policy id this build does not know is refused with
+//! [`Error::UnknownMapPolicy`].
 //!
 //! Reading the columns with numpy, without grovemap:
 //!
@@ -147,6 +155,7 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     let (policy, alpha) = match s.policy {
         Policy::EqualProbability { alpha } => (0u8, alpha),
         Policy::NaiveRecursive => (1u8, 0.0),
+        Policy::HalfLife { half_life_s } => (POLICY_HALF_LIFE, half_life_s),
     };
     let (kind, hx, hy) = match map.bandwidth_choice() {
         BandwidthChoice::Fixed(h) => (0u8, h.hx(), h.hy()),
@@ -188,6 +197,13 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     }
     for v in &s.tag {
         b.extend_from_slice(&v.to_le_bytes());
+    }
+    if policy == POLICY_HALF_LIFE {
+        b.extend_from_slice(KEYS_TAG);
+        b.extend_from_slice(&(8 * s.key.len() as u64).to_le_bytes());
+        for v in &s.key {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
     }
     if let Some(grove) = map.grove() {
         let payload = encode_grove(grove);
@@ -301,8 +317,15 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
         )));
     }
     let n = n64 as usize; // fits: 14 n <= the file's length
-    let snapshot = header_and_columns(&le, n).map_err(invalid)?;
-    let found_sections =
+    let id = bytes[24];
+    if id > POLICY_HALF_LIFE {
+        return Err(Error::UnknownMapPolicy {
+            id,
+            path: path.to_path_buf(),
+        });
+    }
+    let mut snapshot = header_and_columns(&le, n).map_err(invalid)?;
+    let mut found_sections =
         sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
             SectionError::Unknown(tag) => Error::UnknownMapSection {
                 tag,
@@ -310,6 +333,26 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
             },
             SectionError::Malformed(m) => invalid(m),
         })?;
+    match (id == POLICY_HALF_LIFE, found_sections.keys.take()) {
+        (true, Some(k)) if k.len() == n => snapshot.key = k,
+        (true, Some(k)) => {
+            return Err(invalid(format!(
+                "section \"KEYS\" holds {} keys for {n} observations",
+                k.len()
+            )));
+        }
+        (true, None) => {
+            return Err(invalid(
+                "half-life policy without its section \"KEYS\"".to_owned(),
+            ));
+        }
+        (false, Some(_)) => {
+            return Err(invalid(format!(
+                "section \"KEYS\" under policy {id}, which keeps no keys"
+            )));
+        }
+        (false, None) => {}
+    }
     let kind = bytes[25];
     let (hx, hy) = (le.f64(176), le.f64(184));
     let bandwidth = match kind {
@@ -392,7 +435,8 @@ fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapsho
         0 => Policy::EqualProbability { alpha },
         1 if alpha == 0.0 => Policy::NaiveRecursive,
         1 => return Err(format!("naive policy with alpha = {alpha} (expected 0)")),
-        k => return Err(format!("policy at offset 24 is {k}, expected 0 or 1")),
+        POLICY_HALF_LIFE => Policy::HalfLife { half_life_s: alpha },
+        k => return Err(format!("policy at offset 24 is {k}, expected 0, 1 or 2")),
     };
     let known = |flag: u32, what: &str, v: &[f64]| {
         if flags & flag != 0 {
@@ -433,6 +477,7 @@ fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapsho
             .chunks_exact(2)
             .map(|c| u16::from_le_bytes([c[0], c[1]]))
             .collect(),
+        key: Vec::new(),
     })
 }
 
@@ -441,14 +486,15 @@ enum SectionError {
     Malformed(String),
 }
 
-/// The optional sections a file holds.
+/// The sections a file holds.
 #[derive(Default)]
 struct Sections {
     grove: Option<Grove>,
     grid: Option<GridSpec>,
+    keys: Option<Vec<f64>>,
 }
 
-/// Walks the sections after the columns: reads the grove and grid sections, skips other
+/// Walks the sections after the columns: reads the grove, grid and key sections, skips other
 /// optional ones and refuses unknown required ones.
 fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
     let mut found = Sections::default();
@@ -475,6 +521,19 @@ fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
             found.grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
         } else if tag == GRID_TAG {
             found.grid = Some(decode_grid(payload).map_err(SectionError::Malformed)?);
+        } else if tag == KEYS_TAG {
+            if payload.len() % 8 != 0 || found.keys.is_some() {
+                return Err(SectionError::Malformed(format!(
+                    "section \"KEYS\" of {} bytes (a multiple of 8, once)",
+                    payload.len()
+                )));
+            }
+            found.keys = Some(
+                payload
+                    .chunks_exact(8)
+                    .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+                    .collect(),
+            );
         } else if !tag[0].is_ascii_lowercase() {
             return Err(SectionError::Unknown(name));
         }
@@ -511,6 +570,12 @@ fn decode_grid(p: &[u8]) -> std::result::Result<GridSpec, String> {
     let (w, h) = (le.u32(24) as usize, le.u32(28) as usize);
     GridSpec::new(Point2::new(x, y), res, w, h).map_err(|e| format!("grid section: {e}"))
 }
+
+/// Tag of the required key section of half-life maps.
+const KEYS_TAG: &[u8; 4] = b"KEYS";
+
+/// Policy id of [`Policy::HalfLife`] at offset 24.
+const POLICY_HALF_LIFE: u8 = 2;
 
 /// Tag of the optional grove section.
 const GROVE_TAG: &[u8; 4] = b"grov";

@@ -440,4 +440,91 @@ fn the_default_grid_travels_with_the_map() {
     short[len_at..len_at + 8].copy_from_slice(&31u64.to_le_bytes());
     short.extend_from_slice(&[0; 4]);
     assert!(decode_map(&reseal(short), Path::new("g.grovemap")).is_err());
+
+fn half_life_map() -> ObjectMap {
+    let store = ObservationStore::builder()
+        .quota(200)
+        .half_life(2.5)
+        .seed(8)
+        .build()
+        .unwrap();
+    map_with(store, BandwidthChoice::Rule(BandwidthRule::Scott), 80, 20)
+}
+
+#[test]
+fn half_life_maps_round_trip_and_continue_exactly() {
+    let dir = scratch("halflife");
+    let path = dir.join("h.grovemap");
+    let m = half_life_map();
+    assert_eq!(m.store().snapshot().key.len(), 200);
+    save_map(&path, &m).unwrap();
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(bytes[24], 2);
+    assert_eq!(f64::from_le_bytes(bytes[32..40].try_into().unwrap()), 2.5);
+    // Header, columns, the KEYS section (12 + 8n bytes), the checksum.
+    assert_eq!(bytes.len(), 208 + 14 * 200 + 12 + 8 * 200 + 4);
+    let back = load_map(&path).unwrap();
+    assert_eq!(key(&back), key(&m));
+    assert_eq!(back.store().policy(), Policy::HalfLife { half_life_s: 2.5 });
+    assert_eq!(encode_map(&back), bytes);
+    // Loading and continuing gives exactly what an uninterrupted run gives.
+    let (mut a, mut b) = (m, back);
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(77);
+    for k in 0..60 {
+        let extra: Vec<_> = (0..25)
+            .map(|_| {
+                Observation::new(
+                    100.0 + rng.random_range(0.0..50.0),
+                    rng.random_range(-20.0..10.0),
+                    1010.0 + k as f64 * 0.1,
+                )
+            })
+            .collect();
+        a.insert_batch(&extra);
+        b.insert_batch(&extra);
+    }
+    assert_eq!(key(&a), key(&b));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn half_life_keys_are_checked_and_future_policies_refused() {
+    let good = encode_map(&half_life_map());
+    let p = Path::new("h.grovemap");
+    // A policy id from the future gets its own error.
+    let mut b = good.clone();
+    b[24] = 3;
+    let e = decode_map(&reseal(b), p).unwrap_err();
+    assert!(matches!(e, Error::UnknownMapPolicy { id: 3, .. }), "{e:?}");
+    assert!(e.to_string().contains("needs a newer grovemap"), "{e}");
+    // The KEYS section missing (policy 2 without keys) or present under policy 0.
+    let n = 200;
+    let cols_end = 208 + 14 * n;
+    let mut no_keys = good[..cols_end].to_vec();
+    no_keys.extend_from_slice(&[0; 4]);
+    let e = decode_map(&reseal(no_keys.clone()), p).unwrap_err();
+    assert!(e.to_string().contains("without its section \"KEYS\""), "{e}");
+    let mut as_alpha = good.clone();
+    as_alpha[24] = 0;
+    as_alpha[32..40].copy_from_slice(&1.0f64.to_le_bytes());
+    let e = decode_map(&reseal(as_alpha), p).unwrap_err();
+    assert!(e.to_string().contains("which keeps no keys"), "{e}");
+    // A non-finite key.
+    let mut bad = good.clone();
+    bad[cols_end + 12..cols_end + 20].copy_from_slice(&f64::NAN.to_le_bytes());
+    let e = decode_map(&reseal(bad), p).unwrap_err();
+    assert!(e.to_string().contains("record key"), "{e}");
+    // Truncated keys.
+    let mut short = good[..cols_end].to_vec();
+    short.extend_from_slice(b"KEYS");
+    short.extend_from_slice(&16u64.to_le_bytes());
+    short.extend_from_slice(&[0; 16]);
+    short.extend_from_slice(&[0; 4]);
+    let e = decode_map(&reseal(short), p).unwrap_err();
+    assert!(e.to_string().contains("2 keys for 200 observations"), "{e}");
+    // A half-life that is not positive.
+    let mut zero = good;
+    zero[32..40].copy_from_slice(&0.0f64.to_le_bytes());
+    let e = decode_map(&reseal(zero), p).unwrap_err();
+    assert!(e.to_string().contains("half_life_s"), "{e}");
 }

@@ -24,13 +24,19 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         Some(c) => println!("stored: {} observations (quota {c})", s.len()),
         None => println!("stored: {} observations (no quota)", s.len()),
     }
-    match s.policy() {
-        Policy::EqualProbability { alpha } => {
-            println!("policy: equal probability, alpha = {alpha}")
+    println!("policy: {}", s.policy());
+    match (s.policy(), s.key_threshold(), s.time_origin()) {
+        (Policy::HalfLife { .. }, Some(k), Some(t0)) => {
+            let lambda = s.policy().decay_rate().unwrap_or(f64::NAN);
+            // A key beats the threshold with probability 1/2 at t = t0 + (k + ln ln 2) / lambda.
+            let t_half = t0 + (k + std::f64::consts::LN_2.ln()) / lambda;
+            println!(
+                "key threshold: {k:.4} (lambda = {lambda:.6e} 1/s): a new observation stamped {t_half:.3} s would be kept with probability 1/2"
+            );
         }
-        Policy::NaiveRecursive => println!("policy: naive recursive (for comparison only)"),
+        (Policy::HalfLife { .. }, _, _) => println!("key threshold: none (below the quota)"),
+        _ => println!("p: {:.6e}", s.p()),
     }
-    println!("p: {:.6e}", s.p());
     match map.grove() {
         Some(Grove::Regular(g)) => {
             let l = g.layout();
