@@ -89,6 +89,39 @@ pub enum SimulateWhich {
     ///
     /// Example: grovemap simulate workers --out out/workers --laps 10
     Workers(SimulateRunArgs),
+    /// Beyond the paper (issue 9): a worker's usual area changes halfway through the run;
+    /// how fast each forgetting policy (alpha = 1, alpha < 1, half-lives) moves the map to the
+    /// new area, against its stated half-life. Writes report.json, shift_share.png and one
+    /// map file per policy.
+    ///
+    /// Example: grovemap simulate shift --out out/shift
+    Shift(SimulateShiftArgs),
+}
+
+/// Settings of `grovemap simulate shift`.
+#[derive(Debug, Args, Clone)]
+pub struct SimulateShiftArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Master seed of the simulated world.
+    #[arg(long, default_value_t = 2018)]
+    pub seed: u64,
+    /// When the worker changes area, seconds (the run lasts twice as long).
+    #[arg(long, default_value_t = 1800.0)]
+    pub change_s: f64,
+    /// Storage quota C of every store.
+    #[arg(long, default_value_t = 1000)]
+    pub quota: usize,
+    /// Forgetting exponents of the equal-probability stores, comma-separated.
+    #[arg(long, default_value = "1,0.9,0.5")]
+    pub alphas: String,
+    /// Half-lives of the half-life stores, seconds, comma-separated.
+    #[arg(long, default_value = "60,300")]
+    pub half_lives_s: String,
+    /// Independent stores per policy, averaged.
+    #[arg(long, default_value_t = 4)]
+    pub store_seeds: u32,
 }
 
 /// Settings shared by the simulations.

@@ -37,6 +37,7 @@ mod raycast;
 mod robot;
 mod scenario;
 mod seed;
+pub mod shift;
 mod sim;
 mod weeds;
 mod world;

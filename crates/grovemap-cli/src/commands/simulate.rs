@@ -20,7 +20,7 @@ use grovemap_sim::experiment::{
 use grovemap_sim::{PathConfig, Scenario};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateWhich};
+use crate::cli::{SimulateArgs, SimulateRunArgs, SimulateShiftArgs, SimulateWhich};
 
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
@@ -29,7 +29,173 @@ pub fn run(a: &SimulateArgs) -> Result<()> {
     match &a.which {
         SimulateWhich::Weeds(r) => weeds(r),
         SimulateWhich::Workers(r) => workers(r),
+        SimulateWhich::Shift(r) => shift(r),
     }
+}
+
+/// A short label for file names and legends.
+fn policy_label(p: grovemap::Policy) -> String {
+    match p {
+        grovemap::Policy::EqualProbability { alpha } => format!("alpha {alpha}"),
+        grovemap::Policy::HalfLife { half_life_s } => format!("half-life {half_life_s} s"),
+        grovemap::Policy::NaiveRecursive => "naive".to_owned(),
+        _ => format!("{p}"),
+    }
+}
+
+fn list(s: &str, what: &str) -> Result<Vec<f64>> {
+    if s.trim().is_empty() {
+        return Ok(Vec::new());
+    }
+    s.split(',')
+        .map(|f| {
+            f.trim()
+                .parse::<f64>()
+                .with_context(|| format!("{what} {s:?}: {f:?} is not a number"))
+        })
+        .collect()
+}
+
+fn shift(a: &SimulateShiftArgs) -> Result<()> {
+    use grovemap::Policy;
+    use grovemap_sim::shift::{ShiftConfig, ShiftRun};
+    let mut policies: Vec<Policy> = list(&a.alphas, "--alphas")?
+        .into_iter()
+        .map(|alpha| Policy::EqualProbability { alpha })
+        .collect();
+    policies.extend(
+        list(&a.half_lives_s, "--half-lives-s")?
+            .into_iter()
+            .map(|half_life_s| Policy::HalfLife { half_life_s }),
+    );
+    anyhow::ensure!(!policies.is_empty(), "--alphas and --half-lives-s are both empty");
+    let config = ShiftConfig {
+        seed: a.seed,
+        change_s: a.change_s,
+        quota: a.quota,
+        policies,
+        store_seeds: a.store_seeds,
+        ..ShiftConfig::standard()
+    };
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("creating {}", a.out.display()))?;
+    let mut run = ShiftRun::new(&config).context("invalid shift settings")?;
+    let bar = ProgressBar::new(run.duration_s().ceil() as u64).with_style(
+        ProgressStyle::with_template(
+            "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
+        )
+        .context("progress template")?
+        .progress_chars("=> "),
+    );
+    let started = Instant::now();
+    let mut k = 0u64;
+    while run.step()? {
+        k += 1;
+        if k.is_multiple_of(50) {
+            bar.set_position(run.time_s() as u64);
+        }
+    }
+    bar.finish_and_clear();
+    let wall_s = started.elapsed().as_secs_f64();
+    let r = run.finish();
+    let mut curves_json = Vec::new();
+    let mut series = Vec::new();
+    println!(
+        "change at {:.0} s of {:.0} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
+        r.change_s, r.duration_s, r.quota, r.offered, r.rate_old_per_s, r.rate_new_per_s
+    );
+    println!("policy                 stated/theory t50   measured t50   share at +60 s  +300 s  end");
+    let at = |c: &grovemap_sim::shift::PolicyCurve, s: f64| {
+        c.t_after_s
+            .iter()
+            .position(|&t| t >= s)
+            .map_or(f64::NAN, |i| c.share[i])
+    };
+    for (c, store) in r.curves.iter().zip(&r.stores) {
+        let label = policy_label(c.policy);
+        let fmt = |v: Option<f64>| v.map_or("not reached".to_owned(), |t| format!("{t:.1} s"));
+        println!(
+            "{label:<22} {:>17}   {:>12}   {:>13.3}  {:>6.3}  {:.3}",
+            fmt(c.theory_t50_s),
+            fmt(c.measured_t50_s),
+            at(c, 60.0),
+            at(c, 300.0),
+            c.final_share
+        );
+        let (kind, param) = match c.policy {
+            Policy::EqualProbability { alpha } => ("equal_probability", alpha),
+            Policy::HalfLife { half_life_s } => ("half_life", half_life_s),
+            _ => ("other", f64::NAN),
+        };
+        let stated = match c.policy {
+            Policy::HalfLife { half_life_s } => J::N(half_life_s),
+            _ => J::N(f64::NAN),
+        };
+        let opt = |v: Option<f64>| J::N(v.unwrap_or(f64::NAN));
+        curves_json.push(J::O(vec![
+            ("policy", J::S(kind.to_owned())),
+            ("parameter", J::N(param)),
+            ("label", J::S(label.clone())),
+            ("stated_half_life_s", stated),
+            ("theory_t50_s", opt(c.theory_t50_s)),
+            ("measured_t50_s", opt(c.measured_t50_s)),
+            ("final_share", J::N(c.final_share)),
+            ("share_at_60_s", J::N(at(c, 60.0))),
+            ("share_at_300_s", J::N(at(c, 300.0))),
+            ("t_after_s", J::A(c.t_after_s.iter().map(|&v| J::N(v)).collect())),
+            ("share", J::A(c.share.iter().map(|&v| J::N(v)).collect())),
+            ("share_sd", J::A(c.share_sd.iter().map(|&v| J::N(v)).collect())),
+        ]));
+        series.push(Series {
+            label: label.clone(),
+            points: c
+                .t_after_s
+                .iter()
+                .zip(&c.share)
+                .filter(|(t, _)| **t >= -0.1 * r.change_s)
+                .map(|(&t, &y)| (t, y))
+                .collect(),
+        });
+        let file = label.replace([' ', '.'], "_").replace("__", "_");
+        save(&a.out.join(format!("shift_{file}.grovemap")), store, (0.3, 0.3))?;
+    }
+    let report = J::O(vec![
+        ("scenario", J::S("shift".to_owned())),
+        ("seed", J::I(a.seed)),
+        ("change_s", J::N(r.change_s)),
+        ("duration_s", J::N(r.duration_s)),
+        ("quota", J::I(r.quota as u64)),
+        ("store_seeds", J::I(u64::from(a.store_seeds))),
+        ("offered", J::I(r.offered)),
+        ("rate_old_per_s", J::N(r.rate_old_per_s)),
+        ("rate_new_per_s", J::N(r.rate_new_per_s)),
+        (
+            "share_definition",
+            J::S("P(new area) / (P(old area) + P(new area)) of the KDE (h = 0.3 m), mean over the store seeds; t50 = first time after the change at which it reaches 1/2".to_owned()),
+        ),
+        ("wall_s", J::N(wall_s)),
+        ("policies", J::A(curves_json)),
+    ]);
+    write_json(&a.out.join("report.json"), &report)?;
+    render_line_chart(
+        &a.out.join("shift_share.png"),
+        &LineChart {
+            title: format!(
+                "Share of map mass in the new area after the change (C = {})",
+                r.quota
+            ),
+            x_label: "time after the change (s)".to_owned(),
+            y_label: "share in the new area".to_owned(),
+            series,
+            log_y: false,
+            size_px: (1100, 650),
+        },
+    )?;
+    println!(
+        "wrote report.json, shift_share.png and shift_*.grovemap to {}",
+        a.out.display()
+    );
+    Ok(())
 }
 
 /// A JSON value, written by hand (the report is small and flat).
