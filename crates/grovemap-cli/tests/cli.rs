@@ -713,3 +713,87 @@ fn simulate_workers_reports_the_casual_path_after_each_snapshot() {
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     assert_eq!(report.matches("\"ratio\"").count(), 2, "{report}");
 }
+
+#[test]
+fn half_life_maps_are_built_and_described() {
+    let out = scratch("half-life");
+    let o = grovemap(&[
+        "demo",
+        "--observations",
+        "50000",
+        "--quota",
+        "1000",
+        "--half-life-s",
+        "30",
+        "--resolution",
+        "1",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let map = out.join("map.grovemap");
+    let o = grovemap(&["info", map.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = String::from_utf8_lossy(&o.stdout);
+    for want in [
+        "stored: 1000 observations (quota 1000)",
+        "policy: half-life 30 s",
+        "key threshold: ",
+    ] {
+        assert!(s.contains(want), "missing {want:?} in\n{s}");
+    }
+    // --alpha and --half-life-s exclude each other; a bad half-life is named.
+    let o = grovemap(&[
+        "demo",
+        "--alpha",
+        "0.9",
+        "--half-life-s",
+        "30",
+        "--out",
+        "x",
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--half-life-s"));
+    let o = grovemap(&[
+        "demo",
+        "--half-life-s",
+        "-5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("half_life_s"));
+}
+
+#[test]
+fn simulate_shift_writes_a_report_and_a_chart() {
+    let out = scratch("shift");
+    let o = grovemap(&[
+        "simulate",
+        "shift",
+        "--out",
+        out.to_str().unwrap(),
+        "--change-s",
+        "40",
+        "--quota",
+        "200",
+        "--alphas",
+        "1",
+        "--half-lives-s",
+        "10",
+        "--store-seeds",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = std::fs::read_to_string(out.join("report.json")).unwrap();
+    for want in [
+        "\"measured_t50_s\"",
+        "\"half_life\"",
+        "\"equal_probability\"",
+    ] {
+        assert!(report.contains(want), "missing {want} in {report}");
+    }
+    let png = std::fs::read(out.join("shift_share.png")).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(out.join("shift_half-life_10_s.grovemap").exists());
+}

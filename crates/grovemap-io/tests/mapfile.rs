@@ -503,7 +503,10 @@ fn half_life_keys_are_checked_and_future_policies_refused() {
     let mut no_keys = good[..cols_end].to_vec();
     no_keys.extend_from_slice(&[0; 4]);
     let e = decode_map(&reseal(no_keys.clone()), p).unwrap_err();
-    assert!(e.to_string().contains("without its section \"KEYS\""), "{e}");
+    assert!(
+        e.to_string().contains("without its section \"KEYS\""),
+        "{e}"
+    );
     let mut as_alpha = good.clone();
     as_alpha[24] = 0;
     as_alpha[32..40].copy_from_slice(&1.0f64.to_le_bytes());

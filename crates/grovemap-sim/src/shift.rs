@@ -26,8 +26,7 @@
 //!   share is `1 - 2^(-s / h)` and reaches 1/2 at the stated half-life `h`.
 
 use grovemap::{
-    Bandwidth, ClassifiedScan, Kde, ObjectClassifier, ObservationStore, Point2, Policy, Real,
-    Rect,
+    Bandwidth, ClassifiedScan, Kde, ObjectClassifier, ObservationStore, Point2, Policy, Real, Rect,
 };
 
 use crate::error::{Result, SimError, positive};
@@ -120,14 +119,22 @@ pub fn shift_scenario(seed: u64, change_s: Real) -> Result<(Scenario, Real)> {
     let mut points = Vec::new();
     let (ox, oy) = (OLD_CENTRE[0], OLD_CENTRE[1]);
     for k in 0..=walks_old {
-        let x = if k % 2 == 0 { ox - 0.5 * LINE_M } else { ox + 0.5 * LINE_M };
+        let x = if k % 2 == 0 {
+            ox - 0.5 * LINE_M
+        } else {
+            ox + 0.5 * LINE_M
+        };
         points.push([x, oy]);
     }
     let (nx, ny) = (NEW_CENTRE[0], NEW_CENTRE[1]);
     // The walk over takes (distance) / speed; then enough walks to outlast the run.
     let walks_new = ((change / walk_s).ceil() as usize) + 4;
     for k in 0..=walks_new {
-        let x = if k % 2 == 0 { nx - 0.5 * LINE_M } else { nx + 0.5 * LINE_M };
+        let x = if k % 2 == 0 {
+            nx - 0.5 * LINE_M
+        } else {
+            nx + 0.5 * LINE_M
+        };
         points.push([x, ny]);
     }
     let grove = GroveConfig {
@@ -472,7 +479,14 @@ pub fn ein(x: Real) -> Real {
 /// The half-life policy's predicted share of the new area `s` seconds after the change
 /// (threshold approximation; see the module documentation): `lambda` the decay rate, `c` the
 /// quota, `r_old`/`r_new` the offered rates, `t0_s` the time of the change.
-pub fn half_life_share(lambda: Real, c: Real, r_old: Real, r_new: Real, t0_s: Real, s: Real) -> Real {
+pub fn half_life_share(
+    lambda: Real,
+    c: Real,
+    r_old: Real,
+    r_new: Real,
+    t0_s: Real,
+    s: Real,
+) -> Real {
     let counts = |z: Real| {
         let (e_s, e_all) = ((-lambda * s).exp(), (-lambda * (s + t0_s)).exp());
         let new = r_new / lambda * (ein(z) - ein(z * e_s));
@@ -529,7 +543,13 @@ mod tests {
             // Simpson on (1 - e^-y) / y.
             let n = 20_000;
             let h = x / n as Real;
-            let f = |y: Real| if y == 0.0 { 1.0 } else { (1.0 - (-y).exp()) / y };
+            let f = |y: Real| {
+                if y == 0.0 {
+                    1.0
+                } else {
+                    (1.0 - (-y).exp()) / y
+                }
+            };
             let mut s = f(0.0) + f(x);
             for i in 1..n {
                 s += f(i as Real * h) * if i % 2 == 1 { 4.0 } else { 2.0 };

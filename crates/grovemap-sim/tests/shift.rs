@@ -67,7 +67,11 @@ fn half_life_moves_the_map_in_about_its_half_life_and_alpha_1_does_not() {
     );
     assert!((measured - theory).abs() < 4.0 * se_t + 0.5 * config.sample_every_s);
     // Equal probability needs about the whole second half (T0 (2^1 - 1) = 120 s).
-    assert!(eq.measured_t50_s.is_none_or(|t| t > 3.0 * H), "{:?}", eq.measured_t50_s);
+    assert!(
+        eq.measured_t50_s.is_none_or(|t| t > 3.0 * H),
+        "{:?}",
+        eq.measured_t50_s
+    );
     let at = |c: &grovemap_sim::shift::PolicyCurve, s: f64| {
         c.share[c.t_after_s.iter().position(|&t| t >= s).unwrap()]
     };

@@ -68,7 +68,9 @@ pub enum Error {
         reason: &'static str,
     },
     /// Two stores with different forgetting policies cannot be merged exactly.
-    #[error("cannot merge a store under {other} into one under {this}: the policies must be the same (a half-life store merges only with one of the same half-life)")]
+    #[error(
+        "cannot merge a store under {other} into one under {this}: the policies must be the same (a half-life store merges only with one of the same half-life)"
+    )]
     PolicyMismatch {
         /// The policy of the store merged into.
         this: crate::Policy,

@@ -164,8 +164,12 @@ fn period(a: usize, tag_base: u16) -> Vec<Observation> {
     (0..N_T)
         .map(|i| {
             let k = (a * N_T + i) as f64;
-            Observation::new((k * 0.618).fract() * 60.0, (k * 0.414).fract() * 50.0, a as f64)
-                .with_tag(tag)
+            Observation::new(
+                (k * 0.618).fract() * 60.0,
+                (k * 0.414).fract() * 50.0,
+                a as f64,
+            )
+            .with_tag(tag)
         })
         .collect()
 }
@@ -173,11 +177,7 @@ fn period(a: usize, tag_base: u16) -> Vec<Observation> {
 /// The threshold (Poisson) approximation of the expected stored count per bin.
 fn threshold_approximation(lambda: f64, c: usize) -> Vec<f64> {
     let incl = |tau: f64, t: f64| 1.0 - (-(lambda * t - tau).exp()).exp();
-    let total = |tau: f64| -> f64 {
-        (0..PERIODS)
-            .map(|a| N_T as f64 * incl(tau, a as f64))
-            .sum()
-    };
+    let total = |tau: f64| -> f64 { (0..PERIODS).map(|a| N_T as f64 * incl(tau, a as f64)).sum() };
     let (mut lo, mut hi) = (-100.0, 100.0);
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);

@@ -39,7 +39,6 @@ fn policy_label(p: grovemap::Policy) -> String {
         grovemap::Policy::EqualProbability { alpha } => format!("alpha {alpha}"),
         grovemap::Policy::HalfLife { half_life_s } => format!("half-life {half_life_s} s"),
         grovemap::Policy::NaiveRecursive => "naive".to_owned(),
-        _ => format!("{p}"),
     }
 }
 
@@ -68,7 +67,10 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             .into_iter()
             .map(|half_life_s| Policy::HalfLife { half_life_s }),
     );
-    anyhow::ensure!(!policies.is_empty(), "--alphas and --half-lives-s are both empty");
+    anyhow::ensure!(
+        !policies.is_empty(),
+        "--alphas and --half-lives-s are both empty"
+    );
     let config = ShiftConfig {
         seed: a.seed,
         change_s: a.change_s,
@@ -77,8 +79,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         store_seeds: a.store_seeds,
         ..ShiftConfig::standard()
     };
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("creating {}", a.out.display()))?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = ShiftRun::new(&config).context("invalid shift settings")?;
     let bar = ProgressBar::new(run.duration_s().ceil() as u64).with_style(
         ProgressStyle::with_template(
@@ -104,7 +105,9 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         "change at {:.0} s of {:.0} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
         r.change_s, r.duration_s, r.quota, r.offered, r.rate_old_per_s, r.rate_new_per_s
     );
-    println!("policy                 stated/theory t50   measured t50   share at +60 s  +300 s  end");
+    println!(
+        "policy                 stated/theory t50   measured t50   share at +60 s  +300 s  end"
+    );
     let at = |c: &grovemap_sim::shift::PolicyCurve, s: f64| {
         c.t_after_s
             .iter()
@@ -142,9 +145,15 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             ("final_share", J::N(c.final_share)),
             ("share_at_60_s", J::N(at(c, 60.0))),
             ("share_at_300_s", J::N(at(c, 300.0))),
-            ("t_after_s", J::A(c.t_after_s.iter().map(|&v| J::N(v)).collect())),
+            (
+                "t_after_s",
+                J::A(c.t_after_s.iter().map(|&v| J::N(v)).collect()),
+            ),
             ("share", J::A(c.share.iter().map(|&v| J::N(v)).collect())),
-            ("share_sd", J::A(c.share_sd.iter().map(|&v| J::N(v)).collect())),
+            (
+                "share_sd",
+                J::A(c.share_sd.iter().map(|&v| J::N(v)).collect()),
+            ),
         ]));
         series.push(Series {
             label: label.clone(),
@@ -157,7 +166,11 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
                 .collect(),
         });
         let file = label.replace([' ', '.'], "_").replace("__", "_");
-        save(&a.out.join(format!("shift_{file}.grovemap")), store, (0.3, 0.3))?;
+        save(
+            &a.out.join(format!("shift_{file}.grovemap")),
+            store,
+            (0.3, 0.3),
+        )?;
     }
     let report = J::O(vec![
         ("scenario", J::S("shift".to_owned())),

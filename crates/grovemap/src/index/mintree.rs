@@ -74,7 +74,11 @@ impl MinTree {
         let mut n = 1;
         while n < self.cap() {
             // The left child holds the minimum unless only the right one does.
-            n = if self.tree[2 * n] == m { 2 * n } else { 2 * n + 1 };
+            n = if self.tree[2 * n] == m {
+                2 * n
+            } else {
+                2 * n + 1
+            };
         }
         Some((n - self.cap(), m))
     }

@@ -27,6 +27,13 @@
 //! `../shared/notes/crates.md`, section 3, found the same order for a bare count (grid 85-263 ns
 //! per operation, `kiddo` 6.3 350-1062 ns, `rstar` 1054-3614 ns).
 //!
+//! Half-life stores (`Policy::HalfLife`) evict the smallest key instead of a random record:
+//! their grid keeps each record's `f64` key in a parallel vector of its bucket, each bucket's
+//! first smallest key, and a tournament tree over the buckets (`mintree.rs`), so the global
+//! minimum is found in `O(log B)` and removed in `O(s + log B)` (the bucket is rescanned).
+//! A heap over records would need back pointers updated on every swap-remove and bucket move;
+//! the tree over cells costs `O(B)` memory and leaves the canonical layout intact.
+//!
 //! What it is not for: windows much smaller than a cell (they scan whole cells) or far larger
 //! (they visit many cells); rebuild the store with another cell size for those.
 

@@ -149,8 +149,8 @@ impl ObservationStore {
     /// The half-life merge (policies and frame already checked).
     fn merge_keyed(&mut self, other: &ObservationStore) -> MergeReport {
         let lambda = self.policy.decay_rate().unwrap_or(0.0);
-        let shift = lambda
-            * (other.time_origin_s.unwrap_or(0.0) - self.time_origin_s.unwrap_or(0.0));
+        let shift =
+            lambda * (other.time_origin_s.unwrap_or(0.0) - self.time_origin_s.unwrap_or(0.0));
         let mut theirs: Vec<(f64, usize)> = other
             .grid
             .keys()

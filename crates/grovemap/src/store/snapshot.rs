@@ -237,7 +237,11 @@ impl ObservationStore {
                 return Err(invalid("record t", Some(i), "NaN".to_owned()));
             }
             if keyed && !s.key[i].is_finite() {
-                return Err(invalid("record key", Some(i), format!("{} is not finite", s.key[i])));
+                return Err(invalid(
+                    "record key",
+                    Some(i),
+                    format!("{} is not finite", s.key[i]),
+                ));
             }
         }
         store.rng = Xoshiro256PlusPlus::from_state(s.rng_state)
