@@ -13,17 +13,18 @@
 //! The share tends to 1 under every forgetting policy; the report gives the time after the
 //! change at which it first reaches 1/2 (half of the final share), measured and predicted:
 //!
+//! Time 0 of the curves is the worker's arrival in the new area (it left the old one 5 s
+//! earlier).
+//!
 //! - [`Policy::EqualProbability`]: with a steady offered rate from the start, the stored mass
-//!   from before the change at time `T0 + s` is `(T0 / (T0 + s))^(1 / alpha)` (from the
-//!   survival formula documented at the policy), so the share reaches 1/2 at
-//!   `s = T0 (2^alpha - 1)`: a time proportional to the run's age (`T0` itself for
-//!   `alpha = 1`), not a fixed time scale.
-//! - [`Policy::HalfLife`]: by the threshold approximation documented at the policy, with
-//!   offered rates `r_old` (before) and `r_new` (after) and `z = exp(lambda T - tau)`,
-//!   `new = r_new / lambda (Ein(z) - Ein(z e^(-lambda s)))` and
-//!   `old = r_old / lambda (Ein(z e^(-lambda s)) - Ein(z e^(-lambda (s + T0))))` with
-//!   `new + old = C` ([`half_life_share`]); when `C` is small against a half-life's offer the
-//!   share is `1 - 2^(-s / h)` and reaches 1/2 at the stated half-life `h`.
+//!   of an arrival at `a` is `~ a^((1 - alpha) / alpha)` (the survival formula documented at
+//!   the policy), so the share reaches 1/2 at about `s = T0 (2^alpha - 1)` for `T0` seconds in
+//!   the old area ([`equal_probability_t50`]): a time proportional to the run's age (`T0`
+//!   itself for `alpha = 1`), not a fixed time scale.
+//! - [`Policy::HalfLife`]: by the threshold approximation documented at the policy
+//!   ([`half_life_share`], with the offered rates measured in the run); when `C` is small
+//!   against a half-life's offer the share is `1 - 2^(-s / h)` and reaches 1/2 at the stated
+//!   half-life `h`.
 
 use grovemap::{
     Bandwidth, ClassifiedScan, Kde, ObjectClassifier, ObservationStore, Point2, Policy, Real, Rect,
@@ -51,8 +52,8 @@ const AREA_HALF_M: [Real; 2] = [3.5, 2.0];
 pub struct ShiftConfig {
     /// Master seed of the simulated world.
     pub seed: u64,
-    /// When the worker leaves the old area, seconds (rounded down to a whole number of 4 s
-    /// walks); the run lasts twice as long.
+    /// How long the worker works in the old area, seconds (rounded to an odd number of 4 s
+    /// walks); it then walks over (5 s between the areas) and works in the new area as long.
     pub change_s: Real,
     /// The quota `C` of every store.
     pub quota: usize,
@@ -106,16 +107,22 @@ pub fn shift_areas() -> Result<(Rect, Rect)> {
     Ok((area(OLD_CENTRE)?, area(NEW_CENTRE)?))
 }
 
-/// The scenario: a 2 x 4 grove, the robot parked south of it facing south, no weeds, no
+/// The scenario: a 2 x 4 grove, the robot parked at `(3, -4)` south of it facing south, no weeds, no
 /// pruning workers, and one worker (the casual agent with a long route) who walks back and
 /// forth in the old area until `change_s`, then in the new area until the end. Returns the
-/// scenario and the change time actually used (a whole number of walks).
-pub fn shift_scenario(seed: u64, change_s: Real) -> Result<(Scenario, Real)> {
+/// scenario and its [`ShiftTimes`].
+pub fn shift_scenario(seed: u64, change_s: Real) -> Result<(Scenario, ShiftTimes)> {
     positive("change_s", change_s)?;
     let walk_s = LINE_M / WALK_MPS;
-    let walks_old = ((change_s / walk_s).floor() as usize).max(1);
+    // An odd number of walks ends at the old line's east end, nearest the new area.
+    let walks_old = ((change_s / walk_s).floor() as usize).max(1) | 1;
     let change = walks_old as Real * walk_s;
-    let end = 2.0 * change;
+    let x_last = OLD_CENTRE[0] + 0.5 * LINE_M;
+    let times = ShiftTimes {
+        leave_s: change + (OLD_CENTRE[0] + AREA_HALF_M[0] - x_last) / WALK_MPS,
+        arrive_s: change + (NEW_CENTRE[0] - AREA_HALF_M[0] - x_last) / WALK_MPS,
+    };
+    let end = times.arrive_s + change;
     let mut points = Vec::new();
     let (ox, oy) = (OLD_CENTRE[0], OLD_CENTRE[1]);
     for k in 0..=walks_old {
@@ -171,7 +178,22 @@ pub fn shift_scenario(seed: u64, change_s: Real) -> Result<(Scenario, Real)> {
         ..Scenario::default()
     };
     s.robot.start_pose = Some([3.0, -4.0, -std::f64::consts::FRAC_PI_2]);
-    Ok((s, change))
+    // Parked: with these limits the robot moves less than 4 mm and turns less than 0.004
+    // degrees in an hour (the follower would otherwise overshoot the short path and turn).
+    s.robot.max_speed_mps = 1e-6;
+    s.robot.max_yaw_rate_deg_s = 1e-6;
+    Ok((s, times))
+}
+
+/// When the worker leaves the old area's rectangle and enters the new one (the walk over
+/// takes `arrive_s - leave_s = 5 s` in neither), seconds. The run lasts `arrive_s` plus the
+/// time spent in the old area, so both halves are about equally long.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShiftTimes {
+    /// The worker leaves the old area.
+    pub leave_s: Real,
+    /// The worker enters the new area: the change, time 0 of the curves.
+    pub arrive_s: Real,
 }
 
 /// One policy's curve: the share of map mass in the new area after the change.
@@ -198,17 +220,17 @@ pub struct PolicyCurve {
 /// What an area-shift run measured.
 #[derive(Debug, Clone)]
 pub struct ShiftReport {
-    /// The change time, seconds.
-    pub change_s: Real,
+    /// When the worker left the old area and entered the new one (time 0 of the curves).
+    pub times: ShiftTimes,
     /// The run's length, seconds.
     pub duration_s: Real,
     /// The quota.
     pub quota: usize,
     /// Observations offered in all.
     pub offered: u64,
-    /// Observations offered per second inside the old area before the change.
+    /// Observations offered per second inside the old area before the worker left it.
     pub rate_old_per_s: Real,
-    /// Observations offered per second inside the new area after the change.
+    /// Observations offered per second inside the new area after the worker entered it.
     pub rate_new_per_s: Real,
     /// One curve per policy, in the configuration's order.
     pub curves: Vec<PolicyCurve>,
@@ -220,7 +242,8 @@ pub struct ShiftReport {
 #[derive(Debug)]
 pub struct ShiftRun {
     config: ShiftConfig,
-    change_s: Real,
+    times: ShiftTimes,
+    duration_s: Real,
     sim: Simulation,
     classifier: ObjectClassifier,
     scan: ClassifiedScan,
@@ -249,7 +272,8 @@ impl ShiftRun {
             });
         }
         positive("sample_every_s", config.sample_every_s)?;
-        let (scenario, change_s) = shift_scenario(config.seed, config.change_s)?;
+        let (scenario, times) = shift_scenario(config.seed, config.change_s)?;
+        let duration_s = scenario.duration_s.unwrap_or(0.0);
         let mut stores = Vec::new();
         for &policy in &config.policies {
             let mut row = Vec::new();
@@ -278,14 +302,15 @@ impl ShiftRun {
             offered: 0,
             old_before: 0,
             new_after: 0,
-            change_s,
+            times,
+            duration_s,
             config: config.clone(),
         })
     }
 
-    /// The change time, seconds.
-    pub fn change_s(&self) -> Real {
-        self.change_s
+    /// When the worker leaves the old area and enters the new one.
+    pub fn times(&self) -> ShiftTimes {
+        self.times
     }
 
     /// Simulated time, seconds.
@@ -295,7 +320,7 @@ impl ShiftRun {
 
     /// The run's length, seconds.
     pub fn duration_s(&self) -> Real {
-        2.0 * self.change_s
+        self.duration_s
     }
 
     /// One scan: classify, offer to every store, measure the shares when due. Returns
@@ -319,9 +344,9 @@ impl ShiftRun {
         let objects = self.scan.objects();
         self.offered += objects.len() as u64;
         let (old, new) = self.areas;
-        if frame.t_s <= self.change_s {
+        if frame.t_s <= self.times.leave_s {
             self.old_before += objects.iter().filter(|o| old.contains(o.position)).count() as u64;
-        } else {
+        } else if frame.t_s >= self.times.arrive_s {
             self.new_after += objects.iter().filter(|o| new.contains(o.position)).count() as u64;
         }
         for row in &mut self.stores {
@@ -331,7 +356,7 @@ impl ShiftRun {
         }
         if frame.t_s + 1e-9 >= self.next_sample_s {
             self.next_sample_s += self.config.sample_every_s;
-            self.samples_t.push(frame.t_s - self.change_s);
+            self.samples_t.push(frame.t_s - self.times.arrive_s);
             for (k, row) in self.stores.iter().enumerate() {
                 let shares = row
                     .iter()
@@ -345,9 +370,11 @@ impl ShiftRun {
 
     /// The report (call after [`ShiftRun::step`] has returned `false`).
     pub fn finish(self) -> ShiftReport {
-        let rate_old = self.old_before as Real / self.change_s;
-        let rate_new = self.new_after as Real / self.change_s;
+        let (leave, arrive) = (self.times.leave_s, self.times.arrive_s);
+        let rate_old = self.old_before as Real / leave;
+        let rate_new = self.new_after as Real / (self.duration_s - arrive);
         let c = self.config.quota;
+        let after = self.duration_s - arrive;
         let curves = self
             .config
             .policies
@@ -358,14 +385,18 @@ impl ShiftRun {
                     per_sample.iter().map(|v| mean_sd(v)).unzip();
                 let theory_t50_s = match policy {
                     Policy::EqualProbability { alpha } => {
-                        Some(self.change_s * (alpha.exp2() - 1.0))
+                        Some(equal_probability_t50(alpha, leave, arrive))
                     }
                     Policy::HalfLife { half_life_s } => half_life_t50(
-                        std::f64::consts::LN_2 / half_life_s,
-                        c as Real,
-                        rate_old,
-                        rate_new,
-                        self.change_s,
+                        &HalfLifeModel {
+                            lambda: std::f64::consts::LN_2 / half_life_s,
+                            quota: c as Real,
+                            rate_old,
+                            rate_new,
+                            old_s: leave,
+                            gap_s: arrive - leave,
+                        },
+                        after,
                     ),
                     _ => None,
                 };
@@ -381,8 +412,8 @@ impl ShiftRun {
             })
             .collect();
         ShiftReport {
-            change_s: self.change_s,
-            duration_s: 2.0 * self.change_s,
+            times: self.times,
+            duration_s: self.duration_s,
             quota: c,
             offered: self.offered,
             rate_old_per_s: rate_old,
@@ -476,52 +507,80 @@ pub fn ein(x: Real) -> Real {
     0.577_215_664_901_532_9 + x.ln() + e1
 }
 
-/// The half-life policy's predicted share of the new area `s` seconds after the change
-/// (threshold approximation; see the module documentation): `lambda` the decay rate, `c` the
-/// quota, `r_old`/`r_new` the offered rates, `t0_s` the time of the change.
-pub fn half_life_share(
-    lambda: Real,
-    c: Real,
-    r_old: Real,
-    r_new: Real,
-    t0_s: Real,
-    s: Real,
-) -> Real {
+/// The equal-probability policy's predicted time to half after the worker enters the new
+/// area at `arrive_s`, having left the old one at `leave_s`: with a steady offered rate from
+/// the start, `P(stored | a) ~ a^((1 - alpha) / alpha)` (see [`Policy::EqualProbability`]), so
+/// the new area's mass `(arrive + s)^(1/alpha) - arrive^(1/alpha)` equals the old area's
+/// `leave^(1/alpha)` at `s = (arrive^(1/alpha) + leave^(1/alpha))^alpha - arrive`
+/// (`T0 (2^alpha - 1)` when both are `T0`).
+pub fn equal_probability_t50(alpha: Real, leave_s: Real, arrive_s: Real) -> Real {
+    let k = 1.0 / alpha;
+    (arrive_s.powf(k) + leave_s.powf(k)).powf(alpha) - arrive_s
+}
+
+/// The half-life policy's steady-rate model of the shift (threshold approximation; see
+/// [`Policy::HalfLife`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HalfLifeModel {
+    /// `lambda = ln 2 / half_life`, 1/s.
+    pub lambda: Real,
+    /// The quota `C`.
+    pub quota: Real,
+    /// Observations per second offered in the old area while the worker was there.
+    pub rate_old: Real,
+    /// Observations per second offered in the new area since the worker arrived.
+    pub rate_new: Real,
+    /// How long the worker was in the old area, seconds.
+    pub old_s: Real,
+    /// The walk over, seconds: observed at `rate_old` but in neither area.
+    pub gap_s: Real,
+}
+
+/// The predicted share of the new area `s` seconds after the worker entered it. An
+/// observation of age `a` is stored with probability `1 - exp(-z e^(-lambda a))`, so with
+/// `E(a, b) = Ein(z e^(-lambda a)) - Ein(z e^(-lambda b))` the expected counts are
+/// `new = r_new / lambda E(0, s)`, `walk = r_old / lambda E(s, s + gap)` and
+/// `old = r_old / lambda E(s + gap, s + gap + old_s)`; `z` makes them add up to `C`, and the
+/// share is `new / (new + old)`.
+pub fn half_life_share(m: &HalfLifeModel, s: Real) -> Real {
+    let l = m.lambda;
+    let e = |z: Real, a: Real, b: Real| ein(z * (-l * a).exp()) - ein(z * (-l * b).exp());
     let counts = |z: Real| {
-        let (e_s, e_all) = ((-lambda * s).exp(), (-lambda * (s + t0_s)).exp());
-        let new = r_new / lambda * (ein(z) - ein(z * e_s));
-        let old = r_old / lambda * (ein(z * e_s) - ein(z * e_all));
-        (new, old)
+        let new = m.rate_new / l * e(z, 0.0, s);
+        let walk = m.rate_old / l * e(z, s, s + m.gap_s);
+        let old = m.rate_old / l * e(z, s + m.gap_s, s + m.gap_s + m.old_s);
+        (new, walk, old)
     };
-    let total_offered = r_old * t0_s + r_new * s;
-    if total_offered <= c {
-        return r_new * s / total_offered.max(Real::MIN_POSITIVE);
+    let offered = m.rate_new * s + m.rate_old * (m.gap_s + m.old_s);
+    if offered <= m.quota {
+        let old = m.rate_old * m.old_s;
+        return m.rate_new * s / (m.rate_new * s + old).max(Real::MIN_POSITIVE);
     }
     let (mut lo, mut hi) = (-60.0_f64, 60.0_f64); // ln z
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        let (n, o) = counts(mid.exp());
-        if n + o > c {
+        let (n, w, o) = counts(mid.exp());
+        if n + w + o > m.quota {
             hi = mid;
         } else {
             lo = mid;
         }
     }
-    let (n, o) = counts(lo.exp());
+    let (n, _, o) = counts(lo.exp());
     n / (n + o)
 }
 
-/// The first `s` in `[0, t0_s]` at which [`half_life_share`] reaches 1/2 (it increases with
-/// `s`), or `None` if it does not.
-pub fn half_life_t50(lambda: Real, c: Real, r_old: Real, r_new: Real, t0_s: Real) -> Option<Real> {
-    if !(lambda > 0.0 && r_old > 0.0 && r_new > 0.0) {
+/// The first `s` in `[0, horizon_s]` at which [`half_life_share`] reaches 1/2 (it increases
+/// with `s`), or `None` if it does not.
+pub fn half_life_t50(m: &HalfLifeModel, horizon_s: Real) -> Option<Real> {
+    if !(m.lambda > 0.0 && m.rate_old > 0.0 && m.rate_new > 0.0) {
         return None;
     }
-    let f = |s: Real| half_life_share(lambda, c, r_old, r_new, t0_s, s) - 0.5;
-    if f(t0_s) < 0.0 {
+    let f = |s: Real| half_life_share(m, s) - 0.5;
+    if f(horizon_s) < 0.0 {
         return None;
     }
-    let (mut lo, mut hi) = (0.0, t0_s);
+    let (mut lo, mut hi) = (0.0, horizon_s);
     for _ in 0..100 {
         let mid = 0.5 * (lo + hi);
         if f(mid) < 0.0 {
@@ -562,11 +621,22 @@ mod tests {
     #[test]
     fn the_small_store_limit_is_the_half_life() {
         // C far below a half-life's offer: the share is 1 - 2^(-s/h), t50 = h.
-        let lambda = std::f64::consts::LN_2 / 60.0;
-        let t = half_life_t50(lambda, 10.0, 1000.0, 1000.0, 3600.0).unwrap();
+        let m = HalfLifeModel {
+            lambda: std::f64::consts::LN_2 / 60.0,
+            quota: 10.0,
+            rate_old: 1000.0,
+            rate_new: 1000.0,
+            old_s: 3600.0,
+            gap_s: 0.0,
+        };
+        let t = half_life_t50(&m, 3600.0).unwrap();
         assert!((t - 60.0).abs() < 0.1, "{t}");
-        let sh = half_life_share(lambda, 10.0, 1000.0, 1000.0, 3600.0, 120.0);
+        let sh = half_life_share(&m, 120.0);
         assert!((sh - 0.75).abs() < 1e-3, "{sh}");
+        // The equal-probability prediction for equal halves.
+        assert!(
+            (equal_probability_t50(0.5, 100.0, 100.0) - 100.0 * (2f64.sqrt() - 1.0)).abs() < 1e-9
+        );
     }
 
     #[test]

@@ -5,7 +5,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
 use grovemap::Policy;
-use grovemap_sim::shift::{ShiftConfig, ShiftRun, half_life_share};
+use grovemap_sim::shift::{HalfLifeModel, ShiftConfig, ShiftRun, half_life_share};
 
 #[test]
 fn half_life_moves_the_map_in_about_its_half_life_and_alpha_1_does_not() {
@@ -43,17 +43,15 @@ fn half_life_moves_the_map_in_about_its_half_life_and_alpha_1_does_not() {
         .position(|&t| t >= measured)
         .unwrap_or(0);
     let sd = hl.share_sd[k].max((0.25 / config.quota as f64).sqrt());
-    let lambda = std::f64::consts::LN_2 / H;
-    let f = |s: f64| {
-        half_life_share(
-            lambda,
-            config.quota as f64,
-            r.rate_old_per_s,
-            r.rate_new_per_s,
-            r.change_s,
-            s,
-        )
+    let model = HalfLifeModel {
+        lambda: std::f64::consts::LN_2 / H,
+        quota: config.quota as f64,
+        rate_old: r.rate_old_per_s,
+        rate_new: r.rate_new_per_s,
+        old_s: r.times.leave_s,
+        gap_s: r.times.arrive_s - r.times.leave_s,
     };
+    let f = |s: f64| half_life_share(&model, s);
     let slope = (f(theory + 1.0) - f(theory - 1.0)) / 2.0;
     let se_t = sd / (SEEDS as f64).sqrt() / slope;
     let tolerance = (theory - H).abs() + 4.0 * se_t + 0.5 * config.sample_every_s;
@@ -66,7 +64,7 @@ fn half_life_moves_the_map_in_about_its_half_life_and_alpha_1_does_not() {
         "measured {measured} vs stated {H} (tolerance {tolerance})"
     );
     assert!((measured - theory).abs() < 4.0 * se_t + 0.5 * config.sample_every_s);
-    // Equal probability needs about the whole second half (T0 (2^1 - 1) = 120 s).
+    // Equal probability needs about the whole second half (T0 (2^1 - 1), about 120 s).
     assert!(
         eq.measured_t50_s.is_none_or(|t| t > 3.0 * H),
         "{:?}",

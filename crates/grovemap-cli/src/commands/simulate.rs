@@ -102,8 +102,14 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     let mut curves_json = Vec::new();
     let mut series = Vec::new();
     println!(
-        "change at {:.0} s of {:.0} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
-        r.change_s, r.duration_s, r.quota, r.offered, r.rate_old_per_s, r.rate_new_per_s
+        "the worker leaves the old area at {:.0} s and enters the new one at {:.0} s (time 0 below) of {:.0} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
+        r.times.leave_s,
+        r.times.arrive_s,
+        r.duration_s,
+        r.quota,
+        r.offered,
+        r.rate_old_per_s,
+        r.rate_new_per_s
     );
     println!(
         "policy                 stated/theory t50   measured t50   share at +60 s  +300 s  end"
@@ -161,7 +167,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
                 .t_after_s
                 .iter()
                 .zip(&c.share)
-                .filter(|(t, _)| **t >= -0.1 * r.change_s)
+                .filter(|(t, _)| **t >= -0.1 * r.times.arrive_s)
                 .map(|(&t, &y)| (t, y))
                 .collect(),
         });
@@ -175,7 +181,8 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     let report = J::O(vec![
         ("scenario", J::S("shift".to_owned())),
         ("seed", J::I(a.seed)),
-        ("change_s", J::N(r.change_s)),
+        ("leave_old_area_s", J::N(r.times.leave_s)),
+        ("enter_new_area_s", J::N(r.times.arrive_s)),
         ("duration_s", J::N(r.duration_s)),
         ("quota", J::I(r.quota as u64)),
         ("store_seeds", J::I(u64::from(a.store_seeds))),
@@ -184,7 +191,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         ("rate_new_per_s", J::N(r.rate_new_per_s)),
         (
             "share_definition",
-            J::S("P(new area) / (P(old area) + P(new area)) of the KDE (h = 0.3 m), mean over the store seeds; t50 = first time after the change at which it reaches 1/2".to_owned()),
+            J::S("P(new area) / (P(old area) + P(new area)) of the KDE (h = 0.3 m), mean over the store seeds; t_after_s and t50 count from the worker's arrival in the new area; t50 = first time at which the share reaches 1/2".to_owned()),
         ),
         ("wall_s", J::N(wall_s)),
         ("policies", J::A(curves_json)),
