@@ -46,15 +46,17 @@ fn feed(s: &mut ObservationStore, obs: &[Observation]) {
 fn memory_report() {
     let obs = stream();
     for c in [10_000, 100_000, 1_000_000] {
-        let mut s = store(c, Policy::default());
-        feed(&mut s, obs);
-        println!(
-            "memory: C = {c:>9}: {} bytes for {} observations = {:.1} bytes/observation (p = {:.3e})",
-            s.memory_bytes(),
-            s.len(),
-            s.memory_bytes() as f64 / s.len() as f64,
-            s.p()
-        );
+        for policy in [Policy::default(), Policy::HalfLife { half_life_s: 60.0 }] {
+            let mut s = store(c, policy);
+            feed(&mut s, obs);
+            println!(
+                "memory: C = {c:>9}, {policy}: {} bytes for {} observations = {:.1} bytes/observation (p = {:.3e})",
+                s.memory_bytes(),
+                s.len(),
+                s.memory_bytes() as f64 / s.len() as f64,
+                s.p()
+            );
+        }
     }
 }
 
@@ -82,6 +84,13 @@ fn steady_alpha_1(bencher: Bencher<'_, '_>, c: usize) {
 #[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]
 fn steady_alpha_0_9(bencher: Bencher<'_, '_>, c: usize) {
     steady(bencher, c, Policy::EqualProbability { alpha: 0.9 });
+}
+
+/// The half-life policy (60 s over the stream's 1000 s): one key per offered observation,
+/// evictions of the smallest keys through the index's min tree.
+#[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]
+fn steady_half_life_60_s(bencher: Bencher<'_, '_>, c: usize) {
+    steady(bencher, c, Policy::HalfLife { half_life_s: 60.0 });
 }
 
 #[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]

@@ -407,3 +407,33 @@ fn stores_with_different_policies_do_not_merge() {
         );
     }
 }
+
+#[test]
+fn keys_cost_about_eight_bytes_per_stored_observation() {
+    let obs: Vec<Observation> = (0..40_000)
+        .map(|i| {
+            let k = i as f64;
+            Observation::new(
+                (k * 0.618).fract() * 60.0,
+                (k * 0.414).fract() * 50.0,
+                k * 1e-3,
+            )
+        })
+        .collect();
+    let mut eq = ObservationStore::builder().quota(10_000).build().unwrap();
+    let mut hl = half_life_store(10_000, 5.0, 0);
+    for b in obs.chunks(100) {
+        eq.insert_batch(b);
+        hl.insert_batch(b);
+    }
+    let per = |s: &ObservationStore| s.memory_bytes() as f64 / s.len() as f64;
+    let extra = per(&hl) - per(&eq);
+    eprintln!(
+        "memory per stored observation: alpha = 1 {:.2} B, half-life {:.2} B (+{extra:.2})",
+        per(&eq),
+        per(&hl)
+    );
+    // 8 bytes of key plus its share of the buckets' spare capacity (at most a third) and of
+    // the min tree (16 bytes or less per cell).
+    assert!((8.0..13.0).contains(&extra), "extra {extra}");
+}

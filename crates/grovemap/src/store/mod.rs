@@ -19,7 +19,9 @@
 //! 4. then `p <- p * (C / (N + A))^alpha` and `N = C`.
 //!
 //! The survival probability of an observation as a function of its arrival is given at
-//! [`Policy::EqualProbability`]. Only when `p < 1` is the test applied to a period that does
+//! [`Policy::EqualProbability`]. [`Policy::HalfLife`] replaces steps 2-4 by random keys that
+//! grow with the time stamp (the `C` largest are kept; its survival probability, cost and
+//! exact merge are documented there). Only when `p < 1` is the test applied to a period that does
 //! not overflow: in the paper's flow that never happens (after the first overflow `N = C`),
 //! but after [`ObservationStore::merge_from`] it keeps the equal-probability property.
 //!

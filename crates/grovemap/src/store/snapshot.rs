@@ -17,7 +17,8 @@ use crate::rng::Xoshiro256PlusPlus;
 ///
 /// The records are columns in the store's deterministic order ([`ObservationStore::iter`]),
 /// in the store's local frame: `x_m[i]`, `y_m[i]` metres from [`StoreSnapshot::origin`],
-/// `t_s[i]` seconds from [`StoreSnapshot::time_origin_s`].
+/// `t_s[i]` seconds from [`StoreSnapshot::time_origin_s`]; under [`Policy::HalfLife`] also
+/// the forgetting key `key[i]` of each record.
 ///
 /// ```
 /// use grovemap::{Observation, ObservationStore};
