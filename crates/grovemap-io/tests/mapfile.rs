@@ -440,6 +440,7 @@ fn the_default_grid_travels_with_the_map() {
     short[len_at..len_at + 8].copy_from_slice(&31u64.to_le_bytes());
     short.extend_from_slice(&[0; 4]);
     assert!(decode_map(&reseal(short), Path::new("g.grovemap")).is_err());
+}
 
 fn half_life_map() -> ObjectMap {
     let store = ObservationStore::builder()
