@@ -101,6 +101,8 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     let r = run.finish();
     let mut curves_json = Vec::new();
     let mut series = Vec::new();
+    // The maps' default grid: both areas and the robot, 10 cm cells.
+    let grid = GridSpec::new(Point2::new(-8.0, -16.0), 0.1, 220, 130)?;
     println!(
         "the worker leaves the old area at {:.0} s and enters the new one at {:.0} s (time 0 below) of {:.0} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
         r.times.leave_s,
@@ -176,6 +178,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             &a.out.join(format!("shift_{file}.grovemap")),
             store,
             (0.3, 0.3),
+            &grid,
         )?;
     }
     let report = J::O(vec![

@@ -96,7 +96,7 @@ mod tests {
         for step in 0..2000 {
             x = (x * 3.7 + 0.13).fract();
             match step % 5 {
-                0 | 1 | 2 => {
+                0..=2 => {
                     t.push(x);
                     v.push(x);
                 }
