@@ -522,7 +522,7 @@ fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
         } else if tag == GRID_TAG {
             found.grid = Some(decode_grid(payload).map_err(SectionError::Malformed)?);
         } else if tag == KEYS_TAG {
-            if payload.len() % 8 != 0 || found.keys.is_some() {
+            if !payload.len().is_multiple_of(8) || found.keys.is_some() {
                 return Err(SectionError::Malformed(format!(
                     "section \"KEYS\" of {} bytes (a multiple of 8, once)",
                     payload.len()
