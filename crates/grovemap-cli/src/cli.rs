@@ -23,7 +23,8 @@ pub enum Command {
     ///
     /// Example: grovemap demo --out out/demo
     Demo(DemoArgs),
-    /// Print what a map file holds: counts, p, quota, alpha, extent, memory, bandwidth.
+    /// Print what a map file holds: counts, p, quota, policy (alpha or half-life), extent,
+    /// memory, bandwidth.
     ///
     /// Example: grovemap info out/demo/map.grovemap
     Info(InfoArgs),
@@ -115,6 +116,13 @@ pub enum SimulateWhich {
     ///
     /// Example: grovemap simulate coverage --out out/coverage
     Coverage(CoverageArgs),
+    /// Beyond the paper (issue 9): a worker's usual area changes halfway through the run;
+    /// how fast each forgetting policy (alpha = 1, alpha < 1, half-lives) moves the map to the
+    /// new area, against its stated half-life. Writes report.json, shift_share.png and one
+    /// map file per policy.
+    ///
+    /// Example: grovemap simulate shift --out out/shift
+    Shift(SimulateShiftArgs),
 }
 
 /// Settings of `grovemap simulate trial`.
@@ -197,6 +205,32 @@ pub struct CoverageArgs {
     pub resolution: f64,
 }
 
+/// Settings of `grovemap simulate shift`.
+#[derive(Debug, Args, Clone)]
+pub struct SimulateShiftArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Master seed of the simulated world.
+    #[arg(long, default_value_t = 2018)]
+    pub seed: u64,
+    /// When the worker changes area, seconds (the run lasts twice as long).
+    #[arg(long, default_value_t = 1800.0)]
+    pub change_s: f64,
+    /// Storage quota C of every store.
+    #[arg(long, default_value_t = 1000)]
+    pub quota: usize,
+    /// Forgetting exponents of the equal-probability stores, comma-separated.
+    #[arg(long, default_value = "1,0.9,0.5")]
+    pub alphas: String,
+    /// Half-lives of the half-life stores, seconds, comma-separated.
+    #[arg(long, default_value = "60,300")]
+    pub half_lives_s: String,
+    /// Independent stores per policy, averaged.
+    #[arg(long, default_value_t = 4)]
+    pub store_seeds: u32,
+}
+
 /// Settings shared by the simulations.
 #[derive(Debug, Args, Clone)]
 pub struct SimulateRunArgs {
@@ -236,6 +270,16 @@ pub struct StoreArgs {
     /// equally likely to be kept; < 1 favours recent observations).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub alpha: f64,
+    /// Forget on a time scale instead: keep the C observations with the largest keys
+    /// lambda t - ln(-ln u), lambda = ln 2 / SECONDS (an old observation's weight halves every
+    /// SECONDS of age). Not with --alpha.
+    #[arg(
+        long = "half-life-s",
+        value_name = "SECONDS",
+        conflicts_with = "alpha",
+        allow_negative_numbers = true
+    )]
+    pub half_life_s: Option<f64>,
     /// Seed of the store's random generator.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -328,7 +372,7 @@ pub struct MapArgs {
     #[arg(long, value_name = "MAP")]
     pub out: PathBuf,
     /// Continue the map already in --out: its store (p, quota, alpha, generator) carries on.
-    #[arg(long, conflicts_with_all = ["quota", "alpha", "seed", "looks_quota", "looks_per_m"])]
+    #[arg(long, conflicts_with_all = ["quota", "alpha", "half_life_s", "seed", "looks_quota", "looks_per_m"])]
     pub append: bool,
     /// Observation effort (not with --append: the map's own looks, if any, carry on).
     #[command(flatten)]
@@ -356,7 +400,7 @@ pub struct QueryArgs {
     pub points: Option<PathBuf>,
     /// A map file to query instead of building a map from --points (the store settings and
     /// --period then do not apply).
-    #[arg(long, value_name = "MAP", conflicts_with_all = ["quota", "alpha", "seed", "period"])]
+    #[arg(long, value_name = "MAP", conflicts_with_all = ["quota", "alpha", "half_life_s", "seed", "period"])]
     pub map: Option<PathBuf>,
     /// Store settings (the points are offered one line per period unless --period is set).
     #[command(flatten)]

@@ -38,6 +38,7 @@ mod raycast;
 mod robot;
 mod scenario;
 mod seed;
+pub mod shift;
 mod sim;
 pub mod slam_eval;
 pub mod trial;
