@@ -64,6 +64,128 @@ pub enum Command {
     ///
     /// Example: grovemap simulate weeds --out out/weeds
     Simulate(SimulateArgs),
+    /// Grovemap's side of the benchmarks against peer libraries (`tools/bench/run.py`): reads
+    /// the harness's .npy files, times itself over several runs and prints one JSON object.
+    #[command(subcommand, hide = true)]
+    BenchPeer(BenchPeerArgs),
+}
+
+/// The workloads of `grovemap bench-peer`.
+#[derive(Debug, Subcommand)]
+pub enum BenchPeerArgs {
+    /// Point densities: an unbounded store of every stored point, densities at every query.
+    Points(BenchPointsArgs),
+    /// Botev's kde2d with bandwidth selection over Botev's default limits.
+    Kde2d(BenchKde2dArgs),
+    /// The fixed-bandwidth grid estimate on a square grid.
+    Grid(BenchGridArgs),
+    /// A (bounded) store fed scans of (x, y, t) rows: memory, insertion, queries, kde2d map.
+    Store(BenchStoreArgs),
+}
+
+/// `grovemap bench-peer points`.
+#[derive(Debug, Args)]
+pub struct BenchPointsArgs {
+    /// Stored points: .npy of shape (n, 2), float64, metres.
+    #[arg(long)]
+    pub stored: PathBuf,
+    /// Query points: .npy of shape (m, 2).
+    #[arg(long)]
+    pub queries: PathBuf,
+    /// Kernel bandwidth "HX,HY", metres.
+    #[arg(long, default_value = "0.3,0.3")]
+    pub bandwidth: String,
+    /// Truncation accuracy relative to the kernel's peak value.
+    #[arg(long, default_value_t = 1e-9)]
+    pub accuracy: f64,
+    /// Timed runs (the JSON gives each and the median).
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Time only the one-core loop, not the parallel batch.
+    #[arg(long)]
+    pub one_core_only: bool,
+    /// Write the densities (one-core run) here as .npy of shape (m,).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `grovemap bench-peer kde2d`.
+#[derive(Debug, Args)]
+pub struct BenchKde2dArgs {
+    /// Points: .npy of shape (n, 2).
+    #[arg(long)]
+    pub points: PathBuf,
+    /// Cells per side (a power of two).
+    #[arg(long, default_value_t = 512)]
+    pub n: usize,
+    /// Timed runs.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Write the density (n, n), row iy, here as .npy.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `grovemap bench-peer grid`.
+#[derive(Debug, Args)]
+pub struct BenchGridArgs {
+    /// Points: .npy of shape (n, 2).
+    #[arg(long)]
+    pub points: PathBuf,
+    /// Kernel bandwidth "HX,HY", metres.
+    #[arg(long)]
+    pub bandwidth: String,
+    /// Outer corner "X,Y" of cell (0, 0), metres.
+    #[arg(long, allow_hyphen_values = true)]
+    pub origin: String,
+    /// Cell side, metres.
+    #[arg(long)]
+    pub resolution: f64,
+    /// Cells per side.
+    #[arg(long)]
+    pub cells: usize,
+    /// Oversampling factor of the binning grid.
+    #[arg(long, default_value_t = 1)]
+    pub oversample: usize,
+    /// Timed runs.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Write the density (cells, cells), row j, here as .npy.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+}
+
+/// `grovemap bench-peer store`.
+#[derive(Debug, Args)]
+pub struct BenchStoreArgs {
+    /// Observations: .npy of shape (n, 3) with columns x, y (metres), t (seconds); rows of
+    /// equal t form one sampling period.
+    #[arg(long)]
+    pub points: PathBuf,
+    /// Storage quota C, or "inf".
+    #[arg(long, default_value = "1000")]
+    pub quota: String,
+    /// Seed of the store's generator.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Query points: .npy of shape (m, 2), timed with the kde2d-selected bandwidth.
+    #[arg(long)]
+    pub queries: Option<PathBuf>,
+    /// Outer corner "X,Y" of the square map grid, metres.
+    #[arg(long, allow_hyphen_values = true)]
+    pub grid_origin: String,
+    /// Cell side of the map grid, metres.
+    #[arg(long)]
+    pub grid_resolution: f64,
+    /// Cells per side of the map grid (a power of two).
+    #[arg(long, default_value_t = 256)]
+    pub grid_cells: usize,
+    /// Timed runs.
+    #[arg(long, default_value_t = 3)]
+    pub runs: usize,
+    /// Write the kde2d map (cells, cells), row iy, here as .npy.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// `grovemap simulate`.
@@ -271,6 +393,12 @@ pub struct SoakArgs {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Resident-memory samples over the run.
+    #[arg(long, default_value_t = 1000)]
+    pub samples: u64,
+    /// Also write the figures and every (observations, RSS) sample here as JSON.
+    #[arg(long)]
+    pub json: Option<PathBuf>,
 }
 
 /// How to lay out and fill the density grid of `render` and `export`.

@@ -147,6 +147,15 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// A `.npy` file cannot be read as `f64` in C order (another dtype, a bad header, data
+    /// that do not match the shape), or values do not match the shape to write.
+    #[error("{path}: {message}")]
+    Npy {
+        /// What is wrong.
+        message: String,
+        /// The file.
+        path: PathBuf,
+    },
     /// A map file holds a required section this build does not know.
     #[error("{path}: the map file has a section {tag:?} that needs a newer grovemap")]
     UnknownMapSection {

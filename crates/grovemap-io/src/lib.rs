@@ -19,6 +19,7 @@ mod heatmap;
 mod log;
 mod mapfile;
 mod nav2;
+mod npy;
 mod plot;
 mod tracks;
 pub mod victoria;
@@ -43,5 +44,6 @@ pub use nav2::{
     SpeedMaskFiles, SpeedMaskParams, collision_probability_grid, speed_limit_percent,
     write_nav2_speed_mask,
 };
+pub use npy::{NpyArray, parse_npy_f64, read_npy_f64, write_npy_f64};
 pub use plot::{ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb};
 pub use tracks::{TrackLayer, write_tracks_png};

@@ -1,5 +1,6 @@
 //! One module per subcommand; each turns its arguments into library calls and files.
 
+mod bench_peer;
 mod demo;
 mod export;
 mod grid;
@@ -27,6 +28,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Command::Soak(a) => soak::run(&a),
         Command::Slam(a) => slam::run(&a),
         Command::Simulate(a) => simulate::run(&a),
+        Command::BenchPeer(a) => bench_peer::run(&a),
     }?;
     Ok(ExitCode::SUCCESS)
 }

@@ -11,7 +11,7 @@ use grovemap::kde::{DensityGrid, GridSpec};
 use grovemap::{Bandwidth, BandwidthChoice, ObjectMap, ObservationStore, Point2, Rect};
 use grovemap_io::{
     Colormap, ContourLevels, LineChart, PlotOptions, Series, render_heatmap, render_line_chart,
-    save_map, write_atomic,
+    save_map, write_atomic, write_grid_npy, write_npy_f64,
 };
 use grovemap_sim::experiment::{
     GridComparison, MappingConfig, MappingRun, Stage, casual_contrast, compare_grids,
@@ -340,6 +340,10 @@ fn params_json(scenario: &Scenario, config: &MappingConfig, laps: u32, spec: &Gr
         ("query_bandwidth_m", J::N(config.query_bandwidth_m)),
         ("grid_cells_per_side", J::I(spec.width() as u64)),
         ("grid_resolution_m", J::N(spec.resolution_m())),
+        (
+            "grid_origin_m",
+            J::A(vec![J::N(spec.origin().x), J::N(spec.origin().y)]),
+        ),
         ("grid_margin_m", J::N(MARGIN_M)),
     ])
 }
@@ -405,6 +409,16 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     let out = &a.out;
     save(&out.join("weeds_unbounded.grovemap"), unbounded, bw_u)?;
     save(&out.join("weeds_bounded.grovemap"), bounded, bw_b)?;
+    // For other tools (the peer benchmarks): every offered hit as (x, y, t) rows in time
+    // order (one laser scan per time stamp), and the true density on the map grid.
+    let mut rows: Vec<[f64; 3]> = unbounded
+        .iter()
+        .map(|o| [o.position.x, o.position.y, o.time_s])
+        .collect();
+    rows.sort_by(|a, b| a[2].total_cmp(&b[2]));
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    write_npy_f64(&out.join("observations.npy"), &[rows.len(), 3], &flat)?;
+    write_grid_npy(&out.join("truth.npy"), &truth)?;
     let trees = run.slam_trees();
     let true_trees = sim.world().grove().trunk_positions().to_vec();
     let paths = (run.slam_path(), run.odom_path());
@@ -514,7 +528,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     ]);
     write_json(&out.join("report.json"), &report)?;
     println!(
-        "wrote report.json, weeds_{{unbounded,bounded}}.grovemap, fig6{{a,b,c,d}}_*.png, truth.png, histogram.png and fig12_timing.png to {}",
+        "wrote report.json, weeds_{{unbounded,bounded}}.grovemap, observations.npy, truth.npy, fig6{{a,b,c,d}}_*.png, truth.png, histogram.png and fig12_timing.png to {}",
         out.display()
     );
     Ok(())

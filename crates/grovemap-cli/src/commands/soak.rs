@@ -1,5 +1,7 @@
 //! `grovemap soak`: resident memory while a long stream goes through a bounded store.
 
+use std::fmt::Write as _;
+use std::io::Write as _;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
@@ -38,7 +40,8 @@ pub fn run(a: &SoakArgs) -> Result<()> {
     );
     let mut batch = Vec::with_capacity(a.per_period);
     let mut samples: Vec<(u64, usize)> = Vec::new();
-    let sample_every = (a.observations / 200).max(a.per_period as u64);
+    anyhow::ensure!(a.samples >= 1, "--samples must be positive");
+    let sample_every = (a.observations / a.samples).max(a.per_period as u64);
     let mut next_sample = 0u64;
     let mut offered = 0u64;
     let mut next_query = a.query_every;
@@ -79,39 +82,93 @@ pub fn run(a: &SoakArgs) -> Result<()> {
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
     println!(
-        "streamed {offered} observations in {secs:.1} s ({:.1} M/s), one query every {}; stored {}, p = {:.3e}, store memory {}",
-        offered as f64 / secs / 1e6,
-        a.query_every,
+        "streamed {offered} observations in {secs:.1} s; stored {}, p = {:.3e}, store memory {}",
         store.len(),
         store.p(),
         human_bytes(store.memory_bytes())
     );
-    // After the quota is reached (plus a tenth of the run to settle), RSS should be flat.
-    let settled: Vec<(f64, f64)> = samples
+    // Once the quota is reached the store holds C observations for good: RSS should be flat.
+    // Least squares of RSS against observations offered over the samples taken after it.
+    let after: Vec<(f64, f64)> = samples
         .iter()
-        .filter(|(o, _)| *o >= (a.quota as u64 * 2).max(a.observations / 10))
+        .filter(|(o, _)| *o >= a.quota as u64)
         .map(|&(o, r)| (o as f64, r as f64))
         .collect();
-    if settled.len() >= 3 {
-        let n = settled.len() as f64;
-        let mx = settled.iter().map(|p| p.0).sum::<f64>() / n;
-        let my = settled.iter().map(|p| p.1).sum::<f64>() / n;
-        let sxy: f64 = settled.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-        let sxx: f64 = settled.iter().map(|p| (p.0 - mx) * (p.0 - mx)).sum();
-        let slope = if sxx > 0.0 { sxy / sxx } else { 0.0 };
-        let (lo, hi) = settled.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
-            (lo.min(p.1), hi.max(p.1))
-        });
-        println!(
-            "resident memory after the quota: min {}, max {}, slope {:+.3} bytes per million observations ({} samples)",
+    let max_rss = samples.iter().map(|s| s.1).max().unwrap_or(0);
+    let fit = (after.len() >= 3).then(|| least_squares_slope(&after));
+    let (lo, hi) = after.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), p| {
+        (lo.min(p.1), hi.max(p.1))
+    });
+    let queries = offered / a.query_every;
+    println!(
+        "throughput: {:.2} M observations/s with {queries} point queries (one per {}); max RSS {} over the run",
+        offered as f64 / secs / 1e6,
+        a.query_every,
+        human_bytes(max_rss)
+    );
+    match fit {
+        Some(slope) => println!(
+            "resident memory after the quota: min {}, max {}, slope {:+.1} bytes per 10^8 observations ({} samples)",
             human_bytes(lo as usize),
             human_bytes(hi as usize),
-            slope * 1e6,
-            settled.len()
-        );
-    } else {
-        println!("too few resident-memory samples after the quota to fit a slope");
+            slope * 1e8,
+            after.len()
+        ),
+        None => println!("too few resident-memory samples after the quota to fit a slope"),
+    }
+    if let Some(path) = &a.json {
+        let mut j = String::from("{\n");
+        let _ = writeln!(j, "  \"observations\": {offered},");
+        let _ = writeln!(j, "  \"quota\": {},", a.quota);
+        let _ = writeln!(j, "  \"query_every\": {},", a.query_every);
+        let _ = writeln!(j, "  \"queries\": {queries},");
+        let _ = writeln!(j, "  \"per_period\": {},", a.per_period);
+        let _ = writeln!(j, "  \"seconds\": {secs},");
+        let _ = writeln!(j, "  \"observations_per_s\": {},", offered as f64 / secs);
+        let _ = writeln!(j, "  \"stored\": {},", store.len());
+        let _ = writeln!(j, "  \"store_memory_bytes\": {},", store.memory_bytes());
+        let _ = writeln!(j, "  \"max_rss_bytes\": {max_rss},");
+        let _ = writeln!(j, "  \"samples_after_quota\": {},", after.len());
+        match fit {
+            Some(slope) => {
+                let _ = writeln!(j, "  \"rss_after_quota_min_bytes\": {lo},");
+                let _ = writeln!(j, "  \"rss_after_quota_max_bytes\": {hi},");
+                let _ = writeln!(
+                    j,
+                    "  \"slope_bytes_per_1e8_observations\": {},",
+                    slope * 1e8
+                );
+            }
+            None => j.push_str("  \"slope_bytes_per_1e8_observations\": null,\n"),
+        }
+        j.push_str("  \"samples\": [");
+        for (k, (o, r)) in samples.iter().enumerate() {
+            let _ = write!(j, "{}[{o}, {r}]", if k > 0 { ", " } else { "" });
+        }
+        j.push_str("]\n}\n");
+        grovemap_io::write_atomic(path, |w| w.write_all(j.as_bytes()))?;
+        println!("wrote {}", path.display());
     }
     println!("(query checksum {checksum:.6e})");
     Ok(())
+}
+
+/// The least-squares slope of `y` against `x` over `(x, y)` pairs (0 when `x` does not vary).
+fn least_squares_slope(p: &[(f64, f64)]) -> f64 {
+    let n = p.len() as f64;
+    let mx = p.iter().map(|q| q.0).sum::<f64>() / n;
+    let my = p.iter().map(|q| q.1).sum::<f64>() / n;
+    let sxy: f64 = p.iter().map(|q| (q.0 - mx) * (q.1 - my)).sum();
+    let sxx: f64 = p.iter().map(|q| (q.0 - mx) * (q.0 - mx)).sum();
+    if sxx > 0.0 { sxy / sxx } else { 0.0 }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn slope_of_a_line() {
+        let p: Vec<(f64, f64)> = (0..10).map(|i| (i as f64, 3.0 + 2.5 * i as f64)).collect();
+        assert!((super::least_squares_slope(&p) - 2.5).abs() < 1e-12);
+        assert_eq!(super::least_squares_slope(&[(1.0, 2.0), (1.0, 5.0)]), 0.0);
+    }
 }
