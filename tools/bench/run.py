@@ -388,8 +388,11 @@ WORKERS = {
 def in_worker(kind, **spec):
     """Runs one peer measurement in a fresh interpreter; returns its JSON."""
     spec["kind"] = kind
+    # One core against one core: numpy's BLAS (kde-diffusion's `wy @ a2 @ wx`) would otherwise
+    # start a thread per CPU, which on a shared machine spin-waits for descheduled threads.
+    env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     p = subprocess.run([sys.executable, str(Path(__file__).resolve()), "--worker", json.dumps(spec)],
-                       check=True, capture_output=True, text=True)
+                       check=True, capture_output=True, text=True, env=env)
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
@@ -640,9 +643,14 @@ def goals(res):
         by = {s["system"]: s for s in w["systems"]}
         g, o05, o10 = by["grovemap_C1000"], by["octomap_0.05"], by["octomap_0.1"]
         per = o05["per_item_ratio_octomap_leaf_over_grovemap_obs"]
+        gu = by["grovemap_Cinf"]
+        per_u = o05["bytes_per_occupied_leaf"] / gu["bytes_per_stored"]
         out.append((f"memory per stored observation at least 6x below OctoMap's per occupied "
-                    f"leaf at 0.05 m: {g['bytes_per_stored']:.1f} B against "
-                    f"{o05['bytes_per_occupied_leaf']:.1f} B, {per:.1f}x", per >= 6))
+                    f"leaf at 0.05 m: {g['bytes_per_stored']:.1f} B (C = 1000) against "
+                    f"{o05['bytes_per_occupied_leaf']:.1f} B, {per:.1f}x; the unbounded store's "
+                    f"{gu['bytes_per_stored']:.1f} B gives {per_u:.1f}x (OctoMap spends "
+                    f"{o05['bytes_per_hit']:.1f} B per hit here, not 150: in a thin slab many "
+                    "hits share a leaf)", per >= 6))
         whole = o05["memory_ratio_octomap_over_grovemap"]
         out.append((f"weeds: the whole bounded map (C = 1000, {fmt_b(g['store_memory_bytes'])}) "
                     f"at least 50x smaller than OctoMap's tree of all the hits: {whole:.1f}x at "
@@ -658,8 +666,50 @@ def goals(res):
     return out
 
 
+def summary(res):
+    """The short table for the README: one line per comparison, CPU-time ratios."""
+    L = ["| workload | grovemap | peer | grovemap time | peer time | grovemap/peer | max rel. error, grovemap / peer |",
+         "|---|---|---|---:|---:|---:|---:|"]
+    for row in res.get("points", []):
+        g = row["grovemap"]
+        for p in row["peers"]:
+            sub = " (sub)" if p["subsampled"] else ""
+            L.append(f"| (a) {row['stored']:,} stored, {row['queries']:,} queries, h = 0.3 m "
+                     f"| point density, 1 core | {p['system']} | {fmt_t(g['query_cpu_scaled_s'])} "
+                     f"| {fmt_t(p['query_cpu_scaled_s'])}{sub} | {p['ratio_grovemap_over_peer']:.2e} "
+                     f"| {fmt_e(g['max_rel_error'])} / {fmt_e(p['max_rel_error'])} |")
+    for row in res.get("kde2d", []):
+        g, r, gg, ff = (row["grovemap_kde2d"], row["kde_diffusion"], row["grovemap_grid"],
+                        row["kdepy_fftkde"])
+        L.append(f"| (b) {row['points']:,} points, {row['n']}^2 | kde2d + bandwidth selection "
+                 f"| kde-diffusion | {fmt_t(g['kde2d_cpu_median_s'])} | {fmt_t(r['time_cpu_median_s'])} "
+                 f"| {r['ratio_grovemap_over_peer']:.3f} | {fmt_e(g['max_abs_error_rel_to_peak'])} / "
+                 f"{fmt_e(r['max_abs_error_rel_to_peak'])} of the peak |")
+        L.append(f"| (b) {row['points']:,} points, {row['n']}^2 | GridKde, fixed h "
+                 f"| KDEpy FFTKDE | {fmt_t(gg['grid_cpu_median_s'])} | {fmt_t(ff['time_cpu_median_s'])} "
+                 f"| {ff['ratio_grovemap_over_peer']:.3f} | {fmt_e(gg['max_abs_error_rel_to_peak'])} / "
+                 f"{fmt_e(ff['max_abs_error_rel_to_peak'])} of the peak |")
+    w = res.get("weeds")
+    if w:
+        by = {s["system"]: s for s in w["systems"]}
+        g = by["grovemap_C1000"]
+        for name in ("octomap_0.1", "octomap_0.05"):
+            o = by[name]
+            L.append(f"| (c) weeds, {w['hits']:,} hits | store C = 1000: memory | {name}: memory "
+                     f"| {fmt_b(g['store_memory_bytes'])} | {fmt_b(o['memory_usage_bytes'])} "
+                     f"| {1 / o['memory_ratio_octomap_over_grovemap']:.3f} "
+                     f"| Hellinger vs truth {g['vs_truth']['hellinger']:.3f} / {o['vs_truth']['hellinger']:.3f} |")
+            L.append(f"| (c) weeds | insertion of all hits (CPU) | {name} | {fmt_t(g['insert_cpu_median_s'])} "
+                     f"| {fmt_t(o['insert_cpu_median_s'])} | {o['insert_ratio_grovemap_over_peer']:.3f} | |")
+            L.append(f"| (c) weeds | {w['queries']:,} point queries (CPU) | {name} "
+                     f"| {fmt_t(g['query_one_core_cpu_median_s'])} | {fmt_t(o['query_cpu_scaled_s'])} (sub) "
+                     f"| {o['query_ratio_grovemap_over_peer']:.3f} | |")
+    return "\n".join(L)
+
+
 def write_report(res, out_dir, command):
     out_dir.mkdir(parents=True, exist_ok=True)
+    res["command"] = command
     res["goals"] = [{"goal": t, "met": bool(ok)} for t, ok in goals(res)]
     (out_dir / "peers.json").write_text(json.dumps(res, indent=1) + "\n")
     L = []
@@ -670,6 +720,14 @@ def write_report(res, out_dir, command):
              f"{m['platform']}; load average {m['loadavg']} at the start) in "
              f"{res['wall_s'] / 60:.1f} min; every figure, with every run's wall and CPU "
              "time, is in `peers.json`.")
+    for mr in res.get("merged_runs", []):
+        L.append("")
+        L.append(f"Workload(s) {', '.join(mr['replaced'])} were then re-run by `{mr['command']}` on "
+                 f"{mr['machine']['date']} (load average {mr['machine']['loadavg']}) and "
+                 "replaced here; the peers now run with one BLAS thread "
+                 "(`OPENBLAS_NUM_THREADS=1`), which the first run did not set: with the default "
+                 "threads, kde-diffusion's `wy @ a2 @ wx` at 1024^2 spun on the shared machine "
+                 "and took 2.38 s of CPU instead of about 0.25 s.")
     L.append("")
     L.append(f"- Times are medians of {res['runs']} runs. **Ratios are grovemap's time over "
              "the peer's, in process CPU time** (all threads; below 1: grovemap is faster): "
@@ -684,6 +742,10 @@ def write_report(res, out_dir, command):
              "stored point, no window), on a random subsample of the queries or cells, where "
              f"the exact density is above {THRESH:g} of its peak; *max err/peak* is the "
              "largest absolute error over the same points divided by the peak density.")
+    L.append("")
+    L.append("## Summary")
+    L.append("")
+    L.append(summary(res))
     L.append("")
     L.append("## (a) Point densities, h = 0.3 m")
     L.append("")
@@ -836,7 +898,16 @@ def main():
     ap.add_argument("--work", type=Path, default=HERE / "work")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "bench")
     ap.add_argument("--grovemap", type=Path, default=ROOT / "target" / "release" / "grovemap")
+    ap.add_argument("--merge", action="store_true",
+                    help="with --only: replace those workloads in the existing OUT/peers.json")
+    ap.add_argument("--from-json", type=Path,
+                    help="only rewrite peers.md (and the summary) from this peers.json")
     a = ap.parse_args()
+    if a.from_json:
+        res = json.loads(a.from_json.read_text())
+        write_report(res, a.out, res.get("command", "tools/bench/run.py"))
+        print(summary(res))
+        return
     GROVEMAP = str(a.grovemap)
     if not a.grovemap.exists():
         sys.exit(f"{a.grovemap} not found: run tools/bench/setup.sh (cargo build --release -p grovemap-cli)")
@@ -859,8 +930,22 @@ def main():
     res["wall_s"] = time.time() - started
     cmd = "tools/bench/run.py" + "".join(
         f" {x}" for x in sys.argv[1:])
-    if only == {"a", "b", "c"}:
+    if a.merge and (a.out / "peers.json").exists():
+        old = json.loads((a.out / "peers.json").read_text())
+        prev = old.get("command", "tools/bench/run.py")
+        for k in ("points", "kde2d", "weeds"):
+            if k in res:
+                old[k] = res[k]
+        old.setdefault("merged_runs", []).append(
+            {"command": cmd, "machine": res["machine"], "wall_s": res["wall_s"],
+             "replaced": sorted(k for k in ("points", "kde2d", "weeds") if k in res)})
+        old["versions"] = res["versions"]
+        write_report(old, a.out, prev)
+        print(summary(old))
+        print(f"merged into {a.out / 'peers.json'} in {res['wall_s']:.0f} s")
+    elif only == {"a", "b", "c"}:
         write_report(res, a.out, cmd)
+        print(summary(res))
         print(f"wrote {a.out / 'peers.md'} and {a.out / 'peers.json'} in {res['wall_s']:.0f} s")
     else:
         a.work.mkdir(parents=True, exist_ok=True)
