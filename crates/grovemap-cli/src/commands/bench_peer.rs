@@ -171,7 +171,7 @@ fn median(v: &[f64]) -> f64 {
     s.sort_by(f64::total_cmp);
     match s.len() {
         0 => f64::NAN,
-        n if n % 2 == 1 => s[n / 2],
+        n if !n.is_multiple_of(2) => s[n / 2],
         n => 0.5 * (s[n / 2 - 1] + s[n / 2]),
     }
 }
