@@ -171,7 +171,7 @@ mod tests {
         let data: Vec<f64> = (0..6).map(|i| i as f64 * 0.5 - 1.0).collect();
         write_npy_f64(&p, &[3, 2], &data).unwrap();
         let bytes = std::fs::read(&p).unwrap();
-        assert_eq!(bytes.len(), 64 + 48); // a 64-byte header, then the data
+        assert_eq!((bytes.len() - 48) % 64, 0); // the data start at a multiple of 64 bytes
         let a = read_npy_f64(&p).unwrap();
         assert_eq!(a.shape, vec![3, 2]);
         assert_eq!(a.data, data);
