@@ -19,6 +19,7 @@ mod heatmap;
 mod log;
 mod mapfile;
 mod nav2;
+mod npy;
 mod plot;
 mod tracks;
 pub mod victoria;
@@ -43,6 +44,7 @@ pub use nav2::{
     SpeedMaskFiles, SpeedMaskParams, UNKNOWN_MASK_VALUE, collision_probability_grid,
     speed_limit_percent, write_nav2_speed_mask,
 };
+pub use npy::{NpyArray, parse_npy_f64, read_npy_f64, write_npy_f64};
 pub use plot::{
     ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb, render_side_by_side,
 };
