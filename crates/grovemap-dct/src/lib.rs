@@ -1,13 +1,21 @@
 //! # grovemap-dct
 //!
-//! Non-generic 2-D discrete cosine transforms over [`rustdct`], for grovemap's Botev `kde2d`.
+//! Non-generic 2-D discrete cosine transforms over [`rustfft`], for grovemap's Botev `kde2d`,
+//! and the plug-in chain's inner kernel ([`weighted_dots`], dispatched at run time to the CPU's
+//! vector instructions).
 //!
-//! The only reason this crate exists is build time: instantiating rustdct's generic planner
-//! (`DctPlanner::<f64>`) costs seconds of code generation in whichever crate does it, so it is
-//! done once here, behind plain `f64` functions, and the core crate rebuilds fast.
+//! The crate exists for build time (the FFT planner is instantiated for `f64` once, here, behind
+//! plain functions, so the core crate rebuilds fast) and for speed: a DCT of length `n` is one
+//! complex FFT of length `n` (Makhoul's reordering, *A fast cosine transform in one and two
+//! dimensions*, IEEE TASSP 28(1), 1980), and two real rows (or columns) share one complex FFT
+//! (one in the real part, one in the imaginary part, separated by the conjugate symmetry of
+//! a real signal's spectrum). rustfft picks its AVX/FMA kernels at run time where the CPU has
+//! them, so the last bits of a transform may differ between CPUs (not between runs).
+//! The column pass reads and writes whole cache lines of the row-major array (blocks of column
+//! pairs), so no transpose is needed: [`Dct2d`] transforms in place in the row-major layout.
 //!
-//! Both transforms are **unnormalised**, exactly as rustdct computes them (pinned by the tests
-//! against a direct `O(n^2)` sum). On a row-major `rows x cols` array `x[m * cols + q]`:
+//! Both transforms are **unnormalised** (pinned by the tests against a direct `O(n^2)` sum).
+//! On a row-major `rows x cols` array `x[m * cols + q]`:
 //!
 //! ```text
 //! dct2_2d:  X[k, l] = sum_m sum_q x[m, q] cos(pi k (2m + 1) / 2 rows) cos(pi l (2q + 1) / 2 cols)
@@ -29,67 +37,377 @@
 //! }
 //! ```
 
-use rustdct::{DctPlanner, TransformType2And3};
+mod dots;
+
+pub use dots::{MAX_DOTS, weighted_dots};
+
+use rustfft::num_complex::Complex;
+use rustfft::{Fft, FftPlanner};
 use std::sync::Arc;
 
-/// Which of the two transforms to run along an axis.
-#[derive(Clone, Copy)]
-enum Kind {
-    Dct2,
-    Dct3,
+type C64 = Complex<f64>;
+
+/// Row or column pairs transformed per block: 16 pairs of 1024 values are 256 KiB of
+/// spectra (in L2), and 32 columns are 256 bytes of each row.
+const PAIR_BLOCK: usize = 16;
+
+/// Padding between the spectra of the column pass, in complex values: with a power-of-two
+/// stride the 16 spectra read at one frequency would all map to the same L1 cache set.
+const PAD: usize = 8;
+
+/// The transforms along one axis of length `len`: forward and inverse FFT plans and the
+/// twiddles `(cos, sin)(pi k / 2 len)`.
+struct Axis {
+    len: usize,
+    fwd: Arc<dyn Fft<f64>>,
+    inv: Arc<dyn Fft<f64>>,
+    tw: Vec<(f64, f64)>,
+}
+
+impl Axis {
+    fn new(planner: &mut FftPlanner<f64>, len: usize) -> Self {
+        let tw = (0..len)
+            .map(|k| {
+                let a = std::f64::consts::PI * k as f64 / (2 * len) as f64;
+                (a.cos(), a.sin())
+            })
+            .collect();
+        Self {
+            len,
+            fwd: planner.plan_fft_forward(len),
+            inv: planner.plan_fft_inverse(len),
+            tw,
+        }
+    }
+
+    fn scratch_len(&self) -> usize {
+        self.fwd
+            .get_inplace_scratch_len()
+            .max(self.inv.get_inplace_scratch_len())
+    }
+
+    /// Makhoul's position of input sample `m` in the reordered sequence:
+    /// `v_j = x_(2j)`, `v_(len - 1 - j) = x_(2j + 1)`.
+    #[inline]
+    fn slot(&self, m: usize) -> usize {
+        if m % 2 == 0 {
+            m / 2
+        } else {
+            self.len - 1 - m / 2
+        }
+    }
+
+    /// Packs two real sequences for a DCT-II: `z = v_a + i v_b` in Makhoul's order.
+    fn dct2_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
+        let n = self.len;
+        for j in 0..n / 2 {
+            z[j] = C64::new(a[2 * j], b[2 * j]);
+            z[n - 1 - j] = C64::new(a[2 * j + 1], b[2 * j + 1]);
+        }
+        if n % 2 == 1 {
+            z[n / 2] = C64::new(a[n - 1], b[n - 1]);
+        }
+    }
+
+    /// The two DCT-II outputs from the packed spectrum `z` (FFT applied).
+    fn dct2_unpack(&self, z: &[C64], a: &mut [f64], b: &mut [f64]) {
+        let n = self.len;
+        (a[0], b[0]) = (z[0].re, z[0].im);
+        for k in 1..n {
+            let (c, s) = self.tw[k];
+            (a[k], b[k]) = dct2_out(c, s, z[k], z[n - k]);
+        }
+    }
+
+    /// Packs two coefficient sequences for a DCT-III (see [`dct3_in`]).
+    fn dct3_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
+        let n = self.len;
+        z[0] = dct3_in(1.0, 0.0, (a[0], 0.0), (b[0], 0.0));
+        for k in 1..n {
+            let (c, s) = self.tw[k];
+            z[k] = dct3_in(c, s, (a[k], a[n - k]), (b[k], b[n - k]));
+        }
+    }
+
+    /// The two DCT-III outputs from the packed sequence `z` (inverse FFT applied): Makhoul's
+    /// order undone.
+    fn dct3_unpack(&self, z: &[C64], a: &mut [f64], b: &mut [f64]) {
+        let n = self.len;
+        for j in 0..n / 2 {
+            (a[2 * j], b[2 * j]) = (z[j].re, z[j].im);
+            (a[2 * j + 1], b[2 * j + 1]) = (z[n - 1 - j].re, z[n - 1 - j].im);
+        }
+        if n % 2 == 1 {
+            (a[n - 1], b[n - 1]) = (z[n / 2].re, z[n / 2].im);
+        }
+    }
+}
+
+/// DCT-II outputs `(X_a[k], X_b[k])` of a packed pair from `Z_k` and `Z_(n - k)`, with
+/// `(c, s) = (cos, sin)(pi k / 2n)`: `X[k] = Re(e^(-i pi k / 2n) V_k)`, where
+/// `V_a = (Z_k + conj Z_(n-k)) / 2` and `V_b = (Z_k - conj Z_(n-k)) / 2i`.
+#[inline]
+fn dct2_out(c: f64, s: f64, a: C64, b: C64) -> (f64, f64) {
+    (
+        0.5 * (c * (a.re + b.re) + s * (a.im - b.im)),
+        0.5 * (c * (a.im + b.im) + s * (b.re - a.re)),
+    )
+}
+
+/// The packed DCT-III input at frequency `k` of two coefficient sequences, given
+/// `(X_k, X_(n - k))` of each (`X_n = 0`) and `(c, s) = (cos, sin)(pi k / 2n)`:
+/// `V_k = e^(i pi k / 2n) (X_k - i X_(n - k))` for each, packed as `(V_a + i V_b) / 2`.
+#[inline]
+fn dct3_in(c: f64, s: f64, a: (f64, f64), b: (f64, f64)) -> C64 {
+    // (c + i s)(x - i y) = (c x + s y) + i (s x - c y)
+    let va = C64::new(c * a.0 + s * a.1, s * a.0 - c * a.1);
+    let vb = C64::new(c * b.0 + s * b.1, s * b.0 - c * b.1);
+    C64::new(0.5 * (va.re - vb.im), 0.5 * (va.im + vb.re))
+}
+
+/// A planned unnormalised 2-D DCT-II / DCT-III of a row-major `rows x cols` array, in place,
+/// with its buffers: plan once, transform many times without allocating (formulas in the
+/// crate docs).
+///
+/// `O(rows cols log(rows cols))`: `rows / 2 + cols / 2` complex FFTs per transform. The plan
+/// owns `16 max(rows, cols)` complex values of workspace.
+///
+/// ```
+/// let mut plan = grovemap_dct::Dct2d::new(4, 8);
+/// let mut x: Vec<f64> = (0..32).map(|i| (i * i % 7) as f64).collect();
+/// let orig = x.clone();
+/// plan.dct2(&mut x);
+/// plan.dct3(&mut x);
+/// for (a, b) in x.iter().zip(&orig) {
+///     assert!((a / 8.0 - b).abs() < 1e-12); // (4/2) * (8/2) = 8
+/// }
+/// ```
+pub struct Dct2d {
+    rows: usize,
+    cols: usize,
+    /// Along a row (length `cols`).
+    along_row: Axis,
+    /// Along a column (length `rows`).
+    along_col: Axis,
+    /// The spectra of one block of pairs.
+    buf: Vec<C64>,
+    scratch: Vec<C64>,
+    /// A zero row and a discarded row, the partners of an odd last row.
+    zeros: Vec<f64>,
+    spare: Vec<f64>,
+}
+
+impl std::fmt::Debug for Dct2d {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Dct2d")
+            .field("rows", &self.rows)
+            .field("cols", &self.cols)
+            .finish_non_exhaustive()
+    }
+}
+
+impl Dct2d {
+    /// Plans the transforms of a `rows x cols` array.
+    ///
+    /// # Panics
+    ///
+    /// If `rows` or `cols` is zero.
+    pub fn new(rows: usize, cols: usize) -> Self {
+        assert!(
+            rows > 0 && cols > 0,
+            "grovemap_dct: empty {rows} x {cols} array"
+        );
+        let mut planner = FftPlanner::new();
+        let along_row = Axis::new(&mut planner, cols);
+        let along_col = if rows == cols {
+            Axis {
+                len: rows,
+                fwd: Arc::clone(&along_row.fwd),
+                inv: Arc::clone(&along_row.inv),
+                tw: along_row.tw.clone(),
+            }
+        } else {
+            Axis::new(&mut planner, rows)
+        };
+        let scratch =
+            vec![C64::new(0.0, 0.0); along_row.scratch_len().max(along_col.scratch_len())];
+        Self {
+            rows,
+            cols,
+            along_row,
+            along_col,
+            buf: vec![C64::new(0.0, 0.0); PAIR_BLOCK * (rows.max(cols) + PAD)],
+            scratch,
+            zeros: vec![0.0; cols],
+            spare: vec![0.0; cols],
+        }
+    }
+
+    /// The unnormalised 2-D DCT-II of `data`, in place.
+    ///
+    /// # Panics
+    ///
+    /// If `data.len() != rows * cols`.
+    pub fn dct2(&mut self, data: &mut [f64]) {
+        self.check(data);
+        self.rows_pass(data, false);
+        self.cols_pass(data, false);
+    }
+
+    /// The unnormalised 2-D DCT-III of `data`, in place: `dct3(dct2(x)) = (rows/2)(cols/2) x`.
+    ///
+    /// # Panics
+    ///
+    /// If `data.len() != rows * cols`.
+    pub fn dct3(&mut self, data: &mut [f64]) {
+        self.check(data);
+        self.rows_pass(data, true);
+        self.cols_pass(data, true);
+    }
+
+    fn check(&self, data: &[f64]) {
+        assert_eq!(
+            data.len(),
+            self.rows * self.cols,
+            "grovemap_dct: data has {} values, expected rows * cols = {} * {}",
+            data.len(),
+            self.rows,
+            self.cols
+        );
+    }
+
+    /// The 1-D transform along every row: rows `2i` and `2i + 1` share one complex FFT, in
+    /// blocks of [`PAIR_BLOCK`] pairs (the block's spectra stay in cache).
+    fn rows_pass(&mut self, data: &mut [f64], inverse: bool) {
+        let ax = &self.along_row;
+        let n = ax.len;
+        let plan = if inverse { &ax.inv } else { &ax.fwd };
+        for block in data.chunks_mut(2 * PAIR_BLOCK * n) {
+            let pairs = block.len().div_ceil(2 * n);
+            let buf = &mut self.buf[..pairs * n];
+            for (z, two) in buf.chunks_exact_mut(n).zip(block.chunks(2 * n)) {
+                let (ra, rb) = two.split_at(n);
+                let rb = if rb.is_empty() { &self.zeros[..] } else { rb };
+                if inverse {
+                    ax.dct3_pack(z, ra, rb);
+                } else {
+                    ax.dct2_pack(z, ra, rb);
+                }
+            }
+            plan.process_with_scratch(buf, &mut self.scratch);
+            for (z, two) in buf.chunks_exact(n).zip(block.chunks_mut(2 * n)) {
+                let (ra, rb) = two.split_at_mut(n);
+                let rb = if rb.is_empty() {
+                    &mut self.spare[..]
+                } else {
+                    rb
+                };
+                if inverse {
+                    ax.dct3_unpack(z, ra, rb);
+                } else {
+                    ax.dct2_unpack(z, ra, rb);
+                }
+            }
+        }
+    }
+
+    /// The 1-D transform along every column: columns `2i` and `2i + 1` share one complex FFT,
+    /// in blocks of [`PAIR_BLOCK`] pairs gathered and scattered row by row, so every access
+    /// to `data` is a contiguous run of `2 PAIR_BLOCK` values of a row (no transpose).
+    fn cols_pass(&mut self, data: &mut [f64], inverse: bool) {
+        let ax = &self.along_col;
+        let (n, cols) = (ax.len, self.cols);
+        let plan = if inverse { &ax.inv } else { &ax.fwd };
+        for c0 in (0..cols).step_by(2 * PAIR_BLOCK) {
+            let w = (2 * PAIR_BLOCK).min(cols - c0);
+            let pairs = w.div_ceil(2);
+            let stride = n + PAD;
+            let buf = &mut self.buf[..pairs * stride];
+            let seg = |k: usize| k * cols + c0..k * cols + c0 + w;
+            // Whole pairs of the block row; an odd last column pairs with zero.
+            let whole = w / 2;
+            for k in 0..n {
+                let row = &data[seg(k)];
+                let (even, odd) = row.split_at(2 * whole);
+                if inverse {
+                    let back = &data[seg(if k == 0 { 0 } else { n - k })];
+                    let keep = if k == 0 { 0.0 } else { 1.0 };
+                    let (c, s) = ax.tw[k];
+                    for (i, (ab, yb)) in even.chunks_exact(2).zip(back.chunks_exact(2)).enumerate()
+                    {
+                        buf[i * stride + k] =
+                            dct3_in(c, s, (ab[0], keep * yb[0]), (ab[1], keep * yb[1]));
+                    }
+                    if let Some(&x) = odd.first() {
+                        buf[whole * stride + k] =
+                            dct3_in(c, s, (x, keep * back[w - 1]), (0.0, 0.0));
+                    }
+                } else {
+                    let slot = ax.slot(k);
+                    for (i, ab) in even.chunks_exact(2).enumerate() {
+                        buf[i * stride + slot] = C64::new(ab[0], ab[1]);
+                    }
+                    if let Some(&x) = odd.first() {
+                        buf[whole * stride + slot] = C64::new(x, 0.0);
+                    }
+                }
+            }
+            for z in buf.chunks_mut(stride) {
+                plan.process_with_scratch(&mut z[..n], &mut self.scratch);
+            }
+            for k in 0..n {
+                let row = &mut data[seg(k)];
+                let (even, odd) = row.split_at_mut(2 * whole);
+                if inverse {
+                    let slot = ax.slot(k);
+                    for (i, ab) in even.chunks_exact_mut(2).enumerate() {
+                        let v = buf[i * stride + slot];
+                        (ab[0], ab[1]) = (v.re, v.im);
+                    }
+                    if let Some(x) = odd.first_mut() {
+                        *x = buf[whole * stride + slot].re;
+                    }
+                } else {
+                    let kb = if k == 0 { 0 } else { n - k };
+                    let (c, s) = ax.tw[k];
+                    for (i, ab) in even.chunks_exact_mut(2).enumerate() {
+                        (ab[0], ab[1]) = dct2_out(c, s, buf[i * stride + k], buf[i * stride + kb]);
+                    }
+                    if let Some(x) = odd.first_mut() {
+                        *x = dct2_out(c, s, buf[whole * stride + k], buf[whole * stride + kb]).0;
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// The unnormalised 2-D DCT-II of the row-major `rows x cols` array `data`, in place (formula in
-/// the crate docs). `O(rows cols log(rows cols))`.
+/// the crate docs). `O(rows cols log(rows cols))`. Plans on every call: use [`Dct2d`] to
+/// transform many arrays.
 ///
 /// # Panics
 ///
 /// If `data.len() != rows * cols` (a caller's bug, not a data condition).
 pub fn dct2_2d(data: &mut [f64], rows: usize, cols: usize) {
-    transform_2d(data, rows, cols, Kind::Dct2);
-}
-
-/// [`dct2_2d`] with the result left transposed: on return `data[l * rows + k]` holds `X[k, l]`
-/// (a `cols x rows` array). Saves one transpose when the caller can use that layout.
-///
-/// # Panics
-///
-/// If `data.len() != rows * cols`.
-pub fn dct2_2d_transposed(data: &mut [f64], rows: usize, cols: usize) {
-    transform_2d_t(data, rows, cols, Kind::Dct2);
-}
-
-/// [`dct2_2d_transposed`] with a caller-provided work buffer of `rows * cols` values (its
-/// contents are overwritten), so repeated large transforms do not allocate.
-///
-/// # Panics
-///
-/// If `data.len()` or `work.len()` is not `rows * cols`.
-pub fn dct2_2d_transposed_with(data: &mut [f64], rows: usize, cols: usize, work: &mut [f64]) {
-    passes(data, rows, cols, Kind::Dct2, work);
-    data.copy_from_slice(work);
-}
-
-/// [`dct3_2d`] with a caller-provided work buffer of `rows * cols` values (its contents are
-/// overwritten), so repeated large transforms do not allocate.
-///
-/// # Panics
-///
-/// If `data.len()` or `work.len()` is not `rows * cols`.
-pub fn dct3_2d_with(data: &mut [f64], rows: usize, cols: usize, work: &mut [f64]) {
-    passes(data, rows, cols, Kind::Dct3, work);
-    transpose(work, data, cols, rows);
+    if data.is_empty() && rows * cols == 0 {
+        return;
+    }
+    Dct2d::new(rows.max(1), cols.max(1)).dct2(data);
 }
 
 /// The unnormalised 2-D DCT-III of the row-major `rows x cols` array `data`, in place: the
 /// inverse of [`dct2_2d`] up to the factor `(rows / 2) (cols / 2)` (formula in the crate docs).
-/// `O(rows cols log(rows cols))`.
+/// `O(rows cols log(rows cols))`. Plans on every call: use [`Dct2d`] to transform many arrays.
 ///
 /// # Panics
 ///
 /// If `data.len() != rows * cols`.
 pub fn dct3_2d(data: &mut [f64], rows: usize, cols: usize) {
-    transform_2d(data, rows, cols, Kind::Dct3);
+    if data.is_empty() && rows * cols == 0 {
+        return;
+    }
+    Dct2d::new(rows.max(1), cols.max(1)).dct3(data);
 }
 
 /// The unnormalised 1-D DCT-II `X_k = sum_m x_m cos(pi k (2m + 1) / 2n)` of `data`, in place.
@@ -97,8 +415,7 @@ pub fn dct2(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    let plan = DctPlanner::<f64>::new().plan_dct2(data.len());
-    plan.process_dct2(data);
+    Dct2d::new(1, data.len()).rows_pass(data, false);
 }
 
 /// The unnormalised 1-D DCT-III `x_m = X_0 / 2 + sum_{k >= 1} X_k cos(pi k (2m + 1) / 2n)` of
@@ -107,114 +424,7 @@ pub fn dct3(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    let plan = DctPlanner::<f64>::new().plan_dct3(data.len());
-    plan.process_dct3(data);
-}
-
-/// The 1-D DCT-II/III plan for `len`: rustdct's default (split radix for powers of two).
-/// Its FFT-based `Type2And3ConvertToFft` over rustfft was tried for `len >= 64` and measured
-/// no faster on the kde2d bench.
-fn plan(len: usize) -> Arc<dyn TransformType2And3<f64>> {
-    DctPlanner::<f64>::new().plan_dct2(len)
-}
-
-fn transform_2d(data: &mut [f64], rows: usize, cols: usize, kind: Kind) {
-    let mut work = vec![0.0; data.len()];
-    passes(data, rows, cols, kind, &mut work);
-    transpose(&work, data, cols, rows);
-}
-
-fn transform_2d_t(data: &mut [f64], rows: usize, cols: usize, kind: Kind) {
-    let mut work = vec![0.0; data.len()];
-    passes(data, rows, cols, kind, &mut work);
-    data.copy_from_slice(&work);
-}
-
-/// Both 1-D passes: along each row of `data` (in place), then along each column by
-/// transposing into `work` and transforming its rows. The result is left transposed in
-/// `work`; `data` holds the intermediate.
-fn passes(data: &mut [f64], rows: usize, cols: usize, kind: Kind, work: &mut [f64]) {
-    assert_eq!(
-        data.len(),
-        rows * cols,
-        "grovemap_dct: data has {} values, expected rows * cols = {rows} * {cols}",
-        data.len()
-    );
-    assert_eq!(
-        work.len(),
-        data.len(),
-        "grovemap_dct: work buffer of the wrong length"
-    );
-    if rows == 0 || cols == 0 {
-        return;
-    }
-    let plan_cols = plan(cols);
-    let plan_rows = if rows == cols {
-        Arc::clone(&plan_cols)
-    } else {
-        plan(rows)
-    };
-    rows_in_place(data, cols, &plan_cols, kind);
-    transpose(data, work, rows, cols);
-    rows_in_place(work, rows, &plan_rows, kind);
-}
-
-/// Applies the 1-D transform to each contiguous row of length `len` (on all cores with the
-/// `parallel` feature, for arrays of at least 2^16 values).
-fn rows_in_place(
-    data: &mut [f64],
-    len: usize,
-    plan: &Arc<dyn TransformType2And3<f64>>,
-    kind: Kind,
-) {
-    let run = |scratch: &mut Vec<f64>, row: &mut [f64]| match kind {
-        Kind::Dct2 => plan.process_dct2_with_scratch(row, scratch),
-        Kind::Dct3 => plan.process_dct3_with_scratch(row, scratch),
-    };
-    let scratch_len = plan.get_scratch_len();
-    #[cfg(feature = "parallel")]
-    if data.len() >= 1 << 16 {
-        use rayon::prelude::*;
-        data.par_chunks_exact_mut(len)
-            .with_min_len(16)
-            .for_each_init(|| vec![0.0; scratch_len], run);
-        return;
-    }
-    let mut scratch = vec![0.0; scratch_len];
-    for row in data.chunks_exact_mut(len) {
-        run(&mut scratch, row);
-    }
-}
-
-/// `dst[c * rows + r] = src[r * cols + c]`, in cache-friendly tiles (bands of `dst` rows on
-/// all cores with the `parallel` feature).
-fn transpose(src: &[f64], dst: &mut [f64], rows: usize, cols: usize) {
-    const TILE: usize = 16;
-    let band = |c0: usize, out: &mut [f64]| {
-        // `out` holds dst rows c0 .. c0 + TILE (or fewer at the end). Within a tile, the
-        // writes run along a dst row (contiguous) and the reads down a src column.
-        let c1 = (c0 + TILE).min(cols);
-        for r0 in (0..rows).step_by(TILE) {
-            let r1 = (r0 + TILE).min(rows);
-            for c in c0..c1 {
-                let o = &mut out[(c - c0) * rows + r0..(c - c0) * rows + r1];
-                for (v, r) in o.iter_mut().zip(r0..r1) {
-                    *v = src[r * cols + c];
-                }
-            }
-        }
-    };
-    #[cfg(feature = "parallel")]
-    if src.len() >= 1 << 16 {
-        use rayon::prelude::*;
-        dst.par_chunks_mut(TILE * rows)
-            .enumerate()
-            .for_each(|(b, out)| band(b * TILE, out));
-        return;
-    }
-    for (b, out) in dst.chunks_mut(TILE * rows).enumerate() {
-        band(b * TILE, out);
-    }
+    Dct2d::new(1, data.len()).rows_pass(data, true);
 }
 
 #[cfg(test)]
@@ -322,30 +532,24 @@ mod tests {
     }
 
     #[test]
-    fn transposed_forward_is_the_transpose() {
-        let (rows, cols) = (8, 16);
-        let x = data(rows, cols);
-        let mut a = x.clone();
-        dct2_2d(&mut a, rows, cols);
-        let mut b = x.clone();
-        dct2_2d_transposed(&mut b, rows, cols);
-        let mut c = x.clone();
-        dct2_2d_transposed_with(&mut c, rows, cols, &mut vec![7.0; rows * cols]);
-        assert_eq!(b, c);
-        let mut d = b.clone();
-        dct3_2d_with(&mut d, cols, rows, &mut vec![7.0; rows * cols]);
-        let mut e = b.clone();
-        dct3_2d(&mut e, cols, rows);
-        assert_eq!(d, e);
-        for k in 0..rows {
-            for l in 0..cols {
-                assert_eq!(a[k * cols + l], b[l * rows + k]);
+    fn a_plan_reused_gives_the_functions_results() {
+        for &(rows, cols) in &[(8, 16), (7, 5), (1, 9), (32, 32)] {
+            let mut plan = Dct2d::new(rows, cols);
+            for seed in 0..2 {
+                let x: Vec<f64> = data(rows, cols).iter().map(|v| v + seed as f64).collect();
+                let (mut a, mut b) = (x.clone(), x.clone());
+                dct2_2d(&mut a, rows, cols);
+                plan.dct2(&mut b);
+                assert_eq!(a, b);
+                dct3_2d(&mut a, rows, cols);
+                plan.dct3(&mut b);
+                assert_eq!(a, b);
             }
         }
     }
 
     #[test]
-    fn large_arrays_take_the_parallel_path_and_still_invert() {
+    fn large_rectangular_arrays_invert() {
         let (rows, cols) = (256, 512);
         let x = data(rows, cols);
         let mut z = x.clone();

@@ -267,7 +267,7 @@ pub fn kde2d_with(
         }
     }
 
-    // 1. Histogram, layout [ix * n + iy] like the reference's H[ix, iy].
+    // 1. Histogram, layout [iy * n + ix] (the transpose of the reference's H[ix, iy]).
     let mut hist = histogram2d(points, n, &limits);
     if binning == Binning::Linear {
         hist.counts = linear_bins(points, n, &limits);
@@ -287,36 +287,47 @@ pub fn kde2d_with(
         return Err(Error::ZeroSpread { axis: "y" });
     }
 
-    // 2. DCT: A = unnormalised DCT-II of p, kept transposed (`a[l * n + k]` is the x
-    // frequency k, y frequency l); SciPy's a = 4 A with row and column 0 halved.
+    // 2. DCT: A = unnormalised DCT-II of the counts; with the counts laid out [iy * n + ix],
+    // `a[l * n + k]` is the x frequency k, y frequency l. SciPy's a = 4 A / N with row and
+    // column 0 halved; one pass scales it and squares it.
     let nf = total as f64;
+    let mut plan = grovemap_dct::Dct2d::new(n, n);
     let mut a = hist.counts;
-    let inv_n = 1.0 / nf;
-    a.iter_mut().for_each(|c| *c *= inv_n);
-    // One work buffer serves the forward transform, then holds a^2, then serves the inverse.
-    let mut work = vec![0.0; n * n];
-    grovemap_dct::dct2_2d_transposed_with(&mut a, n, n, &mut work);
-    for (l, row) in a.chunks_exact_mut(n).enumerate() {
-        let cl = if l == 0 { 2.0 } else { 4.0 };
-        row.iter_mut().for_each(|v| *v *= cl);
+    plan.dct2(&mut a);
+    let mut a2 = vec![0.0; n * n];
+    for (l, (row, sq)) in a
+        .chunks_exact_mut(n)
+        .zip(a2.chunks_exact_mut(n))
+        .enumerate()
+    {
+        let cl = if l == 0 { 2.0 } else { 4.0 } / nf;
+        for (v, q) in row.iter_mut().zip(sq.iter_mut()) {
+            *v *= cl;
+            *q = *v * *v;
+        }
         row[0] *= 0.5;
-    }
-    let mut a2 = work;
-    for (sq, v) in a2.iter_mut().zip(&a) {
-        *sq = v * v;
+        sq[0] = row[0] * row[0];
     }
 
-    // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t).
+    // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t). Every chain evaluation is kept, so
+    // the bandwidths at the root (an iterate of Brent's method) cost no further sweep.
     let chain = Chain::new(&a2, n, nf);
+    let mut seen: Vec<(f64, [[f64; 6]; 6])> = Vec::new();
     let f = |t: f64| {
-        let xi = chain.xi(t);
+        let psi = chain.full(t);
+        seen.push((t, psi));
+        let xi = xi_of(&psi, nf);
         t - (t - xi) / xi
     };
     let t_star = brentq(f, 0.0, T_MAX)?;
 
     // 6. Bandwidths from psi_02, psi_20, psi_11 at their own times.
-    let psi = chain.full(t_star);
-    let mut work = a2;
+    let psi = seen
+        .iter()
+        .rev()
+        .find(|(t, _)| t.to_bits() == t_star.to_bits())
+        .map_or_else(|| chain.full(t_star), |(_, psi)| *psi);
+    drop(a2);
     let (p02, p20, p11) = (psi[0][2], psi[2][0], psi[1][1]);
     let d = 4.0 * PI * nf * (p11 + (p02 * p20).sqrt());
     let t_y = (p02.powf(0.75) / (d * p20.powf(0.75))).powf(1.0 / 3.0);
@@ -331,23 +342,22 @@ pub fn kde2d_with(
 
     // 7. Density: 4 A_kl exp(-pi^2 (k^2 t_x + l^2 t_y) / 2), that is a_kl times the same with
     // row and column 0 doubled back, then the inverse DCT (SciPy's idctn is dct3_2d / n^2),
-    // times n^2 / (dx dy). The transform of the transposed spectrum is the density laid out
-    // `[iy * n + ix]`.
+    // times n^2 / (dx dy) (folded into the x factors). The transform of the spectrum
+    // `[l * n + k]` is the density laid out `[iy * n + ix]`.
+    let scale = 1.0 / (span_x * span_y);
     let ex: Vec<f64> = (0..n)
-        .map(|k| (-PI * PI * (k * k) as f64 * t_x / 2.0).exp() * if k == 0 { 2.0 } else { 1.0 })
+        .map(|k| {
+            (-PI * PI * (k * k) as f64 * t_x / 2.0).exp() * if k == 0 { 2.0 } else { 1.0 } * scale
+        })
         .collect();
-    let mut s = a;
-    for (l, row) in s.chunks_exact_mut(n).enumerate() {
+    let mut density = a;
+    for (l, row) in density.chunks_exact_mut(n).enumerate() {
         let ey = (-PI * PI * (l * l) as f64 * t_y / 2.0).exp() * if l == 0 { 2.0 } else { 1.0 };
         for (v, &e) in row.iter_mut().zip(&ex) {
             *v *= e * ey;
         }
     }
-    grovemap_dct::dct3_2d_with(&mut s, n, n, &mut work);
-    drop(work);
-    let scale = 1.0 / (span_x * span_y);
-    let mut density = s;
-    density.iter_mut().for_each(|v| *v *= scale);
+    plan.dct3(&mut density);
     if let Some(&bad) = density.iter().find(|v| !v.is_finite()) {
         return Err(Error::NonFinite {
             what: "kde2d density",
@@ -384,7 +394,7 @@ pub fn kde2d_store(
 
 /// The histogram of step 1.
 struct Histogram {
-    /// Counts, layout `[ix * n + iy]` like the reference's `H[ix, iy]`.
+    /// Counts, layout `[iy * n + ix]` (the transpose of the reference's `H[ix, iy]`).
     counts: Vec<f64>,
     /// Points counted.
     binned: usize,
@@ -406,7 +416,7 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
     };
     for p in points {
         if let (Some(ix), Some(iy)) = (bin_of(&ex, p.x), bin_of(&ey, p.y)) {
-            h.counts[ix * n + iy] += 1.0;
+            h.counts[iy * n + ix] += 1.0;
             h.binned += 1;
             h.x_range = (h.x_range.0.min(ix), h.x_range.1.max(ix));
             h.y_range = (h.y_range.0.min(iy), h.y_range.1.max(iy));
@@ -416,7 +426,7 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
 }
 
 /// Linear binning of the points inside `limits` onto the cell centres, layout
-/// `[ix * n + iy]` (see [`Binning::Linear`]).
+/// `[iy * n + ix]` (see [`Binning::Linear`]).
 fn linear_bins(points: &[Point2], n: usize, limits: &Rect) -> Vec<f64> {
     let (lo, dx, dy) = (
         limits.min(),
@@ -438,10 +448,10 @@ fn linear_bins(points: &[Point2], n: usize, limits: &Rect) -> Vec<f64> {
         }
         let (i0, i1, fu) = split((p.x - lo.x) / dx - 0.5);
         let (j0, j1, fv) = split((p.y - lo.y) / dy - 0.5);
-        bins[i0 * n + j0] += (1.0 - fu) * (1.0 - fv);
-        bins[i1 * n + j0] += fu * (1.0 - fv);
-        bins[i0 * n + j1] += (1.0 - fu) * fv;
-        bins[i1 * n + j1] += fu * fv;
+        bins[j0 * n + i0] += (1.0 - fu) * (1.0 - fv);
+        bins[j0 * n + i1] += fu * (1.0 - fv);
+        bins[j1 * n + i0] += (1.0 - fu) * fv;
+        bins[j1 * n + i1] += fu * fv;
     }
     bins
 }
@@ -567,10 +577,10 @@ impl<'a> Chain<'a> {
         let cols = ws.iter().map(|w| w.kx).max().unwrap_or(0);
         let wys: Vec<&[f64]> = ws.iter().map(|w| &w.wy[..cols]).collect();
         let per = self.per_row(rows, cols, |l, row| {
-            let inner = dots(row, &wys);
             let mut out = [0.0f64; MAX_BATCH];
-            for ((o, w), v) in out.iter_mut().zip(&ws).zip(inner) {
-                *o = w.wx[l] * v;
+            grovemap_dct::weighted_dots(row, &wys, &mut out);
+            for (o, w) in out.iter_mut().zip(&ws) {
+                *o *= w.wx[l];
             }
             out
         });
@@ -609,55 +619,16 @@ impl<'a> Chain<'a> {
         }
         psi
     }
+}
 
-    /// `xi(t) = (2 pi N (psi_02 + psi_20 + 2 psi_11))^(-1/3)`.
-    fn xi(&self, t: f64) -> f64 {
-        let psi = self.full(t);
-        let sum = psi[0][2] + psi[2][0] + 2.0 * psi[1][1];
-        (2.0 * PI * self.nf * sum).powf(-1.0 / 3.0)
-    }
+/// `xi(t) = (2 pi N (psi_02 + psi_20 + 2 psi_11))^(-1/3)` from the chain values at `t`.
+fn xi_of(psi: &[[f64; 6]; 6], nf: f64) -> f64 {
+    let sum = psi[0][2] + psi[2][0] + 2.0 * psi[1][1];
+    (2.0 * PI * nf * sum).powf(-1.0 / 3.0)
 }
 
 /// The most `psi` one sweep evaluates (the six of order 5).
-const MAX_BATCH: usize = 6;
-
-/// `sum_k row_k w_k` for each `w` of `ws` (each as long as `row`), loading `row` once for all.
-fn dots(row: &[f64], ws: &[&[f64]]) -> [f64; MAX_BATCH] {
-    fn fixed<const M: usize>(row: &[f64], ws: &[&[f64]]) -> [f64; MAX_BATCH] {
-        let len = row.len();
-        let w: [&[f64]; M] = std::array::from_fn(|m| &ws[m][..len]);
-        // Two lanes per node, so each node's pair lives in one SIMD register.
-        let mut acc = [[0.0f64; 2]; M];
-        let pairs = len / 2;
-        for p in 0..pairs {
-            let i = 2 * p;
-            let (x0, x1) = (row[i], row[i + 1]);
-            for m in 0..M {
-                acc[m][0] += x0 * w[m][i];
-                acc[m][1] += x1 * w[m][i + 1];
-            }
-        }
-        let mut out = [0.0f64; MAX_BATCH];
-        for m in 0..M {
-            let tail = if len % 2 == 1 {
-                row[len - 1] * w[m][len - 1]
-            } else {
-                0.0
-            };
-            out[m] = (acc[m][0] + acc[m][1]) + tail;
-        }
-        out
-    }
-    match ws.len() {
-        0 => [0.0; MAX_BATCH],
-        1 => fixed::<1>(row, ws),
-        2 => fixed::<2>(row, ws),
-        3 => fixed::<3>(row, ws),
-        4 => fixed::<4>(row, ws),
-        5 => fixed::<5>(row, ws),
-        _ => fixed::<6>(row, ws),
-    }
-}
+const MAX_BATCH: usize = grovemap_dct::MAX_DOTS;
 
 /// `(-1)^m pi^(2m)`.
 fn sign_pi(m: u32) -> f64 {
@@ -673,8 +644,8 @@ fn double_factorial(i: u32) -> f64 {
 /// SciPy's `brentq` (`scipy/optimize/Zeros/brentq.c`) on `[xa, xb]` with `xtol = 2e-12`,
 /// `rtol = 4 eps`, at most 100 iterations, step for step, so that it stops at the same
 /// iterate as the reference.
-fn brentq(f: impl Fn(f64) -> f64, xa: f64, xb: f64) -> Result<f64> {
-    let checked = |t: f64| -> Result<f64> {
+fn brentq(mut f: impl FnMut(f64) -> f64, xa: f64, xb: f64) -> Result<f64> {
+    let mut checked = |t: f64| -> Result<f64> {
         let v = f(t);
         if v.is_finite() {
             Ok(v)
