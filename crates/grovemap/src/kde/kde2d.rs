@@ -498,18 +498,24 @@ struct Chain<'a> {
     a2: &'a [f64],
     n: usize,
     nf: f64,
+    /// `pow[p][m] = (m^2)^p` for `p <= 5`, computed once.
+    pow: Vec<Vec<f64>>,
 }
 
-/// `w_m m^(2p)` for `w_m = c_m exp(-pi^2 m^2 s)`, and how many leading entries are above the
-/// cut-off (the rest are skipped).
-fn weights(n: usize, s: f64, p: u32) -> (Vec<f64>, usize) {
-    let w: Vec<f64> = (0..n)
+/// `w_m = c_m exp(-pi^2 m^2 s)`, `c_0 = 1`, `c_m = 1/2`: the factor of every weight at time `s`.
+fn base_weights(n: usize, s: f64) -> Vec<f64> {
+    (0..n)
         .map(|m| {
-            let m2 = (m * m) as f64;
             let c = if m == 0 { 1.0 } else { 0.5 };
-            c * exp_neg(PI * PI * m2 * s) * m2.powi(p as i32)
+            c * exp_neg(PI * PI * (m * m) as f64 * s)
         })
-        .collect();
+        .collect()
+}
+
+/// `w_m m^(2p)` from the base weights `w` and the powers `pow = m^(2p)`, and how many leading
+/// entries are above the cut-off (the rest are skipped).
+fn weights(base: &[f64], pow: &[f64]) -> (Vec<f64>, usize) {
+    let w: Vec<f64> = base.iter().zip(pow).map(|(b, p)| b * p).collect();
     let max = w.iter().copied().fold(0.0, f64::max);
     let len = w
         .iter()
@@ -520,7 +526,10 @@ fn weights(n: usize, s: f64, p: u32) -> (Vec<f64>, usize) {
 
 impl<'a> Chain<'a> {
     fn new(a2: &'a [f64], n: usize, nf: f64) -> Self {
-        Self { a2, n, nf }
+        let pow = (0..=5)
+            .map(|p| (0..n).map(|m| ((m * m) as f64).powi(p)).collect())
+            .collect();
+        Self { a2, n, nf, pow }
     }
 
     /// `f(l, row)` for the first `rows` rows of `a2`, each truncated to `cols`, collected in
@@ -563,11 +572,22 @@ impl<'a> Chain<'a> {
             wx: Vec<f64>, // y frequency l carries l^(2i)
             ly: usize,
         }
+        // The exponentials once per distinct time (order 5 shares one, and each node's two
+        // axes share theirs).
+        let mut bases: Vec<(f64, Vec<f64>)> = Vec::with_capacity(nodes.len());
         let ws: Vec<Node> = nodes
             .iter()
             .map(|&(i, j, s)| {
-                let (wy, kx) = weights(self.n, s, j);
-                let (wx, ly) = weights(self.n, s, i);
+                let at = match bases.iter().position(|(t, _)| t.to_bits() == s.to_bits()) {
+                    Some(at) => at,
+                    None => {
+                        bases.push((s, base_weights(self.n, s)));
+                        bases.len() - 1
+                    }
+                };
+                let base = &bases[at].1;
+                let (wy, kx) = weights(base, &self.pow[j as usize]);
+                let (wx, ly) = weights(base, &self.pow[i as usize]);
                 Node { wy, kx, wx, ly }
             })
             .collect();
