@@ -5,11 +5,23 @@
 //! `tools/reference/bench_kde2d.py` in distribution (not bit for bit): a mixture of 60 blobs
 //! over 60 m x 50 m.
 //!
-//! Measured once on the 2-core development VM (December 2026, x86-64 baseline SSE2 build),
-//! median of 10: 256^2 8 ms, 512^2 18-26 ms, 1024^2 60-63 ms; `kde-diffusion` 1.0.5 on the
-//! same machine: 21, 51-58 and 180-186 ms (216 ms with `OPENBLAS_NUM_THREADS=1`), so about
-//! 3x at 1024^2, not the 10x once hoped for: the reference is already two DCTs and BLAS
-//! matrix-vector products, and the flop count of the exact plug-in chain is the same here.
+//! Measured on the 2-core development VM (x86-64 baseline build; the DCT and the chain kernel
+//! pick AVX2/FMA at run time), December 2026, while about eight builds shared the machine, so
+//! only same-run ratios mean anything. One thread each (`RAYON_NUM_THREADS=1`,
+//! `OPENBLAS_NUM_THREADS=1`), best / median of 10 (Rust) and of 5 (`kde-diffusion` 1.0.5 via
+//! `tools/reference/bench_kde2d.py`), two rounds back to back:
+//!
+//! | n | before (rustdct, SSE2 chain) | after (this version) | kde-diffusion | ratio, after (best) |
+//! | ---: | ---: | ---: | ---: | ---: |
+//! | 256 | 5.6 / 6.0 ms, 17 / 22 ms | 4.4 / 4.8 ms, 11 / 17 ms | 70 / 75 ms, 90 / 115 ms | 16x, 8x |
+//! | 512 | 20 / 20 ms, 69 / 79 ms | 13 / 19 ms, 39 / 52 ms | 194 / 205 ms, 182 / 219 ms | 15x, 4.7x |
+//! | 1024 | 233 / 386 ms, 169 / 446 ms | 105 / 199 ms, 190 / 218 ms | 851 / 899 ms, 821 / 875 ms | 8.1x, 4.3x |
+//!
+//! The `kde2d_profile` example's on-CPU time
+//! (no rayon, 1024^2) went from 87-122 ms to 44-62 ms in the same runs. At 1024^2 the 10x goal
+//! is not reliably met: the plug-in chain's 18 bilinear forms per root iterate over the `n^2`
+//! squared coefficients (7 full-size iterates on this data) are still about 35 % of the time,
+//! the column pass of the DCT about 15 %.
 
 use std::sync::LazyLock;
 
