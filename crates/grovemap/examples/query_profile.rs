@@ -1,4 +1,5 @@
-//! Profiling driver for point queries (run under valgrind): C = 10^4, h = 0.3 m.
+//! Profiling driver for point queries (run under valgrind): C = 10^4, h = 0.3 m; with
+//! `SNAPSHOT` set, through a `KdeSnapshot`.
 #![allow(clippy::unwrap_used)]
 #[path = "../benches/common.rs"]
 mod common;
@@ -28,10 +29,16 @@ fn main() {
         .nth(1)
         .and_then(|a| a.parse().ok())
         .unwrap_or(20_000);
+    let snap = std::env::var("SNAPSHOT")
+        .is_ok()
+        .then(|| grovemap::kde::KdeSnapshot::new(kde));
     let mut acc = 0.0;
     for _ in 0..(n / q.len()) {
         for &p in &q {
-            acc += kde.density(p).unwrap();
+            acc += match &snap {
+                Some(s) => s.density(p).unwrap(),
+                None => kde.density(p).unwrap(),
+            };
         }
     }
     println!("{acc}");

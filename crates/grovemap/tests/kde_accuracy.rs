@@ -3,6 +3,7 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
+use grovemap::kde::KdeSnapshot;
 use grovemap::{
     Accuracy, Bandwidth, BandwidthRule, Kde, Observation, ObservationStore, Point2, Rect,
 };
@@ -57,10 +58,13 @@ fn check_density(store: &ObservationStore, bw: Bandwidth, acc: Accuracy, queries
         .map(|_| Point2::new(rng.random_range(-5.0..65.0), rng.random_range(-5.0..55.0)))
         .collect();
     let fast = kde.density_many(&pts).unwrap();
-    for (p, f) in pts.iter().zip(&fast) {
+    let snap = KdeSnapshot::new(kde);
+    let snapped = snap.density_many(&pts).unwrap();
+    for ((p, f), g) in pts.iter().zip(&fast).zip(&snapped) {
         let exact = kde.density_exact(*p);
         assert_eq!(*f, kde.density(*p).unwrap());
-        worst = worst.max((f - exact).abs());
+        assert_eq!(*g, snap.density(*p).unwrap());
+        worst = worst.max((f - exact).abs()).max((g - exact).abs());
     }
     assert!(
         worst <= tol,
@@ -188,4 +192,39 @@ fn bandwidth_rules_follow_their_formulas() {
         BandwidthRule::Scott.select(&one),
         Err(grovemap::Error::ZeroSpread { axis: "x" })
     ));
+}
+
+#[test]
+fn the_snapshot_handles_far_apart_clusters_empty_stores_and_bad_queries() {
+    // Two clusters 20 km apart: the dense snapshot grid coarsens instead of growing to 10^9 cells.
+    let mut obs = mixture(500, 5);
+    obs.extend(
+        mixture(500, 6)
+            .into_iter()
+            .map(|o| Observation::new(o.position.x + 20_000.0, o.position.y - 15_000.0, o.time_s)),
+    );
+    let store = filled(&obs, 2.0);
+    let bw = Bandwidth::isotropic(0.4).unwrap();
+    let kde = Kde::new(&store, bw);
+    let snap = KdeSnapshot::new(kde);
+    let tol = kde.accuracy().eps() * bw.peak_density() * (1.0 + 1e-6) + 1e-12 * bw.peak_density();
+    let mut rng = Rng::seed_from_u64(7);
+    for k in 0..400 {
+        let (ox, oy) = if k % 2 == 0 {
+            (0.0, 0.0)
+        } else {
+            (20_000.0, -15_000.0)
+        };
+        let p = Point2::new(
+            ox + rng.random_range(-5.0..65.0),
+            oy + rng.random_range(-5.0..55.0),
+        );
+        let got = snap.density(p).unwrap();
+        assert!((got - kde.density_exact(p)).abs() <= tol, "{p:?}: {got}");
+    }
+    assert_eq!(snap.density(Point2::new(1e7, -1e7)).unwrap(), 0.0);
+    assert!(snap.density(Point2::new(f64::NAN, 0.0)).is_err());
+    let empty = ObservationStore::builder().build().unwrap();
+    let snap = KdeSnapshot::new(Kde::new(&empty, bw));
+    assert_eq!(snap.density(Point2::new(1.0, 2.0)).unwrap(), 0.0);
 }

@@ -57,6 +57,11 @@ impl<'a> Kde<'a> {
         }
     }
 
+    /// The store the KDE sums over.
+    pub fn store(&self) -> &'a ObservationStore {
+        self.store
+    }
+
     /// The bandwidth.
     pub fn bandwidth(&self) -> Bandwidth {
         self.bw
@@ -321,7 +326,7 @@ impl<'a> Kde<'a> {
 /// full, and at the end, a straight loop evaluates `exp(-z)` with four accumulators, which
 /// vectorises. About half of the visited records fall outside the ellipse, so this halves the
 /// exponentials; sharing the buffer keeps the vector loop long and its tail short.
-struct ZBuffer<'b> {
+pub(super) struct ZBuffer<'b> {
     zmax: f64,
     len: usize,
     acc: [f64; 4],
@@ -333,7 +338,7 @@ struct ZBuffer<'b> {
 const ZBUF_LEN: usize = 512;
 
 thread_local! {
-    static ZBUF: std::cell::RefCell<[f64; ZBUF_LEN]> = const { std::cell::RefCell::new([0.0; ZBUF_LEN]) };
+    pub(super) static ZBUF: std::cell::RefCell<[f64; ZBUF_LEN]> = const { std::cell::RefCell::new([0.0; ZBUF_LEN]) };
 }
 
 impl<'b> ZBuffer<'b> {
@@ -342,7 +347,7 @@ impl<'b> ZBuffer<'b> {
     /// Buffer capacity (leaves room for the 3 padding values).
     const CAP: usize = ZBUF_LEN - Self::BLOCK;
 
-    fn new(zmax: f64, buf: &'b mut [f64; ZBUF_LEN]) -> Self {
+    pub(super) fn new(zmax: f64, buf: &'b mut [f64; ZBUF_LEN]) -> Self {
         Self {
             zmax,
             len: 0,
@@ -372,6 +377,34 @@ impl<'b> ZBuffer<'b> {
         }
     }
 
+    /// [`ZBuffer::add_cell`] over positions in two arrays (structure of arrays).
+    #[inline]
+    pub(super) fn add_run(
+        &mut self,
+        xs: &[f64],
+        ys: &[f64],
+        qx: f64,
+        qy: f64,
+        (kx, ky): (f64, f64),
+    ) {
+        for (bx, by) in xs.chunks(Self::BLOCK).zip(ys.chunks(Self::BLOCK)) {
+            if self.len > Self::CAP - Self::BLOCK {
+                self.flush();
+            }
+            let zmax = self.zmax;
+            let buf = &mut *self.buf;
+            let mut k = self.len;
+            for (&x, &y) in bx.iter().zip(by) {
+                let dx = x - qx;
+                let dy = y - qy;
+                let z = kx * dx * dx + ky * dy * dy;
+                buf[k & (ZBUF_LEN - 1)] = z;
+                k += usize::from(z <= zmax);
+            }
+            self.len = k;
+        }
+    }
+
     #[inline(never)]
     fn flush(&mut self) {
         let k = self.len;
@@ -388,7 +421,7 @@ impl<'b> ZBuffer<'b> {
         self.len = 0;
     }
 
-    fn finish(mut self) -> f64 {
+    pub(super) fn finish(mut self) -> f64 {
         self.flush();
         (self.acc[0] + self.acc[1]) + (self.acc[2] + self.acc[3])
     }

@@ -7,6 +7,7 @@ mod density;
 mod grid;
 mod kde2d;
 mod kernel;
+mod snapshot;
 
 pub use bandwidth::BandwidthRule;
 pub use density::Kde;
@@ -16,3 +17,4 @@ pub use kde2d::{
     kde2d_store, kde2d_with,
 };
 pub use kernel::{Accuracy, Bandwidth, exp_neg};
+pub use snapshot::KdeSnapshot;
