@@ -90,7 +90,7 @@ impl Axis {
     /// `v_j = x_(2j)`, `v_(len - 1 - j) = x_(2j + 1)`.
     #[inline]
     fn slot(&self, m: usize) -> usize {
-        if m % 2 == 0 {
+        if m.is_multiple_of(2) {
             m / 2
         } else {
             self.len - 1 - m / 2
