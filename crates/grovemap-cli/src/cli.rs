@@ -157,11 +157,12 @@ pub struct DemoArgs {
 /// `grovemap map`.
 #[derive(Debug, Args)]
 pub struct MapArgs {
-    /// The log to read.
+    /// The log to read (a ROS 2 bag: its .mcap or .db3 file, its directory or its
+    /// metadata.yaml).
     #[arg(long, value_name = "LOG")]
     pub input: PathBuf,
-    /// Its format: "carmen", "csv" (scans and poses), "pedestrians" or "mcap" (a ROS 2 bag)
-    /// [default: recognised from the first bytes and the file name].
+    /// Its format: "carmen", "csv" (scans and poses), "pedestrians", "mcap" or "db3" (ROS 2
+    /// bags) [default: recognised from the first bytes and the file name].
     #[arg(long)]
     pub format: Option<String>,
     /// The scan topic of a ROS 2 bag [default: the first sensor_msgs/msg/LaserScan topic].

@@ -618,6 +618,50 @@ fn map_from_a_scans_csv_with_a_grove() {
 }
 
 #[test]
+fn map_from_a_db3_bag_equals_the_map_from_its_mcap_twin() {
+    let bags = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../grovemap-io/tests/data/bags");
+    let dir = scratch("map-db3");
+    let mut maps = Vec::new();
+    for (name, input) in [
+        ("mcap", bags.join("scans.mcap")),
+        ("dir", bags.join("db3/scans")),
+        ("yaml", bags.join("db3/scans/metadata.yaml")),
+        ("file", bags.join("db3/scans/scans.db3")),
+    ] {
+        let out = dir.join(format!("{name}.grovemap"));
+        let o = grovemap(&[
+            "map",
+            "--input",
+            input.to_str().unwrap(),
+            "--seed",
+            "3",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(stdout.contains("5 scans"), "{name}: {stdout}");
+        maps.push(std::fs::read(&out).unwrap());
+    }
+    assert!(maps.iter().all(|m| *m == maps[0]));
+    // A chosen topic that the bag lacks stops before the output is written.
+    let out = dir.join("none.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        bags.join("db3/scans").to_str().unwrap(),
+        "--topic",
+        "/nope",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("topic /nope"), "{stderr}");
+    assert!(!out.exists());
+}
+
+#[test]
 fn map_errors_leave_the_output_alone() {
     let dir = scratch("map-errors");
     let out = dir.join("keep.grovemap");

@@ -60,6 +60,17 @@ pub enum Error {
         /// The bag file.
         path: PathBuf,
     },
+    /// A ROS 2 bag's storage cannot be read: a `.db3` file that is not an SQLite database,
+    /// lacks rosbag2's `topics` or `messages` table, or cannot be read (SQLite's message, e.g.
+    /// "database disk image is malformed"); a `metadata.yaml` that names another storage, a
+    /// compressed bag, missing files, or serialization formats its storage contradicts.
+    #[error("{path}: {message}")]
+    BagStorage {
+        /// What is wrong.
+        message: String,
+        /// The storage file, metadata file or bag directory.
+        path: PathBuf,
+    },
     /// The format of a log file could not be recognised from its name or its first lines.
     #[error("{path}: {message}")]
     UnknownLogFormat {

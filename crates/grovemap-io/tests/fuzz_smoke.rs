@@ -3,7 +3,8 @@
 //! insertions, splices of the seeds) and must return, never panic. Not coverage-guided: the
 //! real fuzzing is `cargo +nightly fuzz run TARGET` (see `fuzz/README.md`).
 //!
-//! `GROVEMAP_FUZZ_SMOKE_ITERS` sets the inputs per target (default 3000).
+//! `GROVEMAP_FUZZ_SMOKE_ITERS` sets the inputs per target (default 3000; a quarter of that for
+//! damaged `.db3` files, each a file write and a fresh SQLite connection).
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use std::path::Path;
@@ -82,7 +83,7 @@ fn mutate(rng: &mut SplitMix, seeds: &[Vec<u8>]) -> Vec<u8> {
     b
 }
 
-fn run(name: &str, seeds: &[Vec<u8>], target: impl Fn(&[u8])) {
+fn run(name: &str, seeds: &[Vec<u8>], mut target: impl FnMut(&[u8])) {
     let mut rng = SplitMix(0x6772_6f76_656d_6170 ^ name.len() as u64);
     for seed in seeds {
         target(seed);
@@ -210,4 +211,117 @@ fn the_points_csv_parser_never_panics() {
             let _ = parse_points_csv(text, "fuzz.csv".as_ref());
         }
     });
+}
+
+/// The fuzz input format of the `db3_bag` target: messages as `kind: u8, len: u16 LE, bytes`,
+/// kind's low 3 bits the topic (0 `/scan`, 1 `/odom`, 2 `/tf`, 3 `/tf_static`, else a topic
+/// id missing from the topics table), the rest the time step in ms (31: 5 ms back).
+#[cfg(feature = "db3")]
+fn db3_seeds() -> Vec<Vec<u8>> {
+    bag_seeds()
+        .iter()
+        .map(|b| {
+            let mut out = Vec::new();
+            let mut last = 0u64;
+            for m in mcap::MessageStream::new(b).unwrap().filter_map(Result::ok) {
+                let topic: u8 = match m.channel.topic.as_str() {
+                    "/scan" => 0,
+                    "/odom" => 1,
+                    "/tf" => 2,
+                    "/tf_static" => 3,
+                    _ => 5,
+                };
+                let step = ((m.log_time.saturating_sub(last)) / 1_000_000).min(30) as u8;
+                last = m.log_time;
+                out.push(topic | step << 3);
+                let n = m.data.len().min(usize::from(u16::MAX));
+                out.extend((n as u16).to_le_bytes());
+                out.extend_from_slice(&m.data[..n]);
+            }
+            out
+        })
+        .collect()
+}
+
+#[cfg(feature = "db3")]
+#[test]
+fn the_db3_reader_never_panics_on_cdr_payloads() {
+    let dir = std::env::temp_dir().join(format!("grovemap-fuzz-db3-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("fuzz.db3");
+    let conn = rusqlite::Connection::open(&path).unwrap();
+    conn.execute_batch(
+        "PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF;
+         CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
+           serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
+         CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
+           timestamp INTEGER NOT NULL, data BLOB NOT NULL);
+         INSERT INTO topics VALUES (1, '/scan', 'sensor_msgs/msg/LaserScan', 'cdr', '');
+         INSERT INTO topics VALUES (2, '/odom', 'nav_msgs/msg/Odometry', 'cdr', '');
+         INSERT INTO topics VALUES (3, '/tf', 'tf2_msgs/msg/TFMessage', 'cdr', '');
+         INSERT INTO topics VALUES (4, '/tf_static', 'tf2_msgs/msg/TFMessage', 'cdr', '');",
+    )
+    .unwrap();
+    let seeds = db3_seeds();
+    let mut scans = 0;
+    run("db3_bag", &seeds, |data| {
+        conn.execute_batch("DELETE FROM messages; BEGIN").unwrap();
+        let mut rest = data;
+        let mut t_ns: i64 = 1_000_000_000;
+        while let [kind, lo, hi, tail @ ..] = rest {
+            let n = (usize::from(*lo) | usize::from(*hi) << 8).min(tail.len());
+            let (payload, next) = tail.split_at(n);
+            let step = i64::from(kind >> 3);
+            t_ns += if step == 31 { -5_000_000 } else { step * 1_000_000 };
+            conn.execute(
+                "INSERT INTO messages (topic_id, timestamp, data) VALUES (?1, ?2, ?3)",
+                rusqlite::params![i64::from(kind & 7) + 1, t_ns, payload],
+            )
+            .unwrap();
+            rest = next;
+        }
+        conn.execute_batch("COMMIT").unwrap();
+        let r = LogReader::open(&path, Some(LogFormat::Db3), LogOptions::default()).unwrap();
+        for record in r.take(100_000) {
+            match record {
+                Ok(grovemap_io::LogRecord::Scan(_)) => scans += 1,
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+    });
+    // The seeds themselves decode: the harness reaches the decoders.
+    assert!(scans >= 5, "{scans}");
+    drop(conn);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[cfg(feature = "db3")]
+#[test]
+fn a_damaged_db3_file_never_panics() {
+    let dir = std::env::temp_dir().join(format!("grovemap-fuzz-db3-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("damaged.db3");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/bags/db3");
+    let seeds = ["scans/scans.db3", "tf_only/tf_only.db3"]
+        .map(|n| std::fs::read(root.join(n)).unwrap())
+        .to_vec();
+    // Fewer inputs: each is a file write and a fresh SQLite connection.
+    let iters = (iterations() / 4).max(1);
+    let mut rng = SplitMix(0x6462_3366_696c_65);
+    for i in 0..iters + seeds.len() {
+        let data = match seeds.get(i) {
+            Some(s) => s.clone(),
+            None => mutate(&mut rng, &seeds),
+        };
+        std::fs::write(&path, &data).unwrap();
+        if let Ok(r) = LogReader::open(&path, Some(LogFormat::Db3), LogOptions::default()) {
+            for record in r.take(100_000) {
+                if record.is_err() {
+                    break;
+                }
+            }
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -1,9 +1,10 @@
-//! ROS 2 MCAP bags written by an independent writer (`rosbags`, see
-//! `tools/fixtures/make_bags.py`): scans, poses from odometry and TF, a truncated file, a
-//! channel whose bytes are of another type.
+//! ROS 2 bags written by an independent writer (`rosbags`, see `tools/fixtures/make_bags.py`),
+//! in MCAP and in the sqlite3 storage (`.db3`): scans, poses from odometry and TF, truncated
+//! files, a channel whose bytes are of another type; the same bag in both storages gives the
+//! same records.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use grovemap_io::{
     BeamLayout, Error, LogFormat, LogOptions, LogReader, LogRecord, LogReport, ProblemKind,
@@ -45,10 +46,6 @@ fn mcap_is_recognised_by_magic_and_name() {
     let renamed = dir.join("scans.bin");
     std::fs::copy(bag("scans.mcap"), &renamed).unwrap();
     assert_eq!(sniff_format(&renamed).unwrap(), LogFormat::Mcap);
-    let db3 = dir.join("old.db3");
-    std::fs::write(&db3, b"SQLite format 3\0").unwrap();
-    let msg = sniff_format(&db3).unwrap_err().to_string();
-    assert!(msg.contains("sqlite3") && msg.contains("old.db3"), "{msg}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -235,4 +232,300 @@ fn a_bag_without_scans_is_an_error() {
         msg.contains("no sensor_msgs/msg/LaserScan topic") && msg.contains("/chatter"),
         "{msg}"
     );
+}
+
+// ---- The sqlite3 storage (.db3) ----
+
+/// A temporary directory removed at the end of the test.
+struct Scratch(PathBuf);
+
+impl Scratch {
+    fn new(name: &str) -> Self {
+        let d = std::env::temp_dir().join(format!("grovemap-db3-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        Self(d)
+    }
+}
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// The records as text (NaN ranges compare equal as text) and the report without the paths.
+fn comparable(path: &Path, options: LogOptions) -> (Vec<String>, LogReport) {
+    let mut r = LogReader::open(path, None, options).unwrap();
+    let records = r
+        .by_ref()
+        .map(|x| format!("{:?}", x.unwrap()))
+        .collect::<Vec<_>>();
+    let mut report = r.report().clone();
+    for p in &mut report.problems {
+        p.path = PathBuf::new();
+    }
+    (records, report)
+}
+
+#[test]
+fn db3_is_recognised_as_file_directory_and_metadata() {
+    for p in ["db3/scans", "db3/scans/metadata.yaml", "db3/scans/scans.db3"] {
+        assert_eq!(sniff_format(&bag(p)).unwrap(), LogFormat::Db3, "{p}");
+    }
+    let dir = Scratch::new("sniff");
+    let renamed = dir.0.join("scans.bin");
+    std::fs::copy(bag("db3/scans/scans.db3"), &renamed).unwrap();
+    assert_eq!(sniff_format(&renamed).unwrap(), LogFormat::Db3);
+    assert_eq!(
+        comparable(&renamed, LogOptions::default()).0,
+        comparable(&bag("db3/scans/scans.db3"), LogOptions::default()).0
+    );
+    // A bag directory of the MCAP storage reads its .mcap file.
+    let mcap_dir = Scratch::new("mcap-dir");
+    std::fs::copy(bag("scans.mcap"), mcap_dir.0.join("run_0.mcap")).unwrap();
+    assert_eq!(sniff_format(&mcap_dir.0).unwrap(), LogFormat::Mcap);
+    assert_eq!(
+        comparable(&mcap_dir.0, LogOptions::default()).0,
+        comparable(&bag("scans.mcap"), LogOptions::default()).0
+    );
+}
+
+#[test]
+fn db3_and_mcap_bags_give_identical_records_and_reports() {
+    for (db3, mcap) in [
+        ("db3/scans", "scans.mcap"),
+        ("db3/tf_only", "tf_only.mcap"),
+        ("db3/wrong_type", "wrong_type.mcap"),
+    ] {
+        let want = comparable(&bag(mcap), LogOptions::default());
+        assert!(!want.0.is_empty() || want.1.malformed > 0, "{mcap}");
+        for input in [
+            bag(db3),
+            bag(db3).join("metadata.yaml"),
+            bag(db3).join(format!("{}.db3", &db3[4..])),
+        ] {
+            let got = comparable(&input, LogOptions::default());
+            assert_eq!(got.0, want.0, "{}", input.display());
+            assert_eq!(got.1, want.1, "{}", input.display());
+        }
+    }
+    // The problems name the file as given.
+    let (_, report) = read("db3/scans", LogOptions::default());
+    assert!(
+        report.problems[0].to_string().contains("db3/scans:"),
+        "{}",
+        report.problems[0]
+    );
+    // A chosen topic works the same.
+    let topic = LogOptions {
+        topic: Some("/scan".to_owned()),
+        ..LogOptions::default()
+    };
+    assert_eq!(
+        comparable(&bag("db3/scans"), topic.clone()).0,
+        comparable(&bag("scans.mcap"), topic).0
+    );
+}
+
+#[test]
+fn a_split_db3_bag_is_read_file_after_file() {
+    let dir = Scratch::new("split");
+    std::fs::copy(bag("db3/tf_only/tf_only.db3"), dir.0.join("run_0.db3")).unwrap();
+    std::fs::copy(bag("db3/scans/scans.db3"), dir.0.join("run_1.db3")).unwrap();
+    let (records, report) = {
+        let mut r = LogReader::open(&dir.0, None, LogOptions::default()).unwrap();
+        let v = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        (v, r.report().clone())
+    };
+    let scans = scans(&records);
+    assert_eq!(scans.len(), 3 + 5);
+    assert!(scans.windows(2).all(|w| w[0].stamp_s < w[1].stamp_s));
+    assert_eq!(report.lines, 8 + 17);
+    assert_eq!(report.malformed, 1);
+}
+
+fn open_error(path: &Path, options: LogOptions) -> Error {
+    match LogReader::open(path, None, options) {
+        Ok(r) => r.into_iter().find_map(Result::err).expect("an error"),
+        Err(e) => e,
+    }
+}
+
+#[test]
+fn a_truncated_db3_keeps_what_it_can_and_names_the_file() {
+    let (records, report) = read("db3/truncated.db3", LogOptions::default());
+    let (full, _) = read("db3/scans", LogOptions::default());
+    assert!(records.len() < full.len(), "{} of {}", records.len(), full.len());
+    assert!(report.malformed >= 1, "{report:?}");
+    // SQLite reads the pages that are there: the damage shows as its "database disk image is
+    // malformed", or as a row of the zero-filled partial last page (a NULL timestamp).
+    let p = report
+        .problems
+        .iter()
+        .find(|p| p.message.contains("the bag ends early or is damaged after message"))
+        .unwrap_or_else(|| panic!("{report:#?}"));
+    assert!(p.message.contains("truncated.db3"), "{p}");
+    // The readable messages are those of the whole bag (a scan near the cut may lack the pose
+    // after it, so poses are left out of the comparison).
+    let without_pose = |r: &LogRecord| match r {
+        LogRecord::Scan(s) => format!("{:?}", ScanRecord { pose: None, ..s.clone() }),
+        other => format!("{other:?}"),
+    };
+    let full: Vec<String> = full.iter().map(without_pose).collect();
+    let kept: Vec<String> = records.iter().map(without_pose).collect();
+    assert!(!kept.is_empty());
+    for k in &kept {
+        assert!(full.contains(k), "{k}");
+    }
+    // Cut so early that no message is readable: an error naming the file.
+    let dir = Scratch::new("cut");
+    let cut = dir.0.join("cut.db3");
+    let bytes = std::fs::read(bag("db3/scans/scans.db3")).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).unwrap();
+    let e = LogReader::open(&cut, None, LogOptions::default()).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, Error::BagStorage { .. }), "{e:?}");
+    assert!(
+        msg.contains("cut.db3") && msg.contains("database disk image is malformed"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn a_db3_that_is_not_a_rosbag2_database_is_a_clear_error() {
+    let dir = Scratch::new("not-sqlite");
+    let text = dir.0.join("notes.db3");
+    std::fs::write(&text, "these are notes, not a database\n".repeat(100)).unwrap();
+    let e = open_error(&text, LogOptions::default());
+    let msg = e.to_string();
+    assert!(matches!(e, Error::BagStorage { .. }), "{e:?}");
+    assert!(msg.contains("notes.db3") && msg.contains("not an SQLite database"), "{msg}");
+
+    let e = open_error(&bag("db3/no_messages_table.db3"), LogOptions::default());
+    let msg = e.to_string();
+    assert!(
+        msg.contains("no_messages_table.db3") && msg.contains("no messages table"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn messages_on_a_topic_missing_from_the_topics_table_are_counted() {
+    let (records, report) = read("db3/missing_topic.db3", LogOptions::default());
+    // The 9 odometry messages name a topic id that is not there: the scans have no pose.
+    assert_eq!(report.odometry, 0);
+    assert_eq!(report.malformed, 9 + 1);
+    let missing: Vec<_> = report
+        .problems
+        .iter()
+        .filter(|p| p.message.contains("which is not in the topics table"))
+        .collect();
+    assert_eq!(missing.len(), 9);
+    assert!(missing[0].message.contains("missing_topic.db3"), "{}", missing[0]);
+    let scans = scans(&records);
+    assert_eq!(scans.len(), 5);
+    assert!(scans.iter().all(|s| s.pose.is_none()));
+}
+
+#[test]
+fn a_chosen_topic_must_be_in_the_db3_and_a_laser_scan_in_cdr() {
+    let topic = |t: &str| LogOptions {
+        topic: Some(t.to_owned()),
+        ..LogOptions::default()
+    };
+    // Checked when the bag is opened, before any message is read.
+    let e = LogReader::open(&bag("db3/scans"), None, topic("/nope")).unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("/nope") && msg.contains("/scan (sensor_msgs/msg/LaserScan)"),
+        "{msg}"
+    );
+    let msg = open_error(&bag("db3/wrong_type"), topic("/scan_str")).to_string();
+    assert!(
+        msg.contains("/scan_str") && msg.contains("std_msgs/msg/String"),
+        "{msg}"
+    );
+    // A LaserScan topic in another serialization format.
+    let msg = open_error(&bag("db3/protobuf"), LogOptions::default()).to_string();
+    assert!(
+        msg.contains("no sensor_msgs/msg/LaserScan topic with CDR encoding")
+            && msg.contains("serialization format \"protobuf\""),
+        "{msg}"
+    );
+    let msg = open_error(&bag("db3/protobuf"), topic("/scan")).to_string();
+    assert!(msg.contains("\"protobuf\" encoding"), "{msg}");
+}
+
+#[test]
+fn metadata_that_contradicts_the_bag_is_a_clear_error() {
+    let original = std::fs::read_to_string(bag("db3/scans/metadata.yaml")).unwrap();
+    let cases = [
+        ("storage_identifier: sqlite3", "storage_identifier: rosbag_v1", "\"rosbag_v1\""),
+        ("compression_mode: ''", "compression_mode: file", "compressed bag"),
+        ("- scans.db3", "- gone.db3", "gone.db3, which is not there"),
+    ];
+    for (from, to, expect) in cases {
+        let dir = Scratch::new("meta");
+        std::fs::copy(bag("db3/scans/scans.db3"), dir.0.join("scans.db3")).unwrap();
+        assert!(original.contains(from), "{from}");
+        std::fs::write(dir.0.join("metadata.yaml"), original.replacen(from, to, 1)).unwrap();
+        let e = open_error(&dir.0, LogOptions::default());
+        let msg = e.to_string();
+        assert!(matches!(e, Error::BagStorage { .. }), "{e:?}");
+        assert!(msg.contains("metadata.yaml") && msg.contains(expect), "{msg}");
+    }
+    // A serialization format that disagrees with the topics table.
+    let dir = Scratch::new("meta-format");
+    std::fs::copy(bag("db3/scans/scans.db3"), dir.0.join("scans.db3")).unwrap();
+    let yaml = original.replacen(
+        "name: /scan\n      offered_qos_profiles: []\n      serialization_format: cdr",
+        "name: /scan\n      offered_qos_profiles: []\n      serialization_format: protobuf",
+        1,
+    );
+    assert_ne!(yaml, original);
+    std::fs::write(dir.0.join("metadata.yaml"), yaml).unwrap();
+    let msg = open_error(&dir.0, LogOptions::default()).to_string();
+    assert!(
+        msg.contains("scans.db3") && msg.contains("/scan") && msg.contains("\"protobuf\""),
+        "{msg}"
+    );
+}
+
+/// The map file bytes of a bag: every scan projected from its pose, one store period each.
+fn map_bytes(path: &Path) -> Vec<u8> {
+    use grovemap::{BandwidthChoice, BandwidthRule, ObjectMap, Observation, ObservationStore};
+    let store = ObservationStore::builder()
+        .quota(7)
+        .alpha(0.9)
+        .seed(11)
+        .build()
+        .unwrap();
+    let mut map = ObjectMap::new(store, BandwidthChoice::Rule(BandwidthRule::Scott));
+    let mut points = grovemap::ScanPoints::default();
+    for r in LogReader::open(path, None, LogOptions::default()).unwrap() {
+        let LogRecord::Scan(s) = r.unwrap() else {
+            continue;
+        };
+        let Some(pose) = s.pose else { continue };
+        s.geometry()
+            .unwrap()
+            .project_into(&s.ranges_m, pose, &mut points)
+            .unwrap();
+        let batch: Vec<Observation> = points
+            .points()
+            .iter()
+            .map(|b| Observation::new(b.p_world.x, b.p_world.y, s.stamp_s))
+            .collect();
+        map.insert_batch(&batch);
+    }
+    assert!(map.store().offered() > 0);
+    grovemap_io::encode_map(&map)
+}
+
+#[test]
+fn db3_and_mcap_bags_give_identical_maps() {
+    for (db3, mcap) in [("db3/scans", "scans.mcap"), ("db3/tf_only", "tf_only.mcap")] {
+        assert_eq!(map_bytes(&bag(db3)), map_bytes(&bag(mcap)), "{db3}");
+    }
 }

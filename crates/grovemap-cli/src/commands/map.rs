@@ -42,7 +42,10 @@ fn format(s: &str) -> Result<LogFormat> {
         "csv" => LogFormat::ScanCsv,
         "pedestrians" | "people" => LogFormat::Pedestrians,
         "mcap" | "bag" => LogFormat::Mcap,
-        _ => bail!("--format {s:?}: expected \"carmen\", \"csv\", \"pedestrians\" or \"mcap\""),
+        "db3" | "sqlite3" => LogFormat::Db3,
+        _ => bail!(
+            "--format {s:?}: expected \"carmen\", \"csv\", \"pedestrians\", \"mcap\" or \"db3\""
+        ),
     })
 }
 
@@ -200,9 +203,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
     let mut map = start_map(a)?;
     let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
     let mut log = LogReader::open(&a.input, format, options)?;
-    let total_bytes = std::fs::metadata(&a.input)
-        .with_context(|| format!("reading {}", a.input.display()))?
-        .len();
+    let total_bytes = log.total_bytes().unwrap_or(0);
     let bar = ProgressBar::new(total_bytes).with_style(
         ProgressStyle::with_template(
             "{spinner} reading [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",

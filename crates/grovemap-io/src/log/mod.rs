@@ -122,16 +122,21 @@ pub enum LogFormat {
     /// ROS 2 bags in MCAP (`.mcap`): CDR `sensor_msgs/msg/LaserScan`, posed from odometry or
     /// TF (see [`rosbag`]).
     Mcap,
+    /// ROS 2 bags in the sqlite3 storage (`.db3`, a bag directory or its `metadata.yaml`):
+    /// the same messages as [`LogFormat::Mcap`] (see [`rosbag`]). Read from files only
+    /// ([`LogReader::open`]); needs the `db3` feature (on by default).
+    Db3,
 }
 
 impl LogFormat {
-    /// The format's name on the command line: `carmen`, `csv`, `pedestrians`.
+    /// The format's name on the command line: `carmen`, `csv`, `pedestrians`, `mcap`, `db3`.
     pub fn name(self) -> &'static str {
         match self {
             LogFormat::Carmen => "carmen",
             LogFormat::ScanCsv => "csv",
             LogFormat::Pedestrians => "pedestrians",
             LogFormat::Mcap => "mcap",
+            LogFormat::Db3 => "db3",
         }
     }
 }
@@ -415,6 +420,7 @@ enum Parser {
 pub struct LogReader<R> {
     input: Input<R>,
     path: PathBuf,
+    total_bytes: Option<u64>,
     format: LogFormat,
     strict: bool,
     buf: Vec<u8>,
@@ -425,25 +431,100 @@ pub struct LogReader<R> {
 }
 
 impl LogReader<BufReader<File>> {
-    /// Opens a log file; `format: None` recognises it with [`sniff_format`].
+    /// Opens a log file; `format: None` recognises it with [`sniff_format`]. A ROS 2 bag may
+    /// also be given as its directory or its `metadata.yaml` (see [`rosbag`]).
     ///
-    /// Errors: the file cannot be opened or read; its format is not recognised.
+    /// Errors: the file cannot be opened or read; its format is not recognised; a bag's
+    /// storage cannot be read ([`Error::BagStorage`]) or lacks the chosen topic
+    /// ([`Error::Bag`]).
     pub fn open(path: &Path, format: Option<LogFormat>, options: LogOptions) -> Result<Self> {
         let format = match format {
             Some(f) => f,
             None => sniff_format(path)?,
         };
-        let file = File::open(path).map_err(|source| Error::Io {
+        let bag = match format {
+            LogFormat::Mcap | LogFormat::Db3 => rosbag::resolve(path)?,
+            _ => None,
+        };
+        if format == LogFormat::Db3 {
+            let bag = bag.unwrap_or_else(|| rosbag::BagFiles {
+                storage: rosbag::Storage::Sqlite3,
+                files: vec![path.to_path_buf()],
+                metadata: None,
+                metadata_path: None,
+            });
+            return Self::open_db3(bag, path, options);
+        }
+        let file_path = match &bag {
+            Some(b) => match b.files.as_slice() {
+                [one] if b.storage == rosbag::Storage::Mcap => one.clone(),
+                _ => {
+                    return Err(Error::BagStorage {
+                        message: format!(
+                            "not a single-file MCAP bag (storage files: {}): give one .mcap file",
+                            b.files
+                                .iter()
+                                .map(|f| f.display().to_string())
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                        path: path.to_path_buf(),
+                    });
+                }
+            },
+            None => path.to_path_buf(),
+        };
+        let file = File::open(&file_path).map_err(|source| Error::Io {
             action: "opening",
             source,
-            path: path.to_path_buf(),
+            path: file_path.clone(),
         })?;
-        Self::new(
+        let total = file.metadata().ok().map(|m| m.len());
+        let mut reader = Self::new(
             BufReader::with_capacity(64 * 1024, file),
             path,
             format,
             options,
-        )
+        )?;
+        reader.total_bytes = total;
+        Ok(reader)
+    }
+
+    /// A sqlite3 bag.
+    #[cfg(feature = "db3")]
+    fn open_db3(bag: rosbag::BagFiles, path: &Path, options: LogOptions) -> Result<Self> {
+        Self::check_options(&options)?;
+        if bag.storage != rosbag::Storage::Sqlite3 {
+            return Err(Error::BagStorage {
+                message: "an MCAP bag, not sqlite3: read it with the mcap format".to_owned(),
+                path: path.to_path_buf(),
+            });
+        }
+        let total = bag
+            .files
+            .iter()
+            .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
+            .sum();
+        let stream = rosbag::BagStream::open_db3(bag, path, &options)?;
+        let mut reader = Self::with_input(
+            Input::Bag(Box::new(stream)),
+            path,
+            LogFormat::Db3,
+            options.strict,
+        );
+        reader.total_bytes = Some(total);
+        Ok(reader)
+    }
+
+    /// A sqlite3 bag, in a build without the `db3` feature.
+    #[cfg(not(feature = "db3"))]
+    fn open_db3(_bag: rosbag::BagFiles, path: &Path, _options: LogOptions) -> Result<Self> {
+        Err(Error::UnknownLogFormat {
+            message: "a ROS 2 bag in the sqlite3 storage (.db3), and this build of grovemap-io \
+                      has no db3 feature: rebuild with it, or convert the bag to MCAP"
+                .to_owned(),
+            path: path.to_path_buf(),
+        })
     }
 }
 
@@ -458,7 +539,14 @@ impl<R> LogReader<R> {
         &self.path
     }
 
-    /// Bytes consumed so far (for progress bars).
+    /// The size of the input in bytes when it is known (files opened with
+    /// [`LogReader::open`]; for a `.db3` bag, the sum of its files), for progress bars.
+    pub fn total_bytes(&self) -> Option<u64> {
+        self.total_bytes
+    }
+
+    /// Bytes consumed so far (for progress bars; for a `.db3` bag, estimated from the
+    /// messages read).
     pub fn bytes_read(&self) -> u64 {
         match &self.input {
             Input::Lines { .. } => self.bytes_read,
@@ -478,6 +566,43 @@ impl<R: BufRead> LogReader<R> {
     ///
     /// Errors: an option is out of range (a non-positive period, frame rate or range).
     pub fn new(reader: R, path: &Path, format: LogFormat, options: LogOptions) -> Result<Self> {
+        Self::check_options(&options)?;
+        let parser = match format {
+            LogFormat::Carmen => Parser::Carmen(carmen::CarmenParser::new(&options)),
+            LogFormat::ScanCsv => Parser::ScanCsv(scan_csv::ScanCsvParser::default()),
+            LogFormat::Pedestrians => {
+                Parser::Pedestrians(pedestrians::PedestrianParser::new(&options, path))
+            }
+            LogFormat::Mcap => {
+                return Ok(Self::with_input(
+                    Input::Bag(Box::new(rosbag::BagStream::new(reader, path, &options))),
+                    path,
+                    format,
+                    options.strict,
+                ));
+            }
+            LogFormat::Db3 => {
+                return Err(Error::Invalid {
+                    what: "log reader",
+                    message: format!(
+                        "{}: a .db3 bag is read from its files: use LogReader::open",
+                        path.display()
+                    ),
+                });
+            }
+        };
+        Ok(Self::with_input(
+            Input::Lines { reader, parser },
+            path,
+            format,
+            options.strict,
+        ))
+    }
+}
+
+impl<R> LogReader<R> {
+    /// Errors: an option is out of range.
+    fn check_options(options: &LogOptions) -> Result<()> {
         let invalid = |message: String| Error::Invalid {
             what: "log options",
             message,
@@ -500,33 +625,14 @@ impl<R: BufRead> LogReader<R> {
         {
             return Err(invalid(format!("the frame rate must be positive, got {f}")));
         }
-        let parser = match format {
-            LogFormat::Carmen => Parser::Carmen(carmen::CarmenParser::new(&options)),
-            LogFormat::ScanCsv => Parser::ScanCsv(scan_csv::ScanCsvParser::default()),
-            LogFormat::Pedestrians => {
-                Parser::Pedestrians(pedestrians::PedestrianParser::new(&options, path))
-            }
-            LogFormat::Mcap => {
-                return Ok(Self::with_input(
-                    Input::Bag(Box::new(rosbag::BagStream::new(reader, path, &options))),
-                    path,
-                    format,
-                    options.strict,
-                ));
-            }
-        };
-        Ok(Self::with_input(
-            Input::Lines { reader, parser },
-            path,
-            format,
-            options.strict,
-        ))
+        Ok(())
     }
 
     fn with_input(input: Input<R>, path: &Path, format: LogFormat, strict: bool) -> Self {
         Self {
             input,
             path: path.to_path_buf(),
+            total_bytes: None,
             format,
             strict,
             buf: Vec::with_capacity(4096),
@@ -536,6 +642,9 @@ impl<R: BufRead> LogReader<R> {
             report: LogReport::default(),
         }
     }
+}
+
+impl<R: BufRead> LogReader<R> {
 
     /// Reads the next line into `buf`; `Ok(false)` at the end of the input.
     fn read_line(&mut self) -> Result<bool> {
@@ -695,10 +804,23 @@ const CARMEN_WORDS: [&str; 10] = [
 /// CARMEN: the first message word is a CARMEN message (`FLASER`, `ODOM`, `PARAM`, ...).
 /// Pedestrians: a header starting `track_id,` (Edinburgh) or rows of 8 whitespace-separated
 /// numbers (`obsmat.txt`). Scans CSV: comma-separated rows (or a header starting `t,`).
-/// Otherwise `.log`/`.clf` means CARMEN.
+/// Otherwise `.log`/`.clf` means CARMEN. ROS 2 bags: the MCAP or SQLite magic, the `.mcap` or
+/// `.db3` extension, or a bag directory or `metadata.yaml` (its `storage_identifier` decides).
 ///
-/// Errors: the file cannot be read; nothing matches ([`Error::UnknownLogFormat`]).
+/// Errors: the file cannot be read; nothing matches ([`Error::UnknownLogFormat`]); a bag
+/// directory's metadata cannot be used ([`Error::BagStorage`]).
 pub fn sniff_format(path: &Path) -> Result<LogFormat> {
+    if path.is_dir() || path.file_name().is_some_and(|n| n == rosbag::METADATA_FILE) {
+        let bag = rosbag::resolve(path)?;
+        return match bag.map(|b| b.storage) {
+            Some(rosbag::Storage::Sqlite3) => Ok(LogFormat::Db3),
+            Some(rosbag::Storage::Mcap) => Ok(LogFormat::Mcap),
+            None => Err(Error::UnknownLogFormat {
+                message: "not a ROS 2 bag directory".to_owned(),
+                path: path.to_path_buf(),
+            }),
+        };
+    }
     let mut head = Vec::new();
     File::open(path)
         .and_then(|f| f.take(64 * 1024).read_to_end(&mut head))
@@ -711,13 +833,8 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
         return Ok(LogFormat::Mcap);
     }
     let ext = path.extension().and_then(|e| e.to_str());
-    if ext == Some("db3") || path.file_name().is_some_and(|n| n == "metadata.yaml") {
-        return Err(Error::UnknownLogFormat {
-            message: "ROS 2 bags in the sqlite3 storage (.db3) are not read: convert the bag to \
-                      MCAP (ros2 bag convert, or rosbags-convert) and give the .mcap file"
-                .to_owned(),
-            path: path.to_path_buf(),
-        });
+    if head.starts_with(rosbag::SQLITE_MAGIC) || ext == Some("db3") {
+        return Ok(LogFormat::Db3);
     }
     if ext == Some("mcap") {
         return Ok(LogFormat::Mcap);

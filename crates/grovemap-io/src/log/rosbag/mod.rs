@@ -1,9 +1,34 @@
-//! ROS 2 bags in MCAP (`.mcap`): `sensor_msgs/msg/LaserScan` messages become
-//! [`LogRecord::Scan`]s, posed from `nav_msgs/msg/Odometry` or `tf2_msgs/msg/TFMessage`.
+//! ROS 2 bags in MCAP (`.mcap`) and in the older sqlite3 storage (`.db3` with
+//! `metadata.yaml`): `sensor_msgs/msg/LaserScan` messages become [`LogRecord::Scan`]s, posed
+//! from `nav_msgs/msg/Odometry` or `tf2_msgs/msg/TFMessage`.
 //!
-//! The bag is streamed with `mcap::io::MessageReader` (memory scales with the largest chunk,
-//! not the file). Messages are decoded by the hand-written, bounds-checked CDR decoders of
-//! [`decode_laser_scan`], [`decode_odometry`] and [`decode_tf_message`].
+//! An MCAP bag is streamed with `mcap::io::MessageReader` (memory scales with the largest
+//! chunk, not the file). A sqlite3 bag is read with `rusqlite` (opened read-only; the
+//! `db3` feature, on by default), its messages in `(timestamp, id)` order (see
+//! [`sqlite`](self#sqlite3-storage)). Both feed the same message handling below, so the same
+//! bag in either storage gives the same records. Messages are decoded by the hand-written,
+//! bounds-checked CDR decoders of [`decode_laser_scan`], [`decode_odometry`] and
+//! [`decode_tf_message`].
+//!
+//! # Which files
+//!
+//! The input may be a storage file (`.mcap`, `.db3`), a bag directory, or its
+//! `metadata.yaml` (see [`METADATA_FILE`]). A directory's `metadata.yaml` names the storage
+//! (`storage_identifier`: `sqlite3` or `mcap`) and the files (`relative_file_paths`, read in
+//! turn: a split bag); without one, the directory's `.db3` (or `.mcap`) files are read in the
+//! order of their trailing number. Metadata naming another storage or a compressed bag
+//! (`compression_mode`) is an [`Error::BagStorage`]; so is a `.db3` file that is not an
+//! SQLite database, lacks the `topics` or `messages` table, or whose topics' serialization
+//! formats disagree with `metadata.yaml`. A split MCAP bag reads only one file: give it.
+//!
+//! # sqlite3 storage
+//!
+//! The `messages` table's ids and timestamps are scanned once (16 bytes per message kept)
+//! and sorted by `(timestamp, id)`; each message is then fetched by id. A damaged or
+//! truncated file (SQLite's "database disk image is malformed") gives the messages before
+//! the damage and one malformed problem naming the file; a message on a topic id missing
+//! from the `topics` table is a malformed problem. [`LogOptions::topic`] must name a topic
+//! of the `topics` table (checked before any message is read).
 //!
 //! # Topics
 //!
@@ -33,11 +58,11 @@
 //! names the topic and the 1-based index of the message on that topic; a scan stamped before
 //! the previous one is [`ProblemKind::TimeBackwards`]. A bag that ends early (a truncated
 //! file) is one malformed problem after the last message that could be read.
-//!
-//! Not read: the older sqlite3 storage (`.db3` with `metadata.yaml`): convert it with
-//! `ros2 bag convert` or `rosbags-convert`.
 
+mod bagdir;
 mod cdr;
+#[cfg(feature = "db3")]
+mod sqlite;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io::Read;
@@ -47,6 +72,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 
 use grovemap::{Pose2, wrap_angle};
 
+pub use bagdir::METADATA_FILE;
+pub(crate) use bagdir::{BagFiles, Storage, resolve};
 pub use cdr::{
     CdrError, CdrReader, LaserScanMsg, StampedPose, decode_laser_scan, decode_odometry,
     decode_tf_message, yaw_of_quaternion,
@@ -59,6 +86,8 @@ use crate::error::{Error, Result};
 
 /// The first bytes of an MCAP file.
 pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+/// The first bytes of an SQLite database (a `.db3` file).
+pub const SQLITE_MAGIC: &[u8; 16] = b"SQLite format 3\0";
 
 /// The schema name of the scans read.
 pub const LASER_SCAN_TYPE: &str = "sensor_msgs/msg/LaserScan";
@@ -121,14 +150,34 @@ struct Pending {
     frame_id: String,
 }
 
-/// The MCAP side of a [`crate::LogReader`].
+/// Where a bag's messages come from.
+enum Source<R> {
+    Mcap {
+        messages: mcap::io::MessageReader<Counting<R>>,
+        bytes: Arc<AtomicU64>,
+    },
+    #[cfg(feature = "db3")]
+    Db3(sqlite::Db3Messages),
+}
+
+/// One message of either storage.
+struct BagMessage<'a> {
+    topic: &'a str,
+    type_name: &'a str,
+    /// The serialization format (MCAP `message_encoding`, `.db3` `serialization_format`).
+    encoding: &'a str,
+    data: &'a [u8],
+    log_time_ns: u64,
+}
+
+/// The bag side of a [`crate::LogReader`].
 pub(crate) struct BagStream<R> {
-    messages: mcap::io::MessageReader<Counting<R>>,
-    bytes: Arc<AtomicU64>,
+    input: Source<R>,
     path: PathBuf,
     wanted_topic: Option<String>,
     scan_topic: Option<String>,
-    topics: BTreeMap<String, (String, u64)>,
+    /// Per topic: its type, its serialization format and the messages seen.
+    topics: BTreeMap<String, (String, String, u64)>,
     source: PoseSource,
     poses: VecDeque<(f64, Pose2)>,
     mounts: BTreeMap<String, Pose2>,
@@ -150,9 +199,13 @@ impl<R> std::fmt::Debug for BagStream<R> {
 }
 
 impl<R> BagStream<R> {
-    /// Bytes read from the file so far.
+    /// Bytes read from the file so far (for a `.db3` bag, estimated from the messages read).
     pub(crate) fn bytes_read(&self) -> u64 {
-        self.bytes.load(Ordering::Relaxed)
+        match &self.input {
+            Source::Mcap { bytes, .. } => bytes.load(Ordering::Relaxed),
+            #[cfg(feature = "db3")]
+            Source::Db3(d) => d.bytes_read(),
+        }
     }
 
     /// Messages read so far.
@@ -165,7 +218,7 @@ impl<R: Read> BagStream<R> {
     /// A stream over the MCAP bytes of `reader`.
     pub(crate) fn new(reader: R, path: &Path, options: &LogOptions) -> Self {
         let bytes = Arc::new(AtomicU64::new(0));
-        Self {
+        let source = Source::Mcap {
             messages: mcap::io::MessageReader::new_with_options(
                 Counting {
                     inner: reader,
@@ -176,6 +229,24 @@ impl<R: Read> BagStream<R> {
                     .with_prevalidate_chunk_crcs(true),
             ),
             bytes,
+        };
+        Self::with_source(source, path, options)
+    }
+}
+
+impl<R> BagStream<R> {
+    /// A stream over the `.db3` files of a sqlite3 bag; `path` is the input as given.
+    ///
+    /// Errors: see [`sqlite::Db3Messages::open`].
+    #[cfg(feature = "db3")]
+    pub(crate) fn open_db3(bag: BagFiles, path: &Path, options: &LogOptions) -> Result<Self> {
+        let messages = sqlite::Db3Messages::open(bag.files, bag.metadata, options.topic.clone())?;
+        Ok(Self::with_source(Source::Db3(messages), path, options))
+    }
+
+    fn with_source(source: Source<R>, path: &Path, options: &LogOptions) -> Self {
+        Self {
+            input: source,
             path: path.to_path_buf(),
             wanted_topic: options.topic.clone(),
             scan_topic: None,
@@ -190,7 +261,9 @@ impl<R: Read> BagStream<R> {
             ended: false,
         }
     }
+}
 
+impl<R: Read> BagStream<R> {
     /// The next record, problem or the end.
     ///
     /// Errors: the chosen topic is not a CDR LaserScan channel or is not in the bag; the bag
@@ -207,36 +280,97 @@ impl<R: Read> BagStream<R> {
                 self.release(true);
                 continue;
             }
-            // mcap 0.26.0 panics (`attempt to subtract with overflow`, linear_reader.rs:745)
-            // on an uncompressed chunk whose inner record is longer than the chunk, found by
-            // the fuzz smoke test. Damaged input must not abort a map run: a panic of the
-            // reader is the end of the readable bag, like any other damage.
-            let messages = &mut self.messages;
-            let next =
-                match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| messages.next())) {
-                    Ok(next) => next.map(|r| r.map_err(|e| e.to_string())),
-                    Err(_) => Some(Err("a chunk is damaged (the MCAP reader failed)".to_owned())),
-                };
-            match next {
-                None => {
-                    self.ended = true;
-                    self.check_topic_found()?;
+            match &mut self.input {
+                Source::Mcap { messages, .. } => {
+                    // mcap 0.26.0 panics (`attempt to subtract with overflow`,
+                    // linear_reader.rs:745) on an uncompressed chunk whose inner record is
+                    // longer than the chunk, found by the fuzz smoke test. Damaged input must
+                    // not abort a map run: a panic of the reader is the end of the readable
+                    // bag, like any other damage.
+                    let next = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                        messages.next()
+                    })) {
+                        Ok(next) => next.map(|r| r.map_err(|e| e.to_string())),
+                        Err(_) => {
+                            Some(Err("a chunk is damaged (the MCAP reader failed)".to_owned()))
+                        }
+                    };
+                    match next {
+                        None => self.end()?,
+                        Some(Err(e)) => self.damaged(&e),
+                        Some(Ok(m)) => {
+                            let type_name = m
+                                .channel
+                                .schema
+                                .as_ref()
+                                .map_or("(no schema)", |s| s.name.as_str());
+                            self.index += 1;
+                            self.message(
+                                &BagMessage {
+                                    topic: &m.channel.topic,
+                                    type_name,
+                                    encoding: &m.channel.message_encoding,
+                                    data: &m.data,
+                                    log_time_ns: m.log_time,
+                                },
+                                report,
+                            )?;
+                        }
+                    }
                 }
-                Some(Err(e)) => {
-                    self.ended = true;
-                    let problem = Problem::malformed(format!(
-                        "the bag ends early or is damaged after message {}: {e}",
-                        self.index
-                    ));
-                    self.ready.push_back(Step::Problem(self.index, problem));
-                }
-                Some(Ok(m)) => {
-                    self.index += 1;
-                    self.message(&m, report)?;
-                    self.release(self.pending.len() > MAX_PENDING_SCANS);
-                }
+                #[cfg(feature = "db3")]
+                Source::Db3(db) => match db.step()? {
+                    sqlite::Db3Step::End => self.end()?,
+                    sqlite::Db3Step::Problem {
+                        message,
+                        is_message,
+                    } => {
+                        if is_message {
+                            self.index += 1;
+                            let p = Problem::malformed(message);
+                            self.ready.push_back(Step::Problem(self.index, p));
+                        } else {
+                            self.damaged(&message);
+                        }
+                    }
+                    sqlite::Db3Step::Message {
+                        topic,
+                        log_time_ns,
+                        data,
+                    } => {
+                        self.index += 1;
+                        self.message(
+                            &BagMessage {
+                                topic: &topic.name,
+                                type_name: &topic.type_name,
+                                encoding: &topic.serialization_format,
+                                data: &data,
+                                log_time_ns,
+                            },
+                            report,
+                        )?;
+                    }
+                },
             }
         }
+    }
+}
+
+impl<R> BagStream<R> {
+    /// The end of the bag's messages.
+    fn end(&mut self) -> Result<()> {
+        self.ended = true;
+        self.check_topic_found()
+    }
+
+    /// Damage after the last readable message: the end of the readable bag.
+    fn damaged(&mut self, what: &str) {
+        self.ended = true;
+        let problem = Problem::malformed(format!(
+            "the bag ends early or is damaged after message {}: {what}",
+            self.index
+        ));
+        self.ready.push_back(Step::Problem(self.index, problem));
     }
 
     fn check_topic_found(&self) -> Result<()> {
@@ -246,7 +380,13 @@ impl<R: Read> BagStream<R> {
         let seen: Vec<String> = self
             .topics
             .iter()
-            .map(|(t, (ty, _))| format!("{t} ({ty})"))
+            .map(|(t, (ty, enc, _))| {
+                if enc == "cdr" {
+                    format!("{t} ({ty})")
+                } else {
+                    format!("{t} ({ty}, serialization format {enc:?})")
+                }
+            })
             .collect();
         let seen = if seen.is_empty() {
             "none".to_owned()
@@ -267,22 +407,25 @@ impl<R: Read> BagStream<R> {
     }
 
     /// Handles one message.
-    fn message(&mut self, m: &mcap::Message<'_>, report: &mut LogReport) -> Result<()> {
-        let topic = m.channel.topic.as_str();
-        let type_name = m
-            .channel
-            .schema
-            .as_ref()
-            .map_or("(no schema)", |s| s.name.as_str());
-        let is_cdr = m.channel.message_encoding == "cdr";
+    fn message(&mut self, m: &BagMessage<'_>, report: &mut LogReport) -> Result<()> {
+        self.handle(m, report)?;
+        self.release(self.pending.len() > MAX_PENDING_SCANS);
+        Ok(())
+    }
+
+    fn handle(&mut self, m: &BagMessage<'_>, report: &mut LogReport) -> Result<()> {
+        let (topic, type_name) = (m.topic, m.type_name);
+        let is_cdr = m.encoding == "cdr";
         let on_topic = match self.topics.get_mut(topic) {
-            Some((_, n)) => {
+            Some((_, _, n)) => {
                 *n += 1;
                 *n
             }
             None => {
-                self.topics
-                    .insert(topic.to_owned(), (type_name.to_owned(), 1));
+                self.topics.insert(
+                    topic.to_owned(),
+                    (type_name.to_owned(), m.encoding.to_owned(), 1),
+                );
                 1
             }
         };
@@ -301,7 +444,7 @@ impl<R: Read> BagStream<R> {
                             topic: topic.to_owned(),
                             message: format!(
                                 "the topic is {type_name} in {:?} encoding, expected {LASER_SCAN_TYPE} in CDR",
-                                m.channel.message_encoding
+                                m.encoding
                             ),
                             path: self.path.clone(),
                         });
@@ -316,8 +459,8 @@ impl<R: Read> BagStream<R> {
             }
         }
         if self.scan_topic.as_deref() == Some(topic) {
-            match decode_laser_scan(&m.data) {
-                Ok(s) => self.scan(s, m.log_time),
+            match decode_laser_scan(m.data) {
+                Ok(s) => self.scan(s, m.log_time_ns),
                 Err(e) => self.ready.push_back(bad(e)),
             }
             return Ok(());
@@ -327,7 +470,7 @@ impl<R: Read> BagStream<R> {
                 self.source = PoseSource::Odometry(topic.to_owned());
             }
             if self.source == PoseSource::Odometry(topic.to_owned()) {
-                match decode_odometry(&m.data) {
+                match decode_odometry(m.data) {
                     Ok(p) => self.pose(p.stamp_s, Pose2::new(p.x_m, p.y_m, p.yaw_rad)),
                     Err(e) => self.ready.push_back(bad(e)),
                 }
@@ -335,7 +478,7 @@ impl<R: Read> BagStream<R> {
             }
         }
         if is_cdr && type_name == TF_TYPE {
-            match decode_tf_message(&m.data) {
+            match decode_tf_message(m.data) {
                 Ok(transforms) => {
                     for t in transforms {
                         let pose = Pose2::new(t.x_m, t.y_m, t.yaw_rad);
