@@ -232,6 +232,24 @@ fn a_bag_without_scans_is_an_error() {
         msg.contains("no sensor_msgs/msg/LaserScan topic") && msg.contains("/chatter"),
         "{msg}"
     );
+    // Bytes that are not a bag at all, and a bag damaged before its first scan: errors.
+    for bytes in [&b"previous contents"[..], &bytes[..bytes.len() / 3]] {
+        let r = LogReader::new(
+            bytes,
+            "x.mcap".as_ref(),
+            LogFormat::Mcap,
+            LogOptions::default(),
+        )
+        .unwrap();
+        let e = r.into_iter().find_map(Result::err).expect("an error");
+        let msg = e.to_string();
+        assert!(matches!(e, Error::BagStorage { .. }), "{e:?}");
+        assert!(
+            msg.starts_with("x.mcap: the bag ends early or is damaged after message")
+                && msg.contains("no sensor_msgs/msg/LaserScan topic before that"),
+            "{msg}"
+        );
+    }
 }
 
 // ---- The sqlite3 storage (.db3) ----

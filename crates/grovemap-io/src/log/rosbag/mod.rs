@@ -26,7 +26,8 @@
 //! The `messages` table's ids and timestamps are scanned once (16 bytes per message kept)
 //! and sorted by `(timestamp, id)`; each message is then fetched by id. A damaged or
 //! truncated file (SQLite's "database disk image is malformed") gives the messages before
-//! the damage and one malformed problem naming the file; a message on a topic id missing
+//! the damage and one malformed problem naming the file (an error when no scan came before
+//! the damage, as for MCAP); a message on a topic id missing
 //! from the `topics` table is a malformed problem. [`LogOptions::topic`] must name a topic
 //! of the `topics` table (checked before any message is read).
 //!
@@ -57,7 +58,9 @@
 //! that is not CDR, bytes of another type) is a [`ProblemKind::Malformed`] problem whose text
 //! names the topic and the 1-based index of the message on that topic; a scan stamped before
 //! the previous one is [`ProblemKind::TimeBackwards`]. A bag that ends early (a truncated
-//! file) is one malformed problem after the last message that could be read.
+//! file) is one malformed problem after the last message that could be read, or an
+//! [`Error::BagStorage`] when no scan topic came before the damage (nothing of it is usable: the
+//! map file must not be written).
 
 mod bagdir;
 mod cdr;
@@ -297,7 +300,7 @@ impl<R: Read> BagStream<R> {
                     };
                     match next {
                         None => self.end()?,
-                        Some(Err(e)) => self.damaged(&e),
+                        Some(Err(e)) => self.damaged(&e)?,
                         Some(Ok(m)) => {
                             let type_name = m
                                 .channel
@@ -330,7 +333,7 @@ impl<R: Read> BagStream<R> {
                             let p = Problem::malformed(message);
                             self.ready.push_back(Step::Problem(self.index, p));
                         } else {
-                            self.damaged(&message);
+                            self.damaged(&message)?;
                         }
                     }
                     sqlite::Db3Step::Message {
@@ -363,14 +366,26 @@ impl<R> BagStream<R> {
         self.check_topic_found()
     }
 
-    /// Damage after the last readable message: the end of the readable bag.
-    fn damaged(&mut self, what: &str) {
+    /// Damage after the last readable message: the end of the readable bag, a recoverable
+    /// problem when scans were found before it.
+    ///
+    /// Errors: no scan topic was found before the damage (nothing of the bag is usable: a
+    /// file that is not a bag at all, or one damaged from the start).
+    fn damaged(&mut self, what: &str) -> Result<()> {
         self.ended = true;
-        let problem = Problem::malformed(format!(
+        let text = format!(
             "the bag ends early or is damaged after message {}: {what}",
             self.index
-        ));
-        self.ready.push_back(Step::Problem(self.index, problem));
+        );
+        if self.scan_topic.is_none() {
+            return Err(Error::BagStorage {
+                message: format!("{text}; no {LASER_SCAN_TYPE} topic before that"),
+                path: self.path.clone(),
+            });
+        }
+        self.ready
+            .push_back(Step::Problem(self.index, Problem::malformed(text)));
+        Ok(())
     }
 
     fn check_topic_found(&self) -> Result<()> {
