@@ -24,8 +24,9 @@ pub(crate) enum Storage {
     Mcap,
 }
 
-/// One topic as `metadata.yaml` describes it.
+/// One topic as `metadata.yaml` describes it (checked against the `.db3` topics table).
 #[derive(Debug, Clone, Default, PartialEq, Eq)]
+#[cfg_attr(not(feature = "db3"), allow(dead_code))]
 pub(crate) struct MetaTopic {
     pub(crate) name: String,
     pub(crate) type_name: String,

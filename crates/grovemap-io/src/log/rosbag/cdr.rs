@@ -181,7 +181,17 @@ impl<'a> CdrReader<'a> {
     /// A `float32[]` sequence.
     pub fn f32_seq(&mut self, field: &'static str) -> Result<Vec<f32>, CdrError> {
         let n = self.seq_len(4, field)?;
-        (0..n).map(|_| self.f32(field)).collect()
+        // One bounds check for the whole sequence, then a plain loop over its bytes.
+        let bytes = self.take(4, n * 4, field)?;
+        let from: fn([u8; 4]) -> f32 = if self.little_endian {
+            f32::from_le_bytes
+        } else {
+            f32::from_be_bytes
+        };
+        Ok(bytes
+            .chunks_exact(4)
+            .map(|c| from([c[0], c[1], c[2], c[3]]))
+            .collect())
     }
 
     /// Skips `n` bytes aligned to `align` (fields the caller does not need).

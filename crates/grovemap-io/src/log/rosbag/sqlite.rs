@@ -195,8 +195,7 @@ impl Db3File {
             loop {
                 match rows.next() {
                     Ok(Some(row)) => {
-                        let pair = (|| Ok::<_, rusqlite::Error>((row.get(1)?, row.get(0)?)))();
-                        match pair {
+                        match row.get(1).and_then(|t| Ok((t, row.get(0)?))) {
                             Ok(p) => order.push(p),
                             Err(e) => {
                                 damage = Some(format!(
