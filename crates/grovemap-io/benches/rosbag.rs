@@ -123,10 +123,11 @@ fn range(p: Pose2, i: usize, trees: &[(f64, f64)]) -> f32 {
     best as f32
 }
 
-fn scan_message(t: f64, trees: &[(f64, f64)]) -> Vec<u8> {
-    let laser = robot(t).compose(&Pose2::new(0.3, 0.0, 0.0));
+/// A scan stamped `stamp_s`, `t_s` seconds after the start.
+fn scan_message(stamp_s: f64, t_s: f64, trees: &[(f64, f64)]) -> Vec<u8> {
+    let laser = robot(t_s).compose(&Pose2::new(0.3, 0.0, 0.0));
     let mut m = Cdr::new();
-    m.header(t, "laser");
+    m.header(stamp_s, "laser");
     for v in [
         ANGLE_MIN_RAD,
         ANGLE_MIN_RAD + (BEAMS - 1) as f32 * ANGLE_INCREMENT_RAD,
@@ -160,7 +161,7 @@ fn tf_message(t: f64, parent: &str, child: &str, p: Pose2) -> Vec<u8> {
 
 /// The messages of the bag in time order: (topic index, log time ns, bytes).
 fn messages() -> Vec<(usize, u64, Vec<u8>)> {
-    let trees: Vec<(f64, f64)> = grove()
+    let trees: Vec<(f64, f64)> = grovemap::Grove::Regular(grove())
         .positions()
         .into_iter()
         .map(|p| (p.x, p.y))
@@ -182,7 +183,7 @@ fn messages() -> Vec<(usize, u64, Vec<u8>)> {
             out.push((1, (tt * 1e9) as u64, m));
             k += 1;
         } else {
-            out.push((0, (ts * 1e9) as u64, scan_message(ts - t0, &trees)));
+            out.push((0, (ts * 1e9) as u64, scan_message(ts, ts - t0, &trees)));
             i += 1;
         }
     }
@@ -218,7 +219,8 @@ fn write_mcap(path: &Path, msgs: &[(usize, u64, Vec<u8>)]) {
                 data,
             )?;
         }
-        w.finish()
+        w.finish()?;
+        Ok(())
     };
     if let Err(e) = run() {
         panic!("writing {}: {e}", path.display());
