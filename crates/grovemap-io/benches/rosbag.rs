@@ -248,9 +248,8 @@ fn write_db3(path: &Path, msgs: &[(usize, u64, Vec<u8>)]) {
             )?;
         }
         {
-            let mut stmt = tx.prepare(
-                "INSERT INTO messages (topic_id, timestamp, data) VALUES (?1, ?2, ?3)",
-            )?;
+            let mut stmt =
+                tx.prepare("INSERT INTO messages (topic_id, timestamp, data) VALUES (?1, ?2, ?3)")?;
             for (topic, t, data) in msgs {
                 stmt.execute(rusqlite::params![*topic as i64 + 1, *t as i64, data])?;
             }
@@ -326,9 +325,14 @@ fn pipeline(path: &Path, grove: &RegularGrove) -> usize {
             },
         };
         let Some(pose) = scan.pose else { continue };
-        if let Err(e) =
-            classifier.classify_into(g, &scan.ranges_m, scan.stamp_s, pose, grove, &mut classified)
-        {
+        if let Err(e) = classifier.classify_into(
+            g,
+            &scan.ranges_m,
+            scan.stamp_s,
+            pose,
+            grove,
+            &mut classified,
+        ) {
             panic!("classify: {e}");
         }
         store.insert_batch(classified.objects());

@@ -272,7 +272,11 @@ fn the_db3_reader_never_panics_on_cdr_payloads() {
             let n = (usize::from(*lo) | usize::from(*hi) << 8).min(tail.len());
             let (payload, next) = tail.split_at(n);
             let step = i64::from(kind >> 3);
-            t_ns += if step == 31 { -5_000_000 } else { step * 1_000_000 };
+            t_ns += if step == 31 {
+                -5_000_000
+            } else {
+                step * 1_000_000
+            };
             conn.execute(
                 "INSERT INTO messages (topic_id, timestamp, data) VALUES (?1, ?2, ?3)",
                 rusqlite::params![i64::from(kind & 7) + 1, t_ns, payload],

@@ -288,7 +288,11 @@ fn comparable(path: &Path, options: LogOptions) -> (Vec<String>, LogReport) {
 
 #[test]
 fn db3_is_recognised_as_file_directory_and_metadata() {
-    for p in ["db3/scans", "db3/scans/metadata.yaml", "db3/scans/scans.db3"] {
+    for p in [
+        "db3/scans",
+        "db3/scans/metadata.yaml",
+        "db3/scans/scans.db3",
+    ] {
         assert_eq!(sniff_format(&bag(p)).unwrap(), LogFormat::Db3, "{p}");
     }
     let dir = Scratch::new("sniff");
@@ -374,20 +378,34 @@ fn open_error(path: &Path, options: LogOptions) -> Error {
 fn a_truncated_db3_keeps_what_it_can_and_names_the_file() {
     let (records, report) = read("db3/truncated.db3", LogOptions::default());
     let (full, _) = read("db3/scans", LogOptions::default());
-    assert!(records.len() < full.len(), "{} of {}", records.len(), full.len());
+    assert!(
+        records.len() < full.len(),
+        "{} of {}",
+        records.len(),
+        full.len()
+    );
     assert!(report.malformed >= 1, "{report:?}");
     // SQLite reads the pages that are there: the damage shows as its "database disk image is
     // malformed", or as a row of the zero-filled partial last page (a NULL timestamp).
     let p = report
         .problems
         .iter()
-        .find(|p| p.message.contains("the bag ends early or is damaged after message"))
+        .find(|p| {
+            p.message
+                .contains("the bag ends early or is damaged after message")
+        })
         .unwrap_or_else(|| panic!("{report:#?}"));
     assert!(p.message.contains("truncated.db3"), "{p}");
     // The readable messages are those of the whole bag (a scan near the cut may lack the pose
     // after it, so poses are left out of the comparison).
     let without_pose = |r: &LogRecord| match r {
-        LogRecord::Scan(s) => format!("{:?}", ScanRecord { pose: None, ..s.clone() }),
+        LogRecord::Scan(s) => format!(
+            "{:?}",
+            ScanRecord {
+                pose: None,
+                ..s.clone()
+            }
+        ),
         other => format!("{other:?}"),
     };
     let full: Vec<String> = full.iter().map(without_pose).collect();
@@ -418,7 +436,10 @@ fn a_db3_that_is_not_a_rosbag2_database_is_a_clear_error() {
     let e = open_error(&text, LogOptions::default());
     let msg = e.to_string();
     assert!(matches!(e, Error::BagStorage { .. }), "{e:?}");
-    assert!(msg.contains("notes.db3") && msg.contains("not an SQLite database"), "{msg}");
+    assert!(
+        msg.contains("notes.db3") && msg.contains("not an SQLite database"),
+        "{msg}"
+    );
 
     let e = open_error(&bag("db3/no_messages_table.db3"), LogOptions::default());
     let msg = e.to_string();
@@ -440,7 +461,11 @@ fn messages_on_a_topic_missing_from_the_topics_table_are_counted() {
         .filter(|p| p.message.contains("which is not in the topics table"))
         .collect();
     assert_eq!(missing.len(), 9);
-    assert!(missing[0].message.contains("missing_topic.db3"), "{}", missing[0]);
+    assert!(
+        missing[0].message.contains("missing_topic.db3"),
+        "{}",
+        missing[0]
+    );
     let scans = scans(&records);
     assert_eq!(scans.len(), 5);
     assert!(scans.iter().all(|s| s.pose.is_none()));
@@ -479,8 +504,16 @@ fn a_chosen_topic_must_be_in_the_db3_and_a_laser_scan_in_cdr() {
 fn metadata_that_contradicts_the_bag_is_a_clear_error() {
     let original = std::fs::read_to_string(bag("db3/scans/metadata.yaml")).unwrap();
     let cases = [
-        ("storage_identifier: sqlite3", "storage_identifier: rosbag_v1", "\"rosbag_v1\""),
-        ("compression_mode: ''", "compression_mode: file", "compressed bag"),
+        (
+            "storage_identifier: sqlite3",
+            "storage_identifier: rosbag_v1",
+            "\"rosbag_v1\"",
+        ),
+        (
+            "compression_mode: ''",
+            "compression_mode: file",
+            "compressed bag",
+        ),
         ("- scans.db3", "- gone.db3", "gone.db3, which is not there"),
     ];
     for (from, to, expect) in cases {
@@ -491,7 +524,10 @@ fn metadata_that_contradicts_the_bag_is_a_clear_error() {
         let e = open_error(&dir.0, LogOptions::default());
         let msg = e.to_string();
         assert!(matches!(e, Error::BagStorage { .. }), "{e:?}");
-        assert!(msg.contains("metadata.yaml") && msg.contains(expect), "{msg}");
+        assert!(
+            msg.contains("metadata.yaml") && msg.contains(expect),
+            "{msg}"
+        );
     }
     // A serialization format that disagrees with the topics table.
     let dir = Scratch::new("meta-format");

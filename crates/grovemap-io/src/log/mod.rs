@@ -645,7 +645,6 @@ impl<R> LogReader<R> {
 }
 
 impl<R: BufRead> LogReader<R> {
-
     /// Reads the next line into `buf`; `Ok(false)` at the end of the input.
     fn read_line(&mut self) -> Result<bool> {
         self.buf.clear();

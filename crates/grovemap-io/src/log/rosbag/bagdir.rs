@@ -88,11 +88,8 @@ pub(crate) fn parse_metadata(text: &str) -> Metadata {
             "compression_mode" => m.compression_mode = Some(scalar(value)),
             "relative_file_paths" => {
                 if let Some(list) = value.strip_prefix('[').and_then(|v| v.strip_suffix(']')) {
-                    m.relative_file_paths.extend(
-                        list.split(',')
-                            .map(scalar)
-                            .filter(|s| !s.is_empty()),
-                    );
+                    m.relative_file_paths
+                        .extend(list.split(',').map(scalar).filter(|s| !s.is_empty()));
                 } else {
                     paths_indent = Some(indent);
                 }
@@ -267,9 +264,7 @@ pub(crate) fn resolve(path: &Path) -> Result<Option<BagFiles>> {
         (false, false) => {
             return Err(storage_error(
                 &dir,
-                format!(
-                    "both .db3 and .mcap files and no {METADATA_FILE}: give the storage file"
-                ),
+                format!("both .db3 and .mcap files and no {METADATA_FILE}: give the storage file"),
             ));
         }
     };
@@ -338,7 +333,10 @@ fn check_metadata(bag: &BagFiles) -> Result<()> {
         if !f.is_file() {
             return Err(storage_error(
                 mp,
-                format!("relative_file_paths lists {}, which is not there", f.display()),
+                format!(
+                    "relative_file_paths lists {}, which is not there",
+                    f.display()
+                ),
             ));
         }
     }
@@ -364,7 +362,10 @@ mod tests {
         assert_eq!(m.storage_identifier.as_deref(), Some("sqlite3"));
         assert_eq!(m.relative_file_paths, ["run_0.db3", "run_1.db3"]);
         assert_eq!(
-            (m.compression_format.as_deref(), m.compression_mode.as_deref()),
+            (
+                m.compression_format.as_deref(),
+                m.compression_mode.as_deref()
+            ),
             (Some(""), Some(""))
         );
         assert_eq!(
@@ -375,14 +376,18 @@ mod tests {
                 serialization_format: "cdr".into()
             }]
         );
-        let flow = parse_metadata("storage_identifier: 'mcap'\nrelative_file_paths: [a.mcap, \"b.mcap\"]\n");
+        let flow = parse_metadata(
+            "storage_identifier: 'mcap'\nrelative_file_paths: [a.mcap, \"b.mcap\"]\n",
+        );
         assert_eq!(flow.storage_identifier.as_deref(), Some("mcap"));
         assert_eq!(flow.relative_file_paths, ["a.mcap", "b.mcap"]);
     }
 
     #[test]
     fn split_files_sort_by_number() {
-        let mut v = ["b_10.db3", "b_2.db3", "b_0.db3"].map(PathBuf::from).to_vec();
+        let mut v = ["b_10.db3", "b_2.db3", "b_0.db3"]
+            .map(PathBuf::from)
+            .to_vec();
         v.sort_by_key(|p| split_index(p));
         assert_eq!(v, ["b_0.db3", "b_2.db3", "b_10.db3"].map(PathBuf::from));
     }

@@ -175,7 +175,10 @@ impl Db3File {
                 .map_err(fail)?;
             for r in rows {
                 let (id, t) = r.map_err(|e| {
-                    storage_error(path, format!("reading the topics table: {}", sqlite_message(&e)))
+                    storage_error(
+                        path,
+                        format!("reading the topics table: {}", sqlite_message(&e)),
+                    )
                 })?;
                 topics.insert(id, Arc::new(t));
             }
@@ -188,25 +191,26 @@ impl Db3File {
                 .map_err(|e| {
                     storage_error(
                         path,
-                        format!("the messages table is not rosbag2's: {}", sqlite_message(&e)),
+                        format!(
+                            "the messages table is not rosbag2's: {}",
+                            sqlite_message(&e)
+                        ),
                     )
                 })?;
             let mut rows = stmt.query([]).map_err(fail)?;
             loop {
                 match rows.next() {
-                    Ok(Some(row)) => {
-                        match row.get(1).and_then(|t| Ok((t, row.get(0)?))) {
-                            Ok(p) => order.push(p),
-                            Err(e) => {
-                                damage = Some(format!(
-                                    "{}: a message's id or timestamp is not an integer: {}",
-                                    path.display(),
-                                    sqlite_message(&e)
-                                ));
-                                break;
-                            }
+                    Ok(Some(row)) => match row.get(1).and_then(|t| Ok((t, row.get(0)?))) {
+                        Ok(p) => order.push(p),
+                        Err(e) => {
+                            damage = Some(format!(
+                                "{}: a message's id or timestamp is not an integer: {}",
+                                path.display(),
+                                sqlite_message(&e)
+                            ));
+                            break;
                         }
-                    }
+                    },
                     Ok(None) => break,
                     Err(e) if order.is_empty() => {
                         return Err(storage_error(
