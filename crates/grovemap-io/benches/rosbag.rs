@@ -97,12 +97,12 @@ impl Cdr {
 /// The range of beam `i` from the laser pose `p`: the nearest trunk along the beam, else a
 /// weed for one beam in 5, else no return.
 fn range(p: Pose2, i: usize, trees: &[(f64, f64)]) -> f32 {
-    if i % 97 == 0 {
+    if i.is_multiple_of(97) {
         return f32::NAN;
     }
     let a = p.theta_rad + f64::from(ANGLE_MIN_RAD) + i as f64 * f64::from(ANGLE_INCREMENT_RAD);
     let (dx, dy) = (a.cos(), a.sin());
-    let miss = if i % 5 == 0 {
+    let miss = if i.is_multiple_of(5) {
         3.0 + (i % 11) as f64 * 0.5
     } else {
         f64::from(RANGE_MAX_M)
@@ -338,7 +338,7 @@ fn pipeline(path: &Path, grove: &RegularGrove) -> usize {
         store.insert_batch(classified.objects());
         used += 1;
     }
-    assert!(store.len() > 0);
+    assert!(!store.is_empty());
     used
 }
 
