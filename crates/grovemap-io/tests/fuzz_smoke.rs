@@ -312,7 +312,7 @@ fn a_damaged_db3_file_never_panics() {
         .to_vec();
     // Fewer inputs: each is a file write and a fresh SQLite connection.
     let iters = (iterations() / 4).max(1);
-    let mut rng = SplitMix(0x6462_3366_696c_65);
+    let mut rng = SplitMix(0x0064_6233_6669_6c65);
     for i in 0..iters + seeds.len() {
         let data = match seeds.get(i) {
             Some(s) => s.clone(),
