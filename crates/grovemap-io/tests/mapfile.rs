@@ -626,3 +626,15 @@ fn half_life_keys_are_checked_and_future_policies_refused() {
     let e = decode_map(&reseal(zero), p).unwrap_err();
     assert!(e.to_string().contains("half_life_s"), "{e}");
 }
+
+#[test]
+fn a_grove_section_with_a_huge_place_count_is_refused_without_allocating() {
+    // Found by the map_file fuzz target: a regular grove of 2^32 places with one correction
+    // made the decoder size a per-place vector (4.7 GB). The grove's place bound refuses it.
+    let known = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/known/map_file-oom-grove-corrections");
+    let bytes = std::fs::read(&known).unwrap();
+    for b in [bytes.clone(), reseal(bytes)] {
+        assert!(decode_map(&b, Path::new("fuzz.gmap")).is_err());
+    }
+}

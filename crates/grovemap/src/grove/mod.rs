@@ -20,7 +20,9 @@ mod list;
 mod regular;
 
 pub use list::{MAX_LIST_TREES, TreeList};
-pub use regular::{GroveLayout, PAPER_ROW_SPACING_M, PAPER_TREE_SPACING_M, RegularGrove};
+pub use regular::{
+    GroveLayout, MAX_TREE_PLACES, PAPER_ROW_SPACING_M, PAPER_TREE_SPACING_M, RegularGrove,
+};
 
 use crate::math::{Point2, Real};
 

@@ -124,20 +124,28 @@ pub struct RegularGrove {
     inv_tree_spacing: Real,
 }
 
+/// The most tree places (`rows * trees_per_row`) a [`RegularGrove`] may have: 2^24, about
+/// 16.8 million trees (40,000 ha at the paper's 6 m x 4 m).
+pub const MAX_TREE_PLACES: u64 = 1 << 24;
+
 impl RegularGrove {
     /// A grove with every tree present and no corrections.
     ///
-    /// Errors: [`Error::InvalidParameter`] if a count is zero, the grove has more than `2^32`
-    /// places, a spacing is not positive and finite or the trunk radius is negative or not
+    /// At most [`MAX_TREE_PLACES`] places: per-tree corrections and missing trees are kept per
+    /// place, so the bound keeps a grove read from a (possibly damaged) file to a few hundred
+    /// megabytes.
+    ///
+    /// Errors: [`Error::InvalidParameter`] if a count is zero, the grove has more than
+    /// [`MAX_TREE_PLACES`] places, a spacing is not positive and finite or the trunk radius is negative or not
     /// finite; [`Error::NonFinite`] or [`Error::OutOfRange`] (beyond [`MAX_COORDINATE_M`]) for
     /// the origin and heading.
     pub fn new(layout: GroveLayout) -> Result<Self> {
         let places = u64::from(layout.rows) * u64::from(layout.trees_per_row);
-        if layout.rows == 0 || layout.trees_per_row == 0 || places > u64::from(u32::MAX) + 1 {
+        if layout.rows == 0 || layout.trees_per_row == 0 || places > MAX_TREE_PLACES {
             return Err(Error::InvalidParameter {
                 name: "rows * trees_per_row",
                 value: places as f64,
-                expected: "between 1 and 2^32 tree places",
+                expected: "between 1 and 2^24 tree places",
             });
         }
         positive("row_spacing_m", layout.row_spacing_m)?;
