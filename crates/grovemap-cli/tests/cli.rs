@@ -1272,3 +1272,21 @@ fn simulate_shift_writes_a_report_and_a_chart() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert!(out.join("shift_half-life_10_s.grovemap").exists());
 }
+
+#[test]
+fn a_closed_stdout_is_not_a_failure() {
+    // `grovemap info map | head -1`: the reader goes away; the process ends with success and
+    // without a panic message.
+    let map = demo_map("closed-stdout");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grovemap"))
+        .args(["info", map.to_str().unwrap()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take()); // close the read end before anything is printed
+    let out = child.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
