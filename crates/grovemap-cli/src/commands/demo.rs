@@ -13,7 +13,6 @@ use grovemap::{Grove, GroveLayout, ObjectMap, Observation, Point2, Rect, Regular
 use grovemap_io::{
     Colormap, ContourLevels, PlotOptions, render_heatmap, save_map, write_observations_csv,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt as _, SeedableRng as _};
 use rand_distr::{Distribution as _, Normal};
 
@@ -105,13 +104,10 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     let unit = Normal::new(0.0, 1.0).context("normal distribution")?;
     let orchard = Orchard::new(&mut rng);
     let periods = a.observations.div_ceil(a.per_period as u64);
-    let bar = ProgressBar::new(a.observations).with_style(
-        ProgressStyle::with_template(
-            "{spinner} streaming [{bar:30}] {human_pos}/{human_len} observations ({per_sec}, {eta})",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        a.observations,
+        "{spinner} streaming [{bar:30}] {human_pos}/{human_len} observations ({per_sec}, {eta})",
+    )?;
     let started = Instant::now();
     let mut batch = Vec::with_capacity(a.per_period);
     let mut offered = 0u64;

@@ -33,7 +33,6 @@ use grovemap_io::{
     LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, load_map, read_grove,
     save_map,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 
 use super::human_bytes;
 use crate::cli::MapArgs;
@@ -252,13 +251,10 @@ pub fn run(a: &MapArgs) -> Result<()> {
     let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
     let mut log = LogReader::open(&a.input, format, options)?;
     let total_bytes = log.total_bytes().unwrap_or(0);
-    let bar = ProgressBar::new(total_bytes).with_style(
-        ProgressStyle::with_template(
-            "{spinner} reading [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        total_bytes,
+        "{spinner} reading [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",
+    )?;
     let started = Instant::now();
     let mut ingest = Ingest {
         map: &mut map,

@@ -46,3 +46,13 @@ pub fn human_bytes(b: usize) -> String {
         format!("{b} B")
     }
 }
+
+/// A progress bar of `len` steps drawn with `template` (indicatif's syntax) and the project's
+/// `=> ` bar characters.
+pub fn progress_bar(len: u64, template: &str) -> anyhow::Result<indicatif::ProgressBar> {
+    use anyhow::Context as _;
+    let style = indicatif::ProgressStyle::with_template(template)
+        .context("progress template")?
+        .progress_chars("=> ");
+    Ok(indicatif::ProgressBar::new(len).with_style(style))
+}

@@ -22,7 +22,6 @@ use grovemap_sim::trial::{
     ContactStats, RecordedTrack, TrialConfig, TrialRun, TrialSummary, Zone, ZoneStats,
 };
 use grovemap_sim::{PathConfig, Scenario};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::{
     CoverageArgs, SimulateArgs, SimulateRunArgs, SimulateShiftArgs, SimulateTrialArgs,
@@ -93,13 +92,10 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = ShiftRun::new(&config).context("invalid shift settings")?;
-    let bar = ProgressBar::new(run.duration_s().ceil() as u64).with_style(
-        ProgressStyle::with_template(
-            "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        run.duration_s().ceil() as u64,
+        "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
+    )?;
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
@@ -331,13 +327,10 @@ fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(
 /// Runs to the end with a progress bar in simulated seconds; returns the wall time.
 fn drive(run: &mut MappingRun, scenario: &Scenario) -> Result<f64> {
     let estimate_s = run.simulation().path().length_m() / scenario.follower.speed_mps;
-    let bar = ProgressBar::new(estimate_s.ceil() as u64).with_style(
-        ProgressStyle::with_template(
-            "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        estimate_s.ceil() as u64,
+        "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
+    )?;
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
@@ -1155,13 +1148,10 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = TrialRun::new(&config, recorded)?;
-    let bar = ProgressBar::new(a.duration_s.ceil() as u64).with_style(
-        ProgressStyle::with_template(
-            "{spinner} trial [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        a.duration_s.ceil() as u64,
+        "{spinner} trial [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
+    )?;
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
@@ -1318,13 +1308,10 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         looks_per_m: a.looks_per_m,
         ..CoverageConfig::default()
     };
-    let bar = ProgressBar::new(1000).with_style(
-        ProgressStyle::with_template(
-            "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        1000,
+        "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",
+    )?;
     let started = Instant::now();
     let run = run_coverage(&config, |f| bar.set_position((f * 1000.0) as u64))?;
     bar.finish_and_clear();

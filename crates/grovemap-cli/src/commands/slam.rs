@@ -35,7 +35,6 @@ use grovemap::slam::{
 };
 use grovemap_io::victoria::{START_POSE, read_victoria_park, valid_gps_fixes};
 use grovemap_io::{TrackLayer, write_atomic, write_tracks_png};
-use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::Matrix3;
 
 use crate::cli::{Dataset, SlamArgs};
@@ -134,11 +133,10 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
     let dr_s = started.elapsed().as_secs_f64();
 
     // SLAM.
-    let bar = ProgressBar::new(scans.len() as u64).with_style(
-        ProgressStyle::with_template("{spinner} SLAM [{bar:30}] {pos}/{len} scans ({eta})")
-            .context("progress template")?
-            .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        scans.len() as u64,
+        "{spinner} SLAM [{bar:30}] {pos}/{len} scans ({eta})",
+    )?;
     let mut slam = EkfSlam::new(model, config, START_POSE, Matrix3::zeros())?;
     let (mut matched, mut detections, mut ambiguous) = (0usize, 0usize, 0usize);
     let started = Instant::now();

@@ -6,7 +6,6 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2};
-use indicatif::{ProgressBar, ProgressStyle};
 use rand::{RngExt as _, SeedableRng as _};
 
 use super::human_bytes;
@@ -31,13 +30,10 @@ pub fn run(a: &SoakArgs) -> Result<()> {
         .context("invalid store settings")?;
     let bw = Bandwidth::isotropic(0.3)?;
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(a.seed ^ 0x50a4);
-    let bar = ProgressBar::new(a.observations).with_style(
-        ProgressStyle::with_template(
-            "{spinner} [{bar:30}] {human_pos}/{human_len} ({per_sec}, {eta}) {msg}",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::progress_bar(
+        a.observations,
+        "{spinner} [{bar:30}] {human_pos}/{human_len} ({per_sec}, {eta}) {msg}",
+    )?;
     let mut batch = Vec::with_capacity(a.per_period);
     let mut samples: Vec<(u64, usize)> = Vec::new();
     anyhow::ensure!(a.samples >= 1, "--samples must be positive");

@@ -12,7 +12,6 @@ use grovemap_sim::slam_eval::{
     Ate, ClassCounts, Classification, SlamEvalConfig, SlamEvalReport, SlamEvaluation, TreeErrors,
 };
 use grovemap_sim::{PathConfig, Scenario};
-use indicatif::{ProgressBar, ProgressStyle};
 
 use super::{J, write_json};
 use crate::cli::SimulateSlamArgs;
@@ -133,13 +132,10 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     };
     let mut eval = SlamEvaluation::new(&scenario, &config)?;
     let estimate_s = eval.simulation().path().length_m() / scenario.follower.speed_mps;
-    let bar = ProgressBar::new(estimate_s.ceil() as u64).with_style(
-        ProgressStyle::with_template(
-            "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::super::progress_bar(
+        estimate_s.ceil() as u64,
+        "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
+    )?;
     let mut store = ObservationStore::builder().quota(20_000).seed(1).build()?;
     let started = Instant::now();
     while eval.step()? {

@@ -18,7 +18,6 @@ use grovemap_io::{
     Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, read_grove,
     render_heatmap, write_atomic,
 };
-use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::cli::SlamArgs;
 
@@ -89,13 +88,10 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     let total_bytes = std::fs::metadata(input)
         .with_context(|| format!("reading {}", input.display()))?
         .len();
-    let bar = ProgressBar::new(total_bytes).with_style(
-        ProgressStyle::with_template(
-            "{spinner} SLAM [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",
-        )
-        .context("progress template")?
-        .progress_chars("=> "),
-    );
+    let bar = super::super::progress_bar(
+        total_bytes,
+        "{spinner} SLAM [{bar:30}] {binary_bytes}/{binary_total_bytes} ({eta}) {msg}",
+    )?;
     let mut store = ObservationStore::builder()
         .quota(FIGURE_QUOTA)
         .seed(0)
