@@ -3,7 +3,8 @@
 
 use nalgebra::Matrix3;
 
-use crate::math::Pose2;
+use crate::error::{Error, Result};
+use crate::math::{Pose2, Real};
 
 /// The prediction of one motion step: the new pose, the Jacobian of the motion with respect to
 /// the old pose, and the process noise in pose space.
@@ -41,4 +42,52 @@ pub trait MotionModel {
     /// The pose after holding `control` for `dt_s` seconds from `pose`, with the Jacobian and
     /// the process noise of that step.
     fn predict(&self, pose: Pose2, control: &Self::Control, dt_s: f64) -> MotionPrediction;
+}
+
+/// The increment noise shared by the unicycle and odometry models: a translation `d` and a
+/// rotation `dphi` over `dt` have standard deviations `k_t |d| + c_t sqrt(dt)` and
+/// `k_r |dphi| + k_rt |d| + c_r sqrt(dt)` (the `sqrt(dt)` floors keep a standing robot's
+/// covariance growing like a random walk).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct IncrementNoise {
+    k_t: Real,
+    c_t: Real,
+    k_r: Real,
+    k_rt: Real,
+    c_r: Real,
+}
+
+impl IncrementNoise {
+    /// The coefficients `[k_t, c_t, k_r, k_rt, c_r]`, each named by its model's `names` in
+    /// errors.
+    ///
+    /// Errors: [`Error::InvalidParameter`] for a negative or non-finite coefficient.
+    pub(crate) fn new(names: [&'static str; 5], values: [Real; 5]) -> Result<Self> {
+        for (name, v) in names.into_iter().zip(values) {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: v,
+                    expected: "a finite number >= 0",
+                });
+            }
+        }
+        let [k_t, c_t, k_r, k_rt, c_r] = values;
+        Ok(Self {
+            k_t,
+            c_t,
+            k_r,
+            k_rt,
+            c_r,
+        })
+    }
+
+    /// The standard deviations `(sd(d), sd(dphi))` of a step's increments.
+    pub(crate) fn sd(&self, d_m: Real, dphi_rad: Real, dt_s: Real) -> (Real, Real) {
+        let root = dt_s.max(0.0).sqrt();
+        (
+            self.k_t * d_m.abs() + self.c_t * root,
+            self.k_r * dphi_rad.abs() + self.k_rt * d_m.abs() + self.c_r * root,
+        )
+    }
 }

@@ -2,8 +2,8 @@
 
 use nalgebra::Matrix3;
 
-use super::motion::{MotionModel, MotionPrediction};
-use crate::error::{Error, Result};
+use super::motion::{IncrementNoise, MotionModel, MotionPrediction};
+use crate::error::Result;
 use crate::math::{Pose2, Real, wrap_angle};
 
 /// Odometry as a body-frame twist held for the step: forward and leftward speed and yaw rate.
@@ -70,11 +70,7 @@ impl OdometryTwist {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct OdometryModel {
-    k_t: Real,
-    c_t: Real,
-    k_r: Real,
-    k_rt: Real,
-    c_r: Real,
+    noise: IncrementNoise,
 }
 
 impl OdometryModel {
@@ -82,39 +78,18 @@ impl OdometryModel {
     /// square-root second), `k_r` (radians per radian), `k_rt` (radians per metre) and `c_r`
     /// (radians per square-root second).
     ///
-    /// Errors: [`Error::InvalidParameter`] for a negative or non-finite coefficient.
+    /// Errors: [`crate::Error::InvalidParameter`] for a negative or non-finite coefficient.
     pub fn new(k_t: Real, c_t: Real, k_r: Real, k_rt: Real, c_r: Real) -> Result<Self> {
-        for (name, v) in [
-            ("k_t", k_t),
-            ("c_t", c_t),
-            ("k_r", k_r),
-            ("k_rt", k_rt),
-            ("c_r", c_r),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value: v,
-                    expected: "a finite number >= 0",
-                });
-            }
-        }
-        Ok(Self {
-            k_t,
-            c_t,
-            k_r,
-            k_rt,
-            c_r,
-        })
+        let noise = IncrementNoise::new(
+            ["k_t", "c_t", "k_r", "k_rt", "c_r"],
+            [k_t, c_t, k_r, k_rt, c_r],
+        )?;
+        Ok(Self { noise })
     }
 
     /// The standard deviations `(sd(dx) = sd(dy), sd(dphi))` of a step's increments.
     pub fn increment_sd(&self, d_m: Real, dphi_rad: Real, dt_s: Real) -> (Real, Real) {
-        let root = dt_s.max(0.0).sqrt();
-        (
-            self.k_t * d_m.abs() + self.c_t * root,
-            self.k_r * dphi_rad.abs() + self.k_rt * d_m.abs() + self.c_r * root,
-        )
+        self.noise.sd(d_m, dphi_rad, dt_s)
     }
 }
 

@@ -2,8 +2,8 @@
 
 use nalgebra::{Matrix2, Matrix3, Matrix3x2};
 
-use super::motion::{MotionModel, MotionPrediction};
-use crate::error::{Error, Result};
+use super::motion::{IncrementNoise, MotionModel, MotionPrediction};
+use crate::error::Result;
 use crate::math::{Pose2, Real};
 
 /// One odometry reading of a differential-drive robot as velocities: forward speed and yaw
@@ -61,11 +61,7 @@ impl UnicycleControl {
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UnicycleModel {
-    k_ds: Real,
-    c_ds: Real,
-    k_dphi: Real,
-    k_dphi_ds: Real,
-    c_dphi: Real,
+    noise: IncrementNoise,
 }
 
 impl UnicycleModel {
@@ -73,7 +69,7 @@ impl UnicycleModel {
     /// square-root second), `k_dphi` (radians per radian), `k_dphi_ds` (radians per metre) and
     /// `c_dphi` (radians per square-root second).
     ///
-    /// Errors: [`Error::InvalidParameter`] for a negative or non-finite coefficient.
+    /// Errors: [`crate::Error::InvalidParameter`] for a negative or non-finite coefficient.
     pub fn new(
         k_ds: Real,
         c_ds: Real,
@@ -81,37 +77,16 @@ impl UnicycleModel {
         k_dphi_ds: Real,
         c_dphi: Real,
     ) -> Result<Self> {
-        for (name, v) in [
-            ("k_ds", k_ds),
-            ("c_ds", c_ds),
-            ("k_dphi", k_dphi),
-            ("k_dphi_ds", k_dphi_ds),
-            ("c_dphi", c_dphi),
-        ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::InvalidParameter {
-                    name,
-                    value: v,
-                    expected: "a finite number >= 0",
-                });
-            }
-        }
-        Ok(Self {
-            k_ds,
-            c_ds,
-            k_dphi,
-            k_dphi_ds,
-            c_dphi,
-        })
+        let noise = IncrementNoise::new(
+            ["k_ds", "c_ds", "k_dphi", "k_dphi_ds", "c_dphi"],
+            [k_ds, c_ds, k_dphi, k_dphi_ds, c_dphi],
+        )?;
+        Ok(Self { noise })
     }
 
     /// The standard deviations `(sd(ds), sd(dphi))` of a step's increments.
     pub fn increment_sd(&self, ds_m: Real, dphi_rad: Real, dt_s: Real) -> (Real, Real) {
-        let root = dt_s.max(0.0).sqrt();
-        (
-            self.k_ds * ds_m.abs() + self.c_ds * root,
-            self.k_dphi * dphi_rad.abs() + self.k_dphi_ds * ds_m.abs() + self.c_dphi * root,
-        )
+        self.noise.sd(ds_m, dphi_rad, dt_s)
     }
 }
 
