@@ -1,5 +1,6 @@
-//! Several dot products of one row, the inner kernel of kde2d's plug-in chain: each row of the
-//! squared spectrum is loaded once for up to [`MAX_DOTS`] weight vectors.
+//! Several weighted sums of squares of one row, the inner kernel of kde2d's plug-in chain: each
+//! row of the spectrum is loaded once for up to [`MAX_DOTS`] weight vectors, and squared as it
+//! is loaded (no second `n x n` array of squares is ever written).
 //!
 //! The kernel is compiled for several instruction sets and picked at run time by
 //! [`pulp::Arch`] (AVX2 + FMA where the CPU has them, SSE2 otherwise): the safe runtime
@@ -11,24 +12,26 @@
 use pulp::{Arch, Simd, WithSimd};
 use std::sync::OnceLock;
 
-/// The most weight vectors [`weighted_dots`] takes at once.
+/// The most weight vectors [`weighted_square_dots`] takes at once.
 pub const MAX_DOTS: usize = 6;
 
-/// `out[m] = sum_k row[k] ws[m][k]` for every `m < ws.len()` (each `ws[m]` at least as long as
-/// `row`), loading `row` once for all of them. `O(len ws.len())`.
+/// `out[m] = sum_k row[k]^2 ws[m][k]` for every `m < ws.len()` (each `ws[m]` at least as long
+/// as `row`), loading `row` once for all of them. `O(len ws.len())`. Each square is rounded
+/// once and then fused into its multiply-add, so the sums equal those over a stored array of
+/// the rounded squares.
 ///
 /// ```
 /// let row = [1.0, 2.0, 3.0, 4.0, 5.0];
 /// let (a, b) = ([1.0; 5], [0.0, 1.0, 0.0, 1.0, 0.0]);
 /// let mut out = [0.0; 2];
-/// grovemap_dct::weighted_dots(&row, &[&a, &b], &mut out);
-/// assert_eq!(out, [15.0, 6.0]);
+/// grovemap_dct::weighted_square_dots(&row, &[&a, &b], &mut out);
+/// assert_eq!(out, [55.0, 20.0]);
 /// ```
 ///
 /// # Panics
 ///
 /// If `ws.len() > MAX_DOTS`, `out.len() < ws.len()` or a weight vector is shorter than `row`.
-pub fn weighted_dots(row: &[f64], ws: &[&[f64]], out: &mut [f64]) {
+pub fn weighted_square_dots(row: &[f64], ws: &[&[f64]], out: &mut [f64]) {
     assert!(
         ws.len() <= MAX_DOTS,
         "grovemap_dct: at most {MAX_DOTS} weight vectors"
@@ -83,6 +86,7 @@ impl<const M: usize> WithSimd for Dots<'_, M> {
         let pairs = rh.len() / 2;
         for p in 0..pairs {
             let (x0, x1) = (rh[2 * p], rh[2 * p + 1]);
+            let (x0, x1) = (simd.mul_f64s(x0, x0), simd.mul_f64s(x1, x1));
             for m in 0..M {
                 let w = &wh[m].0[2 * p..2 * p + 2];
                 acc0[m] = simd.mul_add_e_f64s(x0, w[0], acc0[m]);
@@ -91,12 +95,13 @@ impl<const M: usize> WithSimd for Dots<'_, M> {
         }
         if rh.len() % 2 == 1 {
             let x = rh[rh.len() - 1];
+            let x = simd.mul_f64s(x, x);
             for m in 0..M {
                 acc0[m] = simd.mul_add_e_f64s(x, wh[m].0[rh.len() - 1], acc0[m]);
             }
         }
         std::array::from_fn(|m| {
-            let tail: f64 = rt.iter().zip(wh[m].1).map(|(x, w)| x * w).sum();
+            let tail: f64 = rt.iter().zip(wh[m].1).map(|(x, w)| (x * x) * w).sum();
             simd.reduce_sum_f64s(simd.add_f64s(acc0[m], acc1[m])) + tail
         })
     }
@@ -116,10 +121,10 @@ mod tests {
             for count in 0..=MAX_DOTS {
                 let refs: Vec<&[f64]> = ws[..count].iter().map(|w| &w[..]).collect();
                 let mut out = [f64::NAN; MAX_DOTS];
-                weighted_dots(&row, &refs, &mut out);
+                weighted_square_dots(&row, &refs, &mut out);
                 for m in 0..count {
-                    let plain: f64 = row.iter().zip(&ws[m]).map(|(x, w)| x * w).sum();
-                    let scale: f64 = row.iter().zip(&ws[m]).map(|(x, w)| (x * w).abs()).sum();
+                    let plain: f64 = row.iter().zip(&ws[m]).map(|(x, w)| (x * x) * w).sum();
+                    let scale: f64 = row.iter().zip(&ws[m]).map(|(x, w)| (x * x * w).abs()).sum();
                     assert!(
                         (out[m] - plain).abs() <= 1e-14 * scale.max(1e-300),
                         "len {len} count {count} m {m}: {} vs {plain}",

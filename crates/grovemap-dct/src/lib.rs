@@ -1,7 +1,7 @@
 //! # grovemap-dct
 //!
 //! Non-generic 2-D discrete cosine transforms over [`rustfft`], for grovemap's Botev `kde2d`,
-//! and the plug-in chain's inner kernel ([`weighted_dots`], dispatched at run time to the CPU's
+//! and the plug-in chain's inner kernel ([`weighted_square_dots`], dispatched at run time to the CPU's
 //! vector instructions).
 //!
 //! The crate exists for build time (the FFT planner is instantiated for `f64` once, here, behind
@@ -39,7 +39,7 @@
 
 mod dots;
 
-pub use dots::{MAX_DOTS, weighted_dots};
+pub use dots::{MAX_DOTS, weighted_square_dots};
 
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};
@@ -277,15 +277,28 @@ impl Dct2d {
     }
 
     /// The 1-D transform along every row: rows `2i` and `2i + 1` share one complex FFT, in
-    /// blocks of [`PAIR_BLOCK`] pairs (the block's spectra stay in cache).
+    /// blocks of [`PAIR_BLOCK`] pairs (the block's spectra stay in cache). A pair of zero rows
+    /// transforms to zeros (both transforms are linear), so such pairs are skipped: a
+    /// histogram of clustered points has many.
     fn rows_pass(&mut self, data: &mut [f64], inverse: bool) {
         let ax = &self.along_row;
         let n = ax.len;
         let plan = if inverse { &ax.inv } else { &ax.fwd };
+        let mut live = [0usize; PAIR_BLOCK];
         for block in data.chunks_mut(2 * PAIR_BLOCK * n) {
-            let pairs = block.len().div_ceil(2 * n);
-            let buf = &mut self.buf[..pairs * n];
-            for (z, two) in buf.chunks_exact_mut(n).zip(block.chunks(2 * n)) {
+            let mut count = 0;
+            for (p, two) in block.chunks(2 * n).enumerate() {
+                if two.iter().any(|&v| v != 0.0) {
+                    live[count] = p;
+                    count += 1;
+                }
+            }
+            if count == 0 {
+                continue;
+            }
+            let buf = &mut self.buf[..count * n];
+            for (z, &p) in buf.chunks_exact_mut(n).zip(&live[..count]) {
+                let two = &block[2 * n * p..(2 * n * (p + 1)).min(block.len())];
                 let (ra, rb) = two.split_at(n);
                 let rb = if rb.is_empty() { &self.zeros[..] } else { rb };
                 if inverse {
@@ -295,7 +308,9 @@ impl Dct2d {
                 }
             }
             plan.process_with_scratch(buf, &mut self.scratch);
-            for (z, two) in buf.chunks_exact(n).zip(block.chunks_mut(2 * n)) {
+            for (z, &p) in buf.chunks_exact(n).zip(&live[..count]) {
+                let end = (2 * n * (p + 1)).min(block.len());
+                let two = &mut block[2 * n * p..end];
                 let (ra, rb) = two.split_at_mut(n);
                 let rb = if rb.is_empty() {
                     &mut self.spare[..]
@@ -509,6 +524,29 @@ mod tests {
             let scale: f64 = x.iter().map(|v| v.abs()).sum();
             // A naive sum of rows * cols terms errs by up to ~rows cols eps sum|x|.
             assert!(d < 1e-12 * scale, "{rows}x{cols}: {d:e} of {scale:e}");
+        }
+    }
+
+    #[test]
+    fn zero_row_pairs_are_skipped_without_changing_the_result() {
+        // Zero pairs inside a block, a block of only zero pairs, a lone zero partner and an
+        // odd last row, in both directions.
+        for &(rows, cols) in &[(67, 16), (40, 8), (5, 4)] {
+            let mut x = data(rows, cols);
+            for (m, row) in x.chunks_exact_mut(cols).enumerate() {
+                if m % 7 < 3 || (32..66).contains(&m) || m == rows - 1 {
+                    row.fill(0.0);
+                }
+            }
+            let mut y = x.clone();
+            dct2_2d(&mut y, rows, cols);
+            let scale: f64 = x.iter().map(|v| v.abs()).sum();
+            let d = max_diff(&y, &direct_dct2(&x, rows, cols));
+            assert!(d < 1e-12 * scale, "dct2 {rows}x{cols}: {d:e} of {scale:e}");
+            let mut z = x.clone();
+            dct3_2d(&mut z, rows, cols);
+            let d = max_diff(&z, &direct_dct3(&x, rows, cols));
+            assert!(d < 1e-12 * scale, "dct3 {rows}x{cols}: {d:e} of {scale:e}");
         }
     }
 

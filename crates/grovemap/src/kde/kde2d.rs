@@ -287,33 +287,19 @@ pub fn kde2d_with(
         return Err(Error::ZeroSpread { axis: "y" });
     }
 
-    // 2. DCT: A = unnormalised DCT-II of the counts; with the counts laid out [iy * n + ix],
-    // `a[l * n + k]` is the x frequency k, y frequency l. SciPy's a = 4 A / N with row and
-    // column 0 halved; one pass scales it and squares it.
+    // 2. DCT.
     let nf = total as f64;
     let mut plan = grovemap_dct::Dct2d::new(n, n);
-    let mut a = hist.counts;
-    plan.dct2(&mut a);
-    let mut a2 = vec![0.0; n * n];
-    for (l, (row, sq)) in a
-        .chunks_exact_mut(n)
-        .zip(a2.chunks_exact_mut(n))
-        .enumerate()
-    {
-        let cl = if l == 0 { 2.0 } else { 4.0 } / nf;
-        for (v, q) in row.iter_mut().zip(sq.iter_mut()) {
-            *v *= cl;
-            *q = *v * *v;
-        }
-        row[0] *= 0.5;
-        sq[0] = row[0] * row[0];
-    }
+    let a = spectrum(&mut plan, hist.counts, n, nf);
 
     // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t). Every chain evaluation is kept, so
     // the bandwidths at the root (an iterate of Brent's method) cost no further sweep.
-    let chain = Chain::new(&a2, n, nf);
+    let chain = Chain::new(&a, n, nf);
     let mut seen: Vec<(f64, [[f64; 6]; 6])> = Vec::new();
     let f = |t: f64| {
+        if t == 0.0 {
+            return F_AT_ZERO;
+        }
         let psi = chain.full(t);
         seen.push((t, psi));
         let xi = xi_of(&psi, nf);
@@ -327,7 +313,7 @@ pub fn kde2d_with(
         .rev()
         .find(|(t, _)| t.to_bits() == t_star.to_bits())
         .map_or_else(|| chain.full(t_star), |(_, psi)| *psi);
-    drop(a2);
+    drop(chain);
     let (p02, p20, p11) = (psi[0][2], psi[2][0], psi[1][1]);
     let d = 4.0 * PI * nf * (p11 + (p02 * p20).sqrt());
     let t_y = (p02.powf(0.75) / (d * p20.powf(0.75))).powf(1.0 / 3.0);
@@ -402,6 +388,22 @@ struct Histogram {
     x_range: (usize, usize),
     /// Smallest and largest occupied `iy`.
     y_range: (usize, usize),
+}
+
+/// Step 2: `a = dctn(H / N)` as SciPy computes it, row and column 0 halved, in place of the
+/// counts `[iy * n + ix]`. With that layout `a[l * n + k]` is the x frequency `k`, y frequency
+/// `l`; SciPy's `a` is `4 A / N` with `A` the unnormalised transform.
+fn spectrum(plan: &mut grovemap_dct::Dct2d, counts: Vec<f64>, n: usize, nf: f64) -> Vec<f64> {
+    let mut a = counts;
+    plan.dct2(&mut a);
+    for (l, row) in a.chunks_exact_mut(n).enumerate() {
+        let cl = if l == 0 { 2.0 } else { 4.0 } / nf;
+        for v in row.iter_mut() {
+            *v *= cl;
+        }
+        row[0] *= 0.5;
+    }
+    a
 }
 
 /// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`.
@@ -492,10 +494,19 @@ fn bin_of(edges: &[f64], x: f64) -> Option<usize> {
 #[cfg(feature = "parallel")]
 const PARALLEL_MIN_N: usize = 256;
 
-/// The plug-in chain of step 4 over the squared DCT coefficients, stored transposed:
-/// `a2[l * n + k]` for x frequency `k` and y frequency `l`.
+/// `F(0)`, which the reference's Brent evaluates first: with `t = 0`, `F = 0 - (0 - xi) / xi`
+/// is `-(-xi / xi) = 1` exactly in floating point for every finite non-zero `xi(0)`, and
+/// `xi(0)` is finite and positive whenever the points spread along both axes (checked before
+/// the root search): every `psi` of order 2 is then a positive sum (`(-1)^2 pi^4` times
+/// non-negative terms, some of them positive). So the chain is not run at `t = 0` (a full
+/// sweep of all four orders, since no weight is cut off at `t = 0`), and Brent's method sees
+/// the same value the reference computes.
+const F_AT_ZERO: f64 = 1.0;
+
+/// The plug-in chain of step 4 over the DCT coefficients (squared as they are read), stored
+/// transposed: `a[l * n + k]` for x frequency `k` and y frequency `l`.
 struct Chain<'a> {
-    a2: &'a [f64],
+    a: &'a [f64],
     n: usize,
     nf: f64,
     /// `pow[p][m] = (m^2)^p` for `p <= 5`, computed once.
@@ -525,14 +536,14 @@ fn weights(base: &[f64], pow: &[f64]) -> (Vec<f64>, usize) {
 }
 
 impl<'a> Chain<'a> {
-    fn new(a2: &'a [f64], n: usize, nf: f64) -> Self {
+    fn new(a: &'a [f64], n: usize, nf: f64) -> Self {
         let pow = (0..=5)
             .map(|p| (0..n).map(|m| ((m * m) as f64).powi(p)).collect())
             .collect();
-        Self { a2, n, nf, pow }
+        Self { a, n, nf, pow }
     }
 
-    /// `f(l, row)` for the first `rows` rows of `a2`, each truncated to `cols`, collected in
+    /// `f(l, row)` for the first `rows` rows of `a`, each truncated to `cols`, collected in
     /// row order (on all cores for large grids; the values do not depend on the split).
     fn per_row<T: Send>(
         &self,
@@ -541,9 +552,9 @@ impl<'a> Chain<'a> {
         f: impl Fn(usize, &[f64]) -> T + Sync,
     ) -> Vec<T> {
         let n = self.n;
-        let row = |l: usize| f(l, &self.a2[l * n..l * n + cols]);
+        let row = |l: usize| f(l, &self.a[l * n..l * n + cols]);
         #[cfg(feature = "parallel")]
-        if n >= PARALLEL_MIN_N {
+        if n >= PARALLEL_MIN_N && rayon::current_num_threads() > 1 {
             use rayon::prelude::*;
             return (0..rows)
                 .into_par_iter()
@@ -561,7 +572,7 @@ impl<'a> Chain<'a> {
         self.raw_many(&[(i, j, s)])[0]
     }
 
-    /// `psi_ij(s)` for each `(i, j, s)` of `nodes` in one sweep over `a2`: each row is read
+    /// `psi_ij(s)` for each `(i, j, s)` of `nodes` in one sweep over `a`: each row is read
     /// once for all of them (the sweep is bound by the arithmetic, not by memory). Every
     /// node sums its rows in row order, so the result does not depend on `nodes` or threads.
     fn raw_many(&self, nodes: &[(u32, u32, f64)]) -> Vec<f64> {
@@ -592,13 +603,13 @@ impl<'a> Chain<'a> {
             })
             .collect();
         // Every node sums over the batch's largest cut-off block: the extra terms are below
-        // the cut-off, and one shared length lets one load of `a2` serve every node.
+        // the cut-off, and one shared length lets one load of `a` serve every node.
         let rows = ws.iter().map(|w| w.ly).max().unwrap_or(0);
         let cols = ws.iter().map(|w| w.kx).max().unwrap_or(0);
         let wys: Vec<&[f64]> = ws.iter().map(|w| &w.wy[..cols]).collect();
         let per = self.per_row(rows, cols, |l, row| {
             let mut out = [0.0f64; MAX_BATCH];
-            grovemap_dct::weighted_dots(row, &wys, &mut out);
+            grovemap_dct::weighted_square_dots(row, &wys, &mut out);
             for (o, w) in out.iter_mut().zip(&ws) {
                 *o *= w.wx[l];
             }
@@ -613,7 +624,7 @@ impl<'a> Chain<'a> {
 
     /// The chain values `psi_ij` at outer time `t` for every `2 <= i + j <= 5` (index
     /// `[i][j]`): order 5 at `t`, lower orders at their own times `t_ij`. One sweep over
-    /// `a2` per order.
+    /// `a` per order.
     fn full(&self, t: f64) -> [[f64; 6]; 6] {
         let mut psi = [[0.0; 6]; 6];
         let top: Vec<(u32, u32, f64)> = (0..=5).map(|i| (i, 5 - i, t)).collect();
@@ -781,10 +792,10 @@ mod tests {
     #[test]
     fn truncated_psi_matches_the_full_double_sum() {
         let n = 32;
-        let a2: Vec<f64> = (0..n * n)
-            .map(|i| (((i as f64) * 0.754_877_666).fract() + 0.01) / (1 + i / n + i % n) as f64)
+        let a: Vec<f64> = (0..n * n)
+            .map(|i| (((i as f64) * 0.754_877_666).fract() - 0.4) / (1 + i / n + i % n) as f64)
             .collect();
-        let chain = Chain::new(&a2, n, 500.0);
+        let chain = Chain::new(&a, n, 500.0);
         for &(i, j) in &[(0u32, 2u32), (1, 1), (2, 0), (3, 2), (0, 5), (4, 1), (5, 0)] {
             for &s in &[0.0, 1e-4, 1e-3, 0.05] {
                 let mut full = 0.0;
@@ -796,7 +807,7 @@ mod tests {
                         full += ck
                             * (-PI * PI * kf * s).exp()
                             * kf.powi(j as i32)
-                            * a2[l * n + k]
+                            * (a[l * n + k] * a[l * n + k])
                             * cl
                             * (-PI * PI * lf * s).exp()
                             * lf.powi(i as i32);
@@ -923,6 +934,34 @@ mod tests {
             est.evaluate_store(&store, &spec).unwrap(),
             est.evaluate(&pts, &spec).unwrap()
         );
+    }
+
+    #[test]
+    fn the_chain_at_zero_gives_exactly_f_at_zero() {
+        use rand::{RngExt as _, SeedableRng as _};
+        let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(7);
+        let clusters: Vec<Point2> = (0..3000)
+            .map(|i| {
+                let c = (i % 5) as f64 * 7.0;
+                Point2::new(c + rng.random::<f64>(), c * 0.5 + rng.random::<f64>() * 3.0)
+            })
+            .collect();
+        let two_bins = vec![Point2::new(0.0, 0.0), Point2::new(1.0, 1.0)]
+            .into_iter()
+            .cycle()
+            .take(40)
+            .collect::<Vec<_>>();
+        for (pts, n) in [(lattice(30), 64), (clusters, 256), (two_bins, 16)] {
+            let lim = botev_limits(&pts).unwrap();
+            let hist = histogram2d(&pts, n, &lim);
+            let nf = pts.len() as f64;
+            let mut plan = grovemap_dct::Dct2d::new(n, n);
+            let a = spectrum(&mut plan, hist.counts, n, nf);
+            let psi = Chain::new(&a, n, nf).full(0.0);
+            let xi = xi_of(&psi, nf);
+            let t = 0.0;
+            assert_eq!(t - (t - xi) / xi, F_AT_ZERO, "xi(0) = {xi}");
+        }
     }
 
     #[test]
