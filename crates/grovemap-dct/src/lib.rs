@@ -250,7 +250,7 @@ impl Dct2d {
     /// If `data.len() != rows * cols`.
     pub fn dct2(&mut self, data: &mut [f64]) {
         self.check(data);
-        self.rows_pass(data, false);
+        self.rows_pass(data, false, None);
         self.cols_pass(data, false);
     }
 
@@ -261,7 +261,36 @@ impl Dct2d {
     /// If `data.len() != rows * cols`.
     pub fn dct3(&mut self, data: &mut [f64]) {
         self.check(data);
-        self.rows_pass(data, true);
+        self.rows_pass(data, true, None);
+        self.cols_pass(data, true);
+    }
+
+    /// [`Dct2d::dct3`] of `data` scaled first by a separable factor: `x[m, q] row_scale[m]
+    /// col_scale[q]` (a diagonal filter on the coefficients, such as a Gaussian's transform),
+    /// without a separate pass over the array: each block of rows is scaled while it is in
+    /// cache for its transform. `data` holds the scaled coefficients' transform afterwards.
+    ///
+    /// ```
+    /// let mut plan = grovemap_dct::Dct2d::new(2, 3);
+    /// let x = vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0];
+    /// let (rs, cs) = ([0.5, 2.0], [1.0, 0.25, 3.0]);
+    /// let mut scaled: Vec<f64> = (0..6).map(|i| x[i] * rs[i / 3] * cs[i % 3]).collect();
+    /// plan.dct3(&mut scaled);
+    /// let mut y = x.clone();
+    /// plan.dct3_scaled(&mut y, &rs, &cs);
+    /// for (a, b) in y.iter().zip(&scaled) {
+    ///     assert!((a - b).abs() < 1e-12);
+    /// }
+    /// ```
+    ///
+    /// # Panics
+    ///
+    /// If `data.len() != rows * cols`, `row_scale.len() != rows` or `col_scale.len() != cols`.
+    pub fn dct3_scaled(&mut self, data: &mut [f64], row_scale: &[f64], col_scale: &[f64]) {
+        self.check(data);
+        assert_eq!(row_scale.len(), self.rows, "grovemap_dct: row_scale length");
+        assert_eq!(col_scale.len(), self.cols, "grovemap_dct: col_scale length");
+        self.rows_pass(data, true, Some((row_scale, col_scale)));
         self.cols_pass(data, true);
     }
 
@@ -279,13 +308,21 @@ impl Dct2d {
     /// The 1-D transform along every row: rows `2i` and `2i + 1` share one complex FFT, in
     /// blocks of [`PAIR_BLOCK`] pairs (the block's spectra stay in cache). A pair of zero rows
     /// transforms to zeros (both transforms are linear), so such pairs are skipped: a
-    /// histogram of clustered points has many.
-    fn rows_pass(&mut self, data: &mut [f64], inverse: bool) {
+    /// histogram of clustered points has many. With `scale`, the rows are first multiplied by
+    /// `row_scale[m] col_scale[q]`.
+    fn rows_pass(&mut self, data: &mut [f64], inverse: bool, scale: Option<(&[f64], &[f64])>) {
         let ax = &self.along_row;
         let n = ax.len;
         let plan = if inverse { &ax.inv } else { &ax.fwd };
         let mut live = [0usize; PAIR_BLOCK];
-        for block in data.chunks_mut(2 * PAIR_BLOCK * n) {
+        for (b, block) in data.chunks_mut(2 * PAIR_BLOCK * n).enumerate() {
+            if let Some((rs, cs)) = scale {
+                for (row, &r) in block.chunks_exact_mut(n).zip(&rs[2 * PAIR_BLOCK * b..]) {
+                    for (v, &c) in row.iter_mut().zip(cs) {
+                        *v *= r * c;
+                    }
+                }
+            }
             let mut count = 0;
             for (p, two) in block.chunks(2 * n).enumerate() {
                 if two.iter().any(|&v| v != 0.0) {
@@ -430,7 +467,7 @@ pub fn dct2(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    Dct2d::new(1, data.len()).rows_pass(data, false);
+    Dct2d::new(1, data.len()).rows_pass(data, false, None);
 }
 
 /// The unnormalised 1-D DCT-III `x_m = X_0 / 2 + sum_{k >= 1} X_k cos(pi k (2m + 1) / 2n)` of
@@ -439,7 +476,7 @@ pub fn dct3(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    Dct2d::new(1, data.len()).rows_pass(data, true);
+    Dct2d::new(1, data.len()).rows_pass(data, true, None);
 }
 
 #[cfg(test)]

@@ -290,7 +290,7 @@ pub fn kde2d_with(
     // 2. DCT.
     let nf = total as f64;
     let mut plan = grovemap_dct::Dct2d::new(n, n);
-    let a = spectrum(&mut plan, hist.counts, n, nf);
+    let a = spectrum(&mut plan, hist.counts);
 
     // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t). Every chain evaluation is kept, so
     // the bandwidths at the root (an iterate of Brent's method) cost no further sweep.
@@ -326,24 +326,21 @@ pub fn kde2d_with(
     }
     let bandwidth = Bandwidth::new(t_x.sqrt() * span_x, t_y.sqrt() * span_y)?;
 
-    // 7. Density: 4 A_kl exp(-pi^2 (k^2 t_x + l^2 t_y) / 2), that is a_kl times the same with
-    // row and column 0 doubled back, then the inverse DCT (SciPy's idctn is dct3_2d / n^2),
-    // times n^2 / (dx dy) (folded into the x factors). The transform of the spectrum
-    // `[l * n + k]` is the density laid out `[iy * n + ix]`.
-    let scale = 1.0 / (span_x * span_y);
+    // 7. Density: a_lk exp(-pi^2 (k^2 t_x + l^2 t_y) / 2) with row and column 0 doubled back,
+    // that is (4 / N) A_lk times the same (the doubling undoes the halving u_l u_k), then the
+    // inverse DCT (SciPy's idctn is dct3_2d / n^2), times n^2 / (dx dy) = 1 / (span_x span_y);
+    // the constant factors are folded into the x filter, and the filter is applied inside the
+    // transform's first pass. The transform of the spectrum `[l * n + k]` is the density laid
+    // out `[iy * n + ix]`.
+    let scale = 4.0 / nf / (span_x * span_y);
     let ex: Vec<f64> = (0..n)
-        .map(|k| {
-            (-PI * PI * (k * k) as f64 * t_x / 2.0).exp() * if k == 0 { 2.0 } else { 1.0 } * scale
-        })
+        .map(|k| (-PI * PI * (k * k) as f64 * t_x / 2.0).exp() * scale)
+        .collect();
+    let ey: Vec<f64> = (0..n)
+        .map(|l| (-PI * PI * (l * l) as f64 * t_y / 2.0).exp())
         .collect();
     let mut density = a;
-    for (l, row) in density.chunks_exact_mut(n).enumerate() {
-        let ey = (-PI * PI * (l * l) as f64 * t_y / 2.0).exp() * if l == 0 { 2.0 } else { 1.0 };
-        for (v, &e) in row.iter_mut().zip(&ex) {
-            *v *= e * ey;
-        }
-    }
-    plan.dct3(&mut density);
+    plan.dct3_scaled(&mut density, &ey, &ex);
     if let Some(&bad) = density.iter().find(|v| !v.is_finite()) {
         return Err(Error::NonFinite {
             what: "kde2d density",
@@ -390,20 +387,20 @@ struct Histogram {
     y_range: (usize, usize),
 }
 
-/// Step 2: `a = dctn(H / N)` as SciPy computes it, row and column 0 halved, in place of the
-/// counts `[iy * n + ix]`. With that layout `a[l * n + k]` is the x frequency `k`, y frequency
-/// `l`; SciPy's `a` is `4 A / N` with `A` the unnormalised transform.
-fn spectrum(plan: &mut grovemap_dct::Dct2d, counts: Vec<f64>, n: usize, nf: f64) -> Vec<f64> {
+/// Step 2: the unnormalised DCT-II `A` of the counts `[iy * n + ix]`, in place; with that
+/// layout `A[l * n + k]` is the x frequency `k`, y frequency `l`. The reference's coefficients
+/// are `a = dctn(H / N)` with row and column 0 halved, that is `a_lk = (4 / N) u_l u_k A_lk`
+/// with `u_0 = 1/2`, `u_m = 1`: a separable factor, which the chain folds into its weights
+/// ([`Chain::new`]) and the density into its filter, so no pass over the array applies it.
+fn spectrum(plan: &mut grovemap_dct::Dct2d, counts: Vec<f64>) -> Vec<f64> {
     let mut a = counts;
     plan.dct2(&mut a);
-    for (l, row) in a.chunks_exact_mut(n).enumerate() {
-        let cl = if l == 0 { 2.0 } else { 4.0 } / nf;
-        for v in row.iter_mut() {
-            *v *= cl;
-        }
-        row[0] *= 0.5;
-    }
     a
+}
+
+/// `u_m^2` of [`spectrum`]: the square of the reference's halving of row and column 0.
+fn half_zero_sq(m: usize) -> f64 {
+    if m == 0 { 0.25 } else { 1.0 }
 }
 
 /// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`.
@@ -503,14 +500,18 @@ const PARALLEL_MIN_N: usize = 256;
 /// the same value the reference computes.
 const F_AT_ZERO: f64 = 1.0;
 
-/// The plug-in chain of step 4 over the DCT coefficients (squared as they are read), stored
-/// transposed: `a[l * n + k]` for x frequency `k` and y frequency `l`.
+/// The plug-in chain of step 4 over the unnormalised DCT coefficients `A` of [`spectrum`]
+/// (squared as they are read), stored transposed: `A[l * n + k]` for x frequency `k` and y
+/// frequency `l`. The reference's `a_lk^2 = (4 / N)^2 u_l^2 u_k^2 A_lk^2` scaling is carried by
+/// the weights (`u^2`) and one factor per sum.
 struct Chain<'a> {
     a: &'a [f64],
     n: usize,
     nf: f64,
-    /// `pow[p][m] = (m^2)^p` for `p <= 5`, computed once.
+    /// `pow[p][m] = (m^2)^p u_m^2` for `p <= 5`, computed once (`u_m` of [`spectrum`]).
     pow: Vec<Vec<f64>>,
+    /// `(4 / N)^2`, the rest of the reference's scaling of the squared coefficients.
+    norm: f64,
 }
 
 /// `w_m = c_m exp(-pi^2 m^2 s)`, `c_0 = 1`, `c_m = 1/2`: the factor of every weight at time `s`.
@@ -538,31 +539,52 @@ fn weights(base: &[f64], pow: &[f64]) -> (Vec<f64>, usize) {
 impl<'a> Chain<'a> {
     fn new(a: &'a [f64], n: usize, nf: f64) -> Self {
         let pow = (0..=5)
-            .map(|p| (0..n).map(|m| ((m * m) as f64).powi(p)).collect())
+            .map(|p| {
+                (0..n)
+                    .map(|m| ((m * m) as f64).powi(p) * half_zero_sq(m))
+                    .collect()
+            })
             .collect();
-        Self { a, n, nf, pow }
+        let norm = (4.0 / nf) * (4.0 / nf);
+        Self {
+            a,
+            n,
+            nf,
+            pow,
+            norm,
+        }
     }
 
-    /// `f(l, row)` for the first `rows` rows of `a`, each truncated to `cols`, collected in
-    /// row order (on all cores for large grids; the values do not depend on the split).
-    fn per_row<T: Send>(
+    /// `f(l, [row l, row l + 1])` for `l = 0, 2, 4, ...` below `rows` (the first `rows` rows of
+    /// `a`, each truncated to `cols`; a lone last row is paired with zeros), collected in order
+    /// (on all cores for large grids; the values do not depend on the split, which is by pairs).
+    fn per_pair<T: Send>(
         &self,
         rows: usize,
         cols: usize,
-        f: impl Fn(usize, &[f64]) -> T + Sync,
+        f: impl Fn(usize, [&[f64]; 2]) -> T + Sync,
     ) -> Vec<T> {
         let n = self.n;
-        let row = |l: usize| f(l, &self.a[l * n..l * n + cols]);
+        let zeros = vec![0.0; cols];
+        let row = |l: usize| -> &[f64] {
+            if l < rows {
+                &self.a[l * n..l * n + cols]
+            } else {
+                &zeros
+            }
+        };
+        let pair = |p: usize| f(2 * p, [row(2 * p), row(2 * p + 1)]);
+        let pairs = rows.div_ceil(2);
         #[cfg(feature = "parallel")]
         if n >= PARALLEL_MIN_N && rayon::current_num_threads() > 1 {
             use rayon::prelude::*;
-            return (0..rows)
+            return (0..pairs)
                 .into_par_iter()
-                .with_min_len(32)
-                .map(row)
+                .with_min_len(16)
+                .map(pair)
                 .collect();
         }
-        (0..rows).map(row).collect()
+        (0..pairs).map(pair).collect()
     }
 
     /// `psi_ij(s)` by the double sum of step 3 (no chain), over the frequencies whose
@@ -607,18 +629,26 @@ impl<'a> Chain<'a> {
         let rows = ws.iter().map(|w| w.ly).max().unwrap_or(0);
         let cols = ws.iter().map(|w| w.kx).max().unwrap_or(0);
         let wys: Vec<&[f64]> = ws.iter().map(|w| &w.wy[..cols]).collect();
-        let per = self.per_row(rows, cols, |l, row| {
-            let mut out = [0.0f64; MAX_BATCH];
-            grovemap_dct::weighted_square_dots(row, &wys, &mut out);
-            for (o, w) in out.iter_mut().zip(&ws) {
-                *o *= w.wx[l];
+        let per = self.per_pair(rows, cols, |l, pair| {
+            let mut out = [[0.0f64; MAX_BATCH]; 2];
+            grovemap_dct::weighted_square_dots(pair, &wys, &mut out);
+            let mut sum = [0.0f64; MAX_BATCH];
+            for (m, w) in ws.iter().enumerate() {
+                let second = if l + 1 < rows {
+                    out[1][m] * w.wx[l + 1]
+                } else {
+                    0.0
+                };
+                sum[m] = out[0][m] * w.wx[l] + second;
             }
-            out
+            sum
         });
         nodes
             .iter()
             .enumerate()
-            .map(|(m, &(i, j, _))| sign_pi(i + j) * per.iter().map(|r| r[m]).sum::<f64>())
+            .map(|(m, &(i, j, _))| {
+                sign_pi(i + j) * self.norm * per.iter().map(|r| r[m]).sum::<f64>()
+            })
             .collect()
     }
 
@@ -796,6 +826,12 @@ mod tests {
             .map(|i| (((i as f64) * 0.754_877_666).fract() - 0.4) / (1 + i / n + i % n) as f64)
             .collect();
         let chain = Chain::new(&a, n, 500.0);
+        // The reference's coefficient: (4 / N) u_l u_k A_lk, squared.
+        let scaled_sq = |l: usize, k: usize| {
+            let u = |m: usize| if m == 0 { 0.5 } else { 1.0 };
+            let v = 4.0 / 500.0 * u(l) * u(k) * a[l * n + k];
+            v * v
+        };
         for &(i, j) in &[(0u32, 2u32), (1, 1), (2, 0), (3, 2), (0, 5), (4, 1), (5, 0)] {
             for &s in &[0.0, 1e-4, 1e-3, 0.05] {
                 let mut full = 0.0;
@@ -807,7 +843,7 @@ mod tests {
                         full += ck
                             * (-PI * PI * kf * s).exp()
                             * kf.powi(j as i32)
-                            * (a[l * n + k] * a[l * n + k])
+                            * scaled_sq(l, k)
                             * cl
                             * (-PI * PI * lf * s).exp()
                             * lf.powi(i as i32);
@@ -956,7 +992,7 @@ mod tests {
             let hist = histogram2d(&pts, n, &lim);
             let nf = pts.len() as f64;
             let mut plan = grovemap_dct::Dct2d::new(n, n);
-            let a = spectrum(&mut plan, hist.counts, n, nf);
+            let a = spectrum(&mut plan, hist.counts);
             let psi = Chain::new(&a, n, nf).full(0.0);
             let xi = xi_of(&psi, nf);
             let t = 0.0;
