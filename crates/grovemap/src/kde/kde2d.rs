@@ -341,10 +341,12 @@ pub fn kde2d_with(
         .collect();
     let mut density = a;
     plan.dct3_scaled(&mut density, &ey, &ex);
-    if let Some(&bad) = density.iter().find(|v| !v.is_finite()) {
+    // One branch-free pass (it vectorises); the offending value is looked up only on failure.
+    if !density.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        let bad = density.iter().copied().find(|v| !v.is_finite());
         return Err(Error::NonFinite {
             what: "kde2d density",
-            value: bad,
+            value: bad.unwrap_or(f64::NAN),
         });
     }
     Ok(Kde2dResult {
@@ -405,8 +407,8 @@ fn half_zero_sq(m: usize) -> f64 {
 
 /// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`.
 fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
-    let ex = linspace(limits.min().x, limits.max().x, n);
-    let ey = linspace(limits.min().y, limits.max().y, n);
+    let ex = Edges::new(limits.min().x, limits.max().x, n);
+    let ey = Edges::new(limits.min().y, limits.max().y, n);
     let mut h = Histogram {
         counts: vec![0.0; n * n],
         binned: 0,
@@ -414,7 +416,7 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
         y_range: (n, 0),
     };
     for p in points {
-        if let (Some(ix), Some(iy)) = (bin_of(&ex, p.x), bin_of(&ey, p.y)) {
+        if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
             h.counts[iy * n + ix] += 1.0;
             h.binned += 1;
             h.x_range = (h.x_range.0.min(ix), h.x_range.1.max(ix));
@@ -463,28 +465,44 @@ fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     e
 }
 
-/// The bin of `x` given the `n + 1` edges: `searchsorted(edges, x, 'right') - 1`, with `x`
-/// equal to the last edge moved into the last bin and anything outside dropped (numpy's
-/// `histogramdd`).
-fn bin_of(edges: &[f64], x: f64) -> Option<usize> {
-    let n = edges.len() - 1;
-    let (lo, hi) = (edges[0], edges[n]);
-    if !(x >= lo && x <= hi) {
-        return None;
+/// The `n + 1` bin edges of one axis ([`linspace`]) and `n / (hi - lo)`, for [`Edges::bin_of`].
+struct Edges {
+    e: Vec<f64>,
+    per_unit: f64,
+}
+
+impl Edges {
+    fn new(lo: f64, hi: f64, n: usize) -> Self {
+        Self {
+            e: linspace(lo, hi, n),
+            per_unit: n as f64 / (hi - lo),
+        }
     }
-    if x == hi {
-        return Some(n - 1);
+
+    /// The bin of `x`: `searchsorted(edges, x, 'right') - 1`, with `x` equal to the last edge
+    /// moved into the last bin and anything outside dropped (numpy's `histogramdd`). The
+    /// uniform spacing gives a guess (a multiplication, not a search); the exact comparisons
+    /// with the edges then decide, so the guess's rounding never moves a point.
+    fn bin_of(&self, x: f64) -> Option<usize> {
+        let edges = &self.e;
+        let n = edges.len() - 1;
+        let (lo, hi) = (edges[0], edges[n]);
+        if !(x >= lo && x <= hi) {
+            return None;
+        }
+        if x == hi {
+            return Some(n - 1);
+        }
+        let mut k = ((x - lo) * self.per_unit) as usize;
+        k = k.min(n - 1);
+        while k > 0 && edges[k] > x {
+            k -= 1;
+        }
+        while k + 1 < n && edges[k + 1] <= x {
+            k += 1;
+        }
+        Some(k)
     }
-    // Guess from the uniform spacing, then move to the exact edge comparison.
-    let mut k = (((x - lo) / (hi - lo)) * n as f64) as usize;
-    k = k.min(n - 1);
-    while k > 0 && edges[k] > x {
-        k -= 1;
-    }
-    while k + 1 < n && edges[k + 1] <= x {
-        k += 1;
-    }
-    Some(k)
 }
 
 /// Rows at least this long are summed on all cores (with the `parallel` feature).
@@ -795,19 +813,23 @@ mod tests {
 
     #[test]
     fn bins_follow_numpy_half_open_with_closed_last_bin() {
-        let e = linspace(0.0, 4.0, 4);
-        assert_eq!(e, vec![0.0, 1.0, 2.0, 3.0, 4.0]);
-        assert_eq!(bin_of(&e, 0.0), Some(0));
-        assert_eq!(bin_of(&e, 0.999), Some(0));
-        assert_eq!(bin_of(&e, 1.0), Some(1));
-        assert_eq!(bin_of(&e, 3.0), Some(3));
-        assert_eq!(bin_of(&e, 4.0), Some(3));
-        assert_eq!(bin_of(&e, 4.000_001), None);
-        assert_eq!(bin_of(&e, -1e-300), None);
+        let e = Edges::new(0.0, 4.0, 4);
+        assert_eq!(e.e, vec![0.0, 1.0, 2.0, 3.0, 4.0]);
+        assert_eq!(e.bin_of(0.0), Some(0));
+        assert_eq!(e.bin_of(0.999), Some(0));
+        assert_eq!(e.bin_of(1.0), Some(1));
+        assert_eq!(e.bin_of(3.0), Some(3));
+        assert_eq!(e.bin_of(4.0), Some(3));
+        assert_eq!(e.bin_of(4.000_001), None);
+        assert_eq!(e.bin_of(-1e-300), None);
         // Edges that are not exactly representable: the comparison is against the edges.
-        let e = linspace(-0.3, 0.7, 10);
+        let e = Edges::new(-0.3, 0.7, 10);
         for k in 0..10 {
-            assert_eq!(bin_of(&e, e[k]), Some(k));
+            assert_eq!(e.bin_of(e.e[k]), Some(k));
+            // Just below an edge belongs to the bin before it.
+            if k > 0 {
+                assert_eq!(e.bin_of(e.e[k].next_down()), Some(k - 1));
+            }
         }
     }
 
