@@ -37,8 +37,10 @@
 //! }
 //! ```
 
+mod buffer;
 mod dots;
 
+pub use buffer::{GridBuffer, HUGE_MIN_BYTES};
 pub use dots::{MAX_DOTS, weighted_square_dots};
 
 use rustfft::num_complex::Complex;

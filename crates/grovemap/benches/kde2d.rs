@@ -60,7 +60,7 @@ static POINTS: LazyLock<Vec<Point2>> = LazyLock::new(|| {
 fn kde2d_select_and_density(bencher: divan::Bencher<'_, '_>, n: usize) {
     let pts = &*POINTS;
     let limits = botev_limits(pts).unwrap_or_else(|e| panic!("{e}"));
-    bencher.bench(|| kde2d(divan::black_box(pts), n, limits).map(|r| r.bandwidth()));
+    bencher.bench(|| kde2d(divan::black_box(pts), n, limits));
 }
 
 #[divan::bench(args = [0.2, 0.1], sample_count = 10, sample_size = 1)]

@@ -39,6 +39,8 @@
 
 use std::f64::consts::PI;
 
+use grovemap_dct::GridBuffer;
+
 use super::grid::positions;
 use super::kernel::{Bandwidth, exp_neg};
 use crate::error::{Error, Result, finite};
@@ -107,7 +109,7 @@ pub struct Kde2dResult {
     t_y: f64,
     binned: usize,
     total: usize,
-    density: Vec<f64>,
+    density: GridBuffer,
 }
 
 impl Kde2dResult {
@@ -181,9 +183,10 @@ impl Kde2dResult {
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
-    /// The densities, consuming the result.
+    /// The densities as a `Vec`, consuming the result (a copy: the result holds them in a
+    /// [`GridBuffer`], which dereferences to `[f64]`; prefer [`Kde2dResult::density`]).
     pub fn into_density(self) -> Vec<f64> {
-        self.density
+        self.density.to_vec()
     }
 }
 
@@ -380,7 +383,7 @@ pub fn kde2d_store(
 /// The histogram of step 1.
 struct Histogram {
     /// Counts, layout `[iy * n + ix]` (the transpose of the reference's `H[ix, iy]`).
-    counts: Vec<f64>,
+    counts: GridBuffer,
     /// Points counted.
     binned: usize,
     /// Smallest and largest occupied `ix`.
@@ -394,7 +397,7 @@ struct Histogram {
 /// are `a = dctn(H / N)` with row and column 0 halved, that is `a_lk = (4 / N) u_l u_k A_lk`
 /// with `u_0 = 1/2`, `u_m = 1`: a separable factor, which the chain folds into its weights
 /// ([`Chain::new`]) and the density into its filter, so no pass over the array applies it.
-fn spectrum(plan: &mut grovemap_dct::Dct2d, counts: Vec<f64>) -> Vec<f64> {
+fn spectrum(plan: &mut grovemap_dct::Dct2d, counts: GridBuffer) -> GridBuffer {
     let mut a = counts;
     plan.dct2(&mut a);
     a
@@ -410,7 +413,7 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
     let ex = Edges::new(limits.min().x, limits.max().x, n);
     let ey = Edges::new(limits.min().y, limits.max().y, n);
     let mut h = Histogram {
-        counts: vec![0.0; n * n],
+        counts: GridBuffer::zeroed(n * n),
         binned: 0,
         x_range: (n, 0),
         y_range: (n, 0),
@@ -428,13 +431,13 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
 
 /// Linear binning of the points inside `limits` onto the cell centres, layout
 /// `[iy * n + ix]` (see [`Binning::Linear`]).
-fn linear_bins(points: &[Point2], n: usize, limits: &Rect) -> Vec<f64> {
+fn linear_bins(points: &[Point2], n: usize, limits: &Rect) -> GridBuffer {
     let (lo, dx, dy) = (
         limits.min(),
         limits.width() / n as f64,
         limits.height() / n as f64,
     );
-    let mut bins = vec![0.0; n * n];
+    let mut bins = GridBuffer::zeroed(n * n);
     let last = (n - 1) as f64;
     // Continuous index relative to the centres, clamped to [0, n - 1]: a clamped point puts
     // all of its mass along that axis on the edge centre.
