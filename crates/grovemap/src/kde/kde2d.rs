@@ -28,14 +28,21 @@
 //!    at the cell centres. Negative values (ringing) are kept, as in the reference.
 //!
 //! The chain evaluates each of its 18 distinct `psi` once per `t` (the reference evaluates 45),
-//! in four sweeps over the `n x n` coefficients (one per order, every row read once for all
-//! the `psi` of that order, rows split over threads with the `parallel` feature but summed in
-//! a fixed order, so results do not depend on the thread count), and each sum runs only over
-//! the frequencies whose weight `w_k k^(2j)` is above `1e-24` of the largest one (every term
-//! is non-negative, so the dropped tail is below `1e-24 n` of the sum's largest term). On the
-//! committed `kde-diffusion` vectors bandwidths and densities agree to a few ulps.
+//! in four sweeps over the `n x n` coefficients (one per order, every pair of rows read once
+//! for all the `psi` of that order and squared as it is read, pairs split over threads with the
+//! `parallel` feature but summed in a fixed order, so results do not depend on the thread
+//! count), and each sum runs only over the frequencies whose weight `w_k k^(2j)` is above
+//! `1e-24` of the largest one (every term is non-negative, so the dropped tail is below
+//! `1e-24 n` of the sum's largest term). The reference's scaling of the coefficients (step 2)
+//! is separable, so it rides on the weights and on the density's filter instead of a pass
+//! over the array, and Brent's first value `F(0)` is the constant 1 ([`F_AT_ZERO`]), not a
+//! sweep. On the committed `kde-diffusion` vectors bandwidths and densities agree to a few ulps.
 //!
-//! Cost: `O(N + n^2 log n + I n^2)` for `I` root iterations (9 on 10^5 points).
+//! Memory: one `n x n` buffer ([`GridBuffer`]: counts, then coefficients, then density), on
+//! transparent huge pages where the system offers them.
+//!
+//! Cost: `O(N + n^2 log n + I n^2)` for `I` root iterations (8 after `F(0)` on 10^5 points,
+//! 5 of them over the whole grid at 1024^2).
 
 use std::f64::consts::PI;
 
