@@ -87,10 +87,15 @@ impl<const M: usize> WithSimd for Dots<'_, M> {
         let zero = simd.splat_f64s(0.0);
         let mut acc0 = [zero; M];
         let mut acc1 = [zero; M];
-        for (v, (&x0, &x1)) in r0.iter().zip(r1).enumerate() {
+        // Equal lengths, checked once, so the loop's indexing needs no bounds checks.
+        let len = r0.len();
+        let r1 = &r1[..len];
+        let wv: [&[S::f64s]; M] = std::array::from_fn(|m| &wh[m].0[..len]);
+        for v in 0..len {
+            let (x0, x1) = (r0[v], r1[v]);
             let (x0, x1) = (simd.mul_f64s(x0, x0), simd.mul_f64s(x1, x1));
             for m in 0..M {
-                let w = wh[m].0[v];
+                let w = wv[m][v];
                 acc0[m] = simd.mul_add_e_f64s(x0, w, acc0[m]);
                 acc1[m] = simd.mul_add_e_f64s(x1, w, acc1[m]);
             }
