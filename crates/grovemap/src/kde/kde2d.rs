@@ -1032,6 +1032,27 @@ mod tests {
         }
     }
 
+    #[cfg(feature = "parallel")]
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let pts: Vec<Point2> = lattice(40)
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| Point2::new(p.x + (i % 7) as f64 * 0.013, p.y * 1.3))
+            .collect();
+        let lim = botev_limits(&pts).unwrap();
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| kde2d(&pts, 512, lim).unwrap())
+        };
+        let (one, two) = (run(1), run(2));
+        assert_eq!(one.t_star().to_bits(), two.t_star().to_bits());
+        assert_eq!(one.density(), two.density());
+    }
+
     #[test]
     fn density_integrates_to_the_binned_fraction() {
         let pts = lattice(30);
