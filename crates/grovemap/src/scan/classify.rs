@@ -163,10 +163,26 @@ impl ObjectClassifier {
         R: Copy + Into<Real>,
         G: NearestTree + ?Sized,
     {
+        let radius_m = grove.trunk_radius_m() + self.delta_m;
+        self.classify_with(geometry, ranges_m, stamp_s, pose, out, |_, p_world| {
+            grove.nearest_tree_within(p_world, radius_m)
+        })
+    }
+
+    /// [`ObjectClassifier::classify_into`] with the tree test given as `tree_of(beam, p_world)`
+    /// (called once per valid return, in beam order): `Some` makes the return a tree hit.
+    pub(crate) fn classify_with<R: Copy + Into<Real>>(
+        &self,
+        geometry: &ScanGeometry,
+        ranges_m: &[R],
+        stamp_s: Real,
+        pose: Pose2,
+        out: &mut ClassifiedScan,
+        mut tree_of: impl FnMut(u32, Point2) -> Option<TreeDistance>,
+    ) -> Result<()> {
         finite("scan stamp", stamp_s)?;
         let frame = geometry.frame(ranges_m.len(), pose)?;
         out.clear();
-        let radius_m = grove.trunk_radius_m() + self.delta_m;
         let tag = self.tag;
         let ClassifiedScan {
             trees,
@@ -178,7 +194,7 @@ impl ObjectClassifier {
             ranges_m,
             &frame,
             dropped,
-            |beam, range_m, p_world| match grove.nearest_tree_within(p_world, radius_m) {
+            |beam, range_m, p_world| match tree_of(beam, p_world) {
                 Some(hit) => trees.push(TreeObservation {
                     tree: hit.id,
                     beam,

@@ -39,6 +39,7 @@ mod geometry;
 
 pub use classify::{ClassifiedScan, ObjectClassifier, TreeObservation};
 pub use gate::{DropCounts, DropReason};
+pub(crate) use gate::gate;
 pub use geometry::{BearingConvention, ScanGeometry};
 
 use crate::math::{Point2, Real};

@@ -172,7 +172,7 @@ impl TreeDetector {
     /// The centre of one group of hits, as a detection.
     fn measure(&self, geometry: &ScanGeometry, group: &[TreeObservation]) -> Option<TreeDetection> {
         let mount = geometry.mount().position();
-        let mut pts: [Point2; 64] = [Point2::origin(); 64];
+        let mut pts: [Point2; MAX_FIT_POINTS] = [Point2::origin(); MAX_FIT_POINTS];
         let n = group.len().min(pts.len());
         // Keep the middle of very wide groups (a trunk never spans 64 beams in practice).
         let skip = (group.len() - n) / 2;
@@ -180,22 +180,50 @@ impl TreeDetector {
             let p = geometry.beam_point_robot(h.beam as usize, h.range_m)?;
             *slot = Point2::new(p.x - mount.x, p.y - mount.y);
         }
-        let pts = &pts[..n];
+        self.measure_points(&pts[..n], group.len() as u32, group.first().map(|h| h.tree))
+            .map(|(d, _)| d)
+    }
+
+    /// The detection of a trunk whose hits are `pts` (sensor-centred, robot axes), from `beams`
+    /// beams, with the fitted centre in the same frame: the one centre estimate both this
+    /// detector and [`super::ScanSegmenter`] use. `None` for no points or a degenerate start.
+    pub(crate) fn measure_points(
+        &self,
+        pts: &[Point2],
+        beams: u32,
+        tree_hint: Option<TreeId>,
+    ) -> Option<(TreeDetection, Point2)> {
         let centre = fit_circle_fixed_radius(pts, self.trunk_radius_m)?;
-        Some(TreeDetection {
-            z: RangeBearing::from_point(centre),
-            cov: Matrix2::new(
-                self.range_sd_m * self.range_sd_m,
-                0.0,
-                0.0,
-                self.bearing_sd_rad * self.bearing_sd_rad,
-            ),
-            diameter_m: 2.0 * self.trunk_radius_m,
-            beams: group.len() as u32,
-            tree_hint: group.first().map(|h| h.tree),
-        })
+        Some((
+            TreeDetection {
+                z: RangeBearing::from_point(centre),
+                cov: Matrix2::new(
+                    self.range_sd_m * self.range_sd_m,
+                    0.0,
+                    0.0,
+                    self.bearing_sd_rad * self.bearing_sd_rad,
+                ),
+                diameter_m: 2.0 * self.trunk_radius_m,
+                beams,
+                tree_hint,
+            },
+            centre,
+        ))
+    }
+
+    /// The range standard deviation of a detection, metres.
+    pub fn range_sd_m(&self) -> Real {
+        self.range_sd_m
+    }
+
+    /// The bearing standard deviation of a detection, radians.
+    pub fn bearing_sd_rad(&self) -> Real {
+        self.bearing_sd_rad
     }
 }
+
+/// The most hits of one trunk the centre fit uses (the middle ones of a wider group).
+pub(crate) const MAX_FIT_POINTS: usize = 64;
 
 /// The centre of a circle of known radius `r` through points seen from the origin (see
 /// [`TreeDetector`]), or `None` for no points or a degenerate start.

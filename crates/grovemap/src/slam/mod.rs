@@ -41,6 +41,7 @@ mod motion;
 mod odometry;
 mod pipeline;
 mod replay;
+mod segment;
 mod unicycle;
 
 pub use ackermann::{AckermannControl, AckermannGeometry, AckermannModel};
@@ -52,5 +53,6 @@ pub use measure::RangeBearing;
 pub use motion::{MotionModel, MotionPrediction};
 pub use odometry::{OdometryModel, OdometryTwist};
 pub use pipeline::{GroveSlam, GroveSlamConfig, ScanOutcome, SlamTotals};
+pub use segment::{BeamSpan, RawDetections, ScanSegmenter, SegmentCounts};
 pub use replay::{Trajectory, TrajectoryPoint, fit_rigid, replay, rms_distance};
 pub use unicycle::{UnicycleControl, UnicycleModel};

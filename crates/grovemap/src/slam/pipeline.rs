@@ -1,14 +1,15 @@
 //! The Fig. 4 loop on a stream of scans with odometry poses: predict, classify, detect trunks,
-//! update, classify again with the corrected pose.
+//! update, classify again with the corrected pose; with a prior grove or without one.
 
 use nalgebra::Matrix3;
 
 use super::detect::{TreeDetection, TreeDetector};
 use super::ekf::{EkfSlam, LandmarkEstimate, LandmarkOrigin, SlamConfig, UpdateReport};
 use super::odometry::{OdometryModel, OdometryTwist};
+use super::segment::{RawDetections, ScanSegmenter, SegmentCounts};
 use crate::error::{Result, positive};
-use crate::grove::{Grove, NearestTree as _, TreeId, TreeList};
-use crate::math::{Pose2, Real, Vector2};
+use crate::grove::{Grove, NearestTree as _, TreeDistance, TreeId, TreeList};
+use crate::math::{Point2, Pose2, Real, Vector2};
 use crate::scan::{ClassifiedScan, ObjectClassifier, ScanGeometry};
 use crate::store::Observation;
 
@@ -26,8 +27,10 @@ pub struct GroveSlamConfig {
     pub prior_sd_m: Real,
     /// The classification distance delta beyond the bark, metres (Section 4).
     pub delta_m: Real,
-    /// The trunk detector.
+    /// The trunk detector (its radius, measurement noise and, with a prior grove, grouping).
     pub detector: TreeDetector,
+    /// The raw-scan trunk tests used without a prior grove ([`GroveSlam::without_prior`]).
+    pub segmenter: ScanSegmenter,
     /// Shortest prediction step, seconds: two scans with the same stamp still move the robot
     /// by their odometry increment, spread over this time.
     pub min_dt_s: Real,
@@ -50,6 +53,7 @@ impl GroveSlamConfig {
             prior_sd_m: 0.15,
             delta_m: 0.3,
             detector: TreeDetector::new(trunk_radius_m, 0.03, 1f64.to_radians())?,
+            segmenter: ScanSegmenter::default(),
             min_dt_s: 1e-3,
         })
     }
@@ -75,6 +79,9 @@ pub struct SlamTotals {
     pub new_landmarks: u64,
     /// Detections ignored (beyond the range limit or the per-scan limit, or invalid).
     pub ignored: u64,
+    /// Without a prior grove: the raw-scan segments and why they were or were not trunks
+    /// (all zero with a grove).
+    pub segments: SegmentCounts,
 }
 
 impl SlamTotals {
@@ -146,16 +153,56 @@ pub struct ScanOutcome {
 pub struct GroveSlam {
     config: GroveSlamConfig,
     classifier: ObjectClassifier,
-    nominal: Grove,
-    estimated: Grove,
+    structure: Structure,
     slam: EkfSlam<OdometryModel>,
     started: bool,
     last: Option<(Real, Pose2)>,
     predicted: ClassifiedScan,
     corrected: ClassifiedScan,
     detections: Vec<TreeDetection>,
-    positions: Vec<crate::math::Point2>,
     totals: SlamTotals,
+}
+
+/// The tree id of a tree hit that belongs to a trunk detected in the scan but to no mapped
+/// landmark (yet): [`GroveSlam::without_prior`]'s classification.
+pub const UNMAPPED_TREE: TreeId = TreeId(u32::MAX);
+
+/// Where a [`GroveSlam`]'s trees come from: the two modes.
+#[derive(Debug, Clone)]
+enum Structure {
+    /// A prior grove (the paper's case): hits within delta of its trees, at their current
+    /// estimates, are tree hits, and trunks are detected among them.
+    Prior {
+        nominal: Grove,
+        estimated: Grove,
+        /// The estimated positions of a tree list, by tree id (rebuilt into `estimated`).
+        positions: Vec<Point2>,
+    },
+    /// No prior map: trunks detected on the raw scan, landmarks mapped from them; the
+    /// confirmed landmarks indexed for the classification (tree id = landmark id).
+    Mapped {
+        trees: TreeList,
+        positions: Vec<Point2>,
+        raw: RawDetections,
+    },
+}
+
+impl Structure {
+    fn prior(grove: Grove) -> Self {
+        Structure::Prior {
+            positions: grove.positions(),
+            estimated: grove.clone(),
+            nominal: grove,
+        }
+    }
+
+    fn mapped(trunk_radius_m: Real) -> Result<Self> {
+        Ok(Structure::Mapped {
+            trees: TreeList::new(Vec::new(), trunk_radius_m)?,
+            positions: Vec::new(),
+            raw: RawDetections::default(),
+        })
+    }
 }
 
 impl GroveSlam {
@@ -164,57 +211,99 @@ impl GroveSlam {
     /// Errors: [`crate::Error::InvalidParameter`] for a delta, prior standard deviation or
     /// step that is not positive, or invalid filter settings.
     pub fn new(grove: Grove, config: GroveSlamConfig) -> Result<Self> {
+        Self::with_structure(Structure::prior(grove), config)
+    }
+
+    /// A run with no prior map (issue 4: parks and orchards whose map nobody gave us): trunks
+    /// of `config.detector`'s radius are found on each raw scan by `config.segmenter`
+    /// ([`ScanSegmenter`]), and the filter maps them as new landmarks (tentative, then
+    /// confirmed after `config.slam.confirm_hits` gated sightings; `map_new_landmarks` is
+    /// forced on). The map's frame is the first pose's.
+    ///
+    /// **Classification** with the corrected pose: a valid return is a tree hit if it is within
+    /// `delta` of the bark of a confirmed landmark (tree id = its [`super::LandmarkId`], found
+    /// in a [`TreeList`] index of the landmarks, `O(1)` expected per point, rebuilt in `O(n)`
+    /// after an update that changed them) or if its beam belongs to a trunk detected in this
+    /// scan ([`UNMAPPED_TREE`] when no landmark is near; distance to the detected centre). So
+    /// the hits of *tentative* trunks are tree hits too and never reach the store: a new
+    /// tree's first sightings do not leave false objects around it, at the price that an
+    /// object of trunk shape (a post, a person standing still with legs together) is withheld
+    /// from the store while it passes the trunk tests. Everything else is an out-of-structure
+    /// observation placed with the corrected pose. [`GroveSlam::predicted_scan`] stays empty:
+    /// the detector reads the raw scan, not a classification.
+    ///
+    /// Errors: as [`GroveSlam::new`].
+    pub fn without_prior(mut config: GroveSlamConfig) -> Result<Self> {
+        config.slam.map_new_landmarks = true;
+        let structure = Structure::mapped(config.detector.trunk_radius_m())?;
+        Self::with_structure(structure, config)
+    }
+
+    fn with_structure(structure: Structure, config: GroveSlamConfig) -> Result<Self> {
         positive("prior_sd_m", config.prior_sd_m)?;
         positive("min_dt_s", config.min_dt_s)?;
-        let slam = Self::filter_at(&config, &grove, Pose2::identity())?;
-        let positions = grove.positions();
+        let slam = Self::filter_at(&config, &structure, Pose2::identity())?;
         Ok(Self {
             slam,
             started: false,
             classifier: ObjectClassifier::new(config.delta_m)?,
             config,
-            estimated: grove.clone(),
-            nominal: grove,
+            structure,
             last: None,
             predicted: ClassifiedScan::default(),
             corrected: ClassifiedScan::default(),
             detections: Vec::new(),
-            positions,
             totals: SlamTotals::default(),
         })
     }
 
+    /// Whether the run has a prior grove ([`GroveSlam::new`]) or maps its trees
+    /// ([`GroveSlam::without_prior`]).
+    pub fn has_prior(&self) -> bool {
+        matches!(self.structure, Structure::Prior { .. })
+    }
+
     /// Starts the filter at `pose` (world frame) when the odometry reads `odometry_pose` at
     /// `stamp_s`: for a robot whose odometry frame is not the grove's. Replaces any earlier
-    /// start (the filter restarts from the prior map).
+    /// start (the filter restarts from the prior map, or with no landmarks).
     ///
     /// Errors: a non-finite pose.
     pub fn start(&mut self, pose: Pose2, odometry_pose: Pose2, stamp_s: Real) -> Result<()> {
-        self.slam = Self::filter_at(&self.config, &self.nominal, pose)?;
+        self.structure = match &self.structure {
+            Structure::Prior { nominal, .. } => Structure::prior(nominal.clone()),
+            Structure::Mapped { .. } => Structure::mapped(self.config.detector.trunk_radius_m())?,
+        };
+        self.slam = Self::filter_at(&self.config, &self.structure, pose)?;
         self.started = true;
-        self.estimated = self.nominal.clone();
-        self.positions = self.nominal.positions();
         self.last = Some((stamp_s, odometry_pose));
         Ok(())
     }
 
-    /// The filter at `pose`, exactly known, with the grove's trees as prior landmarks.
+    /// The filter at `pose`, exactly known, with the grove's trees as prior landmarks (none
+    /// without a grove).
     fn filter_at(
         config: &GroveSlamConfig,
-        grove: &Grove,
+        structure: &Structure,
         pose: Pose2,
     ) -> Result<EkfSlam<OdometryModel>> {
         let slam = EkfSlam::new(config.model, config.slam, pose, Matrix3::zeros())?;
         let sd = config.prior_sd_m;
-        match grove {
-            Grove::Regular(g) => slam.with_regular_grove(g, sd),
-            Grove::List(l) => slam.with_prior_trees(
+        match structure {
+            Structure::Prior {
+                nominal: Grove::Regular(g),
+                ..
+            } => slam.with_regular_grove(g, sd),
+            Structure::Prior {
+                nominal: Grove::List(l),
+                ..
+            } => slam.with_prior_trees(
                 l.positions()
                     .iter()
                     .enumerate()
                     .map(|(i, &p)| (TreeId(i as u32), p)),
                 sd,
             ),
+            Structure::Mapped { .. } => Ok(slam),
         }
     }
 
@@ -247,30 +336,70 @@ impl GroveSlam {
             }
         }
         self.last = Some((stamp_s, odometry_pose));
-        self.classifier.classify_into(
-            geometry,
-            ranges_m,
-            stamp_s,
-            slam.pose(),
-            &self.estimated,
-            &mut self.predicted,
-        )?;
-        self.detections.clear();
-        self.config
-            .detector
-            .detect_into(geometry, self.predicted.trees(), &mut self.detections);
-        let report = slam.update(&self.detections)?;
-        if report.matched > 0 {
-            self.refresh_trees()?;
-        }
-        self.classifier.classify_into(
-            geometry,
-            ranges_m,
-            stamp_s,
-            report.pose,
-            &self.estimated,
-            &mut self.corrected,
-        )?;
+        let report = match &mut self.structure {
+            Structure::Prior { estimated, .. } => {
+                self.classifier.classify_into(
+                    geometry,
+                    ranges_m,
+                    stamp_s,
+                    slam.pose(),
+                    &*estimated,
+                    &mut self.predicted,
+                )?;
+                self.detections.clear();
+                self.config.detector.detect_into(
+                    geometry,
+                    self.predicted.trees(),
+                    &mut self.detections,
+                );
+                let report = slam.update(&self.detections)?;
+                if report.matched > 0 {
+                    self.refresh_trees()?;
+                }
+                let Structure::Prior { estimated, .. } = &self.structure else {
+                    unreachable!("the structure does not change within a scan")
+                };
+                self.classifier.classify_into(
+                    geometry,
+                    ranges_m,
+                    stamp_s,
+                    report.pose,
+                    estimated,
+                    &mut self.corrected,
+                )?;
+                report
+            }
+            Structure::Mapped {
+                trees,
+                positions,
+                raw,
+            } => {
+                self.predicted.clear();
+                self.config
+                    .segmenter
+                    .detect_into(&self.config.detector, geometry, ranges_m, raw)?;
+                self.detections.clear();
+                self.detections.extend_from_slice(raw.detections());
+                self.totals.segments.add(raw.counts());
+                let report = slam.update(&self.detections)?;
+                if report.matched > 0 || report.new_landmarks > 0 {
+                    positions.clear();
+                    positions.extend(slam.landmarks().map(|l| l.position));
+                    *trees = TreeList::new(positions.clone(), trees.trunk_radius_m())?;
+                }
+                classify_mapped(
+                    &self.classifier,
+                    geometry,
+                    ranges_m,
+                    stamp_s,
+                    report.pose,
+                    trees,
+                    raw,
+                    &mut self.corrected,
+                )?;
+                report
+            }
+        };
         self.totals.add(&report, self.detections.len());
         Ok(ScanOutcome {
             pose: report.pose,
@@ -283,7 +412,15 @@ impl GroveSlam {
     /// Moves the prior trees of the classification grove to their landmarks' estimates.
     fn refresh_trees(&mut self) -> Result<()> {
         let slam = &self.slam;
-        match &mut self.estimated {
+        let Structure::Prior {
+            estimated,
+            positions,
+            ..
+        } = &mut self.structure
+        else {
+            return Ok(());
+        };
+        match estimated {
             Grove::Regular(g) => {
                 for l in slam.landmarks() {
                     if let LandmarkOrigin::Prior(id) = l.origin
@@ -297,12 +434,12 @@ impl GroveSlam {
             Grove::List(list) => {
                 for l in slam.landmarks() {
                     if let LandmarkOrigin::Prior(id) = l.origin
-                        && let Some(p) = self.positions.get_mut(id.0 as usize)
+                        && let Some(p) = positions.get_mut(id.0 as usize)
                     {
                         *p = l.position;
                     }
                 }
-                *list = TreeList::new(self.positions.clone(), list.trunk_radius_m())?;
+                *list = TreeList::new(positions.clone(), list.trunk_radius_m())?;
             }
         }
         Ok(())
@@ -323,17 +460,42 @@ impl GroveSlam {
         self.slam.landmarks().collect()
     }
 
-    /// The grove given at construction (the prior map).
-    pub fn nominal_grove(&self) -> &Grove {
-        &self.nominal
+    /// The grove given at construction (the prior map), or `None` without one.
+    pub fn nominal_grove(&self) -> Option<&Grove> {
+        match &self.structure {
+            Structure::Prior { nominal, .. } => Some(nominal),
+            Structure::Mapped { .. } => None,
+        }
     }
 
-    /// The grove with the prior trees at their current estimates.
-    pub fn estimated_grove(&self) -> &Grove {
-        &self.estimated
+    /// The grove with the prior trees at their current estimates, or `None` without a prior.
+    pub fn estimated_grove(&self) -> Option<&Grove> {
+        match &self.structure {
+            Structure::Prior { estimated, .. } => Some(estimated),
+            Structure::Mapped { .. } => None,
+        }
     }
 
-    /// The last scan classified with the predicted pose (what the detector saw).
+    /// Without a prior grove: the confirmed landmarks as the tree list the scans are
+    /// classified against (tree id = landmark id); `None` with a grove.
+    pub fn mapped_trees(&self) -> Option<&TreeList> {
+        match &self.structure {
+            Structure::Mapped { trees, .. } => Some(trees),
+            Structure::Prior { .. } => None,
+        }
+    }
+
+    /// Without a prior grove: the last scan's raw-scan trunks, their beams and the segment
+    /// tally; `None` with a grove.
+    pub fn raw_detections(&self) -> Option<&RawDetections> {
+        match &self.structure {
+            Structure::Mapped { raw, .. } => Some(raw),
+            Structure::Prior { .. } => None,
+        }
+    }
+
+    /// The last scan classified with the predicted pose (what the detector saw; empty without
+    /// a prior grove, whose detector reads the raw scan).
     pub fn predicted_scan(&self) -> &ClassifiedScan {
         &self.predicted
     }
@@ -362,5 +524,119 @@ impl GroveSlam {
     /// The classifier (its delta).
     pub fn classifier(&self) -> &ObjectClassifier {
         &self.classifier
+    }
+}
+
+/// The classification without a prior grove (see [`GroveSlam::without_prior`]): a return is a
+/// tree hit if it is within delta of a confirmed landmark's bark, or if its beam is in one of
+/// the scan's detected trunk spans (then attributed to [`UNMAPPED_TREE`] at its distance from
+/// the detected centre). `O(beams)`: the spans are walked in step with the beams.
+#[allow(clippy::too_many_arguments)]
+fn classify_mapped<R: Copy + Into<Real>>(
+    classifier: &ObjectClassifier,
+    geometry: &ScanGeometry,
+    ranges_m: &[R],
+    stamp_s: Real,
+    pose: Pose2,
+    trees: &TreeList,
+    raw: &RawDetections,
+    out: &mut ClassifiedScan,
+) -> Result<()> {
+    let radius_m = trees.trunk_radius_m() + classifier.delta_m();
+    let mount = geometry.mount().position();
+    let spans = raw.spans();
+    let centres: Vec<Point2> = raw
+        .detections()
+        .iter()
+        .map(|d| pose.transform_point(mount + d.z.to_point().coords))
+        .collect();
+    let mut k = 0;
+    classifier.classify_with(geometry, ranges_m, stamp_s, pose, out, |beam, p| {
+        if let Some(hit) = trees.nearest_tree_within(p, radius_m) {
+            return Some(hit);
+        }
+        while k < spans.len() && spans[k].last < beam {
+            k += 1;
+        }
+        (k < spans.len() && spans[k].contains(beam)).then(|| TreeDistance {
+            id: UNMAPPED_TREE,
+            distance_m: (p - centres[k]).norm(),
+        })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::slam::segment::tests::cast;
+    use rand::SeedableRng as _;
+
+    #[test]
+    fn without_a_prior_trunks_are_mapped_and_only_other_hits_are_objects() {
+        let geometry = ScanGeometry::ros_uniform(
+            -135f64.to_radians(),
+            0.25f64.to_radians(),
+            1081,
+            0.05,
+            30.0,
+            Pose2::identity(),
+        )
+        .unwrap();
+        let radius = 0.1;
+        let mut config = GroveSlamConfig::ground_robot(radius).unwrap();
+        config.slam.map_new_landmarks = false; // forced on by without_prior
+        let mut slam = GroveSlam::without_prior(config).unwrap();
+        assert!(!slam.has_prior() && slam.nominal_grove().is_none());
+        let trunks = [
+            (Point2::new(4.0, 1.0), radius),
+            (Point2::new(3.0, -2.0), radius),
+        ];
+        // A wall behind, 10 m ahead, 4 m long: out of structure.
+        let wall = [(Point2::new(10.0, -2.0), Point2::new(10.0, 2.0))];
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(21);
+        let pose = Pose2::identity();
+        let confirm = config.slam.confirm_hits as usize;
+        for scan in 0..confirm + 2 {
+            let ranges = cast(&geometry, &trunks, &wall, 0.01, &mut rng);
+            let out = slam
+                .process(&geometry, &ranges, scan as Real * 0.1, pose)
+                .unwrap();
+            assert_eq!(out.detections, 2, "scan {scan}: {:?}", slam.totals());
+            let c = slam.corrected_scan();
+            // Every trunk hit is a tree hit from the first scan on (tentative trunks too);
+            // the wall's are objects.
+            assert!(c.trees().iter().all(|t| t.p_world.x < 5.0));
+            assert!(c.objects().iter().all(|o| (o.position.x - 10.0).abs() < 0.1));
+            assert!(!c.objects().is_empty());
+            if scan + 1 < confirm {
+                assert!(slam.landmarks().is_empty());
+                assert!(c.trees().iter().all(|t| t.tree == UNMAPPED_TREE));
+            }
+        }
+        let lm = slam.landmarks();
+        assert_eq!(lm.len(), 2);
+        assert_eq!(slam.mapped_trees().unwrap().tree_count(), 2);
+        for (l, (c, _)) in lm.iter().zip([trunks[1], trunks[0]]) {
+            assert!((l.position - c).norm() < 0.05, "{l:?}");
+        }
+        assert_eq!(slam.totals().segments.trunks, 2 * (confirm as u64 + 2));
+
+        // A person (radius 0.25 m, too wide for a trunk) just in front of the first trunk
+        // hides half of it: the rest is rejected as occluded, yet its hits are tree hits
+        // because they are within delta of the mapped landmark; the person's are objects.
+        let person = (Point2::new(3.35, 0.58), 0.25);
+        let ranges = cast(&geometry, &[trunks[0], trunks[1], person], &wall, 0.01, &mut rng);
+        let out = slam.process(&geometry, &ranges, 10.0, pose).unwrap();
+        assert_eq!(out.detections, 1, "{:?}", slam.raw_detections());
+        let c = slam.corrected_scan();
+        let near_first = |p: Point2| (p - trunks[0].0).norm() < radius + 0.05;
+        assert!(c.trees().iter().any(|t| near_first(t.p_world)));
+        assert!(c.trees().iter().all(|t| t.tree != UNMAPPED_TREE));
+        assert!(c.objects().iter().all(|o| !near_first(o.position)));
+        assert!(
+            c.objects()
+                .iter()
+                .any(|o| (o.position - person.0).norm() < 0.3)
+        );
     }
 }
