@@ -290,6 +290,30 @@ pub struct SimulateSlamArgs {
     /// Classification threshold delta beyond the bark, metres (Section 6.1's 0.5).
     #[arg(long, default_value_t = 0.5)]
     pub delta: f64,
+    /// What SLAM starts from: `grove`, the nominal regular grove (the paper's case), or
+    /// `none`, no map: trunks found on the raw scans and mapped as new landmarks, scored by
+    /// associating them with the true trees (mapped, false, duplicates, position error).
+    #[arg(long, value_enum, default_value = "grove")]
+    pub prior: SimPrior,
+    /// Also write the run as a scans CSV log that `grovemap slam --input` reads (the sensor's
+    /// dead-reckoning pose per scan), and beside it LOG.truth.csv with the sensor's true pose
+    /// (t,x,y,theta) per scan, to score a SLAM run on the log.
+    #[arg(long, value_name = "LOG.csv")]
+    pub log: Option<PathBuf>,
+    /// Weed patches around the trees [default: the scenario's 150]. They are static circles
+    /// of 0.1 to 0.3 m radius: without a prior map, the ones of trunk size are mapped as
+    /// landmarks too.
+    #[arg(long)]
+    pub weed_patches: Option<u32>,
+}
+
+/// The prior map of `grovemap simulate slam`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimPrior {
+    /// The nominal regular grove.
+    Grove,
+    /// No prior map.
+    None,
 }
 
 /// Settings of `grovemap simulate coverage` (the rest as `grovemap_sim::coverage`'s defaults).
@@ -718,11 +742,13 @@ pub struct SlamArgs {
     #[arg(long)]
     pub data: Option<PathBuf>,
     /// A robot log instead of a dataset: CARMEN, scans CSV or ROS 2 MCAP bag (as for
-    /// `grovemap map`); needs --grove.
-    #[arg(long, value_name = "LOG", requires = "grove")]
+    /// `grovemap map`). With --grove SLAM starts from that map; without, trunks of
+    /// --trunk-radius are found on the raw scans and mapped as new landmarks.
+    #[arg(long, value_name = "LOG")]
     pub input: Option<PathBuf>,
-    /// The prior map of --input: a grove TOML file or a CSV of tree positions (x,y), in the
-    /// frame the log's odometry starts in (the filter starts at the first pose, exactly known).
+    /// The prior map of --input (optional): a grove TOML file or a CSV of tree positions
+    /// (x,y), in the frame the log's odometry starts in (the filter starts at the first pose,
+    /// exactly known). Without it the map is built from the scans, in the first pose's frame.
     #[arg(long, value_name = "GROVE.TOML|TREES.CSV")]
     pub grove: Option<PathBuf>,
     /// The format of --input [default: recognised from its first bytes and name].
@@ -731,9 +757,27 @@ pub struct SlamArgs {
     /// The scan topic of a ROS 2 bag [default: the first LaserScan topic].
     #[arg(long)]
     pub topic: Option<String>,
-    /// Trunk radius of the trees of a --grove CSV, metres (a TOML grove gives its own).
-    #[arg(long, default_value_t = 0.15)]
-    pub trunk_radius: f64,
+    /// Trunk radius, metres: of the trees of a --grove CSV [default: 0.15] (a TOML grove
+    /// gives its own), or, without --grove, of the trunks to detect on the raw scans
+    /// [default: 0.1, an orchard trunk; radii within 30 % are accepted].
+    #[arg(long)]
+    pub trunk_radius: Option<f64>,
+    /// Add seeded Gaussian noise to the log's odometry (--input): each increment between
+    /// scans gets errors of this fraction of its length and of its rotation (plus 0.01 rad
+    /// per metre), accumulated into a dead-reckoning track that SLAM then uses; the log's own
+    /// poses are kept as the reference, and both tracks are scored against them. For logs
+    /// whose poses are already corrected (the Radish "-corrected" logs).
+    #[arg(long, value_name = "FRACTION")]
+    pub add_odometry_noise: Option<f64>,
+    /// Seed of --add-odometry-noise.
+    #[arg(long, default_value_t = 1)]
+    pub noise_seed: u64,
+    /// Without --grove: the fewest consecutive beams a trunk may have (at least 2; with 2 the
+    /// circle-fit residual test has no degree of freedom, only the width and occlusion tests
+    /// apply). 3 suits fine scanners (0.25 to 0.5 degree); 2 lets a 1-degree scanner see
+    /// trunks twice as far.
+    #[arg(long, default_value_t = 3)]
+    pub min_beams: u32,
     /// Classification threshold delta beyond the bark, metres (hits within it are tree hits,
     /// the detector's input).
     #[arg(long, default_value_t = 0.3)]

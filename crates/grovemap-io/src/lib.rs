@@ -37,7 +37,7 @@ pub use log::rosbag;
 pub use log::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LogFormat, LogOptions, LogProblem, LogReader,
     LogRecord, LogReport, MAX_REPORTED_PROBLEMS, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
-    sniff_format,
+    sniff_format, write_scan_csv_header, write_scan_csv_line,
 };
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
 pub use nav2::{

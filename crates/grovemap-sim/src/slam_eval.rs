@@ -5,7 +5,9 @@
 //! as an object) with and without SLAM.
 //!
 //! The robot side is [`grovemap::slam::GroveSlam`], started from the nominal grove and the
-//! exact initial pose (Section 4); the world has the true trees (nominal + Gaussian noise),
+//! exact initial pose (Section 4), or with no prior map ([`PriorMap::None`]: trunks found on
+//! the raw scans and mapped as new landmarks, scored by associating them with the true trees,
+//! [`MappedTrees`]); the world has the true trees (nominal + Gaussian noise),
 //! the scenario's weeds and agents, and drifting odometry. Every valid return is labelled by
 //! ray casting the noiseless beam twice from the true pose, against the whole world and
 //! against the trunks alone: it is a tree hit when both give the same range.
@@ -23,7 +25,10 @@
 //! # Ok::<(), grovemap_sim::SimError>(())
 //! ```
 
-use grovemap::slam::{GroveSlam, GroveSlamConfig, OdometryModel, SlamTotals, TreeDetector};
+use grovemap::slam::{
+    GroveSlam, GroveSlamConfig, LandmarkEstimate, LandmarkOrigin, OdometryModel, SlamTotals,
+    TreeDetector,
+};
 use grovemap::{
     ClassifiedScan, Grove, NearestTree as _, ObjectClassifier, Point2, Pose2, Real, TreeId,
 };
@@ -31,7 +36,22 @@ use grovemap::{
 use crate::error::{Result, positive};
 use crate::raycast::{Circle, CircleGrid};
 use crate::scenario::Scenario;
-use crate::sim::Simulation;
+use crate::sim::{SimFrame, Simulation};
+
+/// A mapped landmark within this distance of a true trunk centre can be that tree's (the
+/// grove's trees are at least 4 m apart and off their nominal places by 0.15 m per axis; a
+/// landmark's error is the pose error plus the detection's, centimetres).
+pub const MAPPED_TREE_RADIUS_M: Real = 0.5;
+
+/// What the robot side starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PriorMap {
+    /// The nominal (regular) grove: the paper's case.
+    #[default]
+    Grove,
+    /// No map: [`GroveSlam::without_prior`].
+    None,
+}
 
 /// Settings of a [`SlamEvaluation`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,6 +60,8 @@ pub struct SlamEvalConfig {
     pub delta_m: Real,
     /// The robot side's SLAM; `None` derives it from the scenario ([`SlamEvaluation::new`]).
     pub slam: Option<GroveSlamConfig>,
+    /// The prior map, or none.
+    pub prior: PriorMap,
 }
 
 impl Default for SlamEvalConfig {
@@ -48,6 +70,7 @@ impl Default for SlamEvalConfig {
         Self {
             delta_m: 0.5,
             slam: None,
+            prior: PriorMap::Grove,
         }
     }
 }
@@ -137,6 +160,28 @@ pub struct TreeErrors {
     pub slam_max_m: Real,
 }
 
+/// Landmarks mapped from detections against the true trees: each mapped landmark is
+/// associated with the nearest true tree within [`MAPPED_TREE_RADIUS_M`], one landmark per
+/// tree (nearest pairs first).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MappedTrees {
+    /// Trees of the true grove.
+    pub true_trees: usize,
+    /// Landmarks mapped from detections (confirmed, in the filter's state).
+    pub landmarks: usize,
+    /// True trees with an associated landmark.
+    pub trees_mapped: usize,
+    /// Mapped landmarks farther than the radius from every true tree: false landmarks (weed
+    /// patches, workers that stood still, ghost trunks).
+    pub false_landmarks: usize,
+    /// Mapped landmarks near a true tree that another landmark took: duplicates.
+    pub duplicates: usize,
+    /// RMS distance of the associated landmarks to their true trees, metres.
+    pub rms_m: Real,
+    /// Largest such distance, metres.
+    pub max_m: Real,
+}
+
 /// The figures of a [`SlamEvaluation`].
 #[derive(Debug, Clone, PartialEq)]
 pub struct SlamEvalReport {
@@ -158,6 +203,9 @@ pub struct SlamEvalReport {
     pub trees_observed: TreeErrors,
     /// The `min_hits` of `trees_observed`.
     pub min_hits: u32,
+    /// The landmarks mapped from detections against the true trees (the no-prior case's tree
+    /// figures; with a grove, the few landmarks the filter may add beyond it).
+    pub mapped: MappedTrees,
     /// Misclassification counts per [`Classification::ALL`].
     pub classification: [ClassCounts; 4],
     /// The SLAM run's totals.
@@ -182,6 +230,7 @@ pub struct SlamEvaluation {
     odom_path: Vec<Pose2>,
     slam_path: Vec<Pose2>,
     distance_m: Real,
+    last_frame: Option<SimFrame>,
 }
 
 impl SlamEvaluation {
@@ -190,7 +239,10 @@ impl SlamEvaluation {
     /// odometry noise of [`grovemap_sim::experiment`](crate::experiment)'s runs (3 % of the
     /// distance, 5 % of the rotation plus 0.01 rad/m), prior trees uncertain by the grove's
     /// noise (at least 0.1 m), a detector with 3 cm range and 0.01 rad bearing errors,
-    /// detections up to 15 m, no new landmarks (the regular-grove case).
+    /// detections up to 15 m, no new landmarks (the regular-grove case). With
+    /// [`PriorMap::None`] the same settings go to [`GroveSlam::without_prior`], which maps
+    /// new landmarks (the default raw-scan tests, [`grovemap::slam::ScanSegmenter`], but
+    /// trunks of 2 beams accepted).
     ///
     /// Errors: an invalid scenario or setting.
     pub fn new(scenario: &Scenario, config: &SlamEvalConfig) -> Result<Self> {
@@ -214,7 +266,20 @@ impl SlamEvaluation {
                 c
             }
         };
-        let mut slam = GroveSlam::new(nominal.clone(), slam_config)?;
+        let mut slam = match config.prior {
+            PriorMap::Grove => GroveSlam::new(nominal.clone(), slam_config)?,
+            PriorMap::None => {
+                let mut c = slam_config;
+                if config.slam.is_none() {
+                    // The simulated laser's 1 degree beams put 3 beams on a 0.15 m trunk only
+                    // within 8.6 m; with 2 (no residual test, width and occlusion only) trunks
+                    // are detected to 17 m, and the map holds together (3 beams: SLAM drifts
+                    // worse than dead reckoning between the sparse sightings).
+                    c.segmenter = c.segmenter.with_min_beams(2);
+                }
+                GroveSlam::without_prior(c)?
+            }
+        };
         let start = sim.true_pose();
         slam.start(start, sim.odom_pose(), sim.time_s())?;
         let trunks = CircleGrid::new(grove.trunk_circles().collect(), 1.0)?;
@@ -234,6 +299,7 @@ impl SlamEvaluation {
             odom_path: vec![sim.odom_pose()],
             slam_path: vec![start],
             distance_m: 0.0,
+            last_frame: None,
             sim,
         })
     }
@@ -302,7 +368,43 @@ impl SlamEvaluation {
         self.true_path.push(frame.true_pose);
         self.odom_path.push(frame.odom_pose);
         self.slam_path.push(out.pose);
+        self.last_frame = Some(frame);
         Ok(true)
+    }
+
+    /// The last frame [`SlamEvaluation::step`] processed (to write the run as a log).
+    pub fn last_frame(&self) -> Option<&SimFrame> {
+        self.last_frame.as_ref()
+    }
+
+    /// Every landmark mapped from detections with the true tree it is associated with and
+    /// the distance (see [`MappedTrees`]), in landmark order.
+    pub fn mapped_association(&self) -> Vec<(LandmarkEstimate, Option<(TreeId, Real)>)> {
+        let landmarks: Vec<LandmarkEstimate> = self
+            .slam
+            .landmarks()
+            .into_iter()
+            .filter(|l| matches!(l.origin, LandmarkOrigin::Mapped { .. }))
+            .collect();
+        let mut pairs: Vec<(Real, usize, TreeId)> = Vec::new();
+        for (k, l) in landmarks.iter().enumerate() {
+            // The nearest true tree, if within the radius (trees are 4 m apart: no other is).
+            if let Some(t) = self
+                .truth
+                .nearest_tree_within(l.position, MAPPED_TREE_RADIUS_M)
+            {
+                pairs.push((t.distance_m, k, t.id));
+            }
+        }
+        pairs.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+        let mut taken = std::collections::BTreeSet::new();
+        let mut assoc: Vec<Option<(TreeId, Real)>> = vec![None; landmarks.len()];
+        for (d, k, id) in pairs {
+            if taken.insert(id) {
+                assoc[k] = Some((id, d));
+            }
+        }
+        landmarks.into_iter().zip(assoc).collect()
     }
 
     /// The simulation.
@@ -382,7 +484,30 @@ impl SlamEvaluation {
                 slam_max_m: slam.iter().copied().fold(0.0, Real::max),
             }
         };
+        let assoc = self.mapped_association();
+        let errors: Vec<Real> = assoc.iter().filter_map(|(_, a)| a.map(|x| x.1)).collect();
+        let near_any = |p: Point2| {
+            self.truth
+                .nearest_tree_within(p, MAPPED_TREE_RADIUS_M)
+                .is_some()
+        };
+        let mapped = MappedTrees {
+            true_trees: self.truth.tree_count(),
+            landmarks: assoc.len(),
+            trees_mapped: errors.len(),
+            false_landmarks: assoc
+                .iter()
+                .filter(|(l, a)| a.is_none() && !near_any(l.position))
+                .count(),
+            duplicates: assoc
+                .iter()
+                .filter(|(l, a)| a.is_none() && near_any(l.position))
+                .count(),
+            rms_m: rms(&errors),
+            max_m: errors.iter().copied().fold(0.0, Real::max),
+        };
         SlamEvalReport {
+            mapped,
             frames: self.slam.totals().scans,
             t_s: self.sim.time_s(),
             distance_m: self.distance_m,

@@ -93,6 +93,8 @@ mod pedestrians;
 pub mod rosbag;
 mod scan_csv;
 
+pub use scan_csv::{write_scan_csv_header, write_scan_csv_line};
+
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read as _};

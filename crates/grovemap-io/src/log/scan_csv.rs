@@ -6,6 +6,42 @@ use super::{
     BeamLayout, LineResult, LogRecord, LogReport, Problem, ProblemKind, ScanRecord, number, range,
 };
 
+/// Writes the scans CSV header for scans of `n_ranges` beams
+/// (`t,x,y,theta,angle_min,angle_increment,range_max,r0,...`), so that the reader checks every
+/// row's range count.
+pub fn write_scan_csv_header(w: &mut impl std::io::Write, n_ranges: usize) -> std::io::Result<()> {
+    w.write_all(NAMES.join(",").as_bytes())?;
+    for i in 0..n_ranges {
+        write!(w, ",r{i}")?;
+    }
+    writeln!(w)
+}
+
+/// Writes one scan as a line of the scans CSV (see [`crate::LogReader`]): stamp `t_s`, the
+/// sensor's world pose (`None`: empty fields), the ROS beam layout (`angle_min_rad`,
+/// `angle_increment_rad`, 0 ahead, counter-clockwise), `range_max_m` and the ranges. Numbers
+/// are written in Rust's shortest round-trip form, so the reader gets the same bits back.
+pub fn write_scan_csv_line(
+    w: &mut impl std::io::Write,
+    t_s: f64,
+    pose: Option<Pose2>,
+    angle_min_rad: f64,
+    angle_increment_rad: f64,
+    range_max_m: f64,
+    ranges_m: &[f32],
+) -> std::io::Result<()> {
+    write!(w, "{t_s},")?;
+    match pose {
+        Some(p) => write!(w, "{},{},{},", p.x_m, p.y_m, p.theta_rad)?,
+        None => write!(w, ",,,")?,
+    }
+    write!(w, "{angle_min_rad},{angle_increment_rad},{range_max_m}")?;
+    for r in ranges_m {
+        write!(w, ",{r}")?;
+    }
+    writeln!(w)
+}
+
 /// Fields before the ranges.
 const FIXED: usize = 7;
 const NAMES: [&str; FIXED] = [
@@ -137,6 +173,29 @@ mod tests {
         .unwrap();
         let recs = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
         (recs, r.report().clone())
+    }
+
+    #[test]
+    fn written_rows_read_back_bit_for_bit() {
+        let mut text = Vec::new();
+        super::write_scan_csv_header(&mut text, 3).unwrap();
+        let pose = grovemap::Pose2::new(0.1 + 0.2, -3.0, 1.0 / 3.0);
+        let ranges = [1.234_567_9f32, f32::NAN, 30.0];
+        super::write_scan_csv_line(&mut text, 0.7, Some(pose), -1.5, 0.01, 30.0, &ranges).unwrap();
+        super::write_scan_csv_line(&mut text, 0.8, None, -1.5, 0.01, 30.0, &ranges).unwrap();
+        let (recs, rep) = read(std::str::from_utf8(&text).unwrap());
+        assert_eq!(recs.len(), 2, "{rep:?}");
+        let LogRecord::Scan(a) = &recs[0] else {
+            panic!()
+        };
+        assert_eq!(a.pose, Some(pose));
+        assert_eq!((a.stamp_s, a.range_max_m), (0.7, 30.0));
+        assert_eq!(a.ranges_m[0], ranges[0]);
+        assert!(a.ranges_m[1].is_nan());
+        let LogRecord::Scan(b) = &recs[1] else {
+            panic!()
+        };
+        assert!(b.pose.is_none());
     }
 
     #[test]

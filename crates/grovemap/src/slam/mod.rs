@@ -51,8 +51,8 @@ pub use ekf::{
 };
 pub use measure::RangeBearing;
 pub use motion::{MotionModel, MotionPrediction};
-pub use odometry::{OdometryModel, OdometryTwist};
-pub use pipeline::{GroveSlam, GroveSlamConfig, ScanOutcome, SlamTotals};
+pub use odometry::{NoisyOdometry, OdometryModel, OdometryTwist};
+pub use pipeline::{GroveSlam, GroveSlamConfig, ScanOutcome, SlamTotals, UNMAPPED_TREE};
 pub use segment::{BeamSpan, RawDetections, ScanSegmenter, SegmentCounts};
 pub use replay::{Trajectory, TrajectoryPoint, fit_rigid, replay, rms_distance};
 pub use unicycle::{UnicycleControl, UnicycleModel};

@@ -93,6 +93,73 @@ impl OdometryModel {
     }
 }
 
+/// A synthetic dead reckoning from a reference trajectory: each increment between consecutive
+/// reference poses (`o_{k-1}^-1 o_k`, body frame) gets independent Gaussian errors with the
+/// standard deviations of an [`OdometryModel`] ([`OdometryModel::increment_sd`]: `dx` and `dy`
+/// alike, `dphi`), and the noisy increments are chained from the first reference pose, which
+/// is kept exactly. For logs whose poses are already corrected (the Radish "-corrected" logs):
+/// SLAM runs on the noisy track and is scored against the reference. With the same model in
+/// the filter, the filter's odometry noise is exactly the one added. Seeded (the core's
+/// [`crate::Xoshiro256PlusPlus`]): same seed, same track.
+///
+/// ```
+/// use grovemap::Pose2;
+/// use grovemap::slam::{NoisyOdometry, OdometryModel};
+/// let model = OdometryModel::new(0.05, 0.0, 0.05, 0.01, 0.0)?;
+/// let mut odo = NoisyOdometry::new(model, 7);
+/// assert_eq!(odo.next(0.0, Pose2::new(1.0, 2.0, 0.0)), Pose2::new(1.0, 2.0, 0.0));
+/// let p = odo.next(1.0, Pose2::new(2.0, 2.0, 0.0));
+/// assert!((p.x_m - 2.0).abs() < 0.25 && p != Pose2::new(2.0, 2.0, 0.0));
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct NoisyOdometry {
+    model: OdometryModel,
+    rng: crate::Xoshiro256PlusPlus,
+    last: Option<(Real, Pose2, Pose2)>,
+}
+
+impl NoisyOdometry {
+    /// Noise of `model`'s law, drawn from a generator seeded with `seed`.
+    pub fn new(model: OdometryModel, seed: u64) -> Self {
+        use rand::SeedableRng as _;
+        Self {
+            model,
+            rng: crate::Xoshiro256PlusPlus::seed_from_u64(seed),
+            last: None,
+        }
+    }
+
+    /// The noisy pose for reference pose `reference` at `stamp_s` (the first call returns the
+    /// reference itself). `dt_s` for the model's time terms is the stamp difference, at least 0.
+    pub fn next(&mut self, stamp_s: Real, reference: Pose2) -> Pose2 {
+        use rand_distr::{Distribution as _, StandardNormal};
+        let Some((t0, r0, noisy0)) = self.last else {
+            self.last = Some((stamp_s, reference, reference));
+            return reference;
+        };
+        let inc = increment(r0, reference);
+        let d = (inc.x_m * inc.x_m + inc.y_m * inc.y_m).sqrt();
+        let dt = (stamp_s - t0).max(0.0);
+        let (sd_t, sd_r) = self.model.increment_sd(d, inc.theta_rad, dt);
+        let mut n = || -> Real { StandardNormal.sample(&mut self.rng) };
+        let noisy_inc = Pose2::new(
+            inc.x_m + sd_t * n(),
+            inc.y_m + sd_t * n(),
+            inc.theta_rad + sd_r * n(),
+        );
+        let noisy = noisy0.compose(&noisy_inc).wrapped();
+        self.last = Some((stamp_s, reference, noisy));
+        noisy
+    }
+}
+
+/// `from^-1 to` in `from`'s frame, heading difference wrapped.
+fn increment(from: Pose2, to: Pose2) -> Pose2 {
+    let p = from.inverse_transform_point(to.position());
+    Pose2::new(p.x, p.y, crate::math::wrap_angle(to.theta_rad - from.theta_rad))
+}
+
 impl MotionModel for OdometryModel {
     type Control = OdometryTwist;
 

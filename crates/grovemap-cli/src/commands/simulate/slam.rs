@@ -1,20 +1,24 @@
 //! `grovemap simulate slam`: SLAM against the simulator's ground truth, run by
-//! `grovemap_sim::slam_eval`; this module drives the run and writes the report, the CSVs and
-//! the figures.
+//! `grovemap_sim::slam_eval`, from the nominal grove or with no prior map (`--prior none`);
+//! this module drives the run and writes the report, the CSVs, the figures and, with `--log`,
+//! the run as a scans CSV log (and its true sensor poses) for `grovemap slam --input`.
 
 use std::io::Write as _;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
 use grovemap::{ObservationStore, Point2};
-use grovemap_io::{TrackLayer, write_atomic, write_tracks_png};
+use grovemap_io::{
+    TrackLayer, write_atomic, write_scan_csv_header, write_scan_csv_line, write_tracks_png,
+};
 use grovemap_sim::slam_eval::{
-    Ate, ClassCounts, Classification, SlamEvalConfig, SlamEvalReport, SlamEvaluation, TreeErrors,
+    Ate, ClassCounts, Classification, MAPPED_TREE_RADIUS_M, MappedTrees, PriorMap,
+    SlamEvalConfig, SlamEvalReport, SlamEvaluation, TreeErrors,
 };
 use grovemap_sim::{PathConfig, Scenario};
 
 use super::{J, write_json};
-use crate::cli::SimulateSlamArgs;
+use crate::cli::{SimPrior, SimulateSlamArgs};
 use crate::commands::slam::{Figure, figure};
 
 fn ate_json(a: &Ate) -> J {
@@ -33,6 +37,26 @@ fn trees_json(t: &TreeErrors) -> J {
         ("slam_rms_m", J::N(t.slam_rms_m)),
         ("slam_max_m", J::N(t.slam_max_m)),
     ])
+}
+
+fn mapped_json(m: &MappedTrees) -> J {
+    J::O(vec![
+        ("association_radius_m", J::N(MAPPED_TREE_RADIUS_M)),
+        ("true_trees", J::I(m.true_trees as u64)),
+        ("landmarks", J::I(m.landmarks as u64)),
+        ("trees_mapped", J::I(m.trees_mapped as u64)),
+        ("false_landmarks", J::I(m.false_landmarks as u64)),
+        ("duplicates", J::I(m.duplicates as u64)),
+        ("rms_m", J::N(m.rms_m)),
+        ("max_m", J::N(m.max_m)),
+    ])
+}
+
+fn prior_name(p: SimPrior) -> &'static str {
+    match p {
+        SimPrior::Grove => "grove",
+        SimPrior::None => "none",
+    }
 }
 
 fn counts_json(c: &ClassCounts) -> J {
@@ -57,7 +81,12 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
                 ("rows", J::I(u64::from(a.rows))),
                 ("trees_per_row", J::I(u64::from(a.trees_per_row))),
                 ("delta_m", J::N(a.delta)),
+                ("prior", J::S(prior_name(a.prior).to_owned())),
                 ("scenario", J::S("paper_weeds".to_owned())),
+                (
+                    "weed_patches",
+                    a.weed_patches.map_or(J::S("default".to_owned()), |n| J::I(u64::from(n))),
+                ),
             ]),
         ),
         ("frames", J::I(r.frames)),
@@ -83,6 +112,7 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
                 ("all_trees", trees_json(&r.trees_all)),
                 ("observed_trees", trees_json(&r.trees_observed)),
                 ("observed_min_hits", J::I(u64::from(r.min_hits))),
+                ("mapped_trees", mapped_json(&r.mapped)),
             ]),
         ),
         (
@@ -105,6 +135,8 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
                 ("unmatched", J::I(t.unmatched)),
                 ("new_landmarks", J::I(t.new_landmarks)),
                 ("ignored", J::I(t.ignored)),
+                ("segments", J::I(t.segments.segments)),
+                ("segment_trunks", J::I(t.segments.trunks)),
             ]),
         ),
         ("wall_s", J::N(wall_s)),
@@ -119,6 +151,9 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     scenario.seed = a.seed;
     scenario.grove.rows = a.rows;
     scenario.grove.trees_per_row = a.trees_per_row;
+    if let Some(n) = a.weed_patches {
+        scenario.weeds.patches = n;
+    }
     if let PathConfig::Eight { margin_m, .. } = scenario.path {
         scenario.path = PathConfig::Eight {
             laps: a.laps,
@@ -129,6 +164,10 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     let config = SlamEvalConfig {
         delta_m: a.delta,
         slam: None,
+        prior: match a.prior {
+            SimPrior::Grove => PriorMap::Grove,
+            SimPrior::None => PriorMap::None,
+        },
     };
     let mut eval = SlamEvaluation::new(&scenario, &config)?;
     let estimate_s = eval.simulation().path().length_m() / scenario.follower.speed_mps;
@@ -137,10 +176,39 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
     )?;
     let mut store = ObservationStore::builder().quota(20_000).seed(1).build()?;
+    // The log: the sensor's dead-reckoning pose and ranges per scan (ROS angles: paper
+    // bearing - pi/2), and the true sensor poses beside it.
+    let laser = eval.simulation().laser().clone();
+    let g = laser.geometry();
+    let (angle_min, angle_inc) = (
+        g.beam_angle_robot_rad(0).unwrap_or(0.0),
+        g.beam_angle_robot_rad(1).unwrap_or(0.0) - g.beam_angle_robot_rad(0).unwrap_or(0.0),
+    );
+    let mut log_text: Vec<u8> = Vec::new();
+    let mut truth_text: Vec<u8> = Vec::new();
+    if a.log.is_some() {
+        write_scan_csv_header(&mut log_text, laser.beam_count())?;
+        truth_text.extend_from_slice(b"t,x,y,theta\n");
+    }
     let started = Instant::now();
     while eval.step()? {
         store.insert_batch(eval.slam().objects());
         bar.set_position(eval.simulation().time_s() as u64);
+        if a.log.is_some()
+            && let Some(f) = eval.last_frame()
+        {
+            write_scan_csv_line(
+                &mut log_text,
+                f.t_s,
+                Some(laser.sensor_pose(f.odom_pose)),
+                angle_min,
+                angle_inc,
+                laser.config().range_max_m,
+                &f.ranges_m,
+            )?;
+            let p = laser.sensor_pose(f.true_pose);
+            writeln!(truth_text, "{},{},{},{}", f.t_s, p.x_m, p.y_m, p.theta_rad)?;
+        }
     }
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
@@ -159,6 +227,33 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     println!(
         "heading RMS: dead reckoning {:.4} rad, SLAM {:.4} rad",
         r.heading_rms_rad.0, r.heading_rms_rad.1
+    );
+    let m = &r.mapped;
+    let sg = &r.totals.segments;
+    if a.prior == SimPrior::None {
+        println!(
+            "raw-scan segments: {}, trunks {} (rejected: {} field-of-view edge, {} occluded, {} too few beams, {} too wide, {} too narrow, {} bad circle fit)",
+            sg.segments,
+            sg.trunks,
+            sg.fov_edge,
+            sg.occluded,
+            sg.too_few_beams,
+            sg.too_wide,
+            sg.too_narrow,
+            sg.bad_fit
+        );
+    }
+    println!(
+        "mapped landmarks (prior {}): {} mapped, {} of {} true trees mapped (within {} m), {} false, {} duplicates; tree error RMS {:.3} m (max {:.3})",
+        prior_name(a.prior),
+        m.landmarks,
+        m.trees_mapped,
+        m.true_trees,
+        MAPPED_TREE_RADIUS_M,
+        m.false_landmarks,
+        m.duplicates,
+        m.rms_m,
+        m.max_m
     );
     for (name, t) in [
         ("all trees", &r.trees_all),
@@ -228,6 +323,24 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     })?;
     let truth = eval.true_trees();
     let nominal = eval.nominal_trees();
+    if let Some(log) = &a.log {
+        write_atomic(log, |w| w.write_all(&log_text))?;
+        let mut truth_path = log.clone().into_os_string();
+        truth_path.push(".truth.csv");
+        write_atomic(std::path::Path::new(&truth_path), |w| w.write_all(&truth_text))?;
+    }
+    let assoc = eval.mapped_association();
+    write_atomic(&a.out.join("mapped_trees.csv"), |w| {
+        writeln!(w, "id,x,y,hits,true_id,true_x,true_y,error_m")?;
+        for (l, t) in &assoc {
+            write!(w, "{},{},{},{}", l.id.0, l.position.x, l.position.y, l.hits)?;
+            match t.and_then(|(id, d)| truth.get(id.0 as usize).map(|p| (id, p, d))) {
+                Some((id, p, d)) => writeln!(w, ",{},{},{},{d}", id.0, p.x, p.y)?,
+                None => writeln!(w, ",,,,")?,
+            }
+        }
+        Ok(())
+    })?;
     write_atomic(&a.out.join("trees.csv"), |w| {
         writeln!(w, "id,true_x,true_y,nominal_x,nominal_y,slam_x,slam_y,hits")?;
         for l in &landmarks {
@@ -284,7 +397,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         10.0,
     )?;
     println!(
-        "wrote report.json, trajectories.csv, trees.csv, slam.png and tracks.png (grey nominal trees, black true trees, red dead reckoning, green truth, blue SLAM) to {}",
+        "wrote report.json, trajectories.csv, trees.csv, mapped_trees.csv, slam.png and tracks.png (grey nominal trees, black true trees, red dead reckoning, green truth, blue SLAM) to {}",
         a.out.display()
     );
     Ok(())

@@ -1,8 +1,11 @@
-//! `grovemap slam --input LOG --grove GROVE`: landmark EKF-SLAM from the grove on any robot
-//! log `grovemap map` reads ([`grovemap::slam::GroveSlam`]: odometry increments between
-//! scans, trunks detected among the hits near the trees, gated association); writes the
-//! corrected trajectory next to the log's own (dead reckoning), the estimated trees, a figure
-//! and a summary.
+//! `grovemap slam --input LOG [--grove GROVE]`: landmark EKF-SLAM on any robot log
+//! `grovemap map` reads ([`grovemap::slam::GroveSlam`]: odometry increments between scans,
+//! gated association), from the grove (trunks detected among the hits near its trees) or,
+//! without one, mapping the trunks found on the raw scans
+//! ([`grovemap::slam::GroveSlam::without_prior`]); writes the corrected trajectory next to
+//! the log's own (dead reckoning), the estimated trees, a figure and a summary. With
+//! `--add-odometry-noise` the log's poses become the reference and SLAM runs on a seeded
+//! noisy copy of them ([`grovemap::slam::NoisyOdometry`]); both tracks are scored.
 
 use std::io::Write as _;
 use std::path::Path;
@@ -11,7 +14,8 @@ use std::time::Instant;
 use anyhow::{Context as _, Result, bail};
 use grovemap::kde::{DensityGrid, GridSpec};
 use grovemap::slam::{
-    GroveSlam, GroveSlamConfig, LandmarkOrigin, OdometryModel, SlamTotals, TreeDetector,
+    GroveSlam, GroveSlamConfig, LandmarkOrigin, NoisyOdometry, OdometryModel, SlamTotals,
+    TreeDetector,
 };
 use grovemap::{Bandwidth, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry};
 use grovemap_io::{
@@ -32,8 +36,8 @@ fn config(a: &SlamArgs, trunk_radius_m: f64) -> Result<GroveSlamConfig> {
         a.gate
     );
     anyhow::ensure!(
-        trunk_radius_m > 0.0,
-        "the grove's trunk radius is {trunk_radius_m} m: the trunk detector needs a positive one (--trunk-radius for a CSV)"
+        trunk_radius_m > 0.0 && trunk_radius_m.is_finite(),
+        "the trunk radius is {trunk_radius_m} m: the trunk detector needs a positive one (--trunk-radius; a TOML grove gives its own)"
     );
     let mut c = GroveSlamConfig::ground_robot(trunk_radius_m)?;
     let k = a.odometry_sd_rel;
@@ -51,33 +55,62 @@ fn config(a: &SlamArgs, trunk_radius_m: f64) -> Result<GroveSlamConfig> {
         a.detector_bearing_sd_deg.to_radians(),
     )
     .context("--detector-range-sd / --detector-bearing-sd-deg")?;
+    anyhow::ensure!(a.min_beams >= 2, "--min-beams {} must be at least 2", a.min_beams);
+    c.segmenter = c.segmenter.with_min_beams(a.min_beams);
     Ok(c)
 }
 
-/// One row of the trajectory: time, corrected pose, odometry pose.
+/// One row of the trajectory: time, corrected pose, odometry pose, and the log's own pose
+/// when noise was added to it.
 struct Row {
     t_s: f64,
     slam: Pose2,
     odom: Pose2,
+    reference: Option<Pose2>,
 }
 
+/// Default trunk radius of a --grove CSV, metres.
+const CSV_TRUNK_RADIUS_M: f64 = 0.15;
+/// Default trunk radius to detect without a grove, metres (an orchard trunk).
+const NO_PRIOR_TRUNK_RADIUS_M: f64 = 0.1;
+
 pub fn run(a: &SlamArgs) -> Result<()> {
-    let (Some(input), Some(grove_path)) = (&a.input, &a.grove) else {
-        bail!("--input LOG needs --grove GROVE.TOML|TREES.CSV (the prior map)");
+    let Some(input) = &a.input else {
+        bail!("--input LOG is missing");
     };
     let format = a
         .format
         .as_deref()
         .map(super::super::map::format)
         .transpose()?;
-    let grove = read_grove(grove_path, a.trunk_radius)?;
-    let prior_trees = grove.positions();
-    anyhow::ensure!(
-        !prior_trees.is_empty(),
-        "{}: the grove has no trees",
-        grove_path.display()
-    );
-    let mut slam = GroveSlam::new(grove.clone(), config(a, grove.trunk_radius_m())?)?;
+    let (mut slam, prior_trees) = match &a.grove {
+        Some(grove_path) => {
+            let grove = read_grove(grove_path, a.trunk_radius.unwrap_or(CSV_TRUNK_RADIUS_M))?;
+            let prior_trees = grove.positions();
+            anyhow::ensure!(
+                !prior_trees.is_empty(),
+                "{}: the grove has no trees",
+                grove_path.display()
+            );
+            let config = config(a, grove.trunk_radius_m())?;
+            (GroveSlam::new(grove, config)?, prior_trees)
+        }
+        None => {
+            let r = a.trunk_radius.unwrap_or(NO_PRIOR_TRUNK_RADIUS_M);
+            (GroveSlam::without_prior(config(a, r)?)?, Vec::new())
+        }
+    };
+    let mut noise = match a.add_odometry_noise {
+        Some(k) => {
+            anyhow::ensure!(
+                k >= 0.0 && k.is_finite(),
+                "--add-odometry-noise {k} must be a fraction >= 0"
+            );
+            let model = OdometryModel::new(k, 0.0, k, 0.01, 0.0).context("--add-odometry-noise")?;
+            Some(NoisyOdometry::new(model, a.noise_seed))
+        }
+        None => None,
+    };
     let options = LogOptions {
         range_max_m: a.range_max,
         topic: a.topic.clone(),
@@ -144,6 +177,10 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             }
         }
         let Some((_, g)) = &geometry else { continue };
+        let (pose, reference) = match &mut noise {
+            Some(n) => (n.next(scan.stamp_s, pose), Some(pose)),
+            None => (pose, None),
+        };
         let out = slam
             .process(g, &scan.ranges_m, scan.stamp_s, pose)
             .with_context(|| format!("{}:{}: SLAM", input.display(), scan.line))?;
@@ -153,6 +190,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             t_s: scan.stamp_s,
             slam: out.pose,
             odom: out.odometry_pose,
+            reference,
         });
     }
     bar.finish_and_clear();
@@ -208,11 +246,43 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         bad_geometry
     );
     print_totals(&t, landmarks.len(), prior_trees.len(), seen);
-    println!(
-        "trees: {seen} of {} prior trees seen, moved by {:.3} m RMS from the prior map",
-        prior_trees.len(),
-        moved_rms
-    );
+    if slam.has_prior() {
+        println!(
+            "trees: {seen} of {} prior trees seen, moved by {:.3} m RMS from the prior map",
+            prior_trees.len(),
+            moved_rms
+        );
+    } else {
+        let s = &t.segments;
+        println!(
+            "no prior map: {} raw-scan segments, {} trunks (rejected: {} at the field of view's edge, {} occluded, {} too few beams, {} too wide, {} too narrow, {} bad circle fit); {} landmarks mapped",
+            s.segments,
+            s.trunks,
+            s.fov_edge,
+            s.occluded,
+            s.too_few_beams,
+            s.too_wide,
+            s.too_narrow,
+            s.bad_fit,
+            landmarks.len()
+        );
+    }
+    let ate = |f: fn(&Row) -> Pose2| -> Option<f64> {
+        let d: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| r.reference.map(|q| (f(r).position() - q.position()).norm()))
+            .collect();
+        (!d.is_empty()).then(|| (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt())
+    };
+    let ate_odom = ate(|r| r.odom);
+    let ate_slam = ate(|r| r.slam);
+    if let (Some(o), Some(s)) = (ate_odom, ate_slam) {
+        println!(
+            "against the log's own poses (noise {} of each increment, seed {}): ATE RMS dead reckoning {o:.3} m, SLAM {s:.3} m",
+            a.add_odometry_noise.unwrap_or(0.0),
+            a.noise_seed
+        );
+    }
     println!(
         "trajectory: SLAM differs from the log's odometry by {final_correction:.3} m at the end (max {max_correction:.3} m)"
     );
@@ -228,9 +298,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     );
 
     write_atomic(&a.out.join("trajectory.csv"), |w| {
-        writeln!(w, "t,x,y,theta,odom_x,odom_y,odom_theta")?;
+        let with_ref = noise.is_some();
+        write!(w, "t,x,y,theta,odom_x,odom_y,odom_theta")?;
+        writeln!(w, "{}", if with_ref { ",ref_x,ref_y,ref_theta" } else { "" })?;
         for r in &rows {
-            writeln!(
+            write!(
                 w,
                 "{},{},{},{},{},{},{}",
                 r.t_s,
@@ -241,6 +313,10 @@ pub fn run(a: &SlamArgs) -> Result<()> {
                 r.odom.y_m,
                 r.odom.theta_rad
             )?;
+            match r.reference {
+                Some(q) => writeln!(w, ",{},{},{}", q.x_m, q.y_m, q.theta_rad)?,
+                None => writeln!(w)?,
+            }
         }
         Ok(())
     })?;
@@ -273,6 +349,8 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             "  \"unmatched\": {},\n  \"tentative\": {},\n  \"ignored\": {},\n  \"landmarks\": {},\n",
             "  \"prior_trees\": {},\n  \"prior_trees_seen\": {},\n  \"prior_trees_moved_rms_m\": {},\n",
             "  \"final_correction_m\": {},\n  \"max_correction_m\": {},\n  \"out_of_structure_points\": {},\n",
+            "  \"prior\": \"{}\",\n  \"segments\": {},\n  \"segments_trunks\": {},\n",
+            "  \"ate_dead_reckoning_rms_m\": {},\n  \"ate_slam_rms_m\": {},\n",
             "  \"log_s\": {},\n  \"runtime_s\": {}\n}}\n"
         ),
         json_escape(&input.display().to_string()),
@@ -295,6 +373,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         final_correction,
         max_correction,
         objects,
+        if slam.has_prior() { "grove" } else { "none" },
+        t.segments.segments,
+        t.segments.trunks,
+        ate_odom.map_or("null".to_owned(), |v| v.to_string()),
+        ate_slam.map_or("null".to_owned(), |v| v.to_string()),
         span_s,
         elapsed_s
     );
