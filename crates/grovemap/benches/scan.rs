@@ -184,3 +184,76 @@ fn fixture_mix() -> (usize, usize, usize) {
         out.dropped().total(),
     )
 }
+
+/// Trunk detection on the raw scan, with no grove (`ScanSegmenter`, trunks of 0.15 m): the
+/// front end of SLAM without a prior map.
+#[divan::bench]
+fn segment_raw_scan(bencher: divan::Bencher<'_, '_>) {
+    let f = ready();
+    let detector = match grovemap::slam::TreeDetector::new(TRUNK_RADIUS_M, 0.03, 0.01) {
+        Ok(d) => d,
+        Err(e) => panic!("detector: {e}"),
+    };
+    let segmenter = grovemap::slam::ScanSegmenter::default();
+    let mut out = grovemap::slam::RawDetections::default();
+    bencher
+        .counter(divan::counter::ItemsCount::new(BEAMS))
+        .bench_local(|| {
+            let r = segmenter.detect_into(
+                &detector,
+                &f.geometry,
+                divan::black_box(&f.ranges_m),
+                &mut out,
+            );
+            divan::black_box((r, out.detections().len()))
+        });
+}
+
+/// One scan through SLAM without a prior map (`GroveSlam::without_prior`: predict, raw-scan
+/// trunks, update, re-index the mapped trees, classify with the corrected pose), in the
+/// steady state: the same scan again, its trunks already mapped (200 scans first).
+#[divan::bench]
+fn slam_no_prior_scan(bencher: divan::Bencher<'_, '_>) {
+    let f = ready();
+    let config = match grovemap::slam::GroveSlamConfig::ground_robot(TRUNK_RADIUS_M) {
+        Ok(c) => c,
+        Err(e) => panic!("config: {e}"),
+    };
+    let mut slam = match grovemap::slam::GroveSlam::without_prior(config) {
+        Ok(s) => s,
+        Err(e) => panic!("slam: {e}"),
+    };
+    let mut t = 0.0;
+    for _ in 0..200 {
+        t += 0.1;
+        if let Err(e) = slam.process(&f.geometry, &f.ranges_m, t, f.pose) {
+            panic!("warm-up: {e}");
+        }
+    }
+    bencher
+        .counter(divan::counter::ItemsCount::new(BEAMS))
+        .bench_local(|| {
+            t += 0.1;
+            let r = slam.process(&f.geometry, divan::black_box(&f.ranges_m), t, f.pose);
+            divan::black_box(r.map(|o| o.detections))
+        });
+}
+
+/// The fixture's trunks and landmarks for the no-prior benches.
+#[divan::bench]
+fn no_prior_mix() -> (usize, usize) {
+    let f = ready();
+    let Ok(config) = grovemap::slam::GroveSlamConfig::ground_robot(TRUNK_RADIUS_M) else {
+        panic!("config")
+    };
+    let Ok(mut slam) = grovemap::slam::GroveSlam::without_prior(config) else {
+        panic!("slam")
+    };
+    let mut detections = 0;
+    for k in 0..10 {
+        if let Ok(o) = slam.process(&f.geometry, &f.ranges_m, k as f64 * 0.1, f.pose) {
+            detections = o.detections;
+        }
+    }
+    (detections, slam.landmarks().len())
+}
