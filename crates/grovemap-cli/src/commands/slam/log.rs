@@ -396,12 +396,20 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             prior_trees: &prior_trees,
             slam: &slam_path,
             odometry: &odom_path,
-            title: format!("SLAM on {}", file_name(input)),
+            title: format!(
+                "SLAM on {}{}",
+                file_name(input),
+                if slam.has_prior() { "" } else { ", no prior map" }
+            ),
             labels: [
                 "trees (SLAM)",
                 "trajectory (SLAM)",
                 "trees (prior map)",
-                "odometry (log)",
+                if noise.is_some() {
+                    "dead reckoning (log poses + noise)"
+                } else {
+                    "odometry (log)"
+                },
             ],
         },
     )?;
