@@ -117,7 +117,10 @@ fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoni
     // SLAM below 0.5 m, and at least 4 times better.
     assert!(odom > 1.0, "dead reckoning {odom} m");
     assert!(slam < 0.5, "SLAM {slam} m");
-    assert!(slam * 4.0 < odom, "SLAM {slam} m vs dead reckoning {odom} m");
+    assert!(
+        slam * 4.0 < odom,
+        "SLAM {slam} m vs dead reckoning {odom} m"
+    );
 
     // Mapped trees against the true ones: each landmark within 0.5 m of a distinct true
     // trunk (trees are 4 m apart, so no landmark is near two).

@@ -38,8 +38,8 @@ mod gate;
 mod geometry;
 
 pub use classify::{ClassifiedScan, ObjectClassifier, TreeObservation};
-pub use gate::{DropCounts, DropReason};
 pub(crate) use gate::gate;
+pub use gate::{DropCounts, DropReason};
 pub use geometry::{BearingConvention, ScanGeometry};
 
 use crate::math::{Point2, Real};

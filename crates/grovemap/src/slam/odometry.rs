@@ -157,7 +157,11 @@ impl NoisyOdometry {
 /// `from^-1 to` in `from`'s frame, heading difference wrapped.
 fn increment(from: Pose2, to: Pose2) -> Pose2 {
     let p = from.inverse_transform_point(to.position());
-    Pose2::new(p.x, p.y, crate::math::wrap_angle(to.theta_rad - from.theta_rad))
+    Pose2::new(
+        p.x,
+        p.y,
+        crate::math::wrap_angle(to.theta_rad - from.theta_rad),
+    )
 }
 
 impl MotionModel for OdometryModel {

@@ -375,9 +375,12 @@ impl GroveSlam {
                 raw,
             } => {
                 self.predicted.clear();
-                self.config
-                    .segmenter
-                    .detect_into(&self.config.detector, geometry, ranges_m, raw)?;
+                self.config.segmenter.detect_into(
+                    &self.config.detector,
+                    geometry,
+                    ranges_m,
+                    raw,
+                )?;
                 self.detections.clear();
                 self.detections.extend_from_slice(raw.detections());
                 self.totals.segments.add(raw.counts());
@@ -606,7 +609,11 @@ mod tests {
             // Every trunk hit is a tree hit from the first scan on (tentative trunks too);
             // the wall's are objects.
             assert!(c.trees().iter().all(|t| t.p_world.x < 5.0));
-            assert!(c.objects().iter().all(|o| (o.position.x - 10.0).abs() < 0.1));
+            assert!(
+                c.objects()
+                    .iter()
+                    .all(|o| (o.position.x - 10.0).abs() < 0.1)
+            );
             assert!(!c.objects().is_empty());
             if scan + 1 < confirm {
                 assert!(slam.landmarks().is_empty());
@@ -625,7 +632,13 @@ mod tests {
         // hides half of it: the rest is rejected as occluded, yet its hits are tree hits
         // because they are within delta of the mapped landmark; the person's are objects.
         let person = (Point2::new(3.35, 0.58), 0.25);
-        let ranges = cast(&geometry, &[trunks[0], trunks[1], person], &wall, 0.01, &mut rng);
+        let ranges = cast(
+            &geometry,
+            &[trunks[0], trunks[1], person],
+            &wall,
+            0.01,
+            &mut rng,
+        );
         let out = slam.process(&geometry, &ranges, 10.0, pose).unwrap();
         assert_eq!(out.detections, 1, "{:?}", slam.raw_detections());
         let c = slam.corrected_scan();

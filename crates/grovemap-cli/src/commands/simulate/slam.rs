@@ -12,8 +12,8 @@ use grovemap_io::{
     TrackLayer, write_atomic, write_scan_csv_header, write_scan_csv_line, write_tracks_png,
 };
 use grovemap_sim::slam_eval::{
-    Ate, ClassCounts, Classification, MAPPED_TREE_RADIUS_M, MappedTrees, PriorMap,
-    SlamEvalConfig, SlamEvalReport, SlamEvaluation, TreeErrors,
+    Ate, ClassCounts, Classification, MAPPED_TREE_RADIUS_M, MappedTrees, PriorMap, SlamEvalConfig,
+    SlamEvalReport, SlamEvaluation, TreeErrors,
 };
 use grovemap_sim::{PathConfig, Scenario};
 
@@ -85,7 +85,8 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
                 ("scenario", J::S("paper_weeds".to_owned())),
                 (
                     "weed_patches",
-                    a.weed_patches.map_or(J::S("default".to_owned()), |n| J::I(u64::from(n))),
+                    a.weed_patches
+                        .map_or(J::S("default".to_owned()), |n| J::I(u64::from(n))),
                 ),
             ]),
         ),
@@ -327,7 +328,9 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         write_atomic(log, |w| w.write_all(&log_text))?;
         let mut truth_path = log.clone().into_os_string();
         truth_path.push(".truth.csv");
-        write_atomic(std::path::Path::new(&truth_path), |w| w.write_all(&truth_text))?;
+        write_atomic(std::path::Path::new(&truth_path), |w| {
+            w.write_all(&truth_text)
+        })?;
     }
     let assoc = eval.mapped_association();
     write_atomic(&a.out.join("mapped_trees.csv"), |w| {

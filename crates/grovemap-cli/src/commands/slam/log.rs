@@ -55,7 +55,11 @@ fn config(a: &SlamArgs, trunk_radius_m: f64) -> Result<GroveSlamConfig> {
         a.detector_bearing_sd_deg.to_radians(),
     )
     .context("--detector-range-sd / --detector-bearing-sd-deg")?;
-    anyhow::ensure!(a.min_beams >= 2, "--min-beams {} must be at least 2", a.min_beams);
+    anyhow::ensure!(
+        a.min_beams >= 2,
+        "--min-beams {} must be at least 2",
+        a.min_beams
+    );
     c.segmenter = c.segmenter.with_min_beams(a.min_beams);
     Ok(c)
 }
@@ -300,7 +304,15 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     write_atomic(&a.out.join("trajectory.csv"), |w| {
         let with_ref = noise.is_some();
         write!(w, "t,x,y,theta,odom_x,odom_y,odom_theta")?;
-        writeln!(w, "{}", if with_ref { ",ref_x,ref_y,ref_theta" } else { "" })?;
+        writeln!(
+            w,
+            "{}",
+            if with_ref {
+                ",ref_x,ref_y,ref_theta"
+            } else {
+                ""
+            }
+        )?;
         for r in &rows {
             write!(
                 w,
@@ -399,7 +411,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             title: format!(
                 "SLAM on {}{}",
                 file_name(input),
-                if slam.has_prior() { "" } else { ", no prior map" }
+                if slam.has_prior() {
+                    ""
+                } else {
+                    ", no prior map"
+                }
             ),
             labels: [
                 "trees (SLAM)",
