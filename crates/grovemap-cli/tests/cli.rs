@@ -962,16 +962,36 @@ fn slam_on_a_scans_csv_writes_trajectory_trees_figure_and_summary() {
     let png = std::fs::read(out.join("slam.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
 
-    // --input without --grove is refused by name.
+    // --input without --grove maps the trunks it finds on the raw scans (issue 4); the same
+    // outputs, and the summary says so.
+    let no_prior = dir.join("no-prior");
     let o = grovemap(&[
         "slam",
         "--input",
         log.to_str().unwrap(),
         "--out",
-        out.to_str().unwrap(),
+        no_prior.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("no prior map:"));
+    let summary = std::fs::read_to_string(no_prior.join("summary.json")).unwrap();
+    assert!(summary.contains("\"prior\": \"none\""), "{summary}");
+    assert!(summary.contains("\"prior_trees\": 0"), "{summary}");
+    for f in ["trajectory.csv", "trees.csv", "slam.png"] {
+        assert!(no_prior.join(f).exists(), "{f}");
+    }
+    // A bad --min-beams is refused by name.
+    let o = grovemap(&[
+        "slam",
+        "--input",
+        log.to_str().unwrap(),
+        "--min-beams",
+        "1",
+        "--out",
+        no_prior.to_str().unwrap(),
     ]);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--grove"));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--min-beams"));
 }
 
 #[test]

@@ -9,6 +9,8 @@
 //! - [`TreeDetector`] (`detect.rs`): a classified scan's tree hits grouped into trunks, the
 //!   trunk centres by a fixed-radius circle fit, each a [`RangeBearing`] measurement with a
 //!   covariance ([`TreeDetection`]).
+//! - [`ScanSegmenter`] (`segment.rs`): trunks found on a raw scan with no prior map (segments
+//!   of consecutive beams tested for a trunk's shape), measured by the same circle fit.
 //! - [`MotionModel`] (`motion.rs`) with [`UnicycleModel`] (`unicycle.rs`: differential-drive
 //!   odometry increments) and [`AckermannModel`] (`ackermann.rs`: the Victoria Park ute's
 //!   encoder speed and steering).
@@ -18,7 +20,9 @@
 //! - [`OdometryModel`] (`odometry.rs`): a log's odometry poses as body-frame increments
 //!   (sideways motion kept, for frames off the centre of rotation).
 //! - [`GroveSlam`] (`pipeline.rs`): the loop below for a stream of scans with odometry poses
-//!   (robot logs, the simulator), started from a [`crate::Grove`], with running totals.
+//!   (robot logs, the simulator), started from a [`crate::Grove`] or, with
+//!   [`GroveSlam::without_prior`], from nothing (landmarks mapped from the raw-scan trunks),
+//!   with running totals.
 //! - [`replay`] and [`Trajectory`] (`replay.rs`): a log of controls and scans through the
 //!   filter, and trajectory errors against a reference ([`rms_distance`], [`fit_rigid`]).
 //!

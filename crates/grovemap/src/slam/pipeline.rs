@@ -121,6 +121,8 @@ pub struct ScanOutcome {
 /// the grove ([`EkfSlam`] with an [`OdometryModel`]), trunks found by a [`TreeDetector`] among
 /// the hits classified with the predicted pose, and the scan classified again with the
 /// corrected pose and the corrected trees, so that "the store never sees raw-odometry points".
+/// Without a prior map ([`GroveSlam::without_prior`]) the trunks come from the raw scan and
+/// become landmarks; see there for the classification.
 ///
 /// The filter starts at the first scan's odometry pose with zero covariance (the paper's
 /// "exact initial pose"), unless [`GroveSlam::start`] gave another: the grove must be in the
@@ -184,6 +186,8 @@ enum Structure {
         trees: TreeList,
         positions: Vec<Point2>,
         raw: RawDetections,
+        /// Scratch: the scan's detected trunk centres in the world.
+        centres: Vec<Point2>,
     },
 }
 
@@ -201,6 +205,7 @@ impl Structure {
             trees: TreeList::new(Vec::new(), trunk_radius_m)?,
             positions: Vec::new(),
             raw: RawDetections::default(),
+            centres: Vec::new(),
         })
     }
 }
@@ -337,7 +342,11 @@ impl GroveSlam {
         }
         self.last = Some((stamp_s, odometry_pose));
         let report = match &mut self.structure {
-            Structure::Prior { estimated, .. } => {
+            Structure::Prior {
+                estimated,
+                positions,
+                ..
+            } => {
                 self.classifier.classify_into(
                     geometry,
                     ranges_m,
@@ -354,17 +363,14 @@ impl GroveSlam {
                 );
                 let report = slam.update(&self.detections)?;
                 if report.matched > 0 {
-                    self.refresh_trees()?;
+                    refresh_prior_trees(slam, estimated, positions)?;
                 }
-                let Structure::Prior { estimated, .. } = &self.structure else {
-                    unreachable!("the structure does not change within a scan")
-                };
                 self.classifier.classify_into(
                     geometry,
                     ranges_m,
                     stamp_s,
                     report.pose,
-                    estimated,
+                    &*estimated,
                     &mut self.corrected,
                 )?;
                 report
@@ -373,6 +379,7 @@ impl GroveSlam {
                 trees,
                 positions,
                 raw,
+                centres,
             } => {
                 self.predicted.clear();
                 self.config.segmenter.detect_into(
@@ -398,6 +405,7 @@ impl GroveSlam {
                     report.pose,
                     trees,
                     raw,
+                    centres,
                     &mut self.corrected,
                 )?;
                 report
@@ -410,42 +418,6 @@ impl GroveSlam {
             detections: self.detections.len(),
             report,
         })
-    }
-
-    /// Moves the prior trees of the classification grove to their landmarks' estimates.
-    fn refresh_trees(&mut self) -> Result<()> {
-        let slam = &self.slam;
-        let Structure::Prior {
-            estimated,
-            positions,
-            ..
-        } = &mut self.structure
-        else {
-            return Ok(());
-        };
-        match estimated {
-            Grove::Regular(g) => {
-                for l in slam.landmarks() {
-                    if let LandmarkOrigin::Prior(id) = l.origin
-                        && let Some(nominal) = g.nominal_position(id)
-                    {
-                        let c: Vector2 = l.position - nominal;
-                        g.set_correction(id, c)?;
-                    }
-                }
-            }
-            Grove::List(list) => {
-                for l in slam.landmarks() {
-                    if let LandmarkOrigin::Prior(id) = l.origin
-                        && let Some(p) = positions.get_mut(id.0 as usize)
-                    {
-                        *p = l.position;
-                    }
-                }
-                *list = TreeList::new(positions.clone(), list.trunk_radius_m())?;
-            }
-        }
-        Ok(())
     }
 
     /// The current corrected pose, or `None` before the first scan.
@@ -530,10 +502,44 @@ impl GroveSlam {
     }
 }
 
+/// Moves the prior trees of the classification grove to their landmarks' estimates: for a
+/// regular grove as corrections (`O(1)` per tree), a tree list rebuilt from `positions`
+/// (`O(n)`).
+fn refresh_prior_trees(
+    slam: &EkfSlam<OdometryModel>,
+    estimated: &mut Grove,
+    positions: &mut [Point2],
+) -> Result<()> {
+    match estimated {
+        Grove::Regular(g) => {
+            for l in slam.landmarks() {
+                if let LandmarkOrigin::Prior(id) = l.origin
+                    && let Some(nominal) = g.nominal_position(id)
+                {
+                    let c: Vector2 = l.position - nominal;
+                    g.set_correction(id, c)?;
+                }
+            }
+        }
+        Grove::List(list) => {
+            for l in slam.landmarks() {
+                if let LandmarkOrigin::Prior(id) = l.origin
+                    && let Some(p) = positions.get_mut(id.0 as usize)
+                {
+                    *p = l.position;
+                }
+            }
+            *list = TreeList::new(positions.to_vec(), list.trunk_radius_m())?;
+        }
+    }
+    Ok(())
+}
+
 /// The classification without a prior grove (see [`GroveSlam::without_prior`]): a return is a
 /// tree hit if it is within delta of a confirmed landmark's bark, or if its beam is in one of
 /// the scan's detected trunk spans (then attributed to [`UNMAPPED_TREE`] at its distance from
-/// the detected centre). `O(beams)`: the spans are walked in step with the beams.
+/// the detected centre). `O(beams)`: the spans are walked in step with the beams; no
+/// allocation once the buffers have held a scan.
 #[allow(clippy::too_many_arguments)]
 fn classify_mapped<R: Copy + Into<Real>>(
     classifier: &ObjectClassifier,
@@ -543,16 +549,18 @@ fn classify_mapped<R: Copy + Into<Real>>(
     pose: Pose2,
     trees: &TreeList,
     raw: &RawDetections,
+    centres: &mut Vec<Point2>,
     out: &mut ClassifiedScan,
 ) -> Result<()> {
     let radius_m = trees.trunk_radius_m() + classifier.delta_m();
     let mount = geometry.mount().position();
     let spans = raw.spans();
-    let centres: Vec<Point2> = raw
-        .detections()
-        .iter()
-        .map(|d| pose.transform_point(mount + d.z.to_point().coords))
-        .collect();
+    centres.clear();
+    centres.extend(
+        raw.detections()
+            .iter()
+            .map(|d| pose.transform_point(mount + d.z.to_point().coords)),
+    );
     let mut k = 0;
     classifier.classify_with(geometry, ranges_m, stamp_s, pose, out, |beam, p| {
         if let Some(hit) = trees.nearest_tree_within(p, radius_m) {
