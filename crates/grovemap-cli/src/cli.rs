@@ -56,12 +56,15 @@ pub enum Command {
     Soak(SoakArgs),
     /// Run landmark EKF-SLAM on a recorded dataset against dead reckoning alone; report RMS
     /// position errors against GPS; write trajectories, landmarks, report.json and a picture.
-    /// Or, with --input and --grove, on any robot log the map command reads: the corrected
-    /// trajectory, the estimated trees, a picture and a summary.
+    /// Or, with --input, on any robot log the map command reads, from the prior map of --grove
+    /// or, without it, mapping the trunks found on the raw scans: the corrected trajectory, the
+    /// estimated trees, a picture and a summary.
     ///
     /// Example: grovemap slam --dataset victoria-park --data data/victoria-park --out out/slam
     ///
     /// Example: grovemap slam --input run.csv --grove trees.csv --out out/run
+    ///
+    /// Example: grovemap slam --input run.csv --trunk-radius 0.1 --out out/run
     Slam(SlamArgs),
     /// Reproduce the paper's simulations (Section 6) and its trial (Section 7): run a simulated
     /// grove through classification, EKF-SLAM and the bounded store (and, for the trial, the
