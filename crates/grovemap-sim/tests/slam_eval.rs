@@ -3,7 +3,9 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
-use grovemap_sim::slam_eval::{Classification, SlamEvalConfig, SlamEvaluation};
+use grovemap_sim::slam_eval::{
+    Classification, MAPPED_TREE_RADIUS_M, PriorMap, SlamEvalConfig, SlamEvaluation,
+};
 use grovemap_sim::{GroveConfig, Scenario};
 
 #[test]
@@ -58,4 +60,44 @@ fn slam_beats_dead_reckoning_and_the_nominal_map() {
     assert!(slam.objects_as_trees_share() <= dr.objects_as_trees_share());
     assert_eq!(r.totals.scans, r.frames);
     assert!(r.totals.matched > r.frames, "{:?}", r.totals);
+}
+
+#[test]
+fn without_a_prior_map_the_trees_are_mapped_and_slam_beats_dead_reckoning() {
+    // The same 5 x 8 grove and lap, no weed patches (they are trunk-sized circles, which a
+    // detector without a map takes for trunks), no prior map.
+    let mut scenario = Scenario::paper_weeds();
+    scenario.grove = GroveConfig {
+        rows: 5,
+        trees_per_row: 8,
+        ..GroveConfig::default()
+    };
+    scenario.weeds.patches = 0;
+    let config = SlamEvalConfig {
+        prior: PriorMap::None,
+        ..SlamEvalConfig::default()
+    };
+    let mut eval = SlamEvaluation::new(&scenario, &config).unwrap();
+    assert!(!eval.slam().has_prior());
+    while eval.step().unwrap() {}
+    let r = eval.report();
+    eprintln!("{:?} {:?} {:?}", r.slam, r.dead_reckoning, r.mapped);
+    // Dead reckoning: over a metre from the odometry's biases (see the test above). SLAM's
+    // map is built as it goes: its error must stay below the 0.5 m association radius, or
+    // trees would be mapped twice (counted as duplicates or false landmarks below).
+    assert!(r.dead_reckoning.rms_m > 1.0, "{:?}", r.dead_reckoning);
+    assert!(r.slam.rms_m < 0.5, "{:?}", r.slam);
+    assert!(4.0 * r.slam.rms_m < r.dead_reckoning.rms_m);
+    let m = r.mapped;
+    assert_eq!(m.true_trees, 40);
+    assert!(m.trees_mapped >= 36, "{m:?}");
+    assert!(m.false_landmarks + m.duplicates <= 2, "{m:?}");
+    assert!(m.rms_m < MAPPED_TREE_RADIUS_M, "{m:?}");
+    assert_eq!(
+        m.landmarks,
+        m.trees_mapped + m.false_landmarks + m.duplicates
+    );
+    // The prior-tree figures are empty: there are no prior trees.
+    assert_eq!(r.trees_all.trees, 0);
+    assert!(r.totals.segments.trunks > 0 && r.totals.new_landmarks == m.landmarks as u64);
 }
