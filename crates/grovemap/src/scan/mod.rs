@@ -38,6 +38,7 @@ mod gate;
 mod geometry;
 
 pub use classify::{ClassifiedScan, ObjectClassifier, TreeObservation};
+pub(crate) use gate::gate;
 pub use gate::{DropCounts, DropReason};
 pub use geometry::{BearingConvention, ScanGeometry};
 
