@@ -1,5 +1,6 @@
 //! Profiling driver for point queries (run under valgrind): C = 10^4, h = 0.3 m; with
-//! `SNAPSHOT` set, through a `KdeSnapshot`.
+//! `SNAPSHOT` set, through a `KdeSnapshot`; with `TIME` set, prints the best wall-clock time per
+//! query over 50 passes instead.
 #![allow(clippy::unwrap_used)]
 #[path = "../benches/common.rs"]
 mod common;
@@ -32,6 +33,23 @@ fn main() {
     let snap = std::env::var("SNAPSHOT")
         .is_ok()
         .then(|| grovemap::kde::KdeSnapshot::new(kde));
+    if std::env::var("TIME").is_ok() {
+        // Best of 50 passes over the queries, ns per query (wall clock; for quick comparisons).
+        let mut best = f64::INFINITY;
+        let mut acc = 0.0;
+        for _ in 0..50 {
+            let t = std::time::Instant::now();
+            for &p in &q {
+                acc += match &snap {
+                    Some(s) => s.density(p).unwrap(),
+                    None => kde.density(p).unwrap(),
+                };
+            }
+            best = best.min(t.elapsed().as_secs_f64() * 1e9 / q.len() as f64);
+        }
+        println!("{best:.1} ns/query, {:.3} M queries/s ({acc})", 1e3 / best);
+        return;
+    }
     let mut acc = 0.0;
     for _ in 0..(n / q.len()) {
         for &p in &q {

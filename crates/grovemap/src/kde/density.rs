@@ -422,6 +422,11 @@ impl<'b> ZBuffer<'b> {
     }
 
     pub(super) fn finish(mut self) -> f64 {
+        self.total()
+    }
+
+    /// The sum of `exp(-z)` over everything added so far.
+    pub(super) fn total(&mut self) -> f64 {
         self.flush();
         (self.acc[0] + self.acc[1]) + (self.acc[2] + self.acc[3])
     }
