@@ -106,7 +106,7 @@ pub struct BenchPointsArgs {
     /// Timed runs (the JSON gives each and the median).
     #[arg(long, default_value_t = 3)]
     pub runs: usize,
-    /// Time only the one-core loop, not the parallel batch.
+    /// Time only the one-core batch (snapshot build included), not the parallel one.
     #[arg(long)]
     pub one_core_only: bool,
     /// Write the densities (one-core run) here as .npy of shape (m,).

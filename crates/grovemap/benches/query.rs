@@ -94,6 +94,33 @@ fn snapshot_build(bencher: Bencher<'_, '_>, c: usize) {
     bencher.bench_local(|| grovemap::kde::KdeSnapshot::new(kde));
 }
 
+/// Batch sizes around the snapshot's break-even.
+const BATCHES: [usize; 6] = [128, 256, 512, 1024, 2048, 4000];
+
+/// A batch on one core as a loop of `Kde::density`.
+#[divan::bench(args = BATCHES, sample_count = 30, sample_size = 20)]
+fn batch_direct(bencher: Bencher<'_, '_>, n: usize) {
+    let kde = Kde::new(store(10_000), bw());
+    let q = &queries()[..n];
+    bencher.counter(ItemsCount::new(n)).bench_local(|| {
+        q.iter()
+            .map(|&p| kde.density(p).unwrap_or(0.0))
+            .sum::<f64>()
+    });
+}
+
+/// The same batch through a snapshot built for it (what `Kde::density_many` does from
+/// `SNAPSHOT_MIN_QUERIES` queries), on one core (below the parallel threshold).
+#[divan::bench(args = BATCHES, sample_count = 30, sample_size = 20)]
+fn batch_snapshot(bencher: Bencher<'_, '_>, n: usize) {
+    let kde = Kde::new(store(10_000), bw());
+    let q = &queries()[..n];
+    bencher.counter(ItemsCount::new(n)).bench_local(|| {
+        let snap = grovemap::kde::KdeSnapshot::new(kde);
+        snap.density_many(q).map(|v| v.len())
+    });
+}
+
 #[divan::bench(args = [10_000], sample_count = 10, sample_size = 1)]
 fn density_many_all_cores(bencher: Bencher<'_, '_>, c: usize) {
     let kde = Kde::new(store(c), bw());

@@ -62,8 +62,16 @@ fn check_density(store: &ObservationStore, bw: Bandwidth, acc: Accuracy, queries
     let snapped = snap.density_many(&pts).unwrap();
     for ((p, f), g) in pts.iter().zip(&fast).zip(&snapped) {
         let exact = kde.density_exact(*p);
-        assert_eq!(*f, kde.density(*p).unwrap());
+        let d = kde.density(*p).unwrap();
+        // density_many answers long batches through a snapshot (its values bit for bit),
+        // short ones as a loop of density.
+        if pts.len() >= grovemap::kde::SNAPSHOT_MIN_QUERIES {
+            assert_eq!(*f, *g);
+        } else {
+            assert_eq!(*f, d);
+        }
         assert_eq!(*g, snap.density(*p).unwrap());
+        worst = worst.max((d - exact).abs());
         worst = worst.max((f - exact).abs()).max((g - exact).abs());
     }
     assert!(

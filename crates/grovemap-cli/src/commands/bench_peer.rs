@@ -13,7 +13,7 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
-use grovemap::kde::{GridKde, GridSpec, botev_limits, kde2d, kde2d_store};
+use grovemap::kde::{GridKde, GridSpec, KdeSnapshot, botev_limits, kde2d, kde2d_store};
 use grovemap::{Accuracy, Bandwidth, Kde, Observation, ObservationStore, Point2, Quota, Rect};
 use grovemap_io::{read_npy_f64, write_npy_f64};
 
@@ -234,8 +234,9 @@ fn fixed_bandwidth(s: &str) -> Result<Bandwidth> {
 }
 
 /// Point densities: an unbounded store of every point of `--stored`, then the density at every
-/// point of `--queries`, on one core (a loop of `Kde::density`) and on all cores
-/// (`Kde::density_many`).
+/// point of `--queries`, on one core (a `KdeSnapshot` built for the batch, its build timed,
+/// answering on this thread) and on all cores (`Kde::density_many`, which builds the same
+/// snapshot and splits the queries over threads; checked equal bit for bit).
 fn points(a: &BenchPointsArgs) -> Result<String> {
     check_runs(a.runs)?;
     let stored: Vec<Observation> = read_points(&a.stored)?
@@ -252,7 +253,7 @@ fn points(a: &BenchPointsArgs) -> Result<String> {
     let mut build = Vec::new();
     let mut one = Vec::new();
     let mut all = Vec::new();
-    let mut densities = Vec::new();
+    let mut densities: Vec<f64> = Vec::new();
     let mut memory = 0;
     for _ in 0..a.runs {
         let mut store = ObservationStore::builder()
@@ -271,19 +272,18 @@ fn points(a: &BenchPointsArgs) -> Result<String> {
         );
         memory = store.memory_bytes();
         let kde = Kde::with_accuracy(&store, bw, accuracy);
-        densities.clear();
-        let (r, t) = timed(|| -> Result<()> {
-            for &q in &queries {
-                densities.push(kde.density(q)?);
-            }
-            Ok(())
-        });
-        r?;
+        // One core: the snapshot `Kde::density_many` builds, its build included, answering
+        // every query on this thread.
+        let (v, t) = timed(|| KdeSnapshot::new(kde).density_many(&queries));
+        densities = v?;
         one.push(t);
         if !a.one_core_only {
             let (v, t) = timed(|| kde.density_many(&queries));
             all.push(t);
-            anyhow::ensure!(v? == densities, "density_many differs from density");
+            anyhow::ensure!(
+                v? == densities,
+                "density_many on all cores differs from one core"
+            );
         }
     }
     if let Some(out) = &a.out {

@@ -5,6 +5,7 @@ use std::f64::consts::TAU;
 
 use super::grid::{DensityGrid, GridSpec};
 use super::kernel::{Accuracy, Bandwidth, exp_neg, normal_interval};
+use super::snapshot::KdeSnapshot;
 use crate::error::{Result, finite};
 use crate::index::Record;
 use crate::math::{Point2, Rect};
@@ -12,7 +13,11 @@ use crate::store::ObservationStore;
 
 /// Batches at least this long are split over threads (with the `parallel` feature).
 #[cfg(feature = "parallel")]
-const PARALLEL_MIN: usize = 4096;
+pub(super) const PARALLEL_MIN: usize = 4096;
+
+/// Batches at least this long go through a [`KdeSnapshot`] built for the call (see
+/// [`Kde::density_many`] for the measured break-even).
+pub const SNAPSHOT_MIN_QUERIES: usize = 768;
 
 /// A Gaussian KDE over a store's observations with a fixed bandwidth: the paper's eq. (2),
 ///
@@ -91,11 +96,23 @@ impl<'a> Kde<'a> {
     /// The density at each point of `points`, in order; split over threads for long batches
     /// when the `parallel` feature is on (the default).
     ///
+    /// Batches of at least [`SNAPSHOT_MIN_QUERIES`] points are answered by a [`KdeSnapshot`]
+    /// built for the call (its vector path where the CPU has AVX2 and FMA): the values then
+    /// agree with [`Kde::density`] to rounding (relative `1e-13`; the same records, summed in
+    /// another order with another `exp`), not bit for bit, and obey the same truncation bound.
+    /// Shorter batches are a loop of [`Kde::density`], bit for bit. The threshold is the
+    /// measured break-even on one core at C = 10^4, h = 0.3 m (the `query` bench,
+    /// `batch_direct` against `batch_snapshot`): building the snapshot costs about as much as
+    /// 300 to 500 queries save.
+    ///
     /// Errors: a coordinate is NaN or infinite (nothing is computed then).
     pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {
         for p in points {
             finite("query x", p.x)?;
             finite("query y", p.y)?;
+        }
+        if points.len() >= SNAPSHOT_MIN_QUERIES && !self.store.is_empty() {
+            return Ok(KdeSnapshot::new(*self).densities_par(points));
         }
         #[cfg(feature = "parallel")]
         if points.len() >= PARALLEL_MIN {
@@ -109,9 +126,9 @@ impl<'a> Kde<'a> {
         Ok(points.iter().map(|&p| self.density_unchecked(p)).collect())
     }
 
-    /// The density at every cell centre of `spec` ([`Kde::density`] at each, in parallel with
-    /// the `parallel` feature): exact up to the truncation bound, unlike the faster binned
-    /// [`super::GridKde`]. `O(W H k)`.
+    /// The density at every cell centre of `spec` ([`Kde::density_many`] over the centres, so
+    /// through a snapshot and in parallel for all but tiny grids): exact up to the truncation
+    /// bound, unlike the faster binned [`super::GridKde`]. `O(W H k)`.
     pub fn density_grid(&self, spec: &GridSpec) -> Result<DensityGrid> {
         let centres: Vec<Point2> = (0..spec.height())
             .flat_map(|j| (0..spec.width()).map(move |i| spec.cell_center(i, j)))

@@ -11,7 +11,7 @@ mod simd;
 mod snapshot;
 
 pub use bandwidth::BandwidthRule;
-pub use density::Kde;
+pub use density::{Kde, SNAPSHOT_MIN_QUERIES};
 pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS};
 pub use kde2d::{
     Binning, KDE2D_MAX_N, KDE2D_MIN_N, KDE2D_MIN_POINTS, Kde2dResult, botev_limits, kde2d,

@@ -101,7 +101,7 @@ mod x86 {
     const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
     /// `[0, 1, 2, 3]`: each lane's index.
     const LANE_INDEX: [f64; 4] = [0.0, 1.0, 2.0, 3.0];
-    /// Taylor coefficients `1/k!`, `k = 12, 11, ..., 0`, for Horner's scheme.
+    /// Taylor coefficients `1/k!`, `k = 12, 11, ..., 0`.
     const TAYLOR: [f64; 13] = [
         1.0 / 479_001_600.0,
         1.0 / 39_916_800.0,
@@ -124,7 +124,7 @@ mod x86 {
     /// No table (AVX2 has no cheap gather): `x = k ln 2 + r`, `|r| <= ln(2)/2`, with `k`
     /// rounded by the `1.5 * 2^52` trick, `r` from fdlibm's two-part `ln 2` by fused
     /// multiply-adds, `e^r` from its degree-12 Taylor polynomial (remainder
-    /// `(ln 2 / 2)^13 / 13! < 1.8e-16`) by Horner's scheme in fused multiply-adds, and `2^k`
+    /// `(ln 2 / 2)^13 / 13! < 1.8e-16`) by Estrin's scheme in fused multiply-adds, and `2^k`
     /// assembled from its bits (`k >= -1022` after the clamp).
     #[inline(always)]
     pub(super) fn exp_x4(simd: V3, x: f64x4) -> f64x4 {
@@ -133,10 +133,25 @@ mod x86 {
         let k = simd.sub_f64s(t, simd.splat_f64s(ROUND_MAGIC));
         let r = simd.negate_mul_add_f64s(k, simd.splat_f64s(LN2_HI), x);
         let r = simd.negate_mul_add_f64s(k, simd.splat_f64s(LN2_LO), r);
-        let mut p = simd.splat_f64s(TAYLOR[0]);
-        for &c in &TAYLOR[1..] {
-            p = simd.mul_add_f64s(p, r, simd.splat_f64s(c));
-        }
+        // Estrin's scheme: depth 4 instead of Horner's 12, for three more multiplications
+        // (measured 4-6 % faster).
+        let c = |k: usize| simd.splat_f64s(TAYLOR[12 - k]);
+        let fma = |a, b, c| simd.mul_add_f64s(a, b, c);
+        let r2 = simd.mul_f64s(r, r);
+        let r4 = simd.mul_f64s(r2, r2);
+        let r8 = simd.mul_f64s(r4, r4);
+        let q0 = fma(c(1), r, c(0));
+        let q1 = fma(c(3), r, c(2));
+        let q2 = fma(c(5), r, c(4));
+        let q3 = fma(c(7), r, c(6));
+        let q4 = fma(c(9), r, c(8));
+        let q5 = fma(c(11), r, c(10));
+        let s0 = fma(q1, r2, q0);
+        let s1 = fma(q3, r2, q2);
+        let s2 = fma(q5, r2, q4);
+        let u0 = fma(s1, r4, s0);
+        let u1 = fma(c(12), r4, s2);
+        let p = fma(u1, r8, u0);
         // The low bits of t's representation hold k (two's complement, above the 2^51 bit);
         // (k + 1023) << 52 is 2^k. Only the low 12 bits survive the shift.
         let bits: u64x4 = pulp::cast(t);

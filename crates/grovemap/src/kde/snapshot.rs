@@ -5,11 +5,16 @@ use super::simd::{self, Query, RUN_PAD, RunSum};
 use crate::error::{Result, finite};
 use crate::math::Point2;
 
-/// Row height as a fraction of the larger window half-width.
-const CELL_FRACTION: f64 = 0.5;
-/// Columns per row height: narrow columns cut each row's run close to the ellipse's chord
-/// at no cost per query (one run per row whatever the column width), for `4 W H` more bytes.
-const COLUMNS_PER_ROW: usize = 4;
+/// Row height as a fraction of the window half-height `r hy`. Measured (`query_profile`
+/// example, best of 50 passes, C = 10^4, h = 0.3 m, 8 columns per row): 0.35: 3.9, 0.5: 4.4,
+/// 0.75: 4.8, 1.0: 4.9, 1.5: 4.8, 2.0: 4.6 M queries/s. Instructions per query barely change
+/// (taller rows visit more records but fewer rows); fewer rows mean fewer mispredicted loop
+/// exits.
+const ROW_FRACTION: f64 = 1.0;
+/// Columns per window half-width `r hx`: narrow columns cut each row's run close to the
+/// ellipse's chord at no cost per query (one run per row whatever the column width), for
+/// `4 W H` more bytes. 4: 4.86, 8: 4.93, 16: 5.0 M queries/s at the row height above.
+const COLUMNS_PER_HALF_WIDTH: f64 = 8.0;
 
 /// [`Kde::density`] for many queries against an unchanging store: the positions copied once
 /// into a dense grid of rows, sorted by row and then by column, as contiguous `f64` runs
@@ -45,7 +50,8 @@ pub struct KdeSnapshot<'a> {
     kde: Kde<'a>,
     /// Local coordinates of the lower-left corner of cell (0, 0).
     origin: (f64, f64),
-    cell: f64,
+    /// Row height, metres.
+    row_m: f64,
     width: usize,
     height: usize,
     /// `starts[j * width + i]`: first record of cell `(i, j)`; `width * height + 1` entries.
@@ -79,7 +85,8 @@ impl<'a> KdeSnapshot<'a> {
             pts.extend(cell.recs.iter().map(|r| (f64::from(r.x), f64::from(r.y))));
         });
         let (rx, ry) = kde.window_half_widths();
-        let mut cell = CELL_FRACTION * rx.max(ry);
+        // Row height and column width, metres.
+        let (mut row_m, mut col_m) = (ROW_FRACTION * ry, rx / COLUMNS_PER_HALF_WIDTH);
         let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
         for &(x, y) in &pts {
             (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
@@ -87,20 +94,20 @@ impl<'a> KdeSnapshot<'a> {
         if pts.is_empty() {
             (x0, y0, x1, y1) = (0.0, 0.0, 0.0, 0.0);
         }
-        let max_cells = COLUMNS_PER_ROW * (4 * pts.len() + 1024);
-        let dims = |cell: f64| {
+        let max_cells = 8 * pts.len() + 8192;
+        let dims = |row_m: f64, col_m: f64| {
             (
-                ((x1 - x0) * COLUMNS_PER_ROW as f64 / cell) as usize + 1,
-                ((y1 - y0) / cell) as usize + 1,
+                ((x1 - x0) / col_m) as usize + 1,
+                ((y1 - y0) / row_m) as usize + 1,
             )
         };
-        let (mut width, mut height) = dims(cell);
+        let (mut width, mut height) = dims(row_m, col_m);
         while width.saturating_mul(height) > max_cells {
-            cell *= 2.0;
-            (width, height) = dims(cell);
+            (row_m, col_m) = (2.0 * row_m, 2.0 * col_m);
+            (width, height) = dims(row_m, col_m);
         }
-        let inv_col = COLUMNS_PER_ROW as f64 / cell;
-        let inv_row = 1.0 / cell;
+        let inv_col = 1.0 / col_m;
+        let inv_row = 1.0 / row_m;
         let index = |x: f64, y: f64| {
             let i = (((x - x0) * inv_col) as usize).min(width - 1);
             let j = (((y - y0) * inv_row) as usize).min(height - 1);
@@ -133,7 +140,7 @@ impl<'a> KdeSnapshot<'a> {
         Self {
             kde,
             origin: (x0, y0),
-            cell,
+            row_m,
             width,
             height,
             starts,
@@ -166,7 +173,9 @@ impl<'a> KdeSnapshot<'a> {
         Ok(self.density_unchecked(p))
     }
 
-    /// [`KdeSnapshot::density`] at each point, in order, on the calling thread.
+    /// [`KdeSnapshot::density`] at each point, in order, on the calling thread (choosing the
+    /// instruction set once for the batch). [`Kde::density_many`] builds a snapshot for long
+    /// batches and splits them over threads.
     ///
     /// Errors: a coordinate is NaN or infinite (nothing is computed then).
     pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {
@@ -177,6 +186,24 @@ impl<'a> KdeSnapshot<'a> {
         let mut out = vec![0.0; points.len()];
         self.densities_into(points, &mut out);
         Ok(out)
+    }
+
+    /// The densities at `points`, already checked to be finite; split over threads for long
+    /// batches with the `parallel` feature. Each value is computed as on one thread, so the
+    /// split changes no bit.
+    pub(super) fn densities_par(&self, points: &[Point2]) -> Vec<f64> {
+        let mut out = vec![0.0; points.len()];
+        #[cfg(feature = "parallel")]
+        if points.len() >= super::density::PARALLEL_MIN {
+            use rayon::prelude::*;
+            const CHUNK: usize = 1024;
+            out.par_chunks_mut(CHUNK)
+                .zip(points.par_chunks(CHUNK))
+                .for_each(|(o, p)| self.densities_into(p, o));
+            return out;
+        }
+        self.densities_into(points, &mut out);
+        out
     }
 
     /// The densities at `points` (finite) into `out` (as long), choosing the instruction set
@@ -257,7 +284,7 @@ impl<'a> KdeSnapshot<'a> {
     fn sum_rows<R: RunSum>(&self, q: Query, sum: &mut R) {
         let (qx, qy) = (q.qx, q.qy);
         let (x0, y0) = self.origin;
-        let cell = self.cell;
+        let cell = self.row_m;
         // Clamped cell range of an interval [lo, hi] along an axis with `len` cells (as f64).
         // Casts via i64: one instruction each, where usize <-> f64 takes several.
         let range = |lo: f64, hi: f64, o: f64, inv: f64, len: f64| -> Option<(usize, usize)> {
@@ -289,6 +316,60 @@ impl<'a> KdeSnapshot<'a> {
                 if a < b {
                     sum.add_run(&self.xs, &self.ys, a, b);
                 }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Bandwidth, Observation, ObservationStore};
+    use rand::{RngExt as _, SeedableRng as _};
+
+    /// The scalar path (any CPU) and the vector path (AVX2 + FMA, where present) sum the same
+    /// records: they agree to rounding, and each is within the truncation bound of the exact
+    /// sum. The integration tests only reach the path the test machine's CPU picks.
+    #[test]
+    fn scalar_and_vector_paths_agree() {
+        let mut store = ObservationStore::builder()
+            .build()
+            .unwrap_or_else(|e| panic!("{e}"));
+        let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(21);
+        for i in 0..3000 {
+            let (x, y) = (rng.random::<f64>() * 20.0, rng.random::<f64>() * 8.0);
+            let (x, y) = if i % 3 == 0 {
+                (x * 0.1 + 5.0, y * 0.1 + 4.0)
+            } else {
+                (x, y)
+            };
+            store
+                .insert(Observation::new(x, y, 0.0))
+                .unwrap_or_else(|e| panic!("{e}"));
+        }
+        for bw in [(0.3, 0.3), (0.25, 0.08), (0.05, 0.4)] {
+            let bw = Bandwidth::new(bw.0, bw.1).unwrap_or_else(|e| panic!("{e}"));
+            let kde = Kde::new(&store, bw);
+            let snap = KdeSnapshot::new(kde);
+            let peak = bw.peak_density();
+            let pts: Vec<Point2> = (0..2000)
+                .map(|_| {
+                    Point2::new(
+                        rng.random::<f64>() * 24.0 - 2.0,
+                        rng.random::<f64>() * 12.0 - 2.0,
+                    )
+                })
+                .collect();
+            let mut vector = vec![0.0; pts.len()];
+            snap.densities_into(&pts, &mut vector);
+            for (p, v) in pts.iter().zip(&vector) {
+                let s = snap.density_scalar(*p);
+                let exact = kde.density_exact(*p);
+                assert!(
+                    (s - v).abs() <= 1e-13 * s + 2e-9 * peak / 3000.0,
+                    "{p:?}: {s} vs {v}"
+                );
+                assert!((s - exact).abs() <= 1e-9 * peak * (1.0 + 1e-6) + 1e-12 * peak);
             }
         }
     }
