@@ -724,10 +724,7 @@ def write_report(res, out_dir, command):
         L.append("")
         L.append(f"Workload(s) {', '.join(mr['replaced'])} were then re-run by `{mr['command']}` on "
                  f"{mr['machine']['date']} (load average {mr['machine']['loadavg']}) and "
-                 "replaced here; the peers now run with one BLAS thread "
-                 "(`OPENBLAS_NUM_THREADS=1`), which the first run did not set: with the default "
-                 "threads, kde-diffusion's `wy @ a2 @ wx` at 1024^2 spun on the shared machine "
-                 "and took 2.38 s of CPU instead of about 0.25 s.")
+                 f"replaced here{'; ' + mr['note'] if mr.get('note') else '.'}")
     L.append("")
     L.append(f"- Times are medians of {res['runs']} runs. **Ratios are grovemap's time over "
              "the peer's, in process CPU time** (all threads; below 1: grovemap is faster): "
@@ -752,7 +749,8 @@ def write_report(res, out_dir, command):
     L.append(f"Stored points: 40 Gaussian blobs over 60 m x 50 m; {res['points'][0]['queries']:,} "
              "queries uniform over the same area. grovemap: an unbounded store, window "
              f"radius {RADIUS:.2f} h (truncation at 1e-9 of the kernel peak), timed on one core "
-             "(a loop of `Kde::density`; the all-cores batch `density_many`, wall clock, is "
+             "(`KdeSnapshot::new` then its `density_many` on this thread, the build included; "
+             "the all-cores batch `Kde::density_many`, wall clock, is "
              "in the notes). The peers run on one core too. *sub*: timed on the stated number "
              "of queries (a prefix of the i.i.d. queries) and scaled to all of them.")
     L.append("")
@@ -900,6 +898,8 @@ def main():
     ap.add_argument("--grovemap", type=Path, default=ROOT / "target" / "release" / "grovemap")
     ap.add_argument("--merge", action="store_true",
                     help="with --only: replace those workloads in the existing OUT/peers.json")
+    ap.add_argument("--note", default="",
+                    help="with --merge: what changed since the replaced run, for the report")
     ap.add_argument("--from-json", type=Path,
                     help="only rewrite peers.md (and the summary) from this peers.json")
     a = ap.parse_args()
@@ -938,7 +938,8 @@ def main():
                 old[k] = res[k]
         old.setdefault("merged_runs", []).append(
             {"command": cmd, "machine": res["machine"], "wall_s": res["wall_s"],
-             "replaced": sorted(k for k in ("points", "kde2d", "weeds") if k in res)})
+             "replaced": sorted(k for k in ("points", "kde2d", "weeds") if k in res),
+             **({"note": a.note} if a.note else {})})
         old["versions"] = res["versions"]
         write_report(old, a.out, prev)
         print(summary(old))

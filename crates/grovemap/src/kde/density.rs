@@ -428,8 +428,15 @@ impl<'b> ZBuffer<'b> {
         // Pad to a multiple of 4 with z = 745 (exp(-z) clamps to exp(-708) = 3e-308: nothing)
         // so the vector loop needs no scalar tail.
         self.buf[k..k + 3].fill(745.0);
+        let z = &self.buf[..k.next_multiple_of(4)];
+        #[cfg(target_arch = "x86_64")]
+        if let Some(simd) = super::simd::v3() {
+            self.acc = super::simd::sum_exp_neg(simd, z, self.acc);
+            self.len = 0;
+            return;
+        }
         let mut acc = self.acc;
-        for ch in self.buf[..k.next_multiple_of(4)].chunks_exact(4) {
+        for ch in z.chunks_exact(4) {
             for l in 0..4 {
                 acc[l] += exp_neg(ch[l]);
             }

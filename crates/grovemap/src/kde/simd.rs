@@ -76,7 +76,7 @@ pub(super) fn with_scalar<T>(q: Query, f: impl FnOnce(&mut ScalarSum<'_>) -> T) 
 }
 
 #[cfg(target_arch = "x86_64")]
-pub(super) use x86::{V3Sum, v3};
+pub(super) use x86::{V3Sum, sum_exp_neg, v3};
 
 #[cfg(target_arch = "x86_64")]
 mod x86 {
@@ -157,6 +157,30 @@ mod x86 {
         let bits: u64x4 = pulp::cast(t);
         let e = simd.shl_const_u64x4::<52>(simd.add_u64s(bits, simd.splat_u64s(1023)));
         simd.mul_f64s(p, pulp::cast(e))
+    }
+
+    /// `acc[l] + sum_k exp(-z[4 k + l])` for `z.len()` a multiple of 4, with [`exp_x4`]:
+    /// the vector form of [`super::ZBuffer`]'s exponential pass.
+    pub(in crate::kde) fn sum_exp_neg(simd: V3, z: &[f64], acc: [f64; 4]) -> [f64; 4] {
+        struct Op<'z> {
+            simd: V3,
+            z: &'z [f64],
+            acc: [f64; 4],
+        }
+        impl pulp::WithSimd for Op<'_> {
+            type Output = [f64; 4];
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) -> [f64; 4] {
+                let s = self.simd;
+                let zero = s.splat_f64s(0.0);
+                let mut acc: f64x4 = pulp::cast(self.acc);
+                for &z in V3::as_simd_f64s(self.z).0 {
+                    acc = s.add_f64s(acc, exp_x4(s, s.sub_f64s(zero, z)));
+                }
+                pulp::cast(acc)
+            }
+        }
+        pulp::Simd::vectorize(simd, Op { simd, z, acc })
     }
 
     /// The AVX2 + FMA path: four records per step, every record's exponential, masked.
