@@ -3,11 +3,16 @@
 //! below 1e-9 of the kernel peak). Also the area probability, the parallel batch, the fast
 //! `exp(-z)` against `f64::exp`, and the same queries through a `KdeSnapshot` (and its build).
 //!
-//! One run on the loaded 2-core VM (December 2026, best of 10 per 10^5 queries, two rounds):
-//! `density_one_core` 123.8 / 112.6 ms at C = 10^4 (0.81 / 0.89 M queries/s), the snapshot
-//! 94.2 / 58.8 ms (1.06 / 1.70 M/s): 1.3x / 1.9x; at C = 10^6 8.83 / 4.48 s against
-//! 5.57 / 3.06 s. Building the snapshot at C = 10^4: 125 us. callgrind (`query_profile`
-//! example): 3616 instructions per query through `Kde::density`, 3186 through the snapshot.
+//! One run on the shared 2-core VM (2026-12-15 21:35 UTC, load average 3.3-3.5; 10 samples of
+//! 10^5 queries): `density_snapshot_one_core` 19.93 ms median at C = 10^4 (5.02 M queries/s;
+//! fastest 5.04 M), 1.03 s at C = 10^6 (97 K/s); `density_one_core` 52.5 ms (1.9 M/s; fastest
+//! 46.3 ms, 2.2 M/s, and 2.3-2.8 M/s in quieter runs), 2.22 s at C = 10^6. Building the snapshot
+//! at C = 10^4: 120.6 us median. `batch_direct` against `batch_snapshot` (fastest of 30
+//! samples, us): 512 queries 137.8 / 200.2, 1024 303.3 / 292.9, 2048 873.6 / 519.3: the
+//! break-even behind `SNAPSHOT_MIN_QUERIES` (768) is at 700-1000 queries (in an earlier, quieter
+//! run 512: 150.9 / 200.9, 1024: 330.4 / 287.7, about 730). callgrind (`query_profile` example):
+//! 1562 instructions per query through the snapshot (3186 before the AVX2 kernel and the row
+//! and column layout), 3150 through `Kde::density` (3616 before its vector `exp` pass).
 //!
 //! `cargo bench -p grovemap --bench query`.
 

@@ -342,7 +342,11 @@ impl<'a> Kde<'a> {
 /// the window into one buffer shared by all the cells of a query; when the buffer is nearly
 /// full, and at the end, a straight loop evaluates `exp(-z)` with four accumulators, which
 /// vectorises. About half of the visited records fall outside the ellipse, so this halves the
-/// exponentials; sharing the buffer keeps the vector loop long and its tail short.
+/// exponentials; sharing the buffer keeps the vector loop long and its tail short. Where the CPU
+/// has AVX2 and FMA the exponential pass is the vector [`super::simd`] one (four lanes, relative
+/// error below `1e-15`; 3616 -> 3150 instructions per query by callgrind, 355 -> 328 ns best of
+/// 50 passes, at C = 10^4, h = 0.3 m); elsewhere [`exp_neg`]. The per-cell hash look-ups and
+/// the compaction stay: [`KdeSnapshot`] is the layout for many queries.
 pub(super) struct ZBuffer<'b> {
     zmax: f64,
     len: usize,

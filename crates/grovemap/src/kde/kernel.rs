@@ -154,7 +154,9 @@ const EXP2_32: [f64; 32] = [
 /// `mul_add`, which is a library call on targets without FMA). It replaces `f64::exp` in the
 /// hot path because the `query` bench measures it faster there (`exp_neg_fast` against
 /// `exp_neg_std`); each kernel term then carries at most `4e-15` of its value, far below the
-/// default truncation bound of `1e-9` of the kernel peak.
+/// default truncation bound of `1e-9` of the kernel peak. On CPUs with AVX2 and FMA the kernel
+/// sums use a four-lane, table-free variant instead (no gather on AVX2; relative error below
+/// `1e-15`).
 #[inline(always)]
 pub fn exp_neg(z: f64) -> f64 {
     let x = -z.min(708.0);

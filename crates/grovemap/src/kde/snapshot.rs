@@ -1,35 +1,71 @@
-//! A read-only, query-ordered copy of a store's positions for many point queries.
+//! A read-only, query-ordered copy of a store's positions for many point queries: what
+//! [`Kde::density_many`] answers long batches with.
+//!
+//! # Design
+//!
+//! The positions are copied once into a dense grid over their bounding box: rows of height
+//! `r hy` (the window's half-height) and columns of width `r hx / 8`, sorted by row, then by
+//! column, into two contiguous `f64` arrays (structure of arrays) with a prefix-sum index of
+//! where each cell starts. A query at `q` visits each row its window ellipse meets; in row `j`
+//! the ellipse's chord is `|x - qx| <= hx sqrt(r^2 - gy^2)` (`gy`: the Mahalanobis distance from
+//! `qy` to the row's band), so the records to sum are the cells of the columns under the chord:
+//! one contiguous run per row, found with two index reads (no hash look-up, no search).
+//!
+//! Each run goes to a [`RunSum`]. Where the CPU has AVX2 and FMA (x86-64-v3, detected once by
+//! `pulp`) the sum takes four records per step, computes every record's `z`, evaluates
+//! `exp(-z)` for all of them with a table-free polynomial and masks out, branch free, those
+//! outside the ellipse; elsewhere the scalar path compacts the `z` inside the ellipse and then
+//! evaluates them ([`super::Kde::density`]'s own loop). `z` is rounded identically on both paths
+//! and in [`Kde::density`], so all three sum exactly the same records.
+//!
+//! # Measured (C = 10^4, h = 0.3 m, accuracy 1e-9, uniform queries over 60 m x 50 m)
+//!
+//! callgrind (`query_profile` example, 20,000 queries): 1562 instructions per query through the
+//! snapshot (3186 before this layout and the vector kernel), 3150 through [`Kde::density`]
+//! (3616 before its exponential pass went to AVX2); building the snapshot 1.45 M instructions.
+//! Wall clock on the shared 2-core VM (`query` bench, 10 x 10^5 queries, load average 3.4):
+//! 5.03 M queries/s median, 5.08 M fastest, through the snapshot; building it 118-121 us.
+//! What was tried and measured on the way: with the vector kernel over square cells of
+//! `r h / 2` (the earlier layout), 1967 instructions per query; columns 4x narrower than the
+//! rows, 1815; no scalar tail copy per run (the padded last load), 1533. Then wall clock (best
+//! of 50 passes of the `query_profile` example, M queries/s), rows of `r hy / 2`: 4.39 with
+//! columns 4x narrower, 4.41 with 8x; rows of `0.35 r hy` 3.9, `0.75 r hy` 4.8, `r hy` 4.93,
+//! `1.5 r hy` 4.8, `2 r hy` 4.6 (instructions per query hardly change: fewer, taller rows,
+//! fewer mispredicted loop exits); the polynomial by Estrin's scheme 5.15 against Horner's 4.95 (shorter
+//! dependency chains); a last masked vector on every row instead of only on rows whose length
+//! is not a multiple of four 5.12 (lost, not kept). Not tried: sorting each row by x and
+//! cutting the chord by binary search (the narrow columns already cut within `r hx / 8`);
+//! sorting a batch's queries by cell (at C = 10^4 the copy, 160 KB, stays in L2).
 
 use super::density::Kde;
 use super::simd::{self, Query, RUN_PAD, RunSum};
 use crate::error::{Result, finite};
 use crate::math::Point2;
 
-/// Row height as a fraction of the window half-height `r hy`. Measured (`query_profile`
-/// example, best of 50 passes, C = 10^4, h = 0.3 m, 8 columns per row): 0.35: 3.9, 0.5: 4.4,
-/// 0.75: 4.8, 1.0: 4.9, 1.5: 4.8, 2.0: 4.6 M queries/s. Instructions per query barely change
-/// (taller rows visit more records but fewer rows); fewer rows mean fewer mispredicted loop
-/// exits.
+/// Row height as a fraction of the window half-height `r hy` (measured: see the module docs).
 const ROW_FRACTION: f64 = 1.0;
 /// Columns per window half-width `r hx`: narrow columns cut each row's run close to the
 /// ellipse's chord at no cost per query (one run per row whatever the column width), for
-/// `4 W H` more bytes. 4: 4.86, 8: 4.93, 16: 5.0 M queries/s at the row height above.
+/// `4 W H` more bytes.
 const COLUMNS_PER_HALF_WIDTH: f64 = 8.0;
 
 /// [`Kde::density`] for many queries against an unchanging store: the positions copied once
-/// into a dense grid of rows, sorted by row and then by column, as contiguous `f64` runs
-/// (structure of arrays).
+/// into a dense grid of rows and narrow columns, sorted by cell, as contiguous `f64` runs
+/// (structure of arrays), summed four records at a time with AVX2 + FMA where the CPU has
+/// them (the design and the measured figures are in the module docs of `kde/snapshot.rs`).
 ///
-/// A query visits, for each row of cells the window ellipse meets, only the columns within
-/// the ellipse's chord at that row, and reads them as one contiguous run: no hash look-ups and
-/// about half the records the store's own index visits. Records are summed in a different
-/// order than [`Kde::density`] sums them, so the two agree to rounding (relative `1e-13`),
-/// not bit for bit; both obey the same truncation bound ([`Kde`]).
+/// Accuracy: the snapshot sums exactly the records [`Kde::density`] sums (those with
+/// `z <= r^2 / 2`, `z` rounded identically), in another order and, on the vector path, with
+/// another `exp` (relative error below `1e-15`, against [`super::exp_neg`]'s `4e-15`): the two
+/// agree to rounding (relative `1e-13`), not bit for bit, and both obey the truncation bound
+/// `eps phi_H(0)` of [`Kde`]. Every query's value is the same whichever batch or thread
+/// computes it.
 ///
-/// Building costs `O(N + W H)` time and `16 N + 4 W H` bytes for `W x H` cells of side
-/// `max(r hx, r hy) / 2` over the points' bounding box (coarser if that grid would have more
-/// than `4 N + 1024` cells, so far-apart clusters cannot blow it up): worth it from a few
-/// hundred queries per store state. The snapshot borrows the store, so it cannot go stale.
+/// Building costs `O(N + W H)` time and `16 N + 4 W H` bytes (plus 48) for the `W x H` cells
+/// over the points' bounding box, coarsened (both sides doubled) until `W H <= 8 N + 8192`, so
+/// far-apart clusters cannot blow it up. At C = 10^4, h = 0.3 m the build (118-121 us) costs
+/// what about 700 queries save, hence [`super::SNAPSHOT_MIN_QUERIES`]. The snapshot borrows
+/// the store, so it cannot go stale.
 ///
 /// ```
 /// use grovemap::kde::KdeSnapshot;
