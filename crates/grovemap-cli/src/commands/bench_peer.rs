@@ -13,7 +13,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
-use grovemap::kde::{GridKde, GridSpec, KdeSnapshot, botev_limits, kde2d, kde2d_store};
+use grovemap::kde::{
+    GridKde, GridSpec, KdeSnapshot, SNAPSHOT_MIN_QUERIES, botev_limits, kde2d, kde2d_store,
+};
 use grovemap::{Accuracy, Bandwidth, Kde, Observation, ObservationStore, Point2, Quota, Rect};
 use grovemap_io::{read_npy_f64, write_npy_f64};
 
@@ -280,8 +282,19 @@ fn points(a: &BenchPointsArgs) -> Result<String> {
         if !a.one_core_only {
             let (v, t) = timed(|| kde.density_many(&queries));
             all.push(t);
+            // Long batches go through the same snapshot (bit for bit); shorter ones are a
+            // loop of `Kde::density`, which sums the same records in another order: to
+            // rounding, or one record at the window's edge (at most eps phi_H(0) / N).
+            let edge = 2.0 * accuracy.eps() * bw.peak_density() / stored.len() as f64;
+            let v = v?;
             anyhow::ensure!(
-                v? == densities,
+                if queries.len() >= SNAPSHOT_MIN_QUERIES {
+                    v == densities
+                } else {
+                    v.iter()
+                        .zip(&densities)
+                        .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs() + edge)
+                },
                 "density_many on all cores differs from one core"
             );
         }

@@ -22,7 +22,7 @@
 //!
 //! callgrind (`query_profile` example, 20,000 queries): 1562 instructions per query through the
 //! snapshot (3186 before this layout and the vector kernel), 3150 through [`Kde::density`]
-//! (3616 before its exponential pass went to AVX2); building the snapshot 1.45 M instructions.
+//! (3616 before its exponential pass went to AVX2); building the snapshot 1.13 M instructions.
 //! Wall clock on the shared 2-core VM (`query` bench, 10 x 10^5 queries, load average 3.4):
 //! 5.03 M queries/s median, 5.08 M fastest, through the snapshot; building it 118-121 us.
 //! What was tried and measured on the way: with the vector kernel over square cells of
@@ -33,9 +33,12 @@
 //! `1.5 r hy` 4.8, `2 r hy` 4.6 (instructions per query hardly change: fewer, taller rows,
 //! fewer mispredicted loop exits); the polynomial by Estrin's scheme 5.15 against Horner's 4.95 (shorter
 //! dependency chains); a last masked vector on every row instead of only on rows whose length
-//! is not a multiple of four 5.12 (lost, not kept). Not tried: sorting each row by x and
-//! cutting the chord by binary search (the narrow columns already cut within `r hx / 8`);
-//! sorting a batch's queries by cell (at C = 10^4 the copy, 160 KB, stays in L2).
+//! is not a multiple of four 5.12 (lost, not kept). A batch answered in the order of the
+//! window-sized blocks its queries lie in (a counting sort): 2-4 % faster at C = 10^4, 11 % at
+//! 10^6 (kept, for batches at least as long as there are blocks). Each point's cell computed
+//! once at build time, through i64 casts: the build from 1.45 M to 1.13 M instructions. Not
+//! tried: sorting each row by x and cutting the chord by binary search (the narrow columns
+//! already cut within `r hx / 8`).
 
 use super::density::Kde;
 use super::simd::{self, Query, RUN_PAD, RunSum};
@@ -144,16 +147,22 @@ impl<'a> KdeSnapshot<'a> {
         }
         let inv_col = 1.0 / col_m;
         let inv_row = 1.0 / row_m;
-        let index = |x: f64, y: f64| {
-            let i = (((x - x0) * inv_col) as usize).min(width - 1);
-            let j = (((y - y0) * inv_row) as usize).min(height - 1);
-            j * width + i
-        };
+        // Each point's cell, computed once; the casts go through i64 (one instruction each,
+        // where f64 -> usize takes several), clamped first so they cannot saturate.
+        let (last_col, last_row) = ((width - 1) as f64, (height - 1) as f64);
+        let cells: Vec<u32> = pts
+            .iter()
+            .map(|&(x, y)| {
+                let i = ((x - x0) * inv_col).min(last_col) as i64 as usize;
+                let j = ((y - y0) * inv_row).min(last_row) as i64 as usize;
+                (j * width + i) as u32
+            })
+            .collect();
         // Counting sort by cell, keeping the store's order within a cell.
         let mut starts = vec![0u32; width * height + 1];
         starts[0] = RUN_PAD as u32;
-        for &(x, y) in &pts {
-            starts[index(x, y) + 1] += 1;
+        for &c in &cells {
+            starts[c as usize + 1] += 1;
         }
         for c in 1..starts.len() {
             starts[c] += starts[c - 1];
@@ -164,10 +173,9 @@ impl<'a> KdeSnapshot<'a> {
             vec![f64::INFINITY; RUN_PAD + pts.len()],
             vec![f64::INFINITY; RUN_PAD + pts.len()],
         );
-        for &(x, y) in &pts {
-            let c = index(x, y);
-            let at = next[c] as usize;
-            next[c] += 1;
+        for (&(x, y), &c) in pts.iter().zip(&cells) {
+            let at = next[c as usize] as usize;
+            next[c as usize] += 1;
             (xs[at], ys[at]) = (x, y);
         }
         let bw = kde.bandwidth();
@@ -220,7 +228,7 @@ impl<'a> KdeSnapshot<'a> {
             finite("query y", p.y)?;
         }
         let mut out = vec![0.0; points.len()];
-        self.densities_into(points, &mut out);
+        self.answer(points, &mut out, false);
         Ok(out)
     }
 
@@ -229,17 +237,80 @@ impl<'a> KdeSnapshot<'a> {
     /// split changes no bit.
     pub(super) fn densities_par(&self, points: &[Point2]) -> Vec<f64> {
         let mut out = vec![0.0; points.len()];
+        self.answer(points, &mut out, true);
+        out
+    }
+
+    /// The densities at `points` (finite) into `out`, answered in the order of the window-sized
+    /// blocks of the snapshot the queries lie in when the batch is at least as long as there
+    /// are blocks (consecutive queries then read the same rows from cache: 20,000 uniform
+    /// queries in one batch, best of 5, measured 2-4 % faster at C = 10^4 and 11 % at 10^6 than
+    /// in their given order), on threads when `parallel` and the batch is long. The order
+    /// changes no value.
+    fn answer(&self, points: &[Point2], out: &mut [f64], parallel: bool) {
+        let blocks = self.block_cols() * self.height;
+        if points.len() >= blocks.max(2) {
+            let order = self.query_order(points);
+            let sorted: Vec<Point2> = order.iter().map(|&k| points[k]).collect();
+            let mut values = vec![0.0; points.len()];
+            self.answer_in_order(&sorted, &mut values, parallel);
+            for (&k, v) in order.iter().zip(values) {
+                out[k] = v;
+            }
+        } else {
+            self.answer_in_order(points, out, parallel);
+        }
+    }
+
+    /// Columns of the blocks [`KdeSnapshot::query_order`] sorts by: as wide as the window.
+    fn block_cols(&self) -> usize {
+        self.width.div_ceil(COLUMNS_PER_HALF_WIDTH as usize)
+    }
+
+    fn answer_in_order(&self, points: &[Point2], out: &mut [f64], parallel: bool) {
         #[cfg(feature = "parallel")]
-        if points.len() >= super::density::PARALLEL_MIN {
+        if parallel && points.len() >= super::density::PARALLEL_MIN {
             use rayon::prelude::*;
             const CHUNK: usize = 1024;
             out.par_chunks_mut(CHUNK)
                 .zip(points.par_chunks(CHUNK))
                 .for_each(|(o, p)| self.densities_into(p, o));
-            return out;
+            return;
         }
-        self.densities_into(points, &mut out);
-        out
+        let _ = parallel;
+        self.densities_into(points, out);
+    }
+
+    /// The indices of `points` ordered by the block of the snapshot each lies in (a row by
+    /// [`COLUMNS_PER_HALF_WIDTH`] columns; row by row; points outside the grid count in the
+    /// nearest border block), by a counting sort: `O(m + W H / 8)`.
+    fn query_order(&self, points: &[Point2]) -> Vec<usize> {
+        let (x0, y0) = self.origin;
+        let block_cols = self.block_cols();
+        let (last_col, last_row) = ((self.width - 1) as f64, (self.height - 1) as f64);
+        let per_block = COLUMNS_PER_HALF_WIDTH as usize;
+        let keys: Vec<u32> = points
+            .iter()
+            .map(|&p| {
+                let (qx, qy) = self.kde.store().local(p);
+                let i = ((qx - x0) * self.inv_col).clamp(0.0, last_col) as i64 as usize;
+                let j = ((qy - y0) * self.inv_row).clamp(0.0, last_row) as i64 as usize;
+                (j * block_cols + i / per_block) as u32
+            })
+            .collect();
+        let mut starts = vec![0usize; block_cols * self.height + 1];
+        for &c in &keys {
+            starts[c as usize + 1] += 1;
+        }
+        for c in 1..starts.len() {
+            starts[c] += starts[c - 1];
+        }
+        let mut order = vec![0usize; points.len()];
+        for (k, &c) in keys.iter().enumerate() {
+            order[starts[c as usize]] = k;
+            starts[c as usize] += 1;
+        }
+        order
     }
 
     /// The densities at `points` (finite) into `out` (as long), choosing the instruction set
