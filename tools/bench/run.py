@@ -928,8 +928,13 @@ def main():
     if "c" in only:
         res["weeds"] = bench_weeds(files, a.work, a.runs)
     res["wall_s"] = time.time() - started
-    cmd = "tools/bench/run.py" + "".join(
-        f" {x}" for x in sys.argv[1:])
+    # The command as typed, but for --note's text (the report gives it on its own).
+    argv = list(sys.argv[1:])
+    if "--note" in argv:
+        k = argv.index("--note")
+        argv[k + 1:k + 2] = ["..."]
+    argv = [x for x in argv if not x.startswith("--note=")]
+    cmd = "tools/bench/run.py" + "".join(f" {x}" for x in argv)
     if a.merge and (a.out / "peers.json").exists():
         old = json.loads((a.out / "peers.json").read_text())
         prev = old.get("command", "tools/bench/run.py")

@@ -3,16 +3,16 @@
 //! below 1e-9 of the kernel peak). Also the area probability, the parallel batch, the fast
 //! `exp(-z)` against `f64::exp`, and the same queries through a `KdeSnapshot` (and its build).
 //!
-//! One run on the shared 2-core VM (2026-12-15 21:35 UTC, load average 3.3-3.5; 10 samples of
-//! 10^5 queries): `density_snapshot_one_core` 19.93 ms median at C = 10^4 (5.02 M queries/s;
-//! fastest 5.04 M), 1.03 s at C = 10^6 (97 K/s); `density_one_core` 52.5 ms (1.9 M/s; fastest
-//! 46.3 ms, 2.2 M/s, and 2.3-2.8 M/s in quieter runs), 2.22 s at C = 10^6. Building the snapshot
-//! at C = 10^4: 120.6 us median. `batch_direct` against `batch_snapshot` (fastest of 30
-//! samples, us): 512 queries 137.8 / 200.2, 1024 303.3 / 292.9, 2048 873.6 / 519.3: the
-//! break-even behind `SNAPSHOT_MIN_QUERIES` (768) is at 700-1000 queries (in an earlier, quieter
-//! run 512: 150.9 / 200.9, 1024: 330.4 / 287.7, about 730). callgrind (`query_profile` example):
-//! 1562 instructions per query through the snapshot (3186 before the AVX2 kernel and the row
-//! and column layout), 3150 through `Kde::density` (3616 before its vector `exp` pass).
+//! One run on the shared 2-core VM (2026-12-15 21:47 UTC, load average 2.2; 10 samples of 10^5
+//! queries): `density_snapshot_one_core` 20.15 ms median at C = 10^4 (4.96 M queries/s; fastest
+//! 4.98 M; 5.02 M median in a run at load 3.4), 1.05 s at C = 10^6 (95 K/s); `density_one_core`
+//! 34.19 ms (2.92 M/s), 1.57 s at C = 10^6 (64 K/s); `density_many_all_cores` (snapshot build,
+//! block sort and both cores) 11.78 ms (8.5 M/s). Building the snapshot at C = 10^4: 83.3 us
+//! median. `batch_direct` against `batch_snapshot` (median of 30 samples, us): 512 queries
+//! 142.1 / 167.0, 1024 327.4 / 258.5, 2048 670.1 / 452.6: break-even near 650 queries, hence
+//! `SNAPSHOT_MIN_QUERIES` = 640. callgrind (`query_profile` example): 1562 instructions per
+//! query through the snapshot (3186 before the AVX2 kernel and the row and column layout),
+//! 3150 through `Kde::density` (3616 before its vector `exp` pass).
 //!
 //! `cargo bench -p grovemap --bench query`.
 

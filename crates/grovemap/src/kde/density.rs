@@ -17,7 +17,7 @@ pub(super) const PARALLEL_MIN: usize = 4096;
 
 /// Batches at least this long go through a [`KdeSnapshot`] built for the call (see
 /// [`Kde::density_many`] for the measured break-even).
-pub const SNAPSHOT_MIN_QUERIES: usize = 768;
+pub const SNAPSHOT_MIN_QUERIES: usize = 640;
 
 /// A Gaussian KDE over a store's observations with a fixed bandwidth: the paper's eq. (2),
 ///
@@ -102,8 +102,8 @@ impl<'a> Kde<'a> {
     /// another order with another `exp`), not bit for bit, and obey the same truncation bound.
     /// Shorter batches are a loop of [`Kde::density`], bit for bit. The threshold is the
     /// measured break-even on one core at C = 10^4, h = 0.3 m (the `query` bench,
-    /// `batch_direct` against `batch_snapshot`): building the snapshot costs about as much as
-    /// 300 to 500 queries save.
+    /// `batch_direct` against `batch_snapshot`: 512 queries 142 / 167 us, 1024 queries 327 /
+    /// 259 us; building the snapshot, 83 us, costs what about 650 queries save).
     ///
     /// Errors: a coordinate is NaN or infinite (nothing is computed then).
     pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {

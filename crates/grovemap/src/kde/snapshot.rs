@@ -23,8 +23,9 @@
 //! callgrind (`query_profile` example, 20,000 queries): 1562 instructions per query through the
 //! snapshot (3186 before this layout and the vector kernel), 3150 through [`Kde::density`]
 //! (3616 before its exponential pass went to AVX2); building the snapshot 1.13 M instructions.
-//! Wall clock on the shared 2-core VM (`query` bench, 10 x 10^5 queries, load average 3.4):
-//! 5.03 M queries/s median, 5.08 M fastest, through the snapshot; building it 118-121 us.
+//! Wall clock on the shared 2-core VM (`query` bench, 10 x 10^5 queries, 2026-12-15 21:47 UTC,
+//! load average 2.2): 4.96 M queries/s median, 4.98 M fastest, through the snapshot (5.02 M
+//! median in a run at load 3.4), against 2.92 M through [`Kde::density`]; building it 83 us.
 //! What was tried and measured on the way: with the vector kernel over square cells of
 //! `r h / 2` (the earlier layout), 1967 instructions per query; columns 4x narrower than the
 //! rows, 1815; no scalar tail copy per run (the padded last load), 1533. Then wall clock (best
@@ -66,8 +67,8 @@ const COLUMNS_PER_HALF_WIDTH: f64 = 8.0;
 ///
 /// Building costs `O(N + W H)` time and `16 N + 4 W H` bytes (plus 48) for the `W x H` cells
 /// over the points' bounding box, coarsened (both sides doubled) until `W H <= 8 N + 8192`, so
-/// far-apart clusters cannot blow it up. At C = 10^4, h = 0.3 m the build (118-121 us) costs
-/// what about 700 queries save, hence [`super::SNAPSHOT_MIN_QUERIES`]. The snapshot borrows
+/// far-apart clusters cannot blow it up. At C = 10^4, h = 0.3 m the build (83 us) costs what
+/// about 650 queries save, hence [`super::SNAPSHOT_MIN_QUERIES`]. The snapshot borrows
 /// the store, so it cannot go stale.
 ///
 /// ```
