@@ -435,9 +435,10 @@ mod tests {
     use crate::{Bandwidth, Observation, ObservationStore};
     use rand::{RngExt as _, SeedableRng as _};
 
-    /// The scalar path (any CPU) and the vector path (AVX2 + FMA, where present) sum the same
-    /// records: they agree to rounding, and each is within the truncation bound of the exact
-    /// sum. The integration tests only reach the path the test machine's CPU picks.
+    /// The compacting path (what CPUs without AVX2 + FMA run; on this machine its exponential
+    /// pass may still be the vector one) and the masked vector path (where present) sum the
+    /// same records: they agree to rounding, and each is within the truncation bound of the
+    /// exact sum. The integration tests only reach the path the test machine's CPU picks.
     #[test]
     fn scalar_and_vector_paths_agree() {
         let mut store = ObservationStore::builder()
