@@ -99,7 +99,7 @@ impl<'a> Kde<'a> {
     /// Batches of at least [`SNAPSHOT_MIN_QUERIES`] points are answered by a [`KdeSnapshot`]
     /// built for the call (its vector path where the CPU has AVX2 and FMA): the values then
     /// agree with [`Kde::density`] to rounding (relative `1e-13`; the same records, summed in
-    /// another order with another `exp`), not bit for bit, and obey the same truncation bound.
+    /// another order), not bit for bit, and obey the same truncation bound.
     /// Shorter batches are a loop of [`Kde::density`], bit for bit. The threshold is the
     /// measured break-even on one core at C = 10^4, h = 0.3 m (the `query` bench,
     /// `batch_direct` against `batch_snapshot`: 512 queries 142 / 167 us, 1024 queries 327 /

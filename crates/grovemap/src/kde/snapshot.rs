@@ -32,9 +32,9 @@
 //! of 50 passes of the `query_profile` example, M queries/s), rows of `r hy / 2`: 4.39 with
 //! columns 4x narrower, 4.41 with 8x; rows of `0.35 r hy` 3.9, `0.75 r hy` 4.8, `r hy` 4.93,
 //! `1.5 r hy` 4.8, `2 r hy` 4.6 (instructions per query hardly change: fewer, taller rows,
-//! fewer mispredicted loop exits); the polynomial by Estrin's scheme 5.15 against Horner's 4.95 (shorter
-//! dependency chains); a last masked vector on every row instead of only on rows whose length
-//! is not a multiple of four 5.12 (lost, not kept). A batch answered in the order of the
+//! fewer mispredicted loop exits); the polynomial by Estrin's scheme 5.15 against Horner's
+//! 4.95 (shorter dependency chains); a last masked vector on every row instead of only on rows
+//! whose length is not a multiple of four 5.12 (lost, not kept). A batch answered in the order of the
 //! window-sized blocks its queries lie in (a counting sort): 2-4 % faster at C = 10^4, 11 % at
 //! 10^6 (kept, for batches at least as long as there are blocks). Each point's cell computed
 //! once at build time, through i64 casts: the build from 1.45 M to 1.13 M instructions. Not
@@ -59,11 +59,11 @@ const COLUMNS_PER_HALF_WIDTH: f64 = 8.0;
 /// them (the design and the measured figures are in the module docs of `kde/snapshot.rs`).
 ///
 /// Accuracy: the snapshot sums exactly the records [`Kde::density`] sums (those with
-/// `z <= r^2 / 2`, `z` rounded identically), in another order and, on the vector path, with
-/// another `exp` (relative error below `1e-15`, against [`super::exp_neg`]'s `4e-15`): the two
-/// agree to rounding (relative `1e-13`), not bit for bit, and both obey the truncation bound
-/// `eps phi_H(0)` of [`Kde`]. Every query's value is the same whichever batch or thread
-/// computes it.
+/// `z <= r^2 / 2`, `z` rounded identically), in another order, each term's `exp` to a relative
+/// `1e-15` (the vector `exp` where the CPU has AVX2 + FMA, in both; [`super::exp_neg`]'s `4e-15`
+/// elsewhere): the two agree to rounding (relative `1e-13`), not bit for bit, and both obey the
+/// truncation bound `eps phi_H(0)` of [`Kde`]. Every query's value is the same whichever batch
+/// or thread computes it.
 ///
 /// Building costs `O(N + W H)` time and `16 N + 4 W H` bytes (plus 48) for the `W x H` cells
 /// over the points' bounding box, coarsened (both sides doubled) until `W H <= 8 N + 8192`, so
