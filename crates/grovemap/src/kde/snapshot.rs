@@ -39,7 +39,10 @@
 //! 10^6 (kept, for batches at least as long as there are blocks). Each point's cell computed
 //! once at build time, through i64 casts: the build from 1.45 M to 1.13 M instructions. Not
 //! tried: sorting each row by x and cutting the chord by binary search (the narrow columns
-//! already cut within `r hx / 8`).
+//! already cut within `r hx / 8`); the separable kernel `ex(dx) ey(dy)` per row band (the
+//! records of a band have their own `y`, so `ey` is one more exponential per record, not one
+//! per band); f32 lanes (a relative error near `1e-7` per term, above the documented `1e-9`
+//! of the kernel peak where the density is high).
 
 use super::density::Kde;
 use super::simd::{self, Query, RUN_PAD, RunSum};
