@@ -3,11 +3,16 @@
 //! below 1e-9 of the kernel peak). Also the area probability, the parallel batch, the fast
 //! `exp(-z)` against `f64::exp`, and the same queries through a `KdeSnapshot` (and its build).
 //!
-//! One run on the loaded 2-core VM (December 2026, best of 10 per 10^5 queries, two rounds):
-//! `density_one_core` 123.8 / 112.6 ms at C = 10^4 (0.81 / 0.89 M queries/s), the snapshot
-//! 94.2 / 58.8 ms (1.06 / 1.70 M/s): 1.3x / 1.9x; at C = 10^6 8.83 / 4.48 s against
-//! 5.57 / 3.06 s. Building the snapshot at C = 10^4: 125 us. callgrind (`query_profile`
-//! example): 3616 instructions per query through `Kde::density`, 3186 through the snapshot.
+//! One run on the shared 2-core VM (2026-12-15 21:47 UTC, load average 2.2; 10 samples of 10^5
+//! queries): `density_snapshot_one_core` 20.15 ms median at C = 10^4 (4.96 M queries/s; fastest
+//! 4.98 M; 5.02 M median in a run at load 3.4), 1.05 s at C = 10^6 (95 K/s); `density_one_core`
+//! 34.19 ms (2.92 M/s), 1.57 s at C = 10^6 (64 K/s); `density_many_all_cores` (snapshot build,
+//! block sort and both cores) 11.78 ms (8.5 M/s). Building the snapshot at C = 10^4: 83.3 us
+//! median. `batch_direct` against `batch_snapshot` (median of 30 samples, us): 512 queries
+//! 142.1 / 167.0, 1024 327.4 / 258.5, 2048 670.1 / 452.6: break-even near 650 queries, hence
+//! `SNAPSHOT_MIN_QUERIES` = 640. callgrind (`query_profile` example): 1562 instructions per
+//! query through the snapshot (3186 before the AVX2 kernel and the row and column layout),
+//! 3150 through `Kde::density` (3616 before its vector `exp` pass).
 //!
 //! `cargo bench -p grovemap --bench query`.
 
@@ -92,6 +97,33 @@ fn density_snapshot_one_core(bencher: Bencher<'_, '_>, c: usize) {
 fn snapshot_build(bencher: Bencher<'_, '_>, c: usize) {
     let kde = Kde::new(store(c), bw());
     bencher.bench_local(|| grovemap::kde::KdeSnapshot::new(kde));
+}
+
+/// Batch sizes around the snapshot's break-even.
+const BATCHES: [usize; 6] = [128, 256, 512, 1024, 2048, 4000];
+
+/// A batch on one core as a loop of `Kde::density`.
+#[divan::bench(args = BATCHES, sample_count = 30, sample_size = 20)]
+fn batch_direct(bencher: Bencher<'_, '_>, n: usize) {
+    let kde = Kde::new(store(10_000), bw());
+    let q = &queries()[..n];
+    bencher.counter(ItemsCount::new(n)).bench_local(|| {
+        q.iter()
+            .map(|&p| kde.density(p).unwrap_or(0.0))
+            .sum::<f64>()
+    });
+}
+
+/// The same batch through a snapshot built for it (what `Kde::density_many` does from
+/// `SNAPSHOT_MIN_QUERIES` queries), on one core (below the parallel threshold).
+#[divan::bench(args = BATCHES, sample_count = 30, sample_size = 20)]
+fn batch_snapshot(bencher: Bencher<'_, '_>, n: usize) {
+    let kde = Kde::new(store(10_000), bw());
+    let q = &queries()[..n];
+    bencher.counter(ItemsCount::new(n)).bench_local(|| {
+        let snap = grovemap::kde::KdeSnapshot::new(kde);
+        snap.density_many(q).map(|v| v.len())
+    });
 }
 
 #[divan::bench(args = [10_000], sample_count = 10, sample_size = 1)]

@@ -13,7 +13,9 @@ use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
-use grovemap::kde::{GridKde, GridSpec, botev_limits, kde2d, kde2d_store};
+use grovemap::kde::{
+    GridKde, GridSpec, KdeSnapshot, SNAPSHOT_MIN_QUERIES, botev_limits, kde2d, kde2d_store,
+};
 use grovemap::{Accuracy, Bandwidth, Kde, Observation, ObservationStore, Point2, Quota, Rect};
 use grovemap_io::{read_npy_f64, write_npy_f64};
 
@@ -234,8 +236,9 @@ fn fixed_bandwidth(s: &str) -> Result<Bandwidth> {
 }
 
 /// Point densities: an unbounded store of every point of `--stored`, then the density at every
-/// point of `--queries`, on one core (a loop of `Kde::density`) and on all cores
-/// (`Kde::density_many`).
+/// point of `--queries`, on one core (a `KdeSnapshot` built for the batch, its build timed,
+/// answering on this thread) and on all cores (`Kde::density_many`, which builds the same
+/// snapshot and splits the queries over threads; checked equal bit for bit).
 fn points(a: &BenchPointsArgs) -> Result<String> {
     check_runs(a.runs)?;
     let stored: Vec<Observation> = read_points(&a.stored)?
@@ -252,7 +255,7 @@ fn points(a: &BenchPointsArgs) -> Result<String> {
     let mut build = Vec::new();
     let mut one = Vec::new();
     let mut all = Vec::new();
-    let mut densities = Vec::new();
+    let mut densities: Vec<f64> = Vec::new();
     let mut memory = 0;
     for _ in 0..a.runs {
         let mut store = ObservationStore::builder()
@@ -271,19 +274,29 @@ fn points(a: &BenchPointsArgs) -> Result<String> {
         );
         memory = store.memory_bytes();
         let kde = Kde::with_accuracy(&store, bw, accuracy);
-        densities.clear();
-        let (r, t) = timed(|| -> Result<()> {
-            for &q in &queries {
-                densities.push(kde.density(q)?);
-            }
-            Ok(())
-        });
-        r?;
+        // One core: the snapshot `Kde::density_many` builds, its build included, answering
+        // every query on this thread.
+        let (v, t) = timed(|| KdeSnapshot::new(kde).density_many(&queries));
+        densities = v?;
         one.push(t);
         if !a.one_core_only {
             let (v, t) = timed(|| kde.density_many(&queries));
             all.push(t);
-            anyhow::ensure!(v? == densities, "density_many differs from density");
+            // Long batches go through the same snapshot (bit for bit); shorter ones are a
+            // loop of `Kde::density`, which sums the same records in another order: to
+            // rounding, or one record at the window's edge (at most eps phi_H(0) / N).
+            let edge = 2.0 * accuracy.eps() * bw.peak_density() / stored.len() as f64;
+            let v = v?;
+            anyhow::ensure!(
+                if queries.len() >= SNAPSHOT_MIN_QUERIES {
+                    v == densities
+                } else {
+                    v.iter()
+                        .zip(&densities)
+                        .all(|(a, b)| (a - b).abs() <= 1e-12 * b.abs() + edge)
+                },
+                "density_many on all cores differs from one core"
+            );
         }
     }
     if let Some(out) = &a.out {

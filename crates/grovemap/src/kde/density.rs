@@ -5,6 +5,7 @@ use std::f64::consts::TAU;
 
 use super::grid::{DensityGrid, GridSpec};
 use super::kernel::{Accuracy, Bandwidth, exp_neg, normal_interval};
+use super::snapshot::KdeSnapshot;
 use crate::error::{Result, finite};
 use crate::index::Record;
 use crate::math::{Point2, Rect};
@@ -12,7 +13,11 @@ use crate::store::ObservationStore;
 
 /// Batches at least this long are split over threads (with the `parallel` feature).
 #[cfg(feature = "parallel")]
-const PARALLEL_MIN: usize = 4096;
+pub(super) const PARALLEL_MIN: usize = 4096;
+
+/// Batches at least this long go through a [`KdeSnapshot`] built for the call (see
+/// [`Kde::density_many`] for the measured break-even).
+pub const SNAPSHOT_MIN_QUERIES: usize = 640;
 
 /// A Gaussian KDE over a store's observations with a fixed bandwidth: the paper's eq. (2),
 ///
@@ -91,11 +96,23 @@ impl<'a> Kde<'a> {
     /// The density at each point of `points`, in order; split over threads for long batches
     /// when the `parallel` feature is on (the default).
     ///
+    /// Batches of at least [`SNAPSHOT_MIN_QUERIES`] points are answered by a [`KdeSnapshot`]
+    /// built for the call (its vector path where the CPU has AVX2 and FMA): the values then
+    /// agree with [`Kde::density`] to rounding (relative `1e-13`; the same records, summed in
+    /// another order), not bit for bit, and obey the same truncation bound.
+    /// Shorter batches are a loop of [`Kde::density`], bit for bit. The threshold is the
+    /// measured break-even on one core at C = 10^4, h = 0.3 m (the `query` bench,
+    /// `batch_direct` against `batch_snapshot`: 512 queries 142 / 167 us, 1024 queries 327 /
+    /// 259 us; building the snapshot, 83 us, costs what about 650 queries save).
+    ///
     /// Errors: a coordinate is NaN or infinite (nothing is computed then).
     pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {
         for p in points {
             finite("query x", p.x)?;
             finite("query y", p.y)?;
+        }
+        if points.len() >= SNAPSHOT_MIN_QUERIES && !self.store.is_empty() {
+            return Ok(KdeSnapshot::new(*self).densities_par(points));
         }
         #[cfg(feature = "parallel")]
         if points.len() >= PARALLEL_MIN {
@@ -109,9 +126,9 @@ impl<'a> Kde<'a> {
         Ok(points.iter().map(|&p| self.density_unchecked(p)).collect())
     }
 
-    /// The density at every cell centre of `spec` ([`Kde::density`] at each, in parallel with
-    /// the `parallel` feature): exact up to the truncation bound, unlike the faster binned
-    /// [`super::GridKde`]. `O(W H k)`.
+    /// The density at every cell centre of `spec` ([`Kde::density_many`] over the centres, so
+    /// through a snapshot and in parallel for all but tiny grids): exact up to the truncation
+    /// bound, unlike the faster binned [`super::GridKde`]. `O(W H k)`.
     pub fn density_grid(&self, spec: &GridSpec) -> Result<DensityGrid> {
         let centres: Vec<Point2> = (0..spec.height())
             .flat_map(|j| (0..spec.width()).map(move |i| spec.cell_center(i, j)))
@@ -325,7 +342,11 @@ impl<'a> Kde<'a> {
 /// the window into one buffer shared by all the cells of a query; when the buffer is nearly
 /// full, and at the end, a straight loop evaluates `exp(-z)` with four accumulators, which
 /// vectorises. About half of the visited records fall outside the ellipse, so this halves the
-/// exponentials; sharing the buffer keeps the vector loop long and its tail short.
+/// exponentials; sharing the buffer keeps the vector loop long and its tail short. Where the CPU
+/// has AVX2 and FMA the exponential pass is the vector [`super::simd`] one (four lanes, relative
+/// error below `1e-15`; 3616 -> 3150 instructions per query by callgrind, 355 -> 328 ns best of
+/// 50 passes, at C = 10^4, h = 0.3 m); elsewhere [`exp_neg`]. The per-cell hash look-ups and
+/// the compaction stay: [`KdeSnapshot`] is the layout for many queries.
 pub(super) struct ZBuffer<'b> {
     zmax: f64,
     len: usize,
@@ -411,8 +432,15 @@ impl<'b> ZBuffer<'b> {
         // Pad to a multiple of 4 with z = 745 (exp(-z) clamps to exp(-708) = 3e-308: nothing)
         // so the vector loop needs no scalar tail.
         self.buf[k..k + 3].fill(745.0);
+        let z = &self.buf[..k.next_multiple_of(4)];
+        #[cfg(target_arch = "x86_64")]
+        if let Some(simd) = super::simd::v3() {
+            self.acc = super::simd::sum_exp_neg(simd, z, self.acc);
+            self.len = 0;
+            return;
+        }
         let mut acc = self.acc;
-        for ch in self.buf[..k.next_multiple_of(4)].chunks_exact(4) {
+        for ch in z.chunks_exact(4) {
             for l in 0..4 {
                 acc[l] += exp_neg(ch[l]);
             }
@@ -422,6 +450,11 @@ impl<'b> ZBuffer<'b> {
     }
 
     pub(super) fn finish(mut self) -> f64 {
+        self.total()
+    }
+
+    /// The sum of `exp(-z)` over everything added so far.
+    pub(super) fn total(&mut self) -> f64 {
         self.flush();
         (self.acc[0] + self.acc[1]) + (self.acc[2] + self.acc[3])
     }
