@@ -129,7 +129,18 @@ const MIN_TIMED_S: f64 = 0.25;
 
 /// [`timed`] over as many repetitions of `f` as fill [`MIN_TIMED_S`] of wall-clock time;
 /// returns the last result and the time per repetition.
-fn timed_min<T>(mut f: impl FnMut() -> T) -> (T, Timing) {
+fn timed_min<T: Send>(f: impl FnMut() -> T + Send) -> (T, Timing) {
+    // On one core, as the peers (whose BLAS the harness pins to one thread): a one-thread pool
+    // for whatever rayon would split, so the CPU time holds no idle workers' spinning.
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
+    if let Ok(pool) = pool {
+        return pool.install(|| timed_min_here(f));
+    }
+    timed_min_here(f)
+}
+
+/// [`timed_min`] on the calling thread's current pool.
+fn timed_min_here<T>(mut f: impl FnMut() -> T) -> (T, Timing) {
     let c0 = cpu_time_s();
     let t0 = Instant::now();
     let mut reps = 1u32;
