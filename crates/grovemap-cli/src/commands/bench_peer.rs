@@ -131,12 +131,15 @@ const MIN_TIMED_S: f64 = 0.25;
 /// returns the last result and the time per repetition.
 fn timed_min<T: Send>(f: impl FnMut() -> T + Send) -> (T, Timing) {
     // On one core, as the peers (whose BLAS the harness pins to one thread): a one-thread pool
-    // for whatever rayon would split, so the CPU time holds no idle workers' spinning.
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build();
-    if let Ok(pool) = pool {
-        return pool.install(|| timed_min_here(f));
+    // for whatever rayon would split, so the CPU time holds no idle workers' spinning. One pool
+    // for the whole process: a pool's thread that ended between two readings would take its
+    // CPU time out of the sum over live threads.
+    static ONE_CORE: std::sync::OnceLock<Option<rayon::ThreadPool>> = std::sync::OnceLock::new();
+    let pool = ONE_CORE.get_or_init(|| rayon::ThreadPoolBuilder::new().num_threads(1).build().ok());
+    match pool {
+        Some(pool) => pool.install(|| timed_min_here(f)),
+        None => timed_min_here(f),
     }
-    timed_min_here(f)
 }
 
 /// [`timed_min`] on the calling thread's current pool.
