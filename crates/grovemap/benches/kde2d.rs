@@ -6,22 +6,22 @@
 //! over 60 m x 50 m.
 //!
 //! Measured on the 2-core development VM (x86-64 baseline build; the DCT and the chain kernel
-//! pick AVX2/FMA at run time), December 2026, while about eight builds shared the machine, so
-//! only same-run ratios mean anything. One thread each (`RAYON_NUM_THREADS=1`,
-//! `OPENBLAS_NUM_THREADS=1`), best / median of 10 (Rust) and of 5 (`kde-diffusion` 1.0.5 via
-//! `tools/reference/bench_kde2d.py`), two rounds back to back:
+//! pick AVX2/FMA at run time), one thread each (`RAYON_NUM_THREADS=1`, `OPENBLAS_NUM_THREADS=1`),
+//! best / median of 10 (Rust) and of 7 (`kde-diffusion` 1.0.5 via
+//! `tools/reference/bench_kde2d.py 7`), back to back, 2026-12-15 22:07 UTC, load average 2.0:
 //!
-//! | n | before (rustdct, SSE2 chain) | after (this version) | kde-diffusion | ratio, after (best) |
-//! | ---: | ---: | ---: | ---: | ---: |
-//! | 256 | 5.6 / 6.0 ms, 17 / 22 ms | 4.4 / 4.8 ms, 11 / 17 ms | 70 / 75 ms, 90 / 115 ms | 16x, 8x |
-//! | 512 | 20 / 20 ms, 69 / 79 ms | 13 / 19 ms, 39 / 52 ms | 194 / 205 ms, 182 / 219 ms | 15x, 4.7x |
-//! | 1024 | 233 / 386 ms, 169 / 446 ms | 105 / 199 ms, 190 / 218 ms | 851 / 899 ms, 821 / 875 ms | 8.1x, 4.3x |
+//! | n | grovemap | kde-diffusion | ratio, best / median |
+//! | ---: | ---: | ---: | ---: |
+//! | 256 | 2.35 / 2.45 ms | 18.9 / 20.1 ms | 8.0x / 8.2x |
+//! | 512 | 6.40 / 6.57 ms | 50.7 / 55.2 ms | 7.9x / 8.4x |
+//! | 1024 | 22.0 / 22.2 ms | 202.5 / 210.6 ms | 9.2x / 9.5x |
 //!
-//! The `kde2d_profile` example's on-CPU time
-//! (no rayon, 1024^2) went from 87-122 ms to 44-62 ms in the same runs. At 1024^2 the 10x goal
-//! is not reliably met: the plug-in chain's 18 bilinear forms per root iterate over the `n^2`
-//! squared coefficients (7 full-size iterates on this data) are still about 35 % of the time,
-//! the column pass of the DCT about 15 %.
+//! (a second round: 8.9x / 8.8x at 1024^2). The first version of this estimator took about
+//! 60 ms at 1024^2 on the same machine. Where the 22 ms go at 1024^2 (instrumented run): 1.6 ms
+//! binning (with the huge-page buffer's first touch), 3.8 ms forward DCT, 11.2 ms root search
+//! (6 of its 8 evaluations sweep the whole grid, 4 sweeps each; the sweep kernel runs within
+//! about 1.3x of the FMA throughput floor), 5.6 ms filter and inverse DCT. The 10x goal at
+//! 1024^2 is not met on one core.
 
 use std::sync::LazyLock;
 
