@@ -13,6 +13,9 @@
 //! them, so the last bits of a transform may differ between CPUs (not between runs).
 //! The column pass reads and writes whole cache lines of the row-major array (blocks of column
 //! pairs), so no transpose is needed: [`Dct2d`] transforms in place in the row-major layout.
+//! With the `parallel` feature, arrays of at least 2^16 values are shared among rayon's threads
+//! in runs of whole blocks (rows for the row pass; for the column pass each row is split into
+//! one segment per thread), with identical results for any thread count.
 //!
 //! Both transforms are **unnormalised** (pinned by the tests against a direct `O(n^2)` sum).
 //! On a row-major `rows x cols` array `x[m * cols + q]`:
@@ -191,6 +194,12 @@ pub struct Dct2d {
     along_row: Axis,
     /// Along a column (length `rows`).
     along_col: Axis,
+    /// One set of buffers per thread that transforms a part of the array.
+    work: Vec<Work>,
+}
+
+/// The buffers of one thread's share of a pass.
+struct Work {
     /// The spectra of one block of pairs.
     buf: Vec<C64>,
     scratch: Vec<C64>,
@@ -198,6 +207,21 @@ pub struct Dct2d {
     zeros: Vec<f64>,
     spare: Vec<f64>,
 }
+
+impl Work {
+    fn new(rows: usize, cols: usize, scratch_len: usize) -> Self {
+        Self {
+            buf: vec![C64::new(0.0, 0.0); PAIR_BLOCK * (rows.max(cols) + PAD)],
+            scratch: vec![C64::new(0.0, 0.0); scratch_len],
+            zeros: vec![0.0; cols],
+            spare: vec![0.0; cols],
+        }
+    }
+}
+
+/// Arrays with fewer values are transformed on one thread (with the `parallel` feature).
+#[cfg(feature = "parallel")]
+const PARALLEL_MIN_LEN: usize = 1 << 16;
 
 impl std::fmt::Debug for Dct2d {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -231,17 +255,34 @@ impl Dct2d {
         } else {
             Axis::new(&mut planner, rows)
         };
-        let scratch =
-            vec![C64::new(0.0, 0.0); along_row.scratch_len().max(along_col.scratch_len())];
+        let scratch_len = along_row.scratch_len().max(along_col.scratch_len());
         Self {
             rows,
             cols,
             along_row,
             along_col,
-            buf: vec![C64::new(0.0, 0.0); PAIR_BLOCK * (rows.max(cols) + PAD)],
-            scratch,
-            zeros: vec![0.0; cols],
-            spare: vec![0.0; cols],
+            work: vec![Work::new(rows, cols, scratch_len)],
+        }
+    }
+
+    /// How many threads share a pass: rayon's current pool (with the `parallel` feature) for
+    /// arrays of at least [`PARALLEL_MIN_LEN`] values, at most one per block of pairs; one
+    /// otherwise. The result does not depend on it: every row and column is transformed by the
+    /// same code whichever thread takes it.
+    fn threads(&self) -> usize {
+        #[cfg(feature = "parallel")]
+        if self.rows * self.cols >= PARALLEL_MIN_LEN {
+            let blocks = self.rows.min(self.cols).div_ceil(2 * PAIR_BLOCK);
+            return rayon::current_num_threads().clamp(1, blocks);
+        }
+        1
+    }
+
+    /// At least `t` sets of buffers.
+    fn ensure_work(&mut self, t: usize) {
+        let scratch_len = self.work[0].scratch.len();
+        while self.work.len() < t {
+            self.work.push(Work::new(self.rows, self.cols, scratch_len));
         }
     }
 
@@ -311,125 +352,181 @@ impl Dct2d {
     /// blocks of [`PAIR_BLOCK`] pairs (the block's spectra stay in cache). A pair of zero rows
     /// transforms to zeros (both transforms are linear), so such pairs are skipped: a
     /// histogram of clustered points has many. With `scale`, the rows are first multiplied by
-    /// `row_scale[m] col_scale[q]`.
+    /// `row_scale[m] col_scale[q]`. The rows are shared among [`Dct2d::threads`] threads in
+    /// runs of whole blocks.
     fn rows_pass(&mut self, data: &mut [f64], inverse: bool, scale: Option<(&[f64], &[f64])>) {
+        let t = self.threads();
+        self.ensure_work(t);
         let ax = &self.along_row;
-        let n = ax.len;
-        let plan = if inverse { &ax.inv } else { &ax.fwd };
-        let mut live = [0usize; PAIR_BLOCK];
-        for (b, block) in data.chunks_mut(2 * PAIR_BLOCK * n).enumerate() {
-            if let Some((rs, cs)) = scale {
-                for (row, &r) in block.chunks_exact_mut(n).zip(&rs[2 * PAIR_BLOCK * b..]) {
-                    for (v, &c) in row.iter_mut().zip(cs) {
-                        *v *= r * c;
-                    }
-                }
-            }
-            let mut count = 0;
-            for (p, two) in block.chunks(2 * n).enumerate() {
-                if two.iter().any(|&v| v != 0.0) {
-                    live[count] = p;
-                    count += 1;
-                }
-            }
-            if count == 0 {
-                continue;
-            }
-            let buf = &mut self.buf[..count * n];
-            for (z, &p) in buf.chunks_exact_mut(n).zip(&live[..count]) {
-                let two = &block[2 * n * p..(2 * n * (p + 1)).min(block.len())];
-                let (ra, rb) = two.split_at(n);
-                let rb = if rb.is_empty() { &self.zeros[..] } else { rb };
-                if inverse {
-                    ax.dct3_pack(z, ra, rb);
-                } else {
-                    ax.dct2_pack(z, ra, rb);
-                }
-            }
-            plan.process_with_scratch(buf, &mut self.scratch);
-            for (z, &p) in buf.chunks_exact(n).zip(&live[..count]) {
-                let end = (2 * n * (p + 1)).min(block.len());
-                let two = &mut block[2 * n * p..end];
-                let (ra, rb) = two.split_at_mut(n);
-                let rb = if rb.is_empty() {
-                    &mut self.spare[..]
-                } else {
-                    rb
-                };
-                if inverse {
-                    ax.dct3_unpack(z, ra, rb);
-                } else {
-                    ax.dct2_unpack(z, ra, rb);
-                }
-            }
+        #[cfg(feature = "parallel")]
+        if t > 1 {
+            use rayon::prelude::*;
+            let n = ax.len;
+            let block = 2 * PAIR_BLOCK * n;
+            let share = data.len().div_ceil(block).div_ceil(t) * block;
+            data.par_chunks_mut(share)
+                .zip(self.work.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, (part, w))| rows_part(ax, w, part, i * share / n, inverse, scale));
+            return;
         }
+        rows_part(ax, &mut self.work[0], data, 0, inverse, scale);
     }
 
     /// The 1-D transform along every column: columns `2i` and `2i + 1` share one complex FFT,
     /// in blocks of [`PAIR_BLOCK`] pairs gathered and scattered row by row, so every access
-    /// to `data` is a contiguous run of `2 PAIR_BLOCK` values of a row (no transpose).
+    /// to the array is a contiguous run of `2 PAIR_BLOCK` values of a row (no transpose). The
+    /// columns are shared among [`Dct2d::threads`] threads in runs of whole blocks: each row is
+    /// split into one segment per thread, so every thread owns its columns of every row.
     fn cols_pass(&mut self, data: &mut [f64], inverse: bool) {
+        let t = self.threads();
+        self.ensure_work(t);
+        let cols = self.cols;
+        let block = 2 * PAIR_BLOCK;
+        let share = cols.div_ceil(block).div_ceil(t) * block;
+        let parts = cols.div_ceil(share);
+        let mut segs: Vec<Vec<&mut [f64]>> =
+            (0..parts).map(|_| Vec::with_capacity(self.rows)).collect();
+        for row in data.chunks_exact_mut(cols) {
+            for (seg, part) in row.chunks_mut(share).zip(segs.iter_mut()) {
+                part.push(seg);
+            }
+        }
         let ax = &self.along_col;
-        let (n, cols) = (ax.len, self.cols);
-        let plan = if inverse { &ax.inv } else { &ax.fwd };
-        for c0 in (0..cols).step_by(2 * PAIR_BLOCK) {
-            let w = (2 * PAIR_BLOCK).min(cols - c0);
-            let pairs = w.div_ceil(2);
-            let stride = n + PAD;
-            let buf = &mut self.buf[..pairs * stride];
-            let seg = |k: usize| k * cols + c0..k * cols + c0 + w;
-            // Whole pairs of the block row; an odd last column pairs with zero.
-            let whole = w / 2;
-            for k in 0..n {
-                let row = &data[seg(k)];
-                let (even, odd) = row.split_at(2 * whole);
-                if inverse {
-                    let back = &data[seg(if k == 0 { 0 } else { n - k })];
-                    let keep = if k == 0 { 0.0 } else { 1.0 };
-                    let (c, s) = ax.tw[k];
-                    for (i, (ab, yb)) in even.chunks_exact(2).zip(back.chunks_exact(2)).enumerate()
-                    {
-                        buf[i * stride + k] =
-                            dct3_in(c, s, (ab[0], keep * yb[0]), (ab[1], keep * yb[1]));
-                    }
-                    if let Some(&x) = odd.first() {
-                        buf[whole * stride + k] =
-                            dct3_in(c, s, (x, keep * back[w - 1]), (0.0, 0.0));
-                    }
-                } else {
-                    let slot = ax.slot(k);
-                    for (i, ab) in even.chunks_exact(2).enumerate() {
-                        buf[i * stride + slot] = C64::new(ab[0], ab[1]);
-                    }
-                    if let Some(&x) = odd.first() {
-                        buf[whole * stride + slot] = C64::new(x, 0.0);
-                    }
+        #[cfg(feature = "parallel")]
+        if parts > 1 {
+            use rayon::prelude::*;
+            segs.par_iter_mut()
+                .zip(self.work.par_iter_mut())
+                .for_each(|(rows, w)| cols_part(ax, w, rows, inverse));
+            return;
+        }
+        for (rows, w) in segs.iter_mut().zip(self.work.iter_mut()) {
+            cols_part(ax, w, rows, inverse);
+        }
+    }
+}
+
+/// [`Dct2d::rows_pass`] over `part`, whole rows starting at row `first` of the array.
+fn rows_part(
+    ax: &Axis,
+    w: &mut Work,
+    part: &mut [f64],
+    first: usize,
+    inverse: bool,
+    scale: Option<(&[f64], &[f64])>,
+) {
+    let n = ax.len;
+    let plan = if inverse { &ax.inv } else { &ax.fwd };
+    let mut live = [0usize; PAIR_BLOCK];
+    for (b, block) in part.chunks_mut(2 * PAIR_BLOCK * n).enumerate() {
+        if let Some((rs, cs)) = scale {
+            let r0 = first + 2 * PAIR_BLOCK * b;
+            for (row, &r) in block.chunks_exact_mut(n).zip(&rs[r0..]) {
+                for (v, &c) in row.iter_mut().zip(cs) {
+                    *v *= r * c;
                 }
             }
-            for z in buf.chunks_mut(stride) {
-                plan.process_with_scratch(&mut z[..n], &mut self.scratch);
+        }
+        let mut count = 0;
+        for (p, two) in block.chunks(2 * n).enumerate() {
+            if two.iter().any(|&v| v != 0.0) {
+                live[count] = p;
+                count += 1;
             }
-            for k in 0..n {
-                let row = &mut data[seg(k)];
-                let (even, odd) = row.split_at_mut(2 * whole);
-                if inverse {
-                    let slot = ax.slot(k);
-                    for (i, ab) in even.chunks_exact_mut(2).enumerate() {
-                        let v = buf[i * stride + slot];
-                        (ab[0], ab[1]) = (v.re, v.im);
-                    }
-                    if let Some(x) = odd.first_mut() {
-                        *x = buf[whole * stride + slot].re;
-                    }
-                } else {
-                    let kb = if k == 0 { 0 } else { n - k };
-                    let (c, s) = ax.tw[k];
-                    for (i, ab) in even.chunks_exact_mut(2).enumerate() {
-                        (ab[0], ab[1]) = dct2_out(c, s, buf[i * stride + k], buf[i * stride + kb]);
-                    }
-                    if let Some(x) = odd.first_mut() {
-                        *x = dct2_out(c, s, buf[whole * stride + k], buf[whole * stride + kb]).0;
-                    }
+        }
+        if count == 0 {
+            continue;
+        }
+        let buf = &mut w.buf[..count * n];
+        for (z, &p) in buf.chunks_exact_mut(n).zip(&live[..count]) {
+            let two = &block[2 * n * p..(2 * n * (p + 1)).min(block.len())];
+            let (ra, rb) = two.split_at(n);
+            let rb = if rb.is_empty() { &w.zeros[..] } else { rb };
+            if inverse {
+                ax.dct3_pack(z, ra, rb);
+            } else {
+                ax.dct2_pack(z, ra, rb);
+            }
+        }
+        plan.process_with_scratch(buf, &mut w.scratch);
+        for (z, &p) in buf.chunks_exact(n).zip(&live[..count]) {
+            let end = (2 * n * (p + 1)).min(block.len());
+            let two = &mut block[2 * n * p..end];
+            let (ra, rb) = two.split_at_mut(n);
+            let rb = if rb.is_empty() { &mut w.spare[..] } else { rb };
+            if inverse {
+                ax.dct3_unpack(z, ra, rb);
+            } else {
+                ax.dct2_unpack(z, ra, rb);
+            }
+        }
+    }
+}
+
+/// [`Dct2d::cols_pass`] over the columns of `rows`, one segment of every row of the array (all
+/// of the same width).
+fn cols_part(ax: &Axis, wk: &mut Work, rows: &mut [&mut [f64]], inverse: bool) {
+    let n = ax.len;
+    let Some(width) = rows.first().map(|r| r.len()) else {
+        return;
+    };
+    let plan = if inverse { &ax.inv } else { &ax.fwd };
+    for c0 in (0..width).step_by(2 * PAIR_BLOCK) {
+        let w = (2 * PAIR_BLOCK).min(width - c0);
+        let pairs = w.div_ceil(2);
+        let stride = n + PAD;
+        let buf = &mut wk.buf[..pairs * stride];
+        let seg = c0..c0 + w;
+        // Whole pairs of the block row; an odd last column pairs with zero.
+        let whole = w / 2;
+        for k in 0..n {
+            let row = &rows[k][seg.clone()];
+            let (even, odd) = row.split_at(2 * whole);
+            if inverse {
+                let back = &rows[if k == 0 { 0 } else { n - k }][seg.clone()];
+                let keep = if k == 0 { 0.0 } else { 1.0 };
+                let (c, s) = ax.tw[k];
+                for (i, (ab, yb)) in even.chunks_exact(2).zip(back.chunks_exact(2)).enumerate() {
+                    buf[i * stride + k] =
+                        dct3_in(c, s, (ab[0], keep * yb[0]), (ab[1], keep * yb[1]));
+                }
+                if let Some(&x) = odd.first() {
+                    buf[whole * stride + k] = dct3_in(c, s, (x, keep * back[w - 1]), (0.0, 0.0));
+                }
+            } else {
+                let slot = ax.slot(k);
+                for (i, ab) in even.chunks_exact(2).enumerate() {
+                    buf[i * stride + slot] = C64::new(ab[0], ab[1]);
+                }
+                if let Some(&x) = odd.first() {
+                    buf[whole * stride + slot] = C64::new(x, 0.0);
+                }
+            }
+        }
+        for z in buf.chunks_mut(stride) {
+            plan.process_with_scratch(&mut z[..n], &mut wk.scratch);
+        }
+        for k in 0..n {
+            let row = &mut rows[k][seg.clone()];
+            let (even, odd) = row.split_at_mut(2 * whole);
+            if inverse {
+                let slot = ax.slot(k);
+                for (i, ab) in even.chunks_exact_mut(2).enumerate() {
+                    let v = buf[i * stride + slot];
+                    (ab[0], ab[1]) = (v.re, v.im);
+                }
+                if let Some(x) = odd.first_mut() {
+                    *x = buf[whole * stride + slot].re;
+                }
+            } else {
+                let kb = if k == 0 { 0 } else { n - k };
+                let (c, s) = ax.tw[k];
+                for (i, ab) in even.chunks_exact_mut(2).enumerate() {
+                    (ab[0], ab[1]) = dct2_out(c, s, buf[i * stride + k], buf[i * stride + kb]);
+                }
+                if let Some(x) = odd.first_mut() {
+                    *x = dct2_out(c, s, buf[whole * stride + k], buf[whole * stride + kb]).0;
                 }
             }
         }
@@ -563,6 +660,38 @@ mod tests {
             let scale: f64 = x.iter().map(|v| v.abs()).sum();
             // A naive sum of rows * cols terms errs by up to ~rows cols eps sum|x|.
             assert!(d < 1e-12 * scale, "{rows}x{cols}: {d:e} of {scale:e}");
+        }
+    }
+
+    #[cfg(feature = "parallel")]
+    #[test]
+    fn threads_share_large_transforms_without_changing_a_bit() {
+        // Square, rectangular and odd shapes above the parallel threshold; three threads, so
+        // the last share of rows and of columns is the short one.
+        for &(rows, cols) in &[(256, 256), (301, 257), (128, 1030)] {
+            let x = data(rows, cols);
+            let run = |threads: usize, inverse: bool| {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .unwrap();
+                pool.install(|| {
+                    let mut plan = Dct2d::new(rows, cols);
+                    assert_eq!(plan.threads() > 1, threads > 1);
+                    let mut y = x.clone();
+                    if inverse {
+                        let rs: Vec<f64> = (0..rows).map(|m| 1.0 / (1 + m) as f64).collect();
+                        let cs: Vec<f64> = (0..cols).map(|q| 0.5 + q as f64).collect();
+                        plan.dct3_scaled(&mut y, &rs, &cs);
+                    } else {
+                        plan.dct2(&mut y);
+                    }
+                    y
+                })
+            };
+            for inverse in [false, true] {
+                assert_eq!(run(1, inverse), run(3, inverse), "{rows}x{cols} {inverse}");
+            }
         }
     }
 
