@@ -48,7 +48,10 @@ pub mod slam;
 pub mod store;
 
 pub use error::{Error, Result};
-pub use grove::{Grove, GroveLayout, NearestTree, RegularGrove, TreeDistance, TreeId, TreeList};
+pub use grove::{
+    FittedGrid, Grove, GridFitConfig, GridPlace, GroveLayout, NearestTree, NoGrid, RegularGrove,
+    TreeDistance, TreeId, TreeList, fit_grid,
+};
 pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
 pub use math::Pose2;

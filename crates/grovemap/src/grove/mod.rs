@@ -12,12 +12,18 @@
 //! - [`TreeList`]: any list of tree positions, indexed by a uniform grid of cells, queried by
 //!   expanding rings of cells: expected `O(1)` for trees spread like an orchard.
 //!
+//! [`fit_grid`] estimates a regular grid ([`FittedGrid`]: heading, spacings, origin) from mapped
+//! tree positions with clutter among them, for SLAM without a prior map.
+//!
 //! Distances are to trunk **centres**. Every tree of a grove has the same trunk radius, so the
 //! nearest centre is also the nearest trunk surface; [`NearestTree::trunk_radius_m`] lets a
 //! caller turn one into the other.
 
+mod fit;
 mod list;
 mod regular;
+
+pub use fit::{FittedGrid, GridFitConfig, GridPlace, NoGrid, fit_grid};
 
 pub use list::{MAX_LIST_TREES, TreeList};
 pub use regular::{
