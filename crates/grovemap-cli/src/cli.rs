@@ -308,6 +308,11 @@ pub struct SimulateSlamArgs {
     /// landmarks too.
     #[arg(long)]
     pub weed_patches: Option<u32>,
+    /// With `--prior none`: `off`, `auto` (fit the orchard's regular grid, heading, spacings
+    /// and origin, to the mapped trees, then take only trunks near a grid place for trees) or
+    /// `ROW,TREE` (the same with these spacings in metres, e.g. `6,4`).
+    #[arg(long, default_value = "off", value_name = "off|auto|ROW,TREE")]
+    pub grid: String,
 }
 
 /// The prior map of `grovemap simulate slam`.
@@ -781,6 +786,12 @@ pub struct SlamArgs {
     /// trunks twice as far.
     #[arg(long, default_value_t = 3)]
     pub min_beams: u32,
+    /// Without --grove: `off`, `auto` (fit the orchard's regular grid, heading, spacings and
+    /// origin, to the mapped trunks, then take only trunks near a grid place for trees; the
+    /// rest, weeds and posts of trunk size, go to the store) or `ROW,TREE` (the same with
+    /// these spacings in metres, between rows and between trees along a row, e.g. `6,4`).
+    #[arg(long, default_value = "off", value_name = "off|auto|ROW,TREE")]
+    pub grid: String,
     /// Classification threshold delta beyond the bark, metres (hits within it are tree hits,
     /// the detector's input).
     #[arg(long, default_value_t = 0.3)]

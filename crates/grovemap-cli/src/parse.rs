@@ -137,3 +137,55 @@ mod tests {
         assert!(msg.contains("--at"), "{msg}");
     }
 }
+
+/// `--grid`: `"off"`, `"auto"` or `"ROW,TREE"` (positive spacings in metres).
+pub fn grid_fit(s: &str) -> Result<grovemap::slam::GridFit> {
+    use grovemap::slam::GridFit;
+    let t = s.trim();
+    if t.eq_ignore_ascii_case("off") {
+        return Ok(GridFit::Off);
+    }
+    if t.eq_ignore_ascii_case("auto") {
+        return Ok(GridFit::Auto);
+    }
+    let Some((r, tr)) = t.split_once(',') else {
+        bail!("--grid {s:?}: expected \"off\", \"auto\" or ROW,TREE spacings in metres (e.g. 6,4)");
+    };
+    let num = |v: &str, what: &str| -> Result<f64> {
+        let x: f64 = v
+            .trim()
+            .parse()
+            .with_context(|| format!("--grid {s:?}: the {what} spacing {v:?} is not a number"))?;
+        anyhow::ensure!(
+            x.is_finite() && x > 0.0,
+            "--grid {s:?}: the {what} spacing must be a positive number of metres"
+        );
+        Ok(x)
+    };
+    Ok(GridFit::Spacing {
+        row_m: num(r, "row")?,
+        tree_m: num(tr, "tree")?,
+    })
+}
+
+#[cfg(test)]
+mod grid_tests {
+    use super::*;
+    use grovemap::slam::GridFit;
+
+    #[test]
+    fn grid_values_parse_and_bad_ones_are_named() {
+        assert_eq!(grid_fit("off").unwrap(), GridFit::Off);
+        assert_eq!(grid_fit("AUTO").unwrap(), GridFit::Auto);
+        assert_eq!(
+            grid_fit("6, 4").unwrap(),
+            GridFit::Spacing {
+                row_m: 6.0,
+                tree_m: 4.0
+            }
+        );
+        assert!(format!("{:#}", grid_fit("6").unwrap_err()).contains("ROW,TREE"));
+        assert!(format!("{:#}", grid_fit("6,-4").unwrap_err()).contains("tree spacing"));
+        assert!(format!("{:#}", grid_fit("x,4").unwrap_err()).contains("row spacing"));
+    }
+}

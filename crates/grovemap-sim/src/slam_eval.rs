@@ -26,11 +26,12 @@
 //! ```
 
 use grovemap::slam::{
-    GroveSlam, GroveSlamConfig, LandmarkEstimate, LandmarkOrigin, OdometryModel, SlamTotals,
-    TreeDetector,
+    GridFit, GroveSlam, GroveSlamConfig, LandmarkEstimate, LandmarkOrigin, OdometryModel,
+    SlamTotals, TreeDetector,
 };
 use grovemap::{
-    ClassifiedScan, Grove, NearestTree as _, ObjectClassifier, Point2, Pose2, Real, TreeId,
+    ClassifiedScan, FittedGrid, Grove, NearestTree as _, ObjectClassifier, Point2, Pose2, Real,
+    TreeId,
 };
 
 use crate::error::{Result, positive};
@@ -62,6 +63,9 @@ pub struct SlamEvalConfig {
     pub slam: Option<GroveSlamConfig>,
     /// The prior map, or none.
     pub prior: PriorMap,
+    /// With [`PriorMap::None`] and `slam` derived from the scenario: whether to fit the
+    /// orchard's grid to the mapped trees ([`GroveSlam::without_prior`]).
+    pub grid: GridFit,
 }
 
 impl Default for SlamEvalConfig {
@@ -71,6 +75,7 @@ impl Default for SlamEvalConfig {
             delta_m: 0.5,
             slam: None,
             prior: PriorMap::Grove,
+            grid: GridFit::Off,
         }
     }
 }
@@ -167,8 +172,12 @@ pub struct TreeErrors {
 pub struct MappedTrees {
     /// Trees of the true grove.
     pub true_trees: usize,
-    /// Landmarks mapped from detections (confirmed, in the filter's state).
+    /// Landmarks mapped from detections (confirmed, in the filter's state) and taken for
+    /// trees ([`GroveSlam::is_tree_landmark`]).
     pub landmarks: usize,
+    /// Landmarks mapped from detections but off the fitted grid, so not taken for trees (not
+    /// in `landmarks` nor in the figures below).
+    pub off_grid_landmarks: usize,
     /// True trees with an associated landmark.
     pub trees_mapped: usize,
     /// Mapped landmarks farther than the radius from every true tree: false landmarks (weed
@@ -208,6 +217,8 @@ pub struct SlamEvalReport {
     pub mapped: MappedTrees,
     /// Misclassification counts per [`Classification::ALL`].
     pub classification: [ClassCounts; 4],
+    /// Without a prior map, with [`GridFit`]: the grid fitted to the mapped trees.
+    pub grid: Option<FittedGrid>,
     /// The SLAM run's totals.
     pub totals: SlamTotals,
 }
@@ -276,6 +287,7 @@ impl SlamEvaluation {
                     // are detected to 17 m, and the map holds together (3 beams: SLAM drifts
                     // worse than dead reckoning between the sparse sightings).
                     c.segmenter = c.segmenter.with_min_beams(2);
+                    c.grid = config.grid;
                 }
                 GroveSlam::without_prior(c)?
             }
@@ -377,14 +389,17 @@ impl SlamEvaluation {
         self.last_frame.as_ref()
     }
 
-    /// Every landmark mapped from detections with the true tree it is associated with and
-    /// the distance (see [`MappedTrees`]), in landmark order.
+    /// Every landmark mapped from detections and taken for a tree
+    /// ([`GroveSlam::is_tree_landmark`]) with the true tree it is associated with and the
+    /// distance (see [`MappedTrees`]), in landmark order.
     pub fn mapped_association(&self) -> Vec<(LandmarkEstimate, Option<(TreeId, Real)>)> {
         let landmarks: Vec<LandmarkEstimate> = self
             .slam
             .landmarks()
             .into_iter()
-            .filter(|l| matches!(l.origin, LandmarkOrigin::Mapped { .. }))
+            .filter(|l| {
+                matches!(l.origin, LandmarkOrigin::Mapped { .. }) && self.slam.is_tree_landmark(l.id)
+            })
             .collect();
         let mut pairs: Vec<(Real, usize, TreeId)> = Vec::new();
         for (k, l) in landmarks.iter().enumerate() {
@@ -491,9 +506,16 @@ impl SlamEvaluation {
                 .nearest_tree_within(p, MAPPED_TREE_RADIUS_M)
                 .is_some()
         };
+        let off_grid_landmarks = landmarks
+            .iter()
+            .filter(|l| {
+                matches!(l.origin, LandmarkOrigin::Mapped { .. }) && !self.slam.is_tree_landmark(l.id)
+            })
+            .count();
         let mapped = MappedTrees {
             true_trees: self.truth.tree_count(),
             landmarks: assoc.len(),
+            off_grid_landmarks,
             trees_mapped: errors.len(),
             false_landmarks: assoc
                 .iter()
@@ -518,6 +540,7 @@ impl SlamEvaluation {
             trees_observed: trees(min_hits),
             min_hits,
             classification: self.counts,
+            grid: self.slam.fitted_grid().cloned(),
             totals: *self.slam.totals(),
         }
     }

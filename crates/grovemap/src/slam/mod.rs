@@ -56,7 +56,10 @@ pub use ekf::{
 pub use measure::RangeBearing;
 pub use motion::{MotionModel, MotionPrediction};
 pub use odometry::{NoisyOdometry, OdometryModel, OdometryTwist};
-pub use pipeline::{GroveSlam, GroveSlamConfig, ScanOutcome, SlamTotals, UNMAPPED_TREE};
+pub use pipeline::{
+    GRID_FIT_MIN_LANDMARKS, GridFit, GroveSlam, GroveSlamConfig, ScanOutcome, SlamTotals,
+    UNMAPPED_TREE,
+};
 pub use replay::{Trajectory, TrajectoryPoint, fit_rigid, replay, rms_distance};
 pub use segment::{BeamSpan, RawDetections, ScanSegmenter, SegmentCounts};
 pub use unicycle::{UnicycleControl, UnicycleModel};

@@ -1,17 +1,42 @@
 //! The Fig. 4 loop on a stream of scans with odometry poses: predict, classify, detect trunks,
 //! update, classify again with the corrected pose; with a prior grove or without one.
 
-use nalgebra::Matrix3;
+use nalgebra::{Matrix2, Matrix3};
 
 use super::detect::{TreeDetection, TreeDetector};
 use super::ekf::{EkfSlam, LandmarkEstimate, LandmarkOrigin, SlamConfig, UpdateReport};
 use super::odometry::{OdometryModel, OdometryTwist};
 use super::segment::{RawDetections, ScanSegmenter, SegmentCounts};
 use crate::error::{Result, positive};
-use crate::grove::{Grove, NearestTree as _, TreeDistance, TreeId, TreeList};
+use crate::grove::{
+    FittedGrid, GridFitConfig, Grove, NearestTree as _, NoGrid, TreeDistance, TreeId, TreeList,
+    fit_grid,
+};
 use crate::math::{Point2, Pose2, Real, Vector2};
 use crate::scan::{ClassifiedScan, ObjectClassifier, ScanGeometry};
 use crate::store::Observation;
+
+/// Whether [`GroveSlam::without_prior`] fits the orchard's regular grid to the mapped trees
+/// and from then on takes only what stands near a grid place for a tree (see there).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub enum GridFit {
+    /// No grid: every trunk-shaped object is a tree (a park).
+    #[default]
+    Off,
+    /// Fit heading, spacings and origin ([`fit_grid`]).
+    Auto,
+    /// Fit heading and origin with these spacings.
+    Spacing {
+        /// Between rows, metres.
+        row_m: Real,
+        /// Between trees along a row, metres.
+        tree_m: Real,
+    },
+}
+
+/// Confirmed landmarks needed before [`GroveSlam::without_prior`] first tries to fit the grid
+/// (a 3 x 4 block of trees: enough pairs along both axes for the spacings' medians).
+pub const GRID_FIT_MIN_LANDMARKS: usize = 12;
 
 /// Settings of a [`GroveSlam`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -34,6 +59,9 @@ pub struct GroveSlamConfig {
     /// Shortest prediction step, seconds: two scans with the same stamp still move the robot
     /// by their odometry increment, spread over this time.
     pub min_dt_s: Real,
+    /// Without a prior grove: whether to fit the orchard's grid to the mapped trees
+    /// ([`GroveSlam::without_prior`]); ignored with a grove.
+    pub grid: GridFit,
 }
 
 impl GroveSlamConfig {
@@ -55,6 +83,7 @@ impl GroveSlamConfig {
             detector: TreeDetector::new(trunk_radius_m, 0.03, 1f64.to_radians())?,
             segmenter: ScanSegmenter::default(),
             min_dt_s: 1e-3,
+            grid: GridFit::Off,
         })
     }
 }
@@ -82,6 +111,8 @@ pub struct SlamTotals {
     /// Without a prior grove: the raw-scan segments and why they were or were not trunks
     /// (all zero with a grove).
     pub segments: SegmentCounts,
+    /// Without a prior grove, with [`GridFit`]: grid fits tried, and how many held.
+    pub grid_fits: (u64, u64),
 }
 
 impl SlamTotals {
@@ -181,14 +212,30 @@ enum Structure {
         positions: Vec<Point2>,
     },
     /// No prior map: trunks detected on the raw scan, landmarks mapped from them; the
-    /// confirmed landmarks indexed for the classification (tree id = landmark id).
+    /// confirmed landmarks taken for trees indexed for the classification (`tree_ids` maps
+    /// the list's index to the landmark id).
     Mapped {
         trees: TreeList,
         positions: Vec<Point2>,
+        tree_ids: Vec<TreeId>,
         raw: RawDetections,
         /// Scratch: the scan's detected trunk centres in the world.
         centres: Vec<Point2>,
+        grid: GridState,
     },
+}
+
+/// The fitted grid of a run without a prior map, and which landmarks are trees.
+#[derive(Debug, Clone, Default)]
+struct GridState {
+    /// The last fit that held.
+    fitted: Option<FittedGrid>,
+    /// Why the last fit failed, if it did.
+    last_failure: Option<NoGrid>,
+    /// Per landmark id: whether it is taken for a tree (all, until a grid holds).
+    is_tree: Vec<bool>,
+    /// Confirmed landmarks at the last fit tried.
+    landmarks_at_fit: usize,
 }
 
 impl Structure {
@@ -204,8 +251,10 @@ impl Structure {
         Ok(Structure::Mapped {
             trees: TreeList::new(Vec::new(), trunk_radius_m)?,
             positions: Vec::new(),
+            tree_ids: Vec::new(),
             raw: RawDetections::default(),
             centres: Vec::new(),
+            grid: GridState::default(),
         })
     }
 }
@@ -236,6 +285,29 @@ impl GroveSlam {
     /// from the store while it passes the trunk tests. Everything else is an out-of-structure
     /// observation placed with the corrected pose. [`GroveSlam::predicted_scan`] stays empty:
     /// the detector reads the raw scan, not a classification.
+    ///
+    /// **The orchard's grid** (`config.grid` not [`GridFit::Off`]): a weed patch or post of
+    /// trunk size passes the trunk tests, so without more the map fills with false trees and
+    /// their hits are withheld from the store. In an orchard the trees stand on a regular grid
+    /// (Section 4), and it can be estimated from the mapped trees ([`fit_grid`], with the
+    /// trees' irregularity `config.prior_sd_m` per axis and each landmark's own variance, the
+    /// largest eigenvalue of its marginal covariance, in the inlier threshold):
+    ///
+    /// - *When*: first once [`GRID_FIT_MIN_LANDMARKS`] landmarks are confirmed, then again
+    ///   whenever their number has grown by a quarter since the last fit tried (at least 4):
+    ///   `O(log n)` fits in a run, each `O(n^2)` in the `n` landmarks (at most
+    ///   `config.slam.max_landmarks`), so a scan's cost stays bounded and the whole run's grid
+    ///   work is `O(n^2)`. Until a fit holds the run behaves as with [`GridFit::Off`].
+    /// - *Once a grid holds*: (a) the landmarks off the grid (beyond their inlier threshold,
+    ///   [`crate::FittedGrid::inlier_threshold_m`]) are not trees: they leave the tree list the
+    ///   scans are classified against ([`GroveSlam::is_tree_landmark`]); (b) a trunk-shaped
+    ///   detection is kept only if its centre, placed with the predicted pose, is within the
+    ///   inlier threshold of a grid place (variance: the pose's and the measurement's,
+    ///   propagated through the inverse measurement model); the others are counted as
+    ///   [`SegmentCounts::off_grid`] and neither update the filter nor start landmarks, so the
+    ///   off-grid landmarks are no longer updated either; (c) so only the hits near a tree
+    ///   landmark on the grid, or on a trunk detected near a grid place, are tree hits: a
+    ///   trunk-shaped object off the grid goes to the store.
     ///
     /// Errors: as [`GroveSlam::new`].
     pub fn without_prior(mut config: GroveSlamConfig) -> Result<Self> {
@@ -378,8 +450,10 @@ impl GroveSlam {
             Structure::Mapped {
                 trees,
                 positions,
+                tree_ids,
                 raw,
                 centres,
+                grid,
             } => {
                 self.predicted.clear();
                 self.config.segmenter.detect_into(
@@ -388,13 +462,33 @@ impl GroveSlam {
                     ranges_m,
                     raw,
                 )?;
+                if let Some(g) = &grid.fitted {
+                    let pose = slam.pose();
+                    let prr = slam.pose_covariance();
+                    let sensor_m = self.config.slam.sensor_m;
+                    raw.retain_on_grid(|d| {
+                        let (m, g_pose, g_z) = super::measure::invert(pose, sensor_m, &d.z);
+                        let c = g_pose * prr * g_pose.transpose() + g_z * d.cov * g_z.transpose();
+                        g.is_inlier(m, largest_eigenvalue(&c))
+                    });
+                }
                 self.detections.clear();
                 self.detections.extend_from_slice(raw.detections());
                 self.totals.segments.add(raw.counts());
                 let report = slam.update(&self.detections)?;
-                if report.matched > 0 || report.new_landmarks > 0 {
+                let mut changed = report.matched > 0 || report.new_landmarks > 0;
+                if report.new_landmarks > 0 {
+                    changed |= grid.after_new_landmarks(slam, &self.config, &mut self.totals);
+                }
+                if changed {
                     positions.clear();
-                    positions.extend(slam.landmarks().map(|l| l.position));
+                    tree_ids.clear();
+                    for l in slam.landmarks() {
+                        if grid.is_tree.get(l.id.0 as usize).copied().unwrap_or(true) {
+                            positions.push(l.position);
+                            tree_ids.push(TreeId(l.id.0));
+                        }
+                    }
                     *trees = TreeList::new(positions.clone(), trees.trunk_radius_m())?;
                 }
                 classify_mapped(
@@ -403,7 +497,7 @@ impl GroveSlam {
                     ranges_m,
                     stamp_s,
                     report.pose,
-                    trees,
+                    (trees, tree_ids),
                     raw,
                     centres,
                     &mut self.corrected,
@@ -451,12 +545,47 @@ impl GroveSlam {
         }
     }
 
-    /// Without a prior grove: the confirmed landmarks as the tree list the scans are
-    /// classified against (tree id = landmark id); `None` with a grove.
+    /// Without a prior grove: the confirmed landmarks taken for trees
+    /// ([`GroveSlam::is_tree_landmark`]) as the tree list the scans are classified against
+    /// (the list's ids are indices into it; the classified scans carry landmark ids);
+    /// `None` with a grove.
     pub fn mapped_trees(&self) -> Option<&TreeList> {
         match &self.structure {
             Structure::Mapped { trees, .. } => Some(trees),
             Structure::Prior { .. } => None,
+        }
+    }
+
+    /// Without a prior grove, with [`GridFit`]: the grid fitted to the mapped trees, once a fit
+    /// held (the latest such); `None` before, with [`GridFit::Off`] or with a grove.
+    pub fn fitted_grid(&self) -> Option<&FittedGrid> {
+        match &self.structure {
+            Structure::Mapped { grid, .. } => grid.fitted.as_ref(),
+            Structure::Prior { .. } => None,
+        }
+    }
+
+    /// Without a prior grove: why the last grid fit tried did not hold (`None` if it held or
+    /// none was tried).
+    pub fn grid_failure(&self) -> Option<NoGrid> {
+        match &self.structure {
+            Structure::Mapped { grid, .. } => grid.last_failure,
+            Structure::Prior { .. } => None,
+        }
+    }
+
+    /// Whether a landmark is taken for a tree: with a grove or without a fitted grid every
+    /// landmark is; once a grid holds only those near a grid place
+    /// ([`GroveSlam::without_prior`]). `false` for an id the filter does not have.
+    pub fn is_tree_landmark(&self, id: super::LandmarkId) -> bool {
+        if (id.0 as usize) >= self.slam.landmark_count() {
+            return false;
+        }
+        match &self.structure {
+            Structure::Mapped { grid, .. } => {
+                grid.is_tree.get(id.0 as usize).copied().unwrap_or(true)
+            }
+            Structure::Prior { .. } => true,
         }
     }
 
@@ -500,6 +629,61 @@ impl GroveSlam {
     pub fn classifier(&self) -> &ObjectClassifier {
         &self.classifier
     }
+}
+
+impl GridState {
+    /// After landmarks were confirmed: marks the new ones (trees unless a grid holds and they
+    /// are off it) and refits the grid when due (see [`GroveSlam::without_prior`]). Returns
+    /// whether the set of tree landmarks may have changed.
+    fn after_new_landmarks(
+        &mut self,
+        slam: &EkfSlam<OdometryModel>,
+        config: &GroveSlamConfig,
+        totals: &mut SlamTotals,
+    ) -> bool {
+        let landmarks: Vec<(Point2, Real)> = slam
+            .landmarks()
+            .map(|l| (l.position, largest_eigenvalue(&l.cov)))
+            .collect();
+        let n = landmarks.len();
+        let spacing_m = match config.grid {
+            GridFit::Off => None,
+            GridFit::Auto => Some(None),
+            GridFit::Spacing { row_m, tree_m } => Some(Some((row_m, tree_m))),
+        };
+        let due = n >= GRID_FIT_MIN_LANDMARKS
+            && n >= self.landmarks_at_fit + 4
+            && 4 * n >= 5 * self.landmarks_at_fit;
+        if let (Some(spacing_m), true) = (spacing_m, due) {
+            self.landmarks_at_fit = n;
+            let fit_config = GridFitConfig {
+                spacing_m,
+                ..GridFitConfig::new(config.prior_sd_m)
+            };
+            totals.grid_fits.0 += 1;
+            match fit_grid(&landmarks, &fit_config) {
+                Ok(g) => {
+                    totals.grid_fits.1 += 1;
+                    self.is_tree = g.inlier.clone();
+                    self.fitted = Some(g);
+                    self.last_failure = None;
+                    return true;
+                }
+                Err(e) => self.last_failure = Some(e),
+            }
+        }
+        for &(p, var) in &landmarks[self.is_tree.len().min(n)..] {
+            let tree = self.fitted.as_ref().is_none_or(|g| g.is_inlier(p, var));
+            self.is_tree.push(tree);
+        }
+        true
+    }
+}
+
+/// The largest eigenvalue of a symmetric 2 x 2 covariance: the variance along its major axis.
+fn largest_eigenvalue(c: &Matrix2<Real>) -> Real {
+    let (a, b, d) = (c[(0, 0)], 0.5 * (c[(0, 1)] + c[(1, 0)]), c[(1, 1)]);
+    0.5 * (a + d) + (0.25 * (a - d) * (a - d) + b * b).sqrt()
 }
 
 /// Moves the prior trees of the classification grove to their landmarks' estimates: for a
@@ -547,7 +731,7 @@ fn classify_mapped<R: Copy + Into<Real>>(
     ranges_m: &[R],
     stamp_s: Real,
     pose: Pose2,
-    trees: &TreeList,
+    (trees, tree_ids): (&TreeList, &[TreeId]),
     raw: &RawDetections,
     centres: &mut Vec<Point2>,
     out: &mut ClassifiedScan,
@@ -564,7 +748,10 @@ fn classify_mapped<R: Copy + Into<Real>>(
     let mut k = 0;
     classifier.classify_with(geometry, ranges_m, stamp_s, pose, out, |beam, p| {
         if let Some(hit) = trees.nearest_tree_within(p, radius_m) {
-            return Some(hit);
+            return Some(TreeDistance {
+                id: tree_ids.get(hit.id.0 as usize).copied().unwrap_or(hit.id),
+                distance_m: hit.distance_m,
+            });
         }
         while k < spans.len() && spans[k].last < beam {
             k += 1;

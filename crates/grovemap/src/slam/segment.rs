@@ -56,6 +56,10 @@ pub struct SegmentCounts {
     pub bad_fit: u64,
     /// Accepted as trunks (one [`TreeDetection`] each).
     pub trunks: u64,
+    /// Of the shape of a trunk but far from every place of the grid fitted to the mapped
+    /// trees ([`crate::slam::GridFit`]): out-of-structure objects (weeds of trunk size),
+    /// removed from the detections (not counted in `trunks`).
+    pub off_grid: u64,
 }
 
 impl SegmentCounts {
@@ -69,6 +73,7 @@ impl SegmentCounts {
         self.too_narrow += o.too_narrow;
         self.bad_fit += o.bad_fit;
         self.trunks += o.trunks;
+        self.off_grid += o.off_grid;
     }
 }
 
@@ -96,6 +101,24 @@ impl RawDetections {
     /// The segment tally of the last scan.
     pub fn counts(&self) -> &SegmentCounts {
         &self.counts
+    }
+
+    /// Keeps only the detections (and their spans) for which `keep` is true, counting the
+    /// others as [`SegmentCounts::off_grid`] instead of trunks.
+    pub(crate) fn retain_on_grid(&mut self, mut keep: impl FnMut(&TreeDetection) -> bool) {
+        let mut k = 0;
+        for i in 0..self.detections.len() {
+            if keep(&self.detections[i]) {
+                self.detections[k] = self.detections[i];
+                self.spans[k] = self.spans[i];
+                k += 1;
+            } else {
+                self.counts.trunks -= 1;
+                self.counts.off_grid += 1;
+            }
+        }
+        self.detections.truncate(k);
+        self.spans.truncate(k);
     }
 
     /// Empties the buffer, keeping its capacity.

@@ -44,6 +44,7 @@ fn mapped_json(m: &MappedTrees) -> J {
         ("association_radius_m", J::N(MAPPED_TREE_RADIUS_M)),
         ("true_trees", J::I(m.true_trees as u64)),
         ("landmarks", J::I(m.landmarks as u64)),
+        ("off_grid_landmarks", J::I(m.off_grid_landmarks as u64)),
         ("trees_mapped", J::I(m.trees_mapped as u64)),
         ("false_landmarks", J::I(m.false_landmarks as u64)),
         ("duplicates", J::I(m.duplicates as u64)),
@@ -82,6 +83,7 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
                 ("trees_per_row", J::I(u64::from(a.trees_per_row))),
                 ("delta_m", J::N(a.delta)),
                 ("prior", J::S(prior_name(a.prior).to_owned())),
+                ("grid", J::S(a.grid.clone())),
                 ("scenario", J::S("paper_weeds".to_owned())),
                 (
                     "weed_patches",
@@ -140,7 +142,31 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
                 ("segment_trunks", J::I(t.segments.trunks)),
             ]),
         ),
+        ("grid", grid_json(r.grid.as_ref(), r.totals.grid_fits)),
         ("wall_s", J::N(wall_s)),
+    ])
+}
+
+/// The fitted grid for `report.json` / `summary.json` (`null` when none held).
+pub(crate) fn grid_json(g: Option<&grovemap::FittedGrid>, fits: (u64, u64)) -> J {
+    let Some(g) = g else {
+        return J::O(vec![
+            ("fits_tried", J::I(fits.0)),
+            ("fits_held", J::I(fits.1)),
+        ]);
+    };
+    J::O(vec![
+        ("fits_tried", J::I(fits.0)),
+        ("fits_held", J::I(fits.1)),
+        ("heading_rad", J::N(g.heading_rad)),
+        ("row_spacing_m", J::N(g.row_spacing_m)),
+        ("tree_spacing_m", J::N(g.tree_spacing_m)),
+        ("origin_x", J::N(g.origin.x)),
+        ("origin_y", J::N(g.origin.y)),
+        ("inliers", J::I(g.inliers() as u64)),
+        ("outliers", J::I(g.outliers() as u64)),
+        ("inlier_rms_m", J::N(g.inlier_rms_m)),
+        ("inlier_threshold_m", J::N(g.inlier_threshold_m(0.0))),
     ])
 }
 
@@ -169,7 +195,13 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
             SimPrior::Grove => PriorMap::Grove,
             SimPrior::None => PriorMap::None,
         },
+        grid: crate::parse::grid_fit(&a.grid)?,
     };
+    anyhow::ensure!(
+        a.prior == SimPrior::None || config.grid == grovemap::slam::GridFit::Off,
+        "--grid {} needs --prior none (with a prior grove the grid is given)",
+        a.grid
+    );
     let mut eval = SlamEvaluation::new(&scenario, &config)?;
     let estimate_s = eval.simulation().path().length_m() / scenario.follower.speed_mps;
     let bar = super::super::progress_bar(
@@ -243,11 +275,37 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
             sg.too_narrow,
             sg.bad_fit
         );
+        if let Some(g) = &r.grid {
+            let nominal = eval.simulation().world().grove().nominal().layout();
+            println!(
+                "fitted grid ({} of {} fits held): heading {:.4} rad (nominal {:.4}), spacings {:.3} m x {:.3} m (nominal {} x {}), origin ({:.2}, {:.2}), {} inliers, {} outliers, inlier RMS {:.3} m; {} trunk-shaped detections off the grid",
+                r.totals.grid_fits.1,
+                r.totals.grid_fits.0,
+                g.heading_rad,
+                nominal.heading_rad,
+                g.row_spacing_m,
+                g.tree_spacing_m,
+                nominal.row_spacing_m,
+                nominal.tree_spacing_m,
+                g.origin.x,
+                g.origin.y,
+                g.inliers(),
+                g.outliers(),
+                g.inlier_rms_m,
+                sg.off_grid
+            );
+        } else if r.totals.grid_fits.0 > 0 {
+            println!(
+                "no grid held ({} fits tried): every trunk-shaped object is a tree",
+                r.totals.grid_fits.0
+            );
+        }
     }
     println!(
-        "mapped landmarks (prior {}): {} mapped, {} of {} true trees mapped (within {} m), {} false, {} duplicates; tree error RMS {:.3} m (max {:.3})",
+        "mapped landmarks (prior {}): {} mapped as trees ({} more off the grid), {} of {} true trees mapped (within {} m), {} false, {} duplicates; tree error RMS {:.3} m (max {:.3})",
         prior_name(a.prior),
         m.landmarks,
+        m.off_grid_landmarks,
         m.trees_mapped,
         m.true_trees,
         MAPPED_TREE_RADIUS_M,
