@@ -148,7 +148,7 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
 }
 
 /// The fitted grid for `report.json` / `summary.json` (`null` when none held).
-pub(crate) fn grid_json(g: Option<&grovemap::FittedGrid>, fits: (u64, u64)) -> J {
+fn grid_json(g: Option<&grovemap::FittedGrid>, fits: (u64, u64)) -> J {
     let Some(g) = g else {
         return J::O(vec![
             ("fits_tried", J::I(fits.0)),

@@ -14,10 +14,10 @@ use std::time::Instant;
 use anyhow::{Context as _, Result, bail};
 use grovemap::kde::{DensityGrid, GridSpec};
 use grovemap::slam::{
-    GroveSlam, GroveSlamConfig, LandmarkOrigin, NoisyOdometry, OdometryModel, SlamTotals,
+    GridFit, GroveSlam, GroveSlamConfig, LandmarkOrigin, NoisyOdometry, OdometryModel, SlamTotals,
     TreeDetector,
 };
-use grovemap::{Bandwidth, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry};
+use grovemap::{Bandwidth, FittedGrid, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry};
 use grovemap_io::{
     Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, read_grove,
     render_heatmap, write_atomic,
@@ -61,6 +61,12 @@ fn config(a: &SlamArgs, trunk_radius_m: f64) -> Result<GroveSlamConfig> {
         a.min_beams
     );
     c.segmenter = c.segmenter.with_min_beams(a.min_beams);
+    c.grid = crate::parse::grid_fit(&a.grid)?;
+    anyhow::ensure!(
+        a.grove.is_none() || c.grid == GridFit::Off,
+        "--grid {} is for runs without --grove (a prior grove is the grid)",
+        a.grid
+    );
     Ok(c)
 }
 
@@ -213,6 +219,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
 
     let t = *slam.totals();
     let landmarks = slam.landmarks();
+    let tree_landmarks: Vec<Point2> = landmarks
+        .iter()
+        .filter(|l| slam.is_tree_landmark(l.id))
+        .map(|l| l.position)
+        .collect();
     let span_s = rows.last().map_or(0.0, |r| r.t_s) - rows[0].t_s;
     let corrections: Vec<f64> = rows
         .iter()
@@ -270,6 +281,30 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             s.bad_fit,
             landmarks.len()
         );
+        match slam.fitted_grid() {
+            Some(g) => println!(
+                "fitted grid ({} of {} fits held): heading {:.4} rad, spacings {:.3} m between rows x {:.3} m along them, origin ({:.3}, {:.3}), {} inliers, {} outliers at the last fit (inlier RMS {:.3} m); {} landmarks off the grid, {} trunk-shaped detections off the grid (to the store)",
+                t.grid_fits.1,
+                t.grid_fits.0,
+                g.heading_rad,
+                g.row_spacing_m,
+                g.tree_spacing_m,
+                g.origin.x,
+                g.origin.y,
+                g.inliers(),
+                g.outliers(),
+                g.inlier_rms_m,
+                landmarks.len() - tree_landmarks.len(),
+                s.off_grid
+            ),
+            None if t.grid_fits.0 > 0 => println!(
+                "no grid held ({} fits tried; last: {}): every trunk-shaped object is a tree",
+                t.grid_fits.0,
+                slam.grid_failure()
+                    .map_or_else(|| "-".to_owned(), |e| e.to_string())
+            ),
+            None => {}
+        }
     }
     let ate = |f: fn(&Row) -> Pose2| -> Option<f64> {
         let d: Vec<f64> = rows
@@ -333,7 +368,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         Ok(())
     })?;
     write_atomic(&a.out.join("trees.csv"), |w| {
-        writeln!(w, "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y")?;
+        writeln!(w, "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y,is_tree")?;
         for l in &landmarks {
             let (origin, prior) = match l.origin {
                 LandmarkOrigin::Prior(id) => ("prior", prior_trees.get(id.0 as usize)),
@@ -342,13 +377,14 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             let prior = prior.map_or(",".to_owned(), |p| format!("{},{}", p.x, p.y));
             writeln!(
                 w,
-                "{},{origin},{},{},{},{},{},{prior}",
+                "{},{origin},{},{},{},{},{},{prior},{}",
                 l.id.0,
                 l.position.x,
                 l.position.y,
                 l.cov[(0, 0)].max(0.0).sqrt(),
                 l.cov[(1, 1)].max(0.0).sqrt(),
-                l.hits
+                l.hits,
+                u8::from(slam.is_tree_landmark(l.id))
             )?;
         }
         Ok(())
@@ -363,6 +399,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             "  \"final_correction_m\": {},\n  \"max_correction_m\": {},\n  \"out_of_structure_points\": {},\n",
             "  \"prior\": \"{}\",\n  \"segments\": {},\n  \"segments_trunks\": {},\n",
             "  \"ate_dead_reckoning_rms_m\": {},\n  \"ate_slam_rms_m\": {},\n",
+            "  \"grid\": {},\n",
             "  \"log_s\": {},\n  \"runtime_s\": {}\n}}\n"
         ),
         json_escape(&input.display().to_string()),
@@ -390,6 +427,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         t.segments.trunks,
         ate_odom.map_or("null".to_owned(), |v| v.to_string()),
         ate_slam.map_or("null".to_owned(), |v| v.to_string()),
+        grid_json(slam.fitted_grid(), t.grid_fits, landmarks.len() - tree_landmarks.len()),
         span_s,
         elapsed_s
     );
@@ -398,14 +436,24 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     })?;
     let slam_path: Vec<Point2> = rows.iter().map(|r| r.slam.position()).collect();
     let odom_path: Vec<Point2> = rows.iter().map(|r| r.odom.position()).collect();
-    let est: Vec<Point2> = landmarks.iter().map(|l| l.position).collect();
+    // Without a prior map but with a fitted grid: the grid's places around the mapped trees
+    // drawn where the prior trees would be, and only the landmarks taken for trees.
+    let grid_places = slam
+        .fitted_grid()
+        .map(|g| places_around(g, &tree_landmarks))
+        .unwrap_or_default();
+    let (est, reference) = if slam.fitted_grid().is_some() {
+        (tree_landmarks.clone(), &grid_places)
+    } else {
+        (landmarks.iter().map(|l| l.position).collect(), &prior_trees)
+    };
     let png = a.out.join("slam.png");
     figure(
         &png,
         &Figure {
             objects: &store,
             trees: &est,
-            prior_trees: &prior_trees,
+            prior_trees: reference,
             slam: &slam_path,
             odometry: &odom_path,
             title: format!(
@@ -420,7 +468,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             labels: [
                 "trees (SLAM)",
                 "trajectory (SLAM)",
-                "trees (prior map)",
+                if slam.fitted_grid().is_some() {
+                    "grid places (fitted)"
+                } else {
+                    "trees (prior map)"
+                },
                 if noise.is_some() {
                     "dead reckoning (log poses + noise)"
                 } else {
@@ -434,6 +486,48 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// The fitted grid for `summary.json`: `{"fits_tried": .., "fits_held": ..}` plus, when a fit
+/// held, heading, spacings, origin, the last fit's inliers and outliers and the landmarks off
+/// the grid now.
+fn grid_json(g: Option<&FittedGrid>, fits: (u64, u64), off_grid_landmarks: usize) -> String {
+    let head = format!("{{\"fits_tried\": {}, \"fits_held\": {}", fits.0, fits.1);
+    match g {
+        None => format!("{head}}}"),
+        Some(g) => format!(
+            "{head}, \"heading_rad\": {}, \"row_spacing_m\": {}, \"tree_spacing_m\": {}, \"origin\": [{}, {}], \"inliers\": {}, \"outliers\": {}, \"inlier_rms_m\": {}, \"inlier_threshold_m\": {}, \"off_grid_landmarks\": {off_grid_landmarks}}}",
+            g.heading_rad,
+            g.row_spacing_m,
+            g.tree_spacing_m,
+            g.origin.x,
+            g.origin.y,
+            g.inliers(),
+            g.outliers(),
+            g.inlier_rms_m,
+            g.inlier_threshold_m(0.0)
+        ),
+    }
+}
+
+/// The places of `g` within one spacing of the bounding box of `points` (at most 100 000).
+fn places_around(g: &FittedGrid, points: &[Point2]) -> Vec<Point2> {
+    let (mut lo, mut hi) = ((i64::MAX, i64::MAX), (i64::MIN, i64::MIN));
+    for &p in points {
+        let q = g.nearest_place(p);
+        lo = (lo.0.min(q.tree), lo.1.min(q.row));
+        hi = (hi.0.max(q.tree), hi.1.max(q.row));
+    }
+    if lo.0 > hi.0 || (hi.0 - lo.0 + 3) * (hi.1 - lo.1 + 3) > 100_000 {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for row in lo.1 - 1..=hi.1 + 1 {
+        for tree in lo.0 - 1..=hi.0 + 1 {
+            out.push(g.place(tree, row));
+        }
+    }
+    out
 }
 
 fn file_name(p: &Path) -> String {
