@@ -154,3 +154,71 @@ fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoni
     assert!(n_mapped >= 36, "{n_mapped} of 40 trees mapped");
     assert!(false_landmarks <= 2, "{false_landmarks} false landmarks");
 }
+
+#[test]
+fn with_weeds_the_fitted_grid_keeps_them_out_of_the_mapped_trees() {
+    let dir = scratch("grid");
+    let log = dir.join("run.csv");
+    // The same 5 x 8 grove and lap with 50 weed patches (the default density), whose
+    // trunk-sized ones pass the trunk tests.
+    grovemap(&[
+        "simulate",
+        "slam",
+        "--rows",
+        "5",
+        "--trees-per-row",
+        "8",
+        "--weed-patches",
+        "50",
+        "--out",
+        dir.join("sim").to_str().unwrap(),
+        "--log",
+        log.to_str().unwrap(),
+    ]);
+    let true_trees: Vec<(f64, f64)> = csv(&dir.join("sim").join("trees.csv"))
+        .iter()
+        .map(|r| (r["true_x"], r["true_y"]))
+        .collect();
+    // Landmarks taken for trees that are within 0.5 m of no true tree.
+    let false_trees = |out: &Path| {
+        csv(&out.join("trees.csv"))
+            .iter()
+            .filter(|l| l["is_tree"] == 1.0)
+            .filter(|l| {
+                true_trees
+                    .iter()
+                    .all(|t| (l["x"] - t.0).hypot(l["y"] - t.1) >= 0.5)
+            })
+            .count()
+    };
+    let mut false_counts = Vec::new();
+    for grid in ["off", "auto"] {
+        let out = dir.join(grid);
+        let stdout = grovemap(&[
+            "slam",
+            "--input",
+            log.to_str().unwrap(),
+            "--trunk-radius",
+            "0.15",
+            "--min-beams",
+            "2",
+            "--grid",
+            grid,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+        if grid == "auto" {
+            assert!(stdout.contains("fitted grid ("), "{stdout}");
+            assert!(summary.contains("\"row_spacing_m\""), "{summary}");
+        } else {
+            assert!(summary.contains("\"grid\": {\"fits_tried\": 0, \"fits_held\": 0}"));
+        }
+        false_counts.push(false_trees(&out));
+    }
+    eprintln!("false trees without / with the grid: {false_counts:?}");
+    // Without the grid the trunk-sized weeds are trees; with it (the bound of the test
+    // above, and of the simulator's test) at most 2.
+    assert!(false_counts[0] >= 10, "{false_counts:?}");
+    assert!(false_counts[1] <= 2, "{false_counts:?}");
+}

@@ -232,7 +232,8 @@ struct GridState {
     fitted: Option<FittedGrid>,
     /// Why the last fit failed, if it did.
     last_failure: Option<NoGrid>,
-    /// Per landmark id: whether it is taken for a tree (all, until a grid holds).
+    /// Per landmark id: whether it is taken for a tree (all, until a grid holds; then those
+    /// near a grid place at their estimate after the last update that changed them).
     is_tree: Vec<bool>,
     /// Confirmed landmarks at the last fit tried.
     landmarks_at_fit: usize,
@@ -299,8 +300,9 @@ impl GroveSlam {
     ///   `config.slam.max_landmarks`), so a scan's cost stays bounded and the whole run's grid
     ///   work is `O(n^2)`. Until a fit holds the run behaves as with [`GridFit::Off`].
     /// - *Once a grid holds*: (a) the landmarks off the grid (beyond their inlier threshold,
-    ///   [`crate::FittedGrid::inlier_threshold_m`]) are not trees: they leave the tree list the
-    ///   scans are classified against ([`GroveSlam::is_tree_landmark`]); (b) a trunk-shaped
+    ///   [`crate::FittedGrid::inlier_threshold_m`], at their current estimate: tested again
+    ///   whenever the tree list is rebuilt, `O(1)` each) are not trees: they leave the tree
+    ///   list the scans are classified against ([`GroveSlam::is_tree_landmark`]); (b) a trunk-shaped
     ///   detection is kept only if its centre, placed with the predicted pose, is within the
     ///   inlier threshold of a grid place (variance: the pose's and the measurement's,
     ///   propagated through the inverse measurement model); the others are counted as
@@ -476,15 +478,19 @@ impl GroveSlam {
                 self.detections.extend_from_slice(raw.detections());
                 self.totals.segments.add(raw.counts());
                 let report = slam.update(&self.detections)?;
-                let mut changed = report.matched > 0 || report.new_landmarks > 0;
                 if report.new_landmarks > 0 {
-                    changed |= grid.after_new_landmarks(slam, &self.config, &mut self.totals);
+                    grid.refit_if_due(slam, &self.config, &mut self.totals);
                 }
-                if changed {
+                if report.matched > 0 || report.new_landmarks > 0 {
                     positions.clear();
                     tree_ids.clear();
+                    grid.is_tree.clear();
                     for l in slam.landmarks() {
-                        if grid.is_tree.get(l.id.0 as usize).copied().unwrap_or(true) {
+                        let tree = grid.fitted.as_ref().is_none_or(|g| {
+                            g.is_inlier(l.position, largest_eigenvalue(&l.cov))
+                        });
+                        grid.is_tree.push(tree);
+                        if tree {
                             positions.push(l.position);
                             tree_ids.push(TreeId(l.id.0));
                         }
@@ -632,51 +638,44 @@ impl GroveSlam {
 }
 
 impl GridState {
-    /// After landmarks were confirmed: marks the new ones (trees unless a grid holds and they
-    /// are off it) and refits the grid when due (see [`GroveSlam::without_prior`]). Returns
-    /// whether the set of tree landmarks may have changed.
-    fn after_new_landmarks(
+    /// After landmarks were confirmed: refits the grid when due (see
+    /// [`GroveSlam::without_prior`]); a failed refit keeps the last grid that held.
+    fn refit_if_due(
         &mut self,
         slam: &EkfSlam<OdometryModel>,
         config: &GroveSlamConfig,
         totals: &mut SlamTotals,
-    ) -> bool {
+    ) {
+        let spacing_m = match config.grid {
+            GridFit::Off => return,
+            GridFit::Auto => None,
+            GridFit::Spacing { row_m, tree_m } => Some((row_m, tree_m)),
+        };
+        let n = slam.landmark_count();
+        let due = n >= GRID_FIT_MIN_LANDMARKS
+            && n >= self.landmarks_at_fit + 4
+            && 4 * n >= 5 * self.landmarks_at_fit;
+        if !due {
+            return;
+        }
+        self.landmarks_at_fit = n;
         let landmarks: Vec<(Point2, Real)> = slam
             .landmarks()
             .map(|l| (l.position, largest_eigenvalue(&l.cov)))
             .collect();
-        let n = landmarks.len();
-        let spacing_m = match config.grid {
-            GridFit::Off => None,
-            GridFit::Auto => Some(None),
-            GridFit::Spacing { row_m, tree_m } => Some(Some((row_m, tree_m))),
+        let fit_config = GridFitConfig {
+            spacing_m,
+            ..GridFitConfig::new(config.prior_sd_m)
         };
-        let due = n >= GRID_FIT_MIN_LANDMARKS
-            && n >= self.landmarks_at_fit + 4
-            && 4 * n >= 5 * self.landmarks_at_fit;
-        if let (Some(spacing_m), true) = (spacing_m, due) {
-            self.landmarks_at_fit = n;
-            let fit_config = GridFitConfig {
-                spacing_m,
-                ..GridFitConfig::new(config.prior_sd_m)
-            };
-            totals.grid_fits.0 += 1;
-            match fit_grid(&landmarks, &fit_config) {
-                Ok(g) => {
-                    totals.grid_fits.1 += 1;
-                    self.is_tree = g.inlier.clone();
-                    self.fitted = Some(g);
-                    self.last_failure = None;
-                    return true;
-                }
-                Err(e) => self.last_failure = Some(e),
+        totals.grid_fits.0 += 1;
+        match fit_grid(&landmarks, &fit_config) {
+            Ok(g) => {
+                totals.grid_fits.1 += 1;
+                self.fitted = Some(g);
+                self.last_failure = None;
             }
+            Err(e) => self.last_failure = Some(e),
         }
-        for &(p, var) in &landmarks[self.is_tree.len().min(n)..] {
-            let tree = self.fitted.as_ref().is_none_or(|g| g.is_inlier(p, var));
-            self.is_tree.push(tree);
-        }
-        true
     }
 }
 
@@ -846,5 +845,83 @@ mod tests {
                 .iter()
                 .any(|o| (o.position - person.0).norm() < 0.3)
         );
+    }
+
+    #[test]
+    fn with_a_fitted_grid_a_trunk_shaped_post_off_it_goes_to_the_store() {
+        let geometry = ScanGeometry::ros_uniform(
+            -135f64.to_radians(),
+            0.25f64.to_radians(),
+            1081,
+            0.05,
+            30.0,
+            Pose2::identity(),
+        )
+        .unwrap();
+        let radius = 0.1;
+        // 12 trees on a grid (4 m along x, 6 m along y), none hiding another from the
+        // origin, and a post of trunk size 2.5 m from every place.
+        let mut circles: Vec<(Point2, Real)> = Vec::new();
+        for y in [-9.0, -3.0, 3.0, 9.0] {
+            for x in [1.0, 5.0, 9.0] {
+                circles.push((Point2::new(x, y), radius));
+            }
+        }
+        let post = Point2::new(3.0, -1.5);
+        circles.push((post, radius));
+        let run = |grid: GridFit| {
+            let mut config = GroveSlamConfig::ground_robot(radius).unwrap();
+            config.prior_sd_m = 0.1;
+            config.grid = grid;
+            let mut slam = GroveSlam::without_prior(config).unwrap();
+            let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(5);
+            let confirm = config.slam.confirm_hits as usize;
+            for scan in 0..confirm + 2 {
+                let ranges = cast(&geometry, &circles, &[], 0.01, &mut rng);
+                slam.process(&geometry, &ranges, scan as Real * 0.1, Pose2::identity())
+                    .unwrap();
+            }
+            slam
+        };
+        let near_post = |p: Point2| (p - post).norm() < radius + 0.05;
+
+        // Without the grid the post is a tree: its hits are withheld from the store.
+        let off = run(GridFit::Off);
+        assert_eq!(off.landmarks().len(), 13);
+        assert!(off.fitted_grid().is_none());
+        assert!(off.corrected_scan().trees().iter().any(|t| near_post(t.p_world)));
+        assert!(!off.objects().iter().any(|o| near_post(o.position)));
+
+        for grid in [
+            GridFit::Auto,
+            GridFit::Spacing {
+                row_m: 6.0,
+                tree_m: 4.0,
+            },
+        ] {
+            let on = run(grid);
+            let g = on.fitted_grid().expect("the grid holds");
+            // Rows along x (trees 4 m apart in a row, rows 6 m apart): heading 0. The pose is
+            // exact and the range noise 1 cm: millimetres to a centimetre of error.
+            assert!(g.heading_rad.abs() < 0.01, "{g:?}");
+            assert!((g.tree_spacing_m - 4.0).abs() < 0.02, "{g:?}");
+            assert!((g.row_spacing_m - 6.0).abs() < 0.02, "{g:?}");
+            // The place nearest the world origin: (1, -3) or (1, 3), equally near.
+            let o = [Point2::new(1.0, -3.0), Point2::new(1.0, 3.0)];
+            assert!(o.iter().any(|&p| (g.origin - p).norm() < 0.05), "{g:?}");
+            assert_eq!((g.inliers(), g.outliers()), (12, 1), "{g:?}");
+            let lm = on.landmarks();
+            assert_eq!(lm.len(), 13);
+            let post_lm = lm.iter().find(|l| near_post(l.position)).unwrap();
+            assert!(!on.is_tree_landmark(post_lm.id));
+            assert_eq!(lm.iter().filter(|l| on.is_tree_landmark(l.id)).count(), 12);
+            assert_eq!(on.mapped_trees().unwrap().tree_count(), 12);
+            // The post's hits are objects now, the trees' still tree hits.
+            assert!(on.objects().iter().any(|o| near_post(o.position)));
+            assert!(!on.corrected_scan().trees().iter().any(|t| near_post(t.p_world)));
+            assert!(on.corrected_scan().trees().iter().all(|t| t.tree != TreeId(post_lm.id.0)));
+            assert!(on.totals().segments.off_grid >= 1);
+            assert_eq!(on.totals().grid_fits, (1, 1));
+        }
     }
 }

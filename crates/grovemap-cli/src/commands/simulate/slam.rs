@@ -425,7 +425,12 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         pts(eval.odometry_path()),
         pts(eval.slam_path()),
     );
-    let est: Vec<Point2> = landmarks.iter().map(|l| l.position).collect();
+    // The landmarks taken for trees (with a fitted grid, not those off it).
+    let est: Vec<Point2> = landmarks
+        .iter()
+        .filter(|l| eval.slam().is_tree_landmark(l.id))
+        .map(|l| l.position)
+        .collect();
     figure(
         &a.out.join("slam.png"),
         &Figure {
