@@ -398,7 +398,8 @@ impl SlamEvaluation {
             .landmarks()
             .into_iter()
             .filter(|l| {
-                matches!(l.origin, LandmarkOrigin::Mapped { .. }) && self.slam.is_tree_landmark(l.id)
+                matches!(l.origin, LandmarkOrigin::Mapped { .. })
+                    && self.slam.is_tree_landmark(l.id)
             })
             .collect();
         let mut pairs: Vec<(Real, usize, TreeId)> = Vec::new();
@@ -509,7 +510,8 @@ impl SlamEvaluation {
         let off_grid_landmarks = landmarks
             .iter()
             .filter(|l| {
-                matches!(l.origin, LandmarkOrigin::Mapped { .. }) && !self.slam.is_tree_landmark(l.id)
+                matches!(l.origin, LandmarkOrigin::Mapped { .. })
+                    && !self.slam.is_tree_landmark(l.id)
             })
             .count();
         let mapped = MappedTrees {

@@ -49,7 +49,7 @@ pub mod store;
 
 pub use error::{Error, Result};
 pub use grove::{
-    FittedGrid, Grove, GridFitConfig, GridPlace, GroveLayout, NearestTree, NoGrid, RegularGrove,
+    FittedGrid, GridFitConfig, GridPlace, Grove, GroveLayout, NearestTree, NoGrid, RegularGrove,
     TreeDistance, TreeId, TreeList, fit_grid,
 };
 pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};

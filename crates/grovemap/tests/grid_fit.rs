@@ -102,7 +102,10 @@ fn check(seed: u64, spacing: Option<(Real, Real)>) {
     // 4 standard errors: a two-sided normal tail of 6e-5 per quantity.
     let k = 4.0;
     let dh = grovemap::wrap_angle(2.0 * (g.heading_rad - HEADING)) / 2.0;
-    assert!(dh.abs() < k * se_h, "seed {seed}: heading off by {dh} (se {se_h})");
+    assert!(
+        dh.abs() < k * se_h,
+        "seed {seed}: heading off by {dh} (se {se_h})"
+    );
     assert!(
         (g.tree_spacing_m - TREE_M).abs() < k * se_t,
         "seed {seed}: tree spacing {} (se {se_t})",
@@ -114,7 +117,10 @@ fn check(seed: u64, spacing: Option<(Real, Real)>) {
         g.row_spacing_m
     );
     let o_err = (g.origin - place(i0 as Real, j0 as Real)).norm();
-    assert!(o_err < k * se_o, "seed {seed}: origin off by {o_err} (se {se_o})");
+    assert!(
+        o_err < k * se_o,
+        "seed {seed}: origin off by {o_err} (se {se_o})"
+    );
     // The origin is the place nearest the world origin.
     assert!(g.origin.coords.norm() <= 0.5 * ROW_M.hypot(TREE_M) + k * se_o);
     // Nearly every tree is an inlier (each misses the 99 % threshold with probability 0.01)

@@ -154,7 +154,12 @@ impl FittedGrid {
     /// `N(0, sigma_t^2 I)` and the point off the tree by at most `N(0, var I)`; capped at a
     /// quarter of the smaller spacing so that places' disks never touch.
     pub fn inlier_threshold_m(&self, var_m2: Real) -> Real {
-        threshold_m(self.tree_sd_m, var_m2, self.row_spacing_m, self.tree_spacing_m)
+        threshold_m(
+            self.tree_sd_m,
+            var_m2,
+            self.row_spacing_m,
+            self.tree_spacing_m,
+        )
     }
 
     /// Grid-frame coordinates of `p` relative to the origin: `(along the rows, across)`.

@@ -486,9 +486,10 @@ impl GroveSlam {
                     tree_ids.clear();
                     grid.is_tree.clear();
                     for l in slam.landmarks() {
-                        let tree = grid.fitted.as_ref().is_none_or(|g| {
-                            g.is_inlier(l.position, largest_eigenvalue(&l.cov))
-                        });
+                        let tree = grid
+                            .fitted
+                            .as_ref()
+                            .is_none_or(|g| g.is_inlier(l.position, largest_eigenvalue(&l.cov)));
                         grid.is_tree.push(tree);
                         if tree {
                             positions.push(l.position);
@@ -889,7 +890,12 @@ mod tests {
         let off = run(GridFit::Off);
         assert_eq!(off.landmarks().len(), 13);
         assert!(off.fitted_grid().is_none());
-        assert!(off.corrected_scan().trees().iter().any(|t| near_post(t.p_world)));
+        assert!(
+            off.corrected_scan()
+                .trees()
+                .iter()
+                .any(|t| near_post(t.p_world))
+        );
         assert!(!off.objects().iter().any(|o| near_post(o.position)));
 
         for grid in [
@@ -918,8 +924,18 @@ mod tests {
             assert_eq!(on.mapped_trees().unwrap().tree_count(), 12);
             // The post's hits are objects now, the trees' still tree hits.
             assert!(on.objects().iter().any(|o| near_post(o.position)));
-            assert!(!on.corrected_scan().trees().iter().any(|t| near_post(t.p_world)));
-            assert!(on.corrected_scan().trees().iter().all(|t| t.tree != TreeId(post_lm.id.0)));
+            assert!(
+                !on.corrected_scan()
+                    .trees()
+                    .iter()
+                    .any(|t| near_post(t.p_world))
+            );
+            assert!(
+                on.corrected_scan()
+                    .trees()
+                    .iter()
+                    .all(|t| t.tree != TreeId(post_lm.id.0))
+            );
             assert!(on.totals().segments.off_grid >= 1);
             assert_eq!(on.totals().grid_fits, (1, 1));
         }

@@ -17,7 +17,9 @@ use grovemap::slam::{
     GridFit, GroveSlam, GroveSlamConfig, LandmarkOrigin, NoisyOdometry, OdometryModel, SlamTotals,
     TreeDetector,
 };
-use grovemap::{Bandwidth, FittedGrid, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry};
+use grovemap::{
+    Bandwidth, FittedGrid, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry,
+};
 use grovemap_io::{
     Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, read_grove,
     render_heatmap, write_atomic,
@@ -427,7 +429,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         t.segments.trunks,
         ate_odom.map_or("null".to_owned(), |v| v.to_string()),
         ate_slam.map_or("null".to_owned(), |v| v.to_string()),
-        grid_json(slam.fitted_grid(), t.grid_fits, landmarks.len() - tree_landmarks.len()),
+        grid_json(
+            slam.fitted_grid(),
+            t.grid_fits,
+            landmarks.len() - tree_landmarks.len()
+        ),
         span_s,
         elapsed_s
     );
