@@ -937,11 +937,15 @@ fn slam_on_a_scans_csv_writes_trajectory_trees_figure_and_summary() {
 
     let trees_csv = std::fs::read_to_string(out.join("trees.csv")).unwrap();
     let lines: Vec<&str> = trees_csv.lines().collect();
-    assert_eq!(lines[0], "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y");
+    assert_eq!(
+        lines[0],
+        "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y,is_tree"
+    );
     assert!(lines.len() >= 23, "{trees_csv}"); // 22 prior trees, perhaps a mapped one
     for l in &lines[1..] {
         let f: Vec<&str> = l.split(',').collect();
-        assert_eq!(f.len(), 9, "{l}");
+        assert_eq!(f.len(), 10, "{l}");
+        assert_eq!(f[9], "1", "{l}"); // with a grove every landmark is a tree
         for v in [f[2], f[3], f[4], f[5]] {
             v.parse::<f64>().unwrap();
         }
