@@ -257,3 +257,57 @@ fn no_prior_mix() -> (usize, usize) {
     }
     (detections, slam.landmarks().len())
 }
+
+/// [`slam_no_prior_scan`] with the orchard's grid fitted to the mapped trunks
+/// (`GridFit::Auto`): the detections tested against the grid before the update, the
+/// landmarks against it when the tree list is rebuilt. Its peer is `slam_no_prior_scan`.
+#[divan::bench]
+fn slam_no_prior_grid_scan(bencher: divan::Bencher<'_, '_>) {
+    let f = ready();
+    let mut config = match grovemap::slam::GroveSlamConfig::ground_robot(TRUNK_RADIUS_M) {
+        Ok(c) => c,
+        Err(e) => panic!("config: {e}"),
+    };
+    config.grid = grovemap::slam::GridFit::Auto;
+    let mut slam = match grovemap::slam::GroveSlam::without_prior(config) {
+        Ok(s) => s,
+        Err(e) => panic!("slam: {e}"),
+    };
+    let mut t = 0.0;
+    for _ in 0..200 {
+        t += 0.1;
+        if let Err(e) = slam.process(&f.geometry, &f.ranges_m, t, f.pose) {
+            panic!("warm-up: {e}");
+        }
+    }
+    assert!(slam.fitted_grid().is_some(), "the grid must hold");
+    bencher
+        .counter(divan::counter::ItemsCount::new(BEAMS))
+        .bench_local(|| {
+            t += 0.1;
+            let r = slam.process(&f.geometry, divan::black_box(&f.ranges_m), t, f.pose);
+            divan::black_box(r.map(|o| o.detections))
+        });
+}
+
+/// `fit_grid` on `n` trees of the fixture's grove (the first `n` places, rows of 50) with 30 %
+/// clutter points between them: the cost of one refit (`O(n^2)`).
+#[divan::bench(args = [126, 500, 1000])]
+fn fit_grid(bencher: divan::Bencher<'_, '_>, n: usize) {
+    let f = ready();
+    use rand::{RngExt as _, SeedableRng as _};
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(3);
+    let mut points: Vec<(Point2, f64)> = (0..n as u32)
+        .filter_map(|i| f.grove.tree_position(grovemap::TreeId(i)))
+        .map(|p| (p, 0.0))
+        .collect();
+    let clutter = points.len() * 3 / 7;
+    for k in 0..clutter {
+        let base = points[k % points.len()].0;
+        let (u, v) = (rng.random::<f64>() * 4.0, rng.random::<f64>() * 6.0);
+        points.push((Point2::new(base.x + u, base.y + v), 0.0));
+    }
+    let config = grovemap::GridFitConfig::new(0.15);
+    bencher
+        .bench_local(|| divan::black_box(grovemap::fit_grid(divan::black_box(&points), &config)));
+}
