@@ -303,9 +303,11 @@ impl GroveSlam {
     ///   [`crate::FittedGrid::inlier_threshold_m`], at their current estimate: tested again
     ///   whenever the tree list is rebuilt, `O(1)` each) are not trees: they leave the tree
     ///   list the scans are classified against ([`GroveSlam::is_tree_landmark`]); (b) a trunk-shaped
-    ///   detection is kept only if its centre, placed with the predicted pose, is within the
-    ///   inlier threshold of a grid place (variance: the pose's and the measurement's,
-    ///   propagated through the inverse measurement model); the others are counted as
+    ///   detection is kept only if it is within the association gate of a tree landmark (a
+    ///   mapped tree is re-observed wherever the pose has drifted to) or its centre, placed
+    ///   with the predicted pose, is within the inlier threshold of a grid place (variance:
+    ///   the pose's and the measurement's, propagated through the inverse measurement model;
+    ///   `O(n)` per detection for the nearest landmark); the others are counted as
     ///   [`SegmentCounts::off_grid`] and neither update the filter nor start landmarks, so the
     ///   off-grid landmarks are no longer updated either; (c) so only the hits near a tree
     ///   landmark on the grid, or on a trunk detected near a grid place, are tree hits: a
@@ -468,7 +470,18 @@ impl GroveSlam {
                     let pose = slam.pose();
                     let prr = slam.pose_covariance();
                     let sensor_m = self.config.slam.sensor_m;
+                    let gate = self.config.slam.gate_chi2;
+                    let is_tree = &grid.is_tree;
+                    let s = &*slam;
                     raw.retain_on_grid(|d| {
+                        // A tree already mapped is re-observed wherever the pose has drifted
+                        // to; only the others must be near a grid place.
+                        if let Some((id, d2)) = s.nearest_landmark(d)
+                            && d2 < gate
+                            && is_tree.get(id.0 as usize).copied().unwrap_or(false)
+                        {
+                            return true;
+                        }
                         let (m, g_pose, g_z) = super::measure::invert(pose, sensor_m, &d.z);
                         let c = g_pose * prr * g_pose.transpose() + g_z * d.cov * g_z.transpose();
                         g.is_inlier(m, largest_eigenvalue(&c))
