@@ -447,6 +447,21 @@ impl<M: MotionModel> EkfSlam<M> {
         Ok(())
     }
 
+    /// The squared Mahalanobis distance of a detection's innovation against one landmark
+    /// (what association gates on), or `None` for an unknown id, a landmark on the sensor or a
+    /// singular innovation covariance. `O(1)`.
+    pub fn landmark_mahalanobis_sq(
+        &self,
+        id: LandmarkId,
+        detection: &TreeDetection,
+    ) -> Option<Real> {
+        let k = id.0 as usize;
+        if k >= self.landmarks.len() {
+            return None;
+        }
+        self.mahalanobis_sq(k, &detection.z, &detection.cov)
+    }
+
     /// The nearest landmark to a detection by squared Mahalanobis distance of the innovation,
     /// gated or not: `(id, d^2)`, or `None` with no landmark. `O(n)`.
     pub fn nearest_landmark(&self, detection: &TreeDetection) -> Option<(LandmarkId, Real)> {

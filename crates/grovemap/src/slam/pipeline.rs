@@ -307,7 +307,8 @@ impl GroveSlam {
     ///   mapped tree is re-observed wherever the pose has drifted to) or its centre, placed
     ///   with the predicted pose, is within the inlier threshold of a grid place (variance:
     ///   the pose's and the measurement's, propagated through the inverse measurement model;
-    ///   `O(n)` per detection for the nearest landmark); the others are counted as
+    ///   the tree landmark tried is the one nearest the centre, within half a spacing, found
+    ///   in the tree list: `O(1)` per detection); the others are counted as
     ///   [`SegmentCounts::off_grid`] and neither update the filter nor start landmarks, so the
     ///   off-grid landmarks are no longer updated either; (c) so only the hits near a tree
     ///   landmark on the grid, or on a trunk detected near a grid place, are tree hits: a
@@ -471,18 +472,21 @@ impl GroveSlam {
                     let prr = slam.pose_covariance();
                     let sensor_m = self.config.slam.sensor_m;
                     let gate = self.config.slam.gate_chi2;
-                    let is_tree = &grid.is_tree;
+                    // Trees are a spacing apart: the tree landmark nearest a detection within
+                    // half the smaller spacing is the only one it can be associated with.
+                    let near_m = 0.5 * g.row_spacing_m.min(g.tree_spacing_m);
                     let s = &*slam;
                     raw.retain_on_grid(|d| {
+                        let (m, g_pose, g_z) = super::measure::invert(pose, sensor_m, &d.z);
                         // A tree already mapped is re-observed wherever the pose has drifted
                         // to; only the others must be near a grid place.
-                        if let Some((id, d2)) = s.nearest_landmark(d)
-                            && d2 < gate
-                            && is_tree.get(id.0 as usize).copied().unwrap_or(false)
+                        if let Some(hit) = trees.nearest_tree_within(m, near_m)
+                            && let Some(&TreeId(id)) = tree_ids.get(hit.id.0 as usize)
+                            && s.landmark_mahalanobis_sq(super::LandmarkId(id), d)
+                                .is_some_and(|d2| d2 < gate)
                         {
                             return true;
                         }
-                        let (m, g_pose, g_z) = super::measure::invert(pose, sensor_m, &d.z);
                         let c = g_pose * prr * g_pose.transpose() + g_z * d.cov * g_z.transpose();
                         g.is_inlier(m, largest_eigenvalue(&c))
                     });
