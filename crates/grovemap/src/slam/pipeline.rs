@@ -302,13 +302,14 @@ impl GroveSlam {
     /// - *Once a grid holds*: (a) the landmarks off the grid (beyond their inlier threshold,
     ///   [`crate::FittedGrid::inlier_threshold_m`], at their current estimate: tested again
     ///   whenever the tree list is rebuilt, `O(1)` each) are not trees: they leave the tree
-    ///   list the scans are classified against ([`GroveSlam::is_tree_landmark`]); (b) a trunk-shaped
-    ///   detection is kept only if it is within the association gate of a tree landmark (a
-    ///   mapped tree is re-observed wherever the pose has drifted to) or its centre, placed
-    ///   with the predicted pose, is within the inlier threshold of a grid place (variance:
-    ///   the pose's and the measurement's, propagated through the inverse measurement model;
-    ///   the tree landmark tried is the one nearest the centre, within half a spacing, found
-    ///   in the tree list: `O(1)` per detection); the others are counted as
+    ///   list the scans are classified against ([`GroveSlam::is_tree_landmark`]); (b) a
+    ///   trunk-shaped detection is kept only if it is within the association gate of a tree
+    ///   landmark (a mapped tree is re-observed wherever the pose has drifted to) or its
+    ///   centre, placed with the predicted pose, is within the inlier threshold of a grid
+    ///   place (variance: the pose's and the measurement's, propagated through the inverse
+    ///   measurement model; the tree landmark tried is the one nearest the centre, within
+    ///   half a spacing, found in the tree list: `O(1)` per detection); the others are
+    ///   counted as
     ///   [`SegmentCounts::off_grid`] and neither update the filter nor start landmarks, so the
     ///   off-grid landmarks are no longer updated either; (c) so only the hits near a tree
     ///   landmark on the grid, or on a trunk detected near a grid place, are tree hits: a
