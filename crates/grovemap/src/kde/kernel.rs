@@ -99,14 +99,14 @@ impl Accuracy {
     }
 }
 
-const LOG2E: f64 = std::f64::consts::LOG2_E;
+pub(super) const LOG2E: f64 = std::f64::consts::LOG2_E;
 // The split of ln 2 as published (fdlibm); the digits beyond f64 precision are kept on purpose.
 #[allow(clippy::excessive_precision)]
-const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
+pub(super) const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
 #[allow(clippy::excessive_precision)]
-const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
+pub(super) const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
 /// 1.5 * 2^52: adding it rounds a double of magnitude < 2^51 to an integer in the low bits.
-const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+pub(super) const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
 /// `2^(j/32)`, `j = 0..32`, correctly rounded.
 const EXP2_32: [f64; 32] = [

@@ -91,14 +91,8 @@ mod x86 {
         *V3_TOKEN.get_or_init(V3::try_new)
     }
 
-    const LOG2E: f64 = std::f64::consts::LOG2_E;
-    // fdlibm's split of ln 2 (the digits beyond f64 precision kept as published).
-    #[allow(clippy::excessive_precision)]
-    const LN2_HI: f64 = 6.931_471_803_691_238_164_9e-1;
-    #[allow(clippy::excessive_precision)]
-    const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;
-    /// 1.5 * 2^52: adding it rounds a double of magnitude < 2^51 to an integer in the low bits.
-    const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
+    // The scalar exponential's constants: log2(e), fdlibm's split of ln 2, the rounding shift.
+    use super::super::kernel::{LN2_HI, LN2_LO, LOG2E, ROUND_MAGIC};
     /// `[0, 1, 2, 3]`: each lane's index.
     const LANE_INDEX: [f64; 4] = [0.0, 1.0, 2.0, 3.0];
     /// Taylor coefficients `1/k!`, `k = 12, 11, ..., 0`.
