@@ -409,7 +409,7 @@ fn stores_with_different_policies_do_not_merge() {
 }
 
 #[test]
-fn keys_cost_about_eight_bytes_per_stored_observation() {
+fn keys_cost_eight_bytes_per_stored_observation_plus_a_record_per_cell() {
     let obs: Vec<Observation> = (0..40_000)
         .map(|i| {
             let k = i as f64;
@@ -433,7 +433,10 @@ fn keys_cost_about_eight_bytes_per_stored_observation() {
         per(&eq),
         per(&hl)
     );
-    // 8 bytes of key plus its share of the buckets' spare capacity (at most a third) and of
-    // the min tree (16 bytes or less per cell).
-    assert!((8.0..13.0).contains(&extra), "extra {extra}");
+    // Per observation: 8 bytes of key with the bucket's spare capacity (at most a third more:
+    // 10.7 B) and one run minimum per 32 keys in a doubling vector (0.5 B at most); per cell,
+    // the key record (56 B) in a doubling vector (112 B at most) and the min tree (16 B or
+    // less). The 10^4 observations spread over the 60 m x 50 m square in default 2 m cells,
+    // 750 cells, 13.3 observations each: 128 / 13.3 = 9.6 B. So 8 < extra < 20.8.
+    assert!((8.0..20.8).contains(&extra), "extra {extra}");
 }

@@ -258,8 +258,9 @@ impl ObservationStore {
 
     /// Heap bytes held by the stored observations and their index: the records (16 bytes each)
     /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree;
-    /// under [`Policy::HalfLife`] also the keys (8 bytes per observation) and the index's min
-    /// tree over cells (16 bytes or less per live cell); and the batch scratch buffers.
+    /// under [`Policy::HalfLife`] also the keys (8 bytes per observation, one run minimum per 32
+    /// keys, a 56-byte record per live cell) and the index's min tree over cells (16 bytes or
+    /// less per live cell); and the batch scratch buffers.
     /// `O(B)` for `B` live cells.
     pub fn memory_bytes(&self) -> usize {
         self.grid.memory_bytes()
