@@ -48,16 +48,10 @@ fn csv(path: &Path) -> Vec<HashMap<String, f64>> {
         .collect()
 }
 
-fn rms(d: &[f64]) -> f64 {
-    (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt()
-}
-
-#[test]
-fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoning() {
-    let dir = scratch("e2e");
+/// `grovemap simulate slam` on the 5 x 8 grove with `weed_patches`, its scans written to
+/// `dir/run.csv` (and the run's outputs to `dir/sim`); the log's path.
+fn simulated_log(dir: &Path, weed_patches: u32) -> PathBuf {
     let log = dir.join("run.csv");
-    // One lap of the eight on a 5 x 8 grove (40 trees, about 200 m, 400 s at 10 Hz), no weed
-    // patches (they are trunk-sized circles: they would be mapped as landmarks too), seed 2018.
     grovemap(&[
         "simulate",
         "slam",
@@ -66,12 +60,25 @@ fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoni
         "--trees-per-row",
         "8",
         "--weed-patches",
-        "0",
+        &weed_patches.to_string(),
         "--out",
         dir.join("sim").to_str().unwrap(),
         "--log",
         log.to_str().unwrap(),
     ]);
+    log
+}
+
+fn rms(d: &[f64]) -> f64 {
+    (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt()
+}
+
+#[test]
+fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoning() {
+    let dir = scratch("e2e");
+    // One lap of the eight on a 5 x 8 grove (40 trees, about 200 m, 400 s at 10 Hz), no weed
+    // patches (they are trunk-sized circles: they would be mapped as landmarks too), seed 2018.
+    let log = simulated_log(&dir, 0);
     let out = dir.join("slam");
     // The simulated laser has 1 degree beams: trunks of 2 beams are accepted so that a 0.15 m
     // trunk is seen to 17 m.
@@ -158,23 +165,9 @@ fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoni
 #[test]
 fn with_weeds_the_fitted_grid_keeps_them_out_of_the_mapped_trees() {
     let dir = scratch("grid");
-    let log = dir.join("run.csv");
     // The same 5 x 8 grove and lap with 50 weed patches (the default density), whose
     // trunk-sized ones pass the trunk tests.
-    grovemap(&[
-        "simulate",
-        "slam",
-        "--rows",
-        "5",
-        "--trees-per-row",
-        "8",
-        "--weed-patches",
-        "50",
-        "--out",
-        dir.join("sim").to_str().unwrap(),
-        "--log",
-        log.to_str().unwrap(),
-    ]);
+    let log = simulated_log(&dir, 50);
     let true_trees: Vec<(f64, f64)> = csv(&dir.join("sim").join("trees.csv"))
         .iter()
         .map(|r| (r["true_x"], r["true_y"]))

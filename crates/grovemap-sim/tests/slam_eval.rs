@@ -9,17 +9,23 @@ use grovemap_sim::slam_eval::{
 };
 use grovemap_sim::{GroveConfig, Scenario};
 
-#[test]
-fn slam_beats_dead_reckoning_and_the_nominal_map() {
-    // One lap of the eight on a 5 x 8 grove (about 200 m, 400 s): trees off their nominal
-    // places by N(0, 0.15^2) per axis, the default drifting odometry.
+/// The paper's weeds scenario on a 5 x 8 grove with `weed_patches` patches.
+fn small_grove(weed_patches: u32) -> Scenario {
     let mut scenario = Scenario::paper_weeds();
     scenario.grove = GroveConfig {
         rows: 5,
         trees_per_row: 8,
         ..GroveConfig::default()
     };
-    scenario.weeds.patches = 50;
+    scenario.weeds.patches = weed_patches;
+    scenario
+}
+
+#[test]
+fn slam_beats_dead_reckoning_and_the_nominal_map() {
+    // One lap of the eight on a 5 x 8 grove (about 200 m, 400 s): trees off their nominal
+    // places by N(0, 0.15^2) per axis, the default drifting odometry.
+    let scenario = small_grove(50);
     let sd = scenario.grove.position_noise_sd_m;
     let mut eval = SlamEvaluation::new(&scenario, &SlamEvalConfig::default()).unwrap();
     while eval.step().unwrap() {}
@@ -67,13 +73,7 @@ fn slam_beats_dead_reckoning_and_the_nominal_map() {
 fn without_a_prior_map_the_trees_are_mapped_and_slam_beats_dead_reckoning() {
     // The same 5 x 8 grove and lap, no weed patches (they are trunk-sized circles, which a
     // detector without a map takes for trunks), no prior map.
-    let mut scenario = Scenario::paper_weeds();
-    scenario.grove = GroveConfig {
-        rows: 5,
-        trees_per_row: 8,
-        ..GroveConfig::default()
-    };
-    scenario.weeds.patches = 0;
+    let scenario = small_grove(0);
     let config = SlamEvalConfig {
         prior: PriorMap::None,
         ..SlamEvalConfig::default()
@@ -107,13 +107,7 @@ fn without_a_prior_map_the_trees_are_mapped_and_slam_beats_dead_reckoning() {
 fn without_a_prior_map_the_fitted_grid_keeps_weeds_out_of_the_trees() {
     // The same 5 x 8 grove and lap with 50 weed patches (the default density: 150 for 126
     // trees), no prior map, once without and once with the grid fit.
-    let mut scenario = Scenario::paper_weeds();
-    scenario.grove = GroveConfig {
-        rows: 5,
-        trees_per_row: 8,
-        ..GroveConfig::default()
-    };
-    scenario.weeds.patches = 50;
+    let scenario = small_grove(50);
     let run = |grid: GridFit| {
         let config = SlamEvalConfig {
             prior: PriorMap::None,

@@ -5,37 +5,13 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
+mod common;
+use common::mixture;
 use grovemap::kde::{KdeSnapshot, SNAPSHOT_MIN_QUERIES};
 use grovemap::{Accuracy, Bandwidth, Kde, Observation, ObservationStore, Point2};
 use rand::{RngExt as _, SeedableRng as _};
-use rand_distr::{Distribution as _, Normal};
 
 type Rng = rand::rngs::Xoshiro256PlusPlus;
-
-/// `n` points from a mixture of 30 Gaussian blobs over 60 m x 50 m.
-fn mixture(n: usize, seed: u64) -> Vec<Observation> {
-    let mut rng = Rng::seed_from_u64(seed);
-    let centres: Vec<(f64, f64, f64)> = (0..30)
-        .map(|_| {
-            (
-                rng.random_range(0.0..60.0),
-                rng.random_range(0.0..50.0),
-                rng.random_range(0.2..2.0),
-            )
-        })
-        .collect();
-    let unit = Normal::new(0.0, 1.0).unwrap();
-    (0..n)
-        .map(|i| {
-            let (cx, cy, s) = centres[rng.random_range(0..centres.len())];
-            Observation::new(
-                cx + s * unit.sample(&mut rng),
-                cy + s * unit.sample(&mut rng),
-                i as f64,
-            )
-        })
-        .collect()
-}
 
 fn store_of(obs: &[Observation]) -> ObservationStore {
     let mut s = ObservationStore::builder().build().unwrap();

@@ -88,8 +88,7 @@ impl<'a> Kde<'a> {
     ///
     /// Errors: a coordinate of `p` is NaN or infinite.
     pub fn density(&self, p: Point2) -> Result<f64> {
-        finite("query x", p.x)?;
-        finite("query y", p.y)?;
+        check_query(p)?;
         Ok(self.density_unchecked(p))
     }
 
@@ -107,10 +106,7 @@ impl<'a> Kde<'a> {
     ///
     /// Errors: a coordinate is NaN or infinite (nothing is computed then).
     pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {
-        for p in points {
-            finite("query x", p.x)?;
-            finite("query y", p.y)?;
-        }
+        points.iter().try_for_each(|&p| check_query(p))?;
         if points.len() >= SNAPSHOT_MIN_QUERIES && !self.store.is_empty() {
             return Ok(KdeSnapshot::new(*self).densities_par(points));
         }
@@ -458,4 +454,11 @@ impl<'b> ZBuffer<'b> {
         self.flush();
         (self.acc[0] + self.acc[1]) + (self.acc[2] + self.acc[3])
     }
+}
+
+/// A query point's coordinates must be finite ([`crate::Error::NonFinite`] naming the axis).
+pub(super) fn check_query(p: Point2) -> Result<()> {
+    finite("query x", p.x)?;
+    finite("query y", p.y)?;
+    Ok(())
 }

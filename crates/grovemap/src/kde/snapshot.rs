@@ -44,9 +44,9 @@
 //! per band); f32 lanes (a relative error near `1e-7` per term, above the documented `1e-9`
 //! of the kernel peak where the density is high).
 
-use super::density::Kde;
+use super::density::{Kde, check_query};
 use super::simd::{self, Query, RUN_PAD, RunSum};
-use crate::error::{Result, finite};
+use crate::error::Result;
 use crate::math::Point2;
 
 /// Row height as a fraction of the window half-height `r hy` (measured: see the module docs).
@@ -216,8 +216,7 @@ impl<'a> KdeSnapshot<'a> {
     ///
     /// Errors: a coordinate of `p` is NaN or infinite.
     pub fn density(&self, p: Point2) -> Result<f64> {
-        finite("query x", p.x)?;
-        finite("query y", p.y)?;
+        check_query(p)?;
         Ok(self.density_unchecked(p))
     }
 
@@ -227,10 +226,7 @@ impl<'a> KdeSnapshot<'a> {
     ///
     /// Errors: a coordinate is NaN or infinite (nothing is computed then).
     pub fn density_many(&self, points: &[Point2]) -> Result<Vec<f64>> {
-        for p in points {
-            finite("query x", p.x)?;
-            finite("query y", p.y)?;
-        }
+        points.iter().try_for_each(|&p| check_query(p))?;
         let mut out = vec![0.0; points.len()];
         self.answer(points, &mut out, false);
         Ok(out)
