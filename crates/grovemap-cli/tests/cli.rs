@@ -12,6 +12,14 @@ fn grovemap(args: &[&str]) -> Output {
         .expect("run grovemap")
 }
 
+/// Runs `grovemap` with `args` and asserts that it fails with a message naming `what`.
+fn refused(args: &[&str], what: &str) {
+    let o = grovemap(args);
+    assert!(!o.status.success(), "grovemap {args:?} succeeded");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains(what), "{what:?} not in: {stderr}");
+}
+
 fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("grovemap-cli-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -115,9 +123,10 @@ fn query_reads_a_map_file() {
     let o = grovemap(&["query", "--map", m, "--quota", "10", "--at", "1,1"]);
     assert!(!o.status.success());
     // Exactly one of --map and --points.
-    let o = grovemap(&["query", "--map", m, "--points", m, "--at", "1,1"]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("cannot be used with"));
+    refused(
+        &["query", "--map", m, "--points", m, "--at", "1,1"],
+        "cannot be used with",
+    );
     let o = grovemap(&["query", "--at", "1,1"]);
     assert!(!o.status.success());
 }
@@ -217,20 +226,22 @@ fn bad_input_is_reported_with_file_and_line() {
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("quota"), "{err}");
 
-    let o = grovemap(&["demo", "--alpha", "-1", "--out", dir.to_str().unwrap()]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("alpha"));
+    refused(
+        &["demo", "--alpha", "-1", "--out", dir.to_str().unwrap()],
+        "alpha",
+    );
 
     let missing = dir.join("missing.csv");
-    let o = grovemap(&[
-        "query",
-        "--points",
-        missing.to_str().unwrap(),
-        "--at",
-        "1,2",
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
+    refused(
+        &[
+            "query",
+            "--points",
+            missing.to_str().unwrap(),
+            "--at",
+            "1,2",
+        ],
+        "missing.csv",
+    );
 }
 
 #[test]
@@ -604,17 +615,18 @@ fn map_from_a_scans_csv_with_a_grove() {
     assert!(info.contains("grove: regular, 1 rows x 3 places"), "{info}");
     // A grove file with a mistake is named in the error.
     std::fs::write(&toml, "rows = 1\n").unwrap();
-    let o = grovemap(&[
-        "map",
-        "--input",
-        log.to_str().unwrap(),
-        "--grove",
-        toml.to_str().unwrap(),
-        "--out",
-        out2.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("grove.toml"));
+    refused(
+        &[
+            "map",
+            "--input",
+            log.to_str().unwrap(),
+            "--grove",
+            toml.to_str().unwrap(),
+            "--out",
+            out2.to_str().unwrap(),
+        ],
+        "grove.toml",
+    );
 }
 
 #[test]
@@ -677,17 +689,18 @@ fn map_errors_leave_the_output_alone() {
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(stderr.contains("missing.log"), "{stderr}");
     assert_eq!(std::fs::read(&out).unwrap(), b"previous contents");
-    let o = grovemap(&[
-        "map",
-        "--input",
-        out.to_str().unwrap(),
+    refused(
+        &[
+            "map",
+            "--input",
+            out.to_str().unwrap(),
+            "--format",
+            "tape",
+            "--out",
+            out.to_str().unwrap(),
+        ],
         "--format",
-        "tape",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--format"));
+    );
 }
 
 #[test]
@@ -824,18 +837,19 @@ fn simulate_trial_takes_a_recorded_pedestrian() {
     assert_eq!(report["parameters"]["person"]["person_id"], 3);
     // A file with nobody who moves is an error that names it.
     std::fs::write(&file, "0 5 2.0 0 2.0 0 0 0\n10 5 2.0 0 2.0 0 0 0\n").unwrap();
-    let o = grovemap(&[
-        "simulate",
-        "trial",
-        "--duration-s",
-        "5",
-        "--pedestrians",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("obsmat.txt"));
+    refused(
+        &[
+            "simulate",
+            "trial",
+            "--duration-s",
+            "5",
+            "--pedestrians",
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "obsmat.txt",
+    );
 }
 
 /// A scans CSV of a robot driving down the corridor between two rows of trees (y = 0 and
@@ -985,17 +999,18 @@ fn slam_on_a_scans_csv_writes_trajectory_trees_figure_and_summary() {
         assert!(no_prior.join(f).exists(), "{f}");
     }
     // A bad --min-beams is refused by name.
-    let o = grovemap(&[
-        "slam",
-        "--input",
-        log.to_str().unwrap(),
+    refused(
+        &[
+            "slam",
+            "--input",
+            log.to_str().unwrap(),
+            "--min-beams",
+            "1",
+            "--out",
+            no_prior.to_str().unwrap(),
+        ],
         "--min-beams",
-        "1",
-        "--out",
-        no_prior.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--min-beams"));
+    );
 }
 
 #[test]
@@ -1173,17 +1188,18 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
         dir.join("plain.grovemap").to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let o = grovemap(&[
-        "query",
-        "--map",
-        dir.join("plain.grovemap").to_str().unwrap(),
-        "--layer",
-        "presence",
-        "--at",
-        "3,0",
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("no observation effort"));
+    refused(
+        &[
+            "query",
+            "--map",
+            dir.join("plain.grovemap").to_str().unwrap(),
+            "--layer",
+            "presence",
+            "--at",
+            "3,0",
+        ],
+        "no observation effort",
+    );
 }
 
 #[test]
@@ -1242,26 +1258,28 @@ fn half_life_maps_are_built_and_described() {
         assert!(s.contains(want), "missing {want:?} in\n{s}");
     }
     // --alpha and --half-life-s exclude each other; a bad half-life is named.
-    let o = grovemap(&[
-        "demo",
-        "--alpha",
-        "0.9",
+    refused(
+        &[
+            "demo",
+            "--alpha",
+            "0.9",
+            "--half-life-s",
+            "30",
+            "--out",
+            "x",
+        ],
         "--half-life-s",
-        "30",
-        "--out",
-        "x",
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--half-life-s"));
-    let o = grovemap(&[
-        "demo",
-        "--half-life-s",
-        "-5",
-        "--out",
-        out.to_str().unwrap(),
-    ]);
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("half_life_s"));
+    );
+    refused(
+        &[
+            "demo",
+            "--half-life-s",
+            "-5",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "half_life_s",
+    );
 }
 
 #[test]
