@@ -3,23 +3,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
+mod common;
+
+use common::grovemap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use grovemap_io::{read_npy_f64, write_npy_f64};
 
-fn grovemap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grovemap"))
-        .args(args)
-        .output()
-        .expect("run grovemap")
-}
-
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("grovemap-bench-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch_dir("bench", name)
 }
 
 /// The number after `"key": ` in a flat JSON object.

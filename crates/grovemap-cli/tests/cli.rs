@@ -2,15 +2,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod common;
 
-fn grovemap(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_grovemap"))
-        .args(args)
-        .output()
-        .expect("run grovemap")
-}
+use common::grovemap;
+use std::path::PathBuf;
+use std::process::Command;
 
 /// Runs `grovemap` with `args` and asserts that it fails with a message naming `what`.
 fn refused(args: &[&str], what: &str) {
@@ -21,10 +17,7 @@ fn refused(args: &[&str], what: &str) {
 }
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("grovemap-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch_dir("cli", name)
 }
 
 #[test]

@@ -3,28 +3,14 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
+mod common;
+
+use common::grovemap_ok as grovemap;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
-
-fn grovemap(args: &[&str]) -> String {
-    let o = Command::new(env!("CARGO_BIN_EXE_grovemap"))
-        .args(args)
-        .output()
-        .expect("run grovemap");
-    assert!(
-        o.status.success(),
-        "grovemap {args:?}: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
 
 fn scratch(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("grovemap-noprior-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch_dir("noprior", name)
 }
 
 /// The rows of a CSV file with a header, as maps from column name to value.
