@@ -20,13 +20,11 @@ fn db() -> &'static Mutex<(Connection, PathBuf)> {
         let path = std::env::temp_dir().join(format!("grovemap-fuzz-{}.db3", std::process::id()));
         let _ = std::fs::remove_file(&path);
         let c = Connection::open(&path).unwrap();
+        c.execute_batch("PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF;")
+            .unwrap();
+        c.execute_batch(grovemap_io::rosbag::DB3_SCHEMA).unwrap();
         c.execute_batch(
-            "PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF;
-             CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
-               serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
-             CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
-               timestamp INTEGER NOT NULL, data BLOB NOT NULL);
-             INSERT INTO topics VALUES (1, '/scan', 'sensor_msgs/msg/LaserScan', 'cdr', '');
+            "INSERT INTO topics VALUES (1, '/scan', 'sensor_msgs/msg/LaserScan', 'cdr', '');
              INSERT INTO topics VALUES (2, '/odom', 'nav_msgs/msg/Odometry', 'cdr', '');
              INSERT INTO topics VALUES (3, '/tf', 'tf2_msgs/msg/TFMessage', 'cdr', '');
              INSERT INTO topics VALUES (4, '/tf_static', 'tf2_msgs/msg/TFMessage', 'cdr', '');",

@@ -232,14 +232,9 @@ fn write_db3(path: &Path, msgs: &[(usize, u64, Vec<u8>)]) {
     let _ = std::fs::remove_file(path);
     let run = || -> rusqlite::Result<()> {
         let mut c = rusqlite::Connection::open(path)?;
-        c.execute_batch(
-            "PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF;
-             CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL, type TEXT NOT NULL,
-               serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
-             CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
-               timestamp INTEGER NOT NULL, data BLOB NOT NULL);
-             CREATE INDEX timestamp_idx ON messages (timestamp ASC);",
-        )?;
+        c.execute_batch("PRAGMA journal_mode = OFF; PRAGMA synchronous = OFF;")?;
+        c.execute_batch(grovemap_io::rosbag::DB3_SCHEMA)?;
+        c.execute_batch("CREATE INDEX timestamp_idx ON messages (timestamp ASC);")?;
         let tx = c.transaction()?;
         for (i, (topic, ty)) in TOPICS.iter().enumerate() {
             tx.execute(

@@ -92,6 +92,13 @@ pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 /// The first bytes of an SQLite database (a `.db3` file).
 pub const SQLITE_MAGIC: &[u8; 16] = b"SQLite format 3\0";
 
+/// The two tables of rosbag2's `sqlite3` storage as its plugin creates them (the columns the
+/// `.db3` reader uses), for writing bags in tests, benches and fuzz targets.
+pub const DB3_SCHEMA: &str = "CREATE TABLE topics(id INTEGER PRIMARY KEY, name TEXT NOT NULL,
+  type TEXT NOT NULL, serialization_format TEXT NOT NULL, offered_qos_profiles TEXT NOT NULL);
+CREATE TABLE messages(id INTEGER PRIMARY KEY, topic_id INTEGER NOT NULL,
+  timestamp INTEGER NOT NULL, data BLOB NOT NULL);";
+
 /// The schema name of the scans read.
 pub const LASER_SCAN_TYPE: &str = "sensor_msgs/msg/LaserScan";
 /// The schema name of odometry messages.
