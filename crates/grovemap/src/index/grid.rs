@@ -70,6 +70,14 @@ struct Keys {
     chunk_mins: Vec<f64>,
 }
 
+/// Keeps a bucket vector's spare capacity within a third of its length: a bucket that has
+/// shrunk does not hold on to the memory of its busiest moment.
+fn trim<T>(v: &mut Vec<T>) {
+    if v.len() < v.capacity() * 3 / 4 {
+        v.shrink_to(v.len() + v.len() / 8 + 1);
+    }
+}
+
 /// Keys per run of [`Keys::chunk_mins`].
 const KEY_CHUNK: usize = 32;
 
@@ -120,13 +128,10 @@ impl Keys {
     /// Removes key `off` as `Vec::swap_remove` does (the last key moves into `off`) from a
     /// bucket that keeps at least one record; returns the new smallest key.
     fn swap_remove(&mut self, off: usize) -> f64 {
-        let keys = &mut self.keys;
-        keys.swap_remove(off);
-        if keys.len() < keys.capacity() * 3 / 4 {
-            keys.shrink_to(keys.len() + keys.len() / 8 + 1);
-        }
+        self.keys.swap_remove(off);
+        trim(&mut self.keys);
         // The last key moved into `off`: its run and the (shortened) last run change.
-        let runs = keys.len().div_ceil(KEY_CHUNK);
+        let runs = self.keys.len().div_ceil(KEY_CHUNK);
         self.chunk_mins.truncate(runs);
         if off < self.keys.len() {
             self.chunk_mins[off / KEY_CHUNK] = self.chunk_min(off / KEY_CHUNK);
@@ -362,10 +367,8 @@ impl CellGrid {
         let now_empty = recs.is_empty();
         if now_empty {
             *recs = Vec::new();
-        } else if recs.len() < recs.capacity() * 3 / 4 {
-            // Keep the spare capacity within a third of the length: a bucket that has shrunk
-            // does not hold on to the memory of its busiest moment.
-            recs.shrink_to(recs.len() + recs.len() / 8 + 1);
+        } else {
+            trim(recs);
         }
         if let Some(k) = self.keys.get_mut(b) {
             if now_empty {
