@@ -34,7 +34,9 @@ pub fn store(args: &StoreArgs, cell_m: f64) -> Result<ObservationStore> {
 
 /// The store of looks `--no-looks` / `--looks-quota` / `--looks-per-m` ask for (`None` with
 /// `--no-looks`), its store and sampler seeded from the hits store's seed (`seed + 1`,
-/// `seed + 2`), with the hits store's alpha and cell size.
+/// `seed + 2`), with the hits store's forgetting (`--alpha` or `--half-life-s`: presence is a
+/// ratio of the two stores' densities, so both must forget on the same time scale) and cell
+/// size.
 pub fn looks(
     args: &LooksArgs,
     store: &StoreArgs,
@@ -46,9 +48,13 @@ pub fn looks(
     }
     let config = LookConfig::new(args.looks_per_m, scan_period_s)
         .context("--looks-per-m / --scan-period")?;
-    let s = ObservationStore::builder()
-        .with_quota(quota(&args.looks_quota).context("--looks-quota")?)
-        .alpha(store.alpha)
+    let b =
+        ObservationStore::builder().with_quota(quota(&args.looks_quota).context("--looks-quota")?);
+    let b = match store.half_life_s {
+        Some(h) => b.half_life(h),
+        None => b.alpha(store.alpha),
+    };
+    let s = b
         .seed(store.seed.wrapping_add(1))
         .cell_size(cell_m)
         .build()

@@ -1114,6 +1114,25 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
     let m = out.to_str().unwrap();
     let o = grovemap(&["info", m]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("looks (observation effort): "));
+    // Under --half-life-s the store of looks forgets on the hits' time scale too: presence is
+    // the ratio of the two densities.
+    let timed = dir.join("looks-half-life.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        log.to_str().unwrap(),
+        "--half-life-s",
+        "2",
+        "--looks-quota",
+        "5000",
+        "--out",
+        timed.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = grovemap(&["info", timed.to_str().unwrap()]);
+    let info = String::from_utf8_lossy(&o.stdout);
+    assert!(info.contains("policy: half-life 2 s"), "{info}");
+    assert!(info.contains("(quota 5000, half-life 2 s)"), "{info}");
     let o = grovemap(&[
         "query", "--map", m, "--layer", "presence", "--at", "3,0", "--at", "50,50",
     ]);

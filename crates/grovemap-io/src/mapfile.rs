@@ -575,6 +575,7 @@ const LOOKS_HEAD: usize = 56;
 /// | 17 | 7 | | zero |
 /// | 24 | 32 | `u64[4]` | the look sampler's generator state (xoshiro256++) |
 /// | 56 | `208 + 14 n` | | the store of looks, laid out as bytes `0 .. 208 + 14 n` of a map file (magic, version, header, columns; bandwidth kind, `hx`, `hy` and `eps` zero, unused) |
+/// | `264 + 14 n` | `12 + 8 n` | | under the half-life policy only: its section `"KEYS"` as in a map file (tag, `u64` length `8 n`, `f64` keys) |
 fn encode_looks(looks: &Looks) -> Vec<u8> {
     let c = looks.config();
     let s = looks.store().snapshot();
@@ -618,9 +619,13 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
         return Err("looks section: its store does not start with the magic and version 1".into());
     }
     let n64 = st.u64(200);
+    // A store of looks under the half-life policy (`map --half-life-s`) is followed by its
+    // section "KEYS" (tag, length 8 n, n keys), as a map's own store is.
+    let keyed = st.0[24] == POLICY_HALF_LIFE;
+    let per_look = RECORD_LEN as u64 + if keyed { 8 } else { 0 };
     let expected = n64
-        .checked_mul(RECORD_LEN as u64)
-        .and_then(|c| c.checked_add(head as u64));
+        .checked_mul(per_look)
+        .and_then(|c| c.checked_add(head as u64 + if keyed { 12 } else { 0 }));
     if expected != Some(p.len() as u64) {
         return Err(format!(
             "looks section: {n64} looks need {} bytes, the section has {}",
@@ -628,8 +633,17 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
             p.len()
         ));
     }
-    let snapshot =
-        header_and_columns(&st, n64 as usize).map_err(|e| format!("looks section: {e}"))?;
+    let n = n64 as usize; // fits: 14 n <= the section's length
+    let mut snapshot = header_and_columns(&st, n).map_err(|e| format!("looks section: {e}"))?;
+    if keyed {
+        let at = HEADER_LEN + RECORD_LEN * n;
+        if &st.bytes::<4>(at) != KEYS_TAG || st.u64(at + 4) != 8 * n64 {
+            return Err(format!(
+                "looks section: the half-life store of {n} looks lacks its section \"KEYS\" of {n} keys"
+            ));
+        }
+        snapshot.key = (0..n).map(|i| st.f64(at + 12 + 8 * i)).collect();
+    }
     let store =
         ObservationStore::from_snapshot(&snapshot).map_err(|e| format!("looks section: {e}"))?;
     Ok(Looks::new(store, sampler))

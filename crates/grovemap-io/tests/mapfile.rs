@@ -444,17 +444,23 @@ fn the_default_grid_travels_with_the_map() {
 
 /// A map with a store of looks fed by a few scans of a 5-beam scanner.
 fn map_with_looks() -> ObjectMap {
+    map_with_looks_under(None)
+}
+
+/// [`map_with_looks`] with the store of looks under the half-life policy if `half_life_s`.
+fn map_with_looks_under(half_life_s: Option<f64>) -> ObjectMap {
     use grovemap::effort::{LookConfig, LookSampler, Looks};
     use grovemap::{Pose2, ScanGeometry};
     let geometry = ScanGeometry::ros_uniform(-1.0, 0.5, 5, 0.1, 12.0, Pose2::identity()).unwrap();
     let config = LookConfig::new(3.0, 0.1)
         .unwrap()
         .with_nan_as_no_return(true);
-    let store = ObservationStore::builder()
-        .quota(200)
-        .seed(9)
-        .build()
-        .unwrap();
+    let builder = ObservationStore::builder().quota(200).seed(9);
+    let builder = match half_life_s {
+        Some(h) => builder.half_life(h),
+        None => builder,
+    };
+    let store = builder.build().unwrap();
     let mut looks = Looks::new(store, LookSampler::new(config, 4));
     for k in 0..40 {
         let pose = Pose2::new(100.0 + 0.1 * k as f64, -5.0, 0.02 * k as f64);
@@ -463,14 +469,27 @@ fn map_with_looks() -> ObjectMap {
             .record_scan(&geometry, &ranges, pose, 1000.0 + 0.1 * k as f64)
             .unwrap();
     }
-    assert!(looks.store().p() < 1.0);
+    // Past its quota (p is that of equal probability; a half-life store keeps p = 1).
+    assert!(looks.store().offered() > 200 && looks.store().len() == 200);
+    assert!(half_life_s.is_some() || looks.store().p() < 1.0);
     small().with_looks(looks)
 }
 
 #[test]
 fn the_looks_section_round_trips_and_continues_exactly() {
+    // Both kinds of store: equal probability, and half-life (whose keys follow the records).
+    for half_life_s in [None, Some(2.0)] {
+        looks_round_trip(half_life_s);
+    }
+}
+
+fn looks_round_trip(half_life_s: Option<f64>) {
     use grovemap::{Pose2, ScanGeometry};
-    let map = map_with_looks();
+    let map = map_with_looks_under(half_life_s);
+    assert_eq!(
+        map.looks().unwrap().store().snapshot().key.is_empty(),
+        half_life_s.is_none()
+    );
     let bytes = encode_map(&map);
     let back = decode_map(&bytes, Path::new("l.grovemap")).unwrap();
     assert_eq!(key(&back), key(&map));
