@@ -80,13 +80,17 @@ fn points_prints_json_and_writes_exact_densities() {
     assert_eq!(number(&json, "stored"), 200.0);
     assert_eq!(number(&json, "queries"), 7.0);
     assert!(number(&json, "query_one_core_median_s") >= 0.0);
-    assert!(number(&json, "store_memory_bytes") >= 200.0 * 16.0);
-    // The densities against the full sum (no window) in f64: the truncation bound is 1e-9 of
-    // the kernel peak and the stored f32 positions move a term by far less than 1e-5.
+    assert!(number(&json, "store_memory_bytes") >= 200.0 * 10.0);
+    // The densities against the full sum (no window) over the input positions, in f64: the
+    // truncation bound is 1e-9 of the kernel peak, and each stored position is within half a
+    // quantum `d = cell / 131072` of its input per axis, which moves a kernel term by at most
+    // `d / h e^(-1/2)` of the peak per axis (the steepest slope of exp(-u^2 / 2) is e^(-1/2)).
     let a = read_npy_f64(&out).unwrap();
     assert_eq!(a.shape, vec![7]);
     let (hx, hy) = (0.4, 0.25);
     let peak = 1.0 / (std::f64::consts::TAU * hx * hy);
+    let d = number(&json, "cell_m") / 131_072.0;
+    let moved = (-0.5f64).exp() * (d / hx + d / hy);
     for (q, f) in queries.iter().zip(&a.data) {
         let exact: f64 = stored
             .iter()
@@ -98,7 +102,7 @@ fn points_prints_json_and_writes_exact_densities() {
             * peak
             / stored.len() as f64;
         assert!(
-            (f - exact).abs() <= 1e-5 * exact + 1e-9 * peak,
+            (f - exact).abs() <= 1e-12 * exact + (1e-9 + moved) * peak,
             "{f} vs {exact}"
         );
     }

@@ -43,9 +43,9 @@ fn demo_writes_a_map_and_a_picture() {
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     let map = std::fs::read(out.join("map.grovemap")).unwrap();
     assert_eq!(&map[..8], b"GROVEMAP");
-    // Header, 14-byte records, the grove section (12-byte section header + 65 bytes of a
+    // Header, 22-byte records, the grove section (12-byte section header + 65 bytes of a
     // regular grove without missing trees or corrections), the grid section (12 + 32), CRC.
-    assert_eq!(map.len(), 208 + 14 * 2000 + 12 + 65 + 12 + 32 + 4);
+    assert_eq!(map.len(), 208 + 22 * 2000 + 12 + 65 + 12 + 32 + 4);
 }
 
 /// Runs a small demo into a fresh directory and returns the path of its map file.

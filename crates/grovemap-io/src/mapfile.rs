@@ -1,7 +1,7 @@
 //! The map file: an [`ObjectMap`] (its whole store, bandwidth choice and accuracy) in a
 //! versioned, checksummed little-endian binary file that survives crashes.
 //!
-//! # Layout, version 1
+//! # Layout, version 2
 //!
 //! Every number is little-endian; offsets are bytes from the start of the file; `n` is the
 //! number of stored observations.
@@ -9,7 +9,7 @@
 //! | offset | size | type | field |
 //! | ---: | ---: | --- | --- |
 //! | 0 | 8 | `u8[8]` | magic `b"GROVEMAP"` |
-//! | 8 | 4 | `u32` | format version, 1 |
+//! | 8 | 4 | `u32` | format version, 2 |
 //! | 12 | 4 | `u32` | flags: bit 0 the quota is bounded, bit 1 the origin is known, bit 2 the time origin is known; other bits 0 |
 //! | 16 | 8 | `u64` | quota `C` (0 when unbounded) |
 //! | 24 | 1 | `u8` | policy: 0 equal probability, 1 naive recursive, 2 half-life |
@@ -29,15 +29,17 @@
 //! | 176 | 16 | `f64[2]` | fixed bandwidth `hx, hy`, m (0 for a rule) |
 //! | 192 | 8 | `f64` | truncation accuracy `eps` |
 //! | 200 | 8 | `u64` | `n` |
-//! | 208 | `4n` | `f32[n]` | `x`, m from the origin |
-//! | `208 + 4n` | `4n` | `f32[n]` | `y`, m from the origin |
-//! | `208 + 8n` | `4n` | `f32[n]` | `t`, s from the time origin |
-//! | `208 + 12n` | `2n` | `u16[n]` | tag |
-//! | `208 + 14n` | | | sections, until the checksum (version 1 knows four: `KEYS`, the half-life policy's key per observation, required under that policy; and, optional, `grov`, the grove; `grid`, the default reconstruction grid; `look`, the store of looks of observation effort) |
+//! | 208 | `8n` | `i64[n]` | `x`, quanta of `cell / 65536` from the origin |
+//! | `208 + 8n` | `8n` | `i64[n]` | `y`, quanta of `cell / 65536` from the origin |
+//! | `208 + 16n` | `4n` | `f32[n]` | `t`, s from the time origin |
+//! | `208 + 20n` | `2n` | `u16[n]` | tag |
+//! | `208 + 22n` | | | sections, until the checksum (version 2 knows four: `KEYS`, the half-life policy's key per observation, required under that policy; and, optional, `grov`, the grove; `grid`, the default reconstruction grid; `look`, the store of looks of observation effort) |
 //! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
 //!
-//! The observations are in the store's deterministic order; world coordinates are
-//! `origin + (x, y)` (computed in `f64`). A section is a 4-byte ASCII tag, a `u64` length `L`
+//! The observations are in the store's deterministic order. Positions are the integer quanta
+//! the store holds (`grovemap::StoreSnapshot::x_q`), so a saved store continues exactly;
+//! world coordinates are `origin + ((x + 1/2) q, (y + 1/2) q)` with `q = cell / 65536`
+//! (computed in `f64`; the centre of the quantum). A section is a 4-byte ASCII tag, a `u64` length `L`
 //! and `L` bytes; a tag whose first byte is a lowercase letter is optional (a reader that does
 //! not know it skips it), any other tag is required (a reader that does not know it refuses
 //! the file). A later format adds data (a grove model, say) as new sections; a change to the
@@ -46,11 +48,15 @@
 //!
 //! The half-life policy (id 2) keeps one `f64` forgetting key per observation (see
 //! `grovemap::Policy::HalfLife`): they are the required section `KEYS`, `8n` bytes, `f64[n]`
-//! in the columns' order, present exactly when the policy is 2. The format version stays 1:
-//! files of policies 0 and 1 are unchanged, and a reader that predates the half-life policy
-//! refuses a policy-2 file at the policy byte (and would refuse the unknown required
-//! section). A policy id this build does not know is refused with
-//! [`Error::UnknownMapPolicy`].
+//! in the columns' order, present exactly when the policy is 2 (added within version 1: a
+//! reader that predates the half-life policy refuses a policy-2 file at the policy byte, and
+//! would refuse the unknown required section). A policy id this build does not know is
+//! refused with [`Error::UnknownMapPolicy`].
+//!
+//! Version 1 stored `x`, `y` as `f32` metres from the origin (`208 + 14n` bytes of columns);
+//! version 2 stores the quanta, which round-trip exactly. A version-1 file is refused with
+//! [`Error::OlderMapFormat`] naming its version, never read as a wrong map: rebuild the map
+//! from its log or observations.
 //!
 //! Reading the columns with numpy, without grovemap:
 //!
@@ -59,10 +65,12 @@
 //! b = open("map.grovemap", "rb").read()
 //! assert b[:8] == b"GROVEMAP" and zlib.crc32(b[:-4]) == int.from_bytes(b[-4:], "little")
 //! n = int.from_bytes(b[200:208], "little")
-//! x, y, t = (np.frombuffer(b, "<f4", n, 208 + 4 * n * k) for k in range(3))
-//! tag = np.frombuffer(b, "<u2", n, 208 + 12 * n)
+//! xq, yq = (np.frombuffer(b, "<i8", n, 208 + 8 * n * k) for k in range(2))
+//! t = np.frombuffer(b, "<f4", n, 208 + 16 * n)
+//! tag = np.frombuffer(b, "<u2", n, 208 + 20 * n)
+//! (cell,) = np.frombuffer(b, "<f8", 1, 40)
 //! ox, oy = np.frombuffer(b, "<f8", 2, 48)
-//! world_x, world_y = x + ox, y + oy
+//! world_x, world_y = ox + (xq + 0.5) * (cell / 65536), oy + (yq + 0.5) * (cell / 65536)
 //! ```
 
 use std::io::Write as _;
@@ -82,13 +90,13 @@ use crate::error::{Error, Result};
 pub const MAP_MAGIC: [u8; 8] = *b"GROVEMAP";
 
 /// The newest map format version this build writes and reads.
-pub const MAP_FORMAT_VERSION: u32 = 1;
+pub const MAP_FORMAT_VERSION: u32 = 2;
 
-/// Bytes before the columns in version 1.
+/// Bytes before the columns.
 const HEADER_LEN: usize = 208;
 /// Bytes of one observation over the four columns.
-const RECORD_LEN: usize = 14;
-/// The smallest version-1 file: the header and the checksum.
+const RECORD_LEN: usize = 22;
+/// The smallest file: the header and the checksum.
 const MIN_LEN: usize = HEADER_LEN + 4;
 
 const FLAG_BOUNDED: u32 = 1;
@@ -167,7 +175,7 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     b
 }
 
-/// Writes a store's header and columns, bytes `0 .. 208 + 14 n` of a map file, with the
+/// Writes a store's header and columns, bytes `0 .. 208 + 22 n` of a map file, with the
 /// bandwidth kind, `hx`, `hy` and accuracy `eps` given.
 fn encode_store_into(b: &mut Vec<u8>, s: &StoreSnapshot, (kind, hx, hy, eps): (u8, f64, f64, f64)) {
     let n = s.len();
@@ -219,10 +227,13 @@ fn encode_store_into(b: &mut Vec<u8>, s: &StoreSnapshot, (kind, hx, hy, eps): (u
     }
     b.extend_from_slice(&(n as u64).to_le_bytes());
     debug_assert_eq!(b.len() - start, HEADER_LEN);
-    for col in [&s.x_m, &s.y_m, &s.t_s] {
+    for col in [&s.x_q, &s.y_q] {
         for v in col {
             b.extend_from_slice(&v.to_le_bytes());
         }
+    }
+    for v in &s.t_s {
+        b.extend_from_slice(&v.to_le_bytes());
     }
     for v in &s.tag {
         b.extend_from_slice(&v.to_le_bytes());
@@ -309,6 +320,13 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
                 path: path.to_path_buf(),
             });
         }
+        if version == 1 {
+            return Err(Error::OlderMapFormat {
+                version,
+                supported: MAP_FORMAT_VERSION,
+                path: path.to_path_buf(),
+            });
+        }
         return Err(invalid(format!("format version {version} does not exist")));
     }
     if bytes.len() < MIN_LEN {
@@ -330,7 +348,7 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
             "{n64} observations need {expected} bytes, the file has {found}"
         )));
     }
-    let n = n64 as usize; // fits: 14 n <= the file's length
+    let n = n64 as usize; // fits: 22 n <= the file's length
     let id = bytes[24];
     if id > POLICY_HALF_LIFE {
         return Err(Error::UnknownMapPolicy {
@@ -426,7 +444,7 @@ fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<u64> {
     }
 }
 
-/// The store snapshot of a version-1 file whose length covers `n` records (checked).
+/// The store snapshot of a file whose length covers `n` records (checked).
 fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapshot, String> {
     let flags = le.u32(12);
     if flags & !(FLAG_BOUNDED | FLAG_ORIGIN | FLAG_TIME_ORIGIN) != 0 {
@@ -471,6 +489,12 @@ fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapsho
             .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
             .collect()
     };
+    let i64s = |at: usize| -> Vec<i64> {
+        le.0[at..at + 8 * n]
+            .chunks_exact(8)
+            .map(|c| i64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect()
+    };
     let col = HEADER_LEN;
     Ok(StoreSnapshot {
         quota,
@@ -485,10 +509,10 @@ fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapsho
         seed: le.u64(104),
         rng_state: [le.u64(112), le.u64(120), le.u64(128), le.u64(136)],
         moment_sums: [le.f64(144), le.f64(152), le.f64(160), le.f64(168)],
-        x_m: f32s(col),
-        y_m: f32s(col + 4 * n),
-        t_s: f32s(col + 8 * n),
-        tag: le.0[col + 12 * n..col + 14 * n]
+        x_q: i64s(col),
+        y_q: i64s(col + 8 * n),
+        t_s: f32s(col + 16 * n),
+        tag: le.0[col + 20 * n..col + 22 * n]
             .chunks_exact(2)
             .map(|c| u16::from_le_bytes([c[0], c[1]]))
             .collect(),
@@ -574,7 +598,7 @@ const LOOKS_HEAD: usize = 56;
 /// | 16 | 1 | `u8` | flags: bit 0 NaN ranges are no return (free to the maximum range) |
 /// | 17 | 7 | | zero |
 /// | 24 | 32 | `u64[4]` | the look sampler's generator state (xoshiro256++) |
-/// | 56 | `208 + 14 n` | | the store of looks, laid out as bytes `0 .. 208 + 14 n` of a map file (magic, version, header, columns; bandwidth kind, `hx`, `hy` and `eps` zero, unused) |
+/// | 56 | `208 + 22 n` | | the store of looks, laid out as bytes `0 .. 208 + 22 n` of a map file (magic, version, header, columns; bandwidth kind, `hx`, `hy` and `eps` zero, unused) |
 fn encode_looks(looks: &Looks) -> Vec<u8> {
     let c = looks.config();
     let s = looks.store().snapshot();
@@ -615,7 +639,9 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
         LookSampler::from_state(config, state).map_err(|e| format!("looks section: {e}"))?;
     let st = Le(&p[LOOKS_HEAD..]);
     if st.bytes::<8>(0) != MAP_MAGIC || st.u32(8) != MAP_FORMAT_VERSION {
-        return Err("looks section: its store does not start with the magic and version 1".into());
+        return Err(format!(
+            "looks section: its store does not start with the magic and version {MAP_FORMAT_VERSION}"
+        ));
     }
     let n64 = st.u64(200);
     let expected = n64

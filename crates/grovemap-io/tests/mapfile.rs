@@ -127,9 +127,9 @@ fn the_layout_is_as_documented() {
     let s = m.store().snapshot();
     let n = s.len();
     assert_eq!(n, 5);
-    assert_eq!(b.len(), 208 + 14 * n + 4);
+    assert_eq!(b.len(), 208 + 22 * n + 4);
     assert_eq!(&b[..8], b"GROVEMAP");
-    assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 1);
+    assert_eq!(u32::from_le_bytes(b[8..12].try_into().unwrap()), 2);
     assert_eq!(u64::from_le_bytes(b[16..24].try_into().unwrap()), 5);
     assert_eq!(f64::from_le_bytes(b[32..40].try_into().unwrap()), 0.8);
     let origin = s.origin.unwrap();
@@ -139,9 +139,16 @@ fn the_layout_is_as_documented() {
         u64::from_le_bytes(b[200..208].try_into().unwrap()),
         n as u64
     );
-    let y2 = f32::from_le_bytes(b[208 + 4 * n + 8..208 + 4 * n + 12].try_into().unwrap());
-    assert_eq!(y2, s.y_m[2]);
-    let tag4 = u16::from_le_bytes(b[208 + 12 * n + 8..208 + 12 * n + 10].try_into().unwrap());
+    let y2 = i64::from_le_bytes(b[208 + 8 * n + 16..208 + 8 * n + 24].try_into().unwrap());
+    assert_eq!(y2, s.y_q[2]);
+    // The documented world position: origin + (quanta + 1/2) cell / 65536.
+    let cell = f64::from_le_bytes(b[40..48].try_into().unwrap());
+    let oy = f64::from_le_bytes(b[56..64].try_into().unwrap());
+    let world_y2 = oy + (y2 as f64 + 0.5) * (cell / 65536.0);
+    assert_eq!(world_y2, m.store().iter().nth(2).unwrap().position.y);
+    let t1 = f32::from_le_bytes(b[208 + 16 * n + 4..208 + 16 * n + 8].try_into().unwrap());
+    assert_eq!(t1, s.t_s[1]);
+    let tag4 = u16::from_le_bytes(b[208 + 20 * n + 8..208 + 20 * n + 10].try_into().unwrap());
     assert_eq!(tag4, s.tag[4]);
     let crc = u32::from_le_bytes(b[b.len() - 4..].try_into().unwrap());
     assert_eq!(crc, crc32fast::hash(&b[..b.len() - 4]));
@@ -203,10 +210,10 @@ fn a_newer_version_is_refused_and_wrong_files_are_named() {
     let mut b = encode_map(&small());
     b[8..12].copy_from_slice(&(MAP_FORMAT_VERSION + 1).to_le_bytes());
     let e = decode_map(&reseal(b), Path::new("new.grovemap")).unwrap_err();
-    assert!(matches!(e, Error::NewerMapFormat { version: 2, .. }));
+    assert!(matches!(e, Error::NewerMapFormat { version: 3, .. }));
     assert_eq!(
         e.to_string(),
-        "new.grovemap: written by a newer grovemap: version 2, this build reads up to 1"
+        "new.grovemap: written by a newer grovemap: version 3, this build reads up to 2"
     );
     let e = decode_map(b"\x89PNG\r\n\x1a\n and the rest", Path::new("x.png")).unwrap_err();
     assert!(
@@ -234,7 +241,7 @@ fn sealed_but_inconsistent_contents_are_refused() {
     assert!(edit(16, &2u64.to_le_bytes()).contains("exceed the limit of 2"));
     assert!(edit(12, &[0xff]).contains("unknown flags"));
     assert!(edit(192, &0.0f64.to_le_bytes()).contains("accuracy"));
-    assert!(edit(208, &f32::NAN.to_le_bytes()).contains("record x of record 0"));
+    assert!(edit(208, &i64::MIN.to_le_bytes()).contains("record x of record 0"));
     assert!(edit(200, &6u64.to_le_bytes()).contains("6 observations need"));
     assert!(edit(112, &[0u8; 32]).contains("random generator state"));
 }
@@ -517,7 +524,7 @@ fn the_looks_section_round_trips_and_continues_exactly() {
 
 /// A file written before the looks section existed: the same bytes as a map without looks
 /// (the writer of such a file is the current one without the section; the layout test above
-/// pins it to the documented version-1 layout). It loads, with no looks.
+/// pins it to the documented layout). It loads, with no looks.
 #[test]
 fn an_old_file_without_looks_still_loads() {
     let with = map_with_looks();
@@ -557,7 +564,7 @@ fn half_life_maps_round_trip_and_continue_exactly() {
     assert_eq!(bytes[24], 2);
     assert_eq!(f64::from_le_bytes(bytes[32..40].try_into().unwrap()), 2.5);
     // Header, columns, the KEYS section (12 + 8n bytes), the checksum.
-    assert_eq!(bytes.len(), 208 + 14 * 200 + 12 + 8 * 200 + 4);
+    assert_eq!(bytes.len(), 208 + 22 * 200 + 12 + 8 * 200 + 4);
     let back = load_map(&path).unwrap();
     assert_eq!(key(&back), key(&m));
     assert_eq!(back.store().policy(), Policy::HalfLife { half_life_s: 2.5 });
@@ -594,7 +601,7 @@ fn half_life_keys_are_checked_and_future_policies_refused() {
     assert!(e.to_string().contains("needs a newer grovemap"), "{e}");
     // The KEYS section missing (policy 2 without keys) or present under policy 0.
     let n = 200;
-    let cols_end = 208 + 14 * n;
+    let cols_end = 208 + 22 * n;
     let mut no_keys = good[..cols_end].to_vec();
     no_keys.extend_from_slice(&[0; 4]);
     let e = decode_map(&reseal(no_keys.clone()), p).unwrap_err();
@@ -637,4 +644,54 @@ fn a_grove_section_with_a_huge_place_count_is_refused_without_allocating() {
     for b in [bytes.clone(), reseal(bytes)] {
         assert!(decode_map(&b, Path::new("fuzz.gmap")).is_err());
     }
+}
+
+/// A version-1 file (positions as `f32` metres, 14 bytes per observation) is refused with an
+/// error naming its version, never read as a wrong map.
+#[test]
+fn a_version_1_file_is_refused_naming_its_version() {
+    let m = small();
+    let s = m.store().snapshot();
+    let n = s.len();
+    let v2 = encode_map(&m);
+    // The version-1 layout: the same header, then f32 x, y, t and u16 tags, then the CRC.
+    let mut v1 = v2[..208].to_vec();
+    v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+    let local: Vec<(f64, f64)> = (0..n).map(|i| s.position_m(i)).collect();
+    for v in local.iter().map(|p| p.0).chain(local.iter().map(|p| p.1)) {
+        v1.extend_from_slice(&(v as f32).to_le_bytes());
+    }
+    for t in &s.t_s {
+        v1.extend_from_slice(&t.to_le_bytes());
+    }
+    for g in &s.tag {
+        v1.extend_from_slice(&g.to_le_bytes());
+    }
+    v1.extend_from_slice(&[0; 4]);
+    let v1 = reseal(v1);
+    assert_eq!(v1.len(), 208 + 14 * n + 4);
+    let e = decode_map(&v1, Path::new("old.grovemap")).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            Error::OlderMapFormat {
+                version: 1,
+                supported: 2,
+                ..
+            }
+        ),
+        "{e:?}"
+    );
+    assert!(
+        e.to_string()
+            .starts_with("old.grovemap: written in map format version 1, which this build no longer reads (it reads version 2)"),
+        "{e}"
+    );
+    // A damaged version field is still told apart by the checksum.
+    let mut damaged = v2.clone();
+    damaged[8] = 1;
+    assert!(matches!(
+        decode_map(&damaged, Path::new("d.grovemap")).unwrap_err(),
+        Error::MapChecksum { .. }
+    ));
 }

@@ -3,7 +3,7 @@
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
 use grovemap::{
-    Error, Observation, ObservationStore, Policy, Quota, StoreBuilder, StoreSnapshot, Tag,
+    Error, Observation, ObservationStore, Point2, Policy, Quota, StoreBuilder, StoreSnapshot, Tag,
 };
 use rand::{RngExt as _, SeedableRng as _};
 
@@ -245,11 +245,15 @@ fn inconsistent_snapshots_are_refused_with_the_field_named() {
     b.origin = None;
     refused(&b, "origin");
     let mut b = s.clone();
-    b.x_m[3] = f32::INFINITY;
+    b.x_q[3] = i64::MAX;
     let e = ObservationStore::from_snapshot(&b).unwrap_err();
     assert!(e.to_string().contains("record x of record 3"), "{e}");
     let mut b = s.clone();
-    b.y_m[4] = 2.0e5;
+    // 0.7 m cells: 2e5 m is 1.9e10 quanta, beyond the offset limit.
+    b.y_q[4] = 19_000_000_000;
+    refused(&b, "record y");
+    let mut b = s.clone();
+    b.y_q[4] = -i64::MAX;
     refused(&b, "record y");
     let mut b = s.clone();
     b.t_s[0] = f32::NAN;
@@ -263,4 +267,58 @@ fn inconsistent_snapshots_are_refused_with_the_field_named() {
     let mut b = s;
     b.cell_m = 0.0;
     refused(&b, "settings");
+}
+
+/// Stored positions are quanta of `cell / 65536`, read back at the quantum's centre: within
+/// half a quantum of the input, and a read-back observation inserted again (into a store with
+/// the same frame and cell size) is stored with the same quanta, far from the origin too.
+#[test]
+fn positions_are_quantised_within_half_a_quantum_and_reinsert_exactly() {
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(31);
+    for (cell, centre) in [(0.7, 0.0), (2.0, 5.0e4), (0.013, -3.3e3)] {
+        let frame = |b: StoreBuilder| {
+            b.cell_size(cell)
+                .origin(Point2::new(centre, centre))
+                .seed(1)
+        };
+        let mut a = frame(ObservationStore::builder()).build().unwrap();
+        let quantum = cell / 65536.0;
+        let input: Vec<Observation> = (0..3000)
+            .map(|i| {
+                let spread = if i % 2 == 0 { 40.0 } else { 9.0e4 };
+                Observation::new(
+                    centre + rng.random_range(-spread..spread),
+                    centre + rng.random_range(-spread..spread),
+                    i as f64,
+                )
+            })
+            .collect();
+        a.insert_batch(&input);
+        let stored: Vec<Observation> = a.iter().collect();
+        assert_eq!(stored.len(), input.len());
+        // Unbounded, one batch: the store holds every input; match them by time stamp.
+        for o in &stored {
+            let inp = &input[o.time_s as usize];
+            for (got, want) in [
+                (o.position.x, inp.position.x),
+                (o.position.y, inp.position.y),
+            ] {
+                // Half a quantum, plus the rounding of world coordinates near 9e4 m.
+                assert!(
+                    (got - want).abs() <= 0.5 * quantum + 1e-10,
+                    "cell {cell}: {got} for {want}, quantum {quantum}"
+                );
+            }
+        }
+        let mut b = frame(ObservationStore::builder()).build().unwrap();
+        b.insert_batch(&stored);
+        let (sa, sb) = (a.snapshot(), b.snapshot());
+        assert_eq!(sa.x_q, sb.x_q, "cell {cell}");
+        assert_eq!(sa.y_q, sb.y_q, "cell {cell}");
+        assert_eq!(b.iter().collect::<Vec<_>>(), stored);
+        for (i, o) in stored.iter().enumerate() {
+            let (x, y) = sa.position_m(i);
+            assert_eq!((x + centre, y + centre), (o.position.x, o.position.y));
+        }
+    }
 }

@@ -145,7 +145,11 @@ fn empty_single_point_and_degenerate_stores() {
     one.insert(Observation::new(12.5, -3.25, 0.0)).unwrap();
     let kde = Kde::new(&one, bw);
     let snap = KdeSnapshot::new(kde);
-    let at = snap.density(Point2::new(12.5, -3.25)).unwrap();
+    // At the stored position (the centre of its quantum, within 15 um of the input).
+    let stored = one.iter().next().unwrap().position;
+    let half_quantum = 0.5 * one.cell_size() / 65536.0;
+    assert!((stored.x - 12.5).abs() <= half_quantum && (stored.y + 3.25).abs() <= half_quantum);
+    let at = snap.density(stored).unwrap();
     assert!((at - bw.peak_density()).abs() <= 1e-12 * bw.peak_density());
     let q = probes(&one, &kde, 300, 6);
     check(&one, bw, acc, &q);

@@ -8,16 +8,81 @@ use rand::{Rng, RngExt as _};
 use super::fenwick::Fenwick;
 use super::mintree::MinTree;
 
-/// One stored observation, in the store's local frame: 16 bytes.
+/// Quanta per cell side: a position is stored as a `u16` offset inside its cell.
+pub(crate) const QUANTA_PER_CELL: f64 = 65536.0;
+
+/// One stored observation as its bucket holds it: 10 bytes.
 ///
-/// `x`, `y` are metres from the store's origin and `t` seconds from its time origin, in `f32`:
-/// within 4 km of the origin a coordinate keeps a precision of 0.5 mm or better.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// The bucket knows its cell; the record keeps the position inside it as two `u16` offsets in
+/// quanta of `cell / 65536` (30.5 um in the default 2 m cells), the time as `f32` seconds from
+/// the store's time origin and the tag. The precision of a position is the quantum, the same
+/// everywhere (it does not degrade with the distance to the origin, as `f32` metres did): a
+/// position is decoded at the centre of its quantum, so within half a quantum of the input
+/// (see [`encode`] and [`decode`], the only place either is computed).
+///
+/// `packed(2)` (the fields stay 2-byte aligned; `t` is read by value, never by reference).
+#[repr(C, packed(2))]
+#[derive(Clone, Copy, PartialEq)]
 pub(crate) struct Record {
-    pub(crate) x: f32,
-    pub(crate) y: f32,
+    /// Offset in x inside the cell, quanta.
+    pub(crate) dx: u16,
+    /// Offset in y inside the cell, quanta.
+    pub(crate) dy: u16,
+    /// Seconds from the store's time origin.
     pub(crate) t: f32,
+    /// The observation's tag.
     pub(crate) tag: u16,
+}
+
+const _: () = assert!(size_of::<Record>() == 10);
+
+impl std::fmt::Debug for Record {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let (dx, dy, t, tag) = (self.dx, self.dy, self.t, self.tag);
+        f.debug_struct("Record")
+            .field("dx", &dx)
+            .field("dy", &dy)
+            .field("t", &t)
+            .field("tag", &tag)
+            .finish()
+    }
+}
+
+/// A stored observation with its whole position: what goes into and comes out of the grid.
+///
+/// `x`, `y` are the integer quanta `floor(local / quantum)` from the store's origin
+/// (`quantum = cell / 65536`); the cell is `x >> 16` and the record's offset `x & 0xffff`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Entry {
+    /// Quanta from the origin along x.
+    pub(crate) x: i64,
+    /// Quanta from the origin along y.
+    pub(crate) y: i64,
+    /// Seconds from the store's time origin.
+    pub(crate) t: f32,
+    /// The observation's tag.
+    pub(crate) tag: u16,
+}
+
+/// The quantum index `floor(v / quantum)` of a local coordinate `v` (metres; finite and within
+/// the store's offset limit, so the result fits with room to spare). Exact and reproducible:
+/// one IEEE division and a floor.
+#[inline]
+pub(crate) fn encode(v: f64, quantum: f64) -> i64 {
+    // floor() is a library call on baseline x86-64: truncate, then step down for negative
+    // non-integers.
+    let x = v / quantum;
+    let t = x as i64;
+    t - i64::from((t as f64) > x)
+}
+
+/// The local coordinate of quantum index `q`: the centre of the quantum, `(q + 1/2) quantum`.
+/// Exact up to one rounding (`q + 1/2` is exact in `f64`), so [`encode`] of it gives `q` back
+/// (its error is far below the half quantum of margin), also after a round trip through world
+/// coordinates.
+#[inline]
+pub(crate) fn decode(q: i64, quantum: f64) -> f64 {
+    (q as f64 + 0.5) * quantum
 }
 
 /// Integer cell coordinates `(floor(x / cell), floor(y / cell))`.
@@ -152,6 +217,56 @@ impl Keys {
 pub(crate) struct CellView<'a> {
     /// The records, in no particular order.
     pub(crate) recs: &'a [Record],
+    /// The cell.
+    key: CellKey,
+    quantum: f64,
+}
+
+impl CellView<'_> {
+    /// The whole record: its offsets added to the cell's corner.
+    #[inline]
+    pub(crate) fn entry(&self, r: &Record) -> Entry {
+        join(self.key, r)
+    }
+
+    /// A record's local position, metres (through [`decode`]).
+    #[inline]
+    pub(crate) fn position(&self, r: &Record) -> (f64, f64) {
+        let e = self.entry(r);
+        (decode(e.x, self.quantum), decode(e.y, self.quantum))
+    }
+
+    /// The local positions of the cell's records, metres, in record order.
+    #[inline]
+    pub(crate) fn positions(&self) -> impl Iterator<Item = (f64, f64)> + '_ {
+        self.recs.iter().map(|r| self.position(r))
+    }
+}
+
+/// The entry of record `r` in cell `key`: the inverse of [`split`].
+#[inline]
+fn join(key: CellKey, r: &Record) -> Entry {
+    Entry {
+        x: (i64::from(key.0) << 16) + i64::from(r.dx),
+        y: (i64::from(key.1) << 16) + i64::from(r.dy),
+        t: r.t,
+        tag: r.tag,
+    }
+}
+
+/// The cell of an entry and its record (the offsets inside the cell).
+#[inline]
+fn split(e: &Entry) -> (CellKey, Record) {
+    // The store keeps |local| <= 2 MAX_OFFSET_M and cells of 1 mm or more, so the cell
+    // indices fit an i32 with room to spare.
+    let key = ((e.x >> 16) as i32, (e.y >> 16) as i32);
+    let rec = Record {
+        dx: (e.x & 0xffff) as u16,
+        dy: (e.y & 0xffff) as u16,
+        t: e.t,
+        tag: e.tag,
+    };
+    (key, rec)
 }
 
 /// The grid: a bucket of records per non-empty square cell, found through a hash map.
@@ -181,6 +296,8 @@ pub(crate) struct CellView<'a> {
 pub(crate) struct CellGrid {
     cell_m: f64,
     inv_cell: f64,
+    /// `cell_m / 65536`: the position quantum.
+    quantum: f64,
     map: HashMap<CellKey, u32, BuildHasherDefault<CellHasher>>,
     buckets: Vec<Bucket>,
     sizes: Fenwick,
@@ -197,6 +314,7 @@ impl CellGrid {
         Self {
             cell_m,
             inv_cell: 1.0 / cell_m,
+            quantum: cell_m / QUANTA_PER_CELL,
             map: HashMap::default(),
             buckets: Vec::new(),
             sizes: Fenwick::default(),
@@ -225,6 +343,11 @@ impl CellGrid {
         self.cell_m
     }
 
+    /// The position quantum `cell / 65536`, metres.
+    pub(crate) fn quantum(&self) -> f64 {
+        self.quantum
+    }
+
     /// Number of records.
     pub(crate) fn len(&self) -> usize {
         self.len
@@ -240,13 +363,28 @@ impl CellGrid {
         t - i32::from(f64::from(t) > x)
     }
 
+    /// The view of one bucket.
+    #[inline]
+    fn view<'a>(&self, b: &'a Bucket) -> CellView<'a> {
+        CellView {
+            recs: &b.recs,
+            key: b.key,
+            quantum: self.quantum,
+        }
+    }
+
     /// The records in cell `(i, j)`, if it holds any.
     #[inline]
     pub(crate) fn cell(&self, key: CellKey) -> Option<CellView<'_>> {
-        self.map.get(&key).map(|&b| {
-            let b = &self.buckets[b as usize];
-            CellView { recs: &b.recs }
-        })
+        self.map
+            .get(&key)
+            .map(|&b| self.view(&self.buckets[b as usize]))
+    }
+
+    /// The local position of an entry, metres (through [`decode`]).
+    #[inline]
+    pub(crate) fn position(&self, e: &Entry) -> (f64, f64) {
+        (decode(e.x, self.quantum), decode(e.y, self.quantum))
     }
 
     /// Number of live (non-empty) cells.
@@ -258,40 +396,41 @@ impl CellGrid {
     pub(crate) fn for_each_cell(&self, mut f: impl FnMut(CellKey, CellView<'_>)) {
         for b in &self.buckets {
             if !b.recs.is_empty() {
-                f(b.key, CellView { recs: &b.recs });
+                f(b.key, self.view(b));
             }
         }
     }
 
     /// Every record, in bucket-id order (deterministic for a given history; see the canonical
     /// layout invariant of [`CellGrid`]).
-    pub(crate) fn iter(&self) -> impl Iterator<Item = Record> + '_ {
-        self.buckets.iter().flat_map(|b| b.recs.iter().copied())
+    pub(crate) fn iter(&self) -> impl Iterator<Item = Entry> + '_ {
+        self.buckets.iter().flat_map(|b| {
+            let v = self.view(b);
+            b.recs.iter().map(move |r| v.entry(r))
+        })
     }
 
     /// The record of global rank `rank < len` (bucket-id order). `O(log B)`.
-    pub(crate) fn get(&self, rank: usize) -> Record {
+    pub(crate) fn get(&self, rank: usize) -> Entry {
         let (b, off) = self.sizes.find(rank as u32);
-        self.buckets[b].recs[off as usize]
+        let b = &self.buckets[b];
+        self.view(b).entry(&b.recs[off as usize])
     }
 
     /// Inserts a record (unkeyed grids).
-    pub(crate) fn insert(&mut self, rec: Record) {
+    pub(crate) fn insert(&mut self, e: Entry) {
         debug_assert!(!self.keyed, "a keyed grid needs a key per record");
-        self.insert_with(rec, 0.0);
+        self.insert_with(e, 0.0);
     }
 
     /// Inserts a record with its forgetting key (keyed grids). `O(log B)`.
-    pub(crate) fn insert_keyed(&mut self, rec: Record, key: f64) {
+    pub(crate) fn insert_keyed(&mut self, e: Entry, key: f64) {
         debug_assert!(self.keyed);
-        self.insert_with(rec, key);
+        self.insert_with(e, key);
     }
 
-    fn insert_with(&mut self, rec: Record, key: f64) {
-        let cell = (
-            self.cell_index(f64::from(rec.x)),
-            self.cell_index(f64::from(rec.y)),
-        );
+    fn insert_with(&mut self, e: Entry, key: f64) {
+        let (cell, rec) = split(&e);
         let b = match self.map.get(&cell) {
             Some(&b) => b as usize,
             None => {
@@ -338,7 +477,7 @@ impl CellGrid {
     /// Removes and returns the record with the smallest key, with its key (keyed grids; the
     /// first in bucket order on ties). `O(s + log B)`. The caller guarantees the grid is
     /// keyed and not empty.
-    pub(crate) fn remove_min(&mut self) -> (Record, f64) {
+    pub(crate) fn remove_min(&mut self) -> (Entry, f64) {
         let (b, key) = self.mins.argmin().unwrap_or((0, f64::NAN));
         let off = self.keys.get(b).map_or(0, |k| k.min_at as usize);
         (self.remove_at(b, off), key)
@@ -353,16 +492,17 @@ impl CellGrid {
     /// bucket rescan of [`CellGrid::remove_min`] on a keyed grid).
     ///
     /// The caller guarantees the grid is not empty.
-    pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Record {
+    pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Entry {
         let rank = rng.random_range(0..self.len as u32);
         let (b, off) = self.sizes.find(rank);
         self.remove_at(b, off as usize)
     }
 
     /// Removes record `off` of bucket `b`, keeping the layout canonical.
-    fn remove_at(&mut self, b: usize, off: usize) -> Record {
+    fn remove_at(&mut self, b: usize, off: usize) -> Entry {
         let bucket = &mut self.buckets[b];
         let rec = bucket.recs.swap_remove(off);
+        let entry = join(bucket.key, &rec);
         let recs = &mut bucket.recs;
         let now_empty = recs.is_empty();
         if now_empty {
@@ -403,7 +543,7 @@ impl CellGrid {
                 self.mins.pop();
             }
         }
-        rec
+        entry
     }
 
     /// Heap bytes held by the grid (records and keys with their slack, buckets, hash map,
@@ -444,18 +584,73 @@ mod tests {
     use super::*;
     use rand::SeedableRng as _;
 
-    fn rec(x: f32, y: f32) -> Record {
-        Record {
-            x,
-            y,
+    /// An entry at local `(x, y)` metres in a grid of cell side `cell`.
+    fn rec_in(cell: f64, x: f32, y: f32) -> Entry {
+        let q = cell / QUANTA_PER_CELL;
+        Entry {
+            x: encode(f64::from(x), q),
+            y: encode(f64::from(y), q),
             t: 0.0,
             tag: 0,
         }
     }
 
+    /// [`rec_in`] for 1 m cells.
+    fn rec(x: f32, y: f32) -> Entry {
+        rec_in(1.0, x, y)
+    }
+
     #[test]
-    fn a_stored_observation_is_sixteen_bytes() {
-        assert_eq!(std::mem::size_of::<Record>(), 16);
+    fn a_stored_observation_is_ten_bytes() {
+        assert_eq!(std::mem::size_of::<Record>(), 10);
+        assert_eq!(std::mem::align_of::<Record>(), 2);
+    }
+
+    #[test]
+    fn quantisation_round_trips_and_stays_within_half_a_quantum() {
+        use rand::RngExt as _;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(29);
+        for cell in [1e-3, 0.25, 1.0, 2.0, 1.93, 7.0] {
+            let q = cell / QUANTA_PER_CELL;
+            let mut g = CellGrid::new(cell);
+            for k in 0..2000 {
+                // Far from and near the origin, on and next to cell edges, both signs.
+                let v: f64 = match k % 4 {
+                    0 => rng.random_range(-1.0e5..1.0e5),
+                    1 => rng.random_range(-3.0..3.0),
+                    2 => f64::from(rng.random_range(-1000..1000)) * cell,
+                    _ => f64::from(rng.random_range(-1000..1000)) * cell - q * 0.5,
+                };
+                let x = encode(v, q);
+                let back = decode(x, q);
+                assert!(
+                    (back - v).abs() <= 0.5 * q * (1.0 + 1e-6) + 1e-10 * v.abs(),
+                    "{cell} {v}"
+                );
+                // Decoding then encoding gives the same quanta, also through world coordinates.
+                assert_eq!(encode(back, q), x, "{cell} {v}");
+                let origin = 12_345.0;
+                assert_eq!(encode((origin + back) - origin, q), x, "{cell} {v}");
+                let e = Entry {
+                    x,
+                    y: -x,
+                    t: k as f32,
+                    tag: k as u16,
+                };
+                let (key, r) = split(&e);
+                assert_eq!(join(key, &r), e);
+                assert_eq!(key.0, (v / cell).floor() as i32, "{cell} {v}");
+                if v.abs() < 1e4 {
+                    g.insert(e);
+                }
+            }
+            // Every reader sees the decoded positions through the same function.
+            for e in g.iter() {
+                let c = g.cell(((e.x >> 16) as i32, (e.y >> 16) as i32)).unwrap();
+                let i = c.recs.iter().position(|r| c.entry(r) == e).unwrap();
+                assert_eq!(c.position(&c.recs[i]), g.position(&e));
+            }
+        }
     }
 
     #[test]
@@ -488,7 +683,7 @@ mod tests {
             for _ in 0..100 {
                 let x = [10.0f32, 150.0, 250.0][rng.random_range(0..3usize)];
                 let key = f64::from(rng.random_range(0..50u32)) + f64::from(round) * 0.5;
-                g.insert_keyed(rec(x, 1.0), key);
+                g.insert_keyed(rec_in(100.0, x, 1.0), key);
             }
             for step in 0..90 {
                 if step % 3 == 2 {
@@ -518,7 +713,7 @@ mod tests {
         use rand::RngExt as _;
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(17);
         let mut g = CellGrid::new_keyed(1.0);
-        let mut oracle: Vec<(f64, (u32, u32))> = Vec::new();
+        let mut oracle: Vec<(f64, (i64, i64))> = Vec::new();
         for round in 0..60 {
             for i in 0..50 {
                 let k = (round * 50 + i) as f32;
@@ -526,16 +721,13 @@ mod tests {
                 // Coarse keys make ties common: the first-minimum rule must hold up.
                 let key = f64::from(rng.random_range(0..400u32)) + f64::from(round);
                 g.insert_keyed(r, key);
-                oracle.push((key, (r.x.to_bits(), r.y.to_bits())));
+                oracle.push((key, (r.x, r.y)));
             }
             for _ in 0..45 {
                 let (r, key) = g.remove_min();
                 let min = oracle.iter().map(|e| e.0).fold(f64::INFINITY, f64::min);
                 assert_eq!(key, min);
-                let at = oracle
-                    .iter()
-                    .position(|e| *e == (key, (r.x.to_bits(), r.y.to_bits())))
-                    .unwrap();
+                let at = oracle.iter().position(|e| *e == (key, (r.x, r.y))).unwrap();
                 oracle.swap_remove(at);
             }
             assert_eq!(g.len(), oracle.len());
@@ -551,8 +743,8 @@ mod tests {
         for _ in 0..200 {
             assert_eq!(g.remove_min(), h.remove_min());
         }
-        // Keys cost 8 bytes per record on top of the 16.
-        assert!(g.memory_bytes() >= 24 * g.len());
+        // Keys cost 8 bytes per record on top of the 10.
+        assert!(g.memory_bytes() >= 18 * g.len());
     }
 
     #[test]

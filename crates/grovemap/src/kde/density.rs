@@ -7,7 +7,7 @@ use super::grid::{DensityGrid, GridSpec};
 use super::kernel::{Accuracy, Bandwidth, exp_neg, normal_interval};
 use super::snapshot::KdeSnapshot;
 use crate::error::{Result, finite};
-use crate::index::Record;
+use crate::index::CellView;
 use crate::math::{Point2, Rect};
 use crate::store::ObservationStore;
 
@@ -147,25 +147,25 @@ impl<'a> Kde<'a> {
         ZBUF.with_borrow_mut(|buf| {
             let mut zs = ZBuffer::new(0.5 * r2, buf);
             // Skips a cell when its Mahalanobis distance from the query exceeds the window radius.
-            let mut visit = |(i, j): (i32, i32), recs: &[Record]| {
+            let mut visit = |(i, j): (i32, i32), view: CellView<'_>| {
                 let lo_x = f64::from(i) * cell;
                 let gx = ((lo_x - qx).max(qx - lo_x - cell)).max(0.0) * ihx;
                 let lo_y = f64::from(j) * cell;
                 let gy = ((lo_y - qy).max(qy - lo_y - cell)).max(0.0) * ihy;
                 if gx * gx + gy * gy <= r2 {
-                    zs.add_cell(recs, qx, qy, (kx, ky));
+                    zs.add_cell(view, qx, qy, (kx, ky));
                 }
             };
             let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
             let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
             let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
             if cells > grid.live_cells() as i64 {
-                grid.for_each_cell(|key, cell| visit(key, cell.recs));
+                grid.for_each_cell(&mut visit);
             } else {
                 for i in i0..=i1 {
                     for j in j0..=j1 {
                         if let Some(cell) = grid.cell((i, j)) {
-                            visit((i, j), cell.recs);
+                            visit((i, j), cell);
                         }
                     }
                 }
@@ -215,8 +215,7 @@ impl<'a> Kde<'a> {
         let mut sum = 0.0;
         self.store
             .for_each_cell_overlapping(x0 - rx, x1 + rx, y0 - ry, y1 + ry, |cell| {
-                for rec in cell.recs {
-                    let (x, y) = (f64::from(rec.x), f64::from(rec.y));
+                for (x, y) in cell.positions() {
                     let px = normal_interval((x0 - x) / hx, (x1 - x) / hx);
                     if px > 0.0 {
                         sum += px * normal_interval((y0 - y) / hy, (y1 - y) / hy);
@@ -294,8 +293,8 @@ impl<'a> Kde<'a> {
             cy - by - ry,
             cy + by + ry,
             |cell| {
-                for rec in cell.recs {
-                    let (dx, dy) = (f64::from(rec.x) - cx, f64::from(rec.y) - cy);
+                for (x, y) in cell.positions() {
+                    let (dx, dy) = (x - cx, y - cy);
                     let a = (c * dx + s * dy) * ih;
                     let b = (-s * dx + c * dy) * ih;
                     let pa = normal_interval(-l - a, l - a);
@@ -374,8 +373,8 @@ impl<'b> ZBuffer<'b> {
     }
 
     #[inline]
-    fn add_cell(&mut self, recs: &[Record], qx: f64, qy: f64, (kx, ky): (f64, f64)) {
-        for block in recs.chunks(Self::BLOCK) {
+    fn add_cell(&mut self, cell: CellView<'_>, qx: f64, qy: f64, (kx, ky): (f64, f64)) {
+        for block in cell.recs.chunks(Self::BLOCK) {
             if self.len > Self::CAP - Self::BLOCK {
                 self.flush();
             }
@@ -383,8 +382,9 @@ impl<'b> ZBuffer<'b> {
             let buf = &mut *self.buf;
             let mut k = self.len;
             for rec in block {
-                let dx = f64::from(rec.x) - qx;
-                let dy = f64::from(rec.y) - qy;
+                let (x, y) = cell.position(rec);
+                let dx = x - qx;
+                let dy = y - qy;
                 let z = kx * dx * dx + ky * dy * dy;
                 // k <= CAP < ZBUF_LEN here, so the mask changes nothing but the bounds check.
                 buf[k & (ZBUF_LEN - 1)] = z;

@@ -125,7 +125,7 @@ impl<'a> KdeSnapshot<'a> {
         let grid = kde.store().grid();
         let mut pts: Vec<(f64, f64)> = Vec::with_capacity(grid.len());
         grid.for_each_cell(|_, cell| {
-            pts.extend(cell.recs.iter().map(|r| (f64::from(r.x), f64::from(r.y))));
+            pts.extend(cell.positions());
         });
         let (rx, ry) = kde.window_half_widths();
         // Row height and column width, metres.

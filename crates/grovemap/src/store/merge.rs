@@ -118,7 +118,7 @@ impl ObservationStore {
             thinned_self = self.len() - keep;
             for _ in 0..thinned_self {
                 let r = self.grid.remove_random(&mut self.rng);
-                self.moments.add(&r, -1.0);
+                self.moments.add(self.grid.position(&r), -1.0);
             }
         }
         self.insert_all(&taken);
@@ -133,7 +133,7 @@ impl ObservationStore {
                 evicted = total - c;
                 for _ in 0..evicted {
                     let r = self.grid.remove_random(&mut self.rng);
-                    self.moments.add(&r, -1.0);
+                    self.moments.add(self.grid.position(&r), -1.0);
                 }
                 self.p *= (c as f64 / total as f64).powf(alpha);
             }

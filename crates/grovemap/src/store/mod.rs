@@ -27,10 +27,13 @@
 //!
 //! # Precision and memory
 //!
-//! Positions are stored as `f32` metres from the store's origin (0.5 mm or better within 4 km
-//! of it; positions more than [`MAX_OFFSET_M`] away are rejected) and time stamps as `f32`
-//! seconds from its time origin (1 ms or better for 4.6 hours, 0.06 s over 11 days). A stored
-//! observation takes 16 bytes plus its share of the index (see
+//! Positions are stored as integer quanta of `cell / 65536` from the store's origin (a `u16`
+//! offset per axis inside the index cell; 30.5 um in the default 2 m cells), the same
+//! precision everywhere within [`MAX_OFFSET_M`] of the origin (farther positions are
+//! rejected): a position is read back at the centre of its quantum, so within half a quantum
+//! of what was inserted, and inserting a read-back observation again gives the same quanta.
+//! Time stamps are `f32` seconds from the time origin (1 ms or better for 4.6 hours, 0.06 s
+//! over 11 days). A stored observation takes 10 bytes plus its share of the index (see
 //! [`ObservationStore::memory_bytes`]).
 //!
 //! # Saving and restoring
@@ -51,12 +54,13 @@ use rand::SeedableRng as _;
 use rand_distr::{Binomial, Distribution as _, Hypergeometric};
 
 use crate::error::{Error, Result};
-use crate::index::{CellGrid, CellView, Record};
+use crate::index::{CellGrid, CellView, Entry, encode};
 use crate::math::{Point2, Rect};
 use crate::rng::Xoshiro256PlusPlus;
 
-/// Positions farther than this from the store's origin, metres, are rejected: beyond it `f32`
-/// local coordinates would lose their sub-centimetre precision.
+/// Positions farther than this from the store's origin, metres, are rejected: it bounds the
+/// index's cell coordinates (and the quanta of a position; their precision, `cell / 65536`,
+/// does not depend on the distance).
 pub const MAX_OFFSET_M: f64 = 1.0e5;
 
 /// How many invalid observations of one batch are reported individually.
@@ -163,8 +167,8 @@ struct Moments {
 }
 
 impl Moments {
-    fn add(&mut self, r: &Record, sign: f64) {
-        let (x, y) = (f64::from(r.x), f64::from(r.y));
+    /// Adds (`sign` 1) or removes (`sign` -1) a local position.
+    fn add(&mut self, (x, y): (f64, f64), sign: f64) {
         self.sx += sign * x;
         self.sy += sign * y;
         self.sxx += sign * x * x;
@@ -256,7 +260,7 @@ impl ObservationStore {
         self.origin
     }
 
-    /// Heap bytes held by the stored observations and their index: the records (16 bytes each)
+    /// Heap bytes held by the stored observations and their index: the records (10 bytes each)
     /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree;
     /// under [`Policy::HalfLife`] also the keys (8 bytes per observation, one run minimum per 32
     /// keys, a 56-byte record per live cell) and the index's min tree over cells (16 bytes or
@@ -307,9 +311,9 @@ impl ObservationStore {
         let (x1, y1) = (rect.max().x - o.x, rect.max().y - o.y);
         self.for_each_cell_overlapping(x0, x1, y0, y1, |cell| {
             for r in cell.recs {
-                let (x, y) = (f64::from(r.x), f64::from(r.y));
+                let (x, y) = cell.position(r);
                 if x >= x0 && x <= x1 && y >= y0 && y <= y1 {
-                    f(self.to_world(r));
+                    f(self.to_world(&cell.entry(r)));
                 }
             }
         });
@@ -459,7 +463,7 @@ impl ObservationStore {
         let removed_old = removed - removed_new;
         for _ in 0..removed_old {
             let r = self.grid.remove_random(&mut self.rng);
-            self.moments.add(&r, -1.0);
+            self.moments.add(self.grid.position(&r), -1.0);
         }
         self.insert_some(valid, accepted - removed_new);
         report.stored = accepted - removed_new;
@@ -508,18 +512,18 @@ impl ObservationStore {
     /// has room, or replaces the smallest stored key if `k` is larger (counted in `evicted`).
     /// Returns whether it entered; offered in decreasing key order, the first refusal means
     /// every later one would be refused too.
-    fn offer_keyed(&mut self, r: Record, k: f64, c: usize, evicted: &mut usize) -> bool {
+    fn offer_keyed(&mut self, r: Entry, k: f64, c: usize, evicted: &mut usize) -> bool {
         if self.grid.len() >= c {
             match self.grid.min_key() {
                 Some(m) if k > m => {
                     let (old, _) = self.grid.remove_min();
-                    self.moments.add(&old, -1.0);
+                    self.moments.add(self.grid.position(&old), -1.0);
                     *evicted += 1;
                 }
                 _ => return false,
             }
         }
-        self.moments.add(&r, 1.0);
+        self.moments.add(self.grid.position(&r), 1.0);
         self.grid.insert_keyed(r, k);
         true
     }
@@ -538,7 +542,7 @@ impl ObservationStore {
         let keyed = self.grid.is_keyed();
         for o in obs {
             let r = self.to_record(o);
-            self.moments.add(&r, 1.0);
+            self.moments.add(self.grid.position(&r), 1.0);
             if keyed {
                 let k = self.draw_key(o.time_s);
                 self.grid.insert_keyed(r, k);
@@ -556,28 +560,32 @@ impl ObservationStore {
         }
         for i in rand::seq::index::sample(&mut self.rng, obs.len(), m) {
             let r = self.to_record(&obs[i]);
-            self.moments.add(&r, 1.0);
+            self.moments.add(self.grid.position(&r), 1.0);
             self.grid.insert(r);
         }
     }
 
-    /// The local record of a checked observation.
-    fn to_record(&self, o: &Observation) -> Record {
+    /// The local record of a checked observation: its position in quanta (the index's
+    /// [`encode`]), its time in `f32` seconds from the time origin.
+    fn to_record(&self, o: &Observation) -> Entry {
         let origin = self.origin.unwrap_or(Point2::origin());
         let t0 = self.time_origin_s.unwrap_or(0.0);
-        Record {
-            x: (o.position.x - origin.x) as f32,
-            y: (o.position.y - origin.y) as f32,
+        let q = self.grid.quantum();
+        Entry {
+            x: encode(o.position.x - origin.x, q),
+            y: encode(o.position.y - origin.y, q),
             t: (o.time_s - t0) as f32,
             tag: o.tag.0,
         }
     }
 
-    fn to_world(&self, r: &Record) -> Observation {
+    /// The world observation of a stored record (its position at the centre of its quantum).
+    fn to_world(&self, r: &Entry) -> Observation {
         let origin = self.origin.unwrap_or(Point2::origin());
         let t0 = self.time_origin_s.unwrap_or(0.0);
+        let (x, y) = self.grid.position(r);
         Observation {
-            position: Point2::new(f64::from(r.x) + origin.x, f64::from(r.y) + origin.y),
+            position: Point2::new(x + origin.x, y + origin.y),
             time_s: f64::from(r.t) + t0,
             tag: Tag(r.tag),
         }

@@ -2,7 +2,7 @@
 
 use super::{MAX_OFFSET_M, Moments, ObservationStore, Policy, Quota, StoreBuilder};
 use crate::error::{Error, Result};
-use crate::index::Record;
+use crate::index::{Entry, decode};
 use crate::math::Point2;
 use crate::rng::Xoshiro256PlusPlus;
 
@@ -16,9 +16,11 @@ use crate::rng::Xoshiro256PlusPlus;
 /// (spare vector capacity depends on the history).
 ///
 /// The records are columns in the store's deterministic order ([`ObservationStore::iter`]),
-/// in the store's local frame: `x_m[i]`, `y_m[i]` metres from [`StoreSnapshot::origin`],
-/// `t_s[i]` seconds from [`StoreSnapshot::time_origin_s`]; under [`Policy::HalfLife`] also
-/// the forgetting key `key[i]` of each record.
+/// in the store's local frame: the positions exactly as stored, `x_q[i]`, `y_q[i]` integer
+/// quanta of [`StoreSnapshot::quantum_m`] (`cell_m / 65536`) from [`StoreSnapshot::origin`]
+/// (the position is the quantum's centre, `(x_q + 1/2) quantum`; see
+/// [`StoreSnapshot::position_m`]), `t_s[i]` seconds from [`StoreSnapshot::time_origin_s`];
+/// under [`Policy::HalfLife`] also the forgetting key `key[i]` of each record.
 ///
 /// ```
 /// use grovemap::{Observation, ObservationStore};
@@ -63,10 +65,10 @@ pub struct StoreSnapshot {
     /// differs from the running one in its last bits, which would change a Scott bandwidth.
     /// Taken as given on restore (only checked to be finite).
     pub moment_sums: [f64; 4],
-    /// Local x of each record, metres from the origin.
-    pub x_m: Vec<f32>,
-    /// Local y of each record, metres from the origin.
-    pub y_m: Vec<f32>,
+    /// Local x of each record, quanta of [`StoreSnapshot::quantum_m`] from the origin.
+    pub x_q: Vec<i64>,
+    /// Local y of each record, quanta of [`StoreSnapshot::quantum_m`] from the origin.
+    pub y_q: Vec<i64>,
     /// Time of each record, seconds from the time origin.
     pub t_s: Vec<f32>,
     /// Tag of each record.
@@ -79,12 +81,26 @@ pub struct StoreSnapshot {
 impl StoreSnapshot {
     /// Number of records.
     pub fn len(&self) -> usize {
-        self.x_m.len()
+        self.x_q.len()
     }
 
     /// Whether there are no records.
     pub fn is_empty(&self) -> bool {
-        self.x_m.is_empty()
+        self.x_q.is_empty()
+    }
+
+    /// The position quantum, metres: `cell_m / 65536`.
+    pub fn quantum_m(&self) -> f64 {
+        self.cell_m / crate::index::QUANTA_PER_CELL
+    }
+
+    /// The local position of record `i`, metres from the origin: the centre of its quantum,
+    /// `((x_q + 1/2) quantum, (y_q + 1/2) quantum)`, as the store reads it.
+    ///
+    /// Panics if `i >= len()` (a logic error of the caller).
+    pub fn position_m(&self, i: usize) -> (f64, f64) {
+        let q = self.quantum_m();
+        (decode(self.x_q[i], q), decode(self.y_q[i], q))
     }
 }
 
@@ -100,11 +116,11 @@ impl ObservationStore {
     /// A plain-data copy of the store's whole state. `O(N)`.
     pub fn snapshot(&self) -> StoreSnapshot {
         let n = self.len();
-        let (mut x_m, mut y_m) = (Vec::with_capacity(n), Vec::with_capacity(n));
+        let (mut x_q, mut y_q) = (Vec::with_capacity(n), Vec::with_capacity(n));
         let (mut t_s, mut tag) = (Vec::with_capacity(n), Vec::with_capacity(n));
         for r in self.grid.iter() {
-            x_m.push(r.x);
-            y_m.push(r.y);
+            x_q.push(r.x);
+            y_q.push(r.y);
             t_s.push(r.t);
             tag.push(r.tag);
         }
@@ -123,8 +139,8 @@ impl ObservationStore {
             seed: self.seed,
             rng_state: self.rng.state(),
             moment_sums: [m.sx, m.sy, m.sxx, m.syy],
-            x_m,
-            y_m,
+            x_q,
+            y_q,
             t_s,
             tag,
             key,
@@ -137,16 +153,16 @@ impl ObservationStore {
     /// lengths; settings a [`StoreBuilder`] would refuse (quota 0, a bad `alpha` or cell size,
     /// a non-finite origin); `p` outside `[0, 1]` (or not 1 under the naive policy); more
     /// records than the quota, than were offered, or than the index can count; more periods
-    /// than offered observations; records without an origin; a record coordinate that is not
-    /// finite or lies farther than [`MAX_OFFSET_M`] from the origin; a NaN time (an infinite
+    /// than offered observations; records without an origin; a record position (in quanta) that
+    /// lies farther than [`MAX_OFFSET_M`] from the origin; a NaN time (an infinite
     /// one is allowed: a time stamp far from the time origin overflows `f32` when stored);
     /// the all-zero generator state; a non-finite moment sum; under [`Policy::HalfLife`], a
     /// key column of another length than the records or a non-finite key (and `p != 1`); under
     /// the other policies, a non-empty key column.
     pub fn from_snapshot(s: &StoreSnapshot) -> Result<Self> {
-        let n = s.x_m.len();
+        let n = s.x_q.len();
         for (what, got) in [
-            ("snapshot column y", s.y_m.len()),
+            ("snapshot column y", s.y_q.len()),
             ("snapshot column t", s.t_s.len()),
             ("snapshot column tag", s.tag.len()),
         ] {
@@ -225,12 +241,13 @@ impl ObservationStore {
             ));
         }
         for i in 0..n {
-            for (what, v) in [("record x", s.x_m[i]), ("record y", s.y_m[i])] {
-                if !(v.is_finite() && f64::from(v).abs() <= MAX_OFFSET_M) {
+            let (x, y) = s.position_m(i);
+            for (what, q, v) in [("record x", s.x_q[i], x), ("record y", s.y_q[i], y)] {
+                if v.abs() > MAX_OFFSET_M {
                     return Err(invalid(
                         what,
                         Some(i),
-                        format!("{v} m is not a finite offset within {MAX_OFFSET_M} m"),
+                        format!("{q} quanta ({v} m) is not an offset within {MAX_OFFSET_M} m"),
                     ));
                 }
             }
@@ -252,9 +269,9 @@ impl ObservationStore {
         store.invalid = s.rejected_invalid;
         store.periods = s.periods;
         for i in 0..n {
-            let r = Record {
-                x: s.x_m[i],
-                y: s.y_m[i],
+            let r = Entry {
+                x: s.x_q[i],
+                y: s.y_q[i],
                 t: s.t_s[i],
                 tag: s.tag[i],
             };
