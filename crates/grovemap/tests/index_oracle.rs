@@ -104,3 +104,62 @@ fn memory_follows_the_stored_points_not_the_area_covered() {
         "{per_obs} bytes per observation at the peak"
     );
 }
+
+/// Memory per stored observation at C = 10^4 (issue 8's memory goal), index included, after a
+/// stream that churned the store: 10^4 observations spread over 60 m x 50 m, default 2 m
+/// cells, so `B` = 750 live cells, `B / N` = 0.075.
+///
+/// The bound, from the structures (`index/grid.rs`): a 10-byte record per observation, each
+/// bucket's spare capacity at most a third of its length or one record (growth by an eighth,
+/// trimmed below three quarters), so records take at most `10 (4/3 + B / N)` = 14.1 B; per
+/// cell a 32-byte bucket entry and a 4-byte Fenwick counter in vectors with the same spare
+/// rule (`36 * 4/3` = 48 B), and the hash map's slot and control byte (13 B) at a load of
+/// 7/16 or more (29.7 B): 77.7 B per cell, 5.8 B per observation. So at most 19.9 B.
+#[test]
+fn a_stored_observation_costs_at_most_twenty_bytes_at_c_10_4() {
+    let mut s = ObservationStore::builder()
+        .quota(10_000)
+        .seed(2)
+        .build()
+        .unwrap();
+    for b in 0..400 {
+        let batch: Vec<_> = (0..100)
+            .map(|i| {
+                let k = (b * 100 + i) as f64;
+                Observation::new(
+                    (k * 0.618_034).fract() * 60.0,
+                    (k * 0.414_214).fract() * 50.0,
+                    k * 1e-3,
+                )
+            })
+            .collect();
+        s.insert_batch(&batch);
+    }
+    assert_eq!(s.len(), 10_000);
+    let per = s.memory_bytes() as f64 / s.len() as f64;
+    eprintln!("memory per stored observation at C = 10^4: {per:.2} B");
+    assert!(
+        (10.0..19.9).contains(&per),
+        "{per} B per stored observation"
+    );
+}
+
+/// A single large batch (here with an invalid observation, which goes through the scratch
+/// buffer) leaves no batch-sized buffer behind: the store's memory is its records and index.
+#[test]
+fn a_large_batch_leaves_no_scratch_behind() {
+    let mut s = ObservationStore::builder()
+        .quota(1000)
+        .seed(4)
+        .build()
+        .unwrap();
+    let mut batch: Vec<_> = (0..100_000)
+        .map(|i| Observation::new((i % 300) as f64 * 0.1, (i % 7) as f64, 0.0))
+        .collect();
+    batch[5] = Observation::new(f64::NAN, 0.0, 0.0);
+    let r = s.insert_batch(&batch);
+    assert_eq!((r.invalid, s.len()), (1, 1000));
+    // 100,000 observations of 32 bytes passed through; 3.2 MB must not stay. 1000 records
+    // in about 60 cells of 2 m: 10 KB, about 4 KB of index, a kept 2 KiB scratch buffer.
+    assert!(s.memory_bytes() < 20_000, "{} bytes", s.memory_bytes());
+}

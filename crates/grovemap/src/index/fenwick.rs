@@ -10,9 +10,9 @@ pub(crate) struct Fenwick {
 }
 
 impl Fenwick {
-    /// Number of counters.
-    pub(crate) fn len(&self) -> usize {
-        self.tree.len()
+    /// Heap bytes held.
+    pub(crate) fn memory_bytes(&self) -> usize {
+        self.tree.capacity() * size_of::<u32>()
     }
 
     /// Appends a counter holding `value`. `O(log n)`.
@@ -21,12 +21,14 @@ impl Fenwick {
         let low = i & i.wrapping_neg();
         // tree[i] = value + sum of counts (i - low, i - 1] = value + prefix(i-1) - prefix(i-low)
         let s = self.prefix(i - 1) - self.prefix(i - low);
+        super::grid::grow(&mut self.tree);
         self.tree.push(value + s);
     }
 
     /// Drops the last counter. `O(1)`: no other entry covers it.
     pub(crate) fn pop(&mut self) {
         self.tree.pop();
+        super::grid::trim(&mut self.tree);
     }
 
     /// The tree's array (for comparing layouts in tests).

@@ -135,12 +135,36 @@ struct Keys {
     chunk_mins: Vec<f64>,
 }
 
-/// Keeps a bucket vector's spare capacity within a third of its length: a bucket that has
-/// shrunk does not hold on to the memory of its busiest moment.
-fn trim<T>(v: &mut Vec<T>) {
+/// Keeps a vector's spare capacity within a third of its length: a bucket (or the bucket
+/// table) that has shrunk does not hold on to the memory of its busiest moment.
+pub(super) fn trim<T>(v: &mut Vec<T>) {
     if v.len() < v.capacity() * 3 / 4 {
         v.shrink_to(v.len() + v.len() / 8 + 1);
     }
+}
+
+/// Room for one more element, growing a full vector by an eighth (at least one) rather than
+/// doubling it: little slack (bounded memory is the point); each element is copied `O(8)`
+/// times, still amortised `O(1)`. Returns the elements reserved (0 if there was room).
+pub(super) fn grow<T>(v: &mut Vec<T>) -> usize {
+    if v.len() < v.capacity() {
+        return 0;
+    }
+    let extra = (v.len() / 8).max(1);
+    v.reserve_exact(extra);
+    extra
+}
+
+/// Heap bytes of a hashbrown table of `capacity` (what `HashMap::capacity` reports) entries of
+/// `entry` bytes: a power-of-two number of slots (`capacity` is 7/8 of them, or one less than
+/// them below 8) with a control byte each, plus one group (16) of trailing control bytes.
+fn table_bytes(capacity: usize, entry: usize) -> usize {
+    let slots = match capacity {
+        0 => return 0,
+        c if c < 8 => c + 1,
+        c => (c * 8 / 7).next_power_of_two(),
+    };
+    slots * (entry + 1) + 16
 }
 
 /// Keys per run of [`Keys::chunk_mins`].
@@ -434,6 +458,7 @@ impl CellGrid {
         let b = match self.map.get(&cell) {
             Some(&b) => b as usize,
             None => {
+                grow(&mut self.buckets);
                 self.buckets.push(Bucket {
                     key: cell,
                     recs: Vec::new(),
@@ -441,6 +466,7 @@ impl CellGrid {
                 self.sizes.push(0);
                 if self.keyed {
                     self.mins.push(f64::INFINITY);
+                    grow(&mut self.keys);
                     self.keys.push(Keys::default());
                 }
                 let b = self.buckets.len() - 1;
@@ -449,15 +475,11 @@ impl CellGrid {
             }
         };
         let bucket = &mut self.buckets[b];
-        let recs = &mut bucket.recs;
-        if recs.len() == recs.capacity() {
-            // Grow by an eighth rather than doubling: little slack per record (bounded memory
-            // is the point); each element is copied O(8) times, still amortised O(1).
-            let extra = (recs.len() / 8).max(2);
-            recs.reserve_exact(extra);
-            if let Some(k) = self.keys.get_mut(b) {
-                k.keys.reserve_exact(extra);
-            }
+        let extra = grow(&mut bucket.recs);
+        if extra > 0
+            && let Some(k) = self.keys.get_mut(b)
+        {
+            k.keys.reserve_exact(extra);
         }
         bucket.recs.push(rec);
         if let Some(k) = self.keys.get_mut(b)
@@ -526,8 +548,10 @@ impl CellGrid {
             let key = self.buckets[b].key;
             self.map.remove(&key);
             self.buckets.swap_remove(b);
+            trim(&mut self.buckets);
             if self.keyed {
                 self.keys.swap_remove(b);
+                trim(&mut self.keys);
             }
             if let Some(moved) = self.buckets.get(b) {
                 self.sizes.add(b, moved.recs.len() as i32);
@@ -546,8 +570,9 @@ impl CellGrid {
         entry
     }
 
-    /// Heap bytes held by the grid (records and keys with their slack, buckets, hash map,
-    /// Fenwick tree, and the min tree of a keyed grid).
+    /// Heap bytes held by the grid: records and keys with their spare capacity, the bucket
+    /// table, the hash map's whole table (slots and control bytes), the Fenwick tree, and the
+    /// min tree of a keyed grid.
     pub(crate) fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
         let recs: usize = self
@@ -558,9 +583,8 @@ impl CellGrid {
         let keys: usize = self.keys.capacity() * size_of::<Keys>()
             + self.keys.iter().map(Keys::heap_bytes).sum::<usize>();
         let buckets = self.buckets.capacity() * size_of::<Bucket>();
-        // hashbrown: one (key, value) slot plus one control byte per bucket of capacity.
-        let map = self.map.capacity() * (size_of::<(CellKey, u32)>() + 1);
-        let fenwick = self.sizes.len() * size_of::<u32>();
+        let map = table_bytes(self.map.capacity(), size_of::<(CellKey, u32)>());
+        let fenwick = self.sizes.memory_bytes();
         recs + keys + buckets + map + fenwick + self.mins.memory_bytes()
     }
 }

@@ -242,6 +242,11 @@ impl StoreBuilder {
 
     /// Cell side of the spatial index, metres: best set to the KDE window half-width
     /// ([`crate::Kde::window_half_widths`]). Default [`DEFAULT_CELL_M`].
+    ///
+    /// It also sets the precision of stored positions: the quantum `cell_m / 65536` (30.5 um
+    /// for the default 2 m, 0.1 mm for 6.5 m cells), the same anywhere within
+    /// [`super::MAX_OFFSET_M`] of the origin; a position is read back at the centre of its
+    /// quantum, within half a quantum of the input.
     pub fn cell_size(mut self, cell_m: f64) -> Self {
         self.cell_m = cell_m;
         self

@@ -63,6 +63,17 @@ use crate::rng::Xoshiro256PlusPlus;
 /// does not depend on the distance).
 pub const MAX_OFFSET_M: f64 = 1.0e5;
 
+/// Entries a batch scratch buffer keeps between batches: a larger buffer is released after its
+/// batch, so one large batch does not stay in the store's memory (2 KiB of observations).
+const SCRATCH_KEEP: usize = 64;
+
+/// Clears a scratch buffer for the next batch, releasing it beyond [`SCRATCH_KEEP`] entries.
+fn recycle<T>(mut v: Vec<T>) -> Vec<T> {
+    v.clear();
+    v.shrink_to(SCRATCH_KEEP);
+    v
+}
+
 /// How many invalid observations of one batch are reported individually.
 pub const MAX_REPORTED_ERRORS: usize = 16;
 
@@ -123,6 +134,11 @@ pub struct BatchReport {
 }
 
 /// The bounded store of out-of-structure observations (paper, Section 3).
+///
+/// Each stored observation is a 10-byte record: its position in quanta of `cell / 65536`
+/// (see [`StoreBuilder::cell_size`]; read back at the quantum's centre, within half a quantum
+/// of the input, and stored again with the same quanta if re-inserted), its time as `f32`
+/// seconds from the time origin, and its tag.
 ///
 /// ```
 /// use grovemap::{Observation, ObservationStore};
@@ -264,7 +280,8 @@ impl ObservationStore {
     /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree;
     /// under [`Policy::HalfLife`] also the keys (8 bytes per observation, one run minimum per 32
     /// keys, a 56-byte record per live cell) and the index's min tree over cells (16 bytes or
-    /// less per live cell); and the batch scratch buffers.
+    /// less per live cell); and the batch scratch buffers (kept between batches up to 64
+    /// entries: 2 KiB of observations, 1 KiB of half-life candidates).
     /// `O(B)` for `B` live cells.
     pub fn memory_bytes(&self) -> usize {
         self.grid.memory_bytes()
@@ -382,7 +399,7 @@ impl ObservationStore {
                 }
                 self.invalid += report.invalid as u64;
                 self.admit(&valid, &mut report);
-                self.scratch = valid;
+                self.scratch = recycle(valid);
             }
         }
         report
@@ -505,7 +522,7 @@ impl ObservationStore {
         }
         report.stored = stored;
         report.evicted = evicted;
-        self.candidates = cand;
+        self.candidates = recycle(cand);
     }
 
     /// Offers one record with key `k` to a keyed store of quota `c`: it enters while the store
