@@ -76,13 +76,29 @@ pub(crate) fn encode(v: f64, quantum: f64) -> i64 {
     t - i64::from((t as f64) > x)
 }
 
-/// The local coordinate of quantum index `q`: the centre of the quantum, `(q + 1/2) quantum`.
-/// Exact up to one rounding (`q + 1/2` is exact in `f64`), so [`encode`] of it gives `q` back
-/// (its error is far below the half quantum of margin), also after a round trip through world
-/// coordinates.
+/// The local coordinate of quantum index `q`: the centre of the quantum, `(q + 1/2) quantum`,
+/// as [`decode_in_cell`] computes it for every reader.
 #[inline]
 pub(crate) fn decode(q: i64, quantum: f64) -> f64 {
-    (q as f64 + 0.5) * quantum
+    decode_in_cell(cell_base(q >> 16), (q & 0xffff) as u16, quantum)
+}
+
+/// `i 65536 + 1/2` for cell index `i` along an axis: exact in `f64`, as is any `u16` offset
+/// added to it.
+#[inline]
+fn cell_base(i: i64) -> f64 {
+    (i << 16) as f64 + 0.5
+}
+
+/// The one decoding arithmetic: the coordinate of offset `off` in the cell whose
+/// [`cell_base`] is `base`, `(base + off) quantum`: `(q + 1/2) quantum` for `q = i 65536 + off`
+/// with one rounding (the sum is exact), so [`encode`] of it gives `q` back (its error is far
+/// below the half quantum of margin), also after a round trip through world coordinates.
+/// Readers of a cell's records compute `base` once per cell, leaving an add and a multiply per
+/// coordinate in the query loops.
+#[inline]
+pub(crate) fn decode_in_cell(base: f64, off: u16, quantum: f64) -> f64 {
+    (base + f64::from(off)) * quantum
 }
 
 /// Integer cell coordinates `(floor(x / cell), floor(y / cell))`.
@@ -243,6 +259,8 @@ pub(crate) struct CellView<'a> {
     pub(crate) recs: &'a [Record],
     /// The cell.
     key: CellKey,
+    /// [`cell_base`] of the cell's x and y indices.
+    base: (f64, f64),
     quantum: f64,
 }
 
@@ -256,8 +274,10 @@ impl CellView<'_> {
     /// A record's local position, metres (through [`decode`]).
     #[inline]
     pub(crate) fn position(&self, r: &Record) -> (f64, f64) {
-        let e = self.entry(r);
-        (decode(e.x, self.quantum), decode(e.y, self.quantum))
+        (
+            decode_in_cell(self.base.0, r.dx, self.quantum),
+            decode_in_cell(self.base.1, r.dy, self.quantum),
+        )
     }
 
     /// The local positions of the cell's records, metres, in record order.
@@ -393,6 +413,7 @@ impl CellGrid {
         CellView {
             recs: &b.recs,
             key: b.key,
+            base: (cell_base(i64::from(b.key.0)), cell_base(i64::from(b.key.1))),
             quantum: self.quantum,
         }
     }
