@@ -113,10 +113,10 @@ fn memory_follows_the_stored_points_not_the_area_covered() {
 /// bucket's spare capacity at most a third of its length or one record (growth by an eighth,
 /// trimmed below three quarters), so records take at most `10 (4/3 + B / N)` = 14.1 B; per
 /// cell a 32-byte bucket entry and a 4-byte Fenwick counter in vectors with the same spare
-/// rule (`36 * 4/3` = 48 B), and the hash map's slot and control byte (13 B) at a load of
-/// 7/16 or more (29.7 B): 77.7 B per cell, 5.8 B per observation. So at most 19.9 B.
+/// rule (`36 * 4/3` = 48 B), and the cell table's 4-byte slot at a load of 1/4 or more
+/// (16 B): 64 B per cell, 4.8 B per observation. So at most 18.9 B.
 #[test]
-fn a_stored_observation_costs_at_most_twenty_bytes_at_c_10_4() {
+fn a_stored_observation_costs_at_most_nineteen_bytes_at_c_10_4() {
     let mut s = ObservationStore::builder()
         .quota(10_000)
         .seed(2)
@@ -139,7 +139,7 @@ fn a_stored_observation_costs_at_most_twenty_bytes_at_c_10_4() {
     let per = s.memory_bytes() as f64 / s.len() as f64;
     eprintln!("memory per stored observation at C = 10^4: {per:.2} B");
     assert!(
-        (10.0..19.9).contains(&per),
+        (10.0..18.9).contains(&per),
         "{per} B per stored observation"
     );
 }

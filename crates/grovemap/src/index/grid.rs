@@ -1,12 +1,12 @@
 //! A uniform hash grid of buckets that both stores and indexes the observations.
 
-use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
+use std::hash::Hasher;
 
 use rand::{Rng, RngExt as _};
 
 use super::fenwick::Fenwick;
 use super::mintree::MinTree;
+use super::table::CellTable;
 
 /// Quanta per cell side: a position is stored as a `u16` offset inside its cell.
 pub(crate) const QUANTA_PER_CELL: f64 = 65536.0;
@@ -105,9 +105,9 @@ pub(crate) fn decode_in_cell(base: f64, off: u16, quantum: f64) -> f64 {
 pub(crate) type CellKey = (i32, i32);
 
 /// Hasher for cell keys: the two `i32` are packed into one `u64` and finished with
-/// MurmurHash3's 64-bit finaliser, so neighbouring cells spread over the whole table (hashbrown
-/// takes bucket bits from the low end and tag bits from the top). Deterministic; hash-map order
-/// never reaches an output (iteration goes over the bucket vector).
+/// MurmurHash3's 64-bit finaliser, so neighbouring cells spread over the whole table (the cell
+/// table takes its slot from the low bits). Deterministic; the table's order never reaches an
+/// output (iteration goes over the bucket vector).
 #[derive(Default, Clone, Copy)]
 pub(crate) struct CellHasher(u64);
 
@@ -169,18 +169,6 @@ pub(super) fn grow<T>(v: &mut Vec<T>) -> usize {
     let extra = (v.len() / 8).max(1);
     v.reserve_exact(extra);
     extra
-}
-
-/// Heap bytes of a hashbrown table of `capacity` (what `HashMap::capacity` reports) entries of
-/// `entry` bytes: a power-of-two number of slots (`capacity` is 7/8 of them, or one less than
-/// them below 8) with a control byte each, plus one group (16) of trailing control bytes.
-fn table_bytes(capacity: usize, entry: usize) -> usize {
-    let slots = match capacity {
-        0 => return 0,
-        c if c < 8 => c + 1,
-        c => (c * 8 / 7).next_power_of_two(),
-    };
-    slots * (entry + 1) + 16
 }
 
 /// Keys per run of [`Keys::chunk_mins`].
@@ -313,7 +301,7 @@ fn split(e: &Entry) -> (CellKey, Record) {
     (key, rec)
 }
 
-/// The grid: a bucket of records per non-empty square cell, found through a hash map.
+/// The grid: a bucket of records per non-empty square cell, found through the cell table.
 ///
 /// - Insert and remove are `O(log B)` (the Fenwick tree over bucket sizes; `B` live buckets).
 /// - A uniformly random record is found in `O(log B)` ([`CellGrid::remove_random`]).
@@ -342,7 +330,8 @@ pub(crate) struct CellGrid {
     inv_cell: f64,
     /// `cell_m / 65536`: the position quantum.
     quantum: f64,
-    map: HashMap<CellKey, u32, BuildHasherDefault<CellHasher>>,
+    /// Cell key -> bucket id.
+    map: CellTable,
     buckets: Vec<Bucket>,
     sizes: Fenwick,
     len: usize,
@@ -359,7 +348,7 @@ impl CellGrid {
             cell_m,
             inv_cell: 1.0 / cell_m,
             quantum: cell_m / QUANTA_PER_CELL,
-            map: HashMap::default(),
+            map: CellTable::default(),
             buckets: Vec::new(),
             sizes: Fenwick::default(),
             len: 0,
@@ -421,9 +410,10 @@ impl CellGrid {
     /// The records in cell `(i, j)`, if it holds any.
     #[inline]
     pub(crate) fn cell(&self, key: CellKey) -> Option<CellView<'_>> {
+        let buckets = &self.buckets;
         self.map
-            .get(&key)
-            .map(|&b| self.view(&self.buckets[b as usize]))
+            .get(key, |id| buckets[id as usize].key)
+            .map(|b| self.view(&buckets[b as usize]))
     }
 
     /// The local position of an entry, metres (through [`decode`]).
@@ -476,8 +466,8 @@ impl CellGrid {
 
     fn insert_with(&mut self, e: Entry, key: f64) {
         let (cell, rec) = split(&e);
-        let b = match self.map.get(&cell) {
-            Some(&b) => b as usize,
+        let b = match self.map.get(cell, |id| self.buckets[id as usize].key) {
+            Some(b) => b as usize,
             None => {
                 grow(&mut self.buckets);
                 self.buckets.push(Bucket {
@@ -491,7 +481,9 @@ impl CellGrid {
                     self.keys.push(Keys::default());
                 }
                 let b = self.buckets.len() - 1;
-                self.map.insert(cell, b as u32);
+                let buckets = &self.buckets;
+                self.map
+                    .insert(cell, b as u32, |id| buckets[id as usize].key);
                 b
             }
         };
@@ -566,8 +558,14 @@ impl CellGrid {
         debug_assert!(!self.keyed || self.mins.len() == self.buckets.len());
         if now_empty {
             // Keep the layout canonical: the last bucket takes the emptied bucket's id.
-            let key = self.buckets[b].key;
-            self.map.remove(&key);
+            // The table reads keys from the buckets: update it before they move.
+            let buckets = &self.buckets;
+            let key_of = |id: u32| buckets[id as usize].key;
+            self.map.remove(buckets[b].key, key_of);
+            let last = buckets.len() - 1;
+            if last != b {
+                self.map.set(buckets[last].key, b as u32, key_of);
+            }
             self.buckets.swap_remove(b);
             trim(&mut self.buckets);
             if self.keyed {
@@ -579,9 +577,6 @@ impl CellGrid {
                 if let Some(k) = self.keys.get(b) {
                     self.mins.set(b, k.keys[k.min_at as usize]);
                 }
-                if let Some(id) = self.map.get_mut(&moved.key) {
-                    *id = b as u32;
-                }
             }
             self.sizes.pop();
             if self.keyed {
@@ -592,8 +587,7 @@ impl CellGrid {
     }
 
     /// Heap bytes held by the grid: records and keys with their spare capacity, the bucket
-    /// table, the hash map's whole table (slots and control bytes), the Fenwick tree, and the
-    /// min tree of a keyed grid.
+    /// table, the cell table, the Fenwick tree, and the min tree of a keyed grid.
     pub(crate) fn memory_bytes(&self) -> usize {
         use std::mem::size_of;
         let recs: usize = self
@@ -604,7 +598,7 @@ impl CellGrid {
         let keys: usize = self.keys.capacity() * size_of::<Keys>()
             + self.keys.iter().map(Keys::heap_bytes).sum::<usize>();
         let buckets = self.buckets.capacity() * size_of::<Bucket>();
-        let map = table_bytes(self.map.capacity(), size_of::<(CellKey, u32)>());
+        let map = self.map.memory_bytes();
         let fenwick = self.sizes.memory_bytes();
         recs + keys + buckets + map + fenwick + self.mins.memory_bytes()
     }

@@ -5,8 +5,9 @@
 //! The stored observations live in a uniform hash grid: square cells whose side is the KDE
 //! window half-width (`r * max(hx, hy)`, about 2 m for the paper's bandwidths), each cell a
 //! bucket of 10-byte records (the position as two `u16` offsets inside the cell, quanta of
-//! `cell / 65536`, then the `f32` time and the `u16` tag), found through a hash map keyed on
-//! the integer cell coordinates.
+//! `cell / 65536`, then the `f32` time and the `u16` tag), found through a table of bucket ids
+//! hashed on the integer cell coordinates (`table.rs`: 4 bytes a slot, the keys read from the
+//! buckets).
 //! A Fenwick tree over the bucket sizes draws a uniformly random stored observation in
 //! `O(log B)`, which is what Algorithm 1's "subsample without replacement" needs, without
 //! keeping a slot table of 8 bytes per observation.
@@ -42,5 +43,6 @@
 mod fenwick;
 mod grid;
 mod mintree;
+mod table;
 
 pub(crate) use grid::{CellGrid, CellView, Entry, QUANTA_PER_CELL, decode, encode};

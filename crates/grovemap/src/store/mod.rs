@@ -277,7 +277,7 @@ impl ObservationStore {
     }
 
     /// Heap bytes held by the stored observations and their index: the records (10 bytes each)
-    /// with the buckets' spare capacity, the bucket table, the hash map and the Fenwick tree;
+    /// with the buckets' spare capacity, the bucket table, the cell table and the Fenwick tree;
     /// under [`Policy::HalfLife`] also the keys (8 bytes per observation, one run minimum per 32
     /// keys, a 56-byte record per live cell) and the index's min tree over cells (16 bytes or
     /// less per live cell); and the batch scratch buffers (kept between batches up to 64
