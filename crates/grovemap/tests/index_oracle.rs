@@ -113,8 +113,9 @@ fn memory_follows_the_stored_points_not_the_area_covered() {
 /// bucket's spare capacity at most a third of its length or one record (growth by an eighth,
 /// trimmed below three quarters), so records take at most `10 (4/3 + B / N)` = 14.1 B; per
 /// cell a 32-byte bucket entry and a 4-byte Fenwick counter in vectors with the same spare
-/// rule (`36 * 4/3` = 48 B), and the cell table's 4-byte slot at a load of 1/4 or more
-/// (16 B): 64 B per cell, 4.8 B per observation. So at most 18.9 B.
+/// rule (`36 * 4/3` = 48 B), and the cell table's 4-byte slots, a power of two at most twice
+/// the cells (here the cells only grow, so it never shrinks to a lower load): 16 B per cell.
+/// 64 B per cell, 4.8 B per observation. So at most 18.9 B.
 #[test]
 fn a_stored_observation_costs_at_most_nineteen_bytes_at_c_10_4() {
     let mut s = ObservationStore::builder()

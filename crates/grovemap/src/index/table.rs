@@ -3,9 +3,11 @@
 //!
 //! A general hash map stores each key beside its value (12 bytes and a control byte a slot in
 //! hashbrown): at a few records per cell (1000 observations in 166 cells on the weeds run)
-//! that was a sixth of the store's memory. Linear probing, at most three quarters full, with
-//! backward-shift deletion (no tombstones, so probe lengths do not grow under churn); the
-//! table halves when a quarter full. Its slot order depends on the history, but it is never
+//! that was a sixth of the store's memory. Linear probing, at most half full (a lookup of an
+//! empty cell, common at a query window's edge, probes 2.5 slots on average; at three
+//! quarters it probed 8.5 and `Kde::density` lost a third at C = 10^4), with backward-shift
+//! deletion (no tombstones, so probe lengths do not grow under churn); the table halves when
+//! an eighth full. Its slot order depends on the history, but it is never
 //! iterated: nothing of it reaches an output.
 
 use std::hash::Hasher as _;
@@ -76,7 +78,7 @@ impl CellTable {
 
     /// Adds `key` (absent; `key_of(id) == key` already) -> `id`. Amortised `O(1)`.
     pub(crate) fn insert(&mut self, key: CellKey, id: u32, key_of: impl Fn(u32) -> CellKey) {
-        if 4 * (self.len + 1) > 3 * self.slots.len() {
+        if 2 * (self.len + 1) > self.slots.len() {
             self.resize((2 * self.slots.len()).max(8), &key_of);
         }
         self.place(key, id);
@@ -129,7 +131,7 @@ impl CellTable {
         }
         self.slots[hole] = EMPTY;
         self.len -= 1;
-        if self.slots.len() > 8 && 4 * self.len < self.slots.len() {
+        if self.slots.len() > 8 && 8 * self.len < self.slots.len() {
             self.resize(self.slots.len() / 2, &key_of);
         }
     }
@@ -184,7 +186,7 @@ mod tests {
                         );
                     }
                 }
-                assert!(4 * t.len() <= 3 * t.slots.len() || t.slots.is_empty());
+                assert!(2 * t.len() <= t.slots.len() || t.slots.is_empty());
             }
         }
     }
