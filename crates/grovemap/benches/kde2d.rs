@@ -22,6 +22,21 @@
 //! (6 of its 8 evaluations sweep the whole grid, 4 sweeps each; the sweep kernel runs within
 //! about 1.3x of the FMA throughput floor), 5.6 ms filter and inverse DCT. The 10x goal at
 //! 1024^2 is not met on one core.
+//!
+//! 2026-12-22, the same code, on a day when the machine ran slower and its speed changed from
+//! minute to minute (256^2 between 2.4 and 5.8 ms): 1024^2 23.4 / 28.7 ms best / median
+//! against `kde-diffusion`'s 156.1 / 167.4 ms, 6.7x / 5.8x (03:20 UTC); 143.2 / 151.2 ms
+//! against 23.4 / 33.5 at 02:35 UTC. grovemap's 1024^2 estimate suffers more than the
+//! reference from a busy neighbour: it streams the 8 MiB spectrum 24 times (six full Brent
+//! evaluations of four sweeps each, at 0.25 to 0.41 ms a sweep when the machine is quiet), and
+//! its column DCT passes wait on the cache (perf: 29 % of the time in our DCT passes, 14-17 %
+//! in rustfft's kernels, 32 % in the chain's sums). Tried and dropped this session, each
+//! measured no faster: AVX2 versions of the DCT's pack and twiddle loops (2.5 % fewer
+//! instructions, same time), 64-column blocks in the column pass, touching rows ahead of the
+//! column pass, a histogram counted band by band after a counting sort (binning 1.9 -> 2.2 ms),
+//! the chain's exponentials compiled for AVX2. At `t* = 2.9e-6` no frequency can be cut (the
+//! order-5 weight at k = 1023 is 2.5e-7 of its peak), and every sweep is needed to reproduce
+//! the reference's Brent iterates (`xtol = 2e-12` is 7e-7 of `t*`).
 
 use std::sync::LazyLock;
 
