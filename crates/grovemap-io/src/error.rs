@@ -127,19 +127,6 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
-    /// A map file was written in an older format that this build no longer reads (version 1
-    /// stored `f32` positions; see the map file's layout).
-    #[error(
-        "{path}: written in map format version {version}, which this build no longer reads (it reads version {supported}): rebuild the map from its observations"
-    )]
-    OlderMapFormat {
-        /// The file's format version.
-        version: u32,
-        /// The version this build reads ([`crate::MAP_FORMAT_VERSION`]).
-        supported: u32,
-        /// The file.
-        path: PathBuf,
-    },
     /// A map file is shorter than its header says (an interrupted copy, a full disk).
     #[error("{path}: truncated map file: expected at least {expected} bytes, found {found}")]
     TruncatedMap {

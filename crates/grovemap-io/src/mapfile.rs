@@ -53,10 +53,11 @@
 //! would refuse the unknown required section). A policy id this build does not know is
 //! refused with [`Error::UnknownMapPolicy`].
 //!
-//! Version 1 stored `x`, `y` as `f32` metres from the origin (`208 + 14n` bytes of columns);
-//! version 2 stores the quanta, which round-trip exactly. A version-1 file is refused with
-//! [`Error::OlderMapFormat`] naming its version, never read as a wrong map: rebuild the map
-//! from its log or observations.
+//! Version 1 stored `x`, `y` as `f32` metres from the origin (`208 + 14n` bytes of columns,
+//! in a map's store and in its looks section's); version 2 stores the quanta, which
+//! round-trip exactly. A version-1 file still loads: its positions are quantised on reading
+//! (the quantum holding each, as the store quantises what it is given, so a point moves by
+//! at most half a quantum); everything else reads as written, and saving writes version 2.
 //!
 //! Reading the columns with numpy, without grovemap:
 //!
@@ -96,6 +97,8 @@ pub const MAP_FORMAT_VERSION: u32 = 2;
 const HEADER_LEN: usize = 208;
 /// Bytes of one observation over the four columns.
 const RECORD_LEN: usize = 22;
+/// The same in version 1 (`f32` x, y, t and `u16` tag).
+const RECORD_LEN_V1: usize = 14;
 /// The smallest file: the header and the checksum.
 const MIN_LEN: usize = HEADER_LEN + 4;
 
@@ -320,21 +323,17 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
                 path: path.to_path_buf(),
             });
         }
-        if version == 1 {
-            return Err(Error::OlderMapFormat {
-                version,
-                supported: MAP_FORMAT_VERSION,
-                path: path.to_path_buf(),
-            });
+        if version != 1 {
+            return Err(invalid(format!("format version {version} does not exist")));
         }
-        return Err(invalid(format!("format version {version} does not exist")));
     }
+    let rec_len = record_len(version);
     if bytes.len() < MIN_LEN {
         return Err(truncated(MIN_LEN as u64));
     }
     let n64 = le.u64(200);
     let expected = n64
-        .checked_mul(RECORD_LEN as u64)
+        .checked_mul(rec_len as u64)
         .and_then(|c| c.checked_add(MIN_LEN as u64))
         .unwrap_or(u64::MAX);
     if stored != computed {
@@ -356,9 +355,9 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
             path: path.to_path_buf(),
         });
     }
-    let mut snapshot = header_and_columns(&le, n).map_err(invalid)?;
+    let mut snapshot = header_and_columns(&le, n, version).map_err(invalid)?;
     let mut found_sections =
-        sections(&bytes[HEADER_LEN + RECORD_LEN * n..body.len()]).map_err(|e| match e {
+        sections(&bytes[HEADER_LEN + rec_len * n..body.len()]).map_err(|e| match e {
             SectionError::Unknown(tag) => Error::UnknownMapSection {
                 tag,
                 path: path.to_path_buf(),
@@ -445,7 +444,20 @@ fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<u64> {
 }
 
 /// The store snapshot of a file whose length covers `n` records (checked).
-fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapshot, String> {
+/// Bytes of one observation over the four columns of format `version` (1 or 2).
+fn record_len(version: u32) -> usize {
+    if version == 1 {
+        RECORD_LEN_V1
+    } else {
+        RECORD_LEN
+    }
+}
+
+fn header_and_columns(
+    le: &Le<'_>,
+    n: usize,
+    version: u32,
+) -> std::result::Result<StoreSnapshot, String> {
     let flags = le.u32(12);
     if flags & !(FLAG_BOUNDED | FLAG_ORIGIN | FLAG_TIME_ORIGIN) != 0 {
         return Err(format!("unknown flags {flags:#x} at offset 12"));
@@ -496,10 +508,30 @@ fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapsho
             .collect()
     };
     let col = HEADER_LEN;
+    let cell_m = le.f64(40);
+    // Version 1: f32 metres from the origin, quantised here as the store quantises a position
+    // it is given (the quantum holding it), so a point moves by at most half a quantum.
+    let quanta_of = |at: usize| -> Vec<i64> {
+        let q = cell_m / 65536.0;
+        f32s(at)
+            .into_iter()
+            .map(|v| (f64::from(v) / q).floor() as i64)
+            .collect()
+    };
+    let (x_q, y_q, t_at, tag_at) = if version == 1 {
+        (
+            quanta_of(col),
+            quanta_of(col + 4 * n),
+            col + 8 * n,
+            col + 12 * n,
+        )
+    } else {
+        (i64s(col), i64s(col + 8 * n), col + 16 * n, col + 20 * n)
+    };
     Ok(StoreSnapshot {
         quota,
         policy,
-        cell_m: le.f64(40),
+        cell_m,
         origin,
         time_origin_s,
         p: le.f64(72),
@@ -509,10 +541,10 @@ fn header_and_columns(le: &Le<'_>, n: usize) -> std::result::Result<StoreSnapsho
         seed: le.u64(104),
         rng_state: [le.u64(112), le.u64(120), le.u64(128), le.u64(136)],
         moment_sums: [le.f64(144), le.f64(152), le.f64(160), le.f64(168)],
-        x_q: i64s(col),
-        y_q: i64s(col + 8 * n),
-        t_s: f32s(col + 16 * n),
-        tag: le.0[col + 20 * n..col + 22 * n]
+        x_q,
+        y_q,
+        t_s: f32s(t_at),
+        tag: le.0[tag_at..tag_at + 2 * n]
             .chunks_exact(2)
             .map(|c| u16::from_le_bytes([c[0], c[1]]))
             .collect(),
@@ -639,16 +671,18 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
     let sampler =
         LookSampler::from_state(config, state).map_err(|e| format!("looks section: {e}"))?;
     let st = Le(&p[LOOKS_HEAD..]);
-    if st.bytes::<8>(0) != MAP_MAGIC || st.u32(8) != MAP_FORMAT_VERSION {
+    let version = st.u32(8);
+    if st.bytes::<8>(0) != MAP_MAGIC || !(1..=MAP_FORMAT_VERSION).contains(&version) {
         return Err(format!(
-            "looks section: its store does not start with the magic and version {MAP_FORMAT_VERSION}"
+            "looks section: its store does not start with the magic and a version 1 to {MAP_FORMAT_VERSION}"
         ));
     }
+    let rec_len = record_len(version);
     let n64 = st.u64(200);
     // A store of looks under the half-life policy (`map --half-life-s`) is followed by its
     // section "KEYS" (tag, length 8 n, n keys), as a map's own store is.
     let keyed = st.0[24] == POLICY_HALF_LIFE;
-    let per_look = RECORD_LEN as u64 + if keyed { 8 } else { 0 };
+    let per_look = rec_len as u64 + if keyed { 8 } else { 0 };
     let expected = n64
         .checked_mul(per_look)
         .and_then(|c| c.checked_add(head as u64 + if keyed { 12 } else { 0 }));
@@ -660,9 +694,10 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
         ));
     }
     let n = n64 as usize; // fits: 22 n <= the section's length
-    let mut snapshot = header_and_columns(&st, n).map_err(|e| format!("looks section: {e}"))?;
+    let mut snapshot =
+        header_and_columns(&st, n, version).map_err(|e| format!("looks section: {e}"))?;
     if keyed {
-        let at = HEADER_LEN + RECORD_LEN * n;
+        let at = HEADER_LEN + rec_len * n;
         if &st.bytes::<4>(at) != KEYS_TAG || st.u64(at + 4) != 8 * n64 {
             return Err(format!(
                 "looks section: the half-life store of {n} looks lacks its section \"KEYS\" of {n} keys"

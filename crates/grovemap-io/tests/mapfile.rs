@@ -665,20 +665,40 @@ fn a_grove_section_with_a_huge_place_count_is_refused_without_allocating() {
     }
 }
 
-/// A version-1 file (positions as `f32` metres, 14 bytes per observation) is refused with an
-/// error naming its version, never read as a wrong map.
+/// A version-1 file (positions as `f32` metres, 14 bytes per observation) still loads: its
+/// positions are quantised on reading, within half a quantum of what it held; the rest reads
+/// as written, and saving writes version 2.
 #[test]
-fn a_version_1_file_is_refused_naming_its_version() {
-    let m = small();
+fn a_version_1_file_loads_with_its_positions_quantised() {
+    let m = map_with(
+        ObservationStore::builder()
+            .quota(300)
+            .seed(9)
+            .build()
+            .unwrap(),
+        BandwidthChoice::Rule(BandwidthRule::Scott),
+        40,
+        7,
+    );
     let s = m.store().snapshot();
     let n = s.len();
+    assert!(n > 100);
     let v2 = encode_map(&m);
     // The version-1 layout: the same header, then f32 x, y, t and u16 tags, then the CRC.
     let mut v1 = v2[..208].to_vec();
     v1[8..12].copy_from_slice(&1u32.to_le_bytes());
-    let local: Vec<(f64, f64)> = (0..n).map(|i| s.position_m(i)).collect();
+    // Positions off the quantum centres, as an f32 writer left them.
+    let local: Vec<(f32, f32)> = (0..n)
+        .map(|i| s.position_m(i))
+        .map(|(x, y)| {
+            (
+                (x + 0.3 * s.quantum_m()) as f32,
+                (y - 0.2 * s.quantum_m()) as f32,
+            )
+        })
+        .collect();
     for v in local.iter().map(|p| p.0).chain(local.iter().map(|p| p.1)) {
-        v1.extend_from_slice(&(v as f32).to_le_bytes());
+        v1.extend_from_slice(&v.to_le_bytes());
     }
     for t in &s.t_s {
         v1.extend_from_slice(&t.to_le_bytes());
@@ -689,22 +709,27 @@ fn a_version_1_file_is_refused_naming_its_version() {
     v1.extend_from_slice(&[0; 4]);
     let v1 = reseal(v1);
     assert_eq!(v1.len(), 208 + 14 * n + 4);
-    let e = decode_map(&v1, Path::new("old.grovemap")).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            Error::OlderMapFormat {
-                version: 1,
-                supported: 2,
-                ..
-            }
-        ),
-        "{e:?}"
-    );
-    assert!(
-        e.to_string()
-            .starts_with("old.grovemap: written in map format version 1, which this build no longer reads (it reads version 2)"),
-        "{e}"
+    let back = decode_map(&v1, Path::new("old.grovemap")).unwrap();
+    let b = back.store().snapshot();
+    assert_eq!((b.len(), &b.t_s, &b.tag), (n, &s.t_s, &s.tag));
+    assert_eq!((b.p, b.offered, b.rng_state), (s.p, s.offered, s.rng_state));
+    let half = 0.5 * b.quantum_m();
+    for (i, &(x, y)) in local.iter().enumerate() {
+        let (bx, by) = b.position_m(i);
+        assert!(
+            (bx - f64::from(x)).abs() <= half && (by - f64::from(y)).abs() <= half,
+            "observation {i}: ({bx}, {by}) read from ({x}, {y})"
+        );
+    }
+    // Saved again, it is a version-2 file that continues exactly.
+    let again = encode_map(&back);
+    assert_eq!(u32::from_le_bytes(again[8..12].try_into().unwrap()), 2);
+    assert_eq!(
+        decode_map(&again, Path::new("new.grovemap"))
+            .unwrap()
+            .store()
+            .snapshot(),
+        b
     );
     // A damaged version field is still told apart by the checksum.
     let mut damaged = v2.clone();
