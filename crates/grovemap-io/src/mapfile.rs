@@ -508,30 +508,17 @@ fn header_and_columns(
             .collect()
     };
     let col = HEADER_LEN;
-    let cell_m = le.f64(40);
-    // Version 1: f32 metres from the origin, quantised here as the store quantises a position
-    // it is given (the quantum holding it), so a point moves by at most half a quantum.
-    let quanta_of = |at: usize| -> Vec<i64> {
-        let q = cell_m / 65536.0;
-        f32s(at)
-            .into_iter()
-            .map(|v| (f64::from(v) / q).floor() as i64)
-            .collect()
-    };
+    // Version 1: f32 metres from the origin, quantised afterwards by the store's own rule
+    // (`StoreSnapshot::quantum_index`), so a point moves by at most half a quantum.
     let (x_q, y_q, t_at, tag_at) = if version == 1 {
-        (
-            quanta_of(col),
-            quanta_of(col + 4 * n),
-            col + 8 * n,
-            col + 12 * n,
-        )
+        (Vec::new(), Vec::new(), col + 8 * n, col + 12 * n)
     } else {
         (i64s(col), i64s(col + 8 * n), col + 16 * n, col + 20 * n)
     };
-    Ok(StoreSnapshot {
+    let mut snapshot = StoreSnapshot {
         quota,
         policy,
-        cell_m,
+        cell_m: le.f64(40),
         origin,
         time_origin_s,
         p: le.f64(72),
@@ -549,7 +536,18 @@ fn header_and_columns(
             .map(|c| u16::from_le_bytes([c[0], c[1]]))
             .collect(),
         key: Vec::new(),
-    })
+    };
+    if version == 1 {
+        let metres = |at: usize| f32s(at).into_iter().map(f64::from);
+        let (xs, ys): (Vec<f64>, Vec<f64>) = (metres(col).collect(), metres(col + 4 * n).collect());
+        // A non-finite f32 would quantise to a finite offset: refuse it, as version 1 did.
+        if let Some(v) = xs.iter().chain(&ys).find(|v| !v.is_finite()) {
+            return Err(format!("a version-1 position of {v} m is not finite"));
+        }
+        snapshot.x_q = xs.iter().map(|&v| snapshot.quantum_index(v)).collect();
+        snapshot.y_q = ys.iter().map(|&v| snapshot.quantum_index(v)).collect();
+    }
+    Ok(snapshot)
 }
 
 enum SectionError {

@@ -721,6 +721,12 @@ fn a_version_1_file_loads_with_its_positions_quantised() {
             "observation {i}: ({bx}, {by}) read from ({x}, {y})"
         );
     }
+    // A non-finite version-1 position is refused, not quantised into a wrong map.
+    let mut bad = v1[..v1.len() - 4].to_vec();
+    bad[208..212].copy_from_slice(&f32::NAN.to_le_bytes());
+    bad.extend_from_slice(&[0; 4]);
+    let e = decode_map(&reseal(bad), Path::new("nan.grovemap")).unwrap_err();
+    assert!(e.to_string().contains("not finite"), "{e}");
     // Saved again, it is a version-2 file that continues exactly.
     let again = encode_map(&back);
     assert_eq!(u32::from_le_bytes(again[8..12].try_into().unwrap()), 2);

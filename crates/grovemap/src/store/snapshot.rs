@@ -2,7 +2,7 @@
 
 use super::{MAX_OFFSET_M, Moments, ObservationStore, Policy, Quota, StoreBuilder};
 use crate::error::{Error, Result};
-use crate::index::{Entry, decode};
+use crate::index::{Entry, decode, encode};
 use crate::math::Point2;
 use crate::rng::Xoshiro256PlusPlus;
 
@@ -101,6 +101,13 @@ impl StoreSnapshot {
     pub fn position_m(&self, i: usize) -> (f64, f64) {
         let q = self.quantum_m();
         (decode(self.x_q[i], q), decode(self.y_q[i], q))
+    }
+
+    /// The quantum holding local coordinate `v` (metres from the origin, finite):
+    /// `floor(v / quantum)`, exactly as the store quantises a position it is given, so a reader
+    /// of positions in metres (an older map file, say) fills `x_q`, `y_q` as an insertion would.
+    pub fn quantum_index(&self, v: f64) -> i64 {
+        encode(v, self.quantum_m())
     }
 }
 
