@@ -45,7 +45,7 @@ fn feed(s: &mut ObservationStore, obs: &[Observation]) {
 /// Prints bytes per stored observation (records + index) after the whole stream.
 fn memory_report() {
     let obs = stream();
-    for c in [10_000, 100_000, 1_000_000] {
+    for c in [1_000, 10_000, 100_000, 1_000_000] {
         for policy in [Policy::default(), Policy::HalfLife { half_life_s: 60.0 }] {
             let mut s = store(c, policy);
             feed(&mut s, obs);
@@ -62,11 +62,16 @@ fn memory_report() {
 
 /// Steady state: the store has seen the first `warm` observations; time the rest.
 fn steady(bencher: Bencher<'_, '_>, c: usize, policy: Policy) {
+    steady_for(bencher, c, policy, STREAM);
+}
+
+/// [`steady`] on the first `end` observations of the stream.
+fn steady_for(bencher: Bencher<'_, '_>, c: usize, policy: Policy, end: usize) {
     let obs = stream();
     let warm = (2 * c).max(1_000_000);
     let mut base = store(c, policy);
     feed(&mut base, &obs[..warm]);
-    let rest = &obs[warm..];
+    let rest = &obs[warm..end];
     bencher
         .counter(ItemsCount::new(rest.len()))
         .with_inputs(|| base.clone())
@@ -76,24 +81,31 @@ fn steady(bencher: Bencher<'_, '_>, c: usize, policy: Policy) {
         });
 }
 
-#[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = [1_000, 10_000, 1_000_000], sample_count = 5, sample_size = 1)]
 fn steady_alpha_1(bencher: Bencher<'_, '_>, c: usize) {
     steady(bencher, c, Policy::EqualProbability { alpha: 1.0 });
 }
 
-#[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = [1_000, 10_000, 1_000_000], sample_count = 5, sample_size = 1)]
 fn steady_alpha_0_9(bencher: Bencher<'_, '_>, c: usize) {
     steady(bencher, c, Policy::EqualProbability { alpha: 0.9 });
 }
 
 /// The half-life policy (60 s over the stream's 1000 s): one key per offered observation,
 /// evictions of the smallest keys through the index's min tree.
-#[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]
+#[divan::bench(args = [1_000, 10_000, 1_000_000], sample_count = 5, sample_size = 1)]
 fn steady_half_life_60_s(bencher: Bencher<'_, '_>, c: usize) {
     steady(bencher, c, Policy::HalfLife { half_life_s: 60.0 });
 }
 
-#[divan::bench(args = [10_000, 1_000_000], sample_count = 5, sample_size = 1)]
+/// The worst case for the packed layout (quotas up to 16,384): the naive policy keeps `p = 1`,
+/// so every offered observation is stored and evicts one (10^6 observations timed).
+#[divan::bench(args = [1_000, 10_000, 16_384, 1_000_000], sample_count = 5, sample_size = 1)]
+fn steady_naive(bencher: Bencher<'_, '_>, c: usize) {
+    steady_for(bencher, c, Policy::NaiveRecursive, 3_000_000);
+}
+
+#[divan::bench(args = [1_000, 10_000, 1_000_000], sample_count = 5, sample_size = 1)]
 fn fill_to_quota(bencher: Bencher<'_, '_>, c: usize) {
     let obs = &stream()[..c];
     bencher

@@ -35,7 +35,7 @@ fn store(c: usize) -> &'static ObservationStore {
     static S: OnceLock<Vec<(usize, ObservationStore)>> = OnceLock::new();
     let all = S.get_or_init(|| {
         let obs = common::mixture_stream(2_000_000, 1);
-        [10_000, 1_000_000]
+        [1_000, 10_000, 1_000_000]
             .into_iter()
             .map(|c| {
                 let mut s = ObservationStore::builder()
@@ -67,7 +67,7 @@ fn bw() -> Bandwidth {
     Bandwidth::isotropic(0.3).unwrap_or_else(|e| panic!("{e}"))
 }
 
-#[divan::bench(args = [10_000, 1_000_000], sample_count = 10, sample_size = 1)]
+#[divan::bench(args = [1_000, 10_000, 1_000_000], sample_count = 10, sample_size = 1)]
 fn density_one_core(bencher: Bencher<'_, '_>, c: usize) {
     let kde = Kde::new(store(c), bw());
     let q = queries();
@@ -135,7 +135,7 @@ fn density_many_all_cores(bencher: Bencher<'_, '_>, c: usize) {
         .bench_local(|| kde.density_many(&q).map(|v| v.len()));
 }
 
-#[divan::bench(args = [10_000], sample_count = 10, sample_size = 1)]
+#[divan::bench(args = [1_000, 10_000], sample_count = 10, sample_size = 1)]
 fn area_probability_2x1_m(bencher: Bencher<'_, '_>, c: usize) {
     let kde = Kde::new(store(c), bw());
     let rects: Vec<Rect> = queries()

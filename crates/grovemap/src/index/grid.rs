@@ -101,6 +101,16 @@ pub(crate) fn decode_in_cell(base: f64, off: u16, quantum: f64) -> f64 {
     (base + f64::from(off)) * quantum
 }
 
+/// The cell index `floor(v / cell)` of a local coordinate `v`, given `inv_cell = 1 / cell`.
+#[inline]
+pub(super) fn cell_index(v: f64, inv_cell: f64) -> i32 {
+    // floor() is a library call on baseline x86-64 (no SSE4.1): truncate, then step down
+    // for negative non-integers. `as` saturates, so far-away queries stay well defined.
+    let x = v * inv_cell;
+    let t = x as i32;
+    t - i32::from(f64::from(t) > x)
+}
+
 /// Integer cell coordinates `(floor(x / cell), floor(y / cell))`.
 pub(crate) type CellKey = (i32, i32);
 
@@ -137,7 +147,7 @@ struct Bucket {
     recs: Vec<Record>,
 }
 
-/// The forgetting keys of one bucket's records (keyed grids only, in [`CellGrid`]'s `keys`,
+/// The forgetting keys of one bucket's records (keyed grids only, in [`BucketGrid`]'s `keys`,
 /// parallel to its buckets, so an unkeyed grid's buckets stay small).
 #[derive(Debug, Clone, Default)]
 struct Keys {
@@ -252,7 +262,18 @@ pub(crate) struct CellView<'a> {
     quantum: f64,
 }
 
-impl CellView<'_> {
+impl<'a> CellView<'a> {
+    /// The view of `recs`, the records of cell `key` in a grid of position quantum `quantum`.
+    #[inline]
+    pub(super) fn new(key: CellKey, recs: &'a [Record], quantum: f64) -> Self {
+        Self {
+            recs,
+            key,
+            base: (cell_base(i64::from(key.0)), cell_base(i64::from(key.1))),
+            quantum,
+        }
+    }
+
     /// The whole record: its offsets added to the cell's corner.
     #[inline]
     pub(crate) fn entry(&self, r: &Record) -> Entry {
@@ -277,7 +298,7 @@ impl CellView<'_> {
 
 /// The entry of record `r` in cell `key`: the inverse of [`split`].
 #[inline]
-fn join(key: CellKey, r: &Record) -> Entry {
+pub(super) fn join(key: CellKey, r: &Record) -> Entry {
     Entry {
         x: (i64::from(key.0) << 16) + i64::from(r.dx),
         y: (i64::from(key.1) << 16) + i64::from(r.dy),
@@ -288,7 +309,7 @@ fn join(key: CellKey, r: &Record) -> Entry {
 
 /// The cell of an entry and its record (the offsets inside the cell).
 #[inline]
-fn split(e: &Entry) -> (CellKey, Record) {
+pub(super) fn split(e: &Entry) -> (CellKey, Record) {
     // The store keeps |local| <= 2 MAX_OFFSET_M and cells of 1 mm or more, so the cell
     // indices fit an i32 with room to spare.
     let key = ((e.x >> 16) as i32, (e.y >> 16) as i32);
@@ -304,28 +325,28 @@ fn split(e: &Entry) -> (CellKey, Record) {
 /// The grid: a bucket of records per non-empty square cell, found through the cell table.
 ///
 /// - Insert and remove are `O(log B)` (the Fenwick tree over bucket sizes; `B` live buckets).
-/// - A uniformly random record is found in `O(log B)` ([`CellGrid::remove_random`]).
+/// - A uniformly random record is found in `O(log B)` ([`BucketGrid::remove_random`]).
 /// - Memory is proportional to the records: an emptied bucket is released and the last bucket
 ///   takes its id, so no map extent is preset and nothing is copied when the mapped area grows.
 ///
 /// Invariant (the *canonical layout*): bucket ids are exactly `0..B`, every bucket is non-empty,
-/// and [`CellGrid::iter`] lists the buckets in id order. So the whole layout (bucket order,
+/// and [`BucketGrid::iter`] lists the buckets in id order. So the whole layout (bucket order,
 /// record order within a bucket, the Fenwick tree) is a function of the record order alone:
-/// inserting the records of [`CellGrid::iter`] one by one into an empty grid with the same
+/// inserting the records of [`BucketGrid::iter`] one by one into an empty grid with the same
 /// cell size rebuilds the same layout, and every later operation behaves the same on both.
 /// This is what lets a saved store continue exactly (see [`crate::store::StoreSnapshot`]).
-/// Only the spare capacity of the vectors (hence [`CellGrid::memory_bytes`]) may differ.
+/// Only the spare capacity of the vectors (hence [`BucketGrid::memory_bytes`]) may differ.
 ///
-/// A *keyed* grid ([`CellGrid::new_keyed`], for [`crate::Policy::HalfLife`]) also holds one
+/// A *keyed* grid ([`BucketGrid::new_keyed`], for [`crate::Policy::HalfLife`]) also holds one
 /// `f64` key per record (in a [`Keys`] per bucket, parallel to the records), the smallest key of
 /// every run of [`KEY_CHUNK`] keys and of each bucket, and a [`MinTree`] over the buckets'
 /// smallest keys: the record with the smallest key is found in `O(log B)` and removed in
 /// `O(KEY_CHUNK + s / KEY_CHUNK + log B)` (`s` records in its bucket; only two runs change).
 /// At C = 10^6 (about 1300 records per default cell) that made the half-life policy's ingest
 /// 8x faster than a rescan of the whole bucket (`ingest` bench: 0.24 -> 1.9 M observations/s). The canonical layout holds for keyed grids too (records inserted
-/// with their keys in [`CellGrid::iter`] order rebuild the same layout).
+/// with their keys in [`BucketGrid::iter`] order rebuild the same layout).
 #[derive(Debug, Clone)]
-pub(crate) struct CellGrid {
+pub(crate) struct BucketGrid {
     cell_m: f64,
     inv_cell: f64,
     /// `cell_m / 65536`: the position quantum.
@@ -341,7 +362,7 @@ pub(crate) struct CellGrid {
     mins: MinTree,
 }
 
-impl CellGrid {
+impl BucketGrid {
     /// An empty grid with square cells of side `cell_m` (> 0, checked by the caller).
     pub(crate) fn new(cell_m: f64) -> Self {
         Self {
@@ -358,7 +379,7 @@ impl CellGrid {
         }
     }
 
-    /// An empty keyed grid: every record carries a forgetting key (see [`CellGrid`]).
+    /// An empty keyed grid: every record carries a forgetting key (see [`BucketGrid`]).
     pub(crate) fn new_keyed(cell_m: f64) -> Self {
         Self {
             keyed: true,
@@ -386,25 +407,16 @@ impl CellGrid {
         self.len
     }
 
-    /// The cell index of a local coordinate.
+    /// The cell index of a local coordinate ([`cell_index`]).
     #[inline]
     pub(crate) fn cell_index(&self, v: f64) -> i32 {
-        // floor() is a library call on baseline x86-64 (no SSE4.1): truncate, then step down
-        // for negative non-integers. `as` saturates, so far-away queries stay well defined.
-        let x = v * self.inv_cell;
-        let t = x as i32;
-        t - i32::from(f64::from(t) > x)
+        cell_index(v, self.inv_cell)
     }
 
     /// The view of one bucket.
     #[inline]
     fn view<'a>(&self, b: &'a Bucket) -> CellView<'a> {
-        CellView {
-            recs: &b.recs,
-            key: b.key,
-            base: (cell_base(i64::from(b.key.0)), cell_base(i64::from(b.key.1))),
-            quantum: self.quantum,
-        }
+        CellView::new(b.key, &b.recs, self.quantum)
     }
 
     /// The records in cell `(i, j)`, if it holds any.
@@ -418,6 +430,7 @@ impl CellGrid {
 
     /// The local position of an entry, metres (through [`decode`]).
     #[inline]
+    #[cfg(test)]
     pub(crate) fn position(&self, e: &Entry) -> (f64, f64) {
         (decode(e.x, self.quantum), decode(e.y, self.quantum))
     }
@@ -436,8 +449,35 @@ impl CellGrid {
         }
     }
 
+    /// Calls `f` with every live cell of x index in `i0..=i1` and y index in `j0..=j1`: a
+    /// table look-up per cell of the window (x-major), or, when the window spans more cells
+    /// than are live, a pass over the live cells in bucket-id order.
+    pub(crate) fn for_each_in(
+        &self,
+        (i0, i1): (i32, i32),
+        (j0, j1): (i32, i32),
+        mut f: impl FnMut(CellKey, CellView<'_>),
+    ) {
+        let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
+        if cells > self.live_cells() as i64 {
+            self.for_each_cell(|(i, j), v| {
+                if (i0..=i1).contains(&i) && (j0..=j1).contains(&j) {
+                    f((i, j), v);
+                }
+            });
+        } else {
+            for i in i0..=i1 {
+                for j in j0..=j1 {
+                    if let Some(v) = self.cell((i, j)) {
+                        f((i, j), v);
+                    }
+                }
+            }
+        }
+    }
+
     /// Every record, in bucket-id order (deterministic for a given history; see the canonical
-    /// layout invariant of [`CellGrid`]).
+    /// layout invariant of [`BucketGrid`]).
     pub(crate) fn iter(&self) -> impl Iterator<Item = Entry> + '_ {
         self.buckets.iter().flat_map(|b| {
             let v = self.view(b);
@@ -518,13 +558,13 @@ impl CellGrid {
         (self.remove_at(b, off), key)
     }
 
-    /// The keys of a keyed grid, in [`CellGrid::iter`] order (nothing for an unkeyed grid).
+    /// The keys of a keyed grid, in [`BucketGrid::iter`] order (nothing for an unkeyed grid).
     pub(crate) fn keys(&self) -> impl Iterator<Item = f64> + '_ {
         self.keys.iter().flat_map(|k| k.keys.iter().copied())
     }
 
     /// Removes and returns a record drawn uniformly among all records. `O(log B)` (plus the
-    /// bucket rescan of [`CellGrid::remove_min`] on a keyed grid).
+    /// bucket rescan of [`BucketGrid::remove_min`] on a keyed grid).
     ///
     /// The caller guarantees the grid is not empty.
     pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Entry {
@@ -605,7 +645,7 @@ impl CellGrid {
 }
 
 #[cfg(test)]
-impl CellGrid {
+impl BucketGrid {
     /// The whole layout, for comparing two grids in tests: bucket keys and records in id
     /// order, and the Fenwick tree's array.
     pub(crate) fn layout(&self) -> (Vec<(CellKey, Vec<Record>)>, Vec<u32>) {
@@ -651,7 +691,7 @@ mod tests {
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(29);
         for cell in [1e-3, 0.25, 1.0, 2.0, 1.93, 7.0] {
             let q = cell / QUANTA_PER_CELL;
-            let mut g = CellGrid::new(cell);
+            let mut g = BucketGrid::new(cell);
             for k in 0..2000 {
                 // Far from and near the origin, on and next to cell edges, both signs.
                 let v: f64 = match k % 4 {
@@ -695,7 +735,7 @@ mod tests {
     #[test]
     fn churn_keeps_counts_and_releases_empty_cells() {
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(3);
-        let mut g = CellGrid::new(1.0);
+        let mut g = BucketGrid::new(1.0);
         for i in 0..1000 {
             g.insert(rec((i % 37) as f32 * 0.7 - 10.0, (i % 11) as f32 * 1.3));
         }
@@ -717,7 +757,7 @@ mod tests {
         // Three cells of hundreds of records each (many runs of KEY_CHUNK keys), coarse keys
         // for ties, and removals of both kinds: every remove_min must take the first smallest
         // key in iteration order, and the layout must still rebuild.
-        let mut g = CellGrid::new_keyed(100.0);
+        let mut g = BucketGrid::new_keyed(100.0);
         for round in 0..40 {
             for _ in 0..100 {
                 let x = [10.0f32, 150.0, 250.0][rng.random_range(0..3usize)];
@@ -737,7 +777,7 @@ mod tests {
             }
         }
         assert!(g.len() > 300 && g.live_cells() == 3);
-        let mut h = CellGrid::new_keyed(100.0);
+        let mut h = BucketGrid::new_keyed(100.0);
         for (r, k) in g.iter().zip(g.keys()) {
             h.insert_keyed(r, k);
         }
@@ -751,7 +791,7 @@ mod tests {
     fn keyed_grid_removes_the_smallest_key_and_rebuilds_its_layout() {
         use rand::RngExt as _;
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(17);
-        let mut g = CellGrid::new_keyed(1.0);
+        let mut g = BucketGrid::new_keyed(1.0);
         let mut oracle: Vec<(f64, (i64, i64))> = Vec::new();
         for round in 0..60 {
             for i in 0..50 {
@@ -773,7 +813,7 @@ mod tests {
             assert_eq!(g.keys().count(), g.len());
         }
         assert!(g.live_cells() > 50);
-        let mut h = CellGrid::new_keyed(1.0);
+        let mut h = BucketGrid::new_keyed(1.0);
         for (r, k) in g.iter().zip(g.keys()) {
             h.insert_keyed(r, k);
         }
@@ -789,7 +829,7 @@ mod tests {
     #[test]
     fn the_layout_is_rebuilt_from_the_record_order_after_churn() {
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(11);
-        let mut g = CellGrid::new(1.0);
+        let mut g = BucketGrid::new(1.0);
         for round in 0..40 {
             for i in 0..200 {
                 let k = (round * 200 + i) as f32;
@@ -800,7 +840,7 @@ mod tests {
             }
         }
         assert!(g.live_cells() > 50);
-        let mut h = CellGrid::new(1.0);
+        let mut h = BucketGrid::new(1.0);
         for r in g.iter() {
             h.insert(r);
         }

@@ -42,7 +42,10 @@
 
 mod fenwick;
 mod grid;
+mod layout;
 mod mintree;
+mod packed;
 mod table;
 
-pub(crate) use grid::{CellGrid, CellView, Entry, QUANTA_PER_CELL, decode, encode};
+pub(crate) use grid::{CellView, Entry, QUANTA_PER_CELL, decode, encode};
+pub(crate) use layout::CellGrid;

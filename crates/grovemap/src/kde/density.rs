@@ -158,18 +158,7 @@ impl<'a> Kde<'a> {
             };
             let (i0, i1) = (grid.cell_index(qx - rx), grid.cell_index(qx + rx));
             let (j0, j1) = (grid.cell_index(qy - ry), grid.cell_index(qy + ry));
-            let cells = (i64::from(i1) - i64::from(i0) + 1) * (i64::from(j1) - i64::from(j0) + 1);
-            if cells > grid.live_cells() as i64 {
-                grid.for_each_cell(&mut visit);
-            } else {
-                for i in i0..=i1 {
-                    for j in j0..=j1 {
-                        if let Some(cell) = grid.cell((i, j)) {
-                            visit((i, j), cell);
-                        }
-                    }
-                }
-            }
+            grid.for_each_in((i0, i1), (j0, j1), &mut visit);
             zs.finish() * self.bw.peak_density() / n as f64
         })
     }

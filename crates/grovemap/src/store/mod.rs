@@ -54,7 +54,7 @@ use rand::SeedableRng as _;
 use rand_distr::{Binomial, Distribution as _, Hypergeometric};
 
 use crate::error::{Error, Result};
-use crate::index::{CellGrid, CellView, Entry, encode};
+use crate::index::{CellGrid, CellView, Entry, decode, encode};
 use crate::math::{Point2, Rect};
 use crate::rng::Xoshiro256PlusPlus;
 
@@ -204,10 +204,11 @@ impl ObservationStore {
             policy: b.policy,
             origin: b.origin,
             time_origin_s: b.time_origin_s,
-            grid: match b.policy {
-                Policy::HalfLife { .. } => CellGrid::new_keyed(b.cell_m),
-                _ => CellGrid::new(b.cell_m),
-            },
+            grid: CellGrid::for_store(
+                b.cell_m,
+                b.quota.limit(),
+                matches!(b.policy, Policy::HalfLife { .. }),
+            ),
             p: 1.0,
             offered: 0,
             invalid: 0,
@@ -478,10 +479,11 @@ impl ObservationStore {
         let removed = total - c;
         let removed_new = hypergeometric(&mut self.rng, total, accepted, removed);
         let removed_old = removed - removed_new;
-        for _ in 0..removed_old {
-            let r = self.grid.remove_random(&mut self.rng);
-            self.moments.add(self.grid.position(&r), -1.0);
-        }
+        let (q, moments) = (self.grid.quantum(), &mut self.moments);
+        self.grid
+            .remove_random_many(&mut self.rng, removed_old, |r| {
+                moments.add((decode(r.x, q), decode(r.y, q)), -1.0);
+            });
         self.insert_some(valid, accepted - removed_new);
         report.stored = accepted - removed_new;
         report.evicted = removed_old;
@@ -556,30 +558,36 @@ impl ObservationStore {
     }
 
     fn insert_all(&mut self, obs: &[Observation]) {
-        let keyed = self.grid.is_keyed();
+        if !self.grid.is_keyed() {
+            self.insert_records(obs.iter());
+            return;
+        }
         for o in obs {
             let r = self.to_record(o);
             self.moments.add(self.grid.position(&r), 1.0);
-            if keyed {
-                let k = self.draw_key(o.time_s);
-                self.grid.insert_keyed(r, k);
-            } else {
-                self.grid.insert(r);
-            }
+            let k = self.draw_key(o.time_s);
+            self.grid.insert_keyed(r, k);
         }
     }
 
-    /// Inserts a uniformly random `m`-subset of `obs`.
+    /// Inserts a uniformly random `m`-subset of `obs` (unkeyed grids).
     fn insert_some(&mut self, obs: &[Observation], m: usize) {
         if m == obs.len() {
             self.insert_all(obs);
             return;
         }
-        for i in rand::seq::index::sample(&mut self.rng, obs.len(), m) {
-            let r = self.to_record(&obs[i]);
-            self.moments.add(self.grid.position(&r), 1.0);
-            self.grid.insert(r);
+        let picked = rand::seq::index::sample(&mut self.rng, obs.len(), m);
+        self.insert_records(picked.iter().map(|i| &obs[i]));
+    }
+
+    /// Inserts `obs` in order into an unkeyed grid, in one call (one pass for the packed
+    /// layout).
+    fn insert_records<'a>(&mut self, obs: impl Iterator<Item = &'a Observation>) {
+        let rs: Vec<Entry> = obs.map(|o| self.to_record(o)).collect();
+        for r in &rs {
+            self.moments.add(self.grid.position(r), 1.0);
         }
+        self.grid.insert_many(&rs);
     }
 
     /// The local record of a checked observation: its position in quanta (the index's
@@ -614,7 +622,7 @@ impl ObservationStore {
     }
 
     /// Calls `f` with the records of every index cell that overlaps the local-frame box
-    /// `[x0, x1] x [y0, y1]`; visits all live cells instead when that is fewer.
+    /// `[x0, x1] x [y0, y1]`.
     pub(crate) fn for_each_cell_overlapping(
         &self,
         x0: f64,
@@ -630,22 +638,7 @@ impl ObservationStore {
         if i1 < i0 || j1 < j0 {
             return;
         }
-        let cells = (i64::from(i1 - i0) + 1) * (i64::from(j1 - j0) + 1);
-        if cells > g.live_cells() as i64 {
-            g.for_each_cell(|(i, j), cell| {
-                if (i0..=i1).contains(&i) && (j0..=j1).contains(&j) {
-                    f(cell);
-                }
-            });
-            return;
-        }
-        for i in i0..=i1 {
-            for j in j0..=j1 {
-                if let Some(cell) = g.cell((i, j)) {
-                    f(cell);
-                }
-            }
-        }
+        g.for_each_in((i0, i1), (j0, j1), |_, cell| f(cell));
     }
 
     /// Local coordinates of a world point (the origin is the world origin until one is set).
