@@ -578,6 +578,19 @@ def bench_weeds(files, work, runs):
         occ = np.load(o_out)
         o["vs_truth"] = compare_grids(occ / (occ.sum() * cell_a), truth, cell_a)
         out["systems"].append(o)
+    # Memory against error: the same run at other quotas (one timed run each; memory and map
+    # are deterministic).
+    out["quota_sweep"] = []
+    for quota in (1000, 3000, 10_000, 30_000):
+        g_out = work / f"c_sweep_{quota}.npy"
+        g = grovemap_json(GROVEMAP, "store", "--points", obs_path, "--quota", quota,
+                          "--queries", q_path, "--grid-origin", f"{origin[0]},{origin[1]}",
+                          "--grid-resolution", r, "--grid-cells", n, "--runs", 1,
+                          "--out", g_out)
+        out["quota_sweep"].append({
+            "quota": quota, "store_memory_bytes": g["store_memory_bytes"],
+            "bytes_per_stored": g["bytes_per_stored"],
+            "vs_truth": compare_grids(np.clip(np.load(g_out), 0, None), truth, cell_a)})
     g = out["systems"][0]
     for s in out["systems"][2:]:
         s["memory_ratio_octomap_over_grovemap"] = s["memory_usage_bytes"] / g["store_memory_bytes"]
@@ -663,6 +676,15 @@ def goals(res):
                     f"{hg:.3f} (grovemap, C = 1000) against {h05:.3f} (OctoMap 0.05 m) and "
                     f"{h10:.3f} (0.1 m); met here if grovemap's is no more than 0.05 above "
                     f"OctoMap's at 0.05 m", hg <= h05 + 0.05))
+        fit = [q for q in w.get("quota_sweep", []) if q["vs_truth"]["hellinger"] <= h05 + 0.05]
+        if fit:
+            q = fit[0]
+            x = o05["memory_usage_bytes"] / q["store_memory_bytes"]
+            out.append((f"the smallest swept quota at that error: C = {q['quota']:,} "
+                        f"({fmt_b(q['store_memory_bytes'])}, Hellinger "
+                        f"{q['vs_truth']['hellinger']:.3f}), {x:.1f}x smaller than OctoMap at "
+                        f"0.05 m and {o10['memory_usage_bytes'] / q['store_memory_bytes']:.1f}x "
+                        "at 0.1 m", x >= 50))
     return out
 
 
@@ -856,6 +878,24 @@ def write_report(res, out_dir, command):
                      f"| {fmt_b(s['memory_usage_bytes'])} | {s['bytes_per_occupied_leaf']:.1f} "
                      f"| {fmt_t(s['insert_cpu_median_s'])} | {fmt_t(s['query_cpu_scaled_s'])} (sub) "
                      f"| {s['vs_truth']['hellinger']:.3f} | {s['vs_truth']['correlation']:.3f} |")
+    sweep = w.get("quota_sweep")
+    if sweep:
+        by = {s["system"]: s for s in w["systems"]}
+        o05, o10 = by["octomap_0.05"], by["octomap_0.1"]
+        L.append("")
+        L.append("Memory against error: the same hits offered to stores of other quotas, each "
+                 "map kde2d on the truth grid as above, against OctoMap's trees.")
+        L.append("")
+        L.append("| quota C | memory | bytes per observation | Hellinger vs truth "
+                 "| OctoMap 0.05 m / grovemap | OctoMap 0.1 m / grovemap |")
+        L.append("|---:|---:|---:|---:|---:|---:|")
+        for q in sweep:
+            L.append(f"| {q['quota']:,} | {fmt_b(q['store_memory_bytes'])} "
+                     f"| {q['bytes_per_stored']:.1f} | {q['vs_truth']['hellinger']:.3f} "
+                     f"| {o05['memory_usage_bytes'] / q['store_memory_bytes']:.1f}x "
+                     f"| {o10['memory_usage_bytes'] / q['store_memory_bytes']:.1f}x |")
+        L.append(f"| OctoMap 0.05 m / 0.1 m | | | {o05['vs_truth']['hellinger']:.3f} / "
+                 f"{o10['vs_truth']['hellinger']:.3f} | | |")
     L.append("")
     L.append("## Goals (issue 8, section 2; issue 3, section 5)")
     L.append("")
