@@ -159,7 +159,8 @@ impl Looks {
     }
 
     /// Samples the looks of one scan ([`LookSampler::sample_scan_into`]) and offers them to
-    /// the store as one sampling period (Algorithm 1). `O(beams + looks)`; the buffer is reused.
+    /// the store as one sampling period (Algorithm 1). `O(beams + looks)`; the buffer is reused
+    /// (and released after a scan of more than 64 looks, as the store releases its own).
     ///
     /// Errors: as [`LookSampler::sample_scan_into`] (nothing is offered then).
     pub fn record_scan<R: Copy + Into<Real>>(
@@ -174,8 +175,7 @@ impl Looks {
             .sampler
             .sample_scan_into(geometry, ranges_m, pose, time_s, &mut buf);
         let out = r.map(|_| self.store.insert_batch(&buf));
-        buf.clear();
-        self.scratch = buf;
+        self.scratch = crate::store::recycle(buf);
         out
     }
 

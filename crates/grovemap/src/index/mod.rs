@@ -2,7 +2,7 @@
 //!
 //! # Choice
 //!
-//! The stored observations live in a uniform hash grid: square cells whose side is the KDE
+//! The stored observations live in a uniform grid: square cells whose side is the KDE
 //! window half-width (`r * max(hx, hy)`, about 2 m for the paper's bandwidths), each cell a
 //! bucket of 10-byte records (the position as two `u16` offsets inside the cell, quanta of
 //! `cell / 65536`, then the `f32` time and the `u16` tag), found through a table of bucket ids
@@ -29,6 +29,21 @@
 //! time at 10^5 is spent visiting the ~400 observations in each window.) The notes in
 //! `../shared/notes/crates.md`, section 3, found the same order for a bare count (grid 85-263 ns
 //! per operation, `kiddo` 6.3 350-1062 ns, `rstar` 1054-3614 ns).
+//!
+//! Small stores get another layout of the same cells (`packed.rs`, chosen in `layout.rs`):
+//! for an unkeyed quota C of at most 16,384 every record lives in one vector sorted by cell,
+//! with a directory of about 7 bytes a live cell (an `i32` y index and a `u16` end a cell, an
+//! `i32` x index and a `u16` end a column of cells), found by binary search. At a few records
+//! per cell the buckets' ~55 bytes a cell (bucket and vector slack, cell-table slots, Fenwick
+//! entry) were half the store; packed, 1000 observations of the weeds run in 166 cells take
+//! 11.2 bytes each instead of 20.6. An update moves the records after it (one `memmove` of up
+//! to 10 C bytes), and a batch (Algorithm 1's removals, then its insertions, of one sampling
+//! period) is applied in one pass from 4 records on. Measured back to back against the bucket
+//! layout (`ingest` and `query` benches, 2026-12-22, noisy machine), at C = 1000 / 10^4:
+//! filling 1.4-2.2x faster / about the same, the steady stream after the quota the same / 2-2.7x slower
+//! (still 80-90 M offered observations/s at 10^4: each accepted one moves ~100 KB), the naive
+//! policy (every observation stored) 2x / 1.4x faster, point queries the same. The weeds run's
+//! 270,488 hits take 2.9 ms into C = 1000 instead of 2.0.
 //!
 //! Half-life stores (`Policy::HalfLife`) evict the smallest key instead of a random record:
 //! their grid keeps each record's `f64` key in a parallel vector of its bucket, each bucket's

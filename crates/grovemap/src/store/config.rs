@@ -201,6 +201,12 @@ impl Default for StoreBuilder {
 
 impl StoreBuilder {
     /// Bounds the store at `c` observations (the paper's `C`; 0 is rejected by `build`).
+    ///
+    /// Up to 16,384 (unless the policy is [`Policy::HalfLife`]) the index keeps the records in
+    /// one sorted vector with a small directory, about 10.1-11.2 bytes a stored observation in
+    /// all, and never reserves room beyond `c`; larger quotas get a bucket per cell (10.9-11.6
+    /// bytes at 10^5-10^6). The choice is invisible except in [`ObservationStore::memory_bytes`]
+    /// and speed (see the `index` module's notes).
     pub fn quota(mut self, c: usize) -> Self {
         self.quota = Quota::Bounded(c);
         self

@@ -68,7 +68,7 @@ pub const MAX_OFFSET_M: f64 = 1.0e5;
 const SCRATCH_KEEP: usize = 64;
 
 /// Clears a scratch buffer for the next batch, releasing it beyond [`SCRATCH_KEEP`] entries.
-fn recycle<T>(mut v: Vec<T>) -> Vec<T> {
+pub(crate) fn recycle<T>(mut v: Vec<T>) -> Vec<T> {
     v.clear();
     v.shrink_to(SCRATCH_KEEP);
     v
