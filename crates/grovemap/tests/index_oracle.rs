@@ -105,25 +105,15 @@ fn memory_follows_the_stored_points_not_the_area_covered() {
     );
 }
 
-/// Memory per stored observation at C = 10^4 (issue 8's memory goal), index included, after a
-/// stream that churned the store: 10^4 observations spread over 60 m x 50 m, default 2 m
-/// cells, so `B` = 750 live cells, `B / N` = 0.075.
-///
-/// The bound, from the structures (`index/grid.rs`): a 10-byte record per observation, each
-/// bucket's spare capacity at most a third of its length or one record (growth by an eighth,
-/// trimmed below three quarters), so records take at most `10 (4/3 + B / N)` = 14.1 B; per
-/// cell a 32-byte bucket entry and a 4-byte Fenwick counter in vectors with the same spare
-/// rule (`36 * 4/3` = 48 B), and the cell table's 4-byte slots, a power of two at most twice
-/// the cells (here the cells only grow, so it never shrinks to a lower load): 16 B per cell.
-/// 64 B per cell, 4.8 B per observation. So at most 18.9 B.
-#[test]
-fn a_stored_observation_costs_at_most_nineteen_bytes_at_c_10_4() {
+/// Bytes per stored observation, index included, after a stream of `4 c` observations spread
+/// over 60 m x 50 m (default 2 m cells, so `B` = 750 live cells) into a store of quota `c`.
+fn bytes_per_observation_after_churn(c: usize) -> f64 {
     let mut s = ObservationStore::builder()
-        .quota(10_000)
+        .quota(c)
         .seed(2)
         .build()
         .unwrap();
-    for b in 0..400 {
+    for b in 0..(4 * c / 100) {
         let batch: Vec<_> = (0..100)
             .map(|i| {
                 let k = (b * 100 + i) as f64;
@@ -136,11 +126,43 @@ fn a_stored_observation_costs_at_most_nineteen_bytes_at_c_10_4() {
             .collect();
         s.insert_batch(&batch);
     }
-    assert_eq!(s.len(), 10_000);
+    assert_eq!(s.len(), c);
     let per = s.memory_bytes() as f64 / s.len() as f64;
-    eprintln!("memory per stored observation at C = 10^4: {per:.2} B");
+    eprintln!("memory per stored observation at C = {c}: {per:.2} B");
+    per
+}
+
+/// Memory per stored observation at C = 10^4 (issue 8's memory goal), in the packed layout of
+/// quotas up to 16,384 (`index/packed.rs`): `B / N` = 0.075.
+///
+/// The bound, from the structures: the record vector never grows past the quota, so a full
+/// store's records take exactly 10 B each; per live cell an `i32` row and a `u16` end, per
+/// column of cells an `i32` and a `u16` (30 columns here), each vector with at most a third of
+/// its length spare (grown by an eighth, trimmed below three quarters): at most
+/// `6 * 4/3 * (750 + 30)` = 6.2 KB, 0.63 B per observation; the batch scratch kept between
+/// batches, at most 64 observations and 64 candidates (3 KB, 0.31 B). So at most 10.94 B.
+#[test]
+fn a_stored_observation_costs_at_most_eleven_bytes_at_c_10_4() {
+    let per = bytes_per_observation_after_churn(10_000);
     assert!(
-        (10.0..18.9).contains(&per),
+        (10.0..10.94).contains(&per),
+        "{per} B per stored observation"
+    );
+}
+
+/// The same above 16,384, in the bucket layout: C = 20,000, `B / N` = 0.0375.
+///
+/// The bound (`index/grid.rs`): a 10-byte record per observation, each bucket's spare capacity
+/// at most a third of its length or one record, so records take at most `10 (4/3 + B / N)` =
+/// 13.7 B; per cell a 32-byte bucket entry and a 4-byte Fenwick counter in vectors with the
+/// same spare rule (`36 * 4/3` = 48 B), and the cell table's 4-byte slots, a power of two at
+/// most twice the cells (the cells only grow here): 16 B per cell. 64 B per cell, 2.4 B per
+/// observation; the scratch 0.15 B. So at most 16.3 B.
+#[test]
+fn a_stored_observation_costs_at_most_sixteen_bytes_at_c_2_10_4() {
+    let per = bytes_per_observation_after_churn(20_000);
+    assert!(
+        (10.0..16.3).contains(&per),
         "{per} B per stored observation"
     );
 }

@@ -231,3 +231,55 @@ fn d_merging_keeps_equal_probability() {
         critical(counts.len() - 1)
     );
 }
+
+/// Quotas above 16,384 keep their records in a bucket per cell, smaller ones in one sorted
+/// vector (the store's two index layouts, which evict through different code). The tests
+/// above run the packed layout (C = 200); this one repeats (a) and (b) at C = 20,000 for the
+/// bucket layout: 5 runs of 200 periods of 1000 observations (100,000 stored in all), the same
+/// Pearson statistic over the arrival bins.
+#[test]
+fn e_the_bucket_layout_of_large_quotas_keeps_equal_probability() {
+    const BIG_C: usize = 20_000;
+    const BIG_N_T: usize = 1000;
+    let run_counts = |policy: Policy| {
+        let mut counts = vec![0.0; BINS];
+        for run in 0..5u64 {
+            let mut s = ObservationStore::builder()
+                .quota(BIG_C)
+                .policy(policy)
+                .seed(1000 + run)
+                .build()
+                .unwrap();
+            for a in 0..PERIODS {
+                let tag = Tag((a * BINS / PERIODS) as u16);
+                let batch: Vec<Observation> = (0..BIG_N_T)
+                    .map(|i| {
+                        let k = (run as usize * 7919 + a * BIG_N_T + i) as f64;
+                        Observation::new(
+                            (k * 0.618).fract() * 60.0,
+                            (k * 0.414).fract() * 50.0,
+                            a as f64,
+                        )
+                        .with_tag(tag)
+                    })
+                    .collect();
+                s.insert_batch(&batch);
+            }
+            assert_eq!(s.len(), BIG_C);
+            bin_counts(&s, &mut counts);
+        }
+        let total: f64 = counts.iter().sum();
+        let expected = vec![total / BINS as f64; BINS];
+        (chi_square(&counts, &expected), counts)
+    };
+    let (stat, counts) = run_counts(Policy::EqualProbability { alpha: 1.0 });
+    eprintln!("(e) chi-square {stat:.2}, counts {counts:?}");
+    assert!(
+        stat < critical(BINS - 1),
+        "chi-square {stat:.2} >= {:.2}; counts {counts:?}",
+        critical(BINS - 1)
+    );
+    let (stat, counts) = run_counts(Policy::NaiveRecursive);
+    eprintln!("(e) naive: chi-square {stat:.2}, counts {counts:?}");
+    assert!(stat > critical(BINS - 1), "naive scheme passed: {counts:?}");
+}
