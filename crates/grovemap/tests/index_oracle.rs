@@ -186,3 +186,55 @@ fn a_large_batch_leaves_no_scratch_behind() {
     // in about 60 cells of 2 m: 10 KB, about 4 KB of index, a kept 2 KiB scratch buffer.
     assert!(s.memory_bytes() < 20_000, "{} bytes", s.memory_bytes());
 }
+
+/// Merging a large store into a small one keeps the small one within its quota throughout: a
+/// store of quota 100 (the packed index, sized for its quota, with `u16` offsets) takes a
+/// uniform share of an unbounded store of 70,000 observations, more than those offsets count.
+#[test]
+fn a_large_store_merges_into_a_small_one_within_its_quota() {
+    let mut big = ObservationStore::builder().seed(1).build().unwrap();
+    for b in 0..700 {
+        let batch: Vec<_> = (0..100)
+            .map(|i| {
+                let k = (b * 100 + i) as f64;
+                Observation::new(
+                    (k * 0.618_034).fract() * 60.0,
+                    (k * 0.414_214).fract() * 50.0,
+                    1.0,
+                )
+            })
+            .collect();
+        big.insert_batch(&batch);
+    }
+    let mut small = ObservationStore::builder()
+        .quota(100)
+        .seed(2)
+        .build()
+        .unwrap();
+    small.insert_batch(&[
+        Observation::new(1.0, 2.0, 0.0),
+        Observation::new(3.0, 4.0, 0.0),
+    ]);
+    let report = small.merge_from(&big).unwrap();
+    assert_eq!(small.len(), 100);
+    assert_eq!(report.taken_other, 70_000);
+    assert_eq!(report.evicted, 70_002 - 100);
+    assert!(
+        (small.p() - 100.0 / 70_002.0).abs() < 1e-15,
+        "p {}",
+        small.p()
+    );
+    assert!(
+        small.memory_bytes() < 100 * 10 + 4096,
+        "{} bytes",
+        small.memory_bytes()
+    );
+    assert_eq!(small.iter().count(), 100);
+    // Every stored observation is one of the union's (on the big store's lattice or ours).
+    for o in small.iter() {
+        assert!(o.position.x.abs() < 61.0 && o.position.y.abs() < 51.0);
+    }
+    // And it goes on working.
+    small.insert_batch(&[Observation::new(5.0, 5.0, 2.0)]);
+    assert_eq!(small.len(), 100);
+}

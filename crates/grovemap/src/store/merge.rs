@@ -121,22 +121,28 @@ impl ObservationStore {
                 self.moments.add(self.grid.position(&r), -1.0);
             }
         }
-        self.insert_all(&taken);
         self.p = p;
         self.offered += other.offered;
         self.invalid += other.invalid;
         self.periods += other.periods;
         let mut evicted = 0;
-        if let Quota::Bounded(c) = self.quota {
-            let total = self.len();
-            if total > c {
+        let total = self.len() + taken.len();
+        match self.quota {
+            Quota::Bounded(c) if total > c => {
+                // A uniform C-subset of the union, without ever holding more than C (the
+                // packed index of small quotas is sized for C): how many of the dropped are
+                // `other`'s, then that many of its taken ones and the rest of ours.
                 evicted = total - c;
-                for _ in 0..evicted {
+                let dropped_taken =
+                    super::hypergeometric(&mut self.rng, total, taken.len(), evicted);
+                for _ in 0..evicted - dropped_taken {
                     let r = self.grid.remove_random(&mut self.rng);
                     self.moments.add(self.grid.position(&r), -1.0);
                 }
+                self.insert_some(&taken, taken.len() - dropped_taken);
                 self.p *= (c as f64 / total as f64).powf(alpha);
             }
+            _ => self.insert_all(&taken),
         }
         Ok(MergeReport {
             thinned_self,
