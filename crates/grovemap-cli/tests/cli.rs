@@ -80,6 +80,8 @@ fn info_describes_the_demos_map() {
         "offered: 100000 valid observations in 1000 periods; rejected as invalid: 0",
         "extent: x ",
         "memory: ",
+        "index packed (one sorted vector), ",
+        " live cells)",
         "bandwidth: fixed, hx = 0.3000 m, hy = 0.3000 m",
         "p: ",
         "grid: ",

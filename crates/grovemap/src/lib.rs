@@ -62,8 +62,8 @@ pub use scan::{
     ScanGeometry, ScanPoints, TreeObservation,
 };
 pub use store::{
-    BatchReport, InvalidObservation, MergeReport, Observation, ObservationStore, Policy, Quota,
-    StoreBuilder, StoreSnapshot, Tag,
+    BatchReport, IndexLayout, InvalidObservation, MergeReport, Observation, ObservationStore,
+    Policy, Quota, StoreBuilder, StoreSnapshot, Tag,
 };
 
 /// The README's examples, compiled and run as doc tests.

@@ -238,3 +238,26 @@ fn a_large_store_merges_into_a_small_one_within_its_quota() {
     small.insert_batch(&[Observation::new(5.0, 5.0, 2.0)]);
     assert_eq!(small.len(), 100);
 }
+
+/// The layout follows the quota and the policy, and the cells counted are the live ones.
+#[test]
+fn the_index_layout_follows_the_quota() {
+    use grovemap::IndexLayout;
+    let layout = |b: grovemap::StoreBuilder| {
+        let mut s = b.seed(1).build().unwrap();
+        s.insert_batch(&[
+            Observation::new(0.5, 0.5, 0.0),
+            Observation::new(0.7, 0.2, 0.0),
+            Observation::new(10.5, 0.5, 0.0),
+        ]);
+        s.index_layout()
+    };
+    let b = ObservationStore::builder;
+    assert_eq!(layout(b().quota(16_384)), (IndexLayout::Packed, 2));
+    assert_eq!(layout(b().quota(16_385)), (IndexLayout::Buckets, 2));
+    assert_eq!(layout(b().unbounded()), (IndexLayout::Buckets, 2));
+    assert_eq!(
+        layout(b().quota(100).half_life(60.0)),
+        (IndexLayout::Buckets, 2)
+    );
+}

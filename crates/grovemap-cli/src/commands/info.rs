@@ -129,8 +129,9 @@ pub fn run(a: &InfoArgs) -> Result<()> {
             s.seed()
         );
     }
+    let (layout, cells) = s.index_layout();
     println!(
-        "memory: {} once loaded ({:.1} bytes per stored observation, index included)",
+        "memory: {} once loaded ({:.1} bytes per stored observation, index included; index {layout}, {cells} live cells)",
         human_bytes(s.memory_bytes()),
         s.memory_bytes() as f64 / s.len().max(1) as f64
     );

@@ -51,6 +51,11 @@ impl CellGrid {
         matches!(self, Self::Buckets(g) if g.is_keyed())
     }
 
+    /// Whether this is the packed layout.
+    pub(crate) fn is_packed(&self) -> bool {
+        matches!(self, Self::Packed(_))
+    }
+
     /// Cell side, metres.
     pub(crate) fn cell_m(&self) -> f64 {
         either!(self, g => g.cell_m())
@@ -67,7 +72,6 @@ impl CellGrid {
     }
 
     /// Number of live (non-empty) cells.
-    #[cfg(test)]
     pub(crate) fn live_cells(&self) -> usize {
         either!(self, g => g.live_cells())
     }

@@ -111,7 +111,6 @@ impl PackedGrid {
     }
 
     /// Number of live (non-empty) cells.
-    #[cfg(test)]
     pub(crate) fn live_cells(&self) -> usize {
         self.rows.len()
     }

@@ -74,6 +74,26 @@ pub(crate) fn recycle<T>(mut v: Vec<T>) -> Vec<T> {
     v
 }
 
+/// The two layouts of the store's index (see [`ObservationStore::index_layout`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum IndexLayout {
+    /// Quotas up to 16,384 (not half-life): every record in one vector sorted by cell, a
+    /// directory of about 7 bytes a live cell.
+    Packed,
+    /// Larger quotas, unbounded and half-life stores: a bucket per cell through a hash table,
+    /// about 55 bytes a live cell.
+    Buckets,
+}
+
+impl std::fmt::Display for IndexLayout {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            IndexLayout::Packed => "packed (one sorted vector)",
+            IndexLayout::Buckets => "a bucket per cell",
+        })
+    }
+}
+
 /// How many invalid observations of one batch are reported individually.
 pub const MAX_REPORTED_ERRORS: usize = 16;
 
@@ -277,9 +297,22 @@ impl ObservationStore {
         self.origin
     }
 
+    /// How the index holds the records (chosen by the quota, see [`StoreBuilder::quota`]) and
+    /// how many of its cells hold any: what [`ObservationStore::memory_bytes`] is made of
+    /// besides the 10-byte records.
+    pub fn index_layout(&self) -> (IndexLayout, usize) {
+        let layout = if self.grid.is_packed() {
+            IndexLayout::Packed
+        } else {
+            IndexLayout::Buckets
+        };
+        (layout, self.grid.live_cells())
+    }
+
     /// Heap bytes held by the stored observations and their index: the records (10 bytes each)
-    /// with the buckets' spare capacity, the bucket table, the cell table and the Fenwick tree;
-    /// under [`Policy::HalfLife`] also the keys (8 bytes per observation, one run minimum per 32
+    /// with their spare capacity (none beyond the quota in the packed layout) and its
+    /// directory (about 7 bytes a live cell), or the buckets' spare capacity, the bucket table,
+    /// the cell table and the Fenwick tree; under [`Policy::HalfLife`] also the keys (8 bytes per observation, one run minimum per 32
     /// keys, a 56-byte record per live cell) and the index's min tree over cells (16 bytes or
     /// less per live cell); and the batch scratch buffers (kept between batches up to 64
     /// entries: 2 KiB of observations, 1 KiB of half-life candidates).
