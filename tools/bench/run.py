@@ -672,10 +672,14 @@ def goals(res):
                     f"({fmt_b(o10['memory_usage_bytes'])})", whole >= 50))
         hg, h05, h10 = (g["vs_truth"]["hellinger"], o05["vs_truth"]["hellinger"],
                         o10["vs_truth"]["hellinger"])
+        ise = [s["vs_truth"]["ise"] for s in (g, o05, o10)]
+        cor = [s["vs_truth"]["correlation"] for s in (g, o05, o10)]
         out.append((f"... at comparable error against the ground truth: Hellinger distance "
                     f"{hg:.3f} (grovemap, C = 1000) against {h05:.3f} (OctoMap 0.05 m) and "
                     f"{h10:.3f} (0.1 m); met here if grovemap's is no more than 0.05 above "
-                    f"OctoMap's at 0.05 m", hg <= h05 + 0.05))
+                    f"OctoMap's at 0.05 m (the same order in ISE, {ise[0]:.4f} against "
+                    f"{ise[1]:.4f} and {ise[2]:.4f}, and in correlation, {cor[0]:.3f} against "
+                    f"{cor[1]:.3f} and {cor[2]:.3f})", hg <= h05 + 0.05))
         fit = [q for q in w.get("quota_sweep", []) if q["vs_truth"]["hellinger"] <= h05 + 0.05]
         if fit:
             q = fit[0]
