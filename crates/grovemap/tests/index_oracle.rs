@@ -105,6 +105,20 @@ fn memory_follows_the_stored_points_not_the_area_covered() {
     );
 }
 
+/// Batch `b` of a stream spread evenly over 60 m x 50 m: 100 observations, 1 ms apart.
+fn spread_batch(b: usize) -> Vec<Observation> {
+    (0..100)
+        .map(|i| {
+            let k = (b * 100 + i) as f64;
+            Observation::new(
+                (k * 0.618_034).fract() * 60.0,
+                (k * 0.414_214).fract() * 50.0,
+                k * 1e-3,
+            )
+        })
+        .collect()
+}
+
 /// Bytes per stored observation, index included, after a stream of `4 c` observations spread
 /// over 60 m x 50 m (default 2 m cells, so `B` = 750 live cells) into a store of quota `c`.
 fn bytes_per_observation_after_churn(c: usize) -> f64 {
@@ -114,17 +128,7 @@ fn bytes_per_observation_after_churn(c: usize) -> f64 {
         .build()
         .unwrap();
     for b in 0..(4 * c / 100) {
-        let batch: Vec<_> = (0..100)
-            .map(|i| {
-                let k = (b * 100 + i) as f64;
-                Observation::new(
-                    (k * 0.618_034).fract() * 60.0,
-                    (k * 0.414_214).fract() * 50.0,
-                    k * 1e-3,
-                )
-            })
-            .collect();
-        s.insert_batch(&batch);
+        s.insert_batch(&spread_batch(b));
     }
     assert_eq!(s.len(), c);
     let per = s.memory_bytes() as f64 / s.len() as f64;
@@ -194,17 +198,7 @@ fn a_large_batch_leaves_no_scratch_behind() {
 fn a_large_store_merges_into_a_small_one_within_its_quota() {
     let mut big = ObservationStore::builder().seed(1).build().unwrap();
     for b in 0..700 {
-        let batch: Vec<_> = (0..100)
-            .map(|i| {
-                let k = (b * 100 + i) as f64;
-                Observation::new(
-                    (k * 0.618_034).fract() * 60.0,
-                    (k * 0.414_214).fract() * 50.0,
-                    1.0,
-                )
-            })
-            .collect();
-        big.insert_batch(&batch);
+        big.insert_batch(&spread_batch(b));
     }
     let mut small = ObservationStore::builder()
         .quota(100)

@@ -30,13 +30,18 @@ const LEVEL: f64 = 1e-3;
 
 /// Streams `PERIODS` tagged periods into `store`; returns `p` after each period.
 fn stream(store: &mut ObservationStore, run: u64) -> Vec<f64> {
+    stream_of(store, run, N_T)
+}
+
+/// [`stream`] with `n_t` observations a period.
+fn stream_of(store: &mut ObservationStore, run: u64, n_t: usize) -> Vec<f64> {
     let mut ps = Vec::with_capacity(PERIODS);
     for a in 0..PERIODS {
         let tag = Tag((a * BINS / PERIODS) as u16);
-        let batch: Vec<Observation> = (0..N_T)
+        let batch: Vec<Observation> = (0..n_t)
             .map(|i| {
                 // Positions are irrelevant to the subsampler; spread them to exercise the index.
-                let k = (run as usize * 7919 + a * N_T + i) as f64;
+                let k = (run as usize * 7919 + a * n_t + i) as f64;
                 Observation::new(
                     (k * 0.618).fract() * 60.0,
                     (k * 0.414).fract() * 50.0,
@@ -250,21 +255,7 @@ fn e_the_bucket_layout_of_large_quotas_keeps_equal_probability() {
                 .seed(1000 + run)
                 .build()
                 .unwrap();
-            for a in 0..PERIODS {
-                let tag = Tag((a * BINS / PERIODS) as u16);
-                let batch: Vec<Observation> = (0..BIG_N_T)
-                    .map(|i| {
-                        let k = (run as usize * 7919 + a * BIG_N_T + i) as f64;
-                        Observation::new(
-                            (k * 0.618).fract() * 60.0,
-                            (k * 0.414).fract() * 50.0,
-                            a as f64,
-                        )
-                        .with_tag(tag)
-                    })
-                    .collect();
-                s.insert_batch(&batch);
-            }
+            stream_of(&mut s, run, BIG_N_T);
             assert_eq!(s.len(), BIG_C);
             bin_counts(&s, &mut counts);
         }

@@ -230,7 +230,10 @@ impl PackedGrid {
                 k
             }
         };
-        debug_assert!(self.recs.len() < usize::from(u16::MAX));
+        assert!(
+            self.recs.len() < usize::from(u16::MAX),
+            "packed grid over 65,535 records"
+        );
         if self.recs.len() == self.recs.capacity() {
             // Grow by an eighth, never past the quota.
             let room = self.limit.saturating_sub(self.recs.len());
@@ -275,7 +278,10 @@ impl PackedGrid {
         new.sort_by_key(|n| n.0);
         let old_len = self.recs.len();
         let total = old_len + new.len();
-        debug_assert!(total < usize::from(u16::MAX));
+        assert!(
+            total < usize::from(u16::MAX),
+            "packed grid over 65,535 records"
+        );
         if total > self.recs.capacity() {
             let want = total.max((old_len + old_len / 8).min(self.limit));
             self.recs.reserve_exact(want - old_len);
