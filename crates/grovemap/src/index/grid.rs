@@ -348,7 +348,6 @@ pub(super) fn split(e: &Entry) -> (CellKey, Record) {
 #[derive(Debug, Clone)]
 pub(crate) struct BucketGrid {
     cell_m: f64,
-    inv_cell: f64,
     /// `cell_m / 65536`: the position quantum.
     quantum: f64,
     /// Cell key -> bucket id.
@@ -367,7 +366,6 @@ impl BucketGrid {
     pub(crate) fn new(cell_m: f64) -> Self {
         Self {
             cell_m,
-            inv_cell: 1.0 / cell_m,
             quantum: cell_m / QUANTA_PER_CELL,
             map: CellTable::default(),
             buckets: Vec::new(),
@@ -405,12 +403,6 @@ impl BucketGrid {
     /// Number of records.
     pub(crate) fn len(&self) -> usize {
         self.len
-    }
-
-    /// The cell index of a local coordinate ([`cell_index`]).
-    #[inline]
-    pub(crate) fn cell_index(&self, v: f64) -> i32 {
-        cell_index(v, self.inv_cell)
     }
 
     /// The view of one bucket.
@@ -452,6 +444,7 @@ impl BucketGrid {
     /// Calls `f` with every live cell of x index in `i0..=i1` and y index in `j0..=j1`: a
     /// table look-up per cell of the window (x-major), or, when the window spans more cells
     /// than are live, a pass over the live cells in bucket-id order.
+    #[inline]
     pub(crate) fn for_each_in(
         &self,
         (i0, i1): (i32, i32),
@@ -569,7 +562,12 @@ impl BucketGrid {
     /// The caller guarantees the grid is not empty.
     pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Entry {
         let rank = rng.random_range(0..self.len as u32);
-        let (b, off) = self.sizes.find(rank);
+        self.remove_rank(rank as usize)
+    }
+
+    /// Removes and returns the record of rank `rank < len` (bucket-id order). `O(log B)`.
+    pub(crate) fn remove_rank(&mut self, rank: usize) -> Entry {
+        let (b, off) = self.sizes.find(rank as u32);
         self.remove_at(b, off as usize)
     }
 

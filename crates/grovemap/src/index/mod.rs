@@ -26,7 +26,12 @@
 //! | 10^5 | 0.20 M op/s | 0.074 M op/s | 2.7x |
 //!
 //! (The grid's side also converts every visited observation to world coordinates; most of the
-//! time at 10^5 is spent visiting the ~400 observations in each window.) The notes in
+//! time at 10^5 is spent visiting the ~400 observations in each window.) On 2026-12-22, after
+//! stores of quotas up to 16,384 moved to the packed layout below, the same bench, back to back
+//! with the bucket layout: at 10^4 0.35-0.45 M op/s packed, 0.55-0.70 M op/s with buckets,
+//! 0.30-0.40 M op/s for `rstar` (every operation here is an eviction and an insertion, the
+//! packed layout's worst case); at 10^5 (buckets in both builds) 0.076-0.087 M op/s against
+//! `rstar`'s 0.034-0.046 M. The notes in
 //! `../shared/notes/crates.md`, section 3, found the same order for a bare count (grid 85-263 ns
 //! per operation, `kiddo` 6.3 350-1062 ns, `rstar` 1054-3614 ns).
 //!
@@ -37,8 +42,9 @@
 //! per cell the buckets' ~55 bytes a cell (bucket and vector slack, cell-table slots, Fenwick
 //! entry) were half the store; packed, 1000 observations of the weeds run in 166 cells take
 //! 11.2 bytes each instead of 20.6. An update moves the records after it (one `memmove` of up
-//! to 10 C bytes), and a batch (Algorithm 1's removals, then its insertions, of one sampling
-//! period) is applied in one pass from 4 records on. Measured back to back against the bucket
+//! to 10 C bytes; an eviction paired with an insertion, the common case once `p` is small,
+//! moves only the records between the two places), and a batch (Algorithm 1's removals, then
+//! its insertions, of one sampling period) is applied in one pass from 4 records on. Measured back to back against the bucket
 //! layout (`ingest` and `query` benches, 2026-12-22, noisy machine), at C = 1000 / 10^4:
 //! filling 1.4-2.2x faster / about the same, the steady stream after the quota the same / 2-2.7x slower
 //! (still 80-90 M offered observations/s at 10^4: each accepted one moves ~100 KB), the naive

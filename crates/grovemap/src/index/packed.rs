@@ -16,7 +16,7 @@
 
 use rand::{Rng, RngExt as _};
 
-use super::grid::{CellKey, CellView, Entry, Record, cell_index, grow, join, split, trim};
+use super::grid::{CellKey, CellView, Entry, Record, grow, join, split, trim};
 
 /// The largest quota that gets the packed layout: offsets are `u16`, and an update moves up
 /// to `10 C` bytes.
@@ -36,7 +36,6 @@ const BATCH_MIN: usize = 4;
 #[derive(Debug, Clone)]
 pub(crate) struct PackedGrid {
     cell_m: f64,
-    inv_cell: f64,
     quantum: f64,
     /// The most records the grid will hold (the store's quota, at most [`PACKED_MAX`]).
     limit: usize,
@@ -57,10 +56,10 @@ fn start(ends: &[u16], k: usize) -> usize {
     if k == 0 { 0 } else { usize::from(ends[k - 1]) }
 }
 
-/// Adds `d` (1 or -1) to every offset from `k` on.
+/// Adds `d` (1 or -1) to every offset of `ends`.
 #[inline]
-fn shift(ends: &mut [u16], k: usize, d: i16) {
-    for e in &mut ends[k..] {
+fn shift(ends: &mut [u16], d: i16) {
+    for e in ends {
         *e = e.wrapping_add_signed(d);
     }
 }
@@ -84,7 +83,6 @@ impl PackedGrid {
         debug_assert!(limit <= PACKED_MAX);
         Self {
             cell_m,
-            inv_cell: 1.0 / cell_m,
             quantum: cell_m / super::QUANTA_PER_CELL,
             limit,
             recs: Vec::new(),
@@ -115,12 +113,6 @@ impl PackedGrid {
         self.rows.len()
     }
 
-    /// The cell index of a local coordinate.
-    #[inline]
-    pub(crate) fn cell_index(&self, v: f64) -> i32 {
-        cell_index(v, self.inv_cell)
-    }
-
     /// The view of cell `k` of column `c`.
     #[inline]
     fn view(&self, c: usize, k: usize) -> CellView<'_> {
@@ -146,6 +138,7 @@ impl PackedGrid {
 
     /// Calls `f` with every live cell of x index in `i0..=i1` and y index in `j0..=j1`, in
     /// layout order: a binary search per column, then a contiguous scan.
+    #[inline]
     pub(crate) fn for_each_in(
         &self,
         (i0, i1): (i32, i32),
@@ -226,7 +219,7 @@ impl PackedGrid {
                 let at = start(&self.ends, k) as u16;
                 insert_at(&mut self.rows, k, j);
                 insert_at(&mut self.ends, k, at);
-                shift(&mut self.col_end, c, 1);
+                shift(&mut self.col_end[c..], 1);
                 k
             }
         };
@@ -241,7 +234,7 @@ impl PackedGrid {
                 .reserve_exact((self.recs.len() / 8).min(room).max(1));
         }
         self.recs.insert(usize::from(self.ends[k]), rec);
-        shift(&mut self.ends, k, 1);
+        shift(&mut self.ends[k..], 1);
     }
 
     /// Removes and returns a record drawn uniformly among all records (one draw of
@@ -249,14 +242,54 @@ impl PackedGrid {
     /// not empty.
     pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Entry {
         let rank = rng.random_range(0..self.recs.len() as u32) as usize;
+        self.remove_rank(rank)
+    }
+
+    /// Replaces the record of rank `rank < len` by `e`, returning the old one: the layout of
+    /// [`PackedGrid::remove_rank`] then [`PackedGrid::insert`] (it is canonical), with only the
+    /// records between the two places moving, a third of the grid on average instead of all
+    /// of it.
+    pub(crate) fn replace(&mut self, rank: usize, e: Entry) -> Entry {
+        let ((i, j), rec) = split(&e);
+        let (c, k) = self.locate(rank);
+        let alone = start(&self.ends, k) + 1 == usize::from(self.ends[k]);
+        let target = self.cols.binary_search(&i).ok().and_then(|ct| {
+            let cells = self.column(ct);
+            let kt = self.rows[cells.clone()].binary_search(&j).ok()?;
+            Some(cells.start + kt)
+        });
+        // A cell that appears or empties changes the directory: the general path.
+        let Some(kt) = target.filter(|&kt| !alone || kt == k) else {
+            let old = self.remove_rank(rank);
+            self.insert(e);
+            return old;
+        };
+        let old = join((self.cols[c], self.rows[k]), &self.recs[rank]);
+        let t = usize::from(self.ends[kt]);
+        if rank < t {
+            // The records after `rank`, up to the target cell's end, move down by one.
+            self.recs.copy_within(rank + 1..t, rank);
+            self.recs[t - 1] = rec;
+            shift(&mut self.ends[k..kt], -1);
+        } else {
+            // The target cell comes first: the records from its end up to `rank` move up.
+            self.recs.copy_within(t..rank, t + 1);
+            self.recs[t] = rec;
+            shift(&mut self.ends[kt..k], 1);
+        }
+        old
+    }
+
+    /// Removes and returns the record of rank `rank < len`.
+    pub(crate) fn remove_rank(&mut self, rank: usize) -> Entry {
         let (c, k) = self.locate(rank);
         let e = join((self.cols[c], self.rows[k]), &self.recs[rank]);
         remove_at(&mut self.recs, rank);
-        shift(&mut self.ends, k, -1);
+        shift(&mut self.ends[k..], -1);
         if start(&self.ends, k) == usize::from(self.ends[k]) {
             remove_at(&mut self.rows, k);
             remove_at(&mut self.ends, k);
-            shift(&mut self.col_end, c, -1);
+            shift(&mut self.col_end[c..], -1);
             if start(&self.col_end, c) == usize::from(self.col_end[c]) {
                 remove_at(&mut self.cols, c);
                 remove_at(&mut self.col_end, c);
@@ -612,6 +645,34 @@ mod tests {
         let n = g.len();
         g.remove_random_many(&mut rng, n, |_| {});
         assert_eq!((g.len(), g.live_cells(), g.cols.len()), (0, 0, 0));
+    }
+
+    #[test]
+    fn a_replacement_is_a_removal_then_an_insertion() {
+        use rand::RngExt as _;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(31);
+        let mut g = PackedGrid::new(1.0, 400);
+        for step in 0..400 {
+            let x = rng.random_range(-6.0..6.0);
+            g.insert(entry(x, rng.random_range(-4.0..4.0), step as f32));
+        }
+        for step in 0..20_000 {
+            // Mostly into live cells; some into new ones, far out, so single-record cells
+            // appear and empty.
+            let spread = if step % 5 == 0 { 30.0 } else { 5.0 };
+            let e = entry(
+                rng.random_range(-spread..spread),
+                rng.random_range(-spread..spread),
+                step as f32,
+            );
+            let rank = rng.random_range(0..g.len());
+            let mut h = g.clone();
+            let old = h.remove_rank(rank);
+            h.insert(e);
+            assert_eq!(g.replace(rank, e), old, "step {step}");
+            assert_eq!(g.layout(), h.layout(), "step {step}");
+            assert_eq!(g.live_cells(), h.live_cells());
+        }
     }
 
     #[test]

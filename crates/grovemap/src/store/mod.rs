@@ -512,12 +512,27 @@ impl ObservationStore {
         let removed = total - c;
         let removed_new = hypergeometric(&mut self.rng, total, accepted, removed);
         let removed_old = removed - removed_new;
-        let (q, moments) = (self.grid.quantum(), &mut self.moments);
-        self.grid
-            .remove_random_many(&mut self.rng, removed_old, |r| {
-                moments.add((decode(r.x, q), decode(r.y, q)), -1.0);
-            });
-        self.insert_some(valid, accepted - removed_new);
+        if removed_old == 1 && accepted - removed_new == 1 {
+            // One old record out, one new in (the common case once p is small, and every
+            // period of one observation): one replacement, with the draws of the general path
+            // below in the same order, so the same result.
+            let rank = rand::RngExt::random_range(&mut self.rng, 0..self.grid.len() as u32);
+            let i = match valid.len() {
+                1 => 0,
+                n => rand::seq::index::sample(&mut self.rng, n, 1).index(0),
+            };
+            let r = self.to_record(&valid[i]);
+            let old = self.grid.replace(rank as usize, r);
+            self.moments.add(self.grid.position(&old), -1.0);
+            self.moments.add(self.grid.position(&r), 1.0);
+        } else {
+            let (q, moments) = (self.grid.quantum(), &mut self.moments);
+            self.grid
+                .remove_random_many(&mut self.rng, removed_old, |r| {
+                    moments.add((decode(r.x, q), decode(r.y, q)), -1.0);
+                });
+            self.insert_some(valid, accepted - removed_new);
+        }
         report.stored = accepted - removed_new;
         report.evicted = removed_old;
         // Step 16: p <- p (C/N)^alpha.
