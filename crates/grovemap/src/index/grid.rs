@@ -111,6 +111,13 @@ pub(super) fn cell_index(v: f64, inv_cell: f64) -> i32 {
     t - i32::from(f64::from(t) > x)
 }
 
+/// A uniformly random rank in `0..len` (`len >= 1`): the one draw by which both layouts, and
+/// the store's paired replacement, pick the record to evict.
+#[inline]
+pub(crate) fn draw_rank(rng: &mut impl Rng, len: usize) -> usize {
+    rng.random_range(0..len as u32) as usize
+}
+
 /// Integer cell coordinates `(floor(x / cell), floor(y / cell))`.
 pub(crate) type CellKey = (i32, i32);
 
@@ -347,7 +354,6 @@ pub(super) fn split(e: &Entry) -> (CellKey, Record) {
 /// with their keys in [`BucketGrid::iter`] order rebuild the same layout).
 #[derive(Debug, Clone)]
 pub(crate) struct BucketGrid {
-    cell_m: f64,
     /// `cell_m / 65536`: the position quantum.
     quantum: f64,
     /// Cell key -> bucket id.
@@ -365,7 +371,6 @@ impl BucketGrid {
     /// An empty grid with square cells of side `cell_m` (> 0, checked by the caller).
     pub(crate) fn new(cell_m: f64) -> Self {
         Self {
-            cell_m,
             quantum: cell_m / QUANTA_PER_CELL,
             map: CellTable::default(),
             buckets: Vec::new(),
@@ -388,11 +393,6 @@ impl BucketGrid {
     /// Whether records carry keys.
     pub(crate) fn is_keyed(&self) -> bool {
         self.keyed
-    }
-
-    /// Cell side, metres.
-    pub(crate) fn cell_m(&self) -> f64 {
-        self.cell_m
     }
 
     /// The position quantum `cell / 65536`, metres.
@@ -561,8 +561,7 @@ impl BucketGrid {
     ///
     /// The caller guarantees the grid is not empty.
     pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Entry {
-        let rank = rng.random_range(0..self.len as u32);
-        self.remove_rank(rank as usize)
+        self.remove_rank(draw_rank(rng, self.len))
     }
 
     /// Removes and returns the record of rank `rank < len` (bucket-id order). `O(log B)`.

@@ -18,8 +18,8 @@ use super::packed::{PACKED_MAX, PackedGrid};
 /// The grid a store keeps its records in (see the module documentation).
 #[derive(Debug, Clone)]
 pub(crate) struct CellGrid {
-    /// The cell side, its inverse and the position quantum, as the layout has them: read by
-    /// every decoded position, so kept here, outside the match on the layout.
+    /// The cell side, its inverse and the layout's position quantum: read by every decoded
+    /// position, so kept here, outside the match on the layout.
     cell_m: f64,
     inv_cell: f64,
     quantum: f64,
@@ -54,7 +54,7 @@ impl CellGrid {
             Some(c) if c <= PACKED_MAX => Layout::Packed(PackedGrid::new(cell_m, c)),
             _ => Layout::Buckets(BucketGrid::new(cell_m)),
         };
-        let (cell_m, quantum) = either!(&layout, g => (g.cell_m(), g.quantum()));
+        let quantum = either!(&layout, g => g.quantum());
         Self {
             cell_m,
             inv_cell: 1.0 / cell_m,

@@ -68,5 +68,5 @@ mod mintree;
 mod packed;
 mod table;
 
-pub(crate) use grid::{CellView, Entry, QUANTA_PER_CELL, decode, encode};
+pub(crate) use grid::{CellView, Entry, QUANTA_PER_CELL, decode, draw_rank, encode};
 pub(crate) use layout::CellGrid;

@@ -14,9 +14,9 @@
 //! That is why only quotas up to [`PACKED_MAX`] get this layout (see `index` in the module
 //! documentation and the `ingest` bench).
 
-use rand::{Rng, RngExt as _};
+use rand::Rng;
 
-use super::grid::{CellKey, CellView, Entry, Record, grow, join, split, trim};
+use super::grid::{CellKey, CellView, Entry, Record, draw_rank, grow, join, split, trim};
 
 /// The largest quota that gets the packed layout: offsets are `u16`, and an update moves up
 /// to `10 C` bytes.
@@ -35,7 +35,6 @@ const BATCH_MIN: usize = 4;
 /// exactly (see [`crate::store::StoreSnapshot`]). Only the spare capacity may differ.
 #[derive(Debug, Clone)]
 pub(crate) struct PackedGrid {
-    cell_m: f64,
     quantum: f64,
     /// The most records the grid will hold (the store's quota, at most [`PACKED_MAX`]).
     limit: usize,
@@ -82,7 +81,6 @@ impl PackedGrid {
     pub(crate) fn new(cell_m: f64, limit: usize) -> Self {
         debug_assert!(limit <= PACKED_MAX);
         Self {
-            cell_m,
             quantum: cell_m / super::QUANTA_PER_CELL,
             limit,
             recs: Vec::new(),
@@ -91,11 +89,6 @@ impl PackedGrid {
             rows: Vec::new(),
             ends: Vec::new(),
         }
-    }
-
-    /// Cell side, metres.
-    pub(crate) fn cell_m(&self) -> f64 {
-        self.cell_m
     }
 
     /// The position quantum `cell / 65536`, metres.
@@ -241,8 +234,7 @@ impl PackedGrid {
     /// `random_range(0..len)`, the record of that rank). The caller guarantees the grid is
     /// not empty.
     pub(crate) fn remove_random(&mut self, rng: &mut impl Rng) -> Entry {
-        let rank = rng.random_range(0..self.recs.len() as u32) as usize;
-        self.remove_rank(rank)
+        self.remove_rank(draw_rank(rng, self.recs.len()))
     }
 
     /// Replaces the record of rank `rank < len` by `e`, returning the old one: the layout of

@@ -54,7 +54,7 @@ use rand::SeedableRng as _;
 use rand_distr::{Binomial, Distribution as _, Hypergeometric};
 
 use crate::error::{Error, Result};
-use crate::index::{CellGrid, CellView, Entry, decode, encode};
+use crate::index::{CellGrid, CellView, Entry, decode, draw_rank, encode};
 use crate::math::{Point2, Rect};
 use crate::rng::Xoshiro256PlusPlus;
 
@@ -516,13 +516,10 @@ impl ObservationStore {
             // One old record out, one new in (the common case once p is small, and every
             // period of one observation): one replacement, with the draws of the general path
             // below in the same order, so the same result.
-            let rank = rand::RngExt::random_range(&mut self.rng, 0..self.grid.len() as u32);
-            let i = match valid.len() {
-                1 => 0,
-                n => rand::seq::index::sample(&mut self.rng, n, 1).index(0),
-            };
+            let rank = draw_rank(&mut self.rng, self.grid.len());
+            let i = pick(&mut self.rng, valid.len(), 1).map_or(0, |ix| ix.index(0));
             let r = self.to_record(&valid[i]);
-            let old = self.grid.replace(rank as usize, r);
+            let old = self.grid.replace(rank, r);
             self.moments.add(self.grid.position(&old), -1.0);
             self.moments.add(self.grid.position(&r), 1.0);
         } else {
@@ -620,12 +617,10 @@ impl ObservationStore {
 
     /// Inserts a uniformly random `m`-subset of `obs` (unkeyed grids).
     fn insert_some(&mut self, obs: &[Observation], m: usize) {
-        if m == obs.len() {
-            self.insert_all(obs);
-            return;
+        match pick(&mut self.rng, obs.len(), m) {
+            None => self.insert_all(obs),
+            Some(picked) => self.insert_records(picked.iter().map(|i| &obs[i])),
         }
-        let picked = rand::seq::index::sample(&mut self.rng, obs.len(), m);
-        self.insert_records(picked.iter().map(|i| &obs[i]));
     }
 
     /// Inserts `obs` in order into an unkeyed grid, in one call (one pass for the packed
@@ -694,6 +689,12 @@ impl ObservationStore {
         let o = self.origin.unwrap_or(Point2::origin());
         (p.x - o.x, p.y - o.y)
     }
+}
+
+/// Which `m <= n` of a period's `n` observations enter: `None` for all of them (no draw),
+/// otherwise a uniform `m`-subset (one `rand::seq::index::sample`).
+fn pick(rng: &mut Xoshiro256PlusPlus, n: usize, m: usize) -> Option<rand::seq::index::IndexVec> {
+    (m < n).then(|| rand::seq::index::sample(rng, n, m))
 }
 
 /// `Binomial(n, p)` as a count; `p` in `[0, 1]`.
