@@ -66,7 +66,7 @@ pub fn weighted_square_dots(rows: [&[f64]; 2], ws: &[&[f64]], out: &mut [[f64; M
 }
 
 /// The CPU's instruction sets, detected once.
-fn arch() -> Arch {
+pub(crate) fn arch() -> Arch {
     static ARCH: OnceLock<Arch> = OnceLock::new();
     *ARCH.get_or_init(Arch::new)
 }

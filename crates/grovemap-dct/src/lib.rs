@@ -1,8 +1,9 @@
 //! # grovemap-dct
 //!
 //! Non-generic 2-D discrete cosine transforms over [`rustfft`], for grovemap's Botev `kde2d`,
-//! and the plug-in chain's inner kernel ([`weighted_square_dots`], dispatched at run time to the CPU's
-//! vector instructions).
+//! and the plug-in chain's inner kernels ([`weighted_square_dots`] for its sweeps and
+//! [`four_rows_by_panel`] for its series in time, dispatched at run time to the CPU's vector
+//! instructions).
 //!
 //! The crate exists for build time (the FFT planner is instantiated for `f64` once, here, behind
 //! plain functions, so the core crate rebuilds fast) and for speed: a DCT of length `n` is one
@@ -42,9 +43,11 @@
 
 mod buffer;
 mod dots;
+mod panel;
 
 pub use buffer::{GridBuffer, HUGE_MIN_BYTES};
 pub use dots::{MAX_DOTS, weighted_square_dots};
+pub use panel::{PANEL_WIDTH, four_rows_by_panel};
 
 use rustfft::num_complex::Complex;
 use rustfft::{Fft, FftPlanner};

@@ -50,6 +50,7 @@ use grovemap_dct::GridBuffer;
 
 use super::grid::positions;
 use super::kernel::{Bandwidth, exp_neg};
+use super::psi_expansion::{ExpansionPlan, PsiExpansion};
 use crate::error::{Error, Result, finite};
 use crate::math::{Point2, Rect};
 use crate::store::ObservationStore;
@@ -247,6 +248,28 @@ pub fn kde2d_with(
     limits: Rect,
     binning: Binning,
 ) -> Result<Kde2dResult> {
+    estimate(points, n, limits, binning, true).map(|(r, _)| r)
+}
+
+/// How the chain of one estimate evaluated its sums (for tests and the bench's notes).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct ChainStats {
+    /// Sweeps over the coefficients (one per order and time `t`).
+    pub sweeps: usize,
+    /// Orders answered by a series in time instead of a sweep.
+    pub expanded: usize,
+    /// Series built.
+    pub expansions: usize,
+}
+
+/// [`kde2d_with`], with the series in time allowed or not, and how the chain went.
+pub(crate) fn estimate(
+    points: &[Point2],
+    n: usize,
+    limits: Rect,
+    binning: Binning,
+    series: bool,
+) -> Result<(Kde2dResult, ChainStats)> {
     if !(n.is_power_of_two() && (KDE2D_MIN_N..=KDE2D_MAX_N).contains(&n)) {
         return Err(Error::InvalidParameter {
             name: "n",
@@ -304,7 +327,10 @@ pub fn kde2d_with(
 
     // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t). Every chain evaluation is kept, so
     // the bandwidths at the root (an iterate of Brent's method) cost no further sweep.
-    let chain = Chain::new(&a, n, nf);
+    let mut chain = Chain::new(&a, n, nf);
+    if !series {
+        (chain.built_for_top, chain.built_for_lower) = (true, true);
+    }
     let mut seen: Vec<(f64, [[f64; 6]; 6])> = Vec::new();
     let f = |t: f64| {
         if t == 0.0 {
@@ -323,6 +349,11 @@ pub fn kde2d_with(
         .rev()
         .find(|(t, _)| t.to_bits() == t_star.to_bits())
         .map_or_else(|| chain.full(t_star), |(_, psi)| *psi);
+    let stats = ChainStats {
+        sweeps: chain.sweeps,
+        expanded: chain.expanded,
+        expansions: chain.expansions.len(),
+    };
     drop(chain);
     let (p02, p20, p11) = (psi[0][2], psi[2][0], psi[1][1]);
     let d = 4.0 * PI * nf * (p11 + (p02 * p20).sqrt());
@@ -359,17 +390,20 @@ pub fn kde2d_with(
             value: bad.unwrap_or(f64::NAN),
         });
     }
-    Ok(Kde2dResult {
-        n,
-        limits,
-        bandwidth,
-        t_star,
-        t_x,
-        t_y,
-        binned,
-        total,
-        density,
-    })
+    Ok((
+        Kde2dResult {
+            n,
+            limits,
+            bandwidth,
+            t_star,
+            t_x,
+            t_y,
+            binned,
+            total,
+            density,
+        },
+        stats,
+    ))
 }
 
 /// [`kde2d`] over the positions in `store`, with `limits` or, if `None`, Botev's default
@@ -425,15 +459,27 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
         x_range: (n, 0),
         y_range: (n, 0),
     };
+    // The cells first, then the counts: the counting loop is then short enough for many of
+    // its scattered reads of the grid to be in flight at once (binning 10^5 points onto
+    // 1024^2 cells: 2.6 ms instead of 3.0, page faults of the fresh grid included).
+    let mut cells: Vec<u32> = Vec::with_capacity(points.len());
     for p in points {
         if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
-            h.counts[iy * n + ix] += 1.0;
-            h.binned += 1;
+            cells.push(cell_u32(iy * n + ix));
             h.x_range = (h.x_range.0.min(ix), h.x_range.1.max(ix));
             h.y_range = (h.y_range.0.min(iy), h.y_range.1.max(iy));
         }
     }
+    for &c in &cells {
+        h.counts[c as usize] += 1.0;
+    }
+    h.binned = cells.len();
     h
+}
+
+/// A cell index of a grid of at most [`KDE2D_MAX_N`]^2 = 2^26 cells as `u32`.
+fn cell_u32(i: usize) -> u32 {
+    u32::try_from(i).unwrap_or_else(|_| unreachable!("kde2d grids have at most 2^26 cells"))
 }
 
 /// Linear binning of the points inside `limits` onto the cell centres, layout
@@ -540,7 +586,31 @@ struct Chain<'a> {
     pow: Vec<Vec<f64>>,
     /// `(4 / N)^2`, the rest of the reference's scaling of the squared coefficients.
     norm: f64,
+    /// The sums as series in time over intervals ([`PsiExpansion`]), as they are built.
+    expansions: Vec<PsiExpansion>,
+    /// Whether an order-5 sweep has built its series (at most one does).
+    built_for_top: bool,
+    /// Whether a lower order's sweep has built its series (at most one does).
+    built_for_lower: bool,
+    /// The time at which each `psi_ij` was last taken (`NAN` before), index `[i][j]`.
+    last_time: [[f64; 6]; 6],
+    /// Sweeps made ([`ChainStats::sweeps`]).
+    sweeps: usize,
+    /// Orders answered by the expansion ([`ChainStats::expanded`]).
+    expanded: usize,
 }
+
+/// A series covers its sweep's times widened by this factor each way: on the bench data at
+/// 1024^2, `[t / 1.6, 1.6 t]` around the first whole-grid evaluation's `t` holds the root's
+/// later iterates (`t* / t` about 0.75) and all their chain times (up to 1.5 `t`). It is
+/// also the factor within which a lower order's times count as settled.
+const EXPANSION_SPAN: f64 = 1.6;
+/// An expansion is built when its projection costs at most this many direct evaluations at
+/// the time that asks for it (Brent's method takes four to six more near its root).
+const EXPANSION_WORTH: f64 = 2.0;
+/// Multiply-adds per coefficient of one direct evaluation on a whole block: the four sweeps'
+/// 6 + 5 + 4 + 3 weights and a square each.
+const DIRECT_OPS: f64 = 22.0;
 
 /// `w_m = c_m exp(-pi^2 m^2 s)`, `c_0 = 1`, `c_m = 1/2`: the factor of every weight at time `s`.
 fn base_weights(n: usize, s: f64) -> Vec<f64> {
@@ -580,7 +650,102 @@ impl<'a> Chain<'a> {
             nf,
             pow,
             norm,
+            expansions: Vec::new(),
+            built_for_top: false,
+            built_for_lower: false,
+            last_time: [[f64::NAN; 6]; 6],
+            sweeps: 0,
+            expanded: 0,
         }
+    }
+
+    /// How many leading frequencies any sum at time `s` keeps (the largest cut-off over the
+    /// powers).
+    fn extent(&self, s: f64) -> usize {
+        let base = base_weights(self.n, s);
+        self.pow
+            .iter()
+            .map(|p| weights(&base, p).1)
+            .max()
+            .unwrap_or(0)
+    }
+
+    /// Builds a series for a sweep at `times` over `[lo, hi]` if it costs at most
+    /// [`EXPANSION_WORTH`] direct evaluations at the smallest of `times`; whether it did.
+    fn try_expansion(&mut self, times: &[f64], lo: f64, hi: f64) -> bool {
+        let Some(plan) = ExpansionPlan::new(self.extent(lo), lo, hi) else {
+            return false;
+        };
+        let first = times.iter().copied().fold(f64::INFINITY, f64::min);
+        let at = self.extent(first) as f64;
+        if plan.cost() > EXPANSION_WORTH * DIRECT_OPS * at * at {
+            return false;
+        }
+        let pref: Vec<f64> = (0..self.n)
+            .map(|m| if m == 0 { 1.0 } else { 0.5 } * half_zero_sq(m))
+            .collect();
+        self.expansions.push(plan.build(self.a, self.n, &pref));
+        true
+    }
+
+    /// Whether some series covers every node's time.
+    fn covered(&self, nodes: &[(u32, u32, f64)]) -> Option<&PsiExpansion> {
+        self.expansions
+            .iter()
+            .find(|e| nodes.iter().all(|&(_, _, s)| e.covers(s)))
+    }
+
+    /// Builds a series for a sweep that none covers, by the two rules of the module docs:
+    /// the first order-5 sweep that can afford one builds it around its time `t`; the first
+    /// lower-order sweep whose times are all within [`EXPANSION_SPAN`] of the same `psi`'s
+    /// times in the previous evaluation (the chain has settled) builds one around both.
+    fn prepare_expansion(&mut self, nodes: &[(u32, u32, f64)], top: bool) {
+        if nodes.is_empty() || self.covered(nodes).is_some() {
+            return;
+        }
+        let times: Vec<f64> = nodes.iter().map(|&(_, _, s)| s).collect();
+        if top {
+            if !self.built_for_top {
+                let t = times[0];
+                self.built_for_top =
+                    self.try_expansion(&times, t / EXPANSION_SPAN, t * EXPANSION_SPAN);
+            }
+            return;
+        }
+        if self.built_for_lower {
+            return;
+        }
+        let last = self.last_time;
+        let before: Vec<f64> = nodes
+            .iter()
+            .map(|&(i, j, _)| last[i as usize][j as usize])
+            .collect();
+        let settled = times
+            .iter()
+            .zip(&before)
+            .all(|(&s, &b)| b.is_finite() && s.max(b) <= EXPANSION_SPAN * s.min(b));
+        if !settled {
+            return;
+        }
+        let (lo, hi) = times
+            .iter()
+            .chain(&before)
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &s| {
+                (lo.min(s), hi.max(s))
+            });
+        self.built_for_lower = self.try_expansion(&times, lo / EXPANSION_SPAN, hi * EXPANSION_SPAN);
+    }
+
+    /// `psi_ij(s)` for each node from a series that covers every node's time, if any.
+    fn expanded(&self, nodes: &[(u32, u32, f64)]) -> Option<Vec<f64>> {
+        let e = self.covered(nodes)?;
+        // psi = (-1)^(i+j) pi^(2(i+j)) norm S_ij and the derivative is (-pi^2)^(i+j) S_ij.
+        Some(
+            nodes
+                .iter()
+                .map(|&(i, j, s)| self.norm * e.derivative(i, j, s))
+                .collect(),
+        )
     }
 
     /// `f(l, [row l, row l + 1])` for `l = 0, 2, 4, ...` below `rows` (the first `rows` rows of
@@ -619,14 +784,28 @@ impl<'a> Chain<'a> {
     /// weights are above the cut-off.
     #[cfg(test)]
     fn raw(&self, i: u32, j: u32, s: f64) -> f64 {
-        self.raw_many(&[(i, j, s)])[0]
+        self.swept(&[(i, j, s)])[0]
     }
 
     /// `psi_ij(s)` for each `(i, j, s)` of `nodes` in one sweep over `a`: each row is read
     /// once for all of them (the sweep is bound by the arithmetic, not by memory). Every
     /// node sums its rows in row order, so the result does not depend on `nodes` or threads.
-    fn raw_many(&self, nodes: &[(u32, u32, f64)]) -> Vec<f64> {
+    fn raw_many(&mut self, nodes: &[(u32, u32, f64)], top: bool) -> Vec<f64> {
         assert!(nodes.len() <= MAX_BATCH, "at most six psi per sweep");
+        self.prepare_expansion(nodes, top);
+        for &(i, j, s) in nodes {
+            self.last_time[i as usize][j as usize] = s;
+        }
+        if let Some(v) = self.expanded(nodes) {
+            self.expanded += 1;
+            return v;
+        }
+        self.sweeps += 1;
+        self.swept(nodes)
+    }
+
+    /// [`Chain::raw_many`] by a sweep over the coefficients.
+    fn swept(&self, nodes: &[(u32, u32, f64)]) -> Vec<f64> {
         struct Node {
             wy: Vec<f64>, // x frequency k carries k^(2j)
             kx: usize,
@@ -683,10 +862,10 @@ impl<'a> Chain<'a> {
     /// The chain values `psi_ij` at outer time `t` for every `2 <= i + j <= 5` (index
     /// `[i][j]`): order 5 at `t`, lower orders at their own times `t_ij`. One sweep over
     /// `a` per order.
-    fn full(&self, t: f64) -> [[f64; 6]; 6] {
+    fn full(&mut self, t: f64) -> [[f64; 6]; 6] {
         let mut psi = [[0.0; 6]; 6];
         let top: Vec<(u32, u32, f64)> = (0..=5).map(|i| (i, 5 - i, t)).collect();
-        for (&(i, j, _), v) in top.iter().zip(self.raw_many(&top)) {
+        for (&(i, j, _), v) in top.iter().zip(self.raw_many(&top, true)) {
             psi[i as usize][j as usize] = v;
         }
         for order in (2..=4u32).rev() {
@@ -702,7 +881,7 @@ impl<'a> Chain<'a> {
                     (i, j, t_ij)
                 })
                 .collect();
-            for (&(i, j, _), v) in nodes.iter().zip(self.raw_many(&nodes)) {
+            for (&(i, j, _), v) in nodes.iter().zip(self.raw_many(&nodes, false)) {
                 psi[i as usize][j as usize] = v;
             }
         }
@@ -1063,5 +1242,63 @@ mod tests {
         let expect = r.points_binned() as f64 / r.points_total() as f64;
         assert!((mass - expect).abs() < 1e-10, "{mass} vs {expect}");
         assert_eq!(r.points_total(), 900);
+    }
+
+    /// `count` points from 30 Gaussian blobs (sd 0.3-1.0 m) over 60 m x 50 m, like the bench.
+    fn blobs(count: usize, seed: u64) -> Vec<Point2> {
+        use rand::{RngExt as _, SeedableRng as _};
+        use rand_distr::{Distribution as _, Normal};
+        let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let centres: Vec<(f64, f64, f64)> = (0..30)
+            .map(|_| {
+                (
+                    rng.random_range(0.0..60.0),
+                    rng.random_range(0.0..50.0),
+                    rng.random_range(0.3..1.0),
+                )
+            })
+            .collect();
+        (0..count)
+            .map(|_| {
+                let (cx, cy, sd) = centres[rng.random_range(0..centres.len())];
+                let nrm = Normal::new(0.0, sd).unwrap_or_else(|_| unreachable!());
+                Point2::new(cx + nrm.sample(&mut rng), cy + nrm.sample(&mut rng))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_series_in_time_agrees_with_the_sweeps() {
+        for (count, n) in [(20_000, 256), (50_000, 512)] {
+            let pts = blobs(count, 11);
+            let lim = botev_limits(&pts).unwrap();
+            let (fast, stats) = estimate(&pts, n, lim, Binning::Histogram, true).unwrap();
+            let (slow, plain) = estimate(&pts, n, lim, Binning::Histogram, false).unwrap();
+            // The series answered most of the root's evaluations, once built.
+            assert_eq!(stats.expansions, 1, "{n}: {stats:?}");
+            assert!(stats.expanded >= 12 && stats.sweeps <= 12, "{n}: {stats:?}");
+            assert_eq!((plain.expanded, plain.expansions), (0, 0));
+            assert!(
+                plain.sweeps >= stats.sweeps + stats.expanded - 1,
+                "{plain:?}"
+            );
+            let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+            assert!(rel(fast.t_star(), slow.t_star()) < 1e-12, "{n}: t*");
+            assert!(
+                rel(fast.bandwidth().hx(), slow.bandwidth().hx()) < 1e-12,
+                "{n}: hx"
+            );
+            assert!(
+                rel(fast.bandwidth().hy(), slow.bandwidth().hy()) < 1e-12,
+                "{n}: hy"
+            );
+            let worst = fast
+                .density()
+                .iter()
+                .zip(slow.density())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(worst < 1e-12 * slow.max_density(), "{n}: density {worst:e}");
+        }
     }
 }

@@ -7,6 +7,7 @@ mod density;
 mod grid;
 mod kde2d;
 mod kernel;
+mod psi_expansion;
 mod simd;
 mod snapshot;
 
