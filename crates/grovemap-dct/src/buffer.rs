@@ -61,6 +61,7 @@ impl GridBuffer {
 impl Deref for GridBuffer {
     type Target = [f64];
 
+    #[inline]
     fn deref(&self) -> &[f64] {
         match &self.0 {
             Inner::Heap(v) => v,
@@ -72,6 +73,7 @@ impl Deref for GridBuffer {
 }
 
 impl DerefMut for GridBuffer {
+    #[inline]
     fn deref_mut(&mut self) -> &mut [f64] {
         match &mut self.0 {
             Inner::Heap(v) => v,

@@ -38,11 +38,28 @@
 //! over the array, and Brent's first value `F(0)` is the constant 1 ([`F_AT_ZERO`]), not a
 //! sweep. On the committed `kde-diffusion` vectors bandwidths and densities agree to a few ulps.
 //!
-//! Memory: one `n x n` buffer ([`GridBuffer`]: counts, then coefficients, then density), on
-//! transparent huge pages where the system offers them.
+//! **Series in time.** Near the root, Brent's iterates and their chain times stay within a
+//! small interval, and there a sweep is replaced by a Chebyshev series in the diffusion time
+//! (`super::psi_expansion`): one projection of the squared spectrum onto the series
+//! (`O(n^2 R)`, `R` about 16 to 50 terms per frequency at 1024^2) after which every `psi` at a
+//! time in the interval costs `O(R^2)`. A series is built (i) by the first order-5 sweep whose
+//! projection costs at most two direct evaluations, over `[t / 1.6, 1.6 t]`, and (ii) by the
+//! first lower-order sweep not covered whose times are all within a factor 1.6 of the same
+//! `psi`'s times at the previous `t` (the chain has settled), over both sets of times widened
+//! by 1.6; at most one of each. A sweep no series covers is made directly. The series keeps
+//! every weight and its derivatives to `1e-15` of their largest value on the interval, so a
+//! sum differs from the sweep's by a few `1e-15` of the same sum at the interval's start
+//! (tested: `t*`, bandwidths and densities equal to `1e-12`; on the bench data and the
+//! reference vectors they agree to a few ulps). On 10^5 points at 1024^2 the series answers 24
+//! of the 32 sweeps (the eight left are the root's first two iterates, far from `t*`).
 //!
-//! Cost: `O(N + n^2 log n + I n^2)` for `I` root iterations (8 after `F(0)` on 10^5 points,
-//! 5 of them over the whole grid at 1024^2).
+//! Memory: one `n x n` buffer ([`GridBuffer`]: counts, then coefficients, then density), on
+//! transparent huge pages where the system offers them, and while a series is built about
+//! `3 n R` values more.
+//!
+//! Cost: `O(N + n^2 log n + (I + R) n^2)` for `I` root iterations swept directly: of the 8
+//! after `F(0)` on 10^5 points at 1024^2, two, each on a part of the grid; one series
+//! answers the other six.
 
 use std::f64::consts::PI;
 
@@ -470,8 +487,9 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
             h.y_range = (h.y_range.0.min(iy), h.y_range.1.max(iy));
         }
     }
+    let counts: &mut [f64] = &mut h.counts;
     for &c in &cells {
-        h.counts[c as usize] += 1.0;
+        counts[c as usize] += 1.0;
     }
     h.binned = cells.len();
     h
@@ -741,9 +759,9 @@ impl<'a> Chain<'a> {
         let e = self.covered(nodes)?;
         // psi = (-1)^(i+j) pi^(2(i+j)) norm S_ij and the derivative is (-pi^2)^(i+j) S_ij.
         Some(
-            nodes
-                .iter()
-                .map(|&(i, j, s)| self.norm * e.derivative(i, j, s))
+            e.derivatives(nodes)
+                .into_iter()
+                .map(|d| self.norm * d)
                 .collect(),
         )
     }

@@ -217,21 +217,37 @@ impl PsiExpansion {
         s >= self.lo && s <= self.hi
     }
 
-    /// `d^i/ds1^i d^j/ds2^j F(s, s) = (-pi^2)^(i+j) S_ij(s)`: rows (y frequencies `l`) carry
-    /// `i`, columns (x frequencies `k`) carry `j`. `s` must be covered.
-    pub(super) fn derivative(&self, i: u32, j: u32, s: f64) -> f64 {
-        debug_assert!(self.covers(s) && i as usize <= MAX_ORDER && j as usize <= MAX_ORDER);
+    /// `d^i/ds1^i d^j/ds2^j F(s, s) = (-pi^2)^(i+j) S_ij(s)` for each `(i, j, s)` of `nodes`:
+    /// rows (y frequencies `l`) carry `i`, columns (x frequencies `k`) carry `j`. Every `s`
+    /// must be covered; nodes at the same time share one table of Chebyshev derivatives.
+    pub(super) fn derivatives(&self, nodes: &[(u32, u32, f64)]) -> Vec<f64> {
         let r = self.terms;
-        let sigma = ((s - self.mid) / self.half).clamp(-1.0, 1.0);
-        let t = chebyshev_derivatives(sigma, r);
-        let (ti, tj) = (&t[i as usize], &t[j as usize]);
-        let sum: f64 = self
-            .p
-            .chunks_exact(r)
-            .zip(ti)
-            .map(|(row, &a)| a * row.iter().zip(tj).map(|(p, b)| p * b).sum::<f64>())
-            .sum();
-        sum / self.half.powi((i + j) as i32)
+        let mut table: Option<(f64, [Vec<f64>; MAX_ORDER + 1])> = None;
+        nodes
+            .iter()
+            .map(|&(i, j, s)| {
+                debug_assert!(self.covers(s) && i as usize <= MAX_ORDER && j as usize <= MAX_ORDER);
+                if table
+                    .as_ref()
+                    .is_none_or(|(at, _)| at.to_bits() != s.to_bits())
+                {
+                    let sigma = ((s - self.mid) / self.half).clamp(-1.0, 1.0);
+                    table = Some((s, chebyshev_derivatives(sigma, r)));
+                }
+                let t = table
+                    .as_ref()
+                    .map(|(_, t)| t)
+                    .unwrap_or_else(|| unreachable!());
+                let (ti, tj) = (&t[i as usize], &t[j as usize]);
+                let sum: f64 = self
+                    .p
+                    .chunks_exact(r)
+                    .zip(ti)
+                    .map(|(row, &a)| a * row.iter().zip(tj).map(|(p, b)| p * b).sum::<f64>())
+                    .sum();
+                sum / self.half.powi((i + j) as i32)
+            })
+            .collect()
     }
 }
 
@@ -473,7 +489,7 @@ mod tests {
             for i in 0..=5u32 {
                 for j in 0..=(5 - i) {
                     let want = direct(&a, n, &pref, i, j, s);
-                    let got = e.derivative(i, j, s) * (-PI * PI).powi(-((i + j) as i32));
+                    let got = e.derivatives(&[(i, j, s)])[0] * (-PI * PI).powi(-((i + j) as i32));
                     worst = worst.max((got / want - 1.0).abs());
                 }
             }
