@@ -63,9 +63,6 @@ const PAIR_BLOCK: usize = 16;
 /// stride the 16 spectra read at one frequency would all map to the same L1 cache set.
 const PAD: usize = 8;
 
-/// What [`Dct2d::dct2_filled`] calls on each block of rows: `fill(first_row, block)`.
-pub type RowFill<'a> = dyn Fn(usize, &mut [f64]) + Sync + 'a;
-
 /// The transforms along one axis of length `len`: forward and inverse FFT plans and the
 /// twiddles `(cos, sin)(pi k / 2 len)`.
 struct Axis {
@@ -299,33 +296,7 @@ impl Dct2d {
     /// If `data.len() != rows * cols`.
     pub fn dct2(&mut self, data: &mut [f64]) {
         self.check(data);
-        self.rows_pass(data, false, None, None);
-        self.cols_pass(data, false);
-    }
-
-    /// [`Dct2d::dct2`] of `data` after `fill` has changed it, block by block of rows: the row
-    /// pass calls `fill(first_row, block)` on each block of whole rows (`block` holds rows
-    /// `first_row..` of `data`, row-major) just before transforming it, while the block is
-    /// in cache. A histogram can so be counted into each block from points sorted by row,
-    /// instead of being scattered over the whole array first. With the `parallel` feature
-    /// blocks may be filled on several threads at once, each block once.
-    ///
-    /// ```
-    /// let mut plan = grovemap_dct::Dct2d::new(4, 4);
-    /// let ones = |_: usize, block: &mut [f64]| block.fill(1.0);
-    /// let mut a = vec![0.0; 16];
-    /// plan.dct2_filled(&mut a, &ones);
-    /// let mut b = vec![1.0; 16];
-    /// plan.dct2(&mut b);
-    /// assert_eq!(a, b);
-    /// ```
-    ///
-    /// # Panics
-    ///
-    /// If `data.len() != rows * cols`.
-    pub fn dct2_filled(&mut self, data: &mut [f64], fill: &RowFill<'_>) {
-        self.check(data);
-        self.rows_pass(data, false, None, Some(fill));
+        self.rows_pass(data, false, None);
         self.cols_pass(data, false);
     }
 
@@ -336,7 +307,7 @@ impl Dct2d {
     /// If `data.len() != rows * cols`.
     pub fn dct3(&mut self, data: &mut [f64]) {
         self.check(data);
-        self.rows_pass(data, true, None, None);
+        self.rows_pass(data, true, None);
         self.cols_pass(data, true);
     }
 
@@ -365,7 +336,7 @@ impl Dct2d {
         self.check(data);
         assert_eq!(row_scale.len(), self.rows, "grovemap_dct: row_scale length");
         assert_eq!(col_scale.len(), self.cols, "grovemap_dct: col_scale length");
-        self.rows_pass(data, true, Some((row_scale, col_scale)), None);
+        self.rows_pass(data, true, Some((row_scale, col_scale)));
         self.cols_pass(data, true);
     }
 
@@ -386,13 +357,7 @@ impl Dct2d {
     /// histogram of clustered points has many. With `scale`, the rows are first multiplied by
     /// `row_scale[m] col_scale[q]`. The rows are shared among [`Dct2d::threads`] threads in
     /// runs of whole blocks.
-    fn rows_pass(
-        &mut self,
-        data: &mut [f64],
-        inverse: bool,
-        scale: Option<(&[f64], &[f64])>,
-        fill: Option<&RowFill<'_>>,
-    ) {
+    fn rows_pass(&mut self, data: &mut [f64], inverse: bool, scale: Option<(&[f64], &[f64])>) {
         let t = self.threads();
         self.ensure_work(t);
         let ax = &self.along_row;
@@ -405,12 +370,10 @@ impl Dct2d {
             data.par_chunks_mut(share)
                 .zip(self.work.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (part, w))| {
-                    rows_part(ax, w, part, i * share / n, inverse, scale, fill);
-                });
+                .for_each(|(i, (part, w))| rows_part(ax, w, part, i * share / n, inverse, scale));
             return;
         }
-        rows_part(ax, &mut self.work[0], data, 0, inverse, scale, fill);
+        rows_part(ax, &mut self.work[0], data, 0, inverse, scale);
     }
 
     /// The 1-D transform along every column: columns `2i` and `2i + 1` share one complex FFT,
@@ -455,15 +418,11 @@ fn rows_part(
     first: usize,
     inverse: bool,
     scale: Option<(&[f64], &[f64])>,
-    fill: Option<&RowFill<'_>>,
 ) {
     let n = ax.len;
     let plan = if inverse { &ax.inv } else { &ax.fwd };
     let mut live = [0usize; PAIR_BLOCK];
     for (b, block) in part.chunks_mut(2 * PAIR_BLOCK * n).enumerate() {
-        if let Some(fill) = fill {
-            fill(first + 2 * PAIR_BLOCK * b, block);
-        }
         if let Some((rs, cs)) = scale {
             let r0 = first + 2 * PAIR_BLOCK * b;
             for (row, &r) in block.chunks_exact_mut(n).zip(&rs[r0..]) {
@@ -610,7 +569,7 @@ pub fn dct2(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    Dct2d::new(1, data.len()).rows_pass(data, false, None, None);
+    Dct2d::new(1, data.len()).rows_pass(data, false, None);
 }
 
 /// The unnormalised 1-D DCT-III `x_m = X_0 / 2 + sum_{k >= 1} X_k cos(pi k (2m + 1) / 2n)` of
@@ -619,7 +578,7 @@ pub fn dct3(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    Dct2d::new(1, data.len()).rows_pass(data, true, None, None);
+    Dct2d::new(1, data.len()).rows_pass(data, true, None);
 }
 
 #[cfg(test)]
