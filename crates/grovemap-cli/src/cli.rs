@@ -188,6 +188,11 @@ pub struct BenchStoreArgs {
     /// Cells per side of the map grid (a power of two).
     #[arg(long, default_value_t = 256)]
     pub grid_cells: usize,
+    /// Compute kde2d on a grid fine enough for its bandwidth (cells at most half of it), at
+    /// most this many cells per side (a power of two), and average it onto the map grid's
+    /// cells (`kde2d_cell_means`); without it, kde2d runs on the map grid itself.
+    #[arg(long)]
+    pub max_n: Option<usize>,
     /// Timed runs.
     #[arg(long, default_value_t = 3)]
     pub runs: usize,

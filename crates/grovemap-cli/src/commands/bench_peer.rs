@@ -14,7 +14,7 @@ use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
 use grovemap::kde::{
-    GridKde, GridSpec, KdeSnapshot, SNAPSHOT_MIN_QUERIES, botev_limits, kde2d, kde2d_store,
+    GridKde, GridSpec, KdeSnapshot, SNAPSHOT_MIN_QUERIES, botev_limits, kde2d, kde2d_cell_means,
 };
 use grovemap::{Accuracy, Bandwidth, Kde, Observation, ObservationStore, Point2, Quota, Rect};
 use grovemap_io::{read_npy_f64, write_npy_f64};
@@ -450,7 +450,9 @@ fn store(a: &BenchStoreArgs) -> Result<String> {
         });
         insert.push(t);
         let store = store?;
-        let (r, t) = timed_min(|| kde2d_store(&store, a.grid_cells, Some(extent)));
+        let pts: Vec<Point2> = store.iter().map(|o| o.position).collect();
+        let max_n = a.max_n.unwrap_or(a.grid_cells).max(a.grid_cells);
+        let (r, t) = timed_min(|| kde2d_cell_means(&pts, a.grid_cells, extent, max_n));
         map.push(t);
         let r = r?;
         let kde = Kde::new(&store, r.bandwidth());
@@ -486,7 +488,15 @@ fn store(a: &BenchStoreArgs) -> Result<String> {
     o.times("query_one_core", &query);
     o.num("query_density_sum", sum);
     o.nums("bandwidth_m", &[r.bandwidth().hx(), r.bandwidth().hy()]);
-    o.str("layout", "density[iy, ix] at cell centres, row 0 at y_min");
+    o.int("kde2d_computed_n", r.computed_n() as u64);
+    o.str(
+        "layout",
+        if r.computed_n() > r.n() {
+            "density[iy, ix], the mean over each cell, row 0 at y_min"
+        } else {
+            "density[iy, ix] at cell centres, row 0 at y_min"
+        },
+    );
     memory_json(&mut o, baseline);
     Ok(o.finish())
 }

@@ -3,11 +3,16 @@
 
 use anyhow::{Context as _, Result, bail};
 use grovemap::effort::{Layer, PresenceMap};
-use grovemap::kde::{DensityGrid, GridSpec, kde2d_store};
-use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap};
+use grovemap::kde::{CELL_PER_BANDWIDTH, DensityGrid, GridSpec, botev_limits, kde2d_cell_means};
+use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap, Point2};
 
 use crate::cli::GridArgs;
 use crate::parse;
+
+/// The grid `--bandwidth botev` starts kde2d on.
+const BOTEV_START_N: usize = 256;
+/// The finest grid `--bandwidth botev` refines to (32 MiB of `f64`).
+const BOTEV_MAX_N: usize = 2048;
 
 /// The bandwidth `--bandwidth` asks for, and a line saying where it came from.
 pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
@@ -17,11 +22,26 @@ pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
             Ok((b, "the map file's".to_owned()))
         }
         "botev" => {
-            let r = kde2d_store(map.store(), 256, None)
+            // On a grid whose cells are not well below the bandwidth the binning inflates
+            // the selected bandwidth: refine until they are at most half of it.
+            let pts: Vec<Point2> = map.store().iter().map(|o| o.position).collect();
+            let r = botev_limits(&pts)
+                .and_then(|l| kde2d_cell_means(&pts, BOTEV_START_N, l, BOTEV_MAX_N))
                 .context("Botev's diffusion bandwidth selector (kde2d)")?;
+            let (dx, dy) = r.cell_size();
+            let cell = dx.max(dy) * r.n() as f64 / r.computed_n() as f64;
+            let fine = cell <= CELL_PER_BANDWIDTH * r.bandwidth().hx().min(r.bandwidth().hy());
             Ok((
                 r.bandwidth(),
-                "Botev's diffusion selector (kde2d, 256^2)".to_owned(),
+                format!(
+                    "Botev's diffusion selector (kde2d at {n}^2, cells of {cell:.3} m{})",
+                    if fine {
+                        ""
+                    } else {
+                        ", coarser than half the bandwidth: the largest grid allowed"
+                    },
+                    n = r.computed_n()
+                ),
             ))
         }
         other => match parse::bandwidth(other)? {

@@ -135,12 +135,21 @@ pub struct Kde2dResult {
     binned: usize,
     total: usize,
     density: GridBuffer,
+    computed_n: usize,
 }
 
 impl Kde2dResult {
     /// Cells per axis.
     pub fn n(&self) -> usize {
         self.n
+    }
+
+    /// Cells per axis of the grid the estimate was computed on: [`Kde2dResult::n`] for
+    /// [`kde2d`]; a multiple of it after [`Kde2dResult::coarsened`] or
+    /// [`kde2d_cell_means`], whose values are then means over each cell of the computed
+    /// grid's values, not densities at the cell centres.
+    pub fn computed_n(&self) -> usize {
+        self.computed_n
     }
 
     /// The limits the points were binned in.
@@ -213,6 +222,133 @@ impl Kde2dResult {
     pub fn into_density(self) -> Vec<f64> {
         self.density.to_vec()
     }
+
+    /// The same estimate on `n x n` cells over the same limits, each value the mean of the
+    /// `(self.n / n)^2` values of the cells it covers: with the values at the fine cells'
+    /// centres this is the midpoint rule for the mean density over the coarse cell,
+    /// `(1 / |A|) int_A f`, so the mass `sum f dx dy` is kept exactly (up to rounding).
+    /// Bandwidth, diffusion times and counts are unchanged; [`Kde2dResult::computed_n`] keeps
+    /// the resolution of the computation.
+    ///
+    /// Errors: `n` zero or not a divisor of [`Kde2dResult::n`]
+    /// ([`Error::InvalidParameter`]).
+    ///
+    /// ```
+    /// use grovemap::kde::{botev_limits, kde2d};
+    /// use grovemap::Point2;
+    /// let pts: Vec<Point2> = (0..400)
+    ///     .map(|i| Point2::new((i % 20) as f64 + 0.3 * ((i * 7) % 5) as f64, (i / 20) as f64))
+    ///     .collect();
+    /// let fine = kde2d(&pts, 64, botev_limits(&pts)?)?;
+    /// let coarse = fine.coarsened(16)?;
+    /// let mass = |r: &grovemap::kde::Kde2dResult| {
+    ///     let (dx, dy) = r.cell_size();
+    ///     r.density().iter().sum::<f64>() * dx * dy
+    /// };
+    /// assert!((mass(&coarse) - mass(&fine)).abs() < 1e-12);
+    /// assert_eq!((coarse.n(), coarse.computed_n()), (16, 64));
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    pub fn coarsened(&self, n: usize) -> Result<Kde2dResult> {
+        if n == 0 || !self.n.is_multiple_of(n) {
+            return Err(Error::InvalidParameter {
+                name: "coarse cells per side",
+                value: n as f64,
+                expected: "a divisor of the computed grid's cells per side",
+            });
+        }
+        let f = self.n / n;
+        let mut density = GridBuffer::zeroed(n * n);
+        for (iy, row) in self.density.chunks_exact(self.n).enumerate() {
+            let out = &mut density[(iy / f) * n..(iy / f + 1) * n];
+            for (o, block) in out.iter_mut().zip(row.chunks_exact(f)) {
+                *o += block.iter().sum::<f64>();
+            }
+        }
+        let inv = 1.0 / (f * f) as f64;
+        for v in density.iter_mut() {
+            *v *= inv;
+        }
+        Ok(Kde2dResult {
+            n,
+            limits: self.limits,
+            bandwidth: self.bandwidth,
+            t_star: self.t_star,
+            t_x: self.t_x,
+            t_y: self.t_y,
+            binned: self.binned,
+            total: self.total,
+            density,
+            computed_n: self.computed_n,
+        })
+    }
+}
+
+/// [`kde2d_cell_means`] refines the grid until a cell's larger side is at most this fraction
+/// of the smaller selected bandwidth.
+pub const CELL_PER_BANDWIDTH: f64 = 0.5;
+
+/// Botev's kde2d on `limits`, computed on a grid fine enough for the bandwidth it selects and
+/// returned as the mean density over each of `n x n` cells ([`Kde2dResult::coarsened`]).
+///
+/// On a grid whose cells are not much smaller than the bandwidth, the histogram's binning
+/// error dominates both the selected bandwidth (the binned data look smoother than the points,
+/// so `h` comes out too large) and the map (every point is moved to its cell's centre). This
+/// starts at `n`, and while a cell's larger side exceeds [`CELL_PER_BANDWIDTH`] times the
+/// smaller of `(h_x, h_y)` it recomputes on the power of two that would satisfy it for the
+/// bandwidth just selected (at least twice as fine, at most `max_n`; the bandwidth shrinks as
+/// the grid refines, so this may take a few steps, each at least twice the last one's size).
+/// It stops at `max_n` even if the criterion is not met: compare
+/// [`Kde2dResult::computed_n`] with `max_n` to know. Memory: `8 computed_n^2` bytes (128 MiB at
+/// 4096^2); time: about `4/3` of one [`kde2d`] at the final size.
+///
+/// Errors: those of [`kde2d`]; `max_n` not a power of two in `[n, KDE2D_MAX_N]`.
+///
+/// ```
+/// use grovemap::kde::{botev_limits, kde2d_cell_means};
+/// use grovemap::Point2;
+/// let pts: Vec<Point2> = (0..400)
+///     .map(|i| Point2::new((i % 20) as f64 + 0.3 * ((i * 7) % 5) as f64, (i / 20) as f64))
+///     .collect();
+/// let r = kde2d_cell_means(&pts, 16, botev_limits(&pts)?, 1024)?;
+/// let (dx, _) = r.cell_size();
+/// assert_eq!(r.n(), 16);
+/// // Computed on a grid whose cells are at most half the bandwidth.
+/// assert!(dx * 16.0 / r.computed_n() as f64 <= 0.5 * r.bandwidth().hx().min(r.bandwidth().hy()));
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+pub fn kde2d_cell_means(
+    points: &[Point2],
+    n: usize,
+    limits: Rect,
+    max_n: usize,
+) -> Result<Kde2dResult> {
+    if !(max_n.is_power_of_two() && max_n >= n && max_n <= KDE2D_MAX_N) {
+        return Err(Error::InvalidParameter {
+            name: "max_n",
+            value: max_n as f64,
+            expected: "a power of two at least n and at most 8192",
+        });
+    }
+    let mut m = n;
+    let mut r = kde2d(points, m, limits)?;
+    loop {
+        let (dx, dy) = r.cell_size();
+        let h = r.bandwidth().hx().min(r.bandwidth().hy());
+        let cell = dx.max(dy);
+        if cell <= CELL_PER_BANDWIDTH * h || m >= max_n {
+            break;
+        }
+        let want = (m as f64 * cell / (CELL_PER_BANDWIDTH * h)).ceil();
+        let next = if want >= max_n as f64 {
+            max_n
+        } else {
+            (want as usize).next_power_of_two().clamp(2 * m, max_n)
+        };
+        m = next;
+        r = kde2d(points, m, limits)?;
+    }
+    if m == n { Ok(r) } else { r.coarsened(n) }
 }
 
 /// Botev's diffusion KDE of `points` on an `n x n` grid over `limits` (the module docs list
@@ -418,6 +554,7 @@ pub(crate) fn estimate(
             binned,
             total,
             density,
+            computed_n: n,
         },
         stats,
     ))
@@ -1318,5 +1455,92 @@ mod tests {
                 .fold(0.0, f64::max);
             assert!(worst < 1e-12 * slow.max_density(), "{n}: density {worst:e}");
         }
+    }
+
+    /// The true mean density of an equal mixture of isotropic Gaussians over each cell of
+    /// the `n x n` grid on `lim` (products of normal CDF differences).
+    fn mixture_cell_means(blobs: &[(f64, f64)], sd: f64, n: usize, lim: Rect) -> Vec<f64> {
+        let phi = |z: f64| 0.5 * libm::erfc(-z / std::f64::consts::SQRT_2);
+        let (dx, dy) = (lim.width() / n as f64, lim.height() / n as f64);
+        let mut out = vec![0.0; n * n];
+        for &(cx, cy) in blobs {
+            let px: Vec<f64> = (0..n)
+                .map(|i| {
+                    let x0 = lim.min().x + i as f64 * dx;
+                    phi((x0 + dx - cx) / sd) - phi((x0 - cx) / sd)
+                })
+                .collect();
+            let py: Vec<f64> = (0..n)
+                .map(|j| {
+                    let y0 = lim.min().y + j as f64 * dy;
+                    phi((y0 + dy - cy) / sd) - phi((y0 - cy) / sd)
+                })
+                .collect();
+            for (j, &qy) in py.iter().enumerate() {
+                for (i, &qx) in px.iter().enumerate() {
+                    out[j * n + i] += qx * qy / (blobs.len() as f64 * dx * dy);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn cell_means_of_a_fine_estimate_beat_a_grid_coarser_than_the_bandwidth() {
+        use rand::{RngExt as _, SeedableRng as _};
+        use rand_distr::{Distribution as _, Normal};
+        // Eight tight blobs (sd 0.15 m) on a 32 x 32 grid of 0.5625 m cells: the cells are
+        // wider than any sensible bandwidth, so binning at this grid moves every point by up
+        // to 0.28 m, nearly twice the blobs' spread.
+        let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(7);
+        let sd = 0.15;
+        let centres: Vec<(f64, f64)> = (0..8)
+            .map(|_| (rng.random_range(1.0..15.0), rng.random_range(1.0..15.0)))
+            .collect();
+        let nrm = Normal::new(0.0, sd).unwrap_or_else(|_| unreachable!());
+        let pts: Vec<Point2> = (0..4000)
+            .map(|_| {
+                let (cx, cy) = centres[rng.random_range(0..centres.len())];
+                Point2::new(cx + nrm.sample(&mut rng), cy + nrm.sample(&mut rng))
+            })
+            .collect();
+        let lim = Rect::new(Point2::new(-1.0, -1.0), Point2::new(17.0, 17.0)).unwrap();
+        let n = 32;
+        let truth = mixture_cell_means(&centres, sd, n, lim);
+        let l1 = |r: &Kde2dResult| {
+            let (dx, dy) = r.cell_size();
+            r.density()
+                .iter()
+                .zip(&truth)
+                .map(|(a, b)| (a - b).abs())
+                .sum::<f64>()
+                * dx
+                * dy
+        };
+        let plain = kde2d(&pts, n, lim).unwrap();
+        let fine = kde2d_cell_means(&pts, n, lim, 2048).unwrap();
+        assert_eq!(fine.n(), n);
+        let (dx, dy) = fine.cell_size();
+        let fine_cell = dx.max(dy) * n as f64 / fine.computed_n() as f64;
+        let h = fine.bandwidth().hx().min(fine.bandwidth().hy());
+        assert!(fine_cell <= CELL_PER_BANDWIDTH * h, "{fine_cell} vs {h}");
+        assert!(fine.computed_n() < 2048, "{}", fine.computed_n());
+        let (e_plain, e_fine) = (l1(&plain), l1(&fine));
+        println!(
+            "L1 to the true cell means: plain {e_plain:.4} (h {:.3}), cell means {e_fine:.4} (h {h:.3}, computed at {})",
+            plain.bandwidth().hx(),
+            fine.computed_n()
+        );
+        assert!(e_fine < 0.5 * e_plain, "{e_fine} vs {e_plain}");
+        // Already fine enough: the plain estimate itself.
+        let wide = kde2d_cell_means(&pts, 1024, lim, 1024).unwrap();
+        assert_eq!(wide, kde2d(&pts, 1024, lim).unwrap());
+        // The coarsening keeps the mass and rejects non-divisors.
+        let (fx, fy) = (lim.width() / 1024.0, lim.height() / 1024.0);
+        let mass = |r: &Kde2dResult| r.density().iter().sum::<f64>();
+        assert!((mass(&fine) * dx * dy - mass(&wide) * fx * fy).abs() < 1e-9);
+        assert!(wide.coarsened(3).is_err() && wide.coarsened(0).is_err());
+        assert!(kde2d_cell_means(&pts, 64, lim, 32).is_err());
+        assert!(kde2d_cell_means(&pts, 64, lim, 100).is_err());
     }
 }
