@@ -742,7 +742,8 @@ def write_report(res, out_dir, command):
     m = res["machine"]
     L.append("# grovemap against peers")
     L.append("")
-    L.append(f"Made by `{command}` on {m['date']} ({m['cpus']} CPUs shared with other jobs, "
+    L.append(f"Made by `{command}` on {m['date']} ({m['cpus']} CPUs"
+             f"{' (' + m['cpu_model'] + ')' if m.get('cpu_model') else ''} shared with other jobs, "
              f"{m['platform']}; load average {m['loadavg']} at the start) in "
              f"{res['wall_s'] / 60:.1f} min; every figure, with every run's wall and CPU "
              "time, is in `peers.json`.")
@@ -923,6 +924,18 @@ def versions():
 GROVEMAP = None
 
 
+def cpu_model():
+    """The CPU's model name from /proc/cpuinfo (Linux), or None: ratios against the peers
+    differ between machines (kde2d at 1024^2: 7.95x on one, 12.6x on another, same day)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return None
+
+
 def main():
     global GROVEMAP
     if len(sys.argv) == 3 and sys.argv[1] == "--worker":
@@ -959,7 +972,8 @@ def main():
     started = time.time()
     res = {
         "machine": {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-                    "cpus": os.cpu_count(), "platform": platform.platform(),
+                    "cpus": os.cpu_count(), "cpu_model": cpu_model(),
+                    "platform": platform.platform(),
                     "loadavg": " ".join(f"{x:.1f}" for x in os.getloadavg())},
         "runs": a.runs, "scale": a.scale, "versions": versions(),
         "grovemap_binary": str(a.grovemap),
