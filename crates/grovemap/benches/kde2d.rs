@@ -37,6 +37,15 @@
 //! the chain's exponentials compiled for AVX2. At `t* = 2.9e-6` no frequency can be cut (the
 //! order-5 weight at k = 1023 is 2.5e-7 of its peak), and every sweep is needed to reproduce
 //! the reference's Brent iterates (`xtol = 2e-12` is 7e-7 of `t*`).
+//!
+//! Later on 2026-12-22, with the chain's series in time (`kde/psi_expansion.rs`: 24 of the 32
+//! sweeps answered by one projection of the spectrum), 1024^2: 16.7 / 17.0 ms against
+//! 153.3 / 154.7 ms, 9.2x / 9.1x. After the VM was restarted on an AMD EPYC host (09:14 UTC,
+//! load average 1.3), both sides slower: 256^2 6.46 / 7.13 ms against 48.3 / 58.7 ms
+//! (7.5x / 8.2x), 512^2 12.1 / 13.1 against 91.6 / 97.7 ms (7.5x), 1024^2 37.4 / 37.9 against
+//! 404.7 / 417.9 ms (10.8x / 11.0x). Where the time goes there (perf, one core): the four DCT
+//! passes and rustfft about 63 %, the series' projection and the sweeps' kernels about 15 %,
+//! binning and the rest about 12 %.
 
 use std::sync::LazyLock;
 
