@@ -21,7 +21,9 @@ Workloads (issue 8, section 2; issue 3, section 5):
       (grovemap's GridKde against KDEpy's FFTKDE);
   (c) the weeds scenario (`grovemap simulate weeds`): grovemap's bounded store at C = 1000
       against OctoMap (pyoctomap) at 0.1 m and 0.05 m: memory, insertion, point queries and
-      each map's error against the true weed density.
+      each map's error against the true weed density, on the truth grid and summed over
+      blocks up to 2 m; then the same run thinned to the paper's (and the issue's) hit count,
+      about 20,000 (every k-th scan), for memory and error.
 
 Times are medians of `--runs` runs. Slow peers are timed on a prefix of the query points (a
 random subsample, the queries being i.i.d.) sized to about `--budget` seconds per run, and the
@@ -601,6 +603,69 @@ def bench_weeds(files, work, runs):
         s["insert_ratio_grovemap_over_peer"] = (
             g["insert_cpu_median_s"] / s["insert_cpu_median_s"])
     out["simulate_report_vs_truth"] = report.get("vs_truth")
+    # The error at the scales a robot uses the map (the cautious-navigation window is 2 m x
+    # 1 m): every map and the truth summed over blocks of cells.
+    maps = {"grovemap_C1000": np.clip(np.load(work / "c_grovemap_1000.npy"), 0, None),
+            "grovemap_Cinf": np.clip(np.load(work / "c_grovemap_inf.npy"), 0, None),
+            "octomap_0.1": np.load(work / "c_octomap_0.1.npy"),
+            "octomap_0.05": np.load(work / "c_octomap_0.05.npy")}
+    out["vs_truth_by_block"] = []
+    for b in (1, 2, 4, 8):
+        t = block_sums(truth, b)
+        out["vs_truth_by_block"].append({
+            "block_m": b * r,
+            **{k: compare_grids(block_sums(m, b), t, (b * r) ** 2)["hellinger"]
+               for k, m in maps.items()}})
+    out["paper_count"] = weeds_at_paper_count(obs, so_paper(report), work, origin, r, n, truth,
+                                              q_path)
+    return out
+
+
+def so_paper(report):
+    return (report.get("observations") or {}).get("paper_offered", 20129)
+
+
+def block_sums(a, b):
+    """`a` summed over blocks of b x b cells (a trailing part that fills no block is dropped)."""
+    m = a.shape[0] // b * b
+    return a[:m, :m].reshape(m // b, b, m // b, b).sum(axis=(1, 3))
+
+
+def weeds_at_paper_count(obs, paper, work, origin, r, n, truth, q_path):
+    """The weeds run thinned to about the paper's (and the issue's) hit count: every k-th scan
+    (a laser at 10 / k Hz), k = round(hits / paper). The same memory and error comparison as
+    the full run, one timed run each."""
+    scan = np.rint(obs[:, 2] * 10).astype(np.int64)
+    k = max(1, round(len(obs) / paper))
+    sub = obs[scan % k == 0]
+    path = work / "c_paper_count.npy"
+    np.save(path, sub)
+    print(f"(c) weeds at the paper's count: every {k}th scan, {len(sub)} hits ...", flush=True)
+    out = {"every_kth_scan": k, "hits": len(sub), "paper_hits": paper, "systems": []}
+    cell_a = r * r
+    for quota in ("1000", "inf"):
+        g_out = work / f"c_paper_grovemap_{quota}.npy"
+        g = grovemap_json(GROVEMAP, "store", "--points", path, "--quota", quota,
+                          "--queries", q_path, "--grid-origin", f"{origin[0]},{origin[1]}",
+                          "--grid-resolution", r, "--grid-cells", n, "--runs", 1,
+                          "--out", g_out)
+        out["systems"].append({
+            "system": f"grovemap_C{quota}", "stored": g["stored"],
+            "memory_bytes": g["store_memory_bytes"],
+            "vs_truth": compare_grids(np.clip(np.load(g_out), 0, None), truth, cell_a)})
+    for res in (0.1, 0.05):
+        o_out = work / f"c_paper_octomap_{res}.npy"
+        o = in_worker("octomap", points=str(path), queries=str(q_path), resolution=res,
+                      z=0.01, runs=1, max_queries=1000, grid_origin=origin,
+                      grid_resolution=r, grid_cells=n, out=str(o_out))
+        occ = np.load(o_out)
+        out["systems"].append({
+            "system": f"octomap_{res}", "stored": o["occupied_leaves"],
+            "memory_bytes": o["memory_usage_bytes"],
+            "vs_truth": compare_grids(occ / (occ.sum() * cell_a), truth, cell_a)})
+    g = out["systems"][0]["memory_bytes"]
+    for s in out["systems"][2:]:
+        s["memory_ratio_octomap_over_grovemap"] = s["memory_bytes"] / g
     return out
 
 
@@ -689,6 +754,16 @@ def goals(res):
                         f"{q['vs_truth']['hellinger']:.3f}), {x:.1f}x smaller than OctoMap at "
                         f"0.05 m and {o10['memory_usage_bytes'] / q['store_memory_bytes']:.1f}x "
                         "at 0.1 m", x >= 50))
+        pc = w.get("paper_count")
+        if pc:
+            by = {s["system"]: s for s in pc["systems"]}
+            g, o05 = by["grovemap_C1000"], by["octomap_0.05"]
+            x = o05["memory_ratio_octomap_over_grovemap"]
+            hg, h05 = g["vs_truth"]["hellinger"], o05["vs_truth"]["hellinger"]
+            out.append((f"at the issue's hit count (every {pc['every_kth_scan']}th scan, "
+                        f"{pc['hits']:,} hits): the bounded map {x:.1f}x smaller than OctoMap's "
+                        f"tree at 0.05 m ({fmt_b(o05['memory_bytes'])}), Hellinger {hg:.3f} "
+                        f"against {h05:.3f}", x >= 50 and hg <= h05 + 0.05))
     return out
 
 
@@ -901,6 +976,32 @@ def write_report(res, out_dir, command):
                      f"| {o10['memory_usage_bytes'] / q['store_memory_bytes']:.1f}x |")
         L.append(f"| OctoMap 0.05 m / 0.1 m | | | {o05['vs_truth']['hellinger']:.3f} / "
                  f"{o10['vs_truth']['hellinger']:.3f} | | |")
+    blocks = w.get("vs_truth_by_block")
+    if blocks:
+        names = [k for k in blocks[0] if k != "block_m"]
+        L.append("")
+        L.append("The same maps and the truth summed over square blocks of cells (the "
+                 "cautious-navigation window is 2 m x 1 m): Hellinger distance to the truth.")
+        L.append("")
+        L.append("| block | " + " | ".join(names) + " |")
+        L.append("|---:|" + "---:|" * len(names))
+        for b in blocks:
+            L.append(f"| {b['block_m']:.2f} m | " + " | ".join(f"{b[k]:.3f}" for k in names) + " |")
+    pc = w.get("paper_count")
+    if pc:
+        L.append("")
+        L.append(f"At the paper's and the issue's hit count: the same run's every "
+                 f"{pc['every_kth_scan']}th scan (a laser at {10 / pc['every_kth_scan']:.2f} Hz), "
+                 f"{pc['hits']:,} hits (the paper: {pc['paper_hits']:,}), one run each.")
+        L.append("")
+        L.append("| system | stored items | memory (structure) | OctoMap / grovemap C = 1000 "
+                 "| Hellinger vs truth | correlation vs truth |")
+        L.append("|---|---:|---:|---:|---:|---:|")
+        for s in pc["systems"]:
+            ratio = s.get("memory_ratio_octomap_over_grovemap")
+            L.append(f"| {s['system']} | {s['stored']:,} | {fmt_b(s['memory_bytes'])} "
+                     f"| {f'{ratio:.1f}x' if ratio else ''} | {s['vs_truth']['hellinger']:.3f} "
+                     f"| {s['vs_truth']['correlation']:.3f} |")
     L.append("")
     L.append("## Goals (issue 8, section 2; issue 3, section 5)")
     L.append("")
