@@ -48,8 +48,10 @@ const MAX_TERMS: usize = 128;
 const MAX_B: f64 = 150.0;
 /// Frequencies per chunk: each chunk keeps the terms its highest frequency needs.
 const CHUNK: usize = 128;
-/// Rows of the spectrum squared at a time for the projection.
-const ROW_BLOCK: usize = 64;
+/// Rows of the spectrum squared at a time for the projection: 16 rows of 1024 are 128 KiB,
+/// which stay in the second-level cache while every chunk's panels pass over them (64 rows
+/// measured about 0.3 ms slower at 1024^2).
+const ROW_BLOCK: usize = 16;
 
 /// The chunks of a series on `[lo, hi]` over the first `len` frequencies, and what the
 /// projection costs: decided before the projection is made.
