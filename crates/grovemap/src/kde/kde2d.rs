@@ -613,29 +613,42 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
         x_range: (n, 0),
         y_range: (n, 0),
     };
-    // The cells first, then the counts: the counting loop is then short enough for many of
-    // its scattered reads of the grid to be in flight at once (binning 10^5 points onto
-    // 1024^2 cells: 2.6 ms instead of 3.0, page faults of the fresh grid included).
-    let mut cells: Vec<u32> = Vec::with_capacity(points.len());
-    for p in points {
-        if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
-            cells.push(cell_u32(iy * n + ix));
+    // A block of points at a time: first every point's cell from the uniform spacing, with
+    // whether the guess is provably its numpy bin (a loop without table look-ups or
+    // unpredictable branches, which vectorises), then the counts (short enough for many of
+    // its scattered reads of the grid to be in flight at once); the rare point whose guess is
+    // not provably right (in the last bin, on an edge up to rounding, outside) takes the exact
+    // search. Binning 10^5 points onto 1024^2 cells: about 0.8 ms instead of 1.7.
+    let (shift, mask) = (n.trailing_zeros(), n - 1);
+    let mut cells = [0u32; BIN_BLOCK];
+    let mut exact = [false; BIN_BLOCK];
+    let counts: &mut [f64] = &mut h.counts;
+    for block in points.chunks(BIN_BLOCK) {
+        for ((p, c), e) in block.iter().zip(&mut cells).zip(&mut exact) {
+            let (ix, okx) = ex.guess(p.x);
+            let (iy, oky) = ey.guess(p.y);
+            *c = (iy << shift) | ix;
+            *e = okx & oky;
+        }
+        for ((p, &c), &e) in block.iter().zip(&cells).zip(&exact) {
+            let (ix, iy) = if e {
+                (c as usize & mask, c as usize >> shift)
+            } else if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
+                (ix, iy)
+            } else {
+                continue;
+            };
+            counts[iy * n + ix] += 1.0;
+            h.binned += 1;
             h.x_range = (h.x_range.0.min(ix), h.x_range.1.max(ix));
             h.y_range = (h.y_range.0.min(iy), h.y_range.1.max(iy));
         }
     }
-    let counts: &mut [f64] = &mut h.counts;
-    for &c in &cells {
-        counts[c as usize] += 1.0;
-    }
-    h.binned = cells.len();
     h
 }
 
-/// A cell index of a grid of at most [`KDE2D_MAX_N`]^2 = 2^26 cells as `u32`.
-fn cell_u32(i: usize) -> u32 {
-    u32::try_from(i).unwrap_or_else(|_| unreachable!("kde2d grids have at most 2^26 cells"))
-}
+/// Points whose cells [`histogram2d`] computes before counting them.
+const BIN_BLOCK: usize = 2048;
 
 /// Linear binning of the points inside `limits` onto the cell centres, layout
 /// `[iy * n + ix]` (see [`Binning::Linear`]).
@@ -680,6 +693,9 @@ fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
 struct Edges {
     e: Vec<f64>,
     per_unit: f64,
+    /// `lo` and [`linspace`]'s step: edge `k < n` is `k step + lo`, computed as it does.
+    lo: f64,
+    step: f64,
 }
 
 impl Edges {
@@ -687,7 +703,24 @@ impl Edges {
         Self {
             e: linspace(lo, hi, n),
             per_unit: n as f64 / (hi - lo),
+            lo,
+            step: (hi - lo) / n as f64,
         }
+    }
+
+    /// The bin the uniform spacing gives `x`, clamped to `0..=n - 2` (`n >= 2`), and whether
+    /// it is provably [`Edges::bin_of`]'s answer: edges `k` and `k + 1` recomputed exactly as
+    /// [`linspace`] makes them (so bit for bit the table's) bracket `x` as `e_k <= x < e_(k+1)`.
+    /// Without a table look-up or a data-dependent branch, so a loop over points vectorises;
+    /// a `false` (the last bin, whose upper edge is `hi` itself, a rounding at an edge, a point
+    /// outside) is left to [`Edges::bin_of`].
+    #[inline]
+    fn guess(&self, x: f64) -> (u32, bool) {
+        let top = (self.e.len() - 3) as f64;
+        let k = ((x - self.lo) * self.per_unit).clamp(0.0, top).floor();
+        let below = k * self.step + self.lo;
+        let above = (k + 1.0) * self.step + self.lo;
+        (k as u32, below <= x && x < above)
     }
 
     /// The bin of `x`: `searchsorted(edges, x, 'right') - 1`, with `x` equal to the last edge
@@ -1175,6 +1208,58 @@ mod tests {
                 assert_eq!(e.bin_of(e.e[k].next_down()), Some(k - 1));
             }
         }
+    }
+
+    #[test]
+    fn the_guessed_bins_are_the_searched_bins() {
+        // Edges that are not exactly representable, and points on them, next to them, in the
+        // last bin, on the upper limit and outside: the histogram (guess first) must count
+        // every point where the exact search puts it.
+        let limits = Rect::new(Point2::new(-0.3, 1.1), Point2::new(0.7, 2.9)).unwrap();
+        let n = 16;
+        let (ex, ey) = (Edges::new(-0.3, 0.7, n), Edges::new(1.1, 2.9, n));
+        let mut xs: Vec<f64> = Vec::new();
+        let mut ys: Vec<f64> = Vec::new();
+        for k in 0..=n {
+            for (v, out) in [(ex.e[k], &mut xs), (ey.e[k], &mut ys)] {
+                out.extend([v, v.next_down(), v.next_up()]);
+            }
+        }
+        xs.extend([-0.31, 0.71, 0.123_456]);
+        ys.extend([1.09, 2.91, 2.0]);
+        let points: Vec<Point2> = xs
+            .iter()
+            .flat_map(|&x| ys.iter().map(move |&y| Point2::new(x, y)))
+            .collect();
+        let h = histogram2d(&points, n, &limits);
+        let mut want = vec![0.0; n * n];
+        let mut binned = 0;
+        for p in &points {
+            if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
+                want[iy * n + ix] += 1.0;
+                binned += 1;
+            }
+        }
+        assert_eq!(h.counts.to_vec(), want);
+        assert_eq!(h.binned, binned);
+        assert_eq!((h.x_range, h.y_range), ((0, n - 1), (0, n - 1)));
+        // More points than one block of the binning loop, all guessed.
+        let many: Vec<Point2> = (0..5000)
+            .map(|i| {
+                Point2::new(
+                    -0.3 + (i % 97) as f64 / 97.0,
+                    1.1 + 1.8 * (i % 89) as f64 / 89.0,
+                )
+            })
+            .collect();
+        let h = histogram2d(&many, n, &limits);
+        let mut want = vec![0.0; n * n];
+        for p in &many {
+            if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
+                want[iy * n + ix] += 1.0;
+            }
+        }
+        assert_eq!(h.counts.to_vec(), want);
     }
 
     #[test]
