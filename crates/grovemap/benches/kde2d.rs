@@ -46,6 +46,16 @@
 //! 404.7 / 417.9 ms (10.8x / 11.0x). Where the time goes there (perf, one core): the four DCT
 //! passes and rustfft about 63 %, the series' projection and the sweeps' kernels about 15 %,
 //! binning and the rest about 12 %.
+//!
+//! 2026-12-24, on another host (kernel 7.3): the profiling driver at 1024^2 is bimodal within
+//! one process (24 ms at best, 36 ms median over 300 runs; 20 ms on its first runs), and the
+//! peer harness gave 6.1-7.0x at 1024^2 (35.8 against 217.5 ms). perf there: `rows_part` 15 %
+//! (its hottest instructions are the first touches of the array: the zero-pair test of the
+//! forward pass and the filter of the inverse), the column pass with its gather and scatter
+//! 22 %, rustfft 21 %, the chain's kernels and projection 14 %, binning 10 %. A vertical
+//! radix-2 Stockham FFT over blocks of eight column pairs (no gather into contiguous spectra)
+//! took 2.1 ms for 64 blocks of 1024 rows where rustfft took 1.35 ms for the same 512
+//! transforms, so it was dropped.
 
 use std::sync::LazyLock;
 
