@@ -543,6 +543,17 @@ def bench_kde2d(files, work, runs, sizes):
     return out
 
 
+def store_map(points, quota, grid, runs, out):
+    """`grovemap bench-peer store` on the (x, y, t) rows in `points` at `quota` ("inf" for no
+    bound), its kde2d map written to `out` on the truth grid `grid` = (origin, r, n, queries),
+    and that map's error against the truth `grid[4]` (cell area `grid[5]`)."""
+    origin, r, n, q_path, truth, cell_a = grid
+    g = grovemap_json(GROVEMAP, "store", "--points", points, "--quota", quota,
+                      "--queries", q_path, "--grid-origin", f"{origin[0]},{origin[1]}",
+                      "--grid-resolution", r, "--grid-cells", n, "--runs", runs, "--out", out)
+    return g, compare_grids(np.clip(np.load(out), 0, None), truth, cell_a)
+
+
 def bench_weeds(files, work, runs):
     weeds = files["weeds"]
     report = json.loads((weeds / "report.json").read_text())
@@ -563,14 +574,10 @@ def bench_weeds(files, work, runs):
            "queries": len(q), "simulate_parameters": par,
            "simulate_observations": report.get("observations"), "systems": []}
     cell_a = r * r
+    grid = (origin, r, n, q_path, truth, cell_a)
     for quota in ("1000", "inf"):
-        g_out = work / f"c_grovemap_{quota}.npy"
-        g = grovemap_json(GROVEMAP, "store", "--points", obs_path, "--quota", quota,
-                          "--queries", q_path, "--grid-origin", f"{origin[0]},{origin[1]}",
-                          "--grid-resolution", r, "--grid-cells", n, "--runs", runs,
-                          "--out", g_out)
-        g["system"] = f"grovemap_C{quota}"
-        g["vs_truth"] = compare_grids(np.clip(np.load(g_out), 0, None), truth, cell_a)
+        g, err = store_map(obs_path, quota, grid, runs, work / f"c_grovemap_{quota}.npy")
+        g["system"], g["vs_truth"] = f"grovemap_C{quota}", err
         out["systems"].append(g)
     for res in (0.1, 0.05):
         o_out = work / f"c_octomap_{res}.npy"
@@ -584,15 +591,10 @@ def bench_weeds(files, work, runs):
     # are deterministic).
     out["quota_sweep"] = []
     for quota in (1000, 3000, 10_000, 30_000):
-        g_out = work / f"c_sweep_{quota}.npy"
-        g = grovemap_json(GROVEMAP, "store", "--points", obs_path, "--quota", quota,
-                          "--queries", q_path, "--grid-origin", f"{origin[0]},{origin[1]}",
-                          "--grid-resolution", r, "--grid-cells", n, "--runs", 1,
-                          "--out", g_out)
+        g, err = store_map(obs_path, quota, grid, 1, work / f"c_sweep_{quota}.npy")
         out["quota_sweep"].append({
             "quota": quota, "store_memory_bytes": g["store_memory_bytes"],
-            "bytes_per_stored": g["bytes_per_stored"],
-            "vs_truth": compare_grids(np.clip(np.load(g_out), 0, None), truth, cell_a)})
+            "bytes_per_stored": g["bytes_per_stored"], "vs_truth": err})
     g = out["systems"][0]
     for s in out["systems"][2:]:
         s["memory_ratio_octomap_over_grovemap"] = s["memory_usage_bytes"] / g["store_memory_bytes"]
@@ -643,16 +645,12 @@ def weeds_at_paper_count(obs, paper, work, origin, r, n, truth, q_path):
     print(f"(c) weeds at the paper's count: every {k}th scan, {len(sub)} hits ...", flush=True)
     out = {"every_kth_scan": k, "hits": len(sub), "paper_hits": paper, "systems": []}
     cell_a = r * r
+    grid = (origin, r, n, q_path, truth, cell_a)
     for quota in ("1000", "inf"):
-        g_out = work / f"c_paper_grovemap_{quota}.npy"
-        g = grovemap_json(GROVEMAP, "store", "--points", path, "--quota", quota,
-                          "--queries", q_path, "--grid-origin", f"{origin[0]},{origin[1]}",
-                          "--grid-resolution", r, "--grid-cells", n, "--runs", 1,
-                          "--out", g_out)
+        g, err = store_map(path, quota, grid, 1, work / f"c_paper_grovemap_{quota}.npy")
         out["systems"].append({
             "system": f"grovemap_C{quota}", "stored": g["stored"],
-            "memory_bytes": g["store_memory_bytes"],
-            "vs_truth": compare_grids(np.clip(np.load(g_out), 0, None), truth, cell_a)})
+            "memory_bytes": g["store_memory_bytes"], "vs_truth": err})
     for res in (0.1, 0.05):
         o_out = work / f"c_paper_octomap_{res}.npy"
         o = in_worker("octomap", points=str(path), queries=str(q_path), resolution=res,
