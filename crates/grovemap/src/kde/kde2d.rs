@@ -535,8 +535,14 @@ pub(crate) fn estimate(
         .collect();
     let mut density = a;
     plan.dct3_scaled(&mut density, &ey, &ex);
-    // One branch-free pass (it vectorises); the offending value is looked up only on failure.
-    if !density.iter().fold(true, |ok, v| ok & v.is_finite()) {
+    // The density cannot overflow where `16 n^2 N scale` is finite: every |A_lk| is at most
+    // the binned count, the filter at most `scale`, the inverse transform sums `n^2` such
+    // terms (its passes' partial sums stay within 4x of that bound), and an FFT without
+    // overflow makes no NaN from finite values. Otherwise (absurdly small limits) one
+    // branch-free pass checks it; the offending value is looked up only on failure.
+    let cannot_overflow = (16.0 * (n * n) as f64 * nf * scale).is_finite();
+    debug_assert!(!cannot_overflow || density.iter().all(|v| v.is_finite()));
+    if !cannot_overflow && !density.iter().fold(true, |ok, v| ok & v.is_finite()) {
         let bad = density.iter().copied().find(|v| !v.is_finite());
         return Err(Error::NonFinite {
             what: "kde2d density",
@@ -1359,6 +1365,33 @@ mod tests {
         let mut nan = pts.clone();
         nan[3].x = f64::NAN;
         assert!(matches!(kde2d(&nan, 64, lim), Err(Error::NonFinite { .. })));
+    }
+
+    #[test]
+    fn limits_too_small_for_the_density_scale_fail_typed_not_nan() {
+        // Spans of 1.2e-159: their product is subnormal and the density's scale overflows, so
+        // the finiteness pass runs (elsewhere it is proven unneeded and skipped).
+        let k = 1e-160;
+        let pts: Vec<Point2> = lattice(10)
+            .into_iter()
+            .map(|p| Point2::new(p.x * k, p.y * k))
+            .collect();
+        let lim = Rect::new(Point2::new(-k, -k), Point2::new(11.0 * k, 11.0 * k)).unwrap();
+        let r = kde2d(&pts, 64, lim);
+        assert!(
+            matches!(
+                r,
+                Err(Error::NonFinite {
+                    what: "kde2d density",
+                    ..
+                })
+            ),
+            "{r:?}"
+        );
+        // The same lattice at a sane scale passes.
+        let lim = Rect::new(Point2::new(-1.0, -1.0), Point2::new(11.0, 11.0)).unwrap();
+        let r = kde2d(&lattice(10), 64, lim).unwrap();
+        assert!(r.density().iter().all(|v| v.is_finite()));
     }
 
     #[test]
