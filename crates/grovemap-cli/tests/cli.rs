@@ -1115,7 +1115,16 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
     assert!(stdout.contains("looks (observation effort)"), "{stdout}");
     let m = out.to_str().unwrap();
     let o = grovemap(&["info", m]);
-    assert!(String::from_utf8_lossy(&o.stdout).contains("looks (observation effort): "));
+    let info = String::from_utf8_lossy(&o.stdout);
+    let looks = info
+        .lines()
+        .find(|l| l.starts_with("looks (observation effort): "))
+        .unwrap_or_else(|| panic!("no looks line in {info}"));
+    // The looks' own memory, beside the hits' "memory:" line.
+    assert!(
+        looks.contains("; memory ") && looks.ends_with(" once loaded"),
+        "{looks}"
+    );
     // Under --half-life-s the store of looks forgets on the hits' time scale too: presence is
     // the ratio of the two densities.
     let timed = dir.join("looks-half-life.grovemap");

@@ -78,14 +78,15 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         Some(l) => {
             let ls = l.store();
             println!(
-                "looks (observation effort): {} stored of {} offered (quota {}, {}), p = {:.6e}; {} per m of free beam, {} s per scan",
+                "looks (observation effort): {} stored of {} offered (quota {}, {}), p = {:.6e}; {} per m of free beam, {} s per scan; memory {} once loaded",
                 ls.len(),
                 ls.offered(),
                 ls.quota().map_or("none".to_owned(), |c| c.to_string()),
                 ls.policy(),
                 ls.p(),
                 l.config().looks_per_m(),
-                l.config().scan_period_s()
+                l.config().scan_period_s(),
+                human_bytes(l.memory_bytes())
             );
         }
         None => println!("looks: none (only the hits layer)"),
