@@ -723,7 +723,9 @@ impl Edges {
     #[inline]
     fn guess(&self, x: f64) -> (u32, bool) {
         let top = (self.e.len() - 3) as f64;
-        let k = ((x - self.lo) * self.per_unit).clamp(0.0, top).floor();
+        // Clamped to `[0, top]` with `top < 2^31`, truncation is `floor` (an inlined
+        // conversion rather than a call to libm's `floor` where SSE4.1 is not assumed).
+        let k = f64::from(((x - self.lo) * self.per_unit).clamp(0.0, top) as i32);
         let below = k * self.step + self.lo;
         let above = (k + 1.0) * self.step + self.lo;
         (k as u32, below <= x && x < above)
