@@ -42,11 +42,12 @@
 //! small interval, and there a sweep is replaced by a Chebyshev series in the diffusion time
 //! (`super::psi_expansion`): one projection of the squared spectrum onto the series
 //! (`O(n^2 R)`, `R` about 16 to 50 terms per frequency at 1024^2) after which every `psi` at a
-//! time in the interval costs `O(R^2)`. A series is built (i) by the first order-5 sweep whose
-//! projection costs at most two direct evaluations, over `[t / 1.6, 1.6 t]`, and (ii) by the
+//! time in the interval costs `O(R^2)`. A series is built (i) by an order-5 sweep no series
+//! covers whose projection costs at most two direct evaluations, over `[t / 1.6, 1.6 t]` (at
+//! most two such: the second where Brent's iterates leave the first interval), and (ii) by the
 //! first lower-order sweep not covered whose times are all within a factor 1.6 of the same
 //! `psi`'s times at the previous `t` (the chain has settled), over both sets of times widened
-//! by 1.6; at most one of each. A sweep no series covers is made directly. The series keeps
+//! by 1.6 (at most one). A sweep no series covers is made directly. The series keeps
 //! every weight and its derivatives to `1e-15` of their largest value on the interval, so a
 //! sum differs from the sweep's by a few `1e-15` of the same sum at the interval's start
 //! (tested: `t*`, bandwidths and densities equal to `1e-12`; on the bench data and the
@@ -482,7 +483,7 @@ pub(crate) fn estimate(
     // the bandwidths at the root (an iterate of Brent's method) cost no further sweep.
     let mut chain = Chain::new(&a, n, nf);
     if !series {
-        (chain.built_for_top, chain.built_for_lower) = (true, true);
+        (chain.top_series, chain.built_for_lower) = (MAX_TOP_SERIES, true);
     }
     let mut seen: Vec<(f64, [[f64; 6]; 6])> = Vec::new();
     let f = |t: f64| {
@@ -784,8 +785,8 @@ struct Chain<'a> {
     norm: f64,
     /// The sums as series in time over intervals ([`PsiExpansion`]), as they are built.
     expansions: Vec<PsiExpansion>,
-    /// Whether an order-5 sweep has built its series (at most one does).
-    built_for_top: bool,
+    /// Series built by order-5 sweeps (at most [`MAX_TOP_SERIES`]).
+    top_series: usize,
     /// Whether a lower order's sweep has built its series (at most one does).
     built_for_lower: bool,
     /// The time at which each `psi_ij` was last taken (`NAN` before), index `[i][j]`.
@@ -801,6 +802,14 @@ struct Chain<'a> {
 /// later iterates (`t* / t` about 0.75) and all their chain times (up to 1.5 `t`). It is
 /// also the factor within which a lower order's times count as settled.
 const EXPANSION_SPAN: f64 = 1.6;
+/// Order-5 sweeps that may build a series: the first one that can afford it, and one more if
+/// Brent's method later asks for a time outside every series. Where the root is well inside
+/// the first interval (the bench data at 1024^2) the second is never built; where the first
+/// interval is far above the root (few points in tight blobs: the test
+/// `a_root_outside_the_first_series_gets_a_second`), it replaces whole-grid sweeps (13 to 9
+/// there). Over 108 seeded mixtures at 256^2 to 1024^2 the chain's multiply-adds fell 7%
+/// (by up to 45% on a set, up by at most 12% on one where the second series was used little).
+const MAX_TOP_SERIES: usize = 2;
 /// An expansion is built when its projection costs at most this many direct evaluations at
 /// the time that asks for it (Brent's method takes four to six more near its root).
 const EXPANSION_WORTH: f64 = 2.0;
@@ -847,7 +856,7 @@ impl<'a> Chain<'a> {
             pow,
             norm,
             expansions: Vec::new(),
-            built_for_top: false,
+            top_series: 0,
             built_for_lower: false,
             last_time: [[f64::NAN; 6]; 6],
             sweeps: 0,
@@ -891,20 +900,22 @@ impl<'a> Chain<'a> {
             .find(|e| nodes.iter().all(|&(_, _, s)| e.covers(s)))
     }
 
-    /// Builds a series for a sweep that none covers, by the two rules of the module docs:
-    /// the first order-5 sweep that can afford one builds it around its time `t`; the first
-    /// lower-order sweep whose times are all within [`EXPANSION_SPAN`] of the same `psi`'s
-    /// times in the previous evaluation (the chain has settled) builds one around both.
+    /// Builds a series for a sweep that none covers, by the two rules of the module docs: an
+    /// order-5 sweep that can afford one builds it around its time `t` (at most
+    /// [`MAX_TOP_SERIES`] do); the first lower-order sweep whose times are all within
+    /// [`EXPANSION_SPAN`] of the same `psi`'s times in the previous evaluation (the chain has
+    /// settled) builds one around both.
     fn prepare_expansion(&mut self, nodes: &[(u32, u32, f64)], top: bool) {
         if nodes.is_empty() || self.covered(nodes).is_some() {
             return;
         }
         let times: Vec<f64> = nodes.iter().map(|&(_, _, s)| s).collect();
         if top {
-            if !self.built_for_top {
+            if self.top_series < MAX_TOP_SERIES {
                 let t = times[0];
-                self.built_for_top =
-                    self.try_expansion(&times, t / EXPANSION_SPAN, t * EXPANSION_SPAN);
+                if self.try_expansion(&times, t / EXPANSION_SPAN, t * EXPANSION_SPAN) {
+                    self.top_series += 1;
+                }
             }
             return;
         }
@@ -1521,15 +1532,21 @@ mod tests {
 
     /// `count` points from 30 Gaussian blobs (sd 0.3-1.0 m) over 60 m x 50 m, like the bench.
     fn blobs(count: usize, seed: u64) -> Vec<Point2> {
+        mixture(count, 30, (0.3, 1.0), seed)
+    }
+
+    /// `count` points from `k` Gaussian blobs over 60 m x 50 m, standard deviations drawn
+    /// from `sd` (m).
+    fn mixture(count: usize, k: usize, sd: (f64, f64), seed: u64) -> Vec<Point2> {
         use rand::{RngExt as _, SeedableRng as _};
         use rand_distr::{Distribution as _, Normal};
         let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(seed);
-        let centres: Vec<(f64, f64, f64)> = (0..30)
+        let centres: Vec<(f64, f64, f64)> = (0..k)
             .map(|_| {
                 (
                     rng.random_range(0.0..60.0),
                     rng.random_range(0.0..50.0),
-                    rng.random_range(0.3..1.0),
+                    rng.random_range(sd.0..sd.1),
                 )
             })
             .collect();
@@ -1575,6 +1592,36 @@ mod tests {
                 .fold(0.0, f64::max);
             assert!(worst < 1e-12 * slow.max_density(), "{n}: density {worst:e}");
         }
+    }
+
+    #[test]
+    fn a_root_outside_the_first_series_gets_a_second() {
+        // 2000 points in three tight blobs: Brent's iterate that builds the first order-5
+        // series lands far above the root (t* = 5.8e-7), so a second order-5 series is built
+        // where the iterates go on; with one allowed this set took 13 sweeps.
+        let pts = mixture(2000, 3, (0.05, 0.2), 0);
+        let lim = botev_limits(&pts).unwrap();
+        let (fast, stats) = estimate(&pts, 256, lim, Binning::Histogram, true).unwrap();
+        let (slow, _) = estimate(&pts, 256, lim, Binning::Histogram, false).unwrap();
+        assert_eq!(stats.expansions, 3, "{stats:?}");
+        assert!(stats.sweeps <= 9, "{stats:?}");
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(rel(fast.t_star(), slow.t_star()) < 1e-12, "t*");
+        assert!(
+            rel(fast.bandwidth().hx(), slow.bandwidth().hx()) < 1e-12,
+            "hx"
+        );
+        assert!(
+            rel(fast.bandwidth().hy(), slow.bandwidth().hy()) < 1e-12,
+            "hy"
+        );
+        let worst = fast
+            .density()
+            .iter()
+            .zip(slow.density())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-12 * slow.max_density(), "density {worst:e}");
     }
 
     /// The true mean density of an equal mixture of isotropic Gaussians over each cell of
