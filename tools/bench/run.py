@@ -3,7 +3,7 @@
 
 One command (after `tools/bench/setup.sh`):
 
-    tools/bench/.venv/bin/python tools/bench/run.py            # about 10-15 min on 2 cores
+    tools/bench/.venv/bin/python tools/bench/run.py            # about 4 min on 2 cores
     tools/bench/.venv/bin/python tools/bench/run.py --scale 0.1 --runs 2   # a quick look
 
 It writes seeded workloads (.npy) into a git-ignored work directory (tools/bench/work), runs
@@ -23,7 +23,10 @@ Workloads (issue 8, section 2; issue 3, section 5):
       against OctoMap (pyoctomap) at 0.1 m and 0.05 m: memory, insertion, point queries and
       each map's error against the true weed density, on the truth grid and summed over
       blocks up to 2 m; then the same run thinned to the paper's (and the issue's) hit count,
-      about 20,000 (every k-th scan), for memory and error.
+      about 20,000 (every k-th scan), for memory and error;
+  (d) kde2d at 1024^2 (grovemap against kde-diffusion) on other point sets, to show how the
+      ratio of (b) depends on the data: the weeds run's hits, a uniform 1000 of them (what the
+      bounded store holds), and seeded blob mixtures from 2000 to 10^5 points.
 
 Times are medians of `--runs` runs. Slow peers are timed on a prefix of the query points (a
 random subsample, the queries being i.i.d.) sized to about `--budget` seconds per run, and the
@@ -543,6 +546,50 @@ def bench_kde2d(files, work, runs, sizes):
     return out
 
 
+def kde2d_sets(files, work):
+    """The point sets of workload (d): (name, .npy path), written into `work`."""
+    obs = np.load(files["weeds"] / "observations.npy")[:, :2]
+    sets = [("weeds run, all hits", obs),
+            ("weeds run, a uniform 1000 of the hits (a C = 1000 store)",
+             obs[np.random.default_rng(1000).choice(len(obs), 1000, replace=False)]),
+            ("2,000 points, 200 blobs, sd 0.05-0.2 m",
+             blobs(np.random.default_rng(31), 2000, 200, (0.05, 0.2), 60, 50, False)),
+            ("20,000 points, 60 blobs, sd 0.05-0.2 m",
+             blobs(np.random.default_rng(32), 20_000, 60, (0.05, 0.2), 60, 50, False)),
+            ("100,000 points, 10 blobs, sd 1-5 m",
+             blobs(np.random.default_rng(33), 100_000, 10, (1.0, 5.0), 60, 50, False))]
+    out = []
+    for i, (name, pts) in enumerate(sets):
+        path = work / f"d_points_{i}.npy"
+        np.save(path, np.ascontiguousarray(pts, dtype=np.float64))
+        out.append((name, path))
+    return out
+
+
+def bench_kde2d_sets(files, work, runs, n=1024):
+    """Workload (d): kde2d with bandwidth selection at n^2 on each of `kde2d_sets`, grovemap
+    against kde-diffusion (CPU time, medians of `runs`), with their agreement."""
+    out = []
+    for i, (name, path) in enumerate(kde2d_sets(files, work)):
+        m = len(np.load(path))
+        print(f"(d) kde2d, {name} ({m:,} points), {n}^2 ...", flush=True)
+        g_out, ref_out = work / f"d_{i}_grovemap.npy", work / f"d_{i}_kde_diffusion.npy"
+        g = grovemap_json(GROVEMAP, "kde2d", "--points", path, "--n", n, "--runs", runs,
+                          "--out", g_out)
+        ref = in_worker("kde_diffusion", points=str(path), n=n, runs=runs, out=str(ref_out))
+        gd, rd = np.load(g_out), np.load(ref_out)
+        row = {"set": name, "points": m, "n": n, "grovemap_kde2d": g, "kde_diffusion": ref,
+               "bandwidth_rel_diff_vs_reference": float(max(
+                   abs(a / b - 1) for a, b in zip(g["bandwidth_m"], ref["bandwidth_m"]))),
+               "max_abs_diff_vs_reference_rel_to_max": float(np.max(np.abs(gd - rd)) / rd.max()),
+               "speedup": ref["time_cpu_median_s"] / g["kde2d_cpu_median_s"]}
+        print(f"    CPU: grovemap {g['kde2d_cpu_median_s']*1e3:.1f} ms, kde-diffusion "
+              f"{ref['time_cpu_median_s']*1e3:.1f} ms, {row['speedup']:.1f}x faster; h within "
+              f"{row['bandwidth_rel_diff_vs_reference']:.1e}", flush=True)
+        out.append(row)
+    return out
+
+
 def store_map(points, quota, grid, runs, out):
     """`grovemap bench-peer store` on the (x, y, t) rows in `points` at `quota` ("inf" for no
     bound), its kde2d map written to `out` on the truth grid `grid` = (origin, r, n, queries),
@@ -822,9 +869,11 @@ def write_report(res, out_dir, command):
              "time, is in `peers.json`.")
     for mr in res.get("merged_runs", []):
         L.append("")
-        L.append(f"Workload(s) {', '.join(mr['replaced'])} were then re-run by `{mr['command']}` on "
+        names = {"points": "(a)", "kde2d": "(b)", "weeds": "(c)", "kde2d_sets": "(d)"}
+        which = ", ".join(names.get(k, k) for k in mr["replaced"])
+        L.append(f"Workload(s) {which} were then run by `{mr['command']}` on "
                  f"{mr['machine']['date']} (load average {mr['machine']['loadavg']}) and "
-                 f"replaced here{'; ' + mr['note'] if mr.get('note') else '.'}")
+                 f"put here{'; ' + mr['note'] + '.' if mr.get('note') else '.'}")
     L.append("")
     L.append(f"- Times are medians of {res['runs']} runs. **Ratios are grovemap's time over "
              "the peer's, in process CPU time** (all threads; below 1: grovemap is faster): "
@@ -1000,6 +1049,29 @@ def write_report(res, out_dir, command):
             L.append(f"| {s['system']} | {s['stored']:,} | {fmt_b(s['memory_bytes'])} "
                      f"| {f'{ratio:.1f}x' if ratio else ''} | {s['vs_truth']['hellinger']:.3f} "
                      f"| {s['vs_truth']['correlation']:.3f} |")
+    sets = res.get("kde2d_sets")
+    if sets:
+        L.append("")
+        L.append(f"## (d) kde2d at {sets[0]['n']}^2 on other point sets")
+        L.append("")
+        L.append("How (b)'s ratio at the goal's size depends on the data: the same measurement "
+                 "(bandwidth selection and density over Botev's default limits, CPU time, "
+                 "grovemap on one thread) on the weeds run's hits, on a uniform 1000 of them "
+                 "(what the bounded store of C = 1000 holds) and on seeded blob mixtures. Both "
+                 "systems take more root-finding steps on some sets than on others (each step "
+                 "a pass over the spectrum for kde-diffusion, a sweep or a series evaluation "
+                 "for grovemap), so both times change with the data.")
+        L.append("")
+        L.append("| point set | points | grovemap CPU | kde-diffusion CPU | kde-diffusion / grovemap "
+                 "| h (m) | h within | grid within (of max) |")
+        L.append("|---|---:|---:|---:|---:|---|---:|---:|")
+        for r in sets:
+            g, ref = r["grovemap_kde2d"], r["kde_diffusion"]
+            L.append(f"| {r['set']} | {r['points']:,} | {fmt_t(g['kde2d_cpu_median_s'])} "
+                     f"| {fmt_t(ref['time_cpu_median_s'])} | {r['speedup']:.1f}x "
+                     f"| ({g['bandwidth_m'][0]:.4f}, {g['bandwidth_m'][1]:.4f}) "
+                     f"| {r['bandwidth_rel_diff_vs_reference']:.1e} "
+                     f"| {r['max_abs_diff_vs_reference_rel_to_max']:.1e} |")
     L.append("")
     L.append("## Goals (issue 8, section 2; issue 3, section 5)")
     L.append("")
@@ -1048,7 +1120,7 @@ def main():
     ap.add_argument("--runs", type=int, default=3, help="timed runs per measurement")
     ap.add_argument("--budget", type=float, default=3.0,
                     help="seconds per timed run of a slow peer (its query subsample is sized to it)")
-    ap.add_argument("--only", default="a,b,c", help="workloads to run: a, b, c")
+    ap.add_argument("--only", default="a,b,c,d", help="workloads to run: a, b, c, d")
     ap.add_argument("--work", type=Path, default=HERE / "work")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "bench")
     ap.add_argument("--grovemap", type=Path, default=ROOT / "target" / "release" / "grovemap")
@@ -1084,6 +1156,8 @@ def main():
         res["kde2d"] = bench_kde2d(files, a.work, a.runs, (256, 512, 1024))
     if "c" in only:
         res["weeds"] = bench_weeds(files, a.work, a.runs)
+    if "d" in only:
+        res["kde2d_sets"] = bench_kde2d_sets(files, a.work, a.runs)
     res["wall_s"] = time.time() - started
     # The command as typed, but for --note's text (the report gives it on its own).
     argv = list(sys.argv[1:])
@@ -1095,18 +1169,19 @@ def main():
     if a.merge and (a.out / "peers.json").exists():
         old = json.loads((a.out / "peers.json").read_text())
         prev = old.get("command", "tools/bench/run.py")
-        for k in ("points", "kde2d", "weeds"):
+        for k in ("points", "kde2d", "weeds", "kde2d_sets"):
             if k in res:
                 old[k] = res[k]
         old.setdefault("merged_runs", []).append(
             {"command": cmd, "machine": res["machine"], "wall_s": res["wall_s"],
-             "replaced": sorted(k for k in ("points", "kde2d", "weeds") if k in res),
+             "replaced": sorted(k for k in ("points", "kde2d", "weeds", "kde2d_sets")
+                                if k in res),
              **({"note": a.note} if a.note else {})})
         old["versions"] = res["versions"]
         write_report(old, a.out, prev)
         print(summary(old))
         print(f"merged into {a.out / 'peers.json'} in {res['wall_s']:.0f} s")
-    elif only == {"a", "b", "c"}:
+    elif only == {"a", "b", "c", "d"}:
         write_report(res, a.out, cmd)
         print(summary(res))
         print(f"wrote {a.out / 'peers.md'} and {a.out / 'peers.json'} in {res['wall_s']:.0f} s")
