@@ -1574,24 +1574,25 @@ mod tests {
                 plain.sweeps >= stats.sweeps + stats.expanded - 1,
                 "{plain:?}"
             );
-            let rel = |a: f64, b: f64| (a / b - 1.0).abs();
-            assert!(rel(fast.t_star(), slow.t_star()) < 1e-12, "{n}: t*");
-            assert!(
-                rel(fast.bandwidth().hx(), slow.bandwidth().hx()) < 1e-12,
-                "{n}: hx"
-            );
-            assert!(
-                rel(fast.bandwidth().hy(), slow.bandwidth().hy()) < 1e-12,
-                "{n}: hy"
-            );
-            let worst = fast
-                .density()
-                .iter()
-                .zip(slow.density())
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max);
-            assert!(worst < 1e-12 * slow.max_density(), "{n}: density {worst:e}");
+            agree_to_1e12(&fast, &slow, n);
         }
+    }
+
+    /// `t*`, the bandwidths and the density of a series-answered estimate equal to `1e-12`
+    /// (relative; the density relative to its maximum) to those of the sweeps alone.
+    fn agree_to_1e12(fast: &Kde2dResult, slow: &Kde2dResult, n: usize) {
+        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+        assert!(rel(fast.t_star(), slow.t_star()) < 1e-12, "{n}: t*");
+        let (f, s) = (fast.bandwidth(), slow.bandwidth());
+        assert!(rel(f.hx(), s.hx()) < 1e-12, "{n}: hx");
+        assert!(rel(f.hy(), s.hy()) < 1e-12, "{n}: hy");
+        let worst = fast
+            .density()
+            .iter()
+            .zip(slow.density())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-12 * slow.max_density(), "{n}: density {worst:e}");
     }
 
     #[test]
@@ -1605,23 +1606,7 @@ mod tests {
         let (slow, _) = estimate(&pts, 256, lim, Binning::Histogram, false).unwrap();
         assert_eq!(stats.expansions, 3, "{stats:?}");
         assert!(stats.sweeps <= 9, "{stats:?}");
-        let rel = |a: f64, b: f64| (a / b - 1.0).abs();
-        assert!(rel(fast.t_star(), slow.t_star()) < 1e-12, "t*");
-        assert!(
-            rel(fast.bandwidth().hx(), slow.bandwidth().hx()) < 1e-12,
-            "hx"
-        );
-        assert!(
-            rel(fast.bandwidth().hy(), slow.bandwidth().hy()) < 1e-12,
-            "hy"
-        );
-        let worst = fast
-            .density()
-            .iter()
-            .zip(slow.density())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        assert!(worst < 1e-12 * slow.max_density(), "density {worst:e}");
+        agree_to_1e12(&fast, &slow, 256);
     }
 
     /// The true mean density of an equal mixture of isotropic Gaussians over each cell of
