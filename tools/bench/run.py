@@ -488,19 +488,28 @@ def grid_errors(r, dens, iy, ix, exact, peak):
     r["max_abs_error_rel_to_peak"] = float(np.max(np.abs(v - exact)) / peak)
 
 
+def kde2d_against_reference(points, n, runs, g_out, ref_out):
+    """grovemap's kde2d and kde-diffusion on the same `points` at `n`^2 (their JSON and
+    densities), with grovemap's agreement with the reference set on its JSON."""
+    g = grovemap_json(GROVEMAP, "kde2d", "--points", points, "--n", n, "--runs", runs,
+                      "--out", g_out)
+    ref = in_worker("kde_diffusion", points=str(points), n=n, runs=runs, out=str(ref_out))
+    gd, rd = np.load(g_out), np.load(ref_out)
+    g["bandwidth_rel_diff_vs_reference"] = float(max(
+        abs(a / b - 1) for a, b in zip(g["bandwidth_m"], ref["bandwidth_m"])))
+    g["max_abs_diff_vs_reference_rel_to_max"] = float(np.max(np.abs(gd - rd)) / rd.max())
+    return g, ref, gd, rd
+
+
 def bench_kde2d(files, work, runs, sizes):
     pts = np.load(files["b_points"])
     rng = np.random.default_rng(7)
     out = []
     for n in sizes:
         print(f"(b) kde2d, {len(pts)} points, {n}^2 ...", flush=True)
-        g_out = work / f"b_{n}_grovemap_kde2d.npy"
-        g = grovemap_json(GROVEMAP, "kde2d", "--points", files["b_points"], "--n", n,
-                          "--runs", runs, "--out", g_out)
-        ref_out = work / f"b_{n}_kde_diffusion.npy"
-        ref = in_worker("kde_diffusion", points=str(files["b_points"]), n=n, runs=runs,
-                        out=str(ref_out))
-        gd, rd = np.load(g_out), np.load(ref_out)
+        g, ref, gd, rd = kde2d_against_reference(
+            files["b_points"], n, runs, work / f"b_{n}_grovemap_kde2d.npy",
+            work / f"b_{n}_kde_diffusion.npy")
         x0, x1, y0, y1 = g["limits"]
         cx = grid_centres(x0, (x1 - x0) / n, n)
         cy = grid_centres(y0, (y1 - y0) / n, n)
@@ -511,9 +520,6 @@ def bench_kde2d(files, work, runs, sizes):
             hx, hy = r["bandwidth_m"]
             exact = exact_density(pts, cells, hx, hy)
             grid_errors(r, dens, iy, ix, exact, grid_peak(pts, dens, cx, cy, hx, hy, exact))
-        g["bandwidth_rel_diff_vs_reference"] = float(max(
-            abs(a / b - 1) for a, b in zip(g["bandwidth_m"], ref["bandwidth_m"])))
-        g["max_abs_diff_vs_reference_rel_to_max"] = float(np.max(np.abs(gd - rd)) / rd.max())
         ref["ratio_grovemap_over_peer"] = g["kde2d_cpu_median_s"] / ref["time_cpu_median_s"]
         ref["ratio_grovemap_over_peer_wall"] = g["kde2d_median_s"] / ref["time_median_s"]
         print(f"    CPU: grovemap {g['kde2d_cpu_median_s']*1e3:.1f} ms, kde-diffusion "
@@ -547,7 +553,7 @@ def bench_kde2d(files, work, runs, sizes):
 
 
 def kde2d_sets(files, work):
-    """The point sets of workload (d): (name, .npy path), written into `work`."""
+    """The point sets of workload (d): (name, .npy path, count), written into `work`."""
     obs = np.load(files["weeds"] / "observations.npy")[:, :2]
     sets = [("weeds run, all hits", obs),
             ("weeds run, a uniform 1000 of the hits (a C = 1000 store)",
@@ -562,7 +568,7 @@ def kde2d_sets(files, work):
     for i, (name, pts) in enumerate(sets):
         path = work / f"d_points_{i}.npy"
         np.save(path, np.ascontiguousarray(pts, dtype=np.float64))
-        out.append((name, path))
+        out.append((name, path, len(pts)))
     return out
 
 
@@ -570,19 +576,14 @@ def bench_kde2d_sets(files, work, runs, n=1024):
     """Workload (d): kde2d with bandwidth selection at n^2 on each of `kde2d_sets`, grovemap
     against kde-diffusion (CPU time, medians of `runs`), with their agreement."""
     out = []
-    for i, (name, path) in enumerate(kde2d_sets(files, work)):
-        m = len(np.load(path))
+    for i, (name, path, m) in enumerate(kde2d_sets(files, work)):
         print(f"(d) kde2d, {name} ({m:,} points), {n}^2 ...", flush=True)
-        g_out, ref_out = work / f"d_{i}_grovemap.npy", work / f"d_{i}_kde_diffusion.npy"
-        g = grovemap_json(GROVEMAP, "kde2d", "--points", path, "--n", n, "--runs", runs,
-                          "--out", g_out)
-        ref = in_worker("kde_diffusion", points=str(path), n=n, runs=runs, out=str(ref_out))
-        gd, rd = np.load(g_out), np.load(ref_out)
+        g, ref, _, _ = kde2d_against_reference(path, n, runs, work / f"d_{i}_grovemap.npy",
+                                               work / f"d_{i}_kde_diffusion.npy")
         row = {"set": name, "points": m, "n": n, "grovemap_kde2d": g, "kde_diffusion": ref,
-               "bandwidth_rel_diff_vs_reference": float(max(
-                   abs(a / b - 1) for a, b in zip(g["bandwidth_m"], ref["bandwidth_m"]))),
-               "max_abs_diff_vs_reference_rel_to_max": float(np.max(np.abs(gd - rd)) / rd.max()),
                "speedup": ref["time_cpu_median_s"] / g["kde2d_cpu_median_s"]}
+        for k in ("bandwidth_rel_diff_vs_reference", "max_abs_diff_vs_reference_rel_to_max"):
+            row[k] = g[k]
         print(f"    CPU: grovemap {g['kde2d_cpu_median_s']*1e3:.1f} ms, kde-diffusion "
               f"{ref['time_cpu_median_s']*1e3:.1f} ms, {row['speedup']:.1f}x faster; h within "
               f"{row['bandwidth_rel_diff_vs_reference']:.1e}", flush=True)
@@ -869,8 +870,8 @@ def write_report(res, out_dir, command):
              "time, is in `peers.json`.")
     for mr in res.get("merged_runs", []):
         L.append("")
-        names = {"points": "(a)", "kde2d": "(b)", "weeds": "(c)", "kde2d_sets": "(d)"}
-        which = ", ".join(names.get(k, k) for k in mr["replaced"])
+        letter = {k: w for w, k in WORKLOADS.items()}
+        which = ", ".join(f"({letter[k]})" if k in letter else k for k in mr["replaced"])
         L.append(f"Workload(s) {which} were then run by `{mr['command']}` on "
                  f"{mr['machine']['date']} (load average {mr['machine']['loadavg']}) and "
                  f"put here{'; ' + mr['note'] + '.' if mr.get('note') else '.'}")
@@ -1094,6 +1095,9 @@ def versions():
 
 GROVEMAP = None
 
+# Each workload's letter (`--only`) and its key in peers.json.
+WORKLOADS = {"a": "points", "b": "kde2d", "c": "weeds", "d": "kde2d_sets"}
+
 
 def cpu_model():
     """The CPU's model name from /proc/cpuinfo (Linux), or None: ratios against the peers
@@ -1120,7 +1124,8 @@ def main():
     ap.add_argument("--runs", type=int, default=3, help="timed runs per measurement")
     ap.add_argument("--budget", type=float, default=3.0,
                     help="seconds per timed run of a slow peer (its query subsample is sized to it)")
-    ap.add_argument("--only", default="a,b,c,d", help="workloads to run: a, b, c, d")
+    ap.add_argument("--only", default=",".join(WORKLOADS),
+                    help="workloads to run: " + ", ".join(WORKLOADS))
     ap.add_argument("--work", type=Path, default=HERE / "work")
     ap.add_argument("--out", type=Path, default=ROOT / "docs" / "bench")
     ap.add_argument("--grovemap", type=Path, default=ROOT / "target" / "release" / "grovemap")
@@ -1169,19 +1174,18 @@ def main():
     if a.merge and (a.out / "peers.json").exists():
         old = json.loads((a.out / "peers.json").read_text())
         prev = old.get("command", "tools/bench/run.py")
-        for k in ("points", "kde2d", "weeds", "kde2d_sets"):
-            if k in res:
-                old[k] = res[k]
+        replaced = sorted(k for k in WORKLOADS.values() if k in res)
+        for k in replaced:
+            old[k] = res[k]
         old.setdefault("merged_runs", []).append(
             {"command": cmd, "machine": res["machine"], "wall_s": res["wall_s"],
-             "replaced": sorted(k for k in ("points", "kde2d", "weeds", "kde2d_sets")
-                                if k in res),
+             "replaced": replaced,
              **({"note": a.note} if a.note else {})})
         old["versions"] = res["versions"]
         write_report(old, a.out, prev)
         print(summary(old))
         print(f"merged into {a.out / 'peers.json'} in {res['wall_s']:.0f} s")
-    elif only == {"a", "b", "c", "d"}:
+    elif only == set(WORKLOADS):
         write_report(res, a.out, cmd)
         print(summary(res))
         print(f"wrote {a.out / 'peers.md'} and {a.out / 'peers.json'} in {res['wall_s']:.0f} s")
