@@ -10,11 +10,88 @@
 //! `MADV_HUGEPAGE` (2 MiB pages where the kernel's transparent huge pages are enabled for
 //! advised regions, the common `madvise` setting), elsewhere, for smaller buffers or if the
 //! mapping fails, a `Vec`. Either way it is zeroed and behaves as a `[f64]`.
+//!
+//! A fresh mapping still costs the kernel a fault and a zeroing per huge page, and its
+//! unmapping a TLB flush: about 1 ms of a 13 ms kde2d at 1024^2 on the bench host (7% of its
+//! samples were in the kernel's page-fault path). So a dropped mapping is kept as a *spare*
+//! (process-wide, at most [`SPARE_MAX_BYTES`] in all) and the next buffer of the same length
+//! takes it and zeroes it in user space, which is a plain `memset` of memory already mapped.
+//! A program that wants the memory back calls [`release_spares`]; grids larger than the
+//! limit (2048^2 and up) are unmapped on drop as before.
 
 use std::ops::{Deref, DerefMut};
+#[cfg(target_os = "linux")]
+use std::sync::Mutex;
 
 /// Buffers at least this large are mapped for huge pages (NumPy's threshold).
 pub const HUGE_MIN_BYTES: usize = 4 << 20;
+
+/// The most memory that dropped mappings kept for reuse may hold (two 1024^2 grids, or one
+/// 2048^2 grid).
+pub const SPARE_MAX_BYTES: usize = 32 << 20;
+
+/// Dropped mappings kept for reuse (see the module docs), at most [`SPARE_MAX_BYTES`] in all.
+#[cfg(target_os = "linux")]
+static SPARES: Mutex<Vec<memmap2::MmapMut>> = Mutex::new(Vec::new());
+
+/// Unmaps every spare mapping kept for reuse, giving its memory back to the system; returns
+/// the bytes released. Later buffers are mapped afresh (and kept again when dropped).
+///
+/// ```
+/// drop(grovemap_dct::GridBuffer::zeroed(1 << 20));
+/// assert!(grovemap_dct::spare_bytes() <= grovemap_dct::SPARE_MAX_BYTES);
+/// grovemap_dct::release_spares();
+/// ```
+pub fn release_spares() -> usize {
+    #[cfg(target_os = "linux")]
+    {
+        let taken = std::mem::take(&mut *lock_spares());
+        taken.iter().map(|m| m.len()).sum()
+    }
+    #[cfg(not(target_os = "linux"))]
+    0
+}
+
+/// Bytes held by spare mappings now (at most [`SPARE_MAX_BYTES`]).
+pub fn spare_bytes() -> usize {
+    #[cfg(target_os = "linux")]
+    {
+        lock_spares().iter().map(|m| m.len()).sum()
+    }
+    #[cfg(not(target_os = "linux"))]
+    0
+}
+
+/// The spares, also after a panic elsewhere while they were locked (a `Vec` push or removal
+/// cannot leave them inconsistent).
+#[cfg(target_os = "linux")]
+fn lock_spares() -> std::sync::MutexGuard<'static, Vec<memmap2::MmapMut>> {
+    SPARES
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// A spare mapping of exactly `bytes`, if one is kept.
+#[cfg(target_os = "linux")]
+fn take_spare(bytes: usize) -> Option<memmap2::MmapMut> {
+    let mut spares = lock_spares();
+    let at = spares.iter().position(|m| m.len() == bytes)?;
+    Some(spares.swap_remove(at))
+}
+
+/// Keeps `map` as a spare if it fits under [`SPARE_MAX_BYTES`]; otherwise unmaps it (outside
+/// the lock).
+#[cfg(target_os = "linux")]
+fn keep_spare(map: memmap2::MmapMut) {
+    let mut spares = lock_spares();
+    let held: usize = spares.iter().map(|m| m.len()).sum();
+    if held + map.len() <= SPARE_MAX_BYTES {
+        spares.push(map);
+        return;
+    }
+    drop(spares);
+    drop(map);
+}
 
 /// A zeroed, fixed-length `f64` buffer (see the module docs).
 ///
@@ -39,8 +116,14 @@ impl GridBuffer {
         #[cfg(target_os = "linux")]
         if let Some(bytes) = len.checked_mul(size_of::<f64>())
             && bytes >= HUGE_MIN_BYTES
-            && let Ok(map) = memmap2::MmapMut::map_anon(bytes)
         {
+            if let Some(mut map) = take_spare(bytes) {
+                map.fill(0);
+                return Self(Inner::Mapped(map, len));
+            }
+            let Ok(map) = memmap2::MmapMut::map_anon(bytes) else {
+                return Self(Inner::Heap(vec![0.0; len]));
+            };
             // Advice is a hint: without transparent huge pages the mapping is still valid.
             let _ = map.advise(memmap2::Advice::HugePage);
             return Self(Inner::Mapped(map, len));
@@ -54,6 +137,15 @@ impl GridBuffer {
             Inner::Heap(_) => false,
             #[cfg(target_os = "linux")]
             Inner::Mapped(..) => true,
+        }
+    }
+}
+
+impl Drop for GridBuffer {
+    fn drop(&mut self) {
+        #[cfg(target_os = "linux")]
+        if let Inner::Mapped(map, _) = std::mem::replace(&mut self.0, Inner::Heap(Vec::new())) {
+            keep_spare(map);
         }
     }
 }
@@ -125,5 +217,30 @@ mod tests {
             #[cfg(target_os = "linux")]
             assert_eq!(b.is_mapped(), len * 8 >= HUGE_MIN_BYTES);
         }
+    }
+
+    #[test]
+    fn a_reused_mapping_is_zeroed_and_the_spares_stay_bounded() {
+        let len = HUGE_MIN_BYTES / 8;
+        for round in 0..6 {
+            let mut b = GridBuffer::zeroed(len);
+            assert!(b.iter().all(|&v| v == 0.0), "round {round}: not zeroed");
+            b.fill(f64::NAN);
+            let c = GridBuffer::zeroed(len);
+            assert!(
+                c.iter().all(|&v| v == 0.0),
+                "round {round}: second not zeroed"
+            );
+            drop((b, c));
+            assert!(spare_bytes() <= SPARE_MAX_BYTES);
+        }
+        // Larger than the limit: never kept, still zeroed and usable.
+        let big = GridBuffer::zeroed(SPARE_MAX_BYTES / 8 + 1);
+        assert!(big.iter().all(|&v| v == 0.0));
+        drop(big);
+        assert!(spare_bytes() <= SPARE_MAX_BYTES);
+        release_spares();
+        let fresh = GridBuffer::zeroed(len);
+        assert!(fresh.iter().all(|&v| v == 0.0));
     }
 }

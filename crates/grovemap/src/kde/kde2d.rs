@@ -56,7 +56,10 @@
 //!
 //! Memory: one `n x n` buffer ([`GridBuffer`]: counts, then coefficients, then density), on
 //! transparent huge pages where the system offers them, and while a series is built about
-//! `3 n R` values more.
+//! `3 n R` values more. A dropped result's buffer is kept as a spare for the next estimate of
+//! the same size (process-wide at most 32 MiB, two 1024^2 grids; larger grids are given back
+//! at once), which saves the kernel's page faults and zeroing of a fresh mapping;
+//! [`release_grid_spares`] gives the spares back.
 //!
 //! Cost: `O(N + n^2 log n + (I + R) n^2)` for `I` root iterations swept directly: of the 8
 //! after `F(0)` on 10^5 points at 1024^2, two, each on a part of the grid; one series
@@ -565,6 +568,23 @@ pub(crate) fn estimate(
         },
         stats,
     ))
+}
+
+/// Gives back to the system the grid buffers that dropped [`Kde2dResult`]s left for reuse
+/// (see the module docs; at most 32 MiB), returning the bytes released. For a program that
+/// made a few large estimates and will make no more; the next estimate maps its buffer afresh.
+///
+/// ```
+/// # use grovemap::{Point2, kde::{botev_limits, kde2d, release_grid_spares}};
+/// let pts: Vec<Point2> = (0..400)
+///     .map(|i| Point2::new((i % 20) as f64 + 0.1 * (i / 20) as f64, (i / 20) as f64))
+///     .collect();
+/// drop(kde2d(&pts, 1024, botev_limits(&pts)?)?);
+/// assert!(release_grid_spares() <= 32 << 20);
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+pub fn release_grid_spares() -> usize {
+    grovemap_dct::release_spares()
 }
 
 /// [`kde2d`] over the positions in `store`, with `limits` or, if `None`, Botev's default
