@@ -70,7 +70,7 @@ use std::f64::consts::PI;
 use grovemap_dct::GridBuffer;
 
 use super::grid::positions;
-use super::kernel::{Bandwidth, exp_neg};
+use super::kernel::Bandwidth;
 use super::psi_expansion::{ExpansionPlan, PsiExpansion};
 use crate::error::{Error, Result, finite};
 use crate::math::{Point2, Rect};
@@ -839,12 +839,12 @@ const DIRECT_OPS: f64 = 22.0;
 
 /// `w_m = c_m exp(-pi^2 m^2 s)`, `c_0 = 1`, `c_m = 1/2`: the factor of every weight at time `s`.
 fn base_weights(n: usize, s: f64) -> Vec<f64> {
-    (0..n)
-        .map(|m| {
-            let c = if m == 0 { 1.0 } else { 0.5 };
-            c * exp_neg(PI * PI * (m * m) as f64 * s)
-        })
-        .collect()
+    let mut w: Vec<f64> = (0..n).map(|m| PI * PI * (m * m) as f64 * s).collect();
+    super::simd::exp_neg_in_place(&mut w);
+    for v in w.iter_mut().skip(1) {
+        *v *= 0.5;
+    }
+    w
 }
 
 /// `w_m m^(2p)` from the base weights `w` and the powers `pow = m^(2p)`, and how many leading

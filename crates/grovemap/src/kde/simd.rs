@@ -78,6 +78,22 @@ pub(super) fn with_scalar<T>(q: Query, f: impl FnOnce(&mut ScalarSum<'_>) -> T) 
 #[cfg(target_arch = "x86_64")]
 pub(super) use x86::{V3Sum, sum_exp_neg, v3};
 
+/// `exp(-z)` in place for every `z >= 0` of `zs` (clamped to 708, as
+/// [`super::kernel::exp_neg`]): four lanes at a time by the table-free vector exponential where
+/// the CPU has AVX2 + FMA (relative error below `1e-15`), [`super::kernel::exp_neg`] elsewhere
+/// (below `4e-15`). kde2d's chain takes its weights `exp(-pi^2 m^2 s)` from it: scalar, they
+/// were 3% of a 1024^2 estimate.
+pub(super) fn exp_neg_in_place(zs: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(simd) = v3() {
+        x86::exp_neg_in_place(simd, zs);
+        return;
+    }
+    for z in zs {
+        *z = super::kernel::exp_neg(*z);
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 mod x86 {
     use super::{Query, RunSum};
@@ -175,6 +191,33 @@ mod x86 {
             }
         }
         pulp::Simd::vectorize(simd, Op { simd, z, acc })
+    }
+
+    /// [`super::exp_neg_in_place`] with [`exp_x4`]; a tail of fewer than four values is padded.
+    pub(super) fn exp_neg_in_place(simd: V3, zs: &mut [f64]) {
+        struct Op<'z> {
+            simd: V3,
+            zs: &'z mut [f64],
+        }
+        impl pulp::WithSimd for Op<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: pulp::Simd>(self, _: S) {
+                let s = self.simd;
+                let zero = s.splat_f64s(0.0);
+                let (head, tail) = V3::as_mut_simd_f64s(self.zs);
+                for z in head {
+                    *z = exp_x4(s, s.sub_f64s(zero, *z));
+                }
+                if !tail.is_empty() {
+                    let mut pad = [0.0; 4];
+                    pad[..tail.len()].copy_from_slice(tail);
+                    let e: [f64; 4] = pulp::cast(exp_x4(s, s.sub_f64s(zero, pulp::cast(pad))));
+                    tail.copy_from_slice(&e[..tail.len()]);
+                }
+            }
+        }
+        pulp::Simd::vectorize(simd, Op { simd, zs });
     }
 
     /// The AVX2 + FMA path: four records per step, every record's exponential, masked.
@@ -283,6 +326,22 @@ mod x86 {
             let got: [f64; 4] = pulp::cast(exp_x4(simd, pulp::cast([0.0, -1e6, -745.0, -708.0])));
             assert_eq!(got[0], 1.0);
             assert!(got[1] > 0.0 && got[1] < 1e-300 && got[2] == got[1]);
+        }
+
+        #[test]
+        fn exp_neg_in_place_matches_std_with_any_tail() {
+            for len in [0, 1, 3, 4, 5, 1023] {
+                let zs: Vec<f64> = (0..len).map(|m| (m * m) as f64 * 7.3e-4).collect();
+                let mut got = zs.clone();
+                super::super::exp_neg_in_place(&mut got);
+                for (g, z) in got.iter().zip(&zs) {
+                    let want = (-z.min(708.0)).exp();
+                    assert!(
+                        (g - want).abs() <= 4e-15 * want,
+                        "len {len}, z {z}: {g} vs {want}"
+                    );
+                }
+            }
         }
     }
 }
