@@ -106,11 +106,21 @@ impl Axis {
     }
 
     /// Packs two real sequences for a DCT-II: `z = v_a + i v_b` in Makhoul's order.
+    ///
+    /// The four loops here are written as zips of slices (the second half walked backwards)
+    /// rather than indexed, so that no bounds check is left in them and the compiler can
+    /// vectorise: indexed, they were a fifth of the row pass.
     fn dct2_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
         let n = self.len;
-        for j in 0..n / 2 {
-            z[j] = C64::new(a[2 * j], b[2 * j]);
-            z[n - 1 - j] = C64::new(a[2 * j + 1], b[2 * j + 1]);
+        let (lo, hi) = z[..n].split_at_mut(n / 2);
+        for (((zl, zh), pa), pb) in lo
+            .iter_mut()
+            .zip(hi.iter_mut().rev())
+            .zip(a[..n].chunks_exact(2))
+            .zip(b[..n].chunks_exact(2))
+        {
+            *zl = C64::new(pa[0], pb[0]);
+            *zh = C64::new(pa[1], pb[1]);
         }
         if n % 2 == 1 {
             z[n / 2] = C64::new(a[n - 1], b[n - 1]);
@@ -121,9 +131,15 @@ impl Axis {
     fn dct2_unpack(&self, z: &[C64], a: &mut [f64], b: &mut [f64]) {
         let n = self.len;
         (a[0], b[0]) = (z[0].re, z[0].im);
-        for k in 1..n {
-            let (c, s) = self.tw[k];
-            (a[k], b[k]) = dct2_out(c, s, z[k], z[n - k]);
+        let up = &z[1..n];
+        for ((((xa, xb), &(c, s)), &zk), &zr) in a[1..n]
+            .iter_mut()
+            .zip(&mut b[1..n])
+            .zip(&self.tw[1..n])
+            .zip(up)
+            .zip(up.iter().rev())
+        {
+            (*xa, *xb) = dct2_out(c, s, zk, zr);
         }
     }
 
@@ -131,9 +147,16 @@ impl Axis {
     fn dct3_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
         let n = self.len;
         z[0] = dct3_in(1.0, 0.0, (a[0], 0.0), (b[0], 0.0));
-        for k in 1..n {
-            let (c, s) = self.tw[k];
-            z[k] = dct3_in(c, s, (a[k], a[n - k]), (b[k], b[n - k]));
+        let (a1, b1) = (&a[1..n], &b[1..n]);
+        for (((((zk, &(c, s)), &ak), &ar), &bk), &br) in z[1..n]
+            .iter_mut()
+            .zip(&self.tw[1..n])
+            .zip(a1)
+            .zip(a1.iter().rev())
+            .zip(b1)
+            .zip(b1.iter().rev())
+        {
+            *zk = dct3_in(c, s, (ak, ar), (bk, br));
         }
     }
 
@@ -141,9 +164,15 @@ impl Axis {
     /// order undone.
     fn dct3_unpack(&self, z: &[C64], a: &mut [f64], b: &mut [f64]) {
         let n = self.len;
-        for j in 0..n / 2 {
-            (a[2 * j], b[2 * j]) = (z[j].re, z[j].im);
-            (a[2 * j + 1], b[2 * j + 1]) = (z[n - 1 - j].re, z[n - 1 - j].im);
+        let (lo, hi) = z[..n].split_at(n / 2);
+        for (((zl, zh), pa), pb) in lo
+            .iter()
+            .zip(hi.iter().rev())
+            .zip(a[..n].chunks_exact_mut(2))
+            .zip(b[..n].chunks_exact_mut(2))
+        {
+            (pa[0], pb[0]) = (zl.re, zl.im);
+            (pa[1], pb[1]) = (zh.re, zh.im);
         }
         if n % 2 == 1 {
             (a[n - 1], b[n - 1]) = (z[n / 2].re, z[n / 2].im);
@@ -437,7 +466,7 @@ fn rows_part(
         }
         let mut count = 0;
         for (p, two) in block.chunks(2 * n).enumerate() {
-            if two.iter().any(|&v| v != 0.0) {
+            if any_nonzero(two) {
                 live[count] = p;
                 count += 1;
             }
@@ -469,6 +498,16 @@ fn rows_part(
             }
         }
     }
+}
+
+/// Whether some value of `v` is not zero (either sign; a NaN counts, as with `v != 0.0`): an
+/// OR of the bits without the sign over blocks of 64, which the compiler vectorises, stopping
+/// at the first block that has one. Value by value with a branch each, the row pass's check
+/// for all-zero pairs (sparse histograms) was 3% of a 1024^2 kde2d.
+#[inline]
+fn any_nonzero(v: &[f64]) -> bool {
+    v.chunks(64)
+        .any(|c| c.iter().fold(0u64, |acc, &x| acc | (x.to_bits() << 1)) != 0)
 }
 
 /// [`Dct2d::cols_pass`] over the columns of `rows`, one segment of every row of the array (all
@@ -646,6 +685,24 @@ pub fn dct3(data: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn any_nonzero_is_value_by_value_inequality() {
+        for len in [0, 1, 63, 64, 65, 200] {
+            let mut v = vec![0.0; len];
+            assert!(!any_nonzero(&v));
+            if len == 0 {
+                continue;
+            }
+            v[len - 1] = -0.0;
+            assert!(!any_nonzero(&v), "-0.0 is zero");
+            for x in [f64::MIN_POSITIVE / 4.0, -1.0, f64::NAN, f64::INFINITY] {
+                v[len / 2] = x;
+                assert_eq!(any_nonzero(&v), v.iter().any(|&y| y != 0.0), "{x} at {len}");
+                v[len / 2] = 0.0;
+            }
+        }
+    }
     use std::f64::consts::PI;
 
     fn data(rows: usize, cols: usize) -> Vec<f64> {
