@@ -146,6 +146,24 @@ pub(crate) fn finite(what: &'static str, v: f64) -> Result<f64> {
     }
 }
 
+/// `Ok(())` if every coordinate of `points` is finite, else the error [`finite`] gives for the
+/// first one that is not (`"point x"` or `"point y"`). One branch-free pass that the compiler
+/// vectorises; the offender is looked up only on failure (value by value with an early return,
+/// the check cost kde2d a pass of 10^5 branches twice).
+pub(crate) fn finite_points(points: &[crate::Point2]) -> Result<()> {
+    let ok = points.chunks(64).all(|c| {
+        c.iter()
+            .fold(true, |ok, p| ok & p.x.is_finite() & p.y.is_finite())
+    });
+    if !ok {
+        for p in points {
+            finite("point x", p.x)?;
+            finite("point y", p.y)?;
+        }
+    }
+    Ok(())
+}
+
 /// Returns `Ok(v)` if `v` is a positive finite number, else [`Error::InvalidParameter`].
 pub(crate) fn positive(name: &'static str, v: f64) -> Result<f64> {
     if v.is_finite() && v > 0.0 {

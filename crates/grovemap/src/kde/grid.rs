@@ -4,7 +4,7 @@
 use std::f64::consts::TAU;
 
 use super::kernel::{Accuracy, Bandwidth};
-use crate::error::{Error, Result, finite, positive};
+use crate::error::{Error, Result, finite, finite_points, positive};
 use crate::math::{Point2, Rect};
 use crate::store::ObservationStore;
 
@@ -194,13 +194,42 @@ pub(crate) fn bounding_box(points: &[Point2]) -> Result<Rect> {
             got: 0,
         });
     }
-    let (mut lo, mut hi) = (points[0], points[0]);
-    for p in points {
-        finite("point x", p.x)?;
-        finite("point y", p.y)?;
-        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
-        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
+    finite_points(points)?;
+    // Finite values, so plain comparisons are min and max; four independent accumulators per
+    // bound (the compiler keeps them in vector registers) instead of one dependent chain.
+    let p0 = points[0];
+    let mut lo = [p0.x, p0.y, p0.x, p0.y, p0.x, p0.y, p0.x, p0.y];
+    let mut hi = lo;
+    let chunks = points.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for (k, p) in c.iter().enumerate() {
+            let (i, j) = (2 * k, 2 * k + 1);
+            lo[i] = if p.x < lo[i] { p.x } else { lo[i] };
+            lo[j] = if p.y < lo[j] { p.y } else { lo[j] };
+            hi[i] = if p.x > hi[i] { p.x } else { hi[i] };
+            hi[j] = if p.y > hi[j] { p.y } else { hi[j] };
+        }
     }
+    for p in rest {
+        lo[0] = lo[0].min(p.x);
+        lo[1] = lo[1].min(p.y);
+        hi[0] = hi[0].max(p.x);
+        hi[1] = hi[1].max(p.y);
+    }
+    let fold = |v: &[f64], f: fn(f64, f64) -> f64| {
+        (
+            v.iter().step_by(2).copied().reduce(f).unwrap_or(f64::NAN),
+            v.iter()
+                .skip(1)
+                .step_by(2)
+                .copied()
+                .reduce(f)
+                .unwrap_or(f64::NAN),
+        )
+    };
+    let ((lx, ly), (hx, hy)) = (fold(&lo, f64::min), fold(&hi, f64::max));
+    let (lo, hi) = (Point2::new(lx, ly), Point2::new(hx, hy));
     Rect::new(lo, hi).ok_or(Error::NonFinite {
         what: "bounding box",
         value: f64::NAN,
@@ -349,10 +378,7 @@ impl GridKde {
     /// Errors: a non-finite coordinate, or a padded work grid above [`MAX_GRID_CELLS`] (a
     /// bandwidth very large against the resolution).
     pub fn evaluate(&self, points: &[Point2], spec: &GridSpec) -> Result<DensityGrid> {
-        for p in points {
-            finite("point x", p.x)?;
-            finite("point y", p.y)?;
-        }
+        finite_points(points)?;
         let s = self.oversample;
         let d = spec.resolution_m / s as f64;
         let r = self.accuracy.radius();
@@ -480,6 +506,36 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bounding_box_matches_a_plain_fold_and_names_non_finite_points() {
+        for len in 1..=11 {
+            let pts: Vec<Point2> = (0..len)
+                .map(|i| {
+                    let a = (i * 7 % 11) as f64 - 5.0;
+                    Point2::new(a * 1.5, -a * a + i as f64)
+                })
+                .collect();
+            let b = bounding_box(&pts).unwrap();
+            let fold = |f: fn(f64, f64) -> f64, g: fn(&Point2) -> f64| {
+                pts.iter().map(g).reduce(f).unwrap()
+            };
+            assert_eq!(b.min().x, fold(f64::min, |p| p.x), "len {len}");
+            assert_eq!(b.min().y, fold(f64::min, |p| p.y), "len {len}");
+            assert_eq!(b.max().x, fold(f64::max, |p| p.x), "len {len}");
+            assert_eq!(b.max().y, fold(f64::max, |p| p.y), "len {len}");
+        }
+        let mut pts = vec![Point2::new(1.0, 2.0); 200];
+        pts[150].y = f64::INFINITY;
+        pts[170].x = f64::NAN;
+        match bounding_box(&pts) {
+            Err(Error::NonFinite { what, value }) => {
+                assert_eq!(what, "point y");
+                assert_eq!(value, f64::INFINITY);
+            }
+            other => panic!("expected the first non-finite coordinate, got {other:?}"),
+        }
+    }
     use rand::rngs::Xoshiro256PlusPlus;
     use rand::{RngExt as _, SeedableRng as _};
 

@@ -72,7 +72,7 @@ use grovemap_dct::GridBuffer;
 use super::grid::positions;
 use super::kernel::Bandwidth;
 use super::psi_expansion::{ExpansionPlan, PsiExpansion};
-use crate::error::{Error, Result, finite};
+use crate::error::{Error, Result, finite_points};
 use crate::math::{Point2, Rect};
 use crate::store::ObservationStore;
 
@@ -434,10 +434,7 @@ pub(crate) fn estimate(
             expected: "a power of two in [8, 8192]",
         });
     }
-    for p in points {
-        finite("point x", p.x)?;
-        finite("point y", p.y)?;
-    }
+    finite_points(points)?;
     let total = points.len();
     if total < KDE2D_MIN_POINTS {
         return Err(Error::TooFewObservations {
