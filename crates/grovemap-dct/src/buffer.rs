@@ -131,6 +131,25 @@ impl GridBuffer {
         Self(Inner::Heap(vec![0.0; len]))
     }
 
+    /// `len` values, unspecified: a spare mapping's stale contents (see the module docs), or
+    /// zeros. For a buffer whose every value is written before it is
+    /// read ([`crate::Dct2d::dct2_filled`]), which saves clearing a reused one.
+    ///
+    /// ```
+    /// let b = grovemap_dct::GridBuffer::for_overwrite(1 << 20);
+    /// assert_eq!(b.len(), 1 << 20);
+    /// ```
+    pub fn for_overwrite(len: usize) -> Self {
+        #[cfg(target_os = "linux")]
+        if let Some(bytes) = len.checked_mul(size_of::<f64>())
+            && bytes >= HUGE_MIN_BYTES
+            && let Some(map) = take_spare(bytes)
+        {
+            return Self(Inner::Mapped(map, len));
+        }
+        Self::zeroed(len)
+    }
+
     /// Whether the buffer is an advised mapping (for tests and diagnostics).
     pub fn is_mapped(&self) -> bool {
         match self.0 {

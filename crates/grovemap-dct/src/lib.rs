@@ -55,6 +55,9 @@ use std::sync::Arc;
 
 type C64 = Complex<f64>;
 
+/// What [`Dct2d::dct2_filled`] calls to fill a block of rows: `fill(first_row, rows)`.
+pub type RowFill<'a> = dyn Fn(usize, &mut [f64]) + Sync + 'a;
+
 /// Row or column pairs transformed per block: 16 pairs of 1024 values are 256 KiB of
 /// spectra (in L2), and 32 columns are 256 bytes of each row.
 const PAIR_BLOCK: usize = 16;
@@ -325,7 +328,39 @@ impl Dct2d {
     /// If `data.len() != rows * cols`.
     pub fn dct2(&mut self, data: &mut [f64]) {
         self.check(data);
-        self.rows_pass(data, false, None);
+        self.rows_pass(data, false, None, None);
+        self.cols_pass(data, false);
+    }
+
+    /// [`Dct2d::dct2`] of the array that `fill` makes, block by block of rows, just before
+    /// their transforms: `fill(first_row, rows)` gets whole rows `first_row ..` of the array
+    /// (row-major, `rows.len() / cols` of them), zeroed, and writes their values. `data`'s
+    /// previous contents are never read (a reused buffer need not be cleared), and a block
+    /// that is filled, transformed and written back stays in cache throughout: a histogram
+    /// counted row band by row band is never a whole-array pass of its own. `fill` may be
+    /// called from several threads at once (with the `parallel` feature), on disjoint rows;
+    /// the result does not depend on that.
+    ///
+    /// ```
+    /// let mut plan = grovemap_dct::Dct2d::new(4, 8);
+    /// let value = |r: usize, c: usize| ((r * 8 + c) * (r + 3) % 11) as f64;
+    /// let mut want: Vec<f64> = (0..32).map(|i| value(i / 8, i % 8)).collect();
+    /// plan.dct2(&mut want);
+    /// let mut got = vec![f64::NAN; 32]; // stale contents are overwritten, never read
+    /// plan.dct2_filled(&mut got, &|first, rows: &mut [f64]| {
+    ///     for (i, v) in rows.iter_mut().enumerate() {
+    ///         *v = value(first + i / 8, i % 8);
+    ///     }
+    /// });
+    /// assert_eq!(got, want);
+    /// ```
+    ///
+    /// # Panics
+    ///
+    /// If `data.len() != rows * cols`.
+    pub fn dct2_filled(&mut self, data: &mut [f64], fill: &RowFill<'_>) {
+        self.check(data);
+        self.rows_pass(data, false, None, Some(fill));
         self.cols_pass(data, false);
     }
 
@@ -336,7 +371,7 @@ impl Dct2d {
     /// If `data.len() != rows * cols`.
     pub fn dct3(&mut self, data: &mut [f64]) {
         self.check(data);
-        self.rows_pass(data, true, None);
+        self.rows_pass(data, true, None, None);
         self.cols_pass(data, true);
     }
 
@@ -365,7 +400,7 @@ impl Dct2d {
         self.check(data);
         assert_eq!(row_scale.len(), self.rows, "grovemap_dct: row_scale length");
         assert_eq!(col_scale.len(), self.cols, "grovemap_dct: col_scale length");
-        self.rows_pass(data, true, Some((row_scale, col_scale)));
+        self.rows_pass(data, true, Some((row_scale, col_scale)), None);
         self.cols_pass(data, true);
     }
 
@@ -384,9 +419,16 @@ impl Dct2d {
     /// blocks of [`PAIR_BLOCK`] pairs (the block's spectra stay in cache). A pair of zero rows
     /// transforms to zeros (both transforms are linear), so such pairs are skipped: a
     /// histogram of clustered points has many. With `scale`, the rows are first multiplied by
-    /// `row_scale[m] col_scale[q]`. The rows are shared among [`Dct2d::threads`] threads in
-    /// runs of whole blocks.
-    fn rows_pass(&mut self, data: &mut [f64], inverse: bool, scale: Option<(&[f64], &[f64])>) {
+    /// `row_scale[m] col_scale[q]`; with `fill`, each block is first zeroed and filled by it
+    /// ([`Dct2d::dct2_filled`]). The rows are shared among [`Dct2d::threads`] threads in runs
+    /// of whole blocks.
+    fn rows_pass(
+        &mut self,
+        data: &mut [f64],
+        inverse: bool,
+        scale: Option<(&[f64], &[f64])>,
+        fill: Option<&RowFill<'_>>,
+    ) {
         let t = self.threads();
         self.ensure_work(t);
         let ax = &self.along_row;
@@ -399,10 +441,12 @@ impl Dct2d {
             data.par_chunks_mut(share)
                 .zip(self.work.par_iter_mut())
                 .enumerate()
-                .for_each(|(i, (part, w))| rows_part(ax, w, part, i * share / n, inverse, scale));
+                .for_each(|(i, (part, w))| {
+                    rows_part(ax, w, part, i * share / n, inverse, scale, fill);
+                });
             return;
         }
-        rows_part(ax, &mut self.work[0], data, 0, inverse, scale);
+        rows_part(ax, &mut self.work[0], data, 0, inverse, scale, fill);
     }
 
     /// The 1-D transform along every column: columns `2i` and `2i + 1` share one complex FFT,
@@ -451,11 +495,16 @@ fn rows_part(
     first: usize,
     inverse: bool,
     scale: Option<(&[f64], &[f64])>,
+    fill: Option<&RowFill<'_>>,
 ) {
     let n = ax.len;
     let plan = if inverse { &ax.inv } else { &ax.fwd };
     let mut live = [0usize; PAIR_BLOCK];
     for (b, block) in part.chunks_mut(2 * PAIR_BLOCK * n).enumerate() {
+        if let Some(fill) = fill {
+            block.fill(0.0);
+            fill(first + 2 * PAIR_BLOCK * b, block);
+        }
         if let Some((rs, cs)) = scale {
             let r0 = first + 2 * PAIR_BLOCK * b;
             for (row, &r) in block.chunks_exact_mut(n).zip(&rs[r0..]) {
@@ -670,7 +719,7 @@ pub fn dct2(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    Dct2d::new(1, data.len()).rows_pass(data, false, None);
+    Dct2d::new(1, data.len()).rows_pass(data, false, None, None);
 }
 
 /// The unnormalised 1-D DCT-III `x_m = X_0 / 2 + sum_{k >= 1} X_k cos(pi k (2m + 1) / 2n)` of
@@ -679,12 +728,40 @@ pub fn dct3(data: &mut [f64]) {
     if data.is_empty() {
         return;
     }
-    Dct2d::new(1, data.len()).rows_pass(data, true, None);
+    Dct2d::new(1, data.len()).rows_pass(data, true, None, None);
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_filled_transform_equals_the_transform_of_the_filled_array() {
+        for &(rows, cols) in &[(256, 256), (301, 257), (67, 16), (1, 9)] {
+            let value = |r: usize, c: usize| {
+                // Sparse, like a histogram: zero row pairs are skipped after the fill.
+                if (r / 7) % 3 == 1 || !(r * 31 + c * 17).is_multiple_of(5) {
+                    0.0
+                } else {
+                    ((r * cols + c) % 13) as f64
+                }
+            };
+            let mut plan = Dct2d::new(rows, cols);
+            let mut want: Vec<f64> = (0..rows * cols)
+                .map(|i| value(i / cols, i % cols))
+                .collect();
+            plan.dct2(&mut want);
+            let mut got = vec![f64::NAN; rows * cols];
+            plan.dct2_filled(&mut got, &|first, block: &mut [f64]| {
+                assert!(block.iter().all(|&v| v == 0.0), "blocks arrive zeroed");
+                assert_eq!(block.len() % cols, 0, "whole rows");
+                for (i, v) in block.iter_mut().enumerate() {
+                    *v = value(first + i / cols, i % cols);
+                }
+            });
+            assert_eq!(got, want, "{rows} x {cols}");
+        }
+    }
 
     #[test]
     fn any_nonzero_is_value_by_value_inequality() {

@@ -454,11 +454,9 @@ pub(crate) fn estimate(
         }
     }
 
-    // 1. Histogram, layout [iy * n + ix] (the transpose of the reference's H[ix, iy]).
-    let mut hist = histogram2d(points, n, &limits);
-    if binning == Binning::Linear {
-        hist.counts = linear_bins(points, n, &limits);
-    }
+    // 1. Histogram, layout [iy * n + ix] (the transpose of the reference's H[ix, iy]): the
+    // binned points' cells grouped by row, counted band by band inside the transform.
+    let hist = histogram2d(points, n, &limits);
     let binned = hist.binned;
     if binned < KDE2D_MIN_POINTS {
         return Err(Error::TooFewObservations {
@@ -477,7 +475,11 @@ pub(crate) fn estimate(
     // 2. DCT.
     let nf = total as f64;
     let mut plan = grovemap_dct::Dct2d::new(n, n);
-    let a = spectrum(&mut plan, hist.counts);
+    let a = match binning {
+        Binning::Histogram => spectrum_of(&mut plan, &hist),
+        Binning::Linear => spectrum(&mut plan, linear_bins(points, n, &limits)),
+    };
+    drop(hist);
 
     // 3.-5. The root of F(t) = t - (t - xi(t)) / xi(t). Every chain evaluation is kept, so
     // the bandwidths at the root (an iterate of Brent's method) cost no further sweep.
@@ -599,16 +601,50 @@ pub fn kde2d_store(
     kde2d(&pts, n, limits)
 }
 
-/// The histogram of step 1.
+/// The histogram of step 1, as the binned points' columns grouped by row (a counting sort):
+/// the transform's row pass counts each band of rows just before transforming it
+/// ([`spectrum_of`]), so the counts are made in cache and are never a pass over the `n x n`
+/// grid of their own, nor is the grid cleared first. Counted straight into the 1024^2 grid
+/// (a scattered read and write of 8 MiB per point) after clearing it, 10^5 points took
+/// about 1 ms.
 struct Histogram {
-    /// Counts, layout `[iy * n + ix]` (the transpose of the reference's `H[ix, iy]`).
-    counts: GridBuffer,
+    n: usize,
+    /// Column of every binned point, row by row: row `iy`'s are `cols[start[iy]..start[iy + 1]]`.
+    cols: Vec<u16>,
+    start: Vec<usize>,
     /// Points counted.
     binned: usize,
     /// Smallest and largest occupied `ix`.
     x_range: (usize, usize),
     /// Smallest and largest occupied `iy`.
     y_range: (usize, usize),
+}
+
+impl Histogram {
+    /// Adds the counts of rows `first_row ..` to `rows` (whole rows, layout `[iy * n + ix]`).
+    fn fill(&self, first_row: usize, rows: &mut [f64]) {
+        for (row, iy) in rows.chunks_exact_mut(self.n).zip(first_row..) {
+            for &ix in &self.cols[self.start[iy]..self.start[iy + 1]] {
+                row[usize::from(ix)] += 1.0;
+            }
+        }
+    }
+
+    /// The counts as a grid, layout `[iy * n + ix]`.
+    #[cfg(test)]
+    fn dense(&self) -> Vec<f64> {
+        let mut g = vec![0.0; self.n * self.n];
+        self.fill(0, &mut g);
+        g
+    }
+}
+
+/// Step 2 on the histogram: [`spectrum`] of its counts, each band of rows counted as the
+/// transform's row pass reaches it ([`grovemap_dct::Dct2d::dct2_filled`]).
+fn spectrum_of(plan: &mut grovemap_dct::Dct2d, hist: &Histogram) -> GridBuffer {
+    let mut a = GridBuffer::for_overwrite(hist.n * hist.n);
+    plan.dct2_filled(&mut a, &|first_row, rows| hist.fill(first_row, rows));
+    a
 }
 
 /// Step 2: the unnormalised DCT-II `A` of the counts `[iy * n + ix]`, in place; with that
@@ -627,34 +663,32 @@ fn half_zero_sq(m: usize) -> f64 {
     if m == 0 { 0.25 } else { 1.0 }
 }
 
-/// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`.
+/// Counts per bin exactly as `numpy.histogram2d(x, y, bins=n, range=limits)`, grouped by row
+/// ([`Histogram`]).
 fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
+    debug_assert!(n <= usize::from(u16::MAX) + 1, "columns fit in u16");
     let ex = Edges::new(limits.min().x, limits.max().x, n);
     let ey = Edges::new(limits.min().y, limits.max().y, n);
-    let mut h = Histogram {
-        counts: GridBuffer::zeroed(n * n),
-        binned: 0,
-        x_range: (n, 0),
-        y_range: (n, 0),
-    };
+    let mut binned = 0;
+    let (mut x_range, mut y_range) = ((n, 0), (n, 0));
     // A block of points at a time: first every point's cell from the uniform spacing, with
     // whether the guess is provably its numpy bin (a loop without table look-ups or
-    // unpredictable branches, which vectorises), then the counts (short enough for many of
-    // its scattered reads of the grid to be in flight at once); the rare point whose guess is
-    // not provably right (in the last bin, on an edge up to rounding, outside) takes the exact
-    // search. Binning 10^5 points onto 1024^2 cells: about 0.8 ms instead of 1.7.
+    // unpredictable branches, which vectorises), then the cells are kept and counted per
+    // row; the rare point whose guess is not provably right (in the last bin, on an edge up
+    // to rounding, outside) takes the exact search. Then the counting sort by row.
     let (shift, mask) = (n.trailing_zeros(), n - 1);
-    let mut cells = [0u32; BIN_BLOCK];
+    let mut guessed = [0u32; BIN_BLOCK];
     let mut exact = [false; BIN_BLOCK];
-    let counts: &mut [f64] = &mut h.counts;
+    let mut cells: Vec<u32> = Vec::with_capacity(points.len());
+    let mut start = vec![0usize; n + 1];
     for block in points.chunks(BIN_BLOCK) {
-        for ((p, c), e) in block.iter().zip(&mut cells).zip(&mut exact) {
+        for ((p, c), e) in block.iter().zip(&mut guessed).zip(&mut exact) {
             let (ix, okx) = ex.guess(p.x);
             let (iy, oky) = ey.guess(p.y);
             *c = (iy << shift) | ix;
             *e = okx & oky;
         }
-        for ((p, &c), &e) in block.iter().zip(&cells).zip(&exact) {
+        for ((p, &c), &e) in block.iter().zip(&guessed).zip(&exact) {
             let (ix, iy) = if e {
                 (c as usize & mask, c as usize >> shift)
             } else if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
@@ -662,13 +696,31 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
             } else {
                 continue;
             };
-            counts[iy * n + ix] += 1.0;
-            h.binned += 1;
-            h.x_range = (h.x_range.0.min(ix), h.x_range.1.max(ix));
-            h.y_range = (h.y_range.0.min(iy), h.y_range.1.max(iy));
+            cells.push(((iy << shift) | ix) as u32);
+            start[iy + 1] += 1;
+            binned += 1;
+            x_range = (x_range.0.min(ix), x_range.1.max(ix));
+            y_range = (y_range.0.min(iy), y_range.1.max(iy));
         }
     }
-    h
+    for iy in 0..n {
+        start[iy + 1] += start[iy];
+    }
+    let mut next = start.clone();
+    let mut cols = vec![0u16; binned];
+    for &c in &cells {
+        let iy = (c >> shift) as usize;
+        cols[next[iy]] = (c as usize & mask) as u16;
+        next[iy] += 1;
+    }
+    Histogram {
+        n,
+        cols,
+        start,
+        binned,
+        x_range,
+        y_range,
+    }
 }
 
 /// Points whose cells [`histogram2d`] computes before counting them.
@@ -1276,7 +1328,7 @@ mod tests {
                 binned += 1;
             }
         }
-        assert_eq!(h.counts.to_vec(), want);
+        assert_eq!(h.dense(), want);
         assert_eq!(h.binned, binned);
         assert_eq!((h.x_range, h.y_range), ((0, n - 1), (0, n - 1)));
         // More points than one block of the binning loop, all guessed.
@@ -1295,7 +1347,7 @@ mod tests {
                 want[iy * n + ix] += 1.0;
             }
         }
-        assert_eq!(h.counts.to_vec(), want);
+        assert_eq!(h.dense(), want);
     }
 
     #[test]
@@ -1506,7 +1558,7 @@ mod tests {
             let hist = histogram2d(&pts, n, &lim);
             let nf = pts.len() as f64;
             let mut plan = grovemap_dct::Dct2d::new(n, n);
-            let a = spectrum(&mut plan, hist.counts);
+            let a = spectrum_of(&mut plan, &hist);
             let psi = Chain::new(&a, n, nf).full(0.0);
             let xi = xi_of(&psi, nf);
             let t = 0.0;
