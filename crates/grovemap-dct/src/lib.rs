@@ -11,7 +11,11 @@
 //! dimensions*, IEEE TASSP 28(1), 1980), and two real rows (or columns) share one complex FFT
 //! (one in the real part, one in the imaginary part, separated by the conjugate symmetry of
 //! a real signal's spectrum). rustfft picks its AVX/FMA kernels at run time where the CPU has
-//! them, so the last bits of a transform may differ between CPUs (not between runs).
+//! them, so the last bits of a transform may differ between CPUs (not between runs). The
+//! passes' own loops (packing, twiddles, the column pass's gathers and scatters) are compiled
+//! once per instruction set and picked at run time too ([`pulp::Arch`]); they use no fused
+//! multiply-add, so their results are the same on every path (AVX2 made them 5% of a 1024^2
+//! kde2d faster than the baseline SSE2 build).
 //! The column pass reads and writes whole cache lines of the row-major array (blocks of column
 //! pairs), so no transpose is needed: [`Dct2d`] transforms in place in the row-major layout.
 //! With the `parallel` feature, arrays of at least 2^16 values are shared among rayon's threads
@@ -99,7 +103,7 @@ impl Axis {
 
     /// Makhoul's position of input sample `m` in the reordered sequence:
     /// `v_j = x_(2j)`, `v_(len - 1 - j) = x_(2j + 1)`.
-    #[inline]
+    #[inline(always)]
     fn slot(&self, m: usize) -> usize {
         if m.is_multiple_of(2) {
             m / 2
@@ -113,6 +117,7 @@ impl Axis {
     /// The four loops here are written as zips of slices (the second half walked backwards)
     /// rather than indexed, so that no bounds check is left in them and the compiler can
     /// vectorise: indexed, they were a fifth of the row pass.
+    #[inline(always)]
     fn dct2_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
         let n = self.len;
         let (lo, hi) = z[..n].split_at_mut(n / 2);
@@ -131,6 +136,7 @@ impl Axis {
     }
 
     /// The two DCT-II outputs from the packed spectrum `z` (FFT applied).
+    #[inline(always)]
     fn dct2_unpack(&self, z: &[C64], a: &mut [f64], b: &mut [f64]) {
         let n = self.len;
         (a[0], b[0]) = (z[0].re, z[0].im);
@@ -147,6 +153,7 @@ impl Axis {
     }
 
     /// Packs two coefficient sequences for a DCT-III (see [`dct3_in`]).
+    #[inline(always)]
     fn dct3_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
         let n = self.len;
         z[0] = dct3_in(1.0, 0.0, (a[0], 0.0), (b[0], 0.0));
@@ -165,6 +172,7 @@ impl Axis {
 
     /// The two DCT-III outputs from the packed sequence `z` (inverse FFT applied): Makhoul's
     /// order undone.
+    #[inline(always)]
     fn dct3_unpack(&self, z: &[C64], a: &mut [f64], b: &mut [f64]) {
         let n = self.len;
         let (lo, hi) = z[..n].split_at(n / 2);
@@ -186,7 +194,7 @@ impl Axis {
 /// DCT-II outputs `(X_a[k], X_b[k])` of a packed pair from `Z_k` and `Z_(n - k)`, with
 /// `(c, s) = (cos, sin)(pi k / 2n)`: `X[k] = Re(e^(-i pi k / 2n) V_k)`, where
 /// `V_a = (Z_k + conj Z_(n-k)) / 2` and `V_b = (Z_k - conj Z_(n-k)) / 2i`.
-#[inline]
+#[inline(always)]
 fn dct2_out(c: f64, s: f64, a: C64, b: C64) -> (f64, f64) {
     (
         0.5 * (c * (a.re + b.re) + s * (a.im - b.im)),
@@ -197,7 +205,7 @@ fn dct2_out(c: f64, s: f64, a: C64, b: C64) -> (f64, f64) {
 /// The packed DCT-III input at frequency `k` of two coefficient sequences, given
 /// `(X_k, X_(n - k))` of each (`X_n = 0`) and `(c, s) = (cos, sin)(pi k / 2n)`:
 /// `V_k = e^(i pi k / 2n) (X_k - i X_(n - k))` for each, packed as `(V_a + i V_b) / 2`.
-#[inline]
+#[inline(always)]
 fn dct3_in(c: f64, s: f64, a: (f64, f64), b: (f64, f64)) -> C64 {
     // (c + i s)(x - i y) = (c x + s y) + i (s x - c y)
     let va = C64::new(c * a.0 + s * a.1, s * a.0 - c * a.1);
@@ -487,8 +495,56 @@ impl Dct2d {
     }
 }
 
-/// [`Dct2d::rows_pass`] over `part`, whole rows starting at row `first` of the array.
+/// [`Dct2d::rows_pass`] over `part`, whole rows starting at row `first` of the array; compiled
+/// for the CPU's vector instructions ([`rows_part_in`]).
 fn rows_part(
+    ax: &Axis,
+    w: &mut Work,
+    part: &mut [f64],
+    first: usize,
+    inverse: bool,
+    scale: Option<(&[f64], &[f64])>,
+    fill: Option<&RowFill<'_>>,
+) {
+    struct Op<'a, 'f> {
+        ax: &'a Axis,
+        w: &'a mut Work,
+        part: &'a mut [f64],
+        first: usize,
+        inverse: bool,
+        scale: Option<(&'a [f64], &'a [f64])>,
+        fill: Option<&'a RowFill<'f>>,
+    }
+    impl pulp::WithSimd for Op<'_, '_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) {
+            rows_part_in(
+                self.ax,
+                self.w,
+                self.part,
+                self.first,
+                self.inverse,
+                self.scale,
+                self.fill,
+            );
+        }
+    }
+    dots::arch().dispatch(Op {
+        ax,
+        w,
+        part,
+        first,
+        inverse,
+        scale,
+        fill,
+    });
+}
+
+/// The body of [`rows_part`], inlined into each instruction set's copy (its loops are plain
+/// scalar code that the compiler vectorises for the instructions the copy is compiled for).
+#[inline(always)]
+fn rows_part_in(
     ax: &Axis,
     w: &mut Work,
     part: &mut [f64],
@@ -553,7 +609,7 @@ fn rows_part(
 /// OR of the bits without the sign over blocks of 64, which the compiler vectorises, stopping
 /// at the first block that has one. Value by value with a branch each, the row pass's check
 /// for all-zero pairs (sparse histograms) was 3% of a 1024^2 kde2d.
-#[inline]
+#[inline(always)]
 fn any_nonzero(v: &[f64]) -> bool {
     v.chunks(64)
         .any(|c| c.iter().fold(0u64, |acc, &x| acc | (x.to_bits() << 1)) != 0)
@@ -562,6 +618,30 @@ fn any_nonzero(v: &[f64]) -> bool {
 /// [`Dct2d::cols_pass`] over the columns of `rows`, one segment of every row of the array (all
 /// of the same width).
 fn cols_part(ax: &Axis, wk: &mut Work, rows: &mut [&mut [f64]], inverse: bool) {
+    struct Op<'a, 'r, 'd> {
+        ax: &'a Axis,
+        wk: &'a mut Work,
+        rows: &'r mut [&'d mut [f64]],
+        inverse: bool,
+    }
+    impl pulp::WithSimd for Op<'_, '_, '_> {
+        type Output = ();
+        #[inline(always)]
+        fn with_simd<S: pulp::Simd>(self, _: S) {
+            cols_part_in(self.ax, self.wk, self.rows, self.inverse);
+        }
+    }
+    dots::arch().dispatch(Op {
+        ax,
+        wk,
+        rows,
+        inverse,
+    });
+}
+
+/// The body of [`cols_part`] (see [`rows_part_in`]).
+#[inline(always)]
+fn cols_part_in(ax: &Axis, wk: &mut Work, rows: &mut [&mut [f64]], inverse: bool) {
     let n = ax.len;
     let Some(width) = rows.first().map(|r| r.len()) else {
         return;
@@ -632,7 +712,7 @@ fn cols_part(ax: &Axis, wk: &mut Work, rows: &mut [&mut [f64]], inverse: bool) {
 /// The column pass's packed DCT-III inputs at frequency `k` of a block of columns: `row` holds
 /// `X_k` of each column, `back` `X_(n - k)` (`None` for `k = 0`, where `X_n = 0`); pairs of
 /// columns go to the spectra `buf[i stride ..]`, an odd last column with a zero partner.
-#[inline]
+#[inline(always)]
 fn gather_dct3_row(
     ax: &Axis,
     buf: &mut [C64],
@@ -666,7 +746,7 @@ fn gather_dct3_row(
 
 /// The column pass's DCT-II outputs at frequency `k` of a block of columns into `row`, from
 /// the spectra's values at `k` and at `kb = n - k` (`0` for `k = 0`).
-#[inline]
+#[inline(always)]
 fn scatter_dct2_row(
     ax: &Axis,
     buf: &[C64],
