@@ -450,11 +450,29 @@ impl Dct2d {
                 .zip(self.work.par_iter_mut())
                 .enumerate()
                 .for_each(|(i, (part, w))| {
-                    rows_part(ax, w, part, i * share / n, inverse, scale, fill);
+                    RowsPart {
+                        ax,
+                        w,
+                        part,
+                        first: i * share / n,
+                        inverse,
+                        scale,
+                        fill,
+                    }
+                    .run();
                 });
             return;
         }
-        rows_part(ax, &mut self.work[0], data, 0, inverse, scale, fill);
+        RowsPart {
+            ax,
+            w: &mut self.work[0],
+            part: data,
+            first: 0,
+            inverse,
+            scale,
+            fill,
+        }
+        .run();
     }
 
     /// The 1-D transform along every column: columns `2i` and `2i + 1` share one complex FFT,
@@ -495,42 +513,37 @@ impl Dct2d {
     }
 }
 
-/// [`Dct2d::rows_pass`] over `part`, whole rows starting at row `first` of the array; compiled
-/// for the CPU's vector instructions ([`rows_part_in`]).
-fn rows_part(
-    ax: &Axis,
-    w: &mut Work,
-    part: &mut [f64],
+/// One share of [`Dct2d::rows_pass`]: the whole rows of `part`, starting at row `first` of the
+/// array. [`RowsPart::run`] compiles it for the CPU's vector instructions (its loops are plain
+/// scalar code that the compiler vectorises for the instructions each copy is compiled for).
+struct RowsPart<'a, 'f> {
+    ax: &'a Axis,
+    w: &'a mut Work,
+    part: &'a mut [f64],
     first: usize,
     inverse: bool,
-    scale: Option<(&[f64], &[f64])>,
-    fill: Option<&RowFill<'_>>,
-) {
-    struct Op<'a, 'f> {
-        ax: &'a Axis,
-        w: &'a mut Work,
-        part: &'a mut [f64],
-        first: usize,
-        inverse: bool,
-        scale: Option<(&'a [f64], &'a [f64])>,
-        fill: Option<&'a RowFill<'f>>,
+    scale: Option<(&'a [f64], &'a [f64])>,
+    fill: Option<&'a RowFill<'f>>,
+}
+
+impl RowsPart<'_, '_> {
+    fn run(self) {
+        dots::arch().dispatch(self);
     }
-    impl pulp::WithSimd for Op<'_, '_> {
-        type Output = ();
-        #[inline(always)]
-        fn with_simd<S: pulp::Simd>(self, _: S) {
-            rows_part_in(
-                self.ax,
-                self.w,
-                self.part,
-                self.first,
-                self.inverse,
-                self.scale,
-                self.fill,
-            );
-        }
+}
+
+impl pulp::WithSimd for RowsPart<'_, '_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        rows_part_in(self);
     }
-    dots::arch().dispatch(Op {
+}
+
+/// The body of [`RowsPart`], inlined into each instruction set's copy.
+#[inline(always)]
+fn rows_part_in(task: RowsPart<'_, '_>) {
+    let RowsPart {
         ax,
         w,
         part,
@@ -538,21 +551,7 @@ fn rows_part(
         inverse,
         scale,
         fill,
-    });
-}
-
-/// The body of [`rows_part`], inlined into each instruction set's copy (its loops are plain
-/// scalar code that the compiler vectorises for the instructions the copy is compiled for).
-#[inline(always)]
-fn rows_part_in(
-    ax: &Axis,
-    w: &mut Work,
-    part: &mut [f64],
-    first: usize,
-    inverse: bool,
-    scale: Option<(&[f64], &[f64])>,
-    fill: Option<&RowFill<'_>>,
-) {
+    } = task;
     let n = ax.len;
     let plan = if inverse { &ax.inv } else { &ax.fwd };
     let mut live = [0usize; PAIR_BLOCK];
