@@ -71,12 +71,21 @@ fn lock_spares() -> std::sync::MutexGuard<'static, Vec<memmap2::MmapMut>> {
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// A spare mapping of exactly `bytes`, if one is kept.
+/// A kept spare mapping for a buffer of `len` values, if `len` is large enough to be mapped
+/// and a spare of exactly its size is kept.
 #[cfg(target_os = "linux")]
-fn take_spare(bytes: usize) -> Option<memmap2::MmapMut> {
+fn take_spare(len: usize) -> Option<memmap2::MmapMut> {
+    let bytes = mapped_bytes(len)?;
     let mut spares = lock_spares();
     let at = spares.iter().position(|m| m.len() == bytes)?;
     Some(spares.swap_remove(at))
+}
+
+/// The bytes of a buffer of `len` values if it is large enough to be mapped.
+#[cfg(target_os = "linux")]
+fn mapped_bytes(len: usize) -> Option<usize> {
+    len.checked_mul(size_of::<f64>())
+        .filter(|&bytes| bytes >= HUGE_MIN_BYTES)
 }
 
 /// Keeps `map` as a spare if it fits under [`SPARE_MAX_BYTES`]; otherwise unmaps it (outside
@@ -114,16 +123,14 @@ impl GridBuffer {
     /// `len` zeros.
     pub fn zeroed(len: usize) -> Self {
         #[cfg(target_os = "linux")]
-        if let Some(bytes) = len.checked_mul(size_of::<f64>())
-            && bytes >= HUGE_MIN_BYTES
+        if let Some(mut map) = take_spare(len) {
+            map.fill(0);
+            return Self(Inner::Mapped(map, len));
+        }
+        #[cfg(target_os = "linux")]
+        if let Some(bytes) = mapped_bytes(len)
+            && let Ok(map) = memmap2::MmapMut::map_anon(bytes)
         {
-            if let Some(mut map) = take_spare(bytes) {
-                map.fill(0);
-                return Self(Inner::Mapped(map, len));
-            }
-            let Ok(map) = memmap2::MmapMut::map_anon(bytes) else {
-                return Self(Inner::Heap(vec![0.0; len]));
-            };
             // Advice is a hint: without transparent huge pages the mapping is still valid.
             let _ = map.advise(memmap2::Advice::HugePage);
             return Self(Inner::Mapped(map, len));
@@ -141,10 +148,7 @@ impl GridBuffer {
     /// ```
     pub fn for_overwrite(len: usize) -> Self {
         #[cfg(target_os = "linux")]
-        if let Some(bytes) = len.checked_mul(size_of::<f64>())
-            && bytes >= HUGE_MIN_BYTES
-            && let Some(map) = take_spare(bytes)
-        {
+        if let Some(map) = take_spare(len) {
             return Self(Inner::Mapped(map, len));
         }
         Self::zeroed(len)

@@ -556,12 +556,12 @@ fn rows_part_in(task: RowsPart<'_, '_>) {
     let plan = if inverse { &ax.inv } else { &ax.fwd };
     let mut live = [0usize; PAIR_BLOCK];
     for (b, block) in part.chunks_mut(2 * PAIR_BLOCK * n).enumerate() {
+        let r0 = first + 2 * PAIR_BLOCK * b;
         if let Some(fill) = fill {
             block.fill(0.0);
-            fill(first + 2 * PAIR_BLOCK * b, block);
+            fill(r0, block);
         }
         if let Some((rs, cs)) = scale {
-            let r0 = first + 2 * PAIR_BLOCK * b;
             for (row, &r) in block.chunks_exact_mut(n).zip(&rs[r0..]) {
                 for (v, &c) in row.iter_mut().zip(cs) {
                     *v *= r * c;
@@ -813,6 +813,7 @@ pub fn dct3(data: &mut [f64]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::f64::consts::PI;
 
     #[test]
     fn a_filled_transform_equals_the_transform_of_the_filled_array() {
@@ -859,7 +860,6 @@ mod tests {
             }
         }
     }
-    use std::f64::consts::PI;
 
     fn data(rows: usize, cols: usize) -> Vec<f64> {
         // A deterministic, irregular pattern (no RNG dependency).

@@ -195,41 +195,11 @@ pub(crate) fn bounding_box(points: &[Point2]) -> Result<Rect> {
         });
     }
     finite_points(points)?;
-    // Finite values, so plain comparisons are min and max; four independent accumulators per
-    // bound (the compiler keeps them in vector registers) instead of one dependent chain.
-    let p0 = points[0];
-    let mut lo = [p0.x, p0.y, p0.x, p0.y, p0.x, p0.y, p0.x, p0.y];
-    let mut hi = lo;
-    let chunks = points.chunks_exact(4);
-    let rest = chunks.remainder();
-    for c in chunks {
-        for (k, p) in c.iter().enumerate() {
-            let (i, j) = (2 * k, 2 * k + 1);
-            lo[i] = if p.x < lo[i] { p.x } else { lo[i] };
-            lo[j] = if p.y < lo[j] { p.y } else { lo[j] };
-            hi[i] = if p.x > hi[i] { p.x } else { hi[i] };
-            hi[j] = if p.y > hi[j] { p.y } else { hi[j] };
-        }
+    let (mut lo, mut hi) = (points[0], points[0]);
+    for p in points {
+        lo = Point2::new(lo.x.min(p.x), lo.y.min(p.y));
+        hi = Point2::new(hi.x.max(p.x), hi.y.max(p.y));
     }
-    for p in rest {
-        lo[0] = lo[0].min(p.x);
-        lo[1] = lo[1].min(p.y);
-        hi[0] = hi[0].max(p.x);
-        hi[1] = hi[1].max(p.y);
-    }
-    let fold = |v: &[f64], f: fn(f64, f64) -> f64| {
-        (
-            v.iter().step_by(2).copied().reduce(f).unwrap_or(f64::NAN),
-            v.iter()
-                .skip(1)
-                .step_by(2)
-                .copied()
-                .reduce(f)
-                .unwrap_or(f64::NAN),
-        )
-    };
-    let ((lx, ly), (hx, hy)) = (fold(&lo, f64::min), fold(&hi, f64::max));
-    let (lo, hi) = (Point2::new(lx, ly), Point2::new(hx, hy));
     Rect::new(lo, hi).ok_or(Error::NonFinite {
         what: "bounding box",
         value: f64::NAN,
@@ -507,6 +477,9 @@ pub(crate) fn dot(a: &[f64], b: &[f64]) -> f64 {
 mod tests {
     use super::*;
 
+    use rand::rngs::Xoshiro256PlusPlus;
+    use rand::{RngExt as _, SeedableRng as _};
+
     #[test]
     fn bounding_box_matches_a_plain_fold_and_names_non_finite_points() {
         for len in 1..=11 {
@@ -536,8 +509,6 @@ mod tests {
             other => panic!("expected the first non-finite coordinate, got {other:?}"),
         }
     }
-    use rand::rngs::Xoshiro256PlusPlus;
-    use rand::{RngExt as _, SeedableRng as _};
 
     /// Clusters and a uniform background, some points outside the grid.
     fn points(seed: u64, m: usize) -> Vec<Point2> {

@@ -56,14 +56,16 @@
 //!
 //! The counts of step 1 are never a pass of their own over the grid: the points' cells are
 //! grouped by row (a counting sort), and the DCT's row pass counts each band of rows into the
-//! buffer just before transforming it, while it is in cache ([`grovemap_dct::Dct2d::dct2_filled`]).
+//! buffer just before transforming it, while it is in cache
+//! ([`grovemap_dct::Dct2d::dct2_filled`]).
 //!
 //! Memory: one `n x n` buffer ([`GridBuffer`]: counts, then coefficients, then density), on
 //! transparent huge pages where the system offers them; while binning, 6 bytes per point for
-//! the cells grouped by row; while a series is built about `3 n R` values more. A dropped result's buffer is kept as a spare for the next estimate of
-//! the same size (process-wide at most 32 MiB, two 1024^2 grids; larger grids are given back
-//! at once), which saves the kernel's page faults and zeroing of a fresh mapping;
-//! [`release_grid_spares`] gives the spares back.
+//! the cells grouped by row; while a series is built about `3 n R` values more. A dropped
+//! result's buffer is kept as a spare for the next estimate of the same size (process-wide at
+//! most 32 MiB, two 1024^2 grids; larger grids are given back at once), which saves the
+//! kernel's page faults and zeroing of a fresh mapping; [`release_grid_spares`] gives the
+//! spares back.
 //!
 //! Cost: `O(N + n^2 log n + (I + R) n^2)` for `I` root iterations swept directly: of the 8
 //! after `F(0)` on 10^5 points at 1024^2, two, each on a part of the grid; one series
