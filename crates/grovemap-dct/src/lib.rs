@@ -480,10 +480,11 @@ impl Dct2d {
     /// to the array is a contiguous run of `2 PAIR_BLOCK` values of a row (no transpose). The
     /// columns are shared among [`Dct2d::threads`] threads in runs of whole blocks: each row is
     /// split into one segment per thread, so every thread owns its columns of every row.
-    /// Frequencies `k` and `n - k` are handled one after the other (the DCT-III's inputs at
-    /// both are made of rows `k` and `n - k`, the DCT-II's outputs of the spectra's values at
-    /// both), so each row of a block comes from memory once and the second use finds it in
-    /// cache (about 0.5 ms of 18 for kde2d at 1024^2).
+    /// Frequencies `k` and `n - k` are made in one loop (the DCT-III's inputs at both are made
+    /// of rows `k` and `n - k`, the DCT-II's outputs of the spectra's values at both), so each
+    /// row and each spectrum value of a block is read once ([`Block`]). Written as zips over
+    /// the spectra and the rows' pairs (no indexing, no bounds checks), the column pass's own
+    /// work (without its FFTs) went from about 0.9 to 0.73 ms per pass at 1024^2.
     fn cols_pass(&mut self, data: &mut [f64], inverse: bool) {
         let t = self.threads();
         self.ensure_work(t);
@@ -648,120 +649,213 @@ fn cols_part_in(ax: &Axis, wk: &mut Work, rows: &mut [&mut [f64]], inverse: bool
     let plan = if inverse { &ax.inv } else { &ax.fwd };
     for c0 in (0..width).step_by(2 * PAIR_BLOCK) {
         let w = (2 * PAIR_BLOCK).min(width - c0);
-        let pairs = w.div_ceil(2);
         let stride = n + PAD;
-        let buf = &mut wk.buf[..pairs * stride];
-        let seg = c0..c0 + w;
-        // Whole pairs of the block row; an odd last column pairs with zero.
-        let whole = w / 2;
+        let buf = &mut wk.buf[..w.div_ceil(2) * stride];
+        let block = Block {
+            seg: c0..c0 + w,
+            stride,
+        };
         if inverse {
-            // Frequencies k and n - k read the same two rows: each pair of rows is read once
-            // for both (row 0 has no partner: X_n = 0).
-            gather_dct3_row(ax, buf, stride, 0, &rows[0][seg.clone()], None, whole);
-            for k in 1..=n / 2 {
-                let (a, b) = (&rows[k][seg.clone()], &rows[n - k][seg.clone()]);
-                gather_dct3_row(ax, buf, stride, k, a, Some(b), whole);
-                if n - k != k {
-                    gather_dct3_row(ax, buf, stride, n - k, b, Some(a), whole);
-                }
-            }
+            block.gather_dct3(ax, buf, rows);
         } else {
-            for (k, row) in rows.iter().enumerate() {
-                let (even, odd) = row[seg.clone()].split_at(2 * whole);
-                let slot = ax.slot(k);
-                for (i, ab) in even.chunks_exact(2).enumerate() {
-                    buf[i * stride + slot] = C64::new(ab[0], ab[1]);
-                }
-                if let Some(&x) = odd.first() {
-                    buf[whole * stride + slot] = C64::new(x, 0.0);
-                }
-            }
+            block.gather_dct2(ax, buf, rows);
         }
         for z in buf.chunks_mut(stride) {
             plan.process_with_scratch(&mut z[..n], &mut wk.scratch);
         }
         if inverse {
-            for (k, row) in rows.iter_mut().enumerate() {
-                let (even, odd) = row[seg.clone()].split_at_mut(2 * whole);
-                let slot = ax.slot(k);
-                for (i, ab) in even.chunks_exact_mut(2).enumerate() {
-                    let v = buf[i * stride + slot];
-                    (ab[0], ab[1]) = (v.re, v.im);
-                }
-                if let Some(x) = odd.first_mut() {
-                    *x = buf[whole * stride + slot].re;
-                }
-            }
+            block.scatter_dct3(ax, buf, rows);
         } else {
-            // Rows k and n - k are made from the same two spectra values: read them once.
-            scatter_dct2_row(ax, buf, stride, 0, 0, &mut rows[0][seg.clone()], whole);
-            for k in 1..=n / 2 {
-                if n - k == k {
-                    scatter_dct2_row(ax, buf, stride, k, k, &mut rows[k][seg.clone()], whole);
-                    continue;
+            block.scatter_dct2(ax, buf, rows);
+        }
+    }
+}
+
+/// One block of the column pass: the columns `seg` of every row, whose pairs `(2i, 2i + 1)`
+/// (relative to the block) share the spectrum `buf[i stride ..][..n]`, an odd last column
+/// with a zero partner. Every loop below walks the spectra together with the pairs of a row
+/// (zips, without bounds checks), and each reads or writes the rows it needs for a set of
+/// frequencies once: rows `k` and `n - k` where both make (or come from) the values at `k`
+/// and `n - k`, and four rows at a time for the plain reorderings, which put rows
+/// `4j, 4j + 2` and `4j + 3, 4j + 1` in neighbouring slots.
+struct Block {
+    seg: std::ops::Range<usize>,
+    stride: usize,
+}
+
+impl Block {
+    /// The number of whole column pairs, and whether there is an odd last column.
+    #[inline(always)]
+    fn pairs(&self) -> (usize, bool) {
+        let w = self.seg.len();
+        (w / 2, w % 2 == 1)
+    }
+
+    /// The DCT-II input of the block: Makhoul's reordering of every column pair, `z_i[slot(m)]
+    /// = (x_m[2i], x_m[2i + 1])`.
+    #[inline(always)]
+    fn gather_dct2(&self, ax: &Axis, buf: &mut [C64], rows: &[&mut [f64]]) {
+        let (n, stride, seg) = (ax.len, self.stride, self.seg.clone());
+        let (whole, odd) = self.pairs();
+        let mut m = 0;
+        // Rows 4j, 4j + 1, 4j + 2, 4j + 3 go to slots e, o, e + 1, o - 1.
+        while n % 4 == 0 && m < n {
+            let (e, o) = (m / 2, n - 1 - m / 2);
+            let r: [&[f64]; 4] = std::array::from_fn(|j| &rows[m + j][seg.clone()]);
+            for ((((z, p0), p1), p2), p3) in buf
+                .chunks_exact_mut(stride)
+                .zip(r[0].chunks_exact(2))
+                .zip(r[1].chunks_exact(2))
+                .zip(r[2].chunks_exact(2))
+                .zip(r[3].chunks_exact(2))
+            {
+                let lo = &mut z[e..e + 2];
+                lo[0] = C64::new(p0[0], p0[1]);
+                lo[1] = C64::new(p2[0], p2[1]);
+                let hi = &mut z[o - 1..o + 1];
+                hi[0] = C64::new(p3[0], p3[1]);
+                hi[1] = C64::new(p1[0], p1[1]);
+            }
+            m += 4;
+        }
+        for (m, row) in rows.iter().enumerate().skip(m) {
+            let slot = ax.slot(m);
+            for (z, p) in buf
+                .chunks_exact_mut(stride)
+                .zip(row[seg.clone()].chunks_exact(2))
+            {
+                z[slot] = C64::new(p[0], p[1]);
+            }
+        }
+        if odd {
+            let z = &mut buf[whole * stride..][..n];
+            for (m, row) in rows.iter().enumerate() {
+                z[ax.slot(m)] = C64::new(row[seg.end - 1], 0.0);
+            }
+        }
+    }
+
+    /// The DCT-III outputs of the block from its transformed spectra: Makhoul's order undone,
+    /// `(x_m[2i], x_m[2i + 1]) = z_i[slot(m)]` (the mirror of [`Block::gather_dct2`]).
+    #[inline(always)]
+    fn scatter_dct3(&self, ax: &Axis, buf: &[C64], rows: &mut [&mut [f64]]) {
+        let (n, stride, seg) = (ax.len, self.stride, self.seg.clone());
+        let (whole, odd) = self.pairs();
+        let mut m = 0;
+        while n % 4 == 0 && m < n {
+            let (e, o) = (m / 2, n - 1 - m / 2);
+            let [r0, r1, r2, r3] = &mut rows[m..m + 4] else {
+                unreachable!("four rows")
+            };
+            for ((((z, p0), p1), p2), p3) in buf
+                .chunks_exact(stride)
+                .zip(r0[seg.clone()].chunks_exact_mut(2))
+                .zip(r1[seg.clone()].chunks_exact_mut(2))
+                .zip(r2[seg.clone()].chunks_exact_mut(2))
+                .zip(r3[seg.clone()].chunks_exact_mut(2))
+            {
+                let (lo, hi) = (&z[e..e + 2], &z[o - 1..o + 1]);
+                (p0[0], p0[1]) = (lo[0].re, lo[0].im);
+                (p2[0], p2[1]) = (lo[1].re, lo[1].im);
+                (p3[0], p3[1]) = (hi[0].re, hi[0].im);
+                (p1[0], p1[1]) = (hi[1].re, hi[1].im);
+            }
+            m += 4;
+        }
+        for (m, row) in rows.iter_mut().enumerate().skip(m) {
+            let slot = ax.slot(m);
+            for (z, p) in buf
+                .chunks_exact(stride)
+                .zip(row[seg.clone()].chunks_exact_mut(2))
+            {
+                (p[0], p[1]) = (z[slot].re, z[slot].im);
+            }
+        }
+        if odd {
+            let z = &buf[whole * stride..][..n];
+            for (m, row) in rows.iter_mut().enumerate() {
+                row[seg.end - 1] = z[ax.slot(m)].re;
+            }
+        }
+    }
+
+    /// The DCT-III input of the block at frequencies `k` and `n - k`, both made of rows `k`
+    /// and `n - k` ([`dct3_in`]; `X_n = 0` for `k = 0`), for `k = 0 ..= n / 2`.
+    #[inline(always)]
+    fn gather_dct3(&self, ax: &Axis, buf: &mut [C64], rows: &[&mut [f64]]) {
+        let (n, stride, seg) = (ax.len, self.stride, self.seg.clone());
+        let (whole, odd) = self.pairs();
+        let (c, s) = ax.tw[0];
+        for (z, p) in buf
+            .chunks_exact_mut(stride)
+            .zip(rows[0][seg.clone()].chunks_exact(2))
+        {
+            z[0] = dct3_in(c, s, (p[0], 0.0), (p[1], 0.0));
+        }
+        if odd {
+            buf[whole * stride] = dct3_in(c, s, (rows[0][seg.end - 1], 0.0), (0.0, 0.0));
+        }
+        for k in 1..=n / 2 {
+            let kb = n - k;
+            let ((c, s), (cb, sb)) = (ax.tw[k], ax.tw[kb]);
+            let (a, b) = (&rows[k][seg.clone()], &rows[kb][seg.clone()]);
+            let spectra = buf.chunks_exact_mut(stride);
+            if kb == k {
+                for ((z, pa), pb) in spectra.zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
+                    z[k] = dct3_in(c, s, (pa[0], pb[0]), (pa[1], pb[1]));
                 }
-                let (lo, hi) = rows.split_at_mut(n - k);
-                scatter_dct2_row(ax, buf, stride, k, n - k, &mut lo[k][seg.clone()], whole);
-                scatter_dct2_row(ax, buf, stride, n - k, k, &mut hi[0][seg.clone()], whole);
+            } else {
+                for ((z, pa), pb) in spectra.zip(a.chunks_exact(2)).zip(b.chunks_exact(2)) {
+                    z[k] = dct3_in(c, s, (pa[0], pb[0]), (pa[1], pb[1]));
+                    z[kb] = dct3_in(cb, sb, (pb[0], pa[0]), (pb[1], pa[1]));
+                }
+            }
+            if odd {
+                let (x, y) = (a[2 * whole], b[2 * whole]);
+                let z = &mut buf[whole * stride..][..n];
+                z[k] = dct3_in(c, s, (x, y), (0.0, 0.0));
+                z[kb] = dct3_in(cb, sb, (y, x), (0.0, 0.0));
             }
         }
     }
-}
 
-/// The column pass's packed DCT-III inputs at frequency `k` of a block of columns: `row` holds
-/// `X_k` of each column, `back` `X_(n - k)` (`None` for `k = 0`, where `X_n = 0`); pairs of
-/// columns go to the spectra `buf[i stride ..]`, an odd last column with a zero partner.
-#[inline(always)]
-fn gather_dct3_row(
-    ax: &Axis,
-    buf: &mut [C64],
-    stride: usize,
-    k: usize,
-    row: &[f64],
-    back: Option<&[f64]>,
-    whole: usize,
-) {
-    let (c, s) = ax.tw[k];
-    let (even, odd) = row.split_at(2 * whole);
-    match back {
-        Some(back) => {
-            for (i, (ab, yb)) in even.chunks_exact(2).zip(back.chunks_exact(2)).enumerate() {
-                buf[i * stride + k] = dct3_in(c, s, (ab[0], yb[0]), (ab[1], yb[1]));
+    /// The DCT-II outputs of the block from its transformed spectra: rows `k` and `n - k`
+    /// both from the spectra's values at `k` and `n - k` ([`dct2_out`]), for `k = 0 ..= n / 2`.
+    #[inline(always)]
+    fn scatter_dct2(&self, ax: &Axis, buf: &[C64], rows: &mut [&mut [f64]]) {
+        let (n, stride, seg) = (ax.len, self.stride, self.seg.clone());
+        let (whole, odd) = self.pairs();
+        for k in 0..=n / 2 {
+            let kb = (n - k) % n;
+            let ((c, s), (cb, sb)) = (ax.tw[k], ax.tw[kb]);
+            if kb == k {
+                let row = &mut rows[k][seg.clone()];
+                for (z, p) in buf.chunks_exact(stride).zip(row.chunks_exact_mut(2)) {
+                    (p[0], p[1]) = dct2_out(c, s, z[k], z[k]);
+                }
+                if odd {
+                    let z = &buf[whole * stride..][..n];
+                    row[2 * whole] = dct2_out(c, s, z[k], z[k]).0;
+                }
+                continue;
             }
-            if let Some(&x) = odd.first() {
-                buf[whole * stride + k] = dct3_in(c, s, (x, back[2 * whole]), (0.0, 0.0));
+            let (lo, hi) = rows.split_at_mut(kb);
+            let (a, b) = (&mut lo[k][seg.clone()], &mut hi[0][seg.clone()]);
+            for ((z, pa), pb) in buf
+                .chunks_exact(stride)
+                .zip(a.chunks_exact_mut(2))
+                .zip(b.chunks_exact_mut(2))
+            {
+                let (zk, zb) = (z[k], z[kb]);
+                (pa[0], pa[1]) = dct2_out(c, s, zk, zb);
+                (pb[0], pb[1]) = dct2_out(cb, sb, zb, zk);
+            }
+            if odd {
+                let z = &buf[whole * stride..][..n];
+                a[2 * whole] = dct2_out(c, s, z[k], z[kb]).0;
+                b[2 * whole] = dct2_out(cb, sb, z[kb], z[k]).0;
             }
         }
-        None => {
-            for (i, ab) in even.chunks_exact(2).enumerate() {
-                buf[i * stride + k] = dct3_in(c, s, (ab[0], 0.0), (ab[1], 0.0));
-            }
-            if let Some(&x) = odd.first() {
-                buf[whole * stride + k] = dct3_in(c, s, (x, 0.0), (0.0, 0.0));
-            }
-        }
-    }
-}
-
-/// The column pass's DCT-II outputs at frequency `k` of a block of columns into `row`, from
-/// the spectra's values at `k` and at `kb = n - k` (`0` for `k = 0`).
-#[inline(always)]
-fn scatter_dct2_row(
-    ax: &Axis,
-    buf: &[C64],
-    stride: usize,
-    k: usize,
-    kb: usize,
-    row: &mut [f64],
-    whole: usize,
-) {
-    let (c, s) = ax.tw[k];
-    let (even, odd) = row.split_at_mut(2 * whole);
-    for (i, ab) in even.chunks_exact_mut(2).enumerate() {
-        (ab[0], ab[1]) = dct2_out(c, s, buf[i * stride + k], buf[i * stride + kb]);
-    }
-    if let Some(x) = odd.first_mut() {
-        *x = dct2_out(c, s, buf[whole * stride + k], buf[whole * stride + kb]).0;
     }
 }
 
