@@ -77,11 +77,15 @@ struct Axis {
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
     tw: Vec<(f64, f64)>,
+    /// The same twiddles' cosines and sines apart, for the row loops (vectorised over `k`
+    /// without shuffles).
+    cos: Vec<f64>,
+    sin: Vec<f64>,
 }
 
 impl Axis {
     fn new(planner: &mut FftPlanner<f64>, len: usize) -> Self {
-        let tw = (0..len)
+        let tw: Vec<(f64, f64)> = (0..len)
             .map(|k| {
                 let a = std::f64::consts::PI * k as f64 / (2 * len) as f64;
                 (a.cos(), a.sin())
@@ -91,6 +95,8 @@ impl Axis {
             len,
             fwd: planner.plan_fft_forward(len),
             inv: planner.plan_fft_inverse(len),
+            cos: tw.iter().map(|t| t.0).collect(),
+            sin: tw.iter().map(|t| t.1).collect(),
             tw,
         }
     }
@@ -121,6 +127,21 @@ impl Axis {
     fn dct2_pack(&self, z: &mut [C64], a: &[f64], b: &[f64]) {
         let n = self.len;
         let (lo, hi) = z[..n].split_at_mut(n / 2);
+        if n.is_multiple_of(4) {
+            // Four samples at a time: two neighbouring slots at each end.
+            for (((zl, zh), pa), pb) in lo
+                .chunks_exact_mut(2)
+                .zip(hi.rchunks_exact_mut(2))
+                .zip(a[..n].chunks_exact(4))
+                .zip(b[..n].chunks_exact(4))
+            {
+                zl[0] = C64::new(pa[0], pb[0]);
+                zl[1] = C64::new(pa[2], pb[2]);
+                zh[1] = C64::new(pa[1], pb[1]);
+                zh[0] = C64::new(pa[3], pb[3]);
+            }
+            return;
+        }
         for (((zl, zh), pa), pb) in lo
             .iter_mut()
             .zip(hi.iter_mut().rev())
@@ -141,10 +162,11 @@ impl Axis {
         let n = self.len;
         (a[0], b[0]) = (z[0].re, z[0].im);
         let up = &z[1..n];
-        for ((((xa, xb), &(c, s)), &zk), &zr) in a[1..n]
+        for (((((xa, xb), &c), &s), &zk), &zr) in a[1..n]
             .iter_mut()
             .zip(&mut b[1..n])
-            .zip(&self.tw[1..n])
+            .zip(&self.cos[1..n])
+            .zip(&self.sin[1..n])
             .zip(up)
             .zip(up.iter().rev())
         {
@@ -158,9 +180,10 @@ impl Axis {
         let n = self.len;
         z[0] = dct3_in(1.0, 0.0, (a[0], 0.0), (b[0], 0.0));
         let (a1, b1) = (&a[1..n], &b[1..n]);
-        for (((((zk, &(c, s)), &ak), &ar), &bk), &br) in z[1..n]
+        for ((((((zk, &c), &s), &ak), &ar), &bk), &br) in z[1..n]
             .iter_mut()
-            .zip(&self.tw[1..n])
+            .zip(&self.cos[1..n])
+            .zip(&self.sin[1..n])
             .zip(a1)
             .zip(a1.iter().rev())
             .zip(b1)
@@ -294,6 +317,8 @@ impl Dct2d {
                 fwd: Arc::clone(&along_row.fwd),
                 inv: Arc::clone(&along_row.inv),
                 tw: along_row.tw.clone(),
+                cos: along_row.cos.clone(),
+                sin: along_row.sin.clone(),
             }
         } else {
             Axis::new(&mut planner, rows)
@@ -699,7 +724,7 @@ impl Block {
         let (whole, odd) = self.pairs();
         let mut m = 0;
         // Rows 4j, 4j + 1, 4j + 2, 4j + 3 go to slots e, o, e + 1, o - 1.
-        while n % 4 == 0 && m < n {
+        while n.is_multiple_of(4) && m < n {
             let (e, o) = (m / 2, n - 1 - m / 2);
             let r: [&[f64]; 4] = std::array::from_fn(|j| &rows[m + j][seg.clone()]);
             for ((((z, p0), p1), p2), p3) in buf
@@ -742,7 +767,7 @@ impl Block {
         let (n, stride, seg) = (ax.len, self.stride, self.seg.clone());
         let (whole, odd) = self.pairs();
         let mut m = 0;
-        while n % 4 == 0 && m < n {
+        while n.is_multiple_of(4) && m < n {
             let (e, o) = (m / 2, n - 1 - m / 2);
             let [r0, r1, r2, r3] = &mut rows[m..m + 4] else {
                 unreachable!("four rows")
