@@ -488,12 +488,34 @@ def grid_errors(r, dens, iy, ix, exact, peak):
     r["max_abs_error_rel_to_peak"] = float(np.max(np.abs(v - exact)) / peak)
 
 
-def kde2d_against_reference(points, n, runs, g_out, ref_out):
+def merged_rounds(rounds, key):
+    """One system's JSON from its rounds: the last round's, with every round's run times
+    (`{key}_s`, `{key}_cpu_s`) joined and their medians recomputed."""
+    out = dict(rounds[-1])
+    for k in (key, f"{key}_cpu"):
+        out[f"{k}_s"] = [t for r in rounds for t in r[f"{k}_s"]]
+        out[f"{k}_median_s"] = median(out[f"{k}_s"])
+    out["rounds"] = len(rounds)
+    return out
+
+
+def kde2d_against_reference(points, n, runs, g_out, ref_out, rounds):
     """grovemap's kde2d and kde-diffusion on the same `points` at `n`^2 (their JSON and
-    densities), with grovemap's agreement with the reference set on its JSON."""
-    g = grovemap_json(GROVEMAP, "kde2d", "--points", points, "--n", n, "--runs", runs,
-                      "--out", g_out)
-    ref = in_worker("kde_diffusion", points=str(points), n=n, runs=runs, out=str(ref_out))
+    densities), with grovemap's agreement with the reference set on its JSON.
+
+    The two are timed in `rounds` alternating rounds of `runs` runs each (grovemap's process,
+    then the reference's), so that a change of the shared host's speed during the measurement
+    falls on both rather than on one: each system's medians are over all its rounds' runs, and
+    the reference's JSON keeps each round's own ratio of CPU medians (`speedup_by_round`)."""
+    gs, refs = [], []
+    for _ in range(rounds):
+        gs.append(grovemap_json(GROVEMAP, "kde2d", "--points", points, "--n", n, "--runs",
+                                runs, "--out", g_out))
+        refs.append(in_worker("kde_diffusion", points=str(points), n=n, runs=runs,
+                              out=str(ref_out)))
+    g, ref = merged_rounds(gs, "kde2d"), merged_rounds(refs, "time")
+    ref["speedup_by_round"] = [r["time_cpu_median_s"] / x["kde2d_cpu_median_s"]
+                               for x, r in zip(gs, refs)]
     gd, rd = np.load(g_out), np.load(ref_out)
     g["bandwidth_rel_diff_vs_reference"] = float(max(
         abs(a / b - 1) for a, b in zip(g["bandwidth_m"], ref["bandwidth_m"])))
@@ -501,7 +523,7 @@ def kde2d_against_reference(points, n, runs, g_out, ref_out):
     return g, ref, gd, rd
 
 
-def bench_kde2d(files, work, runs, sizes):
+def bench_kde2d(files, work, runs, rounds, sizes):
     pts = np.load(files["b_points"])
     rng = np.random.default_rng(7)
     out = []
@@ -509,7 +531,7 @@ def bench_kde2d(files, work, runs, sizes):
         print(f"(b) kde2d, {len(pts)} points, {n}^2 ...", flush=True)
         g, ref, gd, rd = kde2d_against_reference(
             files["b_points"], n, runs, work / f"b_{n}_grovemap_kde2d.npy",
-            work / f"b_{n}_kde_diffusion.npy")
+            work / f"b_{n}_kde_diffusion.npy", rounds)
         x0, x1, y0, y1 = g["limits"]
         cx = grid_centres(x0, (x1 - x0) / n, n)
         cy = grid_centres(y0, (y1 - y0) / n, n)
@@ -523,7 +545,8 @@ def bench_kde2d(files, work, runs, sizes):
         ref["ratio_grovemap_over_peer"] = g["kde2d_cpu_median_s"] / ref["time_cpu_median_s"]
         ref["ratio_grovemap_over_peer_wall"] = g["kde2d_median_s"] / ref["time_median_s"]
         print(f"    CPU: grovemap {g['kde2d_cpu_median_s']*1e3:.1f} ms, kde-diffusion "
-              f"{ref['time_cpu_median_s']*1e3:.1f} ms, ratio {ref['ratio_grovemap_over_peer']:.3f}",
+              f"{ref['time_cpu_median_s']*1e3:.1f} ms, ratio {ref['ratio_grovemap_over_peer']:.3f} "
+              f"(speed-up by round: {', '.join(f'{x:.1f}' for x in ref['speedup_by_round'])})",
               flush=True)
         # Fixed bandwidth (grovemap's selected one) on a square-cell n x n grid over the limits.
         hx, hy = g["bandwidth_m"]
@@ -572,14 +595,14 @@ def kde2d_sets(files, work):
     return out
 
 
-def bench_kde2d_sets(files, work, runs, n=1024):
+def bench_kde2d_sets(files, work, runs, rounds, n=1024):
     """Workload (d): kde2d with bandwidth selection at n^2 on each of `kde2d_sets`, grovemap
     against kde-diffusion (CPU time, medians of `runs`), with their agreement."""
     out = []
     for i, (name, path, m) in enumerate(kde2d_sets(files, work)):
         print(f"(d) kde2d, {name} ({m:,} points), {n}^2 ...", flush=True)
         g, ref, _, _ = kde2d_against_reference(path, n, runs, work / f"d_{i}_grovemap.npy",
-                                               work / f"d_{i}_kde_diffusion.npy")
+                                               work / f"d_{i}_kde_diffusion.npy", rounds)
         row = {"set": name, "points": m, "n": n, "grovemap_kde2d": g, "kde_diffusion": ref,
                "speedup": ref["time_cpu_median_s"] / g["kde2d_cpu_median_s"]}
         for k in ("bandwidth_rel_diff_vs_reference", "max_abs_diff_vs_reference_rel_to_max"):
@@ -760,8 +783,11 @@ def goals(res):
     for r in res.get("kde2d", []):
         if r["n"] == 1024:
             s = 1.0 / r["kde_diffusion"]["ratio_grovemap_over_peer"]
-            out.append((f"kde2d at 1024^2 at least 10x faster than kde-diffusion: {s:.2f}x",
-                        s >= 10))
+            by = r["kde_diffusion"].get("speedup_by_round", [])
+            spread = (f" (each of the {len(by)} alternating rounds: "
+                      f"{', '.join(f'{x:.1f}x' for x in by)})" if by else "")
+            out.append((f"kde2d at 1024^2 at least 10x faster than kde-diffusion: {s:.2f}x"
+                        f"{spread}", s >= 10))
     w = res.get("weeds")
     if w:
         by = {s["system"]: s for s in w["systems"]}
@@ -854,6 +880,12 @@ def summary(res):
     return "\n".join(L)
 
 
+def round_speedups(ref):
+    """A kde-diffusion measurement's speed-up of grovemap in each round, for a table's note."""
+    by = ref.get("speedup_by_round")
+    return f"speed-up by round: {', '.join(f'{x:.1f}x' for x in by)}" if by else ""
+
+
 def write_report(res, out_dir, command):
     out_dir.mkdir(parents=True, exist_ok=True)
     res["command"] = command
@@ -876,7 +908,10 @@ def write_report(res, out_dir, command):
                  f"{mr['machine']['date']} (load average {mr['machine']['loadavg']}) and "
                  f"put here{'; ' + mr['note'] + '.' if mr.get('note') else '.'}")
     L.append("")
-    L.append(f"- Times are medians of {res['runs']} runs. **Ratios are grovemap's time over "
+    rounds = (f" (kde2d against kde-diffusion, (b) and (d): of {res['rounds']} alternating "
+              f"rounds of {res['runs']} runs each, grovemap's process then the reference's, so "
+              "that a change of the host's speed falls on both)" if res.get("rounds") else "")
+    L.append(f"- Times are medians of {res['runs']} runs{rounds}. **Ratios are grovemap's time over "
              "the peer's, in process CPU time** (all threads; below 1: grovemap is faster): "
              "on this shared machine the wall-clock time of the same run varies several-fold "
              "with the other jobs' load, the CPU time much less. Wall-clock medians are given "
@@ -961,7 +996,8 @@ def write_report(res, out_dir, command):
         L.append(f"| {row['n']} | kde-diffusion | {fmt_t(r['time_cpu_median_s'])} "
                  f"| {fmt_t(r['time_median_s'])} "
                  f"| {r['ratio_grovemap_over_peer']:.3f} | {fmt_b(r['rss_peak_above_baseline_bytes'])} "
-                 f"| {fmt_e(r['max_rel_error'])} | {fmt_e(r['max_abs_error_rel_to_peak'])} | |")
+                 f"| {fmt_e(r['max_rel_error'])} | {fmt_e(r['max_abs_error_rel_to_peak'])} "
+                 f"| {round_speedups(r)} |")
         L.append(f"| {row['n']} | grovemap GridKde (fixed h) | {fmt_t(gg['grid_cpu_median_s'])} "
                  f"| {fmt_t(gg['grid_median_s'])} | 1 "
                  f"| {fmt_b(gg['rss_peak_above_baseline_bytes'])} | {fmt_e(gg['max_rel_error'])} "
@@ -1064,12 +1100,13 @@ def write_report(res, out_dir, command):
                  "for grovemap), so both times change with the data.")
         L.append("")
         L.append("| point set | points | grovemap CPU | kde-diffusion CPU | kde-diffusion / grovemap "
-                 "| h (m) | h within | grid within (of max) |")
-        L.append("|---|---:|---:|---:|---:|---|---:|---:|")
+                 "| by round | h (m) | h within | grid within (of max) |")
+        L.append("|---|---:|---:|---:|---:|---|---|---:|---:|")
         for r in sets:
             g, ref = r["grovemap_kde2d"], r["kde_diffusion"]
             L.append(f"| {r['set']} | {r['points']:,} | {fmt_t(g['kde2d_cpu_median_s'])} "
                      f"| {fmt_t(ref['time_cpu_median_s'])} | {r['speedup']:.1f}x "
+                     f"| {', '.join(f'{x:.1f}x' for x in ref.get('speedup_by_round', []))} "
                      f"| ({g['bandwidth_m'][0]:.4f}, {g['bandwidth_m'][1]:.4f}) "
                      f"| {r['bandwidth_rel_diff_vs_reference']:.1e} "
                      f"| {r['max_abs_diff_vs_reference_rel_to_max']:.1e} |")
@@ -1122,6 +1159,9 @@ def main():
                     help="multiply the 10^6 stored points, the 10^6 queries and the 10^5 kde2d "
                          "points by this (<= 1)")
     ap.add_argument("--runs", type=int, default=3, help="timed runs per measurement")
+    ap.add_argument("--rounds", type=int, default=3,
+                    help="kde2d against kde-diffusion ((b), (d)): alternating rounds of --runs "
+                         "runs each")
     ap.add_argument("--budget", type=float, default=3.0,
                     help="seconds per timed run of a slow peer (its query subsample is sized to it)")
     ap.add_argument("--only", default=",".join(WORKLOADS),
@@ -1151,18 +1191,18 @@ def main():
                     "cpus": os.cpu_count(), "cpu_model": cpu_model(),
                     "platform": platform.platform(),
                     "loadavg": " ".join(f"{x:.1f}" for x in os.getloadavg())},
-        "runs": a.runs, "scale": a.scale, "versions": versions(),
+        "runs": a.runs, "rounds": a.rounds, "scale": a.scale, "versions": versions(),
         "grovemap_binary": str(a.grovemap),
     }
     files = make_workloads(a.work, a.scale, GROVEMAP)
     if "a" in only:
         res["points"] = bench_points(files, a.work, a.runs, a.budget, a.scale)
     if "b" in only:
-        res["kde2d"] = bench_kde2d(files, a.work, a.runs, (256, 512, 1024))
+        res["kde2d"] = bench_kde2d(files, a.work, a.runs, a.rounds, (256, 512, 1024))
     if "c" in only:
         res["weeds"] = bench_weeds(files, a.work, a.runs)
     if "d" in only:
-        res["kde2d_sets"] = bench_kde2d_sets(files, a.work, a.runs)
+        res["kde2d_sets"] = bench_kde2d_sets(files, a.work, a.runs, a.rounds)
     res["wall_s"] = time.time() - started
     # The command as typed, but for --note's text (the report gives it on its own).
     argv = list(sys.argv[1:])
