@@ -726,6 +726,9 @@ impl Block {
         // Rows 4j, 4j + 1, 4j + 2, 4j + 3 go to slots e, o, e + 1, o - 1.
         while n.is_multiple_of(4) && m < n {
             let (e, o) = (m / 2, n - 1 - m / 2);
+            for ahead in rows.iter().skip(m + AHEAD).take(4) {
+                prefetch(&ahead[seg.clone()]);
+            }
             let r: [&[f64]; 4] = std::array::from_fn(|j| &rows[m + j][seg.clone()]);
             for ((((z, p0), p1), p2), p3) in buf
                 .chunks_exact_mut(stride)
@@ -822,6 +825,10 @@ impl Block {
         }
         for k in 1..=n / 2 {
             let kb = n - k;
+            if k + 2 * AHEAD <= kb {
+                prefetch(&rows[k + AHEAD][seg.clone()]);
+                prefetch(&rows[kb - AHEAD][seg.clone()]);
+            }
             let ((c, s), (cb, sb)) = (ax.tw[k], ax.tw[kb]);
             let (a, b) = (&rows[k][seg.clone()], &rows[kb][seg.clone()]);
             let spectra = buf.chunks_exact_mut(stride);
@@ -882,6 +889,28 @@ impl Block {
             }
         }
     }
+}
+
+/// Rows of a column block fetched ahead of their use by [`prefetch`].
+const AHEAD: usize = 8;
+
+/// Asks the CPU to start loading the cache lines of `v` into the first-level cache (x86-64;
+/// a no-op elsewhere). The column pass's gathers walk down a block's rows, one run of 256
+/// bytes per row 8 KiB apart at 1024^2 (two such walks for the DCT-III, from both ends), from
+/// an array that has left the second-level cache since the row pass wrote it; asking
+/// [`AHEAD`] rows ahead made a 1024^2 kde2d about 4% faster on this shared host (median of
+/// 40, eight alternating rounds; most where the host was busy). The scatters write the rows
+/// they have just read or will overwrite whole, and fetching ahead there did not help.
+#[inline(always)]
+fn prefetch(v: &[f64]) {
+    #[cfg(target_arch = "x86_64")]
+    if let Some(sse) = pulp::core_arch::x86::Sse::try_new() {
+        for line in v.chunks(8) {
+            sse._mm_prefetch::<{ core::arch::x86_64::_MM_HINT_T0 }>(line.as_ptr().cast());
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = v;
 }
 
 /// The unnormalised 2-D DCT-II of the row-major `rows x cols` array `data`, in place (formula in
