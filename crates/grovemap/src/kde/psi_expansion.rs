@@ -115,10 +115,10 @@ impl ExpansionPlan {
         let mut gt = vec![0.0; tiles * PANEL_WIDTH * len];
         for c in 0..chunks {
             let (m0, m1, rc) = chunk(c);
-            for m4 in (m0..m1).step_by(4) {
-                let ms: [usize; 4] = std::array::from_fn(|i| (m4 + i).min(m1 - 1));
-                let ive = scaled_bessel_i4(ms.map(|m| b_of(m, half)), rc);
-                for (lane, &m) in ms.iter().enumerate().take(m1 - m4) {
+            for m8 in (m0..m1).step_by(BESSEL_LANES) {
+                let ms: [usize; BESSEL_LANES] = std::array::from_fn(|i| (m8 + i).min(m1 - 1));
+                let ive = scaled_bessel_lanes(ms.map(|m| b_of(m, half)), rc);
+                for (lane, &m) in ms.iter().enumerate().take(m1 - m8) {
                     let mf = m as f64;
                     let scale = pref[m] * exp_neg(PI * PI * mf * mf * lo);
                     for (q, iv) in ive.iter().enumerate() {
@@ -297,9 +297,14 @@ fn terms_needed(b: f64) -> Option<usize> {
     (r <= MAX_TERMS).then_some(r)
 }
 
-/// [`scaled_bessel_i`] of four arguments at once (four independent recurrences, so the
-/// divisions overlap): `out[q][lane]`.
-fn scaled_bessel_i4(b: [f64; 4], count: usize) -> Vec<[f64; 4]> {
+/// Frequencies whose Bessel sequences [`scaled_bessel_lanes`] computes together: eight
+/// independent backward recurrences are two vectors of divisions per step, which overlap
+/// (each step of one recurrence waits for the last one's division).
+const BESSEL_LANES: usize = 8;
+
+/// [`scaled_bessel_i`] of `L` arguments at once (independent recurrences, so the divisions
+/// overlap): `out[q][lane]`.
+fn scaled_bessel_lanes<const L: usize>(b: [f64; L], count: usize) -> Vec<[f64; L]> {
     if b.contains(&0.0) {
         let each = b.map(|x| scaled_bessel_i(x, count));
         return (0..count)
@@ -308,17 +313,17 @@ fn scaled_bessel_i4(b: [f64; 4], count: usize) -> Vec<[f64; 4]> {
     }
     let top = b.iter().copied().fold(0.0, f64::max);
     let start = count + 32 + top.ceil() as usize;
-    let mut ratio = vec![[0.0; 4]; start + 1];
-    let mut r = [0.0; 4];
+    let mut ratio = vec![[0.0; L]; start + 1];
+    let mut r = [0.0; L];
     for q in (1..=start).rev() {
         let two_q = 2.0 * q as f64;
         r = std::array::from_fn(|i| b[i] / (two_q + b[i] * r[i]));
         ratio[q] = r;
     }
-    let mut prod = [1.0; 4];
-    let mut sum = [1.0; 4];
+    let mut prod = [1.0; L];
+    let mut sum = [1.0; L];
     let mut out = Vec::with_capacity(count);
-    out.push([1.0; 4]);
+    out.push([1.0; L]);
     for (q, rq) in ratio.iter().enumerate().skip(1) {
         prod = std::array::from_fn(|i| prod[i] * rq[i]);
         sum = std::array::from_fn(|i| sum[i] + 2.0 * prod[i]);
