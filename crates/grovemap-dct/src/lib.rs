@@ -71,34 +71,32 @@ const PAIR_BLOCK: usize = 16;
 const PAD: usize = 8;
 
 /// The transforms along one axis of length `len`: forward and inverse FFT plans and the
-/// twiddles `(cos, sin)(pi k / 2 len)`.
+/// twiddles `(cos, sin)(pi k / 2 len)`, kept as two arrays (the row loops vectorise over `k`
+/// without the shuffles that would split pairs).
 struct Axis {
     len: usize,
     fwd: Arc<dyn Fft<f64>>,
     inv: Arc<dyn Fft<f64>>,
-    tw: Vec<(f64, f64)>,
-    /// The same twiddles' cosines and sines apart, for the row loops (vectorised over `k`
-    /// without shuffles).
     cos: Vec<f64>,
     sin: Vec<f64>,
 }
 
 impl Axis {
     fn new(planner: &mut FftPlanner<f64>, len: usize) -> Self {
-        let tw: Vec<(f64, f64)> = (0..len)
-            .map(|k| {
-                let a = std::f64::consts::PI * k as f64 / (2 * len) as f64;
-                (a.cos(), a.sin())
-            })
-            .collect();
+        let angle = |k: usize| std::f64::consts::PI * k as f64 / (2 * len) as f64;
         Self {
             len,
             fwd: planner.plan_fft_forward(len),
             inv: planner.plan_fft_inverse(len),
-            cos: tw.iter().map(|t| t.0).collect(),
-            sin: tw.iter().map(|t| t.1).collect(),
-            tw,
+            cos: (0..len).map(|k| angle(k).cos()).collect(),
+            sin: (0..len).map(|k| angle(k).sin()).collect(),
         }
+    }
+
+    /// The twiddle `(cos, sin)(pi k / 2 len)`.
+    #[inline(always)]
+    fn tw(&self, k: usize) -> (f64, f64) {
+        (self.cos[k], self.sin[k])
     }
 
     fn scratch_len(&self) -> usize {
@@ -316,7 +314,6 @@ impl Dct2d {
                 len: rows,
                 fwd: Arc::clone(&along_row.fwd),
                 inv: Arc::clone(&along_row.inv),
-                tw: along_row.tw.clone(),
                 cos: along_row.cos.clone(),
                 sin: along_row.sin.clone(),
             }
@@ -813,7 +810,7 @@ impl Block {
     fn gather_dct3(&self, ax: &Axis, buf: &mut [C64], rows: &[&mut [f64]]) {
         let (n, stride, seg) = (ax.len, self.stride, self.seg.clone());
         let (whole, odd) = self.pairs();
-        let (c, s) = ax.tw[0];
+        let (c, s) = ax.tw(0);
         for (z, p) in buf
             .chunks_exact_mut(stride)
             .zip(rows[0][seg.clone()].chunks_exact(2))
@@ -829,7 +826,7 @@ impl Block {
                 prefetch(&rows[k + AHEAD][seg.clone()]);
                 prefetch(&rows[kb - AHEAD][seg.clone()]);
             }
-            let ((c, s), (cb, sb)) = (ax.tw[k], ax.tw[kb]);
+            let ((c, s), (cb, sb)) = (ax.tw(k), ax.tw(kb));
             let (a, b) = (&rows[k][seg.clone()], &rows[kb][seg.clone()]);
             let spectra = buf.chunks_exact_mut(stride);
             if kb == k {
@@ -846,7 +843,9 @@ impl Block {
                 let (x, y) = (a[2 * whole], b[2 * whole]);
                 let z = &mut buf[whole * stride..][..n];
                 z[k] = dct3_in(c, s, (x, y), (0.0, 0.0));
-                z[kb] = dct3_in(cb, sb, (y, x), (0.0, 0.0));
+                if kb != k {
+                    z[kb] = dct3_in(cb, sb, (y, x), (0.0, 0.0));
+                }
             }
         }
     }
@@ -859,7 +858,7 @@ impl Block {
         let (whole, odd) = self.pairs();
         for k in 0..=n / 2 {
             let kb = (n - k) % n;
-            let ((c, s), (cb, sb)) = (ax.tw[k], ax.tw[kb]);
+            let ((c, s), (cb, sb)) = (ax.tw(k), ax.tw(kb));
             if kb == k {
                 let row = &mut rows[k][seg.clone()];
                 for (z, p) in buf.chunks_exact(stride).zip(row.chunks_exact_mut(2)) {
