@@ -59,6 +59,13 @@ use std::sync::Arc;
 
 type C64 = Complex<f64>;
 
+/// Runs `op` compiled for the best instruction set the CPU has ([`pulp::Arch`], detected once),
+/// as this crate's own loops are: for the core crate's hot loops that vectorise by themselves
+/// once compiled for AVX2 (plain scalar code in `with_simd`, marked `#[inline(always)]`).
+pub fn dispatch<Op: pulp::WithSimd>(op: Op) -> Op::Output {
+    dots::arch().dispatch(op)
+}
+
 /// What [`Dct2d::dct2_filled`] calls to fill a block of rows: `fill(first_row, rows)`.
 pub type RowFill<'a> = dyn Fn(usize, &mut [f64]) + Sync + 'a;
 

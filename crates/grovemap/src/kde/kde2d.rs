@@ -675,40 +675,41 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
     debug_assert!(n <= usize::from(u16::MAX) + 1, "columns fit in u16");
     let ex = Edges::new(limits.min().x, limits.max().x, n);
     let ey = Edges::new(limits.min().y, limits.max().y, n);
-    let mut binned = 0;
-    let (mut x_range, mut y_range) = ((n, 0), (n, 0));
-    // A block of points at a time: first every point's cell from the uniform spacing, with
-    // whether the guess is provably its numpy bin (a loop without table look-ups or
-    // unpredictable branches, which vectorises), then the cells are kept and counted per
-    // row; the rare point whose guess is not provably right (in the last bin, on an edge up
-    // to rounding, outside) takes the exact search. Then the counting sort by row.
+    // First every point's cell from the uniform spacing, where the guess is provably its numpy
+    // bin (a loop without table look-ups or branches, compiled for the CPU's vector
+    // instructions: [`GuessCells`]); then the cells are kept in place and counted per row,
+    // the rare point not guessed (in the last bin, on an edge up to rounding, outside) taking
+    // the exact search; then the counting sort by row.
     let (shift, mask) = (n.trailing_zeros(), n - 1);
-    let mut guessed = [0u32; BIN_BLOCK];
-    let mut exact = [false; BIN_BLOCK];
-    let mut cells: Vec<u32> = Vec::with_capacity(points.len());
+    let mut cells = vec![0u32; points.len()];
+    grovemap_dct::dispatch(GuessCells {
+        ex: &ex,
+        ey: &ey,
+        shift,
+        points,
+        cells: &mut cells,
+    });
     let mut start = vec![0usize; n + 1];
-    for block in points.chunks(BIN_BLOCK) {
-        for ((p, c), e) in block.iter().zip(&mut guessed).zip(&mut exact) {
-            let (ix, okx) = ex.guess(p.x);
-            let (iy, oky) = ey.guess(p.y);
-            *c = (iy << shift) | ix;
-            *e = okx & oky;
-        }
-        for ((p, &c), &e) in block.iter().zip(&guessed).zip(&exact) {
-            let (ix, iy) = if e {
-                (c as usize & mask, c as usize >> shift)
-            } else if let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) {
-                (ix, iy)
-            } else {
+    let mut kept = 0;
+    for i in 0..cells.len() {
+        let mut c = cells[i];
+        if c == UNGUESSED {
+            let p = points[i];
+            let (Some(ix), Some(iy)) = (ex.bin_of(p.x), ey.bin_of(p.y)) else {
                 continue;
             };
-            cells.push(((iy << shift) | ix) as u32);
-            start[iy + 1] += 1;
-            binned += 1;
-            x_range = (x_range.0.min(ix), x_range.1.max(ix));
-            y_range = (y_range.0.min(iy), y_range.1.max(iy));
+            c = ((iy << shift) | ix) as u32;
         }
+        cells[kept] = c;
+        kept += 1;
+        start[(c >> shift) as usize + 1] += 1;
     }
+    cells.truncate(kept);
+    let binned = kept;
+    let (x_range, y_range) = grovemap_dct::dispatch(CellRanges {
+        cells: &cells,
+        shift,
+    });
     for iy in 0..n {
         start[iy + 1] += start[iy];
     }
@@ -729,8 +730,67 @@ fn histogram2d(points: &[Point2], n: usize, limits: &Rect) -> Histogram {
     }
 }
 
-/// Points whose cells [`histogram2d`] computes before counting them.
-const BIN_BLOCK: usize = 2048;
+/// [`histogram2d`]'s mark of a point whose cell the uniform spacing did not prove.
+const UNGUESSED: u32 = u32::MAX;
+
+/// Every point's cell `iy << shift | ix` from [`Guess::guess`] where both axes' guesses are
+/// proved, else [`UNGUESSED`] (no cell is: `n <= 2^13`).
+struct GuessCells<'a> {
+    ex: &'a Edges,
+    ey: &'a Edges,
+    shift: u32,
+    points: &'a [Point2],
+    cells: &'a mut [u32],
+}
+
+impl pulp::WithSimd for GuessCells<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) {
+        // The axes' constants as locals, so that nothing is reloaded per point.
+        let (ex, ey, shift) = (self.ex.guesser(), self.ey.guesser(), self.shift);
+        for (p, c) in self.points.iter().zip(self.cells.iter_mut()) {
+            let (ix, okx) = ex.guess(p.x);
+            let (iy, oky) = ey.guess(p.y);
+            *c = if okx & oky {
+                (iy << shift) | ix
+            } else {
+                UNGUESSED
+            };
+        }
+    }
+}
+
+/// The smallest and largest `ix` and `iy` of the cells (`(n, 0)` each if there are none).
+struct CellRanges<'a> {
+    cells: &'a [u32],
+    shift: u32,
+}
+
+impl pulp::WithSimd for CellRanges<'_> {
+    type Output = ((usize, usize), (usize, usize));
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _: S) -> Self::Output {
+        let shift = self.shift;
+        let mask = (1u32 << shift) - 1;
+        let (mut x0, mut x1, mut y0, mut y1) = (u32::MAX, 0, u32::MAX, 0);
+        for &c in self.cells {
+            let (x, y) = (c & mask, c >> shift);
+            (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
+        }
+        let n = 1usize << shift;
+        let range = |lo: u32, hi: u32| {
+            if lo > hi {
+                (n, 0)
+            } else {
+                (lo as usize, hi as usize)
+            }
+        };
+        (range(x0, x1), range(y0, y1))
+    }
+}
 
 /// Linear binning of the points inside `limits` onto the cell centres, layout
 /// `[iy * n + ix]` (see [`Binning::Linear`]).
@@ -778,7 +838,12 @@ struct Edges {
     /// `lo` and [`linspace`]'s step: edge `k < n` is `k step + lo`, computed as it does.
     lo: f64,
     step: f64,
+    /// The largest bin [`Guess::guess`] gives, `n - 2`.
+    top: f64,
 }
+
+/// `2^52`: added to an integer-valued `0 <= k < 2^52`, the sum's low mantissa bits are `k`.
+const TWO_52: f64 = 4_503_599_627_370_496.0;
 
 impl Edges {
     fn new(lo: f64, hi: f64, n: usize) -> Self {
@@ -787,24 +852,18 @@ impl Edges {
             per_unit: n as f64 / (hi - lo),
             lo,
             step: (hi - lo) / n as f64,
+            top: n.saturating_sub(2) as f64,
         }
     }
 
-    /// The bin the uniform spacing gives `x`, clamped to `0..=n - 2` (`n >= 2`), and whether
-    /// it is provably [`Edges::bin_of`]'s answer: edges `k` and `k + 1` recomputed exactly as
-    /// [`linspace`] makes them (so bit for bit the table's) bracket `x` as `e_k <= x < e_(k+1)`.
-    /// Without a table look-up or a data-dependent branch, so a loop over points vectorises;
-    /// a `false` (the last bin, whose upper edge is `hi` itself, a rounding at an edge, a point
-    /// outside) is left to [`Edges::bin_of`].
-    #[inline]
-    fn guess(&self, x: f64) -> (u32, bool) {
-        let top = (self.e.len() - 3) as f64;
-        // Clamped to `[0, top]` with `top < 2^31`, truncation is `floor` (an inlined
-        // conversion rather than a call to libm's `floor` where SSE4.1 is not assumed).
-        let k = f64::from(((x - self.lo) * self.per_unit).clamp(0.0, top) as i32);
-        let below = k * self.step + self.lo;
-        let above = (k + 1.0) * self.step + self.lo;
-        (k as u32, below <= x && x < above)
+    /// The constants of [`Guess::guess`].
+    fn guesser(&self) -> Guess {
+        Guess {
+            lo: self.lo,
+            per_unit: self.per_unit,
+            step: self.step,
+            top: self.top,
+        }
     }
 
     /// The bin of `x`: `searchsorted(edges, x, 'right') - 1`, with `x` equal to the last edge
@@ -830,6 +889,37 @@ impl Edges {
             k += 1;
         }
         Some(k)
+    }
+}
+
+/// [`Edges`]'s uniform spacing, by value: what [`GuessCells`] keeps in registers.
+#[derive(Clone, Copy)]
+struct Guess {
+    lo: f64,
+    per_unit: f64,
+    step: f64,
+    top: f64,
+}
+
+impl Guess {
+    /// The bin the uniform spacing gives `x`, clamped to `0..=n - 2` (`n >= 2`), and whether
+    /// it is provably [`Edges::bin_of`]'s answer: edges `k` and `k + 1` recomputed exactly as
+    /// [`linspace`] makes them (so bit for bit the table's) bracket `x` as `e_k <= x < e_(k+1)`.
+    /// Without a table look-up or a data-dependent branch, so a loop over points vectorises;
+    /// a `false` (the last bin, whose upper edge is `hi` itself, a rounding at an edge, a point
+    /// outside, NaN) is left to [`Edges::bin_of`].
+    #[inline(always)]
+    fn guess(self, x: f64) -> (u32, bool) {
+        // Clamped to `[0, top]`, `top < 2^13` (`max` first, so NaN becomes 0 and fails the
+        // test below): the floor's bits above `2^52` are the integer itself (no saturating
+        // float-to-integer conversion, which does not vectorise).
+        let k = ((x - self.lo) * self.per_unit)
+            .max(0.0)
+            .min(self.top)
+            .floor();
+        let below = k * self.step + self.lo;
+        let above = (k + 1.0) * self.step + self.lo;
+        ((k + TWO_52).to_bits() as u32, below <= x && x < above)
     }
 }
 
