@@ -13,29 +13,53 @@
 //!
 //! A fresh mapping still costs the kernel a fault and a zeroing per huge page, and its
 //! unmapping a TLB flush: about 1 ms of a 13 ms kde2d at 1024^2 on the bench host (7% of its
-//! samples were in the kernel's page-fault path). So a dropped mapping is kept as a *spare*
-//! (process-wide, at most [`SPARE_MAX_BYTES`] in all) and the next buffer of the same length
-//! takes it and zeroes it in user space, which is a plain `memset` of memory already mapped.
-//! A program that wants the memory back calls [`release_spares`]; grids larger than the
-//! limit (2048^2 and up) are unmapped on drop as before.
+//! samples were in the kernel's page-fault path). So a dropped buffer of at least
+//! [`SPARE_MIN_BYTES`] is kept as a *spare* (process-wide, at most [`SPARE_MAX_BYTES`] in all,
+//! the oldest given back first to make room) and the next buffer of the same length takes it
+//! and zeroes it in user space, which is a plain `memset` of memory already mapped. That holds
+//! for the smaller heap buffers too (kde2d's series in time takes three of about 0.4 MiB at
+//! 1024^2): the allocator gives freed memory at the top of its heap back to the system, and
+//! faulting it in again 4 KiB at a time cost about 300 page faults per estimate. A program that
+//! wants the memory back calls [`release_spares`]; buffers larger than the limit (2048^2 grids
+//! and up) are freed on drop as before.
 
 use std::ops::{Deref, DerefMut};
-#[cfg(target_os = "linux")]
 use std::sync::Mutex;
 
 /// Buffers at least this large are mapped for huge pages (NumPy's threshold).
 pub const HUGE_MIN_BYTES: usize = 4 << 20;
 
-/// The most memory that dropped mappings kept for reuse may hold (two 1024^2 grids, or one
+/// Dropped buffers at least this large are kept as spares (smaller ones the allocator keeps
+/// cheaply itself).
+pub const SPARE_MIN_BYTES: usize = 64 << 10;
+
+/// The most memory that dropped buffers kept for reuse may hold (two 1024^2 grids, or one
 /// 2048^2 grid).
 pub const SPARE_MAX_BYTES: usize = 32 << 20;
 
-/// Dropped mappings kept for reuse (see the module docs), at most [`SPARE_MAX_BYTES`] in all.
-#[cfg(target_os = "linux")]
-static SPARES: Mutex<Vec<memmap2::MmapMut>> = Mutex::new(Vec::new());
+/// A dropped buffer's memory, kept for the next buffer of its length.
+enum Spare {
+    Heap(Vec<f64>),
+    #[cfg(target_os = "linux")]
+    Mapped(memmap2::MmapMut),
+}
 
-/// Unmaps every spare mapping kept for reuse, giving its memory back to the system; returns
-/// the bytes released. Later buffers are mapped afresh (and kept again when dropped).
+impl Spare {
+    fn bytes(&self) -> usize {
+        match self {
+            Self::Heap(v) => v.len() * size_of::<f64>(),
+            #[cfg(target_os = "linux")]
+            Self::Mapped(m) => m.len(),
+        }
+    }
+}
+
+/// Dropped buffers kept for reuse (see the module docs), oldest first, at most
+/// [`SPARE_MAX_BYTES`] in all.
+static SPARES: Mutex<Vec<Spare>> = Mutex::new(Vec::new());
+
+/// Frees every spare kept for reuse, giving its memory back to the system; returns the bytes
+/// released. Later buffers are allocated afresh (and kept again when dropped).
 ///
 /// ```
 /// drop(grovemap_dct::GridBuffer::zeroed(1 << 20));
@@ -43,42 +67,37 @@ static SPARES: Mutex<Vec<memmap2::MmapMut>> = Mutex::new(Vec::new());
 /// grovemap_dct::release_spares();
 /// ```
 pub fn release_spares() -> usize {
-    #[cfg(target_os = "linux")]
-    {
-        let taken = std::mem::take(&mut *lock_spares());
-        taken.iter().map(|m| m.len()).sum()
-    }
-    #[cfg(not(target_os = "linux"))]
-    0
+    let taken = std::mem::take(&mut *lock_spares());
+    taken.iter().map(Spare::bytes).sum()
 }
 
-/// Bytes held by spare mappings now (at most [`SPARE_MAX_BYTES`]).
+/// Bytes held by spares now (at most [`SPARE_MAX_BYTES`]).
 pub fn spare_bytes() -> usize {
-    #[cfg(target_os = "linux")]
-    {
-        lock_spares().iter().map(|m| m.len()).sum()
-    }
-    #[cfg(not(target_os = "linux"))]
-    0
+    lock_spares().iter().map(Spare::bytes).sum()
 }
 
 /// The spares, also after a panic elsewhere while they were locked (a `Vec` push or removal
 /// cannot leave them inconsistent).
-#[cfg(target_os = "linux")]
-fn lock_spares() -> std::sync::MutexGuard<'static, Vec<memmap2::MmapMut>> {
+fn lock_spares() -> std::sync::MutexGuard<'static, Vec<Spare>> {
     SPARES
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
 }
 
-/// A kept spare mapping for a buffer of `len` values, if `len` is large enough to be mapped
-/// and a spare of exactly its size is kept.
-#[cfg(target_os = "linux")]
-fn take_spare(len: usize) -> Option<memmap2::MmapMut> {
-    let bytes = mapped_bytes(len)?;
+/// A kept spare for a buffer of `len` values (its contents stale), if one of exactly that
+/// length is kept; the most recently kept first.
+fn take_spare(len: usize) -> Option<Inner> {
+    let bytes = len.checked_mul(size_of::<f64>())?;
+    if !(SPARE_MIN_BYTES..=SPARE_MAX_BYTES).contains(&bytes) {
+        return None;
+    }
     let mut spares = lock_spares();
-    let at = spares.iter().position(|m| m.len() == bytes)?;
-    Some(spares.swap_remove(at))
+    let at = spares.iter().rposition(|s| s.bytes() == bytes)?;
+    Some(match spares.remove(at) {
+        Spare::Heap(v) => Inner::Heap(v),
+        #[cfg(target_os = "linux")]
+        Spare::Mapped(m) => Inner::Mapped(m, len),
+    })
 }
 
 /// The bytes of a buffer of `len` values if it is large enough to be mapped.
@@ -88,18 +107,25 @@ fn mapped_bytes(len: usize) -> Option<usize> {
         .filter(|&bytes| bytes >= HUGE_MIN_BYTES)
 }
 
-/// Keeps `map` as a spare if it fits under [`SPARE_MAX_BYTES`]; otherwise unmaps it (outside
-/// the lock).
-#[cfg(target_os = "linux")]
-fn keep_spare(map: memmap2::MmapMut) {
-    let mut spares = lock_spares();
-    let held: usize = spares.iter().map(|m| m.len()).sum();
-    if held + map.len() <= SPARE_MAX_BYTES {
-        spares.push(map);
+/// Keeps `spare` if it is at least [`SPARE_MIN_BYTES`] and at most [`SPARE_MAX_BYTES`],
+/// giving back the oldest spares until all fit under the limit; otherwise frees it (outside
+/// the lock, as are the spares given back).
+fn keep_spare(spare: Spare) {
+    let bytes = spare.bytes();
+    if !(SPARE_MIN_BYTES..=SPARE_MAX_BYTES).contains(&bytes) {
         return;
     }
+    let mut spares = lock_spares();
+    let mut held: usize = spares.iter().map(Spare::bytes).sum();
+    let mut oldest = 0;
+    while held + bytes > SPARE_MAX_BYTES {
+        held -= spares[oldest].bytes();
+        oldest += 1;
+    }
+    let given_back: Vec<Spare> = spares.drain(..oldest).collect();
+    spares.push(spare);
     drop(spares);
-    drop(map);
+    drop(given_back);
 }
 
 /// A zeroed, fixed-length `f64` buffer (see the module docs).
@@ -122,10 +148,13 @@ enum Inner {
 impl GridBuffer {
     /// `len` zeros.
     pub fn zeroed(len: usize) -> Self {
-        #[cfg(target_os = "linux")]
-        if let Some(mut map) = take_spare(len) {
-            map.fill(0);
-            return Self(Inner::Mapped(map, len));
+        if let Some(mut spare) = take_spare(len) {
+            match &mut spare {
+                Inner::Heap(v) => v.fill(0.0),
+                #[cfg(target_os = "linux")]
+                Inner::Mapped(m, _) => m.fill(0),
+            }
+            return Self(spare);
         }
         #[cfg(target_os = "linux")]
         if let Some(bytes) = mapped_bytes(len)
@@ -138,20 +167,16 @@ impl GridBuffer {
         Self(Inner::Heap(vec![0.0; len]))
     }
 
-    /// `len` values, unspecified: a spare mapping's stale contents (see the module docs), or
-    /// zeros. For a buffer whose every value is written before it is
-    /// read ([`crate::Dct2d::dct2_filled`]), which saves clearing a reused one.
+    /// `len` values, unspecified: a spare's stale contents (see the module docs), or zeros.
+    /// For a buffer whose every value is written before it is read
+    /// ([`crate::Dct2d::dct2_filled`]), which saves clearing a reused one.
     ///
     /// ```
     /// let b = grovemap_dct::GridBuffer::for_overwrite(1 << 20);
     /// assert_eq!(b.len(), 1 << 20);
     /// ```
     pub fn for_overwrite(len: usize) -> Self {
-        #[cfg(target_os = "linux")]
-        if let Some(map) = take_spare(len) {
-            return Self(Inner::Mapped(map, len));
-        }
-        Self::zeroed(len)
+        take_spare(len).map_or_else(|| Self::zeroed(len), Self)
     }
 
     /// Whether the buffer is an advised mapping (for tests and diagnostics).
@@ -166,10 +191,13 @@ impl GridBuffer {
 
 impl Drop for GridBuffer {
     fn drop(&mut self) {
-        #[cfg(target_os = "linux")]
-        if let Inner::Mapped(map, _) = std::mem::replace(&mut self.0, Inner::Heap(Vec::new())) {
-            keep_spare(map);
-        }
+        keep_spare(
+            match std::mem::replace(&mut self.0, Inner::Heap(Vec::new())) {
+                Inner::Heap(v) => Spare::Heap(v),
+                #[cfg(target_os = "linux")]
+                Inner::Mapped(map, _) => Spare::Mapped(map),
+            },
+        );
     }
 }
 
@@ -265,5 +293,29 @@ mod tests {
         release_spares();
         let fresh = GridBuffer::zeroed(len);
         assert!(fresh.iter().all(|&v| v == 0.0));
+    }
+
+    #[test]
+    fn heap_spares_are_reused_zeroed_and_the_oldest_give_way() {
+        // A heap buffer above the spare threshold: dirtied, dropped, taken again zeroed.
+        let len = SPARE_MIN_BYTES / 8 + 5;
+        for round in 0..4 {
+            let mut b = GridBuffer::zeroed(len);
+            assert!(b.iter().all(|&v| v == 0.0), "round {round}: not zeroed");
+            assert!(!b.is_mapped());
+            b.fill(f64::NAN);
+            drop(b);
+            let o = GridBuffer::for_overwrite(len);
+            assert_eq!(o.len(), len);
+        }
+        // Below the threshold nothing is kept (other tests may hold spares meanwhile, so only
+        // bounds are checked): many distinct sizes never exceed the limit, the newest kept.
+        drop(GridBuffer::zeroed(SPARE_MIN_BYTES / 8 - 1));
+        for k in 0..40 {
+            drop(GridBuffer::zeroed(SPARE_MAX_BYTES / 8 / 16 + k));
+            assert!(spare_bytes() <= SPARE_MAX_BYTES);
+        }
+        let newest = GridBuffer::zeroed(SPARE_MAX_BYTES / 8 / 16 + 39);
+        assert!(newest.iter().all(|&v| v == 0.0));
     }
 }

@@ -49,7 +49,9 @@ mod buffer;
 mod dots;
 mod panel;
 
-pub use buffer::{GridBuffer, HUGE_MIN_BYTES, SPARE_MAX_BYTES, release_spares, spare_bytes};
+pub use buffer::{
+    GridBuffer, HUGE_MIN_BYTES, SPARE_MAX_BYTES, SPARE_MIN_BYTES, release_spares, spare_bytes,
+};
 pub use dots::{MAX_DOTS, weighted_square_dots};
 pub use panel::{PANEL_WIDTH, four_rows_by_panel};
 

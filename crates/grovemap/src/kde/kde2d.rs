@@ -62,10 +62,10 @@
 //! Memory: one `n x n` buffer ([`GridBuffer`]: counts, then coefficients, then density), on
 //! transparent huge pages where the system offers them; while binning, 6 bytes per point for
 //! the cells grouped by row; while a series is built about `3 n R` values more. A dropped
-//! result's buffer is kept as a spare for the next estimate of the same size (process-wide at
-//! most 32 MiB, two 1024^2 grids; larger grids are given back at once), which saves the
-//! kernel's page faults and zeroing of a fresh mapping; [`release_grid_spares`] gives the
-//! spares back.
+//! result's buffer, and the series' three buffers, are kept as spares for the next estimate
+//! of the same size (process-wide at most 32 MiB, two 1024^2 grids, the oldest given back
+//! first; larger grids are given back at once), which saves the kernel's page faults and
+//! zeroing of fresh memory; [`release_grid_spares`] gives the spares back.
 //!
 //! Cost: `O(N + n^2 log n + (I + R) n^2)` for `I` root iterations swept directly: of the 8
 //! after `F(0)` on 10^5 points at 1024^2, two, each on a part of the grid; one series
@@ -575,9 +575,10 @@ pub(crate) fn estimate(
     ))
 }
 
-/// Gives back to the system the grid buffers that dropped [`Kde2dResult`]s left for reuse
-/// (see the module docs; at most 32 MiB), returning the bytes released. For a program that
-/// made a few large estimates and will make no more; the next estimate maps its buffer afresh.
+/// Gives back to the system the grid buffers that dropped [`Kde2dResult`]s and the series in
+/// time left for reuse (see the module docs; at most 32 MiB), returning the bytes released.
+/// For a program that made a few large estimates and will make no more; the next estimate
+/// allocates its buffers afresh.
 ///
 /// ```
 /// # use grovemap::{Point2, kde::{botev_limits, kde2d, release_grid_spares}};

@@ -32,7 +32,7 @@
 
 use std::f64::consts::PI;
 
-use grovemap_dct::{PANEL_WIDTH, four_rows_by_panel};
+use grovemap_dct::{GridBuffer, PANEL_WIDTH, four_rows_by_panel};
 
 use super::kernel::exp_neg;
 
@@ -111,8 +111,10 @@ impl ExpansionPlan {
         // The series' coefficients twice: as panels `gp[(t len + m) W + c]` for the term
         // `q = t W + c` (W = PANEL_WIDTH), and transposed, `gt[q len + m]`. Terms beyond a
         // chunk's count stay zero.
-        let mut gp = vec![0.0; tiles * len * PANEL_WIDTH];
-        let mut gt = vec![0.0; tiles * PANEL_WIDTH * len];
+        // (The three large buffers are the grid buffers that the previous estimate of the same
+        // size left as spares: allocated afresh, each is about 100 page faults at 1024^2.)
+        let mut gp = GridBuffer::zeroed(tiles * len * PANEL_WIDTH);
+        let mut gt = GridBuffer::zeroed(tiles * PANEL_WIDTH * len);
         for c in 0..chunks {
             let (m0, m1, rc) = chunk(c);
             for m8 in (m0..m1).step_by(BESSEL_LANES) {
@@ -136,8 +138,8 @@ impl ExpansionPlan {
         // Y = (A^2) G as panels `yp[(t len + l) W + c]`: a block of squared rows at a time;
         // each chunk's panel (CHUNK rows of W values) stays in the first-level cache while
         // the block's rows pass four at a time.
-        let mut yp = vec![0.0; tiles * len * PANEL_WIDTH];
-        let mut sq = vec![0.0; ROW_BLOCK * len];
+        let mut yp = GridBuffer::zeroed(tiles * len * PANEL_WIDTH);
+        let mut sq = GridBuffer::for_overwrite(ROW_BLOCK * len);
         for l0 in (0..len).step_by(ROW_BLOCK) {
             let rows = ROW_BLOCK.min(len - l0);
             for (dst, l) in sq.chunks_exact_mut(len).zip(l0..l0 + rows) {
