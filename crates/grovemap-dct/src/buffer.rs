@@ -58,8 +58,9 @@ impl Spare {
 /// [`SPARE_MAX_BYTES`] in all.
 static SPARES: Mutex<Vec<Spare>> = Mutex::new(Vec::new());
 
-/// Frees every spare kept for reuse, giving its memory back to the system; returns the bytes
-/// released. Later buffers are allocated afresh (and kept again when dropped).
+/// Frees every spare kept for reuse, and the transform plans kept for reuse (a few, of about
+/// 0.3 MiB each at 1024^2: [`crate::Dct2d`]), giving their memory back to the system; returns
+/// the bytes released. Later buffers and plans are made afresh (and kept again when dropped).
 ///
 /// ```
 /// drop(grovemap_dct::GridBuffer::zeroed(1 << 20));
@@ -68,7 +69,7 @@ static SPARES: Mutex<Vec<Spare>> = Mutex::new(Vec::new());
 /// ```
 pub fn release_spares() -> usize {
     let taken = std::mem::take(&mut *lock_spares());
-    taken.iter().map(Spare::bytes).sum()
+    taken.iter().map(Spare::bytes).sum::<usize>() + crate::release_plans()
 }
 
 /// Bytes held by spares now (at most [`SPARE_MAX_BYTES`]).

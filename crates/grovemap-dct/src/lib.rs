@@ -264,9 +264,9 @@ pub struct Dct2d {
     rows: usize,
     cols: usize,
     /// Along a row (length `cols`).
-    along_row: Axis,
-    /// Along a column (length `rows`).
-    along_col: Axis,
+    along_row: Arc<Axis>,
+    /// Along a column (length `rows`; the same plans as `along_row` for a square array).
+    along_col: Arc<Axis>,
     /// One set of buffers per thread that transforms a part of the array.
     work: Vec<Work>,
 }
@@ -305,6 +305,76 @@ impl std::fmt::Debug for Dct2d {
     }
 }
 
+/// Dropped plans kept for the next plan of the same shape (oldest first, at most
+/// [`PLANS_KEPT`]): planning the FFTs and allocating the buffers of a 1024^2 transform took
+/// about 0.1 ms, about 1% of a kde2d at that size. [`release_spares`] frees them too.
+static PLANS: std::sync::Mutex<Vec<Dct2d>> = std::sync::Mutex::new(Vec::new());
+
+/// The most dropped plans kept (a 1024^2 plan's FFT tables and one thread's buffers are about
+/// 0.3 MiB).
+const PLANS_KEPT: usize = 4;
+
+/// The kept plans, also after a panic elsewhere while they were locked.
+fn lock_plans() -> std::sync::MutexGuard<'static, Vec<Dct2d>> {
+    PLANS
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// A kept plan of the shape `rows x cols`, the most recently kept first.
+fn take_plan(rows: usize, cols: usize) -> Option<Dct2d> {
+    let mut plans = lock_plans();
+    let at = plans
+        .iter()
+        .rposition(|p| (p.rows, p.cols) == (rows, cols))?;
+    Some(plans.remove(at))
+}
+
+/// Frees the kept plans; returns the bytes of their buffers.
+pub(crate) fn release_plans() -> usize {
+    let taken = std::mem::take(&mut *lock_plans());
+    let bytes = taken
+        .iter()
+        .flat_map(|p| &p.work)
+        .map(|w| {
+            (w.buf.len() + w.scratch.len()) * size_of::<C64>()
+                + (w.zeros.len() + w.spare.len()) * size_of::<f64>()
+        })
+        .sum();
+    discard(taken);
+    bytes
+}
+
+/// Frees `plans` for good (without their [`Drop`] keeping them again).
+fn discard(plans: Vec<Dct2d>) {
+    for mut p in plans {
+        p.work.clear();
+    }
+}
+
+impl Drop for Dct2d {
+    /// Keeps the plan's tables and buffers for the next plan of its shape ([`PLANS`]); the
+    /// oldest kept plan gives way. A plan without buffers (one being discarded) is not kept.
+    fn drop(&mut self) {
+        if self.work.is_empty() {
+            return;
+        }
+        let kept = Self {
+            rows: self.rows,
+            cols: self.cols,
+            along_row: Arc::clone(&self.along_row),
+            along_col: Arc::clone(&self.along_col),
+            work: std::mem::take(&mut self.work),
+        };
+        let mut plans = lock_plans();
+        let oldest = (plans.len() + 1).saturating_sub(PLANS_KEPT);
+        let given_back: Vec<Dct2d> = plans.drain(..oldest).collect();
+        plans.push(kept);
+        drop(plans);
+        discard(given_back);
+    }
+}
+
 impl Dct2d {
     /// Plans the transforms of a `rows x cols` array.
     ///
@@ -316,18 +386,15 @@ impl Dct2d {
             rows > 0 && cols > 0,
             "grovemap_dct: empty {rows} x {cols} array"
         );
+        if let Some(plan) = take_plan(rows, cols) {
+            return plan;
+        }
         let mut planner = FftPlanner::new();
-        let along_row = Axis::new(&mut planner, cols);
+        let along_row = Arc::new(Axis::new(&mut planner, cols));
         let along_col = if rows == cols {
-            Axis {
-                len: rows,
-                fwd: Arc::clone(&along_row.fwd),
-                inv: Arc::clone(&along_row.inv),
-                cos: along_row.cos.clone(),
-                sin: along_row.sin.clone(),
-            }
+            Arc::clone(&along_row)
         } else {
-            Axis::new(&mut planner, rows)
+            Arc::new(Axis::new(&mut planner, rows))
         };
         let scratch_len = along_row.scratch_len().max(along_col.scratch_len());
         Self {
@@ -1127,6 +1194,33 @@ mod tests {
                 assert_eq!(run(1, inverse), run(3, inverse), "{rows}x{cols} {inverse}");
             }
         }
+    }
+
+    #[test]
+    fn a_kept_plan_transforms_bit_for_bit_as_a_fresh_one() {
+        // Shapes no other test uses, so the plans taken here are the ones dropped here.
+        for (rows, cols) in [(40, 40), (24, 56), (3, 130)] {
+            let x: Vec<f64> = (0..rows * cols)
+                .map(|i| ((i * 37) % 101) as f64 - 50.0)
+                .collect();
+            let run = |plan: &mut Dct2d| {
+                let mut y = x.clone();
+                plan.dct2(&mut y);
+                plan.dct3_scaled(&mut y, &vec![0.5; rows], &vec![2.0; cols]);
+                y.iter().map(|v| v.to_bits()).collect::<Vec<u64>>()
+            };
+            let fresh = run(&mut Dct2d::new(rows, cols));
+            for _ in 0..3 {
+                // The previous plan was dropped, so this one is (very likely) the kept one.
+                assert_eq!(run(&mut Dct2d::new(rows, cols)), fresh, "{rows} x {cols}");
+            }
+        }
+        // Many shapes: at most PLANS_KEPT are kept, and releasing them frees them.
+        for k in 1..=2 * PLANS_KEPT {
+            drop(Dct2d::new(k, 2 * k));
+        }
+        assert!(lock_plans().len() <= PLANS_KEPT);
+        release_spares();
     }
 
     #[test]

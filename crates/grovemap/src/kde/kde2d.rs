@@ -576,7 +576,8 @@ pub(crate) fn estimate(
 }
 
 /// Gives back to the system the grid buffers that dropped [`Kde2dResult`]s and the series in
-/// time left for reuse (see the module docs; at most 32 MiB), returning the bytes released.
+/// time left for reuse (see the module docs; at most 32 MiB), and the few transform plans kept
+/// for reuse, returning the bytes released.
 /// For a program that made a few large estimates and will make no more; the next estimate
 /// allocates its buffers afresh.
 ///
