@@ -36,7 +36,7 @@ fn main() {
         let (t0, c0) = (std::time::Instant::now(), cpu_ns());
         let r = kde2d(&pts, n, limits).unwrap();
         println!(
-            "n = {n}: {:.1} ms wall, {:.1} ms on cpu, h = ({:.6}, {:.6}), t* = {:e}",
+            "n = {n}: {:.2} ms wall, {:.2} ms on cpu, h = ({:.6}, {:.6}), t* = {:e}",
             t0.elapsed().as_secs_f64() * 1e3,
             (cpu_ns() - c0) as f64 * 1e-6,
             r.bandwidth().hx(),
