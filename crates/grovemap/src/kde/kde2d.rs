@@ -751,7 +751,7 @@ impl pulp::WithSimd for GuessCells<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _: S) {
         // The axes' constants as locals, so that nothing is reloaded per point.
-        let (ex, ey, shift) = (self.ex.guesser(), self.ey.guesser(), self.shift);
+        let (ex, ey, shift) = (self.ex.uniform, self.ey.uniform, self.shift);
         for (p, c) in self.points.iter().zip(self.cells.iter_mut()) {
             let (ix, okx) = ex.guess(p.x);
             let (iy, oky) = ey.guess(p.y);
@@ -833,15 +833,11 @@ fn linspace(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     e
 }
 
-/// The `n + 1` bin edges of one axis ([`linspace`]) and `n / (hi - lo)`, for [`Edges::bin_of`].
+/// The `n + 1` bin edges of one axis ([`linspace`]) and their uniform spacing, for
+/// [`Edges::bin_of`] and [`Guess::guess`].
 struct Edges {
     e: Vec<f64>,
-    per_unit: f64,
-    /// `lo` and [`linspace`]'s step: edge `k < n` is `k step + lo`, computed as it does.
-    lo: f64,
-    step: f64,
-    /// The largest bin [`Guess::guess`] gives, `n - 2`.
-    top: f64,
+    uniform: Guess,
 }
 
 /// `2^52`: added to an integer-valued `0 <= k < 2^52`, the sum's low mantissa bits are `k`.
@@ -851,20 +847,12 @@ impl Edges {
     fn new(lo: f64, hi: f64, n: usize) -> Self {
         Self {
             e: linspace(lo, hi, n),
-            per_unit: n as f64 / (hi - lo),
-            lo,
-            step: (hi - lo) / n as f64,
-            top: n.saturating_sub(2) as f64,
-        }
-    }
-
-    /// The constants of [`Guess::guess`].
-    fn guesser(&self) -> Guess {
-        Guess {
-            lo: self.lo,
-            per_unit: self.per_unit,
-            step: self.step,
-            top: self.top,
+            uniform: Guess {
+                per_unit: n as f64 / (hi - lo),
+                lo,
+                step: (hi - lo) / n as f64,
+                top: n.saturating_sub(2) as f64,
+            },
         }
     }
 
@@ -882,7 +870,7 @@ impl Edges {
         if x == hi {
             return Some(n - 1);
         }
-        let mut k = ((x - lo) * self.per_unit) as usize;
+        let mut k = ((x - lo) * self.uniform.per_unit) as usize;
         k = k.min(n - 1);
         while k > 0 && edges[k] > x {
             k -= 1;
@@ -894,12 +882,15 @@ impl Edges {
     }
 }
 
-/// [`Edges`]'s uniform spacing, by value: what [`GuessCells`] keeps in registers.
+/// An axis's uniform spacing, by value (what [`GuessCells`] keeps in registers).
 #[derive(Clone, Copy)]
 struct Guess {
-    lo: f64,
+    /// `n / (hi - lo)`.
     per_unit: f64,
+    /// `lo` and [`linspace`]'s step: edge `k < n` is `k step + lo`, computed as it does.
+    lo: f64,
     step: f64,
+    /// The largest bin [`Guess::guess`] gives, `n - 2`.
     top: f64,
 }
 
