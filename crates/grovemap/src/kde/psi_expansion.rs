@@ -120,16 +120,23 @@ impl ExpansionPlan {
             for m8 in (m0..m1).step_by(BESSEL_LANES) {
                 let ms: [usize; BESSEL_LANES] = std::array::from_fn(|i| (m8 + i).min(m1 - 1));
                 let ive = scaled_bessel_lanes(ms.map(|m| b_of(m, half)), rc);
-                for (lane, &m) in ms.iter().enumerate().take(m1 - m8) {
-                    let mf = m as f64;
-                    let scale = pref[m] * exp_neg(PI * PI * mf * mf * lo);
-                    for (q, iv) in ive.iter().enumerate() {
-                        let sign = if q % 2 == 0 { 1.0 } else { -1.0 };
-                        let two = if q == 0 { 1.0 } else { 2.0 };
-                        let g = scale * two * sign * iv[lane];
-                        let (t, col) = (q / PANEL_WIDTH, q % PANEL_WIDTH);
-                        gp[(t * len + m) * PANEL_WIDTH + col] = g;
-                        gt[q * len + m] = g;
+                let lanes = BESSEL_LANES.min(m1 - m8);
+                let scale: [f64; BESSEL_LANES] = std::array::from_fn(|lane| {
+                    let mf = ms[lane] as f64;
+                    pref[ms[lane]] * exp_neg(PI * PI * mf * mf * lo)
+                });
+                // Term by term, the lanes' values side by side: `gt`'s rows are `len`
+                // apart (a multiple of 4 KiB at large grids, so they share a first-level cache
+                // set), and each of its cache lines is written once, whole.
+                for (q, iv) in ive.iter().enumerate() {
+                    let sign = if q % 2 == 0 { 1.0 } else { -1.0 };
+                    let two = if q == 0 { 1.0 } else { 2.0 };
+                    let (t, col) = (q / PANEL_WIDTH, q % PANEL_WIDTH);
+                    let row = &mut gt[q * len + m8..q * len + m8 + lanes];
+                    for (lane, g_out) in row.iter_mut().enumerate() {
+                        let g = scale[lane] * two * sign * iv[lane];
+                        gp[(t * len + m8 + lane) * PANEL_WIDTH + col] = g;
+                        *g_out = g;
                     }
                 }
             }
