@@ -37,26 +37,9 @@ pub const SPARE_MIN_BYTES: usize = 64 << 10;
 /// 2048^2 grid).
 pub const SPARE_MAX_BYTES: usize = 32 << 20;
 
-/// A dropped buffer's memory, kept for the next buffer of its length.
-enum Spare {
-    Heap(Vec<f64>),
-    #[cfg(target_os = "linux")]
-    Mapped(memmap2::MmapMut),
-}
-
-impl Spare {
-    fn bytes(&self) -> usize {
-        match self {
-            Self::Heap(v) => v.len() * size_of::<f64>(),
-            #[cfg(target_os = "linux")]
-            Self::Mapped(m) => m.len(),
-        }
-    }
-}
-
 /// Dropped buffers kept for reuse (see the module docs), oldest first, at most
 /// [`SPARE_MAX_BYTES`] in all.
-static SPARES: Mutex<Vec<Spare>> = Mutex::new(Vec::new());
+static SPARES: Mutex<Vec<Inner>> = Mutex::new(Vec::new());
 
 /// Frees every spare kept for reuse, and the transform plans kept for reuse (a few, of about
 /// 0.3 MiB each at 1024^2: [`crate::Dct2d`]), giving their memory back to the system; returns
@@ -69,17 +52,17 @@ static SPARES: Mutex<Vec<Spare>> = Mutex::new(Vec::new());
 /// ```
 pub fn release_spares() -> usize {
     let taken = std::mem::take(&mut *lock_spares());
-    taken.iter().map(Spare::bytes).sum::<usize>() + crate::release_plans()
+    taken.iter().map(Inner::bytes).sum::<usize>() + crate::release_plans()
 }
 
 /// Bytes held by spares now (at most [`SPARE_MAX_BYTES`]).
 pub fn spare_bytes() -> usize {
-    lock_spares().iter().map(Spare::bytes).sum()
+    lock_spares().iter().map(Inner::bytes).sum()
 }
 
 /// The spares, also after a panic elsewhere while they were locked (a `Vec` push or removal
 /// cannot leave them inconsistent).
-fn lock_spares() -> std::sync::MutexGuard<'static, Vec<Spare>> {
+fn lock_spares() -> std::sync::MutexGuard<'static, Vec<Inner>> {
     SPARES
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner)
@@ -93,12 +76,8 @@ fn take_spare(len: usize) -> Option<Inner> {
         return None;
     }
     let mut spares = lock_spares();
-    let at = spares.iter().rposition(|s| s.bytes() == bytes)?;
-    Some(match spares.remove(at) {
-        Spare::Heap(v) => Inner::Heap(v),
-        #[cfg(target_os = "linux")]
-        Spare::Mapped(m) => Inner::Mapped(m, len),
-    })
+    let at = spares.iter().rposition(|s| s.len() == len)?;
+    Some(spares.remove(at))
 }
 
 /// The bytes of a buffer of `len` values if it is large enough to be mapped.
@@ -111,19 +90,19 @@ fn mapped_bytes(len: usize) -> Option<usize> {
 /// Keeps `spare` if it is at least [`SPARE_MIN_BYTES`] and at most [`SPARE_MAX_BYTES`],
 /// giving back the oldest spares until all fit under the limit; otherwise frees it (outside
 /// the lock, as are the spares given back).
-fn keep_spare(spare: Spare) {
+fn keep_spare(spare: Inner) {
     let bytes = spare.bytes();
     if !(SPARE_MIN_BYTES..=SPARE_MAX_BYTES).contains(&bytes) {
         return;
     }
     let mut spares = lock_spares();
-    let mut held: usize = spares.iter().map(Spare::bytes).sum();
+    let mut held: usize = spares.iter().map(Inner::bytes).sum();
     let mut oldest = 0;
     while held + bytes > SPARE_MAX_BYTES {
         held -= spares[oldest].bytes();
         oldest += 1;
     }
-    let given_back: Vec<Spare> = spares.drain(..oldest).collect();
+    let given_back: Vec<Inner> = spares.drain(..oldest).collect();
     spares.push(spare);
     drop(spares);
     drop(given_back);
@@ -140,10 +119,28 @@ fn keep_spare(spare: Spare) {
 /// ```
 pub struct GridBuffer(Inner);
 
+/// A buffer's memory: on the heap, or an anonymous mapping holding `len` values. Dropped, it
+/// is kept as a spare as it is.
 enum Inner {
     Heap(Vec<f64>),
     #[cfg(target_os = "linux")]
     Mapped(memmap2::MmapMut, usize),
+}
+
+impl Inner {
+    /// The values it holds.
+    fn len(&self) -> usize {
+        match self {
+            Self::Heap(v) => v.len(),
+            #[cfg(target_os = "linux")]
+            Self::Mapped(_, len) => *len,
+        }
+    }
+
+    /// Their bytes.
+    fn bytes(&self) -> usize {
+        self.len() * size_of::<f64>()
+    }
 }
 
 impl GridBuffer {
@@ -192,13 +189,7 @@ impl GridBuffer {
 
 impl Drop for GridBuffer {
     fn drop(&mut self) {
-        keep_spare(
-            match std::mem::replace(&mut self.0, Inner::Heap(Vec::new())) {
-                Inner::Heap(v) => Spare::Heap(v),
-                #[cfg(target_os = "linux")]
-                Inner::Mapped(map, _) => Spare::Mapped(map),
-            },
-        );
+        keep_spare(std::mem::replace(&mut self.0, Inner::Heap(Vec::new())));
     }
 }
 
