@@ -61,8 +61,12 @@ pub fn run(a: &ExportArgs) -> Result<()> {
             },
         )?;
         println!(
-            "wrote the Nav2 speed mask {:?} (limits 100 / (1 + {} sqrt(p)), p over a {} m square; 0 = no limit below p = {})",
-            files, a.k, a.robot_side, a.p_min
+            "wrote the Nav2 speed mask {} and {} (limits 100 / (1 + {} sqrt(p)), p over a {} m square; 0 = no limit below p = {})",
+            files.pgm.display(),
+            files.yaml.display(),
+            a.k,
+            a.robot_side,
+            a.p_min
         );
     }
     Ok(())
