@@ -27,7 +27,8 @@
 //!   structure the reference path runs between (1.25 m from the corridors' centre lines);
 //!   counting them would make the most critical force flip between the cones on either side.
 //!   Cone contacts still count as collisions.
-//! - **The person yields**: while the robot moves they take no step that brings them closer
+//! - **The person yields**: while the robot moves (drives, or turns: any point of its body
+//!   faster than `stop_speed_mps`) they take no step that brings them closer
 //!   than `yield_m` to its body, and never one closer than `min_gap_m`; they wait instead (as a
 //!   worker does; a scripted walker that ignores the robot would walk into it, and no
 //!   controller of the robot could prevent that). So every contact counted is the robot's
@@ -51,7 +52,7 @@
 
 use std::collections::BTreeMap;
 
-use grovemap::nav::{CautiousController, Command, LaserHits, NavConfig, Path};
+use grovemap::nav::{CautiousController, Command, Footprint, LaserHits, NavConfig, Path};
 use grovemap::{Bandwidth, Kde, Point2, Pose2, Real, Vector2};
 use rand::rngs::Xoshiro256PlusPlus;
 
@@ -65,39 +66,6 @@ use crate::seed::SeedTree;
 
 /// Stream name of the collision estimator's generator (used only by the random estimator).
 const NAV_STREAM: &str = "navigation";
-
-/// The robot's footprint: a rectangle centred on the unicycle's origin (the wheel axis).
-///
-/// Default 0.51 m x 0.50 m: the Pioneer 3-AT's length and width (specification sheet:
-/// 508 mm x 497 mm).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RobotBody {
-    /// Length along the heading, metres.
-    pub length_m: Real,
-    /// Width across the heading, metres.
-    pub width_m: Real,
-}
-
-impl Default for RobotBody {
-    fn default() -> Self {
-        Self {
-            length_m: 0.51,
-            width_m: 0.50,
-        }
-    }
-}
-
-impl RobotBody {
-    /// The clearance between the body at `pose` and `circle`: the distance from the rectangle
-    /// to the circle's centre minus its radius, metres. Negative when they overlap (a centre
-    /// inside the rectangle gives `-radius`). `O(1)`.
-    pub fn clearance_m(&self, pose: &Pose2, circle: &Circle) -> Real {
-        let q = pose.inverse_transform_point(circle.center);
-        let dx = (q.x.abs() - 0.5 * self.length_m).max(0.0);
-        let dy = (q.y.abs() - 0.5 * self.width_m).max(0.0);
-        dx.hypot(dy) - circle.radius_m
-    }
-}
 
 /// The person crossing the second corridor: walks `from -> to -> from`, pausing at each end.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -138,8 +106,6 @@ pub struct TrialConfig {
     pub mapping: MappingConfig,
     /// The KDE bandwidth the controller reads the map with, metres.
     pub bandwidth_m: Real,
-    /// The robot's footprint for collisions and clearances.
-    pub body: RobotBody,
     /// Radius of the high-traffic zones around the stool and the crossing point, metres.
     pub zone_radius_m: Real,
     /// Below this true speed the robot counts as stopped, m/s.
@@ -186,18 +152,21 @@ impl TrialConfig {
                 ..MappingConfig::weeds()
             },
             bandwidth_m: 0.3,
-            body: RobotBody::default(),
             zone_radius_m: 2.0,
             stop_speed_mps: 0.02,
             scenario,
         }
     }
 
+    /// The robot's footprint for collisions and clearances: the controller's own
+    /// (`nav.impedance.footprint`), so what the controller keeps clear is what is scored.
+    pub fn body(&self) -> Footprint {
+        self.nav.impedance.footprint
+    }
+
     fn validate(&self) -> Result<()> {
         non_negative("duration_s", self.duration_s)?;
         positive("bandwidth_m", self.bandwidth_m)?;
-        positive("body.length_m", self.body.length_m)?;
-        positive("body.width_m", self.body.width_m)?;
         positive("zone_radius_m", self.zone_radius_m)?;
         non_negative("stop_speed_mps", self.stop_speed_mps)?;
         positive("crossing.speed_mps", self.crossing.speed_mps)?;
@@ -432,13 +401,10 @@ impl Pedestrian {
     /// `yield_m` (and closer than they are). Then they wait; blocked for `turn_back_s` in front
     /// of a stopped robot, they turn back (the clock runs the other way), so the two never
     /// wait for each other for ever.
-    fn advance(&mut self, dt_s: Real, body: &RobotBody, robot: &Pose2, robot_moving: bool) {
-        let now = body.clearance_m(robot, &self.circle());
+    fn advance(&mut self, dt_s: Real, body: &Footprint, robot: &Pose2, robot_moving: bool) {
+        let now = body.clearance_to_disc(robot, self.position(), self.radius_m);
         let step = self.clock_s + self.direction * dt_s;
-        let next = body.clearance_m(
-            robot,
-            &Circle::new(self.position_at_clock(step), self.radius_m),
-        );
+        let next = body.clearance_to_disc(robot, self.position_at_clock(step), self.radius_m);
         let closer = next < now - 1e-12;
         let blocked = closer && (next < self.min_gap_m || (robot_moving && next < self.yield_m));
         if blocked {
@@ -517,6 +483,12 @@ pub struct ContactStats {
     pub overlap_s: Real,
     /// The smallest clearance seen, metres (negative: the deepest overlap).
     pub min_clearance_m: Real,
+    /// The smallest clearance the robot's own motion led to, metres: over the physics steps
+    /// in which the robot's motion (the person held where they are) brought its body closer
+    /// to the nearest object of this kind at the stop speed or faster (a stopped robot's
+    /// residual creep does not count), the clearance after the step. What the controller
+    /// keeps; a person may still walk past a stopped robot closer, down to their `min_gap_m`.
+    pub min_clearance_approaching_m: Real,
 }
 
 impl Default for ContactStats {
@@ -525,13 +497,25 @@ impl Default for ContactStats {
             collisions: 0,
             overlap_s: 0.0,
             min_clearance_m: Real::INFINITY,
+            min_clearance_approaching_m: Real::INFINITY,
         }
     }
 }
 
 impl ContactStats {
-    fn record(&mut self, clearance_m: Real, was_overlapping: bool, dt_s: Real) -> bool {
+    /// Records a physics step of `dt_s`: the clearance `(before, after)` the robot's motion
+    /// (the objects where they are now); an approach is a fall of at least `approach_m`.
+    fn record(
+        &mut self,
+        (before, clearance_m): (Real, Real),
+        approach_m: Real,
+        was_overlapping: bool,
+        dt_s: Real,
+    ) -> bool {
         self.min_clearance_m = self.min_clearance_m.min(clearance_m);
+        if before - clearance_m >= approach_m {
+            self.min_clearance_approaching_m = self.min_clearance_approaching_m.min(clearance_m);
+        }
         let overlapping = clearance_m < 0.0;
         if overlapping {
             self.overlap_s += dt_s;
@@ -573,6 +557,9 @@ pub struct TrialSummary {
     pub collisions: u64,
     /// The smallest clearance between the body and any object, metres.
     pub min_clearance_m: Real,
+    /// The smallest clearance the robot's own motion led to
+    /// ([`ContactStats::min_clearance_approaching_m`]).
+    pub min_clearance_approaching_m: Real,
     /// Per kind: cones, the stool, the person.
     pub cones: ContactStats,
     /// The stool.
@@ -617,6 +604,8 @@ pub struct TrialRun {
     overlapping: [bool; 3],
     distance_m: Real,
     last_pose: Pose2,
+    /// The time of the last scan, for the odometry's speed.
+    last_scan_t_s: Real,
     stool_at: Point2,
     crossing_at: Point2,
     trunks: Vec<Circle>,
@@ -720,6 +709,7 @@ impl TrialRun {
             overlapping: [false; 3],
             distance_m: 0.0,
             last_pose,
+            last_scan_t_s: 0.0,
             stool_at,
             crossing_at,
             trunks,
@@ -740,9 +730,13 @@ impl TrialRun {
         let frame = loop {
             let dt = self.mapping.simulation().physics_dt_s();
             let state = self.mapping.simulation().robot_state();
-            let moving = state.v_mps.abs() >= self.config.stop_speed_mps;
-            self.person
-                .advance(dt, &self.config.body, &state.pose, moving);
+            // Moving, for the person: some point of the body faster than the stop speed (a
+            // robot turning in place swings its corners at |w| times the half-diagonal).
+            let body = self.config.body();
+            let corner_m = 0.5 * body.length_m.hypot(body.width_m);
+            let moving =
+                state.v_mps.abs() + state.w_rad_s.abs() * corner_m >= self.config.stop_speed_mps;
+            self.person.advance(dt, &body, &state.pose, moving);
             let circle = self.person.circle();
             let sim = self.mapping.simulation_mut();
             sim.set_external_circles(&[circle]);
@@ -759,8 +753,18 @@ impl TrialRun {
         self.hits
             .extend(self.mapping.objects().iter().map(|o| o.position));
         let kde = Kde::new(self.mapping.bounded(), self.bandwidth);
+        // The speed the robot knows: the wheel odometry's over the last scan period.
+        let period = frame.t_s - self.last_scan_t_s;
+        self.last_scan_t_s = frame.t_s;
+        let inc = frame.odom_increment;
+        let speed = if period > 0.0 {
+            inc.x_m.hypot(inc.y_m) / period
+        } else {
+            0.0
+        };
         let cmd: Command = self.controller.step(
             &slam_pose,
+            speed,
             &self.path,
             LaserHits::World(&self.hits),
             &kde,
@@ -784,22 +788,28 @@ impl TrialRun {
         Ok(true)
     }
 
+    /// Scores one physics step: the body at `pose` (and, for the approach, at the last pose)
+    /// against every cone, the stool and the person where they are now.
     fn score(&mut self, pose: &Pose2, person: &Circle, dt: Real) {
-        let body = self.config.body;
-        let cone = self
-            .trunks
-            .iter()
-            .map(|c| body.clearance_m(pose, c))
-            .fold(Real::INFINITY, Real::min);
-        let stool = self
-            .obstacles
-            .iter()
-            .map(|c| body.clearance_m(pose, c))
-            .fold(Real::INFINITY, Real::min);
-        let man = body.clearance_m(pose, person);
-        self.overlapping[0] = self.cones.record(cone, self.overlapping[0], dt);
-        self.overlapping[1] = self.stool.record(stool, self.overlapping[1], dt);
-        self.overlapping[2] = self.person_contact.record(man, self.overlapping[2], dt);
+        let body = self.config.body();
+        let nearest = |circles: &[Circle], at: &Pose2| {
+            circles
+                .iter()
+                .map(|c| body.clearance_to_disc(at, c.center, c.radius_m))
+                .fold(Real::INFINITY, Real::min)
+        };
+        let both = |circles: &[Circle]| (nearest(circles, &self.last_pose), nearest(circles, pose));
+        let (cone, stool, man) = (
+            both(&self.trunks),
+            both(&self.obstacles),
+            both(std::slice::from_ref(person)),
+        );
+        let creep = self.config.stop_speed_mps * dt;
+        self.overlapping[0] = self.cones.record(cone, creep, self.overlapping[0], dt);
+        self.overlapping[1] = self.stool.record(stool, creep, self.overlapping[1], dt);
+        self.overlapping[2] = self
+            .person_contact
+            .record(man, creep, self.overlapping[2], dt);
         self.distance_m += (pose.position() - self.last_pose.position()).norm();
         self.last_pose = *pose;
     }
@@ -896,6 +906,11 @@ impl TrialRun {
                 .min_clearance_m
                 .min(self.stool.min_clearance_m)
                 .min(self.person_contact.min_clearance_m),
+            min_clearance_approaching_m: self
+                .cones
+                .min_clearance_approaching_m
+                .min(self.stool.min_clearance_approaching_m)
+                .min(self.person_contact.min_clearance_approaching_m),
             cones: self.cones,
             stool: self.stool,
             person: self.person_contact,

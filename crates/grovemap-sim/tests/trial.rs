@@ -1,41 +1,50 @@
-//! The Section 7 closed-loop trial, shortened: no collision, a clearance margin, slower in the
-//! high-traffic zones than elsewhere, and still moving at the stool once the map knows it;
-//! plus the recorded-pedestrian fitting and the body clearance geometry.
+//! The Section 7 closed-loop trial as `grovemap simulate trial` runs it (500 s): no collision,
+//! the clearance margins the design keeps, slower in the high-traffic zones than elsewhere,
+//! and still moving at the stool once the map knows it; plus the recorded-pedestrian fitting
+//! and the body clearance geometry.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
+use grovemap::nav::Footprint;
 use grovemap::{Point2, Pose2};
 use grovemap_sim::Circle;
-use grovemap_sim::trial::{RecordedTrack, RobotBody, TrialConfig, TrialRun, Zone};
-
-/// 150 s: the first lap (about 65 s) teaches the map the stool and the person; the second
-/// lap passes the stool (about 80-90 s) and the crossing (about 110-120 s) with that map.
-const SHORT_S: f64 = 150.0;
+use grovemap_sim::trial::{RecordedTrack, TrialConfig, TrialRun, Zone};
 
 #[test]
-fn shortened_trial_is_safe_and_cautious_where_the_traffic_is() {
-    let mut config = TrialConfig::paper();
-    config.duration_s = SHORT_S;
+fn the_trial_is_safe_and_cautious_where_the_traffic_is() {
+    // The whole default run: a shortened one missed the pass at about 178 s in which, before
+    // the stop distance grew with the speed and near turns were blocked, the robot coasted
+    // and turned to 5 mm from the person.
+    let config = TrialConfig::paper();
     let mut run = TrialRun::new(&config, None).unwrap();
     while run.step().unwrap() {}
     let s = run.summary();
     eprintln!("{s:#?}");
-    assert!(s.laps >= 2, "only {} laps in {SHORT_S} s", s.laps);
+    assert!(s.laps >= 2, "only {} laps", s.laps);
 
     // The requirement: the body never overlaps a cone, the stool or the person (true
     // geometry, every physics step).
     assert_eq!(s.collisions, 0);
     // The safety stop guards the corridor |y| <= stop_half_width ahead of the robot up to
-    // safety_m from its origin: an object the robot heads for is stopped for at least
-    // safety_m - length/2 = 0.145 m before the front face, and one outside that corridor is at
-    // least stop_half_width - width/2 = 0.10 m beside the body. The smaller margin is what the
-    // design keeps from every object.
+    // safety_m (plus the braking distance at its speed) from its origin: an object the robot
+    // heads for is stopped for at least safety_m - length/2 = 0.145 m before the front face,
+    // and one outside that corridor is at least stop_half_width - width/2 = 0.10 m beside the
+    // body. The smaller margin is what the robot's own motion keeps from every object.
     let imp = config.nav.impedance;
-    let margin = (imp.stop_half_width_m - 0.5 * config.body.width_m)
-        .min(imp.safety_m - 0.5 * config.body.length_m);
+    let body = config.body();
+    let margin =
+        (imp.stop_half_width_m - 0.5 * body.width_m).min(imp.safety_m - 0.5 * body.length_m);
     assert!(
-        s.min_clearance_m > margin,
-        "min clearance {} m <= {margin} m",
+        s.min_clearance_approaching_m > margin,
+        "the robot drove or turned to {} m <= {margin} m",
+        s.min_clearance_approaching_m
+    );
+    // The person may walk past a stopped robot down to their min_gap_m; a robot below the
+    // stop speed still creeps, by at most stop speed x time constant (first-order decay).
+    let creep = config.stop_speed_mps * config.scenario.robot.time_constant_s;
+    assert!(
+        s.min_clearance_m > config.crossing.min_gap_m - creep,
+        "min clearance {} m",
         s.min_clearance_m
     );
 
@@ -69,7 +78,9 @@ fn shortened_trial_is_safe_and_cautious_where_the_traffic_is() {
         assert!(v > config.stop_speed_mps, "lap {lap}: {v} m/s at the stool");
     }
     assert_eq!(stool.stopped_fraction, 0.0);
-    assert_eq!(stool.safety_stop_fraction, 0.0);
+    // The safety stop may brake for a period or two there (its distance grows with the speed:
+    // 0.55 m at 0.3 m/s), which slows the robot by 0.03 m/s each; it never stops it (above).
+    assert!(stool.safety_stop_fraction < 0.01, "{stool:?}");
 }
 
 #[test]
@@ -86,23 +97,23 @@ fn the_same_seed_gives_the_same_trial() {
 
 #[test]
 fn body_clearance_is_the_distance_from_the_rectangle() {
-    let body = RobotBody {
+    let body = Footprint {
         length_m: 0.5,
         width_m: 0.4,
     };
     let pose = Pose2::new(1.0, 2.0, std::f64::consts::FRAC_PI_2); // facing +y
     // 1 m ahead of the centre: 0.75 m from the front face, minus the radius.
     let ahead = Circle::new(Point2::new(1.0, 3.0), 0.1);
-    assert!((body.clearance_m(&pose, &ahead) - 0.65).abs() < 1e-12);
+    assert!((body.clearance_to_disc(&pose, ahead.center, ahead.radius_m) - 0.65).abs() < 1e-12);
     // Beside (to the robot's right, +x in the world): 0.5 - 0.2 - 0.1.
     let side = Circle::new(Point2::new(1.5, 2.0), 0.1);
-    assert!((body.clearance_m(&pose, &side) - 0.2).abs() < 1e-12);
+    assert!((body.clearance_to_disc(&pose, side.center, side.radius_m) - 0.2).abs() < 1e-12);
     // Off a corner: the Euclidean distance to it.
     let corner = Circle::new(Point2::new(1.0 + 0.2 + 0.3, 2.0 + 0.25 + 0.4), 0.0);
-    assert!((body.clearance_m(&pose, &corner) - 0.5).abs() < 1e-12);
+    assert!((body.clearance_to_disc(&pose, corner.center, corner.radius_m) - 0.5).abs() < 1e-12);
     // Overlapping: negative.
     let inside = Circle::new(Point2::new(1.1, 2.1), 0.05);
-    assert!(body.clearance_m(&pose, &inside) < 0.0);
+    assert!(body.clearance_to_disc(&pose, inside.center, inside.radius_m) < 0.0);
 }
 
 #[test]

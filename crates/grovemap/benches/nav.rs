@@ -82,7 +82,7 @@ fn bench_step(bencher: Bencher<'_, '_>, estimator: CollisionEstimator) {
     bencher.bench_local(|| {
         let (pose, scan) = &cases[k % cases.len()];
         k += 1;
-        ctl.step(pose, &path, LaserHits::Robot(scan), &kde, &mut rng)
+        ctl.step(pose, 0.7, &path, LaserHits::Robot(scan), &kde, &mut rng)
             .unwrap_or_else(|e| panic!("{e}"))
     });
 }

@@ -1,13 +1,14 @@
 //! The navigation controllers of Fig. 4 in closed loop with a simulated unicycle (Euler steps):
 //! the path follower converges to a line, a circle and through an eight's crossing; the
-//! impedance law turns away from obstacles and stops inside the safety distance; eq. (3)'s
-//! speed reduction saturates at `v / (1 + k_p)`.
+//! impedance law turns away from obstacles and stops inside the safety distance (also a robot
+//! that brakes at a finite deceleration); near a hit, a turn that would swing the body into it
+//! is dropped; eq. (3)'s speed reduction saturates at `v / (1 + k_p)`.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
 use grovemap::nav::{
-    CautiousController, FusionConfig, ImpedanceConfig, LaserHits, NavConfig, Path, PathFollower,
-    PathFollowingConfig, Repulsion,
+    CautiousController, Footprint, FusionConfig, ImpedanceConfig, LaserHits, NavConfig, Path,
+    PathFollower, PathFollowingConfig, Repulsion,
 };
 use grovemap::{
     Bandwidth, BandwidthChoice, Kde, ObjectMap, Observation, ObservationStore, Point2, Pose2,
@@ -213,6 +214,7 @@ fn closed_loop_the_robot_passes_an_obstacle_beside_the_path_on_the_far_side() {
     let mut min_clearance = f64::INFINITY;
     let mut y_at_obstacle = f64::NAN;
     let mut turned_right = false;
+    let mut v = 0.0; // an ideal robot: its speed is its last command
     for _ in 0..(40.0 / DT_S) as usize {
         // The laser sees the rim points within 4 m (no occlusion: the law uses the closest).
         let hits: Vec<Point2> = rim
@@ -221,9 +223,10 @@ fn closed_loop_the_robot_passes_an_obstacle_beside_the_path_on_the_far_side() {
             .filter(|p| (p - pose.position()).norm() < 4.0)
             .collect();
         let cmd = ctl
-            .step(&pose, &path, LaserHits::World(&hits), &kde, &mut rng)
+            .step(&pose, v, &path, LaserHits::World(&hits), &kde, &mut rng)
             .unwrap();
         turned_right |= cmd.w_radps < -0.05 && cmd.f_lateral < 0.0;
+        v = cmd.v_mps;
         pose = euler(&pose, cmd.v_mps, cmd.w_radps);
         min_clearance = min_clearance.min((pose.position() - centre).norm() - 0.2);
         if (pose.x_m - centre.x).abs() < 0.05 {
@@ -236,39 +239,118 @@ fn closed_loop_the_robot_passes_an_obstacle_beside_the_path_on_the_far_side() {
     assert!(pose.x_m > 20.0, "got stuck at {pose:?}");
 }
 
-#[test]
-fn closed_loop_the_robot_stops_before_an_obstacle_on_the_path() {
-    // A wall across the path 5 m ahead: the robot must stop short of the safety distance.
+/// Drives straight at a wall across the path 5 m ahead for 30 s with a robot whose speed
+/// follows the command at most `brake_mps2 * dt` per step (infinite: at once), the controller
+/// told the measured speed. Returns the closest distance from the wheel axis to the wall.
+fn closest_to_a_wall(cfg: NavConfig, brake_mps2: f64) -> f64 {
     let wall: Vec<Point2> = (-20..=20)
         .map(|i| Point2::new(5.0, 0.05 * f64::from(i)))
         .collect();
     let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap();
     let store = empty_kde_store();
     let kde = Kde::new(&store, Bandwidth::isotropic(0.3).unwrap());
-    let cfg = NavConfig::default();
     let mut ctl = CautiousController::new(cfg).unwrap();
     let mut rng = rng();
     let mut pose = Pose2::identity();
+    let mut v = 0.0;
     let mut closest = f64::INFINITY;
     for _ in 0..(30.0 / DT_S) as usize {
         let cmd = ctl
-            .step(&pose, &path, LaserHits::World(&wall), &kde, &mut rng)
+            .step(&pose, v, &path, LaserHits::World(&wall), &kde, &mut rng)
             .unwrap();
         if cmd.stopped {
             assert_eq!(cmd.v_mps, 0.0);
         }
-        pose = euler(&pose, cmd.v_mps, cmd.w_radps);
+        let dv = brake_mps2 * DT_S;
+        v += (cmd.v_mps - v).clamp(-dv, dv);
+        pose = euler(&pose, v, cmd.w_radps);
         let d = wall
             .iter()
             .map(|p| (p - pose.position()).norm())
             .fold(f64::INFINITY, f64::min);
         closest = closest.min(d);
     }
-    // One Euler step at most beyond the safety distance.
+    closest
+}
+
+#[test]
+fn closed_loop_the_robot_stops_before_an_obstacle_on_the_path() {
+    // A robot that stops at once: short of the safety distance by one Euler step at most.
+    let cfg = NavConfig::default();
+    let closest = closest_to_a_wall(cfg, f64::INFINITY);
     assert!(
         closest > cfg.impedance.safety_m - 0.7 * DT_S,
         "closest {closest}"
     );
+}
+
+#[test]
+fn a_robot_that_brakes_slowly_still_stops_at_the_safety_distance() {
+    // Braking at 0.3 m/s^2 from the follower's 0.7 m/s takes v^2 / (2 a) = 0.82 m. The stop
+    // distance safety + v^2 / (2 a) keeps the safety distance, short of it by what one control
+    // step at full speed covers (the stop is seen one step late) at most.
+    let cfg = NavConfig::default();
+    let brake = cfg.impedance.brake_mps2;
+    let v_max = cfg.path.v_max_mps;
+    let closest = closest_to_a_wall(cfg, brake);
+    assert!(
+        closest > cfg.impedance.safety_m - v_max * DT_S,
+        "closest {closest}"
+    );
+    // The paper's fixed safety distance (an infinite braking deceleration assumed) with the
+    // same robot would stop v^2 / (2 a) - safety = 0.42 m past the wall's line: it drives
+    // through the wall, within half the 5 cm spacing of its points.
+    let mut fixed = cfg;
+    fixed.impedance.brake_mps2 = f64::INFINITY;
+    let closest = closest_to_a_wall(fixed, brake);
+    assert!(closest < 0.025 + 1e-9, "closest {closest}");
+}
+
+#[test]
+fn the_stop_distance_grows_with_the_speed() {
+    let cfg = ImpedanceConfig::default();
+    // 0.5 m ahead: beyond the safety distance at rest, inside the 0.55 m needed at 0.3 m/s.
+    let hit = [Point2::new(0.5, 0.0)];
+    assert!(!Repulsion::from_robot_points(&hit, &cfg).stop);
+    assert!(!Repulsion::from_robot_points_at(&hit, &cfg, 0.2).stop);
+    assert!(Repulsion::from_robot_points_at(&hit, &cfg, 0.3).stop);
+    assert!(Repulsion::from_robot_points_at(&hit, &cfg, -0.3).stop);
+    // A non-finite speed counts as rest, not as an endless stop distance.
+    assert_eq!(cfg.stop_distance_m(f64::NAN), cfg.safety_m);
+}
+
+#[test]
+fn a_turn_that_would_swing_the_body_into_a_near_hit_is_dropped() {
+    let cfg = ImpedanceConfig::default();
+    let body = Footprint::default();
+    let fusion = FusionConfig::default();
+    // 5 cm ahead of the front face, on its left half: the lateral force turns the robot right,
+    // which moves the front-left corner forward into the hit. Dropped; a left turn is not.
+    let ahead_left = [Point2::new(0.5 * body.length_m + 0.05, 0.15)];
+    let f = Repulsion::from_robot_points(&ahead_left, &cfg);
+    assert!(
+        f.stop && f.right_turn_blocked && !f.left_turn_blocked,
+        "{f:?}"
+    );
+    assert!(f.f_lateral < 0.0);
+    assert_eq!(fusion.fuse(0.5, 0.0, 0.0, &f).1, 0.0);
+    assert!(fusion.fuse(0.5, 1.0, 0.0, &f).1 > 0.0);
+    // Beside the rear on the left: a right turn swings the rear-left corner into it.
+    let rear_left = [Point2::new(-0.2, 0.5 * body.width_m + 0.05)];
+    let f = Repulsion::from_robot_points(&rear_left, &cfg);
+    assert!(f.right_turn_blocked && !f.left_turn_blocked, "{f:?}");
+    // Farther than the turn clearance: nothing is blocked.
+    let far = [Point2::new(0.5 * body.length_m + 0.2, 0.15)];
+    let f = Repulsion::from_robot_points(&far, &cfg);
+    assert!(!f.left_turn_blocked && !f.right_turn_blocked);
+    assert!(fusion.fuse(0.5, 0.0, 0.0, &f).1 < 0.0);
+    // With the check off, the paper's law turns right regardless.
+    let off = ImpedanceConfig {
+        turn_clearance_m: 0.0,
+        ..cfg
+    };
+    let f = Repulsion::from_robot_points(&ahead_left, &off);
+    assert!(fusion.fuse(0.5, 0.0, 0.0, &f).1 < 0.0);
 }
 
 #[test]
@@ -308,7 +390,14 @@ fn a_static_obstacle_in_the_map_slows_the_robot_but_does_not_stop_it() {
     let cfg = NavConfig::default();
     let mut ctl = CautiousController::new(cfg).unwrap();
     let cmd = ctl
-        .step(&Pose2::identity(), &path, LaserHits::None, &kde, &mut rng())
+        .step(
+            &Pose2::identity(),
+            0.0,
+            &path,
+            LaserHits::None,
+            &kde,
+            &mut rng(),
+        )
         .unwrap();
     assert!(cmd.p > 0.95, "{cmd:?}");
     let floor = cmd.path.v_mps / (1.0 + cfg.fusion.k_p);
@@ -323,7 +412,14 @@ fn a_static_obstacle_in_the_map_slows_the_robot_but_does_not_stop_it() {
     );
     ctl.reset();
     let via_map = ctl
-        .step_map(&Pose2::identity(), &path, LaserHits::None, &map, &mut rng())
+        .step_map(
+            &Pose2::identity(),
+            0.0,
+            &path,
+            LaserHits::None,
+            &map,
+            &mut rng(),
+        )
         .unwrap();
     assert_eq!(via_map, cmd);
 }

@@ -909,6 +909,10 @@ fn contact_json(c: &ContactStats) -> J {
         ("collisions", J::I(c.collisions)),
         ("overlap_s", J::N(c.overlap_s)),
         ("min_clearance_m", J::N(c.min_clearance_m)),
+        (
+            "min_clearance_approaching_m",
+            J::N(c.min_clearance_approaching_m),
+        ),
     ])
 }
 
@@ -1001,7 +1005,7 @@ fn trial_params_json(c: &TrialConfig, person: J) -> J {
         ("bandwidth_m", J::N(c.bandwidth_m)),
         (
             "body_m",
-            J::A(vec![J::N(c.body.length_m), J::N(c.body.width_m)]),
+            J::A(vec![J::N(c.body().length_m), J::N(c.body().width_m)]),
         ),
         ("zone_radius_m", J::N(c.zone_radius_m)),
         ("stop_speed_mps", J::N(c.stop_speed_mps)),
@@ -1187,6 +1191,13 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         s.stool.min_clearance_m,
         s.person.min_clearance_m
     );
+    println!(
+        "min clearance the robot drove or turned into: {:.3} m (cones {:.3}, stool {:.3}, person {:.3}); a person may pass a stopped robot closer",
+        s.min_clearance_approaching_m,
+        s.cones.min_clearance_approaching_m,
+        s.stool.min_clearance_approaching_m,
+        s.person.min_clearance_approaching_m
+    );
     println!("mean speed, whole run: {}", zone_line(&s.zones_all));
     println!("mean speed, lap 2 on:  {}", zone_line(&s.zones_later));
     let by_lap: Vec<String> = s
@@ -1241,6 +1252,10 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
                 ("distance_m", J::N(s.distance_m)),
                 ("collisions", J::I(s.collisions)),
                 ("min_clearance_m", J::N(s.min_clearance_m)),
+                (
+                    "min_clearance_approaching_m",
+                    J::N(s.min_clearance_approaching_m),
+                ),
                 (
                     "contacts",
                     J::O(vec![

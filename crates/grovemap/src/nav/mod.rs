@@ -29,18 +29,20 @@
 //! let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(20.0, 0.0)])?;
 //! let mut ctl = CautiousController::new(NavConfig::default())?;
 //! let mut rng = grovemap::Xoshiro256PlusPlus::seed_from_u64(3);
-//! let far = ctl.step(&Pose2::new(0.0, 0.0, 0.0), &path, LaserHits::None, &kde, &mut rng)?;
-//! let near = ctl.step(&Pose2::new(3.5, 0.0, 0.0), &path, LaserHits::None, &kde, &mut rng)?;
+//! let far = ctl.step(&Pose2::new(0.0, 0.0, 0.0), 0.7, &path, LaserHits::None, &kde, &mut rng)?;
+//! let near = ctl.step(&Pose2::new(3.5, 0.0, 0.0), 0.7, &path, LaserHits::None, &kde, &mut rng)?;
 //! assert!(near.p > far.p && near.v_mps < far.v_mps); // slower where objects are likely
 //! # Ok::<(), grovemap::Error>(())
 //! ```
 
 mod collision;
+mod footprint;
 mod fusion;
 mod obstacle;
 mod path_following;
 
 pub use collision::{CollisionArea, CollisionEstimator, collision_probability};
+pub use footprint::Footprint;
 pub use fusion::FusionConfig;
 pub use obstacle::{ForceAggregation, ImpedanceConfig, Repulsion};
 pub use path_following::{Path, PathCommand, PathFollower, PathFollowingConfig, PathProgress};
@@ -156,12 +158,13 @@ impl CautiousController {
     pub fn step_map(
         &mut self,
         pose: &Pose2,
+        speed_mps: f64,
         path: &Path,
         hits: LaserHits<'_>,
         map: &ObjectMap,
         rng: &mut impl Rng,
     ) -> Result<Command> {
-        self.step(pose, path, hits, &map.kde()?, rng)
+        self.step(pose, speed_mps, path, hits, &map.kde()?, rng)
     }
 
     /// One pass of Algorithm 2's loop: `p` over the rectangle ahead of `pose` (steps 2 to 4;
@@ -169,12 +172,18 @@ impl CautiousController {
     /// repulsion from `hits` (step 6) and eq. (3) (step 7). `rng` is used only by
     /// [`CollisionEstimator::Random`].
     ///
+    /// `speed_mps` is the robot's measured linear speed (wheel odometry), m/s: the safety
+    /// stop looks [`ImpedanceConfig::stop_distance_m`] ahead at that speed, so the robot still
+    /// stops `safety_m` from an obstacle although it cannot brake at once. 0 gives the paper's
+    /// fixed safety distance.
+    ///
     /// Cost: the estimator's density queries plus `O(hits + segments searched)`.
     ///
     /// Errors: a non-finite pose or a density query at a non-finite point.
     pub fn step(
         &mut self,
         pose: &Pose2,
+        speed_mps: f64,
         path: &Path,
         hits: LaserHits<'_>,
         kde: &Kde<'_>,
@@ -185,8 +194,12 @@ impl CautiousController {
         let u = self.follower.step(pose, path)?;
         let f = match hits {
             LaserHits::None => Repulsion::none(),
-            LaserHits::World(pts) => Repulsion::from_world_points(pose, pts, &cfg.impedance),
-            LaserHits::Robot(pts) => Repulsion::from_robot_points(pts, &cfg.impedance),
+            LaserHits::World(pts) => {
+                Repulsion::from_world_points_at(pose, pts, &cfg.impedance, speed_mps)
+            }
+            LaserHits::Robot(pts) => {
+                Repulsion::from_robot_points_at(pts, &cfg.impedance, speed_mps)
+            }
         };
         let (v, w) = cfg.fusion.fuse(u.v_mps, u.w_radps, p, &f);
         Ok(Command {

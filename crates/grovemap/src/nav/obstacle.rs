@@ -17,12 +17,26 @@
 //!
 //! The hits combine by [`ForceAggregation`]: the most critical hit (the default: independent
 //! of the laser's angular resolution, a wall counts once) or the vector sum.
-//! A hit in the corridor ahead (`|y| <= stop_half_width`) less than `safety_m` ahead
-//! (`0 < x < safety_m`) sets [`Repulsion::stop`]: an imminent collision, the linear speed is
-//! zero (Section 7). A hit beside the robot, which it is passing, does not stop it.
+//! A hit in the corridor ahead (`|y| <= stop_half_width`) less than the stop distance ahead
+//! (`0 < x < safety_m + v^2 / (2 brake)` at the robot's speed `v`) sets [`Repulsion::stop`]:
+//! an imminent collision, the linear speed is zero (Section 7). The paper's safety distance is
+//! `safety_m` alone; a robot that cannot stop at once (a P3-AT brakes at about 0.3 m/s^2)
+//! would then end up `v^2 / (2 brake)` closer than it, so the distance grows with the speed
+//! ([`ImpedanceConfig::stop_distance_m`]). A hit beside the robot, which it is passing, does
+//! not stop it.
+//!
+//! **Turning near a hit.** The paper's safety stop zeroes only the linear speed, and the
+//! lateral force keeps turning the robot. Turning in place swings the body's corners (see
+//! [`super::Footprint`]): a right turn away from an obstacle ahead-left moves the front-left
+//! corner into it. So a hit, at any bearing, less than `turn_clearance_m` from the
+//! [`ImpedanceConfig::footprint`] blocks the direction of rotation that would bring the body
+//! closer to it ([`Repulsion::left_turn_blocked`], [`Repulsion::right_turn_blocked`]), and
+//! the fusion drops a rotation in a blocked direction.
 
 use crate::error::{Error, Result, positive};
 use crate::math::{Point2, Pose2};
+
+use super::footprint::Footprint;
 
 /// How the repulsions of several hits combine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -43,9 +57,14 @@ pub struct ImpedanceConfig {
     pub d_max_m: f64,
     /// Largest repulsion magnitude `k_f` (dimensionless force units). Default 1.0.
     pub k_force: f64,
-    /// Safety distance: a hit less than this far ahead of the robot (`0 < x < safety_m`) inside
-    /// its corridor (`|y| <= stop_half_width_m`) stops it, metres (>= 0). Default 0.4.
+    /// Safety distance: a hit less than this far ahead of the robot at rest (`0 < x <
+    /// safety_m`; moving, [`ImpedanceConfig::stop_distance_m`]) inside its corridor (`|y| <=
+    /// stop_half_width_m`) stops it, metres from the wheel axis (>= 0). Default 0.4.
     pub safety_m: f64,
+    /// The deceleration the robot brakes with, m/s^2 (> 0; infinite for the paper's fixed
+    /// safety distance): the stop distance at speed `v` is `safety_m + v^2 / (2 brake_mps2)`.
+    /// Default 0.3 (a P3-AT on grass, as in `grovemap_sim`'s robot).
+    pub brake_mps2: f64,
     /// Half-width of the corridor ahead checked against the safety distance, metres (>= 0).
     /// Default 0.35 (a P3-AT's half-width, 0.25 m, plus a margin).
     pub stop_half_width_m: f64,
@@ -54,6 +73,14 @@ pub struct ImpedanceConfig {
     pub fov_half_rad: f64,
     /// How hits combine. Default [`ForceAggregation::MostCritical`].
     pub aggregation: ForceAggregation,
+    /// The robot's footprint, for the turn clearance. Default: a Pioneer 3-AT's
+    /// ([`Footprint::default`]).
+    pub footprint: Footprint,
+    /// A hit nearer than this to the footprint, at any bearing, blocks the rotation that
+    /// would bring the body closer to it, metres (>= 0; 0 turns the check off). Default 0.10:
+    /// the margin beside the body that `stop_half_width_m` keeps for the default footprint
+    /// (0.35 - 0.25 m).
+    pub turn_clearance_m: f64,
 }
 
 impl Default for ImpedanceConfig {
@@ -63,9 +90,12 @@ impl Default for ImpedanceConfig {
             d_max_m: 2.0,
             k_force: 1.0,
             safety_m: 0.4,
+            brake_mps2: 0.3,
             stop_half_width_m: 0.35,
             fov_half_rad: std::f64::consts::FRAC_PI_2,
             aggregation: ForceAggregation::MostCritical,
+            footprint: Footprint::default(),
+            turn_clearance_m: 0.10,
         }
     }
 }
@@ -86,7 +116,16 @@ impl ImpedanceConfig {
         }
         positive("k_force", self.k_force)?;
         super::path_following::non_negative("safety_m", self.safety_m)?;
+        if self.brake_mps2.is_nan() || self.brake_mps2 <= 0.0 {
+            return Err(Error::InvalidParameter {
+                name: "brake_mps2",
+                value: self.brake_mps2,
+                expected: "a positive deceleration (infinite for a fixed safety distance)",
+            });
+        }
         super::path_following::non_negative("stop_half_width_m", self.stop_half_width_m)?;
+        self.footprint.validate()?;
+        super::path_following::non_negative("turn_clearance_m", self.turn_clearance_m)?;
         if !(self.fov_half_rad > 0.0 && self.fov_half_rad <= std::f64::consts::PI) {
             return Err(Error::InvalidParameter {
                 name: "fov_half_rad",
@@ -95,6 +134,26 @@ impl ImpedanceConfig {
             });
         }
         Ok(())
+    }
+
+    /// How far ahead a hit in the corridor stops the robot at `speed_mps`:
+    /// `safety_m + v^2 / (2 brake_mps2)`, metres (`safety_m` at rest or for an infinite
+    /// `brake_mps2`).
+    ///
+    /// ```
+    /// use grovemap::nav::ImpedanceConfig;
+    /// let cfg = ImpedanceConfig::default();
+    /// assert_eq!(cfg.stop_distance_m(0.0), cfg.safety_m);
+    /// // At 0.3 m/s a P3-AT needs 0.15 m more to stop.
+    /// assert!((cfg.stop_distance_m(0.3) - (cfg.safety_m + 0.15)).abs() < 1e-12);
+    /// ```
+    pub fn stop_distance_m(&self, speed_mps: f64) -> f64 {
+        let v = if speed_mps.is_finite() {
+            speed_mps.abs()
+        } else {
+            0.0
+        };
+        self.safety_m + v * v / (2.0 * self.brake_mps2)
     }
 
     /// The repulsion magnitude `k_f min(1, (d_max - d) / (d_max - d_min))` of a hit at `d_m`,
@@ -120,6 +179,11 @@ pub struct Repulsion {
     pub closest_bearing_rad: f64,
     /// Whether a hit is inside the safety distance, in the corridor ahead.
     pub stop: bool,
+    /// Whether a left (counter-clockwise) turn would bring the body closer to a hit less
+    /// than `turn_clearance_m` from it.
+    pub left_turn_blocked: bool,
+    /// Whether a right (clockwise) turn would.
+    pub right_turn_blocked: bool,
 }
 
 impl Repulsion {
@@ -131,8 +195,9 @@ impl Repulsion {
         }
     }
 
-    /// The repulsion from hits given in the robot frame (`x` forward, `y` left), metres.
-    /// Non-finite hits are skipped. `O(hits)`.
+    /// The repulsion from hits given in the robot frame (`x` forward, `y` left), metres, for
+    /// a robot at rest (the stop distance is `safety_m`; see
+    /// [`Repulsion::from_robot_points_at`]). Non-finite hits are skipped. `O(hits)`.
     ///
     /// ```
     /// use grovemap::Point2;
@@ -143,23 +208,54 @@ impl Repulsion {
     /// assert!(f.f_longitudinal < 0.0 && f.f_lateral < 0.0 && !f.stop);
     /// ```
     pub fn from_robot_points(hits_robot: &[Point2], cfg: &ImpedanceConfig) -> Self {
-        Self::accumulate(hits_robot.iter().copied(), cfg)
+        Self::from_robot_points_at(hits_robot, cfg, 0.0)
     }
 
-    /// The repulsion from hits given in the world frame, seen from `pose`. `O(hits)`.
-    pub fn from_world_points(pose: &Pose2, hits_world: &[Point2], cfg: &ImpedanceConfig) -> Self {
+    /// [`Repulsion::from_robot_points`] for a robot moving at `speed_mps`: the stop distance
+    /// is [`ImpedanceConfig::stop_distance_m`] at that speed. `O(hits)`.
+    pub fn from_robot_points_at(
+        hits_robot: &[Point2],
+        cfg: &ImpedanceConfig,
+        speed_mps: f64,
+    ) -> Self {
         Self::accumulate(
-            hits_world.iter().map(|&p| pose.inverse_transform_point(p)),
+            hits_robot.iter().copied(),
             cfg,
+            cfg.stop_distance_m(speed_mps),
         )
     }
 
-    fn accumulate(hits: impl Iterator<Item = Point2>, cfg: &ImpedanceConfig) -> Self {
+    /// The repulsion from hits given in the world frame, seen from `pose`, for a robot at
+    /// rest. `O(hits)`.
+    pub fn from_world_points(pose: &Pose2, hits_world: &[Point2], cfg: &ImpedanceConfig) -> Self {
+        Self::from_world_points_at(pose, hits_world, cfg, 0.0)
+    }
+
+    /// [`Repulsion::from_world_points`] for a robot moving at `speed_mps`. `O(hits)`.
+    pub fn from_world_points_at(
+        pose: &Pose2,
+        hits_world: &[Point2],
+        cfg: &ImpedanceConfig,
+        speed_mps: f64,
+    ) -> Self {
+        Self::accumulate(
+            hits_world.iter().map(|&p| pose.inverse_transform_point(p)),
+            cfg,
+            cfg.stop_distance_m(speed_mps),
+        )
+    }
+
+    fn accumulate(hits: impl Iterator<Item = Point2>, cfg: &ImpedanceConfig, stop_m: f64) -> Self {
         let mut out = Self::none();
         let mut best = 0.0;
         for p in hits {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 continue;
+            }
+            if cfg.footprint.distance_to(p) < cfg.turn_clearance_m {
+                let rate = cfg.footprint.distance_rate(p);
+                out.left_turn_blocked |= rate < 0.0;
+                out.right_turn_blocked |= rate > 0.0;
             }
             let d = p.x.hypot(p.y);
             let beta = p.y.atan2(p.x);
@@ -170,7 +266,7 @@ impl Repulsion {
                 out.closest_m = d;
                 out.closest_bearing_rad = beta;
             }
-            out.stop |= p.x > 0.0 && p.x < cfg.safety_m && p.y.abs() <= cfg.stop_half_width_m;
+            out.stop |= p.x > 0.0 && p.x < stop_m && p.y.abs() <= cfg.stop_half_width_m;
             let m = cfg.magnitude(d);
             if m <= 0.0 {
                 continue;
