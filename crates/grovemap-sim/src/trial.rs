@@ -35,6 +35,11 @@
 //!   doing. Blocked for `turn_back_s` in front of a robot that has stopped for them, they turn
 //!   back (a recorded track can head into the robot, and both would otherwise wait for ever).
 //!   The waiting time is reported.
+//! - **The controller is told the wheel odometry's speed** (the last scan period's
+//!   increment over its duration) for its speed-dependent stop distance
+//!   ([`grovemap::nav::ImpedanceConfig::stop_distance_m`]), and scores use its own footprint
+//!   ([`TrialConfig::body`]). The clearances report apart what the robot's own motion led to
+//!   ([`ContactStats::min_clearance_approaching_m`]) from a person passing a stopped robot.
 //! - The person can be a recorded pedestrian ([`RecordedTrack`], real people from the ETH/UCY
 //!   or Edinburgh data) mapped onto the crossing by a similarity transform, time scaled by the
 //!   same factor so walking speeds stay real, played forward and backward.
