@@ -301,19 +301,27 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
             );
         }
     }
-    println!(
-        "mapped landmarks (prior {}): {} mapped as trees ({} more off the grid), {} of {} true trees mapped (within {} m), {} false, {} duplicates; tree error RMS {:.3} m (max {:.3})",
-        prior_name(a.prior),
-        m.landmarks,
-        m.off_grid_landmarks,
-        m.trees_mapped,
-        m.true_trees,
-        MAPPED_TREE_RADIUS_M,
-        m.false_landmarks,
-        m.duplicates,
-        m.rms_m,
-        m.max_m
-    );
+    if m.landmarks == 0 {
+        // No error figures for no landmarks (an RMS of 0 m would read as a perfect map).
+        println!(
+            "mapped landmarks (prior {}): none besides the prior map's trees",
+            prior_name(a.prior)
+        );
+    } else {
+        println!(
+            "mapped landmarks (prior {}): {} mapped as trees ({} more off the grid), {} of {} true trees mapped (within {} m), {} false, {} duplicates; tree error RMS {:.3} m (max {:.3})",
+            prior_name(a.prior),
+            m.landmarks,
+            m.off_grid_landmarks,
+            m.trees_mapped,
+            m.true_trees,
+            MAPPED_TREE_RADIUS_M,
+            m.false_landmarks,
+            m.duplicates,
+            m.rms_m,
+            m.max_m
+        );
+    }
     for (name, t) in [
         ("all trees", &r.trees_all),
         ("observed trees", &r.trees_observed),
