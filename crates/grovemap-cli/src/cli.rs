@@ -40,7 +40,7 @@ pub enum Command {
     /// Print densities at query points and object probabilities in rectangles, from a map file
     /// or from a map built from a CSV of points (x,y, then optionally t and tag).
     ///
-    /// Example: grovemap query --map out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
+    /// Example: grovemap query out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
     Query(QueryArgs),
     /// Build a map from a real robot log: CARMEN (.log), a scans CSV, or pedestrian
     /// trajectories (ETH/UCY obsmat.txt, Edinburgh CSV). Each scan is projected from its pose,
@@ -553,8 +553,11 @@ pub struct InfoArgs {
 
 /// `grovemap query`.
 #[derive(Debug, Args)]
-#[command(group(ArgGroup::new("input").required(true).args(["points", "map"])))]
+#[command(group(ArgGroup::new("input").required(true).args(["points", "map", "map_file"])))]
 pub struct QueryArgs {
+    /// The map file to query, as in `info`, `render` and `export` (the same as --map).
+    #[arg(value_name = "MAP", conflicts_with_all = ["quota", "alpha", "half_life_s", "seed", "period"])]
+    pub map_file: Option<PathBuf>,
     /// CSV of observations: x,y and optionally t and tag per line (metres, seconds); a header line is allowed.
     #[arg(long)]
     pub points: Option<PathBuf>,

@@ -16,7 +16,7 @@ fn map(a: &QueryArgs) -> Result<ObjectMap> {
         .map(Accuracy::relative_to_peak)
         .transpose()
         .context("--accuracy")?;
-    if let Some(path) = &a.map {
+    if let Some(path) = a.map.as_ref().or(a.map_file.as_ref()) {
         let mut map = load_map(path)?;
         if let Some(b) = bandwidth {
             map = map.with_bandwidth(b);
