@@ -35,9 +35,9 @@
 //!   doing. Blocked for `turn_back_s` in front of a robot that has stopped for them, they turn
 //!   back (a recorded track can head into the robot, and both would otherwise wait for ever).
 //!   The waiting time is reported.
-//! - **The controller is told the wheel odometry's speed** (the last scan period's
-//!   increment over its duration) for its speed-dependent stop distance
-//!   ([`grovemap::nav::ImpedanceConfig::stop_distance_m`]), and scores use its own footprint
+//! - **The controller is told the wheel odometry's velocity** (the last scan period's
+//!   increment over its duration) for its speed-dependent stop distance and turn limit
+//!   ([`grovemap::nav::ImpedanceConfig::stop_distance_m`], `limit_turn`), and scores use its own footprint
 //!   ([`TrialConfig::body`]). The clearances report apart what the robot's own motion led to
 //!   ([`ContactStats::min_clearance_approaching_m`]) from a person passing a stopped robot.
 //! - The person can be a recorded pedestrian ([`RecordedTrack`], real people from the ETH/UCY
@@ -57,7 +57,7 @@
 
 use std::collections::BTreeMap;
 
-use grovemap::nav::{CautiousController, Command, Footprint, LaserHits, NavConfig, Path};
+use grovemap::nav::{CautiousController, Command, Footprint, LaserHits, NavConfig, Path, Twist};
 use grovemap::{Bandwidth, Kde, Point2, Pose2, Real, Vector2};
 use rand::rngs::Xoshiro256PlusPlus;
 
@@ -758,18 +758,18 @@ impl TrialRun {
         self.hits
             .extend(self.mapping.objects().iter().map(|o| o.position));
         let kde = Kde::new(self.mapping.bounded(), self.bandwidth);
-        // The speed the robot knows: the wheel odometry's over the last scan period.
+        // The velocity the robot knows: the wheel odometry's over the last scan period.
         let period = frame.t_s - self.last_scan_t_s;
         self.last_scan_t_s = frame.t_s;
         let inc = frame.odom_increment;
-        let speed = if period > 0.0 {
-            inc.x_m.hypot(inc.y_m) / period
+        let twist = if period > 0.0 {
+            Twist::new(inc.x_m.hypot(inc.y_m) / period, inc.theta_rad / period)
         } else {
-            0.0
+            Twist::ZERO
         };
         let cmd: Command = self.controller.step(
             &slam_pose,
-            speed,
+            twist,
             &self.path,
             LaserHits::World(&self.hits),
             &kde,

@@ -13,7 +13,7 @@ use grovemap_sim::trial::{RecordedTrack, TrialConfig, TrialRun, Zone};
 #[test]
 fn the_trial_is_safe_and_cautious_where_the_traffic_is() {
     // The whole default run: a shortened one missed the pass at about 178 s in which, before
-    // the stop distance grew with the speed and near turns were blocked, the robot coasted
+    // the stop distance grew with the speed and near turns were capped, the robot coasted
     // and turned to 5 mm from the person.
     let config = TrialConfig::paper();
     let mut run = TrialRun::new(&config, None).unwrap();

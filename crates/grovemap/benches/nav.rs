@@ -10,7 +10,7 @@
 mod common;
 
 use divan::Bencher;
-use grovemap::nav::{CautiousController, CollisionEstimator, LaserHits, NavConfig, Path};
+use grovemap::nav::{CautiousController, CollisionEstimator, LaserHits, NavConfig, Path, Twist};
 use grovemap::{Bandwidth, Kde, ObservationStore, Point2, Pose2};
 use rand::{RngExt as _, SeedableRng as _};
 
@@ -82,8 +82,15 @@ fn bench_step(bencher: Bencher<'_, '_>, estimator: CollisionEstimator) {
     bencher.bench_local(|| {
         let (pose, scan) = &cases[k % cases.len()];
         k += 1;
-        ctl.step(pose, 0.7, &path, LaserHits::Robot(scan), &kde, &mut rng)
-            .unwrap_or_else(|e| panic!("{e}"))
+        ctl.step(
+            pose,
+            Twist::new(0.7, 0.0),
+            &path,
+            LaserHits::Robot(scan),
+            &kde,
+            &mut rng,
+        )
+        .unwrap_or_else(|e| panic!("{e}"))
     });
 }
 

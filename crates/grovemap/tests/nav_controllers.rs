@@ -8,7 +8,7 @@
 
 use grovemap::nav::{
     CautiousController, Footprint, FusionConfig, ImpedanceConfig, LaserHits, NavConfig, Path,
-    PathFollower, PathFollowingConfig, Repulsion,
+    PathFollower, PathFollowingConfig, Repulsion, Twist,
 };
 use grovemap::{
     Bandwidth, BandwidthChoice, Kde, ObjectMap, Observation, ObservationStore, Point2, Pose2,
@@ -214,7 +214,7 @@ fn closed_loop_the_robot_passes_an_obstacle_beside_the_path_on_the_far_side() {
     let mut min_clearance = f64::INFINITY;
     let mut y_at_obstacle = f64::NAN;
     let mut turned_right = false;
-    let mut v = 0.0; // an ideal robot: its speed is its last command
+    let (mut v, mut w) = (0.0, 0.0); // an ideal robot: its velocity is its last command
     for _ in 0..(40.0 / DT_S) as usize {
         // The laser sees the rim points within 4 m (no occlusion: the law uses the closest).
         let hits: Vec<Point2> = rim
@@ -223,10 +223,17 @@ fn closed_loop_the_robot_passes_an_obstacle_beside_the_path_on_the_far_side() {
             .filter(|p| (p - pose.position()).norm() < 4.0)
             .collect();
         let cmd = ctl
-            .step(&pose, v, &path, LaserHits::World(&hits), &kde, &mut rng)
+            .step(
+                &pose,
+                Twist::new(v, w),
+                &path,
+                LaserHits::World(&hits),
+                &kde,
+                &mut rng,
+            )
             .unwrap();
         turned_right |= cmd.w_radps < -0.05 && cmd.f_lateral < 0.0;
-        v = cmd.v_mps;
+        (v, w) = (cmd.v_mps, cmd.w_radps);
         pose = euler(&pose, cmd.v_mps, cmd.w_radps);
         min_clearance = min_clearance.min((pose.position() - centre).norm() - 0.2);
         if (pose.x_m - centre.x).abs() < 0.05 {
@@ -256,7 +263,14 @@ fn closest_to_a_wall(cfg: NavConfig, brake_mps2: f64) -> f64 {
     let mut closest = f64::INFINITY;
     for _ in 0..(30.0 / DT_S) as usize {
         let cmd = ctl
-            .step(&pose, v, &path, LaserHits::World(&wall), &kde, &mut rng)
+            .step(
+                &pose,
+                Twist::new(v, 0.0),
+                &path,
+                LaserHits::World(&wall),
+                &kde,
+                &mut rng,
+            )
             .unwrap();
         if cmd.stopped {
             assert_eq!(cmd.v_mps, 0.0);
@@ -287,8 +301,8 @@ fn closed_loop_the_robot_stops_before_an_obstacle_on_the_path() {
 #[test]
 fn a_robot_that_brakes_slowly_still_stops_at_the_safety_distance() {
     // Braking at 0.3 m/s^2 from the follower's 0.7 m/s takes v^2 / (2 a) = 0.82 m. The stop
-    // distance safety + v^2 / (2 a) keeps the safety distance, short of it by what one control
-    // step at full speed covers (the stop is seen one step late) at most.
+    // distance safety + v reaction + v^2 / (2 a) keeps the safety distance, short of it by
+    // what one control step at full speed covers (the stop is seen one step late) at most.
     let cfg = NavConfig::default();
     let brake = cfg.impedance.brake_mps2;
     let v_max = cfg.path.v_max_mps;
@@ -302,6 +316,7 @@ fn a_robot_that_brakes_slowly_still_stops_at_the_safety_distance() {
     // through the wall, within half the 5 cm spacing of its points.
     let mut fixed = cfg;
     fixed.impedance.brake_mps2 = f64::INFINITY;
+    fixed.impedance.reaction_s = 0.0;
     let closest = closest_to_a_wall(fixed, brake);
     assert!(closest < 0.025 + 1e-9, "closest {closest}");
 }
@@ -309,14 +324,20 @@ fn a_robot_that_brakes_slowly_still_stops_at_the_safety_distance() {
 #[test]
 fn the_stop_distance_grows_with_the_speed() {
     let cfg = ImpedanceConfig::default();
-    // 0.5 m ahead: beyond the safety distance at rest, inside the 0.55 m needed at 0.3 m/s.
+    // 0.5 m ahead: beyond the safety distance at rest. The stop distance 0.4 + 0.35 v +
+    // v^2 / 0.6 reaches 0.5 m at v = 0.16 m/s.
     let hit = [Point2::new(0.5, 0.0)];
     assert!(!Repulsion::from_robot_points(&hit, &cfg).stop);
-    assert!(!Repulsion::from_robot_points_at(&hit, &cfg, 0.2).stop);
-    assert!(Repulsion::from_robot_points_at(&hit, &cfg, 0.3).stop);
-    assert!(Repulsion::from_robot_points_at(&hit, &cfg, -0.3).stop);
-    // A non-finite speed counts as rest, not as an endless stop distance.
-    assert_eq!(cfg.stop_distance_m(f64::NAN), cfg.safety_m);
+    let at = |v: f64| Repulsion::from_robot_points_at(&hit, &cfg, v).stop;
+    assert!(!at(0.15));
+    assert!(at(0.17));
+    assert!(at(-0.17));
+    // The cap on the command is the speed whose stop distance is the hit's distance.
+    let f = Repulsion::from_robot_points(&hit, &cfg);
+    let cap = cfg.limit_speed(0.7, &f);
+    assert!((cfg.stop_distance_m(cap) - 0.5).abs() < 1e-12, "cap {cap}");
+    // A speed that is not a number is read the cautious way.
+    assert!(cfg.stop_distance_m(f64::NAN).is_infinite());
 }
 
 #[test]
@@ -325,32 +346,94 @@ fn a_turn_that_would_swing_the_body_into_a_near_hit_is_dropped() {
     let body = Footprint::default();
     let fusion = FusionConfig::default();
     // 5 cm ahead of the front face, on its left half: the lateral force turns the robot right,
-    // which moves the front-left corner forward into the hit. Dropped; a left turn is not.
+    // which moves the front-left corner forward into the hit. No room that way; a left turn
+    // moves the face back from it.
     let ahead_left = [Point2::new(0.5 * body.length_m + 0.05, 0.15)];
     let f = Repulsion::from_robot_points(&ahead_left, &cfg);
-    assert!(
-        f.stop && f.right_turn_blocked && !f.left_turn_blocked,
-        "{f:?}"
-    );
-    assert!(f.f_lateral < 0.0);
-    assert_eq!(fusion.fuse(0.5, 0.0, 0.0, &f).1, 0.0);
-    assert!(fusion.fuse(0.5, 1.0, 0.0, &f).1 > 0.0);
+    assert!(f.stop && f.right_turn_room_rad == 0.0, "{f:?}");
+    assert_eq!(f.left_turn_room_rad, f64::INFINITY);
+    let (_, w) = fusion.fuse(0.5, 0.0, 0.0, &f);
+    assert!(w < 0.0 && f.f_lateral < 0.0);
+    assert_eq!(cfg.limit_turn(w, 0.0, &f), 0.0);
+    assert_eq!(cfg.limit_turn(1.0, 0.0, &f), 1.0);
     // Beside the rear on the left: a right turn swings the rear-left corner into it.
     let rear_left = [Point2::new(-0.2, 0.5 * body.width_m + 0.05)];
     let f = Repulsion::from_robot_points(&rear_left, &cfg);
-    assert!(f.right_turn_blocked && !f.left_turn_blocked, "{f:?}");
-    // Farther than the turn clearance: nothing is blocked.
-    let far = [Point2::new(0.5 * body.length_m + 0.2, 0.15)];
-    let f = Repulsion::from_robot_points(&far, &cfg);
-    assert!(!f.left_turn_blocked && !f.right_turn_blocked);
-    assert!(fusion.fuse(0.5, 0.0, 0.0, &f).1 < 0.0);
-    // With the check off, the paper's law turns right regardless.
+    assert!(
+        f.right_turn_room_rad == 0.0 && f.left_turn_room_rad.is_infinite(),
+        "{f:?}"
+    );
+    // With the clearance off, the same hit leaves room: its distance over its radius.
     let off = ImpedanceConfig {
         turn_clearance_m: 0.0,
         ..cfg
     };
     let f = Repulsion::from_robot_points(&ahead_left, &off);
-    assert!(fusion.fuse(0.5, 0.0, 0.0, &f).1 < 0.0);
+    let q = ahead_left[0];
+    let room = 0.05 / q.x.hypot(q.y);
+    assert!((f.right_turn_room_rad - room).abs() < 1e-12, "{f:?}");
+}
+
+#[test]
+fn a_turn_towards_a_near_hit_is_capped_so_that_braking_stops_it_in_the_room() {
+    let cfg = ImpedanceConfig::default();
+    let body = Footprint::default();
+    // 0.15 m ahead of the front face, right half: a left turn brings the front-right corner
+    // closer. The point is |q| = 0.432 m from the wheel axis, so the room is
+    // (0.15 - 0.10) / 0.432 = 0.116 rad; the cap is the w whose stopping angle
+    // w reaction + w^2 / (2 yaw_brake) is that (0.23 rad/s).
+    let q = Point2::new(0.5 * body.length_m + 0.15, -0.15);
+    assert!(body.distance_rate(q) < 0.0);
+    let f = Repulsion::from_robot_points(&[q], &cfg);
+    let room = 0.05 / q.x.hypot(q.y);
+    assert!((f.left_turn_room_rad - room).abs() < 1e-12, "{f:?}");
+    assert_eq!(f.right_turn_room_rad, f64::INFINITY);
+    let cap = cfg.limit_turn(1.5, 0.0, &f);
+    let stopping = cap * cfg.reaction_s + cap * cap / (2.0 * cfg.yaw_brake_radps2);
+    assert!((stopping - room).abs() < 1e-12, "cap {cap}");
+    assert_eq!(cfg.limit_turn(0.1, 0.0, &f), 0.1);
+    // Already turning left faster than the cap: brake.
+    assert_eq!(cfg.limit_turn(0.5, 1.01 * cap, &f), 0.0);
+    // Turning right is never capped by it.
+    assert_eq!(cfg.limit_turn(-1.5, 1.5, &f), -1.5);
+    // Integrated: at the cap for the reaction time, then braking at yaw_brake, the robot
+    // turns through the room and stops, and at every angle on the way the body keeps the
+    // clearance (the room is a bound).
+    let dt = 1e-5;
+    let (mut theta, mut w, mut t) = (0.0_f64, cap, 0.0);
+    let mut d = f64::INFINITY;
+    while w > 0.0 {
+        theta += w * dt;
+        t += dt;
+        if t > cfg.reaction_s {
+            w -= cfg.yaw_brake_radps2 * dt;
+        }
+        let (sn, cs) = (-theta).sin_cos();
+        d = d.min(body.distance_to(Point2::new(cs * q.x - sn * q.y, sn * q.x + cs * q.y)));
+    }
+    assert!((theta - room).abs() < 1e-4, "turned {theta} rad");
+    assert!(d >= cfg.turn_clearance_m - 1e-9, "came {d} m from it");
+}
+
+#[test]
+fn a_measured_velocity_that_is_not_finite_is_an_error() {
+    let store = empty_kde_store();
+    let kde = Kde::new(&store, Bandwidth::isotropic(0.3).unwrap());
+    let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap();
+    let mut ctl = CautiousController::new(NavConfig::default()).unwrap();
+    for twist in [Twist::new(f64::NAN, 0.0), Twist::new(0.0, f64::INFINITY)] {
+        let e = ctl
+            .step(
+                &Pose2::identity(),
+                twist,
+                &path,
+                LaserHits::None,
+                &kde,
+                &mut rng(),
+            )
+            .unwrap_err();
+        assert!(e.to_string().contains("measured"), "{e}");
+    }
 }
 
 #[test]
@@ -392,7 +475,7 @@ fn a_static_obstacle_in_the_map_slows_the_robot_but_does_not_stop_it() {
     let cmd = ctl
         .step(
             &Pose2::identity(),
-            0.0,
+            Twist::ZERO,
             &path,
             LaserHits::None,
             &kde,
@@ -414,7 +497,7 @@ fn a_static_obstacle_in_the_map_slows_the_robot_but_does_not_stop_it() {
     let via_map = ctl
         .step_map(
             &Pose2::identity(),
-            0.0,
+            Twist::ZERO,
             &path,
             LaserHits::None,
             &map,

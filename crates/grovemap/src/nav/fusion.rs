@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! v_c = max(0, v / (1 + k_p sqrt(p)) - k_iv |F_long|)     (0 inside the safety distance)
-//! w_c = clamp(w + k_iw F_lat, -w_max, w_max)    (0 if that turn is blocked)
+//! w_c = clamp(w + k_iw F_lat, -w_max, w_max)
 //! ```
 //!
 //! The linear speed is the paper's eq. (3) with its longitudinal force `F_t` (here
@@ -17,10 +17,6 @@
 //! left, see [`super::obstacle`]), an obstacle on the left (`beta > 0`) gives `F_lat < 0` and so
 //! `w_c < w`: a clockwise (right) turn, away from it; `+ k_iw F_lat` is the signed correction
 //! used here.
-//!
-//! **Blocked turns.** A rotation that would swing the body into a hit it is already near
-//! ([`Repulsion::left_turn_blocked`], [`Repulsion::right_turn_blocked`]; see
-//! [`super::obstacle`]) is dropped: `w_c = 0`.
 
 use crate::error::Result;
 
@@ -94,7 +90,6 @@ impl FusionConfig {
         };
         let w =
             (w_radps + self.k_iw_radps * f.f_lateral).clamp(-self.w_max_radps, self.w_max_radps);
-        let blocked = (w > 0.0 && f.left_turn_blocked) || (w < 0.0 && f.right_turn_blocked);
-        (v, if blocked { 0.0 } else { w })
+        (v, w)
     }
 }

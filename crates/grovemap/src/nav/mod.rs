@@ -19,7 +19,7 @@
 //!
 //! ```
 //! use grovemap::{Bandwidth, Kde, Observation, ObservationStore, Point2, Pose2};
-//! use grovemap::nav::{CautiousController, LaserHits, NavConfig, Path};
+//! use grovemap::nav::{CautiousController, LaserHits, NavConfig, Path, Twist};
 //! use rand::SeedableRng as _;
 //! let mut store = ObservationStore::builder().quota(1000).seed(1).build()?;
 //! for i in 0..100 {
@@ -29,8 +29,9 @@
 //! let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(20.0, 0.0)])?;
 //! let mut ctl = CautiousController::new(NavConfig::default())?;
 //! let mut rng = grovemap::Xoshiro256PlusPlus::seed_from_u64(3);
-//! let far = ctl.step(&Pose2::new(0.0, 0.0, 0.0), 0.7, &path, LaserHits::None, &kde, &mut rng)?;
-//! let near = ctl.step(&Pose2::new(3.5, 0.0, 0.0), 0.7, &path, LaserHits::None, &kde, &mut rng)?;
+//! let v = Twist::new(0.7, 0.0); // the measured velocity
+//! let far = ctl.step(&Pose2::new(0.0, 0.0, 0.0), v, &path, LaserHits::None, &kde, &mut rng)?;
+//! let near = ctl.step(&Pose2::new(3.5, 0.0, 0.0), v, &path, LaserHits::None, &kde, &mut rng)?;
 //! assert!(near.p > far.p && near.v_mps < far.v_mps); // slower where objects are likely
 //! # Ok::<(), grovemap::Error>(())
 //! ```
@@ -80,6 +81,30 @@ impl NavConfig {
         self.area.validate()?;
         self.estimator.validate()?;
         self.fusion.validate()
+    }
+}
+
+/// The robot's measured velocity (wheel odometry): what the safety stop and the turn limit
+/// need to allow for the robot's braking ([`ImpedanceConfig::stop_distance_m`],
+/// [`ImpedanceConfig::limit_turn`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Twist {
+    /// Linear speed, m/s (forward positive).
+    pub v_mps: f64,
+    /// Angular speed, rad/s (counter-clockwise positive).
+    pub w_radps: f64,
+}
+
+impl Twist {
+    /// At rest: the paper's fixed safety distance and turn clearance.
+    pub const ZERO: Self = Self {
+        v_mps: 0.0,
+        w_radps: 0.0,
+    };
+
+    /// A velocity of `v_mps` and `w_radps`.
+    pub fn new(v_mps: f64, w_radps: f64) -> Self {
+        Self { v_mps, w_radps }
     }
 }
 
@@ -158,13 +183,13 @@ impl CautiousController {
     pub fn step_map(
         &mut self,
         pose: &Pose2,
-        speed_mps: f64,
+        twist: Twist,
         path: &Path,
         hits: LaserHits<'_>,
         map: &ObjectMap,
         rng: &mut impl Rng,
     ) -> Result<Command> {
-        self.step(pose, speed_mps, path, hits, &map.kde()?, rng)
+        self.step(pose, twist, path, hits, &map.kde()?, rng)
     }
 
     /// One pass of Algorithm 2's loop: `p` over the rectangle ahead of `pose` (steps 2 to 4;
@@ -172,43 +197,56 @@ impl CautiousController {
     /// repulsion from `hits` (step 6) and eq. (3) (step 7). `rng` is used only by
     /// [`CollisionEstimator::Random`].
     ///
-    /// `speed_mps` is the robot's measured linear speed (wheel odometry), m/s: the safety
-    /// stop looks [`ImpedanceConfig::stop_distance_m`] ahead at that speed, so the robot still
-    /// stops `safety_m` from an obstacle although it cannot brake at once. 0 gives the paper's
-    /// fixed safety distance.
+    /// `twist` is the robot's measured velocity (wheel odometry): the safety stop looks
+    /// [`ImpedanceConfig::stop_distance_m`] ahead at its linear speed, and the command is
+    /// capped at the speed it can still stop from ([`ImpedanceConfig::limit_speed`]), so the robot still
+    /// stops `safety_m` from an obstacle although it cannot brake at once, and the turn towards
+    /// a near hit is capped for its angular speed ([`ImpedanceConfig::limit_turn`]).
+    /// [`Twist::ZERO`] gives the paper's fixed safety distance.
     ///
     /// Cost: the estimator's density queries plus `O(hits + segments searched)`.
     ///
-    /// Errors: a non-finite pose or a density query at a non-finite point.
+    /// Errors: a non-finite pose or twist, or a density query at a non-finite point.
     pub fn step(
         &mut self,
         pose: &Pose2,
-        speed_mps: f64,
+        twist: Twist,
         path: &Path,
         hits: LaserHits<'_>,
         kde: &Kde<'_>,
         rng: &mut impl Rng,
     ) -> Result<Command> {
+        for (what, value) in [
+            ("measured linear speed", twist.v_mps),
+            ("measured angular speed", twist.w_radps),
+        ] {
+            if !value.is_finite() {
+                return Err(crate::Error::NonFinite { what, value });
+            }
+        }
         let cfg = &self.config;
         let p = collision_probability(kde, pose, &cfg.area, cfg.estimator, rng)?;
         let u = self.follower.step(pose, path)?;
         let f = match hits {
             LaserHits::None => Repulsion::none(),
             LaserHits::World(pts) => {
-                Repulsion::from_world_points_at(pose, pts, &cfg.impedance, speed_mps)
+                Repulsion::from_world_points_at(pose, pts, &cfg.impedance, twist.v_mps)
             }
             LaserHits::Robot(pts) => {
-                Repulsion::from_robot_points_at(pts, &cfg.impedance, speed_mps)
+                Repulsion::from_robot_points_at(pts, &cfg.impedance, twist.v_mps)
             }
         };
         let (v, w) = cfg.fusion.fuse(u.v_mps, u.w_radps, p, &f);
+        let v = cfg.impedance.limit_speed(v, &f);
+        let stopped = f.stop || f.ahead_m <= cfg.impedance.safety_m;
+        let w = cfg.impedance.limit_turn(w, twist.w_radps, &f);
         Ok(Command {
             v_mps: v,
             w_radps: w,
             p,
             f_lateral: f.f_lateral,
             f_longitudinal: f.f_longitudinal,
-            stopped: f.stop,
+            stopped,
             path: u,
         })
     }

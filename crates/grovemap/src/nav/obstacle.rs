@@ -18,20 +18,34 @@
 //! The hits combine by [`ForceAggregation`]: the most critical hit (the default: independent
 //! of the laser's angular resolution, a wall counts once) or the vector sum.
 //! A hit in the corridor ahead (`|y| <= stop_half_width`) less than the stop distance ahead
-//! (`0 < x < safety_m + v^2 / (2 brake)` at the robot's speed `v`) sets [`Repulsion::stop`]:
-//! an imminent collision, the linear speed is zero (Section 7). The paper's safety distance is
-//! `safety_m` alone; a robot that cannot stop at once (a P3-AT brakes at about 0.3 m/s^2)
-//! would then end up `v^2 / (2 brake)` closer than it, so the distance grows with the speed
+//! (`0 < x < safety_m + v reaction + v^2 / (2 brake)` at the robot's speed `v`) sets
+//! [`Repulsion::stop`]: an imminent collision, the linear speed is zero (Section 7). The
+//! paper's safety distance is `safety_m` alone; a robot that cannot stop at once (a P3-AT
+//! answers in about 0.25 s and brakes at about 0.3 m/s^2) would then end up its stopping
+//! distance closer than it, so the distance grows with the speed
 //! ([`ImpedanceConfig::stop_distance_m`]). A hit beside the robot, which it is passing, does
 //! not stop it.
 //!
 //! **Turning near a hit.** The paper's safety stop zeroes only the linear speed, and the
 //! lateral force keeps turning the robot. Turning in place swings the body's corners (see
 //! [`super::Footprint`]): a right turn away from an obstacle ahead-left moves the front-left
-//! corner into it. So a hit, at any bearing, less than `turn_clearance_m` from the
-//! [`ImpedanceConfig::footprint`] blocks the direction of rotation that would bring the body
-//! closer to it ([`Repulsion::left_turn_blocked`], [`Repulsion::right_turn_blocked`]), and
-//! the fusion drops a rotation in a blocked direction.
+//! corner into it. So for each direction of rotation [`Repulsion`] keeps the **turn room**:
+//! how far the robot may still turn that way before its body comes within `turn_clearance_m`
+//! of a hit (at any bearing): `min (d - turn_clearance) / |q|` over the hits `q` that way
+//! brings closer (`dd/dθ` of that sign, [`super::Footprint::distance_rate`]). A point `|q|`
+//! from the wheel axis moves `|q|` per radian and the distance to the body changes no faster
+//! than the point moves, so within the room the clearance holds, not only to first order
+//! ([`Repulsion::left_turn_room_rad`]). A robot turning at `w` turns `w reaction +
+//! w^2 / (2 yaw_brake)` more before it stops, so [`ImpedanceConfig::limit_turn`] caps the
+//! commanded rate that way at the `w` whose stopping angle is the room, and at 0 if the
+//! measured rate already exceeds that cap (the robot then brakes).
+//!
+//! **Stopping distances.** Likewise the safety stop looks `safety_m + v reaction + v^2 /
+//! (2 brake)` ahead at the measured speed `v` ([`ImpedanceConfig::stop_distance_m`]), and
+//! [`ImpedanceConfig::limit_speed`] caps the command at the speed that can still stop
+//! `safety_m` short of the nearest hit ahead: the robot slows as it closes in rather than
+//! driving into the stop distance, and can still creep towards an obstacle it has stopped
+//! for.
 
 use crate::error::{Error, Result, positive};
 use crate::math::{Point2, Pose2};
@@ -76,11 +90,19 @@ pub struct ImpedanceConfig {
     /// The robot's footprint, for the turn clearance. Default: a Pioneer 3-AT's
     /// ([`Footprint::default`]).
     pub footprint: Footprint,
-    /// A hit nearer than this to the footprint, at any bearing, blocks the rotation that
-    /// would bring the body closer to it, metres (>= 0; 0 turns the check off). Default 0.10:
-    /// the margin beside the body that `stop_half_width_m` keeps for the default footprint
-    /// (0.35 - 0.25 m).
+    /// The clearance that turning keeps from every hit, at any bearing (see the turn room in
+    /// the module docs), metres (>= 0). Default 0.10: the margin beside the body that
+    /// `stop_half_width_m` keeps for the default footprint (0.35 - 0.25 m).
     pub turn_clearance_m: f64,
+    /// How long the robot keeps going before it brakes, seconds (>= 0): its velocity time
+    /// constant plus one control period. The stopping distance at `v` is `v reaction +
+    /// v^2 / (2 brake)`, and the same for a turn. Default 0.35 (`grovemap_sim`'s P3-AT
+    /// answers a command with a time constant of 0.25 s; the laser and control run at 10 Hz).
+    pub reaction_s: f64,
+    /// The angular deceleration the robot brakes a turn with, rad/s^2 (> 0; infinite: at
+    /// once, no cap on turns with room left). Default 1.745 (100 deg/s^2, a P3-AT's, as in
+    /// `grovemap_sim`'s robot).
+    pub yaw_brake_radps2: f64,
 }
 
 impl Default for ImpedanceConfig {
@@ -96,6 +118,8 @@ impl Default for ImpedanceConfig {
             aggregation: ForceAggregation::MostCritical,
             footprint: Footprint::default(),
             turn_clearance_m: 0.10,
+            reaction_s: 0.35,
+            yaw_brake_radps2: 100f64.to_radians(),
         }
     }
 }
@@ -116,16 +140,22 @@ impl ImpedanceConfig {
         }
         positive("k_force", self.k_force)?;
         super::path_following::non_negative("safety_m", self.safety_m)?;
-        if self.brake_mps2.is_nan() || self.brake_mps2 <= 0.0 {
-            return Err(Error::InvalidParameter {
-                name: "brake_mps2",
-                value: self.brake_mps2,
-                expected: "a positive deceleration (infinite for a fixed safety distance)",
-            });
+        for (name, value) in [
+            ("brake_mps2", self.brake_mps2),
+            ("yaw_brake_radps2", self.yaw_brake_radps2),
+        ] {
+            if value.is_nan() || value <= 0.0 {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value,
+                    expected: "a positive deceleration (infinite: the robot stops at once)",
+                });
+            }
         }
         super::path_following::non_negative("stop_half_width_m", self.stop_half_width_m)?;
         self.footprint.validate()?;
         super::path_following::non_negative("turn_clearance_m", self.turn_clearance_m)?;
+        super::path_following::non_negative("reaction_s", self.reaction_s)?;
         if !(self.fov_half_rad > 0.0 && self.fov_half_rad <= std::f64::consts::PI) {
             return Err(Error::InvalidParameter {
                 name: "fov_half_rad",
@@ -136,24 +166,78 @@ impl ImpedanceConfig {
         Ok(())
     }
 
-    /// How far ahead a hit in the corridor stops the robot at `speed_mps`:
-    /// `safety_m + v^2 / (2 brake_mps2)`, metres (`safety_m` at rest or for an infinite
-    /// `brake_mps2`).
+    /// How far ahead a hit in the corridor stops the robot at `speed_mps`: `safety_m` plus
+    /// its stopping distance, `|v| reaction_s + v^2 / (2 brake_mps2)`, metres (`safety_m` at
+    /// rest; infinite for a speed that is not a number, the cautious reading).
     ///
     /// ```
     /// use grovemap::nav::ImpedanceConfig;
     /// let cfg = ImpedanceConfig::default();
     /// assert_eq!(cfg.stop_distance_m(0.0), cfg.safety_m);
-    /// // At 0.3 m/s a P3-AT needs 0.15 m more to stop.
-    /// assert!((cfg.stop_distance_m(0.3) - (cfg.safety_m + 0.15)).abs() < 1e-12);
+    /// // At 0.3 m/s a P3-AT goes on 0.105 m before it brakes and 0.15 m while it does.
+    /// assert!((cfg.stop_distance_m(0.3) - (cfg.safety_m + 0.255)).abs() < 1e-12);
     /// ```
     pub fn stop_distance_m(&self, speed_mps: f64) -> f64 {
-        let v = if speed_mps.is_finite() {
-            speed_mps.abs()
-        } else {
-            0.0
+        if speed_mps.is_nan() {
+            return f64::INFINITY;
+        }
+        self.safety_m + stopping(speed_mps.abs(), self.reaction_s, self.brake_mps2)
+    }
+
+    /// The linear command `v_cmd_mps` capped at the speed from which the robot can still stop
+    /// `safety_m` short of the nearest hit in the corridor ahead (the `v` whose stopping
+    /// distance `v reaction + v^2 / (2 brake)` is `ahead_m - safety_m`; 0 closer than
+    /// `safety_m`), and 0 under a safety stop ([`Repulsion::stop`]:
+    /// the measured speed already exceeds that cap). So the robot neither drives into the
+    /// stop distance at a speed it cannot stop from nor stays stopped for good before an
+    /// obstacle it can creep towards. m/s.
+    ///
+    /// ```
+    /// use grovemap::Point2;
+    /// use grovemap::nav::{ImpedanceConfig, Repulsion};
+    /// let cfg = ImpedanceConfig::default();
+    /// // 0.655 m ahead, at rest: 0.255 m to the safety distance, from which 0.3 m/s stops.
+    /// let f = Repulsion::from_robot_points(&[Point2::new(0.655, 0.0)], &cfg);
+    /// assert!((cfg.limit_speed(0.7, &f) - 0.3).abs() < 1e-12);
+    /// assert_eq!(cfg.limit_speed(0.2, &f), 0.2);
+    /// ```
+    pub fn limit_speed(&self, v_cmd_mps: f64, f: &Repulsion) -> f64 {
+        if f.stop {
+            return 0.0;
+        }
+        let room = (f.ahead_m - self.safety_m).max(0.0);
+        v_cmd_mps.min(stoppable(room, self.reaction_s, self.brake_mps2))
+    }
+
+    /// The angular command `w_cmd_radps` capped by the turn room (see the module docs): a
+    /// turn towards a side with room `R` radians is limited to the rate whose stopping angle
+    /// `w reaction + w^2 / (2 yaw_brake)` is `R`, and to 0 when the measured rate
+    /// `w_meas_radps` that way already exceeds it. A turn away from it is left alone.
+    /// Rad/s.
+    ///
+    /// ```
+    /// use grovemap::Point2;
+    /// use grovemap::nav::{ImpedanceConfig, Repulsion};
+    /// let cfg = ImpedanceConfig::default();
+    /// // 5 cm ahead of the front face, right of centre: a left turn swings the front-right
+    /// // corner into it, and there is no room left that way.
+    /// let f = Repulsion::from_robot_points(&[Point2::new(0.305, -0.15)], &cfg);
+    /// assert_eq!(f.left_turn_room_rad, 0.0);
+    /// assert_eq!(cfg.limit_turn(1.0, 0.0, &f), 0.0);
+    /// assert_eq!(cfg.limit_turn(-1.0, 0.0, &f), -1.0);
+    /// ```
+    pub fn limit_turn(&self, w_cmd_radps: f64, w_meas_radps: f64, f: &Repulsion) -> f64 {
+        let cap = |room: f64, w_meas_that_way: f64| {
+            let c = stoppable(room, self.reaction_s, self.yaw_brake_radps2);
+            if w_meas_that_way > c { 0.0 } else { c }
         };
-        self.safety_m + v * v / (2.0 * self.brake_mps2)
+        if w_cmd_radps > 0.0 {
+            w_cmd_radps.min(cap(f.left_turn_room_rad, w_meas_radps))
+        } else if w_cmd_radps < 0.0 {
+            w_cmd_radps.max(-cap(f.right_turn_room_rad, -w_meas_radps))
+        } else {
+            w_cmd_radps
+        }
     }
 
     /// The repulsion magnitude `k_f min(1, (d_max - d) / (d_max - d_min))` of a hit at `d_m`,
@@ -179,11 +263,17 @@ pub struct Repulsion {
     pub closest_bearing_rad: f64,
     /// Whether a hit is inside the safety distance, in the corridor ahead.
     pub stop: bool,
-    /// Whether a left (counter-clockwise) turn would bring the body closer to a hit less
-    /// than `turn_clearance_m` from it.
-    pub left_turn_blocked: bool,
-    /// Whether a right (clockwise) turn would.
-    pub right_turn_blocked: bool,
+    /// How far ahead the nearest hit in the corridor ahead is (`x` of the hits with `x > 0`
+    /// and `|y| <= stop_half_width_m`), metres (infinite if none): the stop is `ahead_m <
+    /// stop_distance_m(v)`, and [`ImpedanceConfig::limit_speed`] caps the command by it.
+    pub ahead_m: f64,
+    /// How far the robot may turn left (counter-clockwise) and keep `turn_clearance_m` from
+    /// every hit a left turn brings closer, radians: the smallest `(d - turn_clearance) / |q|`
+    /// over them (a bound, see the module docs), 0 if one is already within the clearance,
+    /// infinite if none.
+    pub left_turn_room_rad: f64,
+    /// The same for a right (clockwise) turn.
+    pub right_turn_room_rad: f64,
 }
 
 impl Repulsion {
@@ -191,6 +281,9 @@ impl Repulsion {
     pub fn none() -> Self {
         Self {
             closest_m: f64::INFINITY,
+            ahead_m: f64::INFINITY,
+            left_turn_room_rad: f64::INFINITY,
+            right_turn_room_rad: f64::INFINITY,
             ..Self::default()
         }
     }
@@ -218,11 +311,7 @@ impl Repulsion {
         cfg: &ImpedanceConfig,
         speed_mps: f64,
     ) -> Self {
-        Self::accumulate(
-            hits_robot.iter().copied(),
-            cfg,
-            cfg.stop_distance_m(speed_mps),
-        )
+        Self::accumulate(hits_robot.iter().copied(), cfg, speed_mps)
     }
 
     /// The repulsion from hits given in the world frame, seen from `pose`, for a robot at
@@ -241,21 +330,35 @@ impl Repulsion {
         Self::accumulate(
             hits_world.iter().map(|&p| pose.inverse_transform_point(p)),
             cfg,
-            cfg.stop_distance_m(speed_mps),
+            speed_mps,
         )
     }
 
-    fn accumulate(hits: impl Iterator<Item = Point2>, cfg: &ImpedanceConfig, stop_m: f64) -> Self {
+    fn accumulate(
+        hits: impl Iterator<Item = Point2>,
+        cfg: &ImpedanceConfig,
+        speed_mps: f64,
+    ) -> Self {
+        let stop_m = cfg.stop_distance_m(speed_mps);
         let mut out = Self::none();
         let mut best = 0.0;
         for p in hits {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 continue;
             }
-            if cfg.footprint.distance_to(p) < cfg.turn_clearance_m {
-                let rate = cfg.footprint.distance_rate(p);
-                out.left_turn_blocked |= rate < 0.0;
-                out.right_turn_blocked |= rate > 0.0;
+            // The turn room: a left turn brings the body closer where the rate is negative.
+            let rate = cfg.footprint.distance_rate(p);
+            if rate != 0.0 {
+                // A point |p| from the wheel axis moves |p| per radian, and the distance to the
+                // body is 1-Lipschitz: so this much turn cannot bring it within the clearance.
+                let room = ((cfg.footprint.distance_to(p) - cfg.turn_clearance_m) / p.x.hypot(p.y))
+                    .max(0.0);
+                let side = if rate < 0.0 {
+                    &mut out.left_turn_room_rad
+                } else {
+                    &mut out.right_turn_room_rad
+                };
+                *side = side.min(room);
             }
             let d = p.x.hypot(p.y);
             let beta = p.y.atan2(p.x);
@@ -266,7 +369,10 @@ impl Repulsion {
                 out.closest_m = d;
                 out.closest_bearing_rad = beta;
             }
-            out.stop |= p.x > 0.0 && p.x < stop_m && p.y.abs() <= cfg.stop_half_width_m;
+            if p.x > 0.0 && p.y.abs() <= cfg.stop_half_width_m {
+                out.ahead_m = out.ahead_m.min(p.x);
+                out.stop |= p.x < stop_m;
+            }
             let m = cfg.magnitude(d);
             if m <= 0.0 {
                 continue;
@@ -287,5 +393,30 @@ impl Repulsion {
             }
         }
         out
+    }
+}
+
+/// The stopping distance (or angle) from speed `v >= 0`: `v reaction + v^2 / (2 brake)`.
+fn stopping(v: f64, reaction_s: f64, brake: f64) -> f64 {
+    v * reaction_s + v * v / (2.0 * brake)
+}
+
+/// The largest speed whose [`stopping`] distance is at most `room >= 0`: the positive root of
+/// `v^2 / (2 brake) + v reaction - room = 0`, `brake (sqrt(reaction^2 + 2 room / brake) -
+/// reaction)`, written as `2 room / (reaction + sqrt(reaction^2 + 2 room / brake))` so that an
+/// infinite `brake` gives `room / reaction` (and both infinite, an infinite speed).
+fn stoppable(room: f64, reaction_s: f64, brake: f64) -> f64 {
+    if room.is_nan() || room <= 0.0 {
+        return 0.0;
+    }
+    if room.is_infinite() {
+        return f64::INFINITY;
+    }
+    let root = (reaction_s * reaction_s + 2.0 * room / brake).sqrt();
+    let den = reaction_s + root;
+    if den > 0.0 {
+        2.0 * room / den
+    } else {
+        f64::INFINITY
     }
 }
