@@ -84,6 +84,33 @@ fn the_trial_is_safe_and_cautious_where_the_traffic_is() {
 }
 
 #[test]
+fn the_margin_holds_on_other_seeds() {
+    // The same claim as above on other worlds (grove irregularity, laser noise, odometry
+    // drift): the 5 mm pass came from a 15 µm change in the stored positions, so the margin
+    // must not hang on one particular path.
+    for seed in 1..=4 {
+        let mut config = TrialConfig::paper();
+        config.scenario.seed = seed;
+        let mut run = TrialRun::new(&config, None).unwrap();
+        while run.step().unwrap() {}
+        let s = run.summary();
+        let imp = config.nav.impedance;
+        let body = config.body();
+        let margin =
+            (imp.stop_half_width_m - 0.5 * body.width_m).min(imp.safety_m - 0.5 * body.length_m);
+        assert_eq!(s.collisions, 0, "seed {seed}");
+        assert!(
+            s.min_clearance_approaching_m > margin,
+            "seed {seed}: the robot drove or turned to {} m",
+            s.min_clearance_approaching_m
+        );
+        for &(lap, v) in &s.stool_min_speed_by_lap {
+            assert!(v > config.stop_speed_mps, "seed {seed}, lap {lap}: {v} m/s");
+        }
+    }
+}
+
+#[test]
 fn the_same_seed_gives_the_same_trial() {
     let mut config = TrialConfig::paper();
     config.duration_s = 10.0;
