@@ -363,7 +363,8 @@ fn a_turn_that_would_swing_the_body_into_a_near_hit_is_dropped() {
         f.right_turn_room_rad == 0.0 && f.left_turn_room_rad.is_infinite(),
         "{f:?}"
     );
-    // With the clearance off, the same hit leaves room: its distance over its radius.
+    // With the clearance off, the same hit leaves room: its distance over its radius (0.34 m,
+    // less than the half-diagonal).
     let off = ImpedanceConfig {
         turn_clearance_m: 0.0,
         ..cfg
@@ -379,13 +380,13 @@ fn a_turn_towards_a_near_hit_is_capped_so_that_braking_stops_it_in_the_room() {
     let cfg = ImpedanceConfig::default();
     let body = Footprint::default();
     // 0.15 m ahead of the front face, right half: a left turn brings the front-right corner
-    // closer. The point is |q| = 0.432 m from the wheel axis, so the room is
-    // (0.15 - 0.10) / 0.432 = 0.116 rad; the cap is the w whose stopping angle
-    // w reaction + w^2 / (2 yaw_brake) is that (0.23 rad/s).
+    // closer. The point is |q| = 0.432 m from the wheel axis, more than the body's
+    // half-diagonal 0.357 m, so the room is (0.15 - 0.10) / 0.357 = 0.140 rad; the cap is the
+    // w whose stopping angle w reaction + w^2 / (2 yaw_brake) is that (0.32 rad/s).
     let q = Point2::new(0.5 * body.length_m + 0.15, -0.15);
     assert!(body.distance_rate(q) < 0.0);
     let f = Repulsion::from_robot_points(&[q], &cfg);
-    let room = 0.05 / q.x.hypot(q.y);
+    let room = 0.05 / body.half_diagonal_m();
     assert!((f.left_turn_room_rad - room).abs() < 1e-12, "{f:?}");
     assert_eq!(f.right_turn_room_rad, f64::INFINITY);
     let cap = cfg.limit_turn(1.5, 0.0, &f);
@@ -413,6 +414,39 @@ fn a_turn_towards_a_near_hit_is_capped_so_that_braking_stops_it_in_the_room() {
     }
     assert!((theta - room).abs() < 1e-4, "turned {theta} rad");
     assert!(d >= cfg.turn_clearance_m - 1e-9, "came {d} m from it");
+}
+
+#[test]
+fn a_hit_that_left_the_laser_s_view_still_caps_the_turn_for_a_while() {
+    // A person 5 cm beside the rear-left corner: a right turn swings that corner into them.
+    // The front laser saw them once; for the next memory_scans scans it sees nothing.
+    let store = empty_kde_store();
+    let kde = Kde::new(&store, Bandwidth::isotropic(0.3).unwrap());
+    // A path that makes the follower turn right hard: straight down from the robot's right.
+    let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(0.0, -30.0)]).unwrap();
+    let cfg = NavConfig::default();
+    let body = cfg.impedance.footprint;
+    let beside = [Point2::new(-0.2, 0.5 * body.width_m + 0.05)];
+    let mut ctl = CautiousController::new(cfg).unwrap();
+    let pose = Pose2::identity();
+    let mut step = |hits: LaserHits<'_>| {
+        ctl.step(&pose, Twist::ZERO, &path, hits, &kde, &mut rng())
+            .unwrap()
+            .w_radps
+    };
+    assert_eq!(step(LaserHits::Robot(&beside)), 0.0);
+    for k in 0..cfg.impedance.memory_scans {
+        assert_eq!(step(LaserHits::None), 0.0, "scan {k} after");
+    }
+    // Forgotten: the follower's right turn goes through.
+    assert!(step(LaserHits::None) < 0.0);
+    // Far hits are not kept (they leave more room than any turn needs).
+    let c = CautiousController::new(cfg).unwrap();
+    assert!(
+        (c.memory_reach_m() - 0.518).abs() < 1e-3,
+        "{}",
+        c.memory_reach_m()
+    );
 }
 
 #[test]

@@ -84,12 +84,23 @@ impl Footprint {
     /// d`, so the rate is `(sgn(q_x) e_x q_y - sgn(q_y) e_y q_x) / d`. 0 inside the body or on
     /// its outline. `O(1)`.
     pub fn distance_rate(&self, q: Point2) -> f64 {
+        self.distance_and_rate(q).1
+    }
+
+    /// [`Footprint::distance_to`] and [`Footprint::distance_rate`] together (one square root;
+    /// the obstacle block calls it for every hit).
+    pub fn distance_and_rate(&self, q: Point2) -> (f64, f64) {
         let (ex, ey) = self.excess(q);
-        let d = ex.hypot(ey);
+        let d = (ex * ex + ey * ey).sqrt();
         if d <= 0.0 {
-            return 0.0;
+            return (0.0, 0.0);
         }
-        (ex.copysign(q.x) * q.y - ey.copysign(q.y) * q.x) / d
+        (d, (ex.copysign(q.x) * q.y - ey.copysign(q.y) * q.x) / d)
+    }
+
+    /// Half the diagonal, metres: the farthest a point of the body is from the wheel axis.
+    pub fn half_diagonal_m(&self) -> f64 {
+        0.5 * self.length_m.hypot(self.width_m)
     }
 }
 

@@ -146,6 +146,8 @@ pub struct Command {
 pub struct CautiousController {
     config: NavConfig,
     follower: PathFollower,
+    /// The last `memory_scans` scans' hits near the body, world frame, oldest first.
+    memory: std::collections::VecDeque<Vec<Point2>>,
 }
 
 impl CautiousController {
@@ -157,6 +159,7 @@ impl CautiousController {
         Ok(Self {
             config,
             follower: PathFollower::new(config.path)?,
+            memory: std::collections::VecDeque::new(),
         })
     }
 
@@ -170,9 +173,10 @@ impl CautiousController {
         &self.follower
     }
 
-    /// Forgets the path progress (for a new path).
+    /// Forgets the path progress (for a new path) and the remembered hits.
     pub fn reset(&mut self) {
         self.follower.reset();
+        self.memory.clear();
     }
 
     /// [`CautiousController::step`] on an [`ObjectMap`]'s current KDE (its bandwidth choice and
@@ -190,6 +194,51 @@ impl CautiousController {
         rng: &mut impl Rng,
     ) -> Result<Command> {
         self.step(pose, twist, path, hits, &map.kde()?, rng)
+    }
+
+    /// Keeps this scan's hits that are near enough to the body to narrow a turn (within
+    /// [`CautiousController::memory_reach_m`]), world frame, for the next `memory_scans`
+    /// scans.
+    fn remember(&mut self, pose: &Pose2, hits: LaserHits<'_>) {
+        let k = self.config.impedance.memory_scans;
+        if k == 0 {
+            return;
+        }
+        let reach = self.memory_reach_m();
+        let body = self.config.impedance.footprint;
+        let near = |q: Point2| q.x.is_finite() && q.y.is_finite() && body.distance_to(q) < reach;
+        let mut kept = if self.memory.len() >= k {
+            self.memory.pop_front().unwrap_or_default()
+        } else {
+            Vec::new()
+        };
+        kept.clear();
+        match hits {
+            LaserHits::None => {}
+            LaserHits::World(pts) => kept.extend(
+                pts.iter()
+                    .copied()
+                    .filter(|&p| near(pose.inverse_transform_point(p))),
+            ),
+            LaserHits::Robot(pts) => kept.extend(
+                pts.iter()
+                    .copied()
+                    .filter(|&q| near(q))
+                    .map(|q| pose.transform_point(q)),
+            ),
+        }
+        self.memory.push_back(kept);
+    }
+
+    /// How near the footprint a hit must be to narrow any turn the controller can command:
+    /// `turn_clearance_m` plus the half-diagonal times the stopping angle from the largest
+    /// turn rate (`w_max`), metres. A hit farther away leaves more room than that turn needs.
+    pub fn memory_reach_m(&self) -> f64 {
+        let imp = &self.config.impedance;
+        let w = self.config.fusion.w_max_radps;
+        imp.turn_clearance_m
+            + imp.footprint.half_diagonal_m()
+                * (w * imp.reaction_s + w * w / (2.0 * imp.yaw_brake_radps2))
     }
 
     /// One pass of Algorithm 2's loop: `p` over the rectangle ahead of `pose` (steps 2 to 4;
@@ -224,10 +273,10 @@ impl CautiousController {
                 return Err(crate::Error::NonFinite { what, value });
             }
         }
-        let cfg = &self.config;
+        let cfg = self.config;
         let p = collision_probability(kde, pose, &cfg.area, cfg.estimator, rng)?;
         let u = self.follower.step(pose, path)?;
-        let f = match hits {
+        let mut f = match hits {
             LaserHits::None => Repulsion::none(),
             LaserHits::World(pts) => {
                 Repulsion::from_world_points_at(pose, pts, &cfg.impedance, twist.v_mps)
@@ -236,6 +285,14 @@ impl CautiousController {
                 Repulsion::from_robot_points_at(pts, &cfg.impedance, twist.v_mps)
             }
         };
+        f.narrow_turn_room_by(
+            self.memory
+                .iter()
+                .flatten()
+                .map(|&p| pose.inverse_transform_point(p)),
+            &cfg.impedance,
+        );
+        self.remember(pose, hits);
         let (v, w) = cfg.fusion.fuse(u.v_mps, u.w_radps, p, &f);
         let v = cfg.impedance.limit_speed(v, &f);
         let stopped = f.stop || f.ahead_m <= cfg.impedance.safety_m;

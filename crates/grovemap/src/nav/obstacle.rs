@@ -31,11 +31,13 @@
 //! [`super::Footprint`]): a right turn away from an obstacle ahead-left moves the front-left
 //! corner into it. So for each direction of rotation [`Repulsion`] keeps the **turn room**:
 //! how far the robot may still turn that way before its body comes within `turn_clearance_m`
-//! of a hit (at any bearing): `min (d - turn_clearance) / |q|` over the hits `q` that way
-//! brings closer (`dd/dθ` of that sign, [`super::Footprint::distance_rate`]). A point `|q|`
-//! from the wheel axis moves `|q|` per radian and the distance to the body changes no faster
-//! than the point moves, so within the room the clearance holds, not only to first order
-//! ([`Repulsion::left_turn_room_rad`]). A robot turning at `w` turns `w reaction +
+//! of a hit (at any bearing): `min (d - turn_clearance) / min(|q|, r)` over the hits `q` that
+//! way brings closer (`dd/dθ` of that sign, [`super::Footprint::distance_rate`]), with `r`
+//! the footprint's half-diagonal. Relative to the body a point `|q|` from the wheel axis moves
+//! `|q|` per radian, no point of the body moves more than `r` per radian, and the distance
+//! changes no faster than either, so within the room the clearance holds, not only to first
+//! order ([`Repulsion::left_turn_room_rad`]). Hits farther than about half a metre leave
+//! more room than any turn needs. A robot turning at `w` turns `w reaction +
 //! w^2 / (2 yaw_brake)` more before it stops, so [`ImpedanceConfig::limit_turn`] caps the
 //! commanded rate that way at the `w` whose stopping angle is the room, and at 0 if the
 //! measured rate already exceeds that cap (the robot then brakes).
@@ -103,6 +105,10 @@ pub struct ImpedanceConfig {
     /// once, no cap on turns with room left). Default 1.745 (100 deg/s^2, a P3-AT's, as in
     /// `grovemap_sim`'s robot).
     pub yaw_brake_radps2: f64,
+    /// How many earlier scans' hits near the body [`super::CautiousController`] keeps for the
+    /// turn room (a front laser loses an object beside the robot as it turns), scans (0: the
+    /// current scan only). Default 10: a second at 10 Hz.
+    pub memory_scans: usize,
 }
 
 impl Default for ImpedanceConfig {
@@ -120,6 +126,7 @@ impl Default for ImpedanceConfig {
             turn_clearance_m: 0.10,
             reaction_s: 0.35,
             yaw_brake_radps2: 100f64.to_radians(),
+            memory_scans: 10,
         }
     }
 }
@@ -268,15 +275,51 @@ pub struct Repulsion {
     /// stop_distance_m(v)`, and [`ImpedanceConfig::limit_speed`] caps the command by it.
     pub ahead_m: f64,
     /// How far the robot may turn left (counter-clockwise) and keep `turn_clearance_m` from
-    /// every hit a left turn brings closer, radians: the smallest `(d - turn_clearance) / |q|`
-    /// over them (a bound, see the module docs), 0 if one is already within the clearance,
-    /// infinite if none.
+    /// every hit a left turn brings closer, radians: the smallest `(d - turn_clearance) /
+    /// min(|q|, half-diagonal)` over them (a bound, see the module docs), 0 if one is already
+    /// within the clearance, infinite if none.
     pub left_turn_room_rad: f64,
     /// The same for a right (clockwise) turn.
     pub right_turn_room_rad: f64,
 }
 
 impl Repulsion {
+    /// Narrows the turn room by one hit `p` (robot frame) and returns its distance from the
+    /// wheel axis, `|p|`. A left turn brings the body closer where the rate is negative.
+    fn narrow_turn_room(&mut self, p: Point2, cfg: &ImpedanceConfig) -> f64 {
+        let d = (p.x * p.x + p.y * p.y).sqrt();
+        let (body_d, rate) = cfg.footprint.distance_and_rate(p);
+        if rate != 0.0 {
+            // Turning, the distance to the body changes no faster than the point moves
+            // relative to it (|p| per radian) nor than the body's farthest point moves (its
+            // half-diagonal per radian): so this much turn keeps the clearance.
+            let speed = d.min(cfg.footprint.half_diagonal_m());
+            let room = ((body_d - cfg.turn_clearance_m) / speed).max(0.0);
+            let side = if rate < 0.0 {
+                &mut self.left_turn_room_rad
+            } else {
+                &mut self.right_turn_room_rad
+            };
+            *side = side.min(room);
+        }
+        d
+    }
+
+    /// Narrows the turn room by remembered hits (robot frame; for instance those of earlier
+    /// scans that the turn has taken out of the laser's view). They do not repel or stop.
+    /// Non-finite points are skipped. `O(hits)`.
+    pub fn narrow_turn_room_by(
+        &mut self,
+        hits_robot: impl IntoIterator<Item = Point2>,
+        cfg: &ImpedanceConfig,
+    ) {
+        for p in hits_robot {
+            if p.x.is_finite() && p.y.is_finite() {
+                self.narrow_turn_room(p, cfg);
+            }
+        }
+    }
+
     /// No obstacle.
     pub fn none() -> Self {
         Self {
@@ -346,21 +389,7 @@ impl Repulsion {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 continue;
             }
-            // The turn room: a left turn brings the body closer where the rate is negative.
-            let rate = cfg.footprint.distance_rate(p);
-            if rate != 0.0 {
-                // A point |p| from the wheel axis moves |p| per radian, and the distance to the
-                // body is 1-Lipschitz: so this much turn cannot bring it within the clearance.
-                let room = ((cfg.footprint.distance_to(p) - cfg.turn_clearance_m) / p.x.hypot(p.y))
-                    .max(0.0);
-                let side = if rate < 0.0 {
-                    &mut out.left_turn_room_rad
-                } else {
-                    &mut out.right_turn_room_rad
-                };
-                *side = side.min(room);
-            }
-            let d = p.x.hypot(p.y);
+            let d = out.narrow_turn_room(p, cfg);
             let beta = p.y.atan2(p.x);
             if beta.abs() > cfg.fov_half_rad {
                 continue;
