@@ -98,6 +98,13 @@ impl Footprint {
         (d, (ex.copysign(q.x) * q.y - ey.copysign(q.y) * q.x) / d)
     }
 
+    /// Whether `q` (robot frame) is nearer than `reach_m` to the rectangle, without a square
+    /// root (the obstacle block's first test for every hit).
+    pub fn is_within(&self, q: Point2, reach_m: f64) -> bool {
+        let (ex, ey) = self.excess(q);
+        ex < reach_m && ey < reach_m && ex * ex + ey * ey < reach_m * reach_m
+    }
+
     /// Half the diagonal, metres: the farthest a point of the body is from the wheel axis.
     pub fn half_diagonal_m(&self) -> f64 {
         0.5 * self.length_m.hypot(self.width_m)

@@ -206,7 +206,7 @@ impl CautiousController {
         }
         let reach = self.memory_reach_m();
         let body = self.config.impedance.footprint;
-        let near = |q: Point2| q.x.is_finite() && q.y.is_finite() && body.distance_to(q) < reach;
+        let near = |q: Point2| q.x.is_finite() && q.y.is_finite() && body.is_within(q, reach);
         let mut kept = if self.memory.len() >= k {
             self.memory.pop_front().unwrap_or_default()
         } else {
@@ -285,11 +285,12 @@ impl CautiousController {
                 Repulsion::from_robot_points_at(pts, &cfg.impedance, twist.v_mps)
             }
         };
+        let (sn, cs) = pose.theta_rad.sin_cos();
         f.narrow_turn_room_by(
-            self.memory
-                .iter()
-                .flatten()
-                .map(|&p| pose.inverse_transform_point(p)),
+            self.memory.iter().flatten().map(|&p| {
+                let (dx, dy) = (p.x - pose.x_m, p.y - pose.y_m);
+                Point2::new(cs * dx + sn * dy, -sn * dx + cs * dy)
+            }),
             &cfg.impedance,
         );
         self.remember(pose, hits);

@@ -191,6 +191,14 @@ impl ImpedanceConfig {
         self.safety_m + stopping(speed_mps.abs(), self.reaction_s, self.brake_mps2)
     }
 
+    /// How near the footprint a hit must be to narrow the turn room: `turn_clearance_m` plus
+    /// the half-diagonal times a quarter turn, metres (0.66 m for the defaults). A hit farther
+    /// away leaves more than a quarter turn of room, more than a turn at 1.5 rad/s needs to
+    /// stop (1.17 rad at the default reaction and braking).
+    pub fn turn_reach_m(&self) -> f64 {
+        self.turn_clearance_m + self.footprint.half_diagonal_m() * std::f64::consts::FRAC_PI_2
+    }
+
     /// The linear command `v_cmd_mps` capped at the speed from which the robot can still stop
     /// `safety_m` short of the nearest hit in the corridor ahead (the `v` whose stopping
     /// distance `v reaction + v^2 / (2 brake)` is `ahead_m - safety_m`; 0 closer than
@@ -277,17 +285,20 @@ pub struct Repulsion {
     /// How far the robot may turn left (counter-clockwise) and keep `turn_clearance_m` from
     /// every hit a left turn brings closer, radians: the smallest `(d - turn_clearance) /
     /// min(|q|, half-diagonal)` over them (a bound, see the module docs), 0 if one is already
-    /// within the clearance, infinite if none.
+    /// within the clearance, infinite if none within [`ImpedanceConfig::turn_reach_m`].
     pub left_turn_room_rad: f64,
     /// The same for a right (clockwise) turn.
     pub right_turn_room_rad: f64,
 }
 
 impl Repulsion {
-    /// Narrows the turn room by one hit `p` (robot frame) and returns its distance from the
-    /// wheel axis, `|p|`. A left turn brings the body closer where the rate is negative.
-    fn narrow_turn_room(&mut self, p: Point2, cfg: &ImpedanceConfig) -> f64 {
-        let d = (p.x * p.x + p.y * p.y).sqrt();
+    /// Narrows the turn room by one hit `p` (robot frame), `d = |p|` from the wheel axis. A
+    /// left turn brings the body closer where the rate is negative. A hit farther than
+    /// [`ImpedanceConfig::turn_reach_m`] from the body is not counted.
+    fn narrow_turn_room(&mut self, p: Point2, d: f64, cfg: &ImpedanceConfig) {
+        if !cfg.footprint.is_within(p, cfg.turn_reach_m()) {
+            return;
+        }
         let (body_d, rate) = cfg.footprint.distance_and_rate(p);
         if rate != 0.0 {
             // Turning, the distance to the body changes no faster than the point moves
@@ -302,7 +313,6 @@ impl Repulsion {
             };
             *side = side.min(room);
         }
-        d
     }
 
     /// Narrows the turn room by remembered hits (robot frame; for instance those of earlier
@@ -315,7 +325,7 @@ impl Repulsion {
     ) {
         for p in hits_robot {
             if p.x.is_finite() && p.y.is_finite() {
-                self.narrow_turn_room(p, cfg);
+                self.narrow_turn_room(p, (p.x * p.x + p.y * p.y).sqrt(), cfg);
             }
         }
     }
@@ -389,7 +399,8 @@ impl Repulsion {
             if !(p.x.is_finite() && p.y.is_finite()) {
                 continue;
             }
-            let d = out.narrow_turn_room(p, cfg);
+            let d = (p.x * p.x + p.y * p.y).sqrt();
+            out.narrow_turn_room(p, d, cfg);
             let beta = p.y.atan2(p.x);
             if beta.abs() > cfg.fov_half_rad {
                 continue;
