@@ -5,11 +5,14 @@
 //!   al. (2011) on a polyline [`Path`], with a monotone progress index (Algorithm 2 step 5).
 //! - [`Repulsion`] (`obstacle.rs`): impedance-based repulsion from laser hits after Secchi and
 //!   Mut (2003), split into lateral and longitudinal components by the robot-obstacle angle
-//!   (Fig. 5; step 6).
+//!   (Fig. 5; step 6), with the safety stop and, beyond the paper, the limits that allow for a
+//!   robot that cannot stop at once ([`ImpedanceConfig::limit_speed`],
+//!   [`ImpedanceConfig::limit_turn`]) and its body's shape ([`Footprint`], `footprint.rs`).
 //! - [`collision_probability`] (`collision.rs`): the probability mass of objects in a rectangle
 //!   ahead of the robot (steps 2 to 4), random, lattice or exact.
 //! - [`FusionConfig::fuse`] (`fusion.rs`): eq. (3) (step 7 and the impedance corrections).
-//! - [`CautiousController`] (here): all of it, one call per control period.
+//! - [`CautiousController`] (here): all of it, one call per control period, given the pose
+//!   and the measured velocity ([`Twist`]); it remembers the near hits of the last scans.
 //!
 //! Limitations, as in any potential-field scheme: an obstacle exactly ahead on the path pushes
 //! with no lateral component (`sin beta = 0`), so the robot brakes and stops at the safety
@@ -133,7 +136,8 @@ pub struct Command {
     pub f_lateral: f64,
     /// Longitudinal repulsion `F_long`, positive ahead.
     pub f_longitudinal: f64,
-    /// Whether a hit inside the safety distance forced `v_c = 0`.
+    /// Whether the safety stop forced `v_c = 0`: a hit in the corridor ahead within the stop
+    /// distance at the measured speed, or within `safety_m`.
     pub stopped: bool,
     /// The path follower's own output before fusion.
     pub path: PathCommand,
