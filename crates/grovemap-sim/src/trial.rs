@@ -738,7 +738,7 @@ impl TrialRun {
             // Moving, for the person: some point of the body faster than the stop speed (a
             // robot turning in place swings its corners at |w| times the half-diagonal).
             let body = self.config.body();
-            let corner_m = 0.5 * body.length_m.hypot(body.width_m);
+            let corner_m = body.half_diagonal_m();
             let moving =
                 state.v_mps.abs() + state.w_rad_s.abs() * corner_m >= self.config.stop_speed_mps;
             self.person.advance(dt, &body, &state.pose, moving);

@@ -10,6 +10,14 @@ use grovemap::{Point2, Pose2};
 use grovemap_sim::Circle;
 use grovemap_sim::trial::{RecordedTrack, TrialConfig, TrialRun, Zone};
 
+/// The smaller of the two margins the safety stop keeps (see the first test): beside the body,
+/// `stop_half_width - width / 2`, and before its front face, `safety_m - length / 2`.
+fn design_margin_m(config: &TrialConfig) -> f64 {
+    let imp = config.nav.impedance;
+    let body = config.body();
+    (imp.stop_half_width_m - 0.5 * body.width_m).min(imp.safety_m - 0.5 * body.length_m)
+}
+
 #[test]
 fn the_trial_is_safe_and_cautious_where_the_traffic_is() {
     // The whole default run: a shortened one missed the pass at about 178 s in which, before
@@ -30,10 +38,7 @@ fn the_trial_is_safe_and_cautious_where_the_traffic_is() {
     // heads for is stopped for at least safety_m - length/2 = 0.145 m before the front face,
     // and one outside that corridor is at least stop_half_width - width/2 = 0.10 m beside the
     // body. The smaller margin is what the robot's own motion keeps from every object.
-    let imp = config.nav.impedance;
-    let body = config.body();
-    let margin =
-        (imp.stop_half_width_m - 0.5 * body.width_m).min(imp.safety_m - 0.5 * body.length_m);
+    let margin = design_margin_m(&config);
     assert!(
         s.min_clearance_approaching_m > margin,
         "the robot drove or turned to {} m <= {margin} m",
@@ -94,10 +99,7 @@ fn the_margin_holds_on_other_seeds() {
         let mut run = TrialRun::new(&config, None).unwrap();
         while run.step().unwrap() {}
         let s = run.summary();
-        let imp = config.nav.impedance;
-        let body = config.body();
-        let margin =
-            (imp.stop_half_width_m - 0.5 * body.width_m).min(imp.safety_m - 0.5 * body.length_m);
+        let margin = design_margin_m(&config);
         assert_eq!(s.collisions, 0, "seed {seed}");
         assert!(
             s.min_clearance_approaching_m > margin,

@@ -242,7 +242,7 @@ impl CautiousController {
         let w = self.config.fusion.w_max_radps;
         imp.turn_clearance_m
             + imp.footprint.half_diagonal_m()
-                * (w * imp.reaction_s + w * w / (2.0 * imp.yaw_brake_radps2))
+                * obstacle::stopping(w, imp.reaction_s, imp.yaw_brake_radps2)
     }
 
     /// One pass of Algorithm 2's loop: `p` over the rectangle ahead of `pose` (steps 2 to 4;
@@ -289,12 +289,11 @@ impl CautiousController {
                 Repulsion::from_robot_points_at(pts, &cfg.impedance, twist.v_mps)
             }
         };
-        let (sn, cs) = pose.theta_rad.sin_cos();
         f.narrow_turn_room_by(
-            self.memory.iter().flatten().map(|&p| {
-                let (dx, dy) = (p.x - pose.x_m, p.y - pose.y_m);
-                Point2::new(cs * dx + sn * dy, -sn * dx + cs * dy)
-            }),
+            self.memory
+                .iter()
+                .flatten()
+                .map(|&p| pose.inverse_transform_point(p)),
             &cfg.impedance,
         );
         self.remember(pose, hits);

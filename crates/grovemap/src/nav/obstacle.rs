@@ -36,8 +36,8 @@
 //! the footprint's half-diagonal. Relative to the body a point `|q|` from the wheel axis moves
 //! `|q|` per radian, no point of the body moves more than `r` per radian, and the distance
 //! changes no faster than either, so within the room the clearance holds, not only to first
-//! order ([`Repulsion::left_turn_room_rad`]). Hits farther than about half a metre leave
-//! more room than any turn needs. A robot turning at `w` turns `w reaction +
+//! order ([`Repulsion::left_turn_room_rad`]). Hits farther than
+//! [`ImpedanceConfig::turn_reach_m`] (0.66 m) leave more room than any turn needs. A robot turning at `w` turns `w reaction +
 //! w^2 / (2 yaw_brake)` more before it stops, so [`ImpedanceConfig::limit_turn`] caps the
 //! commanded rate that way at the `w` whose stopping angle is the room, and at 0 if the
 //! measured rate already exceeds that cap (the robot then brakes).
@@ -77,9 +77,10 @@ pub struct ImpedanceConfig {
     /// safety_m`; moving, [`ImpedanceConfig::stop_distance_m`]) inside its corridor (`|y| <=
     /// stop_half_width_m`) stops it, metres from the wheel axis (>= 0). Default 0.4.
     pub safety_m: f64,
-    /// The deceleration the robot brakes with, m/s^2 (> 0; infinite for the paper's fixed
-    /// safety distance): the stop distance at speed `v` is `safety_m + v^2 / (2 brake_mps2)`.
-    /// Default 0.3 (a P3-AT on grass, as in `grovemap_sim`'s robot).
+    /// The deceleration the robot brakes with, m/s^2 (> 0; infinite, with `reaction_s` 0, for
+    /// the paper's fixed safety distance): the stop distance at speed `v` is `safety_m + v
+    /// reaction_s + v^2 / (2 brake_mps2)`. Default 0.3 (a P3-AT on grass, as in
+    /// `grovemap_sim`'s robot).
     pub brake_mps2: f64,
     /// Half-width of the corridor ahead checked against the safety distance, metres (>= 0).
     /// Default 0.35 (a P3-AT's half-width, 0.25 m, plus a margin).
@@ -293,19 +294,18 @@ pub struct Repulsion {
 
 impl Repulsion {
     /// Narrows the turn room by one hit `p` (robot frame), `d = |p|` from the wheel axis. A
-    /// left turn brings the body closer where the rate is negative. A hit farther than
-    /// [`ImpedanceConfig::turn_reach_m`] from the body is not counted.
-    fn narrow_turn_room(&mut self, p: Point2, d: f64, cfg: &ImpedanceConfig) {
-        if !cfg.footprint.is_within(p, cfg.turn_reach_m()) {
+    /// left turn brings the body closer where the rate is negative.
+    fn narrow_turn_room(&mut self, p: Point2, d: f64, k: &TurnRoomCheck) {
+        if !k.footprint.is_within(p, k.reach_m) {
             return;
         }
-        let (body_d, rate) = cfg.footprint.distance_and_rate(p);
+        let (body_d, rate) = k.footprint.distance_and_rate(p);
         if rate != 0.0 {
             // Turning, the distance to the body changes no faster than the point moves
             // relative to it (|p| per radian) nor than the body's farthest point moves (its
             // half-diagonal per radian): so this much turn keeps the clearance.
-            let speed = d.min(cfg.footprint.half_diagonal_m());
-            let room = ((body_d - cfg.turn_clearance_m) / speed).max(0.0);
+            let speed = d.min(k.half_diagonal_m);
+            let room = ((body_d - k.clearance_m) / speed).max(0.0);
             let side = if rate < 0.0 {
                 &mut self.left_turn_room_rad
             } else {
@@ -323,9 +323,10 @@ impl Repulsion {
         hits_robot: impl IntoIterator<Item = Point2>,
         cfg: &ImpedanceConfig,
     ) {
+        let k = TurnRoomCheck::new(cfg);
         for p in hits_robot {
             if p.x.is_finite() && p.y.is_finite() {
-                self.narrow_turn_room(p, (p.x * p.x + p.y * p.y).sqrt(), cfg);
+                self.narrow_turn_room(p, (p.x * p.x + p.y * p.y).sqrt(), &k);
             }
         }
     }
@@ -393,6 +394,7 @@ impl Repulsion {
         speed_mps: f64,
     ) -> Self {
         let stop_m = cfg.stop_distance_m(speed_mps);
+        let turn = TurnRoomCheck::new(cfg);
         let mut out = Self::none();
         let mut best = 0.0;
         for p in hits {
@@ -400,7 +402,7 @@ impl Repulsion {
                 continue;
             }
             let d = (p.x * p.x + p.y * p.y).sqrt();
-            out.narrow_turn_room(p, d, cfg);
+            out.narrow_turn_room(p, d, &turn);
             let beta = p.y.atan2(p.x);
             if beta.abs() > cfg.fov_half_rad {
                 continue;
@@ -436,8 +438,28 @@ impl Repulsion {
     }
 }
 
+/// What the turn room of every hit needs from the configuration, worked out once per scan
+/// rather than per hit (the reach and the half-diagonal each take a `hypot`).
+struct TurnRoomCheck {
+    footprint: Footprint,
+    reach_m: f64,
+    half_diagonal_m: f64,
+    clearance_m: f64,
+}
+
+impl TurnRoomCheck {
+    fn new(cfg: &ImpedanceConfig) -> Self {
+        Self {
+            footprint: cfg.footprint,
+            reach_m: cfg.turn_reach_m(),
+            half_diagonal_m: cfg.footprint.half_diagonal_m(),
+            clearance_m: cfg.turn_clearance_m,
+        }
+    }
+}
+
 /// The stopping distance (or angle) from speed `v >= 0`: `v reaction + v^2 / (2 brake)`.
-fn stopping(v: f64, reaction_s: f64, brake: f64) -> f64 {
+pub(super) fn stopping(v: f64, reaction_s: f64, brake: f64) -> f64 {
     v * reaction_s + v * v / (2.0 * brake)
 }
 

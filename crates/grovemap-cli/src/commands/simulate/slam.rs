@@ -304,7 +304,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     if m.landmarks == 0 {
         // No error figures for no landmarks (an RMS of 0 m would read as a perfect map).
         println!(
-            "mapped landmarks (prior {}): none besides the prior map's trees",
+            "mapped landmarks (prior {}): none mapped from detections",
             prior_name(a.prior)
         );
     } else {
