@@ -1,8 +1,9 @@
 //! One control step of the cautious behaviour (Algorithm 2 with the controllers of Fig. 4):
 //! collision probability (a 5 x 5 lattice, 25 density queries; also the paper's 25 random
 //! points and the closed form), path following on the eight and the repulsion from a 181-beam
-//! scan, at C = 10^4 stored observations from a mixture over 60 m x 50 m with h = 0.3 m, on one
-//! core. Goal: under 100 us per step.
+//! scan (hits 0.5 to 8 m away; and all near the body, the turn room's worst case), at C = 10^4
+//! stored observations from a mixture over 60 m x 50 m with h = 0.3 m, on one core. Goal:
+//! under 100 us per step.
 //!
 //! `cargo bench -p grovemap --bench nav`.
 
@@ -43,8 +44,9 @@ fn eight() -> Path {
     .unwrap_or_else(|e| panic!("{e}"))
 }
 
-/// 1000 poses along the eight, each with a 181-beam scan of robot-frame hits within 8 m.
-fn poses_and_scans() -> Vec<(Pose2, Vec<Point2>)> {
+/// 1000 poses along the eight, each with a 181-beam scan of robot-frame hits at ranges drawn
+/// uniformly from `ranges_m`.
+fn poses_and_scans(ranges_m: std::ops::Range<f64>) -> Vec<(Pose2, Vec<Point2>)> {
     let mut rng = common::Rng::seed_from_u64(5);
     (0..1000)
         .map(|i| {
@@ -55,7 +57,7 @@ fn poses_and_scans() -> Vec<(Pose2, Vec<Point2>)> {
             let scan = (0..181)
                 .map(|b| {
                     let bearing = (f64::from(b) - 90.0).to_radians();
-                    let r = rng.random_range(0.5..8.0);
+                    let r = rng.random_range(ranges_m.clone());
                     Point2::new(r * bearing.cos(), r * bearing.sin())
                 })
                 .collect();
@@ -64,14 +66,18 @@ fn poses_and_scans() -> Vec<(Pose2, Vec<Point2>)> {
         .collect()
 }
 
-fn bench_step(bencher: Bencher<'_, '_>, estimator: CollisionEstimator) {
+fn bench_step(
+    bencher: Bencher<'_, '_>,
+    estimator: CollisionEstimator,
+    ranges_m: std::ops::Range<f64>,
+) {
     let store = store();
     let kde = Kde::new(
         &store,
         Bandwidth::isotropic(0.3).unwrap_or_else(|e| panic!("{e}")),
     );
     let path = eight();
-    let cases = poses_and_scans();
+    let cases = poses_and_scans(ranges_m);
     let cfg = NavConfig {
         estimator,
         ..NavConfig::default()
@@ -97,17 +103,37 @@ fn bench_step(bencher: Bencher<'_, '_>, estimator: CollisionEstimator) {
 /// The default: a 5 x 5 lattice.
 #[divan::bench(sample_count = 200, sample_size = 20)]
 fn step_lattice_5x5(bencher: Bencher<'_, '_>) {
-    bench_step(bencher, CollisionEstimator::Lattice { nx: 5, ny: 5 });
+    bench_step(
+        bencher,
+        CollisionEstimator::Lattice { nx: 5, ny: 5 },
+        0.5..8.0,
+    );
 }
 
 /// The paper's: 25 uniform random points.
 #[divan::bench(sample_count = 200, sample_size = 20)]
 fn step_random_25(bencher: Bencher<'_, '_>) {
-    bench_step(bencher, CollisionEstimator::Random { samples: 25 });
+    bench_step(
+        bencher,
+        CollisionEstimator::Random { samples: 25 },
+        0.5..8.0,
+    );
 }
 
 /// The closed form (rotated rectangle, isotropic bandwidth).
 #[divan::bench(sample_count = 200, sample_size = 20)]
 fn step_exact(bencher: Bencher<'_, '_>) {
-    bench_step(bencher, CollisionEstimator::Exact);
+    bench_step(bencher, CollisionEstimator::Exact, 0.5..8.0);
+}
+
+/// The lattice with every hit near the body (0.3 to 0.9 m from the wheel axis, a robot in a
+/// crowd or squeezing past a wall): the worst case of the turn room, which traces each near
+/// hit's turn until it comes round to the body again.
+#[divan::bench(sample_count = 200, sample_size = 20)]
+fn step_lattice_5x5_near_hits(bencher: Bencher<'_, '_>) {
+    bench_step(
+        bencher,
+        CollisionEstimator::Lattice { nx: 5, ny: 5 },
+        0.3..0.9,
+    );
 }

@@ -340,6 +340,19 @@ fn the_stop_distance_grows_with_the_speed() {
     assert!(cfg.stop_distance_m(f64::NAN).is_infinite());
 }
 
+/// The angle a turn (counter-clockwise for `sign` +1) takes to bring the body within
+/// `threshold_m` of the robot-frame point `q`, by sampling every 0.1 mrad (infinite if not
+/// within a half turn).
+fn turn_until_within(body: &Footprint, q: Point2, sign: f64, threshold_m: f64) -> f64 {
+    (1..=31_416)
+        .map(|k| k as f64 * 1e-4)
+        .find(|&a| {
+            let (s, c) = (-sign * a).sin_cos();
+            body.distance_to(Point2::new(c * q.x - s * q.y, s * q.x + c * q.y)) < threshold_m
+        })
+        .unwrap_or(f64::INFINITY)
+}
+
 #[test]
 fn a_turn_that_would_swing_the_body_into_a_near_hit_is_dropped() {
     let cfg = ImpedanceConfig::default();
@@ -351,7 +364,16 @@ fn a_turn_that_would_swing_the_body_into_a_near_hit_is_dropped() {
     let ahead_left = [Point2::new(0.5 * body.length_m + 0.05, 0.15)];
     let f = Repulsion::from_robot_points(&ahead_left, &cfg);
     assert!(f.stop && f.right_turn_room_rad == 0.0, "{f:?}");
-    assert_eq!(f.left_turn_room_rad, f64::INFINITY);
+    // The left turn may go on until the hit comes round to the front-right corner, to where
+    // the body is nearer it than now (a lower bound, 1 mm short of that).
+    let q = ahead_left[0];
+    let back = turn_until_within(&body, q, 1.0, body.distance_to(q) - 1e-3);
+    assert!((0.9..0.95).contains(&back), "{back}");
+    assert!(
+        f.left_turn_room_rad <= back && f.left_turn_room_rad > back - 0.01,
+        "{} against {back}",
+        f.left_turn_room_rad
+    );
     let (_, w) = fusion.fuse(0.5, 0.0, 0.0, &f);
     assert!(w < 0.0 && f.f_lateral < 0.0);
     assert_eq!(cfg.limit_turn(w, 0.0, &f), 0.0);
@@ -359,9 +381,13 @@ fn a_turn_that_would_swing_the_body_into_a_near_hit_is_dropped() {
     // Beside the rear on the left: a right turn swings the rear-left corner into it.
     let rear_left = [Point2::new(-0.2, 0.5 * body.width_m + 0.05)];
     let f = Repulsion::from_robot_points(&rear_left, &cfg);
+    let q = rear_left[0];
+    let back = turn_until_within(&body, q, 1.0, body.distance_to(q) - 1e-3);
     assert!(
-        f.right_turn_room_rad == 0.0 && f.left_turn_room_rad.is_infinite(),
-        "{f:?}"
+        f.right_turn_room_rad == 0.0
+            && f.left_turn_room_rad <= back
+            && f.left_turn_room_rad > back - 0.01,
+        "{f:?} against {back}"
     );
     // With the clearance off, the same hit leaves room: its distance over its radius (0.34 m,
     // less than the half-diagonal).
@@ -388,15 +414,29 @@ fn a_turn_towards_a_near_hit_is_capped_so_that_braking_stops_it_in_the_room() {
     let f = Repulsion::from_robot_points(&[q], &cfg);
     let room = 0.05 / body.half_diagonal_m();
     assert!((f.left_turn_room_rad - room).abs() < 1e-12, "{f:?}");
-    assert_eq!(f.right_turn_room_rad, f64::INFINITY);
+    // A right turn moves the face away from it first, then brings it round to the front-left
+    // corner.
+    let back = turn_until_within(&body, q, -1.0, cfg.turn_clearance_m);
+    assert!(
+        f.right_turn_room_rad <= back && f.right_turn_room_rad > back - 0.01,
+        "{} against {back}",
+        f.right_turn_room_rad
+    );
     let cap = cfg.limit_turn(1.5, 0.0, &f);
     let stopping = cap * cfg.reaction_s + cap * cap / (2.0 * cfg.yaw_brake_radps2);
     assert!((stopping - room).abs() < 1e-12, "cap {cap}");
     assert_eq!(cfg.limit_turn(0.1, 0.0, &f), 0.1);
     // Already turning left faster than the cap: brake.
     assert_eq!(cfg.limit_turn(0.5, 1.01 * cap, &f), 0.0);
-    // Turning right is never capped by it.
-    assert_eq!(cfg.limit_turn(-1.5, 1.5, &f), -1.5);
+    // Turning right is capped only by the room until the hit comes round again: from rest
+    // at the w that stops in that room, more than a turn to the right needs here.
+    let right_cap = -cfg.limit_turn(-1.5, 0.0, &f);
+    let stopping_right =
+        right_cap * cfg.reaction_s + right_cap * right_cap / (2.0 * cfg.yaw_brake_radps2);
+    assert!(
+        (stopping_right - f.right_turn_room_rad).abs() < 1e-12 && right_cap > 1.0,
+        "right cap {right_cap}"
+    );
     // Integrated: at the cap for the reaction time, then braking at yaw_brake, the robot
     // turns through the room and stops, and at every angle on the way the body keeps the
     // clearance (the room is a bound).

@@ -36,10 +36,15 @@
 //! the footprint's half-diagonal. Relative to the body a point `|q|` from the wheel axis moves
 //! `|q|` per radian, no point of the body moves more than `r` per radian, and the distance
 //! changes no faster than either, so within the room the clearance holds, not only to first
-//! order ([`Repulsion::left_turn_room_rad`]). Hits farther than
-//! [`ImpedanceConfig::turn_reach_m`] (0.66 m) leave more room than any turn needs. A robot turning at `w` turns `w reaction +
+//! order ([`Repulsion::left_turn_room_rad`]). The other way the distance first grows, but a
+//! large enough turn brings the point round to the body again (a hit 5 cm ahead of the
+//! front face's left half is as near its right half after 0.91 rad of left turn): that way
+//! the room is the angle until the body comes back within the clearance (or, for a hit
+//! already inside it, nearer than it is now), found by conservative advancement along the
+//! same bound. Hits farther than [`ImpedanceConfig::turn_reach_m`] (0.66 m), and room beyond
+//! a quarter turn, are more than any turn needs. A robot turning at `w` turns `w reaction +
 //! w^2 / (2 yaw_brake)` more before it stops, so [`ImpedanceConfig::limit_turn`] caps the
-//! commanded rate that way at the `w` whose stopping angle is the room, and at 0 if the
+//! commanded rate each way at the `w` whose stopping angle is the room, and at 0 if the
 //! measured rate already exceeds that cap (the robot then brakes).
 //!
 //! **Stopping distances.** Likewise the safety stop looks `safety_m + v reaction + v^2 /
@@ -197,7 +202,7 @@ impl ImpedanceConfig {
     /// away leaves more than a quarter turn of room, more than a turn at 1.5 rad/s needs to
     /// stop (1.17 rad at the default reaction and braking).
     pub fn turn_reach_m(&self) -> f64 {
-        self.turn_clearance_m + self.footprint.half_diagonal_m() * std::f64::consts::FRAC_PI_2
+        self.turn_clearance_m + self.footprint.half_diagonal_m() * TURN_HORIZON_RAD
     }
 
     /// The linear command `v_cmd_mps` capped at the speed from which the robot can still stop
@@ -228,8 +233,7 @@ impl ImpedanceConfig {
     /// The angular command `w_cmd_radps` capped by the turn room (see the module docs): a
     /// turn towards a side with room `R` radians is limited to the rate whose stopping angle
     /// `w reaction + w^2 / (2 yaw_brake)` is `R`, and to 0 when the measured rate
-    /// `w_meas_radps` that way already exceeds it. A turn away from it is left alone.
-    /// Rad/s.
+    /// `w_meas_radps` that way already exceeds it. Rad/s.
     ///
     /// ```
     /// use grovemap::Point2;
@@ -284,9 +288,11 @@ pub struct Repulsion {
     /// stop_distance_m(v)`, and [`ImpedanceConfig::limit_speed`] caps the command by it.
     pub ahead_m: f64,
     /// How far the robot may turn left (counter-clockwise) and keep `turn_clearance_m` from
-    /// every hit a left turn brings closer, radians: the smallest `(d - turn_clearance) /
-    /// min(|q|, half-diagonal)` over them (a bound, see the module docs), 0 if one is already
-    /// within the clearance, infinite if none within [`ImpedanceConfig::turn_reach_m`].
+    /// every hit, radians (a lower bound, see the module docs): over the hits a left turn
+    /// brings closer the smallest `(d - turn_clearance) / min(|q|, half-diagonal)`, 0 if one
+    /// is already within the clearance; over those it first takes the body away from, the
+    /// turn until they come round to it again. Infinite if that is more than a quarter turn
+    /// for every hit (none within [`ImpedanceConfig::turn_reach_m`]).
     pub left_turn_room_rad: f64,
     /// The same for a right (clockwise) turn.
     pub right_turn_room_rad: f64,
@@ -300,18 +306,30 @@ impl Repulsion {
             return;
         }
         let (body_d, rate) = k.footprint.distance_and_rate(p);
-        if rate != 0.0 {
-            // Turning, the distance to the body changes no faster than the point moves
-            // relative to it (|p| per radian) nor than the body's farthest point moves (its
-            // half-diagonal per radian): so this much turn keeps the clearance.
-            let speed = d.min(k.half_diagonal_m);
-            let room = ((body_d - k.clearance_m) / speed).max(0.0);
-            let side = if rate < 0.0 {
-                &mut self.left_turn_room_rad
-            } else {
-                &mut self.right_turn_room_rad
-            };
-            *side = side.min(room);
+        if rate == 0.0 {
+            return;
+        }
+        // Turning, the distance to the body changes no faster than the point moves relative
+        // to it (|p| per radian) nor than the body's farthest point moves (its half-diagonal
+        // per radian): so this much turn keeps the clearance.
+        let speed = d.min(k.half_diagonal_m);
+        let room = ((body_d - k.clearance_m) / speed).max(0.0);
+        let Self {
+            left_turn_room_rad: left,
+            right_turn_room_rad: right,
+            ..
+        } = self;
+        // A left turn brings the body closer where the rate is negative.
+        let (closing, opening, opening_sign) = if rate < 0.0 {
+            (left, right, -1.0)
+        } else {
+            (right, left, 1.0)
+        };
+        *closing = closing.min(room);
+        // The other way the distance first grows, but a large enough turn brings the point
+        // round to the body again.
+        if let Some(back) = k.return_angle(p, body_d, speed, opening_sign, *opening) {
+            *opening = opening.min(back);
         }
     }
 
@@ -456,7 +474,63 @@ impl TurnRoomCheck {
             clearance_m: cfg.turn_clearance_m,
         }
     }
+
+    /// How far the robot may turn the way that first takes the body away from `p` (robot
+    /// frame, `body_d` from the body, `sign` +1 for a left turn) before the point comes round
+    /// to within `min(clearance, body_d)` of it again (a hit already inside the clearance may
+    /// be turned away from, but not come nearer than it is now), radians: a lower bound, `None`
+    /// if that is beyond `limit_rad` or [`TURN_HORIZON_RAD`].
+    ///
+    /// Conservative advancement: the distance changes no faster than `speed` per radian (see
+    /// [`Repulsion::narrow_turn_room`]), so from an angle where the margin over the threshold
+    /// is `m` the next `m / speed` radians keep it; each step turns that far and measures
+    /// again, and stops where the margin is below [`RETURN_TOLERANCE_M`] (the threshold
+    /// itself is still `m / speed` further on). Starting exactly at a hit inside the clearance
+    /// the threshold sits [`RETURN_TOLERANCE_M`] below its distance, so there is a margin to
+    /// advance by. At most [`RETURN_STEPS`] steps; the angle reached is a bound either way.
+    fn return_angle(
+        &self,
+        p: Point2,
+        body_d: f64,
+        speed: f64,
+        sign: f64,
+        limit_rad: f64,
+    ) -> Option<f64> {
+        let limit = limit_rad.min(TURN_HORIZON_RAD);
+        let threshold = self
+            .clearance_m
+            .min((body_d - RETURN_TOLERANCE_M).max(0.5 * body_d));
+        let mut margin = body_d - threshold;
+        let mut theta = 0.0;
+        for _ in 0..RETURN_STEPS {
+            theta += margin / speed;
+            if theta >= limit {
+                return None;
+            }
+            // The robot turned by theta (counter-clockwise for sign +1) sees the point turned
+            // by -theta.
+            let (s, c) = (-sign * theta).sin_cos();
+            let q = Point2::new(c * p.x - s * p.y, s * p.x + c * p.y);
+            margin = self.footprint.distance_to(q) - threshold;
+            if margin < RETURN_TOLERANCE_M {
+                return Some(theta);
+            }
+        }
+        Some(theta)
+    }
 }
+
+/// How far ahead the turn room looks, radians: a quarter turn, more than a turn at 1.5 rad/s
+/// needs to stop (1.17 rad at the default reaction and braking). Room beyond it counts as
+/// unlimited ([`ImpedanceConfig::turn_reach_m`] is the distance that leaves this much).
+const TURN_HORIZON_RAD: f64 = std::f64::consts::FRAC_PI_2;
+
+/// The margin, metres, at which [`TurnRoomCheck::return_angle`] takes a point to have come
+/// round to the body.
+const RETURN_TOLERANCE_M: f64 = 1e-3;
+
+/// The most steps [`TurnRoomCheck::return_angle`] takes.
+const RETURN_STEPS: usize = 48;
 
 /// The stopping distance (or angle) from speed `v >= 0`: `v reaction + v^2 / (2 brake)`.
 pub(super) fn stopping(v: f64, reaction_s: f64, brake: f64) -> f64 {
