@@ -155,3 +155,58 @@ fn same_seed_same_store() {
     assert_eq!(run(7), run(7));
     assert_ne!(run(7), run(8));
 }
+
+#[test]
+fn bandwidths_outside_a_micrometre_to_a_thousand_kilometres_are_refused() {
+    // 1e-19 m used to make the snapshot's grid wrap (a panic) and 1e-155 m a NaN density.
+    for h in [1e-19, 1e-155, 1e-300, 0.99e-6, 1.01e6, 1e300] {
+        let e = Bandwidth::new(h, 0.2).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                Error::InvalidParameter {
+                    name: "bandwidth hx",
+                    ..
+                }
+            ),
+            "{h}: {e}"
+        );
+        assert!(e.to_string().contains("1e-6 m to 1e6 m"), "{e}");
+    }
+    // At the limits every query is finite, and the snapshot (the grid over a 2 km x 2 km
+    // extent at a micrometre's window) builds.
+    let mut s = ObservationStore::builder().build().unwrap();
+    for (x, y) in [(0.0, 0.0), (1000.0, 1000.0), (-1000.0, -1000.0), (0.5, 0.0)] {
+        s.insert(Observation::new(x, y, 0.0)).unwrap();
+    }
+    for h in [Bandwidth::MIN_M, Bandwidth::MAX_M] {
+        let kde = Kde::new(&s, Bandwidth::isotropic(h).unwrap());
+        let snap = grovemap::kde::KdeSnapshot::new(kde);
+        for p in [
+            Point2::new(0.0, 0.0),
+            Point2::new(0.5, 1e-7),
+            Point2::new(3.0, 4.0),
+        ] {
+            let (a, b) = (kde.density(p).unwrap(), snap.density(p).unwrap());
+            assert!(
+                a.is_finite() && b.is_finite() && a >= 0.0,
+                "{h} at {p:?}: {a} {b}"
+            );
+        }
+    }
+}
+
+#[test]
+fn a_time_stamp_too_far_from_the_time_origin_is_refused() {
+    // Kept as an f32 offset, 1e300 s would be stored as infinity.
+    let mut s = ObservationStore::builder().build().unwrap();
+    s.insert(Observation::new(0.0, 0.0, 10.0)).unwrap();
+    let e = s.insert(Observation::new(1.0, 0.0, 1e300)).unwrap_err();
+    assert!(
+        matches!(e, Error::OutOfRange { limit, .. } if limit == store::MAX_TIME_OFFSET_S),
+        "{e}"
+    );
+    s.insert(Observation::new(1.0, 0.0, 10.0 + 0.9e9)).unwrap();
+    assert_eq!(s.len(), 2);
+    assert!(s.iter().all(|o| o.time_s.is_finite()));
+}

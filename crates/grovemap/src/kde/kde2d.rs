@@ -1540,8 +1540,9 @@ mod tests {
 
     #[test]
     fn limits_too_small_for_the_density_scale_fail_typed_not_nan() {
-        // Spans of 1.2e-159: their product is subnormal and the density's scale overflows, so
-        // the finiteness pass runs (elsewhere it is proven unneeded and skipped).
+        // Spans of 1.2e-159: their product is subnormal and the density's scale would
+        // overflow; the selected bandwidth is far below a micrometre, which
+        // `Bandwidth::new` refuses before that (a typed error either way).
         let k = 1e-160;
         let pts: Vec<Point2> = lattice(10)
             .into_iter()
@@ -1554,6 +1555,9 @@ mod tests {
                 r,
                 Err(Error::NonFinite {
                     what: "kde2d density",
+                    ..
+                }) | Err(Error::InvalidParameter {
+                    name: "bandwidth hx",
                     ..
                 })
             ),

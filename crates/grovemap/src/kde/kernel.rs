@@ -4,7 +4,10 @@ use crate::error::{Error, Result, positive};
 
 /// The diagonal bandwidth `H = diag(hx, hy)` of the paper's eq. (2), metres.
 ///
-/// Both values are positive and finite by construction.
+/// Both values lie in [[`Bandwidth::MIN_M`], [`Bandwidth::MAX_M`]] by construction (a
+/// micrometre to a thousand kilometres): outside that range a value is a mistake of units,
+/// and the kernel's constants `1 / (2 h^2)` and `1 / (2 pi hx hy)` would overflow or
+/// underflow towards `1e-154` m and beyond.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Bandwidth {
     hx: f64,
@@ -12,21 +15,38 @@ pub struct Bandwidth {
 }
 
 impl Bandwidth {
+    /// The smallest bandwidth accepted, metres.
+    pub const MIN_M: f64 = 1e-6;
+    /// The largest bandwidth accepted, metres.
+    pub const MAX_M: f64 = 1e6;
+
     /// A bandwidth of `hx` metres along x and `hy` along y.
     ///
-    /// Errors: a value that is not a positive finite number.
+    /// Errors: a value that is not a number in [`Bandwidth::MIN_M`, `Bandwidth::MAX_M`].
     ///
     /// ```
     /// use grovemap::Bandwidth;
     /// assert!(Bandwidth::new(0.3, 0.2).is_ok());
     /// assert!(Bandwidth::new(0.0, 0.2).is_err());
     /// assert!(Bandwidth::new(f64::NAN, 0.2).is_err());
+    /// assert!(Bandwidth::new(1e-19, 0.2).is_err());
     /// ```
     pub fn new(hx: f64, hy: f64) -> Result<Self> {
         Ok(Self {
-            hx: positive("bandwidth hx", hx)?,
-            hy: positive("bandwidth hy", hy)?,
+            hx: in_range("bandwidth hx", hx)?,
+            hy: in_range("bandwidth hy", hy)?,
         })
+    }
+
+    /// This bandwidth times `factor` on both axes, without the range check: for the
+    /// estimators' internal kernels (`H / sqrt 2` for a sum of squared kernels), which may
+    /// step just outside the range a user may give. `factor` is positive and finite.
+    pub(crate) fn scaled(self, factor: f64) -> Self {
+        debug_assert!(factor.is_finite() && factor > 0.0);
+        Self {
+            hx: self.hx * factor,
+            hy: self.hy * factor,
+        }
     }
 
     /// The same bandwidth `h` on both axes.
@@ -48,6 +68,20 @@ impl Bandwidth {
     /// KDE with this bandwidth can take.
     pub fn peak_density(&self) -> f64 {
         1.0 / (std::f64::consts::TAU * self.hx * self.hy)
+    }
+}
+
+/// `v` if it is a bandwidth in [`Bandwidth::MIN_M`, `Bandwidth::MAX_M`] metres.
+fn in_range(name: &'static str, v: f64) -> Result<f64> {
+    let v = positive(name, v)?;
+    if (Bandwidth::MIN_M..=Bandwidth::MAX_M).contains(&v) {
+        Ok(v)
+    } else {
+        Err(Error::InvalidParameter {
+            name,
+            value: v,
+            expected: "a bandwidth from 1e-6 m to 1e6 m (check the units: metres)",
+        })
     }
 }
 

@@ -138,10 +138,12 @@ impl<'a> KdeSnapshot<'a> {
             (x0, y0, x1, y1) = (0.0, 0.0, 0.0, 0.0);
         }
         let max_cells = 8 * pts.len() + 8192;
+        // Capped before the cast, so that `+ 1` cannot wrap a saturated `usize` to 0; the
+        // cap only ever applies to a grid far above `max_cells`, which the loop then coarsens.
         let dims = |row_m: f64, col_m: f64| {
             (
-                ((x1 - x0) / col_m) as usize + 1,
-                ((y1 - y0) / row_m) as usize + 1,
+                ((x1 - x0) / col_m).min(1e12) as usize + 1,
+                ((y1 - y0) / row_m).min(1e12) as usize + 1,
             )
         };
         let (mut width, mut height) = dims(row_m, col_m);

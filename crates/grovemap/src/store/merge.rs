@@ -95,6 +95,14 @@ impl ObservationStore {
                     });
                 }
             }
+            let dt = o.time_s - self.time_origin_s.unwrap_or(0.0);
+            if dt.abs() > super::MAX_TIME_OFFSET_S {
+                return Err(Error::OutOfRange {
+                    what: "merged observation time from the store's time origin",
+                    value: dt,
+                    limit: super::MAX_TIME_OFFSET_S,
+                });
+            }
         }
         let Some(alpha) = alpha else {
             return Ok(self.merge_keyed(other));

@@ -33,7 +33,7 @@
 //! rejected): a position is read back at the centre of its quantum, so within half a quantum
 //! of what was inserted, and inserting a read-back observation again gives the same quanta.
 //! Time stamps are `f32` seconds from the time origin (1 ms or better for 4.6 hours, 0.06 s
-//! over 11 days). A stored observation takes 10 bytes plus its share of the index (see
+//! over 11 days; farther than [`MAX_TIME_OFFSET_S`] they are rejected). A stored observation takes 10 bytes plus its share of the index (see
 //! [`ObservationStore::memory_bytes`]).
 //!
 //! # Saving and restoring
@@ -62,6 +62,11 @@ use crate::rng::Xoshiro256PlusPlus;
 /// index's cell coordinates (and the quanta of a position; their precision, `cell / 65536`,
 /// does not depend on the distance).
 pub const MAX_OFFSET_M: f64 = 1.0e5;
+
+/// Time stamps farther than this from the store's time origin, seconds (about 32 years), are
+/// rejected: they are kept as `f32` offsets, which would hold 1e300 s as infinity (and keep
+/// 64 s of precision at this limit already).
+pub const MAX_TIME_OFFSET_S: f64 = 1.0e9;
 
 /// Entries a batch scratch buffer keeps between batches: a larger buffer is released after its
 /// batch, so one large batch does not stay in the store's memory (2 KiB of observations).
