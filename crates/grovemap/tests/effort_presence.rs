@@ -4,7 +4,7 @@
 
 use grovemap::effort::{Layer, LookConfig, LookSampler, Looks, PresenceMap, PresenceParams};
 use grovemap::kde::GridSpec;
-use grovemap::{Accuracy, Bandwidth, Observation, ObservationStore, Point2};
+use grovemap::{Accuracy, Bandwidth, Observation, ObservationStore, Point2, Policy};
 use rand::{RngExt as _, SeedableRng as _};
 use statrs::distribution::{ChiSquared, ContinuousCDF as _};
 
@@ -20,14 +20,26 @@ const H_M: f64 = 1.0;
 /// One replicate: `beams` beams in periods of 100, hits and looks through bounded stores.
 /// Returns the estimate at (10, 10) and the map's stores.
 fn replicate(seed: u64, beams: usize) -> (ObservationStore, Looks) {
+    replicate_with(seed, beams, beams / 4, Policy::default())
+}
+
+/// [`replicate`] with the hits' quota and both stores' policy given.
+fn replicate_with(
+    seed: u64,
+    beams: usize,
+    hits_quota: usize,
+    policy: Policy,
+) -> (ObservationStore, Looks) {
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut hits = ObservationStore::builder()
-        .quota(beams / 4)
+        .quota(hits_quota)
+        .policy(policy)
         .seed(seed ^ 1)
         .build()
         .unwrap();
     let looks_store = ObservationStore::builder()
         .quota(beams * 5 / 2)
+        .policy(policy)
         .seed(seed ^ 2)
         .build()
         .unwrap();
@@ -183,4 +195,53 @@ fn a_map_without_looks_refuses_the_other_layers() {
     );
     assert_eq!("Presence".parse::<Layer>().unwrap(), Layer::Presence);
     assert!("free".parse::<Layer>().is_err());
+}
+
+/// Under the half-life policy the stores' own `p` is not the inclusion probability: with next
+/// to no forgetting (h = 1e9 s) and the hits subsampled twice as hard as the looks, the
+/// presence must still be 1/6 and the offered counts those of the stream (it was 0.09 when
+/// the map read `p` = 1 for both). The hit count per m^2 at (10, 10) is known: beams enter at
+/// 40,000 / 20 m per metre of y, and end per metre with density `lambda exp(-lambda x)`.
+#[test]
+fn presence_under_the_half_life_policy_weighs_by_the_inclusion_probability() {
+    let truth = LAMBDA * ELL_M / (1.0 + LAMBDA * ELL_M);
+    let beams = 40_000;
+    let hits_truth = beams as f64 / WIDTH_M * LAMBDA * (-LAMBDA * 10.0).exp();
+    let reps = 12;
+    let (mut est, mut hit_ratio) = (Vec::new(), Vec::new());
+    for r in 0..reps {
+        let policy = Policy::HalfLife { half_life_s: 1e9 };
+        let (hits, looks) = replicate_with(2000 + r, beams, beams / 8, policy);
+        let map = PresenceMap::new(
+            &hits,
+            &looks,
+            Bandwidth::isotropic(H_M).unwrap(),
+            Accuracy::default(),
+            PresenceParams::new(ELL_M, 5.0).unwrap(),
+        );
+        let e = map.at(Point2::new(10.0, 10.0)).unwrap();
+        est.push(e.presence().unwrap());
+        hit_ratio.push(e.hits_per_m2 / hits_truth);
+    }
+    let stats = |v: &[f64]| {
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        (mean, (var / n).sqrt())
+    };
+    let (mean, sem) = stats(&est);
+    let (ratio, ratio_sem) = stats(&hit_ratio);
+    eprintln!(
+        "half-life presence: truth {truth:.4}, mean {mean:.4} (sem {sem:.4}); hits per m^2 / truth {ratio:.4} (sem {ratio_sem:.4})"
+    );
+    assert!(
+        (mean - truth).abs() < 3.5 * sem,
+        "presence {mean} vs {truth}"
+    );
+    // The kernel smooths exp(-lambda x) over 1 m: E = truth exp(lambda^2 h^2 / 2) = 1.02.
+    let smoothed = (LAMBDA * LAMBDA * H_M * H_M / 2.0).exp();
+    assert!(
+        (ratio - smoothed).abs() < 3.5 * ratio_sem,
+        "hits per m^2 {ratio} of the truth, expected {smoothed}"
+    );
 }

@@ -440,3 +440,50 @@ fn keys_cost_eight_bytes_per_stored_observation_plus_a_record_per_cell() {
     // 750 cells, 13.3 observations each: 128 / 13.3 = 9.6 B. So 8 < extra < 20.8.
     assert!((8.0..20.8).contains(&extra), "extra {extra}");
 }
+
+/// (h) The Horvitz-Thompson total: `C / inclusion_probability(t_ref)` estimates the
+/// recency-weighted count of everything offered, `W = sum 2^-((t_ref - t) / h)`. The stored
+/// count is `sum pi_i` and, while `pi` is small, `pi_i = 2^-((t_ref - t_i) / h) pi(t_ref)` to
+/// first order; the second-order term `pi (1 - pi / 2)` makes the newest weigh up to
+/// `pi(t_ref) / 2` too much, so that bounds the bias. The threshold is the C-th largest key, so
+/// the estimate's relative standard deviation is `1 / sqrt(C)` (the order statistic); the
+/// tolerance adds four of them. With next to no forgetting (h = 1e9 s) `W` is the offered
+/// count, as for the equal-probability policy's `C / p`.
+#[test]
+fn h_the_inclusion_probability_gives_the_recency_weighted_total() {
+    let c = 2000;
+    for (h, seed) in [(1e9, 11), (20.0, 12), (5.0, 13)] {
+        let mut s = half_life_store(c, h, seed);
+        let lambda = std::f64::consts::LN_2 / h;
+        let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
+        let mut times = Vec::new();
+        // 100 s at 10 Hz, 300 to 700 observations a period.
+        for k in 0..1000 {
+            let t = 0.1 * f64::from(k);
+            let n = rng.random_range(300..700);
+            let batch: Vec<_> = (0..n)
+                .map(|i| Observation::new(f64::from(i) * 0.01, 0.0, t))
+                .collect();
+            times.extend(std::iter::repeat_n(t, batch.len()));
+            s.insert_batch(&batch);
+        }
+        let t_ref = s.newest_time().unwrap();
+        assert!((t_ref - 99.9).abs() < 1e-4, "{t_ref}"); // f32 offsets
+        let w: f64 = times.iter().map(|&t| (-lambda * (t_ref - t)).exp()).sum();
+        let pi = s.inclusion_probability(t_ref);
+        let estimate = c as f64 / pi;
+        let tol = pi / 2.0 + 4.0 / (c as f64).sqrt();
+        eprintln!(
+            "h {h} s: W {w:.0}, C / pi(t_ref) {estimate:.0} (pi {pi:.4}), tolerance {tol:.3}"
+        );
+        assert!((estimate / w - 1.0).abs() < tol, "h {h}: {estimate} vs {w}");
+        assert!(
+            pi < 0.2,
+            "the test needs a small inclusion probability: {pi}"
+        );
+    }
+    // Below the quota everything is kept.
+    let mut s = half_life_store(c, 10.0, 1);
+    s.insert_batch(&[Observation::new(0.0, 0.0, 0.0)]);
+    assert_eq!(s.inclusion_probability(0.0), 1.0);
+}

@@ -77,6 +77,13 @@
 //! - Both stores use the equal-probability policy with `alpha = 1` (or are unbounded): then
 //!   `1 / p` is the exact inverse inclusion probability. With `alpha < 1` in both stores the
 //!   estimate becomes a recency-weighted one; under the naive scheme it is biased.
+//! - Under the half-life policy `p` is the inclusion probability of an observation from the
+//!   newest stored time `t_ref` ([`ObservationStore::inclusion_probability`]), the same
+//!   `t_ref` for both stores: the intensities are then recency-weighted, each offered item
+//!   counting `2^-((t_ref - t) / half-life)`. That is exact for a long half-life (next to no
+//!   forgetting: the same as `alpha = 1`) and, for any half-life, while the newest
+//!   observations are kept with a small probability; when the quota holds most of a
+//!   half-life's observations the older ones weigh more than their recency weight.
 //! - Both stores are read with the same bandwidth, so hits and looks are averaged over the
 //!   same window.
 //!

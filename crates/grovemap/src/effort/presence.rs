@@ -226,16 +226,21 @@ impl<'a> PresenceMap<'a> {
         accuracy: Accuracy,
         params: PresenceParams,
     ) -> Self {
-        // sum k^2 = sum exp(-u'u) is a sum of kernels of bandwidth H / sqrt 2 (positive and
-        // finite for a valid H, so the fallback is never taken).
-        let sq = Bandwidth::new(bw.hx() / SQRT_2, bw.hy() / SQRT_2).unwrap_or(bw);
+        // sum k^2 = sum exp(-u'u) is a sum of kernels of bandwidth H / sqrt 2.
+        let sq = bw.scaled(1.0 / SQRT_2);
+        // Under the half-life policy both stores are weighted to the same reference time, the
+        // newest stored (the Horvitz-Thompson weights, see the module docs).
+        let t_ref = match (hits.newest_time(), looks.newest_time()) {
+            (Some(a), Some(b)) => a.max(b),
+            (a, b) => a.or(b).unwrap_or(0.0),
+        };
         Self {
             hits: Kde::with_accuracy(hits, bw, accuracy),
             hits_sq: Kde::with_accuracy(hits, sq, accuracy),
             looks: Kde::with_accuracy(looks, bw, accuracy),
             looks_sq: Kde::with_accuracy(looks, sq, accuracy),
-            p_h: hits.p(),
-            p_l: looks.p(),
+            p_h: hits.inclusion_probability(t_ref),
+            p_l: looks.inclusion_probability(t_ref),
             n_h: hits.len() as f64,
             n_l: looks.len() as f64,
             config,

@@ -339,6 +339,58 @@ impl ObservationStore {
         }
     }
 
+    /// The probability that an observation offered at `time_s` is in the store now, the
+    /// inverse of its Horvitz-Thompson weight: [`ObservationStore::p`] under
+    /// [`Policy::EqualProbability`] and [`Policy::NaiveRecursive`] (for the naive scheme, of
+    /// the newest period only), whatever `time_s`; under [`Policy::HalfLife`] with a full
+    /// store `1 - exp(-exp(lambda (t - t0) - threshold))` ([`ObservationStore::key_threshold`]),
+    /// and 1 below the quota. `O(1)`.
+    ///
+    /// Under the half-life policy the stored set is a sample drawn with weights `exp(lambda
+    /// t)`; weighting a stored observation from `t` by `2^-((t_ref - t) / half-life) / pi(t)`
+    /// gives recency-weighted totals, and while `pi` is small that weight is the same for every
+    /// observation, `1 / pi(t_ref)`: so the inclusion probability at the newest time stands for
+    /// the whole store, as `p` does under the equal-probability policy (see
+    /// [`crate::effort`]).
+    ///
+    /// ```
+    /// use grovemap::{Observation, ObservationStore, Policy};
+    /// let mut s = ObservationStore::builder()
+    ///     .quota(1000)
+    ///     .policy(Policy::HalfLife { half_life_s: 1e9 })
+    ///     .seed(4)
+    ///     .build()?;
+    /// for k in 0..100 {
+    ///     let batch: Vec<_> = (0..1000)
+    ///         .map(|i| Observation::new(i as f64 * 0.01, 0.0, k as f64))
+    ///         .collect();
+    ///     s.insert_batch(&batch);
+    /// }
+    /// // Next to no forgetting: about C / offered, as under the equal-probability policy.
+    /// let p = s.inclusion_probability(99.0);
+    /// assert!((p * 100_000.0 / 1000.0 - 1.0).abs() < 0.15, "{p}");
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    pub fn inclusion_probability(&self, time_s: f64) -> f64 {
+        match self.policy {
+            Policy::HalfLife { .. } => match self.key_threshold() {
+                Some(tau) => {
+                    let lambda = self.policy.decay_rate().unwrap_or(0.0);
+                    let t0 = self.time_origin_s.unwrap_or(0.0);
+                    -(-(lambda * (time_s - t0) - tau).exp()).exp_m1()
+                }
+                None => 1.0,
+            },
+            _ => self.p,
+        }
+    }
+
+    /// The latest time stamp among the stored observations, seconds (`None` when empty).
+    /// `O(N)`.
+    pub fn newest_time(&self) -> Option<f64> {
+        self.iter().map(|o| o.time_s).reduce(f64::max)
+    }
+
     /// The stored observations with their forgetting keys (local time frame: `key = lambda
     /// (t - t0) + G`), in [`ObservationStore::iter`] order; empty unless the policy is
     /// [`Policy::HalfLife`].
@@ -465,7 +517,7 @@ impl ObservationStore {
         let origin = *self
             .origin
             .get_or_insert_with(|| Point2::new(x.round(), y.round()));
-        self.time_origin_s.get_or_insert(t.floor());
+        let t0 = *self.time_origin_s.get_or_insert(t.floor());
         for (what, v) in [
             ("observation x", x - origin.x),
             ("observation y", y - origin.y),
@@ -477,6 +529,13 @@ impl ObservationStore {
                     limit: MAX_OFFSET_M,
                 });
             }
+        }
+        if (t - t0).abs() > MAX_TIME_OFFSET_S {
+            return Err(Error::OutOfRange {
+                what: "observation time from the store's time origin",
+                value: t - t0,
+                limit: MAX_TIME_OFFSET_S,
+            });
         }
         Ok(())
     }
