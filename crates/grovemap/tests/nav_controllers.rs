@@ -592,3 +592,24 @@ fn invalid_configurations_are_rejected() {
     assert!(Path::open(vec![Point2::new(1.0, 1.0), Point2::new(1.0, 1.0)]).is_err());
     assert!(Path::open(vec![Point2::new(f64::NAN, 1.0), Point2::new(1.0, 1.0)]).is_err());
 }
+
+#[test]
+fn a_stop_corridor_narrower_than_the_body_is_refused() {
+    // Widening the footprint without widening the corridor would let the body's sides run
+    // into hits the safety stop never looks at.
+    let wide = ImpedanceConfig {
+        footprint: Footprint {
+            length_m: 0.8,
+            width_m: 0.9,
+        },
+        ..ImpedanceConfig::default()
+    };
+    let e = wide.validate().unwrap_err();
+    assert!(e.to_string().contains("stop_half_width_m"), "{e}");
+    let fixed = ImpedanceConfig {
+        stop_half_width_m: 0.55,
+        ..wide
+    };
+    assert!(fixed.validate().is_ok());
+    assert!(ImpedanceConfig::default().validate().is_ok());
+}

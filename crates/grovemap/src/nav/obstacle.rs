@@ -87,8 +87,9 @@ pub struct ImpedanceConfig {
     /// reaction_s + v^2 / (2 brake_mps2)`. Default 0.3 (a P3-AT on grass, as in
     /// `grovemap_sim`'s robot).
     pub brake_mps2: f64,
-    /// Half-width of the corridor ahead checked against the safety distance, metres (>= 0).
-    /// Default 0.35 (a P3-AT's half-width, 0.25 m, plus a margin).
+    /// Half-width of the corridor ahead checked against the safety distance, metres (at least
+    /// half of `footprint.width_m`: set it again when widening the footprint). Default 0.35 (a
+    /// P3-AT's half-width, 0.25 m, plus a margin).
     pub stop_half_width_m: f64,
     /// Half-angle of the field of view considered, radians in `(0, pi]`. Default pi/2 (the
     /// front half-plane: obstacles behind neither brake nor steer).
@@ -167,6 +168,13 @@ impl ImpedanceConfig {
         }
         super::path_following::non_negative("stop_half_width_m", self.stop_half_width_m)?;
         self.footprint.validate()?;
+        if self.stop_half_width_m < 0.5 * self.footprint.width_m {
+            return Err(Error::InvalidParameter {
+                name: "stop_half_width_m",
+                value: self.stop_half_width_m,
+                expected: "at least half the footprint's width (a narrower corridor lets the body's sides hit what it does not stop for)",
+            });
+        }
         super::path_following::non_negative("turn_clearance_m", self.turn_clearance_m)?;
         super::path_following::non_negative("reaction_s", self.reaction_s)?;
         if !(self.fov_half_rad > 0.0 && self.fov_half_rad <= std::f64::consts::PI) {
