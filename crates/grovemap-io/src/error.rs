@@ -6,8 +6,9 @@ use std::path::PathBuf;
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum Error {
-    /// The operating system refused a read or write.
-    #[error("{action} {path}: {source}")]
+    /// The operating system refused a read or write. Its message is the [`std::error::Error::source`],
+    /// not repeated in this error's own text (print the chain, e.g. with anyhow's `{:#}`).
+    #[error("{action} {path}")]
     Io {
         /// What was being done (`"reading"`, `"writing"`, ...).
         action: &'static str,
@@ -69,6 +70,16 @@ pub enum Error {
         /// What is wrong.
         message: String,
         /// The storage file, metadata file or bag directory.
+        path: PathBuf,
+    },
+    /// A log was read to its end but gave nothing usable: no scan or person record at all, a
+    /// CARMEN file without any CARMEN message, or mostly lines that could not be read (see
+    /// [`crate::LogReader`]). A caller that writes an output from the log stops before it.
+    #[error("{path}: {message}")]
+    UnusableLog {
+        /// What was found, and what to try.
+        message: String,
+        /// The file.
         path: PathBuf,
     },
     /// The format of a log file could not be recognised from its name or its first lines.
