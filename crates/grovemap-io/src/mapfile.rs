@@ -495,6 +495,9 @@ fn header_and_columns(
     let (ox, oy, t0) = (le.f64(48), le.f64(56), le.f64(64));
     let origin = known(FLAG_ORIGIN, "origin", &[ox, oy])?.then(|| Point2::new(ox, oy));
     let time_origin_s = known(FLAG_TIME_ORIGIN, "time origin", &[t0])?.then_some(t0);
+    if !t0.is_finite() {
+        return Err(format!("the time origin at offset 64 is {t0}, not finite"));
+    }
     let f32s = |at: usize| -> Vec<f32> {
         le.0[at..at + 4 * n]
             .chunks_exact(4)
@@ -537,6 +540,13 @@ fn header_and_columns(
             .collect(),
         key: Vec::new(),
     };
+    // No reader gives a time the store cannot hold; an infinite one is damage.
+    if let Some(i) = snapshot.t_s.iter().position(|t| !t.is_finite()) {
+        return Err(format!(
+            "record {i} has the time {} s, not finite",
+            snapshot.t_s[i]
+        ));
+    }
     if version == 1 {
         let metres = |at: usize| f32s(at).into_iter().map(f64::from);
         let (xs, ys): (Vec<f64>, Vec<f64>) = (metres(col).collect(), metres(col + 4 * n).collect());

@@ -745,3 +745,26 @@ fn a_version_1_file_loads_with_its_positions_quantised() {
         Error::MapChecksum { .. }
     ));
 }
+
+/// Issue 10: a map file holding an infinite time (a sealed file: the checksum matches) is
+/// refused on load, naming the record, rather than showing `time: 0 .. inf s`.
+#[test]
+fn issue_10_an_infinite_time_is_refused() {
+    let good = encode_map(&small());
+    let n = u64::from_le_bytes(good[200..208].try_into().unwrap()) as usize;
+    assert!(n > 0);
+    let mut b = good.clone();
+    let at = 208 + 16 * n;
+    b[at..at + 4].copy_from_slice(&f32::INFINITY.to_le_bytes());
+    let e = decode_map(&reseal(b), Path::new("inf.grovemap")).unwrap_err();
+    assert!(matches!(e, Error::InvalidMap { .. }), "{e}");
+    assert!(
+        e.to_string().contains("inf.grovemap") && e.to_string().contains("not finite"),
+        "{e}"
+    );
+    // The I/O error's own text does not repeat the operating system's message (issue 12):
+    // that is its source, which anyhow prints once.
+    let e = load_map(Path::new("/nonexistent/dir/m.grovemap")).unwrap_err();
+    assert_eq!(e.to_string(), "reading /nonexistent/dir/m.grovemap");
+    assert!(std::error::Error::source(&e).is_some());
+}
