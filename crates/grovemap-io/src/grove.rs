@@ -59,6 +59,9 @@ struct CorrectionToml {
     offset_m: [f64; 2],
 }
 
+/// The largest `heading_deg` magnitude a grove TOML may give (a full turn either way).
+const MAX_HEADING_DEG: f64 = 360.0;
+
 fn row_spacing() -> f64 {
     grovemap::grove::PAPER_ROW_SPACING_M
 }
@@ -91,12 +94,21 @@ pub fn parse_grove_toml(text: &str, path: &Path) -> Result<Grove> {
                     "`missing` and `correction` belong to a regular grove, not a tree list".into(),
                 ));
             }
+            if trees.is_empty() {
+                return Err(invalid("`trees = []`: no trees".into()));
+            }
             let pts = trees.iter().map(|&[x, y]| Point2::new(x, y)).collect();
             Ok(Grove::List(
                 TreeList::new(pts, g.trunk_radius_m).map_err(core)?,
             ))
         }
         (None, Some(rows), Some(trees_per_row)) => {
+            if !(g.heading_deg.abs() <= MAX_HEADING_DEG) {
+                return Err(invalid(format!(
+                    "heading_deg = {}: expected a finite direction within [-{MAX_HEADING_DEG}, {MAX_HEADING_DEG}] degrees",
+                    g.heading_deg
+                )));
+            }
             let layout = GroveLayout {
                 rows,
                 trees_per_row,
@@ -190,6 +202,13 @@ mod tests {
             ("trees = [[1, 2]]\nmissing = [[0, 0]]\n", "regular grove"),
             ("rows = 0\ntrees_per_row = 2\n", "rows"),
             ("rows = 2\ntrees_per_row = 2\nmissing = [[5, 0]]\n", "5"),
+            // Issue 13: garbage values are refused, as an empty CSV grove is.
+            (
+                "rows = 2\ntrees_per_row = 2\nheading_deg = 1e300\n",
+                "heading_deg",
+            ),
+            ("trees = []\n", "no trees"),
+            ("trees = [[1e300, 0]]\n", "1"),
         ] {
             let e = parse_grove_toml(text, Path::new("bad.toml")).unwrap_err();
             let m = e.to_string();
