@@ -35,9 +35,10 @@ pub use grove::{parse_grove_toml, read_grove};
 pub use heatmap::write_heatmap_png;
 pub use log::rosbag;
 pub use log::{
-    BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LogFormat, LogOptions, LogProblem, LogReader,
-    LogRecord, LogReport, MAX_REPORTED_PROBLEMS, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
-    sniff_format, write_scan_csv_header, write_scan_csv_line,
+    BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, FrameRate, LogFormat, LogOptions, LogProblem,
+    LogReader, LogRecord, LogReport, MAX_COORDINATE_M, MAX_HEADING_RAD, MAX_REPORTED_PROBLEMS,
+    MAX_TIME_S, OdomRecord, PersonRecord, ProblemKind, ScanRecord, UNUSABLE_RATIO, sniff_format,
+    write_scan_csv_header, write_scan_csv_line,
 };
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
 pub use nav2::{

@@ -3,11 +3,9 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use grovemap::Pose2;
-
 use super::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LineResult, LogOptions, LogRecord, LogReport,
-    OdomRecord, Problem, ProblemKind, ScanRecord, number, range,
+    OdomRecord, Problem, ProblemKind, ScanRecord, check_beams, number, pose, quote, range, time,
 };
 
 /// Parser state: the range limit from the options or the log, and the last scan stamp.
@@ -46,15 +44,25 @@ impl CarmenParser {
             "ODOM" => self.odom(line, &tok, report),
             "PARAM" => {
                 report.params += 1;
-                if tok.get(1) == Some(&"robot_front_laser_max")
-                    && let Some(v) = tok.get(2).and_then(|v| v.parse::<f64>().ok())
-                    && v.is_finite()
-                    && v > 0.0
-                {
-                    self.param_range_max_m = Some(v);
+                if tok.get(1) == Some(&"robot_front_laser_max") {
+                    let field = tok.get(2).copied().unwrap_or_default();
+                    match field.parse::<f64>() {
+                        Ok(v) if v.is_finite() && v > 0.0 => self.param_range_max_m = Some(v),
+                        _ => {
+                            return Err(Problem::malformed(format!(
+                                "PARAM robot_front_laser_max is {}, expected a positive number of metres; FLASER scans use {} m",
+                                quote(field),
+                                self.range_max_m()
+                            )));
+                        }
+                    }
                 }
                 Ok(None)
             }
+            other if !is_message_name(other) => Err(Problem::malformed(format!(
+                "not a CARMEN message: the line starts with {}, not a message name",
+                quote(other)
+            ))),
             other => {
                 *report.other.entry(other.to_owned()).or_default() += 1;
                 Ok(None)
@@ -62,6 +70,7 @@ impl CarmenParser {
         }
     }
 
+    /// The maximum range FLASER scans get now.
     fn range_max_m(&self) -> f64 {
         self.range_max_override_m
             .or(self.param_range_max_m)
@@ -89,7 +98,7 @@ impl CarmenParser {
             return Err(Problem::new(
                 ProblemKind::TimeBackwards,
                 format!(
-                    "time goes backwards: the scan is stamped {t} s, {:.6} s before the previous scan ({last} s); scan skipped",
+                    "time goes backwards: the scan is stamped {t} s, {:.6} s before the previous scan ({last} s)",
                     last - t
                 ),
             ));
@@ -107,10 +116,11 @@ impl CarmenParser {
         };
         let n: usize = count.parse().map_err(|_| {
             Problem::malformed(format!(
-                "{word} range count is not a non-negative integer: {count:?}"
+                "{word} range count is not a non-negative integer: {}",
+                quote(count)
             ))
         })?;
-        let expected = n + 11;
+        let expected = n.saturating_add(11);
         if tok.len() != expected {
             // A complete tail (6 pose numbers, stamp, host, logger stamp) with another count
             // of ranges is a wrong count; otherwise the line is cut short or garbled.
@@ -124,10 +134,7 @@ impl CarmenParser {
             return Err(if complete_tail {
                 Problem::new(
                     ProblemKind::WrongRangeCount,
-                    format!(
-                        "{word} declares {n} ranges but has {}; scan skipped",
-                        len - 11
-                    ),
+                    format!("{word} declares {n} ranges but has {}", len - 11),
                 )
             } else if len < expected {
                 Problem::malformed(format!(
@@ -150,19 +157,10 @@ impl CarmenParser {
             .map(|(i, f)| range(f, i))
             .collect::<Result<Vec<f32>, _>>()?;
         let p = &tok[2 + n..];
-        let pose = Pose2::new(
-            number(p[0], "laser x")?,
-            number(p[1], "laser y")?,
-            number(p[2], "laser theta")?,
-        );
-        for (f, what) in p[3..6]
-            .iter()
-            .zip(["odometry x", "odometry y", "odometry theta"])
-        {
-            number(f, what)?;
-        }
-        let ipc = number(p[6], "ipc timestamp")?;
-        let logger = number(p[8], "logger timestamp")?;
+        let pose = pose([p[0], p[1], p[2]], "laser ")?;
+        super::pose([p[3], p[4], p[5]], "odometry ")?;
+        let ipc = time(p[6], "ipc timestamp")?;
+        let logger = time(p[8], "logger timestamp")?;
         let stamp_s = self.scan_stamp(ipc, logger, report)?;
         // 180 beams over 180 deg would overlap at the ends: CARMEN uses pi/n for even counts
         // (179 deg of view for 180 beams) and pi/(n-1) for odd counts (181 beams, 180 deg).
@@ -199,20 +197,20 @@ impl CarmenParser {
         let range_max = number(tok[5], "maximum range")?;
         let n: usize = tok[8].parse().map_err(|_| {
             Problem::malformed(format!(
-                "ROBOTLASER1 range count is not a non-negative integer: {:?}",
-                tok[8]
+                "ROBOTLASER1 range count is not a non-negative integer: {}",
+                quote(tok[8])
             ))
         })?;
-        if tok.len() < 10 + n {
-            return Err(truncated(tok.len(), 10 + n + 14));
+        if tok.len() < n.saturating_add(10) {
+            return Err(truncated(tok.len(), n.saturating_add(24)));
         }
         let m: usize = tok[9 + n].parse().map_err(|_| {
             Problem::malformed(format!(
-                "ROBOTLASER1 remission count is not a non-negative integer: {:?} (is the range count {n} right?)",
-                tok[9 + n]
+                "ROBOTLASER1 remission count is not a non-negative integer: {} (is the range count {n} right?)",
+                quote(tok[9 + n])
             ))
         })?;
-        let expected = 10 + n + m + 14;
+        let expected = n.saturating_add(m).saturating_add(24);
         if tok.len() != expected {
             return Err(if tok.len() < expected {
                 truncated(tok.len(), expected)
@@ -220,7 +218,7 @@ impl CarmenParser {
                 Problem::new(
                     ProblemKind::WrongRangeCount,
                     format!(
-                        "ROBOTLASER1 line has {} fields, expected {expected} ({n} ranges, {m} remissions + 24); scan skipped",
+                        "ROBOTLASER1 line has {} fields, expected {expected} ({n} ranges, {m} remissions + 24)",
                         tok.len()
                     ),
                 )
@@ -229,24 +227,26 @@ impl CarmenParser {
         if n == 0 {
             return Err(Problem::malformed("ROBOTLASER1 with no ranges"));
         }
-        if range_max <= 0.0 || resolution == 0.0 {
+        if range_max <= 0.0 {
             return Err(Problem::malformed(format!(
-                "ROBOTLASER1 with maximum range {range_max} and resolution {resolution}: expected both non-zero and the range positive"
+                "ROBOTLASER1 maximum range is {range_max}, expected a positive number of metres"
             )));
         }
+        check_beams(
+            start,
+            resolution,
+            n,
+            ["ROBOTLASER1 start angle", "ROBOTLASER1 angular resolution"],
+        )?;
         let ranges_m = tok[9..9 + n]
             .iter()
             .enumerate()
             .map(|(i, f)| range(f, i))
             .collect::<Result<Vec<f32>, _>>()?;
         let p = &tok[10 + n + m..];
-        let pose = Pose2::new(
-            number(p[0], "laser x")?,
-            number(p[1], "laser y")?,
-            number(p[2], "laser theta")?,
-        );
-        let ipc = number(p[11], "ipc timestamp")?;
-        let logger = number(p[13], "logger timestamp")?;
+        let pose = pose([p[0], p[1], p[2]], "laser ")?;
+        let ipc = time(p[11], "ipc timestamp")?;
+        let logger = time(p[13], "logger timestamp")?;
         let stamp_s = self.scan_stamp(ipc, logger, report)?;
         Ok(Some(LogRecord::Scan(ScanRecord {
             line,
@@ -269,13 +269,9 @@ impl CarmenParser {
                 tok.len()
             )));
         }
-        let pose = Pose2::new(
-            number(tok[1], "odometry x")?,
-            number(tok[2], "odometry y")?,
-            number(tok[3], "odometry theta")?,
-        );
-        let ipc = number(tok[7], "ipc timestamp")?;
-        let logger = number(tok[9], "logger timestamp")?;
+        let pose = pose([tok[1], tok[2], tok[3]], "odometry ")?;
+        let ipc = time(tok[7], "ipc timestamp")?;
+        let logger = time(tok[9], "logger timestamp")?;
         let stamp_s = if ipc == 0.0 && logger == 0.0 {
             report.substituted_odometry_stamps += 1;
             self.last_scan_stamp_s.unwrap_or(0.0)
@@ -288,6 +284,14 @@ impl CarmenParser {
             pose,
         })))
     }
+}
+
+/// Whether a word can name a CARMEN message (`FLASER`, `ROBOTLASER1`, ...): a letter, then
+/// letters, digits or underscores. A line starting with a number is not a message.
+fn is_message_name(word: &str) -> bool {
+    let mut chars = word.chars();
+    chars.next().is_some_and(|c| c.is_ascii_alphabetic())
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
 }
 
 #[cfg(test)]

@@ -15,6 +15,18 @@
 //! With [`LogOptions::strict`] the first such problem is an [`Error::Log`] instead. A file that
 //! cannot be read is always an error ([`Error::Io`]); after an error the iterator ends.
 //!
+//! A text log that proves unusable ends with an [`Error::UnusableLog`] after its last record,
+//! so that a caller writing an output from it stops before the output: an empty file, no
+//! scan or person record at all (odometry alone maps nothing), a CARMEN file in which no line
+//! is a CARMEN message, or more than [`UNUSABLE_RATIO`] unreadable lines for every record.
+//!
+//! Values that cannot be real are malformed lines like a field that is not a number: time
+//! stamps beyond [`MAX_TIME_S`], coordinates beyond [`MAX_COORDINATE_M`], headings beyond
+//! [`MAX_HEADING_RAD`], a scan whose beams reach beyond a turn either side of ahead or span
+//! more than a turn, a non-positive maximum range, a CARMEN `PARAM robot_front_laser_max`
+//! that is not a positive number (the line is reported; the maximum range in use stays). A
+//! range too large for `f32` (`1e308`) is at or above the maximum range, not infinite.
+//!
 //! Non-finite ranges (`nan`, `inf`) are *not* skipped scans: they are counted in
 //! [`LogReport::non_finite_ranges`] and passed on, so that the scan's other beams are used;
 //! [`grovemap::ScanGeometry`] drops them per beam ([`grovemap::DropReason`]), and the store
@@ -108,6 +120,13 @@ use crate::error::{Error, Result};
 /// The maximum range of CARMEN `FLASER` scans when the log has no `robot_front_laser_max`
 /// parameter and [`LogOptions::range_max_m`] is not set, metres.
 pub const DEFAULT_CARMEN_RANGE_MAX_M: f64 = 49.9;
+
+/// A text log with more than this many unreadable lines (malformed, wrong range count,
+/// non-finite) for every record it gave is refused at its end ([`Error::UnusableLog`]): over
+/// 90 % of its lines are not this format (a CARMEN log read as a scans CSV keeps 3 lines of
+/// 8700), or it is too damaged to trust. A damaged but real log (a cut last line, some bad
+/// stamps) stays far below.
+pub const UNUSABLE_RATIO: u64 = 9;
 
 /// How many problems a [`LogReport`] keeps in full (all are counted).
 pub const MAX_REPORTED_PROBLEMS: usize = 16;
@@ -353,6 +372,19 @@ pub struct LogReport {
     pub non_finite_ranges: u64,
     /// The first [`MAX_REPORTED_PROBLEMS`] problems.
     pub problems: Vec<LogProblem>,
+    /// The frame rate that turned a pedestrian file's frame numbers into seconds (known once
+    /// its first row is read).
+    pub frame_rate: Option<FrameRate>,
+}
+
+/// The frame rate of a pedestrian file and why it was chosen.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrameRate {
+    /// Frames per second: time = frame / `hz`.
+    pub hz: f64,
+    /// Why this rate: `"given"` ([`LogOptions::frame_rate_hz`]) or the default that applied
+    /// (see the module docs).
+    pub rule: &'static str,
 }
 
 impl LogReport {
@@ -705,11 +737,58 @@ impl<R: BufRead> LogReader<R> {
             r.problems.push(LogProblem {
                 kind: p.kind,
                 line: self.line,
-                message: p.message,
+                message: format!("{}; skipped", p.message),
                 path: self.path.clone(),
             });
         }
         Ok(())
+    }
+
+    /// At the end of a text log: an error when it gave nothing usable (see
+    /// [`Error::UnusableLog`]): an empty file, no scan or person record, a CARMEN file without
+    /// any CARMEN message, or more than [`UNUSABLE_RATIO`] lines that could not be read for
+    /// every record.
+    fn check_usable(&self) -> Result<()> {
+        let r = &self.report;
+        let records = r.scans + r.people + r.odometry;
+        let unreadable = r.malformed + r.wrong_range_count + r.non_finite;
+        let format = self.format.name();
+        let hint = "give --format if the format was guessed wrong, or --strict to stop at the first bad line";
+        let carmen_words = r.scans
+            + r.odometry
+            + r.params
+            + r.other
+                .iter()
+                .filter(|(k, _)| CARMEN_WORDS.contains(&k.as_str()))
+                .map(|(_, v)| v)
+                .sum::<u64>();
+        let message = if r.lines == 0 {
+            format!("the file is empty: no record to read as {format}")
+        } else if self.format == LogFormat::Carmen && carmen_words == 0 {
+            format!(
+                "not a CARMEN log: none of its {} lines is a CARMEN message (FLASER, ROBOTLASER1, ODOM, PARAM, ...); {unreadable} could not be read ({hint})",
+                r.lines
+            )
+        } else if r.scans + r.people == 0 {
+            let what = match self.format {
+                LogFormat::Pedestrians => "pedestrian row",
+                _ => "laser scan",
+            };
+            format!(
+                "no {what} in {} lines read as {format} ({} odometry records, {unreadable} lines that could not be read): nothing to map ({hint})",
+                r.lines, r.odometry
+            )
+        } else if unreadable > UNUSABLE_RATIO * records {
+            format!(
+                "{unreadable} lines could not be read against {records} records read as {format}: this does not look like a {format} file, or it is too damaged to trust ({hint})"
+            )
+        } else {
+            return Ok(());
+        };
+        Err(Error::UnusableLog {
+            message,
+            path: self.path.clone(),
+        })
     }
 
     fn next_record(&mut self) -> Result<Option<LogRecord>> {
@@ -732,6 +811,7 @@ impl<R: BufRead> LogReader<R> {
                 }
             }
             if !self.read_line()? {
+                self.check_usable()?;
                 return Ok(None);
             }
             let result = match std::str::from_utf8(&self.buf) {
@@ -887,6 +967,41 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
     }
 }
 
+/// The largest time stamp magnitude a reader accepts, seconds (about 31,700 years: Unix
+/// time in seconds is below 2e9; a stamp in nanoseconds, about 1.7e18, is refused rather than
+/// stored as a time far beyond what a map's `f32` times can hold).
+pub const MAX_TIME_S: f64 = 1.0e12;
+
+/// The largest coordinate magnitude of a pose or a position a reader accepts, metres: the
+/// bound the core puts on grove positions ([`grovemap::grove::MAX_COORDINATE_M`], 1e8 m, more
+/// than any projected coordinate system needs).
+pub const MAX_COORDINATE_M: f64 = grovemap::grove::MAX_COORDINATE_M;
+
+/// The largest heading magnitude a reader accepts, radians (about 1,600 turns: room for an
+/// odometry heading that is never wrapped, not for garbage such as `1e10`). Headings are
+/// passed on as given, not wrapped.
+pub const MAX_HEADING_RAD: f64 = 1.0e4;
+
+/// How far a scan's beam directions may reach, radians: one turn (plus rounding) either side
+/// of ahead, and a field of view of at most one turn.
+const MAX_BEAM_ANGLE_RAD: f64 = std::f64::consts::TAU + 1e-6;
+
+/// How many characters of a field a problem message echoes.
+const ECHO_CHARS: usize = 40;
+
+/// A field quoted for a message, cut to [`ECHO_CHARS`] characters (binary garbage can make
+/// a "field" thousands of bytes long).
+pub(crate) fn quote(field: &str) -> String {
+    let mut chars = field.chars();
+    let head: String = chars.by_ref().take(ECHO_CHARS).collect();
+    let rest = chars.count();
+    if rest == 0 {
+        format!("{head:?}")
+    } else {
+        format!("{head:?} (and {rest} more characters)")
+    }
+}
+
 /// Parses a field as a finite `f64`, naming it in the problem.
 pub(crate) fn number(field: &str, what: &str) -> std::result::Result<f64, Problem> {
     match field.parse::<f64>() {
@@ -896,16 +1011,102 @@ pub(crate) fn number(field: &str, what: &str) -> std::result::Result<f64, Proble
             format!("{what} is {v}, expected a finite number"),
         )),
         Err(_) => Err(Problem::malformed(format!(
-            "{what} is not a number: {field:?}"
+            "{what} is not a number: {}",
+            quote(field)
         ))),
     }
 }
 
-/// Parses a range reading (`nan` and `inf` allowed: they are dropped per beam later).
+/// Parses a finite number whose magnitude is at most `limit` (`unit` names it in messages).
+fn bounded(field: &str, what: &str, limit: f64, unit: &str) -> std::result::Result<f64, Problem> {
+    let v = number(field, what)?;
+    if v.abs() > limit {
+        return Err(Problem::malformed(format!(
+            "{what} is {v:e} {unit}, beyond the {limit:e} {unit} a reader accepts"
+        )));
+    }
+    Ok(v)
+}
+
+/// Parses a time stamp: finite, at most [`MAX_TIME_S`] in magnitude.
+pub(crate) fn time(field: &str, what: &str) -> std::result::Result<f64, Problem> {
+    bounded(field, what, MAX_TIME_S, "s")
+}
+
+/// Checks a computed time (a frame number over a frame rate) like [`time`].
+pub(crate) fn check_time(t_s: f64, what: &str) -> std::result::Result<f64, Problem> {
+    if !(t_s.abs() <= MAX_TIME_S) {
+        return Err(Problem::malformed(format!(
+            "{what} gives a time of {t_s:e} s, beyond the {MAX_TIME_S:e} s a reader accepts"
+        )));
+    }
+    Ok(t_s)
+}
+
+/// Parses a coordinate: finite, at most [`MAX_COORDINATE_M`] in magnitude.
+pub(crate) fn coordinate(field: &str, what: &str) -> std::result::Result<f64, Problem> {
+    bounded(field, what, MAX_COORDINATE_M, "m")
+}
+
+/// Parses a heading: finite, at most [`MAX_HEADING_RAD`] in magnitude.
+pub(crate) fn heading(field: &str, what: &str) -> std::result::Result<f64, Problem> {
+    bounded(field, what, MAX_HEADING_RAD, "rad")
+}
+
+/// Parses a pose `x y theta` (see [`coordinate`] and [`heading`]); `what` prefixes the names.
+pub(crate) fn pose(fields: [&str; 3], what: &str) -> std::result::Result<Pose2, Problem> {
+    Ok(Pose2::new(
+        coordinate(fields[0], &format!("{what}x"))?,
+        coordinate(fields[1], &format!("{what}y"))?,
+        heading(fields[2], &format!("{what}theta"))?,
+    ))
+}
+
+/// Checks a uniform beam layout of `n` beams: the first and last directions within a turn of
+/// ahead, the field of view at most a turn, a non-zero increment.
+pub(crate) fn check_beams(
+    angle_min_rad: f64,
+    angle_increment_rad: f64,
+    n: usize,
+    names: [&str; 2],
+) -> std::result::Result<(), Problem> {
+    let [min_name, inc_name] = names;
+    if angle_increment_rad == 0.0 {
+        return Err(Problem::malformed(format!(
+            "{inc_name} is 0, expected a non-zero step"
+        )));
+    }
+    if angle_min_rad.abs() > MAX_BEAM_ANGLE_RAD {
+        return Err(Problem::malformed(format!(
+            "{min_name} is {angle_min_rad} rad, expected a direction within one turn (|a| <= 2 pi)"
+        )));
+    }
+    if angle_increment_rad.abs() > MAX_BEAM_ANGLE_RAD {
+        return Err(Problem::malformed(format!(
+            "{inc_name} is {angle_increment_rad} rad, more than a turn between beams"
+        )));
+    }
+    let span = angle_increment_rad * n.saturating_sub(1) as f64;
+    let last = angle_min_rad + span;
+    if span.abs() > MAX_BEAM_ANGLE_RAD || last.abs() > MAX_BEAM_ANGLE_RAD {
+        return Err(Problem::malformed(format!(
+            "{n} beams {angle_increment_rad} rad apart from {angle_min_rad} rad span {span} rad to {last} rad, beyond one turn"
+        )));
+    }
+    Ok(())
+}
+
+/// Parses a range reading (`nan` and `inf` allowed: they are dropped per beam later). A
+/// finite reading too large for `f32` becomes `f32::MAX` (at or above any maximum range),
+/// not infinity.
 pub(crate) fn range(field: &str, i: usize) -> std::result::Result<f32, Problem> {
-    field
+    let r = field
         .parse::<f32>()
-        .map_err(|_| Problem::malformed(format!("range {i} is not a number: {field:?}")))
+        .map_err(|_| Problem::malformed(format!("range {i} is not a number: {}", quote(field))))?;
+    if r.is_infinite() && field.parse::<f64>().is_ok_and(f64::is_finite) {
+        return Ok(f32::MAX.copysign(r));
+    }
+    Ok(r)
 }
 
 #[cfg(test)]
@@ -980,7 +1181,10 @@ mod tests {
             LogOptions::default(),
         )
         .unwrap();
-        assert_eq!(r.by_ref().count(), 0);
+        // No record at all: the iterator ends with the error that says so (issue 3).
+        let items: Vec<_> = r.by_ref().collect();
+        assert_eq!(items.len(), 1);
+        assert!(matches!(items[0], Err(Error::UnusableLog { .. })));
         assert_eq!(r.report().malformed as usize, MAX_REPORTED_PROBLEMS + 5);
         assert_eq!(r.report().problems.len(), MAX_REPORTED_PROBLEMS);
         assert_eq!(r.bytes_read(), text.len() as u64);

@@ -4,7 +4,10 @@ use std::path::Path;
 
 use grovemap::{Observation, Tag};
 
-use super::{LineResult, LogOptions, LogRecord, LogReport, PersonRecord, Problem, number};
+use super::{
+    FrameRate, LineResult, LogOptions, LogRecord, LogReport, PersonRecord, Problem, check_time,
+    coordinate, number,
+};
 
 /// Frame rate of `eth_univ` (`seq_eth`) annotations' frame numbers, Hz.
 const ETH_UNIV_HZ: f64 = 15.0;
@@ -25,8 +28,8 @@ enum Layout {
 #[derive(Debug)]
 pub(crate) struct PedestrianParser {
     layout: Layout,
-    obsmat_hz: f64,
-    edinburgh_hz: f64,
+    obsmat_hz: FrameRate,
+    edinburgh_hz: FrameRate,
     last_time_s: Option<f64>,
 }
 
@@ -37,15 +40,27 @@ impl PedestrianParser {
             .and_then(|p| p.file_name())
             .and_then(|n| n.to_str())
             .unwrap_or_default();
-        let default_hz = if folder == "eth_univ" || folder == "seq_eth" {
-            ETH_UNIV_HZ
+        let default = if folder == "eth_univ" || folder == "seq_eth" {
+            FrameRate {
+                hz: ETH_UNIV_HZ,
+                rule: "the ETH/UCY default for a file in an eth_univ or seq_eth folder",
+            }
         } else {
-            ETH_UCY_HZ
+            FrameRate {
+                hz: ETH_UCY_HZ,
+                rule: "the ETH/UCY default for a file outside an eth_univ or seq_eth folder",
+            }
         };
+        let given = options
+            .frame_rate_hz
+            .map(|hz| FrameRate { hz, rule: "given" });
         Self {
             layout: Layout::Unknown,
-            obsmat_hz: options.frame_rate_hz.unwrap_or(default_hz),
-            edinburgh_hz: options.frame_rate_hz.unwrap_or(EDINBURGH_HZ),
+            obsmat_hz: given.unwrap_or(default),
+            edinburgh_hz: given.unwrap_or(FrameRate {
+                hz: EDINBURGH_HZ,
+                rule: "the Edinburgh Forum default",
+            }),
             last_time_s: None,
         }
     }
@@ -83,8 +98,8 @@ impl PedestrianParser {
                 (
                     number(f[1], "frame")?,
                     number(f[0], "track_id")?,
-                    number(f[4], "x_m")?,
-                    -number(f[5], "y_m")?,
+                    coordinate(f[4], "x_m")?,
+                    -coordinate(f[5], "y_m")?,
                     self.edinburgh_hz,
                 )
             }
@@ -99,8 +114,8 @@ impl PedestrianParser {
                 (
                     number(f[0], "frame")?,
                     number(f[1], "pedestrian id")?,
-                    number(f[2], "pos_x")?,
-                    number(f[4], "pos_y")?,
+                    coordinate(f[2], "pos_x")?,
+                    coordinate(f[4], "pos_y")?,
                     self.obsmat_hz,
                 )
             }
@@ -111,7 +126,8 @@ impl PedestrianParser {
             )));
         }
         let person_id = id as u64;
-        let time_s = frame / hz;
+        report.frame_rate = Some(hz);
+        let time_s = check_time(frame / hz.hz, "the frame number")?;
         if let Some(last) = self.last_time_s
             && time_s < last
         {

@@ -3,7 +3,8 @@
 use grovemap::Pose2;
 
 use super::{
-    BeamLayout, LineResult, LogRecord, LogReport, Problem, ProblemKind, ScanRecord, number, range,
+    BeamLayout, LineResult, LogRecord, LogReport, Problem, ProblemKind, ScanRecord, check_beams,
+    number, pose, range, time,
 };
 
 /// Writes the scans CSV header for scans of `n_ranges` beams
@@ -100,26 +101,23 @@ impl ScanCsvParser {
         {
             return Err(Problem::new(
                 ProblemKind::WrongRangeCount,
-                format!("the header names {h} ranges but this scan has {n}; scan skipped"),
+                format!("the header names {h} ranges but this scan has {n}"),
             ));
         }
-        let t = number(fields[0], NAMES[0])?;
+        let t = time(fields[0], NAMES[0])?;
         let pose = match (fields[1], fields[2], fields[3]) {
             ("", "", "") => None,
-            (x, y, th) => Some(Pose2::new(
-                number(x, NAMES[1])?,
-                number(y, NAMES[2])?,
-                number(th, NAMES[3])?,
-            )),
+            (x, y, th) => Some(pose([x, y, th], "")?),
         };
         let angle_min = number(fields[4], NAMES[4])?;
         let inc = number(fields[5], NAMES[5])?;
         let range_max = number(fields[6], NAMES[6])?;
-        if inc == 0.0 || range_max <= 0.0 {
+        if range_max <= 0.0 {
             return Err(Problem::malformed(format!(
-                "angle_increment {inc} must be non-zero and range_max {range_max} positive"
+                "range_max is {range_max}, expected a positive number of metres"
             )));
         }
+        check_beams(angle_min, inc, n, [NAMES[4], NAMES[5]])?;
         let ranges_m = fields[FIXED..]
             .iter()
             .enumerate()
@@ -137,7 +135,7 @@ impl ScanCsvParser {
             return Err(Problem::new(
                 ProblemKind::TimeBackwards,
                 format!(
-                    "time goes backwards: the scan is stamped {t} s, before the previous scan ({last} s); scan skipped"
+                    "time goes backwards: the scan is stamped {t} s, before the previous scan ({last} s)"
                 ),
             ));
         }
