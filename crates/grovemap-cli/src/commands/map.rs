@@ -4,8 +4,12 @@
 //! invalid returns are dropped and counted per reason, never stored), classified against the
 //! grove when one is given (hits on trees are structure), and its out-of-structure hits go to
 //! the bounded store as one sampling period (Algorithm 1). Pedestrian files carry no laser:
-//! the people seen at one time form a period. The map file is written atomically at the end,
-//! so an error on the way leaves any previous file untouched.
+//! the people seen at one time (one frame) form a period, whatever the file's order (the
+//! Edinburgh Forum file is sorted by track), so their rows are held until the end of the file
+//! and offered frame by frame in time order (a pedestrian file is small next to a laser log).
+//! The map file is written atomically at the end, so an error on the way (a log that proves
+//! unusable included: nothing to map, or mostly unreadable lines) leaves any previous file
+//! untouched.
 //!
 //! With a grove, SLAM runs by default (`--slam`, [`GroveSlam`]): the EKF starts from the
 //! grove at the log's first pose, and each scan's out-of-structure hits are placed with the
@@ -18,8 +22,12 @@
 //! probability `C / N_total`: the test a new period faces is the `p` the earlier runs left,
 //! exactly as if the logs had been one long log (a saved and restored store continues bit for
 //! bit). Starting a fresh store each day instead would make a day's few observations as
-//! heavy as the whole past.
+//! heavy as the whole past. The appended hits are classified against the map's stored grove
+//! (`--grove` may be left out; a different one is refused, as a grove on a map built without
+//! one is: the earlier hits were classified otherwise), and a map with a looks store keeps
+//! recording looks (`--no-looks` is refused: it would delete the effort layers).
 
+use std::collections::BTreeMap;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
@@ -54,24 +62,80 @@ pub(super) fn format(s: &str) -> Result<LogFormat> {
     })
 }
 
-/// The grove of `--grove` (TOML or a CSV of trees) with its classifier.
-fn grove(a: &MapArgs) -> Result<Option<(Grove, ObjectClassifier)>> {
-    let Some(path) = &a.grove else {
+/// The grove to classify against, with its classifier: `--grove` (TOML or a CSV of trees),
+/// or with `--append` the grove `map` holds (a `--grove` that differs from it is refused).
+fn grove(a: &MapArgs, map: &ObjectMap) -> Result<Option<(Grove, ObjectClassifier)>> {
+    let given = match &a.grove {
+        Some(path) => Some(read_grove(path, a.trunk_radius)?),
+        None => None,
+    };
+    let grove = if a.append {
+        appended_grove(a, given, map.grove())?
+    } else {
+        given
+    };
+    let Some(grove) = grove else {
         return Ok(None);
     };
-    let grove = read_grove(path, a.trunk_radius)?;
     let classifier = ObjectClassifier::new(a.delta).context("--delta")?;
     Ok(Some((grove, classifier)))
+}
+
+/// The grove of an `--append` run: the stored one; a `--grove` must be the same trees.
+fn appended_grove(
+    a: &MapArgs,
+    given: Option<Grove>,
+    stored: Option<&Grove>,
+) -> Result<Option<Grove>> {
+    let describe = |g: &Grove| {
+        format!(
+            "{} trees, trunk radius {} m",
+            g.tree_count(),
+            g.trunk_radius_m()
+        )
+    };
+    let (out, path) = (
+        a.out.display(),
+        a.grove.as_deref().unwrap_or("-".as_ref()).display(),
+    );
+    Ok(match (given, stored) {
+        (None, stored) => stored.cloned(),
+        (Some(g), Some(s)) => {
+            if g.trunk_radius_m() != s.trunk_radius_m() || g.positions() != s.positions() {
+                bail!(
+                    "--grove {path} ({}) differs from the grove stored in {out} ({}): \
+                     leave out --grove to classify against the stored grove, or build a new map \
+                     (without --append) from all the logs with the new grove",
+                    describe(&g),
+                    describe(s)
+                );
+            }
+            Some(g)
+        }
+        (Some(g), None) => bail!(
+            "--grove {path} ({}) with --append, but {out} holds no grove: its earlier hits were \
+             not classified against trees, and mixing them with classified ones would make a \
+             map that is neither; leave out --grove, or build a new map (without --append) from \
+             all the logs with --grove",
+            describe(&g)
+        ),
+    })
 }
 
 /// The map to fill: a new one from the store settings, or the one in `--out` with --append.
 fn start_map(a: &MapArgs) -> Result<ObjectMap> {
     let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
     if a.append {
-        let mut map = load_map(&a.out).context("--append needs an existing map in --out")?;
-        if a.looks.no_looks {
-            map.set_looks(None);
-        } else if map.looks().is_none() {
+        let map = load_map(&a.out).context("--append needs an existing map in --out")?;
+        if a.looks.no_looks && map.looks().is_some() {
+            bail!(
+                "--no-looks with --append: {} records looks (observation effort), and dropping \
+                 them would delete its effort, presence and confidence layers; leave out \
+                 --no-looks to keep recording them, or build a new map without --append",
+                a.out.display()
+            );
+        }
+        if map.looks().is_none() && !a.looks.no_looks {
             eprintln!(
                 "note: {} records no looks; none are added (effort from this log alone would \
                  not match the hits of the earlier ones)",
@@ -127,12 +191,34 @@ struct Ingest<'a> {
     points: ScanPoints,
     classified: ClassifiedScan,
     batch: Vec<Observation>,
-    people_time_s: Option<f64>,
+    /// The people of a pedestrian file by frame time, offered in time order at the end.
+    people: BTreeMap<TimeKey, Vec<Observation>>,
     tally: Tally,
 }
 
+/// A time as an ordered map key (by [`f64::total_cmp`]; the readers give finite times).
+#[derive(Debug, Clone, Copy)]
+struct TimeKey(f64);
+
+impl PartialEq for TimeKey {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
+impl Eq for TimeKey {}
+impl PartialOrd for TimeKey {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for TimeKey {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
 impl Ingest<'_> {
-    fn offer(&mut self, batch_is_people: bool) {
+    fn offer(&mut self) {
         if self.batch.is_empty() {
             return;
         }
@@ -141,8 +227,13 @@ impl Ingest<'_> {
         self.tally.rejected_by_store += r.invalid as u64;
         self.tally.periods += 1;
         self.batch.clear();
-        if batch_is_people {
-            self.people_time_s = None;
+    }
+
+    /// Offers the people held so far, one period per frame time, in time order.
+    fn offer_people(&mut self) {
+        for (_, people) in std::mem::take(&mut self.people) {
+            self.batch = people;
+            self.offer();
         }
     }
 
@@ -221,7 +312,7 @@ impl Ingest<'_> {
         d.at_or_above_max += dropped.at_or_above_max;
         self.tally.valid_returns += (scan.ranges_m.len() - dropped.total()) as u64;
         self.tally.scans_used += 1;
-        self.offer(false);
+        self.offer();
         Ok(())
     }
 }
@@ -235,7 +326,8 @@ pub fn run(a: &MapArgs) -> Result<()> {
         frame_rate_hz: a.frame_rate,
         topic: a.topic.clone(),
     };
-    let grove = grove(a)?;
+    let mut map = start_map(a)?;
+    let grove = grove(a, &map)?;
     let with_grove = grove.is_some();
     let slam = match &grove {
         Some((g, _)) if a.slam => {
@@ -247,9 +339,14 @@ pub fn run(a: &MapArgs) -> Result<()> {
         }
         _ => None,
     };
-    let mut map = start_map(a)?;
     let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
     let mut log = LogReader::open(&a.input, format, options)?;
+    if a.frame_rate.is_some() && log.format() != LogFormat::Pedestrians {
+        eprintln!(
+            "warning: --frame-rate applies to pedestrian files only: ignored for this {} log",
+            log.format().name()
+        );
+    }
     let total_bytes = log.total_bytes().unwrap_or(0);
     let bar = super::progress_bar(
         total_bytes,
@@ -265,21 +362,30 @@ pub fn run(a: &MapArgs) -> Result<()> {
         points: ScanPoints::default(),
         classified: ClassifiedScan::default(),
         batch: Vec::new(),
-        people_time_s: None,
+        people: BTreeMap::new(),
         tally: Tally::default(),
     };
     let mut records = 0u64;
     while let Some(record) = log.next() {
-        match record? {
+        let record = match record {
+            Ok(r) => r,
+            Err(e) => {
+                // The problems that led here (the last error names the file).
+                bar.finish_and_clear();
+                warn_problems(log.report());
+                return Err(e.into());
+            }
+        };
+        match record {
             LogRecord::Scan(s) => ingest.scan(s)?,
             LogRecord::Odometry(o) => ingest.last_pose = Some(o.pose),
             LogRecord::Person(p) => {
                 let t = p.observation.time_s;
-                if ingest.people_time_s.is_some_and(|last| last != t) {
-                    ingest.offer(true);
-                }
-                ingest.people_time_s = Some(t);
-                ingest.batch.push(p.observation);
+                ingest
+                    .people
+                    .entry(TimeKey(t))
+                    .or_default()
+                    .push(p.observation);
             }
         }
         records += 1;
@@ -292,7 +398,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
             bar.set_position(log.bytes_read());
         }
     }
-    ingest.offer(true);
+    ingest.offer_people();
     bar.finish_and_clear();
     let elapsed = started.elapsed().as_secs_f64();
     let tally = std::mem::take(&mut ingest.tally);
@@ -338,6 +444,21 @@ pub fn run(a: &MapArgs) -> Result<()> {
     Ok(())
 }
 
+/// How many kinds of skipped message the summary names.
+const MAX_OTHER_SHOWN: usize = 12;
+
+/// The reader's problems as warnings on stderr (the first few in full, then a count).
+fn warn_problems(r: &LogReport) {
+    for p in &r.problems {
+        eprintln!("warning: {p}");
+    }
+    let shown = r.problems.len() as u64;
+    let counted = r.skipped();
+    if counted > shown {
+        eprintln!("warning: ... and {} more problems", counted - shown);
+    }
+}
+
 fn summary<R>(
     a: &MapArgs,
     log: &LogReader<R>,
@@ -347,29 +468,35 @@ fn summary<R>(
     with_grove: bool,
 ) {
     let r: &LogReport = log.report();
-    for p in &r.problems {
-        eprintln!("warning: {p}");
-    }
-    let shown = r.problems.len() as u64;
-    let counted = r.skipped();
-    if counted > shown {
-        eprintln!("warning: ... and {} more problems", counted - shown);
-    }
+    warn_problems(r);
     let secs = elapsed_s.max(1e-9);
     let rate = if r.scans > 0 {
-        format!("{:.0} scans/s", r.scans as f64 / secs)
+        format!(" ({:.0} scans/s)", r.scans as f64 / secs)
+    } else if r.people > 0 {
+        format!(" ({:.0} rows/s)", r.people as f64 / secs)
     } else {
-        format!("{:.0} rows/s", r.people as f64 / secs)
+        String::new()
     };
     println!(
-        "read {} ({}): {} lines, {} in {:.2} s ({rate})",
+        "read {} ({}): {} lines, {} in {:.2} s{rate}",
         a.input.display(),
         log.format().name(),
         r.lines,
         human_bytes(log.bytes_read() as usize),
         elapsed_s,
     );
-    let other: Vec<String> = r.other.iter().map(|(k, v)| format!("{k} {v}")).collect();
+    let mut other: Vec<String> = r
+        .other
+        .iter()
+        .take(MAX_OTHER_SHOWN)
+        .map(|(k, v)| format!("{k} {v}"))
+        .collect();
+    if r.other.len() > MAX_OTHER_SHOWN {
+        other.push(format!(
+            "and {} more kinds",
+            r.other.len() - MAX_OTHER_SHOWN
+        ));
+    }
     println!(
         "records: {} scans, {} odometry, {} people, {} PARAM; other messages skipped: {}",
         r.scans,
@@ -398,9 +525,15 @@ fn summary<R>(
             r.substituted_odometry_stamps
         );
     }
+    if let Some(f) = r.frame_rate {
+        println!(
+            "frame rate: {} Hz ({}): time = frame / {} s; --frame-rate overrides",
+            f.hz, f.rule, f.hz
+        );
+    }
     if r.people_time_backwards > 0 {
         println!(
-            "time: went back {} times between pedestrian rows (a file sorted by track; rows kept)",
+            "time: went back {} times between pedestrian rows (a file sorted by track; rows kept and grouped by frame)",
             r.people_time_backwards
         );
     }
