@@ -1,0 +1,278 @@
+//! `grovemap map` on bad or unusual input: unusable logs leave the output alone, appends keep
+//! the map's grove and looks, pedestrian periods are frames, grovemap's own CSV outputs load
+//! (issues 3, 4, 5, 10, 12, 14 and 16 of the input review).
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+mod common;
+
+use common::{grovemap, grovemap_ok};
+use std::path::{Path, PathBuf};
+
+fn scratch(name: &str) -> PathBuf {
+    common::scratch_dir("map-input", name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// Two scans of three beams from (0,0) facing +x: a tree 2 m ahead, something 1 m left.
+const SCANS: &str = "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n\
+                     0.0,0,0,0,-1.5707963,1.5707963,30,30,1.85,1.0\n\
+                     0.5,0,0,0,-1.5707963,1.5707963,30,nan,1.85,1.0\n";
+
+/// A map built from [`SCANS`] with a one-tree grove and looks; returns (dir, log, trees, map).
+fn map_with_grove(name: &str) -> (PathBuf, PathBuf, PathBuf, PathBuf) {
+    let dir = scratch(name);
+    let log = dir.join("scans.csv");
+    std::fs::write(&log, SCANS).unwrap();
+    let trees = dir.join("trees.csv");
+    std::fs::write(&trees, "x,y\n2,0\n").unwrap();
+    let out = dir.join("m.grovemap");
+    grovemap_ok(&[
+        "map",
+        "--input",
+        s(&log),
+        "--grove",
+        s(&trees),
+        "--slam",
+        "false",
+        "--out",
+        s(&out),
+    ]);
+    (dir, log, trees, out)
+}
+
+#[test]
+fn issue_3_unusable_input_fails_and_leaves_the_map_alone() {
+    let (dir, _, _, out) = map_with_grove("unusable");
+    let before = std::fs::read(&out).unwrap();
+    let mut garbage: Vec<u8> = (0..3000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
+    garbage[0] = b'F'; // not sniffed away: read as CARMEN below
+    let cases: Vec<(&str, Vec<u8>, Option<&str>, &str)> = vec![
+        ("empty.log", Vec::new(), None, "empty"),
+        (
+            "wrong.csv",
+            b"a,b,c\n1,2,3\n".to_vec(),
+            None,
+            "no laser scan",
+        ),
+        ("rand.bin", garbage, Some("carmen"), "not a CARMEN log"),
+        (
+            "obsmat.txt",
+            b"780 1 0 0 0 0 0 0\n786 1 0 0 0 0 0 0\n".to_vec(),
+            Some("carmen"),
+            "not a CARMEN log",
+        ),
+    ];
+    for (name, bytes, format, want) in cases {
+        let input = dir.join(name);
+        std::fs::write(&input, bytes).unwrap();
+        let mut args = vec!["map", "--input", s(&input), "--out", s(&out)];
+        if let Some(f) = format {
+            args.extend(["--format", f]);
+        }
+        let o = grovemap(&args);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(!o.status.success(), "{name}: succeeded");
+        assert!(
+            stderr.contains(name) && stderr.contains(want),
+            "{name}: {stderr}"
+        );
+        assert!(stderr.lines().all(|l| l.len() < 400), "{name}: {stderr}");
+        assert_eq!(
+            std::fs::read(&out).unwrap(),
+            before,
+            "{name}: the map changed"
+        );
+    }
+}
+
+#[test]
+fn issue_4_append_classifies_against_the_stored_grove() {
+    let (dir, log, _, out) = map_with_grove("append-grove");
+    let stdout = grovemap_ok(&[
+        "map",
+        "--input",
+        s(&log),
+        "--slam",
+        "false",
+        "--out",
+        s(&out),
+        "--append",
+    ]);
+    assert!(
+        stdout.contains("2 hits on trees (structure), 2 out of structure"),
+        "{stdout}"
+    );
+    assert!(!stdout.contains("no grove given"), "{stdout}");
+    // A different grove is refused, and says how to go on; the map is left alone.
+    let before = std::fs::read(&out).unwrap();
+    let other = dir.join("other.csv");
+    std::fs::write(&other, "x,y\n5,5\n6,6\n").unwrap();
+    let o = grovemap(&[
+        "map",
+        "--input",
+        s(&log),
+        "--grove",
+        s(&other),
+        "--out",
+        s(&out),
+        "--append",
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("differs from the grove stored") && stderr.contains("leave out --grove"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    let info = grovemap_ok(&["info", s(&out)]);
+    assert!(info.contains("grove"), "{info}");
+}
+
+#[test]
+fn issue_5_append_no_looks_does_not_delete_the_looks() {
+    let (_, log, _, out) = map_with_grove("append-looks");
+    let before = std::fs::read(&out).unwrap();
+    let o = grovemap(&[
+        "map",
+        "--input",
+        s(&log),
+        "--out",
+        s(&out),
+        "--append",
+        "--no-looks",
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("--no-looks") && stderr.contains("looks"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+}
+
+#[test]
+fn issue_10_a_time_beyond_range_is_a_named_bad_line() {
+    let dir = scratch("time");
+    let log = dir.join("scans.csv");
+    std::fs::write(
+        &log,
+        format!("{SCANS}1e300,0,0,0,-1.5707963,1.5707963,30,30,1.85,1.0\n"),
+    )
+    .unwrap();
+    let out = dir.join("m.grovemap");
+    let o = grovemap(&["map", "--input", s(&log), "--out", s(&out)]);
+    assert!(o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("scans.csv:4: t is 1e300"), "{stderr}");
+    let info = grovemap_ok(&["info", s(&out)]);
+    assert!(!info.contains("inf"), "{info}");
+    let o = grovemap(&["map", "--input", s(&log), "--out", s(&out), "--strict"]);
+    assert!(!o.status.success());
+}
+
+#[test]
+fn issue_12_a_missing_file_names_the_os_error_once() {
+    let dir = scratch("missing");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        s(&dir.join("nonexist.log")),
+        "--out",
+        s(&dir.join("m.grovemap")),
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("nonexist.log"), "{stderr}");
+    assert_eq!(stderr.matches("os error 2").count(), 1, "{stderr}");
+}
+
+#[test]
+fn issue_14_pedestrian_periods_are_frames_whatever_the_order() {
+    let dir = scratch("people").join("eth_hotel");
+    std::fs::create_dir_all(&dir).unwrap();
+    // Sorted by track: person 1 in frames 0, 6, 12; person 2 in frames 0, 6.
+    let obsmat = dir.join("obsmat.txt");
+    std::fs::write(
+        &obsmat,
+        "0 1 1 0 1 0 0 0\n6 1 1.1 0 1 0 0 0\n12 1 1.2 0 1 0 0 0\n0 2 3 0 3 0 0 0\n6 2 3.1 0 3 0 0 0\n",
+    )
+    .unwrap();
+    let out = dir.join("p.grovemap");
+    let stdout = grovemap_ok(&["map", "--input", s(&obsmat), "--out", s(&out)]);
+    assert!(
+        stdout.contains("offered: 5 points in 3 periods"),
+        "{stdout}"
+    );
+    assert!(stdout.contains("frame rate: 25 Hz"), "{stdout}");
+    // --frame-rate on a laser log is said to be ignored.
+    let log = dir.join("scans.csv");
+    std::fs::write(&log, SCANS).unwrap();
+    let o = grovemap(&[
+        "map",
+        "--input",
+        s(&log),
+        "--frame-rate",
+        "10",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("--frame-rate applies to pedestrian files only"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn issue_16_slam_outputs_load_as_trajectory_trees_and_grove() {
+    let dir = scratch("slam-csv");
+    let log = dir.join("scans.csv");
+    std::fs::write(&log, SCANS).unwrap();
+    // As `grovemap slam` writes them.
+    let traj = dir.join("trajectory.csv");
+    std::fs::write(
+        &traj,
+        "t,x,y,theta,odom_x,odom_y,odom_theta\n0,0,0,0,0,0,0\n0.5,0.1,0,0,0.1,0,0\n",
+    )
+    .unwrap();
+    let trees = dir.join("trees.csv");
+    std::fs::write(
+        &trees,
+        "id,origin,x,y,sd_x,sd_y,hits,prior_x,prior_y,is_tree\n0,prior,2,0,0.01,0.01,4,2,0,1\n1,mapped,8,8,0.1,0.1,2,,,0\n",
+    )
+    .unwrap();
+    let out = dir.join("m.grovemap");
+    let stdout = grovemap_ok(&[
+        "map",
+        "--input",
+        s(&log),
+        "--grove",
+        s(&trees),
+        "--slam",
+        "false",
+        "--out",
+        s(&out),
+    ]);
+    assert!(stdout.contains("2 hits on trees"), "{stdout}");
+    let png = dir.join("m.png");
+    grovemap_ok(&[
+        "render",
+        s(&out),
+        "--out",
+        s(&png),
+        "--resolution",
+        "0.5",
+        "--trajectory",
+        s(&traj),
+        "--trees",
+        s(&trees),
+    ]);
+    assert!(png.exists());
+}

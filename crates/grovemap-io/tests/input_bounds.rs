@@ -1,0 +1,159 @@
+//! Log readers refuse values that cannot be real and logs that give nothing usable (issues 3,
+//! 10, 12, 13 of the input review): each bad value is a malformed line named `file:line`
+//! (an error under `strict`), and an unusable log ends with `Error::UnusableLog`.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+use grovemap_io::{Error, LogFormat, LogOptions, LogReader, LogRecord, LogReport};
+
+const HEADER: &str = "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n";
+const GOOD_ROW: &str = "0.0,1,2,0.5,-1.57,1.57,30,1,2,3\n";
+
+/// Reads `text` in `format`; the records, the report and the final error if any.
+fn read(text: &str, name: &str, format: LogFormat) -> (Vec<LogRecord>, LogReport, Option<Error>) {
+    let mut r = LogReader::new(
+        text.as_bytes(),
+        name.as_ref(),
+        format,
+        LogOptions::default(),
+    )
+    .unwrap();
+    let mut records = Vec::new();
+    let mut error = None;
+    for item in r.by_ref() {
+        match item {
+            Ok(rec) => records.push(rec),
+            Err(e) => error = Some(e),
+        }
+    }
+    (records, r.report().clone(), error)
+}
+
+fn strict_error(text: &str, name: &str, format: LogFormat) -> String {
+    let options = LogOptions {
+        strict: true,
+        ..LogOptions::default()
+    };
+    let r = LogReader::new(text.as_bytes(), name.as_ref(), format, options).unwrap();
+    r.into_iter()
+        .find_map(Result::err)
+        .expect("an error")
+        .to_string()
+}
+
+#[test]
+fn issue_13_impossible_scan_csv_values_are_malformed_lines() {
+    let bad_rows = [
+        ("0.1,1,2,0.5,-100,1.57,30,1,2,3", "angle_min is -100"),
+        ("0.1,1,2,0.5,-1.57,10,30,1,2,3", "angle_increment is 10"),
+        ("0.1,1,2,1e300,-1.57,1.57,30,1,2,3", "theta is 1e300"),
+        ("0.1,1e308,2,0.5,-1.57,1.57,30,1,2,3", "x is 1e308"),
+        ("1e300,1,2,0.5,-1.57,1.57,30,1,2,3", "t is 1e300"),
+        ("0.1,1,2,0.5,-1.57,1.57,-5,1,2,3", "range_max is -5"),
+    ];
+    for (row, want) in bad_rows {
+        // Enough good rows that the file as a whole stays usable.
+        let text = format!("{HEADER}{GOOD_ROW}{row}\n");
+        let (recs, rep, err) = read(&text, "scans.csv", LogFormat::ScanCsv);
+        assert!(err.is_none(), "{row}: {err:?}");
+        assert_eq!((recs.len(), rep.malformed), (1, 1), "{row}");
+        let msg = rep.problems[0].to_string();
+        assert!(msg.starts_with("scans.csv:3: "), "{msg}");
+        assert!(msg.contains(want), "{row}: {msg}");
+        // Only what is wrong is named (issue 12): range_max -5 does not blame the increment.
+        if want.starts_with("range_max") {
+            assert!(!msg.contains("angle_increment"), "{msg}");
+        }
+        let strict = strict_error(&text, "scans.csv", LogFormat::ScanCsv);
+        assert!(strict.contains(want), "{strict}");
+        assert!(!strict.contains("skipped"), "{strict}");
+    }
+}
+
+#[test]
+fn issue_12_a_huge_finite_range_is_at_max_range_not_infinite() {
+    let text = format!("{HEADER}0.0,1,2,0.5,-1.57,1.57,30,1e308,2,3\n");
+    let (recs, rep, _) = read(&text, "scans.csv", LogFormat::ScanCsv);
+    let LogRecord::Scan(s) = &recs[0] else {
+        panic!()
+    };
+    assert_eq!(s.ranges_m[0], f32::MAX);
+    assert_eq!(rep.non_finite_ranges, 0);
+}
+
+#[test]
+fn issue_13_carmen_headings_and_bad_laser_max() {
+    let good = "FLASER 4 1 2 3 4 0.5 0.25 0.1 0.5 0.25 0.1 12.5 pippo 12.6";
+    let bad_theta = good.replace(" 0.5 0.25 0.1 0.5", " 0.5 0.25 1e10 0.5");
+    let (recs, rep, err) = read(
+        &format!("{good}\n{bad_theta}\n"),
+        "t.log",
+        LogFormat::Carmen,
+    );
+    assert!(err.is_none());
+    assert_eq!((recs.len(), rep.malformed), (1, 1));
+    assert!(
+        rep.problems[0].message.contains("laser theta is 1e10"),
+        "{rep:?}"
+    );
+    for v in ["nan", "inf", "-3", "0", "abc"] {
+        let text = format!("PARAM robot_front_laser_max {v} nohost 0\n{good}\n");
+        let (recs, rep, _) = read(&text, "t.log", LogFormat::Carmen);
+        let LogRecord::Scan(s) = &recs[0] else {
+            panic!()
+        };
+        assert_eq!(s.range_max_m, 49.9);
+        assert_eq!(rep.malformed, 1, "{v}");
+        let msg = rep.problems[0].to_string();
+        assert!(
+            msg.starts_with("t.log:1: PARAM robot_front_laser_max is") && msg.contains("49.9 m"),
+            "{msg}"
+        );
+    }
+}
+
+#[test]
+fn issue_10_an_obsmat_frame_beyond_any_time_is_refused() {
+    let text = "780 1 0 0 0 0 0 0\n1e300 2 0 0 0 0 0 0\n";
+    let (recs, rep, _) = read(text, "eth_hotel/obsmat.txt", LogFormat::Pedestrians);
+    assert_eq!((recs.len(), rep.malformed), (1, 1));
+    assert!(
+        rep.problems[0].to_string().contains(":2: the frame number"),
+        "{rep:?}"
+    );
+    assert_eq!(rep.frame_rate.unwrap().hz, 25.0);
+}
+
+#[test]
+fn issue_3_unusable_logs_end_with_an_error() {
+    let carmen = "PARAM robot_front_laser_max 30 nohost 0\n".to_owned()
+        + &"FLASER 4 1 2 3 4 0.5 0.25 0.1 0.5 0.25 0.1 12.5 pippo 12.6\n".repeat(30);
+    for (text, format, want) in [
+        ("", LogFormat::Carmen, "empty"),
+        ("a,b,c\n1,2,3\n", LogFormat::ScanCsv, "no laser scan"),
+        (carmen.as_str(), LogFormat::ScanCsv, "no laser scan"),
+        (
+            "780 1 0 0 0 0 0 0\n786 1 0 0 0 0 0 0\n",
+            LogFormat::Carmen,
+            "not a CARMEN log",
+        ),
+        (
+            "ODOM 1 2 3 0 0 0 5 h 5\n",
+            LogFormat::Carmen,
+            "no laser scan",
+        ),
+    ] {
+        let (_, _, err) = read(text, "f", format);
+        let e = err.unwrap_or_else(|| panic!("{text:?} read as {format:?}"));
+        assert!(matches!(e, Error::UnusableLog { .. }), "{e}");
+        assert!(e.to_string().contains(want), "{e}");
+    }
+    // Mostly unreadable: one scan among 20 bad lines.
+    let text = format!("{HEADER}{GOOD_ROW}{}", "1,2,3\n".repeat(20));
+    let (_, _, err) = read(&text, "f.csv", LogFormat::ScanCsv);
+    assert!(err.unwrap().to_string().contains("could not be read"));
+    // A long garbage field is echoed cut short.
+    let text = format!("FLASER {}\n", "x".repeat(5000));
+    let (_, rep, _) = read(&text, "g.log", LogFormat::Carmen);
+    assert!(rep.problems[0].message.len() < 200, "{}", rep.problems[0]);
+}
