@@ -103,7 +103,7 @@ pub fn parse_grove_toml(text: &str, path: &Path) -> Result<Grove> {
             ))
         }
         (None, Some(rows), Some(trees_per_row)) => {
-            if !(g.heading_deg.abs() <= MAX_HEADING_DEG) {
+            if !g.heading_deg.is_finite() || g.heading_deg.abs() > MAX_HEADING_DEG {
                 return Err(invalid(format!(
                     "heading_deg = {}: expected a finite direction within [-{MAX_HEADING_DEG}, {MAX_HEADING_DEG}] degrees",
                     g.heading_deg

@@ -527,7 +527,7 @@ fn summary<R>(
     }
     if let Some(f) = r.frame_rate {
         println!(
-            "frame rate: {} Hz ({}): time = frame / {} s; --frame-rate overrides",
+            "frame rate: {} Hz ({}): time = frame / {} Hz; --frame-rate overrides",
             f.hz, f.rule, f.hz
         );
     }

@@ -1035,7 +1035,7 @@ pub(crate) fn time(field: &str, what: &str) -> std::result::Result<f64, Problem>
 
 /// Checks a computed time (a frame number over a frame rate) like [`time`].
 pub(crate) fn check_time(t_s: f64, what: &str) -> std::result::Result<f64, Problem> {
-    if !(t_s.abs() <= MAX_TIME_S) {
+    if !t_s.is_finite() || t_s.abs() > MAX_TIME_S {
         return Err(Problem::malformed(format!(
             "{what} gives a time of {t_s:e} s, beyond the {MAX_TIME_S:e} s a reader accepts"
         )));
