@@ -106,7 +106,7 @@ pub fn parse_grove_toml(text: &str, path: &Path) -> Result<Grove> {
             if !g.heading_deg.is_finite() || g.heading_deg.abs() > MAX_HEADING_DEG {
                 return Err(invalid(format!(
                     "heading_deg = {}: expected a finite direction within [-{MAX_HEADING_DEG}, {MAX_HEADING_DEG}] degrees",
-                    g.heading_deg
+                    crate::log::show(g.heading_deg)
                 )));
             }
             let layout = GroveLayout {

@@ -372,7 +372,9 @@ pub fn run(a: &MapArgs) -> Result<()> {
             Err(e) => {
                 // The problems that led here (the last error names the file).
                 bar.finish_and_clear();
-                warn_problems(log.report());
+                if !a.strict {
+                    warn_problems(log.report());
+                }
                 return Err(e.into());
             }
         };

@@ -5,7 +5,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LineResult, LogOptions, LogRecord, LogReport,
-    OdomRecord, Problem, ProblemKind, ScanRecord, check_beams, number, pose, quote, range, time,
+    OdomRecord, Problem, ProblemKind, ScanRecord, check_beams, number, pose, quote, range, show,
+    time,
 };
 
 /// Parser state: the range limit from the options or the log, and the last scan stamp.
@@ -229,7 +230,8 @@ impl CarmenParser {
         }
         if range_max <= 0.0 {
             return Err(Problem::malformed(format!(
-                "ROBOTLASER1 maximum range is {range_max}, expected a positive number of metres"
+                "ROBOTLASER1 maximum range is {}, expected a positive number of metres",
+                show(range_max)
             )));
         }
         check_beams(

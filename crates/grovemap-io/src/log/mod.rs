@@ -1002,6 +1002,16 @@ pub(crate) fn quote(field: &str) -> String {
     }
 }
 
+/// A number for a message: as written for ordinary magnitudes, in exponent form for huge or
+/// tiny ones (`1e300` rather than 301 digits).
+pub(crate) fn show(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Parses a field as a finite `f64`, naming it in the problem.
 pub(crate) fn number(field: &str, what: &str) -> std::result::Result<f64, Problem> {
     match field.parse::<f64>() {
@@ -1078,19 +1088,25 @@ pub(crate) fn check_beams(
     }
     if angle_min_rad.abs() > MAX_BEAM_ANGLE_RAD {
         return Err(Problem::malformed(format!(
-            "{min_name} is {angle_min_rad} rad, expected a direction within one turn (|a| <= 2 pi)"
+            "{min_name} is {} rad, expected a direction within one turn (|a| <= 2 pi)",
+            show(angle_min_rad)
         )));
     }
     if angle_increment_rad.abs() > MAX_BEAM_ANGLE_RAD {
         return Err(Problem::malformed(format!(
-            "{inc_name} is {angle_increment_rad} rad, more than a turn between beams"
+            "{inc_name} is {} rad, more than a turn between beams",
+            show(angle_increment_rad)
         )));
     }
     let span = angle_increment_rad * n.saturating_sub(1) as f64;
     let last = angle_min_rad + span;
     if span.abs() > MAX_BEAM_ANGLE_RAD || last.abs() > MAX_BEAM_ANGLE_RAD {
         return Err(Problem::malformed(format!(
-            "{n} beams {angle_increment_rad} rad apart from {angle_min_rad} rad span {span} rad to {last} rad, beyond one turn"
+            "{n} beams {} rad apart from {} rad span {} rad to {} rad, beyond one turn",
+            show(angle_increment_rad),
+            show(angle_min_rad),
+            show(span),
+            show(last)
         )));
     }
     Ok(())

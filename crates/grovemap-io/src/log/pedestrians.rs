@@ -6,7 +6,7 @@ use grovemap::{Observation, Tag};
 
 use super::{
     FrameRate, LineResult, LogOptions, LogRecord, LogReport, PersonRecord, Problem, check_time,
-    coordinate, number,
+    coordinate, number, show,
 };
 
 /// Frame rate of `eth_univ` (`seq_eth`) annotations' frame numbers, Hz.
@@ -122,7 +122,8 @@ impl PedestrianParser {
         };
         if id < 0.0 || id.fract() != 0.0 || id > u64::MAX as f64 {
             return Err(Problem::malformed(format!(
-                "the person id {id} is not a non-negative integer"
+                "the person id {} is not a non-negative integer",
+                show(id)
             )));
         }
         let person_id = id as u64;

@@ -4,7 +4,7 @@ use grovemap::Pose2;
 
 use super::{
     BeamLayout, LineResult, LogRecord, LogReport, Problem, ProblemKind, ScanRecord, check_beams,
-    number, pose, range, time,
+    number, pose, range, show, time,
 };
 
 /// Writes the scans CSV header for scans of `n_ranges` beams
@@ -114,7 +114,8 @@ impl ScanCsvParser {
         let range_max = number(fields[6], NAMES[6])?;
         if range_max <= 0.0 {
             return Err(Problem::malformed(format!(
-                "range_max is {range_max}, expected a positive number of metres"
+                "range_max is {}, expected a positive number of metres",
+                show(range_max)
             )));
         }
         check_beams(angle_min, inc, n, [NAMES[4], NAMES[5]])?;
