@@ -1,8 +1,9 @@
-//! Atomic file replacement: temporary file, fsync, rename, fsync of the directory.
+//! Atomic file replacement: temporary file, fsync, rename, fsync of the directory; symlinks
+//! followed to their final target; FIFOs and devices written directly.
 
 use std::fs::{self, File};
 use std::io::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::{Error, Result};
@@ -10,6 +11,23 @@ use crate::error::{Error, Result};
 /// Writes a file atomically: `fill` writes the contents into a temporary file beside `path`,
 /// which is flushed to disk and then renamed over `path`. A crash at any point leaves either
 /// the old file or the new one, never a mix; on error the temporary file is removed.
+///
+/// What `path` is decides how it is written:
+///
+/// - **A regular file, or nothing yet**: the atomic replacement above.
+/// - **A symbolic link** (or a chain of them): the link is kept and its final target is
+///   replaced atomically (the temporary file goes beside the target, so the rename stays on
+///   one file system). A dangling link's target is created.
+/// - **Something that exists and is not a regular file** (a FIFO, a character device such as
+///   `/dev/null`, a terminal, a socket): opened and written directly, streaming, without a
+///   temporary file or rename (there is nothing to replace atomically, and replacing it
+///   would destroy it). Such a write is not atomic: a failure can leave part of the output.
+/// - **A file-descriptor alias** (`/dev/stdout`, `/dev/stderr`, `/dev/fd/N`,
+///   `/proc/self/fd/N`, or a link to one): written directly, appending, to whatever the
+///   descriptor is (a pipe, a terminal, or a file the shell opened with `>` or `>>`).
+/// - **A directory**: an error.
+///
+/// Errors name `path` as given (never the temporary file).
 ///
 /// The temporary file is `.NAME.tmp-PID-K` (PID the process, K a per-process counter, so
 /// concurrent saves never share one). A process killed mid-save leaves its temporary file
@@ -29,19 +47,23 @@ pub fn write_atomic(
     path: &Path,
     fill: impl FnOnce(&mut std::io::BufWriter<&mut File>) -> std::io::Result<()>,
 ) -> Result<()> {
-    let io = |action: &'static str, p: &Path| {
-        let p = p.to_path_buf();
+    let io = |action: &'static str| {
+        let p = path.to_path_buf();
         move |source| Error::Io {
             action,
             source,
             path: p,
         }
     };
-    let dir = match path.parent() {
+    let target = match destination(path).map_err(io("saving"))? {
+        Destination::Direct { append } => return write_direct(path, append, fill),
+        Destination::Replace(t) => t,
+    };
+    let dir = match target.parent() {
         Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
         _ => Path::new(".").to_path_buf(),
     };
-    let name = path
+    let name = target
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".to_owned());
@@ -49,14 +71,14 @@ pub fn write_atomic(
     let k = SAVES.fetch_add(1, Ordering::Relaxed);
     let tmp = dir.join(format!("{prefix}{}-{k}", std::process::id()));
     let result = (|| {
-        let mut file = File::create(&tmp).map_err(io("creating", &tmp))?;
+        let mut file = File::create(&tmp).map_err(io("saving"))?;
         {
             let mut w = std::io::BufWriter::new(&mut file);
-            fill(&mut w).map_err(io("writing", &tmp))?;
-            w.flush().map_err(io("writing", &tmp))?;
+            fill(&mut w).map_err(io("writing"))?;
+            w.flush().map_err(io("writing"))?;
         }
-        file.sync_all().map_err(io("syncing", &tmp))?;
-        fs::rename(&tmp, path).map_err(io("renaming over", path))?;
+        file.sync_all().map_err(io("syncing"))?;
+        fs::rename(&tmp, &target).map_err(io("replacing"))?;
         // Make the rename itself durable.
         if let Ok(d) = File::open(&dir) {
             let _ = d.sync_all();
@@ -68,6 +90,139 @@ pub fn write_atomic(
         let _ = fs::remove_file(&tmp);
     }
     result
+}
+
+/// How [`write_atomic`] writes a path.
+enum Destination {
+    /// Open the path and write into it (a FIFO, a device; `append` for `/dev/stdout`).
+    Direct {
+        /// Open in append mode (a descriptor alias, which may be a file opened with `>>`).
+        append: bool,
+    },
+    /// Replace this regular file (the path itself, or the final target of its links).
+    Replace(PathBuf),
+}
+
+/// Most symbolic links followed before giving up (Linux's own limit).
+const MAX_LINKS: usize = 40;
+
+/// What `path` is, following symbolic links: see [`write_atomic`].
+fn destination(path: &Path) -> std::io::Result<Destination> {
+    if is_descriptor_alias(path) {
+        return Ok(Destination::Direct { append: true });
+    }
+    let mut p = path.to_path_buf();
+    for _ in 0..MAX_LINKS {
+        let meta = match fs::symlink_metadata(&p) {
+            Ok(m) => m,
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return Ok(Destination::Replace(p));
+            }
+            Err(e) => return Err(e),
+        };
+        let kind = meta.file_type();
+        if kind.is_symlink() {
+            let next = fs::read_link(&p)?;
+            p = match p.parent() {
+                Some(d) if next.is_relative() => d.join(next),
+                _ => next,
+            };
+            if is_descriptor_alias(&p) {
+                return Ok(Destination::Direct { append: true });
+            }
+        } else if kind.is_file() {
+            return Ok(Destination::Replace(p));
+        } else if kind.is_dir() {
+            return Err(std::io::Error::new(
+                std::io::ErrorKind::IsADirectory,
+                "it is a directory, not a file",
+            ));
+        } else {
+            return Ok(Destination::Direct { append: false });
+        }
+    }
+    Err(std::io::Error::new(
+        std::io::ErrorKind::InvalidInput,
+        format!("more than {MAX_LINKS} symbolic links"),
+    ))
+}
+
+/// Whether `p` names an open file descriptor rather than a file: `/dev/stdin`,
+/// `/dev/stdout`, `/dev/stderr`, `/dev/fd/...` or `/proc/.../fd/...`.
+fn is_descriptor_alias(p: &Path) -> bool {
+    ["/dev/stdin", "/dev/stdout", "/dev/stderr"]
+        .iter()
+        .any(|a| p == Path::new(a))
+        || p.starts_with("/dev/fd")
+        || (p.starts_with("/proc") && p.components().any(|c| c.as_os_str() == "fd"))
+}
+
+/// Writes into `path` as it is (a FIFO, a device, a descriptor): streaming, no temporary
+/// file.
+fn write_direct(
+    path: &Path,
+    append: bool,
+    fill: impl FnOnce(&mut std::io::BufWriter<&mut File>) -> std::io::Result<()>,
+) -> Result<()> {
+    let io = |action: &'static str| {
+        let p = path.to_path_buf();
+        move |source| Error::Io {
+            action,
+            source,
+            path: p,
+        }
+    };
+    let mut file = fs::OpenOptions::new()
+        .write(true)
+        .append(append)
+        .open(path)
+        .map_err(io("opening"))?;
+    let mut w = std::io::BufWriter::new(&mut file);
+    fill(&mut w).map_err(io("writing"))?;
+    w.flush().map_err(io("writing"))
+}
+
+/// Errors if `output` is the same file as one of `inputs` (the same device and inode on Unix,
+/// else the same canonical path), so that writing it would destroy an input before or while
+/// it is read. An `output` that does not exist yet is never an input. Symbolic and hard links
+/// to an input count as the input.
+///
+/// ```
+/// let dir = std::env::temp_dir().join(format!("grovemap-doc-same-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let log = dir.join("run.log");
+/// std::fs::write(&log, b"scan").unwrap();
+/// assert!(grovemap_io::ensure_not_an_input(&dir.join("./run.log"), &[&log]).is_err());
+/// assert!(grovemap_io::ensure_not_an_input(&dir.join("map.grovemap"), &[&log]).is_ok());
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// ```
+pub fn ensure_not_an_input(output: &Path, inputs: &[&Path]) -> Result<()> {
+    for input in inputs {
+        if same_file(output, input) {
+            return Err(Error::OutputIsInput {
+                input: input.to_path_buf(),
+                path: output.to_path_buf(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Whether two paths name one existing file.
+fn same_file(a: &Path, b: &Path) -> bool {
+    let (Ok(ma), Ok(mb)) = (fs::metadata(a), fs::metadata(b)) else {
+        return false;
+    };
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        ma.dev() == mb.dev() && ma.ino() == mb.ino()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = (ma, mb);
+        matches!((fs::canonicalize(a), fs::canonicalize(b)), (Ok(x), Ok(y)) if x == y)
+    }
 }
 
 /// Saves started by this process: the `K` of the temporary file names.
@@ -118,6 +273,121 @@ mod tests {
         assert_eq!(stale.exists(), !cfg!(target_os = "linux"));
         assert!(alive.exists(), "a running process's file is left alone");
         assert!(other.exists(), "another file's temporaries are left alone");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!(
+            "grovemap-atomic-{name}-{}",
+            std::process::id()
+        ));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn issue_6_a_symlink_is_kept_and_its_target_replaced() {
+        let dir = scratch("symlink");
+        fs::create_dir_all(dir.join("linkt")).unwrap();
+        let target = dir.join("linkt/target.csv");
+        fs::write(&target, b"old").unwrap();
+        let link = dir.join("link.csv");
+        std::os::unix::fs::symlink("linkt/target.csv", &link).unwrap();
+        // A chain of two links.
+        let link2 = dir.join("link2.csv");
+        std::os::unix::fs::symlink(&link, &link2).unwrap();
+        write_atomic(&link2, |w| w.write_all(b"new")).unwrap();
+        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(fs::symlink_metadata(&link2).unwrap().file_type().is_symlink());
+        assert_eq!(fs::read(&target).unwrap(), b"new");
+        // No temporary file left beside the link or the target.
+        for d in [&dir, &dir.join("linkt")] {
+            for e in fs::read_dir(d).unwrap() {
+                let n = e.unwrap().file_name();
+                assert!(!n.to_string_lossy().contains(".tmp-"), "{n:?} left behind");
+            }
+        }
+        // A dangling link: its target is created, the link kept.
+        let dangling = dir.join("dangling.csv");
+        std::os::unix::fs::symlink("linkt/new.csv", &dangling).unwrap();
+        write_atomic(&dangling, |w| w.write_all(b"made")).unwrap();
+        assert!(fs::symlink_metadata(&dangling).unwrap().file_type().is_symlink());
+        assert_eq!(fs::read(dir.join("linkt/new.csv")).unwrap(), b"made");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn issue_6_a_fifo_is_written_not_replaced() {
+        let dir = scratch("fifo");
+        let fifo = dir.join("pipe");
+        let made = std::process::Command::new("mkfifo")
+            .arg(&fifo)
+            .status()
+            .unwrap();
+        assert!(made.success());
+        let reader = {
+            let fifo = fifo.clone();
+            std::thread::spawn(move || fs::read(&fifo).unwrap())
+        };
+        write_atomic(&fifo, |w| w.write_all(b"streamed")).unwrap();
+        assert_eq!(reader.join().unwrap(), b"streamed");
+        use std::os::unix::fs::FileTypeExt as _;
+        assert!(fs::symlink_metadata(&fifo).unwrap().file_type().is_fifo());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn issue_6_a_link_to_a_device_writes_into_the_device() {
+        let dir = scratch("device");
+        let link = dir.join("null.csv");
+        std::os::unix::fs::symlink("/dev/null", &link).unwrap();
+        write_atomic(&link, |w| w.write_all(b"gone")).unwrap();
+        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        use std::os::unix::fs::FileTypeExt as _;
+        assert!(fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn issue_12_errors_name_the_requested_path() {
+        let dir = scratch("names");
+        fs::write(dir.join("afile"), b"x").unwrap();
+        let path = dir.join("afile/x.grovemap");
+        let msg = write_atomic(&path, |w| w.write_all(b"new"))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains(&*path.to_string_lossy()), "{msg}");
+        assert!(!msg.contains(".tmp-"), "{msg}");
+        let msg = write_atomic(&dir, |w| w.write_all(b"new"))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("directory"), "{msg}");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn issue_7_an_output_that_is_an_input_is_refused() {
+        let dir = scratch("same");
+        let log = dir.join("same.log");
+        fs::write(&log, b"scan").unwrap();
+        let err = ensure_not_an_input(&log, &[Path::new("other"), &log]).unwrap_err();
+        assert!(matches!(err, Error::OutputIsInput { .. }), "{err}");
+        // Another spelling of the same file, and a link to it.
+        assert!(ensure_not_an_input(&dir.join("./same.log"), &[&log]).is_err());
+        #[cfg(unix)]
+        {
+            let link = dir.join("link.log");
+            std::os::unix::fs::symlink(&log, &link).unwrap();
+            assert!(ensure_not_an_input(&link, &[&log]).is_err());
+        }
+        // An output not written yet, or another file, is fine.
+        assert!(ensure_not_an_input(&dir.join("map.grovemap"), &[&log]).is_ok());
+        fs::write(dir.join("b"), b"scan").unwrap();
+        assert!(ensure_not_an_input(&dir.join("b"), &[&log]).is_ok());
         fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -186,6 +186,15 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// An output path names the same file as an input (the same path, or a link to it):
+    /// writing it would destroy the input.
+    #[error("{path}: this output is the input {input}; writing it would destroy the input")]
+    OutputIsInput {
+        /// The input it would overwrite.
+        input: PathBuf,
+        /// The output path as given.
+        path: PathBuf,
+    },
 }
 
 /// Shorthand for results of this crate.
