@@ -168,7 +168,7 @@ pub fn render_side_by_side(path: &Path, panels: &[(&DensityGrid, &PlotOptions)])
 ///
 /// The figure has the title on top; the map north up (world +y up, the grid's row 0 at the
 /// bottom) with x and y axes in metres and tick labels; a colour bar on the right labelled
-/// [`PlotOptions::value_label`]; a scale bar in metres in the lower-left corner; optional
+/// [`PlotOptions::value_label`]; a scale bar in metres below the map's lower-left corner (outside it, hiding no data); optional
 /// contour lines, trees and a trajectory, with a legend below the map. Each map pixel shows
 /// the cell it falls in, or with [`PlotOptions::smooth`] the bilinear blend of the nearest
 /// cell centres. See [`render_heatmap_rgb`] for the errors.
@@ -279,6 +279,9 @@ struct Layout {
     bar_label_px: u32,
     /// The height of one legend row below the map.
     legend_row_px: u32,
+    /// The strip below the axis labels that holds the scale bar (outside the map, so it
+    /// hides no data).
+    scale_px: u32,
 }
 
 impl Layout {
@@ -341,12 +344,13 @@ impl Layout {
             bar: (0, bar_w),
             bar_label_px,
             legend_row_px: px(30.0),
+            scale_px: px(34.0),
         };
         let legend_px = match layout.legend_rows(legend).len() {
             0 => 0,
             n => n as u32 * layout.legend_row_px + px(4.0),
         };
-        let height = top + plot_h + x_label_px + legend_px + px(10.0);
+        let height = top + plot_h + x_label_px + layout.scale_px + legend_px + px(10.0);
         if height > 20_000 {
             return Err(Error::Invalid {
                 what: "plot",
@@ -642,7 +646,7 @@ fn draw_legend(
     colours: &OverlayColours,
 ) -> DrawResult<()> {
     let (_, top, _, ph) = l.plot;
-    let y0 = (top + ph + l.x_label_px) as i32;
+    let y0 = (top + ph + l.x_label_px + l.scale_px) as i32;
     let row_h = l.legend_row_px as i32;
     let sample_w = l.px(LEGEND_SAMPLE) as i32;
     let gap = l.px(LEGEND_GAP) as i32;
@@ -692,7 +696,9 @@ fn draw_legend(
     Ok(())
 }
 
-/// The scale bar: a round length of about a fifth of the window, lower left, on a light box.
+/// The scale bar: a round length of about a fifth of the window, below the map's lower-left
+/// corner (under the x axis's labels), with its length written beside it. It sits outside
+/// the plotting area so that it hides no data, trees or paths.
 fn draw_scale_bar(
     root: &DrawingArea<BitMapBackend<'_>, Shift>,
     l: &Layout,
@@ -702,38 +708,19 @@ fn draw_scale_bar(
     let m_per_px = view.width() / f64::from(pw);
     let length_m = nice_floor(view.width() / 5.0);
     let bar_px = (length_m / m_per_px).round() as i32;
-    let (x, y) = (
-        left as i32 + l.px(22.0) as i32,
-        (top + ph) as i32 - l.px(24.0) as i32,
-    );
     let thick = l.px(6.0) as i32;
+    let x = left as i32;
+    // Vertically centred in the strip below the axis labels.
+    let y = (top + ph + l.x_label_px + l.scale_px / 2) as i32 + thick / 2;
     let label = format!("{} m", format_number(length_m));
-    let style = l.font(18.0).pos(Pos::new(HPos::Center, VPos::Bottom));
-    let (tw, th) = root.estimate_text_size(&label, &style)?;
-    let pad = l.px(8.0) as i32;
-    let box_w = bar_px.max(tw as i32);
-    let bx0 = x + bar_px / 2 - box_w / 2 - pad;
-    root.draw(&Rectangle::new(
-        [
-            (bx0, y - thick - th as i32 - 2 * pad),
-            (bx0 + box_w + 2 * pad, y + pad),
-        ],
-        WHITE.filled(),
-    ))?;
-    root.draw(&Rectangle::new(
-        [
-            (bx0, y - thick - th as i32 - 2 * pad),
-            (bx0 + box_w + 2 * pad, y + pad),
-        ],
-        RGBColor(120, 120, 120).stroke_width(1),
-    ))?;
+    let style = l.font(18.0).pos(Pos::new(HPos::Left, VPos::Center));
     root.draw(&Rectangle::new(
         [(x, y - thick), (x + bar_px, y)],
         BLACK.filled(),
     ))?;
     root.draw(&Text::new(
         label,
-        (x + bar_px / 2, y - thick - l.px(4.0) as i32),
+        (x + bar_px + l.px(8.0) as i32, y - thick / 2),
         style,
     ))?;
     Ok(())

@@ -166,3 +166,34 @@ fn bad_options_are_errors() {
     .unwrap();
     assert!(img.height < 2 * img.width);
 }
+
+/// Issue 17: the scale bar used to sit on a white box inside the map's lower-left corner,
+/// hiding trees and data there. It now sits below the axes: a map that is hot everywhere
+/// shows the hot colour right into its lower-left corner.
+#[test]
+fn issue_17_the_scale_bar_hides_no_data() {
+    let top = Colormap::WhiteRed.rgb(1.0);
+    let img = render_heatmap_rgb(&grid_with(|_, _| true), &white_red()).unwrap();
+    // The map's rows and columns: the hot pixels of the column a quarter of the way across
+    // (left of the colour bar), and of the row half-way down.
+    let col = img.width / 4;
+    let rows: Vec<u32> = (0..img.height)
+        .filter(|&y| pixel(&img, col, y) == top)
+        .collect();
+    let (y_top, y_bottom) = (rows[0], *rows.last().unwrap());
+    assert_eq!(rows.len() as u32, y_bottom - y_top + 1, "the column is hot throughout");
+    let row = (y_top + y_bottom) / 2;
+    let x_left = (0..img.width).find(|&x| pixel(&img, x, row) == top).unwrap();
+    // The lower-left 150 x 60 pixels of the map (inside its 1.5 px frame) are all hot.
+    for y in y_bottom - 60..=y_bottom {
+        for x in x_left..x_left + 150 {
+            assert_eq!(pixel(&img, x, y), top, "pixel ({x}, {y}) of the map is covered");
+        }
+    }
+    // And the scale bar is drawn: black pixels below the map, under its left end.
+    let below = (y_bottom + 1..img.height)
+        .flat_map(|y| (x_left..x_left + 150).map(move |x| (x, y)))
+        .filter(|&(x, y)| pixel(&img, x, y) == [0, 0, 0])
+        .count();
+    assert!(below > 100, "{below} black pixels below the map");
+}
