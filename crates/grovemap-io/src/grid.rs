@@ -19,10 +19,26 @@ use crate::heatmap::GridView;
 ///
 /// Errors: a grid whose `values` do not hold `width * height` entries; a failed write.
 pub fn write_grid_csv(path: &Path, grid: &DensityGrid) -> Result<()> {
+    write_grid_csv_column(path, grid, "density")
+}
+
+/// [`write_grid_csv`] with `column` as the third column's name (e.g. `presence` for a grid
+/// that is not a density): the header is `x_m,y_m,COLUMN`. NaN values (unknown cells of a
+/// presence grid) are written `NaN`, which `pandas.read_csv` and R's `read.csv` read as NaN.
+///
+/// Errors: `column` empty or holding a comma, quote or line break; a grid whose `values` do
+/// not hold `width * height` entries; a failed write.
+pub fn write_grid_csv_column(path: &Path, grid: &DensityGrid, column: &str) -> Result<()> {
+    if column.is_empty() || column.contains([',', '"', '\n', '\r']) {
+        return Err(crate::Error::Invalid {
+            what: "grid CSV",
+            message: format!("{column:?} is not a plain column name"),
+        });
+    }
     let grid = GridView::of(grid);
     grid.check("grid CSV")?;
     crate::write_atomic(path, |w| {
-        writeln!(w, "x_m,y_m,density")?;
+        writeln!(w, "x_m,y_m,{column}")?;
         for j in 0..grid.height {
             for i in 0..grid.width {
                 let c = grid.cell_centre(i, j);

@@ -37,19 +37,24 @@ pub fn speed_limit_percent(p: f64, k: f64, p_min: f64) -> u8 {
 ///
 /// This is the rectangle probability of Algorithm 2 (steps 2 to 4) made orientation-free: the
 /// robot integrates the density over the area ahead of it, a static mask can only use a square
-/// around each cell. With `robot_side_m <= res` it reduces to `p = density * res^2`.
+/// around each cell. The density is the paper's normalised estimate (it integrates to 1 over
+/// the whole map), so `p` is the share of the map's objects expected in the square: on a map
+/// of area `A` it is about `side^2 / A` where objects are spread evenly, and only a few times
+/// that where they gather, which is why a fixed `p_min` or `k` does not suit maps of every
+/// size. With `robot_side_m <= res` it reduces to `p = density * res^2`.
 /// The result has the input's geometry; its values are probabilities in `[0, 1]` (NaN
 /// densities count as 0). Cost: O(width * height) with a summed-area table.
 ///
-/// Errors: an inconsistent grid; `robot_side_m` negative or not finite.
+/// Errors: an inconsistent grid; `robot_side_m` not positive or not finite (a robot of no
+/// size has no collision probability).
 pub fn collision_probability_grid(density: &DensityGrid, robot_side_m: f64) -> Result<DensityGrid> {
     let spec = *density.spec();
     let density = GridView::of(density);
     density.check("collision probability grid")?;
-    if !(robot_side_m.is_finite() && robot_side_m >= 0.0) {
+    if !(robot_side_m.is_finite() && robot_side_m > 0.0) {
         return Err(Error::Invalid {
             what: "collision probability grid",
-            message: format!("robot side {robot_side_m} m is not a non-negative number"),
+            message: format!("robot side {robot_side_m} m is not a positive number"),
         });
     }
     let (w, h) = (density.width, density.height);
@@ -257,6 +262,8 @@ mod tests {
         let p = collision_probability_grid(&grid(2, 2, vec![100.0; 4]), 10.0).unwrap();
         assert!(p.values().iter().all(|&v| v == 1.0));
         assert!(collision_probability_grid(&g, -1.0).is_err());
+        // Issue 11: a robot of no size is refused, not an all-zero mask.
+        assert!(collision_probability_grid(&g, 0.0).is_err());
     }
 
     #[test]
