@@ -523,7 +523,7 @@ pub struct MapArgs {
     /// The map's default reconstruction grid, "X0,Y0,X1,Y1" in metres (world frame), kept in
     /// the map file so `render` and `export` cover these cells [default: none, or with
     /// --append the map's own].
-    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true, value_parser = crate::parse::window_arg)]
     pub grid: Option<String>,
     /// Cell size of --grid, metres.
     #[arg(long, default_value_t = 0.1, requires = "grid")]
@@ -587,7 +587,7 @@ pub struct QueryArgs {
     pub queries: Option<PathBuf>,
     /// A rectangle "X0,Y0,X1,Y1" whose object probability to print (repeatable; always from
     /// the hits layer).
-    #[arg(long = "rect", value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    #[arg(long = "rect", value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true, value_parser = crate::parse::rect_arg)]
     pub rect: Vec<String>,
     /// Which layer the point queries print.
     #[command(flatten)]
@@ -629,7 +629,7 @@ pub struct GridArgs {
     pub resolution: Option<f64>,
     /// The area to cover "X0,Y0,X1,Y1" in metres (default: the map's own grid when it has one,
     /// else the stored points plus a margin of five bandwidths).
-    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true, value_parser = crate::parse::window_arg)]
     pub extent: Option<String>,
     /// Kernel bandwidth: "map" (the map file's own), "botev" (Botev's diffusion selector,
     /// kde2d), "scott", "silverman" or "HX,HY" in metres.
@@ -688,7 +688,8 @@ pub struct RenderArgs {
     /// trajectory come from --trees and --trajectory.
     #[arg(long, value_delimiter = ',')]
     pub overlay: Vec<String>,
-    /// A CSV of tree positions (x,y per line) to draw [default: the map's grove, if any].
+    /// A CSV of tree positions (x,y per line) to draw [default: the map's grove, if any,
+    /// e.g. from `grovemap map --grove`].
     #[arg(long)]
     pub trees: Option<PathBuf>,
     /// A CSV of a trajectory (x,y per line, in order) to draw.
@@ -700,8 +701,8 @@ pub struct RenderArgs {
     /// Title above the map.
     #[arg(long, default_value = "")]
     pub title: String,
-    /// Zoom window "X0,Y0,X1,Y1" in metres.
-    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true)]
+    /// Zoom window "X0,Y0,X1,Y1" in metres (a warning if it holds no stored observation).
+    #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true, value_parser = crate::parse::window_arg)]
     pub zoom: Option<String>,
     /// Image width in pixels.
     #[arg(long, default_value_t = 1200)]
@@ -726,16 +727,23 @@ pub struct ExportArgs {
     /// Speed reduction gain k of 100 / (1 + k sqrt(p)).
     #[arg(long, default_value_t = 2.0)]
     pub k: f64,
-    /// Below this collision probability a cell has no speed limit (mask value 0).
-    #[arg(long, default_value_t = 0.01)]
+    /// Below this collision probability a cell has no speed limit (mask value 0). The hits
+    /// layer's p is a share of the whole map's density (it sums to 1 over the map), so it is
+    /// small on large maps: the default 0 gives every cell its formula's value (100 = full
+    /// speed where p is negligible). A warning names the largest p when no cell is limited.
+    #[arg(long, default_value_t = 0.0)]
     pub p_min: f64,
-    /// Side of the robot-sized square whose object probability sets each cell's limit, metres.
-    #[arg(long, default_value_t = 0.6)]
+    /// Side of the robot-sized square whose object probability sets each cell's limit, metres
+    /// (positive; hits layer only).
+    #[arg(long, default_value_t = 0.6, value_parser = crate::parse::positive)]
     pub robot_side: f64,
-    /// Write the density grid as CSV (x_m,y_m,density per cell centre).
+    /// Write the grid as CSV: a header `x_m,y_m,LAYER` (density_per_m2, effort_m_s_per_m2,
+    /// presence or confidence), then one line per cell centre. With --layer presence,
+    /// unknown cells (confidence below --min-looks) are NaN.
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// Write the density grid as a NumPy .npy file (shape (height, width), row 0 at the bottom).
+    /// Write the grid as a NumPy .npy file of f64 (shape (height, width), row 0 at the
+    /// bottom). With --layer presence, unknown cells (confidence below --min-looks) are NaN.
     #[arg(long)]
     pub npy: Option<PathBuf>,
 }
@@ -825,8 +833,8 @@ pub struct SlamArgs {
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/slam")]
     pub out: PathBuf,
-    /// Stop after this many seconds of the log (default: all of it).
-    #[arg(long)]
+    /// Stop after this many seconds of the log, a positive number (default: all of it).
+    #[arg(long, value_parser = crate::parse::positive)]
     pub duration_s: Option<f64>,
     /// Range standard deviation of a detection, metres.
     #[arg(long, default_value_t = 0.5)]
@@ -865,7 +873,10 @@ pub struct SlamArgs {
     /// Largest GPS speed between consecutive fixes accepted as valid, m/s.
     #[arg(long, default_value_t = 8.0)]
     pub gps_max_speed: f64,
-    /// Picture scale, pixels per metre (0 = no picture).
-    #[arg(long, default_value_t = 3.0)]
-    pub px_per_m: f64,
+    /// Picture scale, pixels per metre, or 0 for no picture [default: 3 with --dataset
+    /// (tracks.png); with --input a 1200-pixel-wide slam.png]. A picture over 8000 pixels
+    /// on a side (with --dataset) or 20000 pixels wide (with --input) is refused, with
+    /// --dataset before SLAM runs.
+    #[arg(long, value_parser = crate::parse::non_negative)]
+    pub px_per_m: Option<f64>,
 }

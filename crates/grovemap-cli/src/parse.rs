@@ -67,12 +67,13 @@ pub fn looks(
 
 /// The layer and presence parameters of `--layer`, `--look-length`, `--min-looks`.
 pub fn layer(args: &LayerArgs) -> Result<(Layer, PresenceParams)> {
-    let layer: Layer = args.layer.parse().with_context(|| {
-        format!(
-            "--layer {:?}: expected hits, effort, presence or confidence",
+    // The library's own parse error describes a numeric parameter; the user gave a name.
+    let Ok(layer) = args.layer.parse::<Layer>() else {
+        bail!(
+            "--layer {:?} is not a layer: expected hits, effort, presence or confidence",
             args.layer
-        )
-    })?;
+        );
+    };
     let params = PresenceParams::new(args.look_length, args.min_looks)
         .context("--look-length / --min-looks")?;
     Ok((layer, params))
@@ -118,11 +119,57 @@ pub fn point(s: &str) -> Result<Point2> {
     Ok(Point2::new(v[0], v[1]))
 }
 
-/// `"X0,Y0,X1,Y1"`.
+/// `"X0,Y0,X1,Y1"`, of any flag: the messages quote the value, the caller names the flag
+/// (clap does for the flags checked with [`rect_arg`] or [`window_arg`]).
 pub fn rect(s: &str) -> Result<Rect> {
-    let v = numbers(s, 4, "--rect")?;
+    let v = numbers(s, 4, "rectangle")?;
     Rect::new(Point2::new(v[0], v[1]), Point2::new(v[2], v[3]))
-        .with_context(|| format!("--rect {s:?}"))
+        .with_context(|| format!("rectangle {s:?}"))
+}
+
+/// Clap's check of a rectangle flag (`--rect`): four finite numbers, `X0 <= X1`, `Y0 <= Y1`.
+/// Clap names the flag in the message.
+pub fn rect_arg(s: &str) -> Result<String, String> {
+    rect(s).map(|_| s.to_owned()).map_err(|e| format!("{e:#}"))
+}
+
+/// Clap's check of a window flag (`--extent`, `--zoom`, `--grid` of `map`): a rectangle
+/// whose width and height are both positive (an empty window has nothing to draw or cover).
+pub fn window_arg(s: &str) -> Result<String, String> {
+    let r = rect(s).map_err(|e| format!("{e:#}"))?;
+    let (w, h) = (r.max().x - r.min().x, r.max().y - r.min().y);
+    if !(w > 0.0 && h > 0.0) {
+        return Err(format!(
+            "rectangle {s:?} is an empty window ({w} m x {h} m): X0 < X1 and Y0 < Y1 are needed"
+        ));
+    }
+    Ok(s.to_owned())
+}
+
+/// Clap's check of a number that must be positive and finite.
+pub fn positive(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if x.is_finite() && x > 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("{s:?} must be a positive finite number"))
+    }
+}
+
+/// Clap's check of a number that must be finite and not negative.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if x.is_finite() && x >= 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("{s:?} must be a finite number >= 0"))
+    }
 }
 
 #[cfg(test)]
@@ -141,6 +188,29 @@ mod tests {
         assert!(rect("0,0,1").is_err());
         let msg = format!("{:#}", point("1,x").unwrap_err());
         assert!(msg.contains("--at"), "{msg}");
+    }
+
+    #[test]
+    fn issue_12_and_13_windows_and_layers_are_checked_without_naming_another_flag() {
+        let msg = window_arg("nan,0,1,1").unwrap_err();
+        assert!(msg.contains("NaN is not a finite number"), "{msg}");
+        assert!(!msg.contains("--rect"), "{msg}");
+        assert!(window_arg("0,0,0,0").unwrap_err().contains("empty window"));
+        assert!(window_arg("0,0,1,0").is_err());
+        assert!(window_arg("0,0,1,1").is_ok());
+        assert!(rect_arg("0,0,0,0").is_ok());
+        let args = LayerArgs {
+            layer: "bogus".to_owned(),
+            look_length: 0.3,
+            min_looks: 5.0,
+        };
+        let msg = format!("{:#}", layer(&args).unwrap_err());
+        assert!(msg.contains("\"bogus\" is not a layer"), "{msg}");
+        assert!(!msg.contains("NaN"), "{msg}");
+        assert!(positive("0").is_err() && positive("nan").is_err() && positive("-1").is_err());
+        assert_eq!(positive("2.5"), Ok(2.5));
+        assert!(non_negative("-1").is_err() && non_negative("inf").is_err());
+        assert_eq!(non_negative("0"), Ok(0.0));
     }
 }
 

@@ -1,9 +1,12 @@
 //! `grovemap export`: a map file's density grid as a Nav2 mask, CSV or `.npy`.
 
+use std::path::{Path, PathBuf};
+
 use anyhow::{Result, bail};
+use grovemap::kde::DensityGrid;
 use grovemap_io::{
-    SpeedMaskParams, collision_probability_grid, load_map, write_grid_csv, write_grid_npy,
-    write_nav2_speed_mask,
+    SpeedMaskParams, collision_probability_grid, ensure_not_an_input, load_map,
+    speed_limit_percent, write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
 };
 
 use grovemap::effort::Layer;
@@ -11,9 +14,37 @@ use grovemap::effort::Layer;
 use super::grid;
 use crate::cli::ExportArgs;
 
+/// The CSV column of a layer: its name with its unit.
+fn csv_column(layer: Layer) -> &'static str {
+    match layer {
+        Layer::Hits => "density_per_m2",
+        Layer::Effort => "effort_m_s_per_m2",
+        Layer::Presence => "presence",
+        Layer::Confidence => "confidence",
+    }
+}
+
+/// Every file `a` asks to write.
+fn outputs(a: &ExportArgs) -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = a.csv.iter().chain(&a.npy).cloned().collect();
+    if let Some(dir) = &a.nav2_mask {
+        out.push(dir.join(format!("{}.pgm", a.mask_name)));
+        out.push(dir.join(format!("{}.yaml", a.mask_name)));
+    }
+    out
+}
+
 pub fn run(a: &ExportArgs) -> Result<()> {
     if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() {
         bail!("nothing to export: give --nav2-mask DIR, --csv FILE and/or --npy FILE");
+    }
+    for out in outputs(a) {
+        ensure_not_an_input(&out, &[&a.map])?;
+    }
+    if let (Some(c), Some(n)) = (&a.csv, &a.npy)
+        && (c == n || ensure_not_an_input(c, &[n]).is_err())
+    {
+        bail!("--csv and --npy are both {}: give two files", c.display());
     }
     let map = load_map(&a.map)?;
     let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
@@ -30,43 +61,85 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         bw.hy()
     );
     if let Some(path) = &a.csv {
-        write_grid_csv(path, &density)?;
-        println!("wrote {}", path.display());
+        write_grid_csv_column(path, &density, csv_column(layer))?;
+        println!("wrote {}{}", path.display(), unknown_note(unknown));
     }
     if let Some(path) = &a.npy {
         write_grid_npy(path, &density)?;
-        println!("wrote {}", path.display());
+        println!("wrote {}{}", path.display(), unknown_note(unknown));
     }
     if let Some(dir) = &a.nav2_mask {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
-        // The hits layer is a density: its collision probability is the mass in a robot-sized
-        // square. The presence layer is already the probability that a look finds an object;
-        // its unknown cells (NaN) are written as unknown (255, -1 in the OccupancyGrid).
-        let p = match layer {
-            Layer::Hits => collision_probability_grid(&density, a.robot_side)?,
-            Layer::Presence => density.clone(),
-            other => bail!(
-                "--nav2-mask takes --layer hits or presence, not {} (export it with --csv or --npy)",
-                other.name()
-            ),
+        nav2(a, dir, &density, layer)?;
+    }
+    Ok(())
+}
+
+/// What the unknown cells of a grid file hold, if there are any.
+fn unknown_note(unknown: usize) -> String {
+    if unknown == 0 {
+        String::new()
+    } else {
+        format!(" ({unknown} unknown cells are NaN)")
+    }
+}
+
+/// Writes the Nav2 speed mask of `density` (a `layer` grid) into `dir`, and warns when the
+/// mask limits no cell.
+fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    // The hits layer is a density: its collision probability is the mass in a robot-sized
+    // square. The presence layer is already the probability that a look finds an object;
+    // its unknown cells (NaN) are written as unknown (255, -1 in the OccupancyGrid).
+    let (p, what) = match layer {
+        Layer::Hits => (
+            collision_probability_grid(density, a.robot_side)?,
+            format!("p = the hits' probability mass in a {} m square", a.robot_side),
+        ),
+        Layer::Presence => (
+            density.clone(),
+            "p = the presence probability of each cell, unknown cells 255 (--robot-side does not apply)"
+                .to_owned(),
+        ),
+        other => bail!(
+            "--nav2-mask takes --layer hits or presence, not {} (export it with --csv or --npy)",
+            other.name()
+        ),
+    };
+    let params = SpeedMaskParams {
+        k: a.k,
+        p_min: a.p_min,
+    };
+    let files = write_nav2_speed_mask(dir, &a.mask_name, &p, params)?;
+    println!(
+        "wrote the Nav2 speed mask {} and {} (limits 100 / (1 + {} sqrt(p)) percent, {what}; 0 = no limit below p = {})",
+        files.pgm.display(),
+        files.yaml.display(),
+        a.k,
+        a.p_min
+    );
+    // Cells whose value limits the speed: 1..=99 (0 is no limit, 100 full speed).
+    let (mut limited, mut max_p) = (0usize, f64::NEG_INFINITY);
+    for &v in p.values().iter().filter(|v| !v.is_nan()) {
+        max_p = max_p.max(v);
+        if (1..=99).contains(&speed_limit_percent(v, a.k, a.p_min)) {
+            limited += 1;
+        }
+    }
+    if limited == 0 && max_p.is_finite() {
+        // The gain that would bring the most likely cell to half speed: 1 + k sqrt(p) = 2.
+        let k_half = if max_p > 0.0 {
+            format!(", --k {:.3} slows it to 50 %", 1.0 / max_p.sqrt())
+        } else {
+            String::new()
         };
-        let files = write_nav2_speed_mask(
-            dir,
-            &a.mask_name,
-            &p,
-            SpeedMaskParams {
-                k: a.k,
-                p_min: a.p_min,
-            },
-        )?;
-        println!(
-            "wrote the Nav2 speed mask {} and {} (limits 100 / (1 + {} sqrt(p)), p over a {} m square; 0 = no limit below p = {})",
-            files.pgm.display(),
-            files.yaml.display(),
-            a.k,
-            a.robot_side,
-            a.p_min
+        eprintln!(
+            "warning: the speed mask limits no cell (every known cell is \"no limit\" or 100 %): the largest p is {max_p:.3e}{}{k_half}",
+            if max_p < a.p_min {
+                format!(", below --p-min {}: lower --p-min below it", a.p_min)
+            } else {
+                format!(", which --k {} turns into {} %", a.k, speed_limit_percent(max_p, a.k, a.p_min))
+            }
         );
     }
     Ok(())

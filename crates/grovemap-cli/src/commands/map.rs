@@ -227,6 +227,7 @@ impl Ingest<'_> {
 }
 
 pub fn run(a: &MapArgs) -> Result<()> {
+    grovemap_io::ensure_not_an_input(&a.out, &[&a.input])?;
     let format = a.format.as_deref().map(format).transpose()?;
     let options = LogOptions {
         strict: a.strict,

@@ -88,17 +88,36 @@ pub fn run(a: &QueryArgs) -> Result<()> {
         let pm = map
             .presence(params)
             .with_context(|| format!("--layer {}", layer.name()))?;
-        writeln!(
-            out,
-            "x,y,{} ({}; 'unknown' where fewer than {} looks),confidence",
-            layer.name(),
-            layer.unit(),
-            params.min_looks()
-        )?;
+        // One column per value: the layer (unless it is the confidence itself), then the
+        // confidence; what the columns mean goes to stderr with the other notes.
+        if layer == Layer::Confidence {
+            writeln!(out, "x,y,confidence")?;
+            eprintln!("confidence: kernel-weighted count of stored hits and looks");
+        } else {
+            writeln!(out, "x,y,{},confidence", layer.name())?;
+            eprintln!(
+                "{}: {}{}; confidence: kernel-weighted count of stored hits and looks",
+                layer.name(),
+                layer.unit(),
+                if layer == Layer::Presence {
+                    format!(
+                        ", 'unknown' where the confidence is below --min-looks {}",
+                        params.min_looks()
+                    )
+                } else {
+                    String::new()
+                }
+            );
+        }
         for (q, e) in queries.iter().zip(pm.at_many(&queries)?) {
-            match e.layer(layer) {
-                Some(v) => writeln!(out, "{},{},{:.9e},{:.3}", q.x, q.y, v, e.confidence)?,
-                None => writeln!(out, "{},{},unknown,{:.3}", q.x, q.y, e.confidence)?,
+            let value = match e.layer(layer) {
+                Some(v) => format!("{v:.9e}"),
+                None => "unknown".to_owned(),
+            };
+            if layer == Layer::Confidence {
+                writeln!(out, "{},{},{:.3}", q.x, q.y, e.confidence)?;
+            } else {
+                writeln!(out, "{},{},{value},{:.3}", q.x, q.y, e.confidence)?;
             }
         }
     } else if !queries.is_empty() {

@@ -2,7 +2,8 @@
 
 use anyhow::{Result, bail};
 use grovemap_io::{
-    Colormap, ContourLevels, PlotOptions, load_map, read_points_csv, render_heatmap,
+    Colormap, ContourLevels, PlotOptions, ensure_not_an_input, load_map, read_points_csv,
+    render_heatmap,
 };
 
 use grovemap::effort::Layer;
@@ -12,6 +13,11 @@ use crate::cli::RenderArgs;
 use crate::parse;
 
 pub fn run(a: &RenderArgs) -> Result<()> {
+    let inputs: Vec<&std::path::Path> = std::iter::once(a.map.as_path())
+        .chain(a.trees.as_deref())
+        .chain(a.trajectory.as_deref())
+        .collect();
+    ensure_not_an_input(&a.out, &inputs)?;
     let map = load_map(&a.map)?;
     let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
     let colormap = match a.colormap.to_ascii_lowercase().as_str() {
@@ -41,12 +47,20 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             other => bail!("--overlay {other:?}: expected \"contours\""),
         }
     }
-    if let Some(t) = &a.trees {
-        options.trees = read_points_csv(t)?
-            .into_iter()
-            .map(|o| o.position)
-            .collect();
-    }
+    let trees_from = match &a.trees {
+        Some(t) => {
+            options.trees = read_points_csv(t)?
+                .into_iter()
+                .map(|o| o.position)
+                .collect();
+            "--trees"
+        }
+        // As the help says: the map's grove when it has one.
+        None => {
+            options.trees = map.grove().map(|g| g.positions()).unwrap_or_default();
+            "the map's grove"
+        }
+    };
     if let Some(t) = &a.trajectory {
         options.trajectory = read_points_csv(t)?
             .into_iter()
@@ -54,7 +68,15 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             .collect();
     }
     if let Some(z) = &a.zoom {
-        options.zoom = Some(parse::rect(z)?);
+        let zoom = parse::rect(z)?;
+        let stored = |s: &grovemap::ObservationStore| s.iter().any(|o| zoom.contains(o.position));
+        if !stored(map.store()) && !map.looks().is_some_and(|l| stored(l.store())) {
+            eprintln!(
+                "warning: --zoom {z} holds no stored observation (the map's observations lie in {}): the picture shows no data there",
+                describe_extent(&map)
+            );
+        }
+        options.zoom = Some(zoom);
     }
     render_heatmap(&a.out, &density, &options)?;
     let spec = density.spec();
@@ -75,5 +97,24 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             .fold(0.0, f64::max),
         layer.unit()
     );
+    if !options.trees.is_empty() {
+        println!("drew {} trees from {trees_from}", options.trees.len());
+    }
     Ok(())
+}
+
+/// The bounding box of the map's stored observations, as `X0,Y0,X1,Y1`.
+fn describe_extent(map: &grovemap::ObjectMap) -> String {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for o in map.store().iter() {
+        x0 = x0.min(o.position.x);
+        y0 = y0.min(o.position.y);
+        x1 = x1.max(o.position.x);
+        y1 = y1.max(o.position.y);
+    }
+    if x0 > x1 {
+        "no place".to_owned()
+    } else {
+        format!("{x0:.2},{y0:.2},{x1:.2},{y1:.2}")
+    }
 }

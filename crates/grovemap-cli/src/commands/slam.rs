@@ -71,6 +71,40 @@ fn score(traj: &Trajectory, gps: &[(f64, Point2)]) -> Result<Score> {
     })
 }
 
+/// `--px-per-m` of `tracks.png` when not given.
+const DEFAULT_PX_PER_M: f64 = 3.0;
+/// The largest side of `tracks.png` ([`write_tracks_png`]'s limit), pixels.
+const TRACKS_MAX_SIDE_PX: f64 = 8000.0;
+/// The margin [`write_tracks_png`] adds around the points on every side, metres.
+const TRACKS_MARGIN_M: f64 = 10.0;
+
+/// Errors if a tracks picture of `points` at `px_per_m` would exceed
+/// [`TRACKS_MAX_SIDE_PX`] on a side, naming the largest scale that fits.
+fn check_tracks_picture(points: &[Point2], px_per_m: f64) -> Result<()> {
+    let finite = points.iter().filter(|p| p.x.is_finite() && p.y.is_finite());
+    let (mut w, mut h) = (0.0f64, 0.0f64);
+    if let (Some(x0), Some(x1), Some(y0), Some(y1)) = (
+        finite.clone().map(|p| p.x).reduce(f64::min),
+        finite.clone().map(|p| p.x).reduce(f64::max),
+        finite.clone().map(|p| p.y).reduce(f64::min),
+        finite.map(|p| p.y).reduce(f64::max),
+    ) {
+        (w, h) = (x1 - x0, y1 - y0);
+    }
+    let side_m = w.max(h) + 2.0 * TRACKS_MARGIN_M;
+    if side_m * px_per_m > TRACKS_MAX_SIDE_PX {
+        bail!(
+            "--px-per-m {px_per_m}: the tracks picture would be at least {:.0} x {:.0} pixels ({:.0} m x {:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side: use --px-per-m {:.2} or less, or 0 for no picture",
+            ((w + 2.0 * TRACKS_MARGIN_M) * px_per_m).ceil(),
+            ((h + 2.0 * TRACKS_MARGIN_M) * px_per_m).ceil(),
+            w + 2.0 * TRACKS_MARGIN_M,
+            h + 2.0 * TRACKS_MARGIN_M,
+            ((TRACKS_MAX_SIDE_PX - 1.0) / side_m * 100.0).floor() / 100.0
+        );
+    }
+    Ok(())
+}
+
 pub fn run(a: &SlamArgs) -> Result<()> {
     if a.input.is_some() {
         return log::run(a);
@@ -125,12 +159,29 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         ..SlamConfig::default()
     };
     let span_s = controls.last().map_or(0.0, |c| c.0) - controls[0].0;
+    let t_end = controls.last().map_or(0.0, |c| c.0);
+    let gps: Vec<(f64, Point2)> = valid_gps_fixes(&data.gps, a.gps_max_speed)
+        .iter()
+        .filter(|f| f.t_s <= t_end)
+        .map(|f| (f.t_s, Point2::new(f.east_m, f.north_m)))
+        .collect();
 
     // Dead reckoning alone: the same filter with no scans.
     let started = Instant::now();
     let mut dr = EkfSlam::new(model, config, START_POSE, Matrix3::zeros())?;
     let dr_traj = replay(&mut dr, &controls, &[], |_, _| {})?;
     let dr_s = started.elapsed().as_secs_f64();
+    // The picture covers at least the GPS fixes and dead reckoning: refuse a scale it cannot
+    // take now, not after the SLAM run.
+    let px_per_m = a.px_per_m.unwrap_or(DEFAULT_PX_PER_M);
+    if px_per_m > 0.0 {
+        let pts: Vec<Point2> = gps
+            .iter()
+            .map(|g| g.1)
+            .chain(dr_traj.points().iter().map(|p| p.pose.position()))
+            .collect();
+        check_tracks_picture(&pts, px_per_m)?;
+    }
 
     // SLAM.
     let bar = super::progress_bar(
@@ -149,12 +200,6 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
     let slam_s = started.elapsed().as_secs_f64();
     bar.finish_and_clear();
 
-    let t_end = controls.last().map_or(0.0, |c| c.0);
-    let gps: Vec<(f64, Point2)> = valid_gps_fixes(&data.gps, a.gps_max_speed)
-        .iter()
-        .filter(|f| f.t_s <= t_end)
-        .map(|f| (f.t_s, Point2::new(f.east_m, f.north_m)))
-        .collect();
     let all_fixes = data.gps.iter().filter(|f| f.t_s <= t_end).count();
     let dr_score = score(&dr_traj, &gps)?;
     let slam_score = score(&slam_traj, &gps)?;
@@ -262,7 +307,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         );
         write_atomic(&a.out.join("report.json"), |w| w.write_all(json.as_bytes()))?;
     }
-    if a.px_per_m > 0.0 {
+    if px_per_m > 0.0 {
         let pos = |t: &Trajectory| -> Vec<Point2> {
             t.points().iter().map(|p| p.pose.position()).collect()
         };
@@ -278,7 +323,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
                 TrackLayer::Line(&slam_pts, [30, 90, 220]),
                 TrackLayer::Dots(&trees, [20, 140, 40]),
             ],
-            a.px_per_m,
+            px_per_m,
         )?;
         println!(
             "wrote {} (grey GPS, red dead reckoning, blue SLAM, green trees)",

@@ -22,7 +22,7 @@ use grovemap::{
 };
 use grovemap_io::{
     Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, read_grove,
-    render_heatmap, write_atomic,
+    ensure_not_an_input, render_heatmap, write_atomic,
 };
 
 use crate::cli::SlamArgs;
@@ -81,6 +81,9 @@ struct Row {
     reference: Option<Pose2>,
 }
 
+/// The files `slam --input` writes into `--out`.
+const OUTPUTS: [&str; 4] = ["trajectory.csv", "trees.csv", "summary.json", "slam.png"];
+
 /// Default trunk radius of a --grove CSV, metres.
 const CSV_TRUNK_RADIUS_M: f64 = 0.15;
 /// Default trunk radius to detect without a grove, metres (an orchard trunk).
@@ -90,6 +93,12 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     let Some(input) = &a.input else {
         bail!("--input LOG is missing");
     };
+    for name in OUTPUTS {
+        let inputs: Vec<&Path> = std::iter::once(input.as_path())
+            .chain(a.grove.as_deref())
+            .collect();
+        ensure_not_an_input(&a.out.join(name), &inputs)?;
+    }
     let format = a
         .format
         .as_deref()
@@ -147,6 +156,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     let (mut without_pose, mut bad_geometry, mut objects) = (0u64, 0u64, 0u64);
     let started = Instant::now();
     let mut records = 0u64;
+    let mut first_stamp_s: Option<f64> = None;
     while let Some(record) = log.next() {
         records += 1;
         if records.is_multiple_of(64) {
@@ -161,6 +171,12 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             }
             LogRecord::Person(_) => continue,
         };
+        if let Some(d) = a.duration_s {
+            let t0 = *first_stamp_s.get_or_insert(scan.stamp_s);
+            if scan.stamp_s > t0 + d {
+                break;
+            }
+        }
         let Some(pose) = scan.pose.or(last_odom) else {
             without_pose += 1;
             continue;
@@ -453,8 +469,15 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     } else {
         (landmarks.iter().map(|l| l.position).collect(), &prior_trees)
     };
+    if a.px_per_m == Some(0.0) {
+        println!(
+            "wrote trajectory.csv, trees.csv and summary.json to {} (no picture: --px-per-m 0)",
+            a.out.display()
+        );
+        return Ok(());
+    }
     let png = a.out.join("slam.png");
-    figure(
+    figure_scaled(
         &png,
         &Figure {
             objects: &store,
@@ -486,6 +509,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
                 },
             ],
         },
+        a.px_per_m,
     )?;
     println!(
         "wrote trajectory.csv, trees.csv, summary.json and slam.png to {}",
@@ -587,6 +611,15 @@ pub(crate) struct Figure<'a> {
 /// A heat map of the out-of-structure points (Gaussian KDE, 0.2 m or two cells) under both
 /// trajectories and both sets of trees, about 800 cells across.
 pub(crate) fn figure(path: &Path, f: &Figure<'_>) -> Result<()> {
+    figure_scaled(path, f, None)
+}
+
+/// Narrowest and widest `slam.png` `--px-per-m` may ask for (the figure's own limits).
+const FIGURE_WIDTH_PX: std::ops::RangeInclusive<u32> = 400..=20_000;
+
+/// [`figure`], `px_per_m` pixels per metre of the drawn data across (with `None`, 1200
+/// pixels wide), within [`FIGURE_WIDTH_PX`]: a scale outside them is clamped, with a note.
+fn figure_scaled(path: &Path, f: &Figure<'_>, px_per_m: Option<f64>) -> Result<()> {
     let mut all: Vec<Point2> = Vec::new();
     all.extend_from_slice(f.slam);
     all.extend_from_slice(f.odometry);
@@ -609,9 +642,21 @@ pub(crate) fn figure(path: &Path, f: &Figure<'_>) -> Result<()> {
         let bw = Bandwidth::isotropic((2.0 * res).max(0.2))?;
         Kde::new(f.objects, bw).density_grid(&spec)?
     };
+    let mut width_px = PlotOptions::default().width_px;
+    if let Some(px) = px_per_m {
+        let want = (w.max(0.0) * px).ceil();
+        let (lo, hi) = (*FIGURE_WIDTH_PX.start(), *FIGURE_WIDTH_PX.end());
+        width_px = want.clamp(f64::from(lo), f64::from(hi)) as u32;
+        if want < f64::from(lo) || want > f64::from(hi) {
+            eprintln!(
+                "note: --px-per-m {px} over the {w:.1} m the picture spans asks for {want} pixels across; drawn {width_px} pixels wide (the figure takes {lo} to {hi})"
+            );
+        }
+    }
     let options = PlotOptions {
         title: f.title.clone(),
         colormap: Colormap::WhiteRed,
+        width_px,
         value_label: "out-of-structure density (1/m²)".to_owned(),
         trees: f.trees.to_vec(),
         true_trees: f.prior_trees.to_vec(),
