@@ -89,7 +89,10 @@ fn issue_6_saves_follow_links_and_write_fifos_and_descriptors_directly() {
             .is_symlink()
     );
     let target = std::fs::read_to_string(dir.join("linkt/target.csv")).unwrap();
-    assert!(target.starts_with("x_m,y_m,density_per_m2\n"), "{target:.80}");
+    assert!(
+        target.starts_with("x_m,y_m,density_per_m2\n"),
+        "{target:.80}"
+    );
 
     // A FIFO: its reader receives the grid, and it stays a FIFO.
     let fifo = dir.join("grid.fifo");
@@ -163,7 +166,11 @@ fn issue_7_an_output_that_is_an_input_is_refused_before_any_work() {
             &["destroy the input"],
         );
     }
-    assert_eq!(std::fs::read(&looks).unwrap(), map_bytes, "the map is intact");
+    assert_eq!(
+        std::fs::read(&looks).unwrap(),
+        map_bytes,
+        "the map is intact"
+    );
     // --append reads and rewrites its own --out: still allowed.
     grovemap_ok(&["map", "--input", l, "--out", m, "--append"]);
 }
@@ -322,7 +329,10 @@ fn issue_12_messages_name_the_flag_the_value_and_the_requested_path() {
     assert!(!msg.contains("--rect"), "{msg}");
     let msg = refused(
         &["query", m, "--at", "1,1", "--layer", "bogus"],
-        &["\"bogus\" is not a layer", "hits, effort, presence or confidence"],
+        &[
+            "\"bogus\" is not a layer",
+            "hits, effort, presence or confidence",
+        ],
     );
     assert!(!msg.contains("NaN"), "{msg}");
     // An output under a regular file: the error names the path asked for.
@@ -381,7 +391,10 @@ fn issue_15_layer_outputs_are_labelled_and_unknown_cells_explained() {
     assert!(text.starts_with("x_m,y_m,presence\n"), "{text:.80}");
     assert!(stdout.contains("unknown cells are NaN"), "{stdout}");
     assert!(!stdout.contains("m square"), "{stdout}");
-    assert!(stdout.contains("presence probability of each cell"), "{stdout}");
+    assert!(
+        stdout.contains("presence probability of each cell"),
+        "{stdout}"
+    );
     let o = grovemap(&["query", m, "--at", "3,0", "--layer", "confidence"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let q = String::from_utf8_lossy(&o.stdout);

@@ -277,10 +277,8 @@ mod tests {
     }
 
     fn scratch(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!(
-            "grovemap-atomic-{name}-{}",
-            std::process::id()
-        ));
+        let dir =
+            std::env::temp_dir().join(format!("grovemap-atomic-{name}-{}", std::process::id()));
         let _ = fs::remove_dir_all(&dir);
         fs::create_dir_all(&dir).unwrap();
         dir
@@ -299,8 +297,18 @@ mod tests {
         let link2 = dir.join("link2.csv");
         std::os::unix::fs::symlink(&link, &link2).unwrap();
         write_atomic(&link2, |w| w.write_all(b"new")).unwrap();
-        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
-        assert!(fs::symlink_metadata(&link2).unwrap().file_type().is_symlink());
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert!(
+            fs::symlink_metadata(&link2)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         assert_eq!(fs::read(&target).unwrap(), b"new");
         // No temporary file left beside the link or the target.
         for d in [&dir, &dir.join("linkt")] {
@@ -313,7 +321,12 @@ mod tests {
         let dangling = dir.join("dangling.csv");
         std::os::unix::fs::symlink("linkt/new.csv", &dangling).unwrap();
         write_atomic(&dangling, |w| w.write_all(b"made")).unwrap();
-        assert!(fs::symlink_metadata(&dangling).unwrap().file_type().is_symlink());
+        assert!(
+            fs::symlink_metadata(&dangling)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         assert_eq!(fs::read(dir.join("linkt/new.csv")).unwrap(), b"made");
         fs::remove_dir_all(&dir).unwrap();
     }
@@ -346,9 +359,19 @@ mod tests {
         let link = dir.join("null.csv");
         std::os::unix::fs::symlink("/dev/null", &link).unwrap();
         write_atomic(&link, |w| w.write_all(b"gone")).unwrap();
-        assert!(fs::symlink_metadata(&link).unwrap().file_type().is_symlink());
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
         use std::os::unix::fs::FileTypeExt as _;
-        assert!(fs::metadata("/dev/null").unwrap().file_type().is_char_device());
+        assert!(
+            fs::metadata("/dev/null")
+                .unwrap()
+                .file_type()
+                .is_char_device()
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 

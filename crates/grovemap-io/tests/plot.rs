@@ -181,13 +181,23 @@ fn issue_17_the_scale_bar_hides_no_data() {
         .filter(|&y| pixel(&img, col, y) == top)
         .collect();
     let (y_top, y_bottom) = (rows[0], *rows.last().unwrap());
-    assert_eq!(rows.len() as u32, y_bottom - y_top + 1, "the column is hot throughout");
+    assert_eq!(
+        rows.len() as u32,
+        y_bottom - y_top + 1,
+        "the column is hot throughout"
+    );
     let row = (y_top + y_bottom) / 2;
-    let x_left = (0..img.width).find(|&x| pixel(&img, x, row) == top).unwrap();
+    let x_left = (0..img.width)
+        .find(|&x| pixel(&img, x, row) == top)
+        .unwrap();
     // The lower-left 150 x 60 pixels of the map (inside its 1.5 px frame) are all hot.
     for y in y_bottom - 60..=y_bottom {
         for x in x_left..x_left + 150 {
-            assert_eq!(pixel(&img, x, y), top, "pixel ({x}, {y}) of the map is covered");
+            assert_eq!(
+                pixel(&img, x, y),
+                top,
+                "pixel ({x}, {y}) of the map is covered"
+            );
         }
     }
     // And the scale bar is drawn: black pixels below the map, under its left end.

@@ -86,8 +86,7 @@ fn unknown_note(unknown: usize) -> String {
 /// Writes the Nav2 speed mask of `density` (a `layer` grid) into `dir`, and warns when the
 /// mask limits no cell.
 fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
     // The hits layer is a density: its collision probability is the mass in a robot-sized
     // square. The presence layer is already the probability that a look finds an object;
     // its unknown cells (NaN) are written as unknown (255, -1 in the OccupancyGrid).
@@ -138,7 +137,11 @@ fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Resu
             if max_p < a.p_min {
                 format!(", below --p-min {}: lower --p-min below it", a.p_min)
             } else {
-                format!(", which --k {} turns into {} %", a.k, speed_limit_percent(max_p, a.k, a.p_min))
+                format!(
+                    ", which --k {} turns into {} %",
+                    a.k,
+                    speed_limit_percent(max_p, a.k, a.p_min)
+                )
             }
         );
     }

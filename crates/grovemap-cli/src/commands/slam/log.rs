@@ -21,8 +21,8 @@ use grovemap::{
     Bandwidth, FittedGrid, Kde, NearestTree as _, ObservationStore, Point2, Pose2, ScanGeometry,
 };
 use grovemap_io::{
-    Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, read_grove,
-    ensure_not_an_input, render_heatmap, write_atomic,
+    Colormap, LogOptions, LogReader, LogRecord, PlotOptions, ScanRecord, ensure_not_an_input,
+    read_grove, render_heatmap, write_atomic,
 };
 
 use crate::cli::SlamArgs;
