@@ -115,13 +115,13 @@ pub fn layer(
     let pm = PresenceMap::new(map.store(), looks, bw, map.accuracy(), params);
     let g = pm.grid(layer, &spec)?;
     let unknown = g.unknown_cells();
-    let values = g
-        .values
-        .values()
-        .iter()
-        .zip(&g.known)
-        .map(|(&v, &k)| if k { v } else { f64::NAN })
-        .collect();
+    // NaN where unknown, in place (a second full-size copy costs 8 bytes a cell).
+    let mut values = g.values.into_values();
+    for (v, &k) in values.iter_mut().zip(&g.known) {
+        if !k {
+            *v = f64::NAN;
+        }
+    }
     Ok((
         DensityGrid::from_values(spec, values)?,
         bw,

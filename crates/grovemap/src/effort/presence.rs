@@ -169,6 +169,11 @@ impl PresenceEstimate {
     }
 }
 
+/// Cells [`PresenceMap::grid`] estimates at once (a block of rows): large enough that the
+/// per-call setup (a snapshot of each store) is negligible, small enough that the block's
+/// estimates (80 bytes a cell) stay near 80 MiB.
+const GRID_BLOCK_CELLS: usize = 1 << 20;
+
 /// A layer on a grid: the values (0 where unknown) and which cells are known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LayerGrid {
@@ -287,14 +292,26 @@ impl<'a> PresenceMap<'a> {
             .collect())
     }
 
-    /// `layer` at every cell centre of `spec`. `O(W H k)`.
+    /// `layer` at every cell centre of `spec`. `O(W H k)` time; the cell centres and
+    /// estimates are worked out a block of rows at a time (about a million cells), so the memory beyond the result is bounded whatever the grid's size.
     pub fn grid(&self, layer: Layer, spec: &GridSpec) -> Result<LayerGrid> {
-        let centres: Vec<Point2> = (0..spec.height())
-            .flat_map(|j| (0..spec.width()).map(move |i| spec.cell_center(i, j)))
-            .collect();
-        let est = self.at_many(&centres)?;
-        let known: Vec<bool> = est.iter().map(|e| e.layer(layer).is_some()).collect();
-        let values = est.iter().map(|e| e.layer(layer).unwrap_or(0.0)).collect();
+        let (w, h) = (spec.width(), spec.height());
+        let rows_per_block = (GRID_BLOCK_CELLS / w.max(1)).max(1);
+        let mut known: Vec<bool> = Vec::with_capacity(w * h);
+        let mut values: Vec<f64> = Vec::with_capacity(w * h);
+        let mut centres: Vec<Point2> = Vec::with_capacity(rows_per_block * w);
+        for j0 in (0..h).step_by(rows_per_block) {
+            centres.clear();
+            centres.extend(
+                (j0..(j0 + rows_per_block).min(h))
+                    .flat_map(|j| (0..w).map(move |i| spec.cell_center(i, j))),
+            );
+            for e in self.at_many(&centres)? {
+                let v = e.layer(layer);
+                known.push(v.is_some());
+                values.push(v.unwrap_or(0.0));
+            }
+        }
         Ok(LayerGrid {
             values: DensityGrid::from_values(*spec, values)?,
             known,
