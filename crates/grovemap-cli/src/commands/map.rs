@@ -227,8 +227,8 @@ impl Ingest<'_> {
 }
 
 pub fn run(a: &MapArgs) -> Result<()> {
-    grovemap_io::ensure_not_an_input(&a.out, &[&a.input])?;
     let format = a.format.as_deref().map(format).transpose()?;
+    grovemap_io::ensure_not_an_input(&a.out, &[&a.input])?;
     let options = LogOptions {
         strict: a.strict,
         range_max_m: a.range_max,
