@@ -385,9 +385,12 @@ mod tests {
             .to_string();
         assert!(msg.contains(&*path.to_string_lossy()), "{msg}");
         assert!(!msg.contains(".tmp-"), "{msg}");
-        let msg = write_atomic(&dir, |w| w.write_all(b"new"))
-            .unwrap_err()
-            .to_string();
+        // The OS's reason is the error's source (printed once by anyhow's chain).
+        let e = write_atomic(&dir, |w| w.write_all(b"new")).unwrap_err();
+        let msg = format!(
+            "{e}: {}",
+            std::error::Error::source(&e).map_or(String::new(), ToString::to_string)
+        );
         assert!(msg.contains("directory"), "{msg}");
         fs::remove_dir_all(&dir).unwrap();
     }
