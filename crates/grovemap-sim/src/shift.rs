@@ -513,9 +513,26 @@ pub fn ein(x: Real) -> Real {
 /// the new area's mass `(arrive + s)^(1/alpha) - arrive^(1/alpha)` equals the old area's
 /// `leave^(1/alpha)` at `s = (arrive^(1/alpha) + leave^(1/alpha))^alpha - arrive`
 /// (`T0 (2^alpha - 1)` when both are `T0`).
+///
+/// Computed in log space, `m (1 + r^(1/alpha))^alpha - arrive` with `m` the larger of the
+/// two times and `r <= 1` the smaller over the larger, so that a small `alpha` (a power
+/// `1/alpha` of 100 or 1000) neither overflows nor loses the answer: for `arrive >= leave` it
+/// is `arrive expm1(alpha ln1p(r^(1/alpha)))`, which tends to 0 as `alpha` does.
 pub fn equal_probability_t50(alpha: Real, leave_s: Real, arrive_s: Real) -> Real {
     let k = 1.0 / alpha;
-    (arrive_s.powf(k) + leave_s.powf(k)).powf(alpha) - arrive_s
+    let (big, small) = if arrive_s >= leave_s {
+        (arrive_s, leave_s)
+    } else {
+        (leave_s, arrive_s)
+    };
+    // r^k in log space: exp(k ln r), r <= 1 (0 when small is 0).
+    let rk = (k * (small / big).ln()).exp();
+    let log_factor = alpha * rk.ln_1p();
+    if arrive_s >= leave_s {
+        arrive_s * log_factor.exp_m1()
+    } else {
+        big * log_factor.exp() - arrive_s
+    }
 }
 
 /// The half-life policy's steady-rate model of the shift (threshold approximation; see
@@ -637,6 +654,41 @@ mod tests {
         assert!(
             (equal_probability_t50(0.5, 100.0, 100.0) - 100.0 * (2f64.sqrt() - 1.0)).abs() < 1e-9
         );
+    }
+
+    #[test]
+    fn equal_probability_t50_does_not_overflow_for_small_alpha() {
+        // The direct formula against the log-space one where it does not overflow.
+        let direct = |alpha: Real, l: Real, a: Real| {
+            let k = 1.0 / alpha;
+            (a.powf(k) + l.powf(k)).powf(alpha) - a
+        };
+        for &(alpha, l, a) in &[
+            (1.0, 1805.5, 1810.5),
+            (0.9, 1805.5, 1810.5),
+            (0.5, 1805.5, 1810.5),
+            (0.1, 1805.5, 1810.5),
+            (0.5, 300.0, 100.0),
+        ] {
+            let (d, t) = (direct(alpha, l, a), equal_probability_t50(alpha, l, a));
+            assert!(
+                (d - t).abs() < 1e-9 * d.abs().max(1.0),
+                "alpha {alpha}: {d} vs {t}"
+            );
+        }
+        // 1810.5^100 overflows the direct formula; the prediction is finite, positive and
+        // shrinks with alpha.
+        let mut last = Real::INFINITY;
+        for alpha in [0.05, 0.01, 0.001] {
+            let t = equal_probability_t50(alpha, 1805.5, 1810.5);
+            assert!(t.is_finite() && t > 0.0 && t < last, "alpha {alpha}: {t}");
+            last = t;
+        }
+        // alpha = 0.01: s = a ((1 + r^100)^0.01 - 1), r = 1805.5 / 1810.5.
+        let r: Real = 1805.5 / 1810.5;
+        let want = 1810.5 * ((1.0 + r.powi(100)).powf(0.01) - 1.0);
+        let got = equal_probability_t50(0.01, 1805.5, 1810.5);
+        assert!((got - want).abs() < 1e-9, "{got} vs {want}");
     }
 
     #[test]
