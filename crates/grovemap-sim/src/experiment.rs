@@ -47,15 +47,23 @@ pub enum Stage {
     /// The object probability in a square ahead of the robot from the bounded store (what the
     /// cautious behaviour of Section 5 asks every cycle).
     Probability,
+    /// Recording the observation effort ("looks") along the free part of every beam, when the
+    /// run records looks ([`MappingConfig::looks_quota`]); beyond the paper's Fig. 12, and
+    /// zero without looks.
+    Looks,
 }
 
+/// The number of timed stages ([`Stage::ALL`]).
+pub const STAGES: usize = 5;
+
 impl Stage {
-    /// All stages, in Fig. 12's order.
-    pub const ALL: [Stage; 4] = [
+    /// All stages: Fig. 12's order, then look recording.
+    pub const ALL: [Stage; STAGES] = [
         Stage::Classification,
         Stage::Slam,
         Stage::Subsampling,
         Stage::Probability,
+        Stage::Looks,
     ];
 
     /// A short name for reports.
@@ -65,6 +73,7 @@ impl Stage {
             Stage::Slam => "SLAM",
             Stage::Subsampling => "subsampling",
             Stage::Probability => "probability computation",
+            Stage::Looks => "look recording",
         }
     }
 
@@ -81,7 +90,7 @@ pub struct TimingBin {
     /// Scans in the stretch.
     pub frames: u64,
     /// Mean time per scan of each stage ([`Stage::ALL`] order), milliseconds.
-    pub mean_ms: [Real; 4],
+    pub mean_ms: [Real; STAGES],
     /// Observations in the bounded store at the end of the stretch.
     pub stored: usize,
 }
@@ -188,9 +197,9 @@ pub struct MappingRun {
     next_presence_s: Real,
     snapshots: Vec<Snapshot>,
     clock: Box<dyn FnMut() -> Real>,
-    totals_s: [Real; 4],
+    totals_s: [Real; STAGES],
     bins: Vec<TimingBin>,
-    bin: ([Real; 4], u64),
+    bin: ([Real; STAGES], u64),
     bin_end_s: Real,
     frames: u64,
     probability_sum: Real,
@@ -273,9 +282,9 @@ impl MappingRun {
             next_presence_s: 0.0,
             snapshots: Vec::new(),
             clock: Box::new(|| 0.0),
-            totals_s: [0.0; 4],
+            totals_s: [0.0; STAGES],
             bins: Vec::new(),
-            bin: ([0.0; 4], 0),
+            bin: ([0.0; STAGES], 0),
             bin_end_s: config.timing_bin_s,
             frames: 0,
             probability_sum: 0.0,
@@ -312,7 +321,7 @@ impl MappingRun {
         let geometry = self.sim.laser().geometry();
         let nominal = self.sim.world().grove().nominal();
         let dt = self.sim.laser().period_s();
-        let mut lap = [0.0; 4];
+        let mut lap = [0.0; STAGES];
 
         // SLAM prediction from the odometry increment.
         let t0 = (self.clock)();
@@ -370,10 +379,12 @@ impl MappingRun {
         }
         let t6 = (self.clock)();
         lap[Stage::Probability.index()] += t6 - t5;
-        // Observation effort (beyond the paper; outside the Fig. 12 stages).
+        // Observation effort (beyond the paper; timed as its own stage).
         if let Some(l) = &mut self.looks {
             l.record_scan(geometry, &frame.ranges_m, pose, frame.t_s)?;
         }
+        let t7 = (self.clock)();
+        lap[Stage::Looks.index()] += t7 - t6;
 
         for (k, v) in lap.iter().enumerate() {
             self.totals_s[k] += v;
@@ -428,7 +439,7 @@ impl MappingRun {
             mean_ms: sums.map(|s| 1e3 * s / n as Real),
             stored: self.bounded.len(),
         });
-        self.bin = ([0.0; 4], 0);
+        self.bin = ([0.0; STAGES], 0);
         self.bin_end_s = self.sim.time_s() + self.config.timing_bin_s;
     }
 
@@ -511,7 +522,7 @@ impl MappingRun {
     }
 
     /// Total run time of each stage ([`Stage::ALL`] order), seconds of the caller's clock.
-    pub fn stage_totals_s(&self) -> [Real; 4] {
+    pub fn stage_totals_s(&self) -> [Real; STAGES] {
         self.totals_s
     }
 
