@@ -81,14 +81,26 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
-    let mut pixels = vec![255u8; 3 * w as usize * h as usize];
-    let drawn: std::result::Result<(), String> = (|| {
-        let root = BitMapBackend::with_buffer(&mut pixels, (w, h)).into_drawing_area();
+    // Non-finite points are left out (plotters would draw them at the image's edge).
+    let finite = |s: &Series| -> Vec<(f64, f64)> {
+        s.points
+            .iter()
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect()
+    };
+    // Draws the chart into `pixels`, the series only `with_series`; returns the plotting
+    // area's pixel ranges (x, y).
+    type PixelRanges = (std::ops::Range<i32>, std::ops::Range<i32>);
+    let draw = |pixels: &mut [u8], with_series: bool| -> std::result::Result<PixelRanges, String> {
+        let root = BitMapBackend::with_buffer(pixels, (w, h)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let mut builder = ChartBuilder::on(&root);
         builder
             .caption(&chart.title, ("sans-serif", 22))
             .margin(14)
+            // Room for the last x tick label, centred on the right edge.
+            .margin_right(36)
             .x_label_area_size(44)
             .y_label_area_size(70);
         let line_style = |k: usize| PALETTE[k % PALETTE.len()].stroke_width(2);
@@ -104,8 +116,12 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .label_style(("sans-serif", 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
+            let range = c.plotting_area().get_pixel_range();
+            if !with_series {
+                return Ok(range);
+            }
             for (k, s) in chart.series.iter().enumerate() {
-                let p: Vec<(f64, f64)> = s.points.iter().map(|&(x, y)| (x, y.max(lo))).collect();
+                let p: Vec<(f64, f64)> = finite(s).iter().map(|&(x, y)| (x, y.max(lo))).collect();
                 c.draw_series(LineSeries::new(p, line_style(k)))
                     .map_err(|e| e.to_string())?
                     .label(s.label.as_str())
@@ -119,6 +135,8 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .label_font(("sans-serif", 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())?;
+            Ok(range)
         } else {
             let lo = y0.min(0.0);
             let hi = if y1 > lo { y1 * 1.1 } else { lo + 1.0 };
@@ -131,8 +149,12 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .label_style(("sans-serif", 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
+            let range = c.plotting_area().get_pixel_range();
+            if !with_series {
+                return Ok(range);
+            }
             for (k, s) in chart.series.iter().enumerate() {
-                c.draw_series(LineSeries::new(s.points.clone(), line_style(k)))
+                c.draw_series(LineSeries::new(finite(s), line_style(k)))
                     .map_err(|e| e.to_string())?
                     .label(s.label.as_str())
                     .legend(move |(x, y)| {
@@ -145,10 +167,27 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .label_font(("sans-serif", 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
+            root.present().map_err(|e| e.to_string())?;
+            Ok(range)
         }
-        root.present().map_err(|e| e.to_string())?;
-        Ok(())
-    })();
-    drawn.map_err(invalid)?;
+    };
+    // Thick lines are drawn as polygons whose joins can spike far outside the plotting area
+    // where a series turns back sharply (a speed that drops to 0 and rises again within a
+    // pixel): the series are clipped to the plotting area by restoring every pixel outside
+    // it from a drawing of the axes alone.
+    let mut pixels = vec![255u8; 3 * w as usize * h as usize];
+    let (xr, yr) = draw(&mut pixels, true).map_err(invalid)?;
+    let mut frame = vec![255u8; pixels.len()];
+    draw(&mut frame, false).map_err(invalid)?;
+    for (k, (px, fr)) in pixels
+        .chunks_exact_mut(3)
+        .zip(frame.chunks_exact(3))
+        .enumerate()
+    {
+        let (x, y) = ((k % w as usize) as i32, (k / w as usize) as i32);
+        if !(xr.contains(&x) && yr.contains(&y)) {
+            px.copy_from_slice(fr);
+        }
+    }
     crate::heatmap::write_png_rgb(path, w, h, &pixels)
 }
