@@ -264,16 +264,18 @@ pub struct SimulateTrialArgs {
     /// Master seed of the simulated world (cone noise, odometry, laser).
     #[arg(long, default_value_t = 2018)]
     pub seed: u64,
-    /// Simulated seconds (the paper's trial ran 500 s).
-    #[arg(long, default_value_t = 500.0)]
+    /// Simulated seconds (the paper's trial ran 500 s; at most 86400, one day), rounded up
+    /// to whole 0.1 s control periods.
+    #[arg(long, default_value_t = 500.0, allow_negative_numbers = true, value_parser = crate::flags::simulated_s)]
     pub duration_s: f64,
     /// Replace the scripted walker by a recorded pedestrian (ETH/UCY obsmat.txt or the
     /// Edinburgh CSV): the person who walks farthest in the file, moved and scaled onto the
     /// crossing (time scaled alike, so the walking speed stays real), forward and back.
     #[arg(long)]
     pub pedestrians: Option<PathBuf>,
-    /// Frame rate of the pedestrian file's frame numbers, Hz [default: by dataset].
-    #[arg(long)]
+    /// Frame rate of the pedestrian file's frame numbers, Hz, at most 1000 (only with
+    /// --pedestrians) [default: by dataset].
+    #[arg(long, requires = "pedestrians", allow_negative_numbers = true, value_parser = crate::flags::frame_rate_hz)]
     pub frame_rate: Option<f64>,
 }
 
@@ -296,7 +298,7 @@ pub struct SimulateSlamArgs {
     #[arg(long, default_value_t = 14)]
     pub trees_per_row: u32,
     /// Classification threshold delta beyond the bark, metres (Section 6.1's 0.5).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true, value_parser = crate::flags::positive)]
     pub delta: f64,
     /// What SLAM starts from: `grove`, the nominal regular grove (the paper's case), or
     /// `none`, no map: trunks found on the raw scans and mapped as new landmarks, scored by
@@ -304,8 +306,9 @@ pub struct SimulateSlamArgs {
     #[arg(long, value_enum, default_value = "grove")]
     pub prior: SimPrior,
     /// Also write the run as a scans CSV log that `grovemap slam --input` reads (the sensor's
-    /// dead-reckoning pose per scan), and beside it LOG.truth.csv with the sensor's true pose
-    /// (t,x,y,theta) per scan, to score a SLAM run on the log.
+    /// dead-reckoning pose per scan), and beside it LOG.truth.csv (`--log run.csv` writes
+    /// run.truth.csv) with the sensor's true pose (t,x,y,theta) per scan, to score a SLAM run
+    /// on the log. Its directory must exist.
     #[arg(long, value_name = "LOG.csv")]
     pub log: Option<PathBuf>,
     /// Weed patches around the trees [default: the scenario's 150]. They are static circles
@@ -338,29 +341,29 @@ pub struct CoverageArgs {
     /// Master seed (worker phases, laser noise, stores, look sampler).
     #[arg(long, default_value_t = 2018)]
     pub seed: u64,
-    /// Passes along the busy corridor.
-    #[arg(long, default_value_t = 10)]
+    /// Passes along the busy corridor (at least 1).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(u32).range(1..))]
     pub passes_busy: u32,
-    /// Passes along the quiet corridor.
-    #[arg(long, default_value_t = 1)]
+    /// Passes along the quiet corridor (at least 1).
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..))]
     pub passes_quiet: u32,
     /// Length of each corridor, metres.
-    #[arg(long, default_value_t = 24.0)]
+    #[arg(long, default_value_t = 24.0, allow_negative_numbers = true, value_parser = crate::flags::positive)]
     pub corridor_length: f64,
-    /// True presence of a worker at each place (fraction of the time).
-    #[arg(long, default_value_t = 0.3)]
+    /// True presence of a worker at each place (fraction of the time, strictly between 0 and 1).
+    #[arg(long, default_value_t = 0.3, allow_negative_numbers = true, value_parser = crate::flags::open_fraction)]
     pub presence: f64,
-    /// Quota of the hits store.
-    #[arg(long, default_value_t = 10_000)]
+    /// Quota of the hits store (1 to 2^31 - 1).
+    #[arg(long, default_value_t = 10_000, value_parser = crate::flags::quota)]
     pub quota: usize,
-    /// Quota of the store of looks.
-    #[arg(long, default_value_t = 200_000)]
+    /// Quota of the store of looks (1 to 2^31 - 1).
+    #[arg(long, default_value_t = 200_000, value_parser = crate::flags::quota)]
     pub looks_quota: usize,
     /// Expected looks per metre of free beam.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, allow_negative_numbers = true, value_parser = crate::flags::positive)]
     pub looks_per_m: f64,
     /// Cell size of the figures' grids, metres.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true, value_parser = crate::flags::positive)]
     pub resolution: f64,
 }
 
@@ -373,11 +376,16 @@ pub struct SimulateShiftArgs {
     /// Master seed of the simulated world.
     #[arg(long, default_value_t = 2018)]
     pub seed: u64,
-    /// When the worker changes area, seconds (the run lasts twice as long).
-    #[arg(long, default_value_t = 1800.0)]
+    /// How long the worker works in the old area before changing, seconds (at most 43200).
+    /// The worker walks a 4 m line back and forth at 1 m/s, so the time is snapped to whole
+    /// walks: floor(SECONDS / 4) walks, made odd (at least one), and the worker leaves the old
+    /// area 1.5 s after the last (1 to 7 give 5.5 s, 1800 gives 1805.5 s; the run prints the
+    /// times used). It then walks 5 s to the new area and works there as long, so the run
+    /// lasts twice the snapped time plus 6.5 s.
+    #[arg(long, default_value_t = 1800.0, allow_negative_numbers = true, value_parser = crate::flags::half_run_s)]
     pub change_s: f64,
-    /// Storage quota C of every store.
-    #[arg(long, default_value_t = 1000)]
+    /// Storage quota C of every store (1 to 2^31 - 1).
+    #[arg(long, default_value_t = 1000, value_parser = crate::flags::quota)]
     pub quota: usize,
     /// Forgetting exponents of the equal-probability stores, comma-separated.
     #[arg(long, default_value = "1,0.9,0.5")]
@@ -402,8 +410,9 @@ pub struct SimulateRunArgs {
     /// Laps of the eight-shaped path [default: 1 for weeds, 10 for workers].
     #[arg(long)]
     pub laps: Option<u32>,
-    /// Storage quota C [default: 1000 for weeds, 10000 for workers].
-    #[arg(long)]
+    /// Storage quota C, at least 20 (the maps are Botev's kde2d, which needs 20 stored
+    /// observations) [default: 1000 for weeds, 10000 for workers].
+    #[arg(long, allow_negative_numbers = true, value_parser = crate::flags::kde2d_quota)]
     pub quota: Option<usize>,
     /// Rows of the grove (the paper's 9 by default; fewer for a quick run).
     #[arg(long, default_value_t = 9)]
@@ -412,7 +421,7 @@ pub struct SimulateRunArgs {
     #[arg(long, default_value_t = 14)]
     pub trees_per_row: u32,
     /// Cells per side of the common map grid (a power of two, 16..=4096).
-    #[arg(long, default_value_t = 256)]
+    #[arg(long, default_value_t = 256, allow_negative_numbers = true, value_parser = crate::flags::grid_cells)]
     pub grid: usize,
     /// Observation effort recorded beside the bounded store and saved in its map files.
     #[command(flatten)]
@@ -460,7 +469,7 @@ pub struct DemoArgs {
     #[arg(long, default_value = "0.3,0.3")]
     pub bandwidth: String,
     /// Heat map resolution, metres per pixel.
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, allow_negative_numbers = true, value_parser = crate::flags::positive)]
     pub resolution: f64,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/demo")]

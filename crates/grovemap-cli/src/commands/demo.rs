@@ -18,7 +18,24 @@ use rand_distr::{Distribution as _, Normal};
 
 use super::human_bytes;
 use crate::cli::DemoArgs;
+use crate::console::outln;
 use crate::parse;
+
+/// The most cells the density picture may have (`--resolution`), 4096^2.
+const MAX_CELLS: usize = 16_777_216;
+
+/// The store's acceptance probability `p` for people: plain decimals down to 1e-4, then
+/// scientific notation (tiny values stay visible), and a word on 0 (the product
+/// `p (C/N)^alpha` has gone below the smallest double, as a very large alpha makes it).
+pub(crate) fn format_p(p: f64) -> String {
+    if p == 0.0 {
+        "0 (below the smallest double: the store takes in no new observation)".to_owned()
+    } else if p >= 1e-4 {
+        format!("{p:.6}")
+    } else {
+        format!("{p:.4e}")
+    }
+}
 
 const ROWS: usize = 9;
 const TREES: usize = 14;
@@ -88,8 +105,21 @@ impl Orchard {
 }
 
 pub fn run(a: &DemoArgs) -> Result<()> {
+    anyhow::ensure!(a.per_period > 0, "--per-period must be at least 1");
     let bandwidth = parse::bandwidth(&a.bandwidth)?;
     let store = parse::store(&a.store, 2.0)?;
+    // The picture's grid, checked before the stream (clap has checked --resolution > 0).
+    let margin = 3.0;
+    let origin = Point2::new(-margin, -margin);
+    let width = (((ROWS - 1) as f64 * ROW_SPACING_M + 2.0 * margin) / a.resolution).ceil();
+    let height = (((TREES - 1) as f64 * TREE_SPACING_M + 2.0 * margin) / a.resolution).ceil();
+    anyhow::ensure!(
+        a.resolution.is_finite() && a.resolution > 0.0 && width * height <= MAX_CELLS as f64,
+        "--resolution {} m: the picture would have {width:.0} x {height:.0} cells, more than {MAX_CELLS}; use a coarser resolution",
+        a.resolution
+    );
+    let (width, height) = (width as usize, height as usize);
+    let spec = GridSpec::new(origin, a.resolution, width, height).context("--resolution")?;
     let grove = RegularGrove::new(GroveLayout {
         row_spacing_m: ROW_SPACING_M,
         tree_spacing_m: TREE_SPACING_M,
@@ -98,7 +128,6 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     })?;
     let mut map = ObjectMap::new(store, bandwidth).with_grove(Grove::Regular(grove));
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
-    anyhow::ensure!(a.per_period > 0, "--per-period must be at least 1");
 
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(a.store.seed ^ 0x5eed);
     let unit = Normal::new(0.0, 1.0).context("normal distribution")?;
@@ -106,8 +135,9 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     let periods = a.observations.div_ceil(a.per_period as u64);
     let bar = super::progress_bar(
         a.observations,
-        "{spinner} streaming [{bar:30}] {human_pos}/{human_len} observations ({per_sec}, {eta})",
+        "{spinner} streaming [{bar:30}] {human_pos}/{human_len} observations ({rate}, {eta})",
     )?;
+    let bar = crate::console::with_rate(bar);
     let started = Instant::now();
     let mut batch = Vec::with_capacity(a.per_period);
     let mut offered = 0u64;
@@ -127,22 +157,22 @@ pub fn run(a: &DemoArgs) -> Result<()> {
 
     let store = map.store();
     let kde = map.kde()?;
-    println!(
-        "offered {} observations in {:.2} s ({:.1} M/s); stored {} (quota {}), p = {:.4e}",
+    outln!(
+        "offered {} observations in {:.2} s ({:.1} M/s); stored {} (quota {}), p = {}",
         store.offered(),
         ingest.as_secs_f64(),
-        store.offered() as f64 / ingest.as_secs_f64() / 1e6,
+        store.offered() as f64 / ingest.as_secs_f64().max(1e-9) / 1e6,
         store.len(),
         store.quota().map_or("none".to_owned(), |c| c.to_string()),
-        store.p()
+        format_p(store.p())
     );
-    println!(
+    outln!(
         "memory: {} ({:.1} bytes per stored observation, index included)",
         human_bytes(store.memory_bytes()),
         store.memory_bytes() as f64 / store.len().max(1) as f64
     );
     let bw = kde.bandwidth();
-    println!("bandwidth: hx = {:.3} m, hy = {:.3} m", bw.hx(), bw.hy());
+    outln!("bandwidth: hx = {:.3} m, hy = {:.3} m", bw.hx(), bw.hy());
     let heaviest = orchard
         .patches
         .iter()
@@ -154,7 +184,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         ("worker corridor", Point2::new(orchard.worker_x_m, 26.0)),
         ("open ground", Point2::new(1.5 * ROW_SPACING_M + 2.9, 2.0)),
     ] {
-        println!(
+        outln!(
             "density at {name} ({:.1}, {:.1}): {:.4} per m^2",
             p.x,
             p.y,
@@ -163,17 +193,11 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     }
     let ahead = Rect::around(Point2::new(orchard.worker_x_m, 26.0), 1.0, 1.0)
         .context("rectangle around the corridor")?;
-    println!(
+    outln!(
         "probability of an object in the 2 m x 2 m square on the corridor: {:.4}",
         kde.probability_in(&ahead)
     );
 
-    let margin = 3.0;
-    let origin = Point2::new(-margin, -margin);
-    let width = (((ROWS - 1) as f64 * ROW_SPACING_M + 2.0 * margin) / a.resolution).ceil() as usize;
-    let height =
-        (((TREES - 1) as f64 * TREE_SPACING_M + 2.0 * margin) / a.resolution).ceil() as usize;
-    let spec = GridSpec::new(origin, a.resolution, width, height)?;
     let map_path = a.out.join("map.grovemap");
     save_map(&map_path, &map.clone().with_grid(spec))?;
     let csv = a.out.join("stored.csv");
@@ -198,7 +222,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         ..PlotOptions::default()
     };
     render_heatmap(&png, &grid, &options)?;
-    println!(
+    outln!(
         "wrote {} (the map), {} (the stored points) and {} (density on {width} x {height} cells of {} m, peak {:.3} per m^2)",
         map_path.display(),
         csv.display(),

@@ -27,11 +27,15 @@ use crate::cli::{
     CoverageArgs, SimulateArgs, SimulateRunArgs, SimulateShiftArgs, SimulateTrialArgs,
     SimulateWhich,
 };
+use crate::console::{outln, warnln};
 
 mod slam;
 
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
+
+/// The most cells a figure's grid may have (`simulate coverage --resolution`), 4096^2.
+const MAX_FIGURE_CELLS: f64 = 16_777_216.0;
 
 pub fn run(a: &SimulateArgs) -> Result<()> {
     match &a.which {
@@ -53,15 +57,32 @@ fn policy_label(p: grovemap::Policy) -> String {
     }
 }
 
+/// `v` with `decimals` decimals, or `n/a (why)` when it is not finite (no samples, nothing
+/// to divide by): the console's counterpart of the report's `null`.
+fn or_na(v: f64, decimals: usize, why: &str) -> String {
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        format!("n/a ({why})")
+    }
+}
+
+/// A comma-separated list of positive finite numbers (an empty string is an empty list).
 fn list(s: &str, what: &str) -> Result<Vec<f64>> {
     if s.trim().is_empty() {
         return Ok(Vec::new());
     }
     s.split(',')
         .map(|f| {
-            f.trim()
+            let v = f
+                .trim()
                 .parse::<f64>()
-                .with_context(|| format!("{what} {s:?}: {f:?} is not a number"))
+                .with_context(|| format!("{what} {s:?}: {f:?} is not a number"))?;
+            anyhow::ensure!(
+                v.is_finite() && v > 0.0,
+                "{what} {s:?}: {f:?} is not a positive finite number"
+            );
+            Ok(v)
         })
         .collect()
 }
@@ -96,6 +117,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         run.duration_s().ceil() as u64,
         "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
     )?;
+
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
@@ -111,9 +133,10 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     let mut series = Vec::new();
     // The maps' default grid: both areas and the robot, 10 cm cells.
     let grid = GridSpec::new(Point2::new(-8.0, -16.0), 0.1, 220, 130)?;
-    println!(
-        "the worker leaves the old area at {:.0} s and enters the new one at {:.0} s (time 0 below) of {:.0} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
+    outln!(
+        "the worker leaves the old area at {:.1} s (--change-s {} snapped to whole 4 s walks) and enters the new one at {:.1} s (time 0 below) of {:.1} s; C = {}; {} observations offered ({:.1}/s in the old area before, {:.1}/s in the new after); {wall_s:.1} s wall",
         r.times.leave_s,
+        a.change_s,
         r.times.arrive_s,
         r.duration_s,
         r.quota,
@@ -121,9 +144,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         r.rate_old_per_s,
         r.rate_new_per_s
     );
-    println!(
-        "policy                 stated/theory t50   measured t50   share at +60 s  +300 s  end"
-    );
+    outln!("policy                 stated/theory t50   measured t50   share at +60 s  +300 s  end");
     let at = |c: &grovemap_sim::shift::PolicyCurve, s: f64| {
         c.t_after_s
             .iter()
@@ -132,14 +153,18 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     };
     for (c, store) in r.curves.iter().zip(&r.stores) {
         let label = policy_label(c.policy);
-        let fmt = |v: Option<f64>| v.map_or("not reached".to_owned(), |t| format!("{t:.1} s"));
-        println!(
-            "{label:<22} {:>17}   {:>12}   {:>13.3}  {:>6.3}  {:.3}",
+        let fmt = |v: Option<f64>| {
+            v.filter(|t| t.is_finite())
+                .map_or("not reached".to_owned(), |t| format!("{t:.1} s"))
+        };
+        let share = |v: f64| or_na(v, 3, "run too short");
+        outln!(
+            "{label:<22} {:>17}   {:>12}   {:>13}  {:>6}  {}",
             fmt(c.theory_t50_s),
             fmt(c.measured_t50_s),
-            at(c, 60.0),
-            at(c, 300.0),
-            c.final_share
+            share(at(c, 60.0)),
+            share(at(c, 300.0)),
+            share(c.final_share)
         );
         let (kind, param) = match c.policy {
             Policy::EqualProbability { alpha } => ("equal_probability", alpha),
@@ -223,7 +248,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             size_px: (1100, 650),
         },
     )?;
-    println!(
+    outln!(
         "wrote report.json, shift_share.png and shift_*.grovemap to {}",
         a.out.display()
     );
@@ -331,6 +356,7 @@ fn drive(run: &mut MappingRun, scenario: &Scenario) -> Result<f64> {
         estimate_s.ceil() as u64,
         "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
     )?;
+    bar.set_message("lap 1, 0 stored");
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
@@ -358,8 +384,8 @@ fn timing_json(run: &MappingRun, wall_s: f64) -> J {
     let frames = run.frames().max(1) as f64;
     let stages = Stage::ALL
         .iter()
-        .map(|s| {
-            let i = Stage::ALL.iter().position(|x| x == s).unwrap_or(0);
+        .enumerate()
+        .map(|(i, s)| {
             J::O(vec![
                 ("stage", J::S(s.name().to_owned())),
                 ("total_s", J::N(totals[i])),
@@ -397,6 +423,10 @@ fn timing_json(run: &MappingRun, wall_s: f64) -> J {
                     "probability_ms",
                     J::A(bins.iter().map(|b| J::N(b.mean_ms[3])).collect()),
                 ),
+                (
+                    "look_recording_ms",
+                    J::A(bins.iter().map(|b| J::N(b.mean_ms[4])).collect()),
+                ),
             ]),
         ),
     ])
@@ -407,6 +437,8 @@ fn timing_png(path: &Path, run: &MappingRun, title: &str) -> Result<()> {
     let series = Stage::ALL
         .iter()
         .enumerate()
+        // Without looks their stage is zero throughout: no line for it.
+        .filter(|&(i, _)| run.looks().is_some() || Stage::ALL[i] != Stage::Looks)
         .map(|(i, s)| Series {
             label: s.name().to_owned(),
             points: bins.iter().map(|b| (b.t_s, b.mean_ms[i])).collect(),
@@ -432,14 +464,17 @@ fn stage_line(run: &MappingRun, wall_s: f64) -> String {
     let parts: Vec<String> = Stage::ALL
         .iter()
         .enumerate()
+        .filter(|&(i, _)| run.looks().is_some() || Stage::ALL[i] != Stage::Looks)
         .map(|(i, s)| format!("{} {:.3} ms", s.name(), 1e3 * totals[i] / frames))
         .collect();
+    let timed_s: f64 = totals.iter().sum();
     format!(
-        "run: {} scans, {:.0} s simulated in {:.1} s wall; per scan: {}",
+        "run: {} scans, {:.0} s simulated in {:.1} s wall; per scan: {} (the stages {:.1} s of the wall time; the rest is the simulator: world, ray casting, agents)",
         run.frames(),
         run.time_s(),
         wall_s,
-        parts.join(", ")
+        parts.join(", "),
+        timed_s
     )
 }
 
@@ -448,8 +483,20 @@ fn with_looks(mut config: MappingConfig, a: &SimulateRunArgs) -> Result<MappingC
     config.looks_quota = if a.looks.no_looks {
         None
     } else {
-        Some(crate::parse::quota(&a.looks.looks_quota).context("--looks-quota")?)
+        Some(
+            match crate::flags::quota_or_inf("--looks-quota", &a.looks.looks_quota)
+                .map_err(anyhow::Error::msg)?
+            {
+                Some(c) => grovemap::Quota::Bounded(c),
+                None => grovemap::Quota::Unbounded,
+            },
+        )
     };
+    anyhow::ensure!(
+        a.looks.looks_per_m.is_finite() && a.looks.looks_per_m > 0.0,
+        "--looks-per-m must be a positive finite number, not {}",
+        a.looks.looks_per_m
+    );
     config.looks_per_m = a.looks.looks_per_m;
     Ok(config)
 }
@@ -597,25 +644,28 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     let kept_pct = 100.0 * bounded.len() as f64 / offered.max(1) as f64;
     let (slam_rms, odom_rms) = run.trajectory_rms_m();
 
-    println!(
+    outln!(
         "observations: {offered} offered, {} kept ({kept_pct:.2} %); paper: 20,129 and 1000 (4.96 %)",
         bounded.len()
     );
-    println!(
+    outln!(
         "bounded vs unbounded map: Hellinger {:.3}, correlation {:.3}",
-        b_vs_u.hellinger, b_vs_u.correlation
+        b_vs_u.hellinger,
+        b_vs_u.correlation
     );
     for (name, c) in [
         ("unbounded KDE", &u_vs_t),
         ("bounded KDE (C)", &b_vs_t),
         ("histogram (C cells)", &h_vs_t),
     ] {
-        println!(
+        outln!(
             "vs true weed density: {name:<20} ISE {:.4}, Hellinger {:.3}, correlation {:.3}",
-            c.ise, c.hellinger, c.correlation
+            c.ise,
+            c.hellinger,
+            c.correlation
         );
     }
-    println!(
+    outln!(
         "histogram: {hist_cells} cells of {:.2} m^2 over {:.0} m^2; bandwidths: unbounded {:.3} x {:.3} m, bounded {:.3} x {:.3} m",
         hist_side * hist_side,
         area.width() * area.height(),
@@ -624,8 +674,8 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         bw_b.0,
         bw_b.1
     );
-    println!("trajectory RMS error: SLAM {slam_rms:.3} m, odometry {odom_rms:.3} m");
-    println!("{}", stage_line(&run, wall_s));
+    outln!("trajectory RMS error: SLAM {slam_rms:.3} m, odometry {odom_rms:.3} m");
+    outln!("{}", stage_line(&run, wall_s));
 
     let out = &a.out;
     save(
@@ -760,7 +810,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         ("timing", timing_json(&run, wall_s)),
     ]);
     write_json(&out.join("report.json"), &report)?;
-    println!(
+    outln!(
         "wrote report.json, weeds_{{unbounded,bounded}}.grovemap, observations.npy, truth.npy, fig6{{a,b,c,d}}_*.png, truth.png, histogram.png and fig12_timing.png to {}",
         out.display()
     );
@@ -787,18 +837,24 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
     let mut snaps_json = Vec::new();
     let mut ratios = Vec::new();
     for s in run.snapshots() {
-        let (g, bw) =
-            kde_map(&s.store, &spec).with_context(|| format!("the map after {} laps", s.laps))?;
+        let (g, bw) = kde_map(&s.store, &spec).with_context(|| {
+            format!(
+                "the map after {} lap(s) ({} observations stored)",
+                s.laps,
+                s.store.len()
+            )
+        })?;
         let contrast = casual_contrast(sim, &g, 0.5, 1.0)?;
         let truth = presence_truth(&s.presence, 0.3, &spec)?;
         let vs_truth = compare_grids(g.values(), truth.values(), cell_a)?;
-        println!(
-            "after {} lap(s) ({:.0} s): {} of {} observations kept; casual path density / regular paths = {:.3}; vs true presence: Hellinger {:.3}, correlation {:.3}",
+        outln!(
+            "after {} {} ({:.0} s): {} of {} observations kept; casual path density / regular paths = {}; vs true presence: Hellinger {:.3}, correlation {:.3}",
             s.laps,
+            if s.laps == 1 { "lap" } else { "laps" },
             s.t_s,
             s.store.len(),
             s.store.offered(),
-            contrast.ratio,
+            or_na(contrast.ratio, 3, "no regular-path density"),
             vs_truth.hellinger,
             vs_truth.correlation
         );
@@ -852,8 +908,8 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         ]));
     }
     let (slam_rms, odom_rms) = run.trajectory_rms_m();
-    println!("trajectory RMS error: SLAM {slam_rms:.3} m, odometry {odom_rms:.3} m");
-    println!("{}", stage_line(&run, wall_s));
+    outln!("trajectory RMS error: SLAM {slam_rms:.3} m, odometry {odom_rms:.3} m");
+    outln!("{}", stage_line(&run, wall_s));
     timing_png(
         &a.out.join("fig12_timing.png"),
         &run,
@@ -869,13 +925,21 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         ("timing", timing_json(&run, wall_s)),
     ]);
     write_json(&a.out.join("report.json"), &report)?;
-    if let (Some(first), Some(last)) = (ratios.first(), ratios.last()) {
-        println!(
-            "casual path relative density: {:.3} after {} lap(s), {:.3} after {} laps",
-            first.1, first.0, last.1, last.0
-        );
+    match ratios.as_slice() {
+        [] => {}
+        [(laps, ratio)] => outln!(
+            "casual path relative density: {} after {laps} {}",
+            or_na(*ratio, 3, "no regular-path density"),
+            if *laps == 1 { "lap" } else { "laps" }
+        ),
+        [(first_laps, first), .., (last_laps, last)] => outln!(
+            "casual path relative density: {} after {first_laps} {}, {} after {last_laps} laps",
+            or_na(*first, 3, "no regular-path density"),
+            if *first_laps == 1 { "lap" } else { "laps" },
+            or_na(*last, 3, "no regular-path density")
+        ),
     }
-    println!(
+    outln!(
         "wrote report.json, workers_lap*.grovemap, fig8_lap*.png, truth_lap*.png and fig12_timing.png to {}",
         a.out.display()
     );
@@ -884,6 +948,14 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
 
 /// The person who walks farthest in a pedestrian file, for the trial's crossing.
 fn read_track(path: &Path, frame_rate_hz: Option<f64>) -> Result<RecordedTrack> {
+    // Checked here so that the error names the flag and gives the OS's reason once.
+    let meta = std::fs::metadata(path)
+        .with_context(|| format!("--pedestrians {}: cannot read it", path.display()))?;
+    anyhow::ensure!(
+        meta.is_file(),
+        "--pedestrians {}: not a file",
+        path.display()
+    );
     let options = LogOptions {
         frame_rate_hz,
         ..LogOptions::default()
@@ -922,6 +994,7 @@ fn zones_json(z: &[ZoneStats; 3]) -> J {
             .iter()
             .zip(z)
             .map(|(zone, s)| {
+                let frac = |v: f64| if s.samples == 0 { f64::NAN } else { v };
                 (
                     zone.name(),
                     J::O(vec![
@@ -929,8 +1002,9 @@ fn zones_json(z: &[ZoneStats; 3]) -> J {
                         ("mean_speed_mps", J::N(s.mean_speed_mps)),
                         ("min_speed_mps", J::N(s.min_speed_mps)),
                         ("mean_p", J::N(s.mean_p)),
-                        ("stopped_fraction", J::N(s.stopped_fraction)),
-                        ("safety_stop_fraction", J::N(s.safety_stop_fraction)),
+                        // Fractions of no periods are undefined (null), not 0.
+                        ("stopped_fraction", J::N(frac(s.stopped_fraction))),
+                        ("safety_stop_fraction", J::N(frac(s.safety_stop_fraction))),
                     ]),
                 )
             })
@@ -943,13 +1017,17 @@ fn zone_line(z: &[ZoneStats; 3]) -> String {
         .iter()
         .zip(z)
         .map(|(zone, s)| {
-            format!(
-                "{} {:.3} m/s (p {:.3}, {} periods)",
-                zone.name(),
-                s.mean_speed_mps,
-                s.mean_p,
-                s.samples
-            )
+            if s.samples == 0 {
+                format!("{} n/a (no periods there)", zone.name())
+            } else {
+                format!(
+                    "{} {:.3} m/s (p {:.3}, {} periods)",
+                    zone.name(),
+                    s.mean_speed_mps,
+                    s.mean_p,
+                    s.samples
+                )
+            }
         })
         .collect::<Vec<_>>()
         .join(", ")
@@ -999,7 +1077,7 @@ fn trial_params_json(c: &TrialConfig, person: J) -> J {
                 J::N(n.area.offset_m),
             ]),
         ),
-        ("estimator", J::S(format!("{:?}", n.estimator))),
+        ("estimator", estimator_json(n.estimator)),
         ("delta_m", J::N(c.mapping.delta_m)),
         ("quota", J::I(c.mapping.quota as u64)),
         ("bandwidth_m", J::N(c.bandwidth_m)),
@@ -1012,6 +1090,32 @@ fn trial_params_json(c: &TrialConfig, person: J) -> J {
     ])
 }
 
+/// The collision-probability estimator as an object: its kind and its counts.
+fn estimator_json(e: grovemap::nav::CollisionEstimator) -> J {
+    use grovemap::nav::CollisionEstimator as E;
+    match e {
+        E::Random { samples } => J::O(vec![
+            ("kind", J::S("random".to_owned())),
+            ("samples", J::I(samples as u64)),
+        ]),
+        E::Lattice { nx, ny } => J::O(vec![
+            ("kind", J::S("lattice".to_owned())),
+            ("nx", J::I(nx as u64)),
+            ("ny", J::I(ny as u64)),
+        ]),
+        E::Exact => J::O(vec![("kind", J::S("exact".to_owned()))]),
+    }
+}
+
+/// A clearance in metres, or `n/a` when nothing of the kind was met (no physics step: the
+/// report has `null`).
+fn clearance(v: f64) -> String {
+    or_na(v, 3, "none met")
+}
+
+/// `series.csv`: one row per control period. Its `lap` column is the 1-based number of the
+/// lap being driven (1 on the first lap), as in `report.json`'s `stool_min_speed_by_lap`
+/// and the console ("lap 2 on" is `lap >= 2`).
 fn trial_series_csv(path: &Path, run: &TrialRun) -> Result<()> {
     let mut s = String::from(
         "t_s,v_ref_mps,v_cmd_mps,v_true_mps,w_cmd_radps,p,safety_stop,x_true_m,y_true_m,theta_true_rad,x_slam_m,y_slam_m,person_x_m,person_y_m,lap,zone\n",
@@ -1038,7 +1142,7 @@ fn trial_series_csv(path: &Path, run: &TrialRun) -> Result<()> {
             x.slam_pose.y_m,
             person.x,
             person.y,
-            x.lap,
+            x.lap + 1,
             x.zone.name()
         ));
     }
@@ -1109,10 +1213,19 @@ fn trial_fig10(path: &Path, run: &TrialRun, spec: &GridSpec) -> Result<()> {
     )
 }
 
+/// Mean walking speeds of a recorded pedestrian outside this range draw a warning (a wrong
+/// --frame-rate, most likely), m/s.
+const PLAUSIBLE_WALK_MPS: (f64, f64) = (0.2, 3.0);
+
 fn trial(a: &SimulateTrialArgs) -> Result<()> {
+    // clap has checked the range (`flags::simulated_s`); kept for callers that build the
+    // arguments by hand.
     anyhow::ensure!(
-        a.duration_s.is_finite() && a.duration_s > 0.0,
-        "--duration-s must be a positive number of seconds, not {}",
+        a.duration_s.is_finite()
+            && a.duration_s > 0.0
+            && a.duration_s <= crate::flags::MAX_SIMULATED_S,
+        "--duration-s must be a positive number of seconds up to {}, not {}",
+        crate::flags::MAX_SIMULATED_S,
         a.duration_s
     );
     let mut config = TrialConfig::paper();
@@ -1125,7 +1238,17 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         .transpose()?;
     let person = match (&recorded, &a.pedestrians) {
         (Some(t), Some(file)) => {
-            println!(
+            let v = t.mean_speed_mps();
+            if !(PLAUSIBLE_WALK_MPS.0..=PLAUSIBLE_WALK_MPS.1).contains(&v) {
+                warnln!(
+                    "the recorded person walks at {v:.2} m/s on average{}, not a walking speed ({} to {} m/s): is the frame rate right?",
+                    a.frame_rate
+                        .map_or(String::new(), |hz| format!(" with --frame-rate {hz} Hz")),
+                    PLAUSIBLE_WALK_MPS.0,
+                    PLAUSIBLE_WALK_MPS.1
+                );
+            }
+            outln!(
                 "person: id {} of {} ({} positions, {:.1} s, {:.1} m start to end, {:.2} m/s), fitted onto the crossing",
                 t.person_id(),
                 file.display(),
@@ -1156,6 +1279,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         a.duration_s.ceil() as u64,
         "{spinner} trial [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
     )?;
+    bar.set_message("lap 1");
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
@@ -1176,55 +1300,75 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     let wall_s = started.elapsed().as_secs_f64();
     let s: TrialSummary = run.summary();
 
-    println!(
-        "trial: {:.0} s simulated in {wall_s:.1} s wall; {} laps, {:.1} m driven",
-        s.duration_s, s.laps, s.distance_m
+    outln!(
+        "trial: {:.1} s simulated{} in {wall_s:.1} s wall; {} laps completed{}, {:.1} m driven",
+        s.duration_s,
+        if s.duration_s > a.duration_s + 1e-9 {
+            format!(
+                " (--duration-s {} rounded up to whole 0.1 s control periods)",
+                a.duration_s
+            )
+        } else {
+            String::new()
+        },
+        s.laps,
+        if run.samples().last().is_some_and(|x| x.lap == s.laps) {
+            format!(" (lap {} under way)", s.laps + 1)
+        } else {
+            String::new()
+        },
+        s.distance_m
     );
-    println!(
-        "collisions: {} (cones {}, stool {}, person {}); min clearance {:.3} m (cones {:.3}, stool {:.3}, person {:.3})",
+    outln!(
+        "collisions: {} (cones {}, stool {}, person {}); min clearance {} m (cones {}, stool {}, person {})",
         s.collisions,
         s.cones.collisions,
         s.stool.collisions,
         s.person.collisions,
-        s.min_clearance_m,
-        s.cones.min_clearance_m,
-        s.stool.min_clearance_m,
-        s.person.min_clearance_m
+        clearance(s.min_clearance_m),
+        clearance(s.cones.min_clearance_m),
+        clearance(s.stool.min_clearance_m),
+        clearance(s.person.min_clearance_m)
     );
-    println!(
-        "min clearance the robot drove or turned into: {:.3} m (cones {:.3}, stool {:.3}, person {:.3}); a person may pass a stopped robot closer",
-        s.min_clearance_approaching_m,
-        s.cones.min_clearance_approaching_m,
-        s.stool.min_clearance_approaching_m,
-        s.person.min_clearance_approaching_m
+    outln!(
+        "min clearance the robot drove or turned into: {} m (cones {}, stool {}, person {}); a person may pass a stopped robot closer",
+        clearance(s.min_clearance_approaching_m),
+        clearance(s.cones.min_clearance_approaching_m),
+        clearance(s.stool.min_clearance_approaching_m),
+        clearance(s.person.min_clearance_approaching_m)
     );
-    println!("mean speed, whole run: {}", zone_line(&s.zones_all));
-    println!("mean speed, lap 2 on:  {}", zone_line(&s.zones_later));
+    outln!("mean speed, whole run: {}", zone_line(&s.zones_all));
+    outln!("mean speed, lap 2 on:  {}", zone_line(&s.zones_later));
     let by_lap: Vec<String> = s
         .stool_min_speed_by_lap
         .iter()
         .map(|(lap, v)| format!("lap {}: {v:.3}", lap + 1))
         .collect();
     let stool_later = s.zones_later[0];
-    println!(
-        "at the stool from lap 2 on: min speed per lap (m/s) {}; stopped {:.1} % of the time there",
+    outln!(
+        "at the stool from lap 2 on: min speed per lap (m/s) {}; stopped {} of the time there",
         if by_lap.is_empty() {
             "none (no later lap reached it)".to_owned()
         } else {
             by_lap.join(", ")
         },
-        100.0 * stool_later.stopped_fraction
+        if stool_later.samples == 0 {
+            "n/a (no periods there)".to_owned()
+        } else {
+            format!("{:.1} %", 100.0 * stool_later.stopped_fraction)
+        }
     );
-    println!(
+    outln!(
         "stopped (true speed < {} m/s): {:.2} % of the run; safety stop on {:.2} %; the person waited {:.1} s for the robot",
         config.stop_speed_mps,
         100.0 * s.stopped_fraction,
         100.0 * s.safety_stop_fraction,
         s.person_waited_s
     );
-    println!(
+    outln!(
         "store: {} observations offered, {} kept",
-        s.offered, s.stored
+        s.offered,
+        s.stored
     );
 
     let out = &a.out;
@@ -1249,6 +1393,10 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
                 ("wall_s", J::N(wall_s)),
                 ("control_periods", J::I(run.samples().len() as u64)),
                 ("laps", J::I(s.laps)),
+                (
+                    "lap_numbering",
+                    J::S("laps counts completed laps; series.csv's lap column and stool_min_speed_by_lap's lap are the 1-based number of the lap being driven (1 = the first lap)".to_owned()),
+                ),
                 ("distance_m", J::N(s.distance_m)),
                 ("collisions", J::I(s.collisions)),
                 ("min_clearance_m", J::N(s.min_clearance_m)),
@@ -1300,7 +1448,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         ),
     ]);
     write_json(&out.join("report.json"), &report)?;
-    println!(
+    outln!(
         "wrote report.json, series.csv, fig11_speed.png, fig10_map.png and trial.grovemap to {}",
         out.display()
     );
@@ -1311,7 +1459,6 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
 fn coverage(a: &CoverageArgs) -> Result<()> {
     use grovemap::effort::Layer;
     use grovemap_sim::coverage::{CorridorEstimate, CoverageConfig, best_fit_scale, run_coverage};
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let config = CoverageConfig {
         seed: a.seed,
         passes_busy: a.passes_busy,
@@ -1323,6 +1470,28 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         looks_per_m: a.looks_per_m,
         ..CoverageConfig::default()
     };
+    // The figures' grid, checked before the run: both corridors and the laser's reach.
+    let area = Rect::new(
+        Point2::new(
+            -config.laser.range_max_m - 1.0,
+            -config.laser.range_max_m - 3.0,
+        ),
+        Point2::new(
+            config.corridor_gap_m + config.laser.range_max_m + 1.0,
+            config.corridor_length_m + config.laser.range_max_m + 3.0,
+        ),
+    )
+    .context("figure extent")?;
+    let cells = (area.width() / a.resolution).ceil() * (area.height() / a.resolution).ceil();
+    anyhow::ensure!(
+        cells <= MAX_FIGURE_CELLS,
+        "--resolution {} m: the figures would have {cells:.0} cells over {:.0} m x {:.0} m, more than {MAX_FIGURE_CELLS:.0}; use a coarser resolution",
+        a.resolution,
+        area.width(),
+        area.height()
+    );
+    let spec = GridSpec::covering(&area, a.resolution, 0.0).context("--resolution")?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let bar = super::progress_bar(
         1000,
         "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",
@@ -1372,18 +1541,6 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
 
     // Both maps side by side over both corridors.
     let pm = run.presence_map()?;
-    let area = Rect::new(
-        Point2::new(
-            -config.laser.range_max_m - 1.0,
-            -config.laser.range_max_m - 3.0,
-        ),
-        Point2::new(
-            config.corridor_gap_m + config.laser.range_max_m + 1.0,
-            config.corridor_length_m + config.laser.range_max_m + 3.0,
-        ),
-    )
-    .context("figure extent")?;
-    let spec = GridSpec::covering(&area, a.resolution, 0.0)?;
     let hits = pm.grid(Layer::Hits, &spec)?;
     let pres = pm.grid(Layer::Presence, &spec)?;
     let pres_values: Vec<f64> = pres
@@ -1468,27 +1625,40 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         ])),
     ]);
     write_json(&a.out.join("report.json"), &report)?;
-    println!(
-        "busy / quiet (truth 1.0): hit density {hit_ratio:.3}, presence {presence_ratio:.3}; effort {:.2}",
-        busy.effort_m_s_per_m2 / quiet.effort_m_s_per_m2
+    outln!(
+        "busy / quiet (truth 1.0): hit density {}, presence {}; effort {}",
+        or_na(hit_ratio, 3, "no hit density in the quiet corridor"),
+        or_na(presence_ratio, 3, "no presence in the quiet corridor"),
+        or_na(
+            busy.effort_m_s_per_m2 / quiet.effort_m_s_per_m2,
+            2,
+            "no looks kept in the quiet corridor"
+        )
     );
+    let pct = |v: f64| {
+        if v.is_finite() {
+            format!("{v:+.1} %")
+        } else {
+            "n/a".to_owned()
+        }
+    };
     for e in [busy, quiet] {
-        println!(
-            "  {:5} ({} passes): hit density {:.4}/m^2 (scaled {:.3}, error {:+.1} %), presence {:.4} +- {:.4} (raw error {:+.1} %, scaled {:.3}, error {:+.1} %), confidence {:.0}",
+        outln!(
+            "  {:5} ({} passes): hit density {}/m^2 (scaled {}, error {}), presence {} +- {} (raw error {}, scaled {}, error {}), confidence {:.0}",
             e.name,
             e.passes,
-            e.hit_density,
-            s_hits * e.hit_density,
-            100.0 * (s_hits * e.hit_density - truth) / truth,
-            e.presence,
-            e.presence_se,
-            100.0 * (e.presence - truth) / truth,
-            s_pres * e.presence,
-            100.0 * (s_pres * e.presence - truth) / truth,
+            or_na(e.hit_density, 4, "none"),
+            or_na(s_hits * e.hit_density, 3, "no scale"),
+            pct(100.0 * (s_hits * e.hit_density - truth) / truth),
+            or_na(e.presence, 4, "unknown"),
+            or_na(e.presence_se, 4, "unknown"),
+            pct(100.0 * (e.presence - truth) / truth),
+            or_na(s_pres * e.presence, 3, "no scale"),
+            pct(100.0 * (s_pres * e.presence - truth) / truth),
             e.confidence
         );
     }
-    println!(
+    outln!(
         "wrote report.json, coverage.png and coverage.grovemap to {} ({} scans, {wall_s:.1} s)",
         a.out.display(),
         run.scans

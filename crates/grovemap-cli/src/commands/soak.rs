@@ -10,6 +10,7 @@ use rand::{RngExt as _, SeedableRng as _};
 
 use super::human_bytes;
 use crate::cli::SoakArgs;
+use crate::console::outln;
 
 /// Resident set size of this process, bytes (Linux `/proc/self/statm`).
 fn rss_bytes() -> Option<usize> {
@@ -32,8 +33,9 @@ pub fn run(a: &SoakArgs) -> Result<()> {
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(a.seed ^ 0x50a4);
     let bar = super::progress_bar(
         a.observations,
-        "{spinner} [{bar:30}] {human_pos}/{human_len} ({per_sec}, {eta}) {msg}",
+        "{spinner} [{bar:30}] {human_pos}/{human_len} ({rate}, {eta}) {msg}",
     )?;
+    let bar = crate::console::with_rate(bar);
     let mut batch = Vec::with_capacity(a.per_period);
     let mut samples: Vec<(u64, usize)> = Vec::new();
     anyhow::ensure!(a.samples >= 1, "--samples must be positive");
@@ -77,7 +79,7 @@ pub fn run(a: &SoakArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let secs = started.elapsed().as_secs_f64();
-    println!(
+    outln!(
         "streamed {offered} observations in {secs:.1} s; stored {}, p = {:.3e}, store memory {}",
         store.len(),
         store.p(),
@@ -96,21 +98,21 @@ pub fn run(a: &SoakArgs) -> Result<()> {
         (lo.min(p.1), hi.max(p.1))
     });
     let queries = offered / a.query_every;
-    println!(
+    outln!(
         "throughput: {:.2} M observations/s with {queries} point queries (one per {}); max RSS {} over the run",
         offered as f64 / secs / 1e6,
         a.query_every,
         human_bytes(max_rss)
     );
     match fit {
-        Some(slope) => println!(
+        Some(slope) => outln!(
             "resident memory after the quota: min {}, max {}, slope {:+.1} bytes per 10^8 observations ({} samples)",
             human_bytes(lo as usize),
             human_bytes(hi as usize),
             slope * 1e8,
             after.len()
         ),
-        None => println!("too few resident-memory samples after the quota to fit a slope"),
+        None => outln!("too few resident-memory samples after the quota to fit a slope"),
     }
     if let Some(path) = &a.json {
         let mut j = String::from("{\n");
@@ -143,9 +145,9 @@ pub fn run(a: &SoakArgs) -> Result<()> {
         }
         j.push_str("]\n}\n");
         grovemap_io::write_atomic(path, |w| w.write_all(j.as_bytes()))?;
-        println!("wrote {}", path.display());
+        outln!("wrote {}", path.display());
     }
-    println!("(query checksum {checksum:.6e})");
+    outln!("(query checksum {checksum:.6e})");
     Ok(())
 }
 

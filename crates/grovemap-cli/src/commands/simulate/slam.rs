@@ -4,6 +4,7 @@
 //! the run as a scans CSV log (and its true sensor poses) for `grovemap slam --input`.
 
 use std::io::Write as _;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{Context as _, Result};
@@ -17,9 +18,15 @@ use grovemap_sim::slam_eval::{
 };
 use grovemap_sim::{PathConfig, Scenario};
 
-use super::{J, write_json};
+use super::{J, or_na, write_json};
 use crate::cli::{SimPrior, SimulateSlamArgs};
 use crate::commands::slam::{Figure, figure};
+use crate::console::outln;
+
+/// `v`, or NaN (`null` in the report) when it is a figure over an empty set.
+fn over(n: usize, v: f64) -> f64 {
+    if n == 0 { f64::NAN } else { v }
+}
 
 fn ate_json(a: &Ate) -> J {
     J::O(vec![
@@ -29,13 +36,14 @@ fn ate_json(a: &Ate) -> J {
     ])
 }
 
+/// Tree position errors; `null` errors over no trees (an RMS of 0 m would read as perfect).
 fn trees_json(t: &TreeErrors) -> J {
     J::O(vec![
         ("trees", J::I(t.trees as u64)),
-        ("nominal_rms_m", J::N(t.nominal_rms_m)),
-        ("nominal_max_m", J::N(t.nominal_max_m)),
-        ("slam_rms_m", J::N(t.slam_rms_m)),
-        ("slam_max_m", J::N(t.slam_max_m)),
+        ("nominal_rms_m", J::N(over(t.trees, t.nominal_rms_m))),
+        ("nominal_max_m", J::N(over(t.trees, t.nominal_max_m))),
+        ("slam_rms_m", J::N(over(t.trees, t.slam_rms_m))),
+        ("slam_max_m", J::N(over(t.trees, t.slam_max_m))),
     ])
 }
 
@@ -48,8 +56,8 @@ fn mapped_json(m: &MappedTrees) -> J {
         ("trees_mapped", J::I(m.trees_mapped as u64)),
         ("false_landmarks", J::I(m.false_landmarks as u64)),
         ("duplicates", J::I(m.duplicates as u64)),
-        ("rms_m", J::N(m.rms_m)),
-        ("max_m", J::N(m.max_m)),
+        ("rms_m", J::N(over(m.trees_mapped, m.rms_m))),
+        ("max_m", J::N(over(m.trees_mapped, m.max_m))),
     ])
 }
 
@@ -64,10 +72,16 @@ fn counts_json(c: &ClassCounts) -> J {
     J::O(vec![
         ("true_objects", J::I(c.true_objects)),
         ("objects_as_trees", J::I(c.objects_as_trees)),
-        ("objects_as_trees_share", J::N(c.objects_as_trees_share())),
+        (
+            "objects_as_trees_share",
+            J::N(over(c.true_objects as usize, c.objects_as_trees_share())),
+        ),
         ("true_trees", J::I(c.true_trees)),
         ("trees_as_objects", J::I(c.trees_as_objects)),
-        ("trees_as_objects_share", J::N(c.trees_as_objects_share())),
+        (
+            "trees_as_objects_share",
+            J::N(over(c.true_trees as usize, c.trees_as_objects_share())),
+        ),
     ])
 }
 
@@ -170,7 +184,42 @@ fn grid_json(g: Option<&grovemap::FittedGrid>, fits: (u64, u64)) -> J {
     ])
 }
 
+/// The file beside the `--log` file with the true sensor poses: `run.csv` gives
+/// `run.truth.csv` (a name without an extension gets `.truth.csv` appended).
+pub(crate) fn truth_path(log: &Path) -> PathBuf {
+    let stem = log
+        .file_stem()
+        .map_or_else(|| "log".into(), std::ffi::OsStr::to_os_string);
+    let mut name = stem;
+    name.push(".truth.csv");
+    log.with_file_name(name)
+}
+
+/// Checks before the run that the `--log` file can be written where asked: its directory
+/// exists and it is not a directory itself.
+fn check_log_path(log: &Path) -> Result<()> {
+    let dir = match log.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    anyhow::ensure!(
+        dir.is_dir(),
+        "--log {}: the directory {} does not exist",
+        log.display(),
+        dir.display()
+    );
+    anyhow::ensure!(
+        !log.is_dir(),
+        "--log {}: is a directory, not a file name",
+        log.display()
+    );
+    Ok(())
+}
+
 pub fn run(a: &SimulateSlamArgs) -> Result<()> {
+    if let Some(log) = &a.log {
+        check_log_path(log)?;
+    }
     anyhow::ensure!(a.rows >= 2, "--rows must be at least 2");
     anyhow::ensure!(a.trees_per_row >= 2, "--trees-per-row must be at least 2");
     anyhow::ensure!(a.laps >= 1, "--laps must be at least 1");
@@ -247,24 +296,33 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     let wall_s = started.elapsed().as_secs_f64();
     let r = eval.report();
 
-    println!(
+    outln!(
         "simulated {:.1} s, {} scans, {:.1} m driven (seed {}, {} x {} grove, {} lap(s))",
-        r.t_s, r.frames, r.distance_m, a.seed, a.rows, a.trees_per_row, a.laps
+        r.t_s,
+        r.frames,
+        r.distance_m,
+        a.seed,
+        a.rows,
+        a.trees_per_row,
+        a.laps
     );
     for (name, x) in [("dead reckoning", &r.dead_reckoning), ("SLAM", &r.slam)] {
-        println!(
+        outln!(
             "ATE {name:>14}: RMS {:.3} m, max {:.3} m, final {:.3} m",
-            x.rms_m, x.max_m, x.final_m
+            x.rms_m,
+            x.max_m,
+            x.final_m
         );
     }
-    println!(
+    outln!(
         "heading RMS: dead reckoning {:.4} rad, SLAM {:.4} rad",
-        r.heading_rms_rad.0, r.heading_rms_rad.1
+        r.heading_rms_rad.0,
+        r.heading_rms_rad.1
     );
     let m = &r.mapped;
     let sg = &r.totals.segments;
     if a.prior == SimPrior::None {
-        println!(
+        outln!(
             "raw-scan segments: {}, trunks {} (rejected: {} field-of-view edge, {} occluded, {} too few beams, {} too wide, {} too narrow, {} bad circle fit)",
             sg.segments,
             sg.trunks,
@@ -277,7 +335,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         );
         if let Some(g) = &r.grid {
             let nominal = eval.simulation().world().grove().nominal().layout();
-            println!(
+            outln!(
                 "fitted grid ({} of {} fits held): heading {:.4} rad (nominal {:.4}), spacings {:.3} m x {:.3} m (nominal {} x {}), origin ({:.2}, {:.2}), {} inliers, {} outliers, inlier RMS {:.3} m; {} trunk-shaped detections off the grid",
                 r.totals.grid_fits.1,
                 r.totals.grid_fits.0,
@@ -295,7 +353,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
                 sg.off_grid
             );
         } else if r.totals.grid_fits.0 > 0 {
-            println!(
+            outln!(
                 "no grid held ({} fits tried): every trunk-shaped object is a tree",
                 r.totals.grid_fits.0
             );
@@ -303,12 +361,12 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     }
     if m.landmarks == 0 {
         // No error figures for no landmarks (an RMS of 0 m would read as a perfect map).
-        println!(
+        outln!(
             "mapped landmarks (prior {}): none mapped from detections",
             prior_name(a.prior)
         );
     } else {
-        println!(
+        outln!(
             "mapped landmarks (prior {}): {} mapped as trees ({} more off the grid), {} of {} true trees mapped (within {} m), {} false, {} duplicates; tree error RMS {:.3} m (max {:.3})",
             prior_name(a.prior),
             m.landmarks,
@@ -326,32 +384,52 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         ("all trees", &r.trees_all),
         ("observed trees", &r.trees_observed),
     ] {
-        println!(
-            "tree error, {name} ({}): nominal map RMS {:.3} m (max {:.3}), SLAM RMS {:.3} m (max {:.3})",
-            t.trees, t.nominal_rms_m, t.nominal_max_m, t.slam_rms_m, t.slam_max_m
-        );
+        if t.trees == 0 {
+            outln!("tree error, {name} (0): n/a (no trees in the map to compare)");
+        } else {
+            outln!(
+                "tree error, {name} ({}): nominal map RMS {:.3} m (max {:.3}), SLAM RMS {:.3} m (max {:.3})",
+                t.trees,
+                t.nominal_rms_m,
+                t.nominal_max_m,
+                t.slam_rms_m,
+                t.slam_max_m
+            );
+        }
     }
     for c in Classification::ALL {
         let k = &r.classification[c as usize];
-        println!(
-            "misclassified ({}): out-of-structure as tree {:.4} ({} of {}), tree as out-of-structure {:.4} ({} of {})",
+        outln!(
+            "misclassified ({}): out-of-structure as tree {} ({} of {}), tree as out-of-structure {} ({} of {})",
             c.name(),
-            k.objects_as_trees_share(),
+            or_na(
+                over(k.true_objects as usize, k.objects_as_trees_share()),
+                4,
+                "no out-of-structure hits"
+            ),
             k.objects_as_trees,
             k.true_objects,
-            k.trees_as_objects_share(),
+            or_na(
+                over(k.true_trees as usize, k.trees_as_objects_share()),
+                4,
+                "no tree hits"
+            ),
             k.trees_as_objects,
             k.true_trees
         );
     }
     let landmarks = eval.slam().landmarks();
-    crate::commands::slam::print_totals(
+    let prior: Vec<_> = landmarks
+        .iter()
+        .filter(|l| matches!(l.origin, grovemap::slam::LandmarkOrigin::Prior(_)))
+        .collect();
+    print_totals(
         &r.totals,
         landmarks.len(),
-        landmarks.len(),
-        landmarks.iter().filter(|l| l.hits > 0).count(),
+        prior.len(),
+        prior.iter().filter(|l| l.hits > 0).count(),
     );
-    println!(
+    outln!(
         "wall time {:.2} s ({:.0}x real time)",
         wall_s,
         r.t_s / wall_s.max(1e-9)
@@ -392,11 +470,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     let nominal = eval.nominal_trees();
     if let Some(log) = &a.log {
         write_atomic(log, |w| w.write_all(&log_text))?;
-        let mut truth_path = log.clone().into_os_string();
-        truth_path.push(".truth.csv");
-        write_atomic(std::path::Path::new(&truth_path), |w| {
-            w.write_all(&truth_text)
-        })?;
+        write_atomic(&truth_path(log), |w| w.write_all(&truth_text))?;
     }
     let assoc = eval.mapped_association();
     write_atomic(&a.out.join("mapped_trees.csv"), |w| {
@@ -470,9 +544,46 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         ],
         10.0,
     )?;
-    println!(
+    outln!(
         "wrote report.json, trajectories.csv, trees.csv, mapped_trees.csv, slam.png and tracks.png (grey nominal trees, black true trees, red dead reckoning, green truth, blue SLAM) to {}",
         a.out.display()
     );
     Ok(())
+}
+
+/// The SLAM totals, as `grovemap slam` prints them (through the console, which does not
+/// panic on a closed standard output).
+fn print_totals(t: &grovemap::slam::SlamTotals, landmarks: usize, prior: usize, seen: usize) {
+    outln!(
+        "SLAM: {} scans, {} trunk detections, {} associated, {} rejected by the gate ({} ambiguous, {} unmatched, {} tentative), {} ignored (range or per-scan limit)",
+        t.scans,
+        t.detections,
+        t.matched,
+        t.rejected_by_gate(),
+        t.ambiguous,
+        t.unmatched,
+        t.tentative,
+        t.ignored
+    );
+    outln!(
+        "landmarks: {landmarks} ({prior} prior trees, {seen} of them seen; {} new from detections)",
+        t.new_landmarks
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use std::path::Path;
+
+    #[test]
+    fn the_truth_file_sits_beside_the_log_without_its_extension() {
+        assert_eq!(
+            super::truth_path(Path::new("out/run.csv")),
+            Path::new("out/run.truth.csv")
+        );
+        assert_eq!(
+            super::truth_path(Path::new("run")),
+            Path::new("run.truth.csv")
+        );
+    }
 }

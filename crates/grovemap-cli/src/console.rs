@@ -1,0 +1,95 @@
+//! Console output that never panics and never stops a command.
+//!
+//! `println!` panics when standard output cannot be written (a pipe whose reader has gone,
+//! `grovemap demo | head -1`; a full device, `> /dev/full`), and a panic ends the command
+//! before it has written its files. The commands print through [`outln!`] instead: the first
+//! failed write is remembered, every later line is dropped, and the command carries on and
+//! writes its files. `main` asks [`finish`] at the end: a closed pipe is the reader's choice
+//! and not a failure (exit status 0), any other error (no space left, an I/O error) is
+//! reported once on standard error and the exit status is 1, the files written all the same.
+//!
+//! Warnings go to standard error through [`warn`], which ignores write errors.
+
+use std::fmt;
+use std::io::{self, Write as _};
+use std::sync::Mutex;
+
+/// The first error writing standard output, if any.
+static STDOUT_FAILURE: Mutex<Option<io::Error>> = Mutex::new(None);
+
+/// Writes one line (`args` and a newline) to standard output, unless an earlier write failed;
+/// remembers the first failure instead of panicking. Use it through [`outln!`].
+pub fn line(args: fmt::Arguments<'_>) {
+    let mut failure = STDOUT_FAILURE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if failure.is_some() {
+        return;
+    }
+    let mut out = io::stdout().lock();
+    if let Err(e) = out.write_fmt(args).and_then(|()| out.write_all(b"\n")) {
+        *failure = Some(e);
+    }
+}
+
+/// Writes `warning: ...` to standard error (errors writing it are ignored: a warning must not
+/// stop a run).
+pub fn warn(args: fmt::Arguments<'_>) {
+    let _ = writeln!(io::stderr().lock(), "warning: {args}");
+}
+
+/// Flushes standard output and returns the first error writing it, if any, taking it (a
+/// second call returns `None` unless something failed since).
+pub fn finish() -> Option<io::Error> {
+    let mut failure = STDOUT_FAILURE
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    if failure.is_none()
+        && let Err(e) = io::stdout().lock().flush()
+    {
+        *failure = Some(e);
+    }
+    failure.take()
+}
+
+/// Gives `bar`'s template a `{rate}` key: items per second with a unit prefix and one decimal
+/// ("1.9 M/s"; indicatif's `{per_sec}` prints "1,937,911.7187/s").
+pub fn with_rate(bar: indicatif::ProgressBar) -> indicatif::ProgressBar {
+    let style = bar.style().with_key(
+        "rate",
+        |state: &indicatif::ProgressState, w: &mut dyn fmt::Write| {
+            let _ = w.write_str(&rate(state.per_sec()));
+        },
+    );
+    bar.with_style(style)
+}
+
+/// `per_s` items per second with a unit prefix: "950/s", "12.3 k/s", "1.9 M/s".
+pub fn rate(per_s: f64) -> String {
+    if !per_s.is_finite() || per_s < 1e3 {
+        format!("{:.0}/s", if per_s.is_finite() { per_s } else { 0.0 })
+    } else if per_s < 1e6 {
+        format!("{:.1} k/s", per_s / 1e3)
+    } else {
+        format!("{:.1} M/s", per_s / 1e6)
+    }
+}
+
+/// `println!` that does not panic: see the [module docs](self).
+macro_rules! outln {
+    () => {
+        $crate::console::line(format_args!(""))
+    };
+    ($($arg:tt)*) => {
+        $crate::console::line(format_args!($($arg)*))
+    };
+}
+
+/// `eprintln!("warning: ...")` that does not panic.
+macro_rules! warnln {
+    ($($arg:tt)*) => {
+        $crate::console::warn(format_args!($($arg)*))
+    };
+}
+
+pub(crate) use {outln, warnln};

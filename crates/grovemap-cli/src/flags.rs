@@ -1,0 +1,194 @@
+//! Value parsers of the `simulate` and `demo` flags: numbers checked against the range their
+//! help states when the command line is parsed, before any work, so that a bad value is
+//! reported as `invalid value '15' for '--grid <GRID>': ...` (clap names the flag) instead of
+//! failing minutes later with a library parameter's name.
+
+/// The longest simulated run a duration flag takes, seconds (one day; the paper's trial is
+/// 500 s, and a simulated second costs about a tenth of a wall second).
+pub const MAX_SIMULATED_S: f64 = 86_400.0;
+
+/// The most cells per side of the common map grid of `simulate weeds|workers` (kde2d's grid).
+pub const MAX_GRID_CELLS: usize = 4096;
+
+/// The fewest cells per side of that grid.
+pub const MIN_GRID_CELLS: usize = 16;
+
+/// The fewest stored observations Botev's kde2d takes (the maps of `simulate weeds|workers`).
+pub const KDE2D_MIN_POINTS: usize = 20;
+
+/// The largest storage quota a store takes (its indices are 31-bit).
+pub const MAX_QUOTA: usize = (1 << 31) - 1;
+
+/// The highest frame rate `--frame-rate` takes, Hz (pedestrian datasets are filmed at 2.5 to
+/// 30 frames per second).
+pub const MAX_FRAME_RATE_HZ: f64 = 1000.0;
+
+fn number(s: &str) -> Result<f64, String> {
+    s.trim()
+        .parse::<f64>()
+        .map_err(|_| format!("{s:?} is not a number"))
+}
+
+fn integer(s: &str) -> Result<usize, String> {
+    s.trim().parse::<usize>().map_err(|e| {
+        if s.trim().starts_with('-') {
+            format!("{s:?} is negative")
+        } else {
+            format!("{s:?} is not a whole number ({e})")
+        }
+    })
+}
+
+/// A finite number `> 0`.
+pub fn positive(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("expected a positive finite number, got {v}"))
+    }
+}
+
+/// A positive number of simulated seconds, at most [`MAX_SIMULATED_S`].
+pub fn simulated_s(s: &str) -> Result<f64, String> {
+    let v = positive(s)?;
+    if v <= MAX_SIMULATED_S {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{v} s is more than the {MAX_SIMULATED_S} s (one day) a simulated run may last"
+        ))
+    }
+}
+
+/// A half-run length of `simulate shift` (`--change-s`: the run lasts about twice as long), at
+/// most half of [`MAX_SIMULATED_S`].
+pub fn half_run_s(s: &str) -> Result<f64, String> {
+    let v = positive(s)?;
+    let max = 0.5 * MAX_SIMULATED_S;
+    if v <= max {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{v} s is more than {max} s (the run lasts twice as long, at most one day)"
+        ))
+    }
+}
+
+/// A frame rate, Hz: positive, at most [`MAX_FRAME_RATE_HZ`].
+pub fn frame_rate_hz(s: &str) -> Result<f64, String> {
+    let v = positive(s)?;
+    if v <= MAX_FRAME_RATE_HZ {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{v} Hz is above {MAX_FRAME_RATE_HZ} Hz (pedestrian datasets are filmed at 2.5 to 30 frames per second)"
+        ))
+    }
+}
+
+/// A fraction strictly between 0 and 1.
+pub fn open_fraction(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v > 0.0 && v < 1.0 {
+        Ok(v)
+    } else {
+        Err(format!(
+            "expected a fraction strictly between 0 and 1, got {v}"
+        ))
+    }
+}
+
+/// Cells per side of the common map grid: a power of two in
+/// [`MIN_GRID_CELLS`]`..=`[`MAX_GRID_CELLS`].
+pub fn grid_cells(s: &str) -> Result<usize, String> {
+    let n = integer(s).map_err(|e| {
+        format!("{e}: expected a power of two in {MIN_GRID_CELLS}..={MAX_GRID_CELLS}")
+    })?;
+    if n.is_power_of_two() && (MIN_GRID_CELLS..=MAX_GRID_CELLS).contains(&n) {
+        Ok(n)
+    } else {
+        Err(format!(
+            "{n} is not a power of two in {MIN_GRID_CELLS}..={MAX_GRID_CELLS}"
+        ))
+    }
+}
+
+/// A storage quota of a store whose map is Botev's kde2d: [`KDE2D_MIN_POINTS`]`..=`[`MAX_QUOTA`].
+pub fn kde2d_quota(s: &str) -> Result<usize, String> {
+    let c = integer(s)?;
+    if c < KDE2D_MIN_POINTS {
+        Err(format!(
+            "{c} is too small: the quota must be at least {KDE2D_MIN_POINTS} (kde2d needs {KDE2D_MIN_POINTS} stored observations)"
+        ))
+    } else if c > MAX_QUOTA {
+        Err(format!("{c} is more than the largest quota, {MAX_QUOTA}"))
+    } else {
+        Ok(c)
+    }
+}
+
+/// A storage quota: `1..=`[`MAX_QUOTA`].
+pub fn quota(s: &str) -> Result<usize, String> {
+    let c = integer(s)?;
+    if (1..=MAX_QUOTA).contains(&c) {
+        Ok(c)
+    } else {
+        Err(format!("{c} is not a quota in 1..={MAX_QUOTA}"))
+    }
+}
+
+/// A storage quota or `inf` (keep everything): `None` for `inf`. `flag` names the flag in
+/// the error, for flags parsed after clap (`--looks-quota` is shared with `grovemap map`).
+pub fn quota_or_inf(flag: &str, s: &str) -> Result<Option<usize>, String> {
+    if s.trim().eq_ignore_ascii_case("inf") || s.trim().eq_ignore_ascii_case("unbounded") {
+        return Ok(None);
+    }
+    quota(s)
+        .map(Some)
+        .map_err(|e| format!("{flag} {s:?}: {e}, or \"inf\""))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grids_are_powers_of_two_in_the_stated_range() {
+        assert_eq!(grid_cells("16"), Ok(16));
+        assert_eq!(grid_cells("4096"), Ok(4096));
+        for bad in ["0", "8", "15", "8192", "-1", "x"] {
+            assert!(grid_cells(bad).is_err(), "{bad}");
+        }
+    }
+
+    #[test]
+    fn kde2d_quotas_start_at_twenty_and_do_not_go_through_floats() {
+        assert!(kde2d_quota("19").unwrap_err().contains("at least 20"));
+        assert_eq!(kde2d_quota("20"), Ok(20));
+        let e = kde2d_quota("18446744073709551615").unwrap_err();
+        assert!(e.contains("18446744073709551615"), "{e}");
+    }
+
+    #[test]
+    fn looks_quotas_name_their_flag() {
+        assert_eq!(quota_or_inf("--looks-quota", "inf"), Ok(None));
+        assert_eq!(quota_or_inf("--looks-quota", "5"), Ok(Some(5)));
+        for bad in ["0", "nan", "2147483648", "-3"] {
+            let e = quota_or_inf("--looks-quota", bad).unwrap_err();
+            assert!(e.starts_with("--looks-quota"), "{e}");
+            assert!(!e.contains("--quota "), "{e}");
+        }
+    }
+
+    #[test]
+    fn durations_are_positive_and_bounded() {
+        assert_eq!(simulated_s("0.05"), Ok(0.05));
+        for bad in ["0", "-5", "nan", "inf", "1e308"] {
+            assert!(simulated_s(bad).is_err(), "{bad}");
+        }
+        assert!(frame_rate_hz("1e9").is_err());
+        assert!(frame_rate_hz("nan").is_err());
+        assert_eq!(frame_rate_hz("25"), Ok(25.0));
+    }
+}
