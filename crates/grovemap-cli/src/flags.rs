@@ -56,7 +56,8 @@ pub fn simulated_s(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!(
-            "{v} s is more than the {MAX_SIMULATED_S} s (one day) a simulated run may last"
+            "{} s is more than the {MAX_SIMULATED_S} s (one day) a simulated run may last",
+            s.trim()
         ))
     }
 }
@@ -70,7 +71,8 @@ pub fn half_run_s(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!(
-            "{v} s is more than {max} s (the run lasts twice as long, at most one day)"
+            "{} s is more than {max} s (the run lasts twice as long, at most one day)",
+            s.trim()
         ))
     }
 }
@@ -82,7 +84,8 @@ pub fn frame_rate_hz(s: &str) -> Result<f64, String> {
         Ok(v)
     } else {
         Err(format!(
-            "{v} Hz is above {MAX_FRAME_RATE_HZ} Hz (pedestrian datasets are filmed at 2.5 to 30 frames per second)"
+            "{} Hz is above {MAX_FRAME_RATE_HZ} Hz (pedestrian datasets are filmed at 2.5 to 30 frames per second)",
+            s.trim()
         ))
     }
 }

@@ -85,9 +85,9 @@ fn slam_on_a_simulated_log_without_a_grove_maps_the_trees_and_beats_dead_reckoni
     }
 
     // ATE against the true sensor poses, matched by stamp.
-    let mut truth_file = log.clone().into_os_string();
-    truth_file.push(".truth.csv");
-    let truth: HashMap<u64, (f64, f64)> = csv(Path::new(&truth_file))
+    // `--log run.csv` writes the true poses to run.truth.csv.
+    let truth_file = log.with_file_name("run.truth.csv");
+    let truth: HashMap<u64, (f64, f64)> = csv(&truth_file)
         .iter()
         .map(|r| (r["t"].to_bits(), (r["x"], r["y"])))
         .collect();
