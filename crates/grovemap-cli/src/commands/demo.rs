@@ -232,3 +232,14 @@ pub fn run(a: &DemoArgs) -> Result<()> {
     );
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn p_is_readable_from_one_to_underflow() {
+        assert_eq!(super::format_p(1.0), "1.000000");
+        assert_eq!(super::format_p(0.050369), "0.050369");
+        assert_eq!(super::format_p(1.5e-200), "1.5000e-200");
+        assert!(super::format_p(0.0).starts_with("0 (below the smallest double"));
+    }
+}
