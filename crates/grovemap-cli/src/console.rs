@@ -98,7 +98,7 @@ pub(crate) use {outln, warnln};
 mod tests {
     #[test]
     fn rates_have_a_unit_prefix_and_one_decimal() {
-        assert_eq!(super::rate(1_937_911.7187), "1.9 M/s");
+        assert_eq!(super::rate(1_937_911.718_7), "1.9 M/s");
         assert_eq!(super::rate(12_345.0), "12.3 k/s");
         assert_eq!(super::rate(950.4), "950/s");
         assert_eq!(super::rate(f64::NAN), "0/s");
