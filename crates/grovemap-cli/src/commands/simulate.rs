@@ -155,7 +155,13 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         let label = policy_label(c.policy);
         let fmt = |v: Option<f64>| {
             v.filter(|t| t.is_finite())
-                .map_or("not reached".to_owned(), |t| format!("{t:.1} s"))
+                .map_or("not reached".to_owned(), |t| {
+                    if t > 0.0 && t < 0.05 {
+                        format!("{t:.2e} s")
+                    } else {
+                        format!("{t:.1} s")
+                    }
+                })
         };
         let share = |v: f64| or_na(v, 3, "run too short");
         outln!(
@@ -268,6 +274,10 @@ impl J {
     fn write(&self, out: &mut String, indent: usize) {
         let pad = |n: usize| "  ".repeat(n);
         match self {
+            // Very small or large numbers in exponent form (valid JSON), not 40 digits.
+            J::N(v) if v.is_finite() && *v != 0.0 && (v.abs() < 1e-6 || v.abs() >= 1e16) => {
+                out.push_str(&format!("{v:e}"));
+            }
             J::N(v) if v.is_finite() => out.push_str(&format!("{v}")),
             J::N(_) => out.push_str("null"),
             J::I(v) => out.push_str(&v.to_string()),
@@ -1107,10 +1117,14 @@ fn estimator_json(e: grovemap::nav::CollisionEstimator) -> J {
     }
 }
 
-/// A clearance in metres, or `n/a` when nothing of the kind was met (no physics step: the
-/// report has `null`).
+/// A clearance with its unit, or `n/a` when nothing of the kind was met (no physics step:
+/// the report has `null`).
 fn clearance(v: f64) -> String {
-    or_na(v, 3, "none met")
+    if v.is_finite() {
+        format!("{v:.3} m")
+    } else {
+        "n/a (none met)".to_owned()
+    }
 }
 
 /// `series.csv`: one row per control period. Its `lap` column is the 1-based number of the
@@ -1320,7 +1334,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         s.distance_m
     );
     outln!(
-        "collisions: {} (cones {}, stool {}, person {}); min clearance {} m (cones {}, stool {}, person {})",
+        "collisions: {} (cones {}, stool {}, person {}); min clearance {} (cones {}, stool {}, person {})",
         s.collisions,
         s.cones.collisions,
         s.stool.collisions,
@@ -1331,7 +1345,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         clearance(s.person.min_clearance_m)
     );
     outln!(
-        "min clearance the robot drove or turned into: {} m (cones {}, stool {}, person {}); a person may pass a stopped robot closer",
+        "min clearance the robot drove or turned into: {} (cones {}, stool {}, person {}); a person may pass a stopped robot closer",
         clearance(s.min_clearance_approaching_m),
         clearance(s.cones.min_clearance_approaching_m),
         clearance(s.stool.min_clearance_approaching_m),
