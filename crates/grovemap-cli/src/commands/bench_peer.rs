@@ -20,6 +20,7 @@ use grovemap::{Accuracy, Bandwidth, Kde, Observation, ObservationStore, Point2, 
 use grovemap_io::{read_npy_f64, write_npy_f64};
 
 use crate::cli::{BenchGridArgs, BenchKde2dArgs, BenchPeerArgs, BenchPointsArgs, BenchStoreArgs};
+use crate::console::outln;
 use crate::parse;
 
 pub fn run(a: &BenchPeerArgs) -> Result<()> {
@@ -29,7 +30,7 @@ pub fn run(a: &BenchPeerArgs) -> Result<()> {
         BenchPeerArgs::Grid(a) => grid(a)?,
         BenchPeerArgs::Store(a) => store(a)?,
     };
-    println!("{json}");
+    outln!("{json}");
     Ok(())
 }
 

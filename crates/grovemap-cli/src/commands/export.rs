@@ -13,6 +13,7 @@ use grovemap::effort::Layer;
 
 use super::grid;
 use crate::cli::ExportArgs;
+use crate::console::outln;
 
 /// The CSV column of a layer: its name with its unit.
 fn csv_column(layer: Layer) -> &'static str {
@@ -49,7 +50,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     let map = load_map(&a.map)?;
     let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
     let spec = density.spec();
-    println!(
+    outln!(
         "grid ({} layer, {unknown} cells unknown): {} x {} cells of {} m from ({:.3}, {:.3}); bandwidth hx = {:.3} m, hy = {:.3} m ({source})",
         layer.name(),
         spec.width(),
@@ -62,11 +63,11 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     );
     if let Some(path) = &a.csv {
         write_grid_csv_column(path, &density, csv_column(layer))?;
-        println!("wrote {}{}", path.display(), unknown_note(unknown));
+        outln!("wrote {}{}", path.display(), unknown_note(unknown));
     }
     if let Some(path) = &a.npy {
         write_grid_npy(path, &density)?;
-        println!("wrote {}{}", path.display(), unknown_note(unknown));
+        outln!("wrote {}{}", path.display(), unknown_note(unknown));
     }
     if let Some(dir) = &a.nav2_mask {
         nav2(a, dir, &density, layer)?;
@@ -110,7 +111,7 @@ fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Resu
         p_min: a.p_min,
     };
     let files = write_nav2_speed_mask(dir, &a.mask_name, &p, params)?;
-    println!(
+    outln!(
         "wrote the Nav2 speed mask {} and {} (limits 100 / (1 + {} sqrt(p)) percent, {what}; 0 = no limit below p = {})",
         files.pgm.display(),
         files.yaml.display(),

@@ -8,6 +8,7 @@ use grovemap_io::{MAP_FORMAT_VERSION, load_map};
 
 use super::human_bytes;
 use crate::cli::InfoArgs;
+use crate::console::outln;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
     let map = load_map(&a.map)?;
@@ -15,32 +16,32 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         .with_context(|| format!("reading {}", a.map.display()))?
         .len();
     let s = map.store();
-    println!(
+    outln!(
         "map file: {} ({} bytes, format version {MAP_FORMAT_VERSION})",
         a.map.display(),
         bytes
     );
     match s.quota() {
-        Some(c) => println!("stored: {} observations (quota {c})", s.len()),
-        None => println!("stored: {} observations (no quota)", s.len()),
+        Some(c) => outln!("stored: {} observations (quota {c})", s.len()),
+        None => outln!("stored: {} observations (no quota)", s.len()),
     }
-    println!("policy: {}", s.policy());
+    outln!("policy: {}", s.policy());
     match (s.policy(), s.key_threshold(), s.time_origin()) {
         (Policy::HalfLife { .. }, Some(k), Some(t0)) => {
             let lambda = s.policy().decay_rate().unwrap_or(f64::NAN);
             // A key beats the threshold with probability 1/2 at t = t0 + (k + ln ln 2) / lambda.
             let t_half = t0 + (k + std::f64::consts::LN_2.ln()) / lambda;
-            println!(
+            outln!(
                 "key threshold: {k:.4} (lambda = {lambda:.6e} 1/s): a new observation stamped {t_half:.3} s would be kept with probability 1/2"
             );
         }
-        (Policy::HalfLife { .. }, _, _) => println!("key threshold: none (below the quota)"),
-        _ => println!("p: {:.6e}", s.p()),
+        (Policy::HalfLife { .. }, _, _) => outln!("key threshold: none (below the quota)"),
+        _ => outln!("p: {:.6e}", s.p()),
     }
     match map.grove() {
         Some(Grove::Regular(g)) => {
             let l = g.layout();
-            println!(
+            outln!(
                 "grove: regular, {} rows x {} places, {} m x {} m, heading {:.2} deg, {} trees present, trunk radius {} m",
                 l.rows,
                 l.trees_per_row,
@@ -51,17 +52,17 @@ pub fn run(a: &InfoArgs) -> Result<()> {
                 l.trunk_radius_m
             );
         }
-        Some(Grove::List(t)) => println!(
+        Some(Grove::List(t)) => outln!(
             "grove: {} trees, trunk radius {} m",
             t.tree_count(),
             t.trunk_radius_m()
         ),
-        None => println!("grove: none"),
+        None => outln!("grove: none"),
     }
     match map.grid() {
         Some(g) => {
             let e = g.extent();
-            println!(
+            outln!(
                 "grid: {} x {} cells of {} m, x {:.3} .. {:.3} m, y {:.3} .. {:.3} m",
                 g.width(),
                 g.height(),
@@ -72,12 +73,12 @@ pub fn run(a: &InfoArgs) -> Result<()> {
                 e.max().y
             );
         }
-        None => println!("grid: none (pictures fit the stored points)"),
+        None => outln!("grid: none (pictures fit the stored points)"),
     }
     match map.looks() {
         Some(l) => {
             let ls = l.store();
-            println!(
+            outln!(
                 "looks (observation effort): {} stored of {} offered (quota {}, {}), p = {:.6e}; {} per m of free beam, {} s per scan; memory {} once loaded",
                 ls.len(),
                 ls.offered(),
@@ -89,9 +90,9 @@ pub fn run(a: &InfoArgs) -> Result<()> {
                 human_bytes(l.memory_bytes())
             );
         }
-        None => println!("looks: none (only the hits layer)"),
+        None => outln!("looks: none (only the hits layer)"),
     }
-    println!(
+    outln!(
         "offered: {} valid observations in {} periods; rejected as invalid: {}",
         s.offered(),
         s.periods(),
@@ -114,15 +115,15 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     }
     match extent {
         Some([x0, x1, y0, y1, t0, t1]) => {
-            println!("extent: x {x0:.3} .. {x1:.3} m, y {y0:.3} .. {y1:.3} m (world frame)");
-            println!("time: {t0:.3} .. {t1:.3} s");
+            outln!("extent: x {x0:.3} .. {x1:.3} m, y {y0:.3} .. {y1:.3} m (world frame)");
+            outln!("time: {t0:.3} .. {t1:.3} s");
             let list: Vec<String> = tags.iter().map(|(t, n)| format!("{t}: {n}")).collect();
-            println!("tags: {}", list.join(", "));
+            outln!("tags: {}", list.join(", "));
         }
-        None => println!("extent: no stored observations"),
+        None => outln!("extent: no stored observations"),
     }
     if let Some(o) = s.origin() {
-        println!(
+        outln!(
             "local frame: origin ({}, {}) m; index cells {} m; seed {}",
             o.x,
             o.y,
@@ -131,7 +132,7 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         );
     }
     let (layout, cells) = s.index_layout();
-    println!(
+    outln!(
         "memory: {} once loaded ({:.1} bytes per stored observation, index included; index {layout}, {cells} live cells)",
         human_bytes(s.memory_bytes()),
         s.memory_bytes() as f64 / s.len().max(1) as f64
@@ -141,11 +142,11 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         Err(e) => format!("not available ({e})"),
     };
     match map.bandwidth_choice() {
-        BandwidthChoice::Fixed(_) => println!("bandwidth: fixed, {now}"),
-        BandwidthChoice::Rule(r) => println!("bandwidth: {r:?} rule, now {now}"),
+        BandwidthChoice::Fixed(_) => outln!("bandwidth: fixed, {now}"),
+        BandwidthChoice::Rule(r) => outln!("bandwidth: {r:?} rule, now {now}"),
     }
     let acc = map.accuracy();
-    println!(
+    outln!(
         "accuracy: eps = {:e} of the kernel peak (window radius {:.3} bandwidths)",
         acc.eps(),
         acc.radius()

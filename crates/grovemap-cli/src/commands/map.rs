@@ -44,6 +44,7 @@ use grovemap_io::{
 
 use super::human_bytes;
 use crate::cli::MapArgs;
+use crate::console::outln;
 use crate::parse;
 
 /// The default kernel bandwidth of a map built from a log, metres.
@@ -427,15 +428,15 @@ pub fn run(a: &MapArgs) -> Result<()> {
                 .iter()
                 .filter(|l| matches!(l.origin, grovemap::slam::LandmarkOrigin::Prior(_)))
                 .count();
-            println!("SLAM from the grove: out-of-structure hits placed with the corrected pose");
+            outln!("SLAM from the grove: out-of-structure hits placed with the corrected pose");
             super::slam::print_totals(s.totals(), landmarks.len(), prior, seen);
         }
-        None if with_grove => println!("SLAM off (--slam false): hits placed with the log's poses"),
+        None if with_grove => outln!("SLAM off (--slam false): hits placed with the log's poses"),
         None => {}
     }
     let s = map.store();
     if a.append {
-        println!(
+        outln!(
             "appended: offered {} -> {}, periods {} -> {}",
             offered_before,
             s.offered(),
@@ -443,7 +444,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
             s.periods()
         );
     }
-    println!("wrote {}", a.out.display());
+    outln!("wrote {}", a.out.display());
     Ok(())
 }
 
@@ -480,7 +481,7 @@ fn summary<R>(
     } else {
         String::new()
     };
-    println!(
+    outln!(
         "read {} ({}): {} lines, {} in {:.2} s{rate}",
         a.input.display(),
         log.format().name(),
@@ -500,7 +501,7 @@ fn summary<R>(
             r.other.len() - MAX_OTHER_SHOWN
         ));
     }
-    println!(
+    outln!(
         "records: {} scans, {} odometry, {} people, {} PARAM; other messages skipped: {}",
         r.scans,
         r.odometry,
@@ -512,41 +513,49 @@ fn summary<R>(
             other.join(", ")
         }
     );
-    println!(
+    outln!(
         "lines skipped: {} malformed, {} wrong range count, {} non-finite, {} scans with time going backwards",
-        r.malformed, r.wrong_range_count, r.non_finite, r.time_backwards
+        r.malformed,
+        r.wrong_range_count,
+        r.non_finite,
+        r.time_backwards
     );
     if r.substituted_stamps > 0 {
-        println!(
+        outln!(
             "time stamps: {} scans stamped 0 were given the log order with a nominal period of {} s",
-            r.substituted_stamps, a.nominal_period
+            r.substituted_stamps,
+            a.nominal_period
         );
     }
     if r.substituted_odometry_stamps > 0 {
-        println!(
+        outln!(
             "time stamps: {} odometry records stamped 0 were given the last scan's stamp",
             r.substituted_odometry_stamps
         );
     }
     if let Some(f) = r.frame_rate {
-        println!(
+        outln!(
             "frame rate: {} Hz ({}): time = frame / {} Hz; --frame-rate overrides",
-            f.hz, f.rule, f.hz
+            f.hz,
+            f.rule,
+            f.hz
         );
     }
     if r.people_time_backwards > 0 {
-        println!(
+        outln!(
             "time: went back {} times between pedestrian rows (a file sorted by track; rows kept and grouped by frame)",
             r.people_time_backwards
         );
     }
     if r.scans > 0 {
-        println!(
+        outln!(
             "scans used: {} (without a pose: {}, invalid geometry: {})",
-            t.scans_used, t.scans_without_pose, t.scans_bad_geometry
+            t.scans_used,
+            t.scans_without_pose,
+            t.scans_bad_geometry
         );
         let d = &t.dropped;
-        println!(
+        outln!(
             "returns: {} valid; rejected as invalid {} (NaN {}, infinite {}, zero {}, below min {}, at or above max range {})",
             t.valid_returns,
             d.total(),
@@ -557,41 +566,43 @@ fn summary<R>(
             d.at_or_above_max
         );
         if with_grove {
-            println!(
+            outln!(
                 "classified: {} hits on trees (structure), {} out of structure",
                 t.tree_hits,
                 t.valid_returns - t.tree_hits
             );
         } else {
-            println!("no grove given: every valid return is out of structure");
+            outln!("no grove given: every valid return is out of structure");
         }
     }
     let s = map.store();
-    println!(
+    outln!(
         "offered: {} points in {} periods ({} rejected by the store as invalid)",
-        t.offered, t.periods, t.rejected_by_store
+        t.offered,
+        t.periods,
+        t.rejected_by_store
     );
-    println!(
-        "kept: {} (quota {}), p = {:.4e}; memory {} ({:.1} bytes per stored point)",
+    outln!(
+        "kept: {} (quota {}), {}; memory {} ({:.1} bytes per stored point)",
         s.len(),
         s.quota().map_or("none".to_owned(), |c| c.to_string()),
-        s.p(),
+        super::p_text(s),
         human_bytes(s.memory_bytes()),
         s.memory_bytes() as f64 / s.len().max(1) as f64
     );
     match map.looks() {
         Some(l) => {
             let ls = l.store();
-            println!(
-                "looks (observation effort): {} offered this run ({} per m of free beam), kept {} (quota {}), p = {:.4e}; memory {}",
+            outln!(
+                "looks (observation effort): {} offered this run ({} per m of free beam), kept {} (quota {}), {}; memory {}",
                 t.looks_offered,
                 l.config().looks_per_m(),
                 ls.len(),
                 ls.quota().map_or("none".to_owned(), |c| c.to_string()),
-                ls.p(),
+                super::p_text(ls),
                 human_bytes(l.memory_bytes())
             );
         }
-        None => println!("looks: not recorded (only the hits layer)"),
+        None => outln!("looks: not recorded (only the hits layer)"),
     }
 }

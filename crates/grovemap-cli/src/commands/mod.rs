@@ -33,6 +33,22 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// The store's inclusion probability for people: `p = ...` (the paper's `p`), or under the
+/// half-life policy, where `p` stays 1, the probability that the newest observation is kept
+/// (the weight the effort and presence layers use).
+pub fn p_text(s: &grovemap::ObservationStore) -> String {
+    match s.policy() {
+        grovemap::Policy::HalfLife { .. } => {
+            let t = s.newest_time().unwrap_or(0.0);
+            format!(
+                "p of the newest = {:.4e} (half-life policy)",
+                s.inclusion_probability(t)
+            )
+        }
+        _ => format!("p = {:.4e}", s.p()),
+    }
+}
+
 /// Formats a byte count for people.
 pub fn human_bytes(b: usize) -> String {
     let b = b as f64;

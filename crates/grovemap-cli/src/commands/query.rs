@@ -26,11 +26,11 @@ fn map(a: &QueryArgs) -> Result<ObjectMap> {
         }
         let s = map.store();
         eprintln!(
-            "{}: {} stored of {} offered (p = {:.4e})",
+            "{}: {} stored of {} offered ({})",
             path.display(),
             s.len(),
             s.offered(),
-            s.p()
+            super::p_text(s)
         );
         return Ok(map);
     }
@@ -53,10 +53,10 @@ fn map(a: &QueryArgs) -> Result<ObjectMap> {
     }
     let s = map.store();
     eprintln!(
-        "{} points read, {} stored (p = {:.4e})",
+        "{} points read, {} stored ({})",
         obs.len(),
         s.len(),
-        s.p()
+        super::p_text(s)
     );
     Ok(map)
 }

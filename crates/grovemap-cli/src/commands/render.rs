@@ -10,6 +10,7 @@ use grovemap::effort::Layer;
 
 use super::grid;
 use crate::cli::RenderArgs;
+use crate::console::outln;
 use crate::parse;
 
 pub fn run(a: &RenderArgs) -> Result<()> {
@@ -80,7 +81,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     }
     render_heatmap(&a.out, &density, &options)?;
     let spec = density.spec();
-    println!(
+    outln!(
         "wrote {} ({} layer, {} x {} cells of {} m, {unknown} unknown; bandwidth hx = {:.3} m, hy = {:.3} m, {source}; peak {:.4} {})",
         a.out.display(),
         layer.name(),
@@ -98,7 +99,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         layer.unit()
     );
     if !options.trees.is_empty() {
-        println!("drew {} trees from {trees_from}", options.trees.len());
+        outln!("drew {} trees from {trees_from}", options.trees.len());
     }
     Ok(())
 }

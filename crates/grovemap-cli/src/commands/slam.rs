@@ -38,6 +38,7 @@ use grovemap_io::{TrackLayer, write_atomic, write_tracks_png};
 use nalgebra::Matrix3;
 
 use crate::cli::{Dataset, SlamArgs};
+use crate::console::outln;
 
 mod log;
 
@@ -205,26 +206,29 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
     let slam_score = score(&slam_traj, &gps)?;
     let landmarks: Vec<_> = slam.landmarks().collect();
 
-    println!(
+    outln!(
         "Victoria Park: {:.1} s of log, {} dead-reckoning records, {} scans, {} detections",
         span_s,
         controls.len(),
         scans.len(),
         detections
     );
-    println!(
+    outln!(
         "GPS: {} valid fixes of {} in the span (jumps over {} m/s dropped)",
         gps.len(),
         all_fixes,
         a.gps_max_speed
     );
     for (name, s) in [("dead reckoning", &dr_score), ("SLAM", &slam_score)] {
-        println!(
+        outln!(
             "{name:>14}: RMS {:.2} m (max {:.2} m) at {} fixes; after rigid alignment RMS {:.2} m",
-            s.rms_m, s.max_m, s.fixes, s.rms_aligned_m
+            s.rms_m,
+            s.max_m,
+            s.fixes,
+            s.rms_aligned_m
         );
     }
-    println!(
+    outln!(
         "SLAM: {} landmarks, {} tentative; {} of {} detections matched, {} ambiguous",
         landmarks.len(),
         slam.tentative_count(),
@@ -232,7 +236,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         detections,
         ambiguous
     );
-    println!(
+    outln!(
         "runtime: SLAM {:.2} s ({:.0}x real time), dead reckoning {:.3} s",
         slam_s,
         span_s / slam_s.max(1e-9),
@@ -325,12 +329,12 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
             ],
             px_per_m,
         )?;
-        println!(
+        outln!(
             "wrote {} (grey GPS, red dead reckoning, blue SLAM, green trees)",
             png.display()
         );
     }
-    println!(
+    outln!(
         "wrote trajectories, landmarks.csv and report.json to {}",
         a.out.display()
     );

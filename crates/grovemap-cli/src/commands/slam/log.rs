@@ -26,6 +26,7 @@ use grovemap_io::{
 };
 
 use crate::cli::SlamArgs;
+use crate::console::outln;
 
 /// The out-of-structure points kept for the figure's density (a bounded store, Algorithm 1).
 const FIGURE_QUOTA: usize = 20_000;
@@ -268,7 +269,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         (moved.iter().map(|d| d * d).sum::<f64>() / moved.len() as f64).sqrt()
     };
 
-    println!(
+    outln!(
         "read {} ({}): {} scans, {} odometry records; {} scans used ({} without a pose, {} with a bad geometry)",
         input.display(),
         log.format().name(),
@@ -280,14 +281,14 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     );
     print_totals(&t, landmarks.len(), prior_trees.len(), seen);
     if slam.has_prior() {
-        println!(
+        outln!(
             "trees: {seen} of {} prior trees seen, moved by {:.3} m RMS from the prior map",
             prior_trees.len(),
             moved_rms
         );
     } else {
         let s = &t.segments;
-        println!(
+        outln!(
             "no prior map: {} raw-scan segments, {} trunks (rejected: {} at the field of view's edge, {} occluded, {} too few beams, {} too wide, {} too narrow, {} bad circle fit); {} landmarks mapped",
             s.segments,
             s.trunks,
@@ -300,7 +301,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             landmarks.len()
         );
         match slam.fitted_grid() {
-            Some(g) => println!(
+            Some(g) => outln!(
                 "fitted grid ({} of {} fits held): heading {:.4} rad, spacings {:.3} m between rows x {:.3} m along them, origin ({:.3}, {:.3}), {} inliers, {} outliers at the last fit (inlier RMS {:.3} m); {} landmarks off the grid, {} trunk-shaped detections off the grid (to the store)",
                 t.grid_fits.1,
                 t.grid_fits.0,
@@ -315,7 +316,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
                 landmarks.len() - tree_landmarks.len(),
                 s.off_grid
             ),
-            None if t.grid_fits.0 > 0 => println!(
+            None if t.grid_fits.0 > 0 => outln!(
                 "no grid held ({} fits tried; last: {}): every trunk-shaped object is a tree",
                 t.grid_fits.0,
                 slam.grid_failure()
@@ -334,20 +335,20 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     let ate_odom = ate(|r| r.odom);
     let ate_slam = ate(|r| r.slam);
     if let (Some(o), Some(s)) = (ate_odom, ate_slam) {
-        println!(
+        outln!(
             "against the log's own poses (noise {} of each increment, seed {}): ATE RMS dead reckoning {o:.3} m, SLAM {s:.3} m",
             a.add_odometry_noise.unwrap_or(0.0),
             a.noise_seed
         );
     }
-    println!(
+    outln!(
         "trajectory: SLAM differs from the log's odometry by {final_correction:.3} m at the end (max {max_correction:.3} m)"
     );
-    println!(
+    outln!(
         "out-of-structure points placed with the corrected pose: {objects} ({} kept for the figure)",
         store.len()
     );
-    println!(
+    outln!(
         "runtime: {:.2} s for {:.1} s of log ({:.0}x real time)",
         elapsed_s,
         span_s,
@@ -470,7 +471,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         (landmarks.iter().map(|l| l.position).collect(), &prior_trees)
     };
     if a.px_per_m == Some(0.0) {
-        println!(
+        outln!(
             "wrote trajectory.csv, trees.csv and summary.json to {} (no picture: --px-per-m 0)",
             a.out.display()
         );
@@ -511,7 +512,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         },
         a.px_per_m,
     )?;
-    println!(
+    outln!(
         "wrote trajectory.csv, trees.csv, summary.json and slam.png to {}",
         a.out.display()
     );
@@ -573,7 +574,7 @@ fn json_escape(s: &str) -> String {
 
 /// Prints the filter's totals.
 pub(crate) fn print_totals(t: &SlamTotals, landmarks: usize, prior: usize, seen: usize) {
-    println!(
+    outln!(
         "SLAM: {} scans, {} trunk detections, {} associated, {} rejected by the gate ({} ambiguous, {} unmatched, {} tentative), {} ignored (range or per-scan limit)",
         t.scans,
         t.detections,
@@ -584,7 +585,7 @@ pub(crate) fn print_totals(t: &SlamTotals, landmarks: usize, prior: usize, seen:
         t.tentative,
         t.ignored
     );
-    println!(
+    outln!(
         "landmarks: {landmarks} ({prior} prior trees, {seen} of them seen; {} new from detections)",
         t.new_landmarks
     );
