@@ -47,14 +47,7 @@ pub fn write_atomic(
     path: &Path,
     fill: impl FnOnce(&mut std::io::BufWriter<&mut File>) -> std::io::Result<()>,
 ) -> Result<()> {
-    let io = |action: &'static str| {
-        let p = path.to_path_buf();
-        move |source| Error::Io {
-            action,
-            source,
-            path: p,
-        }
-    };
+    let io = |action: &'static str| io_error(action, path);
     let target = match destination(path).map_err(io("saving"))? {
         Destination::Direct { append } => return write_direct(path, append, fill),
         Destination::Replace(t) => t,
@@ -90,6 +83,17 @@ pub fn write_atomic(
         let _ = fs::remove_file(&tmp);
     }
     result
+}
+
+/// The [`Error::Io`] for `action` on `path` (the path as the caller gave it), from an
+/// `io::Error`.
+fn io_error(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> Error {
+    let path = path.to_path_buf();
+    move |source| Error::Io {
+        action,
+        source,
+        path,
+    }
 }
 
 /// How [`write_atomic`] writes a path.
@@ -164,14 +168,7 @@ fn write_direct(
     append: bool,
     fill: impl FnOnce(&mut std::io::BufWriter<&mut File>) -> std::io::Result<()>,
 ) -> Result<()> {
-    let io = |action: &'static str| {
-        let p = path.to_path_buf();
-        move |source| Error::Io {
-            action,
-            source,
-            path: p,
-        }
-    };
+    let io = |action: &'static str| io_error(action, path);
     let mut file = fs::OpenOptions::new()
         .write(true)
         .append(append)

@@ -423,7 +423,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         .iter()
         .filter(|l| matches!(l.origin, grovemap::slam::LandmarkOrigin::Prior(_)))
         .collect();
-    print_totals(
+    crate::commands::slam::print_totals(
         &r.totals,
         landmarks.len(),
         prior.len(),
@@ -549,26 +549,6 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
-}
-
-/// The SLAM totals, as `grovemap slam` prints them (through the console, which does not
-/// panic on a closed standard output).
-fn print_totals(t: &grovemap::slam::SlamTotals, landmarks: usize, prior: usize, seen: usize) {
-    outln!(
-        "SLAM: {} scans, {} trunk detections, {} associated, {} rejected by the gate ({} ambiguous, {} unmatched, {} tentative), {} ignored (range or per-scan limit)",
-        t.scans,
-        t.detections,
-        t.matched,
-        t.rejected_by_gate(),
-        t.ambiguous,
-        t.unmatched,
-        t.tentative,
-        t.ignored
-    );
-    outln!(
-        "landmarks: {landmarks} ({prior} prior trees, {seen} of them seen; {} new from detections)",
-        t.new_landmarks
-    );
 }
 
 #[cfg(test)]
