@@ -8,7 +8,7 @@
 #[non_exhaustive]
 pub enum Error {
     /// A coordinate, time stamp or query value was NaN or infinite.
-    #[error("{what} is {value}, expected a finite number")]
+    #[error("{what} is {}, expected a finite number", num(*.value))]
     NonFinite {
         /// Which quantity (for example `"observation x"`).
         what: &'static str,
@@ -21,7 +21,7 @@ pub enum Error {
     )]
     NoLooks,
     /// A value was finite but outside the range the library can represent faithfully.
-    #[error("{what} is {value}, outside the supported range [-{limit}, {limit}]")]
+    #[error("{what} is {}, outside the supported range [-{}, {}]", num(*.value), num(*.limit), num(*.limit))]
     OutOfRange {
         /// Which quantity.
         what: &'static str,
@@ -31,7 +31,7 @@ pub enum Error {
         limit: f64,
     },
     /// A construction parameter was invalid.
-    #[error("parameter `{name}` is {value}, expected {expected}")]
+    #[error("parameter `{name}` is {}, expected {expected}", num(*.value))]
     InvalidParameter {
         /// The parameter's name, as in the builder method.
         name: &'static str,
@@ -128,6 +128,17 @@ pub enum Error {
         /// The 0-based count of updates when it was found.
         scan: u64,
     },
+}
+
+/// A value as people read it: plain from 1e-4 to 1e15 (`0.3`, `1000`), in exponent form
+/// beyond (`1e-19`, `1e300`), rather than hundreds of digits.
+fn num(v: f64) -> String {
+    let a = v.abs();
+    if a == 0.0 || !v.is_finite() || (1e-4..1e15).contains(&a) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
 }
 
 fn at_index(index: Option<usize>) -> String {
