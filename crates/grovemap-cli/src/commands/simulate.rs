@@ -344,12 +344,31 @@ fn write_json(path: &Path, j: &J) -> Result<()> {
     Ok(())
 }
 
+/// The most rows, or trees per row, a simulated grove may have (a mistyped `--rows 1e6` would
+/// otherwise build a grove that takes days to simulate; real rows rarely pass a few hundred
+/// trees).
+pub(crate) const MAX_GROVE_SIDE: u32 = 1000;
+
+/// The most laps a simulation may drive (a lap of the default grove is about 700 s simulated).
+pub(crate) const MAX_LAPS: u32 = 1000;
+
 /// The scenario with the command line's seed, laps and grove size.
 fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(Scenario, u32)> {
-    anyhow::ensure!(a.rows >= 2, "--rows must be at least 2");
-    anyhow::ensure!(a.trees_per_row >= 2, "--trees-per-row must be at least 2");
+    anyhow::ensure!(
+        (2..=MAX_GROVE_SIDE).contains(&a.rows),
+        "--rows must be from 2 to {MAX_GROVE_SIDE}, got {}",
+        a.rows
+    );
+    anyhow::ensure!(
+        (2..=MAX_GROVE_SIDE).contains(&a.trees_per_row),
+        "--trees-per-row must be from 2 to {MAX_GROVE_SIDE}, got {}",
+        a.trees_per_row
+    );
     let laps = a.laps.unwrap_or(default_laps);
-    anyhow::ensure!(laps >= 1, "--laps must be at least 1");
+    anyhow::ensure!(
+        (1..=MAX_LAPS).contains(&laps),
+        "--laps must be from 1 to {MAX_LAPS}, got {laps}"
+    );
     s.seed = a.seed;
     s.grove.rows = a.rows;
     s.grove.trees_per_row = a.trees_per_row;
