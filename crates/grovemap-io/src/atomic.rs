@@ -282,6 +282,11 @@ mod tests {
     }
 
     #[cfg(unix)]
+    fn is_link(p: &Path) -> bool {
+        fs::symlink_metadata(p).unwrap().file_type().is_symlink()
+    }
+
+    #[cfg(unix)]
     #[test]
     fn issue_6_a_symlink_is_kept_and_its_target_replaced() {
         let dir = scratch("symlink");
@@ -294,18 +299,8 @@ mod tests {
         let link2 = dir.join("link2.csv");
         std::os::unix::fs::symlink(&link, &link2).unwrap();
         write_atomic(&link2, |w| w.write_all(b"new")).unwrap();
-        assert!(
-            fs::symlink_metadata(&link)
-                .unwrap()
-                .file_type()
-                .is_symlink()
-        );
-        assert!(
-            fs::symlink_metadata(&link2)
-                .unwrap()
-                .file_type()
-                .is_symlink()
-        );
+        assert!(is_link(&link));
+        assert!(is_link(&link2));
         assert_eq!(fs::read(&target).unwrap(), b"new");
         // No temporary file left beside the link or the target.
         for d in [&dir, &dir.join("linkt")] {
@@ -318,12 +313,7 @@ mod tests {
         let dangling = dir.join("dangling.csv");
         std::os::unix::fs::symlink("linkt/new.csv", &dangling).unwrap();
         write_atomic(&dangling, |w| w.write_all(b"made")).unwrap();
-        assert!(
-            fs::symlink_metadata(&dangling)
-                .unwrap()
-                .file_type()
-                .is_symlink()
-        );
+        assert!(is_link(&dangling));
         assert_eq!(fs::read(dir.join("linkt/new.csv")).unwrap(), b"made");
         fs::remove_dir_all(&dir).unwrap();
     }
@@ -356,12 +346,7 @@ mod tests {
         let link = dir.join("null.csv");
         std::os::unix::fs::symlink("/dev/null", &link).unwrap();
         write_atomic(&link, |w| w.write_all(b"gone")).unwrap();
-        assert!(
-            fs::symlink_metadata(&link)
-                .unwrap()
-                .file_type()
-                .is_symlink()
-        );
+        assert!(is_link(&link));
         use std::os::unix::fs::FileTypeExt as _;
         assert!(
             fs::metadata("/dev/null")

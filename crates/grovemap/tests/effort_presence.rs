@@ -75,6 +75,16 @@ fn replicate_with(
     (hits, looks)
 }
 
+/// The mean and the sample variance (`n - 1` in the denominator) of `v`.
+fn mean_and_variance(v: &[f64]) -> (f64, f64) {
+    let n = v.len() as f64;
+    let mean = v.iter().sum::<f64>() / n;
+    (
+        mean,
+        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0),
+    )
+}
+
 /// Hits density and beam density both fall as `exp(-lambda x)`, so their kernel-smoothed
 /// ratio is exactly `lambda` and the presence is `lambda l / (1 + lambda l)` = 1/6 anywhere
 /// inside the field. Over R replicates the mean estimate must be within 3.5 standard errors
@@ -109,8 +119,7 @@ fn presence_is_unbiased_for_a_known_hazard() {
         se.push(e.presence_se);
     }
     let n = reps as f64;
-    let mean = est.iter().sum::<f64>() / n;
-    let var = est.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    let (mean, var) = mean_and_variance(&est);
     let sem = (var / n).sqrt();
     let sigma2 = se.iter().map(|s| s * s).sum::<f64>() / n;
     let stat = (n - 1.0) * var / sigma2;
@@ -224,10 +233,8 @@ fn presence_under_the_half_life_policy_weighs_by_the_inclusion_probability() {
         hit_ratio.push(e.hits_per_m2 / hits_truth);
     }
     let stats = |v: &[f64]| {
-        let n = v.len() as f64;
-        let mean = v.iter().sum::<f64>() / n;
-        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-        (mean, (var / n).sqrt())
+        let (mean, var) = mean_and_variance(v);
+        (mean, (var / v.len() as f64).sqrt())
     };
     let (mean, sem) = stats(&est);
     let (ratio, ratio_sem) = stats(&hit_ratio);

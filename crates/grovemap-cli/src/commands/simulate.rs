@@ -352,23 +352,26 @@ pub(crate) const MAX_GROVE_SIDE: u32 = 1000;
 /// The most laps a simulation may drive (a lap of the default grove is about 700 s simulated).
 pub(crate) const MAX_LAPS: u32 = 1000;
 
+/// Checks `--rows`, `--trees-per-row` (2 to [`MAX_GROVE_SIDE`]) and `--laps` (1 to
+/// [`MAX_LAPS`]) before any work.
+pub(crate) fn check_grove_and_laps(rows: u32, trees_per_row: u32, laps: u32) -> Result<()> {
+    for (flag, v, lo, hi) in [
+        ("--rows", rows, 2, MAX_GROVE_SIDE),
+        ("--trees-per-row", trees_per_row, 2, MAX_GROVE_SIDE),
+        ("--laps", laps, 1, MAX_LAPS),
+    ] {
+        anyhow::ensure!(
+            (lo..=hi).contains(&v),
+            "{flag} must be from {lo} to {hi}, got {v}"
+        );
+    }
+    Ok(())
+}
+
 /// The scenario with the command line's seed, laps and grove size.
 fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(Scenario, u32)> {
-    anyhow::ensure!(
-        (2..=MAX_GROVE_SIDE).contains(&a.rows),
-        "--rows must be from 2 to {MAX_GROVE_SIDE}, got {}",
-        a.rows
-    );
-    anyhow::ensure!(
-        (2..=MAX_GROVE_SIDE).contains(&a.trees_per_row),
-        "--trees-per-row must be from 2 to {MAX_GROVE_SIDE}, got {}",
-        a.trees_per_row
-    );
     let laps = a.laps.unwrap_or(default_laps);
-    anyhow::ensure!(
-        (1..=MAX_LAPS).contains(&laps),
-        "--laps must be from 1 to {MAX_LAPS}, got {laps}"
-    );
+    check_grove_and_laps(a.rows, a.trees_per_row, laps)?;
     s.seed = a.seed;
     s.grove.rows = a.rows;
     s.grove.trees_per_row = a.trees_per_row;

@@ -6,7 +6,7 @@ use super::{LookConfig, Looks};
 use crate::error::{Error, Result, positive};
 use crate::kde::{Accuracy, Bandwidth, DensityGrid, GridSpec, Kde};
 use crate::math::Point2;
-use crate::store::ObservationStore;
+use crate::store::{ObservationStore, Policy};
 
 /// One of the maps a [`PresenceMap`] gives (issue 9; formulas at [`crate::effort`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -234,10 +234,16 @@ impl<'a> PresenceMap<'a> {
         // sum k^2 = sum exp(-u'u) is a sum of kernels of bandwidth H / sqrt 2.
         let sq = bw.scaled(1.0 / SQRT_2);
         // Under the half-life policy both stores are weighted to the same reference time, the
-        // newest stored (the Horvitz-Thompson weights, see the module docs).
-        let t_ref = match (hits.newest_time(), looks.newest_time()) {
-            (Some(a), Some(b)) => a.max(b),
-            (a, b) => a.or(b).unwrap_or(0.0),
+        // newest stored (the Horvitz-Thompson weights, see the module docs); the other policies
+        // ignore it, so the O(N) scan is skipped for them.
+        let keyed = |s: &ObservationStore| matches!(s.policy(), Policy::HalfLife { .. });
+        let t_ref = if keyed(hits) || keyed(looks) {
+            match (hits.newest_time(), looks.newest_time()) {
+                (Some(a), Some(b)) => a.max(b),
+                (a, b) => a.or(b).unwrap_or(0.0),
+            }
+        } else {
+            0.0
         };
         Self {
             hits: Kde::with_accuracy(hits, bw, accuracy),

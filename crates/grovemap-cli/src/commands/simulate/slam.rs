@@ -19,7 +19,6 @@ use grovemap_sim::slam_eval::{
 use grovemap_sim::{PathConfig, Scenario};
 
 use super::{J, or_na, write_json};
-use super::{MAX_GROVE_SIDE, MAX_LAPS};
 use crate::cli::{SimPrior, SimulateSlamArgs};
 use crate::commands::slam::{Figure, figure};
 use crate::console::outln;
@@ -221,21 +220,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     if let Some(log) = &a.log {
         check_log_path(log)?;
     }
-    anyhow::ensure!(
-        (2..=MAX_GROVE_SIDE).contains(&a.rows),
-        "--rows must be from 2 to {MAX_GROVE_SIDE}, got {}",
-        a.rows
-    );
-    anyhow::ensure!(
-        (2..=MAX_GROVE_SIDE).contains(&a.trees_per_row),
-        "--trees-per-row must be from 2 to {MAX_GROVE_SIDE}, got {}",
-        a.trees_per_row
-    );
-    anyhow::ensure!(
-        (1..=MAX_LAPS).contains(&a.laps),
-        "--laps must be from 1 to {MAX_LAPS}, got {}",
-        a.laps
-    );
+    super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
     let mut scenario = Scenario::paper_weeds();
     scenario.seed = a.seed;
     scenario.grove.rows = a.rows;
