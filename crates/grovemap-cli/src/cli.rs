@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use clap::{ArgGroup, Args, Parser, Subcommand};
+use clap::{ArgGroup, Args, CommandFactory as _, FromArgMatches as _, Parser, Subcommand};
 
 /// Bounded-memory probabilistic maps of out-of-structure objects (weeds, workers, machines) in
 /// orchards: a kernel density estimate over a recursively subsampled point store.
@@ -12,6 +12,33 @@ pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
+}
+
+impl Cli {
+    /// Parses the process's arguments, exiting with clap's message on a usage error.
+    ///
+    /// Every flag that takes a value accepts one that starts with a minus sign and a digit, so
+    /// `--quota -5` reaches the flag's own check ("at least 1") instead of clap's "unexpected
+    /// argument '-5'".
+    pub fn parse_args() -> Self {
+        let matches = Self::command_line().get_matches();
+        Self::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
+    }
+
+    /// The command definition [`Cli::parse_args`] uses.
+    pub fn command_line() -> clap::Command {
+        fn negatives(cmd: clap::Command) -> clap::Command {
+            cmd.mut_args(|a| {
+                if a.get_action().takes_values() {
+                    a.allow_negative_numbers(true)
+                } else {
+                    a
+                }
+            })
+            .mut_subcommands(negatives)
+        }
+        negatives(Self::command())
+    }
 }
 
 /// The subcommands.
@@ -434,7 +461,7 @@ pub struct StoreArgs {
     /// Storage quota C (observations kept); "inf" keeps everything.
     #[arg(long, default_value = "10000")]
     pub quota: String,
-    /// Forgetting exponent alpha > 0 of the update p <- p (C/N)^alpha (1 = every observation
+    /// Forgetting exponent 0 < alpha <= 10 of the update p <- p (C/N)^alpha (1 = every observation
     /// equally likely to be kept; < 1 favours recent observations).
     #[arg(long, default_value_t = 1.0, allow_negative_numbers = true)]
     pub alpha: f64,
@@ -498,10 +525,10 @@ pub struct MapArgs {
     #[arg(long, value_name = "GROVE.TOML|TREES.CSV")]
     pub grove: Option<PathBuf>,
     /// Trunk radius of the trees of a --grove CSV, metres (a TOML grove gives its own).
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, value_parser = crate::flags::non_negative)]
     pub trunk_radius: f64,
     /// Classification threshold delta beyond the bark, metres (paper, Section 4).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, value_parser = crate::flags::positive)]
     pub delta: f64,
     /// Store settings (not with --append: the map's own carry on).
     #[command(flatten)]
@@ -609,8 +636,8 @@ pub struct SoakArgs {
     /// Observations to stream.
     #[arg(long, default_value_t = 100_000_000)]
     pub observations: u64,
-    /// Storage quota C.
-    #[arg(long, default_value_t = 100_000)]
+    /// Storage quota C (1 to 2^31 - 1).
+    #[arg(long, default_value_t = 100_000, value_parser = crate::flags::quota)]
     pub quota: usize,
     /// One density query per this many observations.
     #[arg(long, default_value_t = 1000)]
@@ -769,7 +796,12 @@ pub enum Dataset {
 #[command(group(ArgGroup::new("source").required(true).args(["data", "input"])))]
 pub struct SlamArgs {
     /// Which dataset layout --data holds.
-    #[arg(long, value_enum, default_value = "victoria-park")]
+    #[arg(
+        long,
+        value_enum,
+        default_value = "victoria-park",
+        conflicts_with = "input"
+    )]
     pub dataset: Dataset,
     /// The dataset directory.
     #[arg(long)]
@@ -782,62 +814,67 @@ pub struct SlamArgs {
     /// The prior map of --input (optional): a grove TOML file or a CSV of tree positions
     /// (x,y), in the frame the log's odometry starts in (the filter starts at the first pose,
     /// exactly known). Without it the map is built from the scans, in the first pose's frame.
-    #[arg(long, value_name = "GROVE.TOML|TREES.CSV")]
+    #[arg(long, value_name = "GROVE.TOML|TREES.CSV", conflicts_with = "data")]
     pub grove: Option<PathBuf>,
     /// The format of --input [default: recognised from its first bytes and name].
-    #[arg(long)]
+    #[arg(long, conflicts_with = "data")]
     pub format: Option<String>,
     /// The scan topic of a ROS 2 bag [default: the first LaserScan topic].
-    #[arg(long)]
+    #[arg(long, conflicts_with = "data")]
     pub topic: Option<String>,
     /// Trunk radius, metres: of the trees of a --grove CSV [default: 0.15] (a TOML grove
     /// gives its own), or, without --grove, of the trunks to detect on the raw scans
     /// [default: 0.1, an orchard trunk; radii within 30 % are accepted].
-    #[arg(long)]
+    #[arg(long, conflicts_with = "data")]
     pub trunk_radius: Option<f64>,
     /// Add seeded Gaussian noise to the log's odometry (--input): each increment between
     /// scans gets errors of this fraction of its length and of its rotation (plus 0.01 rad
     /// per metre), accumulated into a dead-reckoning track that SLAM then uses; the log's own
     /// poses are kept as the reference, and both tracks are scored against them. For logs
     /// whose poses are already corrected (the Radish "-corrected" logs).
-    #[arg(long, value_name = "FRACTION")]
+    #[arg(long, value_name = "FRACTION", conflicts_with = "data")]
     pub add_odometry_noise: Option<f64>,
     /// Seed of --add-odometry-noise.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with = "data")]
     pub noise_seed: u64,
     /// Without --grove: the fewest consecutive beams a trunk may have (at least 2; with 2 the
     /// circle-fit residual test has no degree of freedom, only the width and occlusion tests
     /// apply). 3 suits fine scanners (0.25 to 0.5 degree); 2 lets a 1-degree scanner see
     /// trunks twice as far.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, conflicts_with = "data")]
     pub min_beams: u32,
     /// Without --grove: `off`, `auto` (fit the orchard's regular grid, heading, spacings and
     /// origin, to the mapped trunks, then take only trunks near a grid place for trees; the
     /// rest, weeds and posts of trunk size, go to the store) or `ROW,TREE` (the same with
     /// these spacings in metres, between rows and between trees along a row, e.g. `6,4`).
-    #[arg(long, default_value = "off", value_name = "off|auto|ROW,TREE")]
+    #[arg(
+        long,
+        default_value = "off",
+        value_name = "off|auto|ROW,TREE",
+        conflicts_with = "data"
+    )]
     pub grid: String,
     /// Classification threshold delta beyond the bark, metres (hits within it are tree hits,
     /// the detector's input).
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, conflicts_with = "data")]
     pub delta: f64,
     /// Standard deviation of each prior tree's position per axis, metres (--input).
-    #[arg(long, default_value_t = 0.15)]
+    #[arg(long, default_value_t = 0.15, conflicts_with = "data")]
     pub prior_sd: f64,
     /// Range standard deviation of a trunk detected in a scan, metres (--input).
-    #[arg(long, default_value_t = 0.03)]
+    #[arg(long, default_value_t = 0.03, conflicts_with = "data")]
     pub detector_range_sd: f64,
     /// Bearing standard deviation of a trunk detected in a scan, degrees (--input).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, conflicts_with = "data")]
     pub detector_bearing_sd_deg: f64,
     /// Odometry error per metre travelled, metres, and per radian turned, radians (--input).
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, conflicts_with = "data")]
     pub odometry_sd_rel: f64,
     /// Do not map detections that match no prior tree as new landmarks (--input).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "data")]
     pub no_new_landmarks: bool,
     /// Maximum range of scans whose log gives none (CARMEN FLASER), metres (--input).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "data")]
     pub range_max: Option<f64>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/slam")]
@@ -846,19 +883,19 @@ pub struct SlamArgs {
     #[arg(long, value_parser = crate::parse::positive)]
     pub duration_s: Option<f64>,
     /// Range standard deviation of a detection, metres.
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, conflicts_with = "input", value_parser = crate::flags::positive)]
     pub range_sd: f64,
     /// Bearing standard deviation of a detection, degrees.
-    #[arg(long, default_value_t = 1.5)]
+    #[arg(long, default_value_t = 1.5, conflicts_with = "input", value_parser = crate::flags::positive)]
     pub bearing_sd_deg: f64,
     /// Encoder speed error, relative.
-    #[arg(long, default_value_t = 0.05)]
+    #[arg(long, default_value_t = 0.05, conflicts_with = "input", value_parser = crate::flags::non_negative)]
     pub speed_sd_rel: f64,
     /// Encoder speed error, absolute, m/s per 25 ms sample.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = 0.3, conflicts_with = "input", value_parser = crate::flags::non_negative)]
     pub speed_sd: f64,
     /// Steering angle error, degrees per 25 ms sample.
-    #[arg(long, default_value_t = 3.0)]
+    #[arg(long, default_value_t = 3.0, conflicts_with = "input", value_parser = crate::flags::non_negative)]
     pub steering_sd_deg: f64,
     /// Detections farther than this are not used, metres [default: 40 for Victoria Park, 20
     /// for --input].
@@ -874,13 +911,13 @@ pub struct SlamArgs {
     #[arg(long, default_value_t = 3)]
     pub confirm_hits: u32,
     /// The laser's position ahead of the rear-axle centre, metres (default L + a = 3.78).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "input")]
     pub laser_x: Option<f64>,
     /// The laser's position left of the centre line, metres (default b = 0.50).
-    #[arg(long, allow_negative_numbers = true)]
+    #[arg(long, allow_negative_numbers = true, conflicts_with = "input")]
     pub laser_y: Option<f64>,
     /// Largest GPS speed between consecutive fixes accepted as valid, m/s.
-    #[arg(long, default_value_t = 8.0)]
+    #[arg(long, default_value_t = 8.0, conflicts_with = "input", value_parser = crate::flags::positive)]
     pub gps_max_speed: f64,
     /// Picture scale, pixels per metre, or 0 for no picture [default: 3 with --dataset
     /// (tracks.png); with --input a 1200-pixel-wide slam.png]. A picture over 8000 pixels

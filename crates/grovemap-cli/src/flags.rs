@@ -49,6 +49,16 @@ pub fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A finite number `>= 0`.
+pub fn non_negative(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if v.is_finite() && v >= 0.0 {
+        Ok(v)
+    } else {
+        Err(format!("expected a finite number >= 0, got {v}"))
+    }
+}
+
 /// A positive number of simulated seconds, at most [`MAX_SIMULATED_S`].
 pub fn simulated_s(s: &str) -> Result<f64, String> {
     let v = positive(s)?;
@@ -147,9 +157,12 @@ pub fn quota_or_inf(flag: &str, s: &str) -> Result<Option<usize>, String> {
     if s.trim().eq_ignore_ascii_case("inf") || s.trim().eq_ignore_ascii_case("unbounded") {
         return Ok(None);
     }
-    quota(s)
-        .map(Some)
-        .map_err(|e| format!("{flag} {s:?}: {e}, or \"inf\""))
+    let expected = format!("expected a whole number in 1..={MAX_QUOTA} or \"inf\"");
+    match integer(s) {
+        Ok(c) if (1..=MAX_QUOTA).contains(&c) => Ok(Some(c)),
+        Ok(c) => Err(format!("{flag} {s:?}: {expected} ({c} is out of range)")),
+        Err(e) => Err(format!("{flag} {s:?}: {expected} ({e})")),
+    }
 }
 
 #[cfg(test)]

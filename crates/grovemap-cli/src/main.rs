@@ -9,11 +9,9 @@ mod parse;
 use std::io::Write as _;
 use std::process::ExitCode;
 
-use clap::Parser as _;
-
 fn main() -> ExitCode {
     quiet_on_closed_stdout();
-    let result = commands::run(cli::Cli::parse());
+    let result = commands::run(cli::Cli::parse_args());
     // The commands print through `console::outln!`, which never panics: a failed write to
     // standard output is remembered and reported here, after the command's files are written.
     let stdout = console::finish();

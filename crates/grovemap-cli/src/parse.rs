@@ -7,21 +7,18 @@ use grovemap::effort::{Layer, LookConfig, LookSampler, Looks, PresenceParams};
 
 use crate::cli::{LayerArgs, LooksArgs, StoreArgs};
 
-/// `"inf"` or a positive integer.
-pub fn quota(s: &str) -> Result<Quota> {
-    if s.eq_ignore_ascii_case("inf") || s.eq_ignore_ascii_case("unbounded") {
-        return Ok(Quota::Unbounded);
+/// `"inf"` or a quota in `1..=2^31 - 1`, the value of `flag`.
+pub fn quota(flag: &str, s: &str) -> Result<Quota> {
+    match crate::flags::quota_or_inf(flag, s) {
+        Ok(Some(c)) => Ok(Quota::Bounded(c)),
+        Ok(None) => Ok(Quota::Unbounded),
+        Err(e) => bail!(e),
     }
-    let c: usize = s
-        .trim()
-        .parse()
-        .with_context(|| format!("--quota {s:?}: expected a positive integer or \"inf\""))?;
-    Ok(Quota::Bounded(c))
 }
 
 /// A store from the shared store arguments.
 pub fn store(args: &StoreArgs, cell_m: f64) -> Result<ObservationStore> {
-    let b = ObservationStore::builder().with_quota(quota(&args.quota)?);
+    let b = ObservationStore::builder().with_quota(quota("--quota", &args.quota)?);
     let b = match args.half_life_s {
         Some(h) => b.half_life(h),
         None => b.alpha(args.alpha),
@@ -48,8 +45,7 @@ pub fn looks(
     }
     let config = LookConfig::new(args.looks_per_m, scan_period_s)
         .context("--looks-per-m / --scan-period")?;
-    let b =
-        ObservationStore::builder().with_quota(quota(&args.looks_quota).context("--looks-quota")?);
+    let b = ObservationStore::builder().with_quota(quota("--looks-quota", &args.looks_quota)?);
     let b = match store.half_life_s {
         Some(h) => b.half_life(h),
         None => b.alpha(store.alpha),
@@ -178,9 +174,12 @@ mod tests {
 
     #[test]
     fn values_are_validated() {
-        assert!(quota("0").is_ok()); // rejected when the store is built
-        assert_eq!(quota("inf").ok(), Some(Quota::Unbounded));
-        assert!(quota("-3").is_err());
+        assert_eq!(quota("--quota", " 12 ").ok(), Some(Quota::Bounded(12)));
+        assert_eq!(quota("--quota", "inf").ok(), Some(Quota::Unbounded));
+        for bad in ["0", "-3", "x", "4294967295"] {
+            let msg = format!("{:#}", quota("--looks-quota", bad).unwrap_err());
+            assert!(msg.starts_with("--looks-quota"), "{bad}: {msg}");
+        }
         assert!(bandwidth("0.3,0.2").is_ok());
         assert!(bandwidth("0.3").is_err());
         assert!(bandwidth("0,0.2").is_err());

@@ -1355,3 +1355,52 @@ fn a_closed_stdout_is_not_a_failure() {
     assert!(out.status.success(), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
+
+#[test]
+fn negative_and_out_of_range_values_get_the_flags_own_messages() {
+    // Not clap's "unexpected argument '-5'": the value reaches the flag's check.
+    let dir = scratch("negative-values");
+    let input = dir.join("none.log");
+    let out = dir.join("m.grovemap");
+    let (input, out) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let map = |flag: &'static str, value: &'static str| {
+        vec!["map", "--input", input, "--out", out, flag, value]
+    };
+    refused(
+        &map("--quota", "-5"),
+        "--quota \"-5\": expected a whole number",
+    );
+    refused(
+        &map("--looks-quota", "-1"),
+        "--looks-quota \"-1\": expected a whole number",
+    );
+    refused(&map("--quota", "0"), "0 is out of range");
+    refused(&map("--alpha", "-1"), "alpha");
+    refused(&map("--alpha", "20"), "at most 10");
+    for (args, what) in [
+        (vec!["simulate", "weeds", "--laps", "-2"], "--laps"),
+        (
+            vec!["slam", "--data", "x", "--delta", "0.3"],
+            "cannot be used with",
+        ),
+        (
+            vec!["slam", "--input", "x", "--range-sd", "1"],
+            "cannot be used with",
+        ),
+        (
+            vec!["slam", "--data", "x", "--range-sd", "-1"],
+            "expected a positive",
+        ),
+        (vec!["soak", "--quota", "-3"], "--quota"),
+    ] {
+        let o = grovemap(&args);
+        assert!(!o.status.success(), "grovemap {args:?} succeeded");
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(stderr.contains(what), "{args:?}: {stderr}");
+        assert!(
+            !stderr.contains("unexpected argument"),
+            "{args:?}: {stderr}"
+        );
+    }
+    assert!(!std::path::Path::new(out).exists());
+}

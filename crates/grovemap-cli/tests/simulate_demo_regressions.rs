@@ -686,15 +686,18 @@ fn defect_15_16_timing_includes_looks_and_reports_read_well() {
 // 16. A huge alpha underflows p to 0: said in words, not `0.0000e0`.
 #[test]
 fn defect_16_demo_prints_tiny_and_zero_p_readably() {
+    // The largest alpha with one period of 4000 times the quota: p = 4000^-10 ~ 1e-36.
     let out = scratch("demo-alpha");
     let o = grovemap(&[
         "demo",
         "--observations",
         "20000",
+        "--per-period",
+        "20000",
         "--quota",
-        "500",
+        "5",
         "--alpha",
-        "1e9",
+        "10",
         "--resolution",
         "1",
         "--out",
@@ -703,7 +706,13 @@ fn defect_16_demo_prints_tiny_and_zero_p_readably() {
     assert!(o.status.success(), "{}", stderr(&o));
     let s = stdout(&o);
     assert!(!s.contains("0.0000e0"), "{s}");
-    assert!(s.contains("p = 0 (below the smallest double"), "{s}");
+    assert!(s.contains("p = 9.5367e-37"), "{s}");
+    // An alpha that would underflow p to 0 is refused before anything is written.
+    let out = scratch("demo-huge-alpha");
+    let o = grovemap(&["demo", "--alpha", "1e9", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("expected at most 10"), "{}", stderr(&o));
+    assert_eq!(std::fs::read_dir(&out).map_or(0, |d| d.count()), 0);
 }
 
 // Grove size and laps are bounded, so that a mistyped `--rows 1000000` or `--laps 5000` is

@@ -69,7 +69,7 @@ fn construction_rejects_invalid_parameters() {
         b().quota(0).build(),
         Err(Error::InvalidParameter { name: "quota", .. })
     ));
-    for alpha in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+    for alpha in [0.0, -1.0, f64::NAN, f64::INFINITY, 10.5, 1e300] {
         assert!(
             matches!(
                 b().alpha(alpha).build(),
@@ -79,6 +79,10 @@ fn construction_rejects_invalid_parameters() {
         );
     }
     assert!(b().alpha(2.5).build().is_ok(), "alpha > 1 is allowed");
+    assert!(
+        b().alpha(Policy::MAX_ALPHA).build().is_ok(),
+        "the largest alpha is allowed"
+    );
     for cell in [0.0, -2.0, f64::NAN, 1e-4] {
         assert!(b().cell_size(cell).build().is_err(), "cell {cell}");
     }

@@ -434,7 +434,7 @@ fn store(a: &BenchStoreArgs) -> Result<String> {
         Point2::new(origin[0] + side, origin[1] + side),
     )
     .context("--grid-origin, --grid-resolution, --grid-cells")?;
-    let quota = parse::quota(&a.quota)?;
+    let quota = parse::quota("--quota", &a.quota)?;
     let (baseline, _) = rss();
     let mut insert = Vec::new();
     let mut query = Vec::new();

@@ -47,8 +47,12 @@ pub enum Policy {
     ///   `p_t ~ C / (alpha n t)` and `P(stored | a) ~ p_T (a / T)^((1 - alpha) / alpha)`.
     /// - `alpha > 1`: the reverse: `p` falls faster than stored observations are thinned, so the
     ///   store holds on to early observations and admits fewer new ones.
+    ///
+    /// `alpha` is at most [`Policy::MAX_ALPHA`]: the builder refuses more. Past it the store
+    /// already keeps little but its first `C` observations, and a large batch would make one
+    /// factor `(C/N)^alpha` underflow, leaving `p = 0` and weights `1/p` undefined.
     EqualProbability {
-        /// The forgetting exponent `alpha > 0`.
+        /// The forgetting exponent, `0 < alpha <= MAX_ALPHA`.
         alpha: f64,
     },
     /// The naive recursive subsampling the paper warns against (Section 3): accept every new
@@ -133,6 +137,13 @@ pub enum Policy {
 }
 
 impl Policy {
+    /// The largest forgetting exponent [`Policy::EqualProbability`] takes.
+    ///
+    /// One update multiplies `p` by `(C/N)^alpha >= N^-alpha`; with `N < 2^64` and
+    /// `alpha <= 10` that is at least `2^-640 ~ 1e-193`, so `p` cannot underflow in one step,
+    /// and once `p n << 1` periods stop overflowing and `p` stops falling.
+    pub const MAX_ALPHA: f64 = 10.0;
+
     /// The decay rate `lambda = ln 2 / half_life_s` of [`Policy::HalfLife`], 1/s; `None` for
     /// the other policies.
     pub fn decay_rate(self) -> Option<f64> {
@@ -274,7 +285,8 @@ impl StoreBuilder {
 
     /// Validates the settings and builds the store.
     ///
-    /// Errors: a quota of 0, an `alpha` that is not a positive finite number, a half-life that
+    /// Errors: a quota of 0, an `alpha` that is not a positive number of at most
+    /// [`Policy::MAX_ALPHA`], a half-life that
     /// is not a finite number of at least 1 microsecond, a cell size that
     /// is not a positive finite number of at least 1 mm, a non-finite origin.
     pub fn build(self) -> Result<ObservationStore> {
@@ -299,6 +311,13 @@ impl StoreBuilder {
         match self.policy {
             Policy::EqualProbability { alpha } => {
                 positive("alpha", alpha)?;
+                if alpha > Policy::MAX_ALPHA {
+                    return Err(Error::InvalidParameter {
+                        name: "alpha",
+                        value: alpha,
+                        expected: "at most 10 (beyond it the store keeps only its first observations and p underflows)",
+                    });
+                }
             }
             Policy::HalfLife { half_life_s } => {
                 positive("half_life_s", half_life_s)?;
