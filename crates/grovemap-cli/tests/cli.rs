@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::grovemap;
+use common::{grovemap, shared_data};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -332,11 +332,10 @@ fn slam_names_the_missing_file() {
 
 #[test]
 fn slam_on_victoria_park_writes_its_outputs() {
-    let data = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/victoria-park");
-    if !data.join("tree_detections.dat").exists() {
-        eprintln!("SKIPPED: no Victoria Park dataset at {}", data.display());
+    let Some(data) = shared_data("victoria-park/tree_detections.dat") else {
         return;
-    }
+    };
+    let data = data.parent().unwrap().to_path_buf();
     let out = scratch("slam");
     let o = grovemap(&[
         "slam",
@@ -360,22 +359,6 @@ fn slam_on_victoria_park_writes_its_outputs() {
     assert!(report.contains("\"rms_m\""), "{report}");
     let png = std::fs::read(out.join("tracks.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-}
-
-/// A file of the shared data sets, or `None` (with a note) when they are not on this machine.
-fn shared_data(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "skipped: {} is absent (the shared data sets are not here)",
-            p.display()
-        );
-        None
-    }
 }
 
 /// The first `n` lines of a file, written to `dir/name`.

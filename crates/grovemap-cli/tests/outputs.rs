@@ -237,13 +237,8 @@ fn issue_9_slam_checks_its_scale_and_duration_and_honours_no_picture() {
     assert_eq!(traj.lines().count(), 1 + 11, "{traj}");
 
     // With the dataset, a scale too large for the picture is refused before SLAM runs.
-    let data = [
-        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/victoria-park"),
-        PathBuf::from("/work/shared/data/victoria-park"),
-    ]
-    .into_iter()
-    .find(|d| d.join("tree_detections.dat").exists());
-    if let Some(data) = data {
+    let data = common::shared_data("victoria-park/tree_detections.dat");
+    if let Some(data) = data.as_deref().and_then(std::path::Path::parent) {
         let vp = dir.join("vp");
         let msg = refused(
             &[

@@ -17,8 +17,11 @@ fn main() {
 /// The Intel log's bytes, or a synthetic log of 900 scans with 180 beams and 16 ODOM lines
 /// between scans.
 fn log_bytes() -> Vec<u8> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data/carmen-radish-corrected/intel-corrected.log");
+    let root = std::env::var_os("GROVEMAP_SHARED_DATA").map_or_else(
+        || PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+        PathBuf::from,
+    );
+    let p = root.join("carmen-radish-corrected/intel-corrected.log");
     if let Ok(b) = std::fs::read(&p) {
         return b;
     }

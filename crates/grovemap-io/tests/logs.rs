@@ -3,23 +3,11 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
-use std::path::PathBuf;
+mod common;
 
+use common::shared_data;
 use grovemap::ScanPoints;
 use grovemap_io::{LogFormat, LogOptions, LogReader, LogRecord, LogReport, sniff_format};
-
-/// A file of the shared data sets, or `None` (with a note) when they are not on this machine.
-fn shared_data(rel: &str) -> Option<PathBuf> {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join("../../../shared/data")
-        .join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!("skipped: {} is absent", p.display());
-        None
-    }
-}
 
 fn read_all(path: &std::path::Path) -> (Vec<LogRecord>, LogReport) {
     let mut log = LogReader::open(path, None, LogOptions::default()).unwrap();

@@ -1,13 +1,14 @@
 //! The first 150 s of ACFR's Victoria Park run: SLAM must track GPS better than dead reckoning.
 //!
-//! Reads the shared dataset directly (`../../../shared/data/victoria-park` from this crate's
-//! manifest directory); skips with a message when it is absent. The window covers the GPS gap
+//! Reads the shared dataset directly (`victoria-park` of the shared data sets, see
+//! `common::shared_data`); skips with a message when it is absent. The window covers the GPS gap
 //! from 82 s to 120 s, during which dead reckoning drifts away by tens of metres.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
-use std::path::PathBuf;
+mod common;
 
+use common::shared_data;
 use grovemap::Point2;
 use grovemap::slam::{
     AckermannGeometry, AckermannModel, EkfSlam, SlamConfig, replay, rms_distance,
@@ -17,15 +18,11 @@ use nalgebra::Matrix3;
 
 #[test]
 fn slam_beats_dead_reckoning_on_the_first_150_seconds() {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/victoria-park");
-    if !dir.join("tree_detections.dat").exists() {
-        eprintln!(
-            "SKIPPED: the Victoria Park dataset is not at {} (see its README for the files)",
-            dir.display()
-        );
+    let Some(dir) = shared_data("victoria-park/tree_detections.dat") else {
         return;
-    }
-    let data = read_victoria_park(&dir).unwrap();
+    };
+    let dir = dir.parent().unwrap();
+    let data = read_victoria_park(dir).unwrap();
     assert_eq!(data.dead_reckoning.len(), 61945);
     assert_eq!(data.scans.len(), 7230); // distinct scan times with a tree (README)
     assert_eq!(

@@ -31,3 +31,25 @@ pub fn scratch_dir(tag: &str, name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).expect("create scratch directory");
     d
 }
+
+/// A file or directory of the shared data sets (`rel` below `shared/data`), or `None`, with a
+/// note on standard error, when it is not on this machine: the tests that read it then skip.
+///
+/// The data sets are looked for in `$GROVEMAP_SHARED_DATA` when it is set, else in
+/// `../shared/data` beside the repository (this crate's manifest directory is two below it).
+pub fn shared_data(rel: &str) -> Option<PathBuf> {
+    let root = match std::env::var_os("GROVEMAP_SHARED_DATA") {
+        Some(d) => PathBuf::from(d),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
+    };
+    let p = root.join(rel);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!(
+            "skipped: {} is absent (set GROVEMAP_SHARED_DATA to the shared data sets)",
+            p.display()
+        );
+        None
+    }
+}
