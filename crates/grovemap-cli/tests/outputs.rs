@@ -256,6 +256,28 @@ fn issue_9_slam_checks_its_scale_and_duration_and_honours_no_picture() {
         );
         assert!(!vp.join("report.json").exists(), "{msg}");
         assert!(!vp.join("slam_trajectory.csv").exists(), "{msg}");
+        // A laser mounted 3 km ahead puts the landmarks far outside GPS and dead reckoning,
+        // past the scale checked up front: the picture is drawn smaller, not lost.
+        let o = common::grovemap(&[
+            "slam",
+            "--data",
+            data.to_str().unwrap(),
+            "--out",
+            vp.to_str().unwrap(),
+            "--duration-s",
+            "30",
+            "--laser-x",
+            "3000",
+        ]);
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{stderr}");
+        assert!(stderr.contains("tracks.png is drawn at"), "{stderr}");
+        let file = std::fs::File::open(vp.join("tracks.png")).unwrap();
+        let info = png::Decoder::new(std::io::BufReader::new(file))
+            .read_info()
+            .unwrap();
+        let (w, h) = (info.info().width, info.info().height);
+        assert!(w <= 8000 && h <= 8000 && w.max(h) > 7000, "{w} x {h}");
     } else {
         eprintln!("skipped: no Victoria Park dataset");
     }

@@ -38,7 +38,7 @@ use grovemap_io::{TrackLayer, write_atomic, write_tracks_png};
 use nalgebra::Matrix3;
 
 use crate::cli::{Dataset, SlamArgs};
-use crate::console::outln;
+use crate::console::{outln, warnln};
 
 mod log;
 
@@ -79,9 +79,8 @@ const TRACKS_MAX_SIDE_PX: f64 = 8000.0;
 /// The margin [`write_tracks_png`] adds around the points on every side, metres.
 const TRACKS_MARGIN_M: f64 = 10.0;
 
-/// Errors if a tracks picture of `points` at `px_per_m` would exceed
-/// [`TRACKS_MAX_SIDE_PX`] on a side, naming the largest scale that fits.
-fn check_tracks_picture(points: &[Point2], px_per_m: f64) -> Result<()> {
+/// Width and height of a tracks picture of `points` with its margins, metres.
+fn tracks_extent_m(points: &[Point2]) -> (f64, f64) {
     let finite = points.iter().filter(|p| p.x.is_finite() && p.y.is_finite());
     let (mut w, mut h) = (0.0f64, 0.0f64);
     if let (Some(x0), Some(x1), Some(y0), Some(y1)) = (
@@ -92,15 +91,29 @@ fn check_tracks_picture(points: &[Point2], px_per_m: f64) -> Result<()> {
     ) {
         (w, h) = (x1 - x0, y1 - y0);
     }
-    let side_m = w.max(h) + 2.0 * TRACKS_MARGIN_M;
-    if side_m * px_per_m > TRACKS_MAX_SIDE_PX {
+    (w + 2.0 * TRACKS_MARGIN_M, h + 2.0 * TRACKS_MARGIN_M)
+}
+
+/// The largest scale, px/m, at which a tracks picture of `points` fits
+/// [`TRACKS_MAX_SIDE_PX`], rounded down to 0.01 px/m (but not to 0).
+fn largest_tracks_scale(points: &[Point2]) -> f64 {
+    let (w, h) = tracks_extent_m(points);
+    let fit = (TRACKS_MAX_SIDE_PX - 1.0) / w.max(h);
+    let rounded = (fit * 100.0).floor() / 100.0;
+    if rounded > 0.0 { rounded } else { fit }
+}
+
+/// Errors if a tracks picture of `points` at `px_per_m` would exceed
+/// [`TRACKS_MAX_SIDE_PX`] on a side, naming the largest scale that fits.
+fn check_tracks_picture(points: &[Point2], px_per_m: f64) -> Result<()> {
+    let (w, h) = tracks_extent_m(points);
+    // write_tracks_png draws ceil(side * scale) + 1 pixels a side.
+    if w.max(h) * px_per_m > TRACKS_MAX_SIDE_PX - 1.0 {
         bail!(
-            "--px-per-m {px_per_m}: the tracks picture would be at least {:.0} x {:.0} pixels ({:.0} m x {:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side: use --px-per-m {:.2} or less, or 0 for no picture",
-            ((w + 2.0 * TRACKS_MARGIN_M) * px_per_m).ceil(),
-            ((h + 2.0 * TRACKS_MARGIN_M) * px_per_m).ceil(),
-            w + 2.0 * TRACKS_MARGIN_M,
-            h + 2.0 * TRACKS_MARGIN_M,
-            ((TRACKS_MAX_SIDE_PX - 1.0) / side_m * 100.0).floor() / 100.0
+            "--px-per-m {px_per_m}: the tracks picture would be at least {:.0} x {:.0} pixels ({w:.0} m x {h:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side: use --px-per-m {:.2} or less, or 0 for no picture",
+            (w * px_per_m).ceil(),
+            (h * px_per_m).ceil(),
+            largest_tracks_scale(points)
         );
     }
     Ok(())
@@ -318,6 +331,24 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         let (dr_pts, slam_pts) = (pos(&dr_traj), pos(&slam_traj));
         let gps_pts: Vec<Point2> = gps.iter().map(|g| g.1).collect();
         let trees: Vec<Point2> = landmarks.iter().map(|l| l.position).collect();
+        // The scale was checked against GPS and dead reckoning before SLAM ran; a SLAM track
+        // or landmarks that went far outside them are drawn at the scale that fits instead of
+        // losing the picture.
+        let all: Vec<Point2> = [&gps_pts, &dr_pts, &slam_pts, &trees]
+            .into_iter()
+            .flatten()
+            .copied()
+            .collect();
+        let px_per_m = if check_tracks_picture(&all, px_per_m).is_err() {
+            let fit = largest_tracks_scale(&all);
+            let (w, h) = tracks_extent_m(&all);
+            warnln!(
+                "SLAM's track or landmarks reach outside the GPS fixes and dead reckoning ({w:.0} m x {h:.0} m in all): tracks.png is drawn at {fit} px/m instead of --px-per-m {px_per_m}"
+            );
+            fit
+        } else {
+            px_per_m
+        };
         let png = a.out.join("tracks.png");
         write_tracks_png(
             &png,
@@ -339,4 +370,27 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_largest_scale_fits_the_picture_and_a_larger_one_does_not() {
+        // 1000 m x 10 m of points: 1020 m with the margins.
+        let pts = [Point2::new(0.0, 0.0), Point2::new(1000.0, 10.0)];
+        let fit = largest_tracks_scale(&pts);
+        assert_eq!(fit, 7.84);
+        assert!(check_tracks_picture(&pts, fit).is_ok());
+        assert!(check_tracks_picture(&pts, fit + 0.01).is_err());
+        // A point a million metres away: a scale below 0.01 px/m, still positive.
+        let far = [Point2::new(0.0, 0.0), Point2::new(1e6, 0.0)];
+        let fit = largest_tracks_scale(&far);
+        assert!(fit > 0.0 && fit < 0.01, "{fit}");
+        assert!(check_tracks_picture(&far, fit).is_ok());
+        // Non-finite points are left out, as write_tracks_png does.
+        let nan = [Point2::new(0.0, 0.0), Point2::new(f64::NAN, 1e9)];
+        assert_eq!(tracks_extent_m(&nan), (20.0, 20.0));
+    }
 }
