@@ -32,24 +32,8 @@ pub fn scratch_dir(tag: &str, name: &str) -> PathBuf {
     d
 }
 
-/// A file or directory of the shared data sets (`rel` below `shared/data`), or `None`, with a
-/// note on standard error, when it is not on this machine: the tests that read it then skip.
-///
-/// The data sets are looked for in `$GROVEMAP_SHARED_DATA` when it is set, else in
-/// `../shared/data` beside the repository (this crate's manifest directory is two below it).
-pub fn shared_data(rel: &str) -> Option<PathBuf> {
-    let root = match std::env::var_os("GROVEMAP_SHARED_DATA") {
-        Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data"),
-    };
-    let p = root.join(rel);
-    if p.exists() {
-        Some(p)
-    } else {
-        eprintln!(
-            "skipped: {} is absent (set GROVEMAP_SHARED_DATA to the shared data sets)",
-            p.display()
-        );
-        None
-    }
-}
+/// The shared data sets' locator, one source for both crates' tests.
+#[path = "../../../grovemap-io/tests/common/mod.rs"]
+mod io_common;
+#[allow(unused_imports)] // each test file uses what it needs
+pub use io_common::shared_data;

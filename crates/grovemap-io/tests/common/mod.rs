@@ -1,4 +1,4 @@
-//! What the integration tests share.
+//! What the integration tests share (grovemap-cli's tests include this file too, by `#[path]`).
 
 #![allow(dead_code)] // each test file uses what it needs
 
