@@ -583,3 +583,153 @@ fn db3_and_mcap_bags_give_identical_maps() {
         assert_eq!(map_bytes(&bag(db3)), map_bytes(&bag(mcap)), "{db3}");
     }
 }
+
+/// The raw messages of a fixture bag on `topic`, in file order.
+fn raw_messages(name: &str, topic: &str) -> Vec<Vec<u8>> {
+    let bytes = std::fs::read(bag(name)).unwrap();
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .filter_map(|m| {
+            let m = m.unwrap();
+            (m.channel.topic == topic).then(|| m.data.into_owned())
+        })
+        .collect()
+}
+
+#[test]
+fn the_encoders_write_the_bytes_rosbags_writes() {
+    use grovemap_io::rosbag::{
+        LaserScanMsg, StampedPose, decode_laser_scan, encode_laser_scan, encode_odometry,
+        encode_tf_message,
+    };
+    let pose = |t: f64, parent: &str, child: &str, (x, y, yaw): (f64, f64, f64)| StampedPose {
+        stamp_s: t,
+        parent: parent.into(),
+        child: child.into(),
+        x_m: x,
+        y_m: y,
+        yaw_rad: yaw,
+    };
+    // /tf_static: base_link -> laser at 0.2 m, stamped 100 s (make_bags.py's fill_scans).
+    let tf = raw_messages("scans.mcap", "/tf_static");
+    let ours = encode_tf_message(&[pose(100.0, "base_link", "laser", (0.2, 0.0, 0.0))]);
+    assert_eq!(ours, tf[0]);
+    // /odom at t0 + 0.1 i: the pose of robot(t - t0), twist (1, 0, 0), (0, 0, 0.1).
+    let odom = raw_messages("scans.mcap", "/odom");
+    assert_eq!(odom.len(), 9);
+    for (i, m) in odom.iter().enumerate() {
+        let t = 100.0 + 0.1 * i as f64;
+        let ours = encode_odometry(&pose(t, "odom", "base_link", robot(t - 100.0)), 1.0, 0.1);
+        assert_eq!(&ours, m, "odometry {i}");
+    }
+    // /tf of tf_only.mcap: odom -> base_link at t0 + 0.2 i.
+    let tf = raw_messages("tf_only.mcap", "/tf");
+    for (i, m) in tf.iter().enumerate() {
+        let t = 50.0 + 0.2 * i as f64;
+        let ours = encode_tf_message(&[pose(t, "odom", "base_link", robot(t - 50.0))]);
+        assert_eq!(&ours, m, "tf {i}");
+    }
+    // /scan: the same bytes up to the intensities (the fixtures have 5, ours none).
+    let scans = raw_messages("scans.mcap", "/scan");
+    for (k, m) in scans.iter().enumerate().take(4) {
+        let decoded: LaserScanMsg = decode_laser_scan(m).unwrap();
+        let ours = encode_laser_scan(&decoded, 0.1);
+        let n = ours.len() - 4;
+        assert_eq!(ours[..n], m[..n], "scan {k}");
+        assert_eq!(ours[n..], [0, 0, 0, 0], "scan {k}: no intensities");
+    }
+}
+
+#[test]
+fn a_written_bag_reads_back_scan_for_scan_posed_from_its_odometry() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{BagTopics, BagWriter, LaserScanMsg};
+    let dir = std::env::temp_dir().join(format!("grovemap-bag-write-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("written.mcap");
+    let mount = Pose2::new(0.16, 0.05, 0.0);
+    let mut w = BagWriter::new(
+        std::fs::File::create(&path).unwrap(),
+        BagTopics::default(),
+        mount,
+    )
+    .unwrap();
+    // Odometry at 50 Hz, scans at 10 Hz between odometry stamps; ground truth at 50 Hz.
+    let odom = |t: f64| Pose2::new(0.5 * t, 0.02 * t * t, 0.3 * t);
+    let mut expected = Vec::new();
+    for i in 0..=100 {
+        let t = 0.02 * i as f64;
+        w.write_odometry(t, odom(t), 0.5, 0.3).unwrap();
+        w.write_ground_truth(t, Pose2::new(0.5 * t + 0.1, 0.0, 0.0))
+            .unwrap();
+        if i % 5 == 2 && i < 100 {
+            let ts = t + 0.01;
+            let ranges: Vec<f32> = (0..181)
+                .map(|b| {
+                    if b % 7 == 0 {
+                        f32::INFINITY
+                    } else {
+                        1.0 + (b + i) as f32 * 0.01
+                    }
+                })
+                .collect();
+            let half = std::f32::consts::FRAC_PI_2;
+            w.write_scan(
+                &LaserScanMsg {
+                    stamp_s: ts,
+                    frame_id: "laser".into(),
+                    angle_min_rad: -half,
+                    angle_max_rad: half,
+                    angle_increment_rad: 1f32.to_radians(),
+                    range_min_m: 0.05,
+                    range_max_m: 30.0,
+                    ranges_m: ranges.clone(),
+                },
+                0.1,
+            )
+            .unwrap();
+            expected.push((ts, ranges));
+        }
+    }
+    assert_eq!(w.messages(), 1 + 101 * 2 + 20);
+    w.finish().unwrap();
+
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+    let report = r.report().clone();
+    let scans = scans(&records);
+    assert_eq!(scans.len(), expected.len());
+    assert_eq!(
+        (report.scans, report.odometry, report.malformed),
+        (20, 101, 0)
+    );
+    assert!(
+        report
+            .other
+            .iter()
+            .any(|(k, n)| k.contains("/ground_truth/pose") && *n == 101),
+        "{:?}",
+        report.other
+    );
+    for (s, (ts, ranges)) in scans.iter().zip(&expected) {
+        assert!((s.stamp_s - ts).abs() < 1e-9);
+        assert_eq!(s.ranges_m, *ranges);
+        assert_eq!(s.range_max_m, 30.0);
+        // Interpolated halfway between two odometry stamps, then the mount.
+        let (a, b) = (odom(ts - 0.01), odom(ts + 0.01));
+        let robot = Pose2::new(
+            0.5 * (a.x_m + b.x_m),
+            0.5 * (a.y_m + b.y_m),
+            0.5 * (a.theta_rad + b.theta_rad),
+        );
+        let want = robot.compose(&mount);
+        let got = s.pose.unwrap();
+        assert!((got.x_m - want.x_m).abs() < 1e-9, "{got:?} {want:?}");
+        assert!((got.y_m - want.y_m).abs() < 1e-9, "{got:?} {want:?}");
+        assert!(
+            (got.theta_rad - want.theta_rad).abs() < 1e-9,
+            "{got:?} {want:?}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

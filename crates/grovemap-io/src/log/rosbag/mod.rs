@@ -1,6 +1,7 @@
 //! ROS 2 bags in MCAP (`.mcap`) and in the older sqlite3 storage (`.db3` with
 //! `metadata.yaml`): `sensor_msgs/msg/LaserScan` messages become [`LogRecord::Scan`]s, posed
-//! from `nav_msgs/msg/Odometry` or `tf2_msgs/msg/TFMessage`.
+//! from `nav_msgs/msg/Odometry` or `tf2_msgs/msg/TFMessage`. [`BagWriter`] writes such bags
+//! (MCAP): scans, odometry, the mount on `/tf_static` and a ground-truth pose.
 //!
 //! An MCAP bag is streamed with `mcap::io::MessageReader` (memory scales with the largest
 //! chunk, not the file). A sqlite3 bag is read with `rusqlite` (opened read-only; the
@@ -64,8 +65,10 @@
 
 mod bagdir;
 mod cdr;
+mod encode;
 #[cfg(feature = "db3")]
 mod sqlite;
+mod writer;
 
 use std::collections::{BTreeMap, VecDeque};
 use std::io::Read;
@@ -81,6 +84,11 @@ pub use cdr::{
     CdrError, CdrReader, LaserScanMsg, StampedPose, decode_laser_scan, decode_odometry,
     decode_tf_message, yaw_of_quaternion,
 };
+pub use encode::{
+    CdrWriter, POSE_STAMPED_TYPE, encode_laser_scan, encode_odometry, encode_pose_stamped,
+    encode_tf_message, schema_text, split_stamp,
+};
+pub use writer::{BagTopics, BagWriter, MAP_FRAME};
 
 use super::{
     BeamLayout, LogOptions, LogRecord, LogReport, OdomRecord, Problem, ProblemKind, ScanRecord,
