@@ -304,6 +304,13 @@ pub struct SimulateTrialArgs {
     /// --pedestrians) [default: by dataset].
     #[arg(long, requires = "pedestrians", allow_negative_numbers = true, value_parser = crate::flags::frame_rate_hz)]
     pub frame_rate: Option<f64>,
+    /// Also record the run as a ROS 2 bag (MCAP) for ROS tools and `grovemap map`: the laser
+    /// scans on /scan (frame laser, ROS angles, no return +inf), the wheel odometry on /odom
+    /// (odom -> base_link), the mount on /tf_static and the true pose on /ground_truth/pose
+    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from. Its directory must
+    /// exist.
+    #[arg(long, value_name = "RUN.mcap")]
+    pub bag: Option<PathBuf>,
 }
 
 /// `grovemap simulate slam`.
@@ -338,6 +345,13 @@ pub struct SimulateSlamArgs {
     /// on the log. Its directory must exist.
     #[arg(long, value_name = "LOG.csv")]
     pub log: Option<PathBuf>,
+    /// Also record the run as a ROS 2 bag (MCAP) for ROS tools and `grovemap map`: the laser
+    /// scans on /scan (frame laser, ROS angles, no return +inf), the wheel odometry on /odom
+    /// (odom -> base_link), the mount on /tf_static and the true pose on /ground_truth/pose
+    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from. Its directory must
+    /// exist.
+    #[arg(long, value_name = "RUN.mcap")]
+    pub bag: Option<PathBuf>,
     /// Weed patches around the trees [default: the scenario's 150]. They are static circles
     /// of 0.1 to 0.3 m radius: without a prior map, the ones of trunk size are mapped as
     /// landmarks too.
@@ -450,6 +464,13 @@ pub struct SimulateRunArgs {
     /// Cells per side of the common map grid (a power of two, 16..=4096).
     #[arg(long, default_value_t = 256, allow_negative_numbers = true, value_parser = crate::flags::grid_cells)]
     pub grid: usize,
+    /// Also record the run as a ROS 2 bag (MCAP) for ROS tools and `grovemap map`: the laser
+    /// scans on /scan (frame laser, ROS angles, no return +inf), the wheel odometry on /odom
+    /// (odom -> base_link), the mount on /tf_static and the true pose on /ground_truth/pose
+    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from. Its directory must
+    /// exist.
+    #[arg(long, value_name = "RUN.mcap")]
+    pub bag: Option<PathBuf>,
     /// Observation effort recorded beside the bounded store and saved in its map files.
     #[command(flatten)]
     pub looks: LooksArgs,

@@ -684,6 +684,7 @@ fn map_errors_leave_the_output_alone() {
 #[test]
 fn simulate_weeds_writes_the_report_maps_and_figures() {
     let out = scratch("simulate-weeds");
+    let bag = out.join("run.mcap");
     let o = grovemap(&[
         "simulate",
         "weeds",
@@ -695,6 +696,8 @@ fn simulate_weeds_writes_the_report_maps_and_figures() {
         "64",
         "--out",
         out.to_str().unwrap(),
+        "--bag",
+        bag.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
@@ -719,6 +722,51 @@ fn simulate_weeds_writes_the_report_maps_and_figures() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+
+    // The run's bag, mapped again by `grovemap map` from the grove written beside it (with
+    // the simulation's delta): the same scans, and the same out-of-structure hits as the run
+    // offered its stores (SLAM runs again on the bag's odometry, so allow 0.1 %).
+    let grove = out.join("run.grove.toml");
+    assert!(stdout.contains("run.mcap (ROS 2 bag: "), "{stdout}");
+    let scans = number_after(&stdout, "run: ");
+    let offered: serde_json::Value = serde_json::from_str(&report).unwrap();
+    let offered = offered["observations"]["offered"].as_u64().unwrap();
+    let mapped = out.join("from_bag.grovemap");
+    let m = grovemap(&[
+        "map",
+        "--input",
+        bag.to_str().unwrap(),
+        "--grove",
+        grove.to_str().unwrap(),
+        "--delta",
+        "0.5",
+        "--quota",
+        "inf",
+        "--no-looks",
+        "--out",
+        mapped.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&m.stdout);
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    assert_eq!(number_after(&text, "records: "), scans, "{text}");
+    assert!(
+        text.contains(&format!(
+            "/ground_truth/pose (geometry_msgs/msg/PoseStamped) {scans}"
+        )),
+        "{text}"
+    );
+    let classified = text
+        .lines()
+        .find_map(|l| l.strip_prefix("classified: "))
+        .and_then(|l| l.split(", ").nth(1))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse::<u64>().ok())
+        .unwrap_or_else(|| panic!("no classified line in {text}"));
+    let diff = classified.abs_diff(offered) as f64 / offered as f64;
+    assert!(
+        diff <= 1e-3,
+        "{classified} from the bag against {offered} offered in the run"
+    );
 }
 
 #[test]

@@ -52,37 +52,174 @@ pub fn write_atomic(
         Destination::Direct { append } => return write_direct(path, append, fill),
         Destination::Replace(t) => t,
     };
-    let dir = match target.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => Path::new(".").to_path_buf(),
-    };
-    let name = target
-        .file_name()
-        .map(|n| n.to_string_lossy().into_owned())
-        .unwrap_or_else(|| "out".to_owned());
-    let prefix = format!(".{name}.tmp-");
-    let k = SAVES.fetch_add(1, Ordering::Relaxed);
-    let tmp = dir.join(format!("{prefix}{}-{k}", std::process::id()));
+    let staged = Staged::new(&target);
     let result = (|| {
-        let mut file = File::create(&tmp).map_err(io("saving"))?;
+        let mut file = File::create(&staged.tmp).map_err(io("saving"))?;
         {
             let mut w = std::io::BufWriter::new(&mut file);
             fill(&mut w).map_err(io("writing"))?;
             w.flush().map_err(io("writing"))?;
         }
-        file.sync_all().map_err(io("syncing"))?;
-        fs::rename(&tmp, &target).map_err(io("replacing"))?;
-        // Make the rename itself durable.
-        if let Ok(d) = File::open(&dir) {
-            let _ = d.sync_all();
-        }
-        remove_stale(&dir, &prefix);
-        Ok(())
+        staged.commit(file, path)
     })();
     if result.is_err() {
-        let _ = fs::remove_file(&tmp);
+        let _ = fs::remove_file(&staged.tmp);
     }
     result
+}
+
+/// The temporary file of an atomic save of `target`, beside it (see [`write_atomic`]).
+#[derive(Debug)]
+struct Staged {
+    target: PathBuf,
+    dir: PathBuf,
+    prefix: String,
+    tmp: PathBuf,
+}
+
+impl Staged {
+    fn new(target: &Path) -> Self {
+        let dir = match target.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+            _ => Path::new(".").to_path_buf(),
+        };
+        let name = target
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_else(|| "out".to_owned());
+        let prefix = format!(".{name}.tmp-");
+        let k = SAVES.fetch_add(1, Ordering::Relaxed);
+        let tmp = dir.join(format!("{prefix}{}-{k}", std::process::id()));
+        Self {
+            target: target.to_path_buf(),
+            dir,
+            prefix,
+            tmp,
+        }
+    }
+
+    /// Syncs the written temporary `file` and renames it over the target (errors name `path`,
+    /// the path as the caller gave it).
+    fn commit(&self, file: File, path: &Path) -> Result<()> {
+        let io = |action: &'static str| io_error(action, path);
+        file.sync_all().map_err(io("syncing"))?;
+        drop(file);
+        fs::rename(&self.tmp, &self.target).map_err(io("replacing"))?;
+        // Make the rename itself durable.
+        if let Ok(d) = File::open(&self.dir) {
+            let _ = d.sync_all();
+        }
+        remove_stale(&self.dir, &self.prefix);
+        Ok(())
+    }
+}
+
+/// A file written atomically as a stream, for outputs written while a long job runs (a ROS 2
+/// bag of a simulation): the bytes go to a temporary file beside the path, which
+/// [`AtomicFile::commit`] syncs and renames over it; dropped without a commit (an error, a
+/// panic), the temporary file is removed and the old file stays as it was. It is [`Write`]
+/// and [`Seek`](std::io::Seek) (buffered).
+///
+/// Unlike [`write_atomic`] it needs a regular file (or a link to one, replaced as
+/// [`write_atomic`] replaces it): a FIFO, a device or `/dev/stdout` is an error, since a
+/// streaming writer may seek.
+///
+/// ```
+/// use std::io::Write as _;
+/// let dir = std::env::temp_dir().join(format!("grovemap-doc-af-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let path = dir.join("run.mcap");
+/// std::fs::write(&path, b"old").unwrap();
+/// let mut f = grovemap_io::AtomicFile::create(&path).unwrap();
+/// f.write_all(b"new").unwrap();
+/// drop(f); // not committed: the old file stays
+/// assert_eq!(std::fs::read(&path).unwrap(), b"old");
+/// let mut f = grovemap_io::AtomicFile::create(&path).unwrap();
+/// f.write_all(b"new").unwrap();
+/// f.commit().unwrap();
+/// assert_eq!(std::fs::read(&path).unwrap(), b"new");
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// ```
+#[derive(Debug)]
+pub struct AtomicFile {
+    path: PathBuf,
+    staged: Staged,
+    file: Option<std::io::BufWriter<File>>,
+}
+
+impl AtomicFile {
+    /// Starts the temporary file of `path`.
+    ///
+    /// Errors: `path` is a directory, a FIFO, a device or a descriptor alias; the temporary
+    /// file cannot be created.
+    pub fn create(path: &Path) -> Result<Self> {
+        let io = |action: &'static str| io_error(action, path);
+        let target = match destination(path).map_err(io("saving"))? {
+            Destination::Replace(t) => t,
+            Destination::Direct { .. } => {
+                return Err(io("saving")(std::io::Error::new(
+                    std::io::ErrorKind::Unsupported,
+                    "not a regular file: this output is written with seeks, so it needs a file",
+                )));
+            }
+        };
+        let staged = Staged::new(&target);
+        let file = File::create(&staged.tmp).map_err(io("saving"))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            staged,
+            file: Some(std::io::BufWriter::new(file)),
+        })
+    }
+
+    fn inner(&mut self) -> std::io::Result<&mut std::io::BufWriter<File>> {
+        self.file
+            .as_mut()
+            .ok_or_else(|| std::io::Error::other("the atomic file is already committed"))
+    }
+
+    /// Flushes, syncs and renames the temporary file over the path.
+    ///
+    /// Errors: writing, syncing or renaming fails (the temporary file is then removed and the
+    /// old file left as it was).
+    pub fn commit(mut self) -> Result<()> {
+        let io = |action: &'static str| io_error(action, &self.path);
+        let Some(w) = self.file.take() else {
+            return Ok(());
+        };
+        let result = w
+            .into_inner()
+            .map_err(|e| io("writing")(e.into_error()))
+            .and_then(|file| self.staged.commit(file, &self.path));
+        if result.is_err() {
+            let _ = fs::remove_file(&self.staged.tmp);
+        }
+        result
+    }
+}
+
+impl std::io::Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        self.inner()?.write(buf)
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner()?.flush()
+    }
+}
+
+impl std::io::Seek for AtomicFile {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.inner()?.seek(pos)
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if self.file.take().is_some() {
+            let _ = fs::remove_file(&self.staged.tmp);
+        }
+    }
 }
 
 /// The [`Error::Io`] for `action` on `path` (the path as the caller gave it), from an
@@ -270,6 +407,31 @@ mod tests {
         assert_eq!(stale.exists(), !cfg!(target_os = "linux"));
         assert!(alive.exists(), "a running process's file is left alone");
         assert!(other.exists(), "another file's temporaries are left alone");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_streaming_file_needs_a_regular_file_and_follows_links() {
+        let err = AtomicFile::create(Path::new("/dev/null")).unwrap_err();
+        let source = std::error::Error::source(&err).map(ToString::to_string);
+        assert!(err.to_string().contains("/dev/null"), "{err}");
+        assert!(source.is_some_and(|s| s.contains("not a regular file")));
+        let dir = scratch("streaming");
+        let target = dir.join("real.mcap");
+        fs::write(&target, b"old").unwrap();
+        let link = dir.join("link.mcap");
+        std::os::unix::fs::symlink(&target, &link).unwrap();
+        let mut f = AtomicFile::create(&link).unwrap();
+        f.write_all(b"new bag").unwrap();
+        f.commit().unwrap();
+        assert!(is_link(&link));
+        assert_eq!(fs::read(&target).unwrap(), b"new bag");
+        assert_eq!(
+            fs::read_dir(&dir).unwrap().count(),
+            2,
+            "no temporary file left"
+        );
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -24,7 +24,9 @@
 
 use std::path::Path;
 
-use grovemap::{Grove, GroveLayout, Point2, RegularGrove, TreeList, Vector2};
+use grovemap::{
+    Grove, GroveLayout, NearestTree as _, Point2, RegularGrove, TreeId, TreeList, Vector2,
+};
 use serde::Deserialize;
 
 use crate::error::{Error, Result};
@@ -169,10 +171,106 @@ pub fn read_grove(path: &Path, csv_trunk_radius_m: f64) -> Result<Grove> {
         })
 }
 
+/// A grove as the TOML text [`parse_grove_toml`] reads back: a regular grove's layout, its
+/// missing places and its non-zero corrections (world frame), or a tree list. Numbers are
+/// written in their shortest exact form, so positions read back equal to the last bit (the
+/// heading goes through degrees: to within 1e-15 rad).
+///
+/// ```
+/// use grovemap::{Grove, GroveLayout, RegularGrove};
+/// let g = Grove::Regular(RegularGrove::new(GroveLayout { trunk_radius_m: 0.15, ..GroveLayout::paper(3, 4) })?
+///     .with_missing(&[(1, 2)])?);
+/// let text = grovemap_io::format_grove_toml(&g);
+/// let back = grovemap_io::parse_grove_toml(&text, "g.toml".as_ref())?;
+/// assert_eq!(back.positions(), g.positions());
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn format_grove_toml(grove: &Grove) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    match grove {
+        Grove::Regular(g) => {
+            let l = g.layout();
+            let _ = write!(
+                s,
+                "rows = {}\ntrees_per_row = {}\nrow_spacing_m = {:?}\ntree_spacing_m = {:?}\norigin_m = [{:?}, {:?}]\nheading_deg = {:?}\ntrunk_radius_m = {:?}\n",
+                l.rows,
+                l.trees_per_row,
+                l.row_spacing_m,
+                l.tree_spacing_m,
+                l.origin.x,
+                l.origin.y,
+                l.heading_rad.to_degrees(),
+                l.trunk_radius_m
+            );
+            let ids = (0..g.place_count() as u32).map(TreeId);
+            let missing: Vec<String> = ids
+                .clone()
+                .filter(|&id| !g.is_present(id))
+                .filter_map(|id| g.row_tree(id))
+                .map(|(r, t)| format!("[{r}, {t}]"))
+                .collect();
+            if !missing.is_empty() {
+                let _ = writeln!(s, "missing = [{}]", missing.join(", "));
+            }
+            for id in ids {
+                let (Some(p), Some(n), Some((row, tree))) =
+                    (g.tree_position(id), g.nominal_position(id), g.row_tree(id))
+                else {
+                    continue;
+                };
+                let d = p - n;
+                if d.x != 0.0 || d.y != 0.0 {
+                    let _ = write!(
+                        s,
+                        "\n[[correction]]\nrow = {row}\ntree = {tree}\noffset_m = [{:?}, {:?}]\n",
+                        d.x, d.y
+                    );
+                }
+            }
+        }
+        Grove::List(l) => {
+            let _ = writeln!(s, "trunk_radius_m = {:?}", l.trunk_radius_m());
+            let trees: Vec<String> = l
+                .positions()
+                .iter()
+                .map(|p| format!("[{:?}, {:?}]", p.x, p.y))
+                .collect();
+            let _ = writeln!(s, "trees = [{}]", trees.join(", "));
+        }
+    }
+    s
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use grovemap::NearestTree as _;
+
+    #[test]
+    fn formatted_groves_read_back_tree_for_tree() {
+        let layout = GroveLayout {
+            origin: Point2::new(-3.25, 1e-3),
+            heading_rad: 0.3,
+            trunk_radius_m: 0.12,
+            ..GroveLayout::paper(4, 5)
+        };
+        let mut g = RegularGrove::new(layout)
+            .unwrap()
+            .with_missing(&[(0, 0), (3, 4)])
+            .unwrap();
+        g.set_correction(TreeId(7), Vector2::new(0.1, -0.037))
+            .unwrap();
+        let list = TreeList::new(vec![Point2::new(0.1, 0.2), Point2::new(-5.0, 7.5)], 0.2).unwrap();
+        for grove in [Grove::Regular(g), Grove::List(list)] {
+            let text = format_grove_toml(&grove);
+            let back = parse_grove_toml(&text, Path::new("g.toml")).unwrap();
+            assert_eq!(back.tree_count(), grove.tree_count(), "{text}");
+            assert_eq!(back.trunk_radius_m(), grove.trunk_radius_m());
+            for (a, b) in back.positions().iter().zip(grove.positions()) {
+                assert!((a - b).norm() < 1e-12, "{a} {b}\n{text}");
+            }
+        }
+    }
 
     #[test]
     fn regular_and_list_groves_parse() {

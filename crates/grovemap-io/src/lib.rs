@@ -24,14 +24,14 @@ mod plot;
 mod tracks;
 pub mod victoria;
 
-pub use atomic::{ensure_not_an_input, write_atomic};
+pub use atomic::{AtomicFile, ensure_not_an_input, write_atomic};
 pub use chart::{LineChart, Series, render_line_chart};
 pub use colormap::{Colormap, viridis};
 pub use contour::contour_segments;
 pub use csv::{parse_points_csv, read_points_csv, write_observations_csv};
 pub use error::{Error, Result};
 pub use grid::{write_grid_csv, write_grid_csv_column, write_grid_npy};
-pub use grove::{parse_grove_toml, read_grove};
+pub use grove::{format_grove_toml, parse_grove_toml, read_grove};
 pub use heatmap::write_heatmap_png;
 pub use log::rosbag;
 pub use log::{

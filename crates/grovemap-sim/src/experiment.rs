@@ -203,6 +203,7 @@ pub struct MappingRun {
     bin_end_s: Real,
     frames: u64,
     probability_sum: Real,
+    last_frame: Option<SimFrame>,
 }
 
 impl MappingRun {
@@ -288,6 +289,7 @@ impl MappingRun {
             bin_end_s: config.timing_bin_s,
             frames: 0,
             probability_sum: 0.0,
+            last_frame: None,
             sim,
         })
     }
@@ -392,6 +394,16 @@ impl MappingRun {
         }
         self.bin.1 += 1;
         self.frames += 1;
+        match &mut self.last_frame {
+            Some(last) => {
+                last.t_s = frame.t_s;
+                last.true_pose = frame.true_pose;
+                last.odom_pose = frame.odom_pose;
+                last.odom_increment = frame.odom_increment;
+                last.ranges_m.clone_from(&frame.ranges_m);
+            }
+            None => self.last_frame = Some(frame.clone()),
+        }
         self.slam_path.push(pose.position());
         self.odom_path.push(frame.odom_pose.position());
         self.true_path.push(frame.true_pose.position());
@@ -478,6 +490,12 @@ impl MappingRun {
     /// Scans processed.
     pub fn frames(&self) -> u64 {
         self.frames
+    }
+
+    /// The scan processed last (its time, true and odometric poses and ranges), `None` before
+    /// the first: what a recorder of the run (a ROS 2 bag, say) writes after each step.
+    pub fn last_frame(&self) -> Option<&SimFrame> {
+        self.last_frame.as_ref()
     }
 
     /// The store of looks, when the run records them.

@@ -29,7 +29,10 @@ use crate::cli::{
 };
 use crate::console::{outln, warnln};
 
+mod bag;
 mod slam;
+
+use bag::BagRecorder;
 
 /// Margin of the common map grid around the grove's area, metres.
 const MARGIN_M: f64 = 4.0;
@@ -368,6 +371,27 @@ pub(crate) fn check_grove_and_laps(rows: u32, trees_per_row: u32, laps: u32) -> 
     Ok(())
 }
 
+/// Checks before a run that an output file given by `flag` can be written where asked: its
+/// directory exists and it is not a directory itself.
+pub(crate) fn check_output_file(flag: &str, path: &Path) -> Result<()> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    anyhow::ensure!(
+        dir.is_dir(),
+        "{flag} {}: the directory {} does not exist",
+        path.display(),
+        dir.display()
+    );
+    anyhow::ensure!(
+        !path.is_dir(),
+        "{flag} {}: is a directory, not a file name",
+        path.display()
+    );
+    Ok(())
+}
+
 /// The scenario with the command line's seed, laps and grove size.
 fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(Scenario, u32)> {
     let laps = a.laps.unwrap_or(default_laps);
@@ -382,7 +406,11 @@ fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(
 }
 
 /// Runs to the end with a progress bar in simulated seconds; returns the wall time.
-fn drive(run: &mut MappingRun, scenario: &Scenario) -> Result<f64> {
+fn drive(
+    run: &mut MappingRun,
+    scenario: &Scenario,
+    mut bag: Option<&mut BagRecorder>,
+) -> Result<f64> {
     let estimate_s = run.simulation().path().length_m() / scenario.follower.speed_mps;
     let bar = super::progress_bar(
         estimate_s.ceil() as u64,
@@ -392,6 +420,9 @@ fn drive(run: &mut MappingRun, scenario: &Scenario) -> Result<f64> {
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
+        if let (Some(b), Some(f)) = (bag.as_deref_mut(), run.last_frame()) {
+            b.record(f)?;
+        }
         k += 1;
         if k.is_multiple_of(50) {
             bar.set_position((run.time_s() as u64).min(bar.length().unwrap_or(u64::MAX)));
@@ -656,7 +687,15 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = new_run(&scenario, &config)?;
-    let wall_s = drive(&mut run, &scenario)?;
+    let mut bag = a
+        .bag
+        .as_deref()
+        .map(|p| BagRecorder::create(p, run.simulation(), &[]))
+        .transpose()?;
+    let wall_s = drive(&mut run, &scenario, bag.as_mut())?;
+    if let Some(b) = bag {
+        b.finish()?;
+    }
     let sim = run.simulation();
     let area = sim.world().grove().area();
     let spec = map_grid(area, MARGIN_M, a.grid)?;
@@ -861,7 +900,15 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = new_run(&scenario, &config)?;
-    let wall_s = drive(&mut run, &scenario)?;
+    let mut bag = a
+        .bag
+        .as_deref()
+        .map(|p| BagRecorder::create(p, run.simulation(), &[]))
+        .transpose()?;
+    let wall_s = drive(&mut run, &scenario, bag.as_mut())?;
+    if let Some(b) = bag {
+        b.finish()?;
+    }
     let sim = run.simulation();
     let spec = map_grid(sim.world().grove().area(), MARGIN_M, a.grid)?;
     let cell_a = spec.resolution_m().powi(2);
@@ -1311,6 +1358,12 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = TrialRun::new(&config, recorded)?;
+    let inputs: Vec<&Path> = a.pedestrians.as_deref().into_iter().collect();
+    let mut bag = a
+        .bag
+        .as_deref()
+        .map(|p| BagRecorder::create(p, run.mapping().simulation(), &inputs))
+        .transpose()?;
     let bar = super::progress_bar(
         a.duration_s.ceil() as u64,
         "{spinner} trial [{bar:30}] {pos}/{len} s simulated ({msg}, {elapsed} elapsed)",
@@ -1319,6 +1372,9 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
+        if let (Some(b), Some(f)) = (bag.as_mut(), run.mapping().last_frame()) {
+            b.record(f)?;
+        }
         k += 1;
         if k.is_multiple_of(50) {
             bar.set_position((run.time_s() as u64).min(bar.length().unwrap_or(u64::MAX)));
@@ -1334,6 +1390,9 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
+    if let Some(b) = bag {
+        b.finish()?;
+    }
     let s: TrialSummary = run.summary();
 
     outln!(

@@ -195,30 +195,9 @@ pub(crate) fn truth_path(log: &Path) -> PathBuf {
     log.with_file_name(name)
 }
 
-/// Checks before the run that the `--log` file can be written where asked: its directory
-/// exists and it is not a directory itself.
-fn check_log_path(log: &Path) -> Result<()> {
-    let dir = match log.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    anyhow::ensure!(
-        dir.is_dir(),
-        "--log {}: the directory {} does not exist",
-        log.display(),
-        dir.display()
-    );
-    anyhow::ensure!(
-        !log.is_dir(),
-        "--log {}: is a directory, not a file name",
-        log.display()
-    );
-    Ok(())
-}
-
 pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     if let Some(log) = &a.log {
-        check_log_path(log)?;
+        super::check_output_file("--log", log)?;
     }
     super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
     let mut scenario = Scenario::paper_weeds();
@@ -256,6 +235,11 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
     )?;
     let mut store = ObservationStore::builder().quota(20_000).seed(1).build()?;
+    let mut bag = a
+        .bag
+        .as_deref()
+        .map(|p| super::BagRecorder::create(p, eval.simulation(), &[]))
+        .transpose()?;
     // The log: the sensor's dead-reckoning pose and ranges per scan (ROS angles: paper
     // bearing - pi/2), and the true sensor poses beside it.
     let laser = eval.simulation().laser().clone();
@@ -274,6 +258,9 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     while eval.step()? {
         store.insert_batch(eval.slam().objects());
         bar.set_position(eval.simulation().time_s() as u64);
+        if let (Some(b), Some(f)) = (bag.as_mut(), eval.last_frame()) {
+            b.record(f)?;
+        }
         if a.log.is_some()
             && let Some(f) = eval.last_frame()
         {
@@ -292,6 +279,9 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
+    if let Some(b) = bag {
+        b.finish()?;
+    }
     let r = eval.report();
 
     outln!(

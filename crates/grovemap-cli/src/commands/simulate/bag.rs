@@ -1,0 +1,126 @@
+//! `--bag`: a simulated run recorded as a ROS 2 bag (MCAP) for ROS tools and for `grovemap
+//! map`, with the grove SLAM starts from beside it.
+//!
+//! Per scan, all stamped with the scan's time: the wheel odometry on `/odom` (`odom ->
+//! base_link`, its twist the odometry's own increment over the scan period), the true pose
+//! on `/ground_truth/pose` (`map`), and the scan on `/scan` (frame `laser`, ROS angles:
+//! the paper's bearing minus pi/2, so the first beam is on the right; no return is +inf, as
+//! REP 117 asks). `/tf_static` carries the mount `base_link -> laser` once.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{Context as _, Result};
+use grovemap::Grove;
+use grovemap_io::rosbag::{BagTopics, BagWriter, LaserScanMsg};
+use grovemap_io::{AtomicFile, format_grove_toml, write_atomic};
+use grovemap_sim::{Laser, SimFrame, Simulation};
+
+use crate::console::outln;
+
+/// The grove file written beside a bag: `run.mcap` gives `run.grove.toml`.
+pub(crate) fn grove_path(bag: &Path) -> PathBuf {
+    let mut name = bag
+        .file_stem()
+        .map_or_else(|| "run".into(), std::ffi::OsStr::to_os_string);
+    name.push(".grove.toml");
+    bag.with_file_name(name)
+}
+
+/// A run being recorded into a bag (written atomically: the file appears at
+/// [`BagRecorder::finish`]; an error or a stop before leaves what was there).
+pub(crate) struct BagRecorder {
+    path: PathBuf,
+    writer: BagWriter<AtomicFile>,
+    laser: Laser,
+    angle_min_rad: f32,
+    angle_increment_rad: f32,
+    grove: Grove,
+    scans: u64,
+}
+
+impl BagRecorder {
+    /// Starts the bag of `sim`'s run at `path` (checked: its directory exists, it is not a
+    /// directory, and neither it nor its grove file is one of `inputs`).
+    pub(crate) fn create(path: &Path, sim: &Simulation, inputs: &[&Path]) -> Result<Self> {
+        super::check_output_file("--bag", path)?;
+        for p in [path.to_path_buf(), grove_path(path)] {
+            grovemap_io::ensure_not_an_input(&p, inputs)?;
+        }
+        let laser = sim.laser().clone();
+        let g = laser.geometry();
+        let a0 = g.beam_angle_robot_rad(0).unwrap_or(0.0);
+        let a1 = g.beam_angle_robot_rad(1).unwrap_or(a0);
+        let file = AtomicFile::create(path)?;
+        let c = laser.config();
+        let mount = grovemap::Pose2::new(c.mount_x_m, c.mount_y_m, 0.0);
+        let writer = BagWriter::new(file, BagTopics::default(), mount)
+            .with_context(|| format!("--bag {}", path.display()))?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            writer,
+            angle_min_rad: a0 as f32,
+            angle_increment_rad: (a1 - a0) as f32,
+            laser,
+            grove: Grove::Regular(sim.world().grove().nominal().clone()),
+            scans: 0,
+        })
+    }
+
+    /// Records one scan with its odometry and true pose.
+    pub(crate) fn record(&mut self, f: &SimFrame) -> Result<()> {
+        let dt = self.laser.period_s();
+        let inc = f.odom_increment;
+        let v = inc.x_m.hypot(inc.y_m).copysign(inc.x_m) / dt;
+        let w = inc.theta_rad / dt;
+        let c = self.laser.config();
+        let max = c.range_max_m as f32;
+        let n = f.ranges_m.len();
+        let scan = LaserScanMsg {
+            stamp_s: f.t_s,
+            frame_id: self.writer.topics().laser_frame.clone(),
+            angle_min_rad: self.angle_min_rad,
+            angle_max_rad: self.angle_min_rad
+                + self.angle_increment_rad * n.saturating_sub(1) as f32,
+            angle_increment_rad: self.angle_increment_rad,
+            range_min_m: c.range_min_m as f32,
+            range_max_m: max,
+            ranges_m: f
+                .ranges_m
+                .iter()
+                .map(|&r| if r >= max { f32::INFINITY } else { r })
+                .collect(),
+        };
+        let context = || format!("--bag {}", self.path.display());
+        self.writer
+            .write_odometry(f.t_s, f.odom_pose, v, w)
+            .with_context(context)?;
+        self.writer
+            .write_ground_truth(f.t_s, f.true_pose)
+            .with_context(context)?;
+        self.writer
+            .write_scan(&scan, dt as f32)
+            .with_context(context)?;
+        self.scans += 1;
+        Ok(())
+    }
+
+    /// Finishes the bag, writes its grove file and says so.
+    pub(crate) fn finish(self) -> Result<()> {
+        let context = || format!("--bag {}", self.path.display());
+        let file = self.writer.finish().with_context(context)?;
+        file.commit()?;
+        let grove = grove_path(&self.path);
+        let text = format_grove_toml(&self.grove);
+        write_atomic(&grove, |w| w.write_all(text.as_bytes()))?;
+        outln!(
+            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose) and {} (the grove SLAM starts from); map it again with: grovemap map --input {} --grove {} --out run.grovemap",
+            self.path.display(),
+            self.scans,
+            grove.display(),
+            self.path.display(),
+            grove.display()
+        );
+        Ok(())
+    }
+}
