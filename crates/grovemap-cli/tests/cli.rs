@@ -550,7 +550,7 @@ fn map_from_a_scans_csv_with_a_grove() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("(csv)"), "{stdout}");
     assert!(
-        stdout.contains("rejected as invalid 2 (NaN 1, infinite 0, zero 0, below min 0, at or above max range 1)"),
+        stdout.contains("dropped 2 (no return: 1 at or above max range, 0 infinite; invalid: 1 NaN, 0 zero, 0 below min)"),
         "{stdout}"
     );
     assert!(

@@ -556,14 +556,14 @@ fn summary<R>(
         );
         let d = &t.dropped;
         outln!(
-            "returns: {} valid; rejected as invalid {} (NaN {}, infinite {}, zero {}, below min {}, at or above max range {})",
+            "returns: {} valid; dropped {} (no return: {} at or above max range, {} infinite; invalid: {} NaN, {} zero, {} below min)",
             t.valid_returns,
             d.total(),
-            d.nan,
+            d.at_or_above_max,
             d.infinite,
+            d.nan,
             d.zero,
-            d.below_min,
-            d.at_or_above_max
+            d.below_min
         );
         if with_grove {
             outln!(
