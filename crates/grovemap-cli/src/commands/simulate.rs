@@ -406,11 +406,11 @@ fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(
 }
 
 /// Runs to the end with a progress bar in simulated seconds; returns the wall time.
-fn drive(
-    run: &mut MappingRun,
-    scenario: &Scenario,
-    mut bag: Option<&mut BagRecorder>,
-) -> Result<f64> {
+/// With `bag`, the run is recorded there (see [`bag`]).
+fn drive(run: &mut MappingRun, scenario: &Scenario, bag: Option<&Path>) -> Result<f64> {
+    let mut bag = bag
+        .map(|p| BagRecorder::create(p, run.simulation(), &[]))
+        .transpose()?;
     let estimate_s = run.simulation().path().length_m() / scenario.follower.speed_mps;
     let bar = super::progress_bar(
         estimate_s.ceil() as u64,
@@ -420,7 +420,7 @@ fn drive(
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
-        if let (Some(b), Some(f)) = (bag.as_deref_mut(), run.last_frame()) {
+        if let (Some(b), Some(f)) = (bag.as_mut(), run.last_frame()) {
             b.record(f)?;
         }
         k += 1;
@@ -434,7 +434,11 @@ fn drive(
         }
     }
     bar.finish_and_clear();
-    Ok(started.elapsed().as_secs_f64())
+    let wall_s = started.elapsed().as_secs_f64();
+    if let Some(b) = bag {
+        b.finish()?;
+    }
+    Ok(wall_s)
 }
 
 fn new_run(scenario: &Scenario, config: &MappingConfig) -> Result<MappingRun> {
@@ -687,15 +691,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = new_run(&scenario, &config)?;
-    let mut bag = a
-        .bag
-        .as_deref()
-        .map(|p| BagRecorder::create(p, run.simulation(), &[]))
-        .transpose()?;
-    let wall_s = drive(&mut run, &scenario, bag.as_mut())?;
-    if let Some(b) = bag {
-        b.finish()?;
-    }
+    let wall_s = drive(&mut run, &scenario, a.bag.as_deref())?;
     let sim = run.simulation();
     let area = sim.world().grove().area();
     let spec = map_grid(area, MARGIN_M, a.grid)?;
@@ -900,15 +896,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
     )?;
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = new_run(&scenario, &config)?;
-    let mut bag = a
-        .bag
-        .as_deref()
-        .map(|p| BagRecorder::create(p, run.simulation(), &[]))
-        .transpose()?;
-    let wall_s = drive(&mut run, &scenario, bag.as_mut())?;
-    if let Some(b) = bag {
-        b.finish()?;
-    }
+    let wall_s = drive(&mut run, &scenario, a.bag.as_deref())?;
     let sim = run.simulation();
     let spec = map_grid(sim.world().grove().area(), MARGIN_M, a.grid)?;
     let cell_a = spec.resolution_m().powi(2);

@@ -190,88 +190,87 @@ pub fn encode_pose_stamped(p: &StampedPose) -> Vec<u8> {
 /// The schema name of ground-truth poses.
 pub const POSE_STAMPED_TYPE: &str = "geometry_msgs/msg/PoseStamped";
 
-const HEADER_DEF: &str =
-    "================================================================================
-MSG: std_msgs/Header
+/// The separator line `ros2 bag record` puts before each nested definition.
+const SEP: &str =
+    "================================================================================\n";
+
+const HEADER_DEF: &str = "MSG: std_msgs/Header
 builtin_interfaces/Time stamp
 string frame_id
-================================================================================
-MSG: builtin_interfaces/Time
+";
+const TIME_DEF: &str = "MSG: builtin_interfaces/Time
 int32 sec
 uint32 nanosec
 ";
-
-const POSE_DEFS: &str =
-    "================================================================================
-MSG: geometry_msgs/Pose
+const POSE_DEF: &str = "MSG: geometry_msgs/Pose
 Point position
 Quaternion orientation
-================================================================================
-MSG: geometry_msgs/Point
+";
+const POINT_DEF: &str = "MSG: geometry_msgs/Point
 float64 x
 float64 y
 float64 z
-================================================================================
-MSG: geometry_msgs/Quaternion
+";
+const QUATERNION_DEF: &str = "MSG: geometry_msgs/Quaternion
 float64 x 0
 float64 y 0
 float64 z 0
 float64 w 1
 ";
+const VECTOR3_DEF: &str = "MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+";
+
+/// A top-level definition followed by its nested ones, each after [`SEP`].
+fn with_nested(top: &str, nested: &[&str]) -> String {
+    let mut s = top.to_owned();
+    for n in nested {
+        s.push_str(SEP);
+        s.push_str(n);
+    }
+    s
+}
 
 /// The `ros2msg` schema text of a message type written by [`super::BagWriter`]: its
 /// definition, then those of the types it uses, each after a line of `=` and `MSG: type`
 /// (the concatenation `ros2 bag record` stores).
 pub fn schema_text(type_name: &str) -> Option<String> {
     let text = match type_name {
-        super::LASER_SCAN_TYPE => format!(
-            "std_msgs/Header header\nfloat32 angle_min\nfloat32 angle_max\nfloat32 angle_increment\nfloat32 time_increment\nfloat32 scan_time\nfloat32 range_min\nfloat32 range_max\nfloat32[] ranges\nfloat32[] intensities\n{HEADER_DEF}"
+        super::LASER_SCAN_TYPE => with_nested(
+            "std_msgs/Header header\nfloat32 angle_min\nfloat32 angle_max\nfloat32 angle_increment\nfloat32 time_increment\nfloat32 scan_time\nfloat32 range_min\nfloat32 range_max\nfloat32[] ranges\nfloat32[] intensities\n",
+            &[HEADER_DEF, TIME_DEF],
         ),
-        super::ODOMETRY_TYPE => format!(
-            "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n{HEADER_DEF}================================================================================
-MSG: geometry_msgs/PoseWithCovariance
-Pose pose
-float64[36] covariance
-{POSE_DEFS}================================================================================
-MSG: geometry_msgs/TwistWithCovariance
-Twist twist
-float64[36] covariance
-================================================================================
-MSG: geometry_msgs/Twist
-Vector3 linear
-Vector3 angular
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-"
+        super::ODOMETRY_TYPE => with_nested(
+            "std_msgs/Header header\nstring child_frame_id\ngeometry_msgs/PoseWithCovariance pose\ngeometry_msgs/TwistWithCovariance twist\n",
+            &[
+                HEADER_DEF,
+                TIME_DEF,
+                "MSG: geometry_msgs/PoseWithCovariance\nPose pose\nfloat64[36] covariance\n",
+                POSE_DEF,
+                POINT_DEF,
+                QUATERNION_DEF,
+                "MSG: geometry_msgs/TwistWithCovariance\nTwist twist\nfloat64[36] covariance\n",
+                "MSG: geometry_msgs/Twist\nVector3 linear\nVector3 angular\n",
+                VECTOR3_DEF,
+            ],
         ),
-        super::TF_TYPE => format!(
-            "geometry_msgs/TransformStamped[] transforms
-================================================================================
-MSG: geometry_msgs/TransformStamped
-std_msgs/Header header
-string child_frame_id
-Transform transform
-{HEADER_DEF}================================================================================
-MSG: geometry_msgs/Transform
-Vector3 translation
-Quaternion rotation
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x 0
-float64 y 0
-float64 z 0
-float64 w 1
-"
+        super::TF_TYPE => with_nested(
+            "geometry_msgs/TransformStamped[] transforms\n",
+            &[
+                "MSG: geometry_msgs/TransformStamped\nstd_msgs/Header header\nstring child_frame_id\nTransform transform\n",
+                HEADER_DEF,
+                TIME_DEF,
+                "MSG: geometry_msgs/Transform\nVector3 translation\nQuaternion rotation\n",
+                VECTOR3_DEF,
+                QUATERNION_DEF,
+            ],
         ),
-        POSE_STAMPED_TYPE => format!("std_msgs/Header header\nPose pose\n{HEADER_DEF}{POSE_DEFS}"),
+        POSE_STAMPED_TYPE => with_nested(
+            "std_msgs/Header header\nPose pose\n",
+            &[HEADER_DEF, TIME_DEF, POSE_DEF, POINT_DEF, QUATERNION_DEF],
+        ),
         _ => return None,
     };
     Some(text)
