@@ -14,6 +14,8 @@
 //! Benches, each over the whole bag (the counter is scans):
 //!
 //! - `read_*`: [`LogReader::open`] and every record (reading, decoding, pose interpolation).
+//! - `write_bagwriter`: the scans written back with odometry and ground truth by
+//!   [`grovemap_io::rosbag::BagWriter`] into memory (zstd chunks).
 //! - `pipeline_*`: reading, classification against the grove
 //!   ([`ObjectClassifier::classify_into`], delta = 0.5 m) and the store update (one
 //!   `insert_batch` of the out-of-structure hits per scan, quota 10,000): `grovemap map` but
@@ -26,6 +28,7 @@ use grovemap::{
     ClassifiedScan, GroveLayout, ObjectClassifier, ObservationStore, Pose2, RegularGrove,
     ScanGeometry,
 };
+use grovemap_io::rosbag::{LaserScanMsg, StampedPose, encode_laser_scan, encode_tf_message};
 use grovemap_io::{LogOptions, LogReader, LogRecord};
 
 fn main() {
@@ -56,42 +59,6 @@ fn grove() -> RegularGrove {
 /// The robot pose at `t` seconds: down the middle between rows 1 and 2, along +x.
 fn robot(t: f64) -> Pose2 {
     Pose2::new(2.0 + SPEED_MPS * t, 9.0, 0.0)
-}
-
-/// A little-endian CDR message body writer (alignment relative to the byte after the
-/// 4-byte encapsulation header).
-struct Cdr(Vec<u8>);
-
-impl Cdr {
-    fn new() -> Self {
-        Self(vec![0, 1, 0, 0])
-    }
-    fn align(&mut self, n: usize) {
-        while !(self.0.len() - 4).is_multiple_of(n) {
-            self.0.push(0);
-        }
-    }
-    fn u32(&mut self, v: u32) {
-        self.align(4);
-        self.0.extend(v.to_le_bytes());
-    }
-    fn f32(&mut self, v: f32) {
-        self.u32(v.to_bits());
-    }
-    fn f64(&mut self, v: f64) {
-        self.align(8);
-        self.0.extend(v.to_le_bytes());
-    }
-    fn string(&mut self, s: &str) {
-        self.u32(s.len() as u32 + 1);
-        self.0.extend(s.as_bytes());
-        self.0.push(0);
-    }
-    fn header(&mut self, t: f64, frame: &str) {
-        self.u32(t.floor() as u32);
-        self.u32(((t - t.floor()) * 1e9).round() as u32);
-        self.string(frame);
-    }
 }
 
 /// The range of beam `i` from the laser pose `p`: the nearest trunk along the beam, else a
@@ -126,37 +93,28 @@ fn range(p: Pose2, i: usize, trees: &[(f64, f64)]) -> f32 {
 /// A scan stamped `stamp_s`, `t_s` seconds after the start.
 fn scan_message(stamp_s: f64, t_s: f64, trees: &[(f64, f64)]) -> Vec<u8> {
     let laser = robot(t_s).compose(&Pose2::new(0.3, 0.0, 0.0));
-    let mut m = Cdr::new();
-    m.header(stamp_s, "laser");
-    for v in [
-        ANGLE_MIN_RAD,
-        ANGLE_MIN_RAD + (BEAMS - 1) as f32 * ANGLE_INCREMENT_RAD,
-        ANGLE_INCREMENT_RAD,
-        0.0,
-        1.0 / SCAN_HZ as f32,
-        0.05,
-        RANGE_MAX_M,
-    ] {
-        m.f32(v);
-    }
-    m.u32(BEAMS as u32);
-    for i in 0..BEAMS {
-        m.f32(range(laser, i, trees));
-    }
-    m.u32(0);
-    m.0
+    let scan = LaserScanMsg {
+        stamp_s,
+        frame_id: "laser".into(),
+        angle_min_rad: ANGLE_MIN_RAD,
+        angle_max_rad: ANGLE_MIN_RAD + (BEAMS - 1) as f32 * ANGLE_INCREMENT_RAD,
+        angle_increment_rad: ANGLE_INCREMENT_RAD,
+        range_min_m: 0.05,
+        range_max_m: RANGE_MAX_M,
+        ranges_m: (0..BEAMS).map(|i| range(laser, i, trees)).collect(),
+    };
+    encode_laser_scan(&scan, 1.0 / SCAN_HZ as f32)
 }
 
 fn tf_message(t: f64, parent: &str, child: &str, p: Pose2) -> Vec<u8> {
-    let mut m = Cdr::new();
-    m.u32(1);
-    m.header(t, parent);
-    m.string(child);
-    for v in [p.x_m, p.y_m, 0.0, 0.0, 0.0, (p.theta_rad / 2.0).sin()] {
-        m.f64(v);
-    }
-    m.f64((p.theta_rad / 2.0).cos());
-    m.0
+    encode_tf_message(&[StampedPose {
+        stamp_s: t,
+        parent: parent.into(),
+        child: child.into(),
+        x_m: p.x_m,
+        y_m: p.y_m,
+        yaw_rad: p.theta_rad,
+    }])
 }
 
 /// The messages of the bag in time order: (topic index, log time ns, bytes).
@@ -379,4 +337,39 @@ fn pipeline_db3(bencher: divan::Bencher<'_, '_>) {
     bencher
         .counter(divan::counter::ItemsCount::new(SCANS))
         .bench_local(|| pipeline(db3, &g));
+}
+
+/// Writing: the benchmark's scans (decoded once) with odometry and ground truth at each
+/// stamp through [`BagWriter`] into memory, zstd chunks included (what `simulate --bag` adds
+/// per scan).
+#[divan::bench]
+fn write_bagwriter(bencher: divan::Bencher<'_, '_>) {
+    use grovemap_io::rosbag::{BagTopics, BagWriter, decode_laser_scan};
+    let scans: Vec<LaserScanMsg> = messages()
+        .into_iter()
+        .filter(|(topic, _, _)| *topic == 0)
+        .filter_map(|(_, _, data)| decode_laser_scan(&data).ok())
+        .collect();
+    assert_eq!(scans.len(), SCANS);
+    let write = || {
+        let cursor = std::io::Cursor::new(Vec::with_capacity(16 << 20));
+        let mount = Pose2::new(0.3, 0.0, 0.0);
+        let run = || -> grovemap_io::Result<usize> {
+            let mut w = BagWriter::new(cursor, BagTopics::default(), mount)?;
+            for s in &scans {
+                let p = robot(s.stamp_s - 1000.0);
+                w.write_odometry(s.stamp_s, p, SPEED_MPS, 0.0)?;
+                w.write_ground_truth(s.stamp_s, p)?;
+                w.write_scan(s, 1.0 / SCAN_HZ as f32)?;
+            }
+            Ok(w.finish()?.into_inner().len())
+        };
+        match run() {
+            Ok(n) => n,
+            Err(e) => panic!("writing the bag: {e}"),
+        }
+    };
+    bencher
+        .counter(divan::counter::ItemsCount::new(SCANS))
+        .bench_local(write);
 }
