@@ -1394,6 +1394,8 @@ fn negative_and_out_of_range_values_get_the_flags_own_messages() {
     let input = dir.join("none.log");
     let out = dir.join("m.grovemap");
     let (input, out) = (input.to_str().unwrap(), out.to_str().unwrap());
+    let sim = dir.join("sim");
+    let (sim, scratch_dir) = (sim.to_str().unwrap(), dir.to_str().unwrap());
     let map = |flag: &'static str, value: &'static str| {
         vec!["map", "--input", input, "--out", out, flag, value]
     };
@@ -1423,6 +1425,25 @@ fn negative_and_out_of_range_values_get_the_flags_own_messages() {
             "expected a positive",
         ),
         (vec!["soak", "--quota", "-3"], "--quota"),
+        (
+            vec![
+                "simulate", "slam", "--out", sim, "--log", "r.csv", "--bag", "./r.csv",
+            ],
+            "would write the same file",
+        ),
+        (
+            vec![
+                "simulate",
+                "weeds",
+                "--rows",
+                "2",
+                "--out",
+                sim,
+                "--bag",
+                scratch_dir,
+            ],
+            "is a directory",
+        ),
     ] {
         let o = grovemap(&args);
         assert!(!o.status.success(), "grovemap {args:?} succeeded");

@@ -199,6 +199,19 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     if let Some(log) = &a.log {
         super::check_output_file("--log", log)?;
     }
+    if let (Some(log), Some(bag)) = (&a.log, &a.bag) {
+        let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        let logs = [abs(log), abs(&truth_path(log))];
+        for b in [abs(bag), abs(&super::bag::grove_path(bag))] {
+            anyhow::ensure!(
+                !logs.contains(&b),
+                "--log {} and --bag {} would write the same file {}",
+                log.display(),
+                bag.display(),
+                b.display()
+            );
+        }
+    }
     super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
     let mut scenario = Scenario::paper_weeds();
     scenario.seed = a.seed;
