@@ -1,0 +1,99 @@
+#!/usr/bin/env python3
+"""Generate the point-density reference vectors in crates/grovemap/tests/data/kde_points/.
+
+SciPy's `gaussian_kde` (a direct sum over every point, in C) gives both references, on
+seeded point sets:
+
+- densities at query points with the diagonal bandwidth matrix `H = diag(hx^2, hy^2)` that
+  grovemap's `Kde` evaluates: the kernel covariance is set to `H` by giving the estimator
+  `H` as its data covariance (and `diag(hx, hy)` as its Cholesky factor) and a bandwidth
+  factor of 1, then checked (`kde.covariance == H`). (scikit-learn's tree-based
+  `KernelDensity` is not a reference at this precision: with `atol = rtol = 0` its results
+  move by up to 1e-10 relative with the tree and leaf size.)
+- Scott's rule: `gaussian_kde`'s default, whose kernel covariance is the data covariance
+  times `n^(-1/3)` in 2-D; grovemap's `BandwidthRule::Scott` takes its diagonal,
+  `h_j = sd_j n^(-1/6)` (sd with the `n - 1` divisor, as `np.cov`).
+
+Points lie on the centres of the store's position quanta (cell 2 m, origin 0: quantum
+2 / 65536 m, exact in binary), so the store reads back exactly the positions the references
+saw. Each file (whitespace separated, `#` comment lines):
+
+    name <case>
+    bandwidth <hx> <hy>
+    scott <hx> <hy>                 # gaussian_kde's sqrt(diag(covariance))
+    points <N>
+    <x> <y>                         # N lines
+    queries <M>
+    <x> <y> <density>               # M lines
+
+Usage: .venv/bin/python tools/reference/kde_point_vectors.py [out_dir]
+"""
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import scipy
+from scipy.stats import gaussian_kde
+
+OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else (
+    Path(__file__).resolve().parents[2] / "crates" / "grovemap" / "tests" / "data" / "kde_points")
+QUANTUM = 2.0 / 65536.0
+
+
+def on_quanta(xy):
+    """Each coordinate moved to the centre of its quantum (k + 1/2) q, k >= 0."""
+    return (np.floor(xy / QUANTUM) + 0.5) * QUANTUM
+
+
+def r(v):
+    return repr(float(v))
+
+
+def reference(points, queries, hx, hy):
+    kde = gaussian_kde(points.T)
+    h = np.diag([hx * hx, hy * hy])
+    kde._data_covariance = h
+    kde._data_cho_cov = np.diag([hx, hy])
+    kde.set_bandwidth(1.0)
+    assert np.array_equal(kde.covariance, h), kde.covariance
+    return kde.evaluate(queries.T)
+
+
+def write(name, points, queries, hx, hy):
+    dens = reference(points, queries, hx, hy)
+    scott = np.sqrt(np.diag(gaussian_kde(points.T).covariance))
+    lines = [f"# scipy {scipy.__version__} gaussian_kde",
+             f"name {name}", f"bandwidth {r(hx)} {r(hy)}", f"scott {r(scott[0])} {r(scott[1])}",
+             f"points {len(points)}"]
+    lines += [f"{r(x)} {r(y)}" for x, y in points]
+    lines.append(f"queries {len(queries)}")
+    lines += [f"{r(x)} {r(y)} {r(d)}" for (x, y), d in zip(queries, dens)]
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / f"{name}.txt").write_text("\n".join(lines) + "\n")
+    print(f"{name}: {len(points)} points, {len(queries)} queries, peak {dens.max():.4g}")
+
+
+def main():
+    rng = np.random.default_rng(20261225)
+    # Weed-like patches and a worker's path, h = 0.3 m (the map's default).
+    patches = np.vstack([rng.normal(c, 0.4, size=(300, 2)) for c in ((5, 5), (12, 8), (8, 15))])
+    path = np.column_stack([rng.uniform(2, 18, 400), 11 + rng.normal(0, 0.15, 400)])
+    pts = on_quanta(np.vstack([patches, path]))
+    q = np.vstack([pts[rng.choice(len(pts), 150)] + rng.normal(0, 0.2, (150, 2)),
+                   rng.uniform(0, 20, (100, 2)),
+                   [[5.0, 5.0], [40.0, 40.0], [12.0, 8.0 + 2.5]]])
+    write("patches_isotropic", pts, q, 0.3, 0.3)
+    # Anisotropic bandwidth, a row-aligned spread.
+    pts = on_quanta(np.column_stack([rng.uniform(1, 30, 2000), 6 + rng.normal(0, 0.5, 2000)]))
+    q = np.column_stack([rng.uniform(0, 31, 250), rng.uniform(3, 9, 250)])
+    write("row_anisotropic", pts, q, 0.8, 0.15)
+    # Small bandwidth, repeated positions (a stationary object seen scan after scan).
+    spots = on_quanta(rng.uniform(1, 9, (25, 2)))
+    pts = np.vstack([np.repeat(spots, 20, axis=0), on_quanta(rng.uniform(1, 9, (300, 2)))])
+    q = np.vstack([spots + rng.normal(0, 0.03, spots.shape), rng.uniform(0, 10, (200, 2))])
+    write("repeats_narrow", pts, q, 0.05, 0.05)
+
+
+if __name__ == "__main__":
+    main()
