@@ -115,15 +115,16 @@ pub fn run(a: &QueryArgs) -> Result<()> {
                 None => "unknown".to_owned(),
             };
             if layer == Layer::Confidence {
-                writeln!(out, "{},{},{:.3}", q.x, q.y, e.confidence)?;
+                writeln!(out, "{},{},{:.3}", coord(q.x), coord(q.y), e.confidence)?;
             } else {
-                writeln!(out, "{},{},{value},{:.3}", q.x, q.y, e.confidence)?;
+                let (x, y) = (coord(q.x), coord(q.y));
+                writeln!(out, "{x},{y},{value},{:.3}", e.confidence)?;
             }
         }
     } else if !queries.is_empty() {
         writeln!(out, "x,y,density_per_m2")?;
         for (q, f) in queries.iter().zip(kde.density_many(&queries)?) {
-            writeln!(out, "{},{},{:.9e}", q.x, q.y, f)?;
+            writeln!(out, "{},{},{:.9e}", coord(q.x), coord(q.y), f)?;
         }
     }
     if !rects.is_empty() {
@@ -132,13 +133,43 @@ pub fn run(a: &QueryArgs) -> Result<()> {
             writeln!(
                 out,
                 "{},{},{},{},{:.9e}",
-                r.min().x,
-                r.min().y,
-                r.max().x,
-                r.max().y,
+                coord(r.min().x),
+                coord(r.min().y),
+                coord(r.max().x),
+                coord(r.max().y),
                 kde.probability_in(r)
             )?;
         }
     }
     Ok(())
+}
+
+/// A query coordinate echoed in the CSV: its shortest exact decimal, in exponent form beyond
+/// 1e15 m or below 1e-4 m (`1e300`, not 301 digits; a UTM northing keeps its digits).
+fn coord(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e15).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::coord;
+
+    #[test]
+    fn coordinates_echo_exactly_and_briefly() {
+        for (v, s) in [
+            (10.0, "10"),
+            (-0.25, "-0.25"),
+            (5_123_456.789, "5123456.789"),
+            (1e300, "1e300"),
+            (-1e-9, "-1e-9"),
+            (0.0, "0"),
+        ] {
+            assert_eq!(coord(v), s);
+            assert_eq!(coord(v).parse::<f64>(), Ok(v));
+        }
+    }
 }
