@@ -848,6 +848,13 @@ pub struct SlamArgs {
     /// [default: 0.1, an orchard trunk; radii within 30 % are accepted].
     #[arg(long, conflicts_with = "data")]
     pub trunk_radius: Option<f64>,
+    /// The true sensor positions of --input, to score against: a CSV with a header naming
+    /// t, x and y (`simulate slam --log` and `simulate --bag` write one, RUN.truth.csv), in
+    /// the frame the log's poses are in. Each scan is matched to the truth row within 1 ms of
+    /// its stamp; trajectory.csv gets truth_x,truth_y and summary.json the ATE (RMS position
+    /// error) of dead reckoning and SLAM on the matched scans.
+    #[arg(long, value_name = "TRUTH.csv", conflicts_with = "data")]
+    pub truth: Option<PathBuf>,
     /// Add seeded Gaussian noise to the log's odometry (--input): each increment between
     /// scans gets errors of this fraction of its length and of its rotation (plus 0.01 rad
     /// per metre), accumulated into a dead-reckoning track that SLAM then uses; the log's own

@@ -767,6 +767,39 @@ fn simulate_weeds_writes_the_report_maps_and_figures() {
         diff <= 1e-3,
         "{classified} from the bag against {offered} offered in the run"
     );
+
+    // SLAM on the bag, scored against the true sensor poses written beside it: every scan
+    // matched, and SLAM well ahead of dead reckoning (the run's own SLAM: 0.06 m against
+    // 1.17 m; the 2 % odometry biases alone put dead reckoning over a metre off).
+    let truth = out.join("run.truth.csv");
+    let slam_out = out.join("slam");
+    let o = grovemap(&[
+        "slam",
+        "--input",
+        bag.to_str().unwrap(),
+        "--grove",
+        grove.to_str().unwrap(),
+        "--truth",
+        truth.to_str().unwrap(),
+        "--px-per-m",
+        "0",
+        "--out",
+        slam_out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(slam_out.join("summary.json")).unwrap())
+            .unwrap();
+    let t = &summary["truth"];
+    assert_eq!(t["matched"].as_u64(), Some(scans), "{summary}");
+    let (dr, sl) = (
+        t["ate_dead_reckoning_rms_m"].as_f64().unwrap(),
+        t["ate_slam_rms_m"].as_f64().unwrap(),
+    );
+    assert!(
+        dr > 0.5 && sl < 0.25 && sl * 4.0 < dr,
+        "dead reckoning {dr} m, SLAM {sl} m"
+    );
 }
 
 #[test]

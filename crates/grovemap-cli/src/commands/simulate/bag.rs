@@ -27,6 +27,12 @@ pub(crate) fn grove_path(bag: &Path) -> PathBuf {
     bag.with_file_name(name)
 }
 
+/// The true sensor poses written beside a bag: `run.mcap` gives `run.truth.csv` (the format
+/// of `simulate slam --log`'s, which `grovemap slam --truth` reads).
+pub(crate) fn truth_path(bag: &Path) -> PathBuf {
+    super::slam::truth_path(bag)
+}
+
 /// A run being recorded into a bag (written atomically: the file appears at
 /// [`BagRecorder::finish`]; an error or a stop before leaves what was there).
 pub(crate) struct BagRecorder {
@@ -36,6 +42,7 @@ pub(crate) struct BagRecorder {
     angle_min_rad: f32,
     angle_increment_rad: f32,
     grove: Grove,
+    truth: Vec<u8>,
     scans: u64,
 }
 
@@ -44,7 +51,7 @@ impl BagRecorder {
     /// directory, and neither it nor its grove file is one of `inputs`).
     pub(crate) fn create(path: &Path, sim: &Simulation, inputs: &[&Path]) -> Result<Self> {
         super::check_output_file("--bag", path)?;
-        for p in [path.to_path_buf(), grove_path(path)] {
+        for p in [path.to_path_buf(), grove_path(path), truth_path(path)] {
             grovemap_io::ensure_not_an_input(&p, inputs)?;
         }
         let laser = sim.laser().clone();
@@ -63,6 +70,7 @@ impl BagRecorder {
             angle_increment_rad: (a1 - a0) as f32,
             laser,
             grove: Grove::Regular(sim.world().grove().nominal().clone()),
+            truth: b"t,x,y,theta\n".to_vec(),
             scans: 0,
         })
     }
@@ -101,6 +109,8 @@ impl BagRecorder {
         self.writer
             .write_scan(&scan, dt as f32)
             .with_context(context)?;
+        let p = self.laser.sensor_pose(f.true_pose);
+        writeln!(self.truth, "{},{},{},{}", f.t_s, p.x_m, p.y_m, p.theta_rad)?;
         self.scans += 1;
         Ok(())
     }
@@ -113,13 +123,19 @@ impl BagRecorder {
         let grove = grove_path(&self.path);
         let text = format_grove_toml(&self.grove);
         write_atomic(&grove, |w| w.write_all(text.as_bytes()))?;
+        let truth = truth_path(&self.path);
+        write_atomic(&truth, |w| w.write_all(&self.truth))?;
         outln!(
-            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose) and {} (the grove SLAM starts from); map it again with: grovemap map --input {} --grove {} --out run.grovemap",
+            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --truth {} --out slam",
             self.path.display(),
             self.scans,
             grove.display(),
+            truth.display(),
             self.path.display(),
-            grove.display()
+            grove.display(),
+            self.path.display(),
+            grove.display(),
+            truth.display()
         );
         Ok(())
     }

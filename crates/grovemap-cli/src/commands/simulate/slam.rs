@@ -201,15 +201,23 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     }
     if let (Some(log), Some(bag)) = (&a.log, &a.bag) {
         let abs = |p: &Path| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf());
+        let bags = [
+            abs(bag),
+            abs(&super::bag::grove_path(bag)),
+            abs(&super::bag::truth_path(bag)),
+        ];
         let logs = [abs(log), abs(&truth_path(log))];
-        for b in [abs(bag), abs(&super::bag::grove_path(bag))] {
-            anyhow::ensure!(
-                !logs.contains(&b),
-                "--log {} and --bag {} would write the same file {}",
-                log.display(),
-                bag.display(),
-                b.display()
-            );
+        for (i, b) in bags.iter().enumerate() {
+            for (j, l) in logs.iter().enumerate() {
+                // The bag's truth file may be the log's: the same poses, written twice.
+                anyhow::ensure!(
+                    b != l || (i, j) == (2, 1),
+                    "--log {} and --bag {} would write the same file {}",
+                    log.display(),
+                    bag.display(),
+                    b.display()
+                );
+            }
         }
     }
     super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;

@@ -26,7 +26,7 @@ use grovemap_io::{
 };
 
 use crate::cli::SlamArgs;
-use crate::console::outln;
+use crate::console::{outln, warnln};
 
 /// The out-of-structure points kept for the figure's density (a bounded store, Algorithm 1).
 const FIGURE_QUOTA: usize = 20_000;
@@ -80,6 +80,43 @@ struct Row {
     slam: Pose2,
     odom: Pose2,
     reference: Option<Pose2>,
+    /// The `--truth` position matched to the scan's stamp.
+    truth: Option<Point2>,
+}
+
+/// How far from a scan's stamp a `--truth` row may be, seconds.
+const TRUTH_MATCH_S: f64 = 1e-3;
+
+/// The `--truth` file: its (time, position) rows sorted by time.
+fn read_truth(path: &Path) -> Result<Vec<(f64, Point2)>> {
+    let mut rows: Vec<(f64, Point2)> = grovemap_io::read_points_csv(path)?
+        .into_iter()
+        .map(|o| (o.time_s, o.position))
+        .collect();
+    anyhow::ensure!(!rows.is_empty(), "--truth {}: no rows", path.display());
+    let text = std::fs::read_to_string(path)?;
+    let header = text.lines().next().unwrap_or("");
+    anyhow::ensure!(
+        header
+            .split(',')
+            .any(|f| ["t", "t_s", "time"].contains(&f.trim().to_ascii_lowercase().as_str())),
+        "--truth {}: expected a header line naming t (or t_s, time), x and y; the first line is {header:?}",
+        path.display()
+    );
+    rows.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(rows)
+}
+
+/// The truth position within [`TRUTH_MATCH_S`] of `t_s`, the nearest.
+fn truth_at(truth: &[(f64, Point2)], t_s: f64) -> Option<Point2> {
+    let i = truth.partition_point(|r| r.0 < t_s);
+    [i.checked_sub(1), Some(i)]
+        .into_iter()
+        .flatten()
+        .filter_map(|k| truth.get(k))
+        .filter(|r| (r.0 - t_s).abs() <= TRUTH_MATCH_S)
+        .min_by(|a, b| (a.0 - t_s).abs().total_cmp(&(b.0 - t_s).abs()))
+        .map(|r| r.1)
 }
 
 /// The files `slam --input` writes into `--out`.
@@ -97,9 +134,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     for name in OUTPUTS {
         let inputs: Vec<&Path> = std::iter::once(input.as_path())
             .chain(a.grove.as_deref())
+            .chain(a.truth.as_deref())
             .collect();
         ensure_not_an_input(&a.out.join(name), &inputs)?;
     }
+    let truth = a.truth.as_deref().map(read_truth).transpose()?;
     let format = a
         .format
         .as_deref()
@@ -220,6 +259,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             slam: out.pose,
             odom: out.odometry_pose,
             reference,
+            truth: truth.as_deref().and_then(|t| truth_at(t, scan.stamp_s)),
         });
     }
     bar.finish_and_clear();
@@ -334,6 +374,45 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     };
     let ate_odom = ate(|r| r.odom);
     let ate_slam = ate(|r| r.slam);
+    let ate_truth = |f: fn(&Row) -> Pose2| -> Option<f64> {
+        let d: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| r.truth.map(|q| (f(r).position() - q).norm()))
+            .collect();
+        (!d.is_empty()).then(|| (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt())
+    };
+    let matched = rows.iter().filter(|r| r.truth.is_some()).count();
+    let truth_json = match &a.truth {
+        None => "null".to_owned(),
+        Some(path) => {
+            let (o, s) = (ate_truth(|r| r.odom), ate_truth(|r| r.slam));
+            let num = |v: Option<f64>| v.map_or("null".to_owned(), |v| v.to_string());
+            match (o, s) {
+                (Some(o), Some(s)) => outln!(
+                    "against --truth {} ({matched} of {} scans matched): ATE RMS dead reckoning {o:.3} m, SLAM {s:.3} m",
+                    path.display(),
+                    rows.len()
+                ),
+                _ => warnln!(
+                    "--truth {}: no row within {TRUTH_MATCH_S} s of any scan stamp: nothing scored",
+                    path.display()
+                ),
+            }
+            if matched > 0 && matched * 2 < rows.len() {
+                warnln!(
+                    "--truth {}: only {matched} of {} scans have a truth row within {TRUTH_MATCH_S} s",
+                    path.display(),
+                    rows.len()
+                );
+            }
+            format!(
+                "{{ \"file\": \"{}\", \"matched\": {matched}, \"ate_dead_reckoning_rms_m\": {}, \"ate_slam_rms_m\": {} }}",
+                json_escape(&path.display().to_string()),
+                num(o),
+                num(s)
+            )
+        }
+    };
     if let (Some(o), Some(s)) = (ate_odom, ate_slam) {
         outln!(
             "against the log's own poses (noise {} of each increment, seed {}): ATE RMS dead reckoning {o:.3} m, SLAM {s:.3} m",
@@ -360,9 +439,14 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         write!(w, "t,x,y,theta,odom_x,odom_y,odom_theta")?;
         writeln!(
             w,
-            "{}",
+            "{}{}",
             if with_ref {
                 ",ref_x,ref_y,ref_theta"
+            } else {
+                ""
+            },
+            if truth.is_some() {
+                ",truth_x,truth_y"
             } else {
                 ""
             }
@@ -380,8 +464,14 @@ pub fn run(a: &SlamArgs) -> Result<()> {
                 r.odom.theta_rad
             )?;
             match r.reference {
-                Some(q) => writeln!(w, ",{},{},{}", q.x_m, q.y_m, q.theta_rad)?,
-                None => writeln!(w)?,
+                Some(q) => write!(w, ",{},{},{}", q.x_m, q.y_m, q.theta_rad)?,
+                None if with_ref => write!(w, ",,,")?,
+                None => {}
+            }
+            match (&truth, r.truth) {
+                (None, _) => writeln!(w)?,
+                (Some(_), Some(q)) => writeln!(w, ",{},{}", q.x, q.y)?,
+                (Some(_), None) => writeln!(w, ",,")?,
             }
         }
         Ok(())
@@ -417,7 +507,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             "  \"prior_trees\": {},\n  \"prior_trees_seen\": {},\n  \"prior_trees_moved_rms_m\": {},\n",
             "  \"final_correction_m\": {},\n  \"max_correction_m\": {},\n  \"out_of_structure_points\": {},\n",
             "  \"prior\": \"{}\",\n  \"segments\": {},\n  \"segments_trunks\": {},\n",
-            "  \"ate_dead_reckoning_rms_m\": {},\n  \"ate_slam_rms_m\": {},\n",
+            "  \"ate_dead_reckoning_rms_m\": {},\n  \"ate_slam_rms_m\": {},\n  \"truth\": {},\n",
             "  \"grid\": {},\n",
             "  \"log_s\": {},\n  \"runtime_s\": {}\n}}\n"
         ),
@@ -446,6 +536,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         t.segments.trunks,
         ate_odom.map_or("null".to_owned(), |v| v.to_string()),
         ate_slam.map_or("null".to_owned(), |v| v.to_string()),
+        truth_json,
         grid_json(
             slam.fitted_grid(),
             t.grid_fits,
@@ -668,4 +759,27 @@ fn figure_scaled(path: &Path, f: &Figure<'_>, px_per_m: Option<f64>) -> Result<(
     };
     render_heatmap(path, &grid, &options)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scan_takes_the_nearest_truth_row_within_a_millisecond() {
+        let p = |x: f64| Point2::new(x, 0.0);
+        let truth = [
+            (0.1, p(1.0)),
+            (0.2, p(2.0)),
+            (0.3000004, p(3.0)),
+            (5.0, p(5.0)),
+        ];
+        assert_eq!(truth_at(&truth, 0.1), Some(p(1.0)));
+        assert_eq!(truth_at(&truth, 0.2005), Some(p(2.0)));
+        assert_eq!(truth_at(&truth, 0.3), Some(p(3.0)));
+        assert_eq!(truth_at(&truth, 0.25), None);
+        assert_eq!(truth_at(&truth, 0.0), None);
+        assert_eq!(truth_at(&truth, 9.0), None);
+        assert_eq!(truth_at(&[], 1.0), None);
+    }
 }
