@@ -307,8 +307,8 @@ pub struct SimulateTrialArgs {
     /// Also record the run as a ROS 2 bag (MCAP) for ROS tools and `grovemap map`: the laser
     /// scans on /scan (frame laser, ROS angles, no return +inf), the wheel odometry on /odom
     /// (odom -> base_link), the mount on /tf_static and the true pose on /ground_truth/pose
-    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from. Its directory must
-    /// exist.
+    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from, and RUN.truth.csv,
+    /// the true sensor poses (for `grovemap slam --truth`). Its directory must exist.
     #[arg(long, value_name = "RUN.mcap")]
     pub bag: Option<PathBuf>,
 }
@@ -348,8 +348,8 @@ pub struct SimulateSlamArgs {
     /// Also record the run as a ROS 2 bag (MCAP) for ROS tools and `grovemap map`: the laser
     /// scans on /scan (frame laser, ROS angles, no return +inf), the wheel odometry on /odom
     /// (odom -> base_link), the mount on /tf_static and the true pose on /ground_truth/pose
-    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from. Its directory must
-    /// exist.
+    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from, and RUN.truth.csv,
+    /// the true sensor poses (for `grovemap slam --truth`). Its directory must exist.
     #[arg(long, value_name = "RUN.mcap")]
     pub bag: Option<PathBuf>,
     /// Weed patches around the trees [default: the scenario's 150]. They are static circles
@@ -467,8 +467,8 @@ pub struct SimulateRunArgs {
     /// Also record the run as a ROS 2 bag (MCAP) for ROS tools and `grovemap map`: the laser
     /// scans on /scan (frame laser, ROS angles, no return +inf), the wheel odometry on /odom
     /// (odom -> base_link), the mount on /tf_static and the true pose on /ground_truth/pose
-    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from. Its directory must
-    /// exist.
+    /// (map); beside it RUN.grove.toml, the regular grove SLAM starts from, and RUN.truth.csv,
+    /// the true sensor poses (for `grovemap slam --truth`). Its directory must exist.
     #[arg(long, value_name = "RUN.mcap")]
     pub bag: Option<PathBuf>,
     /// Observation effort recorded beside the bounded store and saved in its map files.
