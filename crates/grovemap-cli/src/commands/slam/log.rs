@@ -89,7 +89,8 @@ const TRUTH_MATCH_S: f64 = 1e-3;
 
 /// The `--truth` file: its (time, position) rows sorted by time.
 fn read_truth(path: &Path) -> Result<Vec<(f64, Point2)>> {
-    let mut rows: Vec<(f64, Point2)> = grovemap_io::read_points_csv(path)?
+    let mut rows: Vec<(f64, Point2)> = grovemap_io::read_points_csv(path)
+        .with_context(|| format!("--truth {}", path.display()))?
         .into_iter()
         .map(|o| (o.time_s, o.position))
         .collect();
