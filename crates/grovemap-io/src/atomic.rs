@@ -117,7 +117,7 @@ impl Staged {
 /// A file written atomically as a stream, for outputs written while a long job runs (a ROS 2
 /// bag of a simulation): the bytes go to a temporary file beside the path, which
 /// [`AtomicFile::commit`] syncs and renames over it; dropped without a commit (an error, a
-/// panic), the temporary file is removed and the old file stays as it was. It is [`Write`]
+/// panic), the temporary file is removed and the old file stays as it was. It is [`Write`](std::io::Write)
 /// and [`Seek`](std::io::Seek) (buffered).
 ///
 /// Unlike [`write_atomic`] it needs a regular file (or a link to one, replaced as
