@@ -87,6 +87,11 @@ pub struct PlotOptions {
     /// Legend labels of `trees`, `trajectory`, `true_trees` and `odometry`; empty strings
     /// take the defaults ("trees", "robot trajectory", "true trees", "odometry").
     pub labels: [String; 4],
+    /// A third trajectory, the true one next to [`PlotOptions::trajectory`]'s estimate, drawn
+    /// as a thin black polyline between the odometry and the trajectory.
+    pub truth: Vec<Point2>,
+    /// Its legend label; empty takes the default ("true trajectory").
+    pub truth_label: String,
     /// Contour lines of the grid (marching squares, [`contour_segments`](crate::contour_segments)).
     pub contours: Option<ContourLevels>,
     /// Shade each pixel by bilinear interpolation between cell centres instead of with the
@@ -114,6 +119,8 @@ impl Default for PlotOptions {
             true_trees: Vec::new(),
             odometry: Vec::new(),
             labels: Default::default(),
+            truth: Vec::new(),
+            truth_label: String::new(),
             contours: None,
             smooth: false,
             unknown_rgb: [150, 150, 150],
@@ -510,6 +517,18 @@ fn draw_figure(
                 .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
         )?;
     }
+    if options.truth.len() >= 2 {
+        let style = colours.truth.stroke_width(l.px(1.2));
+        let segs: Vec<(Point2, Point2)> = options
+            .truth
+            .windows(2)
+            .filter_map(|w| clip_segment(w[0], w[1], view))
+            .collect();
+        chart.draw_series(
+            segs.iter()
+                .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
+        )?;
+    }
     if options.trajectory.len() >= 2 {
         let style = colours.path.stroke_width(l.px(2.2));
         let segs: Vec<(Point2, Point2)> = options
@@ -563,6 +582,7 @@ struct OverlayColours {
     tree: RGBColor,
     tree_outline: RGBColor,
     odometry: RGBColor,
+    truth: RGBColor,
 }
 
 impl OverlayColours {
@@ -577,6 +597,7 @@ impl OverlayColours {
             tree: RGBColor(30, 150, 50),
             tree_outline: RGBColor(10, 60, 20),
             odometry: RGBColor(120, 120, 120),
+            truth: RGBColor(0, 0, 0),
         }
     }
 }
@@ -598,6 +619,7 @@ enum Sample {
     Tree,
     TrueTree,
     Odometry,
+    Truth,
 }
 
 /// The legend's entries, in drawing order: one per overlay that is switched on.
@@ -628,6 +650,14 @@ fn legend_entries(options: &PlotOptions) -> Vec<(Sample, String)> {
     }
     if options.odometry.len() >= 2 {
         out.push((Sample::Odometry, label(3, "odometry")));
+    }
+    if options.truth.len() >= 2 {
+        let l = if options.truth_label.is_empty() {
+            "true trajectory".to_owned()
+        } else {
+            options.truth_label.clone()
+        };
+        out.push((Sample::Truth, l));
     }
     if !options.trees.is_empty() {
         out.push((Sample::Tree, label(0, "trees")));
@@ -673,6 +703,10 @@ fn draw_legend(
                 }
                 Sample::Odometry => {
                     let st = colours.odometry.stroke_width(l.px(1.6));
+                    root.draw(&PathElement::new(vec![(x, yc), (x + sample_w, yc)], st))?;
+                }
+                Sample::Truth => {
+                    let st = colours.truth.stroke_width(l.px(1.2));
                     root.draw(&PathElement::new(vec![(x, yc), (x + sample_w, yc)], st))?;
                 }
                 Sample::TrueTree => {

@@ -207,3 +207,38 @@ fn issue_17_the_scale_bar_hides_no_data() {
         .count();
     assert!(below > 100, "{below} black pixels below the map");
 }
+
+#[test]
+fn a_true_trajectory_is_a_black_line_with_its_legend_entry() {
+    let grid = grid_with(|_, _| false);
+    let base = white_red();
+    let without = render_heatmap_rgb(&grid, &base).unwrap();
+    // A horizontal line across the map at y = 0 (the grid spans y -5 .. 5).
+    let truth = vec![Point2::new(11.0, 0.0), Point2::new(29.0, 0.0)];
+    let with = render_heatmap_rgb(
+        &grid,
+        &PlotOptions {
+            truth: truth.clone(),
+            ..base.clone()
+        },
+    )
+    .unwrap();
+    let black = |img: &RgbImage| centroid(img, [0, 0, 0]);
+    let (_, _, n0) = black(&without);
+    let (_, _, n1) = black(&with);
+    // The line: about 18 m at ~28 px/m, 1-2 px thick, plus the legend's sample and label (a
+    // legend row below the map: the figure grows); the axes and text are black in both.
+    assert!(n1 > n0 + 300, "{n0} black pixels without, {n1} with");
+    assert!(with.height > without.height, "a legend row for the line");
+    // The legend names it, by default and with a label.
+    let labelled = render_heatmap_rgb(
+        &grid,
+        &PlotOptions {
+            truth,
+            truth_label: "ground truth (motion capture)".into(),
+            ..base
+        },
+    )
+    .unwrap();
+    assert_ne!(labelled.pixels, with.pixels, "the label is drawn");
+}

@@ -530,6 +530,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
             prior_trees: &truth,
             slam: &slam_path,
             odometry: &odom_path,
+            truth: &true_path,
             title: format!(
                 "SLAM vs dead reckoning, seed {}: ATE {:.3} m vs {:.3} m RMS",
                 a.seed, r.slam.rms_m, r.dead_reckoning.rms_m

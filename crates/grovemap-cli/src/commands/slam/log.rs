@@ -550,6 +550,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         w.write_all(summary.as_bytes())
     })?;
     let slam_path: Vec<Point2> = rows.iter().map(|r| r.slam.position()).collect();
+    let truth_path: Vec<Point2> = rows.iter().filter_map(|r| r.truth).collect();
     let odom_path: Vec<Point2> = rows.iter().map(|r| r.odom.position()).collect();
     // Without a prior map but with a fitted grid: the grid's places around the mapped trees
     // drawn where the prior trees would be, and only the landmarks taken for trees.
@@ -578,6 +579,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             prior_trees: reference,
             slam: &slam_path,
             odometry: &odom_path,
+            truth: &truth_path,
             title: format!(
                 "SLAM on {}{}",
                 file_name(input),
@@ -695,6 +697,8 @@ pub(crate) struct Figure<'a> {
     pub slam: &'a [Point2],
     /// The comparison trajectory (grey).
     pub odometry: &'a [Point2],
+    /// The true trajectory (thin black; empty: none).
+    pub truth: &'a [Point2],
     /// The title.
     pub title: String,
     /// Legend labels of trees, trajectory, reference trees, odometry.
@@ -716,6 +720,7 @@ fn figure_scaled(path: &Path, f: &Figure<'_>, px_per_m: Option<f64>) -> Result<(
     let mut all: Vec<Point2> = Vec::new();
     all.extend_from_slice(f.slam);
     all.extend_from_slice(f.odometry);
+    all.extend_from_slice(f.truth);
     all.extend_from_slice(f.trees);
     all.extend_from_slice(f.prior_trees);
     let (mut w, mut h) = (0.0f64, 0.0f64);
@@ -755,6 +760,7 @@ fn figure_scaled(path: &Path, f: &Figure<'_>, px_per_m: Option<f64>) -> Result<(
         true_trees: f.prior_trees.to_vec(),
         trajectory: f.slam.to_vec(),
         odometry: f.odometry.to_vec(),
+        truth: f.truth.to_vec(),
         labels: f.labels.map(str::to_owned),
         ..PlotOptions::default()
     };
