@@ -492,6 +492,11 @@ impl MappingRun {
         self.frames
     }
 
+    /// The settings the run was built with.
+    pub fn config(&self) -> &MappingConfig {
+        &self.config
+    }
+
     /// The scan processed last (its time, true and odometric poses and ranges), `None` before
     /// the first: what a recorder of the run (a ROS 2 bag, say) writes after each step.
     pub fn last_frame(&self) -> Option<&SimFrame> {

@@ -409,7 +409,7 @@ fn scenario(mut s: Scenario, a: &SimulateRunArgs, default_laps: u32) -> Result<(
 /// With `bag`, the run is recorded there (see [`bag`]).
 fn drive(run: &mut MappingRun, scenario: &Scenario, bag: Option<&Path>) -> Result<f64> {
     let mut bag = bag
-        .map(|p| BagRecorder::create(p, run.simulation(), &[]))
+        .map(|p| BagRecorder::create(p, run.simulation(), run.config().delta_m, &[]))
         .transpose()?;
     let estimate_s = run.simulation().path().length_m() / scenario.follower.speed_mps;
     let bar = super::progress_bar(
@@ -1350,7 +1350,10 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     let mut bag = a
         .bag
         .as_deref()
-        .map(|p| BagRecorder::create(p, run.mapping().simulation(), &inputs))
+        .map(|p| {
+            let delta = config.mapping.delta_m;
+            BagRecorder::create(p, run.mapping().simulation(), delta, &inputs)
+        })
         .transpose()?;
     let bar = super::progress_bar(
         a.duration_s.ceil() as u64,

@@ -42,14 +42,21 @@ pub(crate) struct BagRecorder {
     angle_min_rad: f32,
     angle_increment_rad: f32,
     grove: Grove,
+    delta_m: f64,
     truth: Vec<u8>,
     scans: u64,
 }
 
 impl BagRecorder {
     /// Starts the bag of `sim`'s run at `path` (checked: its directory exists, it is not a
-    /// directory, and neither it nor its grove file is one of `inputs`).
-    pub(crate) fn create(path: &Path, sim: &Simulation, inputs: &[&Path]) -> Result<Self> {
+    /// directory, and neither it nor the files beside it is one of `inputs`); `delta_m` is the
+    /// run's classification threshold, for the command printed at the end.
+    pub(crate) fn create(
+        path: &Path,
+        sim: &Simulation,
+        delta_m: f64,
+        inputs: &[&Path],
+    ) -> Result<Self> {
         super::check_output_file("--bag", path)?;
         for p in [path.to_path_buf(), grove_path(path), truth_path(path)] {
             grovemap_io::ensure_not_an_input(&p, inputs)?;
@@ -70,6 +77,7 @@ impl BagRecorder {
             angle_increment_rad: (a1 - a0) as f32,
             laser,
             grove: Grove::Regular(sim.world().grove().nominal().clone()),
+            delta_m,
             truth: b"t,x,y,theta\n".to_vec(),
             scans: 0,
         })
@@ -126,15 +134,17 @@ impl BagRecorder {
         let truth = truth_path(&self.path);
         write_atomic(&truth, |w| w.write_all(&self.truth))?;
         outln!(
-            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --truth {} --out slam",
+            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
             self.path.display(),
             self.scans,
             grove.display(),
             truth.display(),
             self.path.display(),
             grove.display(),
+            self.delta_m,
             self.path.display(),
             grove.display(),
+            self.delta_m,
             truth.display()
         );
         Ok(())

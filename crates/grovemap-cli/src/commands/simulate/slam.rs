@@ -259,7 +259,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     let mut bag = a
         .bag
         .as_deref()
-        .map(|p| super::BagRecorder::create(p, eval.simulation(), &[]))
+        .map(|p| super::BagRecorder::create(p, eval.simulation(), a.delta, &[]))
         .transpose()?;
     // The log: the sensor's dead-reckoning pose and ranges per scan (ROS angles: paper
     // bearing - pi/2), and the true sensor poses beside it.
