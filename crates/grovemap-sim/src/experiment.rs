@@ -395,12 +395,18 @@ impl MappingRun {
         self.bin.1 += 1;
         self.frames += 1;
         match &mut self.last_frame {
+            // Reusing the ranges' buffer; the exhaustive pattern keeps every field copied.
             Some(last) => {
-                last.t_s = frame.t_s;
-                last.true_pose = frame.true_pose;
-                last.odom_pose = frame.odom_pose;
-                last.odom_increment = frame.odom_increment;
-                last.ranges_m.clone_from(&frame.ranges_m);
+                let SimFrame {
+                    t_s,
+                    true_pose,
+                    odom_pose,
+                    odom_increment,
+                    ranges_m,
+                } = frame;
+                (last.t_s, last.true_pose, last.odom_pose) = (*t_s, *true_pose, *odom_pose);
+                last.odom_increment = *odom_increment;
+                last.ranges_m.clone_from(ranges_m);
             }
             None => self.last_frame = Some(frame.clone()),
         }

@@ -79,3 +79,19 @@ fn casual_path_fades_with_laps() {
         .collect();
     assert!(ratios[1] < ratios[0], "{ratios:?}");
 }
+
+#[test]
+fn the_last_frame_is_the_scan_just_processed() {
+    let mut scenario = Scenario::paper_weeds();
+    scenario.grove = small_grove();
+    let mut run = MappingRun::new(&scenario, &MappingConfig::weeds()).unwrap();
+    assert!(run.last_frame().is_none());
+    // The same scans straight from a second simulation of the same scenario.
+    let mut sim = grovemap_sim::Simulation::new(&scenario).unwrap();
+    for _ in 0..25 {
+        assert!(run.step().unwrap());
+        let want = sim.next_frame();
+        assert_eq!(run.last_frame(), Some(&want));
+        assert_eq!(run.last_frame().unwrap().t_s, run.time_s());
+    }
+}
