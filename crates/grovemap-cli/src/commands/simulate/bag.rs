@@ -1,5 +1,6 @@
 //! `--bag`: a simulated run recorded as a ROS 2 bag (MCAP) for ROS tools and for `grovemap
-//! map`, with the grove SLAM starts from beside it.
+//! map`, with the grove SLAM starts from (`RUN.grove.toml`) and the true sensor poses
+//! (`RUN.truth.csv`, for `grovemap slam --truth`) beside it.
 //!
 //! Per scan, all stamped with the scan's time: the wheel odometry on `/odom` (`odom ->
 //! base_link`, its twist the odometry's own increment over the scan period), the true pose
