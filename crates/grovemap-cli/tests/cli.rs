@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{grovemap, shared_data};
+use common::{grovemap, grovemap_ok, shared_data};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -862,6 +862,42 @@ fn simulate_trial_writes_the_report_series_and_figures() {
     assert!(report["results"]["zones_whole_run"]["stool"]["mean_speed_mps"].is_f64());
     let csv = std::fs::read_to_string(out.join("series.csv")).unwrap();
     assert_eq!(csv.lines().count(), 151); // header + one row per 0.1 s control period
+
+    // With --bag the same run is recorded, the walker's true position included, and the run
+    // is the same (the recorder only reads).
+    let bag = out.join("trial.mcap");
+    let again = out.join("again");
+    let o = grovemap(&[
+        "simulate",
+        "trial",
+        "--duration-s",
+        "15",
+        "--out",
+        again.to_str().unwrap(),
+        "--bag",
+        bag.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        std::fs::read_to_string(again.join("series.csv")).unwrap(),
+        csv
+    );
+    let mapped = out.join("from_bag.grovemap");
+    let text = grovemap_ok(&[
+        "map",
+        "--input",
+        bag.to_str().unwrap(),
+        "--no-looks",
+        "--out",
+        mapped.to_str().unwrap(),
+    ]);
+    for topic in [
+        "/ground_truth/pose (geometry_msgs/msg/PoseStamped) 150",
+        "/person/ground_truth (geometry_msgs/msg/PoseStamped) 150",
+    ] {
+        assert!(text.contains(topic), "{topic} not in {text}");
+    }
+    assert!(text.contains("records: 150 scans, 150 odometry"), "{text}");
 }
 
 #[test]

@@ -1365,6 +1365,9 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
     while run.step()? {
         if let (Some(b), Some(f)) = (bag.as_mut(), run.mapping().last_frame()) {
             b.record(f)?;
+            if let Some(&p) = run.person_path().last() {
+                b.record_person(f.t_s, p)?;
+            }
         }
         k += 1;
         if k.is_multiple_of(50) {

@@ -19,6 +19,9 @@ use grovemap_sim::{Laser, SimFrame, Simulation};
 
 use crate::console::outln;
 
+/// The topic of the trial's person's true position.
+pub(crate) const PERSON_TOPIC: &str = "/person/ground_truth";
+
 /// The grove file written beside a bag: `run.mcap` gives `run.grove.toml`.
 pub(crate) fn grove_path(bag: &Path) -> PathBuf {
     let mut name = bag
@@ -46,6 +49,8 @@ pub(crate) struct BagRecorder {
     delta_m: f64,
     truth: Vec<u8>,
     scans: u64,
+    /// Whether the person's position was recorded.
+    person: bool,
 }
 
 impl BagRecorder {
@@ -81,6 +86,7 @@ impl BagRecorder {
             delta_m,
             truth: b"t,x,y,theta\n".to_vec(),
             scans: 0,
+            person: false,
         })
     }
 
@@ -124,6 +130,16 @@ impl BagRecorder {
         Ok(())
     }
 
+    /// Records the true position of the trial's person at `t_s` on `/person/ground_truth`
+    /// (`PoseStamped`, frame `map`, heading 0).
+    pub(crate) fn record_person(&mut self, t_s: f64, p: grovemap::Point2) -> Result<()> {
+        let pose = grovemap::Pose2::new(p.x, p.y, 0.0);
+        self.person = true;
+        self.writer
+            .write_pose(PERSON_TOPIC, t_s, grovemap_io::rosbag::MAP_FRAME, pose)
+            .with_context(|| format!("--bag {}", self.path.display()))
+    }
+
     /// Finishes the bag, writes its grove file and says so.
     pub(crate) fn finish(self) -> Result<()> {
         let context = || format!("--bag {}", self.path.display());
@@ -135,9 +151,14 @@ impl BagRecorder {
         let truth = truth_path(&self.path);
         write_atomic(&truth, |w| w.write_all(&self.truth))?;
         outln!(
-            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
+            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose{}), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
             self.path.display(),
             self.scans,
+            if self.person {
+                format!(", {PERSON_TOPIC}")
+            } else {
+                String::new()
+            },
             grove.display(),
             truth.display(),
             self.path.display(),

@@ -72,7 +72,8 @@ pub struct BagWriter<W: Write + Seek> {
     scan: u16,
     odometry: u16,
     tf_static: u16,
-    ground_truth: Option<u16>,
+    /// The `PoseStamped` channels added so far, by topic.
+    poses: BTreeMap<String, u16>,
     sequence: u32,
     static_written: bool,
 }
@@ -129,7 +130,7 @@ impl<W: Write + Seek> BagWriter<W> {
             scan,
             odometry,
             tf_static,
-            ground_truth: None,
+            poses: BTreeMap::new(),
             sequence: 0,
             static_written: false,
         })
@@ -204,13 +205,23 @@ impl<W: Write + Seek> BagWriter<W> {
         self.write(self.odometry, t_s, &data)
     }
 
-    /// Writes the true pose of `base_link` in [`MAP_FRAME`] at `t_s` (the channel is added
-    /// with the first one).
+    /// Writes the true pose of `base_link` in [`MAP_FRAME`] at `t_s` on the ground-truth
+    /// topic.
     ///
     /// Errors: as [`BagWriter::write_scan`].
     pub fn write_ground_truth(&mut self, t_s: f64, pose: Pose2) -> Result<()> {
-        let id = match self.ground_truth {
-            Some(id) => id,
+        let topic = self.topics.ground_truth.clone();
+        self.write_pose(&topic, t_s, MAP_FRAME, pose)
+    }
+
+    /// Writes a `geometry_msgs/msg/PoseStamped` on `topic` (its channel added with the first
+    /// one): `pose` in `frame` at `t_s`. For other tracked things, such as a person's true
+    /// position.
+    ///
+    /// Errors: as [`BagWriter::write_scan`].
+    pub fn write_pose(&mut self, topic: &str, t_s: f64, frame: &str, pose: Pose2) -> Result<()> {
+        let id = match self.poses.get(topic) {
+            Some(&id) => id,
             None => {
                 let text = schema_text(POSE_STAMPED_TYPE).unwrap_or_default();
                 let schema = self
@@ -219,13 +230,13 @@ impl<W: Write + Seek> BagWriter<W> {
                     .map_err(bag_error)?;
                 let id = self
                     .mcap
-                    .add_channel(schema, &self.topics.ground_truth, "cdr", &BTreeMap::new())
+                    .add_channel(schema, topic, "cdr", &BTreeMap::new())
                     .map_err(bag_error)?;
-                self.ground_truth = Some(id);
+                self.poses.insert(topic.to_owned(), id);
                 id
             }
         };
-        let data = encode_pose_stamped(&stamped(t_s, MAP_FRAME, BASE_FRAME, pose));
+        let data = encode_pose_stamped(&stamped(t_s, frame, BASE_FRAME, pose));
         self.write(id, t_s, &data)
     }
 
