@@ -8,6 +8,8 @@ KDE evaluated at the centres of the truth grid's cells, and compared with the tr
 Hellinger distance of the two normalised grids (`compare_grids` of `run.py`). The best h is
 chosen *knowing the truth*: no bandwidth selector can do better on average than this oracle,
 so if its distance is above the goal's, the goal is out of reach for the map at that quota.
+The same is tried at C = 1000 with Abramson's adaptive bandwidths (`h_i = h0 (f(x_i) /
+g)^-alpha`, a pilot KDE of bandwidth h0, g its geometric mean over the points).
 
 Reads the files `run.py` leaves in its work directory (`weeds/report.json`,
 `weeds/observations.npy`, `weeds/truth.npy`); prints JSON.
@@ -43,6 +45,19 @@ def kde_at_centres(points, h, xs, ys):
     return out / (len(points) * 2 * np.pi * h * h)
 
 
+def adaptive_at_centres(points, h0, alpha, xs, ys):
+    """Abramson's adaptive KDE: each point's bandwidth from a pilot KDE at it."""
+    d2 = ((points[:, None, :] - points[None, :, :]) ** 2).sum(-1)
+    pilot = np.exp(-0.5 * d2 / (h0 * h0)).sum(1) / (len(points) * 2 * np.pi * h0 * h0)
+    hi = h0 * (pilot / np.exp(np.mean(np.log(pilot)))) ** (-alpha)
+    out = np.zeros((len(ys), len(xs)))
+    for p, h in zip(points, hi):
+        gx = np.exp(-0.5 * ((xs - p[0]) / h) ** 2)
+        gy = np.exp(-0.5 * ((ys - p[1]) / h) ** 2)
+        out += np.outer(gy, gx) / (2 * np.pi * h * h)
+    return out / len(points)
+
+
 def main(work: Path):
     weeds = work / "weeds"
     par = json.loads((weeds / "report.json").read_text())["parameters"]
@@ -64,6 +79,16 @@ def main(work: Path):
                   file=sys.stderr, flush=True)
         best = min(rows, key=lambda x: x["hellinger_mean"])
         out["quotas"].append({"quota": c, "by_bandwidth": rows, "oracle_best": best})
+    subsets = [hits[rng.choice(len(hits), 1000, replace=False)] for _ in range(SUBSETS)]
+    out["adaptive_c1000"] = []
+    for h0 in (0.08, 0.1, 0.125, 0.15):
+        for alpha in (0.3, 0.5):
+            d = [hellinger(adaptive_at_centres(s, h0, alpha, xs, ys), truth) for s in subsets]
+            out["adaptive_c1000"].append({"h0_m": h0, "alpha": alpha,
+                                          "hellinger_mean": float(np.mean(d)),
+                                          "hellinger_sd": float(np.std(d, ddof=1))})
+            print(f"adaptive, C = 1000, h0 = {h0}, alpha = {alpha}: {np.mean(d):.4f}",
+                  file=sys.stderr, flush=True)
     print(json.dumps(out, indent=2))
 
 
