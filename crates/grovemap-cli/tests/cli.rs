@@ -1525,3 +1525,21 @@ fn negative_and_out_of_range_values_get_the_flags_own_messages() {
     }
     assert!(!std::path::Path::new(out).exists());
 }
+
+#[test]
+fn a_log_given_as_a_map_file_gets_the_command_that_maps_it() {
+    let bag =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../grovemap-io/tests/data/bags/scans.mcap");
+    let b = bag.to_str().unwrap();
+    for args in [vec!["info", b], vec!["render", b, "--out", "x.png"]] {
+        refused(
+            &args,
+            "it reads as a ROS 2 bag (MCAP): make a map of it with `grovemap map --input",
+        );
+    }
+    let dir = scratch("log-as-map");
+    let csv = dir.join("points.csv");
+    std::fs::write(&csv, "x,y\n1,2\n").unwrap();
+    refused(&["info", csv.to_str().unwrap()], "`grovemap query --points");
+    assert!(!std::path::Path::new("x.png").exists());
+}

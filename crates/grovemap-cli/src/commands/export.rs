@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use grovemap::kde::DensityGrid;
 use grovemap_io::{
-    SpeedMaskParams, collision_probability_grid, ensure_not_an_input, load_map,
-    speed_limit_percent, write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
+    SpeedMaskParams, collision_probability_grid, ensure_not_an_input, speed_limit_percent,
+    write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
 };
 
 use grovemap::effort::Layer;
@@ -47,7 +47,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     {
         bail!("--csv and --npy are both {}: give two files", c.display());
     }
-    let map = load_map(&a.map)?;
+    let map = super::load_map(&a.map)?;
     let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
     let spec = density.spec();
     outln!(

@@ -4,14 +4,14 @@ use std::collections::BTreeMap;
 
 use anyhow::{Context as _, Result};
 use grovemap::{BandwidthChoice, Grove, NearestTree as _, Policy};
-use grovemap_io::{MAP_FORMAT_VERSION, load_map};
+use grovemap_io::MAP_FORMAT_VERSION;
 
 use super::human_bytes;
 use crate::cli::InfoArgs;
 use crate::console::outln;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
-    let map = load_map(&a.map)?;
+    let map = super::load_map(&a.map)?;
     let bytes = std::fs::metadata(&a.map)
         .with_context(|| format!("reading {}", a.map.display()))?
         .len();

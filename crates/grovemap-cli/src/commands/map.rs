@@ -38,8 +38,7 @@ use grovemap::{
     ObjectClassifier, ObjectMap, Observation, Pose2, ScanGeometry, ScanPoints,
 };
 use grovemap_io::{
-    LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, load_map, read_grove,
-    save_map,
+    LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, read_grove, save_map,
 };
 
 use super::human_bytes;
@@ -127,7 +126,7 @@ fn appended_grove(
 fn start_map(a: &MapArgs) -> Result<ObjectMap> {
     let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
     if a.append {
-        let map = load_map(&a.out).context("--append needs an existing map in --out")?;
+        let map = super::load_map(&a.out).context("--append needs an existing map in --out")?;
         if a.looks.no_looks && map.looks().is_some() {
             bail!(
                 "--no-looks with --append: {} records looks (observation effort), and dropping \

@@ -33,6 +33,37 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Loads a map file, and when the file is not one but a log `grovemap map` reads (a ROS 2 bag,
+/// a CARMEN log, a scans CSV, pedestrians), says how to make a map of it.
+pub fn load_map(path: &std::path::Path) -> anyhow::Result<grovemap::ObjectMap> {
+    match grovemap_io::load_map(path) {
+        Err(e @ grovemap_io::Error::NotAMapFile { .. }) => {
+            use grovemap_io::LogFormat as F;
+            let p = path.display();
+            let hint = match grovemap_io::sniff_format(path) {
+                Ok(F::ScanCsv) => format!(
+                    "; for a CSV: `grovemap map --input {p} --out MAP.grovemap` makes a map of a scans CSV, `grovemap query --points {p}` queries a CSV of points"
+                ),
+                Ok(f) => {
+                    let what = match f {
+                        F::Mcap => "a ROS 2 bag (MCAP)",
+                        F::Db3 => "a ROS 2 bag (sqlite3)",
+                        F::Carmen => "a CARMEN log",
+                        F::Pedestrians => "a pedestrian trajectory file",
+                        _ => "a robot log",
+                    };
+                    format!(
+                        "; it reads as {what}: make a map of it with `grovemap map --input {p} --out MAP.grovemap`"
+                    )
+                }
+                Err(_) => String::new(),
+            };
+            Err(anyhow::anyhow!("{e}{hint}"))
+        }
+        other => Ok(other?),
+    }
+}
+
 /// The store's inclusion probability for people: `p = ...` (the paper's `p`), or under the
 /// half-life policy, where `p` stays 1, the probability that the newest observation is kept
 /// (the weight the effort and presence layers use).

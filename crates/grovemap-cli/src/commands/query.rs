@@ -3,7 +3,7 @@
 use anyhow::{Context as _, Result};
 use grovemap::effort::Layer;
 use grovemap::{Accuracy, BandwidthChoice, BandwidthRule, ObjectMap};
-use grovemap_io::{load_map, read_points_csv};
+use grovemap_io::read_points_csv;
 
 use crate::cli::QueryArgs;
 use crate::parse;
@@ -17,7 +17,7 @@ fn map(a: &QueryArgs) -> Result<ObjectMap> {
         .transpose()
         .context("--accuracy")?;
     if let Some(path) = a.map.as_ref().or(a.map_file.as_ref()) {
-        let mut map = load_map(path)?;
+        let mut map = super::load_map(path)?;
         if let Some(b) = bandwidth {
             map = map.with_bandwidth(b);
         }

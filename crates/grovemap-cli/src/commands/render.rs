@@ -2,8 +2,7 @@
 
 use anyhow::{Result, bail};
 use grovemap_io::{
-    Colormap, ContourLevels, PlotOptions, ensure_not_an_input, load_map, read_points_csv,
-    render_heatmap,
+    Colormap, ContourLevels, PlotOptions, ensure_not_an_input, read_points_csv, render_heatmap,
 };
 
 use grovemap::effort::Layer;
@@ -19,7 +18,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         .chain(a.trajectory.as_deref())
         .collect();
     ensure_not_an_input(&a.out, &inputs)?;
-    let map = load_map(&a.map)?;
+    let map = super::load_map(&a.map)?;
     let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
     let colormap = match a.colormap.to_ascii_lowercase().as_str() {
         "viridis" => Colormap::Viridis,
