@@ -47,7 +47,8 @@ pub(crate) struct BagRecorder {
     angle_increment_rad: f32,
     grove: Grove,
     delta_m: f64,
-    truth: Vec<u8>,
+    /// `RUN.truth.csv`, streamed like the bag and committed with it.
+    truth: AtomicFile,
     scans: u64,
     /// Whether the person's position was recorded.
     person: bool,
@@ -72,6 +73,8 @@ impl BagRecorder {
         let a0 = g.beam_angle_robot_rad(0).unwrap_or(0.0);
         let a1 = g.beam_angle_robot_rad(1).unwrap_or(a0);
         let file = AtomicFile::create(path)?;
+        let mut truth = AtomicFile::create(&truth_path(path))?;
+        truth.write_all(b"t,x,y,theta\n")?;
         let c = laser.config();
         let mount = grovemap::Pose2::new(c.mount_x_m, c.mount_y_m, 0.0);
         let writer = BagWriter::new(file, BagTopics::default(), mount)
@@ -84,7 +87,7 @@ impl BagRecorder {
             laser,
             grove: Grove::Regular(sim.world().grove().nominal().clone()),
             delta_m,
-            truth: b"t,x,y,theta\n".to_vec(),
+            truth,
             scans: 0,
             person: false,
         })
@@ -149,7 +152,7 @@ impl BagRecorder {
         let text = format_grove_toml(&self.grove);
         write_atomic(&grove, |w| w.write_all(text.as_bytes()))?;
         let truth = truth_path(&self.path);
-        write_atomic(&truth, |w| w.write_all(&self.truth))?;
+        self.truth.commit()?;
         outln!(
             "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose{}), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
             self.path.display(),
