@@ -505,34 +505,16 @@ fn draw_figure(
             )?;
         }
     }
-    if options.odometry.len() >= 2 {
-        let style = colours.odometry.stroke_width(l.px(1.6));
-        let segs: Vec<(Point2, Point2)> = options
-            .odometry
-            .windows(2)
-            .filter_map(|w| clip_segment(w[0], w[1], view))
-            .collect();
-        chart.draw_series(
-            segs.iter()
-                .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
-        )?;
-    }
-    if options.truth.len() >= 2 {
-        let style = colours.truth.stroke_width(l.px(1.2));
-        let segs: Vec<(Point2, Point2)> = options
-            .truth
-            .windows(2)
-            .filter_map(|w| clip_segment(w[0], w[1], view))
-            .collect();
-        chart.draw_series(
-            segs.iter()
-                .map(|(a, b)| PathElement::new(vec![(a.x, a.y), (b.x, b.y)], style)),
-        )?;
-    }
-    if options.trajectory.len() >= 2 {
-        let style = colours.path.stroke_width(l.px(2.2));
-        let segs: Vec<(Point2, Point2)> = options
-            .trajectory
+    // The polylines, bottom to top: odometry, the true trajectory, the trajectory.
+    for (points, style) in [
+        (&options.odometry, colours.odometry.stroke_width(l.px(1.6))),
+        (&options.truth, colours.truth.stroke_width(l.px(1.2))),
+        (&options.trajectory, colours.path.stroke_width(l.px(2.2))),
+    ] {
+        if points.len() < 2 {
+            continue;
+        }
+        let segs: Vec<(Point2, Point2)> = points
             .windows(2)
             .filter_map(|w| clip_segment(w[0], w[1], view))
             .collect();
