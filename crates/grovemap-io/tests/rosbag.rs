@@ -733,3 +733,121 @@ fn a_written_bag_reads_back_scan_for_scan_posed_from_its_odometry() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A bag of `(topic, type, log time s, message)` written with the `mcap` crate.
+fn write_test_bag(path: &Path, messages: &[(&str, &str, f64, Vec<u8>)]) {
+    let mut w = mcap::Writer::new(std::io::BufWriter::new(
+        std::fs::File::create(path).unwrap(),
+    ))
+    .unwrap();
+    let mut channels = std::collections::BTreeMap::new();
+    for (seq, (topic, ty, t, data)) in messages.iter().enumerate() {
+        let id = *channels.entry(*topic).or_insert_with(|| {
+            let schema = w.add_schema(ty, "ros2msg", b"").unwrap();
+            w.add_channel(schema, topic, "cdr", &Default::default())
+                .unwrap()
+        });
+        let ns = (t * 1e9).round() as u64;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: id,
+                sequence: seq as u32,
+                log_time: ns,
+                publish_time: ns,
+            },
+            data,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{
+        LaserScanMsg, StampedPose, encode_laser_scan, encode_odometry, encode_tf_message,
+    };
+    let tf = |t: f64, parent: &str, child: &str, p: Pose2| StampedPose {
+        stamp_s: t,
+        parent: parent.into(),
+        child: child.into(),
+        x_m: p.x_m,
+        y_m: p.y_m,
+        yaw_rad: p.theta_rad,
+    };
+    // REP 120 / TurtleBot: odom -> base_footprint (moving), base_footprint -> base_link and
+    // base_link -> base_scan (static, the scanner turned a quarter left).
+    let up = Pose2::new(0.1, 0.0, 0.0);
+    let scanner = Pose2::new(-0.064, 0.02, std::f64::consts::FRAC_PI_2);
+    let robot = |t: f64| Pose2::new(0.5 * t, 0.1 * t, 0.2 * t);
+    let statics = encode_tf_message(&[
+        tf(0.0, "base_footprint", "base_link", up),
+        tf(0.0, "base_link", "base_scan", scanner),
+    ]);
+    let scan = |t: f64| {
+        encode_laser_scan(
+            &LaserScanMsg {
+                stamp_s: t,
+                frame_id: "base_scan".into(),
+                angle_min_rad: -1.0,
+                angle_max_rad: 1.0,
+                angle_increment_rad: 0.5,
+                range_min_m: 0.05,
+                range_max_m: 30.0,
+                ranges_m: vec![1.0; 5],
+            },
+            0.2,
+        )
+    };
+    let dir = std::env::temp_dir().join(format!("grovemap-bag-tree-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for via_odometry in [false, true] {
+        let mut msgs = vec![("/tf_static", "tf2_msgs/msg/TFMessage", 0.0, statics.clone())];
+        for i in 0..=20 {
+            let t = 0.1 * i as f64;
+            let pose = tf(t, "odom", "base_footprint", robot(t));
+            msgs.push(if via_odometry {
+                (
+                    "/odom",
+                    "nav_msgs/msg/Odometry",
+                    t,
+                    encode_odometry(&pose, 0.5, 0.2),
+                )
+            } else {
+                (
+                    "/tf",
+                    "tf2_msgs/msg/TFMessage",
+                    t,
+                    encode_tf_message(&[pose]),
+                )
+            });
+            if i % 2 == 1 && i < 20 {
+                msgs.push((
+                    "/scan",
+                    "sensor_msgs/msg/LaserScan",
+                    t + 0.05,
+                    scan(t + 0.05),
+                ));
+            }
+        }
+        let path = dir.join(format!("tree-{via_odometry}.mcap"));
+        write_test_bag(&path, &msgs);
+        let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+        let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        let scans = scans(&records);
+        assert_eq!(scans.len(), 10, "via odometry: {via_odometry}");
+        for s in scans {
+            // Interpolated halfway between two poses (exact: the motion is linear in time).
+            let want = robot(s.stamp_s).compose(&up).compose(&scanner);
+            let got = s.pose.unwrap();
+            assert!(
+                (got.x_m - want.x_m).abs() < 1e-9
+                    && (got.y_m - want.y_m).abs() < 1e-9
+                    && (got.theta_rad - want.theta_rad).abs() < 1e-9,
+                "via odometry {via_odometry}: {got:?} against {want:?}"
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -39,12 +39,16 @@
 //!   type); without it, the first such channel in the file. Messages on other topics are
 //!   counted by `topic (type)` in [`LogReport::other`].
 //! - **Robot poses** (`odom -> base_link`): the first of these two sources to appear, then only
-//!   that one: a `nav_msgs/msg/Odometry` topic (its `header.frame_id -> child_frame_id`), or
-//!   transforms `odom -> base_link` on a `tf2_msgs/msg/TFMessage` topic (`/tf`). Each pose is
-//!   also returned as a [`LogRecord::Odometry`].
-//! - **Sensor mount**: transforms `base_link -> F` on any TF topic (`/tf_static`) give the
-//!   mount of a scan whose `header.frame_id` is `F`; a scan in the base frame, or in a frame
-//!   without a known mount, gets the identity mount.
+//!   that one: a `nav_msgs/msg/Odometry` topic (its `header.frame_id -> child_frame_id`; the
+//!   child is the robot frame), or transforms `odom -> base_link` or `odom -> base_footprint`
+//!   (the first seen is the robot frame) on a `tf2_msgs/msg/TFMessage` topic (`/tf`). Each
+//!   pose is also returned as a [`LogRecord::Odometry`].
+//! - **Sensor mount**: the transforms on any TF topic (`/tf_static`, `/tf`), each child to its
+//!   parent, chained from a scan's `header.frame_id` up to the robot frame (at most
+//!   [`MAX_MOUNT_CHAIN`] links): `base_link -> laser`, or TurtleBot's `base_footprint ->
+//!   base_link -> base_scan`. A scan in the robot frame, in `base_link` or `base_footprint`
+//!   with no transform between them, or in a frame the chain does not reach, gets the
+//!   identity mount. The latest transform of each child is used.
 //!
 //! A scan's [`ScanRecord::pose`] is the robot pose **interpolated to the scan's stamp**
 //! (linear in position, shortest-arc in heading) composed with the mount. A scan waits (at
@@ -117,6 +121,12 @@ pub const TF_TYPE: &str = "tf2_msgs/msg/TFMessage";
 pub const ODOM_FRAME: &str = "odom";
 /// The robot's body frame: TF poses are `odom -> base_link`, mounts `base_link -> sensor`.
 pub const BASE_FRAME: &str = "base_link";
+/// The other common robot frame (REP 120's footprint, TurtleBot's odometry child): TF poses
+/// `odom -> base_footprint` are taken too, and a sensor's mount is found along the static
+/// transforms from it (`base_footprint -> base_link -> laser`).
+pub const FOOTPRINT_FRAME: &str = "base_footprint";
+/// The longest chain of transforms from the robot frame to a sensor frame followed.
+pub const MAX_MOUNT_CHAIN: usize = 16;
 
 /// The largest MCAP record (a chunk, a message) read, bytes: a corrupt length field cannot
 /// make the reader allocate more (found by the fuzz smoke test: a flipped chunk length asked
@@ -198,7 +208,11 @@ pub(crate) struct BagStream<R> {
     topics: BTreeMap<String, (String, String, u64)>,
     source: PoseSource,
     poses: VecDeque<(f64, Pose2)>,
-    mounts: BTreeMap<String, Pose2>,
+    /// The frame robot poses are of: the odometry's child frame, or the `odom ->` child of
+    /// the TF poses (`base_link` until one is seen).
+    robot_frame: String,
+    /// Every other transform seen on a TF topic: child frame -> (parent frame, pose).
+    transforms: BTreeMap<String, (String, Pose2)>,
     pending: VecDeque<Pending>,
     ready: VecDeque<Step>,
     index: u64,
@@ -271,7 +285,8 @@ impl<R> BagStream<R> {
             topics: BTreeMap::new(),
             source: PoseSource::Undecided,
             poses: VecDeque::new(),
-            mounts: BTreeMap::new(),
+            robot_frame: BASE_FRAME.to_owned(),
+            transforms: BTreeMap::new(),
             pending: VecDeque::new(),
             ready: VecDeque::new(),
             index: 0,
@@ -501,7 +516,12 @@ impl<R> BagStream<R> {
             }
             if self.source == PoseSource::Odometry(topic.to_owned()) {
                 match decode_odometry(m.data) {
-                    Ok(p) => self.pose(p.stamp_s, Pose2::new(p.x_m, p.y_m, p.yaw_rad)),
+                    Ok(p) => {
+                        if !p.child.is_empty() {
+                            self.robot_frame = p.child;
+                        }
+                        self.pose(p.stamp_s, Pose2::new(p.x_m, p.y_m, p.yaw_rad));
+                    }
                     Err(e) => self.ready.push_back(bad(e)),
                 }
                 return Ok(());
@@ -512,15 +532,19 @@ impl<R> BagStream<R> {
                 Ok(transforms) => {
                     for t in transforms {
                         let pose = Pose2::new(t.x_m, t.y_m, t.yaw_rad);
-                        if t.parent == BASE_FRAME {
-                            self.mounts.insert(t.child, pose);
-                        } else if t.parent == ODOM_FRAME && t.child == BASE_FRAME {
+                        let robot = t.child == BASE_FRAME || t.child == FOOTPRINT_FRAME;
+                        if t.parent == ODOM_FRAME && robot {
                             if self.source == PoseSource::Undecided {
                                 self.source = PoseSource::Tf;
+                                self.robot_frame.clone_from(&t.child);
                             }
-                            if self.source == PoseSource::Tf {
+                            if self.source == PoseSource::Tf && t.child == self.robot_frame {
                                 self.pose(t.stamp_s, pose);
+                                continue;
                             }
+                        }
+                        if t.parent != t.child {
+                            self.transforms.insert(t.child, (t.parent, pose));
                         }
                     }
                 }
@@ -588,6 +612,32 @@ impl<R> BagStream<R> {
             })));
     }
 
+    /// The pose of `frame` in the robot frame, along the transforms seen (each child to its
+    /// parent, at most [`MAX_MOUNT_CHAIN`] of them); `None` when the chain does not reach the
+    /// robot frame. A scan in `base_link` when the robot frame is `base_footprint` (or the
+    /// other way round) without a transform between them is taken as mounted at the origin.
+    fn mount(&self, frame: &str) -> Option<Pose2> {
+        let mut pose = Pose2::identity();
+        let mut at = frame;
+        for _ in 0..=MAX_MOUNT_CHAIN {
+            if at == self.robot_frame {
+                return Some(pose);
+            }
+            match self.transforms.get(at) {
+                Some((parent, t)) => {
+                    pose = t.compose(&pose);
+                    at = parent;
+                }
+                None => {
+                    let bases = [BASE_FRAME, FOOTPRINT_FRAME];
+                    return (bases.contains(&at) && bases.contains(&self.robot_frame.as_str()))
+                        .then_some(pose);
+                }
+            }
+        }
+        None
+    }
+
     /// Releases the scans whose pose is known (or every waiting one with `force`, one at a
     /// time when only over the cap).
     fn release(&mut self, force: bool) {
@@ -604,17 +654,10 @@ impl<R> BagStream<R> {
             if !self.ended {
                 forced = false;
             }
-            scan.pose = self.robot_pose_at(t).map(|robot| {
-                let mount = if frame_id == BASE_FRAME {
-                    Pose2::identity()
-                } else {
-                    self.mounts
-                        .get(&frame_id)
-                        .copied()
-                        .unwrap_or(Pose2::identity())
-                };
-                robot.compose(&mount).wrapped()
-            });
+            let mount = self.mount(&frame_id).unwrap_or(Pose2::identity());
+            scan.pose = self
+                .robot_pose_at(t)
+                .map(|robot| robot.compose(&mount).wrapped());
             if self.last_scan_stamp_s.is_some_and(|last| t < last) {
                 let p = Problem::new(
                     ProblemKind::TimeBackwards,
