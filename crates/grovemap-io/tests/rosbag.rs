@@ -781,15 +781,27 @@ fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
     let up = Pose2::new(0.1, 0.0, 0.0);
     let scanner = Pose2::new(-0.064, 0.02, std::f64::consts::FRAC_PI_2);
     let robot = |t: f64| Pose2::new(0.5 * t, 0.1 * t, 0.2 * t);
-    let statics = encode_tf_message(&[
-        tf(0.0, "base_footprint", "base_link", up),
-        tf(0.0, "base_link", "base_scan", scanner),
-    ]);
-    let scan = |t: f64| {
+    let statics = |ns: &str| {
+        encode_tf_message(&[
+            tf(
+                0.0,
+                &format!("{ns}base_footprint"),
+                &format!("{ns}base_link"),
+                up,
+            ),
+            tf(
+                0.0,
+                &format!("{ns}base_link"),
+                &format!("{ns}base_scan"),
+                scanner,
+            ),
+        ])
+    };
+    let scan = |t: f64, ns: &str| {
         encode_laser_scan(
             &LaserScanMsg {
                 stamp_s: t,
-                frame_id: "base_scan".into(),
+                frame_id: format!("{ns}base_scan"),
                 angle_min_rad: -1.0,
                 angle_max_rad: 1.0,
                 angle_increment_rad: 0.5,
@@ -802,11 +814,12 @@ fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
     };
     let dir = std::env::temp_dir().join(format!("grovemap-bag-tree-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for via_odometry in [false, true] {
-        let mut msgs = vec![("/tf_static", "tf2_msgs/msg/TFMessage", 0.0, statics.clone())];
+    for (via_odometry, ns) in [(false, ""), (true, ""), (false, "robot1/")] {
+        let mut msgs = vec![("/tf_static", "tf2_msgs/msg/TFMessage", 0.0, statics(ns))];
         for i in 0..=20 {
             let t = 0.1 * i as f64;
-            let pose = tf(t, "odom", "base_footprint", robot(t));
+            let (odom, base) = (format!("{ns}odom"), format!("{ns}base_footprint"));
+            let pose = tf(t, &odom, &base, robot(t));
             msgs.push(if via_odometry {
                 (
                     "/odom",
@@ -827,11 +840,11 @@ fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
                     "/scan",
                     "sensor_msgs/msg/LaserScan",
                     t + 0.05,
-                    scan(t + 0.05),
+                    scan(t + 0.05, ns),
                 ));
             }
         }
-        let path = dir.join(format!("tree-{via_odometry}.mcap"));
+        let path = dir.join(format!("tree-{via_odometry}-{}.mcap", ns.len()));
         write_test_bag(&path, &msgs);
         let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
         let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();

@@ -41,7 +41,8 @@
 //! - **Robot poses** (`odom -> base_link`): the first of these two sources to appear, then only
 //!   that one: a `nav_msgs/msg/Odometry` topic (its `header.frame_id -> child_frame_id`; the
 //!   child is the robot frame), or transforms `odom -> base_link` or `odom -> base_footprint`
-//!   (the first seen is the robot frame) on a `tf2_msgs/msg/TFMessage` topic (`/tf`). Each
+//!   (the first seen is the robot frame; also under a namespace, `robot1/odom ->
+//!   robot1/base_link`, or with a leading `/`) on a `tf2_msgs/msg/TFMessage` topic (`/tf`). Each
 //!   pose is also returned as a [`LogRecord::Odometry`].
 //! - **Sensor mount**: the transforms on any TF topic (`/tf_static`, `/tf`), each child to its
 //!   parent, chained from a scan's `header.frame_id` up to the robot frame (at most
@@ -127,6 +128,21 @@ pub const BASE_FRAME: &str = "base_link";
 pub const FOOTPRINT_FRAME: &str = "base_footprint";
 /// The longest chain of transforms from the robot frame to a sensor frame followed.
 pub const MAX_MOUNT_CHAIN: usize = 16;
+
+/// Whether a TF transform `parent -> child` is the robot's odometry: `odom -> base_link` or
+/// `odom -> base_footprint`, also under a common namespace (`robot1/odom ->
+/// robot1/base_link`) or with ROS 1's leading slash (`/odom -> /base_link`).
+fn is_odometry_transform(parent: &str, child: &str) -> bool {
+    let split = |f: &str| {
+        let f = f.strip_prefix('/').unwrap_or(f);
+        match f.rfind('/') {
+            Some(i) => (f[..=i].to_owned(), f[i + 1..].to_owned()),
+            None => (String::new(), f.to_owned()),
+        }
+    };
+    let ((pn, p), (cn, c)) = (split(parent), split(child));
+    pn == cn && p == ODOM_FRAME && (c == BASE_FRAME || c == FOOTPRINT_FRAME)
+}
 
 /// The largest MCAP record (a chunk, a message) read, bytes: a corrupt length field cannot
 /// make the reader allocate more (found by the fuzz smoke test: a flipped chunk length asked
@@ -532,8 +548,7 @@ impl<R> BagStream<R> {
                 Ok(transforms) => {
                     for t in transforms {
                         let pose = Pose2::new(t.x_m, t.y_m, t.yaw_rad);
-                        let robot = t.child == BASE_FRAME || t.child == FOOTPRINT_FRAME;
-                        if t.parent == ODOM_FRAME && robot {
+                        if is_odometry_transform(&t.parent, &t.child) {
                             if self.source == PoseSource::Undecided {
                                 self.source = PoseSource::Tf;
                                 self.robot_frame.clone_from(&t.child);
@@ -707,4 +722,31 @@ pub fn interpolate(a: Pose2, b: Pose2, f: f64) -> Pose2 {
         a.y_m + f * (b.y_m - a.y_m),
         wrap_angle(a.theta_rad + f * wrap_angle(b.theta_rad - a.theta_rad)),
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::is_odometry_transform;
+
+    #[test]
+    fn odometry_transforms_are_recognised_under_namespaces() {
+        for (parent, child) in [
+            ("odom", "base_link"),
+            ("odom", "base_footprint"),
+            ("/odom", "/base_link"),
+            ("robot1/odom", "robot1/base_link"),
+            ("/robot1/odom", "/robot1/base_footprint"),
+        ] {
+            assert!(is_odometry_transform(parent, child), "{parent} -> {child}");
+        }
+        for (parent, child) in [
+            ("map", "odom"),
+            ("odom", "laser"),
+            ("robot1/odom", "robot2/base_link"),
+            ("odom", "robot1/base_link"),
+            ("base_link", "base_footprint"),
+        ] {
+            assert!(!is_odometry_transform(parent, child), "{parent} -> {child}");
+        }
+    }
 }
