@@ -94,6 +94,16 @@ macro_rules! warnln {
 
 pub(crate) use {outln, warnln};
 
+/// Warns of a bag's scans whose frame has no chain of transforms up to the robot frame: they
+/// were posed as if the scanner sat at the robot's origin.
+pub(crate) fn warn_unmounted(r: &grovemap_io::LogReport) {
+    for (frame, n) in &r.unmounted_frames {
+        warnln!(
+            "{n} scans in frame {frame:?}: no chain of transforms from it up to the robot frame was found in the bag, so they are placed as if the scanner sat at the robot's origin (record /tf_static, or expect the mount's offset in the map)"
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     #[test]

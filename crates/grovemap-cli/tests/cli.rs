@@ -1543,3 +1543,23 @@ fn a_log_given_as_a_map_file_gets_the_command_that_maps_it() {
     refused(&["info", csv.to_str().unwrap()], "`grovemap query --points");
     assert!(!std::path::Path::new("x.png").exists());
 }
+
+#[test]
+fn scans_without_a_mount_in_the_bag_are_warned_about() {
+    let bag = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../grovemap-io/tests/data/bags/tf_only.mcap");
+    let out = scratch("unmounted").join("m.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        bag.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("3 scans in frame \"laser\": no chain of transforms"),
+        "{stderr}"
+    );
+}

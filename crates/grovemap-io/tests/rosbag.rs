@@ -115,6 +115,14 @@ fn poses_come_from_tf_without_odometry() {
             "{pose:?}"
         );
     }
+    // ... and said so: the scans' frame has no transform up to base_link.
+    assert_eq!(
+        report.unmounted_frames,
+        std::collections::BTreeMap::from([("laser".to_owned(), 3)])
+    );
+    // With /tf_static base_link -> laser, nothing is unmounted.
+    let (_, report) = read("scans.mcap", LogOptions::default());
+    assert!(report.unmounted_frames.is_empty(), "{report:?}");
 }
 
 #[test]

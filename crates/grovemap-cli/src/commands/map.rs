@@ -532,6 +532,7 @@ fn summary<R>(
             r.substituted_odometry_stamps
         );
     }
+    crate::console::warn_unmounted(r);
     if let Some(f) = r.frame_rate {
         outln!(
             "frame rate: {} Hz ({}): time = frame / {} Hz; --frame-rate overrides",

@@ -375,6 +375,10 @@ pub struct LogReport {
     /// The frame rate that turned a pedestrian file's frame numbers into seconds (known once
     /// its first row is read).
     pub frame_rate: Option<FrameRate>,
+    /// Scans of a ROS 2 bag whose frame has no chain of transforms up to the robot frame, by
+    /// frame: they are posed as if the scanner sat at the robot frame's origin (see
+    /// [`rosbag`](crate::rosbag), "Sensor mount").
+    pub unmounted_frames: BTreeMap<String, u64>,
 }
 
 /// The frame rate of a pedestrian file and why it was chosen.

@@ -265,6 +265,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let elapsed_s = started.elapsed().as_secs_f64();
+    crate::console::warn_unmounted(log.report());
     for p in &log.report().problems {
         eprintln!("warning: {p}");
     }

@@ -49,7 +49,8 @@
 //!   [`MAX_MOUNT_CHAIN`] links): `base_link -> laser`, or TurtleBot's `base_footprint ->
 //!   base_link -> base_scan`. A scan in the robot frame, in `base_link` or `base_footprint`
 //!   with no transform between them, or in a frame the chain does not reach, gets the
-//!   identity mount. The latest transform of each child is used.
+//!   identity mount; the last are counted by frame in [`LogReport::unmounted_frames`]. The
+//!   latest transform of each child is used.
 //!
 //! A scan's [`ScanRecord::pose`] is the robot pose **interpolated to the scan's stamp**
 //! (linear in position, shortest-arc in heading) composed with the mount. A scan waits (at
@@ -326,7 +327,7 @@ impl<R: Read> BagStream<R> {
                 if self.pending.is_empty() {
                     return Ok(Step::End);
                 }
-                self.release(true);
+                self.release(true, report);
                 continue;
             }
             match &mut self.input {
@@ -470,7 +471,7 @@ impl<R> BagStream<R> {
     /// Handles one message.
     fn message(&mut self, m: &BagMessage<'_>, report: &mut LogReport) -> Result<()> {
         self.handle(m, report)?;
-        self.release(self.pending.len() > MAX_PENDING_SCANS);
+        self.release(self.pending.len() > MAX_PENDING_SCANS, report);
         Ok(())
     }
 
@@ -655,7 +656,7 @@ impl<R> BagStream<R> {
 
     /// Releases the scans whose pose is known (or every waiting one with `force`, one at a
     /// time when only over the cap).
-    fn release(&mut self, force: bool) {
+    fn release(&mut self, force: bool, report: &mut LogReport) {
         let mut forced = force;
         while let Some(front) = self.pending.front() {
             let t = front.scan.stamp_s;
@@ -669,7 +670,10 @@ impl<R> BagStream<R> {
             if !self.ended {
                 forced = false;
             }
-            let mount = self.mount(&frame_id).unwrap_or(Pose2::identity());
+            let mount = self.mount(&frame_id).unwrap_or_else(|| {
+                *report.unmounted_frames.entry(frame_id.clone()).or_default() += 1;
+                Pose2::identity()
+            });
             scan.pose = self
                 .robot_pose_at(t)
                 .map(|robot| robot.compose(&mount).wrapped());
