@@ -538,6 +538,11 @@ pub struct MapArgs {
     /// The scan topic of a ROS 2 bag [default: the first sensor_msgs/msg/LaserScan topic].
     #[arg(long)]
     pub topic: Option<String>,
+    /// The TF transform PARENT,CHILD on /tf that gives a ROS 2 bag's robot poses, for other
+    /// frame names (e.g. `odom_combined,base_link`) [default: odom -> base_link or
+    /// base_footprint, namespaced or not; an Odometry topic is taken whatever its frames].
+    #[arg(long, value_name = "PARENT,CHILD", value_parser = crate::flags::frame_pair)]
+    pub tf_odometry: Option<(String, String)>,
     /// The grove: a TOML file (a regular plantation: rows, spacing, heading, missing trees,
     /// corrections; or a list of trees) or a CSV of tree positions (x,y per line, world frame).
     /// Laser hits within trunk radius + delta of a tree are structure and not stored; the map
@@ -843,6 +848,11 @@ pub struct SlamArgs {
     /// The scan topic of a ROS 2 bag [default: the first LaserScan topic].
     #[arg(long, conflicts_with = "data")]
     pub topic: Option<String>,
+    /// The TF transform PARENT,CHILD on /tf that gives a ROS 2 bag's robot poses, for other
+    /// frame names (e.g. `odom_combined,base_link`) [default: odom -> base_link or
+    /// base_footprint, namespaced or not; an Odometry topic is taken whatever its frames].
+    #[arg(long, value_name = "PARENT,CHILD", value_parser = crate::flags::frame_pair, conflicts_with = "data")]
+    pub tf_odometry: Option<(String, String)>,
     /// Trunk radius, metres: of the trees of a --grove CSV [default: 0.15] (a TOML grove
     /// gives its own), or, without --grove, of the trunks to detect on the raw scans
     /// [default: 0.1, an orchard trunk; radii within 30 % are accepted].

@@ -49,6 +49,18 @@ pub fn positive(s: &str) -> Result<f64, String> {
     }
 }
 
+/// Two TF frame names, `PARENT,CHILD`.
+pub fn frame_pair(s: &str) -> Result<(String, String), String> {
+    match s.split_once(',') {
+        Some((p, c)) if !p.trim().is_empty() && !c.trim().is_empty() && !c.contains(',') => {
+            Ok((p.trim().to_owned(), c.trim().to_owned()))
+        }
+        _ => Err(format!(
+            "{s:?}: expected two frame names, PARENT,CHILD (e.g. odom_combined,base_link)"
+        )),
+    }
+}
+
 /// A finite number `>= 0`.
 pub fn non_negative(s: &str) -> Result<f64, String> {
     let v = number(s)?;
@@ -168,6 +180,17 @@ pub fn quota_or_inf(flag: &str, s: &str) -> Result<Option<usize>, String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn frame_pairs_are_two_names() {
+        assert_eq!(
+            frame_pair(" odom_combined , base_link"),
+            Ok(("odom_combined".to_owned(), "base_link".to_owned()))
+        );
+        for bad in ["odom", "odom,", ",base_link", "a,b,c", ""] {
+            assert!(frame_pair(bad).is_err(), "{bad}");
+        }
+    }
 
     #[test]
     fn grids_are_powers_of_two_in_the_stated_range() {

@@ -1563,3 +1563,26 @@ fn scans_without_a_mount_in_the_bag_are_warned_about() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_log_whose_scans_have_no_pose_is_an_error_not_an_empty_map() {
+    let dir = scratch("no-pose");
+    let log = dir.join("np.csv");
+    std::fs::write(
+        &log,
+        "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1\n0.0,,,,-1,1,30,2,3\n0.1,,,,-1,1,30,2,3\n",
+    )
+    .unwrap();
+    let out = dir.join("np.grovemap");
+    refused(
+        &[
+            "map",
+            "--input",
+            log.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "none of its 2 scans has a pose, so nothing was mapped",
+    );
+    assert!(!out.exists());
+}

@@ -37,8 +37,8 @@ pub use log::rosbag;
 pub use log::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, FrameRate, LogFormat, LogOptions, LogProblem,
     LogReader, LogRecord, LogReport, MAX_COORDINATE_M, MAX_HEADING_RAD, MAX_REPORTED_PROBLEMS,
-    MAX_TIME_S, OdomRecord, PersonRecord, ProblemKind, ScanRecord, UNUSABLE_RATIO, sniff_format,
-    write_scan_csv_header, write_scan_csv_line,
+    MAX_REPORTED_TRANSFORMS, MAX_TIME_S, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
+    UNUSABLE_RATIO, sniff_format, write_scan_csv_header, write_scan_csv_line,
 };
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
 pub use nav2::{

@@ -872,3 +872,74 @@ fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn other_odometry_frame_names_are_taken_when_named() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{LaserScanMsg, StampedPose, encode_laser_scan, encode_tf_message};
+    let robot = |t: f64| Pose2::new(0.5 * t, 0.0, 0.1 * t);
+    let mut msgs = Vec::new();
+    for i in 0..=10 {
+        let t = 0.1 * i as f64;
+        let p = robot(t);
+        let tf = StampedPose {
+            stamp_s: t,
+            parent: "odom_combined".into(),
+            child: "base_link".into(),
+            x_m: p.x_m,
+            y_m: p.y_m,
+            yaw_rad: p.theta_rad,
+        };
+        msgs.push(("/tf", "tf2_msgs/msg/TFMessage", t, encode_tf_message(&[tf])));
+        if i % 2 == 1 {
+            let scan = LaserScanMsg {
+                stamp_s: t + 0.05,
+                frame_id: "base_link".into(),
+                angle_min_rad: -1.0,
+                angle_max_rad: 1.0,
+                angle_increment_rad: 1.0,
+                range_min_m: 0.05,
+                range_max_m: 30.0,
+                ranges_m: vec![2.0; 3],
+            };
+            let m = encode_laser_scan(&scan, 0.2);
+            msgs.push(("/scan", "sensor_msgs/msg/LaserScan", t + 0.05, m));
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("grovemap-bag-odomframe-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("combined.mcap");
+    write_test_bag(&path, &msgs);
+    let read = |options: LogOptions| {
+        let mut r = LogReader::open(&path, None, options).unwrap();
+        r.by_ref().collect::<Result<Vec<_>, _>>().unwrap()
+    };
+    // By default `odom_combined` is not an odometry frame: no scan has a pose, and the report
+    // lists the transform to name.
+    let records = read(LogOptions::default());
+    assert!(scans(&records).iter().all(|s| s.pose.is_none()));
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    for rec in r.by_ref() {
+        rec.unwrap();
+    }
+    assert_eq!(
+        r.report().transforms,
+        std::collections::BTreeMap::from([("base_link".to_owned(), "odom_combined".to_owned())])
+    );
+    // Named, it is.
+    let records = read(LogOptions {
+        tf_odometry: Some(("odom_combined".into(), "base_link".into())),
+        ..LogOptions::default()
+    });
+    let scans = scans(&records);
+    assert_eq!(scans.len(), 5);
+    for s in scans {
+        let (got, want) = (s.pose.unwrap(), robot(s.stamp_s));
+        assert!((got.x_m - want.x_m).abs() < 1e-9, "{got:?} {want:?}");
+        assert!(
+            (got.theta_rad - want.theta_rad).abs() < 1e-9,
+            "{got:?} {want:?}"
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -326,6 +326,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
         nominal_period_s: a.nominal_period,
         frame_rate_hz: a.frame_rate,
         topic: a.topic.clone(),
+        tf_odometry: a.tf_odometry.clone(),
     };
     let mut map = start_map(a)?;
     let grove = grove(a, &map)?;
@@ -411,6 +412,34 @@ pub fn run(a: &MapArgs) -> Result<()> {
     // The map keeps the grove its hits were classified against (or the one it had).
     if grove.is_some() {
         map.set_grove(grove);
+    }
+    // Scans, none of them posed: the map would be empty; say why instead of writing it.
+    if tally.scans_used == 0 && tally.scans_without_pose > 0 {
+        let bag = matches!(log.format(), LogFormat::Mcap | LogFormat::Db3);
+        anyhow::bail!(
+            "{}: none of its {} scans has a pose, so nothing was mapped and {} was not written{}",
+            a.input.display(),
+            tally.scans_without_pose,
+            a.out.display(),
+            if bag {
+                let seen: Vec<String> = log
+                    .report()
+                    .transforms
+                    .iter()
+                    .map(|(child, parent)| format!("{parent} -> {child}"))
+                    .collect();
+                format!(
+                    "; the bag needs a nav_msgs/msg/Odometry topic or odom -> base_link|base_footprint transforms on /tf; if its odometry frames have other names, give them with --tf-odometry PARENT,CHILD (transforms in the bag: {})",
+                    if seen.is_empty() {
+                        "none".to_owned()
+                    } else {
+                        seen.join(", ")
+                    }
+                )
+            } else {
+                String::new()
+            }
+        );
     }
     if let Some(g) = &a.grid {
         let spec = GridSpec::covering(&parse::rect(g)?, a.grid_resolution, 0.0)

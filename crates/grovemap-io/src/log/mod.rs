@@ -292,6 +292,11 @@ pub struct LogOptions {
     pub frame_rate_hz: Option<f64>,
     /// The scan topic of a ROS 2 bag (default: the first `sensor_msgs/msg/LaserScan` topic).
     pub topic: Option<String>,
+    /// The TF frames `(parent, child)` whose transforms on `/tf` are a ROS 2 bag's robot
+    /// poses, for odometry frames of other names (`odom_combined -> base_link`). Default:
+    /// `odom -> base_link` or `odom -> base_footprint`, also namespaced (see
+    /// [`rosbag`](crate::rosbag)). An `Odometry` topic is taken whatever its frames.
+    pub tf_odometry: Option<(String, String)>,
 }
 
 impl Default for LogOptions {
@@ -302,6 +307,7 @@ impl Default for LogOptions {
             nominal_period_s: 1.0,
             frame_rate_hz: None,
             topic: None,
+            tf_odometry: None,
         }
     }
 }
@@ -379,7 +385,13 @@ pub struct LogReport {
     /// frame: they are posed as if the scanner sat at the robot frame's origin (see
     /// [`rosbag`](crate::rosbag), "Sensor mount").
     pub unmounted_frames: BTreeMap<String, u64>,
+    /// The TF transforms of a ROS 2 bag, child frame to parent frame, as last seen (at most
+    /// [`MAX_REPORTED_TRANSFORMS`]): what to name in [`LogOptions::tf_odometry`].
+    pub transforms: BTreeMap<String, String>,
 }
+
+/// The most TF child frames [`LogReport::transforms`] lists.
+pub const MAX_REPORTED_TRANSFORMS: usize = 64;
 
 /// The frame rate of a pedestrian file and why it was chosen.
 #[derive(Debug, Clone, Copy, PartialEq)]

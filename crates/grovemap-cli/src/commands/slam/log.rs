@@ -176,6 +176,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     let options = LogOptions {
         range_max_m: a.range_max,
         topic: a.topic.clone(),
+        tf_odometry: a.tf_odometry.clone(),
         ..LogOptions::default()
     };
     let mut log = LogReader::open(input, format, options)?;

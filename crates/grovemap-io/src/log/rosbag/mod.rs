@@ -220,6 +220,8 @@ pub(crate) struct BagStream<R> {
     input: Source<R>,
     path: PathBuf,
     wanted_topic: Option<String>,
+    /// [`LogOptions::tf_odometry`].
+    tf_odometry: Option<(String, String)>,
     scan_topic: Option<String>,
     /// Per topic: its type, its serialization format and the messages seen.
     topics: BTreeMap<String, (String, String, u64)>,
@@ -298,6 +300,7 @@ impl<R> BagStream<R> {
             input: source,
             path: path.to_path_buf(),
             wanted_topic: options.topic.clone(),
+            tf_odometry: options.tf_odometry.clone(),
             scan_topic: None,
             topics: BTreeMap::new(),
             source: PoseSource::Undecided,
@@ -549,7 +552,17 @@ impl<R> BagStream<R> {
                 Ok(transforms) => {
                     for t in transforms {
                         let pose = Pose2::new(t.x_m, t.y_m, t.yaw_rad);
-                        if is_odometry_transform(&t.parent, &t.child) {
+                        let seen = &mut report.transforms;
+                        if seen.len() < crate::log::MAX_REPORTED_TRANSFORMS
+                            || seen.contains_key(&t.child)
+                        {
+                            seen.insert(t.child.clone(), t.parent.clone());
+                        }
+                        let odometry = match &self.tf_odometry {
+                            Some((p, c)) => t.parent == *p && t.child == *c,
+                            None => is_odometry_transform(&t.parent, &t.child),
+                        };
+                        if odometry {
                             if self.source == PoseSource::Undecided {
                                 self.source = PoseSource::Tf;
                                 self.robot_frame.clone_from(&t.child);
