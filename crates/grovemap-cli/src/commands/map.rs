@@ -317,6 +317,28 @@ impl Ingest<'_> {
     }
 }
 
+/// Why a log's scans may have no pose, for a bag: what it needs, and the transforms it has
+/// (to name with `--tf-odometry`); empty for other logs.
+pub(crate) fn no_pose_hint<R>(log: &LogReader<R>) -> String {
+    if !matches!(log.format(), LogFormat::Mcap | LogFormat::Db3) {
+        return String::new();
+    }
+    let seen: Vec<String> = log
+        .report()
+        .transforms
+        .iter()
+        .map(|(child, parent)| format!("{parent} -> {child}"))
+        .collect();
+    format!(
+        "; the bag needs a nav_msgs/msg/Odometry topic or odom -> base_link|base_footprint transforms on /tf; if its odometry frames have other names, give them with --tf-odometry PARENT,CHILD (transforms in the bag: {})",
+        if seen.is_empty() {
+            "none".to_owned()
+        } else {
+            seen.join(", ")
+        }
+    )
+}
+
 pub fn run(a: &MapArgs) -> Result<()> {
     let format = a.format.as_deref().map(format).transpose()?;
     grovemap_io::ensure_not_an_input(&a.out, &[&a.input])?;
@@ -415,30 +437,12 @@ pub fn run(a: &MapArgs) -> Result<()> {
     }
     // Scans, none of them posed: the map would be empty; say why instead of writing it.
     if tally.scans_used == 0 && tally.scans_without_pose > 0 {
-        let bag = matches!(log.format(), LogFormat::Mcap | LogFormat::Db3);
         anyhow::bail!(
             "{}: none of its {} scans has a pose, so nothing was mapped and {} was not written{}",
             a.input.display(),
             tally.scans_without_pose,
             a.out.display(),
-            if bag {
-                let seen: Vec<String> = log
-                    .report()
-                    .transforms
-                    .iter()
-                    .map(|(child, parent)| format!("{parent} -> {child}"))
-                    .collect();
-                format!(
-                    "; the bag needs a nav_msgs/msg/Odometry topic or odom -> base_link|base_footprint transforms on /tf; if its odometry frames have other names, give them with --tf-odometry PARENT,CHILD (transforms in the bag: {})",
-                    if seen.is_empty() {
-                        "none".to_owned()
-                    } else {
-                        seen.join(", ")
-                    }
-                )
-            } else {
-                String::new()
-            }
+            no_pose_hint(&log)
         );
     }
     if let Some(g) = &a.grid {

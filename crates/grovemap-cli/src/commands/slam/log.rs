@@ -272,10 +272,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     }
     if rows.is_empty() {
         bail!(
-            "{}: no scan with a pose ({} scans read, {} without a pose)",
+            "{}: no scan with a pose ({} scans read, {} without a pose){}",
             input.display(),
             log.report().scans,
-            without_pose
+            without_pose,
+            super::super::map::no_pose_hint(&log)
         );
     }
 
