@@ -89,13 +89,16 @@ const TRUTH_MATCH_S: f64 = 1e-3;
 
 /// The `--truth` file: its (time, position) rows sorted by time.
 fn read_truth(path: &Path) -> Result<Vec<(f64, Point2)>> {
-    let mut rows: Vec<(f64, Point2)> = grovemap_io::read_points_csv(path)
-        .with_context(|| format!("--truth {}", path.display()))?
+    let context = || format!("--truth {}", path.display());
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("reading {}", path.display()))
+        .with_context(context)?;
+    let mut rows: Vec<(f64, Point2)> = grovemap_io::parse_points_csv(&text, path)
+        .with_context(context)?
         .into_iter()
         .map(|o| (o.time_s, o.position))
         .collect();
     anyhow::ensure!(!rows.is_empty(), "--truth {}: no rows", path.display());
-    let text = std::fs::read_to_string(path)?;
     let header = text.lines().next().unwrap_or("");
     anyhow::ensure!(
         header
