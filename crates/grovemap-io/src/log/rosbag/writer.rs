@@ -106,23 +106,9 @@ impl<W: Write + Seek> BagWriter<W> {
             .library(concat!("grovemap-io ", env!("CARGO_PKG_VERSION")))
             .compression(Some(mcap::Compression::Zstd));
         let mut mcap = options.create(w).map_err(bag_error)?;
-        let channel = |mcap: &mut mcap::Writer<W>, topic: &str, ty: &str, latched: bool| {
-            let text = schema_text(ty).unwrap_or_default();
-            let schema = mcap
-                .add_schema(ty, "ros2msg", text.as_bytes())
-                .map_err(bag_error)?;
-            // rosbag2's QoS metadata: reliable, and transient-local (latched) for /tf_static.
-            let durability = if latched { 1 } else { 2 };
-            let qos = format!(
-                "- history: 3\n  depth: 0\n  reliability: 1\n  durability: {durability}\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n"
-            );
-            let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), qos)]);
-            mcap.add_channel(schema, topic, "cdr", &metadata)
-                .map_err(bag_error)
-        };
-        let scan = channel(&mut mcap, &topics.scan, LASER_SCAN_TYPE, false)?;
-        let odometry = channel(&mut mcap, &topics.odometry, ODOMETRY_TYPE, false)?;
-        let tf_static = channel(&mut mcap, "/tf_static", TF_TYPE, true)?;
+        let scan = add_channel(&mut mcap, &topics.scan, LASER_SCAN_TYPE, false)?;
+        let odometry = add_channel(&mut mcap, &topics.odometry, ODOMETRY_TYPE, false)?;
+        let tf_static = add_channel(&mut mcap, "/tf_static", TF_TYPE, true)?;
         Ok(Self {
             mcap,
             topics,
@@ -223,15 +209,7 @@ impl<W: Write + Seek> BagWriter<W> {
         let id = match self.poses.get(topic) {
             Some(&id) => id,
             None => {
-                let text = schema_text(POSE_STAMPED_TYPE).unwrap_or_default();
-                let schema = self
-                    .mcap
-                    .add_schema(POSE_STAMPED_TYPE, "ros2msg", text.as_bytes())
-                    .map_err(bag_error)?;
-                let id = self
-                    .mcap
-                    .add_channel(schema, topic, "cdr", &BTreeMap::new())
-                    .map_err(bag_error)?;
+                let id = add_channel(&mut self.mcap, topic, POSE_STAMPED_TYPE, false)?;
                 self.poses.insert(topic.to_owned(), id);
                 id
             }
@@ -247,6 +225,27 @@ impl<W: Write + Seek> BagWriter<W> {
         self.mcap.finish().map_err(bag_error)?;
         Ok(self.mcap.into_inner())
     }
+}
+
+/// Adds the CDR channel `topic` of message type `ty`, with its `ros2msg` schema and rosbag2's
+/// QoS metadata: reliable, and transient-local (latched) when `latched` (`/tf_static`).
+fn add_channel<W: Write + Seek>(
+    mcap: &mut mcap::Writer<W>,
+    topic: &str,
+    ty: &str,
+    latched: bool,
+) -> Result<u16> {
+    let text = schema_text(ty).unwrap_or_default();
+    let schema = mcap
+        .add_schema(ty, "ros2msg", text.as_bytes())
+        .map_err(bag_error)?;
+    let durability = if latched { 1 } else { 2 };
+    let qos = format!(
+        "- history: 3\n  depth: 0\n  reliability: 1\n  durability: {durability}\n  deadline:\n    sec: 9223372036\n    nsec: 854775807\n  lifespan:\n    sec: 9223372036\n    nsec: 854775807\n  liveliness: 1\n  liveliness_lease_duration:\n    sec: 9223372036\n    nsec: 854775807\n  avoid_ros_namespace_conventions: false\n"
+    );
+    let metadata = BTreeMap::from([("offered_qos_profiles".to_owned(), qos)]);
+    mcap.add_channel(schema, topic, "cdr", &metadata)
+        .map_err(bag_error)
 }
 
 fn stamped(t_s: f64, parent: &str, child: &str, pose: Pose2) -> StampedPose {
