@@ -437,6 +437,12 @@ pub struct SimulateShiftArgs {
     /// Independent stores per policy, averaged.
     #[arg(long, default_value_t = 4)]
     pub store_seeds: u32,
+    /// Also record the run as a ROS 2 bag (MCAP), as for `simulate weeds --bag`: the scans
+    /// on /scan, the wheel odometry on /odom, the mount on /tf_static and the true pose on
+    /// /ground_truth/pose; beside it RUN.grove.toml and RUN.truth.csv. Its directory must
+    /// exist.
+    #[arg(long, value_name = "RUN.mcap")]
+    pub bag: Option<PathBuf>,
 }
 
 /// Settings shared by the simulations.

@@ -1408,6 +1408,7 @@ fn half_life_maps_are_built_and_described() {
 #[test]
 fn simulate_shift_writes_a_report_and_a_chart() {
     let out = scratch("shift");
+    let bag = out.join("run.mcap");
     let o = grovemap(&[
         "simulate",
         "shift",
@@ -1423,6 +1424,8 @@ fn simulate_shift_writes_a_report_and_a_chart() {
         "10",
         "--store-seeds",
         "1",
+        "--bag",
+        bag.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
@@ -1436,6 +1439,34 @@ fn simulate_shift_writes_a_report_and_a_chart() {
     let png = std::fs::read(out.join("shift_share.png")).unwrap();
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert!(out.join("shift_half-life_10_s.grovemap").exists());
+
+    // The run's bag, mapped again: the robot is parked facing away from the trees, so the
+    // corrected pose is the odometry's and every hit the run offered its stores comes back.
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    let offered = report["offered"].as_u64().unwrap();
+    assert!(offered > 0, "{report}");
+    let mapped = out.join("from_bag.grovemap");
+    let m = grovemap(&[
+        "map",
+        "--input",
+        bag.to_str().unwrap(),
+        "--grove",
+        out.join("run.grove.toml").to_str().unwrap(),
+        "--delta",
+        "0.3",
+        "--quota",
+        "inf",
+        "--no-looks",
+        "--out",
+        mapped.to_str().unwrap(),
+    ]);
+    let text = String::from_utf8_lossy(&m.stdout);
+    assert!(m.status.success(), "{}", String::from_utf8_lossy(&m.stderr));
+    assert!(
+        text.contains(&format!("offered: {offered} points in ")),
+        "{offered} offered in the run; from the bag: {text}"
+    );
+    assert!(out.join("run.truth.csv").is_file());
 }
 
 #[test]

@@ -33,7 +33,7 @@ use grovemap::{
 use crate::error::{Result, SimError, positive};
 use crate::grove::GroveConfig;
 use crate::scenario::{CasualConfig, PathConfig, Scenario, WorkersConfig};
-use crate::sim::Simulation;
+use crate::sim::{SimFrame, Simulation};
 use crate::weeds::WeedConfig;
 
 /// Walking speed of the worker, metres per second.
@@ -257,6 +257,7 @@ pub struct ShiftRun {
     offered: u64,
     old_before: u64,
     new_after: u64,
+    last_frame: Option<SimFrame>,
 }
 
 impl ShiftRun {
@@ -302,6 +303,7 @@ impl ShiftRun {
             offered: 0,
             old_before: 0,
             new_after: 0,
+            last_frame: None,
             times,
             duration_s,
             config: config.clone(),
@@ -321,6 +323,21 @@ impl ShiftRun {
     /// The run's length, seconds.
     pub fn duration_s(&self) -> Real {
         self.duration_s
+    }
+
+    /// The settings the run was built with.
+    pub fn config(&self) -> &ShiftConfig {
+        &self.config
+    }
+
+    /// The simulated world, robot and laser.
+    pub fn simulation(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The scan of the last [`ShiftRun::step`] that returned `true` (for recording the run).
+    pub fn last_frame(&self) -> Option<&SimFrame> {
+        self.last_frame.as_ref()
     }
 
     /// One scan: classify, offer to every store, measure the shares when due. Returns
@@ -365,6 +382,7 @@ impl ShiftRun {
                 self.samples[k].push(shares);
             }
         }
+        self.last_frame = Some(frame);
         Ok(true)
     }
 

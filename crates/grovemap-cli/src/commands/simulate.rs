@@ -116,6 +116,11 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     };
     std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let mut run = ShiftRun::new(&config).context("invalid shift settings")?;
+    let mut bag = a
+        .bag
+        .as_deref()
+        .map(|p| BagRecorder::create(p, run.simulation(), run.config().delta_m, &[]))
+        .transpose()?;
     let bar = super::progress_bar(
         run.duration_s().ceil() as u64,
         "{spinner} simulating [{bar:30}] {pos}/{len} s simulated ({elapsed} elapsed)",
@@ -124,6 +129,9 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     let started = Instant::now();
     let mut k = 0u64;
     while run.step()? {
+        if let (Some(b), Some(f)) = (bag.as_mut(), run.last_frame()) {
+            b.record(f)?;
+        }
         k += 1;
         if k.is_multiple_of(50) {
             bar.set_position(run.time_s() as u64);
@@ -131,6 +139,9 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
     }
     bar.finish_and_clear();
     let wall_s = started.elapsed().as_secs_f64();
+    if let Some(b) = bag {
+        b.finish()?;
+    }
     let r = run.finish();
     let mut curves_json = Vec::new();
     let mut series = Vec::new();
