@@ -317,7 +317,11 @@ fn defect_07_undefined_values_are_na_not_nan_or_inf() {
     assert!(o.status.success(), "{}", stderr(&o));
     let s = stdout(&o);
     assert_no_nan_or_inf(&s);
-    assert!(s.contains("n/a (run too short)"), "{s}");
+    assert!(s.contains(" n/a "), "{s}");
+    assert!(
+        s.contains("n/a: no sample that long after the change"),
+        "{s}"
+    );
 
     // Coverage with one stored hit and one stored look: ratios over nothing.
     let out = scratch("na-coverage");

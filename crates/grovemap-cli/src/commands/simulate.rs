@@ -165,6 +165,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             .position(|&t| t >= s)
             .map_or(f64::NAN, |i| c.share[i])
     };
+    let mut short_run = false;
     for (c, store) in r.curves.iter().zip(&r.stores) {
         let label = policy_label(c.policy);
         let fmt = |v: Option<f64>| {
@@ -177,7 +178,16 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
                     }
                 })
         };
-        let share = |v: f64| or_na(v, 3, "run too short");
+        // A column the run does not reach reads "n/a", explained once below the table (the
+        // reason in every cell would break the columns).
+        let mut share = |v: f64| {
+            short_run |= !v.is_finite();
+            if v.is_finite() {
+                format!("{v:.3}")
+            } else {
+                "n/a".to_owned()
+            }
+        };
         outln!(
             "{label:<22} {:>17}   {:>12}   {:>13}  {:>6}  {}",
             fmt(c.theory_t50_s),
@@ -234,6 +244,12 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             &grid,
             None,
         )?;
+    }
+    if short_run {
+        outln!(
+            "n/a: no sample that long after the change (the run ends {:.1} s after it; a longer --change-s reaches it)",
+            r.duration_s - r.times.arrive_s
+        );
     }
     let report = J::O(vec![
         ("scenario", J::S("shift".to_owned())),
