@@ -79,7 +79,8 @@ fn points_prints_json_and_writes_exact_densities() {
     );
     assert_eq!(number(&json, "stored"), 200.0);
     assert_eq!(number(&json, "queries"), 7.0);
-    assert!(number(&json, "query_one_core_median_s") >= 0.0);
+    // A timing: present and a finite number (its value is the machine's, not tested).
+    assert!(number(&json, "query_one_core_median_s").is_finite());
     assert!(number(&json, "store_memory_bytes") >= 200.0 * 10.0);
     // The densities against the full sum (no window) over the input positions, in f64: the
     // truncation bound is 1e-9 of the kernel peak, and each stored position is within half a

@@ -117,7 +117,13 @@ fn cdr_seeds() -> Vec<Vec<u8>> {
 
 #[test]
 fn cdr_decoders_never_panic() {
-    run("cdr_laser_scan", &cdr_seeds(), |data| {
+    // The seeds themselves decode, so the mutations start from inputs that reach the decoders'
+    // depths (a decoder that rejected everything at the first byte would pass the loop).
+    let seeds = cdr_seeds();
+    assert!(seeds.iter().any(|d| decode_laser_scan(d).is_ok()));
+    assert!(seeds.iter().any(|d| decode_odometry(d).is_ok()));
+    assert!(seeds.iter().any(|d| decode_tf_message(d).is_ok()));
+    run("cdr_laser_scan", &seeds, |data| {
         if let Ok(scan) = decode_laser_scan(data) {
             assert!(scan.ranges_m.len() * 4 <= data.len());
         }
@@ -128,7 +134,18 @@ fn cdr_decoders_never_panic() {
 
 #[test]
 fn the_bag_reader_never_panics() {
-    run("mcap_bag", &bag_seeds(), |data| {
+    let seeds = bag_seeds();
+    let scans = LogReader::new(
+        &seeds[0][..],
+        "scans.mcap".as_ref(),
+        LogFormat::Mcap,
+        LogOptions::default(),
+    )
+    .unwrap()
+    .filter(|r| matches!(r, Ok(grovemap_io::LogRecord::Scan(_))))
+    .count();
+    assert!(scans > 0, "the seed bag gives no scans");
+    run("mcap_bag", &seeds, |data| {
         let r = LogReader::new(
             data,
             "fuzz.mcap".as_ref(),
@@ -153,6 +170,16 @@ fn the_carmen_parser_never_panics() {
         "FLASER 2 1.0 2.0 0 0 0 0 0 0 0 h 0\nFLASER 2 1.0 2.0 0 0 0 0 0 0 0 h 0\n",
     ]
     .map(|s| s.as_bytes().to_vec());
+    let scans = LogReader::new(
+        &seeds[0][..],
+        "seed.log".as_ref(),
+        LogFormat::Carmen,
+        LogOptions::default(),
+    )
+    .unwrap()
+    .filter(|r| matches!(r, Ok(grovemap_io::LogRecord::Scan(_))))
+    .count();
+    assert_eq!(scans, 1, "the first CARMEN seed's one FLASER");
     run("carmen", &seeds, |data| {
         let r = LogReader::new(
             data,
@@ -185,6 +212,7 @@ fn the_map_decoder_never_panics() {
         map.insert_batch(&batch);
     }
     let seeds = [encode_map(&map)];
+    assert!(decode_map(&seeds[0], "seed.gmap".as_ref()).is_ok());
     run("map_file", &seeds, |data| {
         let _ = decode_map(data, "fuzz.gmap".as_ref());
         // Re-sealed, so that mutations get past the checksum into the decoder proper.
@@ -206,6 +234,8 @@ fn the_points_csv_parser_never_panics() {
         "x,y\nnan,inf\n1e400,2\n",
     ]
     .map(|s| s.as_bytes().to_vec());
+    let first = std::str::from_utf8(&seeds[0]).unwrap();
+    assert!(parse_points_csv(first, "seed.csv".as_ref()).is_ok());
     run("points_csv", &seeds, |data| {
         if let Ok(text) = std::str::from_utf8(data) {
             let _ = parse_points_csv(text, "fuzz.csv".as_ref());

@@ -116,7 +116,7 @@ fn pedestrian_files() {
         ),
     ] {
         let Some(p) = shared_data(rel) else {
-            return;
+            continue;
         };
         assert_eq!(sniff_format(&p).unwrap(), LogFormat::Pedestrians, "{rel}");
         let (records, r) = read_all(&p);

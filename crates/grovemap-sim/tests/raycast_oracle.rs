@@ -64,7 +64,8 @@ fn default_world_scans_match_brute_force() {
     let world = World::new(&Scenario::paper_weeds()).unwrap();
     let grid = world.static_grid();
     let cs = grid.circles();
-    let mut checked = 0;
+    // Rays on which both casters hit a trunk: the comparison of distances must not be vacuous.
+    let mut hits = 0;
     for k in 0..50 {
         let o = Point2::new(-4.0 + 1.3 * f64::from(k), 3.0 + 6.0 * f64::from(k % 8));
         for i in 0..361 {
@@ -74,10 +75,13 @@ fn default_world_scans_match_brute_force() {
             let want = cast_brute_force(cs, o, d, 30.0);
             assert_eq!(got.is_some(), want.is_some(), "origin {o:?} angle {a}");
             if let (Some(g), Some(w)) = (got, want) {
-                assert!((g - w).abs() < 1e-9);
+                assert!((g - w).abs() < 1e-9, "origin {o:?} angle {a}: {g} vs {w}");
+                hits += 1;
             }
-            checked += 1;
         }
     }
-    assert_eq!(checked, 50 * 361);
+    // From origins in and around the paper's grove (0.15 m trunks), 30 m of ray meets a trunk
+    // in 43 % of these directions; a tenth of the rays is a floor well below that and far
+    // above zero.
+    assert!(hits > 50 * 361 / 10, "only {hits} of {} rays hit", 50 * 361);
 }

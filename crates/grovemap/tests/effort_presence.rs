@@ -6,7 +6,15 @@ use grovemap::effort::{Layer, LookConfig, LookSampler, Looks, PresenceMap, Prese
 use grovemap::kde::GridSpec;
 use grovemap::{Accuracy, Bandwidth, Observation, ObservationStore, Point2, Policy};
 use rand::{RngExt as _, SeedableRng as _};
-use statrs::distribution::{ChiSquared, ContinuousCDF as _};
+use statrs::distribution::{ChiSquared, ContinuousCDF as _, StudentsT};
+
+/// The two-sided 1e-3 bound on `|mean - truth| / sem` for `reps` replicates: the statistic is
+/// Student's t with `reps - 1` degrees of freedom (3.66 for 30 replicates, 4.44 for 12).
+fn t_bound(reps: u64) -> f64 {
+    StudentsT::new(0.0, 1.0, (reps - 1) as f64)
+        .map(|t| t.inverse_cdf(1.0 - 5e-4))
+        .unwrap_or(f64::NAN)
+}
 
 /// Hazard of the synthetic field: a beam ends on an object with probability `LAMBDA` per metre.
 const LAMBDA: f64 = 0.2;
@@ -129,7 +137,7 @@ fn presence_is_unbiased_for_a_known_hazard() {
         sigma2.sqrt()
     );
     assert!(
-        (mean - truth).abs() < 3.5 * sem,
+        (mean - truth).abs() < t_bound(reps) * sem,
         "mean {mean:.5} vs truth {truth:.5}, sem {sem:.5}"
     );
     // The reported standard error against the replicates' spread: s^2 / sigma^2 is
@@ -242,13 +250,13 @@ fn presence_under_the_half_life_policy_weighs_by_the_inclusion_probability() {
         "half-life presence: truth {truth:.4}, mean {mean:.4} (sem {sem:.4}); hits per m^2 / truth {ratio:.4} (sem {ratio_sem:.4})"
     );
     assert!(
-        (mean - truth).abs() < 3.5 * sem,
+        (mean - truth).abs() < t_bound(reps) * sem,
         "presence {mean} vs {truth}"
     );
     // The kernel smooths exp(-lambda x) over 1 m: E = truth exp(lambda^2 h^2 / 2) = 1.02.
     let smoothed = (LAMBDA * LAMBDA * H_M * H_M / 2.0).exp();
     assert!(
-        (ratio - smoothed).abs() < 3.5 * ratio_sem,
+        (ratio - smoothed).abs() < t_bound(reps) * ratio_sem,
         "hits per m^2 {ratio} of the truth, expected {smoothed}"
     );
 }

@@ -124,9 +124,13 @@ fn e_small_n_survival_matches_exact_successive_sampling() {
         critical(N - 1)
     );
     assert!(stat < critical(N - 1), "chi-square {stat:.2}");
-    // Survival rises strictly with arrival time.
+    // A check of the enumeration, not of the store: the exact survival rises strictly with
+    // arrival time (the store's counts are tested against it by the chi-square above).
     for i in 1..N {
-        assert!(pi[i] > pi[i - 1]);
+        assert!(
+            pi[i] > pi[i - 1],
+            "the exact enumeration is not monotone: {pi:?}"
+        );
     }
     // Not proportional to the weight: the same test rejects pi_i = C w_i / sum w.
     let total_w: f64 = w.iter().sum();
@@ -248,10 +252,15 @@ fn f_large_n_survival_matches_a_brute_force_oracle() {
         dispersion += v / (m * (1.0 - m / C as f64));
     }
     dispersion /= BINS as f64;
-    eprintln!("(f) dispersion relative to multinomial {dispersion:.3}");
-    assert!(dispersion < 1.1, "dispersion {dispersion}");
-    // Survival decays with age: the oldest bin holds far less than the newest.
-    assert!(store_counts[0] < 0.3 * store_counts[BINS - 1]);
+    // Each bin's variance ratio estimated from n runs has standard deviation sqrt(2 / (n - 1))
+    // when the counts are near normal (means of hundreds here); the mean of BINS such ratios
+    // has at most that, whatever their correlation. One-sided at LEVEL: 1 + z sqrt(2/(n-1)).
+    let z = statrs::distribution::Normal::standard().inverse_cdf(1.0 - LEVEL);
+    let limit = 1.0 + z * (2.0 / (n - 1.0)).sqrt();
+    eprintln!("(f) dispersion relative to multinomial {dispersion:.3} (limit {limit:.3})");
+    assert!(dispersion < limit, "dispersion {dispersion} >= {limit}");
+    // That survival decays with age is part of the chi-square against the oracle above: the
+    // oracle's counts fall more than tenfold from the newest bin to the oldest.
 }
 
 #[test]

@@ -152,7 +152,13 @@ fn density_integrates_to_one_over_a_fine_grid() {
     for f in kde.density_many(&pts).unwrap() {
         total += f * d * d;
     }
-    assert!((total - 1.0).abs() < 1e-4, "integral {total}");
+    // The bound: the midpoint rule is exponentially accurate for a Gaussian at d / h <= 0.1
+    // (Poisson summation: relative error ~ 2 exp(-2 pi^2 (h / d)^2)); the mass beyond the 5 h
+    // margins is at most Phi(-5) = 2.9e-7 per axis, 5.7e-7 in all; the kernel's truncation at
+    // 1e-9 of its peak drops 1e-9 of each kernel's mass. So 1e-6 holds and any real
+    // normalisation error fails it.
+    eprintln!("integral {total} (1 - integral = {:.3e})", 1.0 - total);
+    assert!((total - 1.0).abs() < 1e-6, "integral {total}");
 }
 
 #[test]

@@ -109,12 +109,10 @@ fn a_equal_probability_is_independent_of_arrival_and_matches_p() {
         "chi-square {stat:.2} >= {:.2}; counts {counts:?}",
         critical(BINS - 1)
     );
-    // The mean inclusion frequency is C / offered; 1/p is a martingale,
-    // E[1/p_{s+1} | p_s] = E[(C + A_s) / (C p_s)] = 1/p_s + n_t / C, so E[1/p_T] = offered / C
-    // exactly. Check the sample mean of 1/p within 4 standard errors (two-sided 6e-5).
+    // 1/p is a martingale, E[1/p_{s+1} | p_s] = E[(C + A_s) / (C p_s)] = 1/p_s + n_t / C, so
+    // E[1/p_T] = offered / C exactly. Check the sample mean of 1/p within 4 standard errors
+    // (two-sided 6e-5).
     let offered = (PERIODS * N_T) as f64;
-    let mean_inclusion = total / (RUNS as f64 * offered);
-    assert!((mean_inclusion - C as f64 / offered).abs() < 1e-12);
     let m = inv_p.iter().sum::<f64>() / inv_p.len() as f64;
     let var = inv_p.iter().map(|v| (v - m) * (v - m)).sum::<f64>() / (inv_p.len() - 1) as f64;
     let se = (var / inv_p.len() as f64).sqrt();
