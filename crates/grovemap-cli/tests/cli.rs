@@ -241,10 +241,34 @@ fn bad_input_is_reported_with_file_and_line() {
 
 #[test]
 fn soak_reports_flat_memory() {
-    let o = grovemap(&["soak", "--observations", "3000000", "--quota", "10000"]);
+    let dir = scratch("soak");
+    let json = dir.join("soak.json");
+    let o = grovemap(&[
+        "soak",
+        "--observations",
+        "3000000",
+        "--quota",
+        "10000",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let s = String::from_utf8_lossy(&o.stdout);
     assert!(s.contains("resident memory after the quota"), "{s}");
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let int = |k: &str| r[k].as_u64().unwrap_or_else(|| panic!("{k} in {r}"));
+    assert_eq!(int("stored"), 10_000, "{r}");
+    assert_eq!(int("observations"), 3_000_000, "{r}");
+    // Flat: after the quota the process's resident memory moves by less than the store's own
+    // size. A store that kept growing (even 1 byte per observation offered) would add about
+    // 3 MB over the run, thirty times that.
+    let store = int("store_memory_bytes");
+    let spread = int("rss_after_quota_max_bytes") - int("rss_after_quota_min_bytes");
+    assert!(
+        int("samples_after_quota") > 100 && spread < store,
+        "resident memory after the quota spread over {spread} bytes (store {store}): {r}"
+    );
 }
 
 #[test]
