@@ -54,16 +54,28 @@ fn half_life_moves_the_map_in_about_its_half_life_and_alpha_1_does_not() {
     let f = |s: f64| half_life_share(&model, s);
     let slope = (f(theory + 1.0) - f(theory - 1.0)) / 2.0;
     let se_t = sd / (SEEDS as f64).sqrt() / slope;
-    let tolerance = (theory - H).abs() + 4.0 * se_t + 0.5 * config.sample_every_s;
+    let tolerance = 4.0 * se_t + 0.5 * config.sample_every_s;
     eprintln!(
         "half-life {H} s: measured t50 {measured:.2} s, theory {theory:.2} s, se {se_t:.2} s, tolerance {tolerance:.2} s; alpha = 1: measured {:?}, theory {:?}",
         eq.measured_t50_s, eq.theory_t50_s
     );
+    // The statistical test: the stores follow the threshold model within 4 standard errors
+    // (two-sided 6e-5) plus half a sampling step.
     assert!(
-        (measured - H).abs() < tolerance,
-        "measured {measured} vs stated {H} (tolerance {tolerance})"
+        (measured - theory).abs() < tolerance,
+        "measured {measured} vs theory {theory} (tolerance {tolerance})"
     );
-    assert!((measured - theory).abs() < 4.0 * se_t + 0.5 * config.sample_every_s);
+    // What a user reads from it, checked on its own (not implied by the above): the model
+    // itself puts t50 near the stated half-life. Not exactly at it: the walk between the
+    // areas is in neither, which alone (without the quota's saturation of the newest
+    // observations' inclusion) gives t50 = ln(1 + 2^(-gap / H)) H / ln 2, 17.6 s for the 5 s
+    // walk; saturation moves it back towards H (the model: 19.3 s). The model must stay
+    // within that walk-only shift of H.
+    let walk_only = (1.0 + (-model.gap_s / H).exp2()).ln() * H / std::f64::consts::LN_2;
+    assert!(
+        (theory - H).abs() <= H - walk_only,
+        "the model's t50 {theory} is further from the half-life {H} than the walk alone moves it ({walk_only})"
+    );
     // Equal probability needs about the whole second half (T0 (2^1 - 1), about 120 s).
     assert!(
         eq.measured_t50_s.is_none_or(|t| t > 3.0 * H),
