@@ -276,3 +276,109 @@ fn issue_16_slam_outputs_load_as_trajectory_trees_and_grove() {
     ]);
     assert!(png.exists());
 }
+
+/// A bag whose robot poses are only on `/tf`, as `odom_combined -> base_link` (a frame pair
+/// the reader does not take by default): ten scans of three beams, 2 m, 4 m and 6 m, driving
+/// along +x at 0.5 m/s.
+fn tf_only_bag(dir: &Path) -> PathBuf {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{BagTopics, BagWriter, LaserScanMsg};
+    let path = dir.join("tf.mcap");
+    let file = std::fs::File::create(&path).unwrap();
+    let mut w = BagWriter::new(file, BagTopics::default(), Pose2::new(0.0, 0.0, 0.0)).unwrap();
+    for i in 0..10 {
+        let t = 0.1 * f64::from(i);
+        let pose = Pose2::new(0.5 * t, 0.0, 0.0);
+        w.write_transform(t, "odom_combined", "base_link", pose)
+            .unwrap();
+        w.write_transform(
+            t + 0.1,
+            "odom_combined",
+            "base_link",
+            Pose2::new(0.5 * (t + 0.1), 0.0, 0.0),
+        )
+        .unwrap();
+        let scan = LaserScanMsg {
+            stamp_s: t + 0.05,
+            frame_id: w.topics().laser_frame.clone(),
+            angle_min_rad: -0.5,
+            angle_max_rad: 0.5,
+            angle_increment_rad: 0.5,
+            range_min_m: 0.05,
+            range_max_m: 30.0,
+            ranges_m: vec![2.0, 4.0, 6.0],
+        };
+        w.write_scan(&scan, 0.1).unwrap();
+    }
+    w.finish().unwrap();
+    path
+}
+
+/// The count after `prefix` on the line that starts with it.
+fn count_after(text: &str, prefix: &str) -> u64 {
+    text.lines()
+        .find_map(|l| l.strip_prefix(prefix))
+        .and_then(|l| l.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no {prefix:?} line in {text}"))
+}
+
+#[test]
+fn tf_odometry_and_range_max_work_end_to_end() {
+    let dir = scratch("tf-odometry");
+    let bag = tf_only_bag(&dir);
+    let out = dir.join("m.grovemap");
+    // Not named: no scan has a pose, and the error lists the transform to name.
+    let o = grovemap(&["map", "--input", s(&bag), "--out", s(&out), "--no-looks"]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("odom_combined"), "{err}");
+    assert!(!out.exists());
+    // Named: every scan is posed and all 30 returns are offered.
+    let text = grovemap_ok(&[
+        "map",
+        "--input",
+        s(&bag),
+        "--tf-odometry",
+        "odom_combined,base_link",
+        "--quota",
+        "inf",
+        "--no-looks",
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(count_after(&text, "scans used: "), 10, "{text}");
+    assert_eq!(count_after(&text, "offered: "), 30, "{text}");
+}
+
+#[test]
+fn range_max_sets_a_carmen_flaser_scans_maximum() {
+    // FLASER carries no maximum range: --range-max gives it, and readings at or above it are
+    // no return (here the 6 m ones), where the default 49.9 m keeps them.
+    let dir = scratch("range-max");
+    let log = dir.join("run.log");
+    let mut text = String::new();
+    for i in 0..4 {
+        let t = f64::from(i) * 0.1;
+        text += &format!(
+            "FLASER 3 2.0 4.0 6.0 {x} 0 0 {x} 0 0 {t} host {t}\n",
+            x = 0.05 * t
+        );
+    }
+    std::fs::write(&log, text).unwrap();
+    let out = dir.join("m.grovemap");
+    let map = |extra: &[&str]| {
+        let mut args = vec!["map", "--input", s(&log), "--quota", "inf", "--no-looks"];
+        args.extend_from_slice(extra);
+        args.extend(["--out", s(&out)]);
+        grovemap_ok(&args)
+    };
+    let text = map(&[]);
+    assert_eq!(count_after(&text, "offered: "), 12, "{text}");
+    let text = map(&["--range-max", "5"]);
+    assert_eq!(count_after(&text, "offered: "), 8, "{text}");
+    assert!(
+        text.contains("no return: 4 at or above max range"),
+        "{text}"
+    );
+}

@@ -74,6 +74,8 @@ pub struct BagWriter<W: Write + Seek> {
     tf_static: u16,
     /// The `PoseStamped` channels added so far, by topic.
     poses: BTreeMap<String, u16>,
+    /// The `/tf` channel, added with the first transform.
+    tf: Option<u16>,
     sequence: u32,
     static_written: bool,
 }
@@ -117,6 +119,7 @@ impl<W: Write + Seek> BagWriter<W> {
             odometry,
             tf_static,
             poses: BTreeMap::new(),
+            tf: None,
             sequence: 0,
             static_written: false,
         })
@@ -215,6 +218,30 @@ impl<W: Write + Seek> BagWriter<W> {
             }
         };
         let data = encode_pose_stamped(&stamped(t_s, frame, BASE_FRAME, pose));
+        self.write(id, t_s, &data)
+    }
+
+    /// Writes one transform on `/tf` (`tf2_msgs/msg/TFMessage`, its channel added with the
+    /// first one): the pose of `child` in `parent` at `t_s`. For robots whose poses are only
+    /// on TF (`grovemap map --tf-odometry PARENT,CHILD` reads them back).
+    ///
+    /// Errors: as [`BagWriter::write_scan`].
+    pub fn write_transform(
+        &mut self,
+        t_s: f64,
+        parent: &str,
+        child: &str,
+        pose: Pose2,
+    ) -> Result<()> {
+        let id = match self.tf {
+            Some(id) => id,
+            None => {
+                let id = add_channel(&mut self.mcap, "/tf", TF_TYPE, false)?;
+                self.tf = Some(id);
+                id
+            }
+        };
+        let data = encode_tf_message(&[stamped(t_s, parent, child, pose)]);
         self.write(id, t_s, &data)
     }
 
