@@ -361,10 +361,72 @@ fn a_crash_mid_save_leaves_the_old_or_the_new_file() {
         "{runs} kills (save takes {save_time:?}): {mid_write} interrupted a save; the file held the first map {} times, the second {} times",
         seen[0], seen[1]
     );
-    assert!(
-        mid_write > 0,
-        "no kill landed mid-save; the test proved nothing"
-    );
+    // Where the kills land is the scheduler's business, so it is reported, not asserted; the
+    // deterministic test below aborts inside a save at chosen byte counts.
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+const ABORT_ENV: &str = "GROVEMAP_IO_ABORT_CHILD";
+
+#[test]
+fn an_abort_at_any_byte_of_a_save_leaves_the_old_file() {
+    // Child: write the first N bytes of the new map through `write_atomic` (what `save_map`
+    // does), flush them to the file, and abort the process inside the save.
+    if let Some(spec) = std::env::var_os(ABORT_ENV) {
+        let spec = spec.into_string().unwrap();
+        let (n, path) = spec.split_once(':').unwrap();
+        let n: usize = n.parse().unwrap();
+        let bytes = encode_map(&crash_maps()[1]);
+        let _ = grovemap_io::write_atomic(Path::new(path), |w| {
+            use std::io::Write as _;
+            w.write_all(&bytes[..n])?;
+            w.flush()?;
+            w.get_ref().sync_all()?;
+            std::process::abort()
+        });
+        unreachable!("the child aborts inside the save");
+    }
+    let dir = scratch("abort");
+    let path = dir.join("map.grovemap");
+    let maps = crash_maps();
+    save_map(&path, &maps[0]).unwrap();
+    let old = std::fs::read(&path).unwrap();
+    let len = encode_map(&maps[1]).len();
+    // The start, the header's end, seeded points through the body, the last byte, all of it.
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(23);
+    let mut cuts = vec![0, 1, 16, len - 1, len];
+    cuts.extend((0..6).map(|_| rng.random_range(17..len - 1)));
+    for n in cuts {
+        let status = Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "an_abort_at_any_byte_of_a_save_leaves_the_old_file",
+                "--nocapture",
+                "--test-threads=1",
+            ])
+            .env(ABORT_ENV, format!("{n}:{}", path.display()))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert!(!status.success(), "the child at {n} bytes did not abort");
+        assert_eq!(
+            std::fs::read(&path).unwrap(),
+            old,
+            "an abort after {n} of {len} bytes changed the file"
+        );
+        assert!(load_map(&path).is_ok());
+        // The interrupted save's temporary file is all that is left beside it.
+        let mut others = 0;
+        for e in std::fs::read_dir(&dir).unwrap() {
+            let p = e.unwrap().path();
+            if p != path {
+                others += 1;
+                std::fs::remove_file(p).unwrap();
+            }
+        }
+        assert_eq!(others, 1, "after an abort at {n} bytes");
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 
