@@ -13,6 +13,12 @@ seeded point sets:
 - Scott's rule: `gaussian_kde`'s default, whose kernel covariance is the data covariance
   times `n^(-1/3)` in 2-D; grovemap's `BandwidthRule::Scott` takes its diagonal,
   `h_j = sd_j n^(-1/6)` (sd with the `n - 1` divisor, as `np.cov`).
+- Silverman's robust rule, `h_j = min(sd_j, IQR_j / 1.349) n^(-1/6)` (sd when the IQR is 0):
+  no library has this 2-D form (R's `bw.nrd0` and statsmodels' `bw_silverman` are 1-D, with
+  0.9 and `n^(-1/5)`), so the formula is grovemap's and the reference is NumPy's: `np.std`
+  with `ddof=1` and the quartiles of `np.percentile` (linear interpolation, its default),
+  which grovemap's selection-based quantile must reproduce. Two cases exist for it: outliers,
+  where the IQR branch wins, and a majority of repeats, where the IQR is 0.
 
 Points lie on the centres of the store's position quanta (cell 2 m, origin 0: quantum
 2 / 65536 m, exact in binary), so the store reads back exactly the positions the references
@@ -21,6 +27,7 @@ saw. Each file (whitespace separated, `#` comment lines):
     name <case>
     bandwidth <hx> <hy>
     scott <hx> <hy>                 # gaussian_kde's sqrt(diag(covariance))
+    silverman <hx> <hy>             # NumPy's std and percentiles in the robust rule
     points <N>
     <x> <y>                         # N lines
     queries <M>
@@ -60,11 +67,23 @@ def reference(points, queries, hx, hy):
     return kde.evaluate(queries.T)
 
 
+def silverman(points):
+    n = len(points)
+    h = []
+    for v in points.T:
+        sd = np.std(v, ddof=1)
+        iqr = np.percentile(v, 75) - np.percentile(v, 25)
+        h.append((min(sd, iqr / 1.349) if iqr > 0 else sd) * n ** (-1.0 / 6.0))
+    return h
+
+
 def write(name, points, queries, hx, hy):
     dens = reference(points, queries, hx, hy)
     scott = np.sqrt(np.diag(gaussian_kde(points.T).covariance))
-    lines = [f"# scipy {scipy.__version__} gaussian_kde",
+    silv = silverman(points)
+    lines = [f"# scipy {scipy.__version__} gaussian_kde, numpy {np.__version__}",
              f"name {name}", f"bandwidth {r(hx)} {r(hy)}", f"scott {r(scott[0])} {r(scott[1])}",
+             f"silverman {r(silv[0])} {r(silv[1])}",
              f"points {len(points)}"]
     lines += [f"{r(x)} {r(y)}" for x, y in points]
     lines.append(f"queries {len(queries)}")
@@ -93,6 +112,17 @@ def main():
     pts = np.vstack([np.repeat(spots, 20, axis=0), on_quanta(rng.uniform(1, 9, (300, 2)))])
     q = np.vstack([spots + rng.normal(0, 0.03, spots.shape), rng.uniform(0, 10, (200, 2))])
     write("repeats_narrow", pts, q, 0.05, 0.05)
+    # Outliers: a tight cluster and a few far points (Silverman's IQR branch wins).
+    pts = on_quanta(np.vstack([rng.normal((10, 10), (0.5, 0.3), (500, 2)),
+                               rng.uniform(0, 60, (15, 2))]))
+    q = np.vstack([pts[rng.choice(500, 100)] + rng.normal(0, 0.2, (100, 2)),
+                   rng.uniform(0, 60, (60, 2))])
+    write("outliers_robust", pts, q, 0.25, 0.25)
+    # A majority at one spot (a parked machine): both IQRs 0, so the sd is used.
+    spot = on_quanta(np.array([[4.0, 7.0]]))
+    pts = np.vstack([np.repeat(spot, 300, axis=0), on_quanta(rng.uniform(0, 10, (200, 2)))])
+    q = np.vstack([spot + rng.normal(0, 0.1, (80, 2)), rng.uniform(0, 10, (80, 2))])
+    write("majority_repeats", pts, q, 0.2, 0.2)
 
 
 if __name__ == "__main__":

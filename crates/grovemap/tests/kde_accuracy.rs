@@ -171,8 +171,7 @@ fn bandwidth_rules_follow_their_formulas() {
     let sd = (xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
     let scott = BandwidthRule::Scott.select(&store).unwrap();
     assert!((scott.hx() - sd * n.powf(-1.0 / 6.0)).abs() < 1e-9 * scott.hx());
-    let silverman = BandwidthRule::Silverman.select(&store).unwrap();
-    assert!(silverman.hx() <= scott.hx() + 1e-12);
+    // Silverman's rule is checked against NumPy in `kde_point_reference.rs`.
     // Too few points, or none spread, is an error rather than a NaN bandwidth.
     let mut one = ObservationStore::builder().build().unwrap();
     one.insert(Observation::new(1.0, 1.0, 0.0)).unwrap();

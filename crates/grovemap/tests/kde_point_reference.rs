@@ -1,13 +1,15 @@
 //! Point densities and Scott's rule against the committed vectors of SciPy 1.17.1's
-//! `gaussian_kde` (a direct sum; its kernel covariance set to the bandwidth matrix), written
-//! by `tools/reference/kde_point_vectors.py`.
+//! `gaussian_kde` (a direct sum; its kernel covariance set to the bandwidth matrix), and
+//! Silverman's robust rule against NumPy's standard deviation and percentiles, written by
+//! `tools/reference/kde_point_vectors.py`.
 //!
 //! Tolerances from the arithmetic: a density is a sum of `N <= 2000` kernels, each exact to a
 //! few ulps, so both sums agree to about `N * 2^-52 < 5e-13` of the sum; the windowed
 //! [`Kde::density`] may also drop kernels below `eps` of the peak (`|f_r - f| <= eps
 //! phi_H(0)`, see [`Accuracy`]). Densities below `1e-6` of the peak (the convention of the
 //! peer benchmarks) are only checked to be below it on both sides. Scott's bandwidths are one square root of a variance apart:
-//! `1e-12` relative.
+//! `1e-12` relative; Silverman's too, or one linear interpolation between the same two order
+//! statistics (a few ulps).
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
 
@@ -19,6 +21,7 @@ struct Case {
     name: String,
     bandwidth: (f64, f64),
     scott: (f64, f64),
+    silverman: (f64, f64),
     points: Vec<Point2>,
     queries: Vec<(Point2, f64)>,
 }
@@ -40,6 +43,7 @@ fn parse(file: &Path) -> Case {
         name: String::new(),
         bandwidth: (0.0, 0.0),
         scott: (0.0, 0.0),
+        silverman: (f64::NAN, f64::NAN),
         points: Vec::new(),
         queries: Vec::new(),
     };
@@ -47,13 +51,13 @@ fn parse(file: &Path) -> Case {
         let (key, rest) = line.split_once(' ').unwrap_or((line, ""));
         match key {
             "name" => case.name = rest.to_owned(),
-            "bandwidth" | "scott" => {
+            "bandwidth" | "scott" | "silverman" => {
                 let v = nums(rest);
                 let pair = (v[0], v[1]);
-                if key == "scott" {
-                    case.scott = pair;
-                } else {
-                    case.bandwidth = pair;
+                match key {
+                    "scott" => case.scott = pair,
+                    "silverman" => case.silverman = pair,
+                    _ => case.bandwidth = pair,
                 }
             }
             "points" | "queries" => {
@@ -82,7 +86,7 @@ fn cases() -> Vec<Case> {
         .filter(|p| p.extension().is_some_and(|e| e == "txt"))
         .collect();
     files.sort();
-    assert_eq!(files.len(), 3, "{}", dir.display());
+    assert_eq!(files.len(), 5, "{}", dir.display());
     files.iter().map(|f| parse(f)).collect()
 }
 
@@ -173,4 +177,39 @@ fn scotts_rule_matches_scipy() {
             );
         }
     }
+}
+
+#[test]
+fn silvermans_robust_rule_matches_numpy() {
+    let (mut iqr_branch, mut sd_fallback) = (0, 0);
+    for case in cases() {
+        assert!(
+            case.silverman.0.is_finite(),
+            "{}: no silverman line",
+            case.name
+        );
+        let s = store(&case.points);
+        let h = BandwidthRule::Silverman.select(&s).unwrap();
+        let scott = BandwidthRule::Scott.select(&s).unwrap();
+        for (ours, theirs, scott, axis) in [
+            (h.hx(), case.silverman.0, scott.hx(), "x"),
+            (h.hy(), case.silverman.1, scott.hy(), "y"),
+        ] {
+            assert!(
+                (ours - theirs).abs() <= 1e-12 * theirs,
+                "{} {axis}: Silverman {ours} against NumPy's {theirs}",
+                case.name
+            );
+            if theirs < scott * (1.0 - 1e-9) {
+                iqr_branch += 1;
+            } else {
+                sd_fallback += 1;
+            }
+        }
+    }
+    // Both branches are exercised by the committed cases.
+    assert!(
+        iqr_branch > 0 && sd_fallback > 0,
+        "{iqr_branch} {sd_fallback}"
+    );
 }
