@@ -19,6 +19,10 @@ seeded point sets:
   with `ddof=1` and the quartiles of `np.percentile` (linear interpolation, its default),
   which grovemap's selection-based quantile must reproduce. Two cases exist for it: outliers,
   where the IQR branch wins, and a majority of repeats, where the IQR is 0.
+- Rectangle probabilities (`Kde::probability_in`, and `probability_in_rotated` for the
+  isotropic cases): the KDE's mass in a box is, per point, a product of two normal interval
+  masses (the rotated box's along its own axes, the points rotated into its frame), each from
+  SciPy's `special.ndtr` on the side of the mean that avoids cancellation.
 
 Points lie on the centres of the store's position quanta (cell 2 m, origin 0: quantum
 2 / 65536 m, exact in binary), so the store reads back exactly the positions the references
@@ -32,6 +36,10 @@ saw. Each file (whitespace separated, `#` comment lines):
     <x> <y>                         # N lines
     queries <M>
     <x> <y> <density>               # M lines
+    rects <K>
+    <x0> <y0> <x1> <y1> <p>         # K lines
+    rotated <K>                     # isotropic cases only
+    <cx> <cy> <half_length> <half_width> <theta> <p>
 
 Usage: .venv/bin/python tools/reference/kde_point_vectors.py [out_dir]
 """
@@ -41,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 import scipy
+from scipy.special import ndtr
 from scipy.stats import gaussian_kde
 
 OUT = Path(sys.argv[1]) if len(sys.argv) > 1 else (
@@ -77,6 +86,36 @@ def silverman(points):
     return h
 
 
+def interval(a, b):
+    """Phi(b) - Phi(a), a <= b, elementwise, from the tail that keeps the digits."""
+    return np.where(a > 0, ndtr(-a) - ndtr(-b), ndtr(b) - ndtr(a))
+
+
+def box_mass(points, x0, y0, x1, y1, hx, hy):
+    px = interval((x0 - points[:, 0]) / hx, (x1 - points[:, 0]) / hx)
+    py = interval((y0 - points[:, 1]) / hy, (y1 - points[:, 1]) / hy)
+    return float(np.mean(px * py))
+
+
+def rotated_mass(points, cx, cy, l, w, theta, h):
+    u = np.array([np.cos(theta), np.sin(theta)])
+    v = np.array([-np.sin(theta), np.cos(theta)])
+    d = points - np.array([cx, cy])
+    local = np.column_stack([d @ u, d @ v])
+    return box_mass(local, -l, -w, l, w, h, h)
+
+
+def boxes(rng, points, k):
+    """`k` boxes: around stored points, of sizes from 0.1 m to 6 m, and one far away."""
+    out = []
+    for i in range(k - 1):
+        c = points[rng.integers(len(points))] + rng.normal(0, 0.5, 2)
+        half = rng.uniform(0.05, 3.0, 2)
+        out.append((c[0] - half[0], c[1] - half[1], c[0] + half[0], c[1] + half[1]))
+    out.append((100.0, 100.0, 101.0, 102.0))
+    return out
+
+
 def write(name, points, queries, hx, hy):
     dens = reference(points, queries, hx, hy)
     scott = np.sqrt(np.diag(gaussian_kde(points.T).covariance))
@@ -88,6 +127,19 @@ def write(name, points, queries, hx, hy):
     lines += [f"{r(x)} {r(y)}" for x, y in points]
     lines.append(f"queries {len(queries)}")
     lines += [f"{r(x)} {r(y)} {r(d)}" for (x, y), d in zip(queries, dens)]
+    # The boxes' own generator, seeded from the case's sizes, so earlier cases stay as they were.
+    rng = np.random.default_rng(len(points) * 7919 + len(queries))
+    rects = boxes(rng, points, 30)
+    lines.append(f"rects {len(rects)}")
+    lines += [" ".join(r(v) for v in b) + " " + r(box_mass(points, *b, hx, hy)) for b in rects]
+    if hx == hy:
+        rot = []
+        for (x0, y0, x1, y1) in boxes(rng, points, 30):
+            c = ((x0 + x1) / 2, (y0 + y1) / 2)
+            l, w, th = (x1 - x0) / 2, (y1 - y0) / 2, float(rng.uniform(-np.pi, np.pi))
+            rot.append((c[0], c[1], l, w, th, rotated_mass(points, c[0], c[1], l, w, th, hx)))
+        lines.append(f"rotated {len(rot)}")
+        lines += [" ".join(r(v) for v in t) for t in rot]
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / f"{name}.txt").write_text("\n".join(lines) + "\n")
     print(f"{name}: {len(points)} points, {len(queries)} queries, peak {dens.max():.4g}")

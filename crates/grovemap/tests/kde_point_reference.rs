@@ -24,6 +24,10 @@ struct Case {
     silverman: (f64, f64),
     points: Vec<Point2>,
     queries: Vec<(Point2, f64)>,
+    /// `(x0, y0, x1, y1, probability)`.
+    rects: Vec<[f64; 5]>,
+    /// `(cx, cy, half_length, half_width, theta, probability)`, isotropic cases only.
+    rotated: Vec<[f64; 6]>,
 }
 
 fn parse(file: &Path) -> Case {
@@ -46,6 +50,8 @@ fn parse(file: &Path) -> Case {
         silverman: (f64::NAN, f64::NAN),
         points: Vec::new(),
         queries: Vec::new(),
+        rects: Vec::new(),
+        rotated: Vec::new(),
     };
     while let Some(line) = lines.next() {
         let (key, rest) = line.split_once(' ').unwrap_or((line, ""));
@@ -69,6 +75,17 @@ fn parse(file: &Path) -> Case {
                         case.points.push(p);
                     } else {
                         case.queries.push((p, v[2]));
+                    }
+                }
+            }
+            "rects" | "rotated" => {
+                let n: usize = rest.trim().parse().unwrap();
+                for _ in 0..n {
+                    let v = nums(lines.next().unwrap());
+                    if key == "rects" {
+                        case.rects.push(v.try_into().unwrap());
+                    } else {
+                        case.rotated.push(v.try_into().unwrap());
                     }
                 }
             }
@@ -211,5 +228,55 @@ fn silvermans_robust_rule_matches_numpy() {
     assert!(
         iqr_branch > 0 && sd_fallback > 0,
         "{iqr_branch} {sd_fallback}"
+    );
+}
+
+#[test]
+fn rectangle_probabilities_match_scipy() {
+    // Each point's mass is a product of two normal intervals, each within a few ulps of
+    // SciPy's `ndtr` on the same side of the mean; the window leaves out at most eps / 2.
+    let eps = 1e-12;
+    let (mut rects, mut rotated, mut worst) = (0, 0, 0.0f64);
+    for case in cases() {
+        let s = store(&case.points);
+        let (hx, hy) = case.bandwidth;
+        let kde = Kde::with_accuracy(
+            &s,
+            Bandwidth::new(hx, hy).unwrap(),
+            Accuracy::relative_to_peak(eps).unwrap(),
+        );
+        let tol = |p: f64| 1e-13 * p.max(1e-3) + eps / 2.0;
+        for r in &case.rects {
+            let rect =
+                grovemap::Rect::new(Point2::new(r[0], r[1]), Point2::new(r[2], r[3])).unwrap();
+            let got = kde.probability_in(&rect);
+            assert!(
+                (got - r[4]).abs() <= tol(r[4]),
+                "{}: {r:?}: {got:e} against SciPy's {:e}",
+                case.name,
+                r[4]
+            );
+            worst = worst.max((got - r[4]).abs());
+            rects += 1;
+        }
+        assert_eq!(case.rotated.is_empty(), hx != hy, "{}", case.name);
+        for r in &case.rotated {
+            let got = kde
+                .probability_in_rotated(Point2::new(r[0], r[1]), r[2], r[3], r[4])
+                .unwrap();
+            assert!(
+                (got - r[5]).abs() <= tol(r[5]),
+                "{}: rotated {r:?}: {got:e} against SciPy's {:e}",
+                case.name,
+                r[5]
+            );
+            worst = worst.max((got - r[5]).abs());
+            rotated += 1;
+        }
+    }
+    eprintln!("{rects} boxes, {rotated} rotated boxes: worst absolute difference {worst:.2e}");
+    assert!(
+        rects >= 100 && rotated >= 100,
+        "{rects} boxes, {rotated} rotated"
     );
 }
