@@ -40,14 +40,52 @@ fn bounded_weed_map_is_close_to_the_unbounded_one() {
     let a = spec.resolution_m().powi(2);
     let c = compare_grids(fu.values(), fb.values(), a).unwrap();
     eprintln!("{c:?}");
-    // The bounded store is a uniform 1000-point subsample of the unbounded one, so the
-    // bounded map is the unbounded one plus sampling noise. Binned on the 128^2 grid (0.44 m
-    // cells, about the bandwidth), the hits fall in roughly 300 occupied cells: ~3 points per
-    // cell, a relative noise of ~1/sqrt(3) on each occupied cell, against a signal whose
-    // cell-to-cell spread (empty ground vs patches) is several times its mean. That bounds the
-    // correlation to about 1 / sqrt(1 + 1/3 / CV^2) > 0.85 for CV >= 1.5; this seed gives 0.93
-    // and the full-size default run 0.82 on a finer grid, so 0.8 leaves room for other seeds.
-    assert!(c.correlation > 0.8, "{c:?}");
+    // The bounded store should be a uniform 1000-point subsample of the unbounded one (alpha
+    // = 1), so its map's correlation with the unbounded map should look like that of such
+    // subsamples. The null distribution from the data itself: R seeded uniform 1000-subsets
+    // of the same hits, each mapped the same way. The bounded map must not fall below the
+    // one-sided prediction bound mean - t_(R-1) sd sqrt(1 + 1/R) at 1e-3 (a store that kept
+    // a biased subset, say the oldest or the newest hits, correlates worse).
+    use rand::{RngExt as _, SeedableRng as _};
+    const R: usize = 19;
+    let all: Vec<grovemap::Observation> = unbounded.iter().collect();
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(2018);
+    let mut null = Vec::with_capacity(R);
+    for _ in 0..R {
+        let mut idx: Vec<usize> = (0..all.len()).collect();
+        for i in 0..1000 {
+            let j = rng.random_range(i..idx.len());
+            idx.swap(i, j);
+        }
+        let mut s = grovemap::ObservationStore::builder()
+            .unbounded()
+            .build()
+            .unwrap();
+        for &i in &idx[..1000] {
+            s.insert(all[i]).unwrap();
+        }
+        let (fs, _) = kde_map(&s, &spec).unwrap();
+        null.push(
+            compare_grids(fu.values(), fs.values(), a)
+                .unwrap()
+                .correlation,
+        );
+    }
+    let m = null.iter().sum::<f64>() / R as f64;
+    let sd = (null.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (R - 1) as f64).sqrt();
+    let t = statrs::distribution::StudentsT::new(0.0, 1.0, (R - 1) as f64)
+        .map(|d| statrs::distribution::ContinuousCDF::inverse_cdf(&d, 1.0 - 1e-3))
+        .unwrap();
+    let bound = m - t * sd * (1.0 + 1.0 / R as f64).sqrt();
+    eprintln!(
+        "bounded map correlation {:.4}; uniform 1000-subsets: mean {m:.4}, sd {sd:.4}, bound {bound:.4}",
+        c.correlation
+    );
+    assert!(
+        c.correlation > bound,
+        "bounded map correlation {} below the uniform subsets' bound {bound} (mean {m}, sd {sd})",
+        c.correlation
+    );
 }
 
 #[test]
