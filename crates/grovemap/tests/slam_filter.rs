@@ -243,11 +243,14 @@ fn nees_run(seed: u64) -> Vec<f64> {
 
 #[test]
 fn pose_nees_stays_within_chi_square_bounds_over_seeded_runs() {
-    // M runs; at scan k the average NEES times M is chi-square with 3M degrees of freedom if
-    // the filter is consistent (Bar-Shalom, Li and Kirubarajan, Section 5.4). We check (a) that
-    // the time average of the run-averaged NEES lies in the two-sided 99% interval of
-    // chi2(3M)/M (averaging over time only narrows its spread, so this is conservative), and
-    // (b) that at most 15% of the scans fall outside the two-sided 95% interval (5% expected).
+    // M independent runs; at scan k the pose NEES of a consistent filter is chi-square with 3
+    // degrees of freedom, so the run average at k times M is chi-square with 3M (Bar-Shalom, Li
+    // and Kirubarajan, Section 5.4). Two tests, each at a family-wise 1e-3:
+    // (a) every scan's run average lies in the chi2(3M)/M interval at 1e-3 / scans two-sided
+    //     (Bonferroni over the scans; the runs are independent at each scan, the scans not);
+    // (b) each run's time-averaged NEES is one independent draw whose mean is 3: Student's t
+    //     on the M of them, two-sided at 1e-3. It has the power (a) lacks: a filter that is
+    //     30 % overconfident moves the mean to about 3.9, several standard errors away.
     let runs: u64 = std::env::var("GROVEMAP_NEES_RUNS")
         .ok()
         .and_then(|s| s.parse().ok())
@@ -256,23 +259,41 @@ fn pose_nees_stays_within_chi_square_bounds_over_seeded_runs() {
     let scans = per_run[0].len();
     let m = runs as f64;
     let chi = ChiSquared::new(3.0 * m).unwrap();
-    let (lo99, hi99) = (chi.inverse_cdf(0.005) / m, chi.inverse_cdf(0.995) / m);
-    let (lo95, hi95) = (chi.inverse_cdf(0.025) / m, chi.inverse_cdf(0.975) / m);
+    let level = 1e-3 / scans as f64;
+    let (lo, hi) = (
+        chi.inverse_cdf(level / 2.0) / m,
+        chi.inverse_cdf(1.0 - level / 2.0) / m,
+    );
     let avg: Vec<f64> = (0..scans)
         .map(|k| per_run.iter().map(|r| r[k]).sum::<f64>() / m)
         .collect();
-    let overall = avg.iter().sum::<f64>() / scans as f64;
-    let outside = avg.iter().filter(|&&a| a < lo95 || a > hi95).count();
+    let outside: Vec<(usize, f64)> = avg
+        .iter()
+        .copied()
+        .enumerate()
+        .filter(|&(_, a)| a < lo || a > hi)
+        .collect();
+    let run_means: Vec<f64> = per_run
+        .iter()
+        .map(|r| r.iter().sum::<f64>() / r.len() as f64)
+        .collect();
+    let mean = run_means.iter().sum::<f64>() / m;
+    let sd = (run_means.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (m - 1.0)).sqrt();
+    let t = (mean - 3.0) / (sd / m.sqrt());
+    let t_crit = statrs::distribution::StudentsT::new(0.0, 1.0, m - 1.0)
+        .unwrap()
+        .inverse_cdf(1.0 - 5e-4);
     eprintln!(
-        "{runs} runs x {scans} scans: time-averaged NEES {overall:.3} (99% [{lo99:.3}, {hi99:.3}]), \
-         {outside} scans outside the 95% interval"
+        "{runs} runs x {scans} scans: per-scan interval [{lo:.3}, {hi:.3}], {} outside; \
+         time-averaged NEES {mean:.3} (sd over runs {sd:.3}), t {t:.2} (critical {t_crit:.2})",
+        outside.len()
     );
     assert!(
-        overall > lo99 && overall < hi99,
-        "time-averaged NEES {overall:.3} outside [{lo99:.3}, {hi99:.3}]"
+        outside.is_empty(),
+        "scans outside [{lo:.3}, {hi:.3}]: {outside:?}"
     );
     assert!(
-        outside as f64 <= 0.15 * scans as f64,
-        "{outside} of {scans} scans outside the 95% interval [{lo95:.3}, {hi95:.3}]; averages {avg:?}"
+        t.abs() < t_crit,
+        "time-averaged NEES {mean:.3} over {runs} runs: t = {t:.2}, beyond {t_crit:.2}"
     );
 }
