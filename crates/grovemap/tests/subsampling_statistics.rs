@@ -149,6 +149,7 @@ fn c_forgetting_factor_favours_recent_observations_as_documented() {
     let alpha = 0.5;
     let mut counts = vec![0.0; BINS];
     let mut predicted = [0.0; BINS];
+    let mut run_totals = Vec::new();
     for run in 0..RUNS {
         let mut s = store(Policy::EqualProbability { alpha }, run);
         let ps = stream(&mut s, run);
@@ -168,10 +169,14 @@ fn c_forgetting_factor_favours_recent_observations_as_documented() {
             suffix[s] = suffix[s + 1] * rho[s];
         }
         let mut p_arrival = 1.0;
+        let mut run_total = 0.0;
         for a in 0..PERIODS {
-            predicted[a * BINS / PERIODS] += N_T as f64 * p_arrival * suffix[a];
+            let e = N_T as f64 * p_arrival * suffix[a];
+            predicted[a * BINS / PERIODS] += e;
+            run_total += e;
             p_arrival *= rho[a].powf(alpha);
         }
+        run_totals.push(run_total / C as f64);
     }
     // Monotone rise with arrival time.
     for b in 1..BINS {
@@ -190,8 +195,17 @@ fn c_forgetting_factor_favours_recent_observations_as_documented() {
         stat < critical(BINS - 1),
         "chi-square {stat:.2}; counts {counts:?}; expected {expected:?}"
     );
-    // The formula's total is itself right to within a few percent (it ignores O(1/C) terms).
-    assert!((scale - 1.0).abs() < 0.02, "scale {scale}");
+    // The formula's total, run by run, against the C each run holds: the mean ratio within 4
+    // standard errors (two-sided 6e-5) of 1, give or take the O(1/C) terms the formula
+    // ignores (allowed up to 1/C, 0.5 % here).
+    let n = run_totals.len() as f64;
+    let mean = run_totals.iter().sum::<f64>() / n;
+    let se = (run_totals.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    eprintln!("(c) predicted total / C: mean {mean:.5}, se {se:.5}, scale {scale:.4}");
+    assert!(
+        (mean - 1.0).abs() < 4.0 * se + 1.0 / C as f64,
+        "predicted total / C {mean} (se {se})"
+    );
 }
 
 #[test]
