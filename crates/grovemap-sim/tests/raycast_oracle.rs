@@ -1,10 +1,31 @@
-//! The grid ray caster against the brute-force oracle, on random circles and rays.
+//! The grid ray caster against a brute-force oracle, on random circles and rays. The oracle
+//! is the test's own (every circle, by projecting its centre on the ray), sharing no code with
+//! the caster's `ray_circle`; the library's `cast_brute_force` is checked against it too.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)]
 
 use grovemap::{Point2, Vector2};
-use grovemap_sim::{Circle, CircleGrid, Scenario, World, cast_brute_force};
+use grovemap_sim::{Circle, CircleGrid, Scenario, World};
 use proptest::prelude::*;
+
+/// The nearest entry into any circle along the unit ray `o + t d`, `0 <= t <= max`: the
+/// centre's projection `t_c = (c - o) . d` and its distance `h` from the ray give the entry at
+/// `t_c - sqrt(r^2 - h^2)`. A ray starting inside a circle does not see it; one pointing away
+/// from a circle's centre misses it.
+fn cast_brute_force(cs: &[Circle], o: Point2, d: Vector2, max: f64) -> Option<f64> {
+    cs.iter()
+        .filter_map(|c| {
+            let v = c.center - o;
+            let r2 = c.radius_m * c.radius_m;
+            let tc = v.dot(&d);
+            let h2 = v.norm_squared() - tc * tc;
+            (v.norm_squared() >= r2 && tc >= 0.0 && h2 <= r2).then(|| tc - (r2 - h2).sqrt())
+        })
+        .fold(None, |best: Option<f64>, t| {
+            Some(best.map_or(t, |b| b.min(t)))
+        })
+        .filter(|&t| t <= max)
+}
 
 fn circles() -> impl Strategy<Value = Vec<Circle>> {
     prop::collection::vec(
@@ -32,6 +53,11 @@ proptest! {
             let d = Vector2::new(a.cos(), a.sin());
             let got = grid.cast(o, d, max);
             let want = cast_brute_force(&cs, o, d, max);
+            let library = grovemap_sim::cast_brute_force(&cs, o, d, max);
+            prop_assert_eq!(library.is_some(), want.is_some(), "library {:?} vs {:?}", library, want);
+            if let (Some(l), Some(w)) = (library, want) {
+                prop_assert!((l - w).abs() < 1e-9, "library {l} vs {w}");
+            }
             match (got, want) {
                 (Some(g), Some(w)) => prop_assert!((g - w).abs() < 1e-9, "{g} vs {w}"),
                 (None, None) => {}
