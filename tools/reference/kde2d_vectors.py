@@ -129,6 +129,15 @@ def main():
                ((8.0, 32.0), (2.0, 18.0)), stride=8)
     write_case("edges_472_n64", edges_case(np.random.default_rng(11)), 64,
                ((0.0, 64.0), (0.0, 32.0)), stride=1)
+    # The sizes of the speed goal (512^2, 1024^2). On the multimodal set grovemap answers most
+    # of the root's evaluations with its series in time instead of sweeps (its unit test
+    # `the_reference_cases_at_512_and_1024_take_the_series` checks that it does); on the
+    # mixture at 1024^2 it sweeps throughout.
+    multi = multimodal(np.random.default_rng(512), 8000)
+    write_case("multimodal_8000_n512", multi, 512, ((-5.0, 65.0), (-5.0, 55.0)), stride=32)
+    write_case("multimodal_8000_n1024", multi, 1024, ((-5.0, 65.0), (-5.0, 55.0)), stride=64)
+    write_case("mixture_4000_n1024", mixture(np.random.default_rng(1024), 4000), 1024,
+               mix_limits, stride=64)
 
 
 if __name__ == "__main__":

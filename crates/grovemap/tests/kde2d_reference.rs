@@ -97,7 +97,7 @@ fn cases() -> Vec<PathBuf> {
         .collect();
     files.sort();
     assert!(
-        files.len() >= 6,
+        files.len() >= 9,
         "expected the committed vectors in {}",
         dir.display()
     );

@@ -1757,6 +1757,64 @@ mod tests {
         assert!(worst < 1e-12 * slow.max_density(), "{n}: density {worst:e}");
     }
 
+    /// The points, grid size and limits of a committed kde-diffusion reference case.
+    fn reference_case(name: &str) -> (Vec<Point2>, usize, Rect) {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("tests/data/kde2d")
+            .join(format!("{name}.txt"));
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{name}: {e}"));
+        let mut lines = text.lines().filter(|l| !l.starts_with('#'));
+        let (mut n, mut limits, mut pts) = (0, None, Vec::new());
+        let nums = |l: &str| -> Vec<f64> {
+            l.split_whitespace()
+                .skip(1)
+                .map(|v| v.parse().unwrap_or(f64::NAN))
+                .collect()
+        };
+        while let Some(l) = lines.next() {
+            match l.split_whitespace().next() {
+                Some("n") => n = nums(l)[0] as usize,
+                Some("limits") => {
+                    let v = nums(l);
+                    limits = Rect::new(Point2::new(v[0], v[2]), Point2::new(v[1], v[3]));
+                }
+                Some("points") => {
+                    for _ in 0..nums(l)[0] as usize {
+                        let v: Vec<f64> = lines
+                            .next()
+                            .unwrap_or_default()
+                            .split_whitespace()
+                            .map(|x| x.parse().unwrap_or(f64::NAN))
+                            .collect();
+                        pts.push(Point2::new(v[0], v[1]));
+                    }
+                }
+                _ => {}
+            }
+        }
+        (
+            pts,
+            n,
+            limits.unwrap_or_else(|| panic!("{name}: no limits")),
+        )
+    }
+
+    #[test]
+    fn the_reference_cases_at_512_and_1024_take_the_series() {
+        // `tests/kde2d_reference.rs` checks these cases against kde-diffusion; this checks
+        // that the series in time answered part of their chains, so that path is the one
+        // checked against the independent implementation at the sizes of the speed goal.
+        for name in ["multimodal_8000_n512", "multimodal_8000_n1024"] {
+            let (pts, n, lim) = reference_case(name);
+            assert!(n >= 512 && pts.len() >= 1000, "{name}");
+            let (_, stats) = estimate(&pts, n, lim, Binning::Histogram, true).unwrap();
+            assert!(
+                stats.expansions >= 1 && stats.expanded >= 1,
+                "{name}: {stats:?}"
+            );
+        }
+    }
+
     #[test]
     fn a_root_outside_the_first_series_gets_a_second() {
         // 2000 points in three tight blobs: Brent's iterate that builds the first order-5
