@@ -119,6 +119,18 @@ pub fn point(s: &str) -> Result<Point2> {
 /// (clap does for the flags checked with [`rect_arg`] or [`window_arg`]).
 pub fn rect(s: &str) -> Result<Rect> {
     let v = numbers(s, 4, "rectangle")?;
+    // Corners in order, as documented: a reversed pair is more likely a mistake (swapped
+    // values, a wrong sign) than a request for the same box.
+    if v[0] > v[2] || v[1] > v[3] {
+        bail!(
+            "rectangle {s:?}: the corners are X0,Y0,X1,Y1 with X0 <= X1 and Y0 <= Y1 ({})",
+            if v[0] > v[2] {
+                format!("X0 {} > X1 {}", v[0], v[2])
+            } else {
+                format!("Y0 {} > Y1 {}", v[1], v[3])
+            }
+        );
+    }
     Rect::new(Point2::new(v[0], v[1]), Point2::new(v[2], v[3]))
         .with_context(|| format!("rectangle {s:?}"))
 }

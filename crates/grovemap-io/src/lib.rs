@@ -42,8 +42,8 @@ pub use log::{
 };
 pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
 pub use nav2::{
-    SpeedMaskFiles, SpeedMaskParams, UNKNOWN_MASK_VALUE, collision_probability_grid,
-    speed_limit_percent, write_nav2_speed_mask,
+    SpeedMaskFiles, SpeedMaskParams, UNKNOWN_MASK_VALUE, check_speed_mask_settings,
+    collision_probability_grid, speed_limit_percent, write_nav2_speed_mask,
 };
 pub use npy::{NpyArray, parse_npy_f64, read_npy_f64, write_npy_f64};
 pub use plot::{

@@ -116,6 +116,41 @@ pub struct SpeedMaskFiles {
     pub yaml: PathBuf,
 }
 
+const MASK_WHAT: &str = "Nav2 speed mask";
+
+/// The checks [`write_nav2_speed_mask`] makes of its settings, for a caller that wants to
+/// refuse bad settings before any work: `name` a plain file name, `k` non-negative and finite,
+/// `p_min` in `[0, 1]`.
+///
+/// ```
+/// use grovemap_io::{SpeedMaskParams, check_speed_mask_settings};
+/// assert!(check_speed_mask_settings("speed_mask", SpeedMaskParams { k: 4.0, p_min: 0.01 }).is_ok());
+/// assert!(check_speed_mask_settings("a/b", SpeedMaskParams { k: 4.0, p_min: 0.01 }).is_err());
+/// assert!(check_speed_mask_settings("m", SpeedMaskParams { k: -1.0, p_min: 0.01 }).is_err());
+/// ```
+pub fn check_speed_mask_settings(name: &str, params: SpeedMaskParams) -> Result<()> {
+    let invalid = |message: String| Error::Invalid {
+        what: MASK_WHAT,
+        message,
+    };
+    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
+        return Err(invalid(format!("{name:?} is not a plain file name")));
+    }
+    if !(params.k.is_finite() && params.k >= 0.0) {
+        return Err(invalid(format!(
+            "k = {} is not a non-negative number",
+            params.k
+        )));
+    }
+    if !(0.0..=1.0).contains(&params.p_min) {
+        return Err(invalid(format!(
+            "p_min = {} is outside [0, 1]",
+            params.p_min
+        )));
+    }
+    Ok(())
+}
+
 /// Writes a Nav2 Speed Filter mask, atomically: `dir/name.pgm` and `dir/name.yaml`.
 ///
 /// `probability` holds per-cell collision probabilities in `[0, 1]` (for example from
@@ -149,28 +184,9 @@ pub fn write_nav2_speed_mask(
     probability: &DensityGrid,
     params: SpeedMaskParams,
 ) -> Result<SpeedMaskFiles> {
-    const WHAT: &str = "Nav2 speed mask";
     let probability = GridView::of(probability);
-    probability.check(WHAT)?;
-    let invalid = |message: String| Error::Invalid {
-        what: WHAT,
-        message,
-    };
-    if name.is_empty() || name.contains(['/', '\\']) || name == "." || name == ".." {
-        return Err(invalid(format!("{name:?} is not a plain file name")));
-    }
-    if !(params.k.is_finite() && params.k >= 0.0) {
-        return Err(invalid(format!(
-            "k = {} is not a non-negative number",
-            params.k
-        )));
-    }
-    if !(0.0..=1.0).contains(&params.p_min) {
-        return Err(invalid(format!(
-            "p_min = {} is outside [0, 1]",
-            params.p_min
-        )));
-    }
+    probability.check(MASK_WHAT)?;
+    check_speed_mask_settings(name, params)?;
     let (w, h) = (probability.width, probability.height);
     let mut pixels = Vec::with_capacity(w * h);
     for j in (0..h).rev() {

@@ -5,8 +5,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{Result, bail};
 use grovemap::kde::DensityGrid;
 use grovemap_io::{
-    SpeedMaskParams, collision_probability_grid, ensure_not_an_input, speed_limit_percent,
-    write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
+    SpeedMaskParams, check_speed_mask_settings, collision_probability_grid, ensure_not_an_input,
+    speed_limit_percent, write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
 };
 
 use grovemap::effort::Layer;
@@ -39,13 +39,38 @@ pub fn run(a: &ExportArgs) -> Result<()> {
     if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() {
         bail!("nothing to export: give --nav2-mask DIR, --csv FILE and/or --npy FILE");
     }
-    for out in outputs(a) {
-        ensure_not_an_input(&out, &[&a.map])?;
+    let outs = outputs(a);
+    for out in &outs {
+        ensure_not_an_input(out, &[&a.map])?;
     }
-    if let (Some(c), Some(n)) = (&a.csv, &a.npy)
-        && (c == n || ensure_not_an_input(c, &[n]).is_err())
-    {
-        bail!("--csv and --npy are both {}: give two files", c.display());
+    // No two outputs one file (the later would overwrite the earlier).
+    for (i, x) in outs.iter().enumerate() {
+        for y in &outs[i + 1..] {
+            let same = std::path::absolute(x).ok() == std::path::absolute(y).ok()
+                || ensure_not_an_input(x, &[y]).is_err();
+            if same {
+                bail!(
+                    "two outputs are the same file {} (--csv, --npy and the --nav2-mask files must differ)",
+                    x.display()
+                );
+            }
+        }
+    }
+    // Every setting checked before any work or any file.
+    if a.nav2_mask.is_some() {
+        let (layer, _) = crate::parse::layer(&a.grid.layer)?;
+        if !matches!(layer, Layer::Hits | Layer::Presence) {
+            bail!(
+                "--nav2-mask takes --layer hits or presence, not {} (export it with --csv or --npy)",
+                layer.name()
+            );
+        }
+        let params = SpeedMaskParams {
+            k: a.k,
+            p_min: a.p_min,
+        };
+        check_speed_mask_settings(&a.mask_name, params)
+            .map_err(|e| anyhow::anyhow!("{e} (--mask-name, --k, --p-min)"))?;
     }
     let map = super::load_map(&a.map)?;
     let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;

@@ -341,7 +341,9 @@ pub(crate) fn no_pose_hint<R>(log: &LogReader<R>) -> String {
 
 pub fn run(a: &MapArgs) -> Result<()> {
     let format = a.format.as_deref().map(format).transpose()?;
-    grovemap_io::ensure_not_an_input(&a.out, &[&a.input])?;
+    let mut inputs: Vec<&std::path::Path> = vec![&a.input];
+    inputs.extend(a.grove.as_deref());
+    grovemap_io::ensure_not_an_input(&a.out, &inputs)?;
     let options = LogOptions {
         strict: a.strict,
         range_max_m: a.range_max,
@@ -364,6 +366,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
         _ => None,
     };
     let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
+    let looks_before = map.looks().map_or(0, |l| l.store().offered());
     let mut log = LogReader::open(&a.input, format, options)?;
     if a.frame_rate.is_some() && log.format() != LogFormat::Pedestrians {
         eprintln!(
@@ -443,6 +446,26 @@ pub fn run(a: &MapArgs) -> Result<()> {
             tally.scans_without_pose,
             a.out.display(),
             no_pose_hint(&log)
+        );
+    }
+    // No hit offered, and either no valid return at all (every reading dropped) or nothing
+    // for the looks either: the file would hold nothing this run saw (an empty map, or an
+    // appended one unchanged); say so instead of writing it. (Valid returns that were all
+    // trees, with looks, are a real map: the places seen and found free.)
+    let looks_after = map.looks().map_or(0, |l| l.store().offered());
+    if map.store().offered() == offered_before
+        && (tally.valid_returns == 0 || looks_after == looks_before)
+    {
+        summary(a, &log, &tally, &map, elapsed, with_grove);
+        anyhow::bail!(
+            "{}: nothing to map ({}), so {} was not written",
+            a.input.display(),
+            if tally.valid_returns == 0 {
+                "no valid return: see the dropped counts above"
+            } else {
+                "every valid return was on a tree, and no looks are recorded"
+            },
+            a.out.display()
         );
     }
     if let Some(g) = &a.grid {

@@ -65,6 +65,14 @@ impl BagRecorder {
         inputs: &[&Path],
     ) -> Result<Self> {
         super::check_output_file("--bag", path)?;
+        // An MCAP file's name: also keeps the bag off the run's own outputs (report.json,
+        // maps, figures, CSV), which a bag of the same name would silently replace.
+        anyhow::ensure!(
+            path.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("mcap")),
+            "--bag {}: the bag's name must end in .mcap (an MCAP file)",
+            path.display()
+        );
         for p in [path.to_path_buf(), grove_path(path), truth_path(path)] {
             grovemap_io::ensure_not_an_input(&p, inputs)?;
         }

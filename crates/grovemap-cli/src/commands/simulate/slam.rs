@@ -196,6 +196,9 @@ pub(crate) fn truth_path(log: &Path) -> PathBuf {
 }
 
 pub fn run(a: &SimulateSlamArgs) -> Result<()> {
+    super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
+    // --out first, so that a --log or --bag inside it is accepted as it is elsewhere.
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     if let Some(log) = &a.log {
         super::check_output_file("--log", log)?;
     }
@@ -220,7 +223,6 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
             }
         }
     }
-    super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
     let mut scenario = Scenario::paper_weeds();
     scenario.seed = a.seed;
     scenario.grove.rows = a.rows;
@@ -234,7 +236,6 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
             margin_m,
         };
     }
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
     let config = SlamEvalConfig {
         delta_m: a.delta,
         slam: None,

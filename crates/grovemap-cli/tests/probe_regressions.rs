@@ -1,0 +1,225 @@
+//! Defects a probe of the command line found (session of 2026-12-25): each test is one
+//! defect, named for what now holds.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // a panic is a test failure report
+
+mod common;
+
+use common::{grovemap, grovemap_ok, scratch_dir};
+use std::path::{Path, PathBuf};
+
+fn scratch(name: &str) -> PathBuf {
+    scratch_dir("probe", name)
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// `grovemap args` must fail with `what` in its message.
+fn refused(args: &[&str], what: &str) -> String {
+    let o = grovemap(args);
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "grovemap {args:?} succeeded");
+    assert!(err.contains(what), "grovemap {args:?}: {err}");
+    err
+}
+
+/// Ten scans from (0, 0) facing +x, three beams: a tree 2 m ahead, something 1 m to the left.
+fn scans(dir: &Path) -> PathBuf {
+    let log = dir.join("scans.csv");
+    let mut text = String::from("t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n");
+    for i in 0..10 {
+        text += &format!("{}.0,0,0,0,-1.5707963,1.5707963,30,30,1.85,1.0\n", i);
+    }
+    std::fs::write(&log, text).unwrap();
+    log
+}
+
+/// A demo map to export and render.
+fn demo_map(dir: &Path) -> PathBuf {
+    let out = dir.join("demo");
+    grovemap_ok(&[
+        "demo",
+        "--observations",
+        "20000",
+        "--quota",
+        "500",
+        "--out",
+        s(&out),
+    ]);
+    out.join("map.grovemap")
+}
+
+#[test]
+fn map_refuses_to_write_over_its_grove() {
+    let dir = scratch("grove-as-output");
+    let log = scans(&dir);
+    let trees = dir.join("trees.csv");
+    std::fs::write(&trees, "x,y\n2.0,0.0\n").unwrap();
+    let before = std::fs::read(&trees).unwrap();
+    refused(
+        &[
+            "map",
+            "--input",
+            s(&log),
+            "--grove",
+            s(&trees),
+            "--out",
+            s(&trees),
+        ],
+        "this output is the input",
+    );
+    assert_eq!(std::fs::read(&trees).unwrap(), before);
+}
+
+#[test]
+fn a_log_with_no_valid_return_leaves_the_map_alone() {
+    let dir = scratch("nothing-to-map");
+    let log = scans(&dir);
+    let out = dir.join("m.grovemap");
+    grovemap_ok(&["map", "--input", s(&log), "--out", s(&out)]);
+    let before = std::fs::read(&out).unwrap();
+    // Every return is at or beyond the given maximum (CSV scans carry theirs: make a log
+    // whose maximum is below every reading).
+    let short = dir.join("short.csv");
+    let text = std::fs::read_to_string(&log)
+        .unwrap()
+        .replace(",30,30,", ",0.5,30,");
+    std::fs::write(&short, text).unwrap();
+    refused(
+        &["map", "--input", s(&short), "--out", s(&out)],
+        "nothing to map (no valid return",
+    );
+    assert_eq!(
+        std::fs::read(&out).unwrap(),
+        before,
+        "the old map is intact"
+    );
+    // Valid returns that are all trees, with no looks: nothing either.
+    let trees = dir.join("trees.csv");
+    std::fs::write(&trees, "x,y\n2.0,0.0\n0.0,1.0\n").unwrap();
+    refused(
+        &[
+            "map",
+            "--input",
+            s(&log),
+            "--grove",
+            s(&trees),
+            "--slam",
+            "false",
+            "--no-looks",
+            "--out",
+            s(&out),
+        ],
+        "every valid return was on a tree",
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    // With looks, the same log is a real map: the places seen and found free.
+    let free = dir.join("free.grovemap");
+    grovemap_ok(&[
+        "map",
+        "--input",
+        s(&log),
+        "--grove",
+        s(&trees),
+        "--slam",
+        "false",
+        "--out",
+        s(&free),
+    ]);
+    assert!(free.is_file());
+}
+
+#[test]
+fn export_checks_every_setting_and_output_before_writing() {
+    let dir = scratch("export-upfront");
+    let map = demo_map(&dir);
+    let (csv, npy, mask) = (dir.join("g.csv"), dir.join("g.npy"), dir.join("mask"));
+    for (extra, what) in [
+        (vec!["--k", "-1"], "k = -1"),
+        (vec!["--p-min", "2"], "p_min = 2"),
+        (vec!["--mask-name", ""], "not a plain file name"),
+    ] {
+        let mut args = vec![
+            "export",
+            s(&map),
+            "--csv",
+            s(&csv),
+            "--npy",
+            s(&npy),
+            "--nav2-mask",
+            s(&mask),
+        ];
+        args.extend(extra);
+        refused(&args, what);
+        assert!(!csv.exists() && !npy.exists() && !mask.exists(), "{what}");
+    }
+    // A CSV where the mask's PGM goes: one would overwrite the other.
+    let pgm = mask.join("speed_mask.pgm");
+    refused(
+        &["export", s(&map), "--nav2-mask", s(&mask), "--csv", s(&pgm)],
+        "two outputs are the same file",
+    );
+    assert!(!mask.exists());
+}
+
+#[test]
+fn a_bag_must_be_an_mcap_file_name() {
+    let dir = scratch("bag-name");
+    let out = dir.join("sim");
+    let bag = out.join("report.json");
+    refused(
+        &[
+            "simulate",
+            "weeds",
+            "--rows",
+            "2",
+            "--trees-per-row",
+            "2",
+            "--out",
+            s(&out),
+            "--bag",
+            s(&bag),
+        ],
+        "must end in .mcap",
+    );
+    assert!(!out.join("report.json").exists());
+}
+
+#[test]
+fn simulate_slam_log_may_go_into_a_new_out_directory() {
+    let dir = scratch("slam-log-dir");
+    let out = dir.join("new");
+    let log = out.join("run.csv");
+    grovemap_ok(&[
+        "simulate",
+        "slam",
+        "--rows",
+        "3",
+        "--trees-per-row",
+        "4",
+        "--laps",
+        "1",
+        "--out",
+        s(&out),
+        "--log",
+        s(&log),
+    ]);
+    assert!(log.is_file() && out.join("run.truth.csv").is_file());
+}
+
+#[test]
+fn reversed_rectangles_are_refused() {
+    let dir = scratch("reversed");
+    let map = demo_map(&dir);
+    let png = dir.join("x.png");
+    for args in [
+        vec!["query", s(&map), "--rect", "10,10,0,0"],
+        vec!["render", s(&map), "--out", s(&png), "--extent", "10,0,0,10"],
+        vec!["render", s(&map), "--out", s(&png), "--zoom", "0,10,10,0"],
+    ] {
+        refused(&args, "X0 <= X1 and Y0 <= Y1");
+    }
+    assert!(!png.exists());
+}
