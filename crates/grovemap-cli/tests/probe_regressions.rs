@@ -223,3 +223,40 @@ fn reversed_rectangles_are_refused() {
     }
     assert!(!png.exists());
 }
+
+#[test]
+fn an_outlier_that_fixes_the_stores_frame_is_named_and_nothing_is_written() {
+    let dir = scratch("frame-outlier");
+    // A clock that starts at 0 for one scan, then epoch stamps: every later hit is more than
+    // 1e9 s from the store's time origin.
+    let log = dir.join("jump.csv");
+    let mut text = String::from("0,1,2.0,0.1,-1.5708,1.5708,30,3,1,7.9\n");
+    for i in 1..=20 {
+        text += &format!(
+            "{}.5,1,2.0,0.1,-1.5708,1.5708,30,3,1,7.9\n",
+            1_735_000_000 + i
+        );
+    }
+    std::fs::write(&log, text).unwrap();
+    let out = dir.join("m.grovemap");
+    let err = refused(
+        &["map", "--input", s(&log), "--no-looks", "--out", s(&out)],
+        "the store rejected 60 of the 63 observations offered",
+    );
+    assert!(
+        err.contains("first at line 2") && err.contains("clock jump"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    // A point at the origin before UTM coordinates, for `query --points`.
+    let pts = dir.join("utm.csv");
+    let mut text = String::from("x,y\n0,0\n");
+    for i in 0..20 {
+        text += &format!("{},{}\n", 500_000 + i, 4_500_000 + i);
+    }
+    std::fs::write(&pts, text).unwrap();
+    refused(
+        &["query", "--points", s(&pts), "--at", "1,1"],
+        "the store rejected 20 of 21 points",
+    );
+}

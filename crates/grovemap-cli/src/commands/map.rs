@@ -175,6 +175,9 @@ struct Tally {
     dropped: DropCounts,
     offered: u64,
     rejected_by_store: u64,
+    /// The first observation the store rejected: its line (0 for a pedestrian frame), time
+    /// and the store's reason.
+    first_rejection: Option<(u64, f64, String)>,
     periods: u64,
     looks_offered: u64,
 }
@@ -218,13 +221,19 @@ impl Ord for TimeKey {
 }
 
 impl Ingest<'_> {
-    fn offer(&mut self) {
+    fn offer(&mut self, line: u64) {
         if self.batch.is_empty() {
             return;
         }
         let r = self.map.insert_batch(&self.batch);
         self.tally.offered += r.offered as u64;
         self.tally.rejected_by_store += r.invalid as u64;
+        if self.tally.first_rejection.is_none()
+            && let Some(e) = r.errors.first()
+        {
+            let t = self.batch.get(e.index).map_or(f64::NAN, |o| o.time_s);
+            self.tally.first_rejection = Some((line, t, e.error.to_string()));
+        }
         self.tally.periods += 1;
         self.batch.clear();
     }
@@ -233,7 +242,7 @@ impl Ingest<'_> {
     fn offer_people(&mut self) {
         for (_, people) in std::mem::take(&mut self.people) {
             self.batch = people;
-            self.offer();
+            self.offer(0);
         }
     }
 
@@ -312,7 +321,7 @@ impl Ingest<'_> {
         d.at_or_above_max += dropped.at_or_above_max;
         self.tally.valid_returns += (scan.ranges_m.len() - dropped.total()) as u64;
         self.tally.scans_used += 1;
-        self.offer();
+        self.offer(scan.line);
         Ok(())
     }
 }
@@ -447,6 +456,35 @@ pub fn run(a: &MapArgs) -> Result<()> {
             a.out.display(),
             no_pose_hint(&log)
         );
+    }
+    // Observations the store refused (beyond its frame's range: 100 km and 1e9 s from the
+    // first observation it was offered): said loudly, with where the frame came from; when
+    // they are most of the run, the map would show the outlier, not the log: not written.
+    if let Some((line, t, why)) = &tally.first_rejection {
+        let s = map.store();
+        let frame = match (s.origin(), s.time_origin()) {
+            (Some(o), Some(t0)) => format!(" at ({:.1}, {:.1}) m, t = {t0} s", o.x, o.y),
+            _ => String::new(),
+        };
+        let at = if *line > 0 {
+            format!("line {line} (t = {t} s)")
+        } else {
+            format!("t = {t} s")
+        };
+        eprintln!(
+            "warning: the store rejected {} of the {} observations offered, the first at {at}: {why}. Its frame is fixed by the first observation it was offered{frame}: an outlier or a clock jump there puts later valid data out of its range",
+            tally.rejected_by_store, tally.offered
+        );
+        if tally.rejected_by_store * 2 > tally.offered {
+            summary(a, &log, &tally, &map, elapsed, with_grove);
+            anyhow::bail!(
+                "{}: the store rejected {} of the {} observations offered (see the warning above), so {} was not written",
+                a.input.display(),
+                tally.rejected_by_store,
+                tally.offered,
+                a.out.display()
+            );
+        }
     }
     // No hit offered, and either no valid return at all (every reading dropped) or nothing
     // for the looks either: the file would hold nothing this run saw (an empty map, or an

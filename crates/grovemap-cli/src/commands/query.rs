@@ -48,8 +48,34 @@ fn map(a: &QueryArgs) -> Result<ObjectMap> {
     };
     let mut map =
         ObjectMap::new(parse::store(&a.store, cell_m)?, bandwidth).with_accuracy(accuracy);
-    for chunk in obs.chunks(a.period) {
-        map.insert_batch(chunk);
+    let (mut rejected, mut first) = (0usize, None);
+    for (k, chunk) in obs.chunks(a.period).enumerate() {
+        let r = map.insert_batch(chunk);
+        rejected += r.invalid;
+        if first.is_none()
+            && let Some(e) = r.errors.first()
+        {
+            first = Some((k * a.period + e.index, e.error.to_string()));
+        }
+    }
+    // Points beyond the store's frame (100 km, 1e9 s from the first point): said, and an
+    // error when they are most of the file (the map would be the first point alone).
+    if let Some((i, why)) = first {
+        let o = map.store().origin().unwrap_or(grovemap::Point2::origin());
+        eprintln!(
+            "warning: {}: the store rejected {rejected} of {} points, the first the file's point {} ({why}); its frame is fixed by the first point, at ({:.1}, {:.1}) m: an outlier there puts the rest out of its range",
+            points.display(),
+            obs.len(),
+            i + 1,
+            o.x,
+            o.y
+        );
+        anyhow::ensure!(
+            rejected * 2 <= obs.len(),
+            "{}: the store rejected {rejected} of {} points (see the warning above)",
+            points.display(),
+            obs.len()
+        );
     }
     let s = map.store();
     eprintln!(
