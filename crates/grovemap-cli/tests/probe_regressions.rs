@@ -260,3 +260,28 @@ fn an_outlier_that_fixes_the_stores_frame_is_named_and_nothing_is_written() {
         "the store rejected 20 of 21 points",
     );
 }
+
+#[test]
+fn a_scan_whose_looks_would_not_fit_in_memory_is_refused() {
+    // 360 beams without return and a claimed maximum range of 1000 km: 3.6e8 looks.
+    let dir = scratch("looks-bound");
+    let log = dir.join("far.csv");
+    let ranges = vec!["inf"; 360].join(",");
+    let mut text = String::new();
+    for i in 0..3 {
+        text += &format!("{}.0,0,0,0,-3.1,0.0172,1e6,{ranges}\n", i);
+    }
+    std::fs::write(&log, text).unwrap();
+    let out = dir.join("m.grovemap");
+    let err = refused(
+        &["map", "--input", s(&log), "--out", s(&out)],
+        "more than the 2097152 one scan may make",
+    );
+    assert!(err.contains("far.csv: line 1"), "{err}");
+    assert!(!out.exists());
+    // Without looks the same log maps (its returns are all "no return": nothing to map).
+    refused(
+        &["map", "--input", s(&log), "--no-looks", "--out", s(&out)],
+        "nothing to map",
+    );
+}

@@ -15,6 +15,22 @@ pub enum Error {
         /// The offending value.
         value: f64,
     },
+    /// One scan's free beams would make more looks than [`crate::effort::MAX_LOOKS_PER_SCAN`]
+    /// (a maximum range far beyond any laser's, or a very dense `looks_per_m`): refused before
+    /// any is drawn, so one scan cannot take unbounded memory.
+    #[error(
+        "one scan's free beams add up to {} m, which at {looks_per_m} looks per metre would be {} looks, more than the {limit} one scan may make: lower the looks per metre or the maximum range, or record no looks",
+        num(*.free_m),
+        num(*.free_m * *.looks_per_m)
+    )]
+    TooManyLooks {
+        /// Total free beam length of the scan, metres.
+        free_m: f64,
+        /// The configured looks per metre.
+        looks_per_m: f64,
+        /// [`crate::effort::MAX_LOOKS_PER_SCAN`].
+        limit: usize,
+    },
     /// A layer of effort, presence or confidence was asked of a map that records no looks.
     #[error(
         "the map records no observation effort (no store of looks): only the hits layer is available"

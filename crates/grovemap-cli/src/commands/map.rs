@@ -310,7 +310,15 @@ impl Ingest<'_> {
         // Looks along the free part of each beam, from the pose the hits were placed with.
         let look_pose = self.slam.as_ref().and_then(GroveSlam::pose).unwrap_or(pose);
         if let Some(looks) = self.map.looks_mut() {
-            let r = looks.record_scan(geometry, &scan.ranges_m, look_pose, scan.stamp_s)?;
+            let r = looks
+                .record_scan(geometry, &scan.ranges_m, look_pose, scan.stamp_s)
+                .with_context(|| {
+                    format!(
+                        "line {}: the looks of a scan with maximum range {} m (--looks-per-m, --range-max or --no-looks)",
+                        scan.line,
+                        super::query::coord(geometry.range_max_m())
+                    )
+                })?;
             self.tally.looks_offered += r.offered as u64;
         }
         let d = &mut self.tally.dropped;
@@ -415,7 +423,9 @@ pub fn run(a: &MapArgs) -> Result<()> {
             }
         };
         match record {
-            LogRecord::Scan(s) => ingest.scan(s)?,
+            LogRecord::Scan(s) => ingest
+                .scan(s)
+                .with_context(|| a.input.display().to_string())?,
             LogRecord::Odometry(o) => ingest.last_pose = Some(o.pose),
             LogRecord::Person(p) => {
                 let t = p.observation.time_s;

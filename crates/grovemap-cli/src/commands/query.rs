@@ -172,7 +172,7 @@ pub fn run(a: &QueryArgs) -> Result<()> {
 
 /// A query coordinate echoed in the CSV: its shortest exact decimal, in exponent form beyond
 /// 1e15 m or below 1e-4 m (`1e300`, not 301 digits; a UTM northing keeps its digits).
-fn coord(v: f64) -> String {
+pub(crate) fn coord(v: f64) -> String {
     if v == 0.0 || (1e-4..1e15).contains(&v.abs()) {
         format!("{v}")
     } else {

@@ -117,7 +117,7 @@ mod presence;
 mod sampler;
 
 pub use presence::{Layer, LayerGrid, PresenceEstimate, PresenceMap, PresenceParams};
-pub use sampler::{LookConfig, LookSampler};
+pub use sampler::{LookConfig, LookSampler, MAX_LOOKS_PER_SCAN};
 
 use crate::error::Result;
 use crate::math::{Pose2, Real};

@@ -81,6 +81,11 @@ impl LookConfig {
     }
 }
 
+/// The most looks one scan may make (about 64 MiB of observations before the store thins
+/// them): a 1081-beam scanner at 1 look per metre reaches it only past 1900 m of range.
+/// [`LookSampler::sample_scan_into`] refuses a scan that would make more.
+pub const MAX_LOOKS_PER_SCAN: usize = 1 << 21;
+
 /// Draws looks along beams with its own seeded generator (xoshiro256++; its state can be saved
 /// and restored, so that a saved map continues exactly).
 ///
@@ -169,7 +174,9 @@ impl LookSampler {
     /// `O(beams + looks)`.
     ///
     /// Errors (nothing is appended): as [`ScanGeometry::project_into`] (no ranges, a count
-    /// that is not the geometry's, a non-finite pose), or a non-finite `time_s`.
+    /// that is not the geometry's, a non-finite pose), a non-finite `time_s`, or
+    /// [`Error::TooManyLooks`] when the scan's free length would make more than
+    /// [`MAX_LOOKS_PER_SCAN`] looks (checked first, from the lengths alone).
     pub fn sample_scan_into<R: Copy + Into<Real>>(
         &mut self,
         geometry: &ScanGeometry,
@@ -180,6 +187,27 @@ impl LookSampler {
     ) -> Result<usize> {
         finite("scan time", time_s)?;
         let frame = geometry.frame(ranges_m.len(), pose)?;
+        // A segment of length L gets at most floor(L / s) + 1 looks.
+        let (mut free_m, mut segments) = (0.0, 0usize);
+        geometry.for_each_free_part(
+            ranges_m,
+            &frame,
+            self.config.nan_is_no_return,
+            |_, _, a, b| {
+                if a.is_finite() && b.is_finite() && b > a {
+                    free_m += b - a;
+                    segments += 1;
+                }
+            },
+        );
+        let most = free_m * self.config.looks_per_m + segments as f64;
+        if !(most <= MAX_LOOKS_PER_SCAN as f64) {
+            return Err(Error::TooManyLooks {
+                free_m,
+                looks_per_m: self.config.looks_per_m,
+                limit: MAX_LOOKS_PER_SCAN,
+            });
+        }
         let mut n = 0;
         geometry.for_each_free_part(
             ranges_m,
@@ -214,6 +242,26 @@ mod tests {
             out.iter()
                 .all(|o| o.position.y >= 1.0 && o.position.y < 4.3)
         );
+    }
+
+    #[test]
+    fn a_scan_that_would_make_too_many_looks_is_refused_before_any_is_drawn() {
+        // 360 beams without return out to 1e6 m: 3.6e8 looks at 1 per metre.
+        let g = ScanGeometry::ros_uniform(-3.1, 0.0172, 360, 0.1, 1e6, Pose2::identity()).unwrap();
+        let ranges = vec![f64::INFINITY; 360];
+        let mut s = LookSampler::new(LookConfig::new(1.0, 0.1).unwrap(), 3);
+        let mut out = Vec::new();
+        let e = s
+            .sample_scan_into(&g, &ranges, Pose2::identity(), 0.0, &mut out)
+            .unwrap_err();
+        assert!(matches!(e, Error::TooManyLooks { .. }), "{e:?}");
+        assert!(out.is_empty() && out.capacity() == 0);
+        // The same beams out to 30 m are fine: 360 x 30 m = 10,800 looks, about.
+        let g = ScanGeometry::ros_uniform(-3.1, 0.0172, 360, 0.1, 30.0, Pose2::identity()).unwrap();
+        let n = s
+            .sample_scan_into(&g, &ranges, Pose2::identity(), 0.0, &mut out)
+            .unwrap();
+        assert!((n as f64 - 360.0 * 29.9).abs() < 400.0, "{n}");
     }
 
     #[test]
