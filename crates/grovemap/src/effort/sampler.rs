@@ -201,7 +201,7 @@ impl LookSampler {
             },
         );
         let most = free_m * self.config.looks_per_m + segments as f64;
-        if !(most <= MAX_LOOKS_PER_SCAN as f64) {
+        if most.is_nan() || most > MAX_LOOKS_PER_SCAN as f64 {
             return Err(Error::TooManyLooks {
                 free_m,
                 looks_per_m: self.config.looks_per_m,
