@@ -235,7 +235,14 @@ fn sealed_but_inconsistent_contents_are_refused() {
         b[at..at + bytes.len()].copy_from_slice(bytes);
         decode_map(&reseal(b), p).unwrap_err().to_string()
     };
-    assert!(edit(72, &2.0f64.to_le_bytes()).contains("p: 2 is not in [0, 1]"));
+    assert!(edit(72, &2.0f64.to_le_bytes()).contains("p: 2 is not in (0, 1]"));
+    // Values no run writes (found by a probe with a recomputed CRC): p = 0 with records, an
+    // origin beyond the world, counts beyond 2^53, observations in no period.
+    assert!(edit(72, &0.0f64.to_le_bytes()).contains("p: 0 is not in (0, 1]"));
+    assert!(edit(48, &1e300f64.to_le_bytes()).contains("origin x"));
+    assert!(edit(80, &u64::MAX.to_le_bytes()).contains("more than the 2^53"));
+    assert!(edit(96, &0u64.to_le_bytes()).contains("in no sampling period"));
+    assert!(edit(40, &1e300f64.to_le_bytes()).contains("cell_size"));
     assert!(edit(24, &[7]).contains("policy at offset 24 is 7"));
     assert!(edit(25, &[9]).contains("bandwidth kind"));
     assert!(edit(16, &2u64.to_le_bytes()).contains("exceed the limit of 2"));

@@ -205,12 +205,39 @@ fn a_time_stamp_too_far_from_the_time_origin_is_refused() {
     // Kept as an f32 offset, 1e300 s would be stored as infinity.
     let mut s = ObservationStore::builder().build().unwrap();
     s.insert(Observation::new(0.0, 0.0, 10.0)).unwrap();
-    let e = s.insert(Observation::new(1.0, 0.0, 1e300)).unwrap_err();
+    let e = s.insert(Observation::new(1.0, 0.0, 2e9)).unwrap_err();
     assert!(
         matches!(e, Error::OutOfRange { limit, .. } if limit == store::MAX_TIME_OFFSET_S),
+        "{e}"
+    );
+    // Beyond any time stamp at all, whatever the origin.
+    let e = s.insert(Observation::new(1.0, 0.0, 1e300)).unwrap_err();
+    assert!(
+        matches!(e, Error::OutOfRange { limit, .. } if limit == store::MAX_TIME_S),
         "{e}"
     );
     s.insert(Observation::new(1.0, 0.0, 10.0 + 0.9e9)).unwrap();
     assert_eq!(s.len(), 2);
     assert!(s.iter().all(|o| o.time_s.is_finite()));
+}
+
+#[test]
+fn an_absurd_first_position_does_not_become_the_frame() {
+    // 1e300 m is refused before it can fix the origin; the next valid observation does.
+    let mut s = ObservationStore::builder().build().unwrap();
+    let e = s.insert(Observation::new(1e300, 0.0, 0.0)).unwrap_err();
+    assert!(
+        matches!(e, Error::OutOfRange { limit, .. } if limit == store::MAX_WORLD_M),
+        "{e}"
+    );
+    assert_eq!(s.origin(), None);
+    s.insert(Observation::new(5.0, 6.0, 1.0)).unwrap();
+    assert_eq!(s.origin(), Some(Point2::new(5.0, 6.0)));
+    // A builder's origin beyond the world bound is refused too.
+    assert!(
+        ObservationStore::builder()
+            .origin(Point2::new(0.0, 1e300))
+            .build()
+            .is_err()
+    );
 }

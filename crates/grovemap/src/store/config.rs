@@ -288,7 +288,8 @@ impl StoreBuilder {
     /// Errors: a quota of 0, an `alpha` that is not a positive number of at most
     /// [`Policy::MAX_ALPHA`], a half-life that
     /// is not a finite number of at least 1 microsecond, a cell size that
-    /// is not a positive finite number of at least 1 mm, a non-finite origin.
+    /// is not a positive finite number of at least 1 mm and at most [`super::MAX_WORLD_M`], an origin that is not finite or beyond
+    /// [`super::MAX_WORLD_M`] (the time origin: [`super::MAX_TIME_S`]).
     pub fn build(self) -> Result<ObservationStore> {
         if self.quota == Quota::Bounded(0) {
             return Err(Error::InvalidParameter {
@@ -332,6 +333,13 @@ impl StoreBuilder {
             Policy::NaiveRecursive => {}
         }
         positive("cell_size", self.cell_m)?;
+        if self.cell_m > super::MAX_WORLD_M {
+            return Err(Error::InvalidParameter {
+                name: "cell_size",
+                value: self.cell_m,
+                expected: "at most 1e8 m (the world bound, MAX_WORLD_M)",
+            });
+        }
         if self.cell_m < 1e-3 {
             return Err(Error::InvalidParameter {
                 name: "cell_size",
@@ -339,12 +347,23 @@ impl StoreBuilder {
                 expected: "at least 0.001 m",
             });
         }
+        let out_of_range = |what, value: f64, limit: f64| {
+            if value.abs() > limit {
+                Err(Error::OutOfRange { what, value, limit })
+            } else {
+                Ok(())
+            }
+        };
+        // A whole metre of room: the origin the first observation sets is its rounded position.
         if let Some(o) = self.origin {
             crate::error::finite("origin x", o.x)?;
             crate::error::finite("origin y", o.y)?;
+            out_of_range("origin x", o.x, super::MAX_WORLD_M + 1.0)?;
+            out_of_range("origin y", o.y, super::MAX_WORLD_M + 1.0)?;
         }
         if let Some(t) = self.time_origin_s {
             crate::error::finite("time origin", t)?;
+            out_of_range("time origin", t, super::MAX_TIME_S + 1.0)?;
         }
         Ok(ObservationStore::from_builder(self))
     }

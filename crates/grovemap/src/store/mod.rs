@@ -68,6 +68,16 @@ pub const MAX_OFFSET_M: f64 = 1.0e5;
 /// 64 s of precision at this limit already).
 pub const MAX_TIME_OFFSET_S: f64 = 1.0e9;
 
+/// The largest world coordinate of an observation or a store origin, metres: the bound the
+/// core puts on grove positions ([`crate::grove::MAX_COORDINATE_M`], 1e8 m, more than any
+/// projected coordinate system needs). Checked before the first observation fixes the frame,
+/// so an absurd first position cannot become the origin.
+pub const MAX_WORLD_M: f64 = crate::grove::MAX_COORDINATE_M;
+
+/// The largest time stamp magnitude of an observation or a store's time origin, seconds
+/// (about 31,700 years; Unix time in seconds is below 2e9, in nanoseconds about 1.7e18).
+pub const MAX_TIME_S: f64 = 1.0e12;
+
 /// Entries a batch scratch buffer keeps between batches: a larger buffer is released after its
 /// batch, so one large batch does not stay in the store's memory (2 KiB of observations).
 const SCRATCH_KEEP: usize = 64;
@@ -514,6 +524,19 @@ impl ObservationStore {
         crate::error::finite("observation x", x)?;
         crate::error::finite("observation y", y)?;
         crate::error::finite("observation time", t)?;
+        for (what, v, limit) in [
+            ("observation x", x, MAX_WORLD_M),
+            ("observation y", y, MAX_WORLD_M),
+            ("observation time", t, MAX_TIME_S),
+        ] {
+            if v.abs() > limit {
+                return Err(Error::OutOfRange {
+                    what,
+                    value: v,
+                    limit,
+                });
+            }
+        }
         let origin = *self
             .origin
             .get_or_insert_with(|| Point2::new(x.round(), y.round()));

@@ -158,7 +158,8 @@ impl ObservationStore {
     ///
     /// Errors ([`Error::InvalidSnapshot`] or [`Error::LengthMismatch`]): columns of different
     /// lengths; settings a [`StoreBuilder`] would refuse (quota 0, a bad `alpha` or cell size,
-    /// a non-finite origin); `p` outside `[0, 1]` (or not 1 under the naive policy); more
+    /// an origin beyond [`super::MAX_WORLD_M`]); `p` outside `(0, 1]` (or not 1 under the naive
+    /// or half-life policy); more than 2^53 observations offered, or some offered in no period; more
     /// records than the quota, than were offered, or than the index can count; more periods
     /// than offered observations; records without an origin; a record position (in quanta) that
     /// lies farther than [`MAX_OFFSET_M`] from the origin; a NaN time (an infinite
@@ -201,8 +202,31 @@ impl ObservationStore {
         let mut store = builder
             .build()
             .map_err(|e| invalid("settings", None, e.to_string()))?;
-        if !(s.p.is_finite() && (0.0..=1.0).contains(&s.p)) {
-            return Err(invalid("p", None, format!("{} is not in [0, 1]", s.p)));
+        // p > 0: one update multiplies p by at least N^-10 (alpha <= 10), so no run reaches 0.
+        if !(s.p.is_finite() && s.p > 0.0 && s.p <= 1.0) {
+            return Err(invalid("p", None, format!("{} is not in (0, 1]", s.p)));
+        }
+        // Counts no run reaches: more than 2^53 observations (not even exact in f64).
+        const MAX_COUNT: u64 = 1 << 53;
+        if s.offered.saturating_add(s.rejected_invalid) > MAX_COUNT {
+            return Err(invalid(
+                "offered",
+                None,
+                format!(
+                    "{} offered and {} rejected: more than the 2^53 observations any run offers",
+                    s.offered, s.rejected_invalid
+                ),
+            ));
+        }
+        if s.offered > 0 && s.periods == 0 {
+            return Err(invalid(
+                "periods",
+                None,
+                format!(
+                    "{} observations offered in no sampling period (each batch is one)",
+                    s.offered
+                ),
+            ));
         }
         if matches!(s.policy, Policy::NaiveRecursive | Policy::HalfLife { .. }) && s.p != 1.0 {
             return Err(invalid(
