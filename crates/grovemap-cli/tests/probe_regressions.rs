@@ -285,3 +285,30 @@ fn a_scan_whose_looks_would_not_fit_in_memory_is_refused() {
         "nothing to map",
     );
 }
+
+#[test]
+fn one_future_stamped_scan_does_not_discard_the_rest_of_the_log() {
+    // Forty scans at 10 Hz; the tenth is stamped 99999 s (a clock glitch).
+    let dir = scratch("clock-glitch");
+    let log = dir.join("glitch.csv");
+    let mut text = String::new();
+    for i in 0..40 {
+        let t = if i == 9 { 99_999.0 } else { 0.1 * f64::from(i) };
+        text += &format!("{t},0,0,0,-1.5707963,1.5707963,30,30,1.85,1.0\n");
+    }
+    std::fs::write(&log, text).unwrap();
+    let out = dir.join("m.grovemap");
+    let o = grovemap(&["map", "--input", s(&log), "--no-looks", "--out", s(&out)]);
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr),
+    );
+    assert!(o.status.success(), "{stderr}");
+    // The glitched scan and the next (which disowns it) are out of the clock's order; the
+    // one after confirms the glitch and the clock goes on: 39 of the 40 scans are used.
+    assert!(stdout.contains("scans used: 39 "), "{stdout}");
+    assert!(
+        stderr.contains("glitch.csv:10: the scan stamped 99999 s ran ahead"),
+        "{stderr}"
+    );
+}

@@ -576,6 +576,7 @@ fn summary<R>(
 ) {
     let r: &LogReport = log.report();
     warn_problems(r);
+    crate::console::warn_clock_glitches(r, &a.input);
     let secs = elapsed_s.max(1e-9);
     let rate = if r.scans > 0 {
         format!(" ({:.0} scans/s)", r.scans as f64 / secs)

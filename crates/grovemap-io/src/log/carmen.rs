@@ -5,8 +5,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::{
     BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LineResult, LogOptions, LogRecord, LogReport,
-    OdomRecord, Problem, ProblemKind, ScanRecord, check_beams, number, pose, quote, range, show,
-    time,
+    OdomRecord, Problem, ProblemKind, ScanClock, ScanRecord, check_beams, number, pose,
+    push_glitch, quote, range, show, time,
 };
 
 /// Parser state: the range limit from the options or the log, and the last scan stamp.
@@ -16,6 +16,7 @@ pub(crate) struct CarmenParser {
     param_range_max_m: Option<f64>,
     nominal_period_s: f64,
     last_scan_stamp_s: Option<f64>,
+    clock: ScanClock,
 }
 
 impl CarmenParser {
@@ -25,6 +26,7 @@ impl CarmenParser {
             param_range_max_m: None,
             nominal_period_s: options.nominal_period_s,
             last_scan_stamp_s: None,
+            clock: ScanClock::default(),
         }
     }
 
@@ -82,6 +84,7 @@ impl CarmenParser {
     /// when it goes back.
     fn scan_stamp(
         &mut self,
+        line: u64,
         ipc: f64,
         logger: f64,
         report: &mut LogReport,
@@ -93,16 +96,8 @@ impl CarmenParser {
         } else {
             ipc
         };
-        if let Some(last) = self.last_scan_stamp_s
-            && t < last
-        {
-            return Err(Problem::new(
-                ProblemKind::TimeBackwards,
-                format!(
-                    "time goes backwards: the scan is stamped {t} s, {:.6} s before the previous scan ({last} s)",
-                    last - t
-                ),
-            ));
+        if let Some(glitch) = self.clock.admit(t, line)? {
+            push_glitch(report, glitch);
         }
         self.last_scan_stamp_s = Some(t);
         Ok(t)
@@ -162,7 +157,7 @@ impl CarmenParser {
         super::pose([p[3], p[4], p[5]], "odometry ")?;
         let ipc = time(p[6], "ipc timestamp")?;
         let logger = time(p[8], "logger timestamp")?;
-        let stamp_s = self.scan_stamp(ipc, logger, report)?;
+        let stamp_s = self.scan_stamp(line, ipc, logger, report)?;
         // 180 beams over 180 deg would overlap at the ends: CARMEN uses pi/n for even counts
         // (179 deg of view for 180 beams) and pi/(n-1) for odd counts (181 beams, 180 deg).
         let inc = if n.is_multiple_of(2) {
@@ -249,7 +244,7 @@ impl CarmenParser {
         let pose = pose([p[0], p[1], p[2]], "laser ")?;
         let ipc = time(p[11], "ipc timestamp")?;
         let logger = time(p[13], "logger timestamp")?;
-        let stamp_s = self.scan_stamp(ipc, logger, report)?;
+        let stamp_s = self.scan_stamp(line, ipc, logger, report)?;
         Ok(Some(LogRecord::Scan(ScanRecord {
             line,
             stamp_s,

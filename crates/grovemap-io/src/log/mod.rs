@@ -388,6 +388,98 @@ pub struct LogReport {
     /// The TF transforms of a ROS 2 bag, child frame to parent frame, as last seen (at most
     /// [`MAX_REPORTED_TRANSFORMS`]): what to name in [`LogOptions::tf_odometry`].
     pub transforms: BTreeMap<String, String>,
+    /// Scans whose stamp ran ahead of the scans around it (CARMEN and scans CSV; the first
+    /// [`MAX_REPORTED_PROBLEMS`]): the clock is taken back once the following scans disown
+    /// the jump (see [`ClockGlitch`]).
+    pub clock_glitches: Vec<ClockGlitch>,
+}
+
+/// A scan stamped ahead of its neighbours: after it, [`CLOCK_GLITCH_CONFIRM`] scans in a row
+/// went back to before its stamp while continuing the clock of the scans before it. Without
+/// this, every scan after one bad stamp would be "earlier than the previous scan" and
+/// skipped. The glitched scan itself was already returned, with its stamp as logged; the
+/// scans between it and the one the clock resumed at were skipped as going back.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClockGlitch {
+    /// The line of the scan that ran ahead, and its stamp, s.
+    pub line: u64,
+    /// Its stamp, s.
+    pub stamp_s: f64,
+    /// The last scan's stamp before it, s (`None` when it was the first scan).
+    pub before_s: Option<f64>,
+    /// The line at which the clock resumed, and its stamp, s.
+    pub resumed_line: u64,
+    /// The stamp the clock resumed at, s.
+    pub resumed_s: f64,
+}
+
+/// Records a clock glitch in the report (the first [`MAX_REPORTED_PROBLEMS`]).
+pub(crate) fn push_glitch(report: &mut LogReport, glitch: ClockGlitch) {
+    if report.clock_glitches.len() < MAX_REPORTED_PROBLEMS {
+        report.clock_glitches.push(glitch);
+    }
+}
+
+/// Scans in a row that must disown a forward jump before it is taken as a glitch.
+pub const CLOCK_GLITCH_CONFIRM: u32 = 2;
+
+/// The scans' clock of a reader: a scan stamped before the previous one is a problem, except
+/// that a single scan that ran ahead of both its neighbours is taken as a glitch once
+/// [`CLOCK_GLITCH_CONFIRM`] later scans in a row continue the clock from before it.
+#[derive(Debug, Default)]
+pub(crate) struct ScanClock {
+    /// The last accepted stamp and its line.
+    last: Option<(f64, u64)>,
+    /// The accepted stamp before it.
+    before: Option<f64>,
+    /// Scans refused since `last` that continue `before`'s clock, and the latest's stamp.
+    disowning: (u32, f64),
+}
+
+impl ScanClock {
+    /// Whether the scan at `line` stamped `t` goes on: `Ok(None)` it does, `Ok(Some(glitch))`
+    /// it does and the previous accepted scan was a glitch, `Err` it is earlier than the
+    /// previous scan (the problem's message says so, and when it may be a glitch).
+    pub(crate) fn admit(&mut self, t: f64, line: u64) -> Result<Option<ClockGlitch>, Problem> {
+        let Some((last, last_line)) = self.last else {
+            self.last = Some((t, line));
+            return Ok(None);
+        };
+        if t >= last {
+            self.before = Some(last);
+            self.last = Some((t, line));
+            self.disowning = (0, f64::NEG_INFINITY);
+            return Ok(None);
+        }
+        let backwards = || {
+            Problem::new(
+                ProblemKind::TimeBackwards,
+                format!(
+                    "time goes backwards: the scan is stamped {t} s, {:.6} s before the previous scan ({last} s)",
+                    last - t
+                ),
+            )
+        };
+        let continues = self.before.is_none_or(|b| t >= b) && t >= self.disowning.1;
+        if !continues {
+            self.disowning = (0, f64::NEG_INFINITY);
+            return Err(backwards());
+        }
+        self.disowning = (self.disowning.0 + 1, t);
+        if self.disowning.0 >= CLOCK_GLITCH_CONFIRM {
+            let glitch = ClockGlitch {
+                line: last_line,
+                stamp_s: last,
+                before_s: self.before,
+                resumed_line: line,
+                resumed_s: t,
+            };
+            self.last = Some((t, line));
+            self.disowning = (0, f64::NEG_INFINITY);
+            return Ok(Some(glitch));
+        }
+        Err(backwards())
+    }
 }
 
 /// The most TF child frames [`LogReport::transforms`] lists.
@@ -1146,6 +1238,41 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used)]
 
     use super::*;
+
+    #[test]
+    fn one_scan_ahead_of_its_neighbours_is_a_glitch_not_the_new_clock() {
+        let mut c = ScanClock::default();
+        for (k, t) in [10.0, 10.1, 10.2].iter().enumerate() {
+            assert_eq!(c.admit(*t, k as u64 + 1).unwrap(), None);
+        }
+        assert_eq!(c.admit(99_999.0, 4).unwrap(), None); // cannot know yet
+        assert!(c.admit(10.3, 5).is_err()); // back, but continues 10.2: one disowns it
+        let g = c.admit(10.4, 6).unwrap().expect("two disown it: a glitch");
+        assert_eq!((g.line, g.stamp_s, g.before_s), (4, 99_999.0, Some(10.2)));
+        assert_eq!((g.resumed_line, g.resumed_s), (6, 10.4));
+        assert_eq!(c.admit(10.5, 7).unwrap(), None);
+        // A real step back (before the scan before the last) stays a problem, every time.
+        let mut c = ScanClock::default();
+        for (k, t) in [500.0, 501.0].iter().enumerate() {
+            c.admit(*t, k as u64).unwrap();
+        }
+        for k in 0..5 {
+            assert!(c.admit(f64::from(k), 10 + k as u64).is_err());
+        }
+        // A first scan ahead of the rest is a glitch too.
+        let mut c = ScanClock::default();
+        c.admit(1e6, 1).unwrap();
+        assert!(c.admit(3.0, 2).is_err());
+        let g = c.admit(4.0, 3).unwrap().expect("a glitch");
+        assert_eq!((g.line, g.before_s), (1, None));
+        // A jitter of one scan back is skipped and the clock goes on from the later one.
+        let mut c = ScanClock::default();
+        for (k, t) in [1.0, 2.0, 1.5, 3.0, 4.0].iter().enumerate() {
+            let r = c.admit(*t, k as u64);
+            assert_eq!(r.is_err(), *t == 1.5, "{t}");
+            assert!(r.is_err() || r.unwrap().is_none());
+        }
+    }
 
     #[test]
     fn formats_are_recognised_from_content_then_name() {

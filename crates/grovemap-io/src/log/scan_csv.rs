@@ -60,7 +60,7 @@ const NAMES: [&str; FIXED] = [
 pub(crate) struct ScanCsvParser {
     seen_data: bool,
     header_ranges: Option<usize>,
-    last_stamp_s: Option<f64>,
+    clock: super::ScanClock,
 }
 
 impl ScanCsvParser {
@@ -68,7 +68,7 @@ impl ScanCsvParser {
         &mut self,
         line: u64,
         text: &str,
-        _report: &mut LogReport,
+        report: &mut LogReport,
     ) -> LineResult {
         let s = text.trim();
         if s.is_empty() || s.starts_with('#') {
@@ -130,17 +130,9 @@ impl ScanCsvParser {
                 }
             })
             .collect::<Result<Vec<f32>, _>>()?;
-        if let Some(last) = self.last_stamp_s
-            && t < last
-        {
-            return Err(Problem::new(
-                ProblemKind::TimeBackwards,
-                format!(
-                    "time goes backwards: the scan is stamped {t} s, before the previous scan ({last} s)"
-                ),
-            ));
+        if let Some(glitch) = self.clock.admit(t, line)? {
+            super::push_glitch(report, glitch);
         }
-        self.last_stamp_s = Some(t);
         Ok(Some(LogRecord::Scan(ScanRecord {
             line,
             stamp_s: t,

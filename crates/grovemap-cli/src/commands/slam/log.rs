@@ -270,6 +270,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     bar.finish_and_clear();
     let elapsed_s = started.elapsed().as_secs_f64();
     crate::console::warn_unmounted(log.report());
+    crate::console::warn_clock_glitches(log.report(), input);
     for p in &log.report().problems {
         eprintln!("warning: {p}");
     }
