@@ -312,3 +312,42 @@ fn one_future_stamped_scan_does_not_discard_the_rest_of_the_log() {
         "{stderr}"
     );
 }
+
+#[test]
+fn a_wide_bandwidth_gets_coarser_default_cells_and_an_impossible_grid_is_refused() {
+    let dir = scratch("wide-bandwidth");
+    // A map without a grid of its own (as `map` writes them), so the default cells apply.
+    let log = scans(&dir);
+    let map = dir.join("m.grovemap");
+    grovemap_ok(&["map", "--input", s(&log), "--out", s(&map)]);
+    let png = dir.join("wide.png");
+    // Cells default to a quarter of the bandwidth once it passes 0.4 m (was 0.1 m always:
+    // at h = 100 m, 10^8 cells each summing every point).
+    let out = grovemap_ok(&[
+        "render",
+        s(&map),
+        "--out",
+        s(&png),
+        "--bandwidth",
+        "100,100",
+    ]);
+    assert!(out.contains("cells of 25 m"), "{out}");
+    // Asked for explicitly, a grid too costly to evaluate is refused with its cost: 10^8
+    // cells, each window holding all 500 points of a demo map.
+    let demo = demo_map(&dir);
+    refused(
+        &[
+            "render",
+            s(&demo),
+            "--out",
+            s(&png),
+            "--bandwidth",
+            "20,20",
+            "--extent",
+            "0,0,100,100",
+            "--resolution",
+            "0.01",
+        ],
+        "kernel evaluations",
+    );
+}

@@ -55,8 +55,59 @@ pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
     }
 }
 
-/// Cell size when neither the arguments nor the map give one, metres.
+/// Cell size when neither the arguments nor the map give one, metres, for bandwidths up to
+/// four times it; above, a quarter of the smaller bandwidth (finer cells only repeat the
+/// kernel's shape, at the cost of their square).
 pub const DEFAULT_RESOLUTION_M: f64 = 0.1;
+
+/// The default cell size for bandwidth `bw` (see [`DEFAULT_RESOLUTION_M`]).
+fn default_resolution(bw: Bandwidth) -> f64 {
+    DEFAULT_RESOLUTION_M.max(bw.hx().min(bw.hy()) / 4.0)
+}
+
+/// The most kernel evaluations a grid may take (about a minute on one core of these
+/// machines): beyond, the request is refused with the cost and what to change.
+const MAX_GRID_WORK: f64 = 2e10;
+
+/// Refuses a grid whose exact windowed KDE would take more than [`MAX_GRID_WORK`] kernel
+/// evaluations: each cell sums the stored points within its window, about `N` times the
+/// window's share of the points' extent (all of them when the window covers it).
+fn check_work(spec: &GridSpec, store: &grovemap::ObservationStore, kde: &Kde<'_>) -> Result<()> {
+    let (rx, ry) = kde.window_half_widths();
+    let n = store.len() as f64;
+    let (mut lo, mut hi) = (
+        (f64::INFINITY, f64::INFINITY),
+        (f64::NEG_INFINITY, f64::NEG_INFINITY),
+    );
+    for o in store.iter() {
+        let p = o.position;
+        lo = (lo.0.min(p.x), lo.1.min(p.y));
+        hi = (hi.0.max(p.x), hi.1.max(p.y));
+    }
+    // A window of 2r over points spread over w: about (2r) / (w + 2r) of them, at most all.
+    let part = |r: f64, w: f64| {
+        if w > 0.0 {
+            (2.0 * r / (w + 2.0 * r)).min(1.0)
+        } else {
+            1.0
+        }
+    };
+    let share = part(rx, hi.0 - lo.0) * part(ry, hi.1 - lo.1);
+    let cells = spec.width() as f64 * spec.height() as f64;
+    let work = cells * n * share;
+    if work > MAX_GRID_WORK {
+        bail!(
+            "the grid of {} x {} cells of {} m would take about {work:.1e} kernel evaluations ({} stored points, windows of {:.1} m x {:.1} m): give a coarser --resolution or a smaller --extent",
+            spec.width(),
+            spec.height(),
+            spec.resolution_m(),
+            store.len(),
+            2.0 * rx,
+            2.0 * ry
+        );
+    }
+    Ok(())
+}
 
 /// The cells `args` ask for over `map`: an explicit `--extent` first, then the map's own grid
 /// (at `--resolution` if given), then the points of `fit` with a margin of five bandwidths.
@@ -66,7 +117,7 @@ fn grid_spec(
     args: &GridArgs,
     bw: Bandwidth,
 ) -> Result<GridSpec> {
-    let resolution = args.resolution.unwrap_or(DEFAULT_RESOLUTION_M);
+    let resolution = args.resolution.unwrap_or_else(|| default_resolution(bw));
     match (&args.extent, map.grid(), args.resolution) {
         (Some(e), _, _) => GridSpec::covering(&parse::rect(e)?, resolution, 0.0),
         (None, Some(own), None) => Ok(*own),
@@ -85,6 +136,7 @@ pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwid
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
     let spec = grid_spec(map, map.store(), args, bw)?;
     let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
+    check_work(&spec, map.store(), &kde)?;
     let grid = kde.density_grid(&spec)?;
     Ok((grid, bw, source))
 }
