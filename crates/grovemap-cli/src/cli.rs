@@ -546,7 +546,8 @@ pub struct MapArgs {
     pub topic: Option<String>,
     /// The TF transform PARENT,CHILD on /tf that gives a ROS 2 bag's robot poses, for other
     /// frame names (e.g. `odom_combined,base_link`) [default: odom -> base_link or
-    /// base_footprint, namespaced or not; an Odometry topic is taken whatever its frames].
+    /// base_footprint, namespaced or not, and without the flag an Odometry topic is taken
+    /// whatever its frames; given, the transform is the only pose source].
     #[arg(long, value_name = "PARENT,CHILD", value_parser = crate::flags::frame_pair)]
     pub tf_odometry: Option<(String, String)>,
     /// The grove: a TOML file (a regular plantation: rows, spacing, heading, missing trees,
@@ -856,7 +857,8 @@ pub struct SlamArgs {
     pub topic: Option<String>,
     /// The TF transform PARENT,CHILD on /tf that gives a ROS 2 bag's robot poses, for other
     /// frame names (e.g. `odom_combined,base_link`) [default: odom -> base_link or
-    /// base_footprint, namespaced or not; an Odometry topic is taken whatever its frames].
+    /// base_footprint, namespaced or not, and without the flag an Odometry topic is taken
+    /// whatever its frames; given, the transform is the only pose source].
     #[arg(long, value_name = "PARENT,CHILD", value_parser = crate::flags::frame_pair, conflicts_with = "data")]
     pub tf_odometry: Option<(String, String)>,
     /// Trunk radius, metres: of the trees of a --grove CSV [default: 0.15] (a TOML grove

@@ -351,3 +351,52 @@ fn a_wide_bandwidth_gets_coarser_default_cells_and_an_impossible_grid_is_refused
         "kernel evaluations",
     );
 }
+
+#[test]
+fn tf_odometry_is_the_pose_source_even_when_the_bag_has_odometry() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{BagTopics, BagWriter, LaserScanMsg};
+    let dir = scratch("tf-over-odom");
+    let bag = dir.join("odom.mcap");
+    let mut w = BagWriter::new(
+        std::fs::File::create(&bag).unwrap(),
+        BagTopics::default(),
+        Pose2::identity(),
+    )
+    .unwrap();
+    for i in 0..5 {
+        let t = 0.1 * f64::from(i);
+        w.write_odometry(t, Pose2::new(t, 0.0, 0.0), 1.0, 0.0)
+            .unwrap();
+        let scan = LaserScanMsg {
+            stamp_s: t,
+            frame_id: w.topics().laser_frame.clone(),
+            angle_min_rad: -0.5,
+            angle_max_rad: 0.5,
+            angle_increment_rad: 0.5,
+            range_min_m: 0.05,
+            range_max_m: 30.0,
+            ranges_m: vec![2.0; 3],
+        };
+        w.write_scan(&scan, 0.1).unwrap();
+    }
+    w.finish().unwrap();
+    let out = dir.join("m.grovemap");
+    // Not a silent override: asked for a transform the bag lacks, nothing is mapped.
+    refused(
+        &[
+            "map",
+            "--input",
+            s(&bag),
+            "--tf-odometry",
+            "a,b",
+            "--no-looks",
+            "--out",
+            s(&out),
+        ],
+        "--tf-odometry a,b: the bag has no transform a -> b on /tf",
+    );
+    assert!(!out.exists());
+    // Without the flag the odometry topic gives the poses.
+    grovemap_ok(&["map", "--input", s(&bag), "--no-looks", "--out", s(&out)]);
+}

@@ -336,7 +336,10 @@ impl Ingest<'_> {
 
 /// Why a log's scans may have no pose, for a bag: what it needs, and the transforms it has
 /// (to name with `--tf-odometry`); empty for other logs.
-pub(crate) fn no_pose_hint<R>(log: &LogReader<R>) -> String {
+pub(crate) fn no_pose_hint<R>(
+    log: &LogReader<R>,
+    tf_odometry: Option<&(String, String)>,
+) -> String {
     if !matches!(log.format(), LogFormat::Mcap | LogFormat::Db3) {
         return String::new();
     }
@@ -346,14 +349,19 @@ pub(crate) fn no_pose_hint<R>(log: &LogReader<R>) -> String {
         .iter()
         .map(|(child, parent)| format!("{parent} -> {child}"))
         .collect();
-    format!(
-        "; the bag needs a nav_msgs/msg/Odometry topic or odom -> base_link|base_footprint transforms on /tf; if its odometry frames have other names, give them with --tf-odometry PARENT,CHILD (transforms in the bag: {})",
-        if seen.is_empty() {
-            "none".to_owned()
-        } else {
-            seen.join(", ")
-        }
-    )
+    let seen = if seen.is_empty() {
+        "none".to_owned()
+    } else {
+        seen.join(", ")
+    };
+    match tf_odometry {
+        Some((parent, child)) => format!(
+            "; --tf-odometry {parent},{child}: the bag has no transform {parent} -> {child} on /tf (with the flag, odometry topics are not used; transforms in the bag: {seen})"
+        ),
+        None => format!(
+            "; the bag needs a nav_msgs/msg/Odometry topic or odom -> base_link|base_footprint transforms on /tf; if its odometry frames have other names, give them with --tf-odometry PARENT,CHILD (transforms in the bag: {seen})"
+        ),
+    }
 }
 
 pub fn run(a: &MapArgs) -> Result<()> {
@@ -464,7 +472,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
             a.input.display(),
             tally.scans_without_pose,
             a.out.display(),
-            no_pose_hint(&log)
+            no_pose_hint(&log, a.tf_odometry.as_ref())
         );
     }
     // Observations the store refused (beyond its frame's range: 100 km and 1e9 s from the

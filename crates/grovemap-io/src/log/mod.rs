@@ -295,7 +295,9 @@ pub struct LogOptions {
     /// The TF frames `(parent, child)` whose transforms on `/tf` are a ROS 2 bag's robot
     /// poses, for odometry frames of other names (`odom_combined -> base_link`). Default:
     /// `odom -> base_link` or `odom -> base_footprint`, also namespaced (see
-    /// [`rosbag`](crate::rosbag)). An `Odometry` topic is taken whatever its frames.
+    /// [`rosbag`](crate::rosbag)). Without it an `Odometry` topic is taken whatever its
+    /// frames; with it the named transform is the only pose source (a bag that also has an
+    /// `Odometry` topic gives its poses from `/tf`, as asked).
     pub tf_odometry: Option<(String, String)>,
 }
 

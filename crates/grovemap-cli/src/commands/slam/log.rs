@@ -280,7 +280,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             input.display(),
             log.report().scans,
             without_pose,
-            super::super::map::no_pose_hint(&log)
+            super::super::map::no_pose_hint(&log, a.tf_odometry.as_ref())
         );
     }
 

@@ -531,7 +531,9 @@ impl<R> BagStream<R> {
             return Ok(());
         }
         if is_cdr && type_name == ODOMETRY_TYPE {
-            if self.source == PoseSource::Undecided {
+            // A transform named in the options is the pose source asked for: odometry topics
+            // are then other messages, not a silent override of the request.
+            if self.source == PoseSource::Undecided && self.tf_odometry.is_none() {
                 self.source = PoseSource::Odometry(topic.to_owned());
             }
             if self.source == PoseSource::Odometry(topic.to_owned()) {
