@@ -128,7 +128,7 @@ pub struct BenchPointsArgs {
     #[arg(long)]
     pub queries: PathBuf,
     /// Kernel bandwidth "HX,HY", metres.
-    #[arg(long, default_value = "0.3,0.3")]
+    #[arg(long, default_value = "0.3,0.3", allow_hyphen_values = true)]
     pub bandwidth: String,
     /// Truncation accuracy relative to the kernel's peak value.
     #[arg(long, default_value_t = 1e-9)]
@@ -168,7 +168,7 @@ pub struct BenchGridArgs {
     #[arg(long)]
     pub points: PathBuf,
     /// Kernel bandwidth "HX,HY", metres.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub bandwidth: String,
     /// Outer corner "X,Y" of cell (0, 0), metres.
     #[arg(long, allow_hyphen_values = true)]
@@ -360,7 +360,12 @@ pub struct SimulateSlamArgs {
     /// With `--prior none`: `off`, `auto` (fit the orchard's regular grid, heading, spacings
     /// and origin, to the mapped trees, then take only trunks near a grid place for trees) or
     /// `ROW,TREE` (the same with these spacings in metres, e.g. `6,4`).
-    #[arg(long, default_value = "off", value_name = "off|auto|ROW,TREE")]
+    #[arg(
+        long,
+        default_value = "off",
+        value_name = "off|auto|ROW,TREE",
+        allow_hyphen_values = true
+    )]
     pub grid: String,
 }
 
@@ -520,7 +525,7 @@ pub struct DemoArgs {
     #[command(flatten)]
     pub store: StoreArgs,
     /// Kernel bandwidth: "scott", "silverman" or "HX,HY" in metres.
-    #[arg(long, default_value = "0.3,0.3")]
+    #[arg(long, default_value = "0.3,0.3", allow_hyphen_values = true)]
     pub bandwidth: String,
     /// Heat map resolution, metres per pixel.
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true, value_parser = crate::flags::positive)]
@@ -568,7 +573,7 @@ pub struct MapArgs {
     pub store: StoreArgs,
     /// Kernel bandwidth stored with the map: "scott", "silverman" or "HX,HY" in metres
     /// [default: 0.2,0.2; with --append the map's own].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub bandwidth: Option<String>,
     /// Maximum range of scans whose log gives none (CARMEN FLASER), metres: readings at or
     /// above it are no return [default: the log's robot_front_laser_max, else 49.9].
@@ -642,7 +647,7 @@ pub struct QueryArgs {
     pub period: usize,
     /// Kernel bandwidth: "scott", "silverman" or "HX,HY" in metres [default: scott with
     /// --points, the map's own with --map].
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub bandwidth: Option<String>,
     /// Truncation accuracy relative to the kernel's peak value [default: 1e-9 with --points,
     /// the map's own with --map].
@@ -702,7 +707,7 @@ pub struct GridArgs {
     pub extent: Option<String>,
     /// Kernel bandwidth: "map" (the map file's own), "botev" (Botev's diffusion selector,
     /// kde2d), "scott", "silverman" or "HX,HY" in metres.
-    #[arg(long, default_value = "map")]
+    #[arg(long, default_value = "map", allow_hyphen_values = true)]
     pub bandwidth: String,
     /// Which layer.
     #[command(flatten)]
@@ -894,6 +899,7 @@ pub struct SlamArgs {
     /// rest, weeds and posts of trunk size, go to the store) or `ROW,TREE` (the same with
     /// these spacings in metres, between rows and between trees along a row, e.g. `6,4`).
     #[arg(
+        allow_hyphen_values = true,
         long,
         default_value = "off",
         value_name = "off|auto|ROW,TREE",

@@ -142,18 +142,32 @@ pub fn parse_grove_toml(text: &str, path: &Path) -> Result<Grove> {
 /// Reads a grove file: TOML (`.toml`, see the module docs) or a CSV of `x,y` tree positions
 /// with trunks of `csv_trunk_radius_m`.
 pub fn read_grove(path: &Path, csv_trunk_radius_m: f64) -> Result<Grove> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+    let bytes = std::fs::read(path).map_err(|source| Error::Io {
         action: "reading",
         source,
         path: path.to_path_buf(),
     })?;
+    let Ok(text) = std::str::from_utf8(&bytes) else {
+        // Binary: say what it looks like, rather than "not valid UTF-8".
+        let what = if bytes.starts_with(&crate::MAP_MAGIC) {
+            "a grovemap map file (its grove is used by `grovemap map --append`)"
+        } else if bytes.starts_with(crate::rosbag::MCAP_MAGIC) {
+            "a ROS 2 bag (MCAP)"
+        } else {
+            "a binary file"
+        };
+        return Err(Error::Grove {
+            message: format!("not a grove file (TOML or a CSV of tree positions): it is {what}"),
+            path: path.to_path_buf(),
+        });
+    };
     let is_toml = path
         .extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("toml"));
     if is_toml {
-        return parse_grove_toml(&text, path);
+        return parse_grove_toml(text, path);
     }
-    let trees: Vec<Point2> = crate::parse_points_csv(&text, path)?
+    let trees: Vec<Point2> = crate::parse_points_csv(text, path)?
         .into_iter()
         .map(|o| o.position)
         .collect();

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Result, bail};
+use anyhow::{Context as _, Result, bail};
 use grovemap::kde::DensityGrid;
 use grovemap_io::{
     SpeedMaskParams, check_speed_mask_settings, collision_probability_grid, ensure_not_an_input,
@@ -73,7 +73,8 @@ pub fn run(a: &ExportArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("{e} (--mask-name, --k, --p-min)"))?;
     }
     let map = super::load_map(&a.map)?;
-    let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
+    let (density, bw, source, unknown, layer) =
+        grid::layer(&map, &a.grid).with_context(|| a.map.display().to_string())?;
     let spec = density.spec();
     outln!(
         "grid ({} layer, {unknown} cells unknown): {} x {} cells of {} m from ({:.3}, {:.3}); bandwidth hx = {:.3} m, hy = {:.3} m ({source})",

@@ -103,3 +103,16 @@ pub fn progress_bar(len: u64, template: &str) -> anyhow::Result<indicatif::Progr
         .progress_chars("=> ");
     Ok(indicatif::ProgressBar::new(len).with_style(style))
 }
+
+/// Creates the output directory `--out` names (and its parents), or says plainly that it is
+/// a file (the operating system's "File exists" names neither).
+pub(crate) fn create_out_dir(out: &std::path::Path) -> anyhow::Result<()> {
+    if out.exists() && !out.is_dir() {
+        anyhow::bail!(
+            "--out {}: is a file, not a directory (the outputs go into a directory)",
+            out.display()
+        );
+    }
+    std::fs::create_dir_all(out)
+        .map_err(|e| anyhow::anyhow!("creating --out {}: {e}", out.display()))
+}

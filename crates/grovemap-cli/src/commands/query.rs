@@ -102,7 +102,15 @@ pub fn run(a: &QueryArgs) -> Result<()> {
         .collect::<Result<Vec<_>>>()?;
     let (layer, params) = parse::layer(&a.layer)?;
     let map = map(a)?;
-    let kde = map.kde().context("choosing the bandwidth")?;
+    let source = a
+        .points
+        .as_ref()
+        .or(a.map.as_ref())
+        .or(a.map_file.as_ref())
+        .map_or_else(String::new, |p| format!("{}: ", p.display()));
+    let kde = map.kde().with_context(|| {
+        format!("{source}choosing the bandwidth (give one with --bandwidth HX,HY)")
+    })?;
     eprintln!(
         "bandwidth hx = {:.4} m, hy = {:.4} m",
         kde.bandwidth().hx(),

@@ -1,6 +1,6 @@
 //! `grovemap render`: a map file as a heat-map figure.
 
-use anyhow::{Result, bail};
+use anyhow::{Context as _, Result, bail};
 use grovemap_io::{
     Colormap, ContourLevels, PlotOptions, ensure_not_an_input, read_points_csv, render_heatmap,
 };
@@ -19,7 +19,8 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         .collect();
     ensure_not_an_input(&a.out, &inputs)?;
     let map = super::load_map(&a.map)?;
-    let (density, bw, source, unknown, layer) = grid::layer(&map, &a.grid)?;
+    let (density, bw, source, unknown, layer) =
+        grid::layer(&map, &a.grid).with_context(|| a.map.display().to_string())?;
     let colormap = match a.colormap.to_ascii_lowercase().as_str() {
         "viridis" => Colormap::Viridis,
         "white-red" | "whitered" => Colormap::WhiteRed,

@@ -114,7 +114,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         store_seeds: a.store_seeds,
         ..ShiftConfig::standard()
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let mut run = ShiftRun::new(&config).context("invalid shift settings")?;
     let mut bag = a
         .bag
@@ -716,7 +716,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         },
         a,
     )?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let mut run = new_run(&scenario, &config)?;
     let wall_s = drive(&mut run, &scenario, a.bag.as_deref())?;
     let sim = run.simulation();
@@ -921,7 +921,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         },
         a,
     )?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let mut run = new_run(&scenario, &config)?;
     let wall_s = drive(&mut run, &scenario, a.bag.as_deref())?;
     let sim = run.simulation();
@@ -1371,7 +1371,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
             ("pause_s", J::N(config.crossing.pause_s)),
         ]),
     };
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let mut run = TrialRun::new(&config, recorded)?;
     let inputs: Vec<&Path> = a.pedestrians.as_deref().into_iter().collect();
     let mut bag = a
@@ -1607,7 +1607,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         area.height()
     );
     let spec = GridSpec::covering(&area, a.resolution, 0.0).context("--resolution")?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let bar = super::progress_bar(
         1000,
         "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",

@@ -138,7 +138,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         bail!("--data DIR (the dataset) or --input LOG is needed");
     };
     let max_range = a.max_range.unwrap_or(40.0);
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let data = read_victoria_park(dir)?;
     let mut controls = data.controls();
     let mut scans = data.detections(a.range_sd, a.bearing_sd_deg.to_radians());

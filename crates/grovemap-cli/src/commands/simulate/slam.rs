@@ -7,7 +7,7 @@ use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{Context as _, Result};
+use anyhow::Result;
 use grovemap::{ObservationStore, Point2};
 use grovemap_io::{
     TrackLayer, write_atomic, write_scan_csv_header, write_scan_csv_line, write_tracks_png,
@@ -198,7 +198,7 @@ pub(crate) fn truth_path(log: &Path) -> PathBuf {
 pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
     // --out first, so that a --log or --bag inside it is accepted as it is elsewhere.
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     if let Some(log) = &a.log {
         super::check_output_file("--log", log)?;
     }

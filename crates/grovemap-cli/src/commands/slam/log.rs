@@ -183,7 +183,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         ..LogOptions::default()
     };
     let mut log = LogReader::open(input, format, options)?;
-    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    crate::commands::create_out_dir(&a.out)?;
     let total_bytes = std::fs::metadata(input)
         .with_context(|| format!("reading {}", input.display()))?
         .len();
