@@ -400,3 +400,43 @@ fn tf_odometry_is_the_pose_source_even_when_the_bag_has_odometry() {
     // Without the flag the odometry topic gives the poses.
     grovemap_ok(&["map", "--input", s(&bag), "--no-looks", "--out", s(&out)]);
 }
+
+#[test]
+fn errors_name_their_input() {
+    let dir = scratch("messages");
+    let file = dir.join("afile");
+    std::fs::write(&file, "x").unwrap();
+    refused(
+        &["demo", "--observations", "1000", "--out", s(&file)],
+        "is a file, not a directory",
+    );
+    // A map file given as the grove.
+    let demo = demo_map(&dir);
+    let log = scans(&dir);
+    let out = dir.join("m.grovemap");
+    refused(
+        &[
+            "map",
+            "--input",
+            s(&log),
+            "--grove",
+            s(&demo),
+            "--out",
+            s(&out),
+        ],
+        "not a grove file (TOML or a CSV of tree positions): it is a grovemap map file",
+    );
+    // A negative value in a comma list reaches the flag's own check.
+    let err = refused(
+        &["query", s(&demo), "--bandwidth", "-1,1", "--at", "0,0"],
+        "--bandwidth \"-1,1\"",
+    );
+    assert!(!err.contains("unexpected argument"), "{err}");
+    // Identical points: the bandwidth failure names the file and the way out.
+    let same = dir.join("same.csv");
+    std::fs::write(&same, "x,y\n1,1\n1,1\n1,1\n").unwrap();
+    refused(
+        &["query", "--points", s(&same), "--at", "1,1"],
+        "same.csv: choosing the bandwidth (give one with --bandwidth HX,HY)",
+    );
+}

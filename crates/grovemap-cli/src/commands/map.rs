@@ -180,6 +180,8 @@ struct Tally {
     first_rejection: Option<(u64, f64, String)>,
     periods: u64,
     looks_offered: u64,
+    /// Looks the store of looks refused (beyond its frame, as for hits).
+    looks_rejected: u64,
 }
 
 /// Per-run state: the scanner geometry (rebuilt only when a scan's metadata changes), the
@@ -319,7 +321,8 @@ impl Ingest<'_> {
                         super::query::coord(geometry.range_max_m())
                     )
                 })?;
-            self.tally.looks_offered += r.offered as u64;
+            self.tally.looks_offered += (r.offered - r.invalid) as u64;
+            self.tally.looks_rejected += r.invalid as u64;
         }
         let d = &mut self.tally.dropped;
         d.nan += dropped.nan;
@@ -707,9 +710,17 @@ fn summary<R>(
         Some(l) => {
             let ls = l.store();
             outln!(
-                "looks (observation effort): {} offered this run ({} per m of free beam), kept {} (quota {}), {}; memory {}",
+                "looks (observation effort): {} offered this run ({} per m of free beam{}), kept {} (quota {}), {}; memory {}",
                 t.looks_offered,
                 l.config().looks_per_m(),
+                if t.looks_rejected > 0 {
+                    format!(
+                        "; {} more rejected by the store as beyond its frame",
+                        t.looks_rejected
+                    )
+                } else {
+                    String::new()
+                },
                 ls.len(),
                 ls.quota().map_or("none".to_owned(), |c| c.to_string()),
                 super::p_text(ls),
