@@ -698,7 +698,8 @@ pub struct SoakArgs {
 #[derive(Debug, Args, Clone)]
 pub struct GridArgs {
     /// Cell size of the grid, metres [default: the map's own grid when it has one and no
-    /// --extent is given, else 0.1].
+    /// --extent is given, else 0.1, or a quarter of the smaller bandwidth when that is
+    /// coarser].
     #[arg(long)]
     pub resolution: Option<f64>,
     /// The area to cover "X0,Y0,X1,Y1" in metres (default: the map's own grid when it has one,
