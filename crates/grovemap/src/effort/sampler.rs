@@ -245,6 +245,40 @@ mod tests {
     }
 
     #[test]
+    fn looks_are_systematic_with_a_uniform_random_start() {
+        // The design that makes every point of a beam equally likely to carry a look: the
+        // first look's offset is U[0, s) (one draw per segment, independent across
+        // segments), and the others follow at exactly s. Kolmogorov-Smirnov on 4000 first
+        // offsets against U[0, s): the two-sided 1e-3 critical value is 1.949 / sqrt(n).
+        let (per_m, start, end) = (2.5, 1.0, 7.3);
+        let sp = 1.0 / per_m;
+        let mut s = LookSampler::new(LookConfig::new(per_m, 0.1).unwrap(), 11);
+        let n = 4000;
+        let mut firsts = Vec::with_capacity(n);
+        let mut out = Vec::new();
+        for _ in 0..n {
+            out.clear();
+            s.sample_segment_into(Point2::origin(), (1.0, 0.0), start, end, 0.0, &mut out);
+            let d: Vec<f64> = out.iter().map(|o| o.position.x).collect();
+            firsts.push((d[0] - start) / sp);
+            for (k, w) in d.windows(2).enumerate() {
+                assert!((w[1] - w[0] - sp).abs() < 1e-12, "gap {k}: {}", w[1] - w[0]);
+            }
+            assert!(*d.last().unwrap() < end && d.last().unwrap() + sp >= end);
+        }
+        firsts.sort_by(f64::total_cmp);
+        let ks = firsts
+            .iter()
+            .enumerate()
+            .map(|(i, &u)| {
+                let (lo, hi) = (i as f64 / n as f64, (i + 1) as f64 / n as f64);
+                (u - lo).abs().max((hi - u).abs())
+            })
+            .fold(0.0, f64::max);
+        assert!(ks < 1.949 / (n as f64).sqrt(), "KS {ks}");
+    }
+
+    #[test]
     fn a_scan_that_would_make_too_many_looks_is_refused_before_any_is_drawn() {
         // 360 beams without return out to 1e6 m: 3.6e8 looks at 1 per metre.
         let g = ScanGeometry::ros_uniform(-3.1, 0.0172, 360, 0.1, 1e6, Pose2::identity()).unwrap();
