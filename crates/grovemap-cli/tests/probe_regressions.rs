@@ -440,3 +440,19 @@ fn errors_name_their_input() {
         "same.csv: choosing the bandwidth (give one with --bandwidth HX,HY)",
     );
 }
+
+#[test]
+fn slam_on_a_dataset_without_gps_names_the_gps_file() {
+    let Some(vp) = common::shared_data("victoria-park") else {
+        return;
+    };
+    let dir = scratch("no-gps");
+    for f in ["aa3_dr.csv", "tree_detections.dat"] {
+        std::fs::copy(vp.join(f), dir.join(f)).unwrap();
+    }
+    std::fs::write(dir.join("aa3_gpsx.csv"), "time_ms,Lo_m,La_m\n").unwrap();
+    refused(
+        &["slam", "--data", s(&dir), "--out", s(&dir.join("out"))],
+        "aa3_gpsx.csv: no valid GPS fix within the run's",
+    );
+}

@@ -179,6 +179,13 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         .filter(|f| f.t_s <= t_end)
         .map(|f| (f.t_s, Point2::new(f.east_m, f.north_m)))
         .collect();
+    anyhow::ensure!(
+        !gps.is_empty(),
+        "{}: no valid GPS fix within the run's {span_s:.0} s ({} fixes in the file; --gps-max-speed {} m/s), so there is nothing to score against",
+        dir.join("aa3_gpsx.csv").display(),
+        data.gps.len(),
+        a.gps_max_speed
+    );
 
     // Dead reckoning alone: the same filter with no scans.
     let started = Instant::now();

@@ -1079,8 +1079,9 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
 
 /// The largest time stamp magnitude a reader accepts, seconds (about 31,700 years: Unix
 /// time in seconds is below 2e9; a stamp in nanoseconds, about 1.7e18, is refused rather than
-/// stored as a time far beyond what a map's `f32` times can hold).
-pub const MAX_TIME_S: f64 = 1.0e12;
+/// stored as a time far beyond what a map's `f32` times can hold). The store's own bound,
+/// [`grovemap::store::MAX_TIME_S`].
+pub const MAX_TIME_S: f64 = grovemap::store::MAX_TIME_S;
 
 /// The largest coordinate magnitude of a pose or a position a reader accepts, metres: the
 /// bound the core puts on grove positions ([`grovemap::grove::MAX_COORDINATE_M`], 1e8 m, more
