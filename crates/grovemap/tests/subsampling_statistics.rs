@@ -1,6 +1,6 @@
 //! Statistical tests of Algorithm 1 (paper, Section 3): equal inclusion probability for
 //! `alpha = 1`, the failure of naive recursive subsampling, forgetting for `alpha < 1`, and
-//! merging.
+//! merging, with `alpha = 1` (d) and under forgetting (h).
 //!
 //! Every test uses fixed seeds, so it passes or fails deterministically. The significance
 //! level `LEVEL` is the probability that a test of a correct implementation would fail for a
@@ -217,13 +217,7 @@ fn d_merging_keeps_equal_probability() {
         let mut a = store(Policy::EqualProbability { alpha: 1.0 }, 2 * run);
         stream(&mut a, run);
         let mut b = store(Policy::EqualProbability { alpha: 1.0 }, 2 * run + 1);
-        for period in 0..PERIODS / 2 {
-            let tag = Tag((BINS + period * BINS / PERIODS) as u16);
-            let batch: Vec<Observation> = (0..N_T)
-                .map(|i| Observation::new(i as f64, period as f64 * 0.1, 1e3).with_tag(tag))
-                .collect();
-            b.insert_batch(&batch);
-        }
+        stream_b(&mut b);
         // Merge in both directions on alternate runs: the rule must not care which is `self`.
         let merged = if run % 2 == 0 {
             a.merge_from(&b).unwrap();
@@ -247,6 +241,116 @@ fn d_merging_keeps_equal_probability() {
         "chi-square {stat:.2} >= {:.2}; counts {counts:?}",
         critical(counts.len() - 1)
     );
+}
+
+/// The merge tests' second stream: half as many periods of `N_T`, tagged `BINS..BINS + 5`;
+/// returns `p` after each period.
+fn stream_b(b: &mut ObservationStore) -> Vec<f64> {
+    (0..PERIODS / 2)
+        .map(|period| {
+            let tag = Tag((BINS + period * BINS / PERIODS) as u16);
+            let batch: Vec<Observation> = (0..N_T)
+                .map(|i| Observation::new(i as f64, period as f64 * 0.1, 1e3).with_tag(tag))
+                .collect();
+            b.insert_batch(&batch);
+            b.p()
+        })
+        .collect()
+}
+
+/// `P(stored | arrival period a)` for each period of a store whose `p` after each period was
+/// `ps`, under `alpha` (test (c)'s formula): `rho_s` from `p_{s+1} = p_s rho_s^alpha`, and
+/// `prod_{s<a} rho_s^alpha prod_{s>=a} rho_s`.
+fn survival(ps: &[f64], alpha: f64) -> Vec<f64> {
+    let mut prev = 1.0;
+    let rho: Vec<f64> = ps
+        .iter()
+        .map(|&p| {
+            let r = (p / prev).powf(1.0 / alpha);
+            prev = p;
+            r
+        })
+        .collect();
+    let mut suffix = vec![1.0; rho.len() + 1];
+    for s in (0..rho.len()).rev() {
+        suffix[s] = suffix[s + 1] * rho[s];
+    }
+    let mut p_arrival = 1.0;
+    (0..rho.len())
+        .map(|a| {
+            let v = p_arrival * suffix[a];
+            p_arrival *= rho[a].powf(alpha);
+            v
+        })
+        .collect()
+}
+
+#[test]
+fn h_merging_under_forgetting_follows_both_stores_survival() {
+    // As (d), under alpha = 0.5: A gets the full stream (bins 0..10), B a half-length one
+    // (tags 10..15), then A.merge_from(&B). The rule: each store is thinned to the common
+    // p = min(p_A, p_B) (an observation of A kept with p / p_A), and the union subsampled
+    // uniformly to C. So an observation of A that arrived in period a is in the result with
+    // probability survival_A(a) p / p_A times a factor common to all, and one of B likewise:
+    // per run the predicted counts are those, scaled to the C the result holds. Pearson's
+    // statistic of the counts over all runs against the predictions (14 degrees of freedom;
+    // conservative, as the runs sample without replacement).
+    const ALPHA: f64 = 0.5;
+    let n = BINS + BINS / 2;
+    let (mut counts, mut expected) = (vec![0.0; n], vec![0.0; n]);
+    for run in 0..RUNS {
+        let mut a = store(Policy::EqualProbability { alpha: ALPHA }, 2 * run);
+        let ps_a = stream(&mut a, run);
+        let mut b = store(Policy::EqualProbability { alpha: ALPHA }, 2 * run + 1);
+        let ps_b = stream_b(&mut b);
+        let p = a.p().min(b.p());
+        let mut pred = vec![0.0; n];
+        for (k, v) in survival(&ps_a, ALPHA).iter().enumerate() {
+            pred[k * BINS / PERIODS] += N_T as f64 * v * p / a.p();
+        }
+        for (k, v) in survival(&ps_b, ALPHA).iter().enumerate() {
+            pred[BINS + k * BINS / PERIODS] += N_T as f64 * v * p / b.p();
+        }
+        a.merge_from(&b).unwrap();
+        assert_eq!(a.len(), C);
+        let scale = C as f64 / pred.iter().sum::<f64>();
+        for (e, v) in expected.iter_mut().zip(&pred) {
+            *e += v * scale;
+        }
+        bin_counts(&a, &mut counts);
+    }
+    let stat = chi_square(&counts, &expected);
+    eprintln!(
+        "(h) chi-square {stat:.2}, critical {:.2}\n    counts   {counts:?}\n    expected {expected:.0?}",
+        critical(n - 1)
+    );
+    assert!(
+        stat < critical(n - 1),
+        "chi-square {stat:.2}; counts {counts:?}; expected {expected:?}"
+    );
+    // Power: the same statistic rejects a merge that ignored the thinning (each store's
+    // survival alone, scaled to C), so the test sees the p / p_A factors.
+    let mut wrong = vec![0.0; n];
+    for run in 0..RUNS {
+        let mut a = store(Policy::EqualProbability { alpha: ALPHA }, 2 * run);
+        let ps_a = stream(&mut a, run);
+        let mut pred = vec![0.0; n];
+        for (k, v) in survival(&ps_a, ALPHA).iter().enumerate() {
+            pred[k * BINS / PERIODS] += N_T as f64 * v;
+        }
+        let mut b = store(Policy::EqualProbability { alpha: ALPHA }, 2 * run + 1);
+        let ps_b = stream_b(&mut b);
+        for (k, v) in survival(&ps_b, ALPHA).iter().enumerate() {
+            pred[BINS + k * BINS / PERIODS] += N_T as f64 * v;
+        }
+        let scale = C as f64 / pred.iter().sum::<f64>();
+        for (e, v) in wrong.iter_mut().zip(&pred) {
+            *e += v * scale;
+        }
+    }
+    let stat_wrong = chi_square(&counts, &wrong);
+    eprintln!("(h) against the merge without thinning: chi-square {stat_wrong:.2}");
+    assert!(stat_wrong > critical(n - 1), "no power: {stat_wrong:.2}");
 }
 
 /// Quotas above 16,384 keep their records in a bucket per cell, smaller ones in one sorted
