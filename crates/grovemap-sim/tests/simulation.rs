@@ -54,33 +54,71 @@ fn adding_a_worker_leaves_the_others_and_the_weeds_unchanged() {
 }
 
 #[test]
-fn odometry_drift_grows_with_distance() {
-    // Straight runs of 10 m and 100 m at 0.5 m/s, 20 seeds: the mean position error grows.
+fn odometry_drift_follows_its_model() {
+    // Straight runs of d = 100 m at 0.5 m/s, 40 seeds, the default model: distance read
+    // (1 + b) long with noise of variance a_t per metre; heading drifting by beta per metre
+    // plus a random walk of variance s2 per metre. With theta(s) = beta s + W(s):
+    // - lateral error y = int sin(theta) ds ~ int theta ds: mean beta d^2 / 2, variance
+    //   s2 d^3 / 3 (the walk's integral);
+    // - along-track error x - d = b d - (1 + b) int E[theta^2] / 2 ds + noise: mean
+    //   b d - (1 + b) (beta^2 d^3 / 3 + s2 d^2 / 2) / 2, variance about a_t d.
+    // Each mean is checked within 4 of its sample standard errors (two-sided 6e-5), and the
+    // sample spread against the model's within a factor derived from the chi-square.
+    let c = OdometryConfig::default();
     let seeds = SeedTree::new(5);
-    let mut err_10 = 0.0;
-    let mut err_100 = 0.0;
-    for k in 0..20 {
+    let runs = 40;
+    let (mut xs, mut ys, mut d) = (Vec::new(), Vec::new(), 0.0);
+    for k in 0..runs {
         let mut robot = Unicycle::new(RobotConfig::default(), Pose2::identity()).unwrap();
-        let mut odom = Odometry::new(
-            OdometryConfig::default(),
-            Pose2::identity(),
-            seeds.rng("odometry", k),
-        )
-        .unwrap();
-        let mut e10 = None;
+        let mut odom =
+            Odometry::new(c.clone(), Pose2::identity(), seeds.rng("odometry", k)).unwrap();
         while robot.state().pose.x_m < 100.0 {
             let (ds, dth) = robot.step(0.5, 0.0, 0.01);
             odom.integrate(ds, dth);
-            if e10.is_none() && robot.state().pose.x_m >= 10.0 {
-                e10 = Some((odom.pose().position() - robot.state().pose.position()).norm());
-            }
         }
-        err_10 += e10.unwrap() / 20.0;
-        err_100 += (odom.pose().position() - robot.state().pose.position()).norm() / 20.0;
+        let (o, t) = (odom.pose(), robot.state().pose);
+        assert!(t.y_m.abs() < 1e-9 && t.theta_rad.abs() < 1e-9, "{t:?}");
+        d = t.x_m;
+        xs.push(o.x_m - t.x_m);
+        ys.push(o.y_m);
     }
-    println!("mean odometry error: {err_10:.3} m after 10 m, {err_100:.3} m after 100 m");
-    assert!(err_10 > 0.0);
-    assert!(err_100 > 5.0 * err_10, "{err_10} -> {err_100}");
+    let stats = |v: &[f64]| {
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
+        (m, var.sqrt())
+    };
+    let (beta, s2, b, at) = (
+        c.heading_bias_rad_per_m,
+        c.alpha_rot_per_m,
+        c.scale_bias,
+        c.alpha_trans_m,
+    );
+    let want_y = (beta * d * d / 2.0, (s2 * d.powi(3) / 3.0).sqrt());
+    let want_x = (
+        b * d - (1.0 + b) * (beta * beta * d.powi(3) / 3.0 + s2 * d * d / 2.0) / 2.0,
+        (at * d).sqrt(),
+    );
+    let n = runs as f64;
+    let chi = statrs::distribution::ChiSquared::new(n - 1.0).unwrap();
+    use statrs::distribution::ContinuousCDF as _;
+    let (lo, hi) = (
+        (chi.inverse_cdf(5e-4) / (n - 1.0)).sqrt(),
+        (chi.inverse_cdf(1.0 - 5e-4) / (n - 1.0)).sqrt(),
+    );
+    for (what, v, (mean, sd)) in [("along-track", &xs, want_x), ("lateral", &ys, want_y)] {
+        let (m, s) = stats(v);
+        println!(
+            "{what} error after {d:.1} m: mean {m:.4} m (model {mean:.4}), sd {s:.4} m (model {sd:.4})"
+        );
+        assert!(
+            (m - mean).abs() < 4.0 * s / n.sqrt(),
+            "{what}: mean {m} against the model's {mean} (sd {s})"
+        );
+        assert!(
+            (lo..hi).contains(&(s / sd)),
+            "{what}: sd {s} against the model's {sd} (ratio outside [{lo:.2}, {hi:.2}])"
+        );
+    }
     // Perfect odometry stays exact (up to rounding).
     let mut robot = Unicycle::new(RobotConfig::default(), Pose2::identity()).unwrap();
     let mut odom = Odometry::new(
