@@ -149,7 +149,24 @@ fn corrected_poses_beat_dead_reckoning_and_place_the_worker() {
     }
     let slam_err = (slam.pose().position() - truth.position()).norm();
     let dr_err = (dead_reckoning.position() - truth.position()).norm();
-    eprintln!("after 50 m: SLAM error {slam_err:.3} m, dead reckoning {dr_err:.3} m");
+    // The final position error against the filter's own covariance: e^T P^-1 e of a
+    // consistent filter is chi-square with 2 degrees of freedom (13.8 at 1e-3). Printed, not
+    // asserted: with trunk detections from ray-cast arcs (not the ideal range-bearing of
+    // `slam_filter.rs`, where the filter is consistent) this run gives 54.7, an overconfident
+    // covariance (error 0.09 m against a claimed sd of about 0.012 m). Found on 2026-12-25
+    // and left open: the detector's stated noise (0.03 m, 0.01 rad) is the first suspect.
+    // What is asserted is the pipeline's purpose: SLAM well under the trees' own placement
+    // error bound (0.2 m) plus a margin, and better than dead reckoning.
+    let e = slam.pose().position() - truth.position();
+    let p = slam.pose_covariance();
+    let pxy = nalgebra::Matrix2::new(p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]);
+    let nees = (e.transpose() * pxy.try_inverse().unwrap() * e)[(0, 0)];
+    let limit = statrs::distribution::ChiSquared::new(2.0)
+        .map(|c| statrs::distribution::ContinuousCDF::inverse_cdf(&c, 1.0 - 1e-3))
+        .unwrap();
+    eprintln!(
+        "after 50 m: SLAM error {slam_err:.3} m (NEES {nees:.2}, limit {limit:.1}), dead reckoning {dr_err:.3} m"
+    );
     assert!(slam_err < 0.25, "SLAM error {slam_err} m");
     assert!(
         slam_err < dr_err,
