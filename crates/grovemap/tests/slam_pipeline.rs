@@ -154,7 +154,10 @@ fn corrected_poses_beat_dead_reckoning_and_place_the_worker() {
     // asserted: with trunk detections from ray-cast arcs (not the ideal range-bearing of
     // `slam_filter.rs`, where the filter is consistent) this run gives 54.7, an overconfident
     // covariance (error 0.09 m against a claimed sd of about 0.012 m). Found on 2026-12-25
-    // and left open: the detector's stated noise (0.03 m, 0.01 rad) is the first suspect.
+    // and left open. A first look: against the true trunk centres, this run's 3109
+    // detections have a range bias of +0.019 m (sd 0.023 m, stated 0.03) and no bearing bias
+    // (sd 0.004 rad, stated 0.01): near-side hits plus the radius read long off the centre
+    // line. The bias is a suspect; it does not obviously explain 0.09 m on its own.
     // What is asserted is the pipeline's purpose: SLAM well under the trees' own placement
     // error bound (0.2 m) plus a margin, and better than dead reckoning.
     let e = slam.pose().position() - truth.position();
