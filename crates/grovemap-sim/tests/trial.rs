@@ -83,9 +83,12 @@ fn the_trial_is_safe_and_cautious_where_the_traffic_is() {
         assert!(v > config.stop_speed_mps, "lap {lap}: {v} m/s at the stool");
     }
     assert_eq!(stool.stopped_fraction, 0.0);
-    // The safety stop may brake for a period or two there (its distance grows with the speed:
+    // The safety stop may brake for a few periods there (its distance grows with the speed:
     // 0.55 m at 0.3 m/s), which slows the robot by 0.03 m/s each; it never stops it (above).
-    assert!(stool.safety_stop_fraction < 0.01, "{stool:?}");
+    // A judgement, not a derivation: braking on a few percent of the stool's samples at
+    // most (0.8 % before the trunk-centre fix of 2026-12-25, 1.9 % after: the corrected pose
+    // puts the stool's hits, and so the map's p, slightly differently).
+    assert!(stool.safety_stop_fraction < 0.05, "{stool:?}");
 }
 
 #[test]

@@ -150,16 +150,11 @@ fn corrected_poses_beat_dead_reckoning_and_place_the_worker() {
     let slam_err = (slam.pose().position() - truth.position()).norm();
     let dr_err = (dead_reckoning.position() - truth.position()).norm();
     // The final position error against the filter's own covariance: e^T P^-1 e of a
-    // consistent filter is chi-square with 2 degrees of freedom (13.8 at 1e-3). Printed, not
-    // asserted: with trunk detections from ray-cast arcs (not the ideal range-bearing of
-    // `slam_filter.rs`, where the filter is consistent) this run gives 54.7, an overconfident
-    // covariance (error 0.09 m against a claimed sd of about 0.012 m). Found on 2026-12-25
-    // and left open. A first look: against the true trunk centres, this run's 3109
-    // detections have a range bias of +0.019 m (sd 0.023 m, stated 0.03) and no bearing bias
-    // (sd 0.004 rad, stated 0.01): near-side hits plus the radius read long off the centre
-    // line. The bias is a suspect; it does not obviously explain 0.09 m on its own.
-    // What is asserted is the pipeline's purpose: SLAM well under the trees' own placement
-    // error bound (0.2 m) plus a margin, and better than dead reckoning.
+    // consistent filter is chi-square with 2 degrees of freedom (13.8 at 1e-3). With trunk
+    // detections from ray-cast arcs this failed until 2026-12-25 (54.7, error 0.09 m): one-
+    // and two-hit trunks were read a radius long (hits plus R) and one-hit ones claimed the
+    // stated noise. Now 5.5 (error 0.03 m). The pipeline's purpose is asserted too: SLAM
+    // better than dead reckoning.
     let e = slam.pose().position() - truth.position();
     let p = slam.pose_covariance();
     let pxy = nalgebra::Matrix2::new(p[(0, 0)], p[(0, 1)], p[(1, 0)], p[(1, 1)]);
@@ -170,7 +165,7 @@ fn corrected_poses_beat_dead_reckoning_and_place_the_worker() {
     eprintln!(
         "after 50 m: SLAM error {slam_err:.3} m (NEES {nees:.2}, limit {limit:.1}), dead reckoning {dr_err:.3} m"
     );
-    assert!(slam_err < 0.25, "SLAM error {slam_err} m");
+    assert!(nees < limit, "SLAM error {e:?}: NEES {nees} >= {limit}");
     assert!(
         slam_err < dr_err,
         "SLAM {slam_err} m vs dead reckoning {dr_err} m"

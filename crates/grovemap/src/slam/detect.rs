@@ -194,14 +194,28 @@ impl TreeDetector {
         tree_hint: Option<TreeId>,
     ) -> Option<(TreeDetection, Point2)> {
         let centre = fit_circle_fixed_radius(pts, self.trunk_radius_m)?;
+        let z = RangeBearing::from_point(centre);
+        // One hit leaves the beam's offset e from the centre line unknown (about uniform on
+        // [-R, R], see `fit_circle_fixed_radius`): the centre's range then varies by
+        // R sqrt(2/3 - pi^2/16) (0.223 R) and its bearing by R / (sqrt(3) d), added to the
+        // stated noise.
+        let r = self.trunk_radius_m;
+        let (extra_range, extra_bearing) = if pts.len() == 1 {
+            (
+                r * r * (2.0 / 3.0 - std::f64::consts::PI.powi(2) / 16.0),
+                r * r / (3.0 * z.range_m * z.range_m),
+            )
+        } else {
+            (0.0, 0.0)
+        };
         Some((
             TreeDetection {
-                z: RangeBearing::from_point(centre),
+                z,
                 cov: Matrix2::new(
-                    self.range_sd_m * self.range_sd_m,
+                    self.range_sd_m * self.range_sd_m + extra_range,
                     0.0,
                     0.0,
-                    self.bearing_sd_rad * self.bearing_sd_rad,
+                    self.bearing_sd_rad * self.bearing_sd_rad + extra_bearing,
                 ),
                 diameter_m: 2.0 * self.trunk_radius_m,
                 beams,
@@ -227,6 +241,14 @@ pub(crate) const MAX_FIT_POINTS: usize = 64;
 
 /// The centre of a circle of known radius `r` through points seen from the origin (see
 /// [`TreeDetector`]), or `None` for no points or a degenerate start.
+///
+/// - One hit: the beam met the trunk at an unknown lateral offset `e` from its centre line,
+///   `e` about uniform on `[-R, R]`, so the centre lies `sqrt(R^2 - e^2)` beyond the hit,
+///   `pi R / 4` on average: the hit plus `pi R / 4` along the beam (the hit plus `R` read
+///   every centre long, by `(1 - pi / 4) R` on average).
+/// - Two hits: the centre of the circle of radius `R` through both, on the far side of their
+///   chord (exact for exact hits; the hits plus `R` read long again).
+/// - Three or more: Gauss-Newton on `sum (|p_i - c| - R)^2` from the two-hit start.
 pub(crate) fn fit_circle_fixed_radius(pts: &[Point2], r: Real) -> Option<Point2> {
     if pts.is_empty() {
         return None;
@@ -238,7 +260,23 @@ pub(crate) fn fit_circle_fixed_radius(pts: &[Point2], r: Real) -> Option<Point2>
         return None;
     }
     let start = Point2::from(mean + mean * (r / dist));
-    if pts.len() < 3 {
+    if pts.len() == 1 {
+        return Some(Point2::from(
+            mean + mean * (std::f64::consts::FRAC_PI_4 * r / dist),
+        ));
+    }
+    if pts.len() == 2 {
+        let (a, b) = (pts[0].coords, pts[1].coords);
+        let half = (b - a) / 2.0;
+        let h = half.norm();
+        if h > 1e-12 && h <= r {
+            // The chord's normal pointing away from the sensor.
+            let mut nrm = Vector2::new(-half.y, half.x) / h;
+            if nrm.dot(&mean) < 0.0 {
+                nrm = -nrm;
+            }
+            return Some(Point2::from(mean + nrm * (r * r - h * h).sqrt()));
+        }
         return Some(start);
     }
     let nearest = pts
@@ -281,6 +319,50 @@ mod tests {
     use super::*;
     use crate::math::Pose2;
     use rand::{RngExt as _, SeedableRng as _};
+
+    /// Where a ray from the origin at `angle` enters the circle `(c, r)`, if it does.
+    fn entry(c: Point2, r: f64, angle: f64) -> Option<Point2> {
+        let u = Vector2::new(angle.cos(), angle.sin());
+        let b = c.coords.dot(&u);
+        let disc = b * b - (c.coords.norm_squared() - r * r);
+        (disc >= 0.0).then(|| Point2::from(u * (b - disc.sqrt())))
+    }
+
+    #[test]
+    fn two_hits_give_the_exact_centre_and_one_hit_is_unbiased_on_average() {
+        let (c, r) = (Point2::new(8.0, 3.0), 0.15);
+        let d = c.coords.norm();
+        let centre_angle = c.y.atan2(c.x);
+        // Two exact hits anywhere on the near arc: the centre, to rounding.
+        for (a, b) in [(-0.5, 0.5), (-0.9, 0.2), (0.1, 0.95)] {
+            let p = entry(c, r, centre_angle + a * r / d).unwrap();
+            let q = entry(c, r, centre_angle + b * r / d).unwrap();
+            let got = fit_circle_fixed_radius(&[p, q], r).unwrap();
+            assert!((got - c).norm() < 1e-9, "{a} {b}: {got:?}");
+        }
+        // One hit at a lateral offset uniform over the trunk: the range error averages 0
+        // (the old rule, hit plus R, averaged +(1 - pi/4) R = +0.032 m here).
+        let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(3);
+        let n = 20_000;
+        let mut sum = 0.0;
+        let mut sum2 = 0.0;
+        for _ in 0..n {
+            let e: f64 = rng.random_range(-1.0..1.0) * r;
+            let p = entry(c, r, centre_angle + (e / d).asin()).unwrap();
+            let got = fit_circle_fixed_radius(&[p], r).unwrap();
+            let err = got.coords.norm() - d;
+            sum += err;
+            sum2 += err * err;
+        }
+        let mean = sum / f64::from(n);
+        let sd = (sum2 / f64::from(n) - mean * mean).sqrt();
+        // sd about 0.223 R = 0.033 m (the covariance's addition): 4 standard errors.
+        assert!(
+            mean.abs() < 4.0 * sd / f64::from(n).sqrt(),
+            "mean {mean}, sd {sd}"
+        );
+        assert!((sd / (0.223 * r) - 1.0).abs() < 0.05, "sd {sd}");
+    }
 
     /// Ray-casts circular trunks with a paper-convention scanner at the origin; returns the
     /// hits as classified tree observations.
