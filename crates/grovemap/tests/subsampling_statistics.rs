@@ -154,27 +154,12 @@ fn c_forgetting_factor_favours_recent_observations_as_documented() {
         let mut s = store(Policy::EqualProbability { alpha }, run);
         let ps = stream(&mut s, run);
         bin_counts(&s, &mut counts);
-        // rho_s from p_{s+1} = p_s rho_s^alpha; P(stored | a) = prod_{s<a} rho^alpha prod_{s>=a} rho.
-        let mut prev = 1.0;
-        let rho: Vec<f64> = ps
-            .iter()
-            .map(|&p| {
-                let r = (p / prev).powf(1.0 / alpha);
-                prev = p;
-                r
-            })
-            .collect();
-        let mut suffix = vec![1.0; PERIODS + 1];
-        for s in (0..PERIODS).rev() {
-            suffix[s] = suffix[s + 1] * rho[s];
-        }
-        let mut p_arrival = 1.0;
+        // P(stored | a) from the run's own p's ([`survival`]).
         let mut run_total = 0.0;
-        for a in 0..PERIODS {
-            let e = N_T as f64 * p_arrival * suffix[a];
+        for (a, v) in survival(&ps, alpha).iter().enumerate() {
+            let e = N_T as f64 * v;
             predicted[a * BINS / PERIODS] += e;
             run_total += e;
-            p_arrival *= rho[a].powf(alpha);
         }
         run_totals.push(run_total / C as f64);
     }
