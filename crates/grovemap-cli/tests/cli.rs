@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{grovemap, grovemap_ok, shared_data};
+use common::{grovemap, grovemap_ok, number_after, shared_data};
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -392,20 +392,6 @@ fn head_lines(src: &std::path::Path, n: usize, dir: &std::path::Path, name: &str
     let p = dir.join(name);
     std::fs::write(&p, head).unwrap();
     p
-}
-
-/// The number after `key` in the output (e.g. "offered: " -> 12345).
-fn number_after(text: &str, key: &str) -> u64 {
-    let start = text
-        .find(key)
-        .unwrap_or_else(|| panic!("{key:?} in {text}"))
-        + key.len();
-    text[start..]
-        .chars()
-        .take_while(char::is_ascii_digit)
-        .collect::<String>()
-        .parse()
-        .unwrap()
 }
 
 #[test]

@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{grovemap, grovemap_ok};
+use common::{grovemap, grovemap_ok, number_after};
 use std::path::{Path, PathBuf};
 
 fn scratch(name: &str) -> PathBuf {
@@ -282,7 +282,7 @@ fn issue_16_slam_outputs_load_as_trajectory_trees_and_grove() {
 /// along +x at 0.5 m/s.
 fn tf_only_bag(dir: &Path) -> PathBuf {
     use grovemap::Pose2;
-    use grovemap_io::rosbag::{BagTopics, BagWriter, LaserScanMsg};
+    use grovemap_io::rosbag::{BagTopics, BagWriter};
     let path = dir.join("tf.mcap");
     let file = std::fs::File::create(&path).unwrap();
     let mut w = BagWriter::new(file, BagTopics::default(), Pose2::new(0.0, 0.0, 0.0)).unwrap();
@@ -298,29 +298,11 @@ fn tf_only_bag(dir: &Path) -> PathBuf {
             Pose2::new(0.5 * (t + 0.1), 0.0, 0.0),
         )
         .unwrap();
-        let scan = LaserScanMsg {
-            stamp_s: t + 0.05,
-            frame_id: w.topics().laser_frame.clone(),
-            angle_min_rad: -0.5,
-            angle_max_rad: 0.5,
-            angle_increment_rad: 0.5,
-            range_min_m: 0.05,
-            range_max_m: 30.0,
-            ranges_m: vec![2.0, 4.0, 6.0],
-        };
+        let scan = common::three_beam_scan(&w, t + 0.05, [2.0, 4.0, 6.0]);
         w.write_scan(&scan, 0.1).unwrap();
     }
     w.finish().unwrap();
     path
-}
-
-/// The count after `prefix` on the line that starts with it.
-fn count_after(text: &str, prefix: &str) -> u64 {
-    text.lines()
-        .find_map(|l| l.strip_prefix(prefix))
-        .and_then(|l| l.split(' ').next())
-        .and_then(|n| n.parse().ok())
-        .unwrap_or_else(|| panic!("no {prefix:?} line in {text}"))
 }
 
 #[test]
@@ -347,8 +329,8 @@ fn tf_odometry_and_range_max_work_end_to_end() {
         "--out",
         s(&out),
     ]);
-    assert_eq!(count_after(&text, "scans used: "), 10, "{text}");
-    assert_eq!(count_after(&text, "offered: "), 30, "{text}");
+    assert_eq!(number_after(&text, "scans used: "), 10, "{text}");
+    assert_eq!(number_after(&text, "offered: "), 30, "{text}");
 }
 
 #[test]
@@ -374,9 +356,9 @@ fn range_max_sets_a_carmen_flaser_scans_maximum() {
         grovemap_ok(&args)
     };
     let text = map(&[]);
-    assert_eq!(count_after(&text, "offered: "), 12, "{text}");
+    assert_eq!(number_after(&text, "offered: "), 12, "{text}");
     let text = map(&["--range-max", "5"]);
-    assert_eq!(count_after(&text, "offered: "), 8, "{text}");
+    assert_eq!(number_after(&text, "offered: "), 8, "{text}");
     assert!(
         text.contains("no return: 4 at or above max range"),
         "{text}"

@@ -355,7 +355,7 @@ fn a_wide_bandwidth_gets_coarser_default_cells_and_an_impossible_grid_is_refused
 #[test]
 fn tf_odometry_is_the_pose_source_even_when_the_bag_has_odometry() {
     use grovemap::Pose2;
-    use grovemap_io::rosbag::{BagTopics, BagWriter, LaserScanMsg};
+    use grovemap_io::rosbag::{BagTopics, BagWriter};
     let dir = scratch("tf-over-odom");
     let bag = dir.join("odom.mcap");
     let mut w = BagWriter::new(
@@ -368,16 +368,7 @@ fn tf_odometry_is_the_pose_source_even_when_the_bag_has_odometry() {
         let t = 0.1 * f64::from(i);
         w.write_odometry(t, Pose2::new(t, 0.0, 0.0), 1.0, 0.0)
             .unwrap();
-        let scan = LaserScanMsg {
-            stamp_s: t,
-            frame_id: w.topics().laser_frame.clone(),
-            angle_min_rad: -0.5,
-            angle_max_rad: 0.5,
-            angle_increment_rad: 0.5,
-            range_min_m: 0.05,
-            range_max_m: 30.0,
-            ranges_m: vec![2.0; 3],
-        };
+        let scan = common::three_beam_scan(&w, t, [2.0; 3]);
         w.write_scan(&scan, 0.1).unwrap();
     }
     w.finish().unwrap();

@@ -3,7 +3,9 @@
 
 use anyhow::{Context as _, Result, bail};
 use grovemap::effort::{Layer, PresenceMap};
-use grovemap::kde::{CELL_PER_BANDWIDTH, DensityGrid, GridSpec, botev_limits, kde2d_cell_means};
+use grovemap::kde::{
+    CELL_PER_BANDWIDTH, DensityGrid, GridSpec, botev_limits, bounding_box, kde2d_cell_means,
+};
 use grovemap::{Bandwidth, BandwidthChoice, Kde, ObjectMap, Point2};
 
 use crate::cli::GridArgs;
@@ -75,15 +77,7 @@ const MAX_GRID_WORK: f64 = 2e10;
 fn check_work(spec: &GridSpec, store: &grovemap::ObservationStore, kde: &Kde<'_>) -> Result<()> {
     let (rx, ry) = kde.window_half_widths();
     let n = store.len() as f64;
-    let (mut lo, mut hi) = (
-        (f64::INFINITY, f64::INFINITY),
-        (f64::NEG_INFINITY, f64::NEG_INFINITY),
-    );
-    for o in store.iter() {
-        let p = o.position;
-        lo = (lo.0.min(p.x), lo.1.min(p.y));
-        hi = (hi.0.max(p.x), hi.1.max(p.y));
-    }
+    let pts: Vec<Point2> = store.iter().map(|o| o.position).collect();
     // A window of 2r over points spread over w: about (2r) / (w + 2r) of them, at most all.
     let part = |r: f64, w: f64| {
         if w > 0.0 {
@@ -92,7 +86,7 @@ fn check_work(spec: &GridSpec, store: &grovemap::ObservationStore, kde: &Kde<'_>
             1.0
         }
     };
-    let share = part(rx, hi.0 - lo.0) * part(ry, hi.1 - lo.1);
+    let share = bounding_box(&pts).map_or(1.0, |b| part(rx, b.width()) * part(ry, b.height()));
     let cells = spec.width() as f64 * spec.height() as f64;
     let work = cells * n * share;
     if work > MAX_GRID_WORK {

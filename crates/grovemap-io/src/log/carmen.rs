@@ -15,7 +15,7 @@ pub(crate) struct CarmenParser {
     range_max_override_m: Option<f64>,
     param_range_max_m: Option<f64>,
     nominal_period_s: f64,
-    last_scan_stamp_s: Option<f64>,
+    /// The scans' clock (its last stamp also stamps all-zero scans and odometry).
     clock: ScanClock,
 }
 
@@ -25,7 +25,6 @@ impl CarmenParser {
             range_max_override_m: options.range_max_m,
             param_range_max_m: None,
             nominal_period_s: options.nominal_period_s,
-            last_scan_stamp_s: None,
             clock: ScanClock::default(),
         }
     }
@@ -91,7 +90,8 @@ impl CarmenParser {
     ) -> Result<f64, Problem> {
         let t = if ipc == 0.0 && logger == 0.0 {
             report.substituted_stamps += 1;
-            self.last_scan_stamp_s
+            self.clock
+                .last()
                 .map_or(0.0, |last| last + self.nominal_period_s)
         } else {
             ipc
@@ -99,7 +99,6 @@ impl CarmenParser {
         if let Some(glitch) = self.clock.admit(t, line)? {
             push_glitch(report, glitch);
         }
-        self.last_scan_stamp_s = Some(t);
         Ok(t)
     }
 
@@ -271,7 +270,7 @@ impl CarmenParser {
         let logger = time(tok[9], "logger timestamp")?;
         let stamp_s = if ipc == 0.0 && logger == 0.0 {
             report.substituted_odometry_stamps += 1;
-            self.last_scan_stamp_s.unwrap_or(0.0)
+            self.clock.last().unwrap_or(0.0)
         } else {
             ipc
         };

@@ -439,6 +439,11 @@ pub(crate) struct ScanClock {
 }
 
 impl ScanClock {
+    /// The last accepted stamp.
+    pub(crate) fn last(&self) -> Option<f64> {
+        self.last.map(|(t, _)| t)
+    }
+
     /// Whether the scan at `line` stamped `t` goes on: `Ok(None)` it does, `Ok(Some(glitch))`
     /// it does and the previous accepted scan was a glitch, `Err` it is earlier than the
     /// previous scan (the problem's message says so, and when it may be a glitch).

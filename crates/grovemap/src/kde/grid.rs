@@ -186,7 +186,14 @@ pub(crate) fn positions(store: &ObservationStore) -> Vec<Point2> {
 }
 
 /// The bounding box of `points`. Errors: no points, or a non-finite coordinate.
-pub(crate) fn bounding_box(points: &[Point2]) -> Result<Rect> {
+///
+/// ```
+/// use grovemap::Point2;
+/// let b = grovemap::kde::bounding_box(&[Point2::new(1.0, 5.0), Point2::new(-2.0, 3.0)])?;
+/// assert_eq!((b.min(), b.max()), (Point2::new(-2.0, 3.0), Point2::new(1.0, 5.0)));
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+pub fn bounding_box(points: &[Point2]) -> Result<Rect> {
     if points.is_empty() {
         return Err(Error::TooFewObservations {
             what: "a bounding box",

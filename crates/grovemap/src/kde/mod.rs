@@ -13,7 +13,7 @@ mod snapshot;
 
 pub use bandwidth::BandwidthRule;
 pub use density::{Kde, SNAPSHOT_MIN_QUERIES};
-pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS};
+pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS, bounding_box};
 pub use kde2d::{
     Binning, CELL_PER_BANDWIDTH, KDE2D_MAX_N, KDE2D_MIN_N, KDE2D_MIN_POINTS, Kde2dResult,
     botev_limits, kde2d, kde2d_cell_means, kde2d_store, kde2d_with, release_grid_spares,
