@@ -943,3 +943,92 @@ fn other_odometry_frame_names_are_taken_when_named() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A bag of scans at 10 Hz posed from odometry at 20 Hz (1 m/s along x), logged at their
+/// stamps, except that the header stamps of the scans at `glitched` read `jump_s` later.
+fn glitch_bag(path: &Path, scans: usize, glitched: &[usize], jump_s: f64) {
+    use grovemap_io::rosbag::{LaserScanMsg, StampedPose, encode_laser_scan, encode_odometry};
+    let mut msgs = Vec::new();
+    for i in 0..=2 * scans + 1 {
+        let t = 0.05 * i as f64;
+        let pose = StampedPose {
+            stamp_s: t,
+            parent: "odom".into(),
+            child: "base_link".into(),
+            x_m: t,
+            y_m: 0.0,
+            yaw_rad: 0.0,
+        };
+        msgs.push((
+            "/odom",
+            "nav_msgs/msg/Odometry",
+            t,
+            encode_odometry(&pose, 1.0, 0.0),
+        ));
+        if i % 2 == 1 && i / 2 < scans {
+            let k = i / 2;
+            let stamp = if glitched.contains(&k) { t + jump_s } else { t };
+            let scan = LaserScanMsg {
+                stamp_s: stamp,
+                frame_id: "base_link".into(),
+                angle_min_rad: -1.0,
+                angle_max_rad: 1.0,
+                angle_increment_rad: 0.5,
+                range_min_m: 0.05,
+                range_max_m: 30.0,
+                ranges_m: vec![2.0; 5],
+            };
+            msgs.push((
+                "/scan",
+                "sensor_msgs/msg/LaserScan",
+                t,
+                encode_laser_scan(&scan, 0.1),
+            ));
+        }
+    }
+    write_test_bag(path, &msgs);
+}
+
+#[test]
+fn a_scan_stamped_ahead_of_its_neighbours_is_a_clock_glitch_not_the_end_of_the_bag() {
+    let dir = std::env::temp_dir().join(format!("grovemap-bag-glitch-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("glitch.mcap");
+    // 400 scans; the 100th header stamp is 1000 s ahead (a driver's clock glitch). Without
+    // the glitch rule, every later scan would be "earlier than the previous scan".
+    glitch_bag(&path, 400, &[100], 1000.0);
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+    let report = r.report().clone();
+    let got = scans(&records);
+    // The glitched scan is returned, with its stamp as logged and without a pose (none is
+    // known at that stamp); the one after it disowns it and is skipped; the one after that
+    // confirms the glitch, and the clock goes on: 399 of the 400 scans.
+    assert_eq!(got.len(), 399, "{report:?}");
+    assert_eq!(report.time_backwards, 1, "{:?}", report.problems);
+    assert_eq!(report.clock_glitches.len(), 1);
+    let g = report.clock_glitches[0];
+    assert!((g.stamp_s - (0.05 * 201.0 + 1000.0)).abs() < 1e-6, "{g:?}");
+    assert!((g.resumed_s - 0.05 * 205.0).abs() < 1e-6, "{g:?}");
+    let glitched: Vec<_> = got.iter().filter(|s| s.stamp_s > 500.0).collect();
+    assert_eq!(glitched.len(), 1);
+    assert_eq!(glitched[0].pose, None);
+    // Every other scan is in time order and posed at its stamp (x = t, exactly).
+    let rest: Vec<_> = got.iter().filter(|s| s.stamp_s < 500.0).collect();
+    assert!(rest.windows(2).all(|w| w[0].stamp_s < w[1].stamp_s));
+    for s in rest {
+        let p = s.pose.unwrap();
+        assert!((p.x_m - s.stamp_s).abs() < 1e-9, "{s:?}");
+    }
+
+    // A jump the clock keeps (the scans after it go on from it) is not a glitch: the scans
+    // before the jump and after it are all read.
+    let path = dir.join("jump.mcap");
+    glitch_bag(&path, 40, &(20..40).collect::<Vec<_>>(), 1000.0);
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+    assert_eq!(scans(&records).len(), 40);
+    assert_eq!(r.report().time_backwards, 0);
+    assert!(r.report().clock_glitches.is_empty());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -390,7 +390,7 @@ pub struct LogReport {
     /// The TF transforms of a ROS 2 bag, child frame to parent frame, as last seen (at most
     /// [`MAX_REPORTED_TRANSFORMS`]): what to name in [`LogOptions::tf_odometry`].
     pub transforms: BTreeMap<String, String>,
-    /// Scans whose stamp ran ahead of the scans around it (CARMEN and scans CSV; the first
+    /// Scans whose stamp ran ahead of the scans around it (CARMEN, scans CSV and ROS 2 bags; the first
     /// [`MAX_REPORTED_PROBLEMS`]): the clock is taken back once the following scans disown
     /// the jump (see [`ClockGlitch`]).
     pub clock_glitches: Vec<ClockGlitch>,
@@ -399,8 +399,9 @@ pub struct LogReport {
 /// A scan stamped ahead of its neighbours: after it, [`CLOCK_GLITCH_CONFIRM`] scans in a row
 /// went back to before its stamp while continuing the clock of the scans before it. Without
 /// this, every scan after one bad stamp would be "earlier than the previous scan" and
-/// skipped. The glitched scan itself was already returned, with its stamp as logged; the
-/// scans between it and the one the clock resumed at were skipped as going back.
+/// skipped. The glitched scan itself is returned, with its stamp as logged (from a ROS 2 bag
+/// without a pose, as none is known at a wrong stamp); the scans between it and the one the
+/// clock resumed at are skipped as going back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClockGlitch {
     /// The line of the scan that ran ahead, and its stamp, s.

@@ -64,7 +64,11 @@
 //! the message in the bag. A message that does not decode (truncated, a representation id
 //! that is not CDR, bytes of another type) is a [`ProblemKind::Malformed`] problem whose text
 //! names the topic and the 1-based index of the message on that topic; a scan stamped before
-//! the previous one is [`ProblemKind::TimeBackwards`]. A bag that ends early (a truncated
+//! the previous one is [`ProblemKind::TimeBackwards`], except that a single scan whose stamp
+//! ran ahead of the scans around it is taken as a clock glitch, as in the other logs (see
+//! [`ClockGlitch`](crate::ClockGlitch)): it is returned with its stamp as logged but **without
+//! a pose**, since the robot pose at a wrong stamp is unknown (a mapper then takes the latest
+//! pose it knows), and the scans after it go on. A bag that ends early (a truncated
 //! file) is one malformed problem after the last message that could be read, or an
 //! [`Error::BagStorage`] when no scan topic came before the damage (nothing of it is usable: the
 //! map file must not be written).
@@ -97,7 +101,8 @@ pub use encode::{
 pub use writer::{BagTopics, BagWriter, MAP_FRAME};
 
 use super::{
-    BeamLayout, LogOptions, LogRecord, LogReport, OdomRecord, Problem, ProblemKind, ScanRecord,
+    BeamLayout, LogOptions, LogRecord, LogReport, OdomRecord, Problem, ProblemKind, ScanClock,
+    ScanRecord, push_glitch,
 };
 use crate::error::{Error, Result};
 
@@ -193,6 +198,8 @@ pub(crate) enum Step {
 struct Pending {
     scan: ScanRecord,
     frame_id: String,
+    /// Its stamp ran ahead of the scans around it (a clock glitch): released without a pose.
+    glitched: bool,
 }
 
 /// Where a bag's messages come from.
@@ -235,7 +242,8 @@ pub(crate) struct BagStream<R> {
     pending: VecDeque<Pending>,
     ready: VecDeque<Step>,
     index: u64,
-    last_scan_stamp_s: Option<f64>,
+    /// The scans' clock: the order of their stamps, and its glitches.
+    clock: ScanClock,
     ended: bool,
 }
 
@@ -310,7 +318,7 @@ impl<R> BagStream<R> {
             pending: VecDeque::new(),
             ready: VecDeque::new(),
             index: 0,
-            last_scan_stamp_s: None,
+            clock: ScanClock::default(),
             ended: false,
         }
     }
@@ -525,7 +533,7 @@ impl<R> BagStream<R> {
         }
         if self.scan_topic.as_deref() == Some(topic) {
             match decode_laser_scan(m.data) {
-                Ok(s) => self.scan(s, m.log_time_ns),
+                Ok(s) => self.scan(s, m.log_time_ns, report),
                 Err(e) => self.ready.push_back(bad(e)),
             }
             return Ok(());
@@ -590,14 +598,29 @@ impl<R> BagStream<R> {
         Ok(())
     }
 
-    /// Queues a decoded scan until its pose is known.
-    fn scan(&mut self, s: LaserScanMsg, log_time_ns: u64) {
+    /// Queues a decoded scan until its pose is known, or refuses it as out of the clock's
+    /// order.
+    fn scan(&mut self, s: LaserScanMsg, log_time_ns: u64, report: &mut LogReport) {
         // A driver that leaves the stamp at 0 gets the time the message was logged.
         let stamp_s = if s.stamp_s == 0.0 {
             log_time_ns as f64 * 1e-9
         } else {
             s.stamp_s
         };
+        match self.clock.admit(stamp_s, self.index) {
+            Err(p) => {
+                self.ready.push_back(Step::Problem(self.index, p));
+                return;
+            }
+            Ok(Some(glitch)) => {
+                // The glitched scan is still waiting for a pose at its (wrong) stamp.
+                if let Some(g) = self.pending.iter_mut().find(|p| p.scan.line == glitch.line) {
+                    g.glitched = true;
+                }
+                push_glitch(report, glitch);
+            }
+            Ok(None) => {}
+        }
         self.pending.push_back(Pending {
             scan: ScanRecord {
                 line: self.index,
@@ -612,6 +635,7 @@ impl<R> BagStream<R> {
                 pose: None,
             },
             frame_id: s.frame_id,
+            glitched: false,
         });
     }
 
@@ -676,10 +700,15 @@ impl<R> BagStream<R> {
         while let Some(front) = self.pending.front() {
             let t = front.scan.stamp_s;
             let bracketed = self.poses.back().is_some_and(|&(last, _)| last >= t);
-            if !bracketed && !forced {
+            if !bracketed && !forced && !front.glitched {
                 break;
             }
-            let Some(Pending { mut scan, frame_id }) = self.pending.pop_front() else {
+            let Some(Pending {
+                mut scan,
+                frame_id,
+                glitched,
+            }) = self.pending.pop_front()
+            else {
                 break;
             };
             if !self.ended {
@@ -689,22 +718,20 @@ impl<R> BagStream<R> {
                 *report.unmounted_frames.entry(frame_id.clone()).or_default() += 1;
                 Pose2::identity()
             });
-            scan.pose = self
-                .robot_pose_at(t)
-                .map(|robot| robot.compose(&mount).wrapped());
-            if self.last_scan_stamp_s.is_some_and(|last| t < last) {
-                let p = Problem::new(
-                    ProblemKind::TimeBackwards,
-                    format!("the scan at {t} s is earlier than the previous scan"),
-                );
-                self.ready.push_back(Step::Problem(scan.line, p));
+            scan.pose = if glitched {
+                None
+            } else {
+                self.robot_pose_at(t)
+                    .map(|robot| robot.compose(&mount).wrapped())
+            };
+            self.ready.push_back(Step::Record(LogRecord::Scan(scan)));
+            if glitched {
                 continue;
             }
-            self.last_scan_stamp_s = Some(t);
-            self.ready.push_back(Step::Record(LogRecord::Scan(scan)));
-            // Poses older than the one before the next waiting scan are no longer needed.
-            let keep_from = self.pending.front().map_or(t, |p| p.scan.stamp_s);
-            while self.poses.len() >= 2 && self.poses[1].0 <= keep_from {
+            // Poses older than the one at or before this scan are no longer needed: the scans
+            // the clock admits after it are stamped at or after it (not the next waiting scan's
+            // stamp, which may be a glitch far ahead).
+            while self.poses.len() >= 2 && self.poses[1].0 <= t {
                 self.poses.pop_front();
             }
         }
