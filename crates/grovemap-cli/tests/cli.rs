@@ -39,8 +39,7 @@ fn demo_writes_a_map_and_a_picture() {
     assert!(stdout.contains("stored 2000 (quota 2000)"), "{stdout}");
     let csv = std::fs::read_to_string(out.join("stored.csv")).unwrap();
     assert_eq!(csv.lines().count(), 2001); // header + C rows
-    let png = std::fs::read(out.join("density.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    common::assert_picture(&out.join("density.png"), 200);
     let map = std::fs::read(out.join("map.grovemap")).unwrap();
     assert_eq!(&map[..8], b"GROVEMAP");
     // Header, 22-byte records, the grove section (12-byte section header + 65 bytes of a
@@ -302,7 +301,7 @@ fn render_and_export_a_demo_map() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("Botev"));
-    assert_eq!(&std::fs::read(&png).unwrap()[..4], b"\x89PNG");
+    common::assert_picture(&png, 200);
 
     let mask = out.join("mask");
     let npy = out.join("grid.npy");
@@ -381,8 +380,7 @@ fn slam_on_victoria_park_writes_its_outputs() {
     }
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     assert!(report.contains("\"rms_m\""), "{report}");
-    let png = std::fs::read(out.join("tracks.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    common::assert_picture(&out.join("tracks.png"), 200);
 }
 
 /// The first `n` lines of a file, written to `dir/name`.
@@ -834,8 +832,8 @@ fn simulate_workers_reports_the_casual_path_after_each_snapshot() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("casual path relative density"), "{stdout}");
-    assert!(out.join("fig8_lap1.png").is_file());
-    assert!(out.join("fig8_lap2.png").is_file());
+    common::assert_picture(&out.join("fig8_lap1.png"), 200);
+    common::assert_picture(&out.join("fig8_lap2.png"), 200);
     let report = std::fs::read_to_string(out.join("report.json")).unwrap();
     assert_eq!(report.matches("\"ratio\"").count(), 2, "{report}");
 }
@@ -1082,8 +1080,7 @@ fn slam_on_a_scans_csv_writes_trajectory_trees_figure_and_summary() {
     assert!(field("associations") > 72.0, "{summary}");
     assert!(field("detections") >= field("associations"));
     assert_eq!(field("prior_trees"), 22.0);
-    let png = std::fs::read(out.join("slam.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    common::assert_picture(&out.join("slam.png"), 200);
 
     // --input without --grove maps the trunks it finds on the raw scans (issue 4); the same
     // outputs, and the summary says so.
@@ -1188,8 +1185,7 @@ fn simulate_slam_reports_trajectory_tree_and_classification_errors() {
     let trees = std::fs::read_to_string(out.join("trees.csv")).unwrap();
     assert_eq!(trees.lines().count(), 1 + 12);
     for f in ["slam.png", "tracks.png"] {
-        let png = std::fs::read(out.join(f)).unwrap();
-        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{f}");
+        common::assert_picture(&out.join(f), 200);
     }
 }
 
@@ -1278,7 +1274,7 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(String::from_utf8_lossy(&o.stdout).contains("presence layer"));
-    assert!(std::fs::metadata(&png).unwrap().len() > 1000);
+    common::assert_picture(&png, 200);
 
     // The Nav2 mask marks unknown cells unknown (255), not free (0).
     let mask = dir.join("mask");
@@ -1357,7 +1353,7 @@ fn simulate_coverage_writes_its_report_and_figure() {
     ] {
         assert!(report.contains(key), "{key} missing: {report}");
     }
-    assert!(std::fs::metadata(dir.join("coverage.png")).unwrap().len() > 1000);
+    common::assert_picture(&dir.join("coverage.png"), 200);
     let map = grovemap_io::load_map(&dir.join("coverage.grovemap")).unwrap();
     assert!(map.looks().is_some());
 }
@@ -1446,8 +1442,7 @@ fn simulate_shift_writes_a_report_and_a_chart() {
     ] {
         assert!(report.contains(want), "missing {want} in {report}");
     }
-    let png = std::fs::read(out.join("shift_share.png")).unwrap();
-    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    common::assert_picture(&out.join("shift_share.png"), 200);
     assert!(out.join("shift_half-life_10_s.grovemap").exists());
 
     // The run's bag, mapped again: the robot is parked facing away from the trees, so the

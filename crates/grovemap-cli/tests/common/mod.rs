@@ -70,3 +70,43 @@ pub fn three_beam_scan<W: std::io::Write + std::io::Seek>(
         ranges_m: ranges_m.to_vec(),
     }
 }
+
+/// Decodes the PNG at `path` whole (every chunk's CRC and the compressed data checked) and
+/// asserts that it is an RGB picture at least `min_px` pixels on each side with at least one
+/// pixel in a thousand in colour (channels more than 80 apart; frames, axes and text are
+/// grey). This catches a truncated, corrupt, tiny or all-grey file; what the picture shows is
+/// checked by the library's tests of the renderers (`grovemap-io/tests/plot.rs`).
+pub fn assert_picture(path: &std::path::Path, min_px: u32) {
+    let file = std::fs::File::open(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut decoder = png::Decoder::new(std::io::BufReader::new(file));
+    decoder.set_transformations(png::Transformations::EXPAND | png::Transformations::STRIP_16);
+    let mut reader = decoder
+        .read_info()
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut buf = vec![0; reader.output_buffer_size().expect("PNG buffer size")];
+    let info = reader
+        .next_frame(&mut buf)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        info.width >= min_px && info.height >= min_px,
+        "{}: {} x {} px",
+        path.display(),
+        info.width,
+        info.height
+    );
+    let channels = info.color_type.samples();
+    assert!(channels >= 3, "{}: {:?}", path.display(), info.color_type);
+    let pixels = (info.width * info.height) as usize;
+    let coloured = (0..info.height as usize)
+        .flat_map(|y| (0..info.width as usize).map(move |x| (x, y)))
+        .filter(|&(x, y)| {
+            let p = &buf[y * info.line_size + x * channels..][..3];
+            p.iter().max().unwrap_or(&0) - p.iter().min().unwrap_or(&0) > 80
+        })
+        .count();
+    assert!(
+        coloured * 1000 >= pixels,
+        "{}: only {coloured} of {pixels} pixels in colour",
+        path.display()
+    );
+}
