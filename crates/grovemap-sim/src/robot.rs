@@ -106,7 +106,9 @@ impl Unicycle {
     /// Advances by `dt_s` toward the commanded `(v_cmd_mps, w_cmd_rad_s)` (clamped to the
     /// limits): each velocity moves by `dt (cmd - current) / tau`, bounded by the acceleration
     /// limit, then the pose moves along the arc of the mean velocities. Returns the true
-    /// increments `(ds_m, dtheta_rad)` the wheels turned through.
+    /// increments `(ds_m, dtheta_rad)` the wheels turned through. The commands must be finite
+    /// (a NaN passes the clamp and makes the pose NaN; [`crate::Simulation::tick_commanded`]
+    /// refuses one).
     pub fn step(&mut self, v_cmd_mps: Real, w_cmd_rad_s: Real, dt_s: Real) -> (Real, Real) {
         let c = &self.config;
         let w_max = c.max_yaw_rate_deg_s.to_radians();

@@ -236,10 +236,26 @@ impl Simulation {
     /// instead of the built-in pure-pursuit follower (closed-loop control from outside, Fig. 4),
     /// and returns the scan if one was taken at the new time. The robot's limits and dynamics
     /// still apply ([`Unicycle::step`]). The follower's progress is not updated.
-    pub fn tick_commanded(&mut self, v_mps: Real, w_rad_s: Real) -> Option<SimFrame> {
+    ///
+    /// Errors: [`crate::SimError::InvalidParameter`] for a command that is NaN or infinite
+    /// (a controller's fault, which would otherwise make the true pose NaN for good); nothing
+    /// is advanced.
+    pub fn tick_commanded(&mut self, v_mps: Real, w_rad_s: Real) -> Result<Option<SimFrame>> {
+        for (name, value) in [
+            ("commanded speed v_mps", v_mps),
+            ("commanded turn rate w_rad_s", w_rad_s),
+        ] {
+            if !value.is_finite() {
+                return Err(crate::SimError::InvalidParameter {
+                    name,
+                    value,
+                    expected: "a finite command",
+                });
+            }
+        }
         let f = self.tick_with(v_mps, w_rad_s);
         self.target_s = self.time_s();
-        f
+        Ok(f)
     }
 
     fn tick_once(&mut self) -> Option<SimFrame> {

@@ -745,7 +745,7 @@ impl TrialRun {
             let circle = self.person.circle();
             let sim = self.mapping.simulation_mut();
             sim.set_external_circles(&[circle]);
-            let frame = sim.tick_commanded(self.command.0, self.command.1);
+            let frame = sim.tick_commanded(self.command.0, self.command.1)?;
             let pose = sim.true_pose();
             self.score(&pose, &circle, dt);
             if let Some(f) = frame {

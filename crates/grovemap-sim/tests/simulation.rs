@@ -397,3 +397,23 @@ fn weed_truth_is_normalised() {
         assert!(near.distance_m - p.radius_m > 0.15 + 0.5);
     }
 }
+
+#[test]
+fn a_command_that_is_not_finite_is_refused_and_advances_nothing() {
+    let mut sim = Simulation::new(&Scenario::paper_weeds()).unwrap();
+    for _ in 0..20 {
+        sim.tick_commanded(0.3, 0.1).unwrap();
+    }
+    let (pose, t) = (sim.true_pose(), sim.time_s());
+    for (v, w) in [
+        (f64::NAN, 0.0),
+        (0.3, f64::INFINITY),
+        (f64::NEG_INFINITY, 0.0),
+    ] {
+        let err = sim.tick_commanded(v, w).unwrap_err();
+        assert!(err.to_string().contains("commanded"), "{err}");
+        assert_eq!((sim.true_pose(), sim.time_s()), (pose, t));
+    }
+    sim.tick_commanded(0.3, 0.1).unwrap();
+    assert!(sim.true_pose().is_finite() && sim.time_s() > t);
+}
