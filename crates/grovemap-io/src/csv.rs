@@ -8,7 +8,9 @@ use crate::error::{Error, Result};
 
 /// Parses point CSV text: one observation per line as `x,y`, `x,y,t` or `x,y,t,tag` (metres,
 /// seconds, a tag in 0..=65535). Blank lines and lines starting with `#` are skipped; a first
-/// line that is not numeric is taken as a header. `path` only names the source in errors.
+/// line with no number in it is taken as a header (a byte-order mark before it is ignored;
+/// `1.2.3,4` is a data line with a bad field, not a header). `path` only names the source in
+/// errors.
 ///
 /// A header that names the columns picks them by name, in any order, among any number of
 /// other columns (which are ignored): `x` or `x_m`, `y` or `y_m`, and optionally `t`, `t_s`
@@ -39,6 +41,8 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<Observation>> {
     let mut out = Vec::new();
     let mut seen_data = false;
     let mut columns: Option<Columns> = None;
+    // A byte-order mark (spreadsheets write one) is not part of the first field.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     for (k, raw) in text.lines().enumerate() {
         let line = k + 1;
         let s = raw.trim();
@@ -46,8 +50,9 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<Observation>> {
             continue;
         }
         let fields: Vec<&str> = s.split(',').map(str::trim).collect();
-        let first_numeric = fields[0].parse::<f64>().is_ok();
-        if !seen_data && !first_numeric {
+        // A header has no number in it: a first line with one (`1.2.3,4`) is data, and its
+        // bad field is reported rather than the row skipped as a header.
+        if !seen_data && crate::log::is_header(&fields) {
             seen_data = true; // a header line
             columns = Columns::from_header(&fields).map_err(|m| err(line, m))?;
             continue;
@@ -243,6 +248,22 @@ mod tests {
         assert!(e.to_string().contains("finite"));
         let e = parse_points_csv("1,2,0,70000\n", Path::new("p")).unwrap_err();
         assert!(e.to_string().contains("tag"));
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_ignored_and_a_line_with_a_number_is_no_header() {
+        let p = Path::new("p.csv");
+        // Headerless and with a header, behind the BOM a spreadsheet writes.
+        assert_eq!(parse_points_csv("\u{feff}1,2\n3,4\n", p).unwrap().len(), 2);
+        let named = parse_points_csv("\u{feff}y,x\n1,2\n", p).unwrap();
+        assert_eq!((named[0].position.x, named[0].position.y), (2.0, 1.0));
+        // A first line with a bad number is reported, not skipped as a header.
+        let e = parse_points_csv("1.2.3,4\n3,4\n", p)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("p.csv:1:") && e.contains("1.2.3"), "{e}");
+        // A header of other names still leaves the positional layout.
+        assert_eq!(parse_points_csv("east,north\n1,2\n", p).unwrap().len(), 1);
     }
 
     #[test]

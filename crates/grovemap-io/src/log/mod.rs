@@ -78,10 +78,12 @@
 //! `t` in seconds; `x,y,theta` the sensor's world pose (metres, radians; all three may be left
 //! empty for a scan without a pose, which then takes the latest pose known to the caller);
 //! `angle_min` and `angle_increment` in radians in the ROS convention (0 ahead,
-//! counter-clockwise); `range_max` in metres (ranges at or above it are no return); then the
-//! ranges in metres (`nan`, `inf` or `0` for no return). Blank lines and lines starting with
-//! `#` are skipped; a first line that does not start with a number is a header, and when it
-//! names the range columns (`r0,...`) every row must have that many ranges.
+//! counter-clockwise); `range_max` in metres; then the ranges in metres. As in ROS (REP 117),
+//! `inf` or a range at or above `range_max` is **no return** (the beam saw free space to its
+//! maximum range, which the looks record), while `nan`, `0` or an empty field is an **invalid
+//! reading** (no hit and no looks). Blank lines and lines starting with `#` are skipped; a
+//! first line with no number in it is a header (a byte-order mark before it is ignored), and
+//! when it names the range columns (`r0,...`) every row must have that many ranges.
 //!
 //! # Pedestrian trajectories
 //!
@@ -414,6 +416,13 @@ pub struct ClockGlitch {
     pub resumed_line: u64,
     /// The stamp the clock resumed at, s.
     pub resumed_s: f64,
+}
+
+/// Whether the fields of a CSV file's first line are a header: none of them is a number
+/// (`nan` and `inf` count as numbers). A first line with a number among bad fields is a data
+/// line whose problem is reported, not a header that silently drops a row.
+pub(crate) fn is_header(fields: &[&str]) -> bool {
+    fields.iter().all(|f| f.parse::<f64>().is_err())
 }
 
 /// Records a clock glitch in the report (the first [`MAX_REPORTED_PROBLEMS`]).

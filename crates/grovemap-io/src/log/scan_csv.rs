@@ -70,12 +70,13 @@ impl ScanCsvParser {
         text: &str,
         report: &mut LogReport,
     ) -> LineResult {
-        let s = text.trim();
+        // A byte-order mark (spreadsheets write one) is not part of the first field.
+        let s = text.trim_start_matches('\u{feff}').trim();
         if s.is_empty() || s.starts_with('#') {
             return Ok(None);
         }
         let fields: Vec<&str> = s.split(',').map(str::trim).collect();
-        if !self.seen_data && fields[0].parse::<f64>().is_err() {
+        if !self.seen_data && super::is_header(&fields) {
             self.seen_data = true;
             let r_columns = fields
                 .iter()
@@ -187,6 +188,22 @@ mod tests {
             panic!()
         };
         assert!(b.pose.is_none());
+    }
+
+    #[test]
+    fn a_byte_order_mark_is_ignored_and_a_line_with_a_number_is_no_header() {
+        let (recs, rep) = read(
+            "\u{feff}t,x,y,theta,angle_min,angle_increment,range_max,r0,r1\n\
+             0.1,1,2,0.5,-1.57,1.57,30,1.0,2.0\n",
+        );
+        assert_eq!((recs.len(), rep.skipped()), (1, 0));
+        // Headerless behind a BOM: the first line is a scan.
+        let (recs, _) = read("\u{feff}0.1,1,2,0.5,-1.57,1.57,30,1.0,2.0\n");
+        assert_eq!(recs.len(), 1);
+        // A first line with a bad stamp is a malformed scan, not a header.
+        let (recs, rep) =
+            read("0..1,1,2,0.5,-1.57,1.57,30,1.0,2.0\n0.2,1,2,0.5,-1.57,1.57,30,1.0,2.0\n");
+        assert_eq!((recs.len(), rep.malformed), (1, 1), "{:?}", rep.problems);
     }
 
     #[test]
