@@ -385,7 +385,7 @@ fn weed_truth_is_normalised() {
     let world = World::new(&Scenario::paper_weeds()).unwrap();
     let weeds = world.weeds();
     assert_eq!(weeds.patches().len(), 150);
-    let area = world.grove().area().expanded(3.0, 3.0);
+    let area = world.grove().area().expanded(3.0, 3.0).unwrap();
     let (nx, ny) = (160, 160);
     let grid = weeds.true_density_grid(area, nx, ny, 3);
     let cell = area.area() / (nx * ny) as f64;

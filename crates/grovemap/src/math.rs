@@ -86,12 +86,28 @@ impl Rect {
         p.x >= self.min.x && p.x <= self.max.x && p.y >= self.min.y && p.y <= self.max.y
     }
 
-    /// The same rectangle grown by `dx` on the left and right and `dy` at the bottom and top.
-    pub fn expanded(&self, dx: Real, dy: Real) -> Self {
-        Self {
-            min: Point2::new(self.min.x - dx, self.min.y - dy),
-            max: Point2::new(self.max.x + dx, self.max.y + dy),
+    /// The same rectangle grown by `dx` on the left and right and `dy` at the bottom and top
+    /// (shrunk by a negative one).
+    ///
+    /// Returns `None` if a corner would not be finite, or a shrink would turn the rectangle
+    /// inside out (`dx < -width / 2` or `dy < -height / 2`).
+    ///
+    /// ```
+    /// use grovemap::{Point2, Rect};
+    /// let r = Rect::new(Point2::new(0.0, 0.0), Point2::new(1.0, 1.0)).unwrap();
+    /// assert_eq!(r.expanded(1.0, 0.0).unwrap().width(), 3.0);
+    /// assert_eq!(r.expanded(-0.5, -0.5).unwrap().area(), 0.0);
+    /// assert!(r.expanded(-2.0, 0.0).is_none() && r.expanded(f64::NAN, 0.0).is_none());
+    /// ```
+    pub fn expanded(&self, dx: Real, dy: Real) -> Option<Self> {
+        let (min, max) = (
+            Point2::new(self.min.x - dx, self.min.y - dy),
+            Point2::new(self.max.x + dx, self.max.y + dy),
+        );
+        if !(min.x <= max.x && min.y <= max.y) {
+            return None;
         }
+        Self::new(min, max)
     }
 }
 

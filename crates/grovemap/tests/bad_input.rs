@@ -113,6 +113,31 @@ fn queries_reject_non_finite_points() {
 }
 
 #[test]
+fn far_away_finite_queries_are_zero_in_every_index_layout() {
+    // Beyond i32 cells on either side (2^31 cells of 1 mm is 2.1e6 m): the cell index
+    // saturates rather than overflowing (a panic in a debug build).
+    for (name, builder) in [
+        ("packed", ObservationStore::builder().quota(1000)),
+        ("buckets", ObservationStore::builder().quota(100_000)),
+        ("unbounded", ObservationStore::builder().unbounded()),
+    ] {
+        let mut s = builder.cell_size(0.001).build().unwrap();
+        s.insert(Observation::new(0.0, 0.0, 0.0)).unwrap();
+        let kde = Kde::new(&s, Bandwidth::isotropic(0.0003).unwrap());
+        for far in [-5e9, -3e6, 3e6, 5e9, -1e300, 1e300] {
+            for q in [
+                Point2::new(far, 0.0),
+                Point2::new(0.0, far),
+                Point2::new(far, far),
+            ] {
+                assert_eq!(kde.density(q).unwrap(), 0.0, "{name}: {q:?}");
+            }
+        }
+        assert!(kde.density(Point2::new(0.0, 0.0)).unwrap() > 0.0, "{name}");
+    }
+}
+
+#[test]
 fn merging_a_naive_store_is_refused_and_changes_nothing() {
     let mut a = ObservationStore::builder().quota(5).build().unwrap();
     let mut b = ObservationStore::builder()

@@ -105,10 +105,11 @@ pub(crate) fn decode_in_cell(base: f64, off: u16, quantum: f64) -> f64 {
 #[inline]
 pub(super) fn cell_index(v: f64, inv_cell: f64) -> i32 {
     // floor() is a library call on baseline x86-64 (no SSE4.1): truncate, then step down
-    // for negative non-integers. `as` saturates, so far-away queries stay well defined.
+    // for negative non-integers. `as` saturates, and so does the step down, so far-away
+    // queries stay well defined (a cell no record is in).
     let x = v * inv_cell;
     let t = x as i32;
-    t - i32::from(f64::from(t) > x)
+    t.saturating_sub(i32::from(f64::from(t) > x))
 }
 
 /// A uniformly random rank in `0..len` (`len >= 1`): the one draw by which both layouts, and

@@ -100,7 +100,10 @@ impl GridSpec {
                 expected: "a non-negative finite number",
             });
         }
-        let r = rect.expanded(margin_m, margin_m);
+        let r = rect.expanded(margin_m, margin_m).ok_or(Error::NonFinite {
+            what: "grid extent (the rectangle grown by margin_m)",
+            value: margin_m,
+        })?;
         let cells = |span: f64| ((span / resolution_m).ceil()).max(1.0);
         let (w, h) = (cells(r.width()), cells(r.height()));
         if w * h > MAX_GRID_CELLS as f64 || (w * h).is_nan() {

@@ -124,7 +124,11 @@ pub fn botev_limits(points: &[Point2]) -> Result<Rect> {
     if b.height() <= 0.0 {
         return Err(Error::ZeroSpread { axis: "y" });
     }
-    Ok(b.expanded(b.width() / 4.0, b.height() / 4.0))
+    b.expanded(b.width() / 4.0, b.height() / 4.0)
+        .ok_or(Error::NonFinite {
+            what: "kde2d limits (the points' bounding box grown by a quarter)",
+            value: b.width().max(b.height()) * 1.5,
+        })
 }
 
 /// The result of [`kde2d`]: the selected bandwidth and the density on the `n x n` grid over
