@@ -394,8 +394,10 @@ impl GroveSlam {
     /// read `odometry_pose`. Afterwards [`GroveSlam::objects`] holds its out-of-structure
     /// points placed with the corrected pose.
     ///
-    /// Errors: as [`ObjectClassifier::classify_into`] (wrong beam count, non-finite stamp),
-    /// [`EkfSlam::predict`] and [`EkfSlam::update`] ([`crate::Error::FilterDiverged`]).
+    /// Errors: a scan the geometry does not describe (no ranges, a wrong beam count), a
+    /// non-finite stamp or odometry pose, checked before anything changes (the filter and the
+    /// last odometry are as they were); [`EkfSlam::predict`] and [`EkfSlam::update`]
+    /// ([`crate::Error::FilterDiverged`]).
     pub fn process<R>(
         &mut self,
         geometry: &ScanGeometry,
@@ -407,6 +409,7 @@ impl GroveSlam {
         R: Copy + Into<Real>,
     {
         crate::error::finite("scan stamp", stamp_s)?;
+        geometry.frame(ranges_m.len(), odometry_pose)?;
         if !self.started {
             self.start(odometry_pose, odometry_pose, stamp_s)?;
         }
@@ -863,6 +866,33 @@ mod tests {
             c.objects()
                 .iter()
                 .any(|o| (o.position - person.0).norm() < 0.3)
+        );
+    }
+
+    #[test]
+    fn a_scan_of_the_wrong_shape_changes_nothing() {
+        let geometry =
+            ScanGeometry::ros_uniform(-1.5, 0.01, 301, 0.05, 30.0, Pose2::identity()).unwrap();
+        let config = GroveSlamConfig::ground_robot(0.1).unwrap();
+        let mut slam = GroveSlam::without_prior(config).unwrap();
+        let ranges = vec![30.0; 301];
+        slam.process(&geometry, &ranges, 0.0, Pose2::new(2.0, 3.0, 0.0))
+            .unwrap();
+        let before = (slam.pose(), slam.totals().clone());
+        let moved = Pose2::new(2.5, 3.0, 0.0);
+        for bad in [&ranges[..10], &[][..]] {
+            assert!(slam.process(&geometry, bad, 0.1, moved).is_err());
+            assert_eq!((slam.pose(), slam.totals().clone()), before);
+        }
+        let nan = Pose2::new(f64::NAN, 3.0, 0.0);
+        assert!(slam.process(&geometry, &ranges, 0.1, nan).is_err());
+        assert_eq!((slam.pose(), slam.totals().clone()), before);
+        // The next good scan predicts from the last good odometry.
+        slam.process(&geometry, &ranges, 0.1, moved).unwrap();
+        let p = slam.pose().unwrap();
+        assert!(
+            (p.x_m - 2.5).abs() < 1e-9 && (p.y_m - 3.0).abs() < 1e-9,
+            "{p:?}"
         );
     }
 
