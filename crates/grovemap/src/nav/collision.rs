@@ -12,6 +12,8 @@
 //! points; averaging densities (1/m^2) gives a density, so here the mean is multiplied by the
 //! area (Monte Carlo integration), which gives the mass, and clamped to `[0, 1]`.
 //!
+//! `p` is a share of the whole map's mass: see [`collision_probability`].
+//!
 //! Three estimators ([`CollisionEstimator`]):
 //! - [`CollisionEstimator::Random`]: the paper's, `n` uniform points; unbiased (before the
 //!   clamp), standard deviation `A sd(f) / sqrt(n)`.
@@ -141,6 +143,13 @@ impl CollisionEstimator {
 /// The collision probability `p` in `[0, 1]` of `area` ahead of `pose` under `kde`, by
 /// `estimator` (Algorithm 2 steps 2 to 4). `rng` is drawn from only by
 /// [`CollisionEstimator::Random`]. `O(samples x window)`.
+///
+/// `p` is the share of the map's whole mass in the rectangle: the KDE of eq. (2) integrates to
+/// 1 over all stored observations, so the same objects ahead give a `p` ten times smaller when
+/// the map also holds nine times as many observations elsewhere. This is the paper's
+/// definition, and why the speed constant of eq. (3) ([`crate::nav::FusionConfig::k_p`], the
+/// paper's `k_c`) is tuned for the map's extent (the README's `export` section gives figures
+/// on real logs).
 ///
 /// Errors: a non-finite pose; an invalid area or estimator.
 ///

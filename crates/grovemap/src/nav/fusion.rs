@@ -28,7 +28,9 @@ use super::path_following::non_negative;
 pub struct FusionConfig {
     /// Speed reduction constant `k_p` (the paper's `k_c` of Algorithm 2 step 7; >= 0, 0 turns
     /// the reduction off).
-    /// Default 2.0: the speed falls to a third at `p = 1`.
+    /// Default 2.0: the speed falls to a third at `p = 1`. `p` is a share of the whole map's
+    /// mass (see [`crate::nav::collision_probability`]), so a map of a larger area needs a larger `k_p` for
+    /// the same slowdown.
     pub k_p: f64,
     /// Linear impedance constant `k_iv`, m/s per unit force (>= 0). Default 0.15: below `v_path / (1 + k_p)` (0.233 m/s at the default 0.7 m/s and
     /// `k_p` = 2), so the braking term cannot cancel the speed floor once `p` saturates at a

@@ -146,6 +146,10 @@ pub struct Command {
 /// The cautious behaviour of Algorithm 2 with the controllers of Fig. 4: path following,
 /// obstacle repulsion, collision probability and eq. (3), one [`CautiousController::step`] per
 /// control period. Keeps only the path progress between steps.
+///
+/// The collision probability is the share of the map's whole mass in the rectangle ahead
+/// ([`collision_probability`]): observations added far away lower it, so tune
+/// [`FusionConfig::k_p`] for the extent of the map the controller is given.
 #[derive(Debug, Clone)]
 pub struct CautiousController {
     config: NavConfig,
