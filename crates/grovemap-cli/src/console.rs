@@ -8,14 +8,52 @@
 //! and not a failure (exit status 0), any other error (no space left, an I/O error) is
 //! reported once on standard error and the exit status is 1, the files written all the same.
 //!
-//! Warnings go to standard error through [`warn`], which ignores write errors.
+//! Warnings go to standard error through [`warn`], which ignores write errors. When an output
+//! file is standard output itself ([`report_to_stderr_if_an_output_is_stdout`]), the report
+//! goes to standard error too, so the output holds only its own bytes.
 
+use std::ffi::OsString;
 use std::fmt;
 use std::io::{self, Write as _};
+use std::path::Path;
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The first error writing standard output, if any.
 static STDOUT_FAILURE: Mutex<Option<io::Error>> = Mutex::new(None);
+
+/// Whether the console report goes to standard error: set when an output file is standard
+/// output itself (`--csv /dev/stdout`), whose bytes the report would otherwise corrupt.
+static REPORT_TO_STDERR: AtomicBool = AtomicBool::new(false);
+
+/// Sends the console report to standard error when one of `args` (a path, or the value of a
+/// `--flag=path`) names the file standard output is: `/dev/stdout`, `/dev/fd/1`, or the file
+/// the shell redirected it to (`--out so.csv > so.csv`). Outputs written there then hold only
+/// their own bytes.
+pub fn report_to_stderr_if_an_output_is_stdout(args: impl IntoIterator<Item = OsString>) {
+    use std::os::fd::AsFd as _;
+    use std::os::unix::fs::MetadataExt as _;
+    let Ok(fd) = io::stdout().as_fd().try_clone_to_owned() else {
+        return;
+    };
+    let Ok(out) = std::fs::File::from(fd).metadata() else {
+        return;
+    };
+    let is_stdout =
+        |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.dev() == out.dev() && m.ino() == out.ino());
+    for arg in args {
+        // `--csv=/dev/stdout`: the value after the first `=` of a long flag.
+        let value = arg
+            .to_str()
+            .and_then(|a| a.strip_prefix("--"))
+            .and_then(|a| a.split_once('='))
+            .map(|(_, v)| Path::new(v));
+        if is_stdout(Path::new(&arg)) || value.is_some_and(is_stdout) {
+            REPORT_TO_STDERR.store(true, Ordering::Relaxed);
+            return;
+        }
+    }
+}
 
 /// Writes one line (`args` and a newline) to standard output, unless an earlier write failed;
 /// remembers the first failure instead of panicking. Use it through [`outln!`].
@@ -24,6 +62,11 @@ pub fn line(args: fmt::Arguments<'_>) {
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     if failure.is_some() {
+        return;
+    }
+    if REPORT_TO_STDERR.load(Ordering::Relaxed) {
+        let mut err = io::stderr().lock();
+        let _ = err.write_fmt(args).and_then(|()| err.write_all(b"\n"));
         return;
     }
     let mut out = io::stdout().lock();

@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 fn main() -> ExitCode {
     quiet_on_closed_stdout();
+    console::report_to_stderr_if_an_output_is_stdout(std::env::args_os().skip(1));
     let result = commands::run(cli::Cli::parse_args());
     // The commands print through `console::outln!`, which never panics: a failed write to
     // standard output is remembered and reported here, after the command's files are written.

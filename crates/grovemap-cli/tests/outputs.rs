@@ -424,3 +424,33 @@ fn issue_15_layer_outputs_are_labelled_and_unknown_cells_explained() {
     let help = grovemap_ok(&["export", "--help"]);
     assert!(help.contains("NaN"), "{help}");
 }
+
+#[test]
+fn an_output_to_standard_output_holds_only_its_own_bytes() {
+    let dir = scratch("stdout-output");
+    let map = demo_map(&dir);
+    let map = map.to_str().unwrap();
+    // The report would otherwise be mixed into the CSV: it goes to standard error instead.
+    for csv in [&["--csv", "/dev/stdout"][..], &["--csv=/dev/stdout"][..]] {
+        let mut args = vec!["export", map, "--resolution", "0.5"];
+        args.extend_from_slice(csv);
+        let o = grovemap(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let stdout = String::from_utf8(o.stdout).unwrap();
+        let mut lines = stdout.lines();
+        assert_eq!(lines.next(), Some("x_m,y_m,density_per_m2"));
+        let rows: Vec<&str> = lines.collect();
+        assert!(rows.len() > 100);
+        for row in rows {
+            let fields: Vec<f64> = row.split(',').map(|f| f.parse().unwrap()).collect();
+            assert_eq!(fields.len(), 3, "{row}");
+        }
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(stderr.contains("wrote /dev/stdout"), "{stderr}");
+    }
+    // A PNG to standard output is the whole PNG and nothing after it.
+    let o = grovemap(&["render", map, "--out", "/dev/stdout"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(&o.stdout[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(&o.stdout[o.stdout.len() - 8..], b"IEND\xaeB`\x82");
+}
