@@ -767,7 +767,8 @@ pub struct RenderArgs {
     /// e.g. from `grovemap map --grove`].
     #[arg(long)]
     pub trees: Option<PathBuf>,
-    /// A CSV of a trajectory (x,y per line, in order) to draw.
+    /// A CSV of a trajectory (x,y per line, in order) to draw; without --extent, the picture
+    /// widens to hold it.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
     /// Colour map: "viridis" or "white-red" (like the paper's figures).
@@ -776,7 +777,8 @@ pub struct RenderArgs {
     /// Title above the map.
     #[arg(long, default_value = "")]
     pub title: String,
-    /// Zoom window "X0,Y0,X1,Y1" in metres (a warning if it holds no stored observation).
+    /// Zoom window "X0,Y0,X1,Y1" in metres (refused outside the picture's grid; a warning if it
+    /// holds no stored observation).
     #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true, value_parser = crate::parse::window_arg)]
     pub zoom: Option<String>,
     /// Image width in pixels.

@@ -378,7 +378,24 @@ fn issue_13_empty_windows_are_refused_and_an_empty_zoom_is_warned_about() {
         &["--zoom", "empty window"],
     );
     assert!(!png.exists());
-    let o = grovemap(&["render", m, "--out", p, "--zoom", "1000,1000,1010,1010"]);
+    // A zoom outside the picture's grid is refused; one inside it but away from the data
+    // is drawn, with a warning.
+    refused(
+        &["render", m, "--out", p, "--zoom", "1000,1000,1010,1010"],
+        &["--zoom 1000,1000,1010,1010 lies outside the picture's grid"],
+    );
+    assert!(!png.exists());
+    let o = grovemap(&[
+        "render",
+        m,
+        "--out",
+        p,
+        "--extent=-3,-3,1010,1010",
+        "--resolution",
+        "5",
+        "--zoom",
+        "1000,1000,1010,1010",
+    ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -453,4 +470,65 @@ fn an_output_to_standard_output_holds_only_its_own_bytes() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(&o.stdout[..8], b"\x89PNG\r\n\x1a\n");
     assert_eq!(&o.stdout[o.stdout.len() - 8..], b"IEND\xaeB`\x82");
+}
+
+#[test]
+fn render_holds_the_trajectory_and_refuses_a_zoom_outside_the_grid() {
+    let dir = scratch("render-extent");
+    let map = demo_map(&dir);
+    let map = map.to_str().unwrap();
+    // A trajectory beyond the map: the picture widens to hold it, at the same cell size.
+    let path = dir.join("path.csv");
+    std::fs::write(&path, "x,y\n-20,-10\n0,0\n40,30\n").unwrap();
+    let png = dir.join("wide.png");
+    let plain = grovemap_ok(&["render", map, "--out", png.to_str().unwrap()]);
+    let wide = grovemap_ok(&[
+        "render",
+        map,
+        "--trajectory",
+        path.to_str().unwrap(),
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(wide.contains("to hold the trajectory"), "{wide}");
+    let cells = |s: &str| -> (u64, u64) {
+        let at = s.find(" cells of").unwrap();
+        let head = &s[..at];
+        let dims = head.rsplit('(').next().unwrap();
+        let dims = dims.split(", ").last().unwrap();
+        let (w, h) = dims.rsplit_once(" x ").unwrap();
+        let w = w.rsplit(' ').next().unwrap();
+        (w.parse().unwrap(), h.parse().unwrap())
+    };
+    let (pw, ph) = cells(&plain);
+    let (ww, wh) = cells(&wide);
+    assert!(ww > pw && wh > ph, "{plain}\n{wide}");
+    common::assert_picture(&png, 200);
+    // A given --extent is kept as given.
+    let kept = grovemap_ok(&[
+        "render",
+        map,
+        "--trajectory",
+        path.to_str().unwrap(),
+        "--extent=-1,-1,1,1",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(!kept.contains("to hold the trajectory"), "{kept}");
+    // A zoom that misses the grid is refused, and the old picture is left.
+    let before = std::fs::read(&png).unwrap();
+    let o = grovemap(&[
+        "render",
+        map,
+        "--extent",
+        "0,0,1,1",
+        "--zoom",
+        "5,5,6,6",
+        "--out",
+        png.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains("--zoom 5,5,6,6 lies outside"), "{stderr}");
+    assert_eq!(std::fs::read(&png).unwrap(), before);
 }

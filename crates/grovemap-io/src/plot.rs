@@ -68,8 +68,9 @@ pub struct PlotOptions {
     pub colormap: Colormap,
     /// The colour bar's label, with its units.
     pub value_label: String,
-    /// The value at the top of the colour scale (values above it get the top colour);
-    /// `None` uses the largest value in the window shown. The bottom is always 0.
+    /// The value at the top of the colour scale (values above it get the top colour, and the
+    /// colour bar's label then names the top and the peak); `None` uses the largest value in
+    /// the window shown. The bottom is always 0.
     pub vmax: Option<f64>,
     /// The part of the world to show (a zoom window), metres; `None` shows the whole grid.
     /// Parts of the window outside the grid are drawn light grey.
@@ -233,23 +234,30 @@ pub fn render_heatmap_rgb(grid: &DensityGrid, options: &PlotOptions) -> Result<R
             view.height()
         )));
     }
+    let peak = max_in_view(grid, &view);
     let vmax = match options.vmax {
         Some(v) if v.is_finite() && v > 0.0 => v,
         Some(v) => return Err(invalid(format!("vmax = {v} is not a positive number"))),
         None => {
-            let m = max_in_view(grid, &view);
-            if m > 0.0 { m } else { 1.0 }
+            if peak > 0.0 {
+                peak
+            } else {
+                1.0
+            }
         }
     };
+    // A given top below the data's peak saturates the colours: the bar's label says so.
+    let clipped_peak = options.vmax.is_some().then_some(peak).filter(|&p| p > vmax);
 
     let legend = legend_entries(options);
-    let layout = Layout::new(
+    let mut layout = Layout::new(
         options.width_px,
         &view,
         !options.title.is_empty(),
         vmax,
         &legend,
     )?;
+    layout.clipped_peak = clipped_peak;
     let (w, h) = (layout.width, layout.height);
     let mut pixels = vec![255u8; 3 * w as usize * h as usize];
     {
@@ -289,6 +297,9 @@ struct Layout {
     /// The strip below the axis labels that holds the scale bar (outside the map, so it
     /// hides no data).
     scale_px: u32,
+    /// The data's peak in the window when it is above a given colour scale top (`vmax`):
+    /// the colours saturate, and the bar's label says where.
+    clipped_peak: Option<f64>,
 }
 
 impl Layout {
@@ -352,6 +363,7 @@ impl Layout {
             bar_label_px,
             legend_row_px: px(30.0),
             scale_px: px(34.0),
+            clipped_peak: None,
         };
         let legend_px = match layout.legend_rows(legend).len() {
             0 => 0,
@@ -613,9 +625,15 @@ fn legend_entries(options: &PlotOptions) -> Vec<(Sample, String)> {
         }
         Some(ContourLevels::FractionsOfMax(f)) if !f.is_empty() => {
             let percent: Vec<String> = f.iter().map(|f| format_number(100.0 * f)).collect();
+            // Of the grid's maximum, unless a colour scale top was given.
+            let of = if options.vmax.is_some() {
+                "of the colour scale's top"
+            } else {
+                "of max"
+            };
             out.push((
                 Sample::Contour,
-                format!("contours at {} % of max", percent.join(", ")),
+                format!("contours at {} % {of}", percent.join(", ")),
             ));
         }
         _ => {}
@@ -779,7 +797,15 @@ fn draw_colour_bar(
         .y_label_formatter(&fmt)
         .label_style(l.font(17.0))
         .axis_desc_style(l.font(19.0))
-        .y_desc(options.value_label.clone())
+        .y_desc(match l.clipped_peak {
+            Some(peak) => format!(
+                "{} (top colour: {} and above; peak {})",
+                options.value_label,
+                format_levels(&[vmax]),
+                format_levels(&[peak])
+            ),
+            None => options.value_label.clone(),
+        })
         .set_all_tick_mark_size(l.px(5.0))
         .axis_style(BLACK.stroke_width(l.px(1.0)))
         .draw()?;

@@ -19,8 +19,56 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         .collect();
     ensure_not_an_input(&a.out, &inputs)?;
     let map = super::load_map(&a.map)?;
-    let (density, bw, source, unknown, layer) =
+    let trajectory: Vec<grovemap::Point2> = match &a.trajectory {
+        Some(t) => read_points_csv(t)?
+            .into_iter()
+            .map(|o| o.position)
+            .collect(),
+        None => Vec::new(),
+    };
+    let (mut density, mut bw, mut source, mut unknown, layer) =
         grid::layer(&map, &a.grid).with_context(|| a.map.display().to_string())?;
+    // Without --extent the picture covers the map; a trajectory that leaves it would be cut
+    // off, so the grid is widened to hold it too, at the same cell size.
+    let shown = density.spec().extent();
+    if a.grid.extent.is_none()
+        && let Ok(path) = grovemap::kde::bounding_box(&trajectory)
+        && !(shown.contains(path.min()) && shown.contains(path.max()))
+    {
+        // A margin of 2 % of the larger side keeps the path off the frame.
+        let m = 0.02 * path.width().max(path.height());
+        let (lo, hi) = (
+            grovemap::Point2::new(
+                shown.min().x.min(path.min().x - m),
+                shown.min().y.min(path.min().y - m),
+            ),
+            grovemap::Point2::new(
+                shown.max().x.max(path.max().x + m),
+                shown.max().y.max(path.max().y + m),
+            ),
+        );
+        let mut wide = a.grid.clone();
+        wide.extent = Some(format!("{},{},{},{}", lo.x, lo.y, hi.x, hi.y));
+        wide.resolution = Some(density.spec().resolution_m());
+        (density, bw, source, unknown, _) = grid::layer(&map, &wide).with_context(|| {
+            format!(
+                "{}: the picture widened to {} to hold --trajectory (give --extent to choose the area)",
+                a.map.display(),
+                wide.extent.as_deref().unwrap_or_default()
+            )
+        })?;
+        outln!(
+            "the picture covers {:.2},{:.2},{:.2},{:.2} to hold the trajectory (the map alone covers {:.2},{:.2},{:.2},{:.2}; --extent chooses)",
+            lo.x,
+            lo.y,
+            hi.x,
+            hi.y,
+            shown.min().x,
+            shown.min().y,
+            shown.max().x,
+            shown.max().y
+        );
+    }
     let colormap = match a.colormap.to_ascii_lowercase().as_str() {
         "viridis" => Colormap::Viridis,
         "white-red" | "whitered" => Colormap::WhiteRed,
@@ -36,7 +84,6 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             Layer::Presence => "presence probability (grey: unknown)".to_owned(),
             Layer::Confidence => "confidence (stored samples)".to_owned(),
         },
-        vmax: (layer == Layer::Presence).then_some(1.0),
         ..PlotOptions::default()
     };
     for o in &a.overlay {
@@ -62,14 +109,23 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             "the map's grove"
         }
     };
-    if let Some(t) = &a.trajectory {
-        options.trajectory = read_points_csv(t)?
-            .into_iter()
-            .map(|o| o.position)
-            .collect();
-    }
+    options.trajectory = trajectory;
     if let Some(z) = &a.zoom {
         let zoom = parse::rect(z)?;
+        let extent = density.spec().extent();
+        if zoom.max().x <= extent.min().x
+            || zoom.min().x >= extent.max().x
+            || zoom.max().y <= extent.min().y
+            || zoom.min().y >= extent.max().y
+        {
+            bail!(
+                "--zoom {z} lies outside the picture's grid ({:.2},{:.2},{:.2},{:.2}): nothing of it could be drawn (widen --extent, or zoom inside it)",
+                extent.min().x,
+                extent.min().y,
+                extent.max().x,
+                extent.max().y
+            );
+        }
         let stored = |s: &grovemap::ObservationStore| s.iter().any(|o| zoom.contains(o.position));
         if !stored(map.store()) && !map.looks().is_some_and(|l| stored(l.store())) {
             eprintln!(
