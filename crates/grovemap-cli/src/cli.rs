@@ -975,9 +975,9 @@ pub struct SlamArgs {
     #[arg(long, default_value_t = 8.0, conflicts_with = "input", value_parser = crate::flags::positive)]
     pub gps_max_speed: f64,
     /// Picture scale, pixels per metre, or 0 for no picture [default: 3 with --dataset
-    /// (tracks.png); with --input a 1200-pixel-wide slam.png]. A picture over 8000 pixels
-    /// on a side (with --dataset) or 20000 pixels wide (with --input) is refused, with
-    /// --dataset before SLAM runs.
+    /// (tracks.png); with --input a 1200-pixel-wide slam.png]. With --dataset, a picture over
+    /// 8000 pixels on a side is refused before SLAM runs; with --input, a scale that would
+    /// make slam.png narrower than 400 or wider than 20000 pixels is clamped, with a note.
     #[arg(long, value_parser = crate::parse::non_negative)]
     pub px_per_m: Option<f64>,
 }

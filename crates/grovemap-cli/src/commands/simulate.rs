@@ -1718,6 +1718,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         ("scans", J::I(run.scans)),
         ("simulated_s", J::N(run.duration_s)),
         ("wall_s", J::N(wall_s)),
+        ("wall_s_covers", J::S("the simulation (scans, store updates); the maps and figures come after".to_owned())),
         ("hits", J::O(vec![
             ("offered", J::I(run.hits.offered())),
             ("kept", J::I(run.hits.len() as u64)),
@@ -1775,9 +1776,10 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         );
     }
     outln!(
-        "wrote report.json, coverage.png and coverage.grovemap to {} ({} scans, {wall_s:.1} s)",
+        "wrote report.json, coverage.png and coverage.grovemap to {} ({} scans simulated in {wall_s:.1} s wall; {:.1} s in all, with the maps and figures)",
         a.out.display(),
-        run.scans
+        run.scans,
+        started.elapsed().as_secs_f64()
     );
     Ok(())
 }
