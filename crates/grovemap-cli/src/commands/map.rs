@@ -597,10 +597,14 @@ fn summary<R>(
         String::new()
     };
     outln!(
-        "read {} ({}): {} lines, {} in {:.2} s{rate}",
+        "read {} ({}): {} {}, {} in {:.2} s{rate}",
         a.input.display(),
         log.format().name(),
         r.lines,
+        match log.format() {
+            grovemap_io::LogFormat::Mcap | grovemap_io::LogFormat::Db3 => "messages",
+            _ => "lines",
+        },
         human_bytes(log.bytes_read() as usize),
         elapsed_s,
     );

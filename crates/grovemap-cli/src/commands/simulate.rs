@@ -1761,9 +1761,10 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
     };
     for e in [busy, quiet] {
         outln!(
-            "  {:5} ({} passes): hit density {}/m^2 (scaled {}, error {}), presence {} +- {} (raw error {}, scaled {}, error {}), confidence {:.0}",
+            "  {:5} ({} pass{}): hit density {}/m^2 (scaled {}, error {}), presence {} +- {} (raw error {}, scaled {}, error {}), confidence {:.0}",
             e.name,
             e.passes,
+            if e.passes == 1 { "" } else { "es" },
             or_na(e.hit_density, 4, "none"),
             or_na(s_hits * e.hit_density, 3, "no scale"),
             pct(100.0 * (s_hits * e.hit_density - truth) / truth),

@@ -311,11 +311,9 @@ pub fn run(a: &SlamArgs) -> Result<()> {
             _ => None,
         })
         .collect();
-    let moved_rms = if moved.is_empty() {
-        0.0
-    } else {
-        (moved.iter().map(|d| d * d).sum::<f64>() / moved.len() as f64).sqrt()
-    };
+    // None (null in summary.json) when no prior tree was seen: there is nothing to measure.
+    let moved_rms = (!moved.is_empty())
+        .then(|| (moved.iter().map(|d| d * d).sum::<f64>() / moved.len() as f64).sqrt());
 
     outln!(
         "read {} ({}): {} scans, {} odometry records; {} scans used ({} without a pose, {} with a bad geometry)",
@@ -330,9 +328,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
     print_totals(&t, landmarks.len(), prior_trees.len(), seen);
     if slam.has_prior() {
         outln!(
-            "trees: {seen} of {} prior trees seen, moved by {:.3} m RMS from the prior map",
+            "trees: {seen} of {} prior trees seen{}",
             prior_trees.len(),
-            moved_rms
+            moved_rms.map_or_else(String::new, |m| format!(
+                ", moved by {m:.3} m RMS from the prior map"
+            ))
         );
     } else {
         let s = &t.segments;
@@ -535,7 +535,7 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         landmarks.len(),
         prior_trees.len(),
         seen,
-        moved_rms,
+        moved_rms.map_or("null".to_owned(), |v| v.to_string()),
         final_correction,
         max_correction,
         objects,
