@@ -151,7 +151,9 @@ impl GridSpec {
         self.extent
     }
 
-    /// The centre of cell `(i, j)`: `(x_min + (i + 1/2) r, y_min + (j + 1/2) r)`.
+    /// The centre of cell `(i, j)`: `(x_min + (i + 1/2) r, y_min + (j + 1/2) r)`. Not checked
+    /// against the grid's size: an index beyond it gives a point beyond the grid, on the same
+    /// lattice.
     pub fn cell_center(&self, i: usize, j: usize) -> Point2 {
         Point2::new(
             self.origin.x + (i as f64 + 0.5) * self.resolution_m,

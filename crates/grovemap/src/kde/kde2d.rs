@@ -507,7 +507,15 @@ pub(crate) fn estimate(
         let xi = xi_of(&psi, nf);
         t - (t - xi) / xi
     };
-    let t_star = brentq(f, 0.0, T_MAX)?;
+    let t_star = brentq(f, 0.0, T_MAX).map_err(|e| match e {
+        // The reference normalises by all N points but bins only those inside the limits; a
+        // minority inside makes the equation rootless, so say so.
+        Error::BandwidthNotFound { t, .. } if 2 * binned < total => Error::BandwidthNotFound {
+            reason: "no root of the fixed-point equation, most likely because most of the points lie outside the limits (kde2d normalises by all of them); widen the limits or pass only the points inside",
+            t,
+        },
+        other => other,
+    })?;
 
     // 6. Bandwidths from psi_02, psi_20, psi_11 at their own times.
     let psi = seen
@@ -1571,6 +1579,20 @@ mod tests {
         let lim = Rect::new(Point2::new(-1.0, -1.0), Point2::new(11.0, 11.0)).unwrap();
         let r = kde2d(&lattice(10), 64, lim).unwrap();
         assert!(r.density().iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn limits_that_leave_most_points_out_say_so_when_no_root_is_found() {
+        // 10 x 10 lattice points inside the limits, 900 far outside them.
+        let mut pts = lattice(10);
+        pts.extend((0..900).map(|i| Point2::new(1000.0 + i as f64, 1000.0)));
+        let lim = Rect::new(Point2::new(-1.0, -1.0), Point2::new(11.0, 11.0)).unwrap();
+        match kde2d(&pts, 64, lim) {
+            Err(Error::BandwidthNotFound { reason, .. }) => {
+                assert!(reason.contains("outside the limits"), "{reason}");
+            }
+            other => panic!("{other:?}"),
+        }
     }
 
     #[test]

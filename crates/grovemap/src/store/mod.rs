@@ -381,6 +381,7 @@ impl ObservationStore {
     /// assert!((p * 100_000.0 / 1000.0 - 1.0).abs() < 0.15, "{p}");
     /// # Ok::<(), grovemap::Error>(())
     /// ```
+    /// (Under a half-life policy a NaN `time_s` gives NaN.)
     pub fn inclusion_probability(&self, time_s: f64) -> f64 {
         match self.policy {
             Policy::HalfLife { .. } => match self.key_threshold() {
@@ -472,9 +473,12 @@ impl ObservationStore {
 
     /// Offers one sampling period's observations (Algorithm 1, steps 4-19, in batch form).
     ///
-    /// Invalid observations (NaN or infinite values, positions farther than [`MAX_OFFSET_M`]
-    /// from the origin) are rejected, counted and reported; the rest are processed. Nothing
-    /// already stored is lost because of an invalid observation.
+    /// Invalid observations are rejected, counted and reported; the rest are processed:
+    /// NaN or infinite values, coordinates beyond [`MAX_WORLD_M`] or times beyond
+    /// [`MAX_TIME_S`] in magnitude (checked before the first valid observation fixes the
+    /// store's frame), positions farther than [`MAX_OFFSET_M`] from the store's origin and
+    /// times farther than [`MAX_TIME_OFFSET_S`] from its time origin. Nothing already stored
+    /// is lost because of an invalid observation.
     pub fn insert_batch(&mut self, batch: &[Observation]) -> BatchReport {
         let mut report = BatchReport {
             offered: batch.len(),
