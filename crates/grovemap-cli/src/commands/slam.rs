@@ -359,11 +359,15 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         let png = a.out.join("tracks.png");
         write_tracks_png(
             &png,
+            "Victoria Park: SLAM and dead reckoning against GPS",
             &[
-                TrackLayer::Dots(&gps_pts, [150, 150, 150]),
-                TrackLayer::Line(&dr_pts, [220, 40, 40]),
-                TrackLayer::Line(&slam_pts, [30, 90, 220]),
-                TrackLayer::Dots(&trees, [20, 140, 40]),
+                (TrackLayer::Dots(&gps_pts, [150, 150, 150]), "GPS fixes"),
+                (TrackLayer::Line(&dr_pts, [220, 40, 40]), "dead reckoning"),
+                (TrackLayer::Line(&slam_pts, [30, 90, 220]), "SLAM"),
+                (
+                    TrackLayer::Dots(&trees, [20, 140, 40]),
+                    "trees (SLAM landmarks)",
+                ),
             ],
             px_per_m,
         )?;

@@ -546,12 +546,19 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     )?;
     write_tracks_png(
         &a.out.join("tracks.png"),
+        &format!("simulated grove, seed {}: trajectories and trees", a.seed),
         &[
-            TrackLayer::Dots(&nominal, [170, 170, 170]),
-            TrackLayer::Dots(&truth, [0, 0, 0]),
-            TrackLayer::Line(&odom_path, [220, 40, 40]),
-            TrackLayer::Line(&true_path, [40, 160, 40]),
-            TrackLayer::Line(&slam_path, [30, 90, 220]),
+            (TrackLayer::Dots(&nominal, [170, 170, 170]), "nominal trees"),
+            (TrackLayer::Dots(&truth, [0, 0, 0]), "true trees"),
+            (
+                TrackLayer::Line(&odom_path, [220, 40, 40]),
+                "dead reckoning",
+            ),
+            (
+                TrackLayer::Line(&true_path, [40, 160, 40]),
+                "true trajectory",
+            ),
+            (TrackLayer::Line(&slam_path, [30, 90, 220]), "SLAM"),
         ],
         10.0,
     )?;
