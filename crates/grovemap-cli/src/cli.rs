@@ -976,7 +976,7 @@ pub struct SlamArgs {
     pub gps_max_speed: f64,
     /// Picture scale, pixels per metre, or 0 for no picture [default: 3 with --dataset
     /// (tracks.png); with --input a 1200-pixel-wide slam.png]. With --dataset, a picture over
-    /// 8000 pixels on a side is refused before SLAM runs; with --input, a scale that would
+    /// 8000 pixels on a side (a map over 7750) is refused before SLAM runs; with --input, a scale that would
     /// make slam.png narrower than 400 or wider than 20000 pixels is clamped, with a note.
     #[arg(long, value_parser = crate::parse::non_negative)]
     pub px_per_m: Option<f64>,

@@ -49,4 +49,4 @@ pub use npy::{NpyArray, parse_npy_f64, read_npy_f64, write_npy_f64};
 pub use plot::{
     ContourLevels, PlotOptions, RgbImage, render_heatmap, render_heatmap_rgb, render_side_by_side,
 };
-pub use tracks::{TrackLayer, write_tracks_png};
+pub use tracks::{TRACKS_MAX_MAP_PX, TrackLayer, write_tracks_png};

@@ -32,8 +32,8 @@ impl TrackLayer<'_> {
 /// as a PNG, atomically. Non-finite points are skipped. Lines are 1 pixel wide and dots
 /// 3 x 3 pixels, so long tracks stay legible at a few pixels per metre.
 ///
-/// Errors: [`Error::Invalid`] if there is no finite point or the map would exceed 8000 pixels
-/// on a side; [`Error::Io`] and [`Error::Png`] from writing.
+/// Errors: [`Error::Invalid`] if there is no finite point or the map would exceed
+/// [`TRACKS_MAX_MAP_PX`] pixels on a side; [`Error::Io`] and [`Error::Png`] from writing.
 pub fn write_tracks_png(
     path: &Path,
     title: &str,
@@ -65,7 +65,7 @@ pub fn write_tracks_png(
     let (x0, y0) = (x0 - margin, y0 - margin);
     let w = ((x1 + margin - x0) * px_per_m).ceil() as usize + 1;
     let h = ((y1 + margin - y0) * px_per_m).ceil() as usize + 1;
-    if w > 8000 || h > 8000 {
+    if w > TRACKS_MAX_MAP_PX || h > TRACKS_MAX_MAP_PX {
         return Err(invalid(format!("{w} x {h} pixels is too large")));
     }
     let mut pixels = vec![255u8; w * h * 3];
@@ -130,6 +130,10 @@ pub fn write_tracks_png(
         .map_err(|e| invalid(format!("drawing: {e}")))?;
     crate::heatmap::write_png_rgb(path, cw, ch, &canvas)
 }
+
+/// The largest side of the map of [`write_tracks_png`], pixels: with its axes, title and a
+/// legend of up to four rows the picture stays within 8000 pixels a side.
+pub const TRACKS_MAX_MAP_PX: usize = 7750;
 
 /// Pixels left of, right of, above (with and without a title) and below the map (the axes).
 const LEFT_PX: u32 = 90;

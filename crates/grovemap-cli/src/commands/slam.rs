@@ -75,7 +75,7 @@ fn score(traj: &Trajectory, gps: &[(f64, Point2)]) -> Result<Score> {
 /// `--px-per-m` of `tracks.png` when not given.
 const DEFAULT_PX_PER_M: f64 = 3.0;
 /// The largest side of `tracks.png` ([`write_tracks_png`]'s limit), pixels.
-const TRACKS_MAX_SIDE_PX: f64 = 8000.0;
+const TRACKS_MAX_SIDE_PX: f64 = grovemap_io::TRACKS_MAX_MAP_PX as f64;
 /// The margin [`write_tracks_png`] adds around the points on every side, metres.
 const TRACKS_MARGIN_M: f64 = 10.0;
 
@@ -110,7 +110,7 @@ fn check_tracks_picture(points: &[Point2], px_per_m: f64) -> Result<()> {
     // write_tracks_png draws ceil(side * scale) + 1 pixels a side.
     if w.max(h) * px_per_m > TRACKS_MAX_SIDE_PX - 1.0 {
         bail!(
-            "--px-per-m {px_per_m}: the tracks picture would be at least {:.0} x {:.0} pixels ({w:.0} m x {h:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side: use --px-per-m {:.2} or less, or 0 for no picture",
+            "--px-per-m {px_per_m}: the map of tracks.png would be at least {:.0} x {:.0} pixels ({w:.0} m x {h:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side (8000 with its axes and legend): use --px-per-m {:.2} or less, or 0 for no picture",
             (w * px_per_m).ceil(),
             (h * px_per_m).ceil(),
             largest_tracks_scale(points)
@@ -392,7 +392,7 @@ mod tests {
         // 1000 m x 10 m of points: 1020 m with the margins.
         let pts = [Point2::new(0.0, 0.0), Point2::new(1000.0, 10.0)];
         let fit = largest_tracks_scale(&pts);
-        assert_eq!(fit, 7.84);
+        assert_eq!(fit, 7.59);
         assert!(check_tracks_picture(&pts, fit).is_ok());
         assert!(check_tracks_picture(&pts, fit + 0.01).is_err());
         // A point a million metres away: a scale below 0.01 px/m, still positive.

@@ -878,15 +878,15 @@ mod tests {
         let ranges = vec![30.0; 301];
         slam.process(&geometry, &ranges, 0.0, Pose2::new(2.0, 3.0, 0.0))
             .unwrap();
-        let before = (slam.pose(), slam.totals().clone());
+        let before = (slam.pose(), *slam.totals());
         let moved = Pose2::new(2.5, 3.0, 0.0);
         for bad in [&ranges[..10], &[][..]] {
             assert!(slam.process(&geometry, bad, 0.1, moved).is_err());
-            assert_eq!((slam.pose(), slam.totals().clone()), before);
+            assert_eq!((slam.pose(), *slam.totals()), before);
         }
         let nan = Pose2::new(f64::NAN, 3.0, 0.0);
         assert!(slam.process(&geometry, &ranges, 0.1, nan).is_err());
-        assert_eq!((slam.pose(), slam.totals().clone()), before);
+        assert_eq!((slam.pose(), *slam.totals()), before);
         // The next good scan predicts from the last good odometry.
         slam.process(&geometry, &ranges, 0.1, moved).unwrap();
         let p = slam.pose().unwrap();

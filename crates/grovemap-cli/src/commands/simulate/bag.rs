@@ -3,7 +3,8 @@
 //! (`RUN.truth.csv`, for `grovemap slam --truth`) beside it.
 //!
 //! Per scan, all stamped with the scan's time: the wheel odometry on `/odom` (`odom ->
-//! base_link`, its twist the odometry's own increment over the scan period), the true pose
+//! base_link`, its twist the odometry's own increment over the scan period) and the same
+//! transform on `/tf`, the true pose
 //! on `/ground_truth/pose` (`map`), and the scan on `/scan` (frame `laser`, ROS angles:
 //! the paper's bearing minus pi/2, so the first beam is on the right; no return is +inf, as
 //! REP 117 asks). `/tf_static` carries the mount `base_link -> laser` once.
@@ -129,6 +130,16 @@ impl BagRecorder {
         self.writer
             .write_odometry(f.t_s, f.odom_pose, v, w)
             .with_context(context)?;
+        // The same pose on /tf, as a robot's odometry node broadcasts it: RViz, Nav2 and
+        // `ros2 bag play` users get the odom -> base_link -> laser tree without a relay.
+        self.writer
+            .write_transform(
+                f.t_s,
+                grovemap_io::rosbag::ODOM_FRAME,
+                grovemap_io::rosbag::BASE_FRAME,
+                f.odom_pose,
+            )
+            .with_context(context)?;
         self.writer
             .write_ground_truth(f.t_s, f.true_pose)
             .with_context(context)?;
@@ -162,7 +173,7 @@ impl BagRecorder {
         let truth = truth_path(&self.path);
         self.truth.commit()?;
         outln!(
-            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf_static, /ground_truth/pose{}), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
+            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf, /tf_static, /ground_truth/pose{}), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
             self.path.display(),
             self.scans,
             if self.person {
