@@ -182,6 +182,9 @@ struct Tally {
     looks_offered: u64,
     /// Looks the store of looks refused (beyond its frame, as for hits).
     looks_rejected: u64,
+    /// The smallest and largest maximum range of the scans used, metres (from the log, or
+    /// `--range-max`): where returns count as "no return" and looks end.
+    range_max_m: Option<(f64, f64)>,
 }
 
 /// Per-run state: the scanner geometry (rebuilt only when a scan's metadata changes), the
@@ -332,6 +335,12 @@ impl Ingest<'_> {
         d.at_or_above_max += dropped.at_or_above_max;
         self.tally.valid_returns += (scan.ranges_m.len() - dropped.total()) as u64;
         self.tally.scans_used += 1;
+        let r = geometry.range_max_m();
+        self.tally.range_max_m = Some(
+            self.tally
+                .range_max_m
+                .map_or((r, r), |(lo, hi)| (lo.min(r), hi.max(r))),
+        );
         self.offer(scan.line);
         Ok(())
     }
@@ -669,10 +678,19 @@ fn summary<R>(
     }
     if r.scans > 0 {
         outln!(
-            "scans used: {} (without a pose: {}, invalid geometry: {})",
+            "scans used: {} (without a pose: {}, invalid geometry: {}){}",
             t.scans_used,
             t.scans_without_pose,
-            t.scans_bad_geometry
+            t.scans_bad_geometry,
+            match t.range_max_m {
+                Some((lo, hi)) if lo == hi => format!("; maximum range {} m", super::query::coord(hi)),
+                Some((lo, hi)) => format!(
+                    "; maximum range {} to {} m",
+                    super::query::coord(lo),
+                    super::query::coord(hi)
+                ),
+                None => String::new(),
+            }
         );
         let d = &t.dropped;
         outln!(
