@@ -411,6 +411,12 @@ pub struct CoverageArgs {
     /// Cell size of the figures' grids, metres.
     #[arg(long, default_value_t = 0.1, allow_negative_numbers = true, value_parser = crate::flags::positive)]
     pub resolution: f64,
+    /// Also record the run as a ROS 2 bag (MCAP): /scan, /odom and /tf (exact poses: the
+    /// scenario has no odometry error; between passes the robot jumps to the next corridor's
+    /// start), /tf_static, /ground_truth/pose; beside it RUN.grove.toml, the corridors' trees,
+    /// and RUN.truth.csv. Its directory must exist.
+    #[arg(long, value_name = "RUN.mcap")]
+    pub bag: Option<PathBuf>,
 }
 
 /// Settings of `grovemap simulate shift`.

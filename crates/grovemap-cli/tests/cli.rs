@@ -1334,6 +1334,7 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
 #[test]
 fn simulate_coverage_writes_its_report_and_figure() {
     let dir = scratch("coverage");
+    let bag = dir.join("run.mcap");
     let o = grovemap(&[
         "simulate",
         "coverage",
@@ -1341,6 +1342,8 @@ fn simulate_coverage_writes_its_report_and_figure() {
         "8",
         "--resolution",
         "0.25",
+        "--bag",
+        bag.to_str().unwrap(),
         "--out",
         dir.to_str().unwrap(),
     ]);
@@ -1356,6 +1359,30 @@ fn simulate_coverage_writes_its_report_and_figure() {
     common::assert_picture(&dir.join("coverage.png"), 200);
     let map = grovemap_io::load_map(&dir.join("coverage.grovemap")).unwrap();
     assert!(map.looks().is_some());
+    // The bag maps again, with the corridors' trees, to exactly the worker hits the run
+    // offered (the scenario's poses are exact and its classifier perfect; delta 0.3 m
+    // separates workers from trees).
+    let report: serde_json::Value = serde_json::from_str(&report).unwrap();
+    let offered = report["hits"]["offered"].as_u64().unwrap();
+    assert!(offered > 100, "{offered}");
+    let again = dir.join("again.grovemap");
+    let stdout = grovemap_ok(&[
+        "map",
+        "--input",
+        bag.to_str().unwrap(),
+        "--grove",
+        dir.join("run.grove.toml").to_str().unwrap(),
+        "--delta",
+        "0.3",
+        "--slam",
+        "false",
+        "--quota",
+        "100000000",
+        "--no-looks",
+        "--out",
+        again.to_str().unwrap(),
+    ]);
+    assert_eq!(number_after(&stdout, "offered: "), offered, "{stdout}");
 }
 
 #[test]

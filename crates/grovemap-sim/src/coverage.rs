@@ -186,9 +186,22 @@ fn corridor_x(config: &CoverageConfig, c: usize) -> Real {
 ///
 /// Errors: [`SimError::InvalidParameter`] naming a bad field; the core's errors for bad store
 /// or look settings.
-pub fn run_coverage(
+pub fn run_coverage(config: &CoverageConfig, progress: impl FnMut(Real)) -> Result<CoverageRun> {
+    run_coverage_recorded(config, progress, |_| {})
+}
+
+/// [`run_coverage`], handing every scan to `on_scan` as it is taken (to record the run, as
+/// `grovemap simulate coverage --bag` does). The poses are exact: the scenario has no
+/// odometry error, so a frame's odometry is its true pose, and its increment is the motion
+/// since the previous scan, which between passes includes the jump to the next corridor's
+/// start (the robot turns round out of sight, 5 s). The ranges are the noisy ones the run
+/// used, in the laser's beam order, `range_max_m` where nothing was hit.
+///
+/// Errors: as [`run_coverage`].
+pub fn run_coverage_recorded(
     config: &CoverageConfig,
     mut progress: impl FnMut(Real),
+    mut on_scan: impl FnMut(&crate::SimFrame),
 ) -> Result<CoverageRun> {
     let c = config;
     for (name, v) in [
@@ -300,6 +313,11 @@ pub fn run_coverage(
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let start_y = -2.0;
     let end_y = c.corridor_length_m + 2.0;
+    let mut last_pose = Pose2::new(
+        corridor_x(c, order.first().copied().unwrap_or(0)),
+        start_y,
+        std::f64::consts::FRAC_PI_2,
+    );
     for (pass, &k) in order.iter().enumerate() {
         let x = corridor_x(c, k);
         let mut y = start_y;
@@ -338,14 +356,33 @@ pub fn run_coverage(
                 true_r.push(r);
             }
             laser.add_noise_into(&true_r, &mut noise_rng, &mut noisy);
+            // A return the noise put at or beyond the maximum range (or below the minimum) is
+            // no hit, as the scan pipeline treats it in the other scenarios.
+            let valid = c.laser.range_min_m..c.laser.range_max_m;
             for &i in &worker_beams {
-                if let Some(p) = laser.beam_point(robot, i, f64::from(noisy[i])) {
+                let r = f64::from(noisy[i]);
+                if valid.contains(&r)
+                    && let Some(p) = laser.beam_point(robot, i, r)
+                {
                     batch.push(Observation::new(p.x, p.y, t));
                 }
             }
             hits_offered[k] += batch.len() as u64;
             hits.insert_batch(&batch);
             looks.record_scan(&geometry, &noisy, robot, t)?;
+            let p = last_pose.inverse_transform_point(robot.position());
+            on_scan(&crate::SimFrame {
+                t_s: t,
+                true_pose: robot,
+                odom_pose: robot,
+                odom_increment: Pose2::new(
+                    p.x,
+                    p.y,
+                    grovemap::wrap_angle(robot.theta_rad - last_pose.theta_rad),
+                ),
+                ranges_m: noisy.clone(),
+            });
+            last_pose = robot;
             scans += 1;
             t += period;
             y += c.speed_mps * period;

@@ -683,7 +683,8 @@ fn summary<R>(
             t.scans_without_pose,
             t.scans_bad_geometry,
             match t.range_max_m {
-                Some((lo, hi)) if lo == hi => format!("; maximum range {} m", super::query::coord(hi)),
+                Some((lo, hi)) if lo == hi =>
+                    format!("; maximum range {} m", super::query::coord(hi)),
                 Some((lo, hi)) => format!(
                     "; maximum range {} to {} m",
                     super::query::coord(lo),

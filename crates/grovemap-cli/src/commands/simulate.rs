@@ -1574,7 +1574,9 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
 /// `grovemap simulate coverage`: the uneven-coverage scenario of issue 9.
 fn coverage(a: &CoverageArgs) -> Result<()> {
     use grovemap::effort::Layer;
-    use grovemap_sim::coverage::{CorridorEstimate, CoverageConfig, best_fit_scale, run_coverage};
+    use grovemap_sim::coverage::{
+        CorridorEstimate, CoverageConfig, best_fit_scale, run_coverage_recorded,
+    };
     let config = CoverageConfig {
         seed: a.seed,
         passes_busy: a.passes_busy,
@@ -1612,9 +1614,47 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         1000,
         "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",
     )?;
+    // The classification threshold printed for mapping the bag again: the workers stand
+    // more than a metre from the trees, so 0.3 m separates them.
+    const COVERAGE_DELTA_M: f64 = 0.3;
+    let mut recorder = a
+        .bag
+        .as_deref()
+        .map(|p| {
+            let laser = grovemap_sim::Laser::new(config.laser.clone())?;
+            // The corridors' trees are written once the run has placed them.
+            let placeholder = grovemap::Grove::List(grovemap::TreeList::new(
+                vec![Point2::new(0.0, 0.0)],
+                config.trunk_radius_m,
+            )?);
+            BagRecorder::create_with(p, laser, placeholder, COVERAGE_DELTA_M, &[])
+        })
+        .transpose()?;
+    let mut record_error: Option<anyhow::Error> = None;
     let started = Instant::now();
-    let run = run_coverage(&config, |f| bar.set_position((f * 1000.0) as u64))?;
+    let run = run_coverage_recorded(
+        &config,
+        |f| bar.set_position((f * 1000.0) as u64),
+        |frame| {
+            if let Some(r) = recorder.as_mut()
+                && record_error.is_none()
+                && let Err(e) = r.record(frame)
+            {
+                record_error = Some(e);
+            }
+        },
+    )?;
     bar.finish_and_clear();
+    if let Some(e) = record_error {
+        return Err(e);
+    }
+    if let Some(mut r) = recorder {
+        r.set_grove(grovemap::Grove::List(grovemap::TreeList::new(
+            run.trees.clone(),
+            config.trunk_radius_m,
+        )?));
+        r.finish()?;
+    }
     let wall_s = started.elapsed().as_secs_f64();
     let truth = config.presence;
     let [busy, quiet] = &run.corridors;

@@ -65,6 +65,19 @@ impl BagRecorder {
         delta_m: f64,
         inputs: &[&Path],
     ) -> Result<Self> {
+        let grove = Grove::Regular(sim.world().grove().nominal().clone());
+        Self::create_with(path, sim.laser().clone(), grove, delta_m, inputs)
+    }
+
+    /// [`BagRecorder::create`] for a run of `laser` in `grove` that is not a [`Simulation`]
+    /// (the coverage scenario's corridors).
+    pub(crate) fn create_with(
+        path: &Path,
+        laser: Laser,
+        grove: Grove,
+        delta_m: f64,
+        inputs: &[&Path],
+    ) -> Result<Self> {
         super::check_output_file("--bag", path)?;
         // An MCAP file's name: also keeps the bag off the run's own outputs (report.json,
         // maps, figures, CSV), which a bag of the same name would silently replace.
@@ -77,7 +90,6 @@ impl BagRecorder {
         for p in [path.to_path_buf(), grove_path(path), truth_path(path)] {
             grovemap_io::ensure_not_an_input(&p, inputs)?;
         }
-        let laser = sim.laser().clone();
         let g = laser.geometry();
         let a0 = g.beam_angle_robot_rad(0).unwrap_or(0.0);
         let a1 = g.beam_angle_robot_rad(1).unwrap_or(a0);
@@ -94,7 +106,7 @@ impl BagRecorder {
             angle_min_rad: a0 as f32,
             angle_increment_rad: (a1 - a0) as f32,
             laser,
-            grove: Grove::Regular(sim.world().grove().nominal().clone()),
+            grove,
             delta_m,
             truth,
             scans: 0,
@@ -150,6 +162,12 @@ impl BagRecorder {
         writeln!(self.truth, "{},{},{},{}", f.t_s, p.x_m, p.y_m, p.theta_rad)?;
         self.scans += 1;
         Ok(())
+    }
+
+    /// Replaces the grove written beside the bag (a run whose trees are known only once it has
+    /// run).
+    pub(crate) fn set_grove(&mut self, grove: Grove) {
+        self.grove = grove;
     }
 
     /// Records the true position of the trial's person at `t_s` on `/person/ground_truth`
