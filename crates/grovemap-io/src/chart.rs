@@ -104,13 +104,22 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
             .x_label_area_size(44)
             .y_label_area_size(70);
         let line_style = |k: usize| PALETTE[k % PALETTE.len()].stroke_width(2);
+        // The legend sits in the upper right, above the data: the y range gets the headroom
+        // its rows need (about 22 pixels each, of a plot about 100 pixels shorter than the
+        // picture).
+        let legend_px = 22.0 * chart.series.len() as f64 + 16.0;
+        let room = (legend_px / (f64::from(h) - 100.0).max(1.0)).clamp(0.0, 0.6);
+        let x_fmt = crate::plot::tick_formatter(x0, x1, 10);
         if chart.log_y {
             let lo = if ypos < f64::MAX { ypos } else { 1e-6 };
-            let hi = (y1.max(lo * 10.0)) * 1.5;
+            let data_hi = (y1.max(lo * 10.0)) * 1.5;
+            let decades = (data_hi / (lo / 1.5)).log10();
+            let hi = data_hi * 10f64.powf(decades * room / (1.0 - room));
             let mut c = builder
                 .build_cartesian_2d(x0..x1, (lo / 1.5..hi).log_scale())
                 .map_err(|e| e.to_string())?;
             c.configure_mesh()
+                .x_label_formatter(&x_fmt)
                 .x_desc(chart.x_label.as_str())
                 .y_desc(chart.y_label.as_str())
                 .label_style(("sans-serif", 15))
@@ -130,6 +139,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                     });
             }
             c.configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 15))
@@ -139,11 +149,13 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
             Ok(range)
         } else {
             let lo = y0.min(0.0);
-            let hi = if y1 > lo { y1 * 1.1 } else { lo + 1.0 };
+            let data_hi = if y1 > lo { y1 * 1.1 } else { lo + 1.0 };
+            let hi = lo + (data_hi - lo) / (1.0 - room);
             let mut c = builder
                 .build_cartesian_2d(x0..x1, lo..hi)
                 .map_err(|e| e.to_string())?;
             c.configure_mesh()
+                .x_label_formatter(&x_fmt)
                 .x_desc(chart.x_label.as_str())
                 .y_desc(chart.y_label.as_str())
                 .label_style(("sans-serif", 15))
@@ -162,6 +174,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                     });
             }
             c.configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 15))

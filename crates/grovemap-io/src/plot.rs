@@ -910,7 +910,7 @@ fn nice_floor(x: f64) -> f64 {
 /// Tick labels for an axis from `lo` to `hi` with at most `n` labels: plotters' own key points
 /// for that hint (steps of 1, 2 or 5 times a power of ten), printed with as many decimals as
 /// their step needs, and no `-0`.
-fn tick_formatter(lo: f64, hi: f64, n: usize) -> impl Fn(&f64) -> String {
+pub(crate) fn tick_formatter(lo: f64, hi: f64, n: usize) -> impl Fn(&f64) -> String {
     let points = RangedCoordf64::from(lo..hi).key_points(BoldPoints(n));
     let step = match points.as_slice() {
         [a, b, ..] => b - a,
