@@ -264,6 +264,15 @@ fn inconsistent_snapshots_are_refused_with_the_field_named() {
     let mut b = s.clone();
     b.moment_sums[2] = f64::INFINITY;
     refused(&b, "moment sums");
+    // Sums no run of these records could have gathered (beyond their rounding bound).
+    let mut b = s.clone();
+    b.moment_sums[0] += 1e10;
+    refused(&b, "moment sums");
+    let mut b = s.clone();
+    b.moment_sums = [0.0; 4];
+    if s.moment_sums.iter().any(|v| v.abs() > 1.0) {
+        refused(&b, "moment sums");
+    }
     let mut b = s;
     b.cell_m = 0.0;
     refused(&b, "settings");

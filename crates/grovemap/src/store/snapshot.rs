@@ -63,7 +63,8 @@ pub struct StoreSnapshot {
     /// The running sums `[sum x, sum y, sum x^2, sum y^2]` of the local coordinates behind
     /// [`ObservationStore::spread`]. Saved rather than recomputed because a recomputed sum
     /// differs from the running one in its last bits, which would change a Scott bandwidth.
-    /// Taken as given on restore (only checked to be finite).
+    /// Checked on restore against the records' own sums, within the rounding that the
+    /// running sums can have gathered (see [`ObservationStore::from_snapshot`]).
     pub moment_sums: [f64; 4],
     /// Local x of each record, quanta of [`StoreSnapshot::quantum_m`] from the origin.
     pub x_q: Vec<i64>,
@@ -312,7 +313,46 @@ impl ObservationStore {
                 store.grid.insert(r);
             }
         }
+        // The running sums differ from the records' own by rounding only: each of the at most
+        // 2 x offered additions and removals errs by at most eps times a partial sum, and a
+        // partial sum is at most (observations offered) x MAX_OFFSET_M (squared for the
+        // second moments; no store holds more than it was offered); four times that bound is
+        // allowed. Loose for long runs, it still refuses sums no run could have gathered.
+        // The sums are of the positions as offered, the records of their quanta: each record
+        // adds up to half a quantum q (to a square, |x| q + q^2 / 4).
         let [sx, sy, sxx, syy] = s.moment_sums;
+        let held = s.offered.max(n as u64) as f64;
+        let ops = 2.0 * held;
+        let q = s.quantum_m();
+        let (mut ex, mut ey, mut exx, mut eyy) = (0.0, 0.0, 0.0, 0.0);
+        let (mut qx, mut qy) = (0.0, 0.0);
+        for i in 0..n {
+            let (x, y) = s.position_m(i);
+            (ex, ey, exx, eyy) = (ex + x, ey + y, exx + x * x, eyy + y * y);
+            qx += x.abs() * q + 0.25 * q * q;
+            qy += y.abs() * q + 0.25 * q * q;
+        }
+        let half = 0.5 * q * n as f64;
+        for (k, (got, own, m, quanta)) in [
+            (sx, ex, MAX_OFFSET_M, half),
+            (sy, ey, MAX_OFFSET_M, half),
+            (sxx, exx, MAX_OFFSET_M * MAX_OFFSET_M, qx),
+            (syy, eyy, MAX_OFFSET_M * MAX_OFFSET_M, qy),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            let bound = 4.0 * (f64::EPSILON * (ops + 1.0) * held * m + quanta);
+            if (got - own).abs() > bound {
+                return Err(invalid(
+                    "moment sums",
+                    None,
+                    format!(
+                        "entry {k} is {got}, but the records sum to {own} (rounding allows {bound:e})"
+                    ),
+                ));
+            }
+        }
         store.moments = Moments { sx, sy, sxx, syy };
         Ok(store)
     }
