@@ -8,9 +8,9 @@ use crate::error::{Error, Result};
 
 /// Parses point CSV text: one observation per line as `x,y`, `x,y,t` or `x,y,t,tag` (metres,
 /// seconds, a tag in 0..=65535). Blank lines and lines starting with `#` are skipped; a first
-/// line with no number in it is taken as a header (a byte-order mark before it is ignored;
-/// `1.2.3,4` is a data line with a bad field, not a header). `path` only names the source in
-/// errors.
+/// line whose first field is a name (not a number, with a letter in it) is taken as a header
+/// (a byte-order mark before it is ignored; `1.2.3,4` is a data line with a bad field, not a
+/// header). `path` only names the source in errors.
 ///
 /// A header that names the columns picks them by name, in any order, among any number of
 /// other columns (which are ignored): `x` or `x_m`, `y` or `y_m`, and optionally `t`, `t_s`
@@ -50,8 +50,8 @@ pub fn parse_points_csv(text: &str, path: &Path) -> Result<Vec<Observation>> {
             continue;
         }
         let fields: Vec<&str> = s.split(',').map(str::trim).collect();
-        // A header has no number in it: a first line with one (`1.2.3,4`) is data, and its
-        // bad field is reported rather than the row skipped as a header.
+        // A header's first field is a name: a first line with a bad number (`1.2.3,4`) is
+        // data, and its bad field is reported rather than the row skipped as a header.
         if !seen_data && crate::log::is_header(&fields) {
             seen_data = true; // a header line
             columns = Columns::from_header(&fields).map_err(|m| err(line, m))?;

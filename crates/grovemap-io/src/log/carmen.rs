@@ -326,6 +326,20 @@ mod tests {
     const GOOD: &str = "FLASER 4 1 2 3 4 0.5 0.25 0.1 0.5 0.25 0.1 12.5 pippo 12.6";
 
     #[test]
+    fn a_byte_order_mark_before_the_first_line_is_ignored_and_sniffed_past() {
+        let text = format!("\u{feff}{GOOD}\n{GOOD}\n");
+        let (recs, rep) = read(&text);
+        assert_eq!((recs.len(), rep.skipped()), (2, 0), "{:?}", rep.problems);
+        let path = std::env::temp_dir().join(format!("grovemap-bom-{}.log", std::process::id()));
+        std::fs::write(&path, &text).unwrap();
+        assert_eq!(
+            super::super::sniff_format(&path).unwrap(),
+            LogFormat::Carmen
+        );
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
     fn flaser_fields() {
         let (recs, rep) = read(&format!(
             "# comment\nPARAM robot_front_laser_max 30 nohost 0\n{GOOD}\nNEFF 3\n"

@@ -82,7 +82,8 @@
 //! `inf` or a range at or above `range_max` is **no return** (the beam saw free space to its
 //! maximum range, which the looks record), while `nan`, `0` or an empty field is an **invalid
 //! reading** (no hit and no looks). Blank lines and lines starting with `#` are skipped; a
-//! first line with no number in it is a header (a byte-order mark before it is ignored), and
+//! first line whose first field is a name (not a number, with a letter in it) is a header (a
+//! byte-order mark before it is ignored), and
 //! when it names the range columns (`r0,...`) every row must have that many ranges.
 //!
 //! # Pedestrian trajectories
@@ -418,11 +419,18 @@ pub struct ClockGlitch {
     pub resumed_s: f64,
 }
 
-/// Whether the fields of a CSV file's first line are a header: none of them is a number
-/// (`nan` and `inf` count as numbers). A first line with a number among bad fields is a data
-/// line whose problem is reported, not a header that silently drops a row.
+/// The UTF-8 byte-order mark, which spreadsheets write at the start of a text file.
+const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
+
+/// Whether the fields of a CSV file's first line are a header: its first field is a name, not
+/// a number (`nan` and `inf` count as numbers) and with a letter in it (`t`, `x_m`, `time`).
+/// A first line whose first field is a bad number (`1.2.3`) is a data line whose problem is
+/// reported, not a header that silently drops a row; numbered columns after a named first one
+/// (`t,x,...,0,1,2`, as pandas writes them) are still a header.
 pub(crate) fn is_header(fields: &[&str]) -> bool {
-    fields.iter().all(|f| f.parse::<f64>().is_err())
+    fields
+        .first()
+        .is_some_and(|f| f.parse::<f64>().is_err() && f.chars().any(char::is_alphabetic))
 }
 
 /// Records a clock glitch in the report (the first [`MAX_REPORTED_PROBLEMS`]).
@@ -826,6 +834,10 @@ impl<R: BufRead> LogReader<R> {
         while matches!(self.buf.last(), Some(b'\n' | b'\r')) {
             self.buf.pop();
         }
+        // A byte-order mark (spreadsheets write one) is not part of the first line.
+        if self.line == 1 && self.buf.starts_with(UTF8_BOM) {
+            self.buf.drain(..UTF8_BOM.len());
+        }
         Ok(true)
     }
 
@@ -1045,7 +1057,7 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
     if ext == Some("mcap") {
         return Ok(LogFormat::Mcap);
     }
-    let text = String::from_utf8_lossy(&head);
+    let text = String::from_utf8_lossy(head.strip_prefix(UTF8_BOM).unwrap_or(&head));
     let first = text
         .lines()
         .map(str::trim)

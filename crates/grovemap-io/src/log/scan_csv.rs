@@ -200,6 +200,12 @@ mod tests {
         // Headerless behind a BOM: the first line is a scan.
         let (recs, _) = read("\u{feff}0.1,1,2,0.5,-1.57,1.57,30,1.0,2.0\n");
         assert_eq!(recs.len(), 1);
+        // Numbered range columns (pandas) after a named first column: still a header.
+        let (recs, rep) = read(
+            "t,x,y,theta,angle_min,angle_increment,range_max,0,1\n\
+             0.1,1,2,0.5,-1.57,1.57,30,1.0,2.0\n",
+        );
+        assert_eq!((recs.len(), rep.skipped()), (1, 0), "{:?}", rep.problems);
         // A first line with a bad stamp is a malformed scan, not a header.
         let (recs, rep) =
             read("0..1,1,2,0.5,-1.57,1.57,30,1.0,2.0\n0.2,1,2,0.5,-1.57,1.57,30,1.0,2.0\n");

@@ -99,7 +99,11 @@ fn read_truth(path: &Path) -> Result<Vec<(f64, Point2)>> {
         .map(|o| (o.time_s, o.position))
         .collect();
     anyhow::ensure!(!rows.is_empty(), "--truth {}: no rows", path.display());
-    let header = text.lines().next().unwrap_or("");
+    let header = text
+        .lines()
+        .next()
+        .unwrap_or("")
+        .trim_start_matches('\u{feff}');
     anyhow::ensure!(
         header
             .split(',')
