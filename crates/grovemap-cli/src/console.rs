@@ -150,13 +150,21 @@ pub(crate) fn warn_unmounted(r: &grovemap_io::LogReport) {
 /// Warns of the scans whose stamp ran ahead of their neighbours and was taken as a glitch.
 pub(crate) fn warn_clock_glitches(r: &grovemap_io::LogReport, input: &std::path::Path) {
     for g in &r.clock_glitches {
+        let what = if g.scans == 1 {
+            format!("the scan stamped {} s", g.stamp_s)
+        } else {
+            format!(
+                "{} scans in a row from this one (stamped {} s)",
+                g.scans, g.stamp_s
+            )
+        };
         warnln!(
-            "{}:{}: the scan stamped {} s ran ahead of the scans around it ({}from line {} the clock went on at {} s): taken as a clock glitch (that scan kept its stamp; the ones between were skipped)",
+            "{}:{}: {what} ran ahead of the scans around it ({}from line {} the clock went on at {} s): taken as a clock glitch (glitched scans keep their stamps; the ones between were skipped)",
             input.display(),
             g.line,
-            g.stamp_s,
-            g.before_s
-                .map_or_else(String::new, |b| format!("{b} s before it; ")),
+            g.before_s.map_or_else(String::new, |b| format!(
+                "the scan before was stamped {b} s; "
+            )),
             g.resumed_line,
             g.resumed_s
         );

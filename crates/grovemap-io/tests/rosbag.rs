@@ -1021,6 +1021,22 @@ fn a_scan_stamped_ahead_of_its_neighbours_is_a_clock_glitch_not_the_end_of_the_b
         assert!((p.x_m - s.stamp_s).abs() < 1e-9, "{s:?}");
     }
 
+    // Two scans in a row ahead: one glitch of two scans, both returned without a pose.
+    let path = dir.join("burst.mcap");
+    glitch_bag(&path, 400, &[100, 101], 1000.0);
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+    let got = scans(&records);
+    assert_eq!(got.len(), 399, "{:?}", r.report());
+    assert_eq!(r.report().clock_glitches.len(), 1);
+    assert_eq!(r.report().clock_glitches[0].scans, 2);
+    assert_eq!(got.iter().filter(|s| s.pose.is_none()).count(), 2);
+    assert!(
+        got.iter()
+            .filter(|s| s.stamp_s < 500.0)
+            .all(|s| s.pose.is_some())
+    );
+
     // A jump the clock keeps (the scans after it go on from it) is not a glitch: the scans
     // before the jump and after it are all read.
     let path = dir.join("jump.mcap");

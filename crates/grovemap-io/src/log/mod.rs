@@ -399,19 +399,22 @@ pub struct LogReport {
     pub clock_glitches: Vec<ClockGlitch>,
 }
 
-/// A scan stamped ahead of its neighbours: after it, [`CLOCK_GLITCH_CONFIRM`] scans in a row
-/// went back to before its stamp while continuing the clock of the scans before it. Without
-/// this, every scan after one bad stamp would be "earlier than the previous scan" and
-/// skipped. The glitched scan itself is returned, with its stamp as logged (from a ROS 2 bag
-/// without a pose, as none is known at a wrong stamp); the scans between it and the one the
-/// clock resumed at are skipped as going back.
+/// Scans stamped ahead of their neighbours (one, or a burst of up to [`MAX_GLITCH_BURST`] in a
+/// row): after them, [`CLOCK_GLITCH_CONFIRM`] scans in a row went back to before their stamps
+/// while continuing the clock of the scans before them. Without this, every scan after one
+/// bad stamp would be "earlier than the previous scan" and skipped. The glitched scans
+/// themselves are returned, with their stamps as logged (from a ROS 2 bag without a pose, as
+/// none is known at a wrong stamp); the scans between them and the one the clock resumed at
+/// are skipped as going back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClockGlitch {
-    /// The line of the scan that ran ahead, and its stamp, s.
+    /// The line of the (first) scan that ran ahead.
     pub line: u64,
     /// Its stamp, s.
     pub stamp_s: f64,
-    /// The last scan's stamp before it, s (`None` when it was the first scan).
+    /// How many scans in a row ran ahead (1 for a single glitch).
+    pub scans: u32,
+    /// The stamp of the last scan before them, s (`None` when the glitch was the first scan).
     pub before_s: Option<f64>,
     /// The line at which the clock resumed, and its stamp, s.
     pub resumed_line: u64,
@@ -443,37 +446,55 @@ pub(crate) fn push_glitch(report: &mut LogReport, glitch: ClockGlitch) {
 /// Scans in a row that must disown a forward jump before it is taken as a glitch.
 pub const CLOCK_GLITCH_CONFIRM: u32 = 2;
 
+/// The most scans in a row that ran ahead and can still be taken as one clock glitch; a
+/// longer run ahead is the clock itself.
+pub const MAX_GLITCH_BURST: usize = 16;
+
 /// The scans' clock of a reader: a scan stamped before the previous one is a problem, except
-/// that a single scan that ran ahead of both its neighbours is taken as a glitch once
-/// [`CLOCK_GLITCH_CONFIRM`] later scans in a row continue the clock from before it.
+/// that up to [`MAX_GLITCH_BURST`] scans in a row that ran ahead are taken as a glitch once
+/// [`CLOCK_GLITCH_CONFIRM`] later scans in a row continue the clock from before them (a single
+/// first scan ahead of the rest, too).
 #[derive(Debug, Default)]
 pub(crate) struct ScanClock {
-    /// The last accepted stamp and its line.
-    last: Option<(f64, u64)>,
-    /// The accepted stamp before it.
-    before: Option<f64>,
-    /// Scans refused since `last` that continue `before`'s clock, and the latest's stamp.
-    disowning: (u32, f64),
+    /// The last accepted stamps and their lines, oldest first (at most `MAX_GLITCH_BURST + 1`).
+    recent: std::collections::VecDeque<(f64, u64)>,
+    /// Whether `recent` still holds the first accepted scan of the log.
+    from_start: bool,
+    /// Whether any scan was accepted.
+    started: bool,
+    /// Scans refused in a row that continue the clock from `recent[anchor]` (`None`: from
+    /// before the first scan), the anchor, and the latest's stamp.
+    disowning: (u32, Option<usize>, f64),
 }
 
 impl ScanClock {
     /// The last accepted stamp.
     pub(crate) fn last(&self) -> Option<f64> {
-        self.last.map(|(t, _)| t)
+        self.recent.back().map(|&(t, _)| t)
+    }
+
+    fn accept(&mut self, t: f64, line: u64) {
+        if !self.started {
+            (self.started, self.from_start) = (true, true);
+        }
+        self.recent.push_back((t, line));
+        if self.recent.len() > MAX_GLITCH_BURST + 1 {
+            self.recent.pop_front();
+            self.from_start = false;
+        }
+        self.disowning = (0, None, f64::NEG_INFINITY);
     }
 
     /// Whether the scan at `line` stamped `t` goes on: `Ok(None)` it does, `Ok(Some(glitch))`
-    /// it does and the previous accepted scan was a glitch, `Err` it is earlier than the
-    /// previous scan (the problem's message says so, and when it may be a glitch).
+    /// it does and the accepted scans after the one it continues were a glitch, `Err` it is
+    /// earlier than the previous scan (the problem's message says so).
     pub(crate) fn admit(&mut self, t: f64, line: u64) -> Result<Option<ClockGlitch>, Problem> {
-        let Some((last, last_line)) = self.last else {
-            self.last = Some((t, line));
+        let Some(&(last, _)) = self.recent.back() else {
+            self.accept(t, line);
             return Ok(None);
         };
         if t >= last {
-            self.before = Some(last);
-            self.last = Some((t, line));
-            self.disowning = (0, f64::NEG_INFINITY);
+            self.accept(t, line);
             return Ok(None);
         }
         let backwards = || {
@@ -485,25 +506,41 @@ impl ScanClock {
                 ),
             )
         };
-        let continues = self.before.is_none_or(|b| t >= b) && t >= self.disowning.1;
-        if !continues {
-            self.disowning = (0, f64::NEG_INFINITY);
+        // The scan it continues: the latest accepted one stamped at or before it. Before the
+        // first scan only when that one alone ran ahead.
+        let anchor = match self.recent.iter().rposition(|&(s, _)| s <= t) {
+            Some(k) => Some(k),
+            None if self.from_start && self.recent.len() == 1 => None,
+            None => {
+                self.disowning = (0, None, f64::NEG_INFINITY);
+                return Err(backwards());
+            }
+        };
+        let (count, previous, latest) = self.disowning;
+        let count = if count > 0 && previous == anchor && t >= latest {
+            count + 1
+        } else {
+            1
+        };
+        self.disowning = (count, anchor, t);
+        if count < CLOCK_GLITCH_CONFIRM {
             return Err(backwards());
         }
-        self.disowning = (self.disowning.0 + 1, t);
-        if self.disowning.0 >= CLOCK_GLITCH_CONFIRM {
-            let glitch = ClockGlitch {
-                line: last_line,
-                stamp_s: last,
-                before_s: self.before,
-                resumed_line: line,
-                resumed_s: t,
-            };
-            self.last = Some((t, line));
-            self.disowning = (0, f64::NEG_INFINITY);
-            return Ok(Some(glitch));
-        }
-        Err(backwards())
+        let first = anchor.map_or(0, |k| k + 1);
+        let (stamp_s, glitch_line) = self.recent[first];
+        let glitch = ClockGlitch {
+            line: glitch_line,
+            stamp_s,
+            scans: (self.recent.len() - first) as u32,
+            before_s: anchor.map(|k| self.recent[k].0),
+            resumed_line: line,
+            resumed_s: t,
+        };
+        self.recent.truncate(first);
+        // The log's first scan, if it was the glitch, is no longer among the recent ones.
+        self.from_start &= first > 0;
+        self.accept(t, line);
+        Ok(Some(glitch))
     }
 }
 
@@ -1288,6 +1325,30 @@ mod tests {
         }
         for k in 0..5 {
             assert!(c.admit(f64::from(k), 10 + k as u64).is_err());
+        }
+        // A burst of scans ahead (here three, the middle one even further) is one glitch.
+        let mut c = ScanClock::default();
+        for (k, t) in [10.0, 10.1, 10.2].iter().enumerate() {
+            c.admit(*t, k as u64 + 1).unwrap();
+        }
+        for (k, t) in [1010.3, 1010.4, 1010.5].iter().enumerate() {
+            assert_eq!(c.admit(*t, k as u64 + 4).unwrap(), None);
+        }
+        assert!(c.admit(10.6, 7).is_err());
+        let g = c.admit(10.7, 8).unwrap().expect("a burst of three");
+        assert_eq!(
+            (g.line, g.stamp_s, g.scans, g.before_s),
+            (4, 1010.3, 3, Some(10.2))
+        );
+        assert_eq!(c.admit(10.8, 9).unwrap(), None);
+        // Longer than MAX_GLITCH_BURST, the run ahead is the clock: what follows is behind it.
+        let mut c = ScanClock::default();
+        c.admit(10.0, 1).unwrap();
+        for k in 0..=MAX_GLITCH_BURST as u64 {
+            c.admit(1000.0 + k as f64, 2 + k).unwrap();
+        }
+        for k in 0..5 {
+            assert!(c.admit(11.0 + f64::from(k), 100 + k as u64).is_err());
         }
         // A first scan ahead of the rest is a glitch too.
         let mut c = ScanClock::default();

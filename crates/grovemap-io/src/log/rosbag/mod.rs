@@ -65,7 +65,8 @@
 //! that is not CDR, bytes of another type) is a [`ProblemKind::Malformed`] problem whose text
 //! names the topic and the 1-based index of the message on that topic; a scan stamped before
 //! the previous one is [`ProblemKind::TimeBackwards`], except that a single scan whose stamp
-//! ran ahead of the scans around it is taken as a clock glitch, as in the other logs (see
+//! ran ahead of the scans around it (or a burst of a few) is taken as a clock glitch, as in
+//! the other logs (see
 //! [`ClockGlitch`](crate::ClockGlitch)): it is returned with its stamp as logged but **without
 //! a pose**, since the robot pose at a wrong stamp is unknown (a mapper then takes the latest
 //! pose it knows), and the scans after it go on. A bag that ends early (a truncated
@@ -613,8 +614,13 @@ impl<R> BagStream<R> {
                 return;
             }
             Ok(Some(glitch)) => {
-                // The glitched scan is still waiting for a pose at its (wrong) stamp.
-                if let Some(g) = self.pending.iter_mut().find(|p| p.scan.line == glitch.line) {
+                // The glitched scans (from glitch.line on, up to this one) are still waiting
+                // for a pose at their (wrong) stamps.
+                for g in self
+                    .pending
+                    .iter_mut()
+                    .filter(|p| p.scan.line >= glitch.line)
+                {
                     g.glitched = true;
                 }
                 push_glitch(report, glitch);
