@@ -29,16 +29,22 @@ static REPORT_TO_STDERR: AtomicBool = AtomicBool::new(false);
 /// Sends the console report to standard error when one of `args` (a path, or the value of a
 /// `--flag=path`) names the file standard output is: `/dev/stdout`, `/dev/fd/1`, or the file
 /// the shell redirected it to (`--out so.csv > so.csv`). Outputs written there then hold only
-/// their own bytes.
+/// their own bytes. Only a regular file, a pipe or a socket counts: standard output on a
+/// terminal or `/dev/null` is not corrupted by the report. (An input that is the same file as
+/// standard output also counts; the report is then on standard error, which is harmless.)
 pub fn report_to_stderr_if_an_output_is_stdout(args: impl IntoIterator<Item = OsString>) {
     use std::os::fd::AsFd as _;
-    use std::os::unix::fs::MetadataExt as _;
+    use std::os::unix::fs::{FileTypeExt as _, MetadataExt as _};
     let Ok(fd) = io::stdout().as_fd().try_clone_to_owned() else {
         return;
     };
     let Ok(out) = std::fs::File::from(fd).metadata() else {
         return;
     };
+    // Standard output sent to /dev/null (or another device) is not corrupted by the report.
+    if !(out.is_file() || out.file_type().is_fifo() || out.file_type().is_socket()) {
+        return;
+    }
     let is_stdout =
         |p: &Path| std::fs::metadata(p).is_ok_and(|m| m.dev() == out.dev() && m.ino() == out.ino());
     for arg in args {

@@ -9,7 +9,7 @@ use grovemap::effort::Layer;
 
 use super::grid;
 use crate::cli::RenderArgs;
-use crate::console::outln;
+use crate::console::{outln, warnln};
 use crate::parse;
 
 pub fn run(a: &RenderArgs) -> Result<()> {
@@ -35,8 +35,9 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         && let Ok(path) = grovemap::kde::bounding_box(&trajectory)
         && !(shown.contains(path.min()) && shown.contains(path.max()))
     {
-        // A margin of 2 % of the larger side keeps the path off the frame.
-        let m = 0.02 * path.width().max(path.height());
+        // A margin of 2 % of the larger side (at least five cells) keeps the path off the
+        // frame.
+        let m = (0.02 * path.width().max(path.height())).max(5.0 * density.spec().resolution_m());
         let (lo, hi) = (
             grovemap::Point2::new(
                 shown.min().x.min(path.min().x - m),
@@ -50,24 +51,30 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         let mut wide = a.grid.clone();
         wide.extent = Some(format!("{},{},{},{}", lo.x, lo.y, hi.x, hi.y));
         wide.resolution = Some(density.spec().resolution_m());
-        (density, bw, source, unknown, _) = grid::layer(&map, &wide).with_context(|| {
-            format!(
-                "{}: the picture widened to {} to hold --trajectory (give --extent to choose the area)",
-                a.map.display(),
+        match grid::layer(&map, &wide) {
+            Ok((d, b, src, u, _)) => {
+                (density, bw, source, unknown) = (d, b, src, u);
+                outln!(
+                    "the picture covers {:.2},{:.2},{:.2},{:.2} to hold the trajectory (the map alone covers {:.2},{:.2},{:.2},{:.2}; --extent chooses)",
+                    lo.x,
+                    lo.y,
+                    hi.x,
+                    hi.y,
+                    shown.min().x,
+                    shown.min().y,
+                    shown.max().x,
+                    shown.max().y
+                );
+            }
+            // Too large a grid at this cell size: the map alone, and say what is cut off.
+            Err(e) => warnln!(
+                "--trajectory {}: the picture cannot widen to hold it ({}: {e:#}); it is cut off at the map's extent (give --extent and --resolution to choose)",
+                a.trajectory
+                    .as_deref()
+                    .map_or_else(String::new, |p| p.display().to_string()),
                 wide.extent.as_deref().unwrap_or_default()
-            )
-        })?;
-        outln!(
-            "the picture covers {:.2},{:.2},{:.2},{:.2} to hold the trajectory (the map alone covers {:.2},{:.2},{:.2},{:.2}; --extent chooses)",
-            lo.x,
-            lo.y,
-            hi.x,
-            hi.y,
-            shown.min().x,
-            shown.min().y,
-            shown.max().x,
-            shown.max().y
-        );
+            ),
+        }
     }
     let colormap = match a.colormap.to_ascii_lowercase().as_str() {
         "viridis" => Colormap::Viridis,
