@@ -146,6 +146,10 @@ const LEGEND_SAMPLE_PX: u32 = 26;
 const LEGEND_GAP_PX: u32 = 22;
 /// The narrowest picture, so that the axis labels and the legend fit a small map.
 const MIN_WIDTH_PX: u32 = 480;
+/// Blank pixels left of the axis title.
+const PAD_PX: u32 = 12;
+/// The font family of the text (the plotting module's embedded font).
+const FAMILY_SANS: &str = "sans-serif";
 
 /// The map raster `map` (`w x h`, covering `range`) framed by axes in metres, the title and
 /// the legend: the canvas and its size.
@@ -157,12 +161,27 @@ fn frame(
     labels: &[(TrackLayer<'_>, &str)],
 ) -> std::result::Result<(Vec<u8>, u32, u32), String> {
     let (mw, mh) = (w as u32, h as u32);
-    let extra = MIN_WIDTH_PX.saturating_sub(LEFT_PX + mw + RIGHT_PX);
-    let right = RIGHT_PX + extra;
-    let cw = LEFT_PX + mw + right;
+    let font = ("sans-serif", 16).into_font();
+    let width_of = |text: &str, size: f64| {
+        (FAMILY_SANS, size)
+            .into_font()
+            .box_size(text)
+            .map_or(9 * text.len() as u32, |(tw, _)| tw)
+    };
+    // Wide enough for the title and for the widest legend entry; the map centred in it.
+    let widest_entry = labels
+        .iter()
+        .map(|(_, l)| LEGEND_SAMPLE_PX + 8 + width_of(l, 16.0))
+        .max()
+        .unwrap_or(0);
+    let needed = MIN_WIDTH_PX
+        .max(width_of(title, 24.0) + 40)
+        .max(widest_entry + 40);
+    let extra = needed.saturating_sub(PAD_PX + LEFT_PX + mw + RIGHT_PX);
+    let left = PAD_PX + extra / 2;
+    let cw = left + LEFT_PX + mw + RIGHT_PX + (extra - extra / 2);
     let top = if title.is_empty() { TOP_PX.0 } else { TOP_PX.1 };
     // Legend entries laid out greedily in rows across the picture.
-    let font = ("sans-serif", 16).into_font();
     let mut rows: Vec<Vec<usize>> = Vec::new();
     let mut used = u32::MAX;
     for (k, (_, label)) in labels.iter().enumerate() {
@@ -201,16 +220,32 @@ fn frame(
             .map_err(e)?;
         }
         // The chart's plotting area is exactly the map's pixels.
-        let area = root.clone().shrink((0, top), (cw, mh + BOTTOM_PX));
+        let area = root
+            .clone()
+            .shrink((left, top), (LEFT_PX + mw + RIGHT_PX, mh + BOTTOM_PX));
+        // About one tick label per 90 pixels across and 45 up, printed with the decimals
+        // their step needs.
+        let (nx, ny) = (
+            (mw as usize / 90).clamp(2, 10),
+            (mh as usize / 45).clamp(2, 10),
+        );
+        let (fx, fy) = (
+            crate::plot::tick_formatter(range.0.start, range.0.end, nx),
+            crate::plot::tick_formatter(range.1.start, range.1.end, ny),
+        );
         let mut chart = ChartBuilder::on(&area)
             .x_label_area_size(BOTTOM_PX)
             .y_label_area_size(LEFT_PX)
-            .margin_right(right)
+            .margin_right(RIGHT_PX)
             .build_cartesian_2d(range.0, range.1)
             .map_err(e)?;
         chart
             .configure_mesh()
             .disable_mesh()
+            .x_labels(nx)
+            .y_labels(ny)
+            .x_label_formatter(&fx)
+            .y_label_formatter(&fy)
             .x_desc("x (m)")
             .y_desc("y (m)")
             .label_style(("sans-serif", 15))
@@ -222,12 +257,12 @@ fn frame(
     // The map raster into its place; then its frame.
     for row in 0..mh as usize {
         let src = &map[row * 3 * w..(row + 1) * 3 * w];
-        let at = ((top as usize + row) * cw as usize + LEFT_PX as usize) * 3;
+        let at = ((top as usize + row) * cw as usize + (left + LEFT_PX) as usize) * 3;
         canvas[at..at + src.len()].copy_from_slice(src);
     }
     {
         let root = BitMapBackend::with_buffer(&mut canvas, (cw, ch)).into_drawing_area();
-        let (l, t) = (LEFT_PX as i32, top as i32);
+        let (l, t) = ((left + LEFT_PX) as i32, top as i32);
         let (r, b) = (l + mw as i32 - 1, t + mh as i32 - 1);
         root.draw(&PathElement::new(
             vec![(l, t), (r, t), (r, b), (l, b), (l, t)],
@@ -299,7 +334,7 @@ mod tests {
         let mut buf = vec![0; reader.output_buffer_size().unwrap()];
         let info = reader.next_frame(&mut buf).unwrap();
         let (mw, mh) = (120 * 4 + 1, 40 * 4 + 1);
-        assert_eq!(info.width, LEFT_PX + mw + RIGHT_PX);
+        assert_eq!(info.width, PAD_PX + LEFT_PX + mw + RIGHT_PX);
         assert_eq!(info.height, TOP_PX.1 + mh + BOTTOM_PX + LEGEND_ROW_PX + 8);
         let px = |x: u32, y: u32| {
             let i = (y * info.width + x) as usize * 3;
@@ -308,7 +343,7 @@ mod tests {
         // World (x, y) at map pixel ((x + 10) * 4, (30 - y) * 4), offset by the frame.
         let at = |x: f64, y: f64| {
             (
-                LEFT_PX + ((x + 10.0) * 4.0) as u32,
+                PAD_PX + LEFT_PX + ((x + 10.0) * 4.0) as u32,
                 TOP_PX.1 + ((30.0 - y) * 4.0) as u32,
             )
         };
@@ -322,7 +357,7 @@ mod tests {
             (y0..y1).any(|y| (x0..x1).any(|x| px(x, y).iter().all(|&c| c < 100)))
         };
         assert!(dark_in(0, info.width, 0, TOP_PX.1 - 4));
-        assert!(dark_in(0, LEFT_PX - 8, TOP_PX.1, TOP_PX.1 + mh));
+        assert!(dark_in(0, PAD_PX + LEFT_PX - 8, TOP_PX.1, TOP_PX.1 + mh));
         assert!(dark_in(
             0,
             info.width,
