@@ -110,7 +110,7 @@ fn check_tracks_picture(points: &[Point2], px_per_m: f64) -> Result<()> {
     // write_tracks_png draws ceil(side * scale) + 1 pixels a side.
     if w.max(h) * px_per_m > TRACKS_MAX_SIDE_PX - 1.0 {
         bail!(
-            "--px-per-m {px_per_m}: the map of tracks.png would be at least {:.0} x {:.0} pixels ({w:.0} m x {h:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side (8000 with its axes and legend): use --px-per-m {:.2} or less, or 0 for no picture",
+            "--px-per-m {px_per_m}: the map of tracks.png would be at least {:.0} x {:.0} pixels ({w:.0} m x {h:.0} m with its margins), over its limit of {TRACKS_MAX_SIDE_PX} per side (8000 with its axes and legend): use --px-per-m {:.2} or less, or 0 for no picture (this counts the GPS fixes and dead reckoning; if SLAM's track or landmarks reach further, the picture is drawn at the smaller scale that fits, with a warning)",
             (w * px_per_m).ceil(),
             (h * px_per_m).ceil(),
             largest_tracks_scale(points)

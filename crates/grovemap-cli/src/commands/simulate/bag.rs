@@ -191,7 +191,7 @@ impl BagRecorder {
         let truth = truth_path(&self.path);
         self.truth.commit()?;
         outln!(
-            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf, /tf_static, /ground_truth/pose{}), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out run.grovemap, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out slam",
+            "wrote {} (ROS 2 bag: {} scans on /scan, /odom, /tf, /tf_static, /ground_truth/pose{}), {} (the grove SLAM starts from) and {} (the true sensor poses); map it again with: grovemap map --input {} --grove {} --delta {} --out {}, or score SLAM on it with: grovemap slam --input {} --grove {} --delta {} --truth {} --out {}",
             self.path.display(),
             self.scans,
             if self.person {
@@ -204,10 +204,12 @@ impl BagRecorder {
             self.path.display(),
             grove.display(),
             self.delta_m,
+            self.path.with_extension("grovemap").display(),
             self.path.display(),
             grove.display(),
             self.delta_m,
-            truth.display()
+            truth.display(),
+            self.path.with_file_name("slam").display()
         );
         Ok(())
     }
