@@ -249,7 +249,7 @@ pub fn render_heatmap_rgb(grid: &DensityGrid, options: &PlotOptions) -> Result<R
     // A given top below the data's peak saturates the colours: the bar's label says so.
     let clipped_peak = options.vmax.is_some().then_some(peak).filter(|&p| p > vmax);
 
-    let legend = legend_entries(options);
+    let legend = legend_entries(options, &view);
     let mut layout = Layout::new(
         options.width_px,
         &view,
@@ -562,7 +562,7 @@ fn draw_figure(
         BLACK.stroke_width(l.px(1.5)),
     ))?;
     draw_colour_bar(root, l, options, vmax)?;
-    draw_legend(root, l, &legend_entries(options), &colours)?;
+    draw_legend(root, l, &legend_entries(options, view), &colours)?;
     Ok(())
 }
 
@@ -616,8 +616,9 @@ enum Sample {
     Truth,
 }
 
-/// The legend's entries, in drawing order: one per overlay that is switched on.
-fn legend_entries(options: &PlotOptions) -> Vec<(Sample, String)> {
+/// The legend's entries, in drawing order: one per overlay that is switched on (trees only when
+/// one lies in the window `view`).
+fn legend_entries(options: &PlotOptions, view: &Rect) -> Vec<(Sample, String)> {
     let mut out = Vec::new();
     match &options.contours {
         Some(ContourLevels::Absolute(v)) if !v.is_empty() => {
@@ -659,10 +660,11 @@ fn legend_entries(options: &PlotOptions) -> Vec<(Sample, String)> {
         };
         out.push((Sample::Truth, l));
     }
-    if !options.trees.is_empty() {
+    // Trees only when one is drawn in the window.
+    if options.trees.iter().any(|p| view.contains(*p)) {
         out.push((Sample::Tree, label(0, "trees")));
     }
-    if !options.true_trees.is_empty() {
+    if options.true_trees.iter().any(|p| view.contains(*p)) {
         out.push((Sample::TrueTree, label(2, "true trees")));
     }
     out
@@ -957,6 +959,23 @@ fn format_levels(levels: &[f64]) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_legend_lists_trees_only_when_one_is_in_the_window() {
+        let options = PlotOptions {
+            trees: vec![Point2::new(10.0, 10.0)],
+            true_trees: vec![Point2::new(0.5, 0.5)],
+            ..PlotOptions::default()
+        };
+        let view = Rect::new(Point2::new(0.0, 0.0), Point2::new(1.0, 1.0)).unwrap();
+        let kinds: Vec<Sample> = legend_entries(&options, &view)
+            .into_iter()
+            .map(|e| e.0)
+            .collect();
+        assert_eq!(kinds, vec![Sample::TrueTree]);
+        let all = Rect::new(Point2::new(0.0, 0.0), Point2::new(20.0, 20.0)).unwrap();
+        assert_eq!(legend_entries(&options, &all).len(), 2);
+    }
 
     #[test]
     fn nice_numbers_and_labels() {
