@@ -4,17 +4,9 @@
 
 mod common;
 
-use common::{grovemap, grovemap_ok, number_after, shared_data};
+use common::{grovemap, grovemap_ok, number_after, refused, shared_data};
 use std::path::PathBuf;
 use std::process::Command;
-
-/// Runs `grovemap` with `args` and asserts that it fails with a message naming `what`.
-fn refused(args: &[&str], what: &str) {
-    let o = grovemap(args);
-    assert!(!o.status.success(), "grovemap {args:?} succeeded");
-    let stderr = String::from_utf8_lossy(&o.stderr);
-    assert!(stderr.contains(what), "{what:?} not in: {stderr}");
-}
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_dir("cli", name)
@@ -119,7 +111,7 @@ fn query_reads_a_map_file() {
     // Exactly one of --map and --points.
     refused(
         &["query", "--map", m, "--points", m, "--at", "1,1"],
-        "cannot be used with",
+        &["cannot be used with"],
     );
     let o = grovemap(&["query", "--at", "1,1"]);
     assert!(!o.status.success());
@@ -222,7 +214,7 @@ fn bad_input_is_reported_with_file_and_line() {
 
     refused(
         &["demo", "--alpha", "-1", "--out", dir.to_str().unwrap()],
-        "alpha",
+        &["alpha"],
     );
 
     let missing = dir.join("missing.csv");
@@ -234,7 +226,7 @@ fn bad_input_is_reported_with_file_and_line() {
             "--at",
             "1,2",
         ],
-        "missing.csv",
+        &["missing.csv"],
     );
 }
 
@@ -611,7 +603,7 @@ fn map_from_a_scans_csv_with_a_grove() {
             "--out",
             out2.to_str().unwrap(),
         ],
-        "grove.toml",
+        &["grove.toml"],
     );
 }
 
@@ -685,7 +677,7 @@ fn map_errors_leave_the_output_alone() {
             "--out",
             out.to_str().unwrap(),
         ],
-        "--format",
+        &["--format"],
     );
 }
 
@@ -951,7 +943,7 @@ fn simulate_trial_takes_a_recorded_pedestrian() {
             "--out",
             out.to_str().unwrap(),
         ],
-        "obsmat.txt",
+        &["obsmat.txt"],
     );
 }
 
@@ -1111,7 +1103,7 @@ fn slam_on_a_scans_csv_writes_trajectory_trees_figure_and_summary() {
             "--out",
             no_prior.to_str().unwrap(),
         ],
-        "--min-beams",
+        &["--min-beams"],
     );
 }
 
@@ -1327,7 +1319,7 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
             "--at",
             "3,0",
         ],
-        "no observation effort",
+        &["no observation effort"],
     );
 }
 
@@ -1424,7 +1416,7 @@ fn half_life_maps_are_built_and_described() {
             "--out",
             "x",
         ],
-        "--half-life-s",
+        &["--half-life-s"],
     );
     refused(
         &[
@@ -1434,7 +1426,7 @@ fn half_life_maps_are_built_and_described() {
             "--out",
             out.to_str().unwrap(),
         ],
-        "half_life_s",
+        &["half_life_s"],
     );
 }
 
@@ -1533,15 +1525,15 @@ fn negative_and_out_of_range_values_get_the_flags_own_messages() {
     };
     refused(
         &map("--quota", "-5"),
-        "--quota \"-5\": expected a whole number",
+        &["--quota \"-5\": expected a whole number"],
     );
     refused(
         &map("--looks-quota", "-1"),
-        "--looks-quota \"-1\": expected a whole number",
+        &["--looks-quota \"-1\": expected a whole number"],
     );
-    refused(&map("--quota", "0"), "0 is out of range");
-    refused(&map("--alpha", "-1"), "alpha");
-    refused(&map("--alpha", "20"), "at most 10");
+    refused(&map("--quota", "0"), &["0 is out of range"]);
+    refused(&map("--alpha", "-1"), &["alpha"]);
+    refused(&map("--alpha", "20"), &["at most 10"]);
     for (args, what) in [
         (vec!["simulate", "weeds", "--laps", "-2"], "--laps"),
         (
@@ -1597,13 +1589,16 @@ fn a_log_given_as_a_map_file_gets_the_command_that_maps_it() {
     for args in [vec!["info", b], vec!["render", b, "--out", "x.png"]] {
         refused(
             &args,
-            "it reads as a ROS 2 bag (MCAP): make a map of it with `grovemap map --input",
+            &["it reads as a ROS 2 bag (MCAP): make a map of it with `grovemap map --input"],
         );
     }
     let dir = scratch("log-as-map");
     let csv = dir.join("points.csv");
     std::fs::write(&csv, "x,y\n1,2\n").unwrap();
-    refused(&["info", csv.to_str().unwrap()], "`grovemap query --points");
+    refused(
+        &["info", csv.to_str().unwrap()],
+        &["`grovemap query --points"],
+    );
     assert!(!std::path::Path::new("x.png").exists());
 }
 
@@ -1645,7 +1640,7 @@ fn a_log_whose_scans_have_no_pose_is_an_error_not_an_empty_map() {
             "--out",
             out.to_str().unwrap(),
         ],
-        "none of its 2 scans has a pose, so nothing was mapped",
+        &["none of its 2 scans has a pose, so nothing was mapped"],
     );
     assert!(!out.exists());
 }

@@ -6,23 +6,11 @@
 
 mod common;
 
-use common::{grovemap, grovemap_ok};
+use common::{grovemap, grovemap_ok, refused};
 use std::path::{Path, PathBuf};
 
 fn scratch(name: &str) -> PathBuf {
     common::scratch_dir("outputs", name)
-}
-
-/// Runs `grovemap` with `args` and asserts that it fails with a message holding every one of
-/// `want`; returns the message.
-fn refused(args: &[&str], want: &[&str]) -> String {
-    let o = grovemap(args);
-    assert!(!o.status.success(), "grovemap {args:?} succeeded");
-    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
-    for w in want {
-        assert!(stderr.contains(w), "{w:?} not in: {stderr}");
-    }
-    stderr
 }
 
 /// A small demo map (it has a grove and a grid) in `dir`.

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{grovemap, grovemap_ok, scratch_dir};
+use common::{grovemap, grovemap_ok, refused, scratch_dir};
 use std::path::{Path, PathBuf};
 
 fn scratch(name: &str) -> PathBuf {
@@ -14,15 +14,6 @@ fn scratch(name: &str) -> PathBuf {
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
-}
-
-/// `grovemap args` must fail with `what` in its message.
-fn refused(args: &[&str], what: &str) -> String {
-    let o = grovemap(args);
-    let err = String::from_utf8_lossy(&o.stderr).into_owned();
-    assert!(!o.status.success(), "grovemap {args:?} succeeded");
-    assert!(err.contains(what), "grovemap {args:?}: {err}");
-    err
 }
 
 /// Ten scans from (0, 0) facing +x, three beams: a tree 2 m ahead, something 1 m to the left.
@@ -68,7 +59,7 @@ fn map_refuses_to_write_over_its_grove() {
             "--out",
             s(&trees),
         ],
-        "this output is the input",
+        &["this output is the input"],
     );
     assert_eq!(std::fs::read(&trees).unwrap(), before);
 }
@@ -89,7 +80,7 @@ fn a_log_with_no_valid_return_leaves_the_map_alone() {
     std::fs::write(&short, text).unwrap();
     refused(
         &["map", "--input", s(&short), "--out", s(&out)],
-        "nothing to map (no valid return",
+        &["nothing to map (no valid return"],
     );
     assert_eq!(
         std::fs::read(&out).unwrap(),
@@ -112,7 +103,7 @@ fn a_log_with_no_valid_return_leaves_the_map_alone() {
             "--out",
             s(&out),
         ],
-        "every valid return was on a tree",
+        &["every valid return was on a tree"],
     );
     assert_eq!(std::fs::read(&out).unwrap(), before);
     // With looks, the same log is a real map: the places seen and found free.
@@ -152,14 +143,14 @@ fn export_checks_every_setting_and_output_before_writing() {
             s(&mask),
         ];
         args.extend(extra);
-        refused(&args, what);
+        refused(&args, &[what]);
         assert!(!csv.exists() && !npy.exists() && !mask.exists(), "{what}");
     }
     // A CSV where the mask's PGM goes: one would overwrite the other.
     let pgm = mask.join("speed_mask.pgm");
     refused(
         &["export", s(&map), "--nav2-mask", s(&mask), "--csv", s(&pgm)],
-        "two outputs are the same file",
+        &["two outputs are the same file"],
     );
     assert!(!mask.exists());
 }
@@ -182,7 +173,7 @@ fn a_bag_must_be_an_mcap_file_name() {
             "--bag",
             s(&bag),
         ],
-        "must end in .mcap",
+        &["must end in .mcap"],
     );
     assert!(!out.join("report.json").exists());
 }
@@ -219,7 +210,7 @@ fn reversed_rectangles_are_refused() {
         vec!["render", s(&map), "--out", s(&png), "--extent", "10,0,0,10"],
         vec!["render", s(&map), "--out", s(&png), "--zoom", "0,10,10,0"],
     ] {
-        refused(&args, "X0 <= X1 and Y0 <= Y1");
+        refused(&args, &["X0 <= X1 and Y0 <= Y1"]);
     }
     assert!(!png.exists());
 }
@@ -241,7 +232,7 @@ fn an_outlier_that_fixes_the_stores_frame_is_named_and_nothing_is_written() {
     let out = dir.join("m.grovemap");
     let err = refused(
         &["map", "--input", s(&log), "--no-looks", "--out", s(&out)],
-        "the store rejected 60 of the 63 observations offered",
+        &["the store rejected 60 of the 63 observations offered"],
     );
     assert!(
         err.contains("first at line 2") && err.contains("clock jump"),
@@ -257,7 +248,7 @@ fn an_outlier_that_fixes_the_stores_frame_is_named_and_nothing_is_written() {
     std::fs::write(&pts, text).unwrap();
     refused(
         &["query", "--points", s(&pts), "--at", "1,1"],
-        "the store rejected 20 of 21 points",
+        &["the store rejected 20 of 21 points"],
     );
 }
 
@@ -275,14 +266,14 @@ fn a_scan_whose_looks_would_not_fit_in_memory_is_refused() {
     let out = dir.join("m.grovemap");
     let err = refused(
         &["map", "--input", s(&log), "--out", s(&out)],
-        "more than the 2097152 one scan may make",
+        &["more than the 2097152 one scan may make"],
     );
     assert!(err.contains("far.csv: line 1"), "{err}");
     assert!(!out.exists());
     // Without looks the same log maps (its returns are all "no return": nothing to map).
     refused(
         &["map", "--input", s(&log), "--no-looks", "--out", s(&out)],
-        "nothing to map",
+        &["nothing to map"],
     );
 }
 
@@ -348,7 +339,7 @@ fn a_wide_bandwidth_gets_coarser_default_cells_and_an_impossible_grid_is_refused
             "--resolution",
             "0.01",
         ],
-        "kernel evaluations",
+        &["kernel evaluations"],
     );
 }
 
@@ -385,7 +376,7 @@ fn tf_odometry_is_the_pose_source_even_when_the_bag_has_odometry() {
             "--out",
             s(&out),
         ],
-        "--tf-odometry a,b: the bag has no transform a -> b on /tf",
+        &["--tf-odometry a,b: the bag has no transform a -> b on /tf"],
     );
     assert!(!out.exists());
     // Without the flag the odometry topic gives the poses.
@@ -399,7 +390,7 @@ fn errors_name_their_input() {
     std::fs::write(&file, "x").unwrap();
     refused(
         &["demo", "--observations", "1000", "--out", s(&file)],
-        "is a file, not a directory",
+        &["is a file, not a directory"],
     );
     // A map file given as the grove.
     let demo = demo_map(&dir);
@@ -415,12 +406,12 @@ fn errors_name_their_input() {
             "--out",
             s(&out),
         ],
-        "not a grove file (TOML or a CSV of tree positions): it is a grovemap map file",
+        &["not a grove file (TOML or a CSV of tree positions): it is a grovemap map file"],
     );
     // A negative value in a comma list reaches the flag's own check.
     let err = refused(
         &["query", s(&demo), "--bandwidth", "-1,1", "--at", "0,0"],
-        "--bandwidth \"-1,1\"",
+        &["--bandwidth \"-1,1\""],
     );
     assert!(!err.contains("unexpected argument"), "{err}");
     // Identical points: the bandwidth failure names the file and the way out.
@@ -428,7 +419,7 @@ fn errors_name_their_input() {
     std::fs::write(&same, "x,y\n1,1\n1,1\n1,1\n").unwrap();
     refused(
         &["query", "--points", s(&same), "--at", "1,1"],
-        "same.csv: choosing the bandwidth (give one with --bandwidth HX,HY)",
+        &["same.csv: choosing the bandwidth (give one with --bandwidth HX,HY)"],
     );
 }
 
@@ -444,6 +435,6 @@ fn slam_on_a_dataset_without_gps_names_the_gps_file() {
     std::fs::write(dir.join("aa3_gpsx.csv"), "time_ms,Lo_m,La_m\n").unwrap();
     refused(
         &["slam", "--data", s(&dir), "--out", s(&dir.join("out"))],
-        "aa3_gpsx.csv: no valid GPS fix within the run's",
+        &["aa3_gpsx.csv: no valid GPS fix within the run's"],
     );
 }

@@ -97,7 +97,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let mut builder = ChartBuilder::on(&root);
         builder
-            .caption(&chart.title, ("sans-serif", 22))
+            .caption(&chart.title, (crate::plot::FAMILY, 22))
             .margin(14)
             // Room for the last x tick label, centred on the right edge.
             .margin_right(36)
@@ -122,7 +122,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .x_label_formatter(&x_fmt)
                 .x_desc(chart.x_label.as_str())
                 .y_desc(chart.y_label.as_str())
-                .label_style(("sans-serif", 15))
+                .label_style((crate::plot::FAMILY, 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
             let range = c.plotting_area().get_pixel_range();
@@ -142,7 +142,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
-                .label_font(("sans-serif", 15))
+                .label_font((crate::plot::FAMILY, 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
             root.present().map_err(|e| e.to_string())?;
@@ -158,7 +158,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .x_label_formatter(&x_fmt)
                 .x_desc(chart.x_label.as_str())
                 .y_desc(chart.y_label.as_str())
-                .label_style(("sans-serif", 15))
+                .label_style((crate::plot::FAMILY, 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
             let range = c.plotting_area().get_pixel_range();
@@ -177,7 +177,7 @@ pub fn render_line_chart(path: &Path, chart: &LineChart) -> Result<()> {
                 .position(SeriesLabelPosition::UpperRight)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
-                .label_font(("sans-serif", 15))
+                .label_font((crate::plot::FAMILY, 15))
                 .draw()
                 .map_err(|e| e.to_string())?;
             root.present().map_err(|e| e.to_string())?;

@@ -31,7 +31,7 @@ const LEGEND_GAP: f64 = 28.0;
 const LEGEND_FONT: f64 = 18.0;
 
 /// The font family every text in a plot uses.
-const FAMILY: &str = "sans-serif";
+pub(crate) const FAMILY: &str = "sans-serif";
 
 /// Registers [`FONT`] with plotters once per process.
 pub(crate) fn ensure_font() -> Result<()> {

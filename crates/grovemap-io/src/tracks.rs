@@ -8,6 +8,7 @@ use grovemap::Point2;
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
+use crate::plot::FAMILY;
 
 /// One layer of a track picture: a polyline or a set of dots in one colour.
 #[derive(Debug, Clone, Copy)]
@@ -41,12 +42,13 @@ pub fn write_tracks_png(
     px_per_m: f64,
 ) -> Result<()> {
     crate::plot::ensure_font()?;
-    let labels: Vec<(TrackLayer<'_>, &str)> = layers.to_vec();
-    let layers: Vec<TrackLayer<'_>> = labels.iter().map(|(l, _)| *l).collect();
-    let layers = layers.as_slice();
     let finite = |p: &&Point2| p.x.is_finite() && p.y.is_finite();
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
-    for p in layers.iter().flat_map(|l| l.points().iter()).filter(finite) {
+    for p in layers
+        .iter()
+        .flat_map(|(l, _)| l.points().iter())
+        .filter(finite)
+    {
         x0 = x0.min(p.x);
         y0 = y0.min(p.y);
         x1 = x1.max(p.x);
@@ -81,7 +83,7 @@ pub fn write_tracks_png(
             pixels[i..i + 3].copy_from_slice(&c);
         }
     };
-    for layer in layers {
+    for (layer, _) in layers {
         match layer {
             TrackLayer::Line(pts, c) => {
                 let mut prev: Option<(i64, i64)> = None;
@@ -126,7 +128,7 @@ pub fn write_tracks_png(
         x0 + (w - 1) as f64 / px_per_m,
         y0 + (h - 1) as f64 / px_per_m,
     );
-    let (canvas, cw, ch) = frame(&pixels, (w, h), (x0..x1, y0..y1), title, &labels)
+    let (canvas, cw, ch) = frame(&pixels, (w, h), (x0..x1, y0..y1), title, layers)
         .map_err(|e| invalid(format!("drawing: {e}")))?;
     crate::heatmap::write_png_rgb(path, cw, ch, &canvas)
 }
@@ -148,8 +150,6 @@ const LEGEND_GAP_PX: u32 = 22;
 const MIN_WIDTH_PX: u32 = 480;
 /// Blank pixels left of the axis title.
 const PAD_PX: u32 = 12;
-/// The font family of the text (the plotting module's embedded font).
-const FAMILY_SANS: &str = "sans-serif";
 
 /// The map raster `map` (`w x h`, covering `range`) framed by axes in metres, the title and
 /// the legend: the canvas and its size.
@@ -161,17 +161,18 @@ fn frame(
     labels: &[(TrackLayer<'_>, &str)],
 ) -> std::result::Result<(Vec<u8>, u32, u32), String> {
     let (mw, mh) = (w as u32, h as u32);
-    let font = ("sans-serif", 16).into_font();
     let width_of = |text: &str, size: f64| {
-        (FAMILY_SANS, size)
+        (FAMILY, size)
             .into_font()
             .box_size(text)
             .map_or(9 * text.len() as u32, |(tw, _)| tw)
     };
+    // Each legend label's width, measured once for the layout and the drawing.
+    let label_px: Vec<u32> = labels.iter().map(|(_, l)| width_of(l, 16.0)).collect();
     // Wide enough for the title and for the widest legend entry; the map centred in it.
-    let widest_entry = labels
+    let widest_entry = label_px
         .iter()
-        .map(|(_, l)| LEGEND_SAMPLE_PX + 8 + width_of(l, 16.0))
+        .map(|t| LEGEND_SAMPLE_PX + 8 + t)
         .max()
         .unwrap_or(0);
     let needed = MIN_WIDTH_PX
@@ -184,10 +185,7 @@ fn frame(
     // Legend entries laid out greedily in rows across the picture.
     let mut rows: Vec<Vec<usize>> = Vec::new();
     let mut used = u32::MAX;
-    for (k, (_, label)) in labels.iter().enumerate() {
-        let text = font
-            .box_size(label)
-            .map_or(9 * label.len() as u32, |(tw, _)| tw);
+    for (k, text) in label_px.iter().enumerate() {
         let entry = LEGEND_SAMPLE_PX + 8 + text;
         if rows.is_empty() || used + LEGEND_GAP_PX + entry > cw - 24 {
             rows.push(vec![k]);
@@ -206,12 +204,14 @@ fn frame(
     {
         let root = BitMapBackend::with_buffer(&mut canvas, (cw, ch)).into_drawing_area();
         if !title.is_empty() {
-            let style = ("sans-serif", 24).into_font().color(&BLACK).pos(
-                plotters::style::text_anchor::Pos::new(
-                    plotters::style::text_anchor::HPos::Center,
-                    plotters::style::text_anchor::VPos::Center,
-                ),
-            );
+            let style =
+                (FAMILY, 24)
+                    .into_font()
+                    .color(&BLACK)
+                    .pos(plotters::style::text_anchor::Pos::new(
+                        plotters::style::text_anchor::HPos::Center,
+                        plotters::style::text_anchor::VPos::Center,
+                    ));
             root.draw(&Text::new(
                 title,
                 ((cw / 2) as i32, (top / 2) as i32),
@@ -248,8 +248,8 @@ fn frame(
             .y_label_formatter(&fy)
             .x_desc("x (m)")
             .y_desc("y (m)")
-            .label_style(("sans-serif", 15))
-            .axis_desc_style(("sans-serif", 17))
+            .label_style((FAMILY, 15))
+            .axis_desc_style((FAMILY, 17))
             .draw()
             .map_err(e)?;
         root.present().map_err(e)?;
@@ -291,7 +291,7 @@ fn frame(
                         .map_err(e)?;
                     }
                 }
-                let style = ("sans-serif", 16).into_font().color(&BLACK).pos(
+                let style = (FAMILY, 16).into_font().color(&BLACK).pos(
                     plotters::style::text_anchor::Pos::new(
                         plotters::style::text_anchor::HPos::Left,
                         plotters::style::text_anchor::VPos::Center,
@@ -299,10 +299,7 @@ fn frame(
                 );
                 x += LEGEND_SAMPLE_PX as i32 + 8;
                 root.draw(&Text::new(*label, (x, y), style)).map_err(e)?;
-                let text = font
-                    .box_size(label)
-                    .map_or(9 * label.len() as u32, |(tw, _)| tw);
-                x += (text + LEGEND_GAP_PX) as i32;
+                x += (label_px[k] + LEGEND_GAP_PX) as i32;
             }
         }
         root.present().map_err(e)?;

@@ -371,7 +371,8 @@ pub fn run_coverage_recorded(
             hits.insert_batch(&batch);
             looks.record_scan(&geometry, &noisy, robot, t)?;
             let p = last_pose.inverse_transform_point(robot.position());
-            on_scan(&crate::SimFrame {
+            // The ranges lent to the frame for the call, not copied.
+            let mut frame = crate::SimFrame {
                 t_s: t,
                 true_pose: robot,
                 odom_pose: robot,
@@ -380,8 +381,10 @@ pub fn run_coverage_recorded(
                     p.y,
                     grovemap::wrap_angle(robot.theta_rad - last_pose.theta_rad),
                 ),
-                ranges_m: noisy.clone(),
-            });
+                ranges_m: std::mem::take(&mut noisy),
+            };
+            on_scan(&frame);
+            noisy = std::mem::take(&mut frame.ranges_m);
             last_pose = robot;
             scans += 1;
             t += period;

@@ -110,3 +110,15 @@ pub fn assert_picture(path: &std::path::Path, min_px: u32) {
         path.display()
     );
 }
+
+/// Runs `grovemap` with `args` and asserts that it fails with a message holding every one of
+/// `want`; returns the message.
+pub fn refused(args: &[&str], want: &[&str]) -> String {
+    let o = grovemap(args);
+    assert!(!o.status.success(), "grovemap {args:?} succeeded");
+    let stderr = String::from_utf8_lossy(&o.stderr).into_owned();
+    for w in want {
+        assert!(stderr.contains(w), "{w:?} not in: {stderr}");
+    }
+    stderr
+}
