@@ -60,7 +60,8 @@ pub enum Command {
     ///
     /// Example: grovemap render out/demo/map.grovemap --out heat.png --overlay contours
     Render(RenderArgs),
-    /// Export a map file's density grid: a Nav2 speed-filter mask (PGM + YAML), CSV, NumPy .npy.
+    /// Export a map file's density grid: a Nav2 speed-filter mask (PGM + YAML), CSV, NumPy
+    /// .npy; or its stored observations as CSV.
     ///
     /// Example: grovemap export out/demo/map.grovemap --nav2-mask out/mask --npy grid.npy
     Export(ExportArgs),
@@ -69,8 +70,9 @@ pub enum Command {
     ///
     /// Example: grovemap query out/demo/map.grovemap --at 12,3 --rect 10,2,14,4
     Query(QueryArgs),
-    /// Build a map from a real robot log: CARMEN (.log), a scans CSV, or pedestrian
-    /// trajectories (ETH/UCY obsmat.txt, Edinburgh CSV). Each scan is projected from its pose,
+    /// Build a map from a real robot log: a ROS 2 bag (MCAP or SQLite: LaserScan with Odometry
+    /// or TF poses), CARMEN (.log), a scans CSV, or pedestrian trajectories (ETH/UCY
+    /// obsmat.txt, Edinburgh CSV). Each scan is projected from its pose,
     /// optionally classified against a grove, and its out-of-structure hits are offered to the
     /// bounded store as one sampling period; the map file is written atomically at the end.
     ///
@@ -829,6 +831,11 @@ pub struct ExportArgs {
     /// bottom). With --layer presence, unknown cells (confidence below --min-looks) are NaN.
     #[arg(long)]
     pub npy: Option<PathBuf>,
+    /// Write the stored observations themselves as CSV: a header `x,y,t,tag`, then one line
+    /// per stored point (metres in the world frame, seconds, the 16-bit tag), in the store's
+    /// order (`grovemap query --points` reads it back). Alone, it makes no grid.
+    #[arg(long, value_name = "FILE.csv")]
+    pub points: Option<PathBuf>,
 }
 
 /// Datasets `grovemap slam` can read.

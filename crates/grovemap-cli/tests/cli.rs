@@ -316,6 +316,21 @@ fn render_and_export_a_demo_map() {
     assert_eq!(&pgm[..3], b"P5\n");
     assert_eq!(&std::fs::read(&npy).unwrap()[..6], b"\x93NUMPY");
 
+    // The stored points come back out of the map file exactly as the demo wrote them when it
+    // saved the store (version-2 map files keep every coordinate's bits).
+    let points = out.join("exported.csv");
+    let said = common::grovemap_ok(&[
+        "export",
+        map.to_str().unwrap(),
+        "--points",
+        points.to_str().unwrap(),
+    ]);
+    assert!(said.contains("1000 stored observations"), "{said}");
+    assert_eq!(
+        std::fs::read(&points).unwrap(),
+        std::fs::read(out.join("stored.csv")).unwrap()
+    );
+
     // Nothing asked for is an error, and so is a bad bandwidth.
     let o = grovemap(&["export", map.to_str().unwrap()]);
     assert!(!o.status.success());

@@ -1,4 +1,5 @@
-//! `grovemap export`: a map file's density grid as a Nav2 mask, CSV or `.npy`.
+//! `grovemap export`: a map file's density grid as a Nav2 mask, CSV or `.npy`, and its stored
+//! points as CSV.
 
 use std::path::{Path, PathBuf};
 
@@ -7,6 +8,7 @@ use grovemap::kde::DensityGrid;
 use grovemap_io::{
     SpeedMaskParams, check_speed_mask_settings, collision_probability_grid, ensure_not_an_input,
     speed_limit_percent, write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
+    write_observations_csv,
 };
 
 use grovemap::effort::Layer;
@@ -27,7 +29,13 @@ fn csv_column(layer: Layer) -> &'static str {
 
 /// Every file `a` asks to write.
 fn outputs(a: &ExportArgs) -> Vec<PathBuf> {
-    let mut out: Vec<PathBuf> = a.csv.iter().chain(&a.npy).cloned().collect();
+    let mut out: Vec<PathBuf> = a
+        .csv
+        .iter()
+        .chain(&a.npy)
+        .chain(&a.points)
+        .cloned()
+        .collect();
     if let Some(dir) = &a.nav2_mask {
         out.push(dir.join(format!("{}.pgm", a.mask_name)));
         out.push(dir.join(format!("{}.yaml", a.mask_name)));
@@ -36,8 +44,10 @@ fn outputs(a: &ExportArgs) -> Vec<PathBuf> {
 }
 
 pub fn run(a: &ExportArgs) -> Result<()> {
-    if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() {
-        bail!("nothing to export: give --nav2-mask DIR, --csv FILE and/or --npy FILE");
+    if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() && a.points.is_none() {
+        bail!(
+            "nothing to export: give --nav2-mask DIR, --csv FILE, --npy FILE and/or --points FILE"
+        );
     }
     let outs = outputs(a);
     for out in &outs {
@@ -50,7 +60,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
                 || ensure_not_an_input(x, &[y]).is_err();
             if same {
                 bail!(
-                    "two outputs are the same file {} (--csv, --npy and the --nav2-mask files must differ)",
+                    "two outputs are the same file {} (--csv, --npy, --points and the --nav2-mask files must differ)",
                     x.display()
                 );
             }
@@ -73,6 +83,18 @@ pub fn run(a: &ExportArgs) -> Result<()> {
             .map_err(|e| anyhow::anyhow!("{e} (--mask-name, --k, --p-min)"))?;
     }
     let map = super::load_map(&a.map)?;
+    if let Some(path) = &a.points {
+        let store = map.store();
+        write_observations_csv(path, store.iter())?;
+        outln!(
+            "wrote {}: {} stored observations (x,y,t,tag)",
+            path.display(),
+            store.len()
+        );
+        if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() {
+            return Ok(());
+        }
+    }
     let (density, bw, source, unknown, layer) =
         grid::layer(&map, &a.grid).with_context(|| a.map.display().to_string())?;
     let spec = density.spec();
