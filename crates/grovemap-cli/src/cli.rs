@@ -610,8 +610,8 @@ pub struct MapArgs {
     /// Cell size of --grid, metres.
     #[arg(long, default_value_t = 0.1, requires = "grid")]
     pub grid_resolution: f64,
-    /// The map file to write.
-    #[arg(long, value_name = "MAP")]
+    /// The map file to write (`-`: standard output).
+    #[arg(long, value_name = "MAP", value_parser = crate::parse::output_file)]
     pub out: PathBuf,
     /// Continue the map already in --out: its store (p, quota, alpha, generator) carries on.
     #[arg(long, conflicts_with_all = ["quota", "alpha", "half_life_s", "seed", "looks_quota", "looks_per_m"])]
@@ -697,8 +697,9 @@ pub struct SoakArgs {
     /// Resident-memory samples over the run.
     #[arg(long, default_value_t = 1000)]
     pub samples: u64,
-    /// Also write the figures and every (observations, RSS) sample here as JSON.
-    #[arg(long)]
+    /// Also write the figures and every (observations, RSS) sample here as JSON (`-`:
+    /// standard output).
+    #[arg(long, value_parser = crate::parse::output_file)]
     pub json: Option<PathBuf>,
 }
 
@@ -761,8 +762,8 @@ pub struct RenderArgs {
     /// The map file.
     #[arg(value_name = "MAP")]
     pub map: PathBuf,
-    /// The PNG to write.
-    #[arg(long)]
+    /// The PNG to write (`-`: standard output).
+    #[arg(long, value_parser = crate::parse::output_file)]
     pub out: PathBuf,
     /// The grid.
     #[command(flatten)]
@@ -824,17 +825,19 @@ pub struct ExportArgs {
     pub robot_side: f64,
     /// Write the grid as CSV: a header `x_m,y_m,LAYER` (density_per_m2, effort_m_s_per_m2,
     /// presence or confidence), then one line per cell centre. With --layer presence,
-    /// unknown cells (confidence below --min-looks) are NaN.
-    #[arg(long)]
+    /// unknown cells (confidence below --min-looks) are NaN. `-`: standard output.
+    #[arg(long, value_parser = crate::parse::output_file)]
     pub csv: Option<PathBuf>,
     /// Write the grid as a NumPy .npy file of f64 (shape (height, width), row 0 at the
     /// bottom). With --layer presence, unknown cells (confidence below --min-looks) are NaN.
-    #[arg(long)]
+    /// `-`: standard output.
+    #[arg(long, value_parser = crate::parse::output_file)]
     pub npy: Option<PathBuf>,
     /// Write the stored observations themselves as CSV: a header `x,y,t,tag`, then one line
     /// per stored point (metres in the world frame, seconds, the 16-bit tag), in the store's
-    /// order (`grovemap query --points` reads it back). Alone, it makes no grid.
-    #[arg(long, value_name = "FILE.csv")]
+    /// order (`grovemap query --points` reads it back). Alone, it makes no grid. `-`: standard
+    /// output.
+    #[arg(long, value_name = "FILE.csv", value_parser = crate::parse::output_file)]
     pub points: Option<PathBuf>,
 }
 

@@ -28,7 +28,8 @@ static REPORT_TO_STDERR: AtomicBool = AtomicBool::new(false);
 
 /// Sends the console report to standard error when one of `args` (a path, or the value of a
 /// `--flag=path`) names the file standard output is: `/dev/stdout`, `/dev/fd/1`, or the file
-/// the shell redirected it to (`--out so.csv > so.csv`). Outputs written there then hold only
+/// the shell redirected it to (`--out so.csv > so.csv`), or `-` (which an output flag reads as
+/// `/dev/stdout`, see [`crate::parse::output_file`]). Outputs written there then hold only
 /// their own bytes. Only a regular file, a pipe or a socket counts: standard output on a
 /// terminal or `/dev/null` is not corrupted by the report. (An input that is the same file as
 /// standard output also counts; the report is then on standard error, which is harmless.)
@@ -54,7 +55,8 @@ pub fn report_to_stderr_if_an_output_is_stdout(args: impl IntoIterator<Item = Os
             .and_then(|a| a.strip_prefix("--"))
             .and_then(|a| a.split_once('='))
             .map(|(_, v)| Path::new(v));
-        if is_stdout(Path::new(&arg)) || value.is_some_and(is_stdout) {
+        let dash = arg == "-" || value == Some(Path::new("-"));
+        if dash || is_stdout(Path::new(&arg)) || value.is_some_and(is_stdout) {
             REPORT_TO_STDERR.store(true, Ordering::Relaxed);
             return;
         }

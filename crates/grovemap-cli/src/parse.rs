@@ -154,6 +154,17 @@ pub fn window_arg(s: &str) -> Result<String, String> {
     Ok(s.to_owned())
 }
 
+/// Clap's reading of a single-file output: `-` is standard output (written as
+/// `/dev/stdout`, so the report moves to standard error, see
+/// [`crate::console::report_to_stderr_if_an_output_is_stdout`]); an empty path is refused.
+pub fn output_file(s: &str) -> Result<std::path::PathBuf, String> {
+    match s {
+        "" => Err("an empty path names no file".to_owned()),
+        "-" => Ok(std::path::PathBuf::from("/dev/stdout")),
+        _ => Ok(std::path::PathBuf::from(s)),
+    }
+}
+
 /// Clap's check of a number that must be positive and finite.
 pub fn positive(s: &str) -> Result<f64, String> {
     let x: f64 = s

@@ -67,7 +67,7 @@ fn info_describes_the_demos_map() {
     let s = String::from_utf8_lossy(&o.stdout);
     for want in [
         "stored: 1500 observations (quota 1500)",
-        "policy: equal probability, alpha = 0.9",
+        "policy: forgetting, alpha = 0.9 (newer observations more likely kept)",
         "offered: 100000 valid observations in 1000 periods; rejected as invalid: 0",
         "extent: x ",
         "memory: ",

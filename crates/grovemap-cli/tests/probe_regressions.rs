@@ -438,3 +438,140 @@ fn slam_on_a_dataset_without_gps_names_the_gps_file() {
         &["aa3_gpsx.csv: no valid GPS fix within the run's"],
     );
 }
+
+// Second probe (session of 2026-12-25, twelfth).
+
+#[test]
+fn a_dash_output_is_standard_output_and_the_report_moves_to_standard_error() {
+    let dir = scratch("dash");
+    let map = demo_map(&dir);
+    let o = grovemap(&["export", s(&map), "--points", "-"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(out.starts_with("x,y,t,tag\n"), "{out}");
+    assert_eq!(
+        out.lines().count(),
+        501,
+        "a header and the 500 stored points"
+    );
+    assert!(String::from_utf8_lossy(&o.stderr).contains("500 stored observations"));
+    // Two outputs on standard output are refused, and --append cannot read it.
+    refused(
+        &["export", s(&map), "--csv", "-", "--npy", "-"],
+        &["two outputs are the same file"],
+    );
+    let log = scans(&dir);
+    refused(
+        &["map", "--input", s(&log), "--out", "-", "--append"],
+        &["--append needs an existing map file", "not a regular file"],
+    );
+}
+
+#[test]
+fn outputs_that_cannot_be_written_are_refused_before_the_log_is_read() {
+    let dir = scratch("early-out");
+    let log = scans(&dir);
+    let missing = dir.join("nowhere").join("m.grovemap");
+    for (out, want) in [(s(&dir), "is a directory"), (s(&missing), "does not exist")] {
+        let said = refused(&["map", "--input", s(&log), "--out", out], &[want]);
+        assert!(!said.contains("read "), "the log was read first: {said}");
+    }
+    let said = refused(
+        &[
+            "map",
+            "--input",
+            s(&log),
+            "--out",
+            s(&dir.join("m.grovemap")),
+            "--grid",
+            "0,0,1e9,1e9",
+        ],
+        &["--grid"],
+    );
+    assert!(!said.contains("read "), "the log was read first: {said}");
+    let map = demo_map(&dir);
+    refused(
+        &["render", s(&map), "--out", s(&dir.join("map.jpg"))],
+        &["render writes PNG, not .jpg"],
+    );
+    refused(
+        &["export", s(&map), "--npy", s(&missing)],
+        &["--npy", "does not exist"],
+    );
+}
+
+#[test]
+fn a_pipe_without_a_format_is_refused_not_read_without_its_start() {
+    use std::io::Write as _;
+    use std::process::{Command, Stdio};
+    let dir = scratch("pipe");
+    let log = scans(&dir);
+    let run = |extra: &[&str]| {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_grovemap"))
+            .args([
+                "map",
+                "--input",
+                "/dev/stdin",
+                "--out",
+                s(&dir.join("p.grovemap")),
+            ])
+            .args(extra)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The whole log, then end of input; a refusal may close the pipe first.
+        let _ = child
+            .stdin
+            .take()
+            .unwrap()
+            .write_all(&std::fs::read(&log).unwrap());
+        child.wait_with_output().unwrap()
+    };
+    let o = run(&[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && err.contains("give the format"),
+        "{err}"
+    );
+    // With the format given, every scan is read.
+    let o = run(&["--format", "csv"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("records: 10 scans"));
+}
+
+#[test]
+fn slam_of_a_pedestrian_file_says_so_and_a_failed_run_leaves_no_directory() {
+    let dir = scratch("slam-people");
+    let people = dir.join("obsmat.txt");
+    let mut text = String::new();
+    for f in 0..20 {
+        text += &format!(
+            "{}.0 1.0 {}.0 0.0 {}.0 0.0 0.0 0.0\n",
+            f * 6,
+            0.1 * f as f64,
+            0.2 * f as f64
+        );
+    }
+    std::fs::write(&people, text).unwrap();
+    let out = dir.join("ps");
+    refused(
+        &["slam", "--input", s(&people), "--out", s(&out)],
+        &["pedestrian trajectory file", "not laser scans"],
+    );
+    assert!(!out.exists(), "the failed run left {}", out.display());
+    let out = dir.join("tt");
+    refused(
+        &[
+            "simulate",
+            "trial",
+            "--out",
+            s(&out),
+            "--pedestrians",
+            s(&scans(&dir)),
+        ],
+        &["reads as a scans CSV, not a pedestrian trajectory file"],
+    );
+    assert!(!out.exists(), "the failed run left {}", out.display());
+}

@@ -27,6 +27,10 @@ use crate::error::{Error, Result};
 ///   descriptor is (a pipe, a terminal, or a file the shell opened with `>` or `>>`).
 /// - **A directory**: an error.
 ///
+/// The new file keeps the old one's permissions, and its owner and group where the process
+/// may set them (as root, or when they are its own). Being a new file, it is not another
+/// name's hard link any more: a hard link to the old file keeps the old contents.
+///
 /// Errors name `path` as given (never the temporary file).
 ///
 /// The temporary file is `.NAME.tmp-PID-K` (PID the process, K a per-process counter, so
@@ -102,6 +106,17 @@ impl Staged {
     /// the path as the caller gave it).
     fn commit(&self, file: File, path: &Path) -> Result<()> {
         let io = |action: &'static str| io_error(action, path);
+        // The new file takes the old one's permissions (a private map stays private) and,
+        // where this process may give them, its owner and group.
+        if let Ok(old) = fs::metadata(&self.target) {
+            #[cfg(unix)]
+            {
+                use std::os::unix::fs::MetadataExt as _;
+                let _ = std::os::unix::fs::fchown(&file, Some(old.uid()), Some(old.gid()));
+            }
+            file.set_permissions(old.permissions())
+                .map_err(io("saving"))?;
+        }
         file.sync_all().map_err(io("syncing"))?;
         drop(file);
         fs::rename(&self.tmp, &self.target).map_err(io("replacing"))?;
@@ -407,6 +422,30 @@ mod tests {
         assert_eq!(stale.exists(), !cfg!(target_os = "linux"));
         assert!(alive.exists(), "a running process's file is left alone");
         assert!(other.exists(), "another file's temporaries are left alone");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_replaced_file_keeps_its_permissions() {
+        use std::os::unix::fs::PermissionsExt as _;
+        let dir = std::env::temp_dir().join(format!("grovemap-perm-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("private.grovemap");
+        for mode in [0o600, 0o640, 0o444] {
+            let _ = fs::remove_file(&path);
+            fs::write(&path, b"old").unwrap();
+            fs::set_permissions(&path, fs::Permissions::from_mode(mode)).unwrap();
+            write_atomic(&path, |w| w.write_all(b"new")).unwrap();
+            assert_eq!(fs::read(&path).unwrap(), b"new");
+            let got = fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+            assert_eq!(got, mode, "mode {mode:o} became {got:o}");
+            let mut f = AtomicFile::create(&path).unwrap();
+            f.write_all(b"streamed").unwrap();
+            f.commit().unwrap();
+            let got = fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+            assert_eq!(got, mode, "streamed: mode {mode:o} became {got:o}");
+        }
         fs::remove_dir_all(&dir).unwrap();
     }
 

@@ -30,10 +30,13 @@ pub fn speed_limit_percent(p: f64, k: f64, p_min: f64) -> u8 {
 }
 
 /// Collision probabilities from a density grid: for each cell, the probability mass of the
-/// density inside a robot-sized square centred on the cell centre, `p = clamp(sum density *
-/// res^2, 0, 1)` over the `(2r + 1) x (2r + 1)` cells around it, where
-/// `r = round((robot_side_m / res - 1) / 2)` (at least 0), so the square's side is the odd
-/// number of cells closest to `robot_side_m`. Cells outside the grid count as zero density.
+/// density inside a robot-sized square of side `robot_side_m` centred on the cell centre,
+/// `p = clamp(integral of density over the square, 0, 1)`, the grid read as constant over each
+/// cell. The square's edges need not fall on cell edges: a cell it covers in part counts with
+/// the part covered (a 0.6 m robot on 0.1 m cells is five whole cells and two half cells
+/// across), so `p` follows `robot_side_m` continuously and never jumps by a row of cells when
+/// the side is a rounding error away from a whole number of cells. Cells outside the grid
+/// count as zero density.
 ///
 /// This is the rectangle probability of Algorithm 2 (steps 2 to 4) made orientation-free: the
 /// robot integrates the density over the area ahead of it, a static mask can only use a square
@@ -41,9 +44,11 @@ pub fn speed_limit_percent(p: f64, k: f64, p_min: f64) -> u8 {
 /// the whole map), so `p` is the share of the map's objects expected in the square: on a map
 /// of area `A` it is about `side^2 / A` where objects are spread evenly, and only a few times
 /// that where they gather, which is why a fixed `p_min` or `k` does not suit maps of every
-/// size. With `robot_side_m <= res` it reduces to `p = density * res^2`.
+/// size. A robot inside one cell gets `p = density * side^2`.
 /// The result has the input's geometry; its values are probabilities in `[0, 1]` (NaN
-/// densities count as 0). Cost: O(width * height) with a summed-area table.
+/// densities count as 0). Cost: O(width * height) with a summed-area table, which is
+/// bilinear within each cell for a piecewise-constant density, so its interpolation at the
+/// square's corners is exact.
 ///
 /// Errors: an inconsistent grid; `robot_side_m` not positive or not finite (a robot of no
 /// size has no collision probability).
@@ -60,14 +65,7 @@ pub fn collision_probability_grid(density: &DensityGrid, robot_side_m: f64) -> R
     let (w, h) = (density.width, density.height);
     let res = density.resolution_m;
     let cell_area = res * res;
-    let r = ((robot_side_m / res - 1.0) / 2.0).round().max(0.0);
-    // Any window wider than the grid covers all of it.
-    let r = if r > (w.max(h) as f64) {
-        w.max(h)
-    } else {
-        r as usize
-    };
-    // sat[(j) * (w + 1) + i] = sum of mass over cells [0, i) x [0, j).
+    // sat[j * (w + 1) + i] = mass over cells [0, i) x [0, j).
     let mut sat = vec![0.0f64; (w + 1) * (h + 1)];
     for j in 0..h {
         let mut row = 0.0;
@@ -77,13 +75,26 @@ pub fn collision_probability_grid(density: &DensityGrid, robot_side_m: f64) -> R
             sat[(j + 1) * (w + 1) + i + 1] = sat[j * (w + 1) + i + 1] + row;
         }
     }
+    // The mass over [0, x) x [0, y), x and y in cells (clamped to the grid): bilinear between
+    // the table's corners, exact for a density constant over each cell.
+    let mass_below = |x: f64, y: f64| {
+        let (x, y) = (x.clamp(0.0, w as f64), y.clamp(0.0, h as f64));
+        let (i, j) = ((x as usize).min(w - 1), (y as usize).min(h - 1));
+        let (fx, fy) = (x - i as f64, y - j as f64);
+        let at = |i: usize, j: usize| sat[j * (w + 1) + i];
+        let bottom = at(i, j) + fx * (at(i + 1, j) - at(i, j));
+        let top = at(i, j + 1) + fx * (at(i + 1, j + 1) - at(i, j + 1));
+        bottom + fy * (top - bottom)
+    };
+    // Half the side in cells; cell i's centre is at i + 0.5.
+    let half = robot_side_m / res / 2.0;
     let mut values = Vec::with_capacity(w * h);
     for j in 0..h {
-        let (j0, j1) = (j.saturating_sub(r), (j + r + 1).min(h));
+        let (y0, y1) = (j as f64 + 0.5 - half, j as f64 + 0.5 + half);
         for i in 0..w {
-            let (i0, i1) = (i.saturating_sub(r), (i + r + 1).min(w));
-            let s = sat[j1 * (w + 1) + i1] - sat[j0 * (w + 1) + i1] - sat[j1 * (w + 1) + i0]
-                + sat[j0 * (w + 1) + i0];
+            let (x0, x1) = (i as f64 + 0.5 - half, i as f64 + 0.5 + half);
+            let s =
+                mass_below(x1, y1) - mass_below(x0, y1) - mass_below(x1, y0) + mass_below(x0, y0);
             values.push(s.clamp(0.0, 1.0));
         }
     }
@@ -271,12 +282,63 @@ mod tests {
         assert!((p.values()[5 + 1] - 9.0 * mass).abs() < 1e-12); // interior
         assert!((p.values()[0] - 4.0 * mass).abs() < 1e-12); // corner: 2 x 2 inside
         assert!((p.values()[2] - 6.0 * mass).abs() < 1e-12); // bottom edge: 3 x 2
-        // A robot smaller than a cell: p = density * cell area.
+        // A robot inside one cell: p = density * side^2.
         let p = collision_probability_grid(&g, 0.1).unwrap();
-        assert!(p.values().iter().all(|&v| (v - mass).abs() < 1e-15));
+        assert!(p.values().iter().all(|&v| (v - 0.2 * 0.01).abs() < 1e-15));
         // Clamped to 1.
         let p = collision_probability_grid(&grid(2, 2, vec![100.0; 4]), 10.0).unwrap();
         assert!(p.values().iter().all(|&v| v == 1.0));
+        // A side between whole cells counts the cells it covers in part: 1.0 m on 0.5 m cells
+        // is the centre cell and half of each neighbour, 2 x 2 cells' mass in the interior.
+        let p = collision_probability_grid(&g, 1.0).unwrap();
+        assert!((p.values()[5 + 1] - 4.0 * mass).abs() < 1e-12);
+        // Sides a rounding error apart give masses a rounding error apart (0.6 / 0.1 is
+        // 5.999...: a whole-cell rule jumps from 5 to 7 cells there), and the mass follows
+        // side^2 in the interior.
+        let fine = DensityGrid::from_values(
+            GridSpec::new(Point2::new(0.0, 0.0), 0.1, 40, 40).unwrap(),
+            vec![0.5; 1600],
+        )
+        .unwrap();
+        let at =
+            |side: f64| collision_probability_grid(&fine, side).unwrap().values()[20 * 40 + 20];
+        for side in [0.3, 0.55, 0.6, 0.61, 0.7, 1.0, 1.1] {
+            let want = 0.5 * side * side;
+            assert!(
+                (at(side) - want).abs() < 1e-12 * want.max(1.0),
+                "side {side}: {}",
+                at(side)
+            );
+        }
+        assert!((at(0.6) - at(0.6 + 1e-12)).abs() < 1e-9);
+        // One loaded cell on a grid wider than tall: each cell's p is the loaded cell's mass
+        // times the square's overlap with it along x and along y, computed directly.
+        let (w, h, res, side) = (9usize, 5usize, 0.5, 1.3);
+        let (li, lj) = (6usize, 1usize);
+        let mut v = vec![0.0; w * h];
+        v[lj * w + li] = 2.0;
+        let one =
+            DensityGrid::from_values(GridSpec::new(Point2::new(0.0, 0.0), res, w, h).unwrap(), v)
+                .unwrap();
+        let p = collision_probability_grid(&one, side).unwrap();
+        // Overlap, metres, of [c - side/2, c + side/2] (c a cell centre) with cell k.
+        let overlap = |c: usize, k: usize| {
+            let (a, b) = (
+                (c as f64 + 0.5) * res - side / 2.0,
+                (c as f64 + 0.5) * res + side / 2.0,
+            );
+            let (lo, hi) = (k as f64 * res, (k + 1) as f64 * res);
+            (b.min(hi) - a.max(lo)).max(0.0)
+        };
+        for j in 0..h {
+            for i in 0..w {
+                let want = 2.0 * overlap(i, li) * overlap(j, lj);
+                assert!(
+                    (p.values()[j * w + i] - want).abs() < 1e-12,
+                    "cell ({i}, {j})"
+                );
+            }
+        }
         assert!(collision_probability_grid(&g, -1.0).is_err());
         // Issue 11: a robot of no size is refused, not an all-zero mask.
         assert!(collision_probability_grid(&g, 0.0).is_err());

@@ -89,9 +89,32 @@ pub struct VictoriaPark {
 /// Reads `aa3_dr.csv` (or, if absent, `DRS.txt`), `aa3_gpsx.csv` and `tree_detections.dat`
 /// from `dir`.
 ///
-/// Errors: [`Error::Io`] naming the file that cannot be read; [`Error::Record`] naming the
-/// file and line of a record that cannot be understood.
+/// Errors: [`Error::UnusableLog`] when `dir` holds none of the dataset's files (naming them,
+/// and a `victoria-park` directory inside it if there is one); [`Error::Io`] naming the file
+/// that cannot be read; [`Error::Record`] naming the file and line of a record that cannot be
+/// understood.
 pub fn read_victoria_park(dir: &Path) -> Result<VictoriaPark> {
+    const FILES: [&str; 4] = [
+        "aa3_dr.csv",
+        "DRS.txt",
+        "aa3_gpsx.csv",
+        "tree_detections.dat",
+    ];
+    if dir.is_dir() && !FILES.iter().any(|f| dir.join(f).exists()) {
+        let inside = dir.join("victoria-park");
+        let hint = if inside.is_dir() {
+            format!("; the dataset may be in {}", inside.display())
+        } else {
+            String::new()
+        };
+        return Err(Error::UnusableLog {
+            message: format!(
+                "not the Victoria Park dataset's directory: none of aa3_dr.csv (or DRS.txt), \
+                 aa3_gpsx.csv and tree_detections.dat is in it{hint}"
+            ),
+            path: dir.to_path_buf(),
+        });
+    }
     let csv = dir.join("aa3_dr.csv");
     let (dead_reckoning, dead_reckoning_file) = if csv.exists() {
         (parse_dr_csv(&read(&csv)?, &csv)?, csv)
@@ -416,6 +439,26 @@ impl VictoriaPark {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_directory_without_the_dataset_says_so_and_where_it_may_be() {
+        let dir = std::env::temp_dir().join(format!("grovemap-vp-{}", std::process::id()));
+        std::fs::create_dir_all(dir.join("victoria-park")).unwrap();
+        let e = read_victoria_park(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("not the Victoria Park dataset's directory")
+                && e.contains(&format!(
+                    "may be in {}",
+                    dir.join("victoria-park").display()
+                )),
+            "{e}"
+        );
+        // With one of the files, the error names the missing one instead.
+        std::fs::write(dir.join("DRS.txt"), "").unwrap();
+        let e = read_victoria_park(&dir).unwrap_err().to_string();
+        assert!(!e.contains("not the Victoria Park"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn errors_name_file_and_line() {

@@ -127,7 +127,7 @@ pub fn run(a: &DemoArgs) -> Result<()> {
         ..GroveLayout::paper(ROWS as u32, TREES as u32)
     })?;
     let mut map = ObjectMap::new(store, bandwidth).with_grove(Grove::Regular(grove));
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
 
     let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(a.store.seed ^ 0x5eed);
     let unit = Normal::new(0.0, 1.0).context("normal distribution")?;

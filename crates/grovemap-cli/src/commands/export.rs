@@ -66,6 +66,18 @@ pub fn run(a: &ExportArgs) -> Result<()> {
             }
         }
     }
+    // A file in the --nav2-mask directory is fine: that directory is made.
+    for (flag, path) in [
+        ("--csv", &a.csv),
+        ("--npy", &a.npy),
+        ("--points", &a.points),
+    ] {
+        if let Some(path) = path
+            && path.parent() != a.nav2_mask.as_deref()
+        {
+            super::check_output_file(flag, path)?;
+        }
+    }
     // Every setting checked before any work or any file.
     if a.nav2_mask.is_some() {
         let (layer, _) = crate::parse::layer(&a.grid.layer)?;

@@ -126,6 +126,18 @@ fn appended_grove(
 fn start_map(a: &MapArgs) -> Result<ObjectMap> {
     let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
     if a.append {
+        // The map is read from --out and replaced there: standard output or a pipe has no
+        // map to read (and reading it would wait for ever).
+        anyhow::ensure!(
+            std::fs::metadata(&a.out).is_ok_and(|m| m.is_file()),
+            "--append needs an existing map file in --out, and {} is {}",
+            a.out.display(),
+            if a.out.exists() {
+                "not a regular file (standard output, a pipe or a device)"
+            } else {
+                "not there"
+            }
+        );
         let map = super::load_map(&a.out).context("--append needs an existing map in --out")?;
         if a.looks.no_looks && map.looks().is_some() {
             bail!(
@@ -381,6 +393,15 @@ pub fn run(a: &MapArgs) -> Result<()> {
     let mut inputs: Vec<&std::path::Path> = vec![&a.input];
     inputs.extend(a.grove.as_deref());
     grovemap_io::ensure_not_an_input(&a.out, &inputs)?;
+    // What can be checked of the outputs is checked before the log is read, not after.
+    super::check_output_file("--out", &a.out)?;
+    let grid = match &a.grid {
+        Some(g) => Some(
+            GridSpec::covering(&parse::rect(g)?, a.grid_resolution, 0.0)
+                .with_context(|| format!("--grid {g} with {} m cells", a.grid_resolution))?,
+        ),
+        None => None,
+    };
     let options = LogOptions {
         strict: a.strict,
         range_max_m: a.range_max,
@@ -536,9 +557,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
             a.out.display()
         );
     }
-    if let Some(g) = &a.grid {
-        let spec = GridSpec::covering(&parse::rect(g)?, a.grid_resolution, 0.0)
-            .with_context(|| format!("--grid {g} with {} m cells", a.grid_resolution))?;
+    if let Some(spec) = grid {
         map.set_grid(Some(spec));
     }
     save_map(&a.out, &map)?;

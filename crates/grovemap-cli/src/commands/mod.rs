@@ -44,18 +44,10 @@ pub fn load_map(path: &std::path::Path) -> anyhow::Result<grovemap::ObjectMap> {
                 Ok(F::ScanCsv) => format!(
                     "; for a CSV: `grovemap map --input {p} --out MAP.grovemap` makes a map of a scans CSV, `grovemap query --points {p}` queries a CSV of points"
                 ),
-                Ok(f) => {
-                    let what = match f {
-                        F::Mcap => "a ROS 2 bag (MCAP)",
-                        F::Db3 => "a ROS 2 bag (sqlite3)",
-                        F::Carmen => "a CARMEN log",
-                        F::Pedestrians => "a pedestrian trajectory file",
-                        _ => "a robot log",
-                    };
-                    format!(
-                        "; it reads as {what}: make a map of it with `grovemap map --input {p} --out MAP.grovemap`"
-                    )
-                }
+                Ok(f) => format!(
+                    "; it reads as {}: make a map of it with `grovemap map --input {p} --out MAP.grovemap`",
+                    f.description()
+                ),
                 Err(_) => String::new(),
             };
             Err(anyhow::anyhow!("{e}{hint}"))
@@ -104,15 +96,62 @@ pub fn progress_bar(len: u64, template: &str) -> anyhow::Result<indicatif::Progr
     Ok(indicatif::ProgressBar::new(len).with_style(style))
 }
 
+/// Checks, before any work, that `path` (the value of `flag`) can be a file to write: not a
+/// directory, and in a directory that exists. (Whether it may be written is known only when
+/// it is: a save fails then, leaving any old file as it was.)
+pub(crate) fn check_output_file(flag: &str, path: &std::path::Path) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        !path.is_dir(),
+        "{flag} {}: is a directory (name a file in it)",
+        path.display()
+    );
+    if let Some(parent) = path.parent().filter(|p| !p.as_os_str().is_empty()) {
+        anyhow::ensure!(
+            parent.is_dir(),
+            "{flag} {}: the directory {} does not exist",
+            path.display(),
+            parent.display()
+        );
+    }
+    Ok(())
+}
+
 /// Creates the output directory `--out` names (and its parents), or says plainly that it is
-/// a file (the operating system's "File exists" names neither).
-pub(crate) fn create_out_dir(out: &std::path::Path) -> anyhow::Result<()> {
+/// a file (the operating system's "File exists" names neither). Keep the returned guard for
+/// the whole command: a directory it created that is still empty when the guard drops (the
+/// command failed before writing anything) is removed again, so a failed run leaves nothing.
+pub(crate) fn create_out_dir(out: &std::path::Path) -> anyhow::Result<OutDir> {
     if out.exists() && !out.is_dir() {
         anyhow::bail!(
             "--out {}: is a file, not a directory (the outputs go into a directory)",
             out.display()
         );
     }
+    let created = !out.exists();
     std::fs::create_dir_all(out)
-        .map_err(|e| anyhow::anyhow!("creating --out {}: {e}", out.display()))
+        .map_err(|e| anyhow::anyhow!("creating --out {}: {e}", out.display()))?;
+    Ok(OutDir {
+        path: created.then(|| out.to_path_buf()),
+    })
+}
+
+/// The output directory of a command (see [`create_out_dir`]).
+#[must_use = "the directory is removed again when this drops while it is empty"]
+#[derive(Debug)]
+pub(crate) struct OutDir {
+    /// The directory, when this run created it.
+    path: Option<std::path::PathBuf>,
+}
+
+impl Drop for OutDir {
+    fn drop(&mut self) {
+        if let Some(path) = &self.path {
+            let empty = std::fs::read_dir(path).is_ok_and(|mut d| d.next().is_none());
+            if empty {
+                // Best effort: a directory someone else filled meanwhile is not empty, and
+                // remove_dir never removes a non-empty one.
+                let _ = std::fs::remove_dir(path);
+            }
+        }
+    }
 }

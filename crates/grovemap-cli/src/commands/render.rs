@@ -18,6 +18,16 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         .chain(a.trajectory.as_deref())
         .collect();
     ensure_not_an_input(&a.out, &inputs)?;
+    super::check_output_file("--out", &a.out)?;
+    // The picture is a PNG whatever the name says: a name that says otherwise is a mistake.
+    if let Some(ext) = a.out.extension().and_then(|e| e.to_str())
+        && !ext.eq_ignore_ascii_case("png")
+    {
+        anyhow::bail!(
+            "--out {}: render writes PNG, not .{ext}: name the file .png (or convert the PNG)",
+            a.out.display()
+        );
+    }
     let map = super::load_map(&a.map)?;
     let trajectory: Vec<grovemap::Point2> = match &a.trajectory {
         Some(t) => read_points_csv(t)?

@@ -114,7 +114,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         store_seeds: a.store_seeds,
         ..ShiftConfig::standard()
     };
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let mut run = ShiftRun::new(&config).context("invalid shift settings")?;
     let mut bag = a
         .bag
@@ -716,7 +716,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         },
         a,
     )?;
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let mut run = new_run(&scenario, &config)?;
     let wall_s = drive(&mut run, &scenario, a.bag.as_deref())?;
     let sim = run.simulation();
@@ -921,7 +921,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         },
         a,
     )?;
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let mut run = new_run(&scenario, &config)?;
     let wall_s = drive(&mut run, &scenario, a.bag.as_deref())?;
     let sim = run.simulation();
@@ -1050,6 +1050,18 @@ fn read_track(path: &Path, frame_rate_hz: Option<f64>) -> Result<RecordedTrack> 
         "--pedestrians {}: not a file",
         path.display()
     );
+    // What the file looks like decides first, so that a scan log or the Edinburgh tracks'
+    // MATLAB form is named as such rather than read as pedestrian rows that are not there.
+    match grovemap_io::sniff_format(path) {
+        Ok(LogFormat::Pedestrians) => {}
+        Ok(other) => anyhow::bail!(
+            "--pedestrians {}: this reads as {}, not a pedestrian trajectory file (ETH/UCY \
+             obsmat.txt, or the Edinburgh Forum CSV with a track_id,frame,... header)",
+            path.display(),
+            other.description()
+        ),
+        Err(e) => return Err(anyhow::Error::new(e).context("--pedestrians")),
+    }
     let options = LogOptions {
         frame_rate_hz,
         ..LogOptions::default()
@@ -1371,7 +1383,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
             ("pause_s", J::N(config.crossing.pause_s)),
         ]),
     };
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let mut run = TrialRun::new(&config, recorded)?;
     let inputs: Vec<&Path> = a.pedestrians.as_deref().into_iter().collect();
     let mut bag = a
@@ -1609,7 +1621,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         area.height()
     );
     let spec = GridSpec::covering(&area, a.resolution, 0.0).context("--resolution")?;
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let bar = super::progress_bar(
         1000,
         "{spinner} simulating [{bar:30}] {percent}% ({elapsed} elapsed)",
@@ -1821,6 +1833,12 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         a.out.display(),
         run.scans,
         started.elapsed().as_secs_f64()
+    );
+    // The map file does not keep the look length; the tools' default (0.3 m) is not this run's.
+    outln!(
+        "presence uses look length {:.4} m (a worker's mean chord): give `--look-length {:.4}` to render, query or export coverage.grovemap's presence as this report does",
+        run.look_length_m,
+        run.look_length_m
     );
     Ok(())
 }

@@ -138,7 +138,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
         bail!("--data DIR (the dataset) or --input LOG is needed");
     };
     let max_range = a.max_range.unwrap_or(40.0);
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let data = read_victoria_park(dir)?;
     let mut controls = data.controls();
     let mut scans = data.detections(a.range_sd, a.bearing_sd_deg.to_radians());
@@ -211,8 +211,10 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
     )?;
     let mut slam = EkfSlam::new(model, config, START_POSE, Matrix3::zeros())?;
     let (mut matched, mut detections, mut ambiguous) = (0usize, 0usize, 0usize);
+    let mut scans_used = 0usize;
     let started = Instant::now();
     let slam_traj = replay(&mut slam, &controls, &scans, |_, r| {
+        scans_used += 1;
         matched += r.matched;
         ambiguous += r.ambiguous;
         detections += r.matched + r.ambiguous + r.unmatched + r.tentative + r.ignored;
@@ -226,12 +228,19 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
     let slam_score = score(&slam_traj, &gps)?;
     let landmarks: Vec<_> = slam.landmarks().collect();
 
+    // Scans outside the dead reckoning's span (before its first record) are not used.
+    let unused = scans.len() - scans_used;
     outln!(
-        "Victoria Park: {:.1} s of log, {} dead-reckoning records, {} scans, {} detections",
+        "Victoria Park: {:.1} s of log, {} dead-reckoning records, {} scans used, {} detections in them{}",
         span_s,
         controls.len(),
-        scans.len(),
-        detections
+        scans_used,
+        detections,
+        if unused > 0 {
+            format!(" ({unused} scans outside the dead reckoning's time span not used)")
+        } else {
+            String::new()
+        }
     );
     outln!(
         "GPS: {} valid fixes of {} in the span (jumps over {} m/s dropped)",
@@ -305,7 +314,7 @@ fn victoria_park(a: &SlamArgs) -> Result<()> {
                 "  \"settings\": {{ \"range_sd_m\": {}, \"bearing_sd_deg\": {}, \"speed_sd_rel\": {}, \"speed_sd_mps\": {}, \"steering_sd_deg\": {}, \"max_range_m\": {}, \"gate\": {}, \"new_landmark_chi2\": {}, \"confirm_hits\": {} }}\n}}\n"
             ),
             span_s,
-            scans.len(),
+            scans_used,
             detections,
             matched,
             gps.len(),

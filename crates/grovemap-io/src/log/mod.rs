@@ -134,6 +134,11 @@ pub const UNUSABLE_RATIO: u64 = 9;
 /// How many problems a [`LogReport`] keeps in full (all are counted).
 pub const MAX_REPORTED_PROBLEMS: usize = 16;
 
+/// The longest line a text log may have, bytes (16 MiB: a scans CSV line of a million beams
+/// fits). A longer line (a damaged file: a tail of NUL bytes after a power loss has no line
+/// end at all) is skipped as malformed without being held in memory.
+pub const MAX_LINE_BYTES: usize = 16 << 20;
+
 /// The file formats a [`LogReader`] reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum LogFormat {
@@ -161,6 +166,18 @@ impl LogFormat {
             LogFormat::Pedestrians => "pedestrians",
             LogFormat::Mcap => "mcap",
             LogFormat::Db3 => "db3",
+        }
+    }
+
+    /// What a file of the format is, for messages: "a CARMEN log", "a scans CSV",
+    /// "a pedestrian trajectory file", "a ROS 2 bag (MCAP)", "a ROS 2 bag (sqlite3)".
+    pub fn description(self) -> &'static str {
+        match self {
+            LogFormat::Carmen => "a CARMEN log",
+            LogFormat::ScanCsv => "a scans CSV",
+            LogFormat::Pedestrians => "a pedestrian trajectory file",
+            LogFormat::Mcap => "a ROS 2 bag (MCAP)",
+            LogFormat::Db3 => "a ROS 2 bag (sqlite3)",
         }
     }
 }
@@ -628,6 +645,9 @@ pub struct LogReader<R> {
     format: LogFormat,
     strict: bool,
     buf: Vec<u8>,
+    /// The length of the line just read, bytes, when it was longer than [`MAX_LINE_BYTES`]
+    /// (`buf` is then empty).
+    overlong: Option<u64>,
     bytes_read: u64,
     line: u64,
     done: bool,
@@ -840,6 +860,7 @@ impl<R> LogReader<R> {
             format,
             strict,
             buf: Vec::with_capacity(4096),
+            overlong: None,
             bytes_read: 0,
             line: 0,
             done: false,
@@ -852,16 +873,27 @@ impl<R: BufRead> LogReader<R> {
     /// Reads the next line into `buf`; `Ok(false)` at the end of the input.
     fn read_line(&mut self) -> Result<bool> {
         self.buf.clear();
+        self.overlong = None;
         let Input::Lines { reader, .. } = &mut self.input else {
             return Ok(false);
         };
-        let n = reader
+        let io = |source| Error::Io {
+            action: "reading",
+            source,
+            path: self.path.clone(),
+        };
+        // At most MAX_LINE_BYTES and its line end are held; the rest of a longer line is
+        // skipped unread.
+        let mut n = reader
+            .by_ref()
+            .take(MAX_LINE_BYTES as u64 + 1)
             .read_until(b'\n', &mut self.buf)
-            .map_err(|source| Error::Io {
-                action: "reading",
-                source,
-                path: self.path.clone(),
-            })?;
+            .map_err(io)?;
+        if self.buf.len() > MAX_LINE_BYTES && self.buf.last() != Some(&b'\n') {
+            n += reader.skip_until(b'\n').map_err(io)?;
+            self.buf.clear();
+            self.overlong = Some(n as u64);
+        }
         self.bytes_read += n as u64;
         if n == 0 {
             return Ok(false);
@@ -988,6 +1020,12 @@ impl<R: BufRead> LogReader<R> {
                 self.check_usable()?;
                 return Ok(None);
             }
+            if let Some(bytes) = self.overlong {
+                self.problem(Problem::malformed(format!(
+                    "a line of {bytes} bytes, longer than any log line ({MAX_LINE_BYTES} bytes at most): a damaged file?"
+                )))?;
+                continue;
+            }
             let result = match std::str::from_utf8(&self.buf) {
                 Err(e) => Err(Problem::malformed(format!(
                     "not UTF-8 text (invalid byte at column {})",
@@ -1062,7 +1100,8 @@ const CARMEN_WORDS: [&str; 10] = [
 /// Otherwise `.log`/`.clf` means CARMEN. ROS 2 bags: the MCAP or SQLite magic, the `.mcap` or
 /// `.db3` extension, or a bag directory or `metadata.yaml` (its `storage_identifier` decides).
 ///
-/// Errors: the file cannot be read; nothing matches ([`Error::UnknownLogFormat`]); a bag
+/// Errors: the file cannot be read; nothing matches, or it is not a regular file (a pipe,
+/// whose start recognising would consume: give the format) ([`Error::UnknownLogFormat`]); a bag
 /// directory's metadata cannot be used ([`Error::BagStorage`]).
 pub fn sniff_format(path: &Path) -> Result<LogFormat> {
     if path.is_dir() || path.file_name().is_some_and(|n| n == rosbag::METADATA_FILE) {
@@ -1075,6 +1114,19 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
                 path: path.to_path_buf(),
             }),
         };
+    }
+    // Recognising a pipe's format would consume what it read of it: the log would then be
+    // read without its first lines (a CARMEN log's PARAM lines, a CSV's header), silently.
+    if let Ok(meta) = std::fs::metadata(path)
+        && !meta.is_file()
+    {
+        return Err(Error::UnknownLogFormat {
+            message: "not a regular file (a pipe or a device): its format cannot be recognised \
+                      without consuming the start of it; give the format (--format carmen, \
+                      csv, pedestrians or mcap)"
+                .to_owned(),
+            path: path.to_path_buf(),
+        });
     }
     let mut head = Vec::new();
     File::open(path)
@@ -1398,6 +1450,38 @@ mod tests {
         let missing = sniff_format(&dir.join("missing.log")).unwrap_err();
         assert!(matches!(missing, Error::Io { .. }));
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_overlong_line_is_skipped_as_malformed_and_reading_goes_on() {
+        let good = "t,x,y,theta,angle_min,angle_increment,range_max,r0\n0,0,0,0,0,0.1,30,5\n";
+        let mut text = good.as_bytes().to_vec();
+        // A damaged stretch: NUL bytes past the cap, then a line end and one more good scan.
+        text.resize(text.len() + MAX_LINE_BYTES + 10, 0);
+        text.extend_from_slice(b"\n1,0,0,0,0,0.1,30,6\n");
+        let mut log = LogReader::new(
+            &text[..],
+            "scans.csv".as_ref(),
+            LogFormat::ScanCsv,
+            LogOptions::default(),
+        )
+        .unwrap();
+        let stamps: Vec<f64> = log
+            .by_ref()
+            .map(|r| match r.unwrap() {
+                LogRecord::Scan(s) => s.stamp_s,
+                other => panic!("{other:?}"),
+            })
+            .collect();
+        assert_eq!(stamps, vec![0.0, 1.0]);
+        let r = log.report();
+        assert_eq!((r.malformed, r.lines), (1, 4));
+        assert!(
+            r.problems[0].message.contains("longer than any log line"),
+            "{:?}",
+            r.problems
+        );
+        assert_eq!(log.bytes_read(), text.len() as u64);
     }
 
     #[test]

@@ -120,7 +120,7 @@ pub use presence::{Layer, LayerGrid, PresenceEstimate, PresenceMap, PresencePara
 pub use sampler::{LookConfig, LookSampler, MAX_LOOKS_PER_SCAN};
 
 use crate::error::Result;
-use crate::math::{Pose2, Real};
+use crate::math::Pose2;
 use crate::scan::ScanGeometry;
 use crate::store::{BatchReport, Observation, ObservationStore};
 
@@ -170,7 +170,7 @@ impl Looks {
     /// (and released after a scan of more than 64 looks, as the store releases its own).
     ///
     /// Errors: as [`LookSampler::sample_scan_into`] (nothing is offered then).
-    pub fn record_scan<R: Copy + Into<Real>>(
+    pub fn record_scan<R: crate::scan::Reading>(
         &mut self,
         geometry: &ScanGeometry,
         ranges_m: &[R],

@@ -177,7 +177,7 @@ impl LookSampler {
     /// that is not the geometry's, a non-finite pose), a non-finite `time_s`, or
     /// [`Error::TooManyLooks`] when the scan's free length would make more than
     /// [`MAX_LOOKS_PER_SCAN`] looks (checked first, from the lengths alone).
-    pub fn sample_scan_into<R: Copy + Into<Real>>(
+    pub fn sample_scan_into<R: crate::scan::Reading>(
         &mut self,
         geometry: &ScanGeometry,
         ranges_m: &[R],

@@ -160,7 +160,7 @@ impl ObjectClassifier {
         out: &mut ClassifiedScan,
     ) -> Result<()>
     where
-        R: Copy + Into<Real>,
+        R: crate::scan::Reading,
         G: NearestTree + ?Sized,
     {
         let radius_m = grove.trunk_radius_m() + self.delta_m;
@@ -171,7 +171,7 @@ impl ObjectClassifier {
 
     /// [`ObjectClassifier::classify_into`] with the tree test given as `tree_of(beam, p_world)`
     /// (called once per valid return, in beam order): `Some` makes the return a tree hit.
-    pub(crate) fn classify_with<R: Copy + Into<Real>>(
+    pub(crate) fn classify_with<R: crate::scan::Reading>(
         &self,
         geometry: &ScanGeometry,
         ranges_m: &[R],

@@ -2,6 +2,42 @@
 
 use crate::math::Real;
 
+/// The number type of a range reading: `f32` (as ROS `LaserScan` and most logs hold them) or
+/// `f64`. A reading is compared with the sensor's range bounds in its own precision, so a
+/// reading that is the maximum range as written (a log's `80.99`, read as `f32`) is at the
+/// maximum and dropped, not 2e-6 m below it and kept as a hit.
+///
+/// ```
+/// use grovemap::scan::Reading;
+/// assert_eq!(<f32 as Reading>::bound(80.99), f64::from(80.99f32));
+/// assert_eq!(<f64 as Reading>::bound(80.99), 80.99);
+/// ```
+pub trait Reading: Copy + Into<Real> + sealed::Sealed {
+    /// `bound` (metres) rounded to this type's precision, as a [`Real`].
+    fn bound(bound: Real) -> Real;
+}
+
+impl Reading for f32 {
+    #[inline]
+    fn bound(bound: Real) -> Real {
+        // Rounds to nearest; beyond f32's range it becomes infinite, above every reading.
+        Real::from(bound as f32)
+    }
+}
+
+impl Reading for f64 {
+    #[inline]
+    fn bound(bound: Real) -> Real {
+        bound
+    }
+}
+
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
+
 /// Why a laser return was dropped.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum DropReason {

@@ -244,7 +244,7 @@ impl ScanGeometry {
     /// Errors (nothing is written): [`Error::Empty`] for no ranges; [`Error::LengthMismatch`]
     /// if there are not [`ScanGeometry::beam_count`] ranges; [`Error::NonFinite`] for a
     /// non-finite pose.
-    pub fn project_into<R: Copy + Into<Real>>(
+    pub fn project_into<R: crate::scan::Reading>(
         &self,
         ranges_m: &[R],
         pose: Pose2,
@@ -287,14 +287,14 @@ impl ScanGeometry {
 
     /// Calls `f(beam, range_m, p_world)` for every valid return, counting the others.
     #[inline]
-    pub(crate) fn for_each_valid<R: Copy + Into<Real>>(
+    pub(crate) fn for_each_valid<R: crate::scan::Reading>(
         &self,
         ranges_m: &[R],
         frame: &WorldFrame,
         dropped: &mut DropCounts,
         mut f: impl FnMut(u32, Real, Point2),
     ) {
-        let (lo, hi) = (self.range_min_m, self.range_max_m);
+        let (lo, hi) = (R::bound(self.range_min_m), R::bound(self.range_max_m));
         let WorldFrame { cos, sin, sensor } = *frame;
         for (beam, (&r, &[ux, uy])) in ranges_m.iter().zip(&self.dirs_robot).enumerate() {
             match gate(r.into(), lo, hi) {
@@ -319,14 +319,14 @@ impl ScanGeometry {
     /// (at or above the maximum range, `+inf`, and NaN when `nan_is_no_return`); beams that are
     /// zero, below the minimum range or `-inf` have no free part. `(ux, uy)` is the beam's
     /// unit vector in the world frame (see [`crate::effort`]).
-    pub(crate) fn for_each_free_part<R: Copy + Into<Real>>(
+    pub(crate) fn for_each_free_part<R: crate::scan::Reading>(
         &self,
         ranges_m: &[R],
         frame: &WorldFrame,
         nan_is_no_return: bool,
         mut f: impl FnMut(Point2, (Real, Real), Real, Real),
     ) {
-        let (lo, hi) = (self.range_min_m, self.range_max_m);
+        let (lo, hi) = (R::bound(self.range_min_m), R::bound(self.range_max_m));
         let WorldFrame { cos, sin, sensor } = *frame;
         for (&r, &[ux, uy]) in ranges_m.iter().zip(&self.dirs_robot) {
             let r: Real = r.into();
@@ -451,6 +451,31 @@ mod tests {
             .unwrap();
         assert_eq!((out.points().len(), out.dropped().total()), (9, 0));
         assert_eq!(out.points().as_ptr(), ptr);
+    }
+
+    #[test]
+    fn a_reading_at_the_maximum_as_written_is_no_return_in_its_own_precision() {
+        // A log's PARAM says 80.99 m and a beam reads "80.99": as f32 the reading is
+        // 80.9899979 m, below the f64 bound 80.99, and was kept as a hit. Compared in the
+        // reading's precision it is at the maximum. The minimum likewise: "0.1" as f32 is
+        // 0.1000000015 m, at the f32 bound, and stays valid.
+        let g = ScanGeometry::ros_uniform(0.0, 0.1, 3, 0.1, 80.99, Pose2::identity()).unwrap();
+        let mut out = ScanPoints::with_capacity(3);
+        g.project_into(&[80.99f32, 80.98, 0.1], Pose2::identity(), &mut out)
+            .unwrap();
+        let beams: Vec<u32> = out.points().iter().map(|p| p.beam).collect();
+        assert_eq!((beams, out.dropped().at_or_above_max), (vec![1, 2], 1));
+        g.project_into(&[80.99f64, 80.98, 0.1], Pose2::identity(), &mut out)
+            .unwrap();
+        assert_eq!(out.dropped().at_or_above_max, 1);
+        // The free part of the max-range beam still ends at the maximum.
+        let frame = g.frame(3, Pose2::identity()).unwrap();
+        let mut ends = Vec::new();
+        g.for_each_free_part(&[80.99f32, 80.98, 0.1], &frame, false, |_, _, _, b| {
+            ends.push(b)
+        });
+        assert_eq!(ends.len(), 2); // the 0.1 m return has no free part beyond the minimum
+        assert!((ends[0] - 80.99).abs() < 1e-5 && (ends[1] - 80.98).abs() < 1e-5);
     }
 
     #[test]

@@ -39,7 +39,7 @@ mod geometry;
 
 pub use classify::{ClassifiedScan, ObjectClassifier, TreeObservation};
 pub(crate) use gate::gate;
-pub use gate::{DropCounts, DropReason};
+pub use gate::{DropCounts, DropReason, Reading};
 pub use geometry::{BearingConvention, ScanGeometry};
 
 use crate::math::{Point2, Real};

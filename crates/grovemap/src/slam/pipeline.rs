@@ -406,7 +406,7 @@ impl GroveSlam {
         odometry_pose: Pose2,
     ) -> Result<ScanOutcome>
     where
-        R: Copy + Into<Real>,
+        R: crate::scan::Reading,
     {
         crate::error::finite("scan stamp", stamp_s)?;
         geometry.frame(ranges_m.len(), odometry_pose)?;
@@ -746,7 +746,7 @@ fn refresh_prior_trees(
 /// the detected centre). `O(beams)`: the spans are walked in step with the beams; no
 /// allocation once the buffers have held a scan.
 #[allow(clippy::too_many_arguments)]
-fn classify_mapped<R: Copy + Into<Real>>(
+fn classify_mapped<R: crate::scan::Reading>(
     classifier: &ObjectClassifier,
     geometry: &ScanGeometry,
     ranges_m: &[R],

@@ -242,7 +242,7 @@ impl ScanSegmenter {
     ///
     /// Errors: [`Error::Empty`] or [`Error::LengthMismatch`] for ranges that do not match the
     /// geometry (nothing is written).
-    pub fn detect_into<R: Copy + Into<Real>>(
+    pub fn detect_into<R: crate::scan::Reading>(
         &self,
         detector: &TreeDetector,
         geometry: &ScanGeometry,
@@ -263,7 +263,10 @@ impl ScanSegmenter {
             });
         }
         out.clear();
-        let (lo, hi) = (geometry.range_min_m(), geometry.range_max_m());
+        let (lo, hi) = (
+            R::bound(geometry.range_min_m()),
+            R::bound(geometry.range_max_m()),
+        );
         let valid_at = |i: usize| gate(ranges_m[i].into(), lo, hi).ok();
         out.valid.extend(
             ranges_m

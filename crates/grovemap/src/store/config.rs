@@ -157,7 +157,17 @@ impl Policy {
 impl std::fmt::Display for Policy {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
-            Policy::EqualProbability { alpha } => write!(f, "equal probability, alpha = {alpha}"),
+            // Algorithm 1 keeps every observation equally likely only at alpha = 1.
+            Policy::EqualProbability { alpha } if *alpha == 1.0 => {
+                write!(f, "equal probability, alpha = 1")
+            }
+            Policy::EqualProbability { alpha } if *alpha < 1.0 => write!(
+                f,
+                "forgetting, alpha = {alpha} (newer observations more likely kept)"
+            ),
+            Policy::EqualProbability { alpha } => {
+                write!(f, "alpha = {alpha} (older observations more likely kept)")
+            }
             Policy::NaiveRecursive => write!(f, "naive recursive (for comparison only)"),
             Policy::HalfLife { half_life_s } => write!(f, "half-life {half_life_s} s"),
         }

@@ -198,7 +198,7 @@ pub(crate) fn truth_path(log: &Path) -> PathBuf {
 pub fn run(a: &SimulateSlamArgs) -> Result<()> {
     super::check_grove_and_laps(a.rows, a.trees_per_row, a.laps)?;
     // --out first, so that a --log or --bag inside it is accepted as it is elsewhere.
-    crate::commands::create_out_dir(&a.out)?;
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     if let Some(log) = &a.log {
         super::check_output_file("--log", log)?;
     }

@@ -187,7 +187,14 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         ..LogOptions::default()
     };
     let mut log = LogReader::open(input, format, options)?;
-    crate::commands::create_out_dir(&a.out)?;
+    anyhow::ensure!(
+        log.format() != grovemap_io::LogFormat::Pedestrians,
+        "{}: a pedestrian trajectory file holds people's positions, not laser scans: SLAM needs \
+         scans and odometry (`grovemap map --input {}` makes a map of the people)",
+        input.display(),
+        input.display()
+    );
+    let _out_dir = crate::commands::create_out_dir(&a.out)?;
     let total_bytes = std::fs::metadata(input)
         .with_context(|| format!("reading {}", input.display()))?
         .len();
