@@ -575,3 +575,54 @@ fn slam_of_a_pedestrian_file_says_so_and_a_failed_run_leaves_no_directory() {
     );
     assert!(!out.exists(), "the failed run left {}", out.display());
 }
+
+#[test]
+fn an_append_whose_map_was_replaced_meanwhile_is_not_written() {
+    use std::io::Write as _;
+    use std::process::{Command, Stdio};
+    let dir = scratch("append-race");
+    let log = scans(&dir);
+    let map = dir.join("m.grovemap");
+    grovemap_ok(&["map", "--input", s(&log), "--out", s(&map)]);
+    // The appending run waits on its input (a pipe) after loading the map; meanwhile another
+    // run replaces the map; then the input arrives.
+    let mut child = Command::new(env!("CARGO_BIN_EXE_grovemap"))
+        .args([
+            "map",
+            "--input",
+            "/dev/stdin",
+            "--format",
+            "csv",
+            "--append",
+        ])
+        .args(["--out", s(&map)])
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    grovemap_ok(&["map", "--input", s(&log), "--out", s(&map), "--append"]);
+    let other = std::fs::read(&map).unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(&std::fs::read(&log).unwrap())
+        .unwrap();
+    let o = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    if o.status.success() {
+        // Only if the machine was so slow that the other run finished before this one loaded
+        // the map: then it appended to the other's map, and nothing is lost either.
+        let info = grovemap_ok(&["info", s(&map)]);
+        assert!(info.contains("offered: 60 valid observations"), "{info}");
+    } else {
+        assert!(err.contains("changed while this run appended"), "{err}");
+        assert_eq!(
+            std::fs::read(&map).unwrap(),
+            other,
+            "the other run's map is kept"
+        );
+    }
+}

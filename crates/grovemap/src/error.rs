@@ -144,6 +144,22 @@ pub enum Error {
         /// The 0-based count of updates when it was found.
         scan: u64,
     },
+    /// A prior map with more trees than the SLAM filter may hold as landmarks
+    /// ([`crate::slam::SlamConfig::max_landmarks`]): EKF-SLAM keeps a dense covariance over
+    /// every landmark, so memory grows with the square of their number and each scan's work
+    /// with it.
+    #[error(
+        "the prior map has {trees} trees, more than the SLAM filter's {limit} landmarks \
+         (max_landmarks): its dense covariance would take {} MiB and every scan work of that \
+         order; give a grove of the part the robot drives, or map without SLAM",
+        (2 * *.trees + 3).pow(2) * 8 >> 20
+    )]
+    TooManyLandmarks {
+        /// Trees in the prior map.
+        trees: usize,
+        /// The filter's limit.
+        limit: usize,
+    },
 }
 
 /// A value as people read it: plain from 1e-4 to 1e15 (`0.3`, `1000`), in exponent form

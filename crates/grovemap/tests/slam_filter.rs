@@ -297,3 +297,41 @@ fn pose_nees_stays_within_chi_square_bounds_over_seeded_runs() {
         "time-averaged NEES {mean:.3} over {runs} runs: t = {t:.2}, beyond {t_crit:.2}"
     );
 }
+
+#[test]
+fn a_prior_map_beyond_the_landmark_limit_is_refused_before_memory_is_taken() {
+    let config = SlamConfig {
+        max_landmarks: 10,
+        ..SlamConfig::default()
+    };
+    let trees = |n: u32| (0..n).map(|i| (TreeId(i), Point2::new(f64::from(i), 0.0)));
+    let filter = || EkfSlam::new(model(), config, Pose2::identity(), Matrix3::zeros()).unwrap();
+    assert_eq!(
+        filter()
+            .with_prior_trees(trees(10), 0.1)
+            .unwrap()
+            .landmarks()
+            .count(),
+        10
+    );
+    let e = filter().with_prior_trees(trees(11), 0.1).unwrap_err();
+    assert_eq!(
+        e,
+        grovemap::Error::TooManyLandmarks {
+            trees: 11,
+            limit: 10
+        }
+    );
+    assert!(e.to_string().contains("without SLAM"), "{e}");
+    // The default limit refuses a 100 x 100 orchard (a 20003-wide covariance, 3 GiB) at once.
+    let e = EkfSlam::new(
+        model(),
+        SlamConfig::default(),
+        Pose2::identity(),
+        Matrix3::zeros(),
+    )
+    .unwrap()
+    .with_prior_trees(trees(10_000), 0.1)
+    .unwrap_err();
+    assert!(e.to_string().contains("3052 MiB"), "{e}");
+}

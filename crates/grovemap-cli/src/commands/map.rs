@@ -122,6 +122,22 @@ fn appended_grove(
     })
 }
 
+/// The --grove path, for messages (an appended map's own grove when none is given).
+fn g_path(a: &MapArgs) -> String {
+    a.grove.as_ref().map_or_else(
+        || format!("(stored in {})", a.out.display()),
+        |p| p.display().to_string(),
+    )
+}
+
+/// What identifies a file's version: device, inode, length and modification time (a save
+/// replaces the file, so a new inode; an edit in place changes the length or the time).
+fn file_identity(path: &std::path::Path) -> Option<(u64, u64, u64, i64, i64)> {
+    use std::os::unix::fs::MetadataExt as _;
+    let m = std::fs::metadata(path).ok()?;
+    Some((m.dev(), m.ino(), m.size(), m.mtime(), m.mtime_nsec()))
+}
+
 /// The map to fill: a new one from the store settings, or the one in `--out` with --append.
 fn start_map(a: &MapArgs) -> Result<ObjectMap> {
     let bandwidth = a.bandwidth.as_deref().map(parse::bandwidth).transpose()?;
@@ -410,6 +426,9 @@ pub fn run(a: &MapArgs) -> Result<()> {
         topic: a.topic.clone(),
         tf_odometry: a.tf_odometry.clone(),
     };
+    // The appended map's file as it was read: if another run replaced it meanwhile, saving
+    // would silently drop that run's observations.
+    let appended_file = a.append.then(|| file_identity(&a.out));
     let mut map = start_map(a)?;
     let grove = grove(a, &map)?;
     let with_grove = grove.is_some();
@@ -419,7 +438,10 @@ pub fn run(a: &MapArgs) -> Result<()> {
                 "SLAM needs trees with a positive trunk radius (--trunk-radius, or --slam false)",
             )?;
             config.delta_m = a.delta;
-            Some(GroveSlam::new(g.clone(), config)?)
+            Some(
+                GroveSlam::new(g.clone(), config)
+                    .map_err(|e| anyhow::anyhow!("--grove {}: {e} (--slam false)", g_path(a)))?,
+            )
         }
         _ => None,
     };
@@ -559,6 +581,16 @@ pub fn run(a: &MapArgs) -> Result<()> {
     }
     if let Some(spec) = grid {
         map.set_grid(Some(spec));
+    }
+    if let Some(before) = appended_file
+        && before != file_identity(&a.out)
+    {
+        bail!(
+            "{} changed while this run appended to it (another `map --append` to the same file?): \
+             not written, as it would drop what the other run added; run this one again on the \
+             map as it is now",
+            a.out.display()
+        );
     }
     save_map(&a.out, &map)?;
     summary(a, &log, &tally, &map, elapsed, with_grove);

@@ -296,13 +296,23 @@ impl<M: MotionModel> EkfSlam<M> {
     /// each axis and no correlation with anything.
     ///
     /// Errors: [`Error::InvalidParameter`] for a `sd_m` that is not positive and finite;
-    /// [`Error::NonFinite`] for a non-finite position.
+    /// [`Error::NonFinite`] for a non-finite position; [`Error::TooManyLandmarks`] when the
+    /// landmarks would be more than [`SlamConfig::max_landmarks`] (checked before any memory
+    /// is taken).
     pub fn with_prior_trees(
         mut self,
         trees: impl IntoIterator<Item = (TreeId, Point2)>,
         sd_m: Real,
     ) -> Result<Self> {
         crate::error::positive("prior tree sd_m", sd_m)?;
+        let trees: Vec<(TreeId, Point2)> = trees.into_iter().collect();
+        let total = self.landmarks.len() + trees.len();
+        if total > self.config.max_landmarks {
+            return Err(Error::TooManyLandmarks {
+                trees: total,
+                limit: self.config.max_landmarks,
+            });
+        }
         for (id, p) in trees {
             finite("prior tree x", p.x)?;
             finite("prior tree y", p.y)?;

@@ -162,7 +162,9 @@ pub fn run(a: &SlamArgs) -> Result<()> {
                 grove_path.display()
             );
             let config = config(a, grove.trunk_radius_m())?;
-            (GroveSlam::new(grove, config)?, prior_trees)
+            let slam = GroveSlam::new(grove, config)
+                .map_err(|e| anyhow::anyhow!("--grove {}: {e}", grove_path.display()))?;
+            (slam, prior_trees)
         }
         None => {
             let r = a.trunk_radius.unwrap_or(NO_PRIOR_TRUNK_RADIUS_M);
