@@ -152,7 +152,7 @@ pub enum Error {
         "the prior map has {trees} trees, more than the SLAM filter's {limit} landmarks \
          (max_landmarks): its dense covariance would take {} MiB and every scan work of that \
          order; give a grove of the part the robot drives, or map without SLAM",
-        (2 * *.trees + 3).pow(2) * 8 >> 20
+        ((2 * *.trees + 3).pow(2) * 8) >> 20
     )]
     TooManyLandmarks {
         /// Trees in the prior map.
