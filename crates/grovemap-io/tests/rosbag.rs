@@ -1048,3 +1048,93 @@ fn a_scan_stamped_ahead_of_its_neighbours_is_a_clock_glitch_not_the_end_of_the_b
     assert!(r.report().clock_glitches.is_empty());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn bag_scans_get_the_text_logs_beam_checks_and_a_nan_transform_is_a_problem() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{LaserScanMsg, StampedPose, encode_laser_scan, encode_tf_message};
+    let tf = |t: f64, parent: &str, child: &str, p: Pose2| StampedPose {
+        stamp_s: t,
+        parent: parent.into(),
+        child: child.into(),
+        x_m: p.x_m,
+        y_m: p.y_m,
+        yaw_rad: p.theta_rad,
+    };
+    let scan = |t: f64, angle_min_rad: f32, angle_increment_rad: f32| {
+        encode_laser_scan(
+            &LaserScanMsg {
+                stamp_s: t,
+                frame_id: "laser".into(),
+                angle_min_rad,
+                angle_max_rad: angle_min_rad + 4.0 * angle_increment_rad,
+                angle_increment_rad,
+                range_min_m: 0.05,
+                range_max_m: 30.0,
+                ranges_m: vec![1.0; 5],
+            },
+            0.1,
+        )
+    };
+    // A NaN mount on /tf_static (one of two transforms), then scans: in radians, in degrees by
+    // mistake (-90 + 1 per beam: beyond a turn), and with angle_min 1e30.
+    let mut msgs = vec![(
+        "/tf_static",
+        "tf2_msgs/msg/TFMessage",
+        0.0,
+        encode_tf_message(&[
+            tf(0.0, "base_link", "laser", Pose2::new(f64::NAN, 0.0, 0.0)),
+            tf(0.0, "base_link", "imu", Pose2::new(0.1, 0.0, 0.0)),
+        ]),
+    )];
+    for i in 0..=10 {
+        let t = 0.1 * i as f64;
+        msgs.push((
+            "/tf",
+            "tf2_msgs/msg/TFMessage",
+            t,
+            encode_tf_message(&[tf(t, "odom", "base_link", Pose2::new(t, 0.0, 0.0))]),
+        ));
+        if i < 10 {
+            let (a0, inc) = match i % 3 {
+                0 => (-0.5, 0.25),
+                1 => (-90.0, 1.0),
+                _ => (1e30, 0.25),
+            };
+            msgs.push((
+                "/scan",
+                "sensor_msgs/msg/LaserScan",
+                t + 0.05,
+                scan(t + 0.05, a0, inc),
+            ));
+        }
+    }
+    let dir = std::env::temp_dir().join(format!("grovemap-bag-checks-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("checks.mcap");
+    write_test_bag(&path, &msgs);
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+    // Scans 0, 3, 6, 9 are in radians; the six others are refused as malformed.
+    let kept: Vec<f64> = scans(&records).iter().map(|s| s.stamp_s).collect();
+    assert_eq!(kept.len(), 4, "{kept:?}");
+    let report = r.report();
+    assert_eq!(
+        (report.malformed, report.non_finite),
+        (6, 1),
+        "{:?}",
+        report.problems
+    );
+    let messages: Vec<&str> = report.problems.iter().map(|p| p.message.as_str()).collect();
+    assert!(
+        messages
+            .iter()
+            .any(|m| m.contains("base_link -> laser is not finite")),
+        "{messages:?}"
+    );
+    assert!(
+        messages.iter().any(|m| m.contains("within one turn")),
+        "{messages:?}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}

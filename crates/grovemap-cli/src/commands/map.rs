@@ -230,6 +230,20 @@ struct Ingest<'a> {
     /// The people of a pedestrian file by frame time, offered in time order at the end.
     people: BTreeMap<TimeKey, Vec<Observation>>,
     tally: Tally,
+    /// The log, and whether it is a bag (whose records are messages, not lines), for warnings.
+    input: &'a std::path::Path,
+    is_bag: bool,
+}
+
+impl Ingest<'_> {
+    /// Where record `line` is, for a warning: `log.csv:12` or `run.mcap: message 12`.
+    fn at(&self, line: u64) -> String {
+        if self.is_bag {
+            format!("{}: message {line}", self.input.display())
+        } else {
+            format!("{}:{line}", self.input.display())
+        }
+    }
 }
 
 /// A time as an ordered map key (by [`f64::total_cmp`]; the readers give finite times).
@@ -298,7 +312,7 @@ impl Ingest<'_> {
                     self.geometry = Some((key, g));
                 }
                 Err(e) => {
-                    eprintln!("warning: line {}: scan skipped: {e}", scan.line);
+                    eprintln!("warning: {}: scan skipped: {e}", self.at(scan.line));
                     self.tally.scans_bad_geometry += 1;
                     return Ok(());
                 }
@@ -310,7 +324,7 @@ impl Ingest<'_> {
         let dropped = match (&self.grove, &mut self.slam) {
             (Some(_), Some(slam)) => {
                 slam.process(geometry, &scan.ranges_m, scan.stamp_s, pose)
-                    .with_context(|| format!("line {}: SLAM", scan.line))?;
+                    .with_context(|| format!("{}: SLAM", self.at(scan.line)))?;
                 let corrected = slam.corrected_scan();
                 self.tally.tree_hits += corrected.trees().len() as u64;
                 self.batch.extend_from_slice(corrected.objects());
@@ -347,8 +361,8 @@ impl Ingest<'_> {
                 .record_scan(geometry, &scan.ranges_m, look_pose, scan.stamp_s)
                 .with_context(|| {
                     format!(
-                        "line {}: the looks of a scan with maximum range {} m (--looks-per-m, --range-max or --no-looks)",
-                        scan.line,
+                        "{}: the looks of a scan with maximum range {} m (--looks-per-m, --range-max or --no-looks)",
+                        self.at(scan.line),
                         super::query::coord(geometry.range_max_m())
                     )
                 })?;
@@ -471,6 +485,8 @@ pub fn run(a: &MapArgs) -> Result<()> {
         batch: Vec::new(),
         people: BTreeMap::new(),
         tally: Tally::default(),
+        input: &a.input,
+        is_bag: matches!(log.format(), LogFormat::Mcap | LogFormat::Db3),
     };
     let mut records = 0u64;
     while let Some(record) = log.next() {

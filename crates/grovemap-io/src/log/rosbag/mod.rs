@@ -103,7 +103,7 @@ pub use writer::{BagTopics, BagWriter, MAP_FRAME};
 
 use super::{
     BeamLayout, LogOptions, LogRecord, LogReport, OdomRecord, Problem, ProblemKind, ScanClock,
-    ScanRecord, push_glitch,
+    ScanRecord, check_beams, push_glitch,
 };
 use crate::error::{Error, Result};
 
@@ -563,6 +563,18 @@ impl<R> BagStream<R> {
                 Ok(transforms) => {
                     for t in transforms {
                         let pose = Pose2::new(t.x_m, t.y_m, t.yaw_rad);
+                        if !pose.is_finite() {
+                            // A NaN mount would make every scan's pose NaN, far from here.
+                            let p = Problem::new(
+                                ProblemKind::NonFinite,
+                                format!(
+                                    "topic {topic}, message {on_topic}: the transform {} -> {} is not finite ({pose:?})",
+                                    t.parent, t.child
+                                ),
+                            );
+                            self.ready.push_back(Step::Problem(index, p));
+                            continue;
+                        }
                         let seen = &mut report.transforms;
                         if seen.len() < crate::log::MAX_REPORTED_TRANSFORMS
                             || seen.contains_key(&t.child)
@@ -608,6 +620,17 @@ impl<R> BagStream<R> {
         } else {
             s.stamp_s
         };
+        // The beam layout as a text log's is checked (before the clock sees the scan): a
+        // layout beyond a turn is a bad message, not a scan to map.
+        if let Err(p) = check_beams(
+            f64::from(s.angle_min_rad),
+            f64::from(s.angle_increment_rad),
+            s.ranges_m.len(),
+            ["angle_min", "angle_increment"],
+        ) {
+            self.ready.push_back(Step::Problem(self.index, p));
+            return;
+        }
         match self.clock.admit(stamp_s, self.index) {
             Err(p) => {
                 self.ready.push_back(Step::Problem(self.index, p));
