@@ -321,10 +321,11 @@ impl Ingest<'_> {
         let Some((_, geometry)) = &self.geometry else {
             return Ok(());
         };
+        let at = self.at(scan.line);
         let dropped = match (&self.grove, &mut self.slam) {
             (Some(_), Some(slam)) => {
                 slam.process(geometry, &scan.ranges_m, scan.stamp_s, pose)
-                    .with_context(|| format!("{}: SLAM", self.at(scan.line)))?;
+                    .with_context(|| format!("{at}: SLAM"))?;
                 let corrected = slam.corrected_scan();
                 self.tally.tree_hits += corrected.trees().len() as u64;
                 self.batch.extend_from_slice(corrected.objects());
