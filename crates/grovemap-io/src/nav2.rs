@@ -187,8 +187,14 @@ pub fn check_speed_mask_settings(name: &str, params: SpeedMaskParams) -> Result<
 /// `speed_limit = base + multiplier * value`, i.e. exactly the cell value in percent, and
 /// treats 0 as "no speed limit".
 ///
+/// Both files are written in full beside their targets before either replaces its old file
+/// (see [`crate::AtomicFile`]): a failed write leaves the old pair. Two files cannot be
+/// swapped in one step, so a crash between the two renames (while the YAML is synced, after
+/// both are written) can leave the new image beside the old YAML.
+///
 /// Errors: an inconsistent grid, `name` empty or containing a path separator, `k` not a
-/// non-negative finite number, `p_min` outside `[0, 1]`, a failed write.
+/// non-negative finite number, `p_min` outside `[0, 1]`, a failed write, an output that is not
+/// a regular file.
 pub fn write_nav2_speed_mask(
     dir: &Path,
     name: &str,
@@ -213,25 +219,33 @@ pub fn write_nav2_speed_mask(
         pgm: dir.join(format!("{name}.pgm")),
         yaml: dir.join(format!("{name}.yaml")),
     };
-    crate::write_atomic(&files.pgm, |out| {
-        write!(out, "P5\n{w} {h}\n255\n")?;
-        out.write_all(&pixels)
-    })?;
+    // Both files are written and synced beside their targets before either replaces its old
+    // file, so a failed write leaves the old pair as it was; the two renames then follow each
+    // other at once.
+    let io = |path: &Path| {
+        let path = path.to_path_buf();
+        move |source| Error::Io {
+            action: "writing",
+            source,
+            path,
+        }
+    };
+    let mut pgm = crate::AtomicFile::create(&files.pgm)?;
+    write!(pgm, "P5\n{w} {h}\n255\n")
+        .and_then(|()| pgm.write_all(&pixels))
+        .map_err(io(&files.pgm))?;
     let o = probability.origin;
-    crate::write_atomic(&files.yaml, |out| {
-        writeln!(out, "image: {name}.pgm")?;
-        writeln!(out, "mode: raw")?;
-        writeln!(out, "resolution: {}", yaml_float(probability.resolution_m))?;
-        writeln!(
-            out,
-            "origin: [{}, {}, 0.0]",
-            yaml_float(o.x),
-            yaml_float(o.y)
-        )?;
-        writeln!(out, "negate: 0")?;
-        writeln!(out, "occupied_thresh: 0.65")?;
-        writeln!(out, "free_thresh: 0.25")
-    })?;
+    let mut yaml = crate::AtomicFile::create(&files.yaml)?;
+    let text = format!(
+        "image: {name}.pgm\nmode: raw\nresolution: {}\norigin: [{}, {}, 0.0]\nnegate: 0\n\
+         occupied_thresh: 0.65\nfree_thresh: 0.25\n",
+        yaml_float(probability.resolution_m),
+        yaml_float(o.x),
+        yaml_float(o.y)
+    );
+    yaml.write_all(text.as_bytes()).map_err(io(&files.yaml))?;
+    pgm.commit()?;
+    yaml.commit()?;
     Ok(files)
 }
 

@@ -1138,3 +1138,33 @@ fn bag_scans_get_the_text_logs_beam_checks_and_a_nan_transform_is_a_problem() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn a_db3_row_with_a_bad_timestamp_is_skipped_and_the_rest_is_read() {
+    let dir = Scratch::new("bad-row");
+    let path = dir.0.join("bad-row.db3");
+    std::fs::copy(bag("db3/scans/scans.db3"), &path).unwrap();
+    let (full, _) = comparable(&path, LogOptions::default());
+    {
+        let conn = rusqlite::Connection::open(&path).unwrap();
+        let changed = conn
+            .execute(
+                "UPDATE messages SET timestamp = 'abc' WHERE id = (SELECT MIN(id) + 3 FROM messages)",
+                [],
+            )
+            .unwrap();
+        assert_eq!(changed, 1);
+    }
+    let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+    let records: Vec<LogRecord> = r.by_ref().map(Result::unwrap).collect();
+    // Every message but the bad one (a pose near it may change a scan's interpolation, so only
+    // the count is compared).
+    assert_eq!(records.len(), full.len() - 1, "{:?}", r.report().problems);
+    let p = &r.report().problems;
+    assert!(
+        p.iter().any(|p| p
+            .message
+            .contains("1 messages whose id or timestamp is not an integer")),
+        "{p:?}"
+    );
+}

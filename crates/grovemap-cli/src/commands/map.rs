@@ -236,6 +236,15 @@ struct Ingest<'a> {
 }
 
 impl Ingest<'_> {
+    /// Record `line` as errors name it under the log's name: `line 12` or `message 12`.
+    fn record(&self, line: u64) -> String {
+        if self.is_bag {
+            format!("message {line}")
+        } else {
+            format!("line {line}")
+        }
+    }
+
     /// Where record `line` is, for a warning: `log.csv:12` or `run.mcap: message 12`.
     fn at(&self, line: u64) -> String {
         if self.is_bag {
@@ -321,7 +330,7 @@ impl Ingest<'_> {
         let Some((_, geometry)) = &self.geometry else {
             return Ok(());
         };
-        let at = self.at(scan.line);
+        let at = self.record(scan.line);
         let dropped = match (&self.grove, &mut self.slam) {
             (Some(_), Some(slam)) => {
                 slam.process(geometry, &scan.ranges_m, scan.stamp_s, pose)
@@ -363,7 +372,7 @@ impl Ingest<'_> {
                 .with_context(|| {
                     format!(
                         "{}: the looks of a scan with maximum range {} m (--looks-per-m, --range-max or --no-looks)",
-                        self.at(scan.line),
+                        self.record(scan.line),
                         super::query::coord(geometry.range_max_m())
                     )
                 })?;

@@ -185,6 +185,9 @@ impl Db3File {
         }
         let mut order = Vec::new();
         let mut damage = None;
+        // Rows whose id or timestamp is not an integer: skipped one by one (a bad value in a
+        // row is not a damaged table; the rows after it are read).
+        let (mut bad_rows, mut first_bad) = (0u64, String::new());
         {
             let mut stmt = conn
                 .prepare("SELECT id, timestamp FROM messages NOT INDEXED")
@@ -203,12 +206,10 @@ impl Db3File {
                     Ok(Some(row)) => match row.get(1).and_then(|t| Ok((t, row.get(0)?))) {
                         Ok(p) => order.push(p),
                         Err(e) => {
-                            damage = Some(format!(
-                                "{}: a message's id or timestamp is not an integer: {}",
-                                path.display(),
-                                sqlite_message(&e)
-                            ));
-                            break;
+                            if bad_rows == 0 {
+                                first_bad = sqlite_message(&e);
+                            }
+                            bad_rows += 1;
                         }
                     },
                     Ok(None) => break,
@@ -229,6 +230,17 @@ impl Db3File {
                     }
                 }
             }
+        }
+        if bad_rows > 0 {
+            let bad = format!(
+                "{}: {bad_rows} messages whose id or timestamp is not an integer were skipped \
+                 (the first: {first_bad})",
+                path.display()
+            );
+            damage = Some(match damage {
+                Some(d) => format!("{bad}; {d}"),
+                None => bad,
+            });
         }
         order.sort_unstable();
         Ok(Self {
