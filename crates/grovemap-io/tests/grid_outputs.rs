@@ -135,9 +135,20 @@ fn speed_mask_from_a_density_peak_is_slowest_at_the_peak() {
     let density =
         DensityGrid::from_values(GridSpec::new(origin, res, w, h).unwrap(), values).unwrap();
     let p = collision_probability_grid(&density, 0.6).unwrap();
-    // A 3 x 3 cell (0.6 m) square holds about erf(0.3 / (0.3 sqrt 2))^2 = 0.466 of the mass.
+    // A 3 x 3 cell (0.6 m) square over the grid's cell-centre values: the midpoint sum
+    // (sum over k = -1, 0, 1 of res phi(k res / 0.3) / 0.3)^2 = 0.478715 (the continuum's
+    // erf(1 / sqrt 2)^2 is 0.466), exact to rounding.
+    let phi = |z: f64| (-z * z / 2.0).exp() / (2.0 * std::f64::consts::PI).sqrt();
+    let side: f64 = (-1..=1)
+        .map(|k| res * phi(f64::from(k) * res / 0.3) / 0.3)
+        .sum();
     let peak = p.values()[5 * w + 10];
-    assert!((peak - 0.466).abs() < 0.03, "{peak}");
+    assert!(
+        (peak - side * side).abs() < 1e-12,
+        "{peak} against {}",
+        side * side
+    );
+    assert!((side * side - 0.478715).abs() < 1e-6);
     let dir = temp_dir("peak");
     let params = SpeedMaskParams {
         k: 2.0,

@@ -36,7 +36,11 @@ fn circles() -> impl Strategy<Value = Vec<Circle>> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(300))]
+    // A fixed seed: every run checks the same cases (proptest draws new ones by default).
+    #![proptest_config(ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(2021),
+        ..ProptestConfig::with_cases(300)
+    })]
 
     #[test]
     fn grid_matches_brute_force(

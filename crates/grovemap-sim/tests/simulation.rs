@@ -62,7 +62,8 @@ fn odometry_drift_follows_its_model() {
     //   s2 d^3 / 3 (the walk's integral);
     // - along-track error x - d = b d - (1 + b) int E[theta^2] / 2 ds + noise: mean
     //   b d - (1 + b) (beta^2 d^3 / 3 + s2 d^2 / 2) / 2, variance about a_t d.
-    // Each mean is checked within 4 of its sample standard errors (two-sided 6e-5), and the
+    // Each mean is checked against Student's t with n - 1 degrees of freedom at a two-sided
+    // 6e-5 (the sample standard error, not the model's: 4.50 of them at n = 40), and the
     // sample spread against the model's within a factor derived from the chi-square.
     let c = OdometryConfig::default();
     let seeds = SeedTree::new(5);
@@ -101,6 +102,9 @@ fn odometry_drift_follows_its_model() {
     let n = runs as f64;
     let chi = statrs::distribution::ChiSquared::new(n - 1.0).unwrap();
     use statrs::distribution::ContinuousCDF as _;
+    let t_crit = statrs::distribution::StudentsT::new(0.0, 1.0, n - 1.0)
+        .unwrap()
+        .inverse_cdf(1.0 - 3e-5);
     let (lo, hi) = (
         (chi.inverse_cdf(5e-4) / (n - 1.0)).sqrt(),
         (chi.inverse_cdf(1.0 - 5e-4) / (n - 1.0)).sqrt(),
@@ -111,7 +115,7 @@ fn odometry_drift_follows_its_model() {
             "{what} error after {d:.1} m: mean {m:.4} m (model {mean:.4}), sd {s:.4} m (model {sd:.4})"
         );
         assert!(
-            (m - mean).abs() < 4.0 * s / n.sqrt(),
+            (m - mean).abs() < t_crit * s / n.sqrt(),
             "{what}: mean {m} against the model's {mean} (sd {s})"
         );
         assert!(

@@ -31,6 +31,16 @@ fn replicate(seed: u64, beams: usize) -> (ObservationStore, Looks) {
     replicate_with(seed, beams, beams / 4, Policy::default())
 }
 
+/// The seed of generator `role` (1 to 4) of the replicate seeded `seed`: SplitMix64's output
+/// mix of `8 seed + role`, so no two replicates (consecutive seeds) share a stream, as
+/// `seed ^ role` would (replicate 1000's hits store and replicate 1001's beams).
+fn role_seed(seed: u64, role: u64) -> u64 {
+    let mut z = seed.wrapping_mul(8).wrapping_add(role);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
+}
+
 /// [`replicate`] with the hits' quota and both stores' policy given.
 fn replicate_with(
     seed: u64,
@@ -42,18 +52,18 @@ fn replicate_with(
     let mut hits = ObservationStore::builder()
         .quota(hits_quota)
         .policy(policy)
-        .seed(seed ^ 1)
+        .seed(role_seed(seed, 1))
         .build()
         .unwrap();
     let looks_store = ObservationStore::builder()
         .quota(beams * 5 / 2)
         .policy(policy)
-        .seed(seed ^ 2)
+        .seed(role_seed(seed, 2))
         .build()
         .unwrap();
     let config = LookConfig::new(2.0, 0.1).unwrap();
-    let mut looks = Looks::new(looks_store, LookSampler::new(config, seed ^ 3));
-    let mut sampler = LookSampler::new(config, seed ^ 4);
+    let mut looks = Looks::new(looks_store, LookSampler::new(config, role_seed(seed, 3)));
+    let mut sampler = LookSampler::new(config, role_seed(seed, 4));
     let (mut hit_batch, mut look_batch) = (Vec::new(), Vec::new());
     for period in 0..beams / 100 {
         let t = period as f64 * 0.1;
@@ -95,7 +105,8 @@ fn mean_and_variance(v: &[f64]) -> (f64, f64) {
 
 /// Hits density and beam density both fall as `exp(-lambda x)`, so their kernel-smoothed
 /// ratio is exactly `lambda` and the presence is `lambda l / (1 + lambda l)` = 1/6 anywhere
-/// inside the field. Over R replicates the mean estimate must be within 3.5 standard errors
+/// inside the field. Over R replicates the mean estimate must be within `t_bound(R)` (3.66)
+/// standard errors
 /// of the mean (from the replicates' own spread) of 1/6; and the reported delta-method
 /// standard error must be the right size (the chi-square test of the replicates' variance
 /// against its mean, 0.1 % two-sided).

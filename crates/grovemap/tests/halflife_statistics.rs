@@ -457,18 +457,24 @@ fn keys_cost_eight_bytes_per_stored_observation_plus_a_record_per_cell() {
 /// `pi(t_ref) / 2` too much, so that bounds the bias. The threshold is the C-th largest key, so
 /// the estimate's relative standard deviation is `1 / sqrt(C)` (the order statistic); the
 /// tolerance adds four of them. With next to no forgetting (h = 1e9 s) `W` is the offered
-/// count, as for the equal-probability policy's `C / p`.
+/// count, as for the equal-probability policy's `C / p`. The last run stamps in Unix time
+/// (from 1.7e9 s): the probability depends on times relative to the store's time origin only.
 #[test]
 fn h_the_inclusion_probability_gives_the_recency_weighted_total() {
     let c = 2000;
-    for (h, seed) in [(1e9, 11), (20.0, 12), (5.0, 13)] {
+    for (h, seed, t0) in [
+        (1e9, 11, 0.0),
+        (20.0, 12, 0.0),
+        (5.0, 13, 0.0),
+        (20.0, 14, 1.7e9),
+    ] {
         let mut s = half_life_store(c, h, seed);
         let lambda = std::f64::consts::LN_2 / h;
         let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut times = Vec::new();
         // 100 s at 10 Hz, 300 to 700 observations a period.
         for k in 0..1000 {
-            let t = 0.1 * f64::from(k);
+            let t = t0 + 0.1 * f64::from(k);
             let n = rng.random_range(300..700);
             let batch: Vec<_> = (0..n)
                 .map(|i| Observation::new(f64::from(i) * 0.01, 0.0, t))
@@ -477,7 +483,7 @@ fn h_the_inclusion_probability_gives_the_recency_weighted_total() {
             s.insert_batch(&batch);
         }
         let t_ref = s.newest_time().unwrap();
-        assert!((t_ref - 99.9).abs() < 1e-4, "{t_ref}"); // f32 offsets
+        assert!((t_ref - t0 - 99.9).abs() < 1e-4, "{t_ref}"); // f32 offsets
         let w: f64 = times.iter().map(|&t| (-lambda * (t_ref - t)).exp()).sum();
         let pi = s.inclusion_probability(t_ref);
         let estimate = c as f64 / pi;

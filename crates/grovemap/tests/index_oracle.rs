@@ -28,7 +28,11 @@ fn sorted(mut v: Vec<(f64, f64)>) -> Vec<(f64, f64)> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(256))]
+    // A fixed seed: every run checks the same cases (proptest draws new ones by default).
+    #![proptest_config(ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(2020),
+        ..ProptestConfig::with_cases(256)
+    })]
 
     #[test]
     fn window_queries_match_brute_force(

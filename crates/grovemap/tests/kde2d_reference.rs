@@ -130,23 +130,27 @@ fn kde2d_matches_kde_diffusion() {
             peak_err / max,
             min_err / max,
         );
+        // Rounding only: the bandwidth is the same root from the same Brent iterates as the
+        // reference's, and the DCTs sum in another order, whose relative error grows like
+        // u log2(N) (N <= 1024^2 cells: 20 u = 4.4e-15). TOL is 200 times that.
+        const TOL: f64 = 1e-12;
         assert!(
-            rel_x < 1e-6 && rel_y < 1e-6,
+            rel_x < TOL && rel_y < TOL,
             "{}: bandwidth ({hx}, {hy}) vs {:?}",
             case.name,
             case.bandwidth
         );
         assert!(
-            worst < 1e-6 * max,
+            worst < TOL * max,
             "{}: density error {worst:e} (max {max})",
             case.name
         );
         assert!(
-            max_err < 1e-6 * max && peak_err < 1e-6 * max,
+            max_err < TOL * max && peak_err < TOL * max,
             "{}: peak",
             case.name
         );
-        assert!(min_err < 1e-6 * max, "{}: minimum", case.name);
+        assert!(min_err < TOL * max, "{}: minimum", case.name);
         assert_eq!(r.points_total(), case.points.len());
     }
 }

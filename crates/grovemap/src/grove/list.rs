@@ -346,7 +346,11 @@ mod tests {
     }
 
     proptest! {
-        #![proptest_config(ProptestConfig::with_cases(400))]
+        // A fixed seed: every run checks the same cases (proptest draws new ones by default).
+    #![proptest_config(ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(2019),
+        ..ProptestConfig::with_cases(400)
+    })]
 
         #[test]
         fn nearest_matches_brute_force(

@@ -376,6 +376,11 @@ mod tests {
     use std::f64::consts::{FRAC_PI_2, PI};
 
     proptest! {
+        // A fixed seed: every run checks the same cases (proptest draws new ones by default).
+        #![proptest_config(ProptestConfig {
+            rng_seed: proptest::test_runner::RngSeed::Fixed(2030),
+            ..ProptestConfig::default()
+        })]
         #[test]
         fn paper_convention_is_the_papers_formula(
             x in -100.0f64..100.0, y in -100.0f64..100.0, theta in -7.0f64..7.0,

@@ -481,9 +481,11 @@ pub(crate) mod tests {
             worst = worst.max((z + mount.coords - c).norm());
         }
         // At 8 m the trunk spans >= 5 beams of 0.25 degree; the fixed-radius fit's centre error
-        // is about the mean range error, sd / sqrt(n) <= 0.0045 m, plus a lateral error of the
-        // same order: 4 sd of the worst case over 100 draws is 0.02 m.
-        assert!(worst < 0.02, "worst centre error {worst} m");
+        // is about the mean range error, sd / sqrt(n) <= s = 0.0045 m, plus a lateral error of
+        // the same order. The norm of a 2-D error of s per axis exceeds r with probability
+        // exp(-r^2 / (2 s^2)) (Rayleigh); for the worst of 100 draws to exceed r with
+        // probability 1e-3 at most, r = s sqrt(2 ln(100 / 1e-3)) = 0.0216 m.
+        assert!(worst < 0.0216, "worst centre error {worst} m");
     }
 
     #[test]
