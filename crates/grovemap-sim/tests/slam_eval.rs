@@ -48,7 +48,11 @@ fn slam_beats_dead_reckoning_and_the_nominal_map() {
 
     // Every tree is seen many times: its estimate's error is about the pose error (below the
     // single-tree bound) plus range noise averaged over >= 10 detections (0.03 / sqrt(10) m);
-    // the nominal map's error is the planted noise, sqrt(2) sd RMS.
+    // the nominal map's error is the planted noise, sqrt(2) sd RMS. Over the 40 trees' 80
+    // coordinates its square is sd^2 chi^2(80) / 40, so the RMS over its expectation is
+    // sqrt(chi^2(80) / 80), of standard deviation 1 / sqrt(160) = 0.079: 0.3 is 3.8 of them
+    // (two-sided 1.5e-4). The SLAM bounds below are not statistical: they are regression
+    // bounds on one seeded run, each with a wide margin on it.
     let t = r.trees_observed;
     assert_eq!(t.trees, 40);
     assert!(

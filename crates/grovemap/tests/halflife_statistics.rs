@@ -245,18 +245,21 @@ fn f_large_n_survival_matches_a_brute_force_oracle() {
     // Dispersion of the per-run counts relative to multinomial (must not exceed it much, or
     // the chi-square reference would be liberal): sum_b var_b / (mean_b (1 - mean_b / C)).
     let n = per_run.len() as f64;
-    let mut dispersion = 0.0;
+    let (mut dispersion, mut kurtosis) = (0.0, 0.0f64);
     for b in 0..BINS {
         let m = per_run.iter().map(|r| r[b]).sum::<f64>() / n;
         let v = per_run.iter().map(|r| (r[b] - m).powi(2)).sum::<f64>() / (n - 1.0);
         dispersion += v / (m * (1.0 - m / C as f64));
+        kurtosis = kurtosis.max(1.0 / m);
     }
     dispersion /= BINS as f64;
-    // Each bin's variance ratio estimated from n runs has standard deviation sqrt(2 / (n - 1))
-    // when the counts are near normal (means of hundreds here); the mean of BINS such ratios
-    // has at most that, whatever their correlation. One-sided at LEVEL: 1 + z sqrt(2/(n-1)).
+    // Each bin's variance ratio estimated from n runs has standard deviation
+    // sqrt((2 + k) / (n - 1)), k the counts' excess kurtosis: about 1 / m for counts of mean m
+    // (Poisson's; the per-run means here run from about 2 to 25, so k is not negligible), the
+    // largest of the bins taken. The mean of BINS such ratios has at most that standard
+    // deviation, whatever their correlation. One-sided at LEVEL: 1 + z sqrt((2 + k)/(n - 1)).
     let z = statrs::distribution::Normal::standard().inverse_cdf(1.0 - LEVEL);
-    let limit = 1.0 + z * (2.0 / (n - 1.0)).sqrt();
+    let limit = 1.0 + z * ((2.0 + kurtosis) / (n - 1.0)).sqrt();
     eprintln!("(f) dispersion relative to multinomial {dispersion:.3} (limit {limit:.3})");
     assert!(dispersion < limit, "dispersion {dispersion} >= {limit}");
     // That survival decays with age is part of the chi-square against the oracle above: the

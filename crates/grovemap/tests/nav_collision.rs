@@ -94,8 +94,9 @@ fn the_rotated_closed_form_matches_brute_force_integration() {
     assert!((rotated - kde.probability_exact(&rect)).abs() < 1e-9);
 }
 
-/// The population standard deviation of the density over the rectangle (a fine lattice).
-fn density_sd(kde: &Kde<'_>, pose: &Pose2, area: &CollisionArea) -> f64 {
+/// The population standard deviation and excess kurtosis of the density over the rectangle
+/// (a fine lattice).
+fn density_sd(kde: &Kde<'_>, pose: &Pose2, area: &CollisionArea) -> (f64, f64) {
     let n = 100;
     let vals: Vec<f64> = (0..n * n)
         .map(|k| {
@@ -105,7 +106,9 @@ fn density_sd(kde: &Kde<'_>, pose: &Pose2, area: &CollisionArea) -> f64 {
         })
         .collect();
     let mean = vals.iter().sum::<f64>() / vals.len() as f64;
-    (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / vals.len() as f64).sqrt()
+    let moment = |k: i32| vals.iter().map(|v| (v - mean).powi(k)).sum::<f64>() / vals.len() as f64;
+    let var = moment(2);
+    (var.sqrt(), moment(4) / (var * var) - 3.0)
 }
 
 #[test]
@@ -130,7 +133,8 @@ fn random_and_lattice_estimates_agree_with_the_exact_integral_on_an_axis_aligned
     // 1/6 (the binomial tail of 1/9 past 1/6 over 400 runs is below 1e-3).
     let n = 25;
     let m = 400;
-    let sigma = area.area_m2() * density_sd(&kde, &pose, &area) / (n as f64).sqrt();
+    let (sd_f, kurtosis_f) = density_sd(&kde, &pose, &area);
+    let sigma = area.area_m2() * sd_f / (n as f64).sqrt();
     let est: Vec<f64> = (0..m)
         .map(|_| {
             collision_probability(
@@ -153,6 +157,18 @@ fn random_and_lattice_estimates_agree_with_the_exact_integral_on_an_axis_aligned
         .filter(|e| (*e - exact).abs() > 3.0 * sigma)
         .count();
     assert!(beyond <= m / 6, "{beyond} of {m} beyond 3 sigma");
+    // The spread itself (the checks above barely see a wrong variance): the sample variance
+    // of M estimates over sigma^2 has standard deviation sqrt((2 + k) / (M - 1)), k the
+    // estimate's excess kurtosis, the density's over n (a mean of n independent samples).
+    // Two-sided 1e-3: within 3.29 of those.
+    let s2 = est.iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (m as f64 - 1.0);
+    let spread = ((2.0 + kurtosis_f / n as f64) / (m as f64 - 1.0)).sqrt();
+    assert!(
+        (s2 / (sigma * sigma) - 1.0).abs() < 3.29 * spread,
+        "variance ratio {} (allowed 1 +- {})",
+        s2 / (sigma * sigma),
+        3.29 * spread
+    );
 
     // Lattice: the midpoint rule's error is at most A (dx^2 + dy^2) max|f_xx, f_yy| / 24, and
     // |d^2 f / dx^2| <= phi_h(0)^2 / h^2 = 1 / (2 pi h^4) for a Gaussian KDE (each kernel's
