@@ -626,3 +626,27 @@ fn an_append_whose_map_was_replaced_meanwhile_is_not_written() {
         );
     }
 }
+
+#[test]
+fn append_refuses_a_map_with_sections_this_build_does_not_know() {
+    let dir = scratch("append-sections");
+    let log = scans(&dir);
+    let map = dir.join("m.grovemap");
+    grovemap_ok(&["map", "--input", s(&log), "--out", s(&map)]);
+    // A newer grovemap's optional section "note", the checksum resealed.
+    let bytes = std::fs::read(&map).unwrap();
+    let mut b = bytes[..bytes.len() - 4].to_vec();
+    b.extend_from_slice(b"note");
+    b.extend_from_slice(&8u64.to_le_bytes());
+    b.extend_from_slice(b"precious");
+    let crc = crc32fast::hash(&b);
+    b.extend_from_slice(&crc.to_le_bytes());
+    std::fs::write(&map, &b).unwrap();
+    // Readers skip it; an append, which would save the map without it, refuses.
+    grovemap_ok(&["info", s(&map)]);
+    refused(
+        &["map", "--input", s(&log), "--out", s(&map), "--append"],
+        &["sections this grovemap does not know (note)"],
+    );
+    assert_eq!(std::fs::read(&map).unwrap(), b, "the map is untouched");
+}

@@ -40,7 +40,9 @@ pub use log::{
     MAX_REPORTED_TRANSFORMS, MAX_TIME_S, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
     UNUSABLE_RATIO, sniff_format, write_scan_csv_header, write_scan_csv_line,
 };
-pub use mapfile::{MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, save_map};
+pub use mapfile::{
+    MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, load_map_and_skipped, save_map,
+};
 pub use nav2::{
     SpeedMaskFiles, SpeedMaskParams, UNKNOWN_MASK_VALUE, check_speed_mask_settings,
     collision_probability_grid, speed_limit_percent, write_nav2_speed_mask,

@@ -137,12 +137,21 @@ pub fn save_map(path: &Path, map: &ObjectMap) -> Result<()> {
 /// were expected and found); its checksum does not match; its contents are inconsistent
 /// (a value out of range, an unknown required section).
 pub fn load_map(path: &Path) -> Result<ObjectMap> {
+    load_map_and_skipped(path).map(|(map, _)| map)
+}
+
+/// [`load_map`], and the tags of the optional sections the file holds that this build does
+/// not know (a newer grovemap's additions) and skipped: [`save_map`] of the map would not
+/// write them again, so a caller that replaces the file (an append) should refuse or warn.
+///
+/// Errors: as [`load_map`].
+pub fn load_map_and_skipped(path: &Path) -> Result<(ObjectMap, Vec<String>)> {
     let bytes = std::fs::read(path).map_err(|source| Error::Io {
         action: "reading",
         source,
         path: path.to_path_buf(),
     })?;
-    decode_map(&bytes, path)
+    decode(&bytes, path)
 }
 
 /// The bytes of the map file of `map` (what [`save_map`] writes).
@@ -273,6 +282,11 @@ impl Le<'_> {
 /// Decodes the bytes of a map file (see [`load_map`] for the errors); `path` only names the
 /// source in errors.
 pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
+    decode(bytes, path).map(|(map, _)| map)
+}
+
+/// [`decode_map`], and the tags of the optional sections it skipped.
+fn decode(bytes: &[u8], path: &Path) -> Result<(ObjectMap, Vec<String>)> {
     let found = bytes.len() as u64;
     let truncated = |expected: u64| Error::TruncatedMap {
         expected,
@@ -338,7 +352,13 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
         .unwrap_or(u64::MAX);
     if stored != computed {
         return Err(match claimed_len(bytes, expected) {
-            Some(claimed) if claimed > found => truncated(claimed),
+            Some(Claimed::Length(claimed)) if claimed > found => truncated(claimed),
+            Some(Claimed::Trailing(end)) => invalid(format!(
+                "{} bytes follow the end of the map (its checksum matches at byte {end}): \
+                 something was appended to the file; the map before them is intact (truncate \
+                 the file to {end} bytes to read it)",
+                found - end
+            )),
             _ => checksum(),
         });
     }
@@ -413,13 +433,15 @@ pub fn decode_map(bytes: &[u8], path: &Path) -> Result<ObjectMap> {
     map.set_grove(found_sections.grove);
     map.set_grid(found_sections.grid);
     map.set_looks(found_sections.looks);
-    Ok(map)
+    Ok((map, found_sections.skipped))
 }
 
 /// The length a file whose columns end at `columns_end - 4` claims, walking its section
 /// headers (untrusted: only used to tell a cut file from a damaged one once the checksum has
-/// failed). `None` when a section header is implausible (it is then a damaged file).
-fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<u64> {
+/// failed), or where a whole map ends before the file does (bytes appended to it: the CRC of
+/// what comes before a section boundary matches the 4 bytes there). `None` when a section
+/// header is implausible (it is then a damaged file).
+fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<Claimed> {
     let found = bytes.len() as u64;
     // Where the next section starts; a file ends with the 4 bytes of its CRC.
     let mut at = columns_end.checked_sub(4)?;
@@ -428,10 +450,14 @@ fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<u64> {
         if end >= found {
             // Walked exactly to the CRC (a damaged file), or something claims bytes beyond
             // the end (a cut one).
-            return Some(end);
+            return Some(Claimed::Length(end));
+        }
+        let i = at as usize; // < found - 4
+        if crc32fast::hash(&bytes[..i]) == Le(bytes).u32(i) {
+            return Some(Claimed::Trailing(end));
         }
         if found - end < 12 {
-            return Some(end + 12); // cut inside a section header
+            return Some(Claimed::Length(end + 12)); // cut inside a section header
         }
         let i = at as usize; // < found
         if !bytes[i..i + 4].iter().all(u8::is_ascii_alphanumeric) {
@@ -441,6 +467,14 @@ fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<u64> {
         len.copy_from_slice(&bytes[i + 4..i + 12]);
         at = at.checked_add(12)?.checked_add(u64::from_le_bytes(len))?;
     }
+}
+
+/// What a damaged file's section headers say of its length (see [`claimed_len`]).
+enum Claimed {
+    /// The file should have this many bytes.
+    Length(u64),
+    /// A whole map ends at this byte, before the end of the file.
+    Trailing(u64),
 }
 
 /// The store snapshot of a file whose length covers `n` records (checked).
@@ -572,6 +606,8 @@ struct Sections {
     grid: Option<GridSpec>,
     looks: Option<Looks>,
     keys: Option<Vec<f64>>,
+    /// The tags of the optional sections this build does not know, skipped.
+    skipped: Vec<String>,
 }
 
 /// Walks the sections after the columns: reads the grove, grid, looks and key sections, skips
@@ -618,6 +654,8 @@ fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
             );
         } else if !tag[0].is_ascii_lowercase() {
             return Err(SectionError::Unknown(name));
+        } else {
+            out.skipped.push(name);
         }
         rest = &rest[12 + len as usize..];
     }

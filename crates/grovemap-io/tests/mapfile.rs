@@ -197,6 +197,25 @@ fn every_truncation_is_detected() {
     );
 }
 
+#[test]
+fn bytes_appended_to_a_map_are_named_as_such() {
+    for map in [small(), crash_maps()[1].clone()] {
+        let good = encode_map(&map);
+        for extra in [1usize, 7, 64] {
+            let mut b = good.clone();
+            b.extend(std::iter::repeat_n(0xa5, extra));
+            let e = decode_map(&b, Path::new("grown.grovemap")).unwrap_err();
+            let text = e.to_string();
+            assert!(
+                matches!(e, Error::InvalidMap { .. })
+                    && text.contains(&format!("{extra} bytes follow the end of the map"))
+                    && text.contains(&format!("truncate the file to {} bytes", good.len())),
+                "{text}"
+            );
+        }
+    }
+}
+
 /// `bytes` with its checksum recomputed after an edit.
 fn reseal(mut bytes: Vec<u8>) -> Vec<u8> {
     let n = bytes.len() - 4;

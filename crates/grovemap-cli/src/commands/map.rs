@@ -154,7 +154,26 @@ fn start_map(a: &MapArgs) -> Result<ObjectMap> {
                 "not there"
             }
         );
-        let map = super::load_map(&a.out).context("--append needs an existing map in --out")?;
+        let (map, skipped) = match grovemap_io::load_map_and_skipped(&a.out) {
+            Ok(loaded) => loaded,
+            // The error as the other commands give it (with a hint for a log given as a map).
+            Err(_) => {
+                let e = super::load_map(&a.out)
+                    .err()
+                    .unwrap_or_else(|| anyhow::anyhow!("{}: could not be read", a.out.display()));
+                return Err(e.context("--append needs an existing map in --out"));
+            }
+        };
+        // Sections a newer grovemap wrote would be lost on saving: refuse rather than drop.
+        if !skipped.is_empty() {
+            bail!(
+                "{} holds sections this grovemap does not know ({}), written by a newer one: \
+                 appending would save the map without them; append with the grovemap that \
+                 wrote it",
+                a.out.display(),
+                skipped.join(", ")
+            );
+        }
         if a.looks.no_looks && map.looks().is_some() {
             bail!(
                 "--no-looks with --append: {} records looks (observation effort), and dropping \

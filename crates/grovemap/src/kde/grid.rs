@@ -43,7 +43,8 @@ impl GridSpec {
     /// cells along x and `height` along y.
     ///
     /// Errors: a non-finite origin, a resolution that is not positive and finite, a zero
-    /// dimension or more than [`MAX_GRID_CELLS`] cells.
+    /// dimension or more than [`MAX_GRID_CELLS`] cells, an origin so far from zero that the
+    /// cells' edges cannot be told apart in `f64` (the cell width there off by 1e-6 of it).
     pub fn new(origin: Point2, resolution_m: f64, width: usize, height: usize) -> Result<Self> {
         finite("grid origin x", origin.x)?;
         finite("grid origin y", origin.y)?;
@@ -65,6 +66,20 @@ impl GridSpec {
             what: "grid extent",
             value: far.x.max(far.y),
         })?;
+        // Far from zero the cells must still be told apart: at |x| = 1e300 adding a cell
+        // changes nothing, and the grid would be a window of zero width.
+        for (name, o, span, n) in [
+            ("grid origin x", origin.x, far.x - origin.x, width),
+            ("grid origin y", origin.y, far.y - origin.y, height),
+        ] {
+            if ((span / n as f64) / resolution_m - 1.0).abs() > 1e-6 {
+                return Err(Error::InvalidParameter {
+                    name,
+                    value: o,
+                    expected: "a coordinate at which the grid's cells stay distinct (|x| far below resolution_m / 1e-16)",
+                });
+            }
+        }
         Ok(Self {
             origin,
             extent,
@@ -491,6 +506,38 @@ mod tests {
 
     use rand::rngs::Xoshiro256PlusPlus;
     use rand::{RngExt as _, SeedableRng as _};
+
+    #[test]
+    fn a_grid_whose_cells_cannot_be_told_apart_is_refused() {
+        for o in [1e300, -1e300, 1e20] {
+            let e = GridSpec::new(Point2::new(o, 0.0), 0.25, 200, 200).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    Error::InvalidParameter {
+                        name: "grid origin x",
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+            let e = GridSpec::new(Point2::new(0.0, o), 0.25, 200, 200).unwrap_err();
+            assert!(
+                matches!(
+                    e,
+                    Error::InvalidParameter {
+                        name: "grid origin y",
+                        ..
+                    }
+                ),
+                "{e}"
+            );
+        }
+        // Far but resolvable (UTM northings, a geographic origin in metres) is fine.
+        for o in [5.8e6, 1e9, -3e7] {
+            assert!(GridSpec::new(Point2::new(o, o), 0.05, 1000, 1000).is_ok());
+        }
+    }
 
     #[test]
     fn bounding_box_matches_a_plain_fold_and_names_non_finite_points() {
