@@ -570,10 +570,12 @@ pub struct MapArgs {
     /// trees, such as an office).
     #[arg(long, value_name = "GROVE.TOML|TREES.CSV")]
     pub grove: Option<PathBuf>,
-    /// Trunk radius of the trees of a --grove CSV, metres (a TOML grove gives its own).
-    #[arg(long, default_value_t = 0.15, value_parser = crate::flags::non_negative)]
+    /// Trunk radius of the trees of a --grove CSV, metres (a TOML grove gives its own; with
+    /// --append and no --grove the stored grove's applies).
+    #[arg(long, default_value_t = 0.15, value_parser = crate::flags::non_negative, requires = "grove")]
     pub trunk_radius: f64,
-    /// Classification threshold delta beyond the bark, metres (paper, Section 4).
+    /// Classification threshold delta beyond the bark, metres (paper, Section 4). The map
+    /// file does not keep it: with --append, give the one the earlier logs were mapped with.
     #[arg(long, default_value_t = 0.3, value_parser = crate::flags::positive)]
     pub delta: f64,
     /// Store settings (not with --append: the map's own carry on).
