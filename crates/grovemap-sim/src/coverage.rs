@@ -381,6 +381,9 @@ pub fn run_coverage_recorded(
                     p.y,
                     grovemap::wrap_angle(robot.theta_rad - last_pose.theta_rad),
                 ),
+                // The coverage run's odometry is the truth.
+                odom_covariance: nalgebra::Matrix3::zeros(),
+                odom_increment_variance: [0.0; 2],
                 ranges_m: std::mem::take(&mut noisy),
             };
             on_scan(&frame);

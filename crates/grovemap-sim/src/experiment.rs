@@ -402,10 +402,14 @@ impl MappingRun {
                     true_pose,
                     odom_pose,
                     odom_increment,
+                    odom_covariance,
+                    odom_increment_variance,
                     ranges_m,
                 } = frame;
                 (last.t_s, last.true_pose, last.odom_pose) = (*t_s, *true_pose, *odom_pose);
                 last.odom_increment = *odom_increment;
+                last.odom_covariance = *odom_covariance;
+                last.odom_increment_variance = *odom_increment_variance;
                 last.ranges_m.clone_from(ranges_m);
             }
             None => self.last_frame = Some(frame.clone()),

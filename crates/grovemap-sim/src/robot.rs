@@ -2,6 +2,7 @@
 //! and wheel odometry with drift.
 
 use grovemap::{Pose2, Real, wrap_angle};
+use nalgebra::Matrix3;
 use rand::rngs::Xoshiro256PlusPlus;
 use rand_distr::{Distribution as _, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -214,12 +215,18 @@ impl OdometryConfig {
     }
 }
 
-/// Integrated wheel odometry: the robot's belief of its pose from measured increments.
+/// Integrated wheel odometry: the robot's belief of its pose from measured increments, and
+/// the covariance an odometry node would publish with it.
 #[derive(Debug, Clone)]
 pub struct Odometry {
     config: OdometryConfig,
     pose: Pose2,
     rng: Xoshiro256PlusPlus,
+    /// Covariance of `(x, y, theta)`, propagated step by step (see [`Odometry::covariance`]).
+    cov: Matrix3<Real>,
+    /// Variances of the measured distance and rotation summed since the last
+    /// [`Odometry::take_increment_variance`].
+    increment_var: [Real; 2],
 }
 
 impl Odometry {
@@ -229,12 +236,38 @@ impl Odometry {
     /// bias.
     pub fn new(config: OdometryConfig, pose: Pose2, rng: Xoshiro256PlusPlus) -> Result<Self> {
         config.validate()?;
-        Ok(Self { config, pose, rng })
+        Ok(Self {
+            config,
+            pose,
+            rng,
+            cov: Matrix3::zeros(),
+            increment_var: [0.0; 2],
+        })
     }
 
     /// The integrated odometry pose.
     pub fn pose(&self) -> Pose2 {
         self.pose
+    }
+
+    /// The covariance of [`Odometry::pose`] `(x, y, theta)` from the start (exact there), as
+    /// the first-order propagation of each step's noise: with the midpoint step
+    /// `x' = x + ds cos m`, `y' = y + ds sin m`, `theta' = theta + dtheta`,
+    /// `m = theta + dtheta / 2`, `P' = F P F^T + G Q G^T` where `F` and `G` are the step's
+    /// Jacobians in the state and in `(ds, dtheta)` and `Q = diag(alpha_trans |ds|,
+    /// alpha_rot |dtheta| + alpha_rot_per_m |ds|)`, the variances the step's noise was drawn
+    /// with (at the true increments), the Jacobians at the measured ones. The biases are not
+    /// in it: like a real base's calibration errors, they are what the covariance does not
+    /// know.
+    pub fn covariance(&self) -> Matrix3<Real> {
+        self.cov
+    }
+
+    /// The variances of the measured distance and rotation summed over the steps since the
+    /// previous call (then reset): `(var ds, var dtheta)` of the motion over that span, from
+    /// which a twist's covariance follows (divided by the span squared).
+    pub fn take_increment_variance(&mut self) -> [Real; 2] {
+        std::mem::take(&mut self.increment_var)
     }
 
     /// Measures one step's true increments and integrates them; returns the measured
@@ -247,6 +280,19 @@ impl Odometry {
         let dth = dtheta_rad * (1.0 + c.rot_scale_bias)
             + c.heading_bias_rad_per_m * ds_m.abs()
             + z2 * (c.alpha_rot * dtheta_rad.abs() + c.alpha_rot_per_m * ds_m.abs()).sqrt();
+        // The variances the noise was drawn with (at the true increments: at the measured
+        // ones, the heading noise of a straight run would count again as turning).
+        let q = [
+            c.alpha_trans_m * ds_m.abs(),
+            c.alpha_rot * dtheta_rad.abs() + c.alpha_rot_per_m * ds_m.abs(),
+        ];
+        let (sin, cos) = (self.pose.theta_rad + 0.5 * dth).sin_cos();
+        let f = Matrix3::new(1.0, 0.0, -ds * sin, 0.0, 1.0, ds * cos, 0.0, 0.0, 1.0);
+        let g = nalgebra::Matrix3x2::new(cos, -0.5 * ds * sin, sin, 0.5 * ds * cos, 0.0, 1.0);
+        let q_m = nalgebra::Matrix2::new(q[0], 0.0, 0.0, q[1]);
+        self.cov = f * self.cov * f.transpose() + g * q_m * g.transpose();
+        self.increment_var[0] += q[0];
+        self.increment_var[1] += q[1];
         self.pose = advance(self.pose, ds, dth);
         (ds, dth)
     }

@@ -25,6 +25,12 @@ pub struct SimFrame {
     /// The odometry motion since the previous frame (or since the start), in the previous
     /// frame's odometry pose: `prev^-1 * odom_pose`, heading difference wrapped.
     pub odom_increment: Pose2,
+    /// The covariance of `odom_pose` `(x, y, theta)` as the odometry propagates it (see
+    /// [`crate::Odometry::covariance`]; zero for perfect odometry).
+    pub odom_covariance: nalgebra::Matrix3<Real>,
+    /// The variances of the measured distance and rotation of `odom_increment`, m^2 and
+    /// rad^2 (see [`crate::Odometry::take_increment_variance`]).
+    pub odom_increment_variance: [Real; 2],
     /// One range per beam in the paper's bearing order (0 = right ... pi = left), metres;
     /// `range_max_m` where nothing was hit. Feed them with
     /// [`Laser::geometry`] to the core's scan pipeline.
@@ -295,6 +301,8 @@ impl Simulation {
             true_pose: pose,
             odom_pose: odom,
             odom_increment: Pose2::new(p.x, p.y, wrap_angle(odom.theta_rad - prev.theta_rad)),
+            odom_covariance: self.odom.covariance(),
+            odom_increment_variance: self.odom.take_increment_variance(),
             ranges_m: ranges,
         }
     }

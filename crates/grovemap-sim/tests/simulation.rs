@@ -421,3 +421,76 @@ fn a_command_that_is_not_finite_is_refused_and_advances_nothing() {
     sim.tick_commanded(0.3, 0.1).unwrap();
     assert!(sim.true_pose().is_finite() && sim.time_s() > t);
 }
+
+/// The odometry's published covariance is the spread of its pose over seeds: R runs of one
+/// true motion (20 m straight, a quarter turn of 5 m radius, 10 m straight), each with its
+/// own noise. About the runs' mean (the biases move every run alike), the sample variance of
+/// each of x, y and theta, times (R - 1) over the propagated variance, is chi-square with
+/// R - 1 degrees of freedom to first order (the noise is small: 1 cm per metre); two-sided
+/// 1e-3 for each of the three (Bonferroni). And the correlation of x and y with theta, which
+/// the propagation alone gives, within 3.3 / sqrt(R) (Fisher) of the sample's.
+#[test]
+fn the_odometry_covariance_is_the_spread_of_its_pose_over_seeds() {
+    use nalgebra::{Matrix3, Vector3};
+    use statrs::distribution::{ChiSquared, ContinuousCDF as _};
+    let runs = 1000usize;
+    let seeds = SeedTree::new(77);
+    let dt = 0.01;
+    let mut motion: Vec<(f64, f64)> = Vec::new();
+    let v = 0.5;
+    motion.extend(std::iter::repeat_n((v * dt, 0.0), 4000));
+    motion.extend(std::iter::repeat_n(
+        (v * dt, v * dt / 5.0),
+        (std::f64::consts::FRAC_PI_2 / (v * dt / 5.0)).round() as usize,
+    ));
+    motion.extend(std::iter::repeat_n((v * dt, 0.0), 2000));
+    let (mut poses, mut covs) = (Vec::new(), Vec::new());
+    for k in 0..runs {
+        let mut odom = Odometry::new(
+            OdometryConfig::default(),
+            Pose2::identity(),
+            seeds.rng("odometry", k as u64),
+        )
+        .unwrap();
+        for &(ds, dth) in &motion {
+            odom.integrate(ds, dth);
+        }
+        let p = odom.pose();
+        poses.push(Vector3::new(p.x_m, p.y_m, p.theta_rad));
+        covs.push(odom.covariance());
+    }
+    let n = runs as f64;
+    let mean = poses.iter().sum::<Vector3<f64>>() / n;
+    let sample = poses
+        .iter()
+        .map(|p| (p - mean) * (p - mean).transpose())
+        .sum::<Matrix3<f64>>()
+        / (n - 1.0);
+    let model = covs.iter().sum::<Matrix3<f64>>() / n;
+    let chi = ChiSquared::new(n - 1.0).unwrap();
+    let (lo, hi) = (
+        chi.inverse_cdf(1e-3 / 6.0),
+        chi.inverse_cdf(1.0 - 1e-3 / 6.0),
+    );
+    for (i, name) in ["x", "y", "theta"].iter().enumerate() {
+        let stat = (n - 1.0) * sample[(i, i)] / model[(i, i)];
+        eprintln!(
+            "{name}: sample sd {:.4}, propagated {:.4}",
+            sample[(i, i)].sqrt(),
+            model[(i, i)].sqrt()
+        );
+        assert!(
+            (lo..hi).contains(&stat),
+            "{name}: chi-square {stat:.1} outside [{lo:.1}, {hi:.1}]"
+        );
+    }
+    for i in 0..2 {
+        let corr = |m: &Matrix3<f64>| m[(i, 2)] / (m[(i, i)] * m[(2, 2)]).sqrt();
+        let (s, m) = (corr(&sample), corr(&model));
+        eprintln!("corr({i}, theta): sample {s:.3}, propagated {m:.3}");
+        assert!(
+            (s.atanh() - m.atanh()).abs() < 3.3 / (n - 3.0).sqrt(),
+            "corr {i}: {s} vs {m}"
+        );
+    }
+}

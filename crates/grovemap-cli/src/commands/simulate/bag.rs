@@ -139,8 +139,17 @@ impl BagRecorder {
                 .collect(),
         };
         let context = || format!("--bag {}", self.path.display());
+        // The odometry's own uncertainty, as a base's odometry node publishes it: the pose's
+        // propagated covariance, and the twist's from the increment's variances over the
+        // scan period (v = ds / dt, w = dtheta / dt; the two noises are independent).
+        let c = f.odom_covariance;
+        let [var_ds, var_dth] = f.odom_increment_variance;
+        let cov = grovemap_io::rosbag::PlanarCovariance {
+            pose: std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)])),
+            twist: [[var_ds / (dt * dt), 0.0], [0.0, var_dth / (dt * dt)]],
+        };
         self.writer
-            .write_odometry(f.t_s, f.odom_pose, v, w)
+            .write_odometry_with_covariance(f.t_s, f.odom_pose, v, w, &cov)
             .with_context(context)?;
         // The same pose on /tf, as a robot's odometry node broadcasts it: RViz, Nav2 and
         // `ros2 bag play` users get the odom -> base_link -> laser tree without a relay.

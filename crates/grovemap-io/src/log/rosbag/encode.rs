@@ -147,12 +147,47 @@ pub fn encode_laser_scan(scan: &LaserScanMsg, scan_time_s: f32) -> Vec<u8> {
 /// Encodes a `nav_msgs/msg/Odometry` with the pose of `p` (`parent -> child`), zero
 /// covariances and the twist `(v_mps, 0, 0)`, `(0, 0, w_rad_s)` in the child frame.
 pub fn encode_odometry(p: &StampedPose, v_mps: f64, w_rad_s: f64) -> Vec<u8> {
+    encode_odometry_with_covariance(p, v_mps, w_rad_s, &PlanarCovariance::default())
+}
+
+/// The covariances of a planar odometry: the pose's `(x, y, yaw)` and the twist's
+/// `(v, w)` (forward speed, turn rate), as [`encode_odometry_with_covariance`] writes them
+/// into the message's 6 x 6 matrices (rows and columns `x, y, z, roll, pitch, yaw`; the
+/// twist's `v` on `x`, `w` on `yaw`). The other entries are 0: a planar base moves in the
+/// plane exactly.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PlanarCovariance {
+    /// Covariance of the pose's `(x, y, yaw)`: m^2, m rad, rad^2.
+    pub pose: [[f64; 3]; 3],
+    /// Covariance of the twist's `(v, w)`: (m/s)^2, m rad / s^2, (rad/s)^2.
+    pub twist: [[f64; 2]; 2],
+}
+
+/// [`encode_odometry`] with the covariances of `cov`.
+pub fn encode_odometry_with_covariance(
+    p: &StampedPose,
+    v_mps: f64,
+    w_rad_s: f64,
+    cov: &PlanarCovariance,
+) -> Vec<u8> {
+    // The 6 x 6 index of each planar axis: x 0, y 1, yaw 5.
+    let six = |planar: &[usize], m: &dyn Fn(usize, usize) -> f64| {
+        let mut out = [0.0f64; 36];
+        for (a, &i) in planar.iter().enumerate() {
+            for (b, &j) in planar.iter().enumerate() {
+                out[6 * i + j] = m(a, b);
+            }
+        }
+        out
+    };
+    let pose = six(&[0, 1, 5], &|a, b| cov.pose[a][b]);
+    let twist = six(&[0, 5], &|a, b| cov.twist[a][b]);
     let mut w = CdrWriter::new();
     w.header(p.stamp_s, &p.parent)
         .string(&p.child)
         .planar_pose(p.x_m, p.y_m, p.yaw_rad);
-    for _ in 0..36 {
-        w.f64(0.0);
+    for v in pose {
+        w.f64(v);
     }
     w.f64(v_mps)
         .f64(0.0)
@@ -160,8 +195,8 @@ pub fn encode_odometry(p: &StampedPose, v_mps: f64, w_rad_s: f64) -> Vec<u8> {
         .f64(0.0)
         .f64(0.0)
         .f64(w_rad_s);
-    for _ in 0..36 {
-        w.f64(0.0);
+    for v in twist {
+        w.f64(v);
     }
     w.into_bytes()
 }
@@ -292,6 +327,46 @@ mod tests {
             y_m: y,
             yaw_rad: yaw,
         }
+    }
+
+    #[test]
+    fn planar_covariances_land_on_the_x_y_and_yaw_rows_and_columns() {
+        use super::super::cdr::CdrReader;
+        let cov = PlanarCovariance {
+            pose: [[1.0, 2.0, 3.0], [2.0, 4.0, 5.0], [3.0, 5.0, 6.0]],
+            twist: [[7.0, 8.0], [8.0, 9.0]],
+        };
+        let p = pose(1.0, "odom", "base_link", 1.0, 2.0, 0.5);
+        let bytes = encode_odometry_with_covariance(&p, 0.5, 0.1, &cov);
+        // The pose decodes as ever; then read the two matrices where the reader skips them.
+        assert_eq!(decode_odometry(&bytes).unwrap(), p);
+        let mut r = CdrReader::new(&bytes).unwrap();
+        r.header().unwrap();
+        r.string("child").unwrap();
+        for _ in 0..7 {
+            r.f64("pose").unwrap();
+        }
+        let mut read36 = |r: &mut CdrReader<'_>| -> Vec<f64> {
+            (0..36).map(|_| r.f64("covariance").unwrap()).collect()
+        };
+        let pose_cov = read36(&mut r);
+        for _ in 0..6 {
+            r.f64("twist").unwrap();
+        }
+        let twist_cov = read36(&mut r);
+        r.finish().unwrap();
+        let axes = [0usize, 1, 5];
+        for (a, &i) in axes.iter().enumerate() {
+            for (b, &j) in axes.iter().enumerate() {
+                assert_eq!(pose_cov[6 * i + j], cov.pose[a][b]);
+            }
+        }
+        assert_eq!(pose_cov.iter().filter(|v| **v != 0.0).count(), 9);
+        assert_eq!(
+            [twist_cov[0], twist_cov[5], twist_cov[30], twist_cov[35]],
+            [7.0, 8.0, 8.0, 9.0]
+        );
+        assert_eq!(twist_cov.iter().filter(|v| **v != 0.0).count(), 4);
     }
 
     #[test]

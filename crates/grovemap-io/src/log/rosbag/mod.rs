@@ -96,8 +96,9 @@ pub use cdr::{
     decode_tf_message, yaw_of_quaternion,
 };
 pub use encode::{
-    CdrWriter, POSE_STAMPED_TYPE, encode_laser_scan, encode_odometry, encode_pose_stamped,
-    encode_tf_message, schema_text, split_stamp,
+    CdrWriter, POSE_STAMPED_TYPE, PlanarCovariance, encode_laser_scan, encode_odometry,
+    encode_odometry_with_covariance, encode_pose_stamped, encode_tf_message, schema_text,
+    split_stamp,
 };
 pub use writer::{BagTopics, BagWriter, MAP_FRAME};
 

@@ -9,8 +9,8 @@ use grovemap::Pose2;
 
 use super::cdr::{LaserScanMsg, StampedPose};
 use super::encode::{
-    POSE_STAMPED_TYPE, encode_laser_scan, encode_odometry, encode_pose_stamped, encode_tf_message,
-    schema_text,
+    POSE_STAMPED_TYPE, PlanarCovariance, encode_laser_scan, encode_odometry_with_covariance,
+    encode_pose_stamped, encode_tf_message, schema_text,
 };
 use super::{BASE_FRAME, LASER_SCAN_TYPE, ODOM_FRAME, ODOMETRY_TYPE, TF_TYPE};
 use crate::error::{Error, Result};
@@ -189,8 +189,22 @@ impl<W: Write + Seek> BagWriter<W> {
         v_mps: f64,
         w_rad_s: f64,
     ) -> Result<()> {
+        self.write_odometry_with_covariance(t_s, pose, v_mps, w_rad_s, &PlanarCovariance::default())
+    }
+
+    /// [`BagWriter::write_odometry`] with the pose's and the twist's covariances.
+    ///
+    /// Errors: as [`BagWriter::write_scan`].
+    pub fn write_odometry_with_covariance(
+        &mut self,
+        t_s: f64,
+        pose: Pose2,
+        v_mps: f64,
+        w_rad_s: f64,
+        cov: &PlanarCovariance,
+    ) -> Result<()> {
         let p = stamped(t_s, ODOM_FRAME, BASE_FRAME, pose);
-        let data = encode_odometry(&p, v_mps, w_rad_s);
+        let data = encode_odometry_with_covariance(&p, v_mps, w_rad_s, cov);
         self.write(self.odometry, t_s, &data)
     }
 
