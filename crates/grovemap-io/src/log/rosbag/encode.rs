@@ -346,7 +346,7 @@ mod tests {
         for _ in 0..7 {
             r.f64("pose").unwrap();
         }
-        let mut read36 = |r: &mut CdrReader<'_>| -> Vec<f64> {
+        let read36 = |r: &mut CdrReader<'_>| -> Vec<f64> {
             (0..36).map(|_| r.f64("covariance").unwrap()).collect()
         };
         let pose_cov = read36(&mut r);
