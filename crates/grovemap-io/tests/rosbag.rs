@@ -770,19 +770,23 @@ fn write_test_bag(path: &Path, messages: &[(&str, &str, f64, Vec<u8>)]) {
     w.finish().unwrap();
 }
 
-#[test]
-fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
-    use grovemap::Pose2;
-    use grovemap_io::rosbag::{
-        LaserScanMsg, StampedPose, encode_laser_scan, encode_odometry, encode_tf_message,
-    };
-    let tf = |t: f64, parent: &str, child: &str, p: Pose2| StampedPose {
+/// The planar transform `parent -> child` at `t`, as a TF message holds it.
+fn tf(t: f64, parent: &str, child: &str, p: grovemap::Pose2) -> grovemap_io::rosbag::StampedPose {
+    grovemap_io::rosbag::StampedPose {
         stamp_s: t,
         parent: parent.into(),
         child: child.into(),
         x_m: p.x_m,
         y_m: p.y_m,
         yaw_rad: p.theta_rad,
+    }
+}
+
+#[test]
+fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{
+        LaserScanMsg, encode_laser_scan, encode_odometry, encode_tf_message,
     };
     // REP 120 / TurtleBot: odom -> base_footprint (moving), base_footprint -> base_link and
     // base_link -> base_scan (static, the scanner turned a quarter left).
@@ -876,7 +880,7 @@ fn a_turtlebot_tree_mounts_the_scanner_through_base_footprint() {
 #[test]
 fn other_odometry_frame_names_are_taken_when_named() {
     use grovemap::Pose2;
-    use grovemap_io::rosbag::{LaserScanMsg, StampedPose, encode_laser_scan, encode_tf_message};
+    use grovemap_io::rosbag::{LaserScanMsg, encode_laser_scan, encode_tf_message};
     let robot = |t: f64| Pose2::new(0.5 * t, 0.0, 0.1 * t);
     let mut msgs = Vec::new();
     for i in 0..=10 {
@@ -1052,15 +1056,7 @@ fn a_scan_stamped_ahead_of_its_neighbours_is_a_clock_glitch_not_the_end_of_the_b
 #[test]
 fn bag_scans_get_the_text_logs_beam_checks_and_a_nan_transform_is_a_problem() {
     use grovemap::Pose2;
-    use grovemap_io::rosbag::{LaserScanMsg, StampedPose, encode_laser_scan, encode_tf_message};
-    let tf = |t: f64, parent: &str, child: &str, p: Pose2| StampedPose {
-        stamp_s: t,
-        parent: parent.into(),
-        child: child.into(),
-        x_m: p.x_m,
-        y_m: p.y_m,
-        yaw_rad: p.theta_rad,
-    };
+    use grovemap_io::rosbag::{LaserScanMsg, encode_laser_scan, encode_tf_message};
     let scan = |t: f64, angle_min_rad: f32, angle_increment_rad: f32| {
         encode_laser_scan(
             &LaserScanMsg {
