@@ -886,15 +886,13 @@ fn other_odometry_frame_names_are_taken_when_named() {
     for i in 0..=10 {
         let t = 0.1 * i as f64;
         let p = robot(t);
-        let tf = StampedPose {
-            stamp_s: t,
-            parent: "odom_combined".into(),
-            child: "base_link".into(),
-            x_m: p.x_m,
-            y_m: p.y_m,
-            yaw_rad: p.theta_rad,
-        };
-        msgs.push(("/tf", "tf2_msgs/msg/TFMessage", t, encode_tf_message(&[tf])));
+        let pose = tf(t, "odom_combined", "base_link", p);
+        msgs.push((
+            "/tf",
+            "tf2_msgs/msg/TFMessage",
+            t,
+            encode_tf_message(&[pose]),
+        ));
         if i % 2 == 1 {
             let scan = LaserScanMsg {
                 stamp_s: t + 0.05,
