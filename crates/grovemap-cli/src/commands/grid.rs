@@ -103,6 +103,47 @@ fn check_work(spec: &GridSpec, store: &grovemap::ObservationStore, kde: &Kde<'_>
     Ok(())
 }
 
+/// Peak memory of evaluating a grid and writing it, bytes per cell: 55.5 measured for the hits
+/// layer at 3200 x 3200 cells through `export --npy`, `--csv` and `render` (the values, the
+/// evaluation's buffers, the output), rounded up.
+const PEAK_BYTES_PER_CELL: f64 = 64.0;
+
+/// Refuses a grid that would need more memory than the machine has available now
+/// (`MemAvailable` of `/proc/meminfo`; no check where it cannot be read): a clear error
+/// before the work instead of an abort in the middle of it.
+fn check_memory(spec: &GridSpec) -> Result<()> {
+    let available = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|m| mem_available_bytes(&m));
+    check_memory_against(spec, available)
+}
+
+/// `MemAvailable` of a `/proc/meminfo` text, bytes.
+fn mem_available_bytes(meminfo: &str) -> Option<f64> {
+    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+fn check_memory_against(spec: &GridSpec, available_bytes: Option<f64>) -> Result<()> {
+    let Some(available) = available_bytes else {
+        return Ok(());
+    };
+    let need = spec.width() as f64 * spec.height() as f64 * PEAK_BYTES_PER_CELL;
+    if need > available {
+        let gib = |b: f64| b / f64::from(1u32 << 30);
+        bail!(
+            "the grid of {} x {} cells of {} m would need about {:.1} GiB of memory, more than the {:.1} GiB available: give a coarser --resolution or a smaller --extent",
+            spec.width(),
+            spec.height(),
+            spec.resolution_m(),
+            gib(need),
+            gib(available)
+        );
+    }
+    Ok(())
+}
+
 /// The cells `args` ask for over `map`: an explicit `--extent` first, then the map's own grid
 /// (at `--resolution` if given), then the points of `fit` with a margin of five bandwidths.
 fn grid_spec(
@@ -129,6 +170,7 @@ pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwid
     }
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
     let spec = grid_spec(map, map.store(), args, bw)?;
+    check_memory(&spec)?;
     let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
     check_work(&spec, map.store(), &kde)?;
     let grid = kde.density_grid(&spec)?;
@@ -158,6 +200,7 @@ pub fn layer(
     }
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
     let spec = grid_spec(map, looks.store(), args, bw)?;
+    check_memory(&spec)?;
     let pm = PresenceMap::new(map.store(), looks, bw, map.accuracy(), params);
     let g = pm.grid(layer, &spec)?;
     let unknown = g.unknown_cells();
@@ -175,4 +218,30 @@ pub fn layer(
         unknown,
         layer,
     ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_grid_beyond_the_available_memory_is_refused_with_its_size() {
+        let meminfo =
+            "MemTotal:       24000000 kB\nMemFree:  100 kB\nMemAvailable:    1048576 kB\n";
+        let available = mem_available_bytes(meminfo);
+        assert_eq!(available, Some(1024.0 * 1024.0 * 1024.0));
+        // 4096^2 cells at 64 bytes: 1 GiB, just at the 1 GiB available; one more row is over.
+        let spec = |h| GridSpec::new(Point2::new(0.0, 0.0), 0.1, 4096, h).unwrap();
+        assert!(check_memory_against(&spec(4096), available).is_ok());
+        let e = check_memory_against(&spec(4097), available)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("4096 x 4097 cells") && e.contains("1.0 GiB available"),
+            "{e}"
+        );
+        // Where the figure cannot be read, no check.
+        assert!(check_memory_against(&spec(4097), None).is_ok());
+        assert_eq!(mem_available_bytes("MemTotal: 1 kB\n"), None);
+    }
 }
