@@ -445,6 +445,8 @@ fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<Claimed> {
     let found = bytes.len() as u64;
     // Where the next section starts; a file ends with the 4 bytes of its CRC.
     let mut at = columns_end.checked_sub(4)?;
+    // The CRC of the bytes before `at`, carried from boundary to boundary.
+    let (mut crc, mut hashed) = (crc32fast::Hasher::new(), 0usize);
     loop {
         let end = at.checked_add(4)?;
         if end >= found {
@@ -453,13 +455,14 @@ fn claimed_len(bytes: &[u8], columns_end: u64) -> Option<Claimed> {
             return Some(Claimed::Length(end));
         }
         let i = at as usize; // < found - 4
-        if crc32fast::hash(&bytes[..i]) == Le(bytes).u32(i) {
+        crc.update(&bytes[hashed..i]);
+        hashed = i;
+        if crc.clone().finalize() == Le(bytes).u32(i) {
             return Some(Claimed::Trailing(end));
         }
         if found - end < 12 {
             return Some(Claimed::Length(end + 12)); // cut inside a section header
         }
-        let i = at as usize; // < found
         if !bytes[i..i + 4].iter().all(u8::is_ascii_alphanumeric) {
             return None;
         }

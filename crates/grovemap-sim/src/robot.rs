@@ -274,18 +274,18 @@ impl Odometry {
     /// `(ds_m, dtheta_rad)`.
     pub fn integrate(&mut self, ds_m: Real, dtheta_rad: Real) -> (Real, Real) {
         let c = &self.config;
-        let z1: f64 = StandardNormal.sample(&mut self.rng);
-        let z2: f64 = StandardNormal.sample(&mut self.rng);
-        let ds = ds_m * (1.0 + c.scale_bias) + z1 * (c.alpha_trans_m * ds_m.abs()).sqrt();
-        let dth = dtheta_rad * (1.0 + c.rot_scale_bias)
-            + c.heading_bias_rad_per_m * ds_m.abs()
-            + z2 * (c.alpha_rot * dtheta_rad.abs() + c.alpha_rot_per_m * ds_m.abs()).sqrt();
-        // The variances the noise was drawn with (at the true increments: at the measured
-        // ones, the heading noise of a straight run would count again as turning).
+        // The step's noise variances (at the true increments), drawn with here and
+        // propagated below.
         let q = [
             c.alpha_trans_m * ds_m.abs(),
             c.alpha_rot * dtheta_rad.abs() + c.alpha_rot_per_m * ds_m.abs(),
         ];
+        let z1: f64 = StandardNormal.sample(&mut self.rng);
+        let z2: f64 = StandardNormal.sample(&mut self.rng);
+        let ds = ds_m * (1.0 + c.scale_bias) + z1 * q[0].sqrt();
+        let dth = dtheta_rad * (1.0 + c.rot_scale_bias)
+            + c.heading_bias_rad_per_m * ds_m.abs()
+            + z2 * q[1].sqrt();
         let (sin, cos) = (self.pose.theta_rad + 0.5 * dth).sin_cos();
         let f = Matrix3::new(1.0, 0.0, -ds * sin, 0.0, 1.0, ds * cos, 0.0, 0.0, 1.0);
         let g = nalgebra::Matrix3x2::new(cos, -0.5 * ds * sin, sin, 0.5 * ds * cos, 0.0, 1.0);

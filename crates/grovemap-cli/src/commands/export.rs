@@ -44,7 +44,9 @@ fn outputs(a: &ExportArgs) -> Vec<PathBuf> {
 }
 
 pub fn run(a: &ExportArgs) -> Result<()> {
-    if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() && a.points.is_none() {
+    // Whether a density grid is asked for (--points alone needs none).
+    let wants_grid = a.nav2_mask.is_some() || a.csv.is_some() || a.npy.is_some();
+    if !wants_grid && a.points.is_none() {
         bail!(
             "nothing to export: give --nav2-mask DIR, --csv FILE, --npy FILE and/or --points FILE"
         );
@@ -103,7 +105,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
             path.display(),
             store.len()
         );
-        if a.nav2_mask.is_none() && a.csv.is_none() && a.npy.is_none() {
+        if !wants_grid {
             return Ok(());
         }
     }

@@ -154,16 +154,8 @@ fn start_map(a: &MapArgs) -> Result<ObjectMap> {
                 "not there"
             }
         );
-        let (map, skipped) = match grovemap_io::load_map_and_skipped(&a.out) {
-            Ok(loaded) => loaded,
-            // The error as the other commands give it (with a hint for a log given as a map).
-            Err(_) => {
-                let e = super::load_map(&a.out)
-                    .err()
-                    .unwrap_or_else(|| anyhow::anyhow!("{}: could not be read", a.out.display()));
-                return Err(e.context("--append needs an existing map in --out"));
-            }
-        };
+        let (map, skipped) = super::load_map_and_skipped(&a.out)
+            .context("--append needs an existing map in --out")?;
         // Sections a newer grovemap wrote would be lost on saving: refuse rather than drop.
         if !skipped.is_empty() {
             bail!(
@@ -267,7 +259,7 @@ impl Ingest<'_> {
     /// Where record `line` is, for a warning: `log.csv:12` or `run.mcap: message 12`.
     fn at(&self, line: u64) -> String {
         if self.is_bag {
-            format!("{}: message {line}", self.input.display())
+            format!("{}: {}", self.input.display(), self.record(line))
         } else {
             format!("{}:{line}", self.input.display())
         }

@@ -36,7 +36,15 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitCode> {
 /// Loads a map file, and when the file is not one but a log `grovemap map` reads (a ROS 2 bag,
 /// a CARMEN log, a scans CSV, pedestrians), says how to make a map of it.
 pub fn load_map(path: &std::path::Path) -> anyhow::Result<grovemap::ObjectMap> {
-    match grovemap_io::load_map(path) {
+    load_map_and_skipped(path).map(|(map, _)| map)
+}
+
+/// [`load_map`], and the tags of the sections it skipped (see
+/// [`grovemap_io::load_map_and_skipped`]).
+pub fn load_map_and_skipped(
+    path: &std::path::Path,
+) -> anyhow::Result<(grovemap::ObjectMap, Vec<String>)> {
+    match grovemap_io::load_map_and_skipped(path) {
         Err(e @ grovemap_io::Error::NotAMapFile { .. }) => {
             use grovemap_io::LogFormat as F;
             let p = path.display();

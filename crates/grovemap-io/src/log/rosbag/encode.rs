@@ -163,6 +163,17 @@ pub struct PlanarCovariance {
     pub twist: [[f64; 2]; 2],
 }
 
+/// The row-major 6 x 6 matrix holding `m` at rows and columns `axes`, zero elsewhere.
+fn embed<const N: usize>(axes: [usize; N], m: &[[f64; N]; N]) -> [f64; 36] {
+    let mut out = [0.0; 36];
+    for (a, &i) in axes.iter().enumerate() {
+        for (b, &j) in axes.iter().enumerate() {
+            out[6 * i + j] = m[a][b];
+        }
+    }
+    out
+}
+
 /// [`encode_odometry`] with the covariances of `cov`.
 pub fn encode_odometry_with_covariance(
     p: &StampedPose,
@@ -171,17 +182,8 @@ pub fn encode_odometry_with_covariance(
     cov: &PlanarCovariance,
 ) -> Vec<u8> {
     // The 6 x 6 index of each planar axis: x 0, y 1, yaw 5.
-    let six = |planar: &[usize], m: &dyn Fn(usize, usize) -> f64| {
-        let mut out = [0.0f64; 36];
-        for (a, &i) in planar.iter().enumerate() {
-            for (b, &j) in planar.iter().enumerate() {
-                out[6 * i + j] = m(a, b);
-            }
-        }
-        out
-    };
-    let pose = six(&[0, 1, 5], &|a, b| cov.pose[a][b]);
-    let twist = six(&[0, 5], &|a, b| cov.twist[a][b]);
+    let pose = embed([0, 1, 5], &cov.pose);
+    let twist = embed([0, 5], &cov.twist);
     let mut w = CdrWriter::new();
     w.header(p.stamp_s, &p.parent)
         .string(&p.child)
