@@ -154,6 +154,114 @@ fn a_truncated_bag_keeps_what_it_can_and_counts_the_damage() {
     );
 }
 
+/// `scans.mcap` rewritten without chunks, with the channel id of its `k`-th `/scan` message
+/// (0-based) replaced by `orphan`, an id the bag never defines (what a recorder that lost
+/// a channel record leaves); unchanged when there is no `k`-th scan.
+fn with_orphan_scan(k: usize, orphan: u16) -> Vec<u8> {
+    let bytes = std::fs::read(bag("scans.mcap")).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .use_chunks(false)
+        .create(std::io::Cursor::new(Vec::new()))
+        .unwrap();
+    let mut ids = std::collections::BTreeMap::new();
+    for m in mcap::io::MessageReader::new(&bytes[..]) {
+        let m = m.unwrap();
+        let id = *ids.entry(m.channel.id).or_insert_with(|| {
+            let schema = m
+                .channel
+                .schema
+                .as_ref()
+                .map_or(0, |s| w.add_schema(&s.name, &s.encoding, &s.data).unwrap());
+            w.add_channel(
+                schema,
+                &m.channel.topic,
+                &m.channel.message_encoding,
+                &m.channel.metadata,
+            )
+            .unwrap()
+        });
+        let header = mcap::records::MessageHeader {
+            channel_id: id,
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&header, &m.data).unwrap();
+    }
+    w.finish().unwrap();
+    let mut file = w.into_inner().into_inner();
+    // Walk the records of the data section to the k-th message on /scan's channel.
+    let mut at = grovemap_io::rosbag::MCAP_MAGIC.len();
+    let mut seen = 0;
+    let mut scan_channel = None;
+    loop {
+        let opcode = file[at];
+        if opcode == 0x0F {
+            // The data end: no k-th scan.
+            return file;
+        }
+        let len = u64::from_le_bytes(file[at + 1..at + 9].try_into().unwrap()) as usize;
+        let content = at + 9;
+        if opcode == 0x04 {
+            let id = u16::from_le_bytes([file[content], file[content + 1]]);
+            let topic_len =
+                u32::from_le_bytes(file[content + 4..content + 8].try_into().unwrap()) as usize;
+            if &file[content + 8..content + 8 + topic_len] == b"/scan" {
+                scan_channel = Some(id);
+            }
+        }
+        if opcode == 0x05 {
+            let id = u16::from_le_bytes([file[content], file[content + 1]]);
+            if Some(id) == scan_channel {
+                if seen == k {
+                    file[content..content + 2].copy_from_slice(&orphan.to_le_bytes());
+                    return file;
+                }
+                seen += 1;
+            }
+        }
+        at = content + len;
+    }
+}
+
+#[test]
+fn a_message_on_an_undefined_channel_is_one_problem_and_the_bag_is_read_past_it() {
+    let read_bytes = |bytes: &[u8]| {
+        let mut r = LogReader::new(
+            bytes,
+            "orphan.mcap".as_ref(),
+            LogFormat::Mcap,
+            LogOptions::default(),
+        )
+        .unwrap();
+        let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        (records, r.report().clone())
+    };
+    let (whole, whole_report) = read_bytes(&with_orphan_scan(usize::MAX, 0));
+    let (records, report) = read_bytes(&with_orphan_scan(1, 999));
+    let (whole, got) = (scans(&whole), scans(&records));
+    // scans.mcap: 5 scans decode (its 6th is cut short). Losing the 2nd leaves the other 4,
+    // the 3rd to 5th after the orphan included.
+    assert_eq!((whole.len(), got.len()), (5, 4));
+    assert_eq!(got[0].stamp_s, whole[0].stamp_s);
+    for (a, b) in got[1..].iter().zip(&whole[2..]) {
+        assert_eq!((a.stamp_s, &a.ranges_m[0]), (b.stamp_s, &b.ranges_m[0]));
+    }
+    assert_eq!(report.malformed, whole_report.malformed + 1);
+    let p = report
+        .problems
+        .iter()
+        .find(|p| p.message.contains("channel id 999"))
+        .expect("the orphan is a problem");
+    assert_eq!(p.kind, ProblemKind::Malformed);
+    assert!(
+        p.message
+            .contains("a message on channel id 999, which the bag never defined: skipped"),
+        "{p}"
+    );
+    assert!(p.to_string().contains("orphan.mcap:"), "{p}");
+}
+
 #[test]
 fn bytes_of_another_type_are_counted_problems_naming_topic_and_index() {
     let (records, report) = read("wrong_type.mcap", LogOptions::default());

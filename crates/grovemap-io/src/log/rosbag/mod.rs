@@ -3,8 +3,9 @@
 //! from `nav_msgs/msg/Odometry` or `tf2_msgs/msg/TFMessage`. [`BagWriter`] writes such bags
 //! (MCAP): scans, odometry, the mount on `/tf_static` and a ground-truth pose.
 //!
-//! An MCAP bag is streamed with `mcap::io::MessageReader` (memory scales with the largest
-//! chunk, not the file). A sqlite3 bag is read with `rusqlite` (opened read-only; the
+//! An MCAP bag is streamed with `mcap`'s sans-io linear reader (memory scales with the
+//! largest chunk, not the file), read past a message it cannot link to a channel (see
+//! [Problems](self#problems)). A sqlite3 bag is read with `rusqlite` (opened read-only; the
 //! `db3` feature, on by default), its messages in `(timestamp, id)` order (see
 //! [`sqlite`](self#sqlite3-storage)). Both feed the same message handling below, so the same
 //! bag in either storage gives the same records. Messages are decoded by the hand-written,
@@ -69,7 +70,10 @@
 //! the other logs (see
 //! [`ClockGlitch`](crate::ClockGlitch)): it is returned with its stamp as logged but **without
 //! a pose**, since the robot pose at a wrong stamp is unknown (a mapper then takes the latest
-//! pose it knows), and the scans after it go on. A bag that ends early (a truncated
+//! pose it knows), and the scans after it go on. An MCAP message on a channel the bag never
+//! defined, or whose definition was refused (it names an undefined schema) or contradicted
+//! (the same id defined again differently), is a malformed problem, and the messages after it
+//! are read. A bag that ends early (a truncated
 //! file) is one malformed problem after the last message that could be read, or an
 //! [`Error::BagStorage`] when no scan topic came before the damage (nothing of it is usable: the
 //! map file must not be written).
@@ -77,6 +81,7 @@
 mod bagdir;
 mod cdr;
 mod encode;
+mod mcap_messages;
 #[cfg(feature = "db3")]
 mod sqlite;
 mod writer;
@@ -107,6 +112,7 @@ use super::{
     ScanRecord, check_beams, push_glitch,
 };
 use crate::error::{Error, Result};
+use mcap_messages::McapItem;
 
 /// The first bytes of an MCAP file.
 pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
@@ -207,7 +213,7 @@ struct Pending {
 /// Where a bag's messages come from.
 enum Source<R> {
     Mcap {
-        messages: mcap::io::MessageReader<Counting<R>>,
+        messages: mcap_messages::McapMessages<Counting<R>>,
         bytes: Arc<AtomicU64>,
     },
     #[cfg(feature = "db3")]
@@ -280,7 +286,7 @@ impl<R: Read> BagStream<R> {
     pub(crate) fn new(reader: R, path: &Path, options: &LogOptions) -> Self {
         let bytes = Arc::new(AtomicU64::new(0));
         let source = Source::Mcap {
-            messages: mcap::io::MessageReader::new_with_options(
+            messages: mcap_messages::McapMessages::new(
                 Counting {
                     inner: reader,
                     count: Arc::clone(&bytes),
@@ -344,43 +350,33 @@ impl<R: Read> BagStream<R> {
                 continue;
             }
             match &mut self.input {
-                Source::Mcap { messages, .. } => {
-                    // mcap 0.26.0 panics (`attempt to subtract with overflow`,
-                    // linear_reader.rs:745) on an uncompressed chunk whose inner record is
-                    // longer than the chunk, found by the fuzz smoke test. Damaged input must
-                    // not abort a map run: a panic of the reader is the end of the readable
-                    // bag, like any other damage.
-                    let next = match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                        messages.next()
-                    })) {
-                        Ok(next) => next.map(|r| r.map_err(|e| e.to_string())),
-                        Err(_) => {
-                            Some(Err("a chunk is damaged (the MCAP reader failed)".to_owned()))
-                        }
-                    };
-                    match next {
-                        None => self.end()?,
-                        Some(Err(e)) => self.damaged(&e)?,
-                        Some(Ok(m)) => {
-                            let type_name = m
-                                .channel
-                                .schema
-                                .as_ref()
-                                .map_or("(no schema)", |s| s.name.as_str());
-                            self.index += 1;
-                            self.message(
-                                &BagMessage {
-                                    topic: &m.channel.topic,
-                                    type_name,
-                                    encoding: &m.channel.message_encoding,
-                                    data: &m.data,
-                                    log_time_ns: m.log_time,
-                                },
-                                report,
-                            )?;
-                        }
+                Source::Mcap { messages, .. } => match messages.next_item() {
+                    None => self.end()?,
+                    Some(McapItem::Damaged(e)) => self.damaged(&e)?,
+                    Some(McapItem::Skipped(why)) => {
+                        self.index += 1;
+                        let p = Problem::malformed(format!("{why}: skipped"));
+                        self.ready.push_back(Step::Problem(self.index, p));
                     }
-                }
+                    Some(McapItem::Message(m)) => {
+                        let type_name = m
+                            .channel
+                            .schema
+                            .as_ref()
+                            .map_or("(no schema)", |s| s.name.as_str());
+                        self.index += 1;
+                        self.message(
+                            &BagMessage {
+                                topic: &m.channel.topic,
+                                type_name,
+                                encoding: &m.channel.message_encoding,
+                                data: &m.data,
+                                log_time_ns: m.log_time,
+                            },
+                            report,
+                        )?;
+                    }
+                },
                 #[cfg(feature = "db3")]
                 Source::Db3(db) => match db.step()? {
                     sqlite::Db3Step::End => self.end()?,
