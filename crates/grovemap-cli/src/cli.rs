@@ -574,10 +574,10 @@ pub struct MapArgs {
     /// --append and no --grove the stored grove's applies).
     #[arg(long, default_value_t = 0.15, value_parser = crate::flags::non_negative, requires = "grove")]
     pub trunk_radius: f64,
-    /// Classification threshold delta beyond the bark, metres (paper, Section 4). The map
-    /// file does not keep it: with --append, give the one the earlier logs were mapped with.
-    #[arg(long, default_value_t = 0.3, value_parser = crate::flags::positive)]
-    pub delta: f64,
+    /// Classification threshold delta beyond the bark, metres (paper, Section 4); the map
+    /// keeps it [default: 0.3; with --append the map's own, and another is refused].
+    #[arg(long, value_parser = crate::flags::positive)]
+    pub delta: Option<f64>,
     /// Store settings (not with --append: the map's own carry on).
     #[command(flatten)]
     pub store: StoreArgs,

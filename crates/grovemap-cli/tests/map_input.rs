@@ -135,6 +135,97 @@ fn issue_4_append_classifies_against_the_stored_grove() {
 }
 
 #[test]
+fn append_classifies_with_the_delta_the_map_was_built_with() {
+    let dir = scratch("append-delta");
+    // One hit 0.4 m beyond the bark of the tree at (2, 0) (radius 0.15) per scan: structure
+    // under delta 0.5, out of structure under 0.3; and one hit far from it.
+    let log = dir.join("scans.csv");
+    std::fs::write(
+        &log,
+        "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n\
+         0.0,0,0,0,-1.5707963,1.5707963,30,30,1.45,1.0\n\
+         0.5,0,0,0,-1.5707963,1.5707963,30,30,1.45,1.0\n",
+    )
+    .unwrap();
+    let trees = dir.join("trees.csv");
+    std::fs::write(&trees, "x,y\n2,0\n").unwrap();
+    let out = dir.join("m.grovemap");
+    let map = |extra: &[&str]| {
+        let mut args = vec![
+            "map",
+            "--input",
+            s(&log),
+            "--slam",
+            "false",
+            "--out",
+            s(&out),
+        ];
+        args.extend(extra);
+        grovemap(&args)
+    };
+    let stdout = |o: &std::process::Output| String::from_utf8_lossy(&o.stdout).into_owned();
+    let o = map(&["--grove", s(&trees), "--delta", "0.5"]);
+    assert!(o.status.success(), "{o:?}");
+    assert!(
+        stdout(&o).contains("2 hits on trees (structure), 2 out of structure"),
+        "{}",
+        stdout(&o)
+    );
+    let info = grovemap_ok(&["info", s(&out)]);
+    assert!(
+        info.contains("classifier: hits within delta 0.5 m"),
+        "{info}"
+    );
+    // Appended without --delta: classified with the stored 0.5, not the default 0.3.
+    let o = map(&["--append"]);
+    assert!(
+        o.status.success()
+            && stdout(&o).contains("2 hits on trees (structure), 2 out of structure"),
+        "{}",
+        stdout(&o)
+    );
+    // Another delta is refused and the map left alone; the same one is taken.
+    let before = std::fs::read(&out).unwrap();
+    let o = map(&["--append", "--delta", "0.3"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success());
+    assert!(
+        stderr.contains("--delta 0.3 differs from the delta 0.5 m")
+            && stderr.contains("leave out --delta"),
+        "{stderr}"
+    );
+    assert_eq!(std::fs::read(&out).unwrap(), before);
+    assert!(map(&["--append", "--delta", "0.5"]).status.success());
+    // A map that does not record its delta (an older grovemap's): --delta is needed, then kept.
+    let mut old = grovemap_io::load_map(&out).unwrap();
+    old.set_classifier(None);
+    grovemap_io::save_map(&out, &old).unwrap();
+    let info = grovemap_ok(&["info", s(&out)]);
+    assert!(info.contains("classifier: delta not recorded"), "{info}");
+    let o = map(&["--append"]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success()
+            && stderr.contains("does not record the delta")
+            && stderr.contains("give --delta"),
+        "{stderr}"
+    );
+    let o = map(&["--append", "--delta", "0.3"]);
+    assert!(
+        o.status.success()
+            && stdout(&o).contains("0 hits on trees (structure), 4 out of structure"),
+        "{}",
+        stdout(&o)
+    );
+    let info = grovemap_ok(&["info", s(&out)]);
+    assert!(
+        info.contains("classifier: hits within delta 0.3 m"),
+        "{info}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
 fn issue_5_append_no_looks_does_not_delete_the_looks() {
     let (_, log, _, out) = map_with_grove("append-looks");
     let before = std::fs::read(&out).unwrap();

@@ -33,7 +33,7 @@
 //! | `208 + 8n` | `8n` | `i64[n]` | `y`, quanta of `cell / 65536` from the origin |
 //! | `208 + 16n` | `4n` | `f32[n]` | `t`, s from the time origin |
 //! | `208 + 20n` | `2n` | `u16[n]` | tag |
-//! | `208 + 22n` | | | sections, until the checksum (version 2 knows four: `KEYS`, the half-life policy's key per observation, required under that policy; and, optional, `grov`, the grove; `grid`, the default reconstruction grid; `look`, the store of looks of observation effort) |
+//! | `208 + 22n` | | | sections, until the checksum (version 2 knows five: `KEYS`, the half-life policy's key per observation, required under that policy; and, optional, `grov`, the grove; `clsf`, the classifier's delta and tag (added within version 2; older files lack it); `grid`, the default reconstruction grid; `look`, the store of looks of observation effort) |
 //! | end - 4 | 4 | `u32` | CRC-32 (IEEE, as `zlib.crc32`) of every byte before it |
 //!
 //! The observations are in the store's deterministic order. Positions are the integer quanta
@@ -81,8 +81,8 @@ use grovemap::effort::{LookConfig, LookSampler, Looks};
 use grovemap::kde::GridSpec;
 use grovemap::{
     Accuracy, Bandwidth, BandwidthChoice, BandwidthRule, Grove, GroveLayout, NearestTree as _,
-    ObjectMap, ObservationStore, Point2, Policy, Quota, RegularGrove, StoreSnapshot, TreeId,
-    TreeList, Vector2,
+    ObjectClassifier, ObjectMap, ObservationStore, Point2, Policy, Quota, RegularGrove,
+    StoreSnapshot, Tag, TreeId, TreeList, Vector2,
 };
 
 use crate::error::{Error, Result};
@@ -167,6 +167,12 @@ pub fn encode_map(map: &ObjectMap) -> Vec<u8> {
     if let Some(grove) = map.grove() {
         let payload = encode_grove(grove);
         b.extend_from_slice(GROVE_TAG);
+        b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        b.extend_from_slice(&payload);
+    }
+    if let Some(classifier) = map.classifier() {
+        let payload = encode_classifier(&classifier);
+        b.extend_from_slice(CLASSIFIER_TAG);
         b.extend_from_slice(&(payload.len() as u64).to_le_bytes());
         b.extend_from_slice(&payload);
     }
@@ -431,6 +437,7 @@ fn decode(bytes: &[u8], path: &Path) -> Result<(ObjectMap, Vec<String>)> {
     let store = ObservationStore::from_snapshot(&snapshot).map_err(|e| invalid(e.to_string()))?;
     let mut map = ObjectMap::new(store, bandwidth).with_accuracy(accuracy);
     map.set_grove(found_sections.grove);
+    map.set_classifier(found_sections.classifier);
     map.set_grid(found_sections.grid);
     map.set_looks(found_sections.looks);
     Ok((map, found_sections.skipped))
@@ -606,6 +613,7 @@ enum SectionError {
 #[derive(Default)]
 struct Sections {
     grove: Option<Grove>,
+    classifier: Option<ObjectClassifier>,
     grid: Option<GridSpec>,
     looks: Option<Looks>,
     keys: Option<Vec<f64>>,
@@ -638,6 +646,8 @@ fn sections(mut rest: &[u8]) -> std::result::Result<Sections, SectionError> {
         let payload = &rest[12..12 + len as usize];
         if tag == GROVE_TAG {
             out.grove = Some(decode_grove(payload).map_err(SectionError::Malformed)?);
+        } else if tag == CLASSIFIER_TAG {
+            out.classifier = Some(decode_classifier(payload).map_err(SectionError::Malformed)?);
         } else if tag == GRID_TAG {
             out.grid = Some(decode_grid(payload).map_err(SectionError::Malformed)?);
         } else if tag == LOOKS_TAG {
@@ -757,6 +767,33 @@ fn decode_looks(p: &[u8]) -> std::result::Result<Looks, String> {
     let store =
         ObservationStore::from_snapshot(&snapshot).map_err(|e| format!("looks section: {e}"))?;
     Ok(Looks::new(store, sampler))
+}
+
+/// Tag of the optional classifier section: how the observations were told from structure.
+const CLASSIFIER_TAG: &[u8; 4] = b"clsf";
+
+/// The classifier section's payload, little-endian, 10 bytes: `f64` delta (m beyond the trunk
+/// radius), `u16` the tag given to out-of-structure observations.
+fn encode_classifier(c: &ObjectClassifier) -> Vec<u8> {
+    let mut b = c.delta_m().to_le_bytes().to_vec();
+    b.extend_from_slice(&c.tag().0.to_le_bytes());
+    b
+}
+
+/// Reads the classifier section (see [`encode_classifier`]), validated as any
+/// [`ObjectClassifier`].
+fn decode_classifier(p: &[u8]) -> std::result::Result<ObjectClassifier, String> {
+    if p.len() != 10 {
+        return Err(format!(
+            "classifier section has {} bytes, expected 10",
+            p.len()
+        ));
+    }
+    let delta = Le(p).f64(0);
+    let tag = Tag(u16::from_le_bytes([p[8], p[9]]));
+    ObjectClassifier::new(delta)
+        .map(|c| c.with_tag(tag))
+        .map_err(|e| format!("classifier section: {e}"))
 }
 
 /// Tag of the optional grid section: the map's default reconstruction grid.

@@ -500,6 +500,35 @@ fn the_grove_travels_with_the_map() {
 }
 
 #[test]
+fn the_classifier_travels_with_the_map() {
+    use grovemap::{ObjectClassifier, Tag};
+    let c = ObjectClassifier::new(0.37).unwrap().with_tag(Tag(9));
+    let map = small().with_classifier(c);
+    let bytes = encode_map(&map);
+    let back = decode_map(&bytes, Path::new("c.grovemap")).unwrap();
+    assert_eq!(key(&back), key(&map));
+    assert_eq!(back.classifier(), Some(c));
+    // Without one (a file of an older grovemap too), none after loading; the section costs
+    // 12 + 10 bytes.
+    let plain = encode_map(&small());
+    assert_eq!(bytes.len() - plain.len(), 22);
+    assert!(
+        decode_map(&plain, Path::new("s"))
+            .unwrap()
+            .classifier()
+            .is_none()
+    );
+    // A delta that is no classifier's (NaN, 0) is refused, naming the section.
+    for delta in [f64::NAN, 0.0, -1.0] {
+        let mut bad = bytes.clone();
+        let at = bad.len() - 4 - 10;
+        bad[at..at + 8].copy_from_slice(&delta.to_le_bytes());
+        let err = decode_map(&reseal(bad), Path::new("c.grovemap")).unwrap_err();
+        assert!(err.to_string().contains("classifier section"), "{err}");
+    }
+}
+
+#[test]
 fn the_default_grid_travels_with_the_map() {
     use grovemap::Point2;
     use grovemap::kde::GridSpec;

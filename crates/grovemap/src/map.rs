@@ -5,6 +5,7 @@ use crate::error::{Error, Result};
 use crate::grove::Grove;
 use crate::kde::{Accuracy, Bandwidth, BandwidthRule, GridSpec, Kde};
 use crate::math::{Point2, Rect};
+use crate::scan::ObjectClassifier;
 use crate::store::{BatchReport, Observation, ObservationStore};
 
 /// Where an [`ObjectMap`] takes its bandwidth from.
@@ -38,6 +39,7 @@ pub struct ObjectMap {
     bandwidth: BandwidthChoice,
     accuracy: Accuracy,
     grove: Option<Grove>,
+    classifier: Option<ObjectClassifier>,
     grid: Option<GridSpec>,
     looks: Option<Looks>,
 }
@@ -50,6 +52,7 @@ impl ObjectMap {
             bandwidth,
             accuracy: Accuracy::default(),
             grove: None,
+            classifier: None,
             grid: None,
             looks: None,
         }
@@ -94,6 +97,34 @@ impl ObjectMap {
     /// The grove, when the map has one.
     pub fn grove(&self) -> Option<&Grove> {
         self.grove.as_ref()
+    }
+
+    /// The same map with the classifier its observations were sorted with (its `delta`: a
+    /// hit within the trunk radius plus `delta` of a tree of [`ObjectMap::grove`] was
+    /// structure and not stored; and the tag it gave the rest). Kept with the map so that
+    /// later logs appended to it are classified the same way.
+    ///
+    /// ```
+    /// use grovemap::{BandwidthChoice, BandwidthRule, ObjectClassifier, ObjectMap, ObservationStore};
+    /// let store = ObservationStore::builder().quota(10).seed(1).build()?;
+    /// let map = ObjectMap::new(store, BandwidthChoice::Rule(BandwidthRule::Scott))
+    ///     .with_classifier(ObjectClassifier::new(0.3)?);
+    /// assert_eq!(map.classifier().map(|c| c.delta_m()), Some(0.3));
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    pub fn with_classifier(mut self, classifier: ObjectClassifier) -> Self {
+        self.classifier = Some(classifier);
+        self
+    }
+
+    /// Sets or clears the classifier (see [`ObjectMap::with_classifier`]).
+    pub fn set_classifier(&mut self, classifier: Option<ObjectClassifier>) {
+        self.classifier = classifier;
+    }
+
+    /// The classifier the observations were sorted with, when it is known.
+    pub fn classifier(&self) -> Option<ObjectClassifier> {
+        self.classifier
     }
 
     /// The same map with a store of observation effort ([`crate::effort`]): the looks along

@@ -59,6 +59,19 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         ),
         None => outln!("grove: none"),
     }
+    match map.classifier() {
+        Some(c) => outln!(
+            "classifier: hits within delta {} m of the bark were structure; the rest tagged {}",
+            c.delta_m(),
+            c.tag().0
+        ),
+        None if map.grove().is_some() => {
+            outln!(
+                "classifier: delta not recorded (the map was not made by `grovemap map`, or by an older one)"
+            );
+        }
+        None => {}
+    }
     match map.grid() {
         Some(g) => {
             let e = g.extent();

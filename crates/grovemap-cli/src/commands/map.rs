@@ -24,7 +24,9 @@
 //! bit). Starting a fresh store each day instead would make a day's few observations as
 //! heavy as the whole past. The appended hits are classified against the map's stored grove
 //! (`--grove` may be left out; a different one is refused, as a grove on a map built without
-//! one is: the earlier hits were classified otherwise), and a map with a looks store keeps
+//! one is: the earlier hits were classified otherwise) with the map's stored delta (a
+//! different `--delta` is refused; a map written before the delta was stored needs it
+//! given), and a map with a looks store keeps
 //! recording looks (`--no-looks` is refused: it would delete the effort layers).
 
 use std::collections::BTreeMap;
@@ -77,8 +79,38 @@ fn grove(a: &MapArgs, map: &ObjectMap) -> Result<Option<(Grove, ObjectClassifier
     let Some(grove) = grove else {
         return Ok(None);
     };
-    let classifier = ObjectClassifier::new(a.delta).context("--delta")?;
+    let classifier = if a.append {
+        appended_classifier(a, map.classifier())?
+    } else {
+        ObjectClassifier::new(a.delta.unwrap_or(DEFAULT_DELTA_M)).context("--delta")?
+    };
     Ok(Some((grove, classifier)))
+}
+
+/// The default `--delta`, metres.
+const DEFAULT_DELTA_M: f64 = 0.3;
+
+/// The classifier of an `--append` run with a grove: the stored one; a `--delta` must be its
+/// delta. A map of a grovemap that did not store it needs `--delta` (the one its earlier logs
+/// were mapped with), which it then keeps.
+fn appended_classifier(a: &MapArgs, stored: Option<ObjectClassifier>) -> Result<ObjectClassifier> {
+    let out = a.out.display();
+    match (stored, a.delta) {
+        (Some(c), None) => Ok(c),
+        (Some(c), Some(d)) if d == c.delta_m() => Ok(c),
+        (Some(c), Some(d)) => bail!(
+            "--delta {d} differs from the delta {} m the hits in {out} were classified with: \
+             leave out --delta to classify as before, or build a new map (without --append) \
+             from all the logs with --delta {d}",
+            c.delta_m()
+        ),
+        (None, Some(d)) => ObjectClassifier::new(d).context("--delta"),
+        (None, None) => bail!(
+            "{out} does not record the delta its hits were classified with (an older grovemap \
+             wrote it): give --delta, the one its earlier logs were mapped with (the default \
+             was {DEFAULT_DELTA_M}); the map then keeps it"
+        ),
+    }
 }
 
 /// The grove of an `--append` run: the stored one; a `--grove` must be the same trees.
@@ -468,11 +500,11 @@ pub fn run(a: &MapArgs) -> Result<()> {
     let grove = grove(a, &map)?;
     let with_grove = grove.is_some();
     let slam = match &grove {
-        Some((g, _)) if a.slam => {
+        Some((g, classifier)) if a.slam => {
             let mut config = GroveSlamConfig::ground_robot(g.trunk_radius_m()).context(
                 "SLAM needs trees with a positive trunk radius (--trunk-radius, or --slam false)",
             )?;
-            config.delta_m = a.delta;
+            config.delta_m = classifier.delta_m();
             Some(
                 GroveSlam::new(g.clone(), config)
                     .map_err(|e| anyhow::anyhow!("--grove {}: {e} (--slam false)", g_path(a)))?,
@@ -551,11 +583,12 @@ pub fn run(a: &MapArgs) -> Result<()> {
     let elapsed = started.elapsed().as_secs_f64();
     let tally = std::mem::take(&mut ingest.tally);
     let slam = ingest.slam.take();
-    let grove = ingest.grove.take().map(|(g, _)| g);
+    let grove = ingest.grove.take();
     drop(ingest);
-    // The map keeps the grove its hits were classified against (or the one it had).
-    if grove.is_some() {
-        map.set_grove(grove);
+    // The map keeps the grove its hits were classified against and how (or the ones it had).
+    if let Some((grove, classifier)) = grove {
+        map.set_grove(Some(grove));
+        map.set_classifier(Some(classifier));
     }
     // Scans, none of them posed: the map would be empty; say why instead of writing it.
     if tally.scans_used == 0 && tally.scans_without_pose > 0 {
