@@ -167,7 +167,7 @@ pub(crate) fn warn_clock_glitches(r: &grovemap_io::LogReport, input: &std::path:
             )
         };
         warnln!(
-            "{}:{}: {what} ran ahead of the scans around it ({}from line {} the clock went on at {} s): taken as a clock glitch (glitched scans keep their stamps; the ones between were skipped)",
+            "{}:{}: {what} ran ahead of the scans around it ({}from line {} the clock went on at {} s): taken as a clock glitch (glitched scans restamped between their neighbours; the ones between were skipped)",
             input.display(),
             g.line,
             g.before_s.map_or_else(String::new, |b| format!(

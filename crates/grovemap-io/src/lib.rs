@@ -35,8 +35,9 @@ pub use grove::{format_grove_toml, parse_grove_toml, read_grove};
 pub use heatmap::write_heatmap_png;
 pub use log::rosbag;
 pub use log::{
-    BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, FrameRate, LogFormat, LogOptions, LogProblem,
-    LogReader, LogRecord, LogReport, MAX_COORDINATE_M, MAX_HEADING_RAD, MAX_REPORTED_PROBLEMS,
+    BeamLayout, CLOCK_GLITCH_CONFIRM, ClockGlitch, DEFAULT_CARMEN_RANGE_MAX_M, FrameRate,
+    LogFormat, LogOptions, LogProblem, LogReader, LogRecord, LogReport, MAX_COORDINATE_M,
+    MAX_GLITCH_BURST, MAX_HEADING_RAD, MAX_HELD_RECORDS, MAX_REPORTED_PROBLEMS,
     MAX_REPORTED_TRANSFORMS, MAX_TIME_S, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
     UNUSABLE_RATIO, sniff_format, write_scan_csv_header, write_scan_csv_line,
 };

@@ -1111,22 +1111,28 @@ fn a_scan_stamped_ahead_of_its_neighbours_is_a_clock_glitch_not_the_end_of_the_b
     let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
     let report = r.report().clone();
     let got = scans(&records);
-    // The glitched scan is returned, with its stamp as logged and without a pose (none is
-    // known at that stamp); the one after it disowns it and is skipped; the one after that
-    // confirms the glitch, and the clock goes on: 399 of the 400 scans.
+    // The glitched scan is returned without a pose (none is known at its stamp) and
+    // restamped between its neighbours; the one after it disowns it and is skipped; the one
+    // after that confirms the glitch, and the clock goes on: 399 of the 400 scans.
     assert_eq!(got.len(), 399, "{report:?}");
     assert_eq!(report.time_backwards, 1, "{:?}", report.problems);
     assert_eq!(report.clock_glitches.len(), 1);
     let g = report.clock_glitches[0];
     assert!((g.stamp_s - (0.05 * 201.0 + 1000.0)).abs() < 1e-6, "{g:?}");
     assert!((g.resumed_s - 0.05 * 205.0).abs() < 1e-6, "{g:?}");
-    let glitched: Vec<_> = got.iter().filter(|s| s.stamp_s > 500.0).collect();
+    assert!((g.before_s.unwrap() - 0.05 * 199.0).abs() < 1e-6, "{g:?}");
+    let glitched: Vec<_> = got.iter().filter(|s| s.pose.is_none()).collect();
     assert_eq!(glitched.len(), 1);
-    assert_eq!(glitched[0].pose, None);
-    // Every other scan is in time order and posed at its stamp (x = t, exactly).
-    let rest: Vec<_> = got.iter().filter(|s| s.stamp_s < 500.0).collect();
-    assert!(rest.windows(2).all(|w| w[0].stamp_s < w[1].stamp_s));
-    for s in rest {
+    assert_eq!(glitched[0].line, g.line);
+    assert_eq!(glitched[0].stamp_s, g.estimated_stamp(g.line));
+    assert!(
+        g.before_s.unwrap() < glitched[0].stamp_s && glitched[0].stamp_s < g.resumed_s,
+        "{g:?}"
+    );
+    // Every scan is in time order, the restamped one included, and every other one posed
+    // at its stamp (x = t, exactly).
+    assert!(got.windows(2).all(|w| w[0].stamp_s < w[1].stamp_s));
+    for s in got.iter().filter(|s| s.pose.is_some()) {
         let p = s.pose.unwrap();
         assert!((p.x_m - s.stamp_s).abs() < 1e-9, "{s:?}");
     }
@@ -1141,11 +1147,8 @@ fn a_scan_stamped_ahead_of_its_neighbours_is_a_clock_glitch_not_the_end_of_the_b
     assert_eq!(r.report().clock_glitches.len(), 1);
     assert_eq!(r.report().clock_glitches[0].scans, 2);
     assert_eq!(got.iter().filter(|s| s.pose.is_none()).count(), 2);
-    assert!(
-        got.iter()
-            .filter(|s| s.stamp_s < 500.0)
-            .all(|s| s.pose.is_some())
-    );
+    assert!(got.iter().all(|s| s.stamp_s < 500.0));
+    assert!(got.windows(2).all(|w| w[0].stamp_s < w[1].stamp_s));
 
     // A jump the clock keeps (the scans after it go on from it) is not a glitch: the scans
     // before the jump and after it are all read.

@@ -4,8 +4,8 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 
 use super::{
-    BeamLayout, DEFAULT_CARMEN_RANGE_MAX_M, LineResult, LogOptions, LogRecord, LogReport,
-    OdomRecord, Problem, ProblemKind, ScanClock, ScanRecord, check_beams, number, pose,
+    BeamLayout, ClockGlitch, DEFAULT_CARMEN_RANGE_MAX_M, LineResult, LogOptions, LogRecord,
+    LogReport, OdomRecord, Problem, ProblemKind, ScanClock, ScanRecord, check_beams, number, pose,
     push_glitch, quote, range, show, time,
 };
 
@@ -17,6 +17,8 @@ pub(crate) struct CarmenParser {
     nominal_period_s: f64,
     /// The scans' clock (its last stamp also stamps all-zero scans and odometry).
     clock: ScanClock,
+    /// Glitches confirmed since [`CarmenParser::take_glitches`] last ran.
+    glitches: Vec<ClockGlitch>,
 }
 
 impl CarmenParser {
@@ -26,6 +28,7 @@ impl CarmenParser {
             param_range_max_m: None,
             nominal_period_s: options.nominal_period_s,
             clock: ScanClock::default(),
+            glitches: Vec::new(),
         }
     }
 
@@ -72,6 +75,11 @@ impl CarmenParser {
         }
     }
 
+    /// The clock glitches confirmed since the last call (for restamping held scans).
+    pub(crate) fn take_glitches(&mut self) -> Vec<ClockGlitch> {
+        std::mem::take(&mut self.glitches)
+    }
+
     /// The maximum range FLASER scans get now.
     fn range_max_m(&self) -> f64 {
         self.range_max_override_m
@@ -98,6 +106,7 @@ impl CarmenParser {
         };
         if let Some(glitch) = self.clock.admit(t, line)? {
             push_glitch(report, glitch);
+            self.glitches.push(glitch);
         }
         Ok(t)
     }

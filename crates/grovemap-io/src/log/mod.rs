@@ -420,9 +420,16 @@ pub struct LogReport {
 /// row): after them, [`CLOCK_GLITCH_CONFIRM`] scans in a row went back to before their stamps
 /// while continuing the clock of the scans before them. Without this, every scan after one
 /// bad stamp would be "earlier than the previous scan" and skipped. The glitched scans
-/// themselves are returned, with their stamps as logged (from a ROS 2 bag without a pose, as
-/// none is known at a wrong stamp); the scans between them and the one the clock resumed at
-/// are skipped as going back.
+/// themselves are returned **restamped** with [`ClockGlitch::estimated_stamp`], between the
+/// scan before them and the one the clock resumed at (their stamps as logged would be far
+/// ahead of the scans around them: under a half-life store their hits would hardly ever be
+/// forgotten); from a ROS 2 bag without a pose, as none is known at a wrong stamp. The scans
+/// between them and the one the clock resumed at are skipped as going back.
+///
+/// To restamp them, the CARMEN and scans-CSV readers hold each scan (and the records after
+/// it) until [`MAX_GLITCH_BURST`] + 1 later scans are read, the longest a glitch can take to
+/// be confirmed, or [`MAX_HELD_RECORDS`] records are waiting; a bag's scans wait for their
+/// poses anyway.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ClockGlitch {
     /// The line of the (first) scan that ran ahead.
@@ -433,11 +440,49 @@ pub struct ClockGlitch {
     pub scans: u32,
     /// The stamp of the last scan before them, s (`None` when the glitch was the first scan).
     pub before_s: Option<f64>,
+    /// The line of the last scan before them (`None` when the glitch was the first scan).
+    pub before_line: Option<u64>,
     /// The line at which the clock resumed, and its stamp, s.
     pub resumed_line: u64,
     /// The stamp the clock resumed at, s.
     pub resumed_s: f64,
 }
+
+impl ClockGlitch {
+    /// The stamp given to the glitched scan at `line`: linear in the line between the scan
+    /// before the glitch and the one the clock resumed at, `before_s + (line - before_line) /
+    /// (resumed_line - before_line) (resumed_s - before_s)`, so the glitched scans keep their
+    /// order and fall between their neighbours; `resumed_s` when the glitch was the first scan.
+    ///
+    /// ```
+    /// use grovemap_io::ClockGlitch;
+    /// let g = ClockGlitch {
+    ///     line: 11, stamp_s: 5000.0, scans: 1,
+    ///     before_s: Some(10.0), before_line: Some(10),
+    ///     resumed_line: 14, resumed_s: 10.4,
+    /// };
+    /// assert!((g.estimated_stamp(11) - 10.1).abs() < 1e-12);
+    /// ```
+    pub fn estimated_stamp(&self, line: u64) -> f64 {
+        match (self.before_s, self.before_line) {
+            (Some(b), Some(bl)) if self.resumed_line > bl => {
+                let f = (line.clamp(bl, self.resumed_line) - bl) as f64
+                    / (self.resumed_line - bl) as f64;
+                b + f * (self.resumed_s - b)
+            }
+            _ => self.resumed_s,
+        }
+    }
+}
+
+/// The most records (scans and the odometry between them) a CARMEN or scans-CSV reader holds
+/// back while it waits to see whether a scan's stamp was a clock glitch (see [`ClockGlitch`]);
+/// beyond it the oldest scan is passed on as it is.
+pub const MAX_HELD_RECORDS: usize = 1 << 16;
+
+/// Scans a held scan waits for (see [`ClockGlitch`]): a glitch is confirmed at the latest by
+/// the [`MAX_GLITCH_BURST`]-th accepted scan after its first, so one more is a margin.
+const HOLD_SCANS: usize = MAX_GLITCH_BURST + 1;
 
 /// The UTF-8 byte-order mark, which spreadsheets write at the start of a text file.
 const UTF8_BOM: &[u8] = b"\xef\xbb\xbf";
@@ -550,6 +595,7 @@ impl ScanClock {
             stamp_s,
             scans: (self.recent.len() - first) as u32,
             before_s: anchor.map(|k| self.recent[k].0),
+            before_line: anchor.map(|k| self.recent[k].1),
             resumed_line: line,
             resumed_s: t,
         };
@@ -652,6 +698,13 @@ pub struct LogReader<R> {
     line: u64,
     done: bool,
     report: LogReport,
+    /// Records read but not yet returned: each scan waits until its stamp can no longer turn
+    /// out to be a clock glitch (see [`ClockGlitch`]); CARMEN and scans CSV only.
+    held: std::collections::VecDeque<LogRecord>,
+    /// Scans among `held`.
+    held_scans: usize,
+    /// The error that ended the reading, returned once the held records are.
+    pending_error: Option<Error>,
 }
 
 impl LogReader<BufReader<File>> {
@@ -864,6 +917,9 @@ impl<R> LogReader<R> {
             bytes_read: 0,
             line: 0,
             done: false,
+            held: std::collections::VecDeque::new(),
+            held_scans: 0,
+            pending_error: None,
             report: LogReport::default(),
         }
     }
@@ -1055,22 +1111,80 @@ impl<R: BufRead> LogReader<R> {
     }
 }
 
+impl<R> LogReader<R> {
+    /// The clock glitches the text parser confirmed since the last call.
+    fn take_glitches(&mut self) -> Vec<ClockGlitch> {
+        match &mut self.input {
+            Input::Lines {
+                parser: Parser::Carmen(p),
+                ..
+            } => p.take_glitches(),
+            Input::Lines {
+                parser: Parser::ScanCsv(p),
+                ..
+            } => p.take_glitches(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Holds `record` back (see [`ClockGlitch`]) and restamps the held scans of the glitches
+    /// just confirmed.
+    fn hold(&mut self, record: LogRecord) {
+        if matches!(record, LogRecord::Scan(_)) {
+            self.held_scans += 1;
+        }
+        self.held.push_back(record);
+        for g in self.take_glitches() {
+            for r in &mut self.held {
+                if let LogRecord::Scan(s) = r
+                    && (g.line..g.resumed_line).contains(&s.line)
+                {
+                    s.stamp_s = g.estimated_stamp(s.line);
+                }
+            }
+        }
+    }
+
+    /// The next held record that may go: anything before the oldest held scan; that scan
+    /// once [`HOLD_SCANS`] scans wait behind it (or [`MAX_HELD_RECORDS`] records do); all of
+    /// them at the end (`flush`).
+    fn release(&mut self, flush: bool) -> Option<LogRecord> {
+        let front_is_scan = matches!(self.held.front()?, LogRecord::Scan(_));
+        if front_is_scan
+            && !flush
+            && self.held_scans <= HOLD_SCANS
+            && self.held.len() <= MAX_HELD_RECORDS
+        {
+            return None;
+        }
+        if front_is_scan {
+            self.held_scans -= 1;
+        }
+        self.held.pop_front()
+    }
+}
+
 impl<R: BufRead> Iterator for LogReader<R> {
     type Item = Result<LogRecord>;
 
     fn next(&mut self) -> Option<Self::Item> {
-        if self.done {
-            return None;
-        }
-        match self.next_record() {
-            Ok(Some(r)) => Some(Ok(r)),
-            Ok(None) => {
-                self.done = true;
-                None
+        loop {
+            if let Some(r) = self.release(self.done) {
+                return Some(Ok(r));
             }
-            Err(e) => {
-                self.done = true;
-                Some(Err(e))
+            if self.done {
+                return self.pending_error.take().map(Err);
+            }
+            match self.next_record() {
+                Ok(Some(r)) if matches!(self.format, LogFormat::Carmen | LogFormat::ScanCsv) => {
+                    self.hold(r);
+                }
+                Ok(Some(r)) => return Some(Ok(r)),
+                Ok(None) => self.done = true,
+                Err(e) => {
+                    self.done = true;
+                    self.pending_error = Some(e);
+                }
             }
         }
     }

@@ -61,9 +61,16 @@ pub(crate) struct ScanCsvParser {
     seen_data: bool,
     header_ranges: Option<usize>,
     clock: super::ScanClock,
+    /// Glitches confirmed since [`ScanCsvParser::take_glitches`] last ran.
+    glitches: Vec<super::ClockGlitch>,
 }
 
 impl ScanCsvParser {
+    /// The clock glitches confirmed since the last call (for restamping held scans).
+    pub(crate) fn take_glitches(&mut self) -> Vec<super::ClockGlitch> {
+        std::mem::take(&mut self.glitches)
+    }
+
     pub(crate) fn parse_line(
         &mut self,
         line: u64,
@@ -133,6 +140,7 @@ impl ScanCsvParser {
             .collect::<Result<Vec<f32>, _>>()?;
         if let Some(glitch) = self.clock.admit(t, line)? {
             super::push_glitch(report, glitch);
+            self.glitches.push(glitch);
         }
         Ok(Some(LogRecord::Scan(ScanRecord {
             line,

@@ -68,8 +68,9 @@
 //! the previous one is [`ProblemKind::TimeBackwards`], except that a single scan whose stamp
 //! ran ahead of the scans around it (or a burst of a few) is taken as a clock glitch, as in
 //! the other logs (see
-//! [`ClockGlitch`](crate::ClockGlitch)): it is returned with its stamp as logged but **without
-//! a pose**, since the robot pose at a wrong stamp is unknown (a mapper then takes the latest
+//! [`ClockGlitch`](crate::ClockGlitch)): it is returned restamped between its neighbours
+//! ([`ClockGlitch::estimated_stamp`](crate::ClockGlitch::estimated_stamp)) but **without a
+//! pose**, since the robot pose at a wrong stamp is unknown (a mapper then takes the latest
 //! pose it knows), and the scans after it go on. An MCAP message on a channel the bag never
 //! defined, or whose definition was refused (it names an undefined schema) or contradicted
 //! (the same id defined again differently), is a malformed problem, and the messages after it
@@ -635,13 +636,15 @@ impl<R> BagStream<R> {
             }
             Ok(Some(glitch)) => {
                 // The glitched scans (from glitch.line on, up to this one) are still waiting
-                // for a pose at their (wrong) stamps.
+                // for a pose at their (wrong) stamps: they go without one, restamped between
+                // their neighbours.
                 for g in self
                     .pending
                     .iter_mut()
                     .filter(|p| p.scan.line >= glitch.line)
                 {
                     g.glitched = true;
+                    g.scan.stamp_s = glitch.estimated_stamp(g.scan.line);
                 }
                 push_glitch(report, glitch);
             }
