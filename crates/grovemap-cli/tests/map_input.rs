@@ -222,6 +222,23 @@ fn append_classifies_with_the_delta_the_map_was_built_with() {
         info.contains("classifier: hits within delta 0.3 m"),
         "{info}"
     );
+    // Without a grove, --delta does nothing, and says so.
+    let plain = dir.join("plain.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        s(&log),
+        "--delta",
+        "0.4",
+        "--out",
+        s(&plain),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning: --delta 0.4 has no effect"),
+        "{stderr}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

@@ -77,6 +77,12 @@ fn grove(a: &MapArgs, map: &ObjectMap) -> Result<Option<(Grove, ObjectClassifier
         given
     };
     let Some(grove) = grove else {
+        if let Some(d) = a.delta {
+            crate::console::warnln!(
+                "--delta {d} has no effect: there is no grove (--grove), so no hit is classified \
+                 as a tree hit"
+            );
+        }
         return Ok(None);
     };
     let classifier = if a.append {
