@@ -161,7 +161,11 @@ def make_workloads(work, scale, grovemap):
     files["b_points"] = work / "b_points.npy"
     np.save(files["b_points"], blobs(np.random.default_rng(2026), nb, 60, (0.3, 1.0), 60, 50, False))
     weeds = work / "weeds"
-    if not (weeds / "observations.npy").exists() or not (weeds / "report.json").exists():
+    # The run is cached, but a rebuilt grovemap may classify or place the hits otherwise:
+    # run it again when the binary is newer than the cached observations.
+    cached = weeds / "observations.npy"
+    if (not cached.exists() or not (weeds / "report.json").exists()
+            or os.path.getmtime(grovemap) > os.path.getmtime(cached)):
         print("running grovemap simulate weeds (the paper's Section 6.1 run) ...", flush=True)
         subprocess.run([grovemap, "simulate", "weeds", "--out", str(weeds)], check=True,
                        stdout=subprocess.DEVNULL)
@@ -1217,7 +1221,10 @@ def main():
         replaced = sorted(k for k in WORKLOADS.values() if k in res)
         for k in replaced:
             old[k] = res[k]
-        old.setdefault("merged_runs", []).append(
+        # An earlier merge whose workloads this one replaces has no figure left here.
+        old["merged_runs"] = [m for m in old.get("merged_runs", [])
+                              if not set(m["replaced"]) <= set(replaced)]
+        old["merged_runs"].append(
             {"command": cmd, "machine": res["machine"], "wall_s": res["wall_s"],
              "replaced": replaced,
              **({"note": a.note} if a.note else {})})

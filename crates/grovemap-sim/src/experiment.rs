@@ -182,6 +182,9 @@ pub struct MappingRun {
     config: MappingConfig,
     lap_length_m: Real,
     slam: EkfSlam<UnicycleModel>,
+    /// The trees hits are classified against: the nominal grove moved to the filter's
+    /// estimates after each update that matched a trunk.
+    trees: grovemap::RegularGrove,
     classifier: ObjectClassifier,
     detector: TreeDetector,
     scan: ClassifiedScan,
@@ -269,6 +272,7 @@ impl MappingRun {
             config: config.clone(),
             lap_length_m,
             slam,
+            trees: nominal,
             classifier: ObjectClassifier::new(config.delta_m)?,
             detector,
             scan: ClassifiedScan::default(),
@@ -321,7 +325,6 @@ impl MappingRun {
     /// SLAM pose. The scan's out-of-structure hits stay in [`MappingRun::objects`].
     pub(crate) fn process_frame(&mut self, frame: &SimFrame, query: bool) -> Result<Pose2> {
         let geometry = self.sim.laser().geometry();
-        let nominal = self.sim.world().grove().nominal();
         let dt = self.sim.laser().period_s();
         let mut lap = [0.0; STAGES];
 
@@ -336,13 +339,14 @@ impl MappingRun {
         self.slam.predict(&u, dt)?;
         let t1 = (self.clock)();
         lap[Stage::Slam.index()] += t1 - t0;
-        // 1: classify with the predicted pose (trunk hits for the detector).
+        // 1: classify with the predicted pose against the trees as corrected so far (trunk
+        // hits for the detector).
         self.classifier.classify_into(
             geometry,
             &frame.ranges_m,
             frame.t_s,
             self.slam.pose(),
-            nominal,
+            &self.trees,
             &mut self.scan,
         )?;
         let t2 = (self.clock)();
@@ -352,15 +356,21 @@ impl MappingRun {
         self.detector
             .detect_into(geometry, self.scan.trees(), &mut self.detections);
         let report = self.slam.update(&self.detections)?;
+        if report.matched > 0 {
+            self.slam.correct_regular_grove(&mut self.trees)?;
+        }
         let t3 = (self.clock)();
         lap[Stage::Slam.index()] += t3 - t2;
-        // 4: the out-of-structure points placed with the corrected pose.
+        // 4: the out-of-structure points placed with the corrected pose, classified against
+        // the corrected trees (Section 4: SLAM corrects the differences between the regular
+        // map and the actual trees; against the nominal grid, a trunk displaced by more than
+        // delta would be stored as an object).
         self.classifier.classify_into(
             geometry,
             &frame.ranges_m,
             frame.t_s,
             report.pose,
-            nominal,
+            &self.trees,
             &mut self.scan,
         )?;
         let t4 = (self.clock)();

@@ -133,3 +133,62 @@ fn the_last_frame_is_the_scan_just_processed() {
         assert_eq!(run.last_frame().unwrap().t_s, run.time_s());
     }
 }
+
+#[test]
+fn trunk_hits_are_classified_against_the_corrected_trees_not_stored() {
+    // The workers' grove (trees off the grid by 0.15 m per axis, delta 0.3 m) with nobody in
+    // it and no weeds: every hit is a trunk's, so whatever the store keeps near a true trunk
+    // is a trunk hit taken for an object. Against the nominal grid, a trunk displaced by
+    // more than delta leaks its bark into the store (issue: ~28% of the workers' map).
+    let mut scenario = Scenario::paper_workers();
+    scenario.grove = GroveConfig {
+        rows: 5,
+        trees_per_row: 8,
+        ..scenario.grove
+    };
+    scenario.workers.count = 0;
+    scenario.casual = None;
+    scenario.weeds.patches = 0;
+    scenario.path = PathConfig::Eight {
+        laps: 1,
+        margin_m: 4.0,
+    };
+    let config = MappingConfig {
+        with_unbounded: true,
+        ..MappingConfig::workers()
+    };
+    let mut run = MappingRun::new(&scenario, &config).unwrap();
+    let mut returns = 0usize;
+    while run.step().unwrap() {
+        let frame = run.last_frame().unwrap();
+        let max = scenario.laser.range_max_m;
+        returns += frame
+            .ranges_m
+            .iter()
+            .filter(|d| d.is_finite() && f64::from(**d) < max)
+            .count();
+    }
+    let grove = run.simulation().world().grove();
+    let (trunks, r) = (grove.trunk_positions().to_vec(), grove.trunk_radius_m());
+    let stored: Vec<_> = run.unbounded().unwrap().iter().collect();
+    let near = stored
+        .iter()
+        .filter(|o| trunks.iter().any(|t| (o.position - t).norm() < r + 0.1))
+        .count();
+    let share = near as f64 / returns as f64;
+    eprintln!(
+        "{returns} returns, {} stored, {near} on a trunk ({share:.2e})",
+        stored.len()
+    );
+    // Nothing but trunks to see: all that is stored is a leak.
+    assert_eq!(near, stored.len());
+    // Against the nominal grid this run stores 4.1% of its returns: a tree's share of bark
+    // beyond r + delta of its grid place, over the Rayleigh(0.15 m) displacements (exp(-2),
+    // 13.5% of the trees, are off by more than delta). Against the corrected trees only the
+    // bark seen before a displaced tree's first correction leaks: 0.05% here. The bound sits
+    // an order of magnitude from each.
+    assert!(
+        share < 4e-3,
+        "{near} of {returns} returns stored ({share:.2e})"
+    );
+}

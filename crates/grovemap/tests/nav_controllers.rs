@@ -114,11 +114,11 @@ fn follower_goes_straight_through_the_crossing_of_an_eight() {
     for k in 0..(150.0 / DT_S) as usize {
         let u = f.step(&pose, &path).unwrap();
         let prog = f.progress().unwrap();
-        let idx = prog.laps as usize * n + prog.segment;
-        // Monotone, and never a jump to the other branch (the branches meet at the crossing
-        // 100 segments apart).
-        assert!(idx >= last && idx - last <= 3, "step {k}: {last} -> {idx}");
-        last = idx;
+        // Forward by at most 3 segments a step (round the loop too), and never a jump to
+        // the other branch (the branches meet at the crossing 100 segments apart).
+        let forward = (prog.segment + n - last) % n;
+        assert!(forward <= 3, "step {k}: {last} -> {}", prog.segment);
+        last = prog.segment;
         if k > 500 {
             max_err = max_err.max(u.error_m);
         }
@@ -135,6 +135,65 @@ fn follower_stops_at_the_end_of_an_open_path() {
     let last = poses.last().unwrap();
     let h = f.point_of_interest(last);
     assert!((h - Point2::new(5.0, 0.0)).norm() < 0.01, "{h:?}");
+}
+
+#[test]
+fn follower_turns_polyline_corners_of_90_degrees_and_more() {
+    // A planner's polyline: 20 m along x, then a corner of `turn` degrees, 10 m on. The
+    // robot starts on the path; it must reach the far end whatever the corner. (At a
+    // corner the closest point of the overshooting point of interest is the vertex on both
+    // segments; with the first one's tangent the path speed and the pull back cancelled and
+    // the robot stood still for good, 0.44 m past the corner.)
+    for turn in [45.0f64, 90.0, 91.0, 120.0, 150.0, 175.0] {
+        let a = turn.to_radians();
+        let corner = Point2::new(20.0, 0.0);
+        let end = corner + 10.0 * grovemap::Vector2::new(a.cos(), a.sin());
+        let path = Path::open(vec![Point2::new(0.0, 0.0), corner, end]).unwrap();
+        let (poses, errs, f) = follow(&path, Pose2::new(0.0, 0.0, 0.0), 120.0);
+        let last = poses.last().unwrap();
+        assert!(
+            (last.position() - end).norm() < 0.5,
+            "corner {turn} deg: ended at {last:?}, progress {:?}",
+            f.progress()
+        );
+        // Close to the path all along: the overshoot at a sharp corner is bounded by the
+        // distance the robot needs to turn round.
+        let worst = errs.iter().cloned().fold(0.0, f64::max);
+        assert!(worst < 1.0, "corner {turn} deg: error up to {worst} m");
+    }
+}
+
+#[test]
+fn laps_are_counted_from_where_the_robot_starts() {
+    let square = Path::closed(vec![
+        Point2::new(0.0, 0.0),
+        Point2::new(10.0, 0.0),
+        Point2::new(10.0, 10.0),
+        Point2::new(0.0, 10.0),
+    ])
+    .unwrap();
+    // Starting beside the path's first vertex, on the closing segment's side: passing the
+    // vertex a moment later is not a lap (it was counted as one).
+    let (_, _, f) = follow(&square, Pose2::new(0.0, 0.3, 0.0), 5.0);
+    assert_eq!(f.progress().unwrap().laps, 0, "{:?}", f.progress());
+    // One lap of 40 m at about 0.7 m/s takes about 60 s (the corners slow it).
+    let (_, _, f) = follow(&square, Pose2::new(0.0, 0.3, 0.0), 50.0);
+    assert_eq!(f.progress().unwrap().laps, 0, "{:?}", f.progress());
+    let (_, _, f) = follow(&square, Pose2::new(0.0, 0.3, 0.0), 75.0);
+    assert_eq!(f.progress().unwrap().laps, 1, "{:?}", f.progress());
+}
+
+#[test]
+fn a_robot_facing_backwards_on_the_path_turns_round() {
+    let line = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(50.0, 0.0)]).unwrap();
+    let mut f = PathFollower::new(PathFollowingConfig::default()).unwrap();
+    let u = f
+        .step(&Pose2::new(5.0, 0.0, std::f64::consts::PI), &line)
+        .unwrap();
+    assert_eq!(u.v_mps, 0.0);
+    assert_eq!(u.w_radps, PathFollowingConfig::default().w_max_radps);
+    let (poses, _, _) = follow(&line, Pose2::new(5.0, 0.0, std::f64::consts::PI), 60.0);
+    assert!(poses.last().unwrap().x_m > 30.0, "{:?}", poses.last());
 }
 
 #[test]

@@ -149,9 +149,12 @@ impl Path {
 pub struct PathProgress {
     /// The segment index.
     pub segment: usize,
-    /// The parameter on the segment, in `[0, 1]`.
+    /// The parameter on the segment, in `[0, 1)` (`1` only at the end of an open path: the
+    /// end of any other segment is the start of the next).
     pub t: f64,
-    /// Completed laps of a closed path.
+    /// Completed laps of a closed path: how many times the progress has come round to where
+    /// the first step found it (not to the path's first vertex: a robot that starts near the
+    /// end of the closing segment has not completed a lap when it passes the first vertex).
     pub laps: u64,
 }
 
@@ -252,6 +255,10 @@ pub struct PathCommand {
 pub struct PathFollower {
     config: PathFollowingConfig,
     progress: Option<PathProgress>,
+    /// Passes of the path's first vertex since the first step (what the search counts).
+    wraps: u64,
+    /// Arc length of the first step's projection, metres (where laps are counted from).
+    origin_s_m: f64,
 }
 
 impl PathFollower {
@@ -263,6 +270,8 @@ impl PathFollower {
         Ok(Self {
             config,
             progress: None,
+            wraps: 0,
+            origin_s_m: 0.0,
         })
     }
 
@@ -279,6 +288,7 @@ impl PathFollower {
     /// Forgets the progress (for a new path): the next step searches the whole path again.
     pub fn reset(&mut self) {
         self.progress = None;
+        self.wraps = 0;
     }
 
     /// The point of interest `h` of `pose`, world frame.
@@ -297,9 +307,25 @@ impl PathFollower {
         finite("pose theta", pose.theta_rad)?;
         let cfg = self.config;
         let h = self.point_of_interest(pose);
-        let prog = self.project(h, path);
+        let first = self.progress.is_none();
+        let (i, t, wraps) = self.project(h, path);
+        let s_m = path.s_m[i] + t * path.segment_length_m(i);
+        if first {
+            self.origin_s_m = s_m;
+        }
+        self.wraps = wraps;
+        let len = path.length_m();
+        let travelled = wraps as f64 * len + s_m - self.origin_s_m;
+        let prog = PathProgress {
+            segment: i,
+            t,
+            laps: if path.closed {
+                (travelled / len).floor().max(0.0) as u64
+            } else {
+                0
+            },
+        };
         self.progress = Some(prog);
-        let i = prog.segment;
         let closest = path.points[i] + (path.points[i + 1] - path.points[i]) * prog.t;
         let e = closest - h;
         let err = e.norm();
@@ -317,7 +343,13 @@ impl PathFollower {
         let (s, c) = pose.theta_rad.sin_cos();
         // J^-1 = [cos, sin; -sin/a, cos/a]
         let v = c * hx + s * hy;
-        let w = (-s * hx + c * hy) / cfg.a_m;
+        let mut w = (-s * hx + c * hy) / cfg.a_m;
+        // The reference straight behind (within 1e-9 rad): v < 0 is clamped to 0 and w is 0,
+        // an equilibrium in which the robot would stand still (unstable, but exact for a
+        // robot placed facing backwards on the path). Turn round, to the left.
+        if v < 0.0 && w.abs() * cfg.a_m <= 1e-9 * hx.hypot(hy) {
+            w = cfg.w_max_radps;
+        }
         Ok(PathCommand {
             v_mps: v.clamp(0.0, cfg.v_max_mps),
             w_radps: w.clamp(-cfg.w_max_radps, cfg.w_max_radps),
@@ -327,7 +359,26 @@ impl PathFollower {
         })
     }
 
-    fn project(&self, h: Point2, path: &Path) -> PathProgress {
+    /// The closest point of `path` to `h`, forward of the last one: `(segment, t, passes of
+    /// the first vertex)`. A point at the end of a segment is taken as the start of the next
+    /// (at a corner both are the same point, but only the next segment's tangent leads on:
+    /// with the last one's, the path speed and the pull back to the corner cancel and a robot
+    /// that overshot a corner of 90 degrees or more would stand still).
+    fn project(&self, h: Point2, path: &Path) -> (usize, f64, u64) {
+        let n = path.segments();
+        let (segment, t, wraps) = self.closest_forward(h, path);
+        if t >= 1.0 {
+            if segment + 1 < n {
+                return (segment + 1, 0.0, wraps);
+            }
+            if path.closed {
+                return (0, 0.0, wraps + 1);
+            }
+        }
+        (segment, t, wraps)
+    }
+
+    fn closest_forward(&self, h: Point2, path: &Path) -> (usize, f64, u64) {
         let n = path.segments();
         let Some(start) = self.progress.filter(|p| p.segment < n) else {
             // First step: the closest point of the whole path.
@@ -338,16 +389,12 @@ impl PathFollower {
                     best = (d, i, t);
                 }
             }
-            return PathProgress {
-                segment: best.1,
-                t: best.2,
-                laps: 0,
-            };
+            return (best.1, best.2, 0);
         };
         // Forward search from the last projection, over search_ahead_m of arc length.
-        let mut best = (f64::INFINITY, start.segment, start.t, start.laps);
+        let mut best = (f64::INFINITY, start.segment, start.t, self.wraps);
         let mut ahead = -start.t * path.segment_length_m(start.segment);
-        let (mut i, mut laps) = (start.segment, start.laps);
+        let (mut i, mut laps) = (start.segment, self.wraps);
         let mut first = true;
         for _ in 0..=n {
             let (t, _, d) = path.project_on(i, h);
@@ -375,10 +422,6 @@ impl PathFollower {
                 break;
             }
         }
-        PathProgress {
-            segment: best.1,
-            t: best.2,
-            laps: best.3,
-        }
+        (best.1, best.2, best.3)
     }
 }

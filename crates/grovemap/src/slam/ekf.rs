@@ -411,6 +411,24 @@ impl<M: MotionModel> EkfSlam<M> {
         (0..self.landmarks.len() as u32).filter_map(|k| self.landmark(LandmarkId(k)))
     }
 
+    /// Moves the trees of `grove` (the prior map this filter started from, see
+    /// [`EkfSlam::with_regular_grove`]) to their landmarks' current estimates, as corrections
+    /// (`O(1)` per tree): the trees hits are classified against once SLAM has corrected them
+    /// (Section 4: SLAM corrects "small differences between m and the actual regular
+    /// structure"). Mapped landmarks are not added.
+    ///
+    /// Errors: [`RegularGrove::set_correction`]'s (a correction beyond its bound).
+    pub fn correct_regular_grove(&self, grove: &mut RegularGrove) -> Result<()> {
+        for l in self.landmarks() {
+            if let LandmarkOrigin::Prior(id) = l.origin
+                && let Some(nominal) = grove.nominal_position(id)
+            {
+                grove.set_correction(id, l.position - nominal)?;
+            }
+        }
+        Ok(())
+    }
+
     /// The prediction step: holds `control` for `dt_s` seconds. `O(N)`.
     ///
     /// Errors: [`Error::InvalidParameter`] for a negative or non-finite `dt_s`;

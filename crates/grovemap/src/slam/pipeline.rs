@@ -12,7 +12,7 @@ use crate::grove::{
     FittedGrid, GridFitConfig, Grove, NearestTree as _, NoGrid, TreeDistance, TreeId, TreeList,
     fit_grid,
 };
-use crate::math::{Point2, Pose2, Real, Vector2};
+use crate::math::{Point2, Pose2, Real};
 use crate::scan::{ClassifiedScan, ObjectClassifier, ScanGeometry};
 use crate::store::Observation;
 
@@ -716,16 +716,7 @@ fn refresh_prior_trees(
     positions: &mut [Point2],
 ) -> Result<()> {
     match estimated {
-        Grove::Regular(g) => {
-            for l in slam.landmarks() {
-                if let LandmarkOrigin::Prior(id) = l.origin
-                    && let Some(nominal) = g.nominal_position(id)
-                {
-                    let c: Vector2 = l.position - nominal;
-                    g.set_correction(id, c)?;
-                }
-            }
-        }
+        Grove::Regular(g) => slam.correct_regular_grove(g)?,
         Grove::List(list) => {
             for l in slam.landmarks() {
                 if let LandmarkOrigin::Prior(id) = l.origin
