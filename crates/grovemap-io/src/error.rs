@@ -197,6 +197,10 @@ pub enum Error {
         /// The file.
         path: PathBuf,
     },
+    /// An error of the core library (a bad parameter, a non-finite value), passed on as it is,
+    /// so that code returning this crate's [`Result`] can use `?` on the core's calls.
+    #[error(transparent)]
+    Core(#[from] grovemap::Error),
     /// An output path names the same file as an input (the same path, or a link to it):
     /// writing it would destroy the input.
     #[error("{path}: this output is the input {input}; writing it would destroy the input")]

@@ -119,11 +119,11 @@ const FLAG_TIME_ORIGIN: u32 = 4;
 ///     BandwidthChoice::Rule(BandwidthRule::Scott),
 /// );
 /// map.insert_batch(&[Observation::new(1.0, 2.0, 0.0), Observation::new(3.0, 1.0, 0.5)]);
-/// grovemap_io::save_map(&path, &map).unwrap();
-/// let back = grovemap_io::load_map(&path).unwrap();
+/// grovemap_io::save_map(&path, &map)?;
+/// let back = grovemap_io::load_map(&path)?;
 /// assert_eq!(back.store().snapshot(), map.store().snapshot());
 /// # std::fs::remove_dir_all(&dir).unwrap();
-/// # Ok::<(), grovemap::Error>(())
+/// # Ok::<(), grovemap_io::Error>(())
 /// ```
 pub fn save_map(path: &Path, map: &ObjectMap) -> Result<()> {
     let bytes = encode_map(map);

@@ -157,3 +157,34 @@ fn issue_3_unusable_logs_end_with_an_error() {
     let (_, rep, _) = read(&text, "g.log", LogFormat::Carmen);
     assert!(rep.problems[0].message.len() < 200, "{}", rep.problems[0]);
 }
+
+#[test]
+fn a_compressed_log_is_named_as_such() {
+    let dir = std::env::temp_dir().join(format!("grovemap-compressed-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (name, bytes, kind, tool) in [
+        (
+            "a.log.gz",
+            &b"\x1f\x8b\x08\x00\x00\x00\x00\x00"[..],
+            "gzip",
+            "gunzip",
+        ),
+        ("a.log.bz2", &b"BZh91AY&SY"[..], "bzip2", "bunzip2"),
+        ("a.log.xz", &b"\xfd7zXZ\x00\x00"[..], "xz", "unxz"),
+        ("a.log.zst", &b"\x28\xb5\x2f\xfd\x00"[..], "zstd", "unzstd"),
+    ] {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let msg = grovemap_io::sniff_format(&p).unwrap_err().to_string();
+        assert!(
+            msg.contains(&format!("a {kind}-compressed file")) && msg.contains(tool),
+            "{msg}"
+        );
+    }
+    // A text line that merely starts like bzip2's magic is not taken for it.
+    let p = dir.join("b.log");
+    std::fs::write(&p, "BZhello 1 2 3\n").unwrap();
+    let msg = grovemap_io::sniff_format(&p).map_or_else(|e| e.to_string(), |f| format!("{f:?}"));
+    assert!(!msg.contains("compressed"), "{msg}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}

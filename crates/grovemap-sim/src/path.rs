@@ -1,5 +1,11 @@
 //! The robot's reference path (the paper's eight-shaped loop along the grove trails) and a
-//! simple pure-pursuit follower (the paper's controller comes later).
+//! simple pure-pursuit follower.
+//!
+//! The Section 6 runs (weeds, workers, slam, coverage) steer with [`PurePursuit`] on the
+//! *true* pose: their subject is the map, and a trajectory that does not depend on how well
+//! SLAM did keeps runs comparable across settings. The paper drives them with the Andaluz et
+//! al. (2011) controller of Section 5; the closed-loop trial of Section 7 does
+//! ([`crate::trial`], `grovemap::nav::CautiousController` on the SLAM pose).
 
 use grovemap::{Point2, Pose2, Real, RegularGrove, wrap_angle};
 use serde::{Deserialize, Serialize};

@@ -148,9 +148,17 @@ impl Scenario {
         }
     }
 
-    /// The field trial (Section 7, Figs. 9-10): a scaled grove of traffic cones (3 rows of 6,
-    /// 2.5 m x 2 m), a loop along the two corridors' centre lines, a stool in the middle of the
-    /// first corridor and a person walking back and forth along the second; 500 s.
+    /// The field trial's world as the paper describes it (Section 7, Figs. 9-10): a scaled
+    /// grove of traffic cones (3 rows of 6, 2.5 m x 2 m), a loop along the two corridors'
+    /// centre lines, a stool in the middle of the first corridor and a person walking back and
+    /// forth along the second; 500 s.
+    ///
+    /// The closed-loop trial `grovemap simulate trial` runs ([`crate::trial::TrialConfig::paper`])
+    /// starts from this world but changes two things, explained there: the stool stands
+    /// 0.35 m off the centre line (on it, it is a potential-field local minimum in front of
+    /// which the robot comes to rest), and the walker is replaced by a person *crossing* the
+    /// second corridor, who yields to the robot. A scenario file built from this one is
+    /// therefore not the trial the command runs.
     pub fn trial() -> Self {
         let grove = GroveConfig {
             rows: 3,

@@ -10,7 +10,8 @@
 //!
 //! - [`ObservationStore`]: the bounded point store kept by the paper's recursive
 //!   acceptance-rejection subsampling (Section 3, Algorithm 1), with a forgetting factor,
-//!   an unbounded mode and merging; it is also the spatial index (a uniform hash grid).
+//!   an unbounded mode and merging; it is also the spatial index (a uniform grid of cells:
+//!   one sorted vector up to a quota of 16,384, a bucket per cell beyond).
 //! - [`Kde`]: the Gaussian kernel density estimate of eq. (2) at any point, and the
 //!   probability of an object inside a rectangle, over the index window that matters.
 //! - [`ObjectMap`]: the two together, the façade most callers use.

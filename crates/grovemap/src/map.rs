@@ -219,7 +219,8 @@ impl ObjectMap {
         self.kde()?.density(p)
     }
 
-    /// The probability that an object is inside `rect` ([`Kde::probability_in`]).
+    /// The share of the map's probability mass inside `rect` ([`Kde::probability_in`]: a
+    /// share of all the observations, not the chance that some object is there).
     pub fn probability_in(&self, rect: &Rect) -> Result<f64> {
         Ok(self.kde()?.probability_in(rect))
     }

@@ -33,12 +33,12 @@ fn invalid_observations_are_reported_and_the_rest_stored() {
         r.errors[0].error,
         Error::NonFinite { what: "observation x", value } if value.is_nan()
     ));
+    // 2e6 m is within the world's bounds but 2e6 - 1 m from the store's origin: the message
+    // says which (the value shown is the offset, not the coordinate given).
     assert!(matches!(
         r.errors[3].error,
-        Error::OutOfRange {
-            what: "observation x",
-            ..
-        }
+        Error::OutOfRange { what, value, .. }
+            if what.starts_with("observation x from the store's origin") && value == 2.0e6 - 1.0
     ));
     let msg = r.errors[1].error.to_string();
     assert!(

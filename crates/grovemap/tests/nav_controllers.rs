@@ -648,7 +648,40 @@ fn invalid_configurations_are_rejected() {
     let mut cfg = NavConfig::default();
     cfg.path.a_m = 0.0;
     assert!(CautiousController::new(cfg).is_err());
-    assert!(Path::open(vec![Point2::new(1.0, 1.0), Point2::new(1.0, 1.0)]).is_err());
+    let e = Path::open(vec![Point2::new(1.0, 1.0), Point2::new(1.0, 1.0)]).unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("is 1, expected at least two distinct points"),
+        "{e}"
+    );
+    // Estimates that would not return within a control step are refused.
+    use grovemap::nav::{CollisionEstimator, MAX_COLLISION_QUERIES};
+    for (estimator, name) in [
+        (
+            CollisionEstimator::Lattice {
+                nx: usize::MAX,
+                ny: 2,
+            },
+            "nx * ny",
+        ),
+        (CollisionEstimator::Lattice { nx: 257, ny: 256 }, "nx * ny"),
+        (CollisionEstimator::Random { samples: 1 << 40 }, "samples"),
+    ] {
+        let cfg = NavConfig {
+            estimator,
+            ..NavConfig::default()
+        };
+        let e = CautiousController::new(cfg).unwrap_err();
+        assert!(e.to_string().contains(name), "{e}");
+    }
+    let cfg = NavConfig {
+        estimator: CollisionEstimator::Lattice {
+            nx: 256,
+            ny: MAX_COLLISION_QUERIES / 256,
+        },
+        ..NavConfig::default()
+    };
+    assert!(CautiousController::new(cfg).is_ok());
     assert!(Path::open(vec![Point2::new(f64::NAN, 1.0), Point2::new(1.0, 1.0)]).is_err());
 }
 

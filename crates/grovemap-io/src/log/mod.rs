@@ -1206,6 +1206,25 @@ const CARMEN_WORDS: [&str; 10] = [
     "NEFF",
 ];
 
+/// The compression a file's first bytes announce, and the tool that undoes it.
+fn compression(head: &[u8]) -> Option<(&'static str, &'static str)> {
+    const MAGICS: [(&[u8], &str, &str); 4] = [
+        (b"\x1f\x8b", "gzip", "gunzip"),
+        (b"BZh", "bzip2", "bunzip2"),
+        (b"\xfd7zXZ\x00", "xz", "unxz"),
+        (b"\x28\xb5\x2f\xfd", "zstd", "unzstd"),
+    ];
+    MAGICS
+        .iter()
+        .find(|(magic, ..)| head.starts_with(magic))
+        // bzip2's magic is followed by its block size, '1' to '9' (a text line starting
+        // "BZh" is not bzip2).
+        .filter(|(magic, ..)| {
+            *magic != b"BZh" || head.get(3).is_some_and(|b| (b'1'..=b'9').contains(b))
+        })
+        .map(|&(_, kind, tool)| (kind, tool))
+}
+
 /// Recognises a log's format from its first lines (and its name when they do not decide).
 ///
 /// CARMEN: the first message word is a CARMEN message (`FLASER`, `ODOM`, `PARAM`, ...).
@@ -1252,6 +1271,16 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
         })?;
     if head.starts_with(rosbag::MCAP_MAGIC) {
         return Ok(LogFormat::Mcap);
+    }
+    if let Some((kind, tool)) = compression(&head) {
+        return Err(Error::UnknownLogFormat {
+            message: format!(
+                "a {kind}-compressed file: logs are read uncompressed; decompress it first \
+                 ({tool}), or pipe it in with --format (e.g. `{tool} -c FILE | grovemap map \
+                 --input /dev/stdin --format carmen ...`)"
+            ),
+            path: path.to_path_buf(),
+        });
     }
     let ext = path.extension().and_then(|e| e.to_str());
     if head.starts_with(rosbag::SQLITE_MAGIC) || ext == Some("db3") {
@@ -1325,7 +1354,7 @@ pub const MAX_HEADING_RAD: f64 = 1.0e4;
 
 /// How far a scan's beam directions may reach, radians: one turn (plus rounding) either side
 /// of ahead, and a field of view of at most one turn.
-const MAX_BEAM_ANGLE_RAD: f64 = std::f64::consts::TAU + 1e-6;
+const MAX_BEAM_ANGLE_RAD: f64 = grovemap::scan::MAX_BEAM_ANGLE_RAD;
 
 /// How many characters of a field a problem message echoes.
 const ECHO_CHARS: usize = 40;

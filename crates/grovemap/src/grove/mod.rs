@@ -86,7 +86,7 @@ pub const MAX_COORDINATE_M: Real = 1.0e8;
 /// A grove of either kind: the regular plantation of the paper, or a free list of trees (a
 /// park, an orchard surveyed tree by tree). What a map file stores and a log is classified
 /// against.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Grove {
     /// A regular grid of tree places (with missing trees and per-tree corrections).
     Regular(RegularGrove),

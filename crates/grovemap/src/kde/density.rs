@@ -183,7 +183,13 @@ impl<'a> Kde<'a> {
         sum / (n as f64 * TAU * self.bw.hx() * self.bw.hy())
     }
 
-    /// The probability that an object is inside `rect`: the exact integral of the KDE over it,
+    /// The share of the map's probability mass inside `rect`: the exact integral of the KDE
+    /// over it, the probability that an observation drawn from the map's density falls in
+    /// `rect` (the paper's "probability of finding an object", Algorithm 2). It is a share of
+    /// all the observations, not the chance that some object is there: with two weeds seen
+    /// equally often, a box around one of them holds 0.5, and observations added elsewhere
+    /// lower it. Compare it between places and times of one map, or see
+    /// [`crate::effort`] for presence corrected by how often a place was looked at.
     ///
     /// ```text
     /// P(rect) = 1/N sum_i [Phi((x1 - X_i)/hx) - Phi((x0 - X_i)/hx)] [Phi((y1 - Y_i)/hy) - Phi((y0 - Y_i)/hy)]

@@ -121,20 +121,35 @@ impl Default for CollisionEstimator {
     }
 }
 
+/// The most density queries one estimate may take ([`CollisionEstimator::Random`]'s
+/// `samples`, [`CollisionEstimator::Lattice`]'s `nx * ny`): 65,536, some 5 ms a step at
+/// C = 10^4 on one core, against 25 by default. A count beyond it is a mistake (a control
+/// step that no longer returns), not a finer estimate.
+pub const MAX_COLLISION_QUERIES: usize = 1 << 16;
+
 impl CollisionEstimator {
     /// Checks the counts.
     ///
-    /// Errors: [`Error::InvalidParameter`] for a zero count.
+    /// Errors: [`Error::InvalidParameter`] for a zero count, or more density queries per
+    /// estimate than [`MAX_COLLISION_QUERIES`].
     pub fn validate(&self) -> Result<()> {
-        let bad = |name| Error::InvalidParameter {
+        let bad = |name, value: usize, expected| Error::InvalidParameter {
             name,
-            value: 0.0,
-            expected: "a positive count",
+            value: value as f64,
+            expected,
         };
+        let positive = "a positive count";
+        let bounded = "at most MAX_COLLISION_QUERIES (65,536) density queries per estimate";
         match *self {
-            Self::Random { samples: 0 } => Err(bad("samples")),
-            Self::Lattice { nx: 0, .. } => Err(bad("nx")),
-            Self::Lattice { ny: 0, .. } => Err(bad("ny")),
+            Self::Random { samples: 0 } => Err(bad("samples", 0, positive)),
+            Self::Lattice { nx: 0, .. } => Err(bad("nx", 0, positive)),
+            Self::Lattice { ny: 0, .. } => Err(bad("ny", 0, positive)),
+            Self::Random { samples } if samples > MAX_COLLISION_QUERIES => {
+                Err(bad("samples", samples, bounded))
+            }
+            Self::Lattice { nx, ny } if nx.saturating_mul(ny) > MAX_COLLISION_QUERIES => {
+                Err(bad("nx * ny", nx.saturating_mul(ny), bounded))
+            }
             _ => Ok(()),
         }
     }

@@ -41,7 +41,10 @@ pub struct FusionConfig {
     /// (`l / a = 2.5` rad/s at saturation) for an obstacle beside it; with 1.0 the two balance
     /// and the braking term stalls the robot before it (see `tests/nav_controllers.rs`).
     pub k_iw_radps: f64,
-    /// Largest angular speed after the correction, rad/s (> 0). Default 1.5.
+    /// Largest angular speed after the correction, rad/s (> 0). Default 1.5. This bounds the
+    /// command the controller returns; [`PathFollowingConfig::w_max_radps`](super::PathFollowingConfig::w_max_radps)
+    /// bounds only the path follower's own output, before the obstacle correction is added:
+    /// to limit the robot's turn rate, set this one (and the follower's no higher).
     pub w_max_radps: f64,
 }
 

@@ -45,7 +45,9 @@ mod fusion;
 mod obstacle;
 mod path_following;
 
-pub use collision::{CollisionArea, CollisionEstimator, collision_probability};
+pub use collision::{
+    CollisionArea, CollisionEstimator, MAX_COLLISION_QUERIES, collision_probability,
+};
 pub use footprint::Footprint;
 pub use fusion::FusionConfig;
 pub use obstacle::{ForceAggregation, ImpedanceConfig, Repulsion};

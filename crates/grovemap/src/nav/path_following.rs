@@ -57,7 +57,7 @@ impl Path {
     /// An open path through `points` in order.
     ///
     /// Errors: a coordinate is not finite ([`Error::NonFinite`]); fewer than two distinct points
-    /// ([`Error::Empty`]).
+    /// ([`Error::InvalidParameter`], naming how many there are).
     pub fn open(points: Vec<Point2>) -> Result<Self> {
         Self::build(points, false)
     }
@@ -87,8 +87,10 @@ impl Path {
             }
         }
         if pts.len() < 2 {
-            return Err(Error::Empty {
-                what: "path (distinct points)",
+            return Err(Error::InvalidParameter {
+                name: "path points",
+                value: pts.len() as f64,
+                expected: "at least two distinct points",
             });
         }
         let mut s_m = Vec::with_capacity(pts.len());
@@ -173,7 +175,9 @@ pub struct PathFollowingConfig {
     pub k_e_per_m: f64,
     /// Largest linear speed, m/s (> 0). Default 1.2.
     pub v_max_mps: f64,
-    /// Largest angular speed, rad/s (> 0). Default 1.5.
+    /// Largest angular speed of the follower's output, rad/s (> 0). Default 1.5. Inside a
+    /// [`CautiousController`](super::CautiousController) the obstacle correction is added
+    /// after it; the command's bound is [`FusionConfig::w_max_radps`](super::FusionConfig::w_max_radps).
     pub w_max_radps: f64,
     /// Arc length ahead of the last closest point searched for the next one, metres (> 0).
     /// Must exceed the distance the point of interest travels in one step. Default 3.0.

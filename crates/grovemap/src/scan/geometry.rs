@@ -65,8 +65,9 @@ pub struct ScanGeometry {
 impl ScanGeometry {
     /// A scanner with a beam at each of `bearings_rad` (in `convention`, sensor frame).
     ///
-    /// Errors: [`Error::Empty`] for no bearings; [`Error::NonFinite`] for a non-finite bearing
-    /// or mounting; as [`ScanGeometry::ros_uniform`] for the range limits.
+    /// Errors: [`Error::InvalidParameter`] for no bearings or a bearing beyond a turn
+    /// ([`MAX_BEAM_ANGLE_RAD`]); [`Error::NonFinite`] for a non-finite bearing or mounting; as
+    /// [`ScanGeometry::ros_uniform`] for the range limits.
     pub fn from_bearings(
         convention: BearingConvention,
         bearings_rad: &[Real],
@@ -77,6 +78,13 @@ impl ScanGeometry {
         check_count(bearings_rad.len())?;
         for &b in bearings_rad {
             finite("scan bearing", b)?;
+            if b.abs() > MAX_BEAM_ANGLE_RAD {
+                return Err(Error::InvalidParameter {
+                    name: "scan bearing",
+                    value: b,
+                    expected: "an angle within one turn (|a| <= 2 pi)",
+                });
+            }
         }
         Self::build(
             bearings_rad
@@ -95,9 +103,10 @@ impl ScanGeometry {
     /// laser transform). The increment may be negative (clockwise scanners).
     ///
     /// Errors: [`Error::InvalidParameter`] for an increment that is zero, NaN or infinite, a
-    /// negative or non-finite minimum range, or a maximum range that is not finite and above
-    /// the minimum; [`Error::Empty`] for zero beams; [`Error::NonFinite`] for a non-finite first
-    /// angle or mounting.
+    /// first or last angle, increment or field of view beyond one turn
+    /// ([`MAX_BEAM_ANGLE_RAD`]), zero beams, a negative or non-finite minimum range, or a
+    /// maximum range that is not finite and above the minimum; [`Error::NonFinite`] for a
+    /// non-finite first angle or mounting.
     pub fn ros_uniform(
         angle_min_rad: Real,
         angle_increment_rad: Real,
@@ -156,6 +165,36 @@ impl ScanGeometry {
         }
         finite("scan first angle", first_rad)?;
         check_count(beam_count)?;
+        // Beyond a turn an angle is a unit mistake (degrees, or a corrupt field), and at
+        // 1e20 rad the increment is lost to rounding: every beam would point the same way.
+        let within = |name, value: Real, expected| {
+            if value.abs() <= MAX_BEAM_ANGLE_RAD {
+                Ok(())
+            } else {
+                Err(Error::InvalidParameter {
+                    name,
+                    value,
+                    expected,
+                })
+            }
+        };
+        within(
+            "scan first angle",
+            first_rad,
+            "an angle within one turn (|a| <= 2 pi)",
+        )?;
+        within(
+            "angle_increment_rad",
+            increment_rad,
+            "at most one turn between beams",
+        )?;
+        let span = increment_rad * (beam_count - 1) as Real;
+        within("scan field of view", span, "at most one turn of beams")?;
+        within(
+            "scan last angle",
+            first_rad + span,
+            "an angle within one turn (|a| <= 2 pi)",
+        )?;
         let a0 = convention.to_forward_angle_rad(first_rad);
         Self::build(
             (0..beam_count).map(|i| a0 + i as Real * increment_rad),
@@ -352,11 +391,18 @@ pub(crate) struct WorldFrame {
     sensor: Point2,
 }
 
+/// The largest beam angle magnitude (a first, last or single bearing, an increment, a field
+/// of view) a [`ScanGeometry`] takes, radians: one turn, with 1e-6 rad for rounding (a
+/// 360-degree scanner's `angle_max` computed as `2 pi`).
+pub const MAX_BEAM_ANGLE_RAD: Real = std::f64::consts::TAU + 1e-6;
+
 /// Beam counts must be non-zero and fit a `u32` beam index.
 fn check_count(n: usize) -> Result<()> {
     if n == 0 {
-        return Err(Error::Empty {
-            what: "scan bearings",
+        return Err(Error::InvalidParameter {
+            name: "beam count",
+            value: 0.0,
+            expected: "at least one beam",
         });
     }
     if n > u32::MAX as usize {
@@ -404,9 +450,10 @@ mod tests {
         fn ros_convention_with_mount_is_pose_composition(
             pose in (-50.0f64..50.0, -50.0f64..50.0, -4.0f64..4.0),
             mount in (-1.0f64..1.0, -1.0f64..1.0, -4.0f64..4.0),
-            angle_min in -3.0f64..0.0, inc in prop_oneof![0.001f64..0.1, -0.1f64..-0.001],
+            angle_min in -3.0f64..0.0, inc in prop_oneof![0.001f64..0.05, -0.05f64..-0.001],
             ranges in proptest::collection::vec(0.2f32..29.0, 1..60),
         ) {
+            // (The last angle stays within a turn: at most 3 + 59 * 0.05 rad from ahead.)
             let mount = Pose2::new(mount.0, mount.1, mount.2);
             let pose = Pose2::new(pose.0, pose.1, pose.2);
             let g = ScanGeometry::ros_uniform(angle_min, inc, ranges.len(), 0.1, 30.0, mount).unwrap();
@@ -495,14 +542,40 @@ mod tests {
                 })
             ));
         }
-        assert!(matches!(
+        for e in [
             ScanGeometry::ros_uniform(0.0, 0.1, 0, 0.1, 30.0, id),
-            Err(Error::Empty { .. })
-        ));
-        assert!(matches!(
             ScanGeometry::from_bearings(BearingConvention::Ros, &[], 0.1, 30.0, id),
-            Err(Error::Empty { .. })
-        ));
+        ] {
+            assert!(matches!(
+                e,
+                Err(Error::InvalidParameter {
+                    name: "beam count",
+                    ..
+                })
+            ));
+        }
+        // Angles beyond a turn: a first angle of 1e20 rad (the increment lost to rounding,
+        // every beam the same way), ten turns of beams, a wrapped-round last beam.
+        for (first, inc, n, name) in [
+            (1e20, 0.01, 3, "scan first angle"),
+            (0.0, 7.0, 2, "angle_increment_rad"),
+            (0.0, 1.0, 63, "scan field of view"),
+            (-3.0, -0.1, 40, "scan last angle"),
+        ] {
+            let e = ScanGeometry::ros_uniform(first, inc, n, 0.1, 30.0, id).unwrap_err();
+            assert!(
+                matches!(e, Error::InvalidParameter { name: got, .. } if got == name),
+                "{first} {inc} {n}: {e}"
+            );
+        }
+        assert!(
+            ScanGeometry::from_bearings(BearingConvention::Ros, &[0.0, 1e20], 0.1, 30.0, id)
+                .is_err()
+        );
+        // A full turn of beams, its last at angle_min + 2 pi up to rounding, is taken.
+        let n = 720;
+        let inc = std::f64::consts::TAU / (n - 1) as f64;
+        assert!(ScanGeometry::ros_uniform(-std::f64::consts::PI, inc, n, 0.1, 30.0, id).is_ok());
         assert!(
             ScanGeometry::from_bearings(BearingConvention::Ros, &[f64::NAN], 0.1, 30.0, id)
                 .is_err()

@@ -40,7 +40,7 @@ mod geometry;
 pub use classify::{ClassifiedScan, ObjectClassifier, TreeObservation};
 pub(crate) use gate::gate;
 pub use gate::{DropCounts, DropReason, Reading};
-pub use geometry::{BearingConvention, ScanGeometry};
+pub use geometry::{BearingConvention, MAX_BEAM_ANGLE_RAD, ScanGeometry};
 
 use crate::math::{Point2, Real};
 

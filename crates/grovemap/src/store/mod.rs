@@ -546,8 +546,14 @@ impl ObservationStore {
             .get_or_insert_with(|| Point2::new(x.round(), y.round()));
         let t0 = *self.time_origin_s.get_or_insert(t.floor());
         for (what, v) in [
-            ("observation x", x - origin.x),
-            ("observation y", y - origin.y),
+            (
+                "observation x from the store's origin (its first observation's, rounded)",
+                x - origin.x,
+            ),
+            (
+                "observation y from the store's origin (its first observation's, rounded)",
+                y - origin.y,
+            ),
         ] {
             if v.abs() > MAX_OFFSET_M {
                 return Err(Error::OutOfRange {
