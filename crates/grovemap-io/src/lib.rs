@@ -37,9 +37,9 @@ pub use log::rosbag;
 pub use log::{
     BeamLayout, CLOCK_GLITCH_CONFIRM, ClockGlitch, DEFAULT_CARMEN_RANGE_MAX_M, FrameRate,
     LogFormat, LogOptions, LogProblem, LogReader, LogRecord, LogReport, MAX_COORDINATE_M,
-    MAX_GLITCH_BURST, MAX_HEADING_RAD, MAX_HELD_RECORDS, MAX_REPORTED_PROBLEMS,
-    MAX_REPORTED_TRANSFORMS, MAX_TIME_S, OdomRecord, PersonRecord, ProblemKind, ScanRecord,
-    UNUSABLE_RATIO, sniff_format, write_scan_csv_header, write_scan_csv_line,
+    MAX_GLITCH_BURST, MAX_HEADING_RAD, MAX_HELD_RECORDS, MAX_LINE_BYTES, MAX_REPORTED_PROBLEMS,
+    MAX_REPORTED_TRANSFORMS, MAX_TIME_S, OdomRecord, PeopleByFrame, PersonRecord, ProblemKind,
+    ScanRecord, UNUSABLE_RATIO, sniff_format, write_scan_csv_header, write_scan_csv_line,
 };
 pub use mapfile::{
     MAP_FORMAT_VERSION, MAP_MAGIC, decode_map, encode_map, load_map, load_map_and_skipped, save_map,

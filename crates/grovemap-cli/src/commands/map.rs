@@ -29,7 +29,6 @@
 //! given), and a map with a looks store keeps
 //! recording looks (`--no-looks` is refused: it would delete the effort layers).
 
-use std::collections::BTreeMap;
 use std::time::Instant;
 
 use anyhow::{Context as _, Result, bail};
@@ -40,7 +39,8 @@ use grovemap::{
     ObjectClassifier, ObjectMap, Observation, Pose2, ScanGeometry, ScanPoints,
 };
 use grovemap_io::{
-    LogFormat, LogOptions, LogReader, LogRecord, LogReport, ScanRecord, read_grove, save_map,
+    LogFormat, LogOptions, LogReader, LogRecord, LogReport, PeopleByFrame, ScanRecord, read_grove,
+    save_map,
 };
 
 use super::human_bytes;
@@ -277,7 +277,7 @@ struct Ingest<'a> {
     classified: ClassifiedScan,
     batch: Vec<Observation>,
     /// The people of a pedestrian file by frame time, offered in time order at the end.
-    people: BTreeMap<TimeKey, Vec<Observation>>,
+    people: PeopleByFrame,
     tally: Tally,
     /// The log, and whether it is a bag (whose records are messages, not lines), for warnings.
     input: &'a std::path::Path,
@@ -304,27 +304,6 @@ impl Ingest<'_> {
     }
 }
 
-/// A time as an ordered map key (by [`f64::total_cmp`]; the readers give finite times).
-#[derive(Debug, Clone, Copy)]
-struct TimeKey(f64);
-
-impl PartialEq for TimeKey {
-    fn eq(&self, other: &Self) -> bool {
-        self.cmp(other).is_eq()
-    }
-}
-impl Eq for TimeKey {}
-impl PartialOrd for TimeKey {
-    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
-        Some(self.cmp(other))
-    }
-}
-impl Ord for TimeKey {
-    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
-        self.0.total_cmp(&other.0)
-    }
-}
-
 impl Ingest<'_> {
     fn offer(&mut self, line: u64) {
         if self.batch.is_empty() {
@@ -345,7 +324,7 @@ impl Ingest<'_> {
 
     /// Offers the people held so far, one period per frame time, in time order.
     fn offer_people(&mut self) {
-        for (_, people) in std::mem::take(&mut self.people) {
+        for (_, people) in std::mem::take(&mut self.people).into_frames() {
             self.batch = people;
             self.offer(0);
         }
@@ -542,7 +521,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
         points: ScanPoints::default(),
         classified: ClassifiedScan::default(),
         batch: Vec::new(),
-        people: BTreeMap::new(),
+        people: PeopleByFrame::default(),
         tally: Tally::default(),
         input: &a.input,
         is_bag: matches!(log.format(), LogFormat::Mcap | LogFormat::Db3),
@@ -565,14 +544,7 @@ pub fn run(a: &MapArgs) -> Result<()> {
                 .scan(s)
                 .with_context(|| a.input.display().to_string())?,
             LogRecord::Odometry(o) => ingest.last_pose = Some(o.pose),
-            LogRecord::Person(p) => {
-                let t = p.observation.time_s;
-                ingest
-                    .people
-                    .entry(TimeKey(t))
-                    .or_default()
-                    .push(p.observation);
-            }
+            LogRecord::Person(p) => ingest.people.push(&p),
         }
         records += 1;
         if records.is_multiple_of(256) {

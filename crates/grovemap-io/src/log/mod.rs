@@ -105,6 +105,7 @@
 
 mod carmen;
 mod pedestrians;
+pub use pedestrians::PeopleByFrame;
 pub mod rosbag;
 mod scan_csv;
 

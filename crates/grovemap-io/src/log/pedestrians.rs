@@ -213,3 +213,87 @@ mod tests {
         );
     }
 }
+
+/// The people of a pedestrian file grouped by frame: each frame's observations (the people
+/// seen at one time) are one sampling period of the paper's Algorithm 1, whatever the file's
+/// order (the Edinburgh Forum file is sorted by track, so one frame's rows are far apart).
+/// Collect the [`PersonRecord`]s, then offer [`PeopleByFrame::into_frames`] to the store in
+/// time order; offering row by row would make each person's row a period of its own.
+///
+/// Memory: every row is held until the end (16 bytes of key per frame, 32 per row).
+///
+/// ```
+/// use grovemap::{Observation, ObservationStore};
+/// use grovemap_io::{PeopleByFrame, PersonRecord};
+/// let rows = [(2.0, 1.0), (1.0, 3.0), (2.0, 4.0)]; // (time, x), out of time order
+/// let mut frames = PeopleByFrame::default();
+/// for (i, &(t, x)) in rows.iter().enumerate() {
+///     frames.push(&PersonRecord {
+///         line: i as u64 + 1,
+///         person_id: i as u64,
+///         observation: Observation::new(x, 0.0, t),
+///     });
+/// }
+/// let mut store = ObservationStore::builder().quota(100).seed(1).build()?;
+/// let sizes: Vec<(f64, usize)> = frames
+///     .into_frames()
+///     .map(|(t, people)| {
+///         store.insert_batch(&people);
+///         (t, people.len())
+///     })
+///     .collect();
+/// assert_eq!(sizes, [(1.0, 1), (2.0, 2)]);
+/// assert_eq!(store.periods(), 2);
+/// # Ok::<(), grovemap::Error>(())
+/// ```
+#[derive(Debug, Clone, Default)]
+pub struct PeopleByFrame {
+    frames: std::collections::BTreeMap<FrameTime, Vec<Observation>>,
+}
+
+/// A frame time ordered by `f64::total_cmp` (the readers give finite times).
+#[derive(Debug, Clone, Copy)]
+struct FrameTime(f64);
+
+impl PartialEq for FrameTime {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
+impl Eq for FrameTime {}
+impl PartialOrd for FrameTime {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
+impl Ord for FrameTime {
+    fn cmp(&self, other: &Self) -> std::cmp::Ordering {
+        self.0.total_cmp(&other.0)
+    }
+}
+
+impl PeopleByFrame {
+    /// Adds one row to its frame (the frame of its observation's time).
+    pub fn push(&mut self, person: &PersonRecord) {
+        self.frames
+            .entry(FrameTime(person.observation.time_s))
+            .or_default()
+            .push(person.observation);
+    }
+
+    /// The frames held.
+    pub fn frames(&self) -> usize {
+        self.frames.len()
+    }
+
+    /// Whether no row was added.
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+
+    /// Each frame's time, s, and its observations (in the order their rows came), in time
+    /// order.
+    pub fn into_frames(self) -> impl Iterator<Item = (f64, Vec<Observation>)> {
+        self.frames.into_iter().map(|(t, people)| (t.0, people))
+    }
+}
