@@ -57,7 +57,6 @@ pub use kde::{Accuracy, Bandwidth, BandwidthRule, Kde};
 pub use map::{BandwidthChoice, ObjectMap};
 pub use math::Pose2;
 pub use math::{Point2, Real, Rect, Vector2, wrap_angle};
-pub use rng::Xoshiro256PlusPlus;
 /// The `rand` grovemap's API is written against (the navigation's `rng: &mut impl
 /// rand::Rng`, [`Xoshiro256PlusPlus`]'s `SeedableRng`): use `grovemap::rand::SeedableRng` to
 /// seed it, so that a crate on another major version of `rand` can still call grovemap.
@@ -68,6 +67,7 @@ pub use rng::Xoshiro256PlusPlus;
 /// let _: f64 = grovemap::rand::RngExt::random(&mut rng);
 /// ```
 pub use rand;
+pub use rng::Xoshiro256PlusPlus;
 pub use scan::{
     BeamPoint, BearingConvention, ClassifiedScan, DropCounts, DropReason, ObjectClassifier,
     ScanGeometry, ScanPoints, TreeObservation,

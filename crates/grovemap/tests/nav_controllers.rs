@@ -347,6 +347,52 @@ fn closest_to_a_wall(cfg: NavConfig, brake_mps2: f64) -> f64 {
 }
 
 #[test]
+fn a_robot_held_still_by_the_obstacle_terms_says_so() {
+    // A post 0.3 m beside the path, 5 m ahead, and braking by the repulsion stronger than the
+    // default (k_iv = 1, where 0.15 is the default: with 0.5, the README's stall before the
+    // stool). The lateral push and the braking balance the path follower's pull short of the
+    // post, outside the safety stop's corridor: the robot creeps to a halt there, and the
+    // command says so, as every command standing still short of the path's end must.
+    use grovemap::nav::{STALL_SPEED_MPS, STALL_TURN_RADPS};
+    let post = [Point2::new(5.0, 0.3)];
+    let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(30.0, 0.0)]).unwrap();
+    let store = empty_kde_store();
+    let kde = Kde::new(&store, Bandwidth::isotropic(0.3).unwrap());
+    let mut cfg = NavConfig::default();
+    cfg.fusion.k_iv_mps = 1.0;
+    let mut ctl = CautiousController::new(cfg).unwrap();
+    let mut rng = rng();
+    let mut pose = Pose2::identity();
+    let (mut still, mut flagged) = (0, 0);
+    let mut last = None;
+    for _ in 0..(60.0 / DT_S) as usize {
+        let cmd = ctl
+            .step(
+                &pose,
+                Twist::new(0.0, 0.0),
+                &path,
+                LaserHits::World(&post),
+                &kde,
+                &mut rng,
+            )
+            .unwrap();
+        let standing = cmd.v_mps.abs() <= STALL_SPEED_MPS && cmd.w_radps.abs() <= STALL_TURN_RADPS;
+        if standing && !cmd.path.at_end {
+            still += 1;
+            flagged += usize::from(cmd.stopped || cmd.stalled);
+        }
+        assert!(!(cmd.stalled && cmd.stopped), "{cmd:?}");
+        pose = euler(&pose, cmd.v_mps, cmd.w_radps);
+        last = Some(cmd);
+    }
+    let last = last.unwrap();
+    assert!(pose.x_m < 5.0, "{pose:?}");
+    assert!(last.stalled && !last.stopped, "{last:?}");
+    assert!(still > 0);
+    assert_eq!(still, flagged);
+}
+
+#[test]
 fn closed_loop_the_robot_stops_before_an_obstacle_on_the_path() {
     // A robot that stops at once: short of the safety distance by one Euler step at most.
     let cfg = NavConfig::default();

@@ -141,9 +141,22 @@ pub struct Command {
     /// Whether the safety stop forced `v_c = 0`: a hit in the corridor ahead within the stop
     /// distance at the measured speed, or within `safety_m`.
     pub stopped: bool,
+    /// Whether the command stands still although the path asks to move and the safety stop
+    /// is off: the obstacle terms cancel the path follower's (a potential-field equilibrium,
+    /// such as an obstacle straight ahead on the path but beyond the stop distance). The
+    /// controller keeps nothing that would get it out: a robot whose command stays `stalled`
+    /// needs a replan or a nudge. `|v_c|` below [`STALL_SPEED_MPS`] and `|w_c|` below
+    /// [`STALL_TURN_RADPS`].
+    pub stalled: bool,
     /// The path follower's own output before fusion.
     pub path: PathCommand,
 }
+
+/// A command slower than this, m/s, stands still for [`Command::stalled`] (1 mm/s: a
+/// potential-field equilibrium is approached, not reached, so the command creeps towards 0).
+pub const STALL_SPEED_MPS: f64 = 1e-3;
+/// A turn rate slower than this, rad/s, stands still for [`Command::stalled`].
+pub const STALL_TURN_RADPS: f64 = 1e-3;
 
 /// The cautious behaviour of Algorithm 2 with the controllers of Fig. 4: path following,
 /// obstacle repulsion, collision probability and eq. (3), one [`CautiousController::step`] per
@@ -307,6 +320,11 @@ impl CautiousController {
         let v = cfg.impedance.limit_speed(v, &f);
         let stopped = f.stop || f.ahead_m <= cfg.impedance.safety_m;
         let w = cfg.impedance.limit_turn(w, twist.w_radps, &f);
+        let stalled = !stopped
+            && !u.at_end
+            && (u.v_mps > STALL_SPEED_MPS || u.w_radps.abs() > STALL_TURN_RADPS)
+            && v.abs() <= STALL_SPEED_MPS
+            && w.abs() <= STALL_TURN_RADPS;
         Ok(Command {
             v_mps: v,
             w_radps: w,
@@ -314,6 +332,7 @@ impl CautiousController {
             f_lateral: f.f_lateral,
             f_longitudinal: f.f_longitudinal,
             stopped,
+            stalled,
             path: u,
         })
     }
