@@ -671,6 +671,11 @@ enum Parser {
 
 /// A streaming reader of one log: an iterator of `Result<LogRecord>`, one line at a time.
 ///
+/// A CARMEN or scans-CSV scan is returned once [`MAX_GLITCH_BURST`] + 1 later scans have been
+/// read (or [`MAX_HELD_RECORDS`] records wait behind it), so that a clock glitch found after
+/// it can still restamp it (see [`ClockGlitch`]); the records keep the log's order, and
+/// [`LogReader::report`] counts what has been read, a little ahead of what has been returned.
+///
 /// ```
 /// use grovemap_io::{LogFormat, LogOptions, LogReader, LogRecord};
 /// let text = "# a CARMEN log\nODOM 1 2 0.5 0 0 0 10.0 host 10.0\nFLASER 2 1.0 2.0 1 2 0.5 1 2 0.5 10.1 host 10.1\nNEFF 3\nFLASER 2 1.0\n";
