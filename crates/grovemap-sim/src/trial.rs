@@ -468,6 +468,9 @@ pub struct TrialSample {
     pub p: Real,
     /// Whether the safety stop was on.
     pub safety_stop: bool,
+    /// Whether the command stood still though the path asked to move, the safety stop off
+    /// ([`grovemap::nav::Command::stalled`]: a potential-field equilibrium).
+    pub stalled: bool,
     /// The true pose.
     pub true_pose: Pose2,
     /// The SLAM pose the controller used.
@@ -547,6 +550,8 @@ pub struct ZoneStats {
     pub stopped_fraction: Real,
     /// Fraction of the zone's periods with the safety stop on.
     pub safety_stop_fraction: Real,
+    /// Fraction of the zone's periods with the command stalled ([`TrialSample::stalled`]).
+    pub stalled_fraction: Real,
 }
 
 /// The trial's figures.
@@ -583,6 +588,8 @@ pub struct TrialSummary {
     pub stopped_fraction: Real,
     /// Fraction of all control periods with the safety stop on.
     pub safety_stop_fraction: Real,
+    /// Fraction of all control periods with the command stalled ([`TrialSample::stalled`]).
+    pub stalled_fraction: Real,
     /// Seconds the person spent waiting for the robot.
     pub person_waited_s: Real,
     /// Observations offered to the store and kept in it.
@@ -785,6 +792,7 @@ impl TrialRun {
             w_cmd_radps: cmd.w_radps,
             p: cmd.p,
             safety_stop: cmd.stopped,
+            stalled: cmd.stalled,
             true_pose: frame.true_pose,
             slam_pose,
             lap: self.laps(),
@@ -924,6 +932,7 @@ impl TrialRun {
             stool_min_speed_by_lap: by_lap.into_iter().collect(),
             stopped_fraction: all.stopped_fraction,
             safety_stop_fraction: all.safety_stop_fraction,
+            stalled_fraction: all.stalled_fraction,
             person_waited_s: self.person.waited_s,
             offered: store.offered(),
             stored: store.len(),
@@ -932,7 +941,8 @@ impl TrialRun {
 }
 
 fn zone_stats<'a>(samples: impl Iterator<Item = &'a TrialSample>, stop_mps: Real) -> ZoneStats {
-    let (mut n, mut v, mut p, mut stopped, mut safety) = (0u64, 0.0, 0.0, 0u64, 0u64);
+    let (mut n, mut v, mut p, mut stopped, mut safety, mut stalled) =
+        (0u64, 0.0, 0.0, 0u64, 0u64, 0u64);
     let mut vmin = Real::INFINITY;
     for s in samples {
         n += 1;
@@ -941,6 +951,7 @@ fn zone_stats<'a>(samples: impl Iterator<Item = &'a TrialSample>, stop_mps: Real
         vmin = vmin.min(s.v_true_mps);
         stopped += u64::from(s.v_true_mps.abs() < stop_mps);
         safety += u64::from(s.safety_stop);
+        stalled += u64::from(s.stalled);
     }
     if n == 0 {
         return ZoneStats {
@@ -958,5 +969,6 @@ fn zone_stats<'a>(samples: impl Iterator<Item = &'a TrialSample>, stop_mps: Real
         mean_p: p / k,
         stopped_fraction: stopped as Real / k,
         safety_stop_fraction: safety as Real / k,
+        stalled_fraction: stalled as Real / k,
     }
 }

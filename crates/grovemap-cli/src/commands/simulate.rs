@@ -1111,6 +1111,7 @@ fn zones_json(z: &[ZoneStats; 3]) -> J {
                         // Fractions of no periods are undefined (null), not 0.
                         ("stopped_fraction", J::N(frac(s.stopped_fraction))),
                         ("safety_stop_fraction", J::N(frac(s.safety_stop_fraction))),
+                        ("stalled_fraction", J::N(frac(s.stalled_fraction))),
                     ]),
                 )
             })
@@ -1487,10 +1488,11 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         }
     );
     outln!(
-        "stopped (true speed < {} m/s): {:.2} % of the run; safety stop on {:.2} %; the person waited {:.1} s for the robot",
+        "stopped (true speed < {} m/s): {:.2} % of the run; safety stop on {:.2} %; command stalled (obstacle terms cancelling the path's) {:.2} %; the person waited {:.1} s for the robot",
         config.stop_speed_mps,
         100.0 * s.stopped_fraction,
         100.0 * s.safety_stop_fraction,
+        100.0 * s.stalled_fraction,
         s.person_waited_s
     );
     outln!(
@@ -1555,6 +1557,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
                 ),
                 ("stopped_fraction", J::N(s.stopped_fraction)),
                 ("safety_stop_fraction", J::N(s.safety_stop_fraction)),
+                ("stalled_fraction", J::N(s.stalled_fraction)),
                 ("person_waited_s", J::N(s.person_waited_s)),
                 ("offered", J::I(s.offered)),
                 ("stored", J::I(s.stored as u64)),
