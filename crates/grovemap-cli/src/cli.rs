@@ -821,6 +821,11 @@ pub struct ExportArgs {
     /// speed where p is negligible). A warning names the largest p when no cell is limited.
     #[arg(long, default_value_t = 0.0)]
     pub p_min: f64,
+    /// The mask value of an unknown place (--layer presence: confidence below --min-looks): a
+    /// percentage 1 to 100, or 0 for no limit [default: the mask's most cautious limit, that
+    /// of p = 1]. Nav2's Speed Filter refuses unknown (-1) cells, so the mask has none.
+    #[arg(long, value_parser = clap::value_parser!(u8).range(0..=100))]
+    pub unknown_percent: Option<u8>,
     /// Side of the robot-sized square whose object probability sets each cell's limit, metres
     /// (positive; hits layer only).
     #[arg(long, default_value_t = 0.6, value_parser = crate::parse::positive)]

@@ -150,8 +150,37 @@ pub(crate) use {outln, warnln};
 pub(crate) fn warn_unmounted(r: &grovemap_io::LogReport) {
     for (frame, n) in &r.unmounted_frames {
         warnln!(
-            "{n} scans in frame {frame:?}: no chain of transforms from it up to the robot frame was found in the bag, so they are placed as if the scanner sat at the robot's origin (record /tf_static, or expect the mount's offset in the map)"
+            "{n} scans in frame {frame:?}: no chain of transforms from it up to the robot frame had been read when they were posed, so they are placed as if the scanner sat at the robot's origin (record /tf_static from the start of the bag, or expect the mount's offset in the map)"
         );
+    }
+}
+
+/// Says which topics a bag was read from, and warns where the map's frame is not what a ROS
+/// user may assume: the poses' frame (`odom`), not `map`, and other odometry topics unused.
+pub(crate) fn bag_sources(r: &grovemap_io::LogReport) {
+    let (Some(scans), Some(poses)) = (&r.scan_topic, &r.pose_source) else {
+        return;
+    };
+    outln!("bag: scans from {scans}; robot poses from {poses}");
+    let other_odometry: Vec<&str> = r
+        .other
+        .keys()
+        .filter(|k| k.ends_with("(nav_msgs/msg/Odometry)"))
+        .map(String::as_str)
+        .collect();
+    if !other_odometry.is_empty() {
+        warnln!(
+            "the bag has other odometry topics, not used: {} (the first odometry topic seen gives the poses; to take poses from /tf instead, give --tf-odometry PARENT,CHILD)",
+            other_odometry.join(", ")
+        );
+    }
+    for (child, parent) in &r.transforms {
+        let base = |f: &str| f.trim_start_matches('/').rsplit('/').next() == Some("odom");
+        if base(child) {
+            warnln!(
+                "the bag has the transform {parent} -> {child}: it is not applied; the map (and its pictures and Nav2 masks) is in the odometry's frame, {child}, as the robot poses are"
+            );
+        }
     }
 }
 

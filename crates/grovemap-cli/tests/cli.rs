@@ -1283,23 +1283,45 @@ fn a_map_with_looks_has_presence_and_unknown_layers() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("presence layer"));
     common::assert_picture(&png, 200);
 
-    // The Nav2 mask marks unknown cells unknown (255), not free (0).
+    // The Nav2 mask gives unknown cells the most cautious limit (that of p = 1: with k = 2,
+    // 100 / 3 = 33 %), not "free" (0), and never -1 (255), which the Speed Filter refuses;
+    // --unknown-percent sets it.
     let mask = dir.join("mask");
-    let o = grovemap(&[
-        "export",
-        m,
-        "--layer",
-        "presence",
-        "--resolution",
-        "0.5",
-        "--extent",
-        "-5,-15,25,15",
-        "--nav2-mask",
-        mask.to_str().unwrap(),
-    ]);
+    let export = |extra: &[&str]| {
+        let mut args = vec![
+            "export",
+            m,
+            "--layer",
+            "presence",
+            "--resolution",
+            "0.5",
+            "--extent",
+            "-5,-15,25,15",
+            "--nav2-mask",
+            mask.to_str().unwrap(),
+        ];
+        args.extend(extra);
+        grovemap(&args)
+    };
+    let o = export(&[]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("mask value 33 (--unknown-percent)"),
+        "{stdout}"
+    );
+    assert!(
+        stdout.contains("type: 1 (percent), base: 0.0, multiplier: 1.0"),
+        "{stdout}"
+    );
     let pgm = std::fs::read(mask.join("speed_mask.pgm")).unwrap();
-    assert!(pgm.ends_with(&[255]), "the corner (25, -15) is unknown");
+    assert!(pgm.ends_with(&[33]), "the corner (25, -15) is unknown");
+    assert!(!pgm[15..].contains(&255), "no unknown (-1) cell");
+    assert!(export(&["--unknown-percent", "0"]).status.success());
+    let free = std::fs::read(mask.join("speed_mask.pgm")).unwrap();
+    assert!(free.ends_with(&[0]));
+    assert!(!export(&["--unknown-percent", "101"]).status.success());
+    let pgm = std::fs::read(mask.join("speed_mask.pgm")).unwrap();
     assert!(
         pgm.iter().skip(15).any(|&b| b > 0 && b <= 100),
         "a speed limit near the object"

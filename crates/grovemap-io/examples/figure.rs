@@ -113,6 +113,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         SpeedMaskParams {
             k: 3.0,
             p_min: 0.01,
+            unknown_percent: None,
         },
     )?;
     println!("wrote {}", out.display());

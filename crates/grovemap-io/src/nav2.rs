@@ -104,8 +104,10 @@ pub fn collision_probability_grid(density: &DensityGrid, robot_side_m: f64) -> R
     })
 }
 
-/// The PGM value of an unknown cell: 255, which map_server's raw mode turns into -1
-/// ("no information") in the mask.
+/// A PGM value map_server's raw mode turns into -1 ("no information") in the mask. The mask
+/// never holds it: Nav2's Speed Filter refuses such a cell (it logs "unknown cell ... invalid
+/// for this kind of filter" and keeps the previous limit, every cycle), so unknown places get
+/// a limit of their own ([`SpeedMaskParams::unknown_percent`]).
 pub const UNKNOWN_MASK_VALUE: u8 = 255;
 
 /// The reduction parameters of a speed mask: `value = clamp(round(100 / (1 + k sqrt(p))), 1,
@@ -116,6 +118,19 @@ pub struct SpeedMaskParams {
     pub k: f64,
     /// Probabilities below this get no limit (value 0), in `[0, 1]`.
     pub p_min: f64,
+    /// The value of an unknown cell (a NaN probability: a place looked at too little, see
+    /// `grovemap::effort`): a percentage `1..=100`, or 0 for no limit; `None` for the most
+    /// cautious limit of the mask, that of `p = 1`, `speed_limit_percent(1, k, 0)` (unknown is
+    /// not free).
+    pub unknown_percent: Option<u8>,
+}
+
+impl SpeedMaskParams {
+    /// The cell value of an unknown place (see [`SpeedMaskParams::unknown_percent`]).
+    pub fn unknown_value(&self) -> u8 {
+        self.unknown_percent
+            .unwrap_or_else(|| speed_limit_percent(1.0, self.k, 0.0))
+    }
 }
 
 /// The two files [`write_nav2_speed_mask`] wrote.
@@ -135,9 +150,9 @@ const MASK_WHAT: &str = "Nav2 speed mask";
 ///
 /// ```
 /// use grovemap_io::{SpeedMaskParams, check_speed_mask_settings};
-/// assert!(check_speed_mask_settings("speed_mask", SpeedMaskParams { k: 4.0, p_min: 0.01 }).is_ok());
-/// assert!(check_speed_mask_settings("a/b", SpeedMaskParams { k: 4.0, p_min: 0.01 }).is_err());
-/// assert!(check_speed_mask_settings("m", SpeedMaskParams { k: -1.0, p_min: 0.01 }).is_err());
+/// assert!(check_speed_mask_settings("speed_mask", SpeedMaskParams { k: 4.0, p_min: 0.01, unknown_percent: None }).is_ok());
+/// assert!(check_speed_mask_settings("a/b", SpeedMaskParams { k: 4.0, p_min: 0.01, unknown_percent: None }).is_err());
+/// assert!(check_speed_mask_settings("m", SpeedMaskParams { k: -1.0, p_min: 0.01, unknown_percent: None }).is_err());
 /// ```
 pub fn check_speed_mask_settings(name: &str, params: SpeedMaskParams) -> Result<()> {
     let invalid = |message: String| Error::Invalid {
@@ -159,6 +174,13 @@ pub fn check_speed_mask_settings(name: &str, params: SpeedMaskParams) -> Result<
             params.p_min
         )));
     }
+    if let Some(v) = params.unknown_percent
+        && v > 100
+    {
+        return Err(invalid(format!(
+            "unknown_percent = {v} is not a percentage (0 for no limit, 1 to 100)"
+        )));
+    }
     Ok(())
 }
 
@@ -176,12 +198,13 @@ pub fn check_speed_mask_settings(name: &str, params: SpeedMaskParams) -> Result<
 ///   (required by the loader, unused in raw mode).
 ///
 /// A NaN probability (a place with too few looks: unknown, not free, see
-/// `grovemap::effort`) is written [`UNKNOWN_MASK_VALUE`].
+/// `grovemap::effort`) is written [`SpeedMaskParams::unknown_value`]: by default the mask's
+/// most cautious limit.
 ///
 /// How Nav2 reads it: map_server in `raw` mode copies each pixel value unchanged into the
-/// `nav_msgs/OccupancyGrid` mask, where values above 100 (our 255 for unknown cells) become
-/// -1, unknown (the Speed Filter applies no limit there: a planner that must avoid unknown
-/// areas needs them from another layer).
+/// `nav_msgs/OccupancyGrid` mask; every value is one the Speed Filter takes (0 to 100: no
+/// -1 cell, which it refuses, keeping the previous limit). Outside the mask the filter keeps
+/// the previous limit too: give the mask an extent that covers where the robot drives.
 /// Publish the mask with a Costmap Filter Info Server with `type: 1` (speed limit in percent
 /// of the maximum speed), `base: 0.0` and `multiplier: 1.0`; the Speed Filter then sets
 /// `speed_limit = base + multiplier * value`, i.e. exactly the cell value in percent, and
@@ -209,7 +232,7 @@ pub fn write_nav2_speed_mask(
     for j in (0..h).rev() {
         for &p in &probability.values[j * w..(j + 1) * w] {
             pixels.push(if p.is_nan() {
-                UNKNOWN_MASK_VALUE
+                params.unknown_value()
             } else {
                 speed_limit_percent(p, params.k, params.p_min)
             });
@@ -362,16 +385,25 @@ mod tests {
     fn bad_arguments_are_rejected() {
         let g = grid(2, 2, vec![0.0; 4]);
         let dir = std::env::temp_dir();
-        let ok = SpeedMaskParams { k: 1.0, p_min: 0.0 };
+        let ok = SpeedMaskParams {
+            k: 1.0,
+            p_min: 0.0,
+            unknown_percent: None,
+        };
         for name in ["", "a/b", ".."] {
             assert!(write_nav2_speed_mask(&dir, name, &g, ok).is_err());
         }
         let bad_k = SpeedMaskParams {
             k: -1.0,
             p_min: 0.0,
+            unknown_percent: None,
         };
         assert!(write_nav2_speed_mask(&dir, "m", &g, bad_k).is_err());
-        let bad_p = SpeedMaskParams { k: 1.0, p_min: 2.0 };
+        let bad_p = SpeedMaskParams {
+            k: 1.0,
+            p_min: 2.0,
+            unknown_percent: None,
+        };
         assert!(write_nav2_speed_mask(&dir, "m", &g, bad_p).is_err());
     }
 

@@ -70,6 +70,7 @@ fn speed_mask_pixels_are_the_flipped_speed_limits() {
     let params = SpeedMaskParams {
         k: 3.0,
         p_min: 0.025,
+        unknown_percent: None,
     };
     let files = write_nav2_speed_mask(&dir, "speed", &grid, params).unwrap();
     assert_eq!(files.pgm, dir.join("speed.pgm"));
@@ -153,6 +154,7 @@ fn speed_mask_from_a_density_peak_is_slowest_at_the_peak() {
     let params = SpeedMaskParams {
         k: 2.0,
         p_min: 0.01,
+        unknown_percent: None,
     };
     let files = write_nav2_speed_mask(&dir, "m", &p, params).unwrap();
     let (_, _, _, pixels) = parse_pgm(&std::fs::read(&files.pgm).unwrap());

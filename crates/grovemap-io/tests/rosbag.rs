@@ -67,6 +67,13 @@ fn scans_are_decoded_in_both_byte_orders_and_posed_from_odometry() {
     );
     assert!(p.to_string().contains("scans.mcap:"), "{p}");
     assert_eq!(report.other["/chatter (std_msgs/msg/String)"], 1);
+    // Which topics the scans and poses came from, named (the map is in the poses' frame).
+    assert_eq!(report.scan_topic.as_deref(), Some("/scan"));
+    let poses = report.pose_source.as_deref().unwrap();
+    assert!(
+        poses.starts_with("/odom (nav_msgs/msg/Odometry, odom -> "),
+        "{poses}"
+    );
     // NaN and +inf in each scan: counted, passed on.
     assert_eq!(report.non_finite_ranges, 10);
     for (k, s) in scans.iter().enumerate() {
@@ -104,6 +111,8 @@ fn scans_are_decoded_in_both_byte_orders_and_posed_from_odometry() {
 fn poses_come_from_tf_without_odometry() {
     let (records, report) = read("tf_only.mcap", LogOptions::default());
     let scans = scans(&records);
+    let poses = report.pose_source.as_deref().unwrap();
+    assert!(poses.ends_with(" odom -> base_link"), "{poses}");
     assert_eq!((scans.len(), report.odometry, report.skipped()), (3, 5, 0));
     for s in scans {
         let t = s.stamp_s - 50.0;
@@ -305,14 +314,19 @@ fn a_chosen_topic_must_be_a_laser_scan_in_the_bag() {
         msg.contains("/nope") && msg.contains("/scan (sensor_msgs/msg/LaserScan)"),
         "{msg}"
     );
-    let (records, _) = read(
-        "scans.mcap",
-        LogOptions {
-            topic: Some("/scan".to_owned()),
-            ..LogOptions::default()
-        },
-    );
-    assert_eq!(scans(&records).len(), 5);
+    // A relative name is resolved in the root namespace, as ROS does: `scan` is `/scan`.
+    for topic in ["/scan", "scan"] {
+        let (records, _) = read(
+            "scans.mcap",
+            LogOptions {
+                topic: Some(topic.to_owned()),
+                ..LogOptions::default()
+            },
+        );
+        assert_eq!(scans(&records).len(), 5, "{topic}");
+    }
+    let msg = open("scans.mcap", "/can");
+    assert!(msg.contains("/can"), "{msg}");
 }
 
 #[test]

@@ -92,6 +92,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         let params = SpeedMaskParams {
             k: a.k,
             p_min: a.p_min,
+            unknown_percent: a.unknown_percent,
         };
         check_speed_mask_settings(&a.mask_name, params)
             .map_err(|e| anyhow::anyhow!("{e} (--mask-name, --k, --p-min)"))?;
@@ -171,6 +172,7 @@ fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Resu
     let params = SpeedMaskParams {
         k: a.k,
         p_min: a.p_min,
+        unknown_percent: a.unknown_percent,
     };
     let files = write_nav2_speed_mask(dir, &a.mask_name, &p, params)?;
     outln!(
@@ -179,6 +181,16 @@ fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Resu
         files.yaml.display(),
         a.k,
         a.p_min
+    );
+    let unknown = p.values().iter().filter(|v| v.is_nan()).count();
+    if unknown > 0 {
+        outln!(
+            "unknown places: {unknown} cells, mask value {} (--unknown-percent)",
+            params.unknown_value()
+        );
+    }
+    outln!(
+        "Nav2: serve it with map_server (its frame is the map's: the robot poses' frame, odom for a bag) and a Costmap Filter Info Server with type: 1 (percent), base: 0.0, multiplier: 1.0; the Speed Filter keeps its previous limit outside the mask"
     );
     // Cells whose value limits the speed: 1..=99 (0 is no limit, 100 full speed).
     let (mut limited, mut max_p) = (0usize, f64::NEG_INFINITY);

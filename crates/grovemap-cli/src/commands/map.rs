@@ -760,6 +760,7 @@ fn summary<R>(
             r.substituted_odometry_stamps
         );
     }
+    crate::console::bag_sources(r);
     crate::console::warn_unmounted(r);
     if let Some(f) = r.frame_rate {
         outln!(

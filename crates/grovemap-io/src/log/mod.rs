@@ -411,6 +411,12 @@ pub struct LogReport {
     /// The TF transforms of a ROS 2 bag, child frame to parent frame, as last seen (at most
     /// [`MAX_REPORTED_TRANSFORMS`]): what to name in [`LogOptions::tf_odometry`].
     pub transforms: BTreeMap<String, String>,
+    /// The scan topic a ROS 2 bag was read from (the one asked for, or the first LaserScan).
+    pub scan_topic: Option<String>,
+    /// Where a ROS 2 bag's robot poses came from: `"TOPIC (nav_msgs/msg/Odometry, FRAME ->
+    /// CHILD)"` or `"/tf PARENT -> CHILD"`; the poses, and so the map, are in that parent
+    /// frame (a bag's `map -> odom` is not applied).
+    pub pose_source: Option<String>,
     /// Scans whose stamp ran ahead of the scans around it (CARMEN, scans CSV and ROS 2 bags; the first
     /// [`MAX_REPORTED_PROBLEMS`]): the clock is taken back once the following scans disown
     /// the jump (see [`ClockGlitch`]).

@@ -323,7 +323,7 @@ fn check_metadata(bag: &BagFiles) -> Result<()> {
             mp,
             format!(
                 "a compressed bag (compression_mode {:?}, compression_format {:?}) is not read: \
-                 decompress it first (ros2 bag decompress, or rosbags-convert)",
+                 convert it uncompressed first (ros2 bag convert -i BAG -o out.yaml, with out.yaml naming no compression; or rosbags-convert)",
                 m.compression_mode.as_deref().unwrap_or_default(),
                 m.compression_format.as_deref().unwrap_or_default()
             ),

@@ -21,7 +21,8 @@ pub enum CdrError {
     },
     /// The representation id is not plain CDR.
     #[error(
-        "representation id {id:#06x} is not plain CDR (expected 0x0000 big-endian or 0x0001 little-endian)"
+        "representation id {id:#06x} is not plain CDR (expected 0x0000 big-endian or 0x0001 little-endian){}",
+        if *id == 0x28b5 { "; 28 b5 is the zstd magic: the bag's messages are compressed (rosbag2's message compression); convert the bag uncompressed with `ros2 bag convert` first" } else { "" }
     )]
     NotCdr {
         /// The 2-byte representation id.

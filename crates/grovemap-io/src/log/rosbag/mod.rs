@@ -144,6 +144,13 @@ pub const FOOTPRINT_FRAME: &str = "base_footprint";
 /// The longest chain of transforms from the robot frame to a sensor frame followed.
 pub const MAX_MOUNT_CHAIN: usize = 16;
 
+/// Whether the topic name `wanted` (as given, `--topic`) names the bag's topic `topic`: the
+/// same name, or a relative name resolved in the root namespace as ROS does (`scan` is
+/// `/scan`).
+pub(crate) fn names_topic(wanted: &str, topic: &str) -> bool {
+    wanted == topic || (!wanted.starts_with('/') && topic.strip_prefix('/') == Some(wanted))
+}
+
 /// Whether a TF transform `parent -> child` is the robot's odometry: `odom -> base_link` or
 /// `odom -> base_footprint`, also under a common namespace (`robot1/odom ->
 /// robot1/base_link`) or with ROS 1's leading slash (`/odom -> /base_link`).
@@ -472,7 +479,10 @@ impl<R> BagStream<R> {
             }
         };
         Err(Error::Bag {
-            topic: self.wanted_topic.clone().unwrap_or_default(),
+            topic: self
+                .wanted_topic
+                .clone()
+                .unwrap_or_else(|| "(any)".to_owned()),
             message,
             path: self.path.clone(),
         })
@@ -510,7 +520,7 @@ impl<R> BagStream<R> {
         };
         if self.scan_topic.is_none() {
             let chosen = match &self.wanted_topic {
-                Some(t) if t == topic => {
+                Some(t) if names_topic(t, topic) => {
                     if type_name != LASER_SCAN_TYPE || !is_cdr {
                         return Err(Error::Bag {
                             topic: topic.to_owned(),
@@ -528,6 +538,7 @@ impl<R> BagStream<R> {
             };
             if chosen {
                 self.scan_topic = Some(topic.to_owned());
+                report.scan_topic = Some(topic.to_owned());
             }
         }
         if self.scan_topic.as_deref() == Some(topic) {
@@ -546,6 +557,12 @@ impl<R> BagStream<R> {
             if self.source == PoseSource::Odometry(topic.to_owned()) {
                 match decode_odometry(m.data) {
                     Ok(p) => {
+                        if report.pose_source.is_none() {
+                            report.pose_source = Some(format!(
+                                "{topic} ({ODOMETRY_TYPE}, {} -> {})",
+                                p.parent, p.child
+                            ));
+                        }
                         if !p.child.is_empty() {
                             self.robot_frame = p.child;
                         }
@@ -587,6 +604,8 @@ impl<R> BagStream<R> {
                             if self.source == PoseSource::Undecided {
                                 self.source = PoseSource::Tf;
                                 self.robot_frame.clone_from(&t.child);
+                                report.pose_source =
+                                    Some(format!("{topic} {} -> {}", t.parent, t.child));
                             }
                             if self.source == PoseSource::Tf && t.child == self.robot_frame {
                                 self.pose(t.stamp_s, pose);

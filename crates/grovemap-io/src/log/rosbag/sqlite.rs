@@ -368,7 +368,10 @@ impl Db3Messages {
             }
         }
         if let Some(want) = &self.wanted_topic
-            && !file.topics.values().any(|t| &t.name == want)
+            && !file
+                .topics
+                .values()
+                .any(|t| super::names_topic(want, &t.name))
         {
             let seen: Vec<String> = file
                 .topics
