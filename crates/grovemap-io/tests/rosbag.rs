@@ -497,6 +497,41 @@ fn a_split_db3_bag_is_read_file_after_file() {
     assert_eq!(report.malformed, 1);
 }
 
+#[test]
+fn a_split_mcap_bag_is_read_file_after_file() {
+    // As the split .db3 bag above: each file its own MCAP, read in the order of its number,
+    // as a directory and through its metadata.yaml.
+    let dir = Scratch::new("split-mcap");
+    std::fs::copy(bag("tf_only.mcap"), dir.0.join("run_0.mcap")).unwrap();
+    std::fs::copy(bag("scans.mcap"), dir.0.join("run_1.mcap")).unwrap();
+    let read_all = |p: &Path| {
+        let mut r = LogReader::open(p, None, LogOptions::default()).unwrap();
+        let v = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        (v, r.report().clone())
+    };
+    let (records, report) = read_all(&dir.0);
+    let got = scans(&records);
+    assert_eq!(got.len(), 3 + 5);
+    assert!(got.windows(2).all(|w| w[0].stamp_s < w[1].stamp_s));
+    // The second file's message indices follow the first's.
+    assert!(got.windows(2).all(|w| w[0].line < w[1].line));
+    assert_eq!(report.malformed, 1);
+    let (alone, _) = read(
+        "scans.mcap",
+        LogOptions {
+            ..LogOptions::default()
+        },
+    );
+    assert_eq!(scans(&alone).len(), 5);
+    std::fs::write(
+        dir.0.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 5\n  storage_identifier: mcap\n  relative_file_paths:\n    - run_0.mcap\n    - run_1.mcap\n",
+    )
+    .unwrap();
+    let (records, _) = read_all(&dir.0.join("metadata.yaml"));
+    assert_eq!(scans(&records).len(), 8);
+}
+
 fn open_error(path: &Path, options: LogOptions) -> Error {
     match LogReader::open(path, None, options) {
         Ok(r) => r.into_iter().find_map(Result::err).expect("an error"),

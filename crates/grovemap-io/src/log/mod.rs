@@ -744,25 +744,44 @@ impl LogReader<BufReader<File>> {
             });
             return Self::open_db3(bag, path, options);
         }
-        let file_path = match &bag {
-            Some(b) => match b.files.as_slice() {
-                [one] if b.storage == rosbag::Storage::Mcap => one.clone(),
-                _ => {
-                    return Err(Error::BagStorage {
-                        message: format!(
-                            "not a single-file MCAP bag (storage files: {}): give one .mcap file",
-                            b.files
-                                .iter()
-                                .map(|f| f.display().to_string())
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                        path: path.to_path_buf(),
-                    });
-                }
-            },
-            None => path.to_path_buf(),
+        let (file_path, rest) = match &bag {
+            Some(b) if b.storage == rosbag::Storage::Mcap && !b.files.is_empty() => {
+                (b.files[0].clone(), b.files[1..].to_vec())
+            }
+            Some(b) => {
+                return Err(Error::BagStorage {
+                    message: format!(
+                        "not an MCAP bag (storage files: {})",
+                        b.files
+                            .iter()
+                            .map(|f| f.display().to_string())
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                    path: path.to_path_buf(),
+                });
+            }
+            None => (path.to_path_buf(), Vec::new()),
         };
+        if !rest.is_empty() {
+            // A split MCAP bag: its files in turn.
+            Self::check_options(&options)?;
+            let open = |f: &Path| File::open(f).map(|f| BufReader::with_capacity(64 * 1024, f));
+            let first = open(&file_path).map_err(|source| Error::Io {
+                action: "opening",
+                source,
+                path: file_path.clone(),
+            })?;
+            let total = std::iter::once(&file_path)
+                .chain(&rest)
+                .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
+                .sum();
+            let stream = rosbag::BagStream::split(first, rest, Some(open), path, &options);
+            let mut reader =
+                Self::with_input(Input::Bag(Box::new(stream)), path, format, options.strict);
+            reader.total_bytes = Some(total);
+            return Ok(reader);
+        }
         let file = File::open(&file_path).map_err(|source| Error::Io {
             action: "opening",
             source,

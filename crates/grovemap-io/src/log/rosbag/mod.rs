@@ -21,7 +21,8 @@
 //! order of their trailing number. Metadata naming another storage or a compressed bag
 //! (`compression_mode`) is an [`Error::BagStorage`]; so is a `.db3` file that is not an
 //! SQLite database, lacks the `topics` or `messages` table, or whose topics' serialization
-//! formats disagree with `metadata.yaml`. A split MCAP bag reads only one file: give it.
+//! formats disagree with `metadata.yaml`. A split MCAP bag's files are read in turn too,
+//! each its own MCAP file (its channels its own).
 //!
 //! # sqlite3 storage
 //!
@@ -223,6 +224,9 @@ enum Source<R> {
     Mcap {
         messages: mcap_messages::McapMessages<Counting<R>>,
         bytes: Arc<AtomicU64>,
+        /// The files of a split bag still to read, and how to open one.
+        next_files: VecDeque<PathBuf>,
+        open: Option<fn(&Path) -> std::io::Result<R>>,
     },
     #[cfg(feature = "db3")]
     Db3(sqlite::Db3Messages),
@@ -289,21 +293,43 @@ impl<R> BagStream<R> {
     }
 }
 
+/// The messages of one MCAP file read through `reader`, its bytes counted into `bytes`.
+fn mcap_messages<R: Read>(
+    reader: R,
+    bytes: &Arc<AtomicU64>,
+) -> mcap_messages::McapMessages<Counting<R>> {
+    mcap_messages::McapMessages::new(
+        Counting {
+            inner: reader,
+            count: Arc::clone(bytes),
+        },
+        mcap::sans_io::LinearReaderOptions::default()
+            .with_record_length_limit(MAX_BAG_RECORD_BYTES)
+            .with_prevalidate_chunk_crcs(true),
+    )
+}
+
 impl<R: Read> BagStream<R> {
     /// A stream over the MCAP bytes of `reader`.
     pub(crate) fn new(reader: R, path: &Path, options: &LogOptions) -> Self {
+        Self::split(reader, Vec::new(), None, path, options)
+    }
+
+    /// A stream over a split MCAP bag: `first`, then each of `rest` opened with `open` in
+    /// turn (each file its own MCAP, its channels its own).
+    pub(crate) fn split(
+        first: R,
+        rest: Vec<PathBuf>,
+        open: Option<fn(&Path) -> std::io::Result<R>>,
+        path: &Path,
+        options: &LogOptions,
+    ) -> Self {
         let bytes = Arc::new(AtomicU64::new(0));
         let source = Source::Mcap {
-            messages: mcap_messages::McapMessages::new(
-                Counting {
-                    inner: reader,
-                    count: Arc::clone(&bytes),
-                },
-                mcap::sans_io::LinearReaderOptions::default()
-                    .with_record_length_limit(MAX_BAG_RECORD_BYTES)
-                    .with_prevalidate_chunk_crcs(true),
-            ),
+            messages: mcap_messages(first, &bytes),
             bytes,
+            next_files: rest.into(),
+            open,
         };
         Self::with_source(source, path, options)
     }
@@ -358,8 +384,23 @@ impl<R: Read> BagStream<R> {
                 continue;
             }
             match &mut self.input {
-                Source::Mcap { messages, .. } => match messages.next_item() {
-                    None => self.end()?,
+                Source::Mcap {
+                    messages,
+                    bytes,
+                    next_files,
+                    open,
+                } => match messages.next_item() {
+                    None => match (next_files.pop_front(), open) {
+                        (Some(file), Some(open)) => {
+                            let reader = open(&file).map_err(|source| Error::Io {
+                                action: "opening",
+                                source,
+                                path: file.clone(),
+                            })?;
+                            *messages = mcap_messages(reader, bytes);
+                        }
+                        _ => self.end()?,
+                    },
                     Some(McapItem::Damaged(e)) => self.damaged(&e)?,
                     Some(McapItem::Skipped(why)) => {
                         self.index += 1;
