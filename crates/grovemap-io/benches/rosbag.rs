@@ -114,6 +114,7 @@ fn tf_message(t: f64, parent: &str, child: &str, p: Pose2) -> Vec<u8> {
         x_m: p.x_m,
         y_m: p.y_m,
         yaw_rad: p.theta_rad,
+        flipped: false,
     }])
 }
 

@@ -774,6 +774,7 @@ fn the_encoders_write_the_bytes_rosbags_writes() {
         x_m: x,
         y_m: y,
         yaw_rad: yaw,
+        flipped: false,
     };
     // /tf_static: base_link -> laser at 0.2 m, stamped 100 s (make_bags.py's fill_scans).
     let tf = raw_messages("scans.mcap", "/tf_static");
@@ -936,6 +937,84 @@ fn tf(t: f64, parent: &str, child: &str, p: grovemap::Pose2) -> grovemap_io::ros
         x_m: p.x_m,
         y_m: p.y_m,
         yaw_rad: p.theta_rad,
+        flipped: false,
+    }
+}
+
+#[test]
+fn an_upside_down_scanner_is_mirrored_as_tf2_would_place_its_points() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{
+        LaserScanMsg, encode_laser_scan, encode_odometry, encode_tf_message,
+    };
+    // base_link -> laser: 0.2 m ahead, yawed 0.5 rad and rolled by pi (mounted upside down,
+    // common on field robots). tf2 maps a beam at laser angle a, range r to
+    // (0.2 + r cos(0.5 - a), r sin(0.5 - a)) in base_link: R_z(0.5) R_x(pi) (r cos a, r sin a, 0).
+    let flipped = |flip: bool| grovemap_io::rosbag::StampedPose {
+        flipped: flip,
+        ..tf(0.0, "base_link", "laser", Pose2::new(0.2, 0.0, 0.5))
+    };
+    let (a0, da, ranges) = (
+        -1.0f32,
+        0.25f32,
+        vec![1.0f32, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0],
+    );
+    let dir = Scratch::new("upside-down");
+    for flip in [false, true] {
+        let mut msgs = vec![(
+            "/tf_static",
+            "tf2_msgs/msg/TFMessage",
+            0.0,
+            encode_tf_message(&[flipped(flip)]),
+        )];
+        for i in 0..=4 {
+            let t = 0.1 * f64::from(i);
+            let pose = tf(t, "odom", "base_link", Pose2::new(0.0, 0.0, 0.0));
+            msgs.push((
+                "/odom",
+                "nav_msgs/msg/Odometry",
+                t,
+                encode_odometry(&pose, 0.0, 0.0),
+            ));
+            if i == 2 {
+                let scan = LaserScanMsg {
+                    stamp_s: t,
+                    frame_id: "laser".into(),
+                    angle_min_rad: a0,
+                    angle_max_rad: a0 + da * (ranges.len() - 1) as f32,
+                    angle_increment_rad: da,
+                    range_min_m: 0.05,
+                    range_max_m: 30.0,
+                    ranges_m: ranges.clone(),
+                };
+                msgs.push((
+                    "/scan",
+                    "sensor_msgs/msg/LaserScan",
+                    t,
+                    encode_laser_scan(&scan, 0.1),
+                ));
+            }
+        }
+        let path = dir.0.join(format!("flip-{flip}.mcap"));
+        write_test_bag(&path, &msgs);
+        let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+        let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        let s = scans(&records)[0].clone();
+        let geometry = s.geometry().unwrap();
+        let mut pts = grovemap::ScanPoints::default();
+        geometry
+            .project_into(&s.ranges_m, s.pose.unwrap(), &mut pts)
+            .unwrap();
+        for (i, pt) in pts.points().iter().enumerate() {
+            let (a, d) = (f64::from(a0 + da * i as f32), f64::from(ranges[i]));
+            let yaw = if flip { 0.5 - a } else { 0.5 + a };
+            let want = grovemap::Point2::new(0.2 + d * yaw.cos(), d * yaw.sin());
+            assert!(
+                (pt.p_world - want).norm() < 1e-5,
+                "flipped {flip}, beam {i}: {:?} against tf2's {want:?}",
+                pt.p_world
+            );
+        }
     }
 }
 
@@ -1117,6 +1196,7 @@ fn glitch_bag(path: &Path, scans: usize, glitched: &[usize], jump_s: f64) {
             x_m: t,
             y_m: 0.0,
             yaw_rad: 0.0,
+            flipped: false,
         };
         msgs.push((
             "/odom",

@@ -216,13 +216,17 @@ impl<'a> CdrReader<'a> {
         Ok((f64::from(sec) + f64::from(nanosec) * 1e-9, frame))
     }
 
-    /// A `geometry_msgs/Quaternion` as its yaw (rotation about z), radians.
-    fn yaw(&mut self, field: &'static str) -> Result<f64, CdrError> {
+    /// A `geometry_msgs/Quaternion` as its yaw (the direction of the rotated x axis),
+    /// radians, and whether it turns the z axis down.
+    fn yaw(&mut self, field: &'static str) -> Result<(f64, bool), CdrError> {
         let x = self.f64(field)?;
         let y = self.f64(field)?;
         let z = self.f64(field)?;
         let w = self.f64(field)?;
-        Ok(yaw_of_quaternion(x, y, z, w))
+        Ok((
+            yaw_of_quaternion(x, y, z, w),
+            1.0 - 2.0 * (x * x + y * y) < 0.0,
+        ))
     }
 
     /// Three `float64` (a `Point` or `Vector3`), returning `x, y`.
@@ -323,8 +327,13 @@ pub struct StampedPose {
     pub x_m: f64,
     /// The child's y in the parent, metres.
     pub y_m: f64,
-    /// The child's heading (yaw) in the parent, radians.
+    /// The child's heading (yaw) in the parent, radians: the direction of its x axis.
     pub yaw_rad: f64,
+    /// Whether the child is upside down in the parent: its z axis points down
+    /// (`1 - 2 (qx^2 + qy^2) < 0`, a rotation of about pi about a horizontal axis). The
+    /// child's planar angles are then mirrored in the parent: a scanner mounted upside down
+    /// sweeps clockwise seen from above.
+    pub flipped: bool,
 }
 
 /// Decodes the pose of a serialized `nav_msgs/msg/Odometry` (the twist is not read).
@@ -338,7 +347,7 @@ pub fn decode_odometry(message: &[u8]) -> Result<StampedPose, CdrError> {
     let (stamp_s, parent) = r.header()?;
     let child = r.string("child_frame_id")?;
     let (x_m, y_m) = r.xy("pose.position")?;
-    let yaw_rad = r.yaw("pose.orientation")?;
+    let (yaw_rad, flipped) = r.yaw("pose.orientation")?;
     r.skip(8, 36 * 8, "pose.covariance")?;
     r.skip(8, 6 * 8, "twist.twist")?;
     r.skip(8, 36 * 8, "twist.covariance")?;
@@ -350,6 +359,7 @@ pub fn decode_odometry(message: &[u8]) -> Result<StampedPose, CdrError> {
         x_m,
         y_m,
         yaw_rad,
+        flipped,
     })
 }
 
@@ -367,7 +377,7 @@ pub fn decode_tf_message(message: &[u8]) -> Result<Vec<StampedPose>, CdrError> {
         let (stamp_s, parent) = r.header()?;
         let child = r.string("child_frame_id")?;
         let (x_m, y_m) = r.xy("transform.translation")?;
-        let yaw_rad = r.yaw("transform.rotation")?;
+        let (yaw_rad, flipped) = r.yaw("transform.rotation")?;
         out.push(StampedPose {
             stamp_s,
             parent: parent.to_owned(),
@@ -375,6 +385,7 @@ pub fn decode_tf_message(message: &[u8]) -> Result<Vec<StampedPose>, CdrError> {
             x_m,
             y_m,
             yaw_rad,
+            flipped,
         });
     }
     r.finish()?;

@@ -93,6 +93,14 @@ impl CdrWriter {
         self.f64(0.0).f64(0.0).f64(s).f64(c)
     }
 
+    /// A planar pose upside down: `Rz(yaw) Rx(pi)`, the quaternion `(cos(yaw/2), sin(yaw/2),
+    /// 0, 0)`.
+    fn flipped_pose(&mut self, x_m: f64, y_m: f64, yaw_rad: f64) -> &mut Self {
+        let (s, c) = (0.5 * yaw_rad).sin_cos();
+        self.f64(x_m).f64(y_m).f64(0.0);
+        self.f64(c).f64(s).f64(0.0).f64(0.0)
+    }
+
     /// The finished message.
     pub fn into_bytes(self) -> Vec<u8> {
         self.buf
@@ -208,9 +216,12 @@ pub fn encode_tf_message(transforms: &[StampedPose]) -> Vec<u8> {
     let mut w = CdrWriter::new();
     w.u32(transforms.len() as u32);
     for t in transforms {
-        w.header(t.stamp_s, &t.parent)
-            .string(&t.child)
-            .planar_pose(t.x_m, t.y_m, t.yaw_rad);
+        w.header(t.stamp_s, &t.parent).string(&t.child);
+        if t.flipped {
+            w.flipped_pose(t.x_m, t.y_m, t.yaw_rad);
+        } else {
+            w.planar_pose(t.x_m, t.y_m, t.yaw_rad);
+        }
     }
     w.into_bytes()
 }
@@ -328,6 +339,7 @@ mod tests {
             x_m: x,
             y_m: y,
             yaw_rad: yaw,
+            flipped: false,
         }
     }
 

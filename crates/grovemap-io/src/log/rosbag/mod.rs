@@ -258,7 +258,7 @@ pub(crate) struct BagStream<R> {
     /// the TF poses (`base_link` until one is seen).
     robot_frame: String,
     /// Every other transform seen on a TF topic: child frame -> (parent frame, pose).
-    transforms: BTreeMap<String, (String, Pose2)>,
+    transforms: BTreeMap<String, (String, Pose2, bool)>,
     pending: VecDeque<Pending>,
     ready: VecDeque<Step>,
     index: u64,
@@ -654,7 +654,7 @@ impl<R> BagStream<R> {
                             }
                         }
                         if t.parent != t.child {
-                            self.transforms.insert(t.child, (t.parent, pose));
+                            self.transforms.insert(t.child, (t.parent, pose, t.flipped));
                         }
                     }
                 }
@@ -757,25 +757,37 @@ impl<R> BagStream<R> {
     }
 
     /// The pose of `frame` in the robot frame, along the transforms seen (each child to its
-    /// parent, at most [`MAX_MOUNT_CHAIN`] of them); `None` when the chain does not reach the
-    /// robot frame. A scan in `base_link` when the robot frame is `base_footprint` (or the
-    /// other way round) without a transform between them is taken as mounted at the origin.
-    fn mount(&self, frame: &str) -> Option<Pose2> {
+    /// parent, at most [`MAX_MOUNT_CHAIN`] of them), and whether the frame is upside down in
+    /// it (an odd number of flipped links, [`StampedPose::flipped`]: its angles mirrored);
+    /// `None` when the chain does not reach the robot frame. A scan in `base_link` when the
+    /// robot frame is `base_footprint` (or the other way round) without a transform between
+    /// them is taken as mounted at the origin.
+    ///
+    /// A flipped link `t` maps a child pose `q` to `t (x_q, -y_q, -theta_q)`: the child's y
+    /// axis (and so its turning sense) is reversed in the parent.
+    fn mount(&self, frame: &str) -> Option<(Pose2, bool)> {
         let mut pose = Pose2::identity();
+        let mut flipped = false;
         let mut at = frame;
         for _ in 0..=MAX_MOUNT_CHAIN {
             if at == self.robot_frame {
-                return Some(pose);
+                return Some((pose, flipped));
             }
             match self.transforms.get(at) {
-                Some((parent, t)) => {
-                    pose = t.compose(&pose);
+                Some((parent, t, flip)) => {
+                    let inner = if *flip {
+                        Pose2::new(pose.x_m, -pose.y_m, -pose.theta_rad)
+                    } else {
+                        pose
+                    };
+                    pose = t.compose(&inner);
+                    flipped ^= *flip;
                     at = parent;
                 }
                 None => {
                     let bases = [BASE_FRAME, FOOTPRINT_FRAME];
                     return (bases.contains(&at) && bases.contains(&self.robot_frame.as_str()))
-                        .then_some(pose);
+                        .then_some((pose, flipped));
                 }
             }
         }
@@ -803,10 +815,20 @@ impl<R> BagStream<R> {
             if !self.ended {
                 forced = false;
             }
-            let mount = self.mount(&frame_id).unwrap_or_else(|| {
+            let (mount, flipped) = self.mount(&frame_id).unwrap_or_else(|| {
                 *report.unmounted_frames.entry(frame_id.clone()).or_default() += 1;
-                Pose2::identity()
+                (Pose2::identity(), false)
             });
+            // An upside-down scanner sweeps the other way: its beam angles mirrored.
+            if flipped
+                && let BeamLayout::Uniform {
+                    angle_min_rad,
+                    angle_increment_rad,
+                } = &mut scan.layout
+            {
+                *angle_min_rad = -*angle_min_rad;
+                *angle_increment_rad = -*angle_increment_rad;
+            }
             scan.pose = if glitched {
                 None
             } else {

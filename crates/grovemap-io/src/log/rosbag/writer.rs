@@ -151,6 +151,7 @@ impl<W: Write + Seek> BagWriter<W> {
                 x_m: self.mount.x_m,
                 y_m: self.mount.y_m,
                 yaw_rad: self.mount.theta_rad,
+                flipped: false,
             };
             let tf = encode_tf_message(&[mount]);
             let id = self.tf_static;
@@ -297,5 +298,6 @@ fn stamped(t_s: f64, parent: &str, child: &str, pose: Pose2) -> StampedPose {
         x_m: pose.x_m,
         y_m: pose.y_m,
         yaw_rad: pose.theta_rad,
+        flipped: false,
     }
 }
