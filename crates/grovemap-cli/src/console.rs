@@ -175,8 +175,8 @@ pub(crate) fn bag_sources(r: &grovemap_io::LogReport) {
         );
     }
     for (child, parent) in &r.transforms {
-        let base = |f: &str| f.trim_start_matches('/').rsplit('/').next() == Some("odom");
-        if base(child) {
+        let is_odom = |f: &str| f.trim_start_matches('/').rsplit('/').next() == Some("odom");
+        if is_odom(child) {
             warnln!(
                 "the bag has the transform {parent} -> {child}: it is not applied; the map (and its pictures and Nav2 masks) is in the odometry's frame, {child}, as the robot poses are"
             );

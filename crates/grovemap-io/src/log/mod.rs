@@ -763,38 +763,27 @@ impl LogReader<BufReader<File>> {
             }
             None => (path.to_path_buf(), Vec::new()),
         };
-        if !rest.is_empty() {
-            // A split MCAP bag: its files in turn.
-            Self::check_options(&options)?;
-            let open = |f: &Path| File::open(f).map(|f| BufReader::with_capacity(64 * 1024, f));
-            let first = open(&file_path).map_err(|source| Error::Io {
-                action: "opening",
-                source,
-                path: file_path.clone(),
-            })?;
-            let total = std::iter::once(&file_path)
-                .chain(&rest)
-                .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
-                .sum();
-            let stream = rosbag::BagStream::split(first, rest, Some(open), path, &options);
-            let mut reader =
-                Self::with_input(Input::Bag(Box::new(stream)), path, format, options.strict);
-            reader.total_bytes = Some(total);
-            return Ok(reader);
-        }
-        let file = File::open(&file_path).map_err(|source| Error::Io {
+        let open = |f: &Path| File::open(f).map(|f| BufReader::with_capacity(64 * 1024, f));
+        let file = open(&file_path).map_err(|source| Error::Io {
             action: "opening",
             source,
             path: file_path.clone(),
         })?;
-        let total = file.metadata().ok().map(|m| m.len());
-        let mut reader = Self::new(
-            BufReader::with_capacity(64 * 1024, file),
-            path,
-            format,
-            options,
-        )?;
-        reader.total_bytes = total;
+        let reader = if rest.is_empty() {
+            let total = file.get_ref().metadata().ok().map(|m| m.len());
+            let mut reader = Self::new(file, path, format, options)?;
+            reader.total_bytes = total;
+            reader
+        } else {
+            // A split MCAP bag: its files in turn.
+            Self::check_options(&options)?;
+            let total = files_len(std::iter::once(&file_path).chain(&rest));
+            let stream = rosbag::BagStream::split(file, rest, open, path, &options);
+            let mut reader =
+                Self::with_input(Input::Bag(Box::new(stream)), path, format, options.strict);
+            reader.total_bytes = Some(total);
+            reader
+        };
         Ok(reader)
     }
 
@@ -808,11 +797,7 @@ impl LogReader<BufReader<File>> {
                 path: path.to_path_buf(),
             });
         }
-        let total = bag
-            .files
-            .iter()
-            .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
-            .sum();
+        let total = files_len(&bag.files);
         let stream = rosbag::BagStream::open_db3(bag, path, &options)?;
         let mut reader = Self::with_input(
             Input::Bag(Box::new(stream)),
@@ -1236,6 +1221,15 @@ const CARMEN_WORDS: [&str; 10] = [
     "TRUEPOS",
     "NEFF",
 ];
+
+/// The summed lengths of `files`, bytes (0 for one that cannot be read): a bag's size, for
+/// progress.
+fn files_len<'a>(files: impl IntoIterator<Item = &'a PathBuf>) -> u64 {
+    files
+        .into_iter()
+        .map(|f| std::fs::metadata(f).map_or(0, |m| m.len()))
+        .sum()
+}
 
 /// The compression a file's first bytes announce, and the tool that undoes it.
 fn compression(head: &[u8]) -> Option<(&'static str, &'static str)> {

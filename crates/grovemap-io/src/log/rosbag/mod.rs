@@ -219,14 +219,16 @@ struct Pending {
     glitched: bool,
 }
 
+/// Opens one file of a split MCAP bag.
+pub(crate) type SplitOpener<R> = fn(&Path) -> std::io::Result<R>;
+
 /// Where a bag's messages come from.
 enum Source<R> {
     Mcap {
         messages: mcap_messages::McapMessages<Counting<R>>,
         bytes: Arc<AtomicU64>,
-        /// The files of a split bag still to read, and how to open one.
-        next_files: VecDeque<PathBuf>,
-        open: Option<fn(&Path) -> std::io::Result<R>>,
+        /// A split bag: its files still to read, and how to open one.
+        next_files: Option<(VecDeque<PathBuf>, SplitOpener<R>)>,
     },
     #[cfg(feature = "db3")]
     Db3(sqlite::Db3Messages),
@@ -312,7 +314,7 @@ fn mcap_messages<R: Read>(
 impl<R: Read> BagStream<R> {
     /// A stream over the MCAP bytes of `reader`.
     pub(crate) fn new(reader: R, path: &Path, options: &LogOptions) -> Self {
-        Self::split(reader, Vec::new(), None, path, options)
+        Self::with_mcap(reader, None, path, options)
     }
 
     /// A stream over a split MCAP bag: `first`, then each of `rest` opened with `open` in
@@ -320,7 +322,16 @@ impl<R: Read> BagStream<R> {
     pub(crate) fn split(
         first: R,
         rest: Vec<PathBuf>,
-        open: Option<fn(&Path) -> std::io::Result<R>>,
+        open: SplitOpener<R>,
+        path: &Path,
+        options: &LogOptions,
+    ) -> Self {
+        Self::with_mcap(first, Some((rest.into(), open)), path, options)
+    }
+
+    fn with_mcap(
+        first: R,
+        next_files: Option<(VecDeque<PathBuf>, SplitOpener<R>)>,
         path: &Path,
         options: &LogOptions,
     ) -> Self {
@@ -328,8 +339,7 @@ impl<R: Read> BagStream<R> {
         let source = Source::Mcap {
             messages: mcap_messages(first, &bytes),
             bytes,
-            next_files: rest.into(),
-            open,
+            next_files,
         };
         Self::with_source(source, path, options)
     }
@@ -388,10 +398,12 @@ impl<R: Read> BagStream<R> {
                     messages,
                     bytes,
                     next_files,
-                    open,
                 } => match messages.next_item() {
-                    None => match (next_files.pop_front(), open) {
-                        (Some(file), Some(open)) => {
+                    None => match next_files
+                        .as_mut()
+                        .and_then(|(files, open)| Some((files.pop_front()?, *open)))
+                    {
+                        Some((file, open)) => {
                             let reader = open(&file).map_err(|source| Error::Io {
                                 action: "opening",
                                 source,
@@ -399,7 +411,7 @@ impl<R: Read> BagStream<R> {
                             })?;
                             *messages = mcap_messages(reader, bytes);
                         }
-                        _ => self.end()?,
+                        None => self.end()?,
                     },
                     Some(McapItem::Damaged(e)) => self.damaged(&e)?,
                     Some(McapItem::Skipped(why)) => {
