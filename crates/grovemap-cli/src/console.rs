@@ -145,12 +145,14 @@ macro_rules! warnln {
 
 pub(crate) use {outln, warnln};
 
-/// Warns of a bag's scans whose frame has no chain of transforms up to the robot frame: they
-/// were posed as if the scanner sat at the robot's origin.
+/// Warns of a bag's scans whose frame had no chain of transforms up to the robot frame (before
+/// them or within [`grovemap_io::rosbag::MAX_MOUNT_WAIT_S`] after them): they were posed as if
+/// the scanner sat at the robot's origin.
 pub(crate) fn warn_unmounted(r: &grovemap_io::LogReport) {
     for (frame, n) in &r.unmounted_frames {
         warnln!(
-            "{n} scans in frame {frame:?}: no chain of transforms from it up to the robot frame had been read when they were posed, so they are placed as if the scanner sat at the robot's origin (record /tf_static from the start of the bag, or expect the mount's offset in the map)"
+            "{n} scans in frame {frame:?}: no chain of transforms from it up to the robot frame was read before them or within {wait} s after them, so they are placed as if the scanner sat at the robot's origin (record /tf_static from the start of the bag, or expect the mount's offset in the map)",
+            wait = grovemap_io::rosbag::MAX_MOUNT_WAIT_S
         );
     }
 }

@@ -520,3 +520,62 @@ fn render_holds_the_trajectory_and_refuses_a_zoom_outside_the_grid() {
     assert!(stderr.contains("--zoom 5,5,6,6 lies outside"), "{stderr}");
     assert_eq!(std::fs::read(&png).unwrap(), before);
 }
+
+/// The width, height and pixels (top row first) of a binary PGM.
+fn pgm_pixels(path: &Path) -> (usize, usize, Vec<u8>) {
+    let pgm = std::fs::read(path).unwrap();
+    let breaks: Vec<usize> = pgm
+        .iter()
+        .enumerate()
+        .filter(|(_, b)| **b == b'\n')
+        .map(|(i, _)| i)
+        .take(3)
+        .collect();
+    let size = std::str::from_utf8(&pgm[breaks[0] + 1..breaks[1]]).unwrap();
+    let mut wh = size.split(' ').map(|v| v.parse::<usize>().unwrap());
+    let (w, h) = (wh.next().unwrap(), wh.next().unwrap());
+    let pixels = pgm[breaks[2] + 1..].to_vec();
+    assert_eq!(pixels.len(), w * h);
+    (w, h, pixels)
+}
+
+#[test]
+fn a_cropped_extent_keeps_the_speed_limits_at_its_edges() {
+    // The limit of a cell is the hits' mass in the robot's square around it: at the edge of a
+    // cropped --extent that square reaches past the grid, and the objects there still count.
+    let dir = scratch("cropped-mask");
+    let map = demo_map(&dir);
+    let m = map.to_str().unwrap();
+    let mask = |name: &str, extent: &str| {
+        let out = dir.join(name);
+        grovemap_ok(&[
+            "export",
+            m,
+            "--extent",
+            extent,
+            "--resolution",
+            "0.5",
+            "--robot-side",
+            "2",
+            "--nav2-mask",
+            out.to_str().unwrap(),
+        ]);
+        pgm_pixels(&out.join("speed_mask.pgm"))
+    };
+    let (fw, fh, full) = mask("full", "0,0,50,54");
+    let (cw, ch, cropped) = mask("cropped", "20,20,30,30");
+    assert_eq!((fw, fh, cw, ch), (100, 108, 20, 20));
+    // Cell (i, j) of the cropped grid is cell (i + 40, j + 40) of the full one; PGM rows run
+    // from the top (the largest y).
+    let mut limited = 0;
+    for j in 0..ch {
+        for i in 0..cw {
+            let c = cropped[(ch - 1 - j) * cw + i];
+            let f = full[(fh - 1 - (j + 40)) * fw + i + 40];
+            assert_eq!(c, f, "cell ({i}, {j}) of the cropped mask");
+            limited += usize::from(c != 100);
+        }
+    }
+    // The demo has objects in this window: the comparison is not of empty masks.
+    assert!(limited > 20, "{limited} cells limited");
+}

@@ -36,7 +36,8 @@ pub fn speed_limit_percent(p: f64, k: f64, p_min: f64) -> u8 {
 /// the part covered (a 0.6 m robot on 0.1 m cells is five whole cells and two half cells
 /// across), so `p` follows `robot_side_m` continuously and never jumps by a row of cells when
 /// the side is a rounding error away from a whole number of cells. Cells outside the grid
-/// count as zero density.
+/// count as zero density: for a mask of part of a map, evaluate the density on the part
+/// padded by half the side and keep the inner cells (as `grovemap export --nav2-mask` does).
 ///
 /// This is the rectangle probability of Algorithm 2 (steps 2 to 4) made orientation-free: the
 /// robot integrates the density over the area ahead of it, a static mask can only use a square

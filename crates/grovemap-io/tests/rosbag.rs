@@ -1402,3 +1402,106 @@ fn a_db3_row_with_a_bad_timestamp_is_skipped_and_the_rest_is_read() {
         "{p:?}"
     );
 }
+
+#[test]
+fn a_mount_recorded_after_the_first_scans_still_mounts_them() {
+    use grovemap::Pose2;
+    use grovemap_io::rosbag::{
+        LaserScanMsg, MAX_MOUNT_WAIT_S, encode_laser_scan, encode_odometry, encode_tf_message,
+    };
+    let mount = Pose2::new(0.3, -0.1, 0.4);
+    let robot = |t: f64| Pose2::new(0.5 * t, 0.0, 0.05 * t);
+    let dir = Scratch::new("late-mount");
+    // Scans every 0.1 s from 0.05 s to 19.95 s; /tf_static base_link -> laser logged at
+    // `mount_at` s: 1.5 s in (a robot_state_publisher started late), or 15 s in (past the wait).
+    for mount_at in [1.5, 15.0] {
+        let mut msgs = Vec::new();
+        for i in 0..200 {
+            let t = 0.1 * f64::from(i);
+            if (t - mount_at).abs() < 1e-9 {
+                msgs.push((
+                    "/tf_static",
+                    "tf2_msgs/msg/TFMessage",
+                    t,
+                    encode_tf_message(&[tf(t, "base_link", "laser", mount)]),
+                ));
+            }
+            let pose = tf(t, "odom", "base_link", robot(t));
+            msgs.push((
+                "/odom",
+                "nav_msgs/msg/Odometry",
+                t,
+                encode_odometry(&pose, 0.5, 0.05),
+            ));
+            let scan = LaserScanMsg {
+                stamp_s: t + 0.05,
+                frame_id: "laser".into(),
+                angle_min_rad: -1.0,
+                angle_max_rad: 1.0,
+                angle_increment_rad: 0.5,
+                range_min_m: 0.05,
+                range_max_m: 30.0,
+                ranges_m: vec![1.0; 5],
+            };
+            msgs.push((
+                "/scan",
+                "sensor_msgs/msg/LaserScan",
+                t + 0.05,
+                encode_laser_scan(&scan, 0.1),
+            ));
+        }
+        // A last pose after the last scan, which brackets it.
+        msgs.push((
+            "/odom",
+            "nav_msgs/msg/Odometry",
+            20.0,
+            encode_odometry(&tf(20.0, "odom", "base_link", robot(20.0)), 0.5, 0.05),
+        ));
+        let path = dir.0.join(format!("late-{mount_at}.mcap"));
+        write_test_bag(&path, &msgs);
+        let mut r = LogReader::open(&path, None, LogOptions::default()).unwrap();
+        let records = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
+        let scans = scans(&records);
+        assert_eq!(scans.len(), 200);
+        let mut unmounted = 0;
+        for s in &scans {
+            let got = s.pose.unwrap();
+            let robot = robot(s.stamp_s);
+            let mounted = robot.compose(&mount);
+            let close = |w: Pose2| {
+                (got.x_m - w.x_m).abs() < 1e-9
+                    && (got.y_m - w.y_m).abs() < 1e-9
+                    && (got.theta_rad - w.theta_rad).abs() < 1e-9
+            };
+            if close(robot) {
+                unmounted += 1;
+                // Only scans before a mount that came too late go unmounted.
+                assert!(
+                    mount_at > MAX_MOUNT_WAIT_S && s.stamp_s < mount_at,
+                    "mount at {mount_at}: {s:?}"
+                );
+            } else {
+                assert!(
+                    close(mounted),
+                    "mount at {mount_at}: {got:?} against {mounted:?}"
+                );
+            }
+        }
+        let report = r.report();
+        if mount_at < MAX_MOUNT_WAIT_S {
+            // The mount came within the wait: every scan before it is mounted too.
+            assert_eq!(unmounted, 0);
+            assert!(report.unmounted_frames.is_empty(), "{report:?}");
+        } else {
+            // Past the wait, the scans before the mount are placed unmounted and said so, and
+            // the mount still applies to the scans after it.
+            // 150 scans before 15 s, less the last: it waits for the pose at 15 s, which is
+            // read after the mount.
+            assert_eq!(unmounted, 149);
+            assert_eq!(
+                report.unmounted_frames,
+                std::collections::BTreeMap::from([("laser".to_owned(), unmounted)])
+            );
+        }
+    }
+}

@@ -4,7 +4,8 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context as _, Result, bail};
-use grovemap::kde::DensityGrid;
+use grovemap::kde::{DensityGrid, GridSpec};
+use grovemap::{Bandwidth, ObjectMap, Point2};
 use grovemap_io::{
     SpeedMaskParams, check_speed_mask_settings, collision_probability_grid, ensure_not_an_input,
     speed_limit_percent, write_grid_csv_column, write_grid_npy, write_nav2_speed_mask,
@@ -133,7 +134,7 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         outln!("wrote {}{}", path.display(), unknown_note(unknown));
     }
     if let Some(dir) = &a.nav2_mask {
-        nav2(a, dir, &density, layer)?;
+        nav2(a, dir, &map, &density, bw, layer)?;
     }
     Ok(())
 }
@@ -149,14 +150,20 @@ fn unknown_note(unknown: usize) -> String {
 
 /// Writes the Nav2 speed mask of `density` (a `layer` grid) into `dir`, and warns when the
 /// mask limits no cell.
-fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
+fn nav2(
+    a: &ExportArgs,
+    dir: &Path,
+    map: &ObjectMap,
+    density: &DensityGrid,
+    bw: Bandwidth,
+    layer: Layer,
+) -> Result<()> {
     // The hits layer is a density: its collision probability is the mass in a robot-sized
     // square. The presence layer is already the probability that a look finds an object;
     // its unknown cells (NaN) are written as unknown (255, -1 in the OccupancyGrid).
     let (p, what) = match layer {
         Layer::Hits => (
-            collision_probability_grid(density, a.robot_side)?,
+            collision_probability(map, density.spec(), bw, a.robot_side)?,
             format!("p = the hits' probability mass in a {} m square", a.robot_side),
         ),
         Layer::Presence => (
@@ -174,6 +181,7 @@ fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Resu
         p_min: a.p_min,
         unknown_percent: a.unknown_percent,
     };
+    std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
     let files = write_nav2_speed_mask(dir, &a.mask_name, &p, params)?;
     outln!(
         "wrote the Nav2 speed mask {} and {} (limits 100 / (1 + {} sqrt(p)) percent, {what}; 0 = no limit below p = {})",
@@ -221,4 +229,39 @@ fn nav2(a: &ExportArgs, dir: &Path, density: &DensityGrid, layer: Layer) -> Resu
         );
     }
     Ok(())
+}
+
+/// The collision probability of each cell of `spec`: the hits' probability mass in the
+/// `robot_side_m` square centred on it ([`collision_probability_grid`]). The square of a cell
+/// at the grid's edge reaches past the grid, so the density is evaluated on the grid padded by
+/// half the side (and a cell) all round and the result cut back to `spec`: objects just outside
+/// a cropped `--extent` slow the robot at its edge as they would inside it.
+fn collision_probability(
+    map: &ObjectMap,
+    spec: &GridSpec,
+    bw: Bandwidth,
+    robot_side_m: f64,
+) -> Result<DensityGrid> {
+    if !(robot_side_m.is_finite() && robot_side_m > 0.0) {
+        bail!("--robot-side {robot_side_m}: not a positive number of metres");
+    }
+    let res = spec.resolution_m();
+    let pad = (robot_side_m / res / 2.0).ceil() as usize + 1;
+    let padded = GridSpec::new(
+        Point2::new(
+            spec.origin().x - pad as f64 * res,
+            spec.origin().y - pad as f64 * res,
+        ),
+        res,
+        spec.width() + 2 * pad,
+        spec.height() + 2 * pad,
+    )?;
+    let density = grid::density_on(map, bw, &padded)?;
+    let p = collision_probability_grid(&density, robot_side_m)?;
+    let (w, pw) = (spec.width(), padded.width());
+    let mut values = Vec::with_capacity(spec.len());
+    for row in p.values().chunks_exact(pw).skip(pad).take(spec.height()) {
+        values.extend_from_slice(&row[pad..pad + w]);
+    }
+    Ok(DensityGrid::from_values(*spec, values)?)
 }

@@ -170,11 +170,17 @@ pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwid
     }
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
     let spec = grid_spec(map, map.store(), args, bw)?;
-    check_memory(&spec)?;
-    let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
-    check_work(&spec, map.store(), &kde)?;
-    let grid = kde.density_grid(&spec)?;
+    let grid = density_on(map, bw, &spec)?;
     Ok((grid, bw, source))
+}
+
+/// The paper's density of `map`'s stored points at bandwidth `bw` over the cells of `spec`
+/// (the exact windowed KDE), once its memory and work are checked.
+pub fn density_on(map: &ObjectMap, bw: Bandwidth, spec: &GridSpec) -> Result<DensityGrid> {
+    check_memory(spec)?;
+    let kde = Kde::with_accuracy(map.store(), bw, map.accuracy());
+    check_work(spec, map.store(), &kde)?;
+    Ok(kde.density_grid(spec)?)
 }
 
 /// The grid `args` describe over `map`, filled with the layer of `args.layer`: the paper's

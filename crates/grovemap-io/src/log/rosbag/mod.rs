@@ -52,7 +52,12 @@
 //!   base_link -> base_scan`. A scan in the robot frame, in `base_link` or `base_footprint`
 //!   with no transform between them, or in a frame the chain does not reach, gets the
 //!   identity mount; the last are counted by frame in [`LogReport::unmounted_frames`]. The
-//!   latest transform of each child is used.
+//!   latest transform of each child is used. A scan whose frame the chain does not reach yet
+//!   waits for it (a `/tf_static` recorded after the first scans, a `robot_state_publisher`
+//!   started late) while the newest scan is at most [`MAX_MOUNT_WAIT_S`] later (and at most
+//!   [`MAX_PENDING_SCANS`] scans wait); after that the frame is taken as unmounted and its
+//!   scans go on without waiting, and a chain that arrives later still mounts the scans after
+//!   it.
 //!
 //! A scan's [`ScanRecord::pose`] is the robot pose **interpolated to the scan's stamp**
 //! (linear in position, shortest-arc in heading) composed with the mount. A scan waits (at
@@ -88,7 +93,7 @@ mod mcap_messages;
 mod sqlite;
 mod writer;
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, BTreeSet, VecDeque};
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -176,6 +181,10 @@ pub const MAX_BAG_RECORD_BYTES: usize = 256 << 20;
 pub const MAX_PENDING_SCANS: usize = 256;
 /// How far (seconds) from the nearest pose a scan that cannot be bracketed may be.
 pub const MAX_POSE_EXTRAPOLATION_S: f64 = 0.5;
+/// How long (seconds of the scans' clock) a scan whose frame has no chain of transforms up
+/// to the robot frame yet waits for one (a late `/tf_static`) before its frame is taken as
+/// unmounted.
+pub const MAX_MOUNT_WAIT_S: f64 = 10.0;
 
 /// Counts the bytes read through it (for progress bars).
 struct Counting<R> {
@@ -261,6 +270,9 @@ pub(crate) struct BagStream<R> {
     robot_frame: String,
     /// Every other transform seen on a TF topic: child frame -> (parent frame, pose).
     transforms: BTreeMap<String, (String, Pose2, bool)>,
+    /// Frames whose scans waited [`MAX_MOUNT_WAIT_S`] for a mount and did not get one: their
+    /// scans no longer wait.
+    unmountable: BTreeSet<String>,
     pending: VecDeque<Pending>,
     ready: VecDeque<Step>,
     index: u64,
@@ -367,6 +379,7 @@ impl<R> BagStream<R> {
             poses: VecDeque::new(),
             robot_frame: BASE_FRAME.to_owned(),
             transforms: BTreeMap::new(),
+            unmountable: BTreeSet::new(),
             pending: VecDeque::new(),
             ready: VecDeque::new(),
             index: 0,
@@ -815,6 +828,18 @@ impl<R> BagStream<R> {
             let bracketed = self.poses.back().is_some_and(|&(last, _)| last >= t);
             if !bracketed && !forced && !front.glitched {
                 break;
+            }
+            if !front.glitched && self.mount(&front.frame_id).is_none() {
+                // Its frame has no mount yet: wait for one (a late /tf_static), for a while.
+                let newest = self.pending.back().map_or(t, |p| p.scan.stamp_s);
+                if !self.unmountable.contains(&front.frame_id) {
+                    if !forced && newest - t <= MAX_MOUNT_WAIT_S {
+                        break;
+                    }
+                    if !self.ended {
+                        self.unmountable.insert(front.frame_id.clone());
+                    }
+                }
             }
             let Some(Pending {
                 mut scan,
