@@ -633,15 +633,17 @@ fn defect_15_16_timing_includes_looks_and_reports_read_well() {
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let r = json(&out.join("report.json"));
-    let stages: Vec<&str> = r["timing"]["stages"]
+    // Wall-clock figures are in timing.json, not in the report a seed fixes.
+    assert!(json(&out.join("report.json")).get("timing").is_none());
+    let r = json(&out.join("timing.json"));
+    let stages: Vec<&str> = r["stages"]
         .as_array()
         .unwrap()
         .iter()
         .map(|s| s["stage"].as_str().unwrap())
         .collect();
     assert!(stages.contains(&"look recording"), "{stages:?}");
-    assert!(r["timing"]["series"]["look_recording_ms"].is_array());
+    assert!(r["series"]["look_recording_ms"].is_array());
     assert!(stdout(&o).contains("look recording"));
 
     let out = scratch("workers-one-lap");
@@ -738,4 +740,43 @@ fn grove_size_and_laps_are_bounded_up_front() {
         );
     }
     assert_eq!(std::fs::read_dir(&out).unwrap().count(), 0);
+}
+
+#[test]
+fn a_seed_gives_the_same_report_bytes_on_every_run() {
+    // The researcher's check of reproducibility: two runs of one seed, byte for byte. The
+    // wall-clock figures go to timing.json, which is all that may differ.
+    let runs: [&[&str]; 3] = [
+        &[
+            "weeds",
+            "--rows",
+            "2",
+            "--trees-per-row",
+            "3",
+            "--grid",
+            "32",
+        ],
+        &["trial", "--duration-s", "30"],
+        &["shift", "--store-seeds", "2", "--quota", "200"],
+    ];
+    for args in runs {
+        let reports: Vec<Vec<u8>> = (0..2)
+            .map(|k| {
+                let out = scratch(&format!("same-seed-{}-{k}", args[0]));
+                let mut all = vec!["simulate"];
+                all.extend_from_slice(args);
+                all.extend_from_slice(&["--out", out.to_str().unwrap()]);
+                let o = grovemap(&all);
+                assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+                assert!(json(&out.join("timing.json"))["wall_s"].as_f64().unwrap() >= 0.0);
+                let report = std::fs::read(out.join("report.json")).unwrap();
+                assert!(
+                    !String::from_utf8_lossy(&report).contains("wall_s"),
+                    "{args:?}"
+                );
+                report
+            })
+            .collect();
+        assert!(reports[0] == reports[1], "{args:?}: report.json differs");
+    }
 }

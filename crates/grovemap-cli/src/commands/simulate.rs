@@ -266,10 +266,10 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             "share_definition",
             J::S("P(new area) / (P(old area) + P(new area)) of the KDE (h = 0.3 m), mean over the store seeds; t_after_s and t50 count from the worker's arrival in the new area; t50 = first time at which the share reaches 1/2".to_owned()),
         ),
-        ("wall_s", J::N(wall_s)),
         ("policies", J::A(curves_json)),
     ]);
     write_json(&a.out.join("report.json"), &report)?;
+    write_timing(&a.out, vec![("wall_s", J::N(wall_s))])?;
     render_line_chart(
         &a.out.join("shift_share.png"),
         &LineChart {
@@ -285,7 +285,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
         },
     )?;
     outln!(
-        "wrote report.json, shift_share.png and shift_*.grovemap to {}",
+        "wrote report.json, timing.json, shift_share.png and shift_*.grovemap to {}",
         a.out.display()
     );
     Ok(())
@@ -372,6 +372,17 @@ fn write_json(path: &Path, j: &J) -> Result<()> {
     s.push('\n');
     write_atomic(path, |w| w.write_all(s.as_bytes()))?;
     Ok(())
+}
+
+/// Writes `timing.json` in `out`: the run's wall-clock figures, kept out of `report.json` so
+/// that the report of a seed is the same bytes on every run and every machine.
+fn write_timing(out: &Path, fields: Vec<(&'static str, J)>) -> Result<()> {
+    let mut all = vec![(
+        "note",
+        J::S("wall-clock times of this run on this machine: they vary from run to run; report.json holds what the seed fixes".to_owned()),
+    )];
+    all.extend(fields);
+    write_json(&out.join("timing.json"), &J::O(all))
 }
 
 /// The most rows, or trees per row, a simulated grove may have (a mistyped `--rows 1e6` would
@@ -473,7 +484,9 @@ fn new_run(scenario: &Scenario, config: &MappingConfig) -> Result<MappingRun> {
     Ok(MappingRun::new(scenario, config)?.with_clock(move || epoch.elapsed().as_secs_f64()))
 }
 
-fn timing_json(run: &MappingRun, wall_s: f64) -> J {
+/// The stage timings of a mapping run for `timing.json`: the wall time, each stage's total and
+/// mean per scan, and the per-bin series of `fig12_timing.png`.
+fn timing_fields(run: &MappingRun, wall_s: f64) -> Vec<(&'static str, J)> {
     let totals = run.stage_totals_s();
     let frames = run.frames().max(1) as f64;
     let stages = Stage::ALL
@@ -488,7 +501,7 @@ fn timing_json(run: &MappingRun, wall_s: f64) -> J {
         })
         .collect();
     let bins = run.timing_bins();
-    J::O(vec![
+    vec![
         ("wall_s", J::N(wall_s)),
         ("scans", J::I(run.frames())),
         ("simulated_s", J::N(run.time_s())),
@@ -523,7 +536,7 @@ fn timing_json(run: &MappingRun, wall_s: f64) -> J {
                 ),
             ]),
         ),
-    ])
+    ]
 }
 
 fn timing_png(path: &Path, run: &MappingRun, title: &str) -> Result<()> {
@@ -901,11 +914,11 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
             "trajectory_rms_m",
             J::O(vec![("slam", J::N(slam_rms)), ("odometry", J::N(odom_rms))]),
         ),
-        ("timing", timing_json(&run, wall_s)),
     ]);
     write_json(&out.join("report.json"), &report)?;
+    write_timing(out, timing_fields(&run, wall_s))?;
     outln!(
-        "wrote report.json, weeds_{{unbounded,bounded}}.grovemap, observations.npy, truth.npy, fig6{{a,b,c,d}}_*.png, truth.png, histogram.png and fig12_timing.png to {}",
+        "wrote report.json, timing.json, weeds_{{unbounded,bounded}}.grovemap, observations.npy, truth.npy, fig6{{a,b,c,d}}_*.png, truth.png, histogram.png and fig12_timing.png to {}",
         out.display()
     );
     Ok(())
@@ -1016,9 +1029,9 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
             "trajectory_rms_m",
             J::O(vec![("slam", J::N(slam_rms)), ("odometry", J::N(odom_rms))]),
         ),
-        ("timing", timing_json(&run, wall_s)),
     ]);
     write_json(&a.out.join("report.json"), &report)?;
+    write_timing(&a.out, timing_fields(&run, wall_s))?;
     match ratios.as_slice() {
         [] => {}
         [(laps, ratio)] => outln!(
@@ -1034,7 +1047,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
         ),
     }
     outln!(
-        "wrote report.json, workers_lap*.grovemap, fig8_lap*.png, truth_lap*.png and fig12_timing.png to {}",
+        "wrote report.json, timing.json, workers_lap*.grovemap, fig8_lap*.png, truth_lap*.png and fig12_timing.png to {}",
         a.out.display()
     );
     Ok(())
@@ -1520,7 +1533,6 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
             "results",
             J::O(vec![
                 ("simulated_s", J::N(s.duration_s)),
-                ("wall_s", J::N(wall_s)),
                 ("control_periods", J::I(run.samples().len() as u64)),
                 ("laps", J::I(s.laps)),
                 (
@@ -1567,6 +1579,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
             "files",
             J::A(
                 [
+                    "timing.json",
                     "series.csv",
                     "fig11_speed.png",
                     "fig10_map.png",
@@ -1579,8 +1592,9 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         ),
     ]);
     write_json(&out.join("report.json"), &report)?;
+    write_timing(out, vec![("wall_s", J::N(wall_s))])?;
     outln!(
-        "wrote report.json, series.csv, fig11_speed.png, fig10_map.png and trial.grovemap to {}",
+        "wrote report.json, timing.json, series.csv, fig11_speed.png, fig10_map.png and trial.grovemap to {}",
         out.display()
     );
     Ok(())
@@ -1772,8 +1786,6 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         ])),
         ("scans", J::I(run.scans)),
         ("simulated_s", J::N(run.duration_s)),
-        ("wall_s", J::N(wall_s)),
-        ("wall_s_covers", J::S("the simulation (scans, store updates); the maps and figures come after".to_owned())),
         ("hits", J::O(vec![
             ("offered", J::I(run.hits.offered())),
             ("kept", J::I(run.hits.len() as u64)),
@@ -1797,6 +1809,19 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         ])),
     ]);
     write_json(&a.out.join("report.json"), &report)?;
+    write_timing(
+        &a.out,
+        vec![
+            ("wall_s", J::N(wall_s)),
+            (
+                "wall_s_covers",
+                J::S(
+                    "the simulation (scans, store updates); the maps and figures come after"
+                        .to_owned(),
+                ),
+            ),
+        ],
+    )?;
     outln!(
         "busy / quiet (truth 1.0): hit density {}, presence {}; effort {}",
         or_na(hit_ratio, 3, "no hit density in the quiet corridor"),
@@ -1832,7 +1857,7 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         );
     }
     outln!(
-        "wrote report.json, coverage.png and coverage.grovemap to {} ({} scans simulated in {wall_s:.1} s wall; {:.1} s in all, with the maps and figures)",
+        "wrote report.json, timing.json, coverage.png and coverage.grovemap to {} ({} scans simulated in {wall_s:.1} s wall; {:.1} s in all, with the maps and figures)",
         a.out.display(),
         run.scans,
         started.elapsed().as_secs_f64()

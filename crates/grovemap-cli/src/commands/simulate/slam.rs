@@ -85,7 +85,7 @@ fn counts_json(c: &ClassCounts) -> J {
     ])
 }
 
-fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
+fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport) -> J {
     let t = &r.totals;
     J::O(vec![
         (
@@ -157,7 +157,6 @@ fn report_json(a: &SimulateSlamArgs, r: &SlamEvalReport, wall_s: f64) -> J {
             ]),
         ),
         ("grid", grid_json(r.grid.as_ref(), r.totals.grid_fits)),
-        ("wall_s", J::N(wall_s)),
     ])
 }
 
@@ -445,7 +444,8 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         r.t_s / wall_s.max(1e-9)
     );
 
-    write_json(&a.out.join("report.json"), &report_json(a, &r, wall_s))?;
+    write_json(&a.out.join("report.json"), &report_json(a, &r))?;
+    super::write_timing(&a.out, vec![("wall_s", J::N(wall_s))])?;
     let period = eval.simulation().laser().period_s();
     write_atomic(&a.out.join("trajectories.csv"), |w| {
         writeln!(
@@ -563,7 +563,7 @@ pub fn run(a: &SimulateSlamArgs) -> Result<()> {
         10.0,
     )?;
     outln!(
-        "wrote report.json, trajectories.csv, trees.csv, mapped_trees.csv, slam.png and tracks.png (grey nominal trees, black true trees, red dead reckoning, green truth, blue SLAM) to {}",
+        "wrote report.json, timing.json, trajectories.csv, trees.csv, mapped_trees.csv, slam.png and tracks.png (grey nominal trees, black true trees, red dead reckoning, green truth, blue SLAM) to {}",
         a.out.display()
     );
     Ok(())
