@@ -467,6 +467,11 @@ pub struct SimulateRunArgs {
     /// Master seed of the simulated world (grove noise, weeds, workers, odometry, laser).
     #[arg(long, default_value_t = 2018)]
     pub seed: u64,
+    /// Seed of the stores' subsampling alone (the same world, another draw of the stored
+    /// observations: the spread of the bounded map's figures over it is the subsampling
+    /// error).
+    #[arg(long, default_value_t = 1)]
+    pub store_seed: u64,
     /// Laps of the eight-shaped path [default: 1 for weeds, 10 for workers].
     #[arg(long)]
     pub laps: Option<u32>,

@@ -724,10 +724,11 @@ fn simulate_weeds_writes_the_report_maps_and_figures() {
         "\"bounded_vs_unbounded\"",
         "\"histogram\"",
         "\"seed\": 2018",
-        "\"probability_ms\"",
     ] {
         assert!(report.contains(key), "{key} missing from {report}");
     }
+    let timing = std::fs::read_to_string(out.join("timing.json")).unwrap();
+    assert!(timing.contains("\"probability_ms\""), "{timing}");
     for f in [
         "weeds_unbounded.grovemap",
         "weeds_bounded.grovemap",

@@ -58,7 +58,7 @@ fn issue_3_unusable_input_fails_and_leaves_the_map_alone() {
             "wrong.csv",
             b"a,b,c\n1,2,3\n".to_vec(),
             None,
-            "no laser scan",
+            "has no column t, x, y, theta",
         ),
         ("rand.bin", garbage, Some("carmen"), "not a CARMEN log"),
         (
@@ -471,4 +471,62 @@ fn range_max_sets_a_carmen_flaser_scans_maximum() {
         text.contains("no return: 4 at or above max range"),
         "{text}"
     );
+}
+
+#[test]
+fn appending_a_log_that_starts_before_the_map_ends_is_warned_about() {
+    let (dir, log, _, out) = map_with_grove("append-times");
+    // The same log again: every hit would count twice, and the user is told.
+    let o = grovemap(&["map", "--input", s(&log), "--out", s(&out), "--append"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning: the appended observations (0 .. 0.5 s) begin before")
+            && stderr.contains("counts each of its hits twice"),
+        "{stderr}"
+    );
+    // A later log appends without a word about times.
+    let later = dir.join("later.csv");
+    std::fs::write(
+        &later,
+        SCANS
+            .replace("\n0.0,", "\n10.0,")
+            .replace("\n0.5,", "\n10.5,"),
+    )
+    .unwrap();
+    let o = grovemap(&["map", "--input", s(&later), "--out", s(&out), "--append"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        !String::from_utf8_lossy(&o.stderr).contains("begin before"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}
+
+#[test]
+fn a_scan_that_would_make_too_many_looks_is_mapped_without_them() {
+    // One scan of a million beams at 30 m would make 30 million looks (more than one scan
+    // may): its hits are mapped, its looks are not, and the rest of the log goes on.
+    let dir = scratch("too-many-looks");
+    let log = dir.join("scans.csv");
+    let mut text = String::from("t,x,y,theta,angle_min,angle_increment,range_max\n");
+    text.push_str("0,0,0,0,-1,0.5,30,1,1,1,1,1\n");
+    text.push_str("0.1,0,0,0,-1,0.000001,30");
+    for _ in 0..1_000_000 {
+        text.push_str(",29");
+    }
+    text.push('\n');
+    text.push_str("0.2,0,0,0,-1,0.5,30,1,1,1,1,1\n");
+    std::fs::write(&log, text).unwrap();
+    let out = dir.join("m.grovemap");
+    let o = grovemap(&["map", "--input", s(&log), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("warning: 1 scans recorded no looks (their hits are mapped)")
+            && stderr.contains("scans.csv:3: "),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert_eq!(number_after(&stdout, "scans used: "), 3, "{stdout}");
 }

@@ -253,8 +253,10 @@ fn an_outlier_that_fixes_the_stores_frame_is_named_and_nothing_is_written() {
 }
 
 #[test]
-fn a_scan_whose_looks_would_not_fit_in_memory_is_refused() {
-    // 360 beams without return and a claimed maximum range of 1000 km: 3.6e8 looks.
+fn a_scan_whose_looks_would_not_fit_in_memory_records_none() {
+    // 360 beams without return and a claimed maximum range of 1000 km: 3.6e8 looks. Each such
+    // scan records no looks (said so, naming the first); here no scan has a return either, so
+    // there is nothing to map.
     let dir = scratch("looks-bound");
     let log = dir.join("far.csv");
     let ranges = vec!["inf"; 360].join(",");
@@ -266,9 +268,10 @@ fn a_scan_whose_looks_would_not_fit_in_memory_is_refused() {
     let out = dir.join("m.grovemap");
     let err = refused(
         &["map", "--input", s(&log), "--out", s(&out)],
-        &["more than the 2097152 one scan may make"],
+        &["more than the 2097152 one scan may make", "nothing to map"],
     );
-    assert!(err.contains("far.csv: line 1"), "{err}");
+    assert!(err.contains("3 scans recorded no looks"), "{err}");
+    assert!(err.contains("far.csv:1: "), "{err}");
     assert!(!out.exists());
     // Without looks the same log maps (its returns are all "no return": nothing to map).
     refused(

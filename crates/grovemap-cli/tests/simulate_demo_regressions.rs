@@ -780,3 +780,55 @@ fn a_seed_gives_the_same_report_bytes_on_every_run() {
         assert!(reports[0] == reports[1], "{args:?}: report.json differs");
     }
 }
+
+#[test]
+fn a_coverage_run_longer_than_a_simulated_day_is_refused_up_front() {
+    let out = scratch("coverage-day");
+    refused_up_front(
+        &[
+            "simulate",
+            "coverage",
+            "--passes-busy",
+            "1000000",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        &["--passes-busy 1000000", "more than the 86400 s"],
+    );
+}
+
+#[test]
+fn the_store_seed_redraws_the_stored_observations_of_the_same_world() {
+    let run = |store_seed: &str| {
+        let out = scratch(&format!("store-seed-{store_seed}"));
+        let o = grovemap(&[
+            "simulate",
+            "weeds",
+            "--rows",
+            "2",
+            "--trees-per-row",
+            "3",
+            "--grid",
+            "32",
+            "--quota",
+            "200",
+            "--store-seed",
+            store_seed,
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert_eq!(
+            json(&out.join("report.json"))["parameters"]["store_seed"].as_u64(),
+            Some(store_seed.parse().unwrap())
+        );
+        (
+            std::fs::read(out.join("observations.npy")).unwrap(),
+            std::fs::read(out.join("weeds_bounded.grovemap")).unwrap(),
+        )
+    };
+    let (world_a, bounded_a) = run("1");
+    let (world_b, bounded_b) = run("2");
+    assert!(world_a == world_b, "the world changed with the store seed");
+    assert!(bounded_a != bounded_b, "the store seed changed nothing");
+}

@@ -130,7 +130,6 @@ fn issue_3_unusable_logs_end_with_an_error() {
         + &"FLASER 4 1 2 3 4 0.5 0.25 0.1 0.5 0.25 0.1 12.5 pippo 12.6\n".repeat(30);
     for (text, format, want) in [
         ("", LogFormat::Carmen, "empty"),
-        ("a,b,c\n1,2,3\n", LogFormat::ScanCsv, "no laser scan"),
         (carmen.as_str(), LogFormat::ScanCsv, "no laser scan"),
         (
             "780 1 0 0 0 0 0 0\n786 1 0 0 0 0 0 0\n",
@@ -148,6 +147,14 @@ fn issue_3_unusable_logs_end_with_an_error() {
         assert!(matches!(e, Error::UnusableLog { .. }), "{e}");
         assert!(e.to_string().contains(want), "{e}");
     }
+    // A header of unknown columns: every row would be misread, so the read stops at it.
+    let (recs, _, err) = read("a,b,c\n1,2,3\n", "f", LogFormat::ScanCsv);
+    let e = err.unwrap();
+    assert!(
+        recs.is_empty() && matches!(e, Error::Log { line: 1, .. }),
+        "{e}"
+    );
+    assert!(e.to_string().contains("has no column t, x, y"), "{e}");
     // Mostly unreadable: one scan among 20 bad lines.
     let text = format!("{HEADER}{GOOD_ROW}{}", "1,2,3\n".repeat(20));
     let (_, _, err) = read(&text, "f.csv", LogFormat::ScanCsv);

@@ -23,29 +23,7 @@ pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
             let b = map.bandwidth().context("the map's bandwidth")?;
             Ok((b, "the map file's".to_owned()))
         }
-        "botev" => {
-            // On a grid whose cells are not well below the bandwidth the binning inflates
-            // the selected bandwidth: refine until they are at most half of it.
-            let pts: Vec<Point2> = map.store().iter().map(|o| o.position).collect();
-            let r = botev_limits(&pts)
-                .and_then(|l| kde2d_cell_means(&pts, BOTEV_START_N, l, BOTEV_MAX_N))
-                .context("Botev's diffusion bandwidth selector (kde2d)")?;
-            let (dx, dy) = r.cell_size();
-            let cell = dx.max(dy) * r.n() as f64 / r.computed_n() as f64;
-            let fine = cell <= CELL_PER_BANDWIDTH * r.bandwidth().hx().min(r.bandwidth().hy());
-            Ok((
-                r.bandwidth(),
-                format!(
-                    "Botev's diffusion selector (kde2d at {n}^2, cells of {cell:.3} m{})",
-                    if fine {
-                        ""
-                    } else {
-                        ", coarser than half the bandwidth: the largest grid allowed"
-                    },
-                    n = r.computed_n()
-                ),
-            ))
-        }
+        "botev" => botev(map.store()),
         other => match parse::bandwidth(other)? {
             BandwidthChoice::Fixed(b) => Ok((b, "given".to_owned())),
             BandwidthChoice::Rule(rule) => Ok((
@@ -55,6 +33,33 @@ pub fn bandwidth(map: &ObjectMap, choice: &str) -> Result<(Bandwidth, String)> {
             )),
         },
     }
+}
+
+/// Botev's diffusion bandwidth of `store`'s points, selected by kde2d on a grid whose cells
+/// are at most half the bandwidth ([`kde2d_cell_means`]: on a coarser grid the binning
+/// inflates it), and where it came from (for the reports).
+///
+/// Errors: too few points or no spread (kde2d's).
+pub fn botev(store: &grovemap::ObservationStore) -> Result<(Bandwidth, String)> {
+    let pts: Vec<Point2> = store.iter().map(|o| o.position).collect();
+    let r = botev_limits(&pts)
+        .and_then(|l| kde2d_cell_means(&pts, BOTEV_START_N, l, BOTEV_MAX_N))
+        .context("Botev's diffusion bandwidth selector (kde2d)")?;
+    let (dx, dy) = r.cell_size();
+    let cell = dx.max(dy) * r.n() as f64 / r.computed_n() as f64;
+    let fine = cell <= CELL_PER_BANDWIDTH * r.bandwidth().hx().min(r.bandwidth().hy());
+    Ok((
+        r.bandwidth(),
+        format!(
+            "Botev's diffusion selector (kde2d at {n}^2, cells of {cell:.3} m{})",
+            if fine {
+                ""
+            } else {
+                ", coarser than half the bandwidth: the largest grid allowed"
+            },
+            n = r.computed_n()
+        ),
+    ))
 }
 
 /// Cell size when neither the arguments nor the map give one, metres, for bandwidths up to

@@ -259,6 +259,12 @@ struct Tally {
     looks_offered: u64,
     /// Looks the store of looks refused (beyond its frame, as for hits).
     looks_rejected: u64,
+    /// Scans that would have made more looks than one scan may ([`grovemap::Error::TooManyLooks`]):
+    /// their hits are used, their looks not; and the first one's message.
+    scans_without_looks: u64,
+    first_without_looks: Option<String>,
+    /// The earliest and latest time of the observations offered, seconds.
+    times_s: Option<(f64, f64)>,
     /// The smallest and largest maximum range of the scans used, metres (from the log, or
     /// `--range-max`): where returns count as "no return" and looks end.
     range_max_m: Option<(f64, f64)>,
@@ -312,6 +318,10 @@ impl Ingest<'_> {
         let r = self.map.insert_batch(&self.batch);
         self.tally.offered += r.offered as u64;
         self.tally.rejected_by_store += r.invalid as u64;
+        for o in &self.batch {
+            let (lo, hi) = self.tally.times_s.unwrap_or((o.time_s, o.time_s));
+            self.tally.times_s = Some((lo.min(o.time_s), hi.max(o.time_s)));
+        }
         if self.tally.first_rejection.is_none()
             && let Some(e) = r.errors.first()
         {
@@ -395,17 +405,33 @@ impl Ingest<'_> {
         // Looks along the free part of each beam, from the pose the hits were placed with.
         let look_pose = self.slam.as_ref().and_then(GroveSlam::pose).unwrap_or(pose);
         if let Some(looks) = self.map.looks_mut() {
-            let r = looks
-                .record_scan(geometry, &scan.ranges_m, look_pose, scan.stamp_s)
-                .with_context(|| {
-                    format!(
-                        "{}: the looks of a scan with maximum range {} m (--looks-per-m, --range-max or --no-looks)",
-                        self.record(scan.line),
-                        super::query::coord(geometry.range_max_m())
-                    )
-                })?;
-            self.tally.looks_offered += (r.offered - r.invalid) as u64;
-            self.tally.looks_rejected += r.invalid as u64;
+            match looks.record_scan(geometry, &scan.ranges_m, look_pose, scan.stamp_s) {
+                Ok(r) => {
+                    self.tally.looks_offered += (r.offered - r.invalid) as u64;
+                    self.tally.looks_rejected += r.invalid as u64;
+                }
+                // One absurd scan (millions of beams, a range far beyond any laser's) records
+                // no looks; its hits count, and the rest of the log goes on.
+                Err(e @ grovemap::Error::TooManyLooks { .. }) => {
+                    self.tally.scans_without_looks += 1;
+                    if self.tally.first_without_looks.is_none() {
+                        self.tally.first_without_looks = Some(format!(
+                            "{}: {e} (maximum range {} m; --looks-per-m, --range-max)",
+                            self.at(scan.line),
+                            super::query::coord(geometry.range_max_m())
+                        ));
+                    }
+                }
+                Err(e) => {
+                    return Err(e).with_context(|| {
+                        format!(
+                            "{}: the looks of a scan with maximum range {} m (--looks-per-m, --range-max or --no-looks)",
+                            self.record(scan.line),
+                            super::query::coord(geometry.range_max_m())
+                        )
+                    });
+                }
+            }
         }
         let d = &mut self.tally.dropped;
         d.nan += dropped.nan;
@@ -498,6 +524,11 @@ pub fn run(a: &MapArgs) -> Result<()> {
         _ => None,
     };
     let (offered_before, periods_before) = (map.store().offered(), map.store().periods());
+    let newest_before = if a.append {
+        map.store().newest_time()
+    } else {
+        None
+    };
     let looks_before = map.looks().map_or(0, |l| l.store().offered());
     let mut log = LogReader::open(&a.input, format, options)?;
     if a.frame_rate.is_some() && log.format() != LogFormat::Pedestrians {
@@ -665,9 +696,32 @@ pub fn run(a: &MapArgs) -> Result<()> {
             periods_before,
             s.periods()
         );
+        if let (Some(newest), Some((first, last))) = (newest_before, tally.times_s)
+            && first < newest
+        {
+            warn_appended_times(s.policy(), newest, first, last);
+        }
     }
     outln!("wrote {}", a.out.display());
     Ok(())
+}
+
+/// Warns that an appended log's observations (`first` .. `last` s) begin before the map's
+/// newest one (`newest` s): days appended out of order or on a reset clock are weighed as old
+/// under a half-life, and a log appended twice counts every hit twice.
+fn warn_appended_times(policy: grovemap::Policy, newest: f64, first: f64, last: f64) {
+    let weight = match policy {
+        grovemap::Policy::HalfLife { .. } => format!(
+            "; under the map's forgetting ({policy}) the store weighs them by their stamps, so those before its newest count as old and most are dropped"
+        ),
+        _ => String::new(),
+    };
+    eprintln!(
+        "warning: the appended observations ({} .. {} s) begin before the newest one the map held ({} s): a log appended twice, logs appended out of order, or a clock reset? Appending the same log again counts each of its hits twice{weight}",
+        super::query::coord(first),
+        super::query::coord(last),
+        super::query::coord(newest)
+    );
 }
 
 /// How many kinds of skipped message the summary names.
@@ -829,7 +883,16 @@ fn summary<R>(
         human_bytes(s.memory_bytes()),
         s.memory_bytes() as f64 / s.len().max(1) as f64
     );
+    if let Some(first) = &t.first_without_looks {
+        eprintln!(
+            "warning: {} scans recorded no looks (their hits are mapped), the first: {first}",
+            t.scans_without_looks
+        );
+    }
     match map.looks() {
+        Some(_) if log.format() == LogFormat::Pedestrians => {
+            outln!("looks: none from a pedestrian file (people's positions, no laser beams)");
+        }
         Some(l) => {
             let ls = l.store();
             outln!(

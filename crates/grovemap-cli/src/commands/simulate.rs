@@ -725,6 +725,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     let config = with_looks(
         MappingConfig {
             quota: a.quota.unwrap_or(1000),
+            store_seed: a.store_seed,
             ..MappingConfig::weeds()
         },
         a,
@@ -747,6 +748,11 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     let u_vs_t = compare_grids(fu.values(), truth.values(), cell_a)?;
     let b_vs_t = compare_grids(fb.values(), truth.values(), cell_a)?;
     let h_vs_t = compare_grids(hist.values(), truth.values(), cell_a)?;
+    // The bounded map as `render`/`export --bandwidth botev` draw it: the exact KDE at the
+    // bandwidth Botev's selector picks on a grid fine enough for it.
+    let (bw_f, _) = super::grid::botev(bounded).context("the bounded map, fine Botev")?;
+    let ff = grovemap::kde::Kde::new(bounded, bw_f).density_grid(&spec)?;
+    let f_vs_t = compare_grids(ff.values(), truth.values(), cell_a)?;
     let offered = unbounded.len() as u64;
     let kept_pct = 100.0 * bounded.len() as f64 / offered.max(1) as f64;
     let (slam_rms, odom_rms) = run.trajectory_rms_m();
@@ -763,6 +769,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     for (name, c) in [
         ("unbounded KDE", &u_vs_t),
         ("bounded KDE (C)", &b_vs_t),
+        ("bounded, fine Botev h", &f_vs_t),
         ("histogram (C cells)", &h_vs_t),
     ] {
         outln!(
@@ -773,13 +780,15 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         );
     }
     outln!(
-        "histogram: {hist_cells} cells of {:.2} m^2 over {:.0} m^2; bandwidths: unbounded {:.3} x {:.3} m, bounded {:.3} x {:.3} m",
+        "histogram: {hist_cells} cells of {:.2} m^2 over {:.0} m^2; bandwidths: unbounded {:.3} x {:.3} m, bounded {:.3} x {:.3} m (kde2d on this grid), bounded fine Botev {:.3} x {:.3} m (exact KDE, as render/export --bandwidth botev)",
         hist_side * hist_side,
         area.width() * area.height(),
         bw_u.0,
         bw_u.1,
         bw_b.0,
-        bw_b.1
+        bw_b.1,
+        bw_f.hx(),
+        bw_f.hy()
     );
     outln!("trajectory RMS error: SLAM {slam_rms:.3} m, odometry {odom_rms:.3} m");
     outln!("{}", stage_line(&run, wall_s));
@@ -896,6 +905,10 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
             J::O(vec![
                 ("unbounded", J::A(vec![J::N(bw_u.0), J::N(bw_u.1)])),
                 ("bounded", J::A(vec![J::N(bw_b.0), J::N(bw_b.1)])),
+                (
+                    "bounded_fine_botev",
+                    J::A(vec![J::N(bw_f.hx()), J::N(bw_f.hy())]),
+                ),
             ]),
         ),
         ("bounded_vs_unbounded", comparison_json(&b_vs_u)),
@@ -904,6 +917,10 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
             J::O(vec![
                 ("unbounded_kde", comparison_json(&u_vs_t)),
                 ("bounded_kde", comparison_json(&b_vs_t)),
+                (
+                    "bounded_exact_kde_fine_botev_bandwidth",
+                    comparison_json(&f_vs_t),
+                ),
                 ("histogram", comparison_json(&h_vs_t)),
                 ("histogram_cells", J::I(hist_cells as u64)),
                 ("histogram_cell_m2", J::N(hist_side * hist_side)),
@@ -929,6 +946,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
     let config = with_looks(
         MappingConfig {
             quota: a.quota.unwrap_or(10_000),
+            store_seed: a.store_seed,
             snapshot_laps: if laps > 1 { vec![1] } else { Vec::new() },
             ..MappingConfig::workers()
         },
@@ -1617,6 +1635,20 @@ fn coverage(a: &CoverageArgs) -> Result<()> {
         looks_per_m: a.looks_per_m,
         ..CoverageConfig::default()
     };
+    // The drive, checked before the run: every pass walks a corridor's length.
+    let drive_s = (f64::from(config.passes_busy) + f64::from(config.passes_quiet))
+        * config.corridor_length_m
+        / config.speed_mps;
+    anyhow::ensure!(
+        drive_s <= crate::flags::MAX_SIMULATED_S,
+        "--passes-busy {} and --passes-quiet {} along {} m corridors at {} m/s would drive {:.0} s simulated, more than the {} s (one day) a simulation may run",
+        a.passes_busy,
+        a.passes_quiet,
+        config.corridor_length_m,
+        config.speed_mps,
+        drive_s,
+        crate::flags::MAX_SIMULATED_S
+    );
     // The figures' grid, checked before the run: both corridors and the laser's reach.
     let area = Rect::new(
         Point2::new(

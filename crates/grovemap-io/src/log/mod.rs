@@ -639,20 +639,29 @@ impl LogReport {
 pub(crate) struct Problem {
     kind: ProblemKind,
     message: String,
+    /// The rest of the file cannot be read right (a header that names columns it does not
+    /// know): an [`Error::Log`], not a line skipped.
+    fatal: bool,
 }
 
 impl Problem {
     pub(crate) fn malformed(message: impl Into<String>) -> Self {
-        Self {
-            kind: ProblemKind::Malformed,
-            message: message.into(),
-        }
+        Self::new(ProblemKind::Malformed, message)
     }
 
     pub(crate) fn new(kind: ProblemKind, message: impl Into<String>) -> Self {
         Self {
             kind,
             message: message.into(),
+            fatal: false,
+        }
+    }
+
+    /// A problem that ends the read: every line after it would be misread.
+    pub(crate) fn fatal(message: impl Into<String>) -> Self {
+        Self {
+            fatal: true,
+            ..Self::malformed(message)
         }
     }
 }
@@ -1004,7 +1013,7 @@ impl<R: BufRead> LogReader<R> {
             ProblemKind::NonFinite => r.non_finite += 1,
             ProblemKind::TimeBackwards => r.time_backwards += 1,
         }
-        if self.strict {
+        if self.strict || p.fatal {
             return Err(Error::Log {
                 line: self.line,
                 message: p.message,

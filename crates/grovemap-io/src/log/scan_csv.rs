@@ -60,6 +60,9 @@ const NAMES: [&str; FIXED] = [
 pub(crate) struct ScanCsvParser {
     seen_data: bool,
     header_ranges: Option<usize>,
+    /// A header with the columns in another order: for each field in the standard order
+    /// (the seven [`NAMES`], then the ranges), the column it is in.
+    columns: Option<Vec<usize>>,
     clock: super::ScanClock,
     /// Glitches confirmed since [`ScanCsvParser::take_glitches`] last ran.
     glitches: Vec<super::ClockGlitch>,
@@ -82,13 +85,13 @@ impl ScanCsvParser {
         if s.is_empty() || s.starts_with('#') {
             return Ok(None);
         }
-        let fields: Vec<&str> = s.split(',').map(str::trim).collect();
+        let mut fields: Vec<&str> = s.split(',').map(str::trim).collect();
         if !self.seen_data && super::is_header(&fields) {
             self.seen_data = true;
+            self.columns = header_columns(&fields)?;
             let r_columns = fields
                 .iter()
-                .skip(FIXED)
-                .filter(|f| f.starts_with('r'))
+                .filter(|f| !NAMES.contains(f) && f.starts_with('r'))
                 .count();
             if r_columns > 0 {
                 self.header_ranges = Some(fields.len() - FIXED);
@@ -96,6 +99,13 @@ impl ScanCsvParser {
             return Ok(None);
         }
         self.seen_data = true;
+        if let Some(columns) = &self.columns
+            && fields.len() >= columns.len()
+        {
+            // Into the standard order; fields past the header's columns are more ranges.
+            let extra = fields.split_off(columns.len());
+            fields = columns.iter().map(|&c| fields[c]).chain(extra).collect();
+        }
         if fields.len() < FIXED + 1 {
             return Err(Problem::malformed(format!(
                 "expected at least {} fields (t,x,y,theta,angle_min,angle_increment,range_max,r0,...), found {}",
@@ -155,6 +165,46 @@ impl ScanCsvParser {
             pose,
         })))
     }
+}
+
+/// The columns of a header that names the seven fixed fields in another order (`None` when
+/// they come first in the standard order, [`NAMES`]): for each field in the standard order,
+/// its column; every other column is a range, in the file's order.
+///
+/// Errors (fatal: every row would be misread): a header of two or more columns with a fixed
+/// field missing or named twice.
+fn header_columns(header: &[&str]) -> Result<Option<Vec<usize>>, Problem> {
+    // One field is no CSV header (another kind of file read as CSV): its rows will say so.
+    if header.len() < 2 || (header.len() >= FIXED && header[..FIXED] == NAMES) {
+        return Ok(None);
+    }
+    let mut fixed = Vec::with_capacity(FIXED);
+    let mut missing = Vec::new();
+    for name in NAMES {
+        let at: Vec<usize> = (0..header.len()).filter(|&i| header[i] == name).collect();
+        match at[..] {
+            [i] => fixed.push(i),
+            [] => missing.push(name),
+            _ => {
+                return Err(Problem::fatal(format!(
+                    "the header names the column {name:?} {} times",
+                    at.len()
+                )));
+            }
+        }
+    }
+    if !missing.is_empty() {
+        let shown: Vec<&str> = header.iter().take(12).copied().collect();
+        return Err(Problem::fatal(format!(
+            "the header {:?}{} has no column {}: a scans CSV names {} (in any order) and then one column per range; every row would be misread",
+            shown.join(","),
+            if header.len() > 12 { ",..." } else { "" },
+            missing.join(", "),
+            NAMES.join(",")
+        )));
+    }
+    let ranges = (0..header.len()).filter(|i| !fixed.contains(i));
+    Ok(Some(fixed.iter().copied().chain(ranges).collect()))
 }
 
 #[cfg(test)]
@@ -262,5 +312,44 @@ mod tests {
         assert!(msgs[1].starts_with("scans.csv:4: y is not a number: \"oops\""));
         assert!(msgs[2].starts_with("scans.csv:5: expected at least 8 fields"));
         assert!(msgs[3].starts_with("scans.csv:6: time goes backwards"));
+    }
+
+    fn read_all(text: &str) -> (Vec<Result<LogRecord, crate::Error>>, LogReport) {
+        let mut r = LogReader::new(
+            text.as_bytes(),
+            "scans.csv".as_ref(),
+            LogFormat::ScanCsv,
+            LogOptions::default(),
+        )
+        .unwrap();
+        let items = r.by_ref().collect();
+        (items, r.report().clone())
+    }
+
+    #[test]
+    fn columns_are_taken_by_their_header_names() {
+        let standard = "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1\n\
+                        0.5,5,7,0.1,-1,0.5,30,2,3\n";
+        let reordered = "x,y,r0,t,theta,range_max,angle_min,angle_increment,r1\n\
+                         5,7,2,0.5,0.1,30,-1,0.5,3\n";
+        let (a, _) = read(standard);
+        let (b, rep) = read(reordered);
+        assert_eq!(a, b, "{rep:?}");
+        let LogRecord::Scan(s) = &b[0] else { panic!() };
+        assert_eq!((s.stamp_s, s.ranges_m.clone()), (0.5, vec![2.0, 3.0]));
+        assert_eq!(s.pose, Some(grovemap::Pose2::new(5.0, 7.0, 0.1)));
+        // A header of other names would have every row misread: an error, not a guess.
+        for (header, want) in [
+            ("foo,bar,baz,a,b,c,d,e", "has no column t, x, y, theta"),
+            (
+                "t,x,y,theta,angle_min,angle_increment,t,r0",
+                "names the column \"t\" 2 times",
+            ),
+        ] {
+            let (items, _) = read_all(&format!("{header}\n0.5,5,7,0.1,-1,0.5,30,2\n"));
+            assert_eq!(items.len(), 1, "{header}");
+            let e = items[0].as_ref().unwrap_err().to_string();
+            assert!(e.contains("scans.csv:1") && e.contains(want), "{e}");
+        }
     }
 }
