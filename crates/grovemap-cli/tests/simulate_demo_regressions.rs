@@ -822,6 +822,16 @@ fn the_store_seed_redraws_the_stored_observations_of_the_same_world() {
             json(&out.join("report.json"))["parameters"]["store_seed"].as_u64(),
             Some(store_seed.parse().unwrap())
         );
+        // The map files keep the grove and the classifier (pictures draw the trees, and
+        // `map --append` classifies later logs alike).
+        let map = out.join("weeds_bounded.grovemap");
+        let info = grovemap(&["info", map.to_str().unwrap()]);
+        let info = stdout(&info);
+        assert!(
+            info.contains("grove: regular, 2 rows x 3 places")
+                && info.contains("classifier: hits within delta 0.5 m"),
+            "{info}"
+        );
         (
             std::fs::read(out.join("observations.npy")).unwrap(),
             std::fs::read(out.join("weeds_bounded.grovemap")).unwrap(),

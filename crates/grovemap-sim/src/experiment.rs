@@ -502,6 +502,16 @@ impl MappingRun {
         &self.sim
     }
 
+    /// What a map file of this run keeps of its classification: the regular grove the run
+    /// starts from (the nominal grid SLAM corrects) and the classifier (`delta`, tag), so
+    /// that pictures draw its trees and `grovemap map --append` classifies later logs alike.
+    pub fn map_grove(&self) -> (grovemap::Grove, ObjectClassifier) {
+        (
+            grovemap::Grove::Regular(self.sim.world().grove().nominal().clone()),
+            self.classifier.clone(),
+        )
+    }
+
     /// The simulated time, seconds.
     pub fn time_s(&self) -> Real {
         self.sim.time_s()

@@ -243,6 +243,7 @@ fn shift(a: &SimulateShiftArgs) -> Result<()> {
             (0.3, 0.3),
             &grid,
             None,
+            None,
         )?;
     }
     if short_run {
@@ -610,18 +611,24 @@ fn with_looks(mut config: MappingConfig, a: &SimulateRunArgs) -> Result<MappingC
 
 /// Saves `store` as a map file with the bandwidth and the grid of the run's figures (so that
 /// `grovemap render` redraws the same cells) and the run's looks, if any.
+/// Saves `store` as a map file with its bandwidth, grid and looks, and the grove and
+/// classifier its hits were sorted with (a mapping run's [`MappingRun::map_grove`]).
 fn save(
     path: &Path,
     store: &ObservationStore,
     bw: (f64, f64),
     grid: &GridSpec,
     looks: Option<&grovemap::effort::Looks>,
+    grove: Option<(grovemap::Grove, grovemap::ObjectClassifier)>,
 ) -> Result<()> {
     let bandwidth = Bandwidth::new(bw.0, bw.1)?;
     save_map(path, &{
         let mut m =
             ObjectMap::new(store.clone(), BandwidthChoice::Fixed(bandwidth)).with_grid(*grid);
         m.set_looks(looks.cloned());
+        if let Some((g, c)) = grove {
+            m = m.with_grove(g).with_classifier(c);
+        }
         m
     })?;
     Ok(())
@@ -800,6 +807,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         bw_u,
         &spec,
         run.looks(),
+        Some(run.map_grove()),
     )?;
     save(
         &out.join("weeds_bounded.grovemap"),
@@ -807,6 +815,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         bw_b,
         &spec,
         run.looks(),
+        Some(run.map_grove()),
     )?;
     // For other tools (the peer benchmarks): every offered hit as (x, y, t) rows in time
     // order (one laser scan per time stamp), and the true density on the map grid.
@@ -991,6 +1000,7 @@ fn workers(a: &SimulateRunArgs) -> Result<()> {
             bw,
             &spec,
             s.looks.as_ref(),
+            Some(run.map_grove()),
         )?;
         fig(
             &a.out.join(format!("fig8_{tag}.png")),
@@ -1544,6 +1554,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         (bw, bw),
         &spec,
         run.mapping().looks(),
+        Some(run.mapping().map_grove()),
     )?;
     let report = J::O(vec![
         ("parameters", trial_params_json(&config, person)),
