@@ -643,9 +643,26 @@ fn fig(
     paths: (&[Point2], &[Point2]),
     zoom: Option<Rect>,
 ) -> Result<()> {
+    let top = display_top(grid);
+    fig_scaled(path, grid, top, title, trees, true_trees, paths, zoom)
+}
+
+/// [`fig`] with the top of the colour scale given (`None`: the grid's peak), so that maps
+/// meant to be compared side by side share one scale.
+#[allow(clippy::too_many_arguments)]
+fn fig_scaled(
+    path: &Path,
+    grid: &DensityGrid,
+    vmax: Option<f64>,
+    title: String,
+    trees: &[Point2],
+    true_trees: &[Point2],
+    paths: (&[Point2], &[Point2]),
+    zoom: Option<Rect>,
+) -> Result<()> {
     let options = PlotOptions {
         title,
-        vmax: display_top(grid),
+        vmax,
         colormap: Colormap::WhiteRed,
         trees: trees.to_vec(),
         true_trees: true_trees.to_vec(),
@@ -831,18 +848,26 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
     let true_trees = sim.world().grove().trunk_positions().to_vec();
     let paths = (run.slam_path(), run.odom_path());
     let zoom = zoom_on_peak(&fu, 20.0, 14.0);
-    fig(
+    // (a) to (d) on one colour scale, the larger of the two maps' tops: side by side, the
+    // same colour is the same density.
+    let top = match (display_top(&fu), display_top(&fb)) {
+        (Some(u), Some(b)) => Some(u.max(b)),
+        (u, b) => u.or(b),
+    };
+    fig_scaled(
         &out.join("fig6a_unbounded.png"),
         &fu,
+        top,
         format!("(a) Weed density, unbounded: {offered} observations"),
         &trees,
         &true_trees,
         paths,
         None,
     )?;
-    fig(
+    fig_scaled(
         &out.join("fig6b_bounded.png"),
         &fb,
+        top,
         format!(
             "(b) Weed density, C = {}: {kept_pct:.2} % kept",
             config.quota
@@ -852,18 +877,20 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         paths,
         None,
     )?;
-    fig(
+    fig_scaled(
         &out.join("fig6c_unbounded_zoom.png"),
         &fu,
+        top,
         "(c) Zoom of (a)".to_owned(),
         &trees,
         &true_trees,
         paths,
         zoom,
     )?;
-    fig(
+    fig_scaled(
         &out.join("fig6d_bounded_zoom.png"),
         &fb,
+        top,
         "(d) Zoom of (b)".to_owned(),
         &trees,
         &true_trees,
@@ -1314,7 +1341,10 @@ fn trial_fig11(path: &Path, run: &TrialRun) -> Result<()> {
             y_label: "speed (m/s) and probability p".to_owned(),
             series: vec![
                 Series {
-                    label: "reference speed v (m/s)".to_owned(),
+                    // The path follower's: it turns on the spot at the path's corners, where
+                    // the drops to 0 are geometry, not caution.
+                    label: "reference speed v (m/s; 0 when turning on the spot at a corner)"
+                        .to_owned(),
                     points: pick(|x| x.v_ref_mps),
                 },
                 Series {
@@ -1328,6 +1358,16 @@ fn trial_fig11(path: &Path, run: &TrialRun) -> Result<()> {
                 Series {
                     label: "collision probability p".to_owned(),
                     points: pick(|x| x.p),
+                },
+                Series {
+                    // Algorithm 2's slowdown alone, where the follower asks to move.
+                    label: "caution v_c / v (where v > 0.05 m/s)".to_owned(),
+                    points: run
+                        .samples()
+                        .iter()
+                        .filter(|x| x.v_ref_mps > 0.05)
+                        .map(|x| (x.t_s, x.v_cmd_mps / x.v_ref_mps))
+                        .collect(),
                 },
             ],
             log_y: false,
