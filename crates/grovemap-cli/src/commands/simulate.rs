@@ -797,7 +797,7 @@ fn weeds(a: &SimulateRunArgs) -> Result<()> {
         ("histogram (C cells)", &h_vs_t),
     ] {
         outln!(
-            "vs true weed density: {name:<20} ISE {:.4}, Hellinger {:.3}, correlation {:.3}",
+            "vs true weed density: {name:<22} ISE {:.4}, Hellinger {:.3}, correlation {:.3}",
             c.ise,
             c.hellinger,
             c.correlation
