@@ -530,3 +530,38 @@ fn a_scan_that_would_make_too_many_looks_is_mapped_without_them() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert_eq!(number_after(&stdout, "scans used: "), 3, "{stdout}");
 }
+
+#[test]
+fn flags_for_other_logs_and_a_rule_without_spread_are_warned_about() {
+    let dir = scratch("ignored-flags");
+    // Every hit at one place: Scott's rule has no spread to work from.
+    let log = dir.join("same.csv");
+    let mut text = String::from("t,x,y,theta,angle_min,angle_increment,range_max,r0\n");
+    for k in 0..30 {
+        text.push_str(&format!("{},0,0,0,0,0.1,30,2\n", f64::from(k) * 0.1));
+    }
+    std::fs::write(&log, text).unwrap();
+    let out = dir.join("m.grovemap");
+    let o = grovemap(&[
+        "map",
+        "--input",
+        s(&log),
+        "--out",
+        s(&out),
+        "--bandwidth",
+        "scott",
+        "--topic",
+        "/scan",
+        "--tf-odometry",
+        "odom,base_link",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    for want in [
+        "warning: --topic applies to ROS 2 bags only",
+        "warning: --tf-odometry applies to ROS 2 bags only",
+        "need --bandwidth HX,HY",
+    ] {
+        assert!(stderr.contains(want), "{want}: {stderr}");
+    }
+}

@@ -113,7 +113,7 @@ fn appended_classifier(a: &MapArgs, stored: Option<ObjectClassifier>) -> Result<
         (None, Some(d)) => ObjectClassifier::new(d).context("--delta"),
         (None, None) => bail!(
             "{out} does not record the delta its hits were classified with (an older grovemap \
-             wrote it): give --delta, the one its earlier logs were mapped with (the default \
+             wrote it, or `grovemap demo`, whose synthetic hits are not classified): give --delta, the one its earlier logs were mapped with (the default \
              was {DEFAULT_DELTA_M}); the map then keeps it"
         ),
     }
@@ -537,6 +537,19 @@ pub fn run(a: &MapArgs) -> Result<()> {
             log.format().name()
         );
     }
+    if !matches!(log.format(), LogFormat::Mcap | LogFormat::Db3) {
+        for (flag, given) in [
+            ("--topic", a.topic.is_some()),
+            ("--tf-odometry", a.tf_odometry.is_some()),
+        ] {
+            if given {
+                eprintln!(
+                    "warning: {flag} applies to ROS 2 bags only: ignored for this {} log",
+                    log.format().name()
+                );
+            }
+        }
+    }
     let total_bytes = log.total_bytes().unwrap_or(0);
     let bar = super::progress_bar(
         total_bytes,
@@ -673,6 +686,14 @@ pub fn run(a: &MapArgs) -> Result<()> {
     }
     save_map(&a.out, &map)?;
     summary(a, &log, &tally, &map, elapsed, with_grove);
+    if let Err(e) = map.bandwidth() {
+        // A rule (Scott, Silverman) over points with no spread: the file is sound, but every
+        // density needs a bandwidth given.
+        eprintln!(
+            "warning: the map's bandwidth rule gives no bandwidth for its stored points ({e}): render, query and export of {} need --bandwidth HX,HY",
+            a.out.display()
+        );
+    }
     match &slam {
         Some(s) => {
             let landmarks = s.landmarks();
