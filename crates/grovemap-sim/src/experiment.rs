@@ -508,7 +508,7 @@ impl MappingRun {
     pub fn map_grove(&self) -> (grovemap::Grove, ObjectClassifier) {
         (
             grovemap::Grove::Regular(self.sim.world().grove().nominal().clone()),
-            self.classifier.clone(),
+            self.classifier,
         )
     }
 
