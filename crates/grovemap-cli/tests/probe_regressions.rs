@@ -653,3 +653,24 @@ fn append_refuses_a_map_with_sections_this_build_does_not_know() {
     );
     assert_eq!(std::fs::read(&map).unwrap(), b, "the map is untouched");
 }
+
+// Defects of the probe of 2027-01 (outputs checked up front, messages that fit).
+
+#[test]
+fn soak_checks_its_json_output_before_the_run() {
+    let dir = scratch("soak-json");
+    for (path, want) in [
+        (dir.join("nodir").join("x.json"), "does not exist"),
+        (dir.clone(), "is a directory"),
+    ] {
+        let o = grovemap(&["soak", "--observations", "200000", "--json", s(&path)]);
+        assert!(!o.status.success());
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            stderr.contains("--json") && stderr.contains(want),
+            "{stderr}"
+        );
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(!stdout.contains("streamed"), "the run went ahead: {stdout}");
+    }
+}

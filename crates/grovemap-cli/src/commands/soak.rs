@@ -20,6 +20,10 @@ fn rss_bytes() -> Option<usize> {
 }
 
 pub fn run(a: &SoakArgs) -> Result<()> {
+    // Checked before the run, which may take minutes.
+    if let Some(path) = &a.json {
+        super::check_output_file("--json", path)?;
+    }
     anyhow::ensure!(
         a.per_period > 0 && a.query_every > 0,
         "--per-period and --query-every must be positive"
