@@ -579,3 +579,29 @@ fn a_cropped_extent_keeps_the_speed_limits_at_its_edges() {
     // The demo has objects in this window: the comparison is not of empty masks.
     assert!(limited > 20, "{limited} cells limited");
 }
+
+#[test]
+fn a_nav2_mask_that_names_a_file_is_refused_before_the_grid() {
+    let dir = scratch("mask-is-a-file");
+    let map = demo_map(&dir);
+    let file = dir.join("mask");
+    std::fs::write(&file, "precious").unwrap();
+    let o = grovemap(&[
+        "export",
+        map.to_str().unwrap(),
+        "--nav2-mask",
+        file.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("--nav2-mask") && stderr.contains("is a file, not a directory"),
+        "{stderr}"
+    );
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        !stdout.contains("grid ("),
+        "the grid was computed: {stdout}"
+    );
+    assert_eq!(std::fs::read(&file).unwrap(), b"precious");
+}

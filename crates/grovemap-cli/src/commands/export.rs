@@ -82,6 +82,15 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         }
     }
     // Every setting checked before any work or any file.
+    if let Some(dir) = &a.nav2_mask
+        && dir.exists()
+        && !dir.is_dir()
+    {
+        bail!(
+            "--nav2-mask {}: is a file, not a directory (the mask's PGM and YAML files go into a directory)",
+            dir.display()
+        );
+    }
     if a.nav2_mask.is_some() {
         let (layer, _) = crate::parse::layer(&a.grid.layer)?;
         if !matches!(layer, Layer::Hits | Layer::Presence) {
