@@ -605,3 +605,22 @@ fn a_nav2_mask_that_names_a_file_is_refused_before_the_grid() {
     );
     assert_eq!(std::fs::read(&file).unwrap(), b"precious");
 }
+
+#[test]
+fn a_presence_mask_summary_names_the_unknown_cells_real_value() {
+    let dir = scratch("presence-unknown-value");
+    let (_, looks) = looks_map(&dir);
+    let mask = dir.join("mask");
+    let stdout = grovemap_ok(&[
+        "export",
+        looks.to_str().unwrap(),
+        "--layer",
+        "presence",
+        "--unknown-percent",
+        "40",
+        "--nav2-mask",
+        mask.to_str().unwrap(),
+    ]);
+    assert!(stdout.contains("unknown cells 40"), "{stdout}");
+    assert!(!stdout.contains("255"), "{stdout}");
+}

@@ -167,9 +167,15 @@ fn nav2(
     bw: Bandwidth,
     layer: Layer,
 ) -> Result<()> {
+    let params = SpeedMaskParams {
+        k: a.k,
+        p_min: a.p_min,
+        unknown_percent: a.unknown_percent,
+    };
     // The hits layer is a density: its collision probability is the mass in a robot-sized
     // square. The presence layer is already the probability that a look finds an object;
-    // its unknown cells (NaN) are written as unknown (255, -1 in the OccupancyGrid).
+    // its unknown cells (NaN) get the --unknown-percent value (Nav2's Speed Filter refuses
+    // unknown cells).
     let (p, what) = match layer {
         Layer::Hits => (
             collision_probability(map, density.spec(), bw, a.robot_side)?,
@@ -177,18 +183,15 @@ fn nav2(
         ),
         Layer::Presence => (
             density.clone(),
-            "p = the presence probability of each cell, unknown cells 255 (--robot-side does not apply)"
-                .to_owned(),
+            format!(
+                "p = the presence probability of each cell, unknown cells {} (--unknown-percent; --robot-side does not apply)",
+                params.unknown_value()
+            ),
         ),
         other => bail!(
             "--nav2-mask takes --layer hits or presence, not {} (export it with --csv or --npy)",
             other.name()
         ),
-    };
-    let params = SpeedMaskParams {
-        k: a.k,
-        p_min: a.p_min,
-        unknown_percent: a.unknown_percent,
     };
     std::fs::create_dir_all(dir).map_err(|e| anyhow::anyhow!("creating {}: {e}", dir.display()))?;
     let files = write_nav2_speed_mask(dir, &a.mask_name, &p, params)?;
