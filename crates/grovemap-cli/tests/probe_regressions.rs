@@ -674,3 +674,39 @@ fn soak_checks_its_json_output_before_the_run() {
         assert!(!stdout.contains("streamed"), "the run went ahead: {stdout}");
     }
 }
+
+#[test]
+fn a_map_file_given_as_a_log_is_named_and_its_bytes_not_echoed() {
+    let dir = scratch("map-as-log");
+    let map = demo_map(&dir);
+    let e = refused(
+        &[
+            "map",
+            "--input",
+            s(&map),
+            "--out",
+            s(&dir.join("x.grovemap")),
+        ],
+        &["a grovemap map file, not a robot log", "grovemap info"],
+    );
+    assert!(!e.contains("\\u{") && !e.contains("\\0"), "{e}");
+}
+
+#[test]
+fn an_empty_pedestrian_file_is_called_empty_without_format_advice() {
+    let dir = scratch("empty-pedestrians");
+    let empty = dir.join("people.txt");
+    std::fs::write(&empty, "").unwrap();
+    let e = refused(
+        &[
+            "simulate",
+            "trial",
+            "--pedestrians",
+            s(&empty),
+            "--out",
+            s(&dir.join("out")),
+        ],
+        &["--pedestrians", "the file is empty"],
+    );
+    assert!(!e.contains("format explicitly"), "{e}");
+}

@@ -195,3 +195,98 @@ fn a_compressed_log_is_named_as_such() {
     assert!(!msg.contains("compressed"), "{msg}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Writes `bytes` to `name` in a fresh directory of this test run.
+fn file(test: &str, name: &str, bytes: &[u8]) -> std::path::PathBuf {
+    let dir = std::env::temp_dir().join(format!("grovemap-bounds-{test}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p
+}
+
+/// Reads the file at `path` to its end (format recognised when `format` is `None`); the error
+/// that ended it.
+fn open_error(path: &std::path::Path, format: Option<LogFormat>) -> String {
+    match LogReader::open(path, format, LogOptions::default()) {
+        Err(e) => e.to_string(),
+        Ok(mut r) => r
+            .by_ref()
+            .find_map(Result::err)
+            .map(|e| e.to_string())
+            .unwrap_or_else(|| panic!("{} read without an error", path.display())),
+    }
+}
+
+#[test]
+fn carmen_messages_that_cannot_be_read_are_named_with_the_first_error() {
+    // Extra fields, and a declared range count that disagrees with the fields.
+    let extra = "FLASER 4 1 2 3 4 0.5 0.25 0.1 0.5 0.25 0.1 12.5 pippo 12.6 extra\n".repeat(5);
+    let count = "FLASER 6 1 2 3 4 0.5 0.25 0.1 0.5 0.25 0.1 12.5 pippo 12.6\n".repeat(5);
+    for (name, text) in [("extra.log", extra), ("count.log", count)] {
+        let p = file("carmen-unreadable", name, text.as_bytes());
+        let e = open_error(&p, None);
+        assert!(!e.contains("not a CARMEN log"), "{e}");
+        assert!(
+            e.contains("5 of them are CARMEN messages") && e.contains("could not be read"),
+            "{e}"
+        );
+        assert!(e.contains(&format!("{}:1: ", p.display())), "{e}");
+        assert!(e.contains("FLASER"), "{e}");
+    }
+    // Lines that are no CARMEN message at all still say so.
+    let p = file("carmen-unreadable", "none.log", b"780 1 0 0 0 0 0 0\n");
+    assert!(open_error(&p, Some(LogFormat::Carmen)).contains("not a CARMEN log"));
+}
+
+#[test]
+fn the_format_advice_is_given_only_when_the_format_was_guessed() {
+    let text = "ODOM 1 2 3 0 0 0 5 h 5\n";
+    let p = file("advice", "odom.log", text.as_bytes());
+    let guessed = open_error(&p, None);
+    assert!(guessed.contains("give --format if"), "{guessed}");
+    let given = open_error(&p, Some(LogFormat::Carmen));
+    assert!(given.contains("no laser scan"), "{given}");
+    assert!(!given.contains("--format"), "{given}");
+    // Recognising alone (a caller without a format choice) gives no advice; opening does.
+    let p = file("advice", "what.txt", b"hello world\n");
+    let sniffed = grovemap_io::sniff_format(&p).unwrap_err().to_string();
+    assert!(sniffed.contains("cannot tell the log format"), "{sniffed}");
+    assert!(!sniffed.contains("give the format"), "{sniffed}");
+    assert!(open_error(&p, None).contains("--format"));
+    // An empty file has no format to give.
+    let p = file("advice", "empty.txt", b"");
+    let e = grovemap_io::sniff_format(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("the file is empty") && !e.contains("format explicitly"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_map_file_or_binary_given_as_a_log_is_named_and_not_echoed() {
+    let mut map = b"GROVEMAP\x02\x00\x00\x00".to_vec();
+    map.extend_from_slice(&[0, 1, 2, 255, 254, 10, 65]);
+    let p = file("binary", "m.grovemap", &map);
+    let e = grovemap_io::sniff_format(&p).unwrap_err().to_string();
+    assert!(e.contains("a grovemap map file, not a robot log"), "{e}");
+    assert!(e.contains("grovemap info"), "{e}");
+    assert!(!e.contains("\\u{2}") && !e.contains("\\0"), "{e}");
+    let p = file(
+        "binary",
+        "blob.bin",
+        b"\x7fELF\x02\x01\x01\x00\x00\x00\x00\x00\x00\x00\x00\x00\x03\x00,x",
+    );
+    let e = grovemap_io::sniff_format(&p).unwrap_err().to_string();
+    assert!(e.contains("a binary file"), "{e}");
+    assert!(e.contains("7f 45 4c 46 02 01 01 00"), "{e}");
+    assert!(!e.contains("ELF") && !e.contains("\\0"), "{e}");
+    // Not UTF-8 at all.
+    let p = file("binary", "latin1.txt", b"caf\xe9 1 2 3\n");
+    assert!(
+        grovemap_io::sniff_format(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("a binary file")
+    );
+}

@@ -726,6 +726,12 @@ pub struct LogReader<R> {
     held_scans: usize,
     /// The error that ended the reading, returned once the held records are.
     pending_error: Option<Error>,
+    /// Whether the format was recognised ([`LogReader::open`] without one) rather than given.
+    format_guessed: bool,
+    /// CARMEN: lines that start with a CARMEN message name but could not be read.
+    carmen_unreadable: u64,
+    /// The first line that could not be read, and why.
+    first_unreadable: Option<(u64, String)>,
 }
 
 impl LogReader<BufReader<File>> {
@@ -736,9 +742,21 @@ impl LogReader<BufReader<File>> {
     /// storage cannot be read ([`Error::BagStorage`]) or lacks the chosen topic
     /// ([`Error::Bag`]).
     pub fn open(path: &Path, format: Option<LogFormat>, options: LogOptions) -> Result<Self> {
+        let guessed = format.is_none();
+        let mut reader = Self::open_as(path, format, options)?;
+        reader.format_guessed = guessed;
+        Ok(reader)
+    }
+
+    /// [`LogReader::open`], the format not yet marked as guessed.
+    fn open_as(path: &Path, format: Option<LogFormat>, options: LogOptions) -> Result<Self> {
         let format = match format {
             Some(f) => f,
-            None => sniff_format(path)?,
+            // The caller lets the format be chosen: it can be told it.
+            None => sniff(
+                path,
+                " (give the format explicitly: --format carmen, csv, pedestrians or mcap)",
+            )?,
         };
         let bag = match format {
             LogFormat::Mcap | LogFormat::Db3 => rosbag::resolve(path)?,
@@ -945,6 +963,9 @@ impl<R> LogReader<R> {
             held: std::collections::VecDeque::new(),
             held_scans: 0,
             pending_error: None,
+            format_guessed: false,
+            carmen_unreadable: 0,
+            first_unreadable: None,
             report: LogReport::default(),
         }
     }
@@ -1040,7 +1061,17 @@ impl<R: BufRead> LogReader<R> {
         let records = r.scans + r.people + r.odometry;
         let unreadable = r.malformed + r.wrong_range_count + r.non_finite;
         let format = self.format.name();
-        let hint = "give --format if the format was guessed wrong, or --strict to stop at the first bad line";
+        let hint = if self.format_guessed {
+            "give --format if the format was guessed wrong, or --strict to stop at the first bad line"
+        } else {
+            "--strict stops at the first bad line"
+        };
+        // The first line that could not be read, to start from.
+        let first = self
+            .first_unreadable
+            .as_ref()
+            .map(|(line, why)| format!("; the first, {}:{line}: {why}", self.path.display()))
+            .unwrap_or_default();
         let carmen_words = r.scans
             + r.odometry
             + r.params
@@ -1051,9 +1082,17 @@ impl<R: BufRead> LogReader<R> {
                 .sum::<u64>();
         let message = if r.lines == 0 {
             format!("the file is empty: no record to read as {format}")
+        } else if self.format == LogFormat::Carmen
+            && carmen_words == 0
+            && self.carmen_unreadable > 0
+        {
+            format!(
+                "no CARMEN message of its {} lines could be read: {} of them are CARMEN messages (FLASER, ROBOTLASER1, ODOM, ...) that could not be read{first} ({hint})",
+                r.lines, self.carmen_unreadable
+            )
         } else if self.format == LogFormat::Carmen && carmen_words == 0 {
             format!(
-                "not a CARMEN log: none of its {} lines is a CARMEN message (FLASER, ROBOTLASER1, ODOM, PARAM, ...); {unreadable} could not be read ({hint})",
+                "not a CARMEN log: none of its {} lines is a CARMEN message (FLASER, ROBOTLASER1, ODOM, PARAM, ...); {unreadable} could not be read{first} ({hint})",
                 r.lines
             )
         } else if r.scans + r.people == 0 {
@@ -1062,12 +1101,12 @@ impl<R: BufRead> LogReader<R> {
                 _ => "laser scan",
             };
             format!(
-                "no {what} in {} lines read as {format} ({} odometry records, {unreadable} lines that could not be read): nothing to map ({hint})",
+                "no {what} in {} lines read as {format} ({} odometry records, {unreadable} lines that could not be read{first}): nothing to map ({hint})",
                 r.lines, r.odometry
             )
         } else if unreadable > UNUSABLE_RATIO * records {
             format!(
-                "{unreadable} lines could not be read against {records} records read as {format}: this does not look like a {format} file, or it is too damaged to trust ({hint})"
+                "{unreadable} lines could not be read against {records} records read as {format}{first}: this does not look like a {format} file, or it is too damaged to trust ({hint})"
             )
         } else {
             return Ok(());
@@ -1102,9 +1141,11 @@ impl<R: BufRead> LogReader<R> {
                 return Ok(None);
             }
             if let Some(bytes) = self.overlong {
-                self.problem(Problem::malformed(format!(
+                let p = Problem::malformed(format!(
                     "a line of {bytes} bytes, longer than any log line ({MAX_LINE_BYTES} bytes at most): a damaged file?"
-                )))?;
+                ));
+                self.note_unreadable(&p);
+                self.problem(p)?;
                 continue;
             }
             let result = match std::str::from_utf8(&self.buf) {
@@ -1130,8 +1171,30 @@ impl<R: BufRead> LogReader<R> {
                     return Ok(Some(record));
                 }
                 Ok(None) => {}
-                Err(p) => self.problem(p)?,
+                Err(p) => {
+                    self.note_unreadable(&p);
+                    self.problem(p)?;
+                }
             }
+        }
+    }
+
+    /// Remembers what [`LogReader::check_usable`] says of the lines that could not be read:
+    /// the first of them, and (CARMEN) how many start with a CARMEN message name.
+    fn note_unreadable(&mut self, p: &Problem) {
+        if p.kind == ProblemKind::TimeBackwards {
+            return;
+        }
+        if self.first_unreadable.is_none() {
+            self.first_unreadable = Some((self.line, p.message.clone()));
+        }
+        let word = self
+            .buf
+            .split(u8::is_ascii_whitespace)
+            .find(|w| !w.is_empty())
+            .unwrap_or_default();
+        if self.format == LogFormat::Carmen && CARMEN_WORDS.iter().any(|c| c.as_bytes() == word) {
+            self.carmen_unreadable += 1;
         }
     }
 }
@@ -1271,6 +1334,11 @@ fn compression(head: &[u8]) -> Option<(&'static str, &'static str)> {
 /// whose start recognising would consume: give the format) ([`Error::UnknownLogFormat`]); a bag
 /// directory's metadata cannot be used ([`Error::BagStorage`]).
 pub fn sniff_format(path: &Path) -> Result<LogFormat> {
+    sniff(path, "")
+}
+
+/// [`sniff_format`], `advice` appended to the message when the format cannot be told.
+fn sniff(path: &Path, advice: &str) -> Result<LogFormat> {
     if path.is_dir() || path.file_name().is_some_and(|n| n == rosbag::METADATA_FILE) {
         let bag = rosbag::resolve(path)?;
         return match bag.map(|b| b.storage) {
@@ -1306,6 +1374,15 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
     if head.starts_with(rosbag::MCAP_MAGIC) {
         return Ok(LogFormat::Mcap);
     }
+    if head.starts_with(&crate::mapfile::MAP_MAGIC) {
+        return Err(Error::UnknownLogFormat {
+            message: "a grovemap map file, not a robot log (`grovemap info`, `render`, \
+                      `export` and `query --map` read it; `grovemap map --append` adds a log \
+                      to it)"
+                .to_owned(),
+            path: path.to_path_buf(),
+        });
+    }
     if let Some((kind, tool)) = compression(&head) {
         return Err(Error::UnknownLogFormat {
             message: format!(
@@ -1323,7 +1400,21 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
     if ext == Some("mcap") {
         return Ok(LogFormat::Mcap);
     }
-    let text = String::from_utf8_lossy(head.strip_prefix(UTF8_BOM).unwrap_or(&head));
+    let carmen_by_name = matches!(ext, Some("log" | "clf"));
+    let expected = "expected CARMEN messages, a scans CSV or pedestrian rows";
+    let body = head.strip_prefix(UTF8_BOM).unwrap_or(&head);
+    // Binary bytes are never echoed, and never guessed to be a text format.
+    if let Some(prefix) = binary_prefix(body)
+        && !carmen_by_name
+    {
+        return Err(Error::UnknownLogFormat {
+            message: format!(
+                "a binary file (it starts with the bytes {prefix}), not a text log: {expected}{advice}"
+            ),
+            path: path.to_path_buf(),
+        });
+    }
+    let text = String::from_utf8_lossy(body);
     let first = text
         .lines()
         .map(str::trim)
@@ -1353,21 +1444,39 @@ pub fn sniff_format(path: &Path) -> Result<LogFormat> {
             return Ok(LogFormat::Pedestrians);
         }
     }
-    match path.extension().and_then(|e| e.to_str()) {
-        Some("log" | "clf") => Ok(LogFormat::Carmen),
-        _ => Err(Error::UnknownLogFormat {
-            message: format!(
-                "cannot tell the log format from its first line {:?}: expected CARMEN messages, \
-                 a scans CSV or pedestrian rows (give the format explicitly)",
-                first
-                    .unwrap_or_default()
-                    .chars()
-                    .take(60)
-                    .collect::<String>()
-            ),
-            path: path.to_path_buf(),
-        }),
+    if carmen_by_name {
+        return Ok(LogFormat::Carmen);
     }
+    let message = match first {
+        // An empty file has no format to give.
+        None if body.iter().all(u8::is_ascii_whitespace) => {
+            "the file is empty: it has no line to tell the log format from".to_owned()
+        }
+        None => format!("cannot tell the log format: it holds only comments ({expected}){advice}"),
+        Some(line) => format!(
+            "cannot tell the log format from its first line {}: {expected}{advice}",
+            quote(line)
+        ),
+    };
+    Err(Error::UnknownLogFormat {
+        message,
+        path: path.to_path_buf(),
+    })
+}
+
+/// The first bytes of `head` in hex (at most 16) when its first line is not text: not UTF-8,
+/// or holding control characters other than tabs and line ends (a NUL, say).
+fn binary_prefix(head: &[u8]) -> Option<String> {
+    let line = head.split(|&b| b == b'\n').next().unwrap_or_default();
+    let not_utf8 = std::str::from_utf8(line).is_err_and(|e| e.error_len().is_some());
+    let control = line
+        .iter()
+        .any(|&b| b.is_ascii_control() && !matches!(b, b'\t' | b'\r' | 0x0c));
+    (not_utf8 || control).then(|| {
+        let hex: Vec<String> = head.iter().take(16).map(|b| format!("{b:02x}")).collect();
+        let more = if head.len() > 16 { " ..." } else { "" };
+        format!("{}{more}", hex.join(" "))
+    })
 }
 
 /// The largest time stamp magnitude a reader accepts, seconds (about 31,700 years: Unix
