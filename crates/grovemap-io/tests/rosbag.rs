@@ -1505,3 +1505,22 @@ fn a_mount_recorded_after_the_first_scans_still_mounts_them() {
         }
     }
 }
+
+#[test]
+fn metadata_that_is_not_yaml_gives_the_parse_error() {
+    let dir = std::env::temp_dir().join(format!("grovemap-bag-badyaml-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("metadata.yaml"),
+        "rosbag2_bagfile_information:\n  version: 5\n  garbage: [\n",
+    )
+    .unwrap();
+    for path in [dir.clone(), dir.join("metadata.yaml")] {
+        let e = sniff_format(&path).unwrap_err().to_string();
+        assert!(e.contains("metadata.yaml"), "{e}");
+        assert!(e.contains("not valid YAML"), "{e}");
+        assert!(e.contains("line 3, column 12"), "{e}");
+        assert!(!e.contains("no storage_identifier"), "{e}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

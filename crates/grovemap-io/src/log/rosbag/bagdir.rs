@@ -57,6 +57,90 @@ fn scalar(v: &str) -> String {
     }
 }
 
+/// The first YAML syntax error of `text` that the line scanner can see, as "line L, column C:
+/// what": a flow collection (`[`, `{`) or a quoted scalar that is never closed, a closing
+/// bracket that closes nothing or the wrong bracket, a tab in the indentation. Only these;
+/// anything subtler is left to the fields' own checks. `O(len)`.
+pub(crate) fn yaml_syntax_error(text: &str) -> Option<String> {
+    // Open flow collections and an open quoted scalar: the character and where it is.
+    let mut open: Vec<(char, usize, usize)> = Vec::new();
+    let mut quote: Option<(char, usize, usize)> = None;
+    for (i, line) in text.lines().enumerate() {
+        let ln = i + 1;
+        if quote.is_none() && open.is_empty() {
+            let indent: String = line.chars().take_while(|c| c.is_whitespace()).collect();
+            if let Some(k) = indent.find('\t') {
+                return Some(format!(
+                    "line {ln}, column {}: a tab in the indentation (YAML indents with spaces)",
+                    k + 1
+                ));
+            }
+        }
+        // Whether a value may start here: at the start of a line, after `: `, `- `, or in a
+        // flow collection after its opening bracket or a comma.
+        let mut value_start = true;
+        let mut prev = ' ';
+        let mut chars = line.char_indices().peekable();
+        while let Some((byte, c)) = chars.next() {
+            let col = line[..byte].chars().count() + 1;
+            let next = chars.peek().map_or(' ', |&(_, n)| n);
+            if let Some((q, ..)) = quote {
+                match (q, c) {
+                    ('"', '\\') => {
+                        chars.next();
+                    }
+                    ('\'', '\'') if next == '\'' => {
+                        chars.next();
+                    }
+                    _ if c == q => {
+                        quote = None;
+                        value_start = false;
+                    }
+                    _ => {}
+                }
+                prev = c;
+                continue;
+            }
+            match c {
+                '#' if prev.is_whitespace() => break,
+                '"' | '\'' if value_start => quote = Some((c, ln, col)),
+                '[' | '{' if value_start || !open.is_empty() => {
+                    open.push((c, ln, col));
+                    value_start = true;
+                }
+                ']' | '}' if value_start || !open.is_empty() => {
+                    let want = if c == ']' { '[' } else { '{' };
+                    match open.pop() {
+                        Some((o, ..)) if o == want => value_start = false,
+                        Some((o, l, k)) => {
+                            return Some(format!(
+                                "line {ln}, column {col}: {c:?} closes the {o:?} of line {l}, column {k}"
+                            ));
+                        }
+                        None => {
+                            return Some(format!("line {ln}, column {col}: {c:?} closes nothing"));
+                        }
+                    }
+                }
+                ',' if !open.is_empty() => value_start = true,
+                ':' | '-' if next.is_whitespace() && (c == ':' || value_start) => {
+                    value_start = true;
+                }
+                _ if c.is_whitespace() => {}
+                _ => value_start = false,
+            }
+            prev = c;
+        }
+    }
+    if let Some((q, l, k)) = quote {
+        return Some(format!(
+            "line {l}, column {k}: the quoted value started by {q:?} is never closed"
+        ));
+    }
+    open.last()
+        .map(|&(o, l, k)| format!("line {l}, column {k}: the {o:?} here is never closed"))
+}
+
 /// Scans the used fields out of `metadata.yaml`'s text (see the module docs).
 pub(crate) fn parse_metadata(text: &str) -> Metadata {
     let mut m = Metadata::default();
@@ -285,12 +369,16 @@ fn lists(m: &Metadata, file: &Path) -> bool {
         .any(|f| Path::new(f).file_name() == name)
 }
 
+/// Errors: the file cannot be read, or it is not YAML (see [`yaml_syntax_error`]).
 fn read_metadata(path: &Path) -> Result<Metadata> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         action: "reading",
         source,
         path: path.to_path_buf(),
     })?;
+    if let Some(e) = yaml_syntax_error(&text) {
+        return Err(storage_error(path, format!("not valid YAML: {e}")));
+    }
     Ok(parse_metadata(&text))
 }
 
@@ -358,6 +446,7 @@ mod tests {
             offered_qos_profiles: \"- history: 3\\n  depth: 0\"\n      message_count: 6\n  \
             compression_format: \"\"\n  compression_mode: \"\"\n  relative_file_paths:\n    - run_0.db3\n    \
             - run_1.db3\n  files:\n    - path: run_0.db3\n";
+        assert_eq!(yaml_syntax_error(rosbag2), None);
         let m = parse_metadata(rosbag2);
         assert_eq!(m.storage_identifier.as_deref(), Some("sqlite3"));
         assert_eq!(m.relative_file_paths, ["run_0.db3", "run_1.db3"]);
@@ -381,6 +470,40 @@ mod tests {
         );
         assert_eq!(flow.storage_identifier.as_deref(), Some("mcap"));
         assert_eq!(flow.relative_file_paths, ["a.mcap", "b.mcap"]);
+    }
+
+    #[test]
+    fn yaml_syntax_errors_are_placed() {
+        assert_eq!(
+            yaml_syntax_error("version: 5\ngarbage: [\n").as_deref(),
+            Some("line 2, column 10: the '[' here is never closed")
+        );
+        assert!(
+            yaml_syntax_error("a: \"open\n")
+                .unwrap()
+                .starts_with("line 1, column 4")
+        );
+        assert!(
+            yaml_syntax_error("a: [b}\n")
+                .unwrap()
+                .contains("closes the '['")
+        );
+        assert!(
+            yaml_syntax_error("a: ]\n")
+                .unwrap()
+                .contains("closes nothing")
+        );
+        assert!(yaml_syntax_error("a:\n\tb: 1\n").unwrap().contains("tab"));
+        // Valid YAML: brackets and quotes inside plain scalars, comments, escapes.
+        for ok in [
+            "name: robot's [arm]\n",
+            "a: 'it''s'\nb: \"x\\\" [\"\n",
+            "a: 1 # [ not closed\n",
+            "l: [a, [b, c], {d: e}]\n",
+            "k: -x\n- [a]\n",
+        ] {
+            assert_eq!(yaml_syntax_error(ok), None, "{ok}");
+        }
     }
 
     #[test]
