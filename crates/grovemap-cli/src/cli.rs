@@ -592,14 +592,14 @@ pub struct MapArgs {
     pub bandwidth: Option<String>,
     /// Maximum range of scans whose log gives none (CARMEN FLASER), metres: readings at or
     /// above it are no return [default: the log's robot_front_laser_max, else 49.9].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::parse::positive)]
     pub range_max: Option<f64>,
     /// Time between scans assumed when a log's time stamps are all zero, seconds.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = 1.0, value_parser = crate::parse::positive)]
     pub nominal_period: f64,
     /// Frame rate of a pedestrian file, Hz [default: 15 for eth_univ, 25 for other ETH/UCY
     /// folders, 9 for the Edinburgh Forum].
-    #[arg(long)]
+    #[arg(long, value_parser = crate::parse::positive)]
     pub frame_rate: Option<f64>,
     /// Stop at the first malformed line instead of counting and skipping it.
     #[arg(long)]
@@ -957,7 +957,7 @@ pub struct SlamArgs {
     #[arg(long, conflicts_with = "data")]
     pub no_new_landmarks: bool,
     /// Maximum range of scans whose log gives none (CARMEN FLASER), metres (--input).
-    #[arg(long, conflicts_with = "data")]
+    #[arg(long, conflicts_with = "data", value_parser = crate::parse::positive)]
     pub range_max: Option<f64>,
     /// Output directory (created if missing).
     #[arg(long, default_value = "out/slam")]

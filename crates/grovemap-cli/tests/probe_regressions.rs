@@ -710,3 +710,44 @@ fn an_empty_pedestrian_file_is_called_empty_without_format_advice() {
     );
     assert!(!e.contains("format explicitly"), "{e}");
 }
+
+#[test]
+fn non_finite_log_options_are_refused_as_not_positive_finite_numbers() {
+    let dir = scratch("inf-options");
+    let log = scans(&dir);
+    let out = dir.join("m.grovemap");
+    for flag in ["--frame-rate", "--nominal-period", "--range-max"] {
+        refused(
+            &["map", "--input", s(&log), flag, "inf", "--out", s(&out)],
+            &[flag, "a positive finite number"],
+        );
+    }
+    refused(
+        &[
+            "slam",
+            "--input",
+            s(&log),
+            "--range-max",
+            "inf",
+            "--out",
+            s(&dir.join("o")),
+        ],
+        &["--range-max", "a positive finite number"],
+    );
+}
+
+#[test]
+fn export_prints_huge_gains_compactly() {
+    let dir = scratch("huge-k");
+    let map = demo_map(&dir);
+    let stdout = grovemap_ok(&[
+        "export",
+        s(&map),
+        "--k",
+        "1e300",
+        "--nav2-mask",
+        s(&dir.join("mask")),
+    ]);
+    assert!(stdout.contains("1 + 1e300 sqrt(p)"), "{stdout}");
+    assert!(!stdout.contains("000000000000"), "{stdout}");
+}

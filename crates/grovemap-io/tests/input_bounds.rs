@@ -290,3 +290,26 @@ fn a_map_file_or_binary_given_as_a_log_is_named_and_not_echoed() {
             .contains("a binary file")
     );
 }
+
+#[test]
+fn non_finite_options_are_named_a_positive_finite_number() {
+    for options in [
+        LogOptions {
+            nominal_period_s: f64::INFINITY,
+            ..LogOptions::default()
+        },
+        LogOptions {
+            range_max_m: Some(f64::INFINITY),
+            ..LogOptions::default()
+        },
+        LogOptions {
+            frame_rate_hz: Some(f64::INFINITY),
+            ..LogOptions::default()
+        },
+    ] {
+        let e = LogReader::new(&b""[..], "f".as_ref(), LogFormat::Carmen, options)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("a positive finite number"), "{e}");
+    }
+}

@@ -14,7 +14,7 @@ use grovemap_io::{
 
 use grovemap::effort::Layer;
 
-use super::grid;
+use super::{grid, show};
 use crate::cli::ExportArgs;
 use crate::console::outln;
 
@@ -179,7 +179,10 @@ fn nav2(
     let (p, what) = match layer {
         Layer::Hits => (
             collision_probability(map, density.spec(), bw, a.robot_side)?,
-            format!("p = the hits' probability mass in a {} m square", a.robot_side),
+            format!(
+                "p = the hits' probability mass in a {} m square",
+                show(a.robot_side)
+            ),
         ),
         Layer::Presence => (
             density.clone(),
@@ -199,8 +202,8 @@ fn nav2(
         "wrote the Nav2 speed mask {} and {} (limits 100 / (1 + {} sqrt(p)) percent, {what}; 0 = no limit below p = {})",
         files.pgm.display(),
         files.yaml.display(),
-        a.k,
-        a.p_min
+        show(a.k),
+        show(a.p_min)
     );
     let unknown = p.values().iter().filter(|v| v.is_nan()).count();
     if unknown > 0 {
@@ -230,11 +233,11 @@ fn nav2(
         eprintln!(
             "warning: the speed mask limits no cell (every known cell is \"no limit\" or 100 %): the largest p is {max_p:.3e}{}{k_half}",
             if max_p < a.p_min {
-                format!(", below --p-min {}: lower --p-min below it", a.p_min)
+                format!(", below --p-min {}: lower --p-min below it", show(a.p_min))
             } else {
                 format!(
                     ", which --k {} turns into {} %",
-                    a.k,
+                    show(a.k),
                     speed_limit_percent(max_p, a.k, a.p_min)
                 )
             }

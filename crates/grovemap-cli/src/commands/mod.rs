@@ -80,6 +80,16 @@ pub fn p_text(s: &grovemap::ObservationStore) -> String {
     }
 }
 
+/// A number for a message: as written for ordinary magnitudes, in exponent form for huge or
+/// tiny ones (`1e300` rather than 301 digits).
+pub(crate) fn show(v: f64) -> String {
+    if v == 0.0 || (1e-4..1e6).contains(&v.abs()) || !v.is_finite() {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Formats a byte count for people.
 pub fn human_bytes(b: usize) -> String {
     let b = b as f64;

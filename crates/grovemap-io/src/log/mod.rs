@@ -929,21 +929,25 @@ impl<R> LogReader<R> {
         };
         if !(options.nominal_period_s.is_finite() && options.nominal_period_s > 0.0) {
             return Err(invalid(format!(
-                "the nominal period must be positive, got {}",
-                options.nominal_period_s
+                "the nominal period must be a positive finite number of seconds, got {}",
+                show(options.nominal_period_s)
             )));
         }
         if let Some(r) = options.range_max_m
             && !(r.is_finite() && r > 0.0)
         {
             return Err(invalid(format!(
-                "the maximum range must be positive, got {r}"
+                "the maximum range must be a positive finite number of metres, got {}",
+                show(r)
             )));
         }
         if let Some(f) = options.frame_rate_hz
             && !(f.is_finite() && f > 0.0)
         {
-            return Err(invalid(format!("the frame rate must be positive, got {f}")));
+            return Err(invalid(format!(
+                "the frame rate must be a positive finite number of Hz, got {}",
+                show(f)
+            )));
         }
         Ok(())
     }
