@@ -779,9 +779,9 @@ pub struct RenderArgs {
     /// trajectory come from --trees and --trajectory.
     #[arg(long, value_delimiter = ',')]
     pub overlay: Vec<String>,
-    /// A CSV of tree positions (x,y per line) to draw [default: the map's grove, if any,
-    /// e.g. from `grovemap map --grove`].
-    #[arg(long)]
+    /// The trees to draw: a CSV of tree positions (x,y per line) or a grove TOML (as `map
+    /// --grove` takes) [default: the map's grove, if any, e.g. from `grovemap map --grove`].
+    #[arg(long, value_name = "TREES.CSV|GROVE.TOML")]
     pub trees: Option<PathBuf>,
     /// A CSV of a trajectory (x,y per line, in order) to draw; without --extent, the picture
     /// widens to hold it.

@@ -751,3 +751,14 @@ fn export_prints_huge_gains_compactly() {
     assert!(stdout.contains("1 + 1e300 sqrt(p)"), "{stdout}");
     assert!(!stdout.contains("000000000000"), "{stdout}");
 }
+
+#[test]
+fn render_draws_the_trees_of_a_grove_toml() {
+    let dir = scratch("render-grove-toml");
+    let map = demo_map(&dir);
+    let grove = dir.join("run.grove.toml");
+    std::fs::write(&grove, "rows = 2\ntrees_per_row = 3\n").unwrap();
+    let out = dir.join("fig.png");
+    let stdout = grovemap_ok(&["render", s(&map), "--out", s(&out), "--trees", s(&grove)]);
+    assert!(stdout.contains("drew 6 trees from --trees"), "{stdout}");
+}

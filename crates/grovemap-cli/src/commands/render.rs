@@ -2,7 +2,8 @@
 
 use anyhow::{Context as _, Result, bail};
 use grovemap_io::{
-    Colormap, ContourLevels, PlotOptions, ensure_not_an_input, read_points_csv, render_heatmap,
+    Colormap, ContourLevels, PlotOptions, ensure_not_an_input, read_grove, read_points_csv,
+    render_heatmap,
 };
 
 use grovemap::effort::Layer;
@@ -113,6 +114,15 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         }
     }
     let trees_from = match &a.trees {
+        // A grove description (`map --grove`, `slam --grove`) draws its trees; the trunk
+        // radius of a CSV does not matter to the picture.
+        Some(t)
+            if t.extension()
+                .is_some_and(|e| e.eq_ignore_ascii_case("toml")) =>
+        {
+            options.trees = read_grove(t, 0.15)?.positions();
+            "--trees"
+        }
         Some(t) => {
             options.trees = read_points_csv(t)?
                 .into_iter()
