@@ -913,8 +913,8 @@ pub struct SlamArgs {
     /// scans gets errors of this fraction of its length and of its rotation (plus 0.01 rad
     /// per metre), accumulated into a dead-reckoning track that SLAM then uses; the log's own
     /// poses are kept as the reference, and both tracks are scored against them. For logs
-    /// whose poses are already corrected (the Radish "-corrected" logs).
-    #[arg(long, value_name = "FRACTION", conflicts_with = "data")]
+    /// whose poses are already corrected (the Radish "-corrected" logs). From 0 to 1.
+    #[arg(long, value_name = "FRACTION", conflicts_with = "data", value_parser = crate::flags::fraction)]
     pub add_odometry_noise: Option<f64>,
     /// Seed of --add-odometry-noise.
     #[arg(long, default_value_t = 1, conflicts_with = "data")]
@@ -950,8 +950,9 @@ pub struct SlamArgs {
     /// Bearing standard deviation of a trunk detected in a scan, degrees (--input).
     #[arg(long, default_value_t = 1.0, conflicts_with = "data")]
     pub detector_bearing_sd_deg: f64,
-    /// Odometry error per metre travelled, metres, and per radian turned, radians (--input).
-    #[arg(long, default_value_t = 0.05, conflicts_with = "data")]
+    /// Odometry error per metre travelled, metres, and per radian turned, radians (--input):
+    /// a fraction from 0 to 1.
+    #[arg(long, default_value_t = 0.05, conflicts_with = "data", value_parser = crate::flags::fraction)]
     pub odometry_sd_rel: f64,
     /// Do not map detections that match no prior tree as new landmarks (--input).
     #[arg(long, conflicts_with = "data")]
@@ -990,8 +991,9 @@ pub struct SlamArgs {
     /// Squared Mahalanobis distance beyond which an unmatched detection may start a landmark.
     #[arg(long, default_value_t = 25.0)]
     pub new_landmark_chi2: f64,
-    /// Sightings before a tentative landmark enters the state.
-    #[arg(long, default_value_t = 3)]
+    /// Sightings before a tentative landmark enters the state (at least 1: 1 adds a landmark
+    /// at its first sighting).
+    #[arg(long, default_value_t = 3, value_parser = crate::flags::sightings)]
     pub confirm_hits: u32,
     /// The laser's position ahead of the rear-axle centre, metres (default L + a = 3.78).
     #[arg(long, allow_negative_numbers = true, conflicts_with = "input")]

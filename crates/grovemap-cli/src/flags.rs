@@ -112,6 +112,28 @@ pub fn frame_rate_hz(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A fraction from 0 to 1 inclusive (a relative error: 1 is an error as large as the value).
+pub fn fraction(s: &str) -> Result<f64, String> {
+    let v = number(s)?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(v)
+    } else {
+        Err(format!("expected a fraction from 0 to 1, got {}", s.trim()))
+    }
+}
+
+/// A count of sightings, at least 1.
+pub fn sightings(s: &str) -> Result<u32, String> {
+    match s.trim().parse::<u32>() {
+        Ok(0) => Err(
+            "0 sightings: a landmark is seen at least once before it enters the state (1 adds it at its first sighting)"
+                .to_owned(),
+        ),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{s:?} is not a whole number of sightings ({e})")),
+    }
+}
+
 /// A fraction strictly between 0 and 1.
 pub fn open_fraction(s: &str) -> Result<f64, String> {
     let v = number(s)?;
@@ -227,6 +249,13 @@ mod tests {
             assert!(simulated_s(bad).is_err(), "{bad}");
         }
         assert!(frame_rate_hz("1e9").is_err());
+        assert_eq!(fraction("0"), Ok(0.0));
+        assert_eq!(fraction("1"), Ok(1.0));
+        for bad in ["-0.1", "1.5", "1e9", "nan", "inf"] {
+            assert!(fraction(bad).is_err(), "{bad}");
+        }
+        assert!(sightings("0").unwrap_err().contains("at least once"));
+        assert_eq!(sightings("3"), Ok(3));
         assert!(frame_rate_hz("nan").is_err());
         assert_eq!(frame_rate_hz("25"), Ok(25.0));
     }

@@ -762,3 +762,23 @@ fn render_draws_the_trees_of_a_grove_toml() {
     let stdout = grovemap_ok(&["render", s(&map), "--out", s(&out), "--trees", s(&grove)]);
     assert!(stdout.contains("drew 6 trees from --trees"), "{stdout}");
 }
+
+#[test]
+fn slam_bounds_its_noise_and_refuses_zero_sightings_up_front() {
+    let dir = scratch("slam-noise");
+    let log = scans(&dir);
+    for (flag, value, want) in [
+        ("--add-odometry-noise", "1e9", "a fraction from 0 to 1"),
+        ("--add-odometry-noise", "-0.1", "a fraction from 0 to 1"),
+        ("--odometry-sd-rel", "1e9", "a fraction from 0 to 1"),
+        ("--confirm-hits", "0", "at least once"),
+    ] {
+        let out = dir.join("out");
+        let e = refused(
+            &["slam", "--input", s(&log), flag, value, "--out", s(&out)],
+            &[flag, want],
+        );
+        assert!(!e.contains("scans.csv"), "{e}");
+        assert!(!out.exists(), "{flag} {value}: the run started");
+    }
+}
