@@ -145,6 +145,23 @@ macro_rules! warnln {
 
 pub(crate) use {outln, warnln};
 
+/// Warns of the ROS 2 bag options given for a log that is not a bag (`--topic`,
+/// `--tf-odometry`): they are ignored for it, as `--frame-rate` is for a laser log.
+pub fn warn_bag_options_ignored(format: grovemap_io::LogFormat, topic: bool, tf_odometry: bool) {
+    use grovemap_io::LogFormat as F;
+    if matches!(format, F::Mcap | F::Db3) {
+        return;
+    }
+    for (given, flag) in [(topic, "--topic"), (tf_odometry, "--tf-odometry")] {
+        if given {
+            warnln!(
+                "{flag} applies to ROS 2 bags only: ignored for this {} log",
+                format.name()
+            );
+        }
+    }
+}
+
 /// Warns of a bag's scans whose frame had no chain of transforms up to the robot frame (before
 /// them or within [`grovemap_io::rosbag::MAX_MOUNT_WAIT_S`] after them): they were posed as if
 /// the scanner sat at the robot's origin.

@@ -782,3 +782,28 @@ fn slam_bounds_its_noise_and_refuses_zero_sightings_up_front() {
         assert!(!out.exists(), "{flag} {value}: the run started");
     }
 }
+
+#[test]
+fn slam_warns_that_bag_options_are_ignored_for_a_text_log() {
+    let dir = scratch("bag-options-text-log");
+    let log = scans(&dir);
+    let o = grovemap(&[
+        "slam",
+        "--input",
+        s(&log),
+        "--topic",
+        "/scan",
+        "--tf-odometry",
+        "odom,base_link",
+        "--px-per-m",
+        "0",
+        "--out",
+        s(&dir.join("out")),
+    ]);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        stderr.contains("--topic applies to ROS 2 bags only")
+            && stderr.contains("--tf-odometry applies to ROS 2 bags only"),
+        "{stderr}"
+    );
+}

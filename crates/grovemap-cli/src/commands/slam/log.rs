@@ -189,6 +189,11 @@ pub fn run(a: &SlamArgs) -> Result<()> {
         ..LogOptions::default()
     };
     let mut log = LogReader::open(input, format, options)?;
+    crate::console::warn_bag_options_ignored(
+        log.format(),
+        a.topic.is_some(),
+        a.tf_odometry.is_some(),
+    );
     anyhow::ensure!(
         log.format() != grovemap_io::LogFormat::Pedestrians,
         "{}: a pedestrian trajectory file holds people's positions, not laser scans: SLAM needs \
