@@ -231,7 +231,7 @@ fn carmen_messages_that_cannot_be_read_are_named_with_the_first_error() {
             e.contains("5 of them are CARMEN messages") && e.contains("could not be read"),
             "{e}"
         );
-        assert!(e.contains(&format!("{}:1: ", p.display())), "{e}");
+        assert!(e.contains(&format!("the first, {name}:1: ")), "{e}");
         assert!(e.contains("FLASER"), "{e}");
     }
     // Lines that are no CARMEN message at all still say so.

@@ -1070,11 +1070,13 @@ impl<R: BufRead> LogReader<R> {
         } else {
             "--strict stops at the first bad line"
         };
-        // The first line that could not be read, to start from.
+        // The first line that could not be read, to start from (by the file's name: the
+        // message starts with its path).
+        let name = self.path.file_name().unwrap_or(self.path.as_os_str());
         let first = self
             .first_unreadable
             .as_ref()
-            .map(|(line, why)| format!("; the first, {}:{line}: {why}", self.path.display()))
+            .map(|(line, why)| format!("; the first, {}:{line}: {why}", name.display()))
             .unwrap_or_default();
         let carmen_words = r.scans
             + r.odometry
