@@ -147,7 +147,11 @@ pub(crate) use {outln, warnln};
 
 /// Warns of the ROS 2 bag options given for a log that is not a bag (`--topic`,
 /// `--tf-odometry`): they are ignored for it, as `--frame-rate` is for a laser log.
-pub fn warn_bag_options_ignored(format: grovemap_io::LogFormat, topic: bool, tf_odometry: bool) {
+pub(crate) fn warn_bag_options_ignored(
+    format: grovemap_io::LogFormat,
+    topic: bool,
+    tf_odometry: bool,
+) {
     use grovemap_io::LogFormat as F;
     if matches!(format, F::Mcap | F::Db3) {
         return;

@@ -537,19 +537,11 @@ pub fn run(a: &MapArgs) -> Result<()> {
             log.format().name()
         );
     }
-    if !matches!(log.format(), LogFormat::Mcap | LogFormat::Db3) {
-        for (flag, given) in [
-            ("--topic", a.topic.is_some()),
-            ("--tf-odometry", a.tf_odometry.is_some()),
-        ] {
-            if given {
-                eprintln!(
-                    "warning: {flag} applies to ROS 2 bags only: ignored for this {} log",
-                    log.format().name()
-                );
-            }
-        }
-    }
+    crate::console::warn_bag_options_ignored(
+        log.format(),
+        a.topic.is_some(),
+        a.tf_odometry.is_some(),
+    );
     let total_bytes = log.total_bytes().unwrap_or(0);
     let bar = super::progress_bar(
         total_bytes,

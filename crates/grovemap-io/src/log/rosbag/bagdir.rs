@@ -369,17 +369,22 @@ fn lists(m: &Metadata, file: &Path) -> bool {
         .any(|f| Path::new(f).file_name() == name)
 }
 
-/// Errors: the file cannot be read, or it is not YAML (see [`yaml_syntax_error`]).
+/// Errors: the file cannot be read, or it has no `storage_identifier` and a YAML syntax error
+/// explains why (see [`yaml_syntax_error`]; the scanner is not a full YAML parser, so it only
+/// explains a file the fields could not be read from, and never refuses one they could).
 fn read_metadata(path: &Path) -> Result<Metadata> {
     let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
         action: "reading",
         source,
         path: path.to_path_buf(),
     })?;
-    if let Some(e) = yaml_syntax_error(&text) {
+    let metadata = parse_metadata(&text);
+    if metadata.storage_identifier.is_none()
+        && let Some(e) = yaml_syntax_error(&text)
+    {
         return Err(storage_error(path, format!("not valid YAML: {e}")));
     }
-    Ok(parse_metadata(&text))
+    Ok(metadata)
 }
 
 /// The checks that need only the metadata: the storage it names, compression, the files.
