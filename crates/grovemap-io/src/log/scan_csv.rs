@@ -214,15 +214,8 @@ mod tests {
     use super::super::{LogFormat, LogOptions, LogReader, LogRecord, LogReport};
 
     fn read(text: &str) -> (Vec<LogRecord>, LogReport) {
-        let mut r = LogReader::new(
-            text.as_bytes(),
-            "scans.csv".as_ref(),
-            LogFormat::ScanCsv,
-            LogOptions::default(),
-        )
-        .unwrap();
-        let recs = r.by_ref().collect::<Result<Vec<_>, _>>().unwrap();
-        (recs, r.report().clone())
+        let (items, report) = read_all(text);
+        (items.into_iter().map(Result::unwrap).collect(), report)
     }
 
     #[test]
