@@ -120,9 +120,20 @@ pub fn run(a: &ExportArgs) -> Result<()> {
             return Ok(());
         }
     }
-    let (density, bw, source, unknown, layer) =
-        grid::layer(&map, &a.grid).with_context(|| a.map.display().to_string())?;
-    let spec = density.spec();
+    let (layer, _) = crate::parse::layer(&a.grid.layer)?;
+    // A hits-layer mask alone needs only its own, padded, density (see
+    // `collision_probability`): the grid's is evaluated for the grid files.
+    let (density, spec, bw, source, unknown) =
+        if layer == Layer::Hits && a.csv.is_none() && a.npy.is_none() {
+            let (spec, bw, source) =
+                grid::hits_grid(&map, &a.grid).with_context(|| a.map.display().to_string())?;
+            (None, spec, bw, source, 0)
+        } else {
+            let (d, bw, source, unknown, _) =
+                grid::layer(&map, &a.grid).with_context(|| a.map.display().to_string())?;
+            let spec = *d.spec();
+            (Some(d), spec, bw, source, unknown)
+        };
     outln!(
         "grid ({} layer, {unknown} cells unknown): {} x {} cells of {} m from ({:.3}, {:.3}); bandwidth hx = {:.3} m, hy = {:.3} m ({source})",
         layer.name(),
@@ -134,16 +145,16 @@ pub fn run(a: &ExportArgs) -> Result<()> {
         bw.hx(),
         bw.hy()
     );
-    if let Some(path) = &a.csv {
-        write_grid_csv_column(path, &density, csv_column(layer))?;
+    if let (Some(path), Some(density)) = (&a.csv, &density) {
+        write_grid_csv_column(path, density, csv_column(layer))?;
         outln!("wrote {}{}", path.display(), unknown_note(unknown));
     }
-    if let Some(path) = &a.npy {
-        write_grid_npy(path, &density)?;
+    if let (Some(path), Some(density)) = (&a.npy, &density) {
+        write_grid_npy(path, density)?;
         outln!("wrote {}{}", path.display(), unknown_note(unknown));
     }
     if let Some(dir) = &a.nav2_mask {
-        nav2(a, dir, &map, &density, bw, layer)?;
+        nav2(a, dir, &map, &spec, density.as_ref(), bw, layer)?;
     }
     Ok(())
 }
@@ -159,11 +170,14 @@ fn unknown_note(unknown: usize) -> String {
 
 /// Writes the Nav2 speed mask of `density` (a `layer` grid) into `dir`, and warns when the
 /// mask limits no cell.
+/// `spec` is the grid's cells; `density` the layer's grid over them (not needed, and `None`,
+/// for the hits layer, whose mask evaluates its own padded density).
 fn nav2(
     a: &ExportArgs,
     dir: &Path,
     map: &ObjectMap,
-    density: &DensityGrid,
+    spec: &GridSpec,
+    density: Option<&DensityGrid>,
     bw: Bandwidth,
     layer: Layer,
 ) -> Result<()> {
@@ -178,14 +192,14 @@ fn nav2(
     // unknown cells).
     let (p, what) = match layer {
         Layer::Hits => (
-            collision_probability(map, density.spec(), bw, a.robot_side)?,
+            collision_probability(map, spec, bw, a.robot_side)?,
             format!(
                 "p = the hits' probability mass in a {} m square",
                 show(a.robot_side)
             ),
         ),
         Layer::Presence => (
-            density.clone(),
+            density.context("the presence grid")?.clone(),
             format!(
                 "p = the presence probability of each cell, unknown cells {} (--unknown-percent; --robot-side does not apply)",
                 params.unknown_value()

@@ -170,13 +170,19 @@ fn grid_spec(
 /// The grid `args` describe over `map` (an explicit `--extent` first, then the map's own grid,
 /// then the stored points with a margin), filled with the exact windowed KDE.
 pub fn density(map: &ObjectMap, args: &GridArgs) -> Result<(DensityGrid, Bandwidth, String)> {
+    let (spec, bw, source) = hits_grid(map, args)?;
+    let grid = density_on(map, bw, &spec)?;
+    Ok((grid, bw, source))
+}
+
+/// The cells, bandwidth and its source that [`density`] evaluates, without evaluating them.
+pub fn hits_grid(map: &ObjectMap, args: &GridArgs) -> Result<(GridSpec, Bandwidth, String)> {
     if map.store().is_empty() {
         bail!("the map holds no observations: nothing to draw");
     }
     let (bw, source) = bandwidth(map, &args.bandwidth)?;
     let spec = grid_spec(map, map.store(), args, bw)?;
-    let grid = density_on(map, bw, &spec)?;
-    Ok((grid, bw, source))
+    Ok((spec, bw, source))
 }
 
 /// The paper's density of `map`'s stored points at bandwidth `bw` over the cells of `spec`

@@ -829,16 +829,15 @@ impl<R> BagStream<R> {
             if !bracketed && !forced && !front.glitched {
                 break;
             }
-            if !front.glitched && self.mount(&front.frame_id).is_none() {
+            let mount = self.mount(&front.frame_id);
+            if mount.is_none() && !front.glitched && !self.unmountable.contains(&front.frame_id) {
                 // Its frame has no mount yet: wait for one (a late /tf_static), for a while.
                 let newest = self.pending.back().map_or(t, |p| p.scan.stamp_s);
-                if !self.unmountable.contains(&front.frame_id) {
-                    if !forced && newest - t <= MAX_MOUNT_WAIT_S {
-                        break;
-                    }
-                    if !self.ended {
-                        self.unmountable.insert(front.frame_id.clone());
-                    }
+                if !forced && newest - t <= MAX_MOUNT_WAIT_S {
+                    break;
+                }
+                if !self.ended {
+                    self.unmountable.insert(front.frame_id.clone());
                 }
             }
             let Some(Pending {
@@ -852,7 +851,7 @@ impl<R> BagStream<R> {
             if !self.ended {
                 forced = false;
             }
-            let (mount, flipped) = self.mount(&frame_id).unwrap_or_else(|| {
+            let (mount, flipped) = mount.unwrap_or_else(|| {
                 *report.unmounted_frames.entry(frame_id.clone()).or_default() += 1;
                 (Pose2::identity(), false)
             });
