@@ -539,13 +539,15 @@ fn map_from_a_pedestrian_file() {
 fn map_from_a_scans_csv_with_a_grove() {
     let dir = scratch("map-csv");
     // Two scans of three beams (right, ahead, left) from (0,0) facing +x: a tree 2 m ahead,
-    // something 1 m to the left, a max-range reading to the right.
+    // something 1 m to the left, a max-range reading to the right; then a scan with nothing in
+    // range to the right and something too close to measure ahead (REP 117's +inf and -inf).
     let log = dir.join("scans.csv");
     std::fs::write(
         &log,
         "t,x,y,theta,angle_min,angle_increment,range_max,r0,r1,r2\n\
          0.0,0,0,0,-1.5707963,1.5707963,30,30,1.85,1.0\n\
          0.5,0,0,0,-1.5707963,1.5707963,30,nan,1.85,1.0\n\
+         0.6,0,0,0,-1.5707963,1.5707963,30,inf,-inf,1.0\n\
          0.7,0,0,0,-1.5707963,1.5707963,30,1.0\n",
     )
     .unwrap();
@@ -565,17 +567,17 @@ fn map_from_a_scans_csv_with_a_grove() {
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(stdout.contains("(csv)"), "{stdout}");
     assert!(
-        stdout.contains("dropped 2 (no return: 1 at or above max range, 0 infinite; invalid: 1 NaN, 0 zero, 0 below min)"),
+        stdout.contains("dropped 4 (no return: 1 at or above max range, 1 +inf; invalid: 1 NaN, 0 zero, 1 below min or -inf)"),
         "{stdout}"
     );
     assert!(
-        stdout.contains("2 hits on trees (structure), 2 out of structure"),
+        stdout.contains("2 hits on trees (structure), 3 out of structure"),
         "{stdout}"
     );
     assert!(stdout.contains("1 wrong range count"), "{stdout}");
     let stderr = String::from_utf8_lossy(&o.stderr);
     assert!(
-        stderr.contains("scans.csv:4: the header names 3 ranges"),
+        stderr.contains("scans.csv:5: the header names 3 ranges"),
         "{stderr}"
     );
 
@@ -600,7 +602,7 @@ fn map_from_a_scans_csv_with_a_grove() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let stdout = String::from_utf8_lossy(&o.stdout);
     assert!(
-        stdout.contains("2 hits on trees (structure), 2 out of structure"),
+        stdout.contains("2 hits on trees (structure), 3 out of structure"),
         "{stdout}"
     );
     let o = grovemap(&["info", out2.to_str().unwrap()]);

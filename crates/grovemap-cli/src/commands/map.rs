@@ -862,7 +862,7 @@ fn summary<R>(
         );
         let d = &t.dropped;
         outln!(
-            "returns: {} valid; dropped {} (no return: {} at or above max range, {} infinite; invalid: {} NaN, {} zero, {} below min)",
+            "returns: {} valid; dropped {} (no return: {} at or above max range, {} +inf; invalid: {} NaN, {} zero, {} below min or -inf)",
             t.valid_returns,
             d.total(),
             d.at_or_above_max,

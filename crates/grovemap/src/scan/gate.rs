@@ -43,11 +43,12 @@ mod sealed {
 pub enum DropReason {
     /// The range is NaN (many drivers' "no return").
     NaN,
-    /// The range is infinite (ROS REP 117's "nothing within range", or a sensor fault).
+    /// The range is `+inf` (ROS REP 117's "no object within range").
     Infinite,
     /// The range is exactly zero (a common "invalid" code).
     Zero,
-    /// The range is below the sensor's minimum range (including negative ranges).
+    /// The range is below the sensor's minimum range: negative ranges, and `-inf` (ROS REP
+    /// 117's "an object too close to measure").
     BelowMin,
     /// The range is at or above the sensor's maximum range (a max-range reading is not a hit).
     AtOrAboveMax,
@@ -69,11 +70,11 @@ impl DropReason {
 pub struct DropCounts {
     /// Ranges that were NaN.
     pub nan: usize,
-    /// Ranges that were infinite.
+    /// Ranges that were `+inf` (no object within range).
     pub infinite: usize,
     /// Ranges that were exactly zero.
     pub zero: usize,
-    /// Ranges below the minimum range.
+    /// Ranges below the minimum range, including negative ones and `-inf` (too close).
     pub below_min: usize,
     /// Ranges at or above the maximum range.
     pub at_or_above_max: usize,
@@ -122,7 +123,7 @@ pub(crate) fn gate(
     }
     Err(if range_m.is_nan() {
         DropReason::NaN
-    } else if range_m.is_infinite() {
+    } else if range_m == Real::INFINITY {
         DropReason::Infinite
     } else if range_m == 0.0 {
         DropReason::Zero
@@ -144,7 +145,8 @@ mod tests {
         assert_eq!(gate(0.1, lo, hi), Ok(0.1));
         assert_eq!(gate(Real::NAN, lo, hi), Err(DropReason::NaN));
         assert_eq!(gate(Real::INFINITY, lo, hi), Err(DropReason::Infinite));
-        assert_eq!(gate(Real::NEG_INFINITY, lo, hi), Err(DropReason::Infinite));
+        // REP 117: -inf is an object too close to measure, not "nothing within range".
+        assert_eq!(gate(Real::NEG_INFINITY, lo, hi), Err(DropReason::BelowMin));
         assert_eq!(gate(0.0, lo, hi), Err(DropReason::Zero));
         assert_eq!(gate(-0.0, lo, hi), Err(DropReason::Zero));
         assert_eq!(gate(0.05, lo, hi), Err(DropReason::BelowMin));

@@ -372,7 +372,7 @@ impl ScanGeometry {
             let end = match gate(r, lo, hi) {
                 Ok(d) => d,
                 Err(DropReason::AtOrAboveMax) => hi,
-                Err(DropReason::Infinite) if r > 0.0 => hi,
+                Err(DropReason::Infinite) => hi,
                 Err(DropReason::NaN) if nan_is_no_return => hi,
                 Err(_) => continue,
             };
