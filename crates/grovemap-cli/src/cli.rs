@@ -643,6 +643,7 @@ pub struct InfoArgs {
 /// `grovemap query`.
 #[derive(Debug, Args)]
 #[command(group(ArgGroup::new("input").required(true).args(["points", "map", "map_file"])))]
+#[command(group(ArgGroup::new("asked").required(true).multiple(true).args(["at", "queries", "rect"])))]
 pub struct QueryArgs {
     /// The map file to query, as in `info`, `render` and `export` (the same as --map).
     #[arg(value_name = "MAP", conflicts_with_all = ["quota", "alpha", "half_life_s", "seed", "period"])]

@@ -807,3 +807,17 @@ fn slam_warns_that_bag_options_are_ignored_for_a_text_log() {
         "{stderr}"
     );
 }
+
+#[test]
+fn query_with_nothing_to_ask_is_refused() {
+    // It used to load the map, print the bandwidth and exit 0 with nothing on stdout.
+    let dir = scratch("query-nothing");
+    let pts = dir.join("p.csv");
+    std::fs::write(&pts, "x,y\n1,1\n2,2\n1.5,1.2\n").unwrap();
+    refused(
+        &["query", "--points", s(&pts)],
+        &["--at", "--queries", "--rect"],
+    );
+    let out = grovemap_ok(&["query", "--points", s(&pts), "--rect", "0,0,3,3"]);
+    assert!(out.starts_with("x0,y0,x1,y1,probability\n"), "{out}");
+}
