@@ -821,3 +821,19 @@ fn query_with_nothing_to_ask_is_refused() {
     let out = grovemap_ok(&["query", "--points", s(&pts), "--rect", "0,0,3,3"]);
     assert!(out.starts_with("x0,y0,x1,y1,probability\n"), "{out}");
 }
+
+#[test]
+fn demo_and_soak_of_no_observations_are_refused() {
+    // demo --observations 0 wrote an empty map and a blank picture, exit 0.
+    let dir = scratch("zero-observations");
+    let out = dir.join("demo");
+    refused(
+        &["demo", "--observations", "0", "--out", s(&out)],
+        &["--observations must be at least 1"],
+    );
+    assert!(!out.exists(), "demo wrote {}", out.display());
+    refused(
+        &["soak", "--observations", "0"],
+        &["--observations must be at least 1"],
+    );
+}

@@ -106,6 +106,10 @@ impl Orchard {
 
 pub fn run(a: &DemoArgs) -> Result<()> {
     anyhow::ensure!(a.per_period > 0, "--per-period must be at least 1");
+    anyhow::ensure!(
+        a.observations > 0,
+        "--observations must be at least 1 (a map of no observations has no density)"
+    );
     let bandwidth = parse::bandwidth(&a.bandwidth)?;
     let store = parse::store(&a.store, 2.0)?;
     // The picture's grid, checked before the stream (clap has checked --resolution > 0).

@@ -28,6 +28,7 @@ pub fn run(a: &SoakArgs) -> Result<()> {
         a.per_period > 0 && a.query_every > 0,
         "--per-period and --query-every must be positive"
     );
+    anyhow::ensure!(a.observations > 0, "--observations must be at least 1");
     let mut store = ObservationStore::builder()
         .quota(a.quota)
         .seed(a.seed)
