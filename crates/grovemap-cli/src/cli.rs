@@ -794,6 +794,12 @@ pub struct RenderArgs {
     /// Title above the map.
     #[arg(long, default_value = "")]
     pub title: String,
+    /// The top of the colour scale: a value in the layer's units, or "Q%", the Q-th
+    /// percentile of the cells shown (nearest rank; unknown cells left out), e.g. "99%" when
+    /// a few peaks (a worker standing still) wash out the rest. Cells above it get the top
+    /// colour and the colour bar names the peak [default: the peak of the cells shown].
+    #[arg(long, value_name = "VALUE|Q%", allow_hyphen_values = true)]
+    pub color_max: Option<String>,
     /// Zoom window "X0,Y0,X1,Y1" in metres (refused outside the picture's grid; a warning if it
     /// holds no stored observation).
     #[arg(long, value_name = "X0,Y0,X1,Y1", allow_hyphen_values = true, value_parser = crate::parse::window_arg)]

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{grovemap, grovemap_ok, refused, scratch_dir};
+use common::{assert_picture, grovemap, grovemap_ok, refused, scratch_dir};
 use std::path::{Path, PathBuf};
 
 fn scratch(name: &str) -> PathBuf {
@@ -835,5 +835,53 @@ fn demo_and_soak_of_no_observations_are_refused() {
     refused(
         &["soak", "--observations", "0"],
         &["--observations must be at least 1"],
+    );
+}
+
+#[test]
+fn render_color_max_saturates_the_peaks() {
+    let dir = scratch("color-max");
+    let map = demo_map(&dir);
+    let (plain, top) = (dir.join("plain.png"), dir.join("top.png"));
+    grovemap_ok(&["render", s(&map), "--out", s(&plain), "--width", "400"]);
+    let out = grovemap_ok(&[
+        "render",
+        s(&map),
+        "--out",
+        s(&top),
+        "--width",
+        "400",
+        "--color-max",
+        "99.9%",
+    ]);
+    assert!(out.contains("colour scale 0 to "), "{out}");
+    assert!(
+        out.contains(" of the cells shown above it, in the top colour"),
+        "{out}"
+    );
+    assert_picture(&top, 300);
+    assert_ne!(std::fs::read(&plain).unwrap(), std::fs::read(&top).unwrap());
+    // A typo is named before the map is read (here there is none).
+    refused(
+        &[
+            "render",
+            s(&dir.join("missing.grovemap")),
+            "--out",
+            s(&top),
+            "--color-max",
+            "99",
+        ],
+        &[],
+    );
+    refused(
+        &[
+            "render",
+            s(&dir.join("missing.grovemap")),
+            "--out",
+            s(&top),
+            "--color-max",
+            "-1%",
+        ],
+        &["--color-max -1%: a percentile is a number above 0"],
     );
 }

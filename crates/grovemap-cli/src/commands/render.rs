@@ -29,6 +29,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             a.out.display()
         );
     }
+    let color_top = a.color_max.as_deref().map(ColorTop::parse).transpose()?;
     let map = super::load_map(&a.map)?;
     let trajectory: Vec<grovemap::Point2> = match &a.trajectory {
         Some(t) => read_points_csv(t)?
@@ -162,6 +163,11 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         }
         options.zoom = Some(zoom);
     }
+    let top = match (&a.color_max, color_top) {
+        (Some(arg), Some(t)) => Some(t.resolve(arg, &density, options.zoom.as_ref())?),
+        _ => None,
+    };
+    options.vmax = top.map(|(v, _)| v);
     render_heatmap(&a.out, &density, &options)?;
     let spec = density.spec();
     outln!(
@@ -181,12 +187,85 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             .fold(0.0, f64::max),
         layer.unit()
     );
+    if let Some((v, above)) = top {
+        outln!(
+            "colour scale 0 to {v:.4} {}: {above} of the cells shown above it, in the top colour",
+            layer.unit()
+        );
+    }
     if !options.trees.is_empty() {
         outln!("drew {} trees from {trees_from}", options.trees.len());
     }
     Ok(())
 }
 
+/// What `--color-max` asks for: the top of the colour scale as a value, or as a percentile
+/// of the cells shown.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ColorTop {
+    Value(f64),
+    Percentile(f64),
+}
+
+impl ColorTop {
+    /// Checked before the map is loaded: a typo costs nothing.
+    fn parse(arg: &str) -> Result<Self> {
+        match arg.trim().strip_suffix('%') {
+            Some(q) => match q.trim().parse::<f64>() {
+                Ok(q) if q > 0.0 && q <= 100.0 => Ok(Self::Percentile(q)),
+                _ => bail!(
+                    "--color-max {arg}: a percentile is a number above 0 and at most 100, then %"
+                ),
+            },
+            None => match arg.trim().parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 => Ok(Self::Value(v)),
+                _ => {
+                    bail!("--color-max {arg}: expected a positive number or a percentile like 99%")
+                }
+            },
+        }
+    }
+
+    /// The top of the scale over the cells shown (inside `zoom`, if any; NaN cells left out),
+    /// and how many of them lie above it. A percentile is the nearest rank: the smallest cell
+    /// value with at least Q % of the cells at or below it.
+    fn resolve(
+        self,
+        arg: &str,
+        grid: &grovemap::kde::DensityGrid,
+        zoom: Option<&grovemap::Rect>,
+    ) -> Result<(f64, usize)> {
+        let spec = grid.spec();
+        let mut shown: Vec<f64> = Vec::new();
+        for j in 0..spec.height() {
+            for i in 0..spec.width() {
+                let v = grid.values()[j * spec.width() + i];
+                if !v.is_nan() && zoom.is_none_or(|z| z.contains(spec.cell_center(i, j))) {
+                    shown.push(v);
+                }
+            }
+        }
+        let top = match self {
+            Self::Value(v) => v,
+            Self::Percentile(q) => {
+                if shown.is_empty() {
+                    bail!("--color-max {arg}: no known cell is shown to take a percentile of");
+                }
+                shown.sort_by(f64::total_cmp);
+                let rank = ((q / 100.0) * shown.len() as f64).ceil() as usize;
+                let v = shown[rank.clamp(1, shown.len()) - 1];
+                if v <= 0.0 {
+                    bail!(
+                        "--color-max {arg}: that percentile of the {} cells shown is 0 (most of the picture is empty): take a higher percentile, or a value",
+                        shown.len()
+                    );
+                }
+                v
+            }
+        };
+        Ok((top, shown.iter().filter(|&&v| v > top).count()))
+    }
+}
 /// The bounding box of the map's stored observations, as `X0,Y0,X1,Y1`.
 fn describe_extent(map: &grovemap::ObjectMap) -> String {
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
@@ -200,5 +279,54 @@ fn describe_extent(map: &grovemap::ObjectMap) -> String {
         "no place".to_owned()
     } else {
         format!("{x0:.2},{y0:.2},{x1:.2},{y1:.2}")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::ColorTop;
+    use grovemap::kde::{DensityGrid, GridSpec};
+    use grovemap::{Point2, Rect};
+
+    /// 10 x 10 cells of 1 m holding 1, 2, ..., 100 row by row; cell 100 (the last) is NaN.
+    fn grid() -> DensityGrid {
+        let spec = GridSpec::new(Point2::origin(), 1.0, 10, 10).unwrap();
+        let mut v: Vec<f64> = (1..=100).map(f64::from).collect();
+        v[99] = f64::NAN;
+        DensityGrid::from_values(spec, v).unwrap()
+    }
+
+    #[test]
+    fn color_tops_parse_and_bad_ones_are_named() {
+        assert_eq!(ColorTop::parse("0.5").unwrap(), ColorTop::Value(0.5));
+        assert_eq!(
+            ColorTop::parse(" 99 % ").unwrap(),
+            ColorTop::Percentile(99.0)
+        );
+        for bad in ["0", "-1", "nan", "inf", "0%", "101%", "x%", "%", ""] {
+            let e = ColorTop::parse(bad).unwrap_err().to_string();
+            assert!(e.starts_with(&format!("--color-max {bad}:")), "{e}");
+        }
+    }
+
+    #[test]
+    fn percentiles_are_nearest_rank_over_the_known_cells_shown() {
+        let g = grid();
+        // 99 known cells 1..=99: the 50th percentile is rank ceil(49.5) = 50, value 50.
+        let top = |t: ColorTop, z: Option<&Rect>| t.resolve("t", &g, z).unwrap();
+        assert_eq!(top(ColorTop::Percentile(50.0), None), (50.0, 49));
+        assert_eq!(top(ColorTop::Percentile(100.0), None), (99.0, 0));
+        assert_eq!(top(ColorTop::Percentile(1e-9), None), (1.0, 98));
+        assert_eq!(top(ColorTop::Value(90.5), None), (90.5, 9));
+        // The bottom row only (cells 1..=10, centres at y = 0.5).
+        let z = Rect::new(Point2::new(0.0, 0.0), Point2::new(10.0, 1.0)).unwrap();
+        assert_eq!(top(ColorTop::Percentile(90.0), Some(&z)), (9.0, 1));
+        // All-zero cells have no positive percentile.
+        let zeros = DensityGrid::from_values(*g.spec(), vec![0.0; 100]).unwrap();
+        let e = ColorTop::Percentile(99.0)
+            .resolve("99%", &zeros, None)
+            .unwrap_err();
+        assert!(e.to_string().contains("is 0"), "{e}");
     }
 }
