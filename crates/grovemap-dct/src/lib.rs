@@ -353,8 +353,9 @@ fn discard(plans: Vec<Dct2d>) {
 }
 
 impl Drop for Dct2d {
-    /// Keeps the plan's tables and buffers for the next plan of its shape ([`PLANS`]); the
-    /// oldest kept plan gives way. A plan without buffers (one being discarded) is not kept.
+    /// Keeps the plan's tables and buffers for the next plan of its shape (in the process-wide
+    /// cache of plans); the oldest kept plan gives way. A plan without buffers (one being
+    /// discarded) is not kept.
     fn drop(&mut self) {
         if self.work.is_empty() {
             return;
