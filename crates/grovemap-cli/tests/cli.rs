@@ -864,13 +864,39 @@ fn simulate_trial_writes_the_report_series_and_figures() {
     assert!(stdout.contains("collisions: "), "{stdout}");
     for f in [
         "report.json",
+        "timing.json",
         "series.csv",
         "fig11_speed.png",
         "fig10_map.png",
+        "fig12_timing.png",
         "trial.grovemap",
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // Fig. 12 of the trial, as in the paper: Algorithm 2 timed as the probability and the
+    // controller, per 10 s of simulated time, with the store's size.
+    let timing: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("timing.json")).unwrap()).unwrap();
+    let stages: Vec<&str> = timing["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s["stage"].as_str().unwrap())
+        .collect();
+    assert!(stages.contains(&"probability computation"), "{stages:?}");
+    assert!(stages.contains(&"controller"), "{stages:?}");
+    assert_eq!(timing["scans"], 150);
+    let series = &timing["series"];
+    let bins = series["t_s"].as_array().unwrap().len();
+    assert_eq!(bins, 2, "{series}"); // 15 s in bins of 10 s: the last one short
+    for key in ["probability_ms", "controller_ms", "stored"] {
+        assert_eq!(series[key].as_array().unwrap().len(), bins, "{key}");
+    }
+    assert!(
+        series["controller_ms"][0].as_f64().unwrap() > 0.0,
+        "{series}"
+    );
+    assert!(stdout.contains("controller "), "{stdout}");
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
     assert_eq!(report["parameters"]["seed"], 2018);

@@ -644,6 +644,9 @@ fn defect_15_16_timing_includes_looks_and_reports_read_well() {
         .collect();
     assert!(stages.contains(&"look recording"), "{stages:?}");
     assert!(r["series"]["look_recording_ms"].is_array());
+    // An open-loop run drives no controller: no column for it.
+    assert!(!stages.contains(&"controller"), "{stages:?}");
+    assert!(r["series"].get("controller_ms").is_none());
     assert!(stdout(&o).contains("look recording"));
 
     let out = scratch("workers-one-lap");

@@ -47,6 +47,10 @@ pub enum Stage {
     /// The object probability in a square ahead of the robot from the bounded store (what the
     /// cautious behaviour of Section 5 asks every cycle).
     Probability,
+    /// The rest of Algorithm 2 once the probability is known: path following, the impedance
+    /// obstacle avoidance and eq. (3) (the closed-loop trial only; zero in the open-loop
+    /// mapping runs, which drive no controller).
+    Control,
     /// Recording the observation effort ("looks") along the free part of every beam, when the
     /// run records looks ([`MappingConfig::looks_quota`]); beyond the paper's Fig. 12, and
     /// zero without looks.
@@ -54,7 +58,7 @@ pub enum Stage {
 }
 
 /// The number of timed stages ([`Stage::ALL`]).
-pub const STAGES: usize = 5;
+pub const STAGES: usize = 6;
 
 impl Stage {
     /// All stages: Fig. 12's order, then look recording.
@@ -63,6 +67,7 @@ impl Stage {
         Stage::Slam,
         Stage::Subsampling,
         Stage::Probability,
+        Stage::Control,
         Stage::Looks,
     ];
 
@@ -73,6 +78,7 @@ impl Stage {
             Stage::Slam => "SLAM",
             Stage::Subsampling => "subsampling",
             Stage::Probability => "probability computation",
+            Stage::Control => "controller",
             Stage::Looks => "look recording",
         }
     }
@@ -301,8 +307,25 @@ impl MappingRun {
     /// The same run timed with `clock`, a monotonic clock in seconds (the caller's: the
     /// library reads none).
     pub fn with_clock(mut self, clock: impl FnMut() -> Real + 'static) -> Self {
-        self.clock = Box::new(clock);
+        self.set_clock(clock);
         self
+    }
+
+    /// Times the run with `clock` from now on (see [`MappingRun::with_clock`]).
+    pub(crate) fn set_clock(&mut self, clock: impl FnMut() -> Real + 'static) {
+        self.clock = Box::new(clock);
+    }
+
+    /// The caller's clock now, seconds (0 without one).
+    pub(crate) fn now(&mut self) -> Real {
+        (self.clock)()
+    }
+
+    /// Adds `seconds` of run time to `stage` for the scan being processed (between
+    /// [`MappingRun::map_frame`] and [`MappingRun::end_frame`]).
+    pub(crate) fn add_stage_time(&mut self, stage: Stage, seconds: Real) {
+        self.totals_s[stage.index()] += seconds;
+        self.bin.0[stage.index()] += seconds;
     }
 
     /// Processes the next scan; `false` once the run is over (nothing was done).
@@ -324,6 +347,15 @@ impl MappingRun {
     /// pose and the store update; with `query`, the per-scan probability query. Returns the
     /// SLAM pose. The scan's out-of-structure hits stay in [`MappingRun::objects`].
     pub(crate) fn process_frame(&mut self, frame: &SimFrame, query: bool) -> Result<Pose2> {
+        let pose = self.map_frame(frame, query)?;
+        self.end_frame(frame, pose);
+        Ok(pose)
+    }
+
+    /// [`MappingRun::process_frame`]'s mapping work on one scan, timed; the scan is counted,
+    /// and the bins closed, by [`MappingRun::end_frame`] (a caller may time more stages of
+    /// the same scan in between).
+    pub(crate) fn map_frame(&mut self, frame: &SimFrame, query: bool) -> Result<Pose2> {
         let geometry = self.sim.laser().geometry();
         let dt = self.sim.laser().period_s();
         let mut lap = [0.0; STAGES];
@@ -389,7 +421,8 @@ impl MappingRun {
         if query && let Some(rect) = Rect::around(ahead, half, half) {
             self.probability_sum += Kde::new(&self.bounded, self.query_bw).probability_in(&rect);
         }
-        let t6 = (self.clock)();
+        // Without the query (the trial, which asks Algorithm 2's own) nothing is timed here.
+        let t6 = if query { (self.clock)() } else { t5 };
         lap[Stage::Probability.index()] += t6 - t5;
         // Observation effort (beyond the paper; timed as its own stage).
         if let Some(l) = &mut self.looks {
@@ -402,6 +435,13 @@ impl MappingRun {
             self.totals_s[k] += v;
             self.bin.0[k] += v;
         }
+        Ok(pose)
+    }
+
+    /// Ends the scan [`MappingRun::map_frame`] processed (at SLAM pose `pose`): counts it,
+    /// keeps its paths and the agents' presence, closes a timing bin and takes a snapshot when
+    /// due.
+    pub(crate) fn end_frame(&mut self, frame: &SimFrame, pose: Pose2) {
         self.bin.1 += 1;
         self.frames += 1;
         match &mut self.last_frame {
@@ -447,7 +487,6 @@ impl MappingRun {
         {
             self.snapshot();
         }
-        Ok(pose)
     }
 
     /// The simulation, to drive it from outside (the closed-loop trial).
@@ -460,7 +499,7 @@ impl MappingRun {
         self.scan.objects()
     }
 
-    fn close_bin(&mut self) {
+    pub(crate) fn close_bin(&mut self) {
         let (sums, n) = self.bin;
         if n == 0 {
             return;

@@ -57,13 +57,16 @@
 
 use std::collections::BTreeMap;
 
-use grovemap::nav::{CautiousController, Command, Footprint, LaserHits, NavConfig, Path, Twist};
+use grovemap::nav::{
+    CautiousController, Command, Footprint, LaserHits, NavConfig, Path, Twist,
+    collision_probability,
+};
 use grovemap::{Bandwidth, Kde, Point2, Pose2, Real, Vector2};
 use rand::rngs::Xoshiro256PlusPlus;
 
 use crate::agents::{Route, Stop};
 use crate::error::{Result, SimError, non_negative, positive};
-use crate::experiment::{MappingConfig, MappingRun};
+use crate::experiment::{MappingConfig, MappingRun, Stage};
 use crate::path::ReferencePath;
 use crate::raycast::Circle;
 use crate::scenario::{ObstacleConfig, PathConfig, Scenario};
@@ -730,6 +733,15 @@ impl TrialRun {
         })
     }
 
+    /// The same trial timed with `clock`, a monotonic clock in seconds (see
+    /// [`MappingRun::with_clock`]): the mapping stages of every scan, and Algorithm 2's
+    /// probability computation and controller (Fig. 12, [`MappingRun::timing_bins`] of
+    /// [`TrialRun::mapping`]).
+    pub fn with_clock(mut self, clock: impl FnMut() -> Real + 'static) -> Self {
+        self.mapping.set_clock(clock);
+        self
+    }
+
     /// One control period: physics steps under the last command (the person moving, contacts
     /// scored at every step) up to the next scan, then the Fig. 4 chain on that scan and a new
     /// command. `false` once the duration is over (nothing was done).
@@ -737,6 +749,7 @@ impl TrialRun {
     /// Errors: a SLAM, classification or controller failure (a non-finite pose).
     pub fn step(&mut self) -> Result<bool> {
         if self.mapping.simulation().finished() {
+            self.mapping.close_bin();
             return Ok(false);
         }
         let frame = loop {
@@ -760,11 +773,10 @@ impl TrialRun {
             }
         };
         self.person_path.push(self.person.position());
-        let slam_pose = self.mapping.process_frame(&frame, false)?;
+        let slam_pose = self.mapping.map_frame(&frame, false)?;
         self.hits.clear();
         self.hits
             .extend(self.mapping.objects().iter().map(|o| o.position));
-        let kde = Kde::new(self.mapping.bounded(), self.bandwidth);
         // The velocity the robot knows: the wheel odometry's over the last scan period.
         let period = frame.t_s - self.last_scan_t_s;
         self.last_scan_t_s = frame.t_s;
@@ -774,14 +786,23 @@ impl TrialRun {
         } else {
             Twist::ZERO
         };
-        let cmd: Command = self.controller.step(
+        // Algorithm 2, timed in two parts as in Fig. 12: the probability, then the controller.
+        let t0 = self.mapping.now();
+        let nav = *self.controller.config();
+        let kde = Kde::new(self.mapping.bounded(), self.bandwidth);
+        let p = collision_probability(&kde, &slam_pose, &nav.area, nav.estimator, &mut self.rng)?;
+        let t1 = self.mapping.now();
+        let cmd: Command = self.controller.step_with_probability(
             &slam_pose,
             twist,
             &self.path,
             LaserHits::World(&self.hits),
-            &kde,
-            &mut self.rng,
+            p,
         )?;
+        let t2 = self.mapping.now();
+        self.mapping.add_stage_time(Stage::Probability, t1 - t0);
+        self.mapping.add_stage_time(Stage::Control, t2 - t1);
+        self.mapping.end_frame(&frame, slam_pose);
         self.command = (cmd.v_mps, cmd.w_radps);
         let state = self.mapping.simulation().robot_state();
         self.samples.push(TrialSample {

@@ -221,3 +221,53 @@ fn a_trial_with_a_recorded_pedestrian_runs_and_the_person_crosses() {
     assert!(lo < crossing.y && hi > crossing.y, "{lo}..{hi}");
     assert_eq!(run.summary().collisions, 0);
 }
+
+#[test]
+fn a_timed_trial_times_every_stage_of_fig_12_once_per_scan() {
+    // A clock that moves 1 ms per reading: every timed interval is then exactly 1 ms, so each
+    // stage's total counts the intervals it was given. Per scan: SLAM twice (prediction,
+    // update), classification twice, subsampling, probability and controller once each, and
+    // the looks once.
+    use grovemap_sim::experiment::Stage;
+    use std::cell::Cell;
+    use std::rc::Rc;
+    let mut config = TrialConfig::paper();
+    config.duration_s = 12.0;
+    let ticks = Rc::new(Cell::new(0u64));
+    let t = ticks.clone();
+    let mut run = TrialRun::new(&config, None).unwrap().with_clock(move || {
+        t.set(t.get() + 1);
+        t.get() as f64 * 1e-3
+    });
+    while run.step().unwrap() {}
+    let m = run.mapping();
+    let scans = m.frames() as f64;
+    assert_eq!(m.frames(), 120);
+    let per_scan =
+        |s: Stage| m.stage_totals_s()[Stage::ALL.iter().position(|&x| x == s).unwrap()] / scans;
+    for (stage, intervals) in [
+        (Stage::Slam, 2.0),
+        (Stage::Classification, 2.0),
+        (Stage::Subsampling, 1.0),
+        (Stage::Probability, 1.0),
+        (Stage::Control, 1.0),
+        (Stage::Looks, 1.0),
+    ] {
+        assert!(
+            (per_scan(stage) - intervals * 1e-3).abs() < 1e-9,
+            "{stage:?}: {}",
+            per_scan(stage)
+        );
+    }
+    // Bins of 10 s, the last one short and closed when the run ends; every scan in one.
+    let bins = m.timing_bins();
+    assert_eq!(bins.len(), 2);
+    assert_eq!(bins.iter().map(|b| b.frames).sum::<u64>(), 120);
+    for b in bins {
+        let control = b.mean_ms[Stage::ALL
+            .iter()
+            .position(|&x| x == Stage::Control)
+            .unwrap()];
+        assert!((control - 1.0).abs() < 1e-9, "{b:?}");
+    }
+}

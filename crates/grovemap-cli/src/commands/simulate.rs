@@ -490,9 +490,7 @@ fn new_run(scenario: &Scenario, config: &MappingConfig) -> Result<MappingRun> {
 fn timing_fields(run: &MappingRun, wall_s: f64) -> Vec<(&'static str, J)> {
     let totals = run.stage_totals_s();
     let frames = run.frames().max(1) as f64;
-    let stages = Stage::ALL
-        .iter()
-        .enumerate()
+    let stages = shown_stages(run)
         .map(|(i, s)| {
             J::O(vec![
                 ("stage", J::S(s.name().to_owned())),
@@ -502,51 +500,46 @@ fn timing_fields(run: &MappingRun, wall_s: f64) -> Vec<(&'static str, J)> {
         })
         .collect();
     let bins = run.timing_bins();
+    let mut series = vec![
+        ("t_s", J::A(bins.iter().map(|b| J::N(b.t_s)).collect())),
+        (
+            "stored",
+            J::A(bins.iter().map(|b| J::I(b.stored as u64)).collect()),
+        ),
+    ];
+    series.extend(shown_stages(run).map(|(i, s)| {
+        let key = match s {
+            Stage::Classification => "classification_ms",
+            Stage::Slam => "slam_ms",
+            Stage::Subsampling => "subsampling_ms",
+            Stage::Probability => "probability_ms",
+            Stage::Control => "controller_ms",
+            Stage::Looks => "look_recording_ms",
+        };
+        (key, J::A(bins.iter().map(|b| J::N(b.mean_ms[i])).collect()))
+    }));
     vec![
         ("wall_s", J::N(wall_s)),
         ("scans", J::I(run.frames())),
         ("simulated_s", J::N(run.time_s())),
         ("stages", J::A(stages)),
-        (
-            "series",
-            J::O(vec![
-                ("t_s", J::A(bins.iter().map(|b| J::N(b.t_s)).collect())),
-                (
-                    "stored",
-                    J::A(bins.iter().map(|b| J::I(b.stored as u64)).collect()),
-                ),
-                (
-                    "classification_ms",
-                    J::A(bins.iter().map(|b| J::N(b.mean_ms[0])).collect()),
-                ),
-                (
-                    "slam_ms",
-                    J::A(bins.iter().map(|b| J::N(b.mean_ms[1])).collect()),
-                ),
-                (
-                    "subsampling_ms",
-                    J::A(bins.iter().map(|b| J::N(b.mean_ms[2])).collect()),
-                ),
-                (
-                    "probability_ms",
-                    J::A(bins.iter().map(|b| J::N(b.mean_ms[3])).collect()),
-                ),
-                (
-                    "look_recording_ms",
-                    J::A(bins.iter().map(|b| J::N(b.mean_ms[4])).collect()),
-                ),
-            ]),
-        ),
+        ("series", J::O(series)),
     ]
+}
+
+/// The stages a run has: look recording only with looks, the controller only in the
+/// closed-loop trial (elsewhere they are zero throughout, and get no line or column).
+fn shown_stages(run: &MappingRun) -> impl Iterator<Item = (usize, &'static Stage)> + '_ {
+    Stage::ALL.iter().enumerate().filter(|&(i, s)| match s {
+        Stage::Looks => run.looks().is_some(),
+        Stage::Control => run.stage_totals_s()[i] > 0.0,
+        _ => true,
+    })
 }
 
 fn timing_png(path: &Path, run: &MappingRun, title: &str) -> Result<()> {
     let bins = run.timing_bins();
-    let series = Stage::ALL
-        .iter()
-        .enumerate()
-        // Without looks their stage is zero throughout: no line for it.
-        .filter(|&(i, _)| run.looks().is_some() || Stage::ALL[i] != Stage::Looks)
+    let series = shown_stages(run)
         .map(|(i, s)| Series {
             label: s.name().to_owned(),
             points: bins.iter().map(|b| (b.t_s, b.mean_ms[i])).collect(),
@@ -569,10 +562,7 @@ fn timing_png(path: &Path, run: &MappingRun, title: &str) -> Result<()> {
 fn stage_line(run: &MappingRun, wall_s: f64) -> String {
     let totals = run.stage_totals_s();
     let frames = run.frames().max(1) as f64;
-    let parts: Vec<String> = Stage::ALL
-        .iter()
-        .enumerate()
-        .filter(|&(i, _)| run.looks().is_some() || Stage::ALL[i] != Stage::Looks)
+    let parts: Vec<String> = shown_stages(run)
         .map(|(i, s)| format!("{} {:.3} ms", s.name(), 1e3 * totals[i] / frames))
         .collect();
     let timed_s: f64 = totals.iter().sum();
@@ -1466,7 +1456,9 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         ]),
     };
     let _out_dir = crate::commands::create_out_dir(&a.out)?;
-    let mut run = TrialRun::new(&config, recorded)?;
+    let epoch = Instant::now();
+    let mut run =
+        TrialRun::new(&config, recorded)?.with_clock(move || epoch.elapsed().as_secs_f64());
     let inputs: Vec<&Path> = a.pedestrians.as_deref().into_iter().collect();
     let mut bag = a
         .bag
@@ -1652,6 +1644,7 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
                     "series.csv",
                     "fig11_speed.png",
                     "fig10_map.png",
+                    "fig12_timing.png",
                     "trial.grovemap",
                 ]
                 .iter()
@@ -1661,9 +1654,23 @@ fn trial(a: &SimulateTrialArgs) -> Result<()> {
         ),
     ]);
     write_json(&out.join("report.json"), &report)?;
-    write_timing(out, vec![("wall_s", J::N(wall_s))])?;
+    write_timing(out, timing_fields(run.mapping(), wall_s))?;
+    timing_png(
+        &out.join("fig12_timing.png"),
+        run.mapping(),
+        &format!(
+            "Fig. 12: run time per stage (bounded store C = {}, full after {})",
+            config.mapping.quota,
+            run.mapping()
+                .timing_bins()
+                .iter()
+                .find(|b| b.stored >= config.mapping.quota)
+                .map_or("never".to_owned(), |b| format!("{:.0} s", b.t_s))
+        ),
+    )?;
+    outln!("{}", stage_line(run.mapping(), wall_s));
     outln!(
-        "wrote report.json, timing.json, series.csv, fig11_speed.png, fig10_map.png and trial.grovemap to {}",
+        "wrote report.json, timing.json, series.csv, fig11_speed.png, fig10_map.png, fig12_timing.png and trial.grovemap to {}",
         out.display()
     );
     Ok(())

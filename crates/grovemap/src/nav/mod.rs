@@ -288,16 +288,48 @@ impl CautiousController {
         kde: &Kde<'_>,
         rng: &mut impl Rng,
     ) -> Result<Command> {
-        for (what, value) in [
-            ("measured linear speed", twist.v_mps),
-            ("measured angular speed", twist.w_radps),
-        ] {
-            if !value.is_finite() {
-                return Err(crate::Error::NonFinite { what, value });
-            }
-        }
+        check_twist(twist)?;
         let cfg = self.config;
         let p = collision_probability(kde, pose, &cfg.area, cfg.estimator, rng)?;
+        self.step_with_probability(pose, twist, path, hits, p)
+    }
+
+    /// Steps 5 to 7 of Algorithm 2 with the collision probability `p` already computed (steps
+    /// 2 to 4, [`collision_probability`] over [`NavConfig::area`]): what
+    /// [`CautiousController::step`] does after its density queries, for a caller that times
+    /// or computes them apart (the simulated trial's Fig. 12).
+    ///
+    /// ```
+    /// use grovemap::nav::{CautiousController, LaserHits, NavConfig, Path, Twist};
+    /// use grovemap::{Point2, Pose2};
+    /// let path = Path::open(vec![Point2::new(0.0, 0.0), Point2::new(10.0, 0.0)])?;
+    /// let mut c = CautiousController::new(NavConfig::default())?;
+    /// let pose = Pose2::new(0.0, 0.0, 0.0);
+    /// let free = c.step_with_probability(&pose, Twist::ZERO, &path, LaserHits::None, 0.0)?;
+    /// c.reset();
+    /// let busy = c.step_with_probability(&pose, Twist::ZERO, &path, LaserHits::None, 0.5)?;
+    /// assert!(busy.v_mps < free.v_mps); // eq. (3): slower where an object is likely
+    /// # Ok::<(), grovemap::Error>(())
+    /// ```
+    ///
+    /// Errors: a non-finite pose or twist, or a `p` outside `[0, 1]`.
+    pub fn step_with_probability(
+        &mut self,
+        pose: &Pose2,
+        twist: Twist,
+        path: &Path,
+        hits: LaserHits<'_>,
+        p: f64,
+    ) -> Result<Command> {
+        check_twist(twist)?;
+        if !(0.0..=1.0).contains(&p) {
+            return Err(crate::Error::InvalidParameter {
+                name: "collision probability",
+                value: p,
+                expected: "a probability in [0, 1]",
+            });
+        }
+        let cfg = self.config;
         let u = self.follower.step(pose, path)?;
         let mut f = match hits {
             LaserHits::None => Repulsion::none(),
@@ -336,4 +368,17 @@ impl CautiousController {
             path: u,
         })
     }
+}
+
+/// The measured velocity must be finite.
+fn check_twist(twist: Twist) -> Result<()> {
+    for (what, value) in [
+        ("measured linear speed", twist.v_mps),
+        ("measured angular speed", twist.w_radps),
+    ] {
+        if !value.is_finite() {
+            return Err(crate::Error::NonFinite { what, value });
+        }
+    }
+    Ok(())
 }
