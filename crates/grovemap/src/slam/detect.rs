@@ -340,8 +340,23 @@ mod tests {
             let got = fit_circle_fixed_radius(&[p, q], r).unwrap();
             assert!((got - c).norm() < 1e-9, "{a} {b}: {got:?}");
         }
-        // One hit at a lateral offset uniform over the trunk: the range error averages 0
-        // (the old rule, hit plus R, averaged +(1 - pi/4) R = +0.032 m here).
+        // One hit at a lateral offset e uniform over the trunk. The ray meets the trunk at
+        // range sqrt(d^2 - e^2) - sqrt(R^2 - e^2) and the rule adds pi R / 4, so the range
+        // error is err(e) = sqrt(d^2 - e^2) - d - sqrt(R^2 - e^2) + pi R / 4: the trunk term
+        // averages 0 exactly (the old rule, hit plus R, averaged +(1 - pi/4) R = +0.032 m
+        // here), the curvature term -R^2 / (6 d) = -4.4e-4 m, which is 1.9 standard errors
+        // of the mean below: so the mean is tested against the exact expectation, not 0.
+        // The expectation, sd and excess kurtosis of err come from the formula by the
+        // midpoint rule (independent of the code under test; its error is far below 1e-9).
+        let exact_err = |e: f64| {
+            (d * d - e * e).sqrt() - d - (r * r - e * e).sqrt() + std::f64::consts::FRAC_PI_4 * r
+        };
+        let q = 200_000;
+        let nodes = || (0..q).map(|i| exact_err((f64::from(i) + 0.5) / f64::from(q) * 2.0 * r - r));
+        let mu = nodes().sum::<f64>() / f64::from(q);
+        let var = nodes().map(|x| (x - mu).powi(2)).sum::<f64>() / f64::from(q);
+        let kurt =
+            nodes().map(|x| (x - mu).powi(4)).sum::<f64>() / f64::from(q) / (var * var) - 3.0;
         let mut rng = crate::rng::Xoshiro256PlusPlus::seed_from_u64(3);
         let n = 20_000;
         let mut sum = 0.0;
@@ -354,14 +369,23 @@ mod tests {
             sum += err;
             sum2 += err * err;
         }
-        let mean = sum / f64::from(n);
-        let sd = (sum2 / f64::from(n) - mean * mean).sqrt();
-        // sd about 0.223 R = 0.033 m (the covariance's addition): 4 standard errors.
+        let nf = f64::from(n);
+        let mean = sum / nf;
+        let sd = (sum2 / nf - mean * mean).sqrt();
+        // The mean within 4 standard errors of the expectation (two-sided 6e-5).
         assert!(
-            mean.abs() < 4.0 * sd / f64::from(n).sqrt(),
-            "mean {mean}, sd {sd}"
+            (mean - mu).abs() < 4.0 * var.sqrt() / nf.sqrt(),
+            "mean {mean}, expected {mu}, sd {sd}"
         );
-        assert!((sd / (0.223 * r) - 1.0).abs() < 0.05, "sd {sd}");
+        // The sd (0.2206 R = 0.033 m, the covariance's addition): the sample sd's relative
+        // standard error is sqrt((2 + kurtosis) / (4 n)) (delta method); within 3.29 of them
+        // (two-sided 1e-3).
+        let se_rel = ((2.0 + kurt) / (4.0 * nf)).sqrt();
+        assert!(
+            (sd / var.sqrt() - 1.0).abs() < 3.29 * se_rel,
+            "sd {sd}, expected {} (relative se {se_rel})",
+            var.sqrt()
+        );
     }
 
     /// Ray-casts circular trunks with a paper-convention scanner at the origin; returns the
