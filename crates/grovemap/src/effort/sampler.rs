@@ -290,12 +290,16 @@ mod tests {
             .unwrap_err();
         assert!(matches!(e, Error::TooManyLooks { .. }), "{e:?}");
         assert!(out.is_empty() && out.capacity() == 0);
-        // The same beams out to 30 m are fine: 360 x 30 m = 10,800 looks, about.
+        // The same beams out to 30 m are fine: each free part is 29.9 m (0.1 to 30 m), so it
+        // gets 29 + Bernoulli(0.9) looks; the total has mean 360 x 29.9 = 10,764 and sd
+        // sqrt(360 x 0.9 x 0.1) = 5.7: within 4 sd (two-sided 6e-5). A free part a metre
+        // short or long on every beam (360 looks) fails it.
         let g = ScanGeometry::ros_uniform(-3.1, 0.0172, 360, 0.1, 30.0, Pose2::identity()).unwrap();
         let n = s
             .sample_scan_into(&g, &ranges, Pose2::identity(), 0.0, &mut out)
             .unwrap();
-        assert!((n as f64 - 360.0 * 29.9).abs() < 400.0, "{n}");
+        let sd = (360.0f64 * 0.9 * 0.1).sqrt();
+        assert!((n as f64 - 360.0 * 29.9).abs() < 4.0 * sd, "{n}");
     }
 
     #[test]
