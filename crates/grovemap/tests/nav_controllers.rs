@@ -635,6 +635,15 @@ fn the_speed_reduction_saturates_as_p_grows() {
     // the step from 0 to 0.1.
     let dv = |a: f64, b: f64| cfg.fuse(v, 0.0, a, &none).0 - cfg.fuse(v, 0.0, b, &none).0;
     assert!(dv(0.0, 0.1) > 5.0 * dv(0.9, 1.0));
+    // The factor itself is Algorithm 2 step 7's 1 / (1 + k_p sqrt(p)): the checks above hold
+    // for a factor linear in p too (the ratio of the two steps is 7 then, 33 with sqrt), so
+    // the values are checked against the formula, at p = 1/4 (sqrt 1/2) and 1/16 (sqrt 1/4),
+    // to rounding.
+    for (p, sqrt_p) in [(0.25, 0.5), (0.0625, 0.25), (0.0, 0.0)] {
+        let want = v / (1.0 + cfg.k_p * sqrt_p);
+        let (vc, _) = cfg.fuse(v, 0.0, p, &none);
+        assert!((vc - want).abs() < 1e-15, "p {p}: {vc} against {want}");
+    }
 }
 
 #[test]
