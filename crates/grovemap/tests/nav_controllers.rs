@@ -631,6 +631,8 @@ fn the_speed_reduction_saturates_as_p_grows() {
     assert!((at_one - v / (1.0 + cfg.k_p)).abs() < 1e-15);
     // Beyond 1 (it cannot happen for a probability) nothing changes.
     assert_eq!(cfg.fuse(v, 0.0, 7.0, &none).0, at_one);
+    // An unknown probability (NaN) is the cautious choice, p = 1, not 0.
+    assert_eq!(cfg.fuse(v, 0.0, f64::NAN, &none).0, at_one);
     // The marginal reduction vanishes: the step from p = 0.9 to 1 costs far less speed than
     // the step from 0 to 0.1.
     let dv = |a: f64, b: f64| cfg.fuse(v, 0.0, a, &none).0 - cfg.fuse(v, 0.0, b, &none).0;
