@@ -259,6 +259,17 @@ mod tests {
         assert_eq!(out.object_beams(), &[1]);
         assert_eq!(out.dropped().total(), 0);
 
+        // The threshold of a scan is the trunk radius plus delta from the centre (0.35 m): a
+        // hit 0.3 m from the centre of tree (4, 0) (0.2 m off the bark) is a tree, one 0.4 m
+        // from tree (4, 6) is an object, as `classify_point` has it.
+        c.classify_into(&g, &[2.7, 2.0, 2.6], 7.5, pose, &grove, &mut out)
+            .unwrap();
+        let trees: Vec<(TreeId, u32)> = out.trees().iter().map(|t| (t.tree, t.beam)).collect();
+        assert_eq!(trees, vec![(TreeId(1), 0)]);
+        assert!((out.trees()[0].distance_m - 0.3).abs() < 1e-9);
+        assert_eq!(out.object_beams(), &[1, 2]);
+        assert!((out.objects()[1].position - Point2::new(4.0, 5.6)).norm() < 1e-9);
+
         // A scan of invalid returns only, through a trait object.
         let dyn_grove: &dyn NearestTree = &grove;
         c.classify_into(&g, &[f32::NAN, 0.0, 99.0], 8.0, pose, dyn_grove, &mut out)
