@@ -341,19 +341,33 @@ fn a_damaged_db3_file_never_panics() {
     // Fewer inputs: each is a file write and a fresh SQLite connection.
     let iters = (iterations() / 4).max(1);
     let mut rng = SplitMix(0x0064_6233_6669_6c65);
+    // Records read from the undamaged seeds: a reader that refused every file (or read none of
+    // its messages) would pass the loop, so the seeds must open and give records.
+    let mut seed_records = 0usize;
     for i in 0..iters + seeds.len() {
         let data = match seeds.get(i) {
             Some(s) => s.clone(),
             None => mutate(&mut rng, &seeds),
         };
         std::fs::write(&path, &data).unwrap();
-        if let Ok(r) = LogReader::open(&path, Some(LogFormat::Db3), LogOptions::default()) {
+        let opened = LogReader::open(&path, Some(LogFormat::Db3), LogOptions::default());
+        if i < seeds.len() {
+            assert!(opened.is_ok(), "seed {i}: {:?}", opened.err());
+        }
+        if let Ok(r) = opened {
             for record in r.take(100_000) {
                 if record.is_err() {
                     break;
                 }
+                if i < seeds.len() {
+                    seed_records += 1;
+                }
             }
         }
     }
+    assert!(
+        seed_records >= seeds.len(),
+        "{seed_records} records from the seeds"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
