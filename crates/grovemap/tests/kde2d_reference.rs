@@ -1,6 +1,6 @@
 //! Cross-test of `kde2d` against the committed vectors of `kde-diffusion` 1.0.5
-//! (`tools/reference/kde2d_vectors.py`): bandwidths within 1e-6 relative, densities within
-//! 1e-6 of the reference's maximum.
+//! (`tools/reference/kde2d_vectors.py`): bandwidths within 1e-12 relative, densities within
+//! 1e-12 of the reference's maximum (the `TOL` derived below).
 
 // Helpers of a test binary: a panic is a test failure with its message.
 #![allow(clippy::unwrap_used, clippy::expect_used)]
