@@ -484,7 +484,7 @@ impl ObservationStore {
             offered: batch.len(),
             ..BatchReport::default()
         };
-        let first_bad = batch.iter().position(|o| self.check(o).is_err());
+        let first_bad = self.first_invalid(batch);
         match first_bad {
             None => self.admit(batch, &mut report),
             Some(first) => {
@@ -520,6 +520,43 @@ impl ObservationStore {
             Some(e) => Err(e.error),
             None => Ok(r),
         }
+    }
+
+    /// The index of the first observation of `batch` that [`ObservationStore::check`] refuses
+    /// (fixing the frame origins on the first valid one, as it does). Once both origins are
+    /// known the check changes nothing, so the rest of the batch is tested by
+    /// [`ObservationStore::is_valid`], the same conditions without building an error: one
+    /// call of `check` per observation, with its error values on the stack, was a third of
+    /// `grovemap map`'s CPU time on a log with 12,000 looks a scan.
+    fn first_invalid(&mut self, batch: &[Observation]) -> Option<usize> {
+        let mut i = 0;
+        while i < batch.len() && (self.origin.is_none() || self.time_origin_s.is_none()) {
+            if self.check(&batch[i]).is_err() {
+                return Some(i);
+            }
+            i += 1;
+        }
+        let (Some(origin), Some(t0)) = (self.origin, self.time_origin_s) else {
+            return None;
+        };
+        batch[i..]
+            .iter()
+            .position(|o| !Self::is_valid(o, origin, t0))
+            .map(|k| i + k)
+    }
+
+    /// Whether [`ObservationStore::check`] accepts `o` in a store whose origins are `origin`
+    /// and `t0`: the same bounds (a NaN or an infinity fails every `<=`, so the finiteness
+    /// checks are implied).
+    #[inline]
+    fn is_valid(o: &Observation, origin: Point2, t0: f64) -> bool {
+        let (x, y, t) = (o.position.x, o.position.y, o.time_s);
+        (x.abs() <= MAX_WORLD_M)
+            & (y.abs() <= MAX_WORLD_M)
+            & (t.abs() <= MAX_TIME_S)
+            & ((x - origin.x).abs() <= MAX_OFFSET_M)
+            & ((y - origin.y).abs() <= MAX_OFFSET_M)
+            & ((t - t0).abs() <= MAX_TIME_OFFSET_S)
     }
 
     /// Checks one observation, fixing the frame origins on the first valid one.
