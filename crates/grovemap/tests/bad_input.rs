@@ -266,3 +266,40 @@ fn an_absurd_first_position_does_not_become_the_frame() {
             .is_err()
     );
 }
+
+#[test]
+fn observations_are_refused_exactly_beyond_the_frame_bounds() {
+    // Once the frame is fixed (by the first observation here: origin (0, 0), time origin 0)
+    // observations are tested by a branch-free predicate, apart from the check that fixes
+    // the frame and builds the errors: it must draw the line at the documented bounds, on
+    // both sides of each. Each candidate comes first after the frame is fixed, so the
+    // predicate alone judges it, in a batch and alone.
+    let (m, t) = (store::MAX_OFFSET_M, store::MAX_TIME_OFFSET_S);
+    let candidates = [
+        (Observation::new(m, -m, t), true),
+        (Observation::new(-m, m, -t), true),
+        (Observation::new(m.next_up(), 0.0, 0.0), false),
+        (Observation::new(0.0, (-m).next_down(), 0.0), false),
+        (Observation::new(0.0, 0.0, t.next_up()), false),
+        (Observation::new(0.0, 0.0, (-t).next_down()), false),
+        (Observation::new(f64::NAN, 0.0, 0.0), false),
+        (Observation::new(0.0, f64::NEG_INFINITY, 0.0), false),
+        (Observation::new(0.0, 0.0, f64::INFINITY), false),
+    ];
+    let build = || ObservationStore::builder().seed(3).build().unwrap();
+    for (c, valid) in candidates {
+        let first = Observation::new(0.0, 0.0, 0.0);
+        let mut single = build();
+        single.insert(first).unwrap();
+        assert_eq!(single.insert(c).is_ok(), valid, "{c:?} one by one");
+        let mut s = build();
+        let r = s.insert_batch(&[first, c, Observation::new(1.0, 1.0, 1.0)]);
+        let idx: Vec<usize> = r.errors.iter().map(|e| e.index).collect();
+        assert_eq!(
+            idx,
+            if valid { vec![] } else { vec![1] },
+            "{c:?} in a batch"
+        );
+        assert_eq!(s.len(), if valid { 3 } else { 2 });
+    }
+}
