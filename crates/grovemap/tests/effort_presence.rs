@@ -271,3 +271,38 @@ fn presence_under_the_half_life_policy_weighs_by_the_inclusion_probability() {
         "hits per m^2 {ratio} of the truth, expected {smoothed}"
     );
 }
+
+/// A grid of several blocks (`PresenceMap::grid` works a block of about 2^18 cells at a time,
+/// from one snapshot of each store) is `at_many` over all its centres, bit for bit.
+#[test]
+fn a_layer_grid_of_several_blocks_is_at_many_over_its_centres() {
+    // Small stores and a narrow kernel: 274,500 cells, each a few hundred records.
+    let (hits, looks) = replicate(3, 2000);
+    let params = PresenceParams::new(ELL_M, 5.0).unwrap();
+    let map = PresenceMap::new(
+        &hits,
+        &looks,
+        Bandwidth::isotropic(0.3).unwrap(),
+        Accuracy::default(),
+        params,
+    );
+    let spec = GridSpec::new(Point2::new(-5.0, -5.0), 0.05, 610, 450).unwrap();
+    let centres: Vec<Point2> = (0..450)
+        .flat_map(|j| (0..610).map(move |i| spec.cell_center(i, j)))
+        .collect();
+    let want = map.at_many(&centres).unwrap();
+    assert!(want.iter().any(|e| e.presence().is_some_and(|p| p > 0.0)));
+    assert!(want.iter().any(|e| e.presence().is_none()));
+    for layer in [Layer::Presence, Layer::Confidence] {
+        let g = map.grid(layer, &spec).unwrap();
+        for (k, e) in want.iter().enumerate() {
+            let v = e.layer(layer);
+            assert_eq!(g.known[k], v.is_some(), "{layer:?} cell {k}");
+            assert_eq!(
+                g.values.values()[k].to_bits(),
+                v.unwrap_or(0.0).to_bits(),
+                "{layer:?} cell {k}"
+            );
+        }
+    }
+}

@@ -195,3 +195,28 @@ fn density_many_goes_through_the_snapshot_for_long_batches_only() {
     bad[4000] = Point2::new(f64::NAN, 1.0);
     assert!(kde.density_many(&bad).is_err());
 }
+
+#[test]
+fn a_grid_of_several_blocks_is_the_batch_over_all_its_centres_bit_for_bit() {
+    // `density_grid` answers a grid a block of rows (about 2^18 cells) at a time from one
+    // snapshot; a 700 x 400 grid is two blocks, the second short and not a whole number of
+    // rows of the first. The values must be those of one batch over all the centres.
+    use grovemap::kde::GridSpec;
+    let store = store_of(&mixture(3000, 11));
+    let kde = Kde::new(&store, Bandwidth::new(0.9, 0.6).unwrap());
+    let spec = GridSpec::new(Point2::new(-2.0, -3.0), 0.1, 700, 400).unwrap();
+    let centres: Vec<Point2> = (0..400)
+        .flat_map(|j| (0..700).map(move |i| spec.cell_center(i, j)))
+        .collect();
+    let want = kde.density_many(&centres).unwrap();
+    let got = kde.density_grid(&spec).unwrap();
+    assert_eq!(got.values().len(), want.len());
+    let differ = got
+        .values()
+        .iter()
+        .zip(&want)
+        .filter(|(a, b)| a.to_bits() != b.to_bits())
+        .count();
+    assert_eq!(differ, 0, "{differ} of {} cells differ", want.len());
+    assert!(want.iter().any(|&v| v > 0.0));
+}

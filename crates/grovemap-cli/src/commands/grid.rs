@@ -108,10 +108,13 @@ fn check_work(spec: &GridSpec, store: &grovemap::ObservationStore, kde: &Kde<'_>
     Ok(())
 }
 
-/// Peak memory of evaluating a grid and writing it, bytes per cell: 55.5 measured for the hits
-/// layer at 3200 x 3200 cells through `export --npy`, `--csv` and `render` (the values, the
-/// evaluation's buffers, the output), rounded up.
-const PEAK_BYTES_PER_CELL: f64 = 64.0;
+/// Peak memory of evaluating a grid and writing it, bytes per cell, rounded up from the most
+/// measured (maximum RSS of the process over the grid's cells, the Freiburg campus map):
+/// 33 for the hits layer's Nav2 mask with `--csv` and `--npy` (2779 x 2725 cells: the values,
+/// the padded density and its probabilities), 20 for the presence layer's mask (3504 x 3391),
+/// 11 for `render` and `export --npy` alone. The density is evaluated a block of rows at a
+/// time; before that the hits layer took 56 bytes a cell.
+const PEAK_BYTES_PER_CELL: f64 = 40.0;
 
 /// Refuses a grid that would need more memory than the machine has available now
 /// (`MemAvailable` of `/proc/meminfo`; no check where it cannot be read): a clear error
@@ -243,18 +246,18 @@ mod tests {
 
     #[test]
     fn a_grid_beyond_the_available_memory_is_refused_with_its_size() {
-        let meminfo =
-            "MemTotal:       24000000 kB\nMemFree:  100 kB\nMemAvailable:    1048576 kB\n";
+        let meminfo = "MemTotal:       24000000 kB\nMemFree:  100 kB\nMemAvailable:    655360 kB\n";
         let available = mem_available_bytes(meminfo);
-        assert_eq!(available, Some(1024.0 * 1024.0 * 1024.0));
-        // 4096^2 cells at 64 bytes: 1 GiB, just at the 1 GiB available; one more row is over.
+        assert_eq!(available, Some(640.0 * 1024.0 * 1024.0));
+        // 4096^2 cells at 40 bytes: 640 MiB, just at the 640 MiB available; one more row is
+        // over.
         let spec = |h| GridSpec::new(Point2::new(0.0, 0.0), 0.1, 4096, h).unwrap();
         assert!(check_memory_against(&spec(4096), available).is_ok());
         let e = check_memory_against(&spec(4097), available)
             .unwrap_err()
             .to_string();
         assert!(
-            e.contains("4096 x 4097 cells") && e.contains("1.0 GiB available"),
+            e.contains("4096 x 4097 cells") && e.contains("0.6 GiB available"),
             "{e}"
         );
         // Where the figure cannot be read, no check.

@@ -4,7 +4,7 @@ use std::f64::consts::SQRT_2;
 
 use super::{LookConfig, Looks};
 use crate::error::{Error, Result, positive};
-use crate::kde::{Accuracy, Bandwidth, DensityGrid, GridSpec, Kde};
+use crate::kde::{Accuracy, Bandwidth, DensityGrid, GridSpec, Kde, KdeSnapshot};
 use crate::math::Point2;
 use crate::store::{ObservationStore, Policy};
 
@@ -169,10 +169,10 @@ impl PresenceEstimate {
     }
 }
 
-/// Cells [`PresenceMap::grid`] estimates at once (a block of rows): large enough that the
-/// per-call setup (a snapshot of each store) is negligible, small enough that the block's
-/// estimates (80 bytes a cell) stay near 80 MiB.
-const GRID_BLOCK_CELLS: usize = 1 << 20;
+/// Cells [`PresenceMap::grid`] estimates at once (a block of rows), with one snapshot of each
+/// store for the whole grid: the block's buffers (the estimates take 80 bytes a cell, 20 MiB)
+/// stay below the size at which the allocator maps fresh pages for every block.
+const GRID_BLOCK_CELLS: usize = crate::kde::GRID_BLOCK_CELLS;
 
 /// A layer on a grid: the values (0 where unknown) and which cells are known.
 #[derive(Debug, Clone, PartialEq)]
@@ -303,10 +303,48 @@ impl<'a> PresenceMap<'a> {
             .collect())
     }
 
+    /// The four sums at `points` (finite) from `snapshots` of the four KDEs (`None`: a KDE of
+    /// an empty store, 0 everywhere), combined.
+    fn at_many_from(
+        &self,
+        snapshots: &[Option<KdeSnapshot<'a>>; 4],
+        points: &[Point2],
+    ) -> Vec<PresenceEstimate> {
+        let sums = snapshots.each_ref().map(|s| match s {
+            Some(s) => s.densities_par(points),
+            None => vec![0.0; points.len()],
+        });
+        (0..points.len())
+            .map(|i| self.combine([sums[0][i], sums[1][i], sums[2][i], sums[3][i]]))
+            .collect()
+    }
+
     /// `layer` at every cell centre of `spec`. `O(W H k)` time; the cell centres and
     /// estimates are worked out a block of rows at a time (about a million cells), so the memory beyond the result is bounded whatever the grid's size.
     pub fn grid(&self, layer: Layer, spec: &GridSpec) -> Result<LayerGrid> {
         let (w, h) = (spec.width(), spec.height());
+        if w * h < crate::kde::SNAPSHOT_MIN_QUERIES {
+            let centres: Vec<Point2> = (0..h)
+                .flat_map(|j| (0..w).map(move |i| spec.cell_center(i, j)))
+                .collect();
+            let (values, known) = self
+                .at_many(&centres)?
+                .iter()
+                .map(|e| e.layer(layer).map_or((0.0, false), |v| (v, true)))
+                .unzip();
+            return Ok(LayerGrid {
+                values: DensityGrid::from_values(*spec, values)?,
+                known,
+                layer,
+            });
+        }
+        let snap = |k: &Kde<'a>| (!k.store().is_empty()).then(|| KdeSnapshot::new(*k));
+        let snapshots = [
+            snap(&self.hits),
+            snap(&self.hits_sq),
+            snap(&self.looks),
+            snap(&self.looks_sq),
+        ];
         let rows_per_block = (GRID_BLOCK_CELLS / w.max(1)).max(1);
         let mut known: Vec<bool> = Vec::with_capacity(w * h);
         let mut values: Vec<f64> = Vec::with_capacity(w * h);
@@ -317,7 +355,10 @@ impl<'a> PresenceMap<'a> {
                 (j0..(j0 + rows_per_block).min(h))
                     .flat_map(|j| (0..w).map(move |i| spec.cell_center(i, j))),
             );
-            for e in self.at_many(&centres)? {
+            centres
+                .iter()
+                .try_for_each(|&p| crate::kde::check_query(p))?;
+            for e in self.at_many_from(&snapshots, &centres) {
                 let v = e.layer(layer);
                 known.push(v.is_some());
                 values.push(v.unwrap_or(0.0));

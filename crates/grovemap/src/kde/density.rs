@@ -19,6 +19,10 @@ pub(super) const PARALLEL_MIN: usize = 4096;
 /// [`Kde::density_many`] for the measured break-even).
 pub const SNAPSHOT_MIN_QUERIES: usize = 640;
 
+/// Cells [`Kde::density_grid`] answers at once (a block of rows): a few MiB of buffers, below
+/// the size at which the allocator maps fresh pages for every block.
+pub(crate) const GRID_BLOCK_CELLS: usize = 1 << 18;
+
 /// A Gaussian KDE over a store's observations with a fixed bandwidth: the paper's eq. (2),
 ///
 /// ```text
@@ -125,11 +129,31 @@ impl<'a> Kde<'a> {
     /// The density at every cell centre of `spec` ([`Kde::density_many`] over the centres, so
     /// through a snapshot and in parallel for all but tiny grids): exact up to the truncation
     /// bound, unlike the faster binned [`super::GridKde`]. `O(W H k)`.
+    ///
+    /// One snapshot answers the grid a block of rows at a time (about 2^18 cells),
+    /// so the memory beyond the result is bounded (the centres and the snapshot's ordering of
+    /// one block, about 5 MiB), and the same blocks' buffers are reused rather than mapped
+    /// afresh: on a 2779 x 2725 grid, the whole grid at once took 56 bytes a cell and spent a
+    /// third of its time in page faults. The values are those of one call over all the
+    /// centres, bit for bit.
     pub fn density_grid(&self, spec: &GridSpec) -> Result<DensityGrid> {
-        let centres: Vec<Point2> = (0..spec.height())
-            .flat_map(|j| (0..spec.width()).map(move |i| spec.cell_center(i, j)))
-            .collect();
-        DensityGrid::from_values(*spec, self.density_many(&centres)?)
+        let (w, h) = (spec.width(), spec.height());
+        let centre = |j: usize| (0..w).map(move |i| spec.cell_center(i, j));
+        if w * h < SNAPSHOT_MIN_QUERIES || self.store.is_empty() {
+            let centres: Vec<Point2> = (0..h).flat_map(centre).collect();
+            return DensityGrid::from_values(*spec, self.density_many(&centres)?);
+        }
+        let snapshot = KdeSnapshot::new(*self);
+        let rows = (GRID_BLOCK_CELLS / w.max(1)).max(1);
+        let mut values = Vec::with_capacity(w * h);
+        let mut centres: Vec<Point2> = Vec::with_capacity(rows.min(h) * w);
+        for j0 in (0..h).step_by(rows) {
+            centres.clear();
+            centres.extend((j0..(j0 + rows).min(h)).flat_map(centre));
+            centres.iter().try_for_each(|&p| check_query(p))?;
+            values.extend(snapshot.densities_par(&centres));
+        }
+        DensityGrid::from_values(*spec, values)
     }
 
     fn density_unchecked(&self, p: Point2) -> f64 {
@@ -452,7 +476,7 @@ impl<'b> ZBuffer<'b> {
 }
 
 /// A query point's coordinates must be finite ([`crate::Error::NonFinite`] naming the axis).
-pub(super) fn check_query(p: Point2) -> Result<()> {
+pub(crate) fn check_query(p: Point2) -> Result<()> {
     finite("query x", p.x)?;
     finite("query y", p.y)?;
     Ok(())

@@ -12,6 +12,7 @@ mod simd;
 mod snapshot;
 
 pub use bandwidth::BandwidthRule;
+pub(crate) use density::{GRID_BLOCK_CELLS, check_query};
 pub use density::{Kde, SNAPSHOT_MIN_QUERIES};
 pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS, bounding_box};
 pub use kde2d::{

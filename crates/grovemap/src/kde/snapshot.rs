@@ -237,7 +237,7 @@ impl<'a> KdeSnapshot<'a> {
     /// The densities at `points`, already checked to be finite; split over threads for long
     /// batches with the `parallel` feature. Each value is computed as on one thread, so the
     /// split changes no bit.
-    pub(super) fn densities_par(&self, points: &[Point2]) -> Vec<f64> {
+    pub(crate) fn densities_par(&self, points: &[Point2]) -> Vec<f64> {
         let mut out = vec![0.0; points.len()];
         self.answer(points, &mut out, true);
         out
