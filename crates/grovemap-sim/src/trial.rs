@@ -788,7 +788,7 @@ impl TrialRun {
         };
         // Algorithm 2, timed in two parts as in Fig. 12: the probability, then the controller.
         let t0 = self.mapping.now();
-        let nav = *self.controller.config();
+        let nav = self.controller.config();
         let kde = Kde::new(self.mapping.bounded(), self.bandwidth);
         let p = collision_probability(&kde, &slam_pose, &nav.area, nav.estimator, &mut self.rng)?;
         let t1 = self.mapping.now();

@@ -192,9 +192,7 @@ impl Looks {
             .sampler
             .sample_scan_into(geometry, ranges_m, pose, time_s, &mut buf);
         let out = r.map(|_| self.store.insert_batch(&buf));
-        buf.clear();
-        buf.shrink_to(LOOKS_SCRATCH_KEEP);
-        self.scratch = buf;
+        self.scratch = crate::store::recycle_keeping(buf, LOOKS_SCRATCH_KEEP);
         out
     }
 

@@ -169,11 +169,6 @@ impl PresenceEstimate {
     }
 }
 
-/// Cells [`PresenceMap::grid`] estimates at once (a block of rows), with one snapshot of each
-/// store for the whole grid: the block's buffers (the estimates take 80 bytes a cell, 20 MiB)
-/// stay below the size at which the allocator maps fresh pages for every block.
-const GRID_BLOCK_CELLS: usize = crate::kde::GRID_BLOCK_CELLS;
-
 /// A layer on a grid: the values (0 where unknown) and which cells are known.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LayerGrid {
@@ -320,50 +315,30 @@ impl<'a> PresenceMap<'a> {
     }
 
     /// `layer` at every cell centre of `spec`. `O(W H k)` time; the cell centres and
-    /// estimates are worked out a block of rows at a time (about a million cells), so the memory beyond the result is bounded whatever the grid's size.
+    /// estimates are worked out a block of rows at a time (about 2^18 cells, 20 MiB of
+    /// estimates) from one snapshot of each store, so the memory beyond the result is bounded
+    /// whatever the grid's size. The values are those of [`PresenceMap::at_many`] over all the
+    /// centres, bit for bit.
     pub fn grid(&self, layer: Layer, spec: &GridSpec) -> Result<LayerGrid> {
-        let (w, h) = (spec.width(), spec.height());
-        if w * h < crate::kde::SNAPSHOT_MIN_QUERIES {
-            let centres: Vec<Point2> = (0..h)
-                .flat_map(|j| (0..w).map(move |i| spec.cell_center(i, j)))
-                .collect();
-            let (values, known) = self
-                .at_many(&centres)?
-                .iter()
-                .map(|e| e.layer(layer).map_or((0.0, false), |v| (v, true)))
-                .unzip();
-            return Ok(LayerGrid {
-                values: DensityGrid::from_values(*spec, values)?,
-                known,
-                layer,
-            });
-        }
-        let snap = |k: &Kde<'a>| (!k.store().is_empty()).then(|| KdeSnapshot::new(*k));
-        let snapshots = [
-            snap(&self.hits),
-            snap(&self.hits_sq),
-            snap(&self.looks),
-            snap(&self.looks_sq),
-        ];
-        let rows_per_block = (GRID_BLOCK_CELLS / w.max(1)).max(1);
-        let mut known: Vec<bool> = Vec::with_capacity(w * h);
-        let mut values: Vec<f64> = Vec::with_capacity(w * h);
-        let mut centres: Vec<Point2> = Vec::with_capacity(rows_per_block * w);
-        for j0 in (0..h).step_by(rows_per_block) {
-            centres.clear();
-            centres.extend(
-                (j0..(j0 + rows_per_block).min(h))
-                    .flat_map(|j| (0..w).map(move |i| spec.cell_center(i, j))),
-            );
-            centres
-                .iter()
-                .try_for_each(|&p| crate::kde::check_query(p))?;
-            for e in self.at_many_from(&snapshots, &centres) {
+        // A tiny grid (one block) is one `at_many` call, as a batch of its centres.
+        let snapshots = (spec.len() >= crate::kde::SNAPSHOT_MIN_QUERIES).then(|| {
+            [&self.hits, &self.hits_sq, &self.looks, &self.looks_sq]
+                .map(|k| (!k.store().is_empty()).then(|| KdeSnapshot::new(*k)))
+        });
+        let mut known: Vec<bool> = Vec::with_capacity(spec.len());
+        let mut values: Vec<f64> = Vec::with_capacity(spec.len());
+        crate::kde::for_each_row_block(spec, |centres| {
+            let estimates = match &snapshots {
+                Some(s) => self.at_many_from(s, centres),
+                None => self.at_many(centres)?,
+            };
+            for e in estimates {
                 let v = e.layer(layer);
                 known.push(v.is_some());
                 values.push(v.unwrap_or(0.0));
             }
-        }
+            Ok(())
+        })?;
         Ok(LayerGrid {
             values: DensityGrid::from_values(*spec, values)?,
             known,

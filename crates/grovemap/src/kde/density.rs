@@ -21,7 +21,28 @@ pub const SNAPSHOT_MIN_QUERIES: usize = 640;
 
 /// Cells [`Kde::density_grid`] answers at once (a block of rows): a few MiB of buffers, below
 /// the size at which the allocator maps fresh pages for every block.
-pub(crate) const GRID_BLOCK_CELLS: usize = 1 << 18;
+const GRID_BLOCK_CELLS: usize = 1 << 18;
+
+/// Calls `f` with the cell centres of `spec` a block of whole rows at a time (about
+/// [`GRID_BLOCK_CELLS`] cells; a grid of fewer cells is one block), row-major from the origin,
+/// each block checked to be finite. One buffer serves every block.
+pub(crate) fn for_each_row_block(
+    spec: &GridSpec,
+    mut f: impl FnMut(&[Point2]) -> Result<()>,
+) -> Result<()> {
+    let (w, h) = (spec.width(), spec.height());
+    let rows = (GRID_BLOCK_CELLS / w.max(1)).max(1);
+    let mut centres: Vec<Point2> = Vec::with_capacity(rows.min(h) * w);
+    for j0 in (0..h).step_by(rows) {
+        centres.clear();
+        centres.extend(
+            (j0..(j0 + rows).min(h)).flat_map(|j| (0..w).map(move |i| spec.cell_center(i, j))),
+        );
+        centres.iter().try_for_each(|&p| check_query(p))?;
+        f(&centres)?;
+    }
+    Ok(())
+}
 
 /// A Gaussian KDE over a store's observations with a fixed bandwidth: the paper's eq. (2),
 ///
@@ -137,22 +158,17 @@ impl<'a> Kde<'a> {
     /// third of its time in page faults. The values are those of one call over all the
     /// centres, bit for bit.
     pub fn density_grid(&self, spec: &GridSpec) -> Result<DensityGrid> {
-        let (w, h) = (spec.width(), spec.height());
-        let centre = |j: usize| (0..w).map(move |i| spec.cell_center(i, j));
-        if w * h < SNAPSHOT_MIN_QUERIES || self.store.is_empty() {
-            let centres: Vec<Point2> = (0..h).flat_map(centre).collect();
-            return DensityGrid::from_values(*spec, self.density_many(&centres)?);
-        }
-        let snapshot = KdeSnapshot::new(*self);
-        let rows = (GRID_BLOCK_CELLS / w.max(1)).max(1);
-        let mut values = Vec::with_capacity(w * h);
-        let mut centres: Vec<Point2> = Vec::with_capacity(rows.min(h) * w);
-        for j0 in (0..h).step_by(rows) {
-            centres.clear();
-            centres.extend((j0..(j0 + rows).min(h)).flat_map(centre));
-            centres.iter().try_for_each(|&p| check_query(p))?;
-            values.extend(snapshot.densities_par(&centres));
-        }
+        // A tiny grid (one block) is one `density_many` call, as a batch of its centres.
+        let snapshot = (spec.len() >= SNAPSHOT_MIN_QUERIES && !self.store.is_empty())
+            .then(|| KdeSnapshot::new(*self));
+        let mut values = Vec::with_capacity(spec.len());
+        for_each_row_block(spec, |centres| {
+            match &snapshot {
+                Some(s) => values.extend(s.densities_par(centres)),
+                None => values.extend(self.density_many(centres)?),
+            }
+            Ok(())
+        })?;
         DensityGrid::from_values(*spec, values)
     }
 

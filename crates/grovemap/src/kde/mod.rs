@@ -12,7 +12,7 @@ mod simd;
 mod snapshot;
 
 pub use bandwidth::BandwidthRule;
-pub(crate) use density::{GRID_BLOCK_CELLS, check_query};
+pub(crate) use density::for_each_row_block;
 pub use density::{Kde, SNAPSHOT_MIN_QUERIES};
 pub use grid::{DensityGrid, GridKde, GridSpec, MAX_GRID_CELLS, bounding_box};
 pub use kde2d::{

@@ -291,7 +291,7 @@ impl CautiousController {
         check_twist(twist)?;
         let cfg = self.config;
         let p = collision_probability(kde, pose, &cfg.area, cfg.estimator, rng)?;
-        self.step_with_probability(pose, twist, path, hits, p)
+        self.command(pose, twist, path, hits, p)
     }
 
     /// Steps 5 to 7 of Algorithm 2 with the collision probability `p` already computed (steps
@@ -329,6 +329,18 @@ impl CautiousController {
                 expected: "a probability in [0, 1]",
             });
         }
+        self.command(pose, twist, path, hits, p)
+    }
+
+    /// Steps 5 to 7 with a checked twist and `p`.
+    fn command(
+        &mut self,
+        pose: &Pose2,
+        twist: Twist,
+        path: &Path,
+        hits: LaserHits<'_>,
+        p: f64,
+    ) -> Result<Command> {
         let cfg = self.config;
         let u = self.follower.step(pose, path)?;
         let mut f = match hits {

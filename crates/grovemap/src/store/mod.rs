@@ -83,9 +83,14 @@ pub const MAX_TIME_S: f64 = 1.0e12;
 const SCRATCH_KEEP: usize = 64;
 
 /// Clears a scratch buffer for the next batch, releasing it beyond [`SCRATCH_KEEP`] entries.
-pub(crate) fn recycle<T>(mut v: Vec<T>) -> Vec<T> {
+pub(crate) fn recycle<T>(v: Vec<T>) -> Vec<T> {
+    recycle_keeping(v, SCRATCH_KEEP)
+}
+
+/// Clears a scratch buffer for the next batch, releasing it beyond `keep` entries.
+pub(crate) fn recycle_keeping<T>(mut v: Vec<T>, keep: usize) -> Vec<T> {
     v.clear();
-    v.shrink_to(SCRATCH_KEEP);
+    v.shrink_to(keep);
     v
 }
 
